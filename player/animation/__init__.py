@@ -1,0 +1,1 @@
+"""Keyframe channels, rotation channels, clips and the per-instance sampler."""

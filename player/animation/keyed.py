@@ -1,0 +1,159 @@
+"""What every keyframe channel shares: per-key arrays, key editing, modes, evaluation entry."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from player.animation.rules import Extrapolation
+from player.animation.validation import as_key_times, as_time
+from player.errors import InvalidArgumentError
+
+
+def read_only(array: np.ndarray) -> np.ndarray:
+    """A read-only view, so callers cannot edit a channel's keys behind its back."""
+    view = array.view()
+    view.setflags(write=False)
+    return view
+
+
+class KeyedChannel:
+    """Base of ``Channel`` and ``RotationChannel``: SoA keys kept sorted, rebuilt on change.
+
+    Subclasses name their per-key arrays in ``_per_key`` (``_times`` first), implement
+    ``_derive()`` (recompute tangents/coefficients) and ``_packed()`` (one-channel group).
+    """
+
+    _per_key: tuple[str, ...] = ("_times",)
+    _times: np.ndarray
+
+    def _init_modes(self, pre: str | Extrapolation, post: str | Extrapolation) -> None:
+        self._pre = Extrapolation.parse(pre, "extrapolation mode (pre)")
+        self._post = Extrapolation.parse(post, "extrapolation mode (post)")
+        self.revision = 0
+
+    def _rebuild(self) -> None:
+        """Recompute derived data after any change and drop cached evaluation data."""
+        self._derive()
+        self.revision += 1
+        self.__dict__.pop("data", None)
+        self.__dict__.pop("_pack", None)
+
+    def _derive(self) -> None:
+        raise NotImplementedError
+
+    def _packed(self) -> Any:
+        raise NotImplementedError
+
+    @cached_property
+    def _pack(self) -> Any:
+        """This channel alone as a packed group, so it evaluates with the sampler's code."""
+        return self._packed()
+
+    # -- keys and modes -------------------------------------------------------------------
+    @property
+    def key_count(self) -> int:
+        """Number of keys."""
+        return len(self._times)
+
+    @property
+    def times(self) -> np.ndarray:
+        """Key times (K,), strictly increasing."""
+        return read_only(self._times)
+
+    @property
+    def start(self) -> float:
+        """Time of the first key."""
+        return float(self._times[0])
+
+    @property
+    def end(self) -> float:
+        """Time of the last key."""
+        return float(self._times[-1])
+
+    @property
+    def pre(self) -> str:
+        """Extrapolation mode before the first key."""
+        return self._pre.label
+
+    @pre.setter
+    def pre(self, mode: str | Extrapolation) -> None:
+        self._pre = Extrapolation.parse(mode, "extrapolation mode (pre)")
+        self._rebuild()
+
+    @property
+    def post(self) -> str:
+        """Extrapolation mode after the last key."""
+        return self._post.label
+
+    @post.setter
+    def post(self, mode: str | Extrapolation) -> None:
+        self._post = Extrapolation.parse(mode, "extrapolation mode (post)")
+        self._rebuild()
+
+    # -- editing --------------------------------------------------------------------------
+    def _check_index(self, index: int) -> int:
+        """``index`` as a key index in range (negative counts from the end)."""
+        if not -self.key_count <= index < self.key_count:
+            raise InvalidArgumentError(f"key index {index} out of range ({self.key_count} keys)")
+        return index % self.key_count
+
+    def _insert_row(self, time: float, row: dict[str, np.ndarray]) -> int:
+        """Insert one key's entries (``row`` maps per-key array names to values) in time order."""
+        when = float(as_time(time))
+        if np.any(self._times == when):
+            raise InvalidArgumentError(f"a key already exists at t={when!r}", field="time")
+        index = int(np.searchsorted(self._times, when))
+        row = {"_times": np.float64(when), **row}
+        for name in self._per_key:
+            setattr(self, name, np.insert(getattr(self, name), index, row[name], axis=0))
+        self._rebuild()
+        return index
+
+    def _set_entry(self, name: str, index: int, entry: object) -> None:
+        """Replace one key's entry of the per-key array ``name`` (arrays are never edited in place)."""
+        array = getattr(self, name).copy()
+        array[index] = entry
+        setattr(self, name, array)
+
+    def remove_key(self, index: int) -> None:
+        """Remove key ``index``; the last remaining key cannot be removed."""
+        index = self._check_index(index)
+        if self.key_count == 1:
+            raise InvalidArgumentError("cannot remove the only key of a channel")
+        for name in self._per_key:
+            setattr(self, name, np.delete(getattr(self, name), index, axis=0))
+        self._rebuild()
+
+    def move_key(self, index: int, time: float) -> None:
+        """Move key ``index`` to ``time``; it may not reach or pass a neighbouring key."""
+        index = self._check_index(index)
+        times = self._times.copy()
+        times[index] = float(as_time(time))
+        self._times = as_key_times(times)
+        self._rebuild()
+
+    # -- evaluation and comparison --------------------------------------------------------
+    def _evaluate_with(
+        self, method: Callable[[np.ndarray], np.ndarray], t: object, shape: tuple[int, ...]
+    ) -> np.ndarray:
+        """Run a packed evaluator on flattened times; the result is ``t.shape + shape``."""
+        times = as_time(t)
+        flat = method(times.reshape(-1, 1))[:, 0, :]
+        return flat.reshape(times.shape + shape)
+
+    def _same_keys(self, other: KeyedChannel, exclude: tuple[str, ...] = ()) -> bool:
+        """True when both have the same modes and identical per-key arrays (but ``exclude``)."""
+        return (
+            type(self) is type(other)
+            and self._pre == other._pre
+            and self._post == other._post
+            and all(
+                np.array_equal(getattr(self, n), getattr(other, n)) for n in self._per_key if n not in exclude
+            )
+        )
+
+    __hash__ = None  # type: ignore[assignment]

@@ -1,0 +1,223 @@
+"""A rotation channel: unit-quaternion keys with step, slerp, squad or cubic interpolation.
+
+Keys are stored as given and normalized for evaluation. For ``step``/``slerp``/``squad`` they
+are sign-aligned (q and -q are the same rotation) so every span turns the short way. Squad's
+inner control points are weighted by the key spacing, so the curve is C1 in time even with
+uneven keys. ``cubic`` is glTF's CUBICSPLINE: component-wise Hermite on explicit 4-vector
+tangents (scaled by the span duration), then normalized.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from player.animation.keyed import KeyedChannel, read_only
+from player.animation.packed_rotations import PackedRotations
+from player.animation.rotation_data import RotationData
+from player.animation.rules import Extrapolation, RotationInterpolation, TangentRule
+from player.animation.tangents import span_coefficients
+from player.animation.validation import as_float_array, as_key_times, as_key_values
+from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
+
+#: Keys whose length is within this of 1 are kept as they are, so normalizing is idempotent.
+UNIT_EPSILON = 1e-14
+
+
+def unit_keys(values: np.ndarray, field: str = "value") -> np.ndarray:
+    """Key quaternions (K, 4) scaled to unit length; a zero-length key is an error naming its index.
+
+    Keys already unit to within ``UNIT_EPSILON`` are left bit-for-bit unchanged, so loading a
+    saved clip gives back exactly the keys that were saved.
+    """
+    lengths = np.linalg.norm(values, axis=1)
+    if np.any(lengths == 0.0):
+        key = int(np.argmax(lengths == 0.0))
+        raise InvalidArgumentError(f"key {key} has a zero-length quaternion", field=field, key=key)
+    scale = np.where(np.abs(lengths - 1.0) > UNIT_EPSILON, 1.0 / lengths, 1.0)
+    return values * scale[:, None]
+
+
+def span_logs(keys: np.ndarray) -> np.ndarray:
+    """Per span k, log(q_k⁻¹ q_{k+1}): the body-frame half-angle turn of the span (pure quat)."""
+    return quat.log(quat.multiply(quat.conjugate(keys[:-1]), keys[1:]))
+
+
+def squad_inner_points(times: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Squad control points after each key (a_k) and before each next key (b_{k+1}), per span.
+
+    The turn rate at key i is the time-weighted Catmull-Rom of the neighbouring span logs,
+    W_i = (L_{i-1} + L_i) / (t_{i+1} - t_{i-1}) (one-sided at the ends); choosing
+    a_k = q_k exp((dt_k W_k - L_k)/2) and b_{k+1} = q_{k+1} exp((L_k - dt_k W_{k+1})/2) makes
+    both spans meeting at a key leave it with velocity q_i W_i. With even spacing this is
+    Shoemake's q_i exp(-(log(q_i⁻¹q_{i+1}) + log(q_i⁻¹q_{i-1}))/4).
+    """
+    logs = span_logs(keys)
+    durations = np.diff(times)[:, None]
+    rates = np.concatenate([logs[:1] / durations[:1], logs / durations], axis=0)
+    rates[-1] = logs[-1] / durations[-1]
+    if len(keys) >= 3:
+        rates[1:-1] = (logs[:-1] + logs[1:]) / (durations[:-1] + durations[1:])
+    inner_a = quat.multiply(keys[:-1], quat.exp((durations * rates[:-1] - logs) / 2.0))
+    inner_b = quat.multiply(keys[1:], quat.exp((logs - durations * rates[1:]) / 2.0))
+    return inner_a, inner_b
+
+
+class RotationChannel(KeyedChannel):
+    """Orientation keyframe channel; evaluation always returns unit quaternions (x, y, z, w).
+
+    Extrapolation modes are those of ``Channel``: ``cycle_offset`` composes the per-cycle
+    delta q_last · q_first⁻¹ on the left, ``linear`` keeps turning at the end span's angular
+    velocity (0 for ``step``).
+    """
+
+    _per_key = ("_times", "_values", "_tangent_in", "_tangent_out")
+
+    def __init__(
+        self,
+        times: object,
+        values: object,
+        *,
+        interpolation: str | RotationInterpolation = "slerp",
+        tangent_in: object = None,
+        tangent_out: object = None,
+        pre: str | Extrapolation = "constant",
+        post: str | Extrapolation = "constant",
+    ) -> None:
+        self._times = as_key_times(times)
+        count = len(self._times)
+        self._values = unit_keys(as_key_values(values, count, "value", 4))
+        self._interpolation = RotationInterpolation.parse(interpolation, "rotation interpolation")
+        cubic = self._interpolation == RotationInterpolation.CUBIC
+        tangents = []
+        for tangent, side in ((tangent_in, "tangent_in"), (tangent_out, "tangent_out")):
+            if cubic and tangent is None:
+                raise InvalidArgumentError(f"cubic interpolation needs {side} (K, 4)", field=side)
+            if not cubic and tangent is not None:
+                raise InvalidArgumentError(
+                    f"{side} is only used by cubic interpolation, not {self._interpolation.label}",
+                    field=side,
+                )
+            tangents.append(
+                np.zeros((count, 4)) if tangent is None else as_key_values(tangent, count, side, 4)
+            )
+        self._tangent_in, self._tangent_out = tangents
+        self._init_modes(pre, post)
+        self._rebuild()
+
+    def _derive(self) -> None:
+        """Sign-align the keys (except for cubic) so every span turns the short way."""
+        cubic = self._interpolation == RotationInterpolation.CUBIC
+        self._unit = self._values if cubic else quat.align_hemisphere(self._values)
+
+    # -- read access ----------------------------------------------------------------------
+    @property
+    def interpolation(self) -> str:
+        """``step``, ``slerp``, ``squad`` or ``cubic``."""
+        return self._interpolation.label
+
+    @property
+    def values(self) -> np.ndarray:
+        """Key quaternions (K, 4), unit length (keys given with another length are normalized)."""
+        return read_only(self._values)
+
+    @property
+    def aligned_values(self) -> np.ndarray:
+        """Key quaternions as evaluated: sign-aligned so consecutive dots are >= 0 (not for cubic)."""
+        return read_only(self._unit)
+
+    @property
+    def tangent_in(self) -> np.ndarray:
+        """Cubic in tangents (K, 4), per second (zeros for other interpolations)."""
+        return read_only(self._tangent_in)
+
+    @property
+    def tangent_out(self) -> np.ndarray:
+        """Cubic out tangents (K, 4), per second (zeros for other interpolations)."""
+        return read_only(self._tangent_out)
+
+    @cached_property
+    def data(self) -> RotationData:
+        """Immutable evaluation data of the current keys (rebuilt after edits)."""
+        keys, times, count = self._unit, self._times, self.key_count
+        kind = self._interpolation
+        spans = max(count - 1, 0)
+        inner_a = inner_b = np.zeros((spans, 4))
+        cubic = np.zeros((spans, 4, 4))
+        inv_dt = 1.0 / np.diff(times)
+        velocity_pre = velocity_post = np.zeros(4)
+        if count >= 2 and kind == RotationInterpolation.CUBIC:
+            fixed = np.full(count, TangentRule.FIXED, dtype=np.int8)
+            cubic, inv_dt = span_coefficients(times, self._values, self._tangent_in, self._tangent_out, fixed)
+            velocity_pre = quat.multiply(quat.conjugate(keys[0]), self._tangent_in[0])
+            velocity_post = quat.multiply(quat.conjugate(keys[-1]), self._tangent_out[-1])
+            velocity_pre[3] = velocity_post[3] = 0.0
+        elif count >= 2:
+            if kind == RotationInterpolation.SQUAD:
+                inner_a, inner_b = squad_inner_points(times, keys)
+            if kind != RotationInterpolation.STEP:
+                logs = span_logs(keys)
+                velocity_pre, velocity_post = logs[0] * inv_dt[0], logs[-1] * inv_dt[-1]
+        delta = quat.multiply(keys[-1], quat.conjugate(keys[0]))
+        return RotationData(
+            times.copy(),
+            keys.copy(),
+            int(kind),
+            inner_a,
+            inner_b,
+            cubic,
+            inv_dt,
+            int(self._pre),
+            int(self._post),
+            velocity_pre,
+            velocity_post,
+            delta,
+        )
+
+    def _packed(self) -> PackedRotations:
+        return PackedRotations([self.data])
+
+    def evaluate(self, t: object) -> np.ndarray:
+        """Unit quaternion(s) at time(s) ``t``, shape ``t.shape + (4,)``; exact on keys."""
+        return self._evaluate_with(self._pack.evaluate, t, (4,))
+
+    # -- editing --------------------------------------------------------------------------
+    def _quaternion(self, value: object, field: str) -> np.ndarray:
+        """One 4-component entry, finite."""
+        array = as_float_array(value, field)
+        if array.shape != (4,):
+            raise InvalidArgumentError(
+                f"{field} must be 4 numbers (x, y, z, w), got shape {array.shape}", field=field
+            )
+        return array
+
+    def insert_key(
+        self, time: float, value: object, *, tangent_in: object = None, tangent_out: object = None
+    ) -> int:
+        """Insert a key in time order and return its index (cubic channels need both tangents)."""
+        row = {"_values": unit_keys(self._quaternion(value, "value")[None])[0]}
+        for tangent, side in ((tangent_in, "tangent_in"), (tangent_out, "tangent_out")):
+            if (tangent is None) == (self.interpolation == "cubic"):
+                raise InvalidArgumentError(f"{side} must be given exactly for cubic channels", field=side)
+            row[f"_{side}"] = np.zeros(4) if tangent is None else self._quaternion(tangent, side)
+        return self._insert_row(time, row)
+
+    def set_value(self, index: int, value: object) -> None:
+        """Change key ``index``'s quaternion."""
+        value = unit_keys(self._quaternion(value, "value")[None])[0]
+        self._set_entry("_values", self._check_index(index), value)
+        self._rebuild()
+
+    # -- comparison -----------------------------------------------------------------------
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, RotationChannel):
+            return NotImplemented
+        return self._interpolation == other._interpolation and self._same_keys(other)
+
+    def __repr__(self) -> str:
+        return (
+            f"RotationChannel({self.key_count} keys, {self.interpolation}, "
+            f"t=[{self.start:g}, {self.end:g}], pre={self.pre}, post={self.post})"
+        )

@@ -1,0 +1,118 @@
+"""Sampling a compiled clip for many instances at once, each with its own playback state.
+
+The clip data is shared (``sampler.compiled``); per instance there is only a time, a speed,
+a start offset and one cursor per channel (seed: "Acceso secuencial", twenty characters).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from player.animation.clip import Clip
+from player.animation.compiled_clip import CompiledClip
+from player.animation.pose import Pose
+from player.animation.validation import as_float_array
+from player.errors import InvalidArgumentError
+
+MODES = ("sequential", "random")
+
+
+@dataclass
+class PlaybackState:
+    """Per-instance playback state: the playhead is ``offset + time``; ``time`` grows by ``speed``.
+
+    ``cursors`` holds, per packed group, the span each instance used last for each channel.
+    """
+
+    time: np.ndarray
+    speed: np.ndarray
+    offset: np.ndarray
+    cursors: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def playhead(self) -> np.ndarray:
+        """Clip time of each instance now."""
+        return self.offset + self.time
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of state held for all instances."""
+        arrays = [self.time, self.speed, self.offset, *self.cursors.values()]
+        return sum(array.nbytes for array in arrays)
+
+
+class Sampler:
+    """Evaluates every channel of one clip for ``count`` instances per call, vectorized.
+
+    ``sample(times)`` takes each instance's clip time; ``update(dt)`` advances the playheads
+    by ``speed * dt`` and samples there. ``mode="sequential"`` walks from the cursors,
+    ``"random"`` binary-searches; both give bit-identical poses.
+    """
+
+    def __init__(
+        self, clip: Clip | CompiledClip, count: int, *, offsets: object = 0.0, speeds: object = 1.0
+    ) -> None:
+        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+            raise InvalidArgumentError(
+                f"instance count must be a positive integer, got {count!r}", field="count"
+            )
+        self.compiled = clip.compile() if isinstance(clip, Clip) else clip
+        if not isinstance(self.compiled, CompiledClip):
+            raise InvalidArgumentError("Sampler needs a Clip or a CompiledClip", field="clip")
+        self.count = int(count)
+        cursors = {
+            name: group.index.new_cursors(self.count) for name, group in self.compiled.groups().items()
+        }
+        self.state = PlaybackState(
+            np.zeros(self.count),
+            self._per_instance(speeds, "speeds").copy(),
+            self._per_instance(offsets, "offsets").copy(),
+            cursors,
+        )
+
+    def _per_instance(self, values: object, field: str) -> np.ndarray:
+        """A scalar or an (N,) array of finite numbers as an (N,) float64 array."""
+        array = as_float_array(values, field)
+        if array.ndim == 0:
+            return np.full(self.count, float(array))
+        if array.shape != (self.count,):
+            raise InvalidArgumentError(
+                f"{field} must be a number or have shape ({self.count},), got {array.shape}", field=field
+            )
+        return array
+
+    def sample(self, times: object, mode: str = "sequential") -> Pose:
+        """Pose of every instance at its clip time (``times``: a number or an (N,) array)."""
+        if mode not in MODES:
+            raise InvalidArgumentError(
+                f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})"
+            )
+        t = self._per_instance(times, "times")[:, None]
+        compiled, cursors = self.compiled, self.state.cursors
+        sequential = mode == "sequential"
+
+        def run(name: str, group):
+            return group.evaluate(t, cursors[name] if sequential else None)
+
+        translation = run("translation", compiled.translation)
+        rotation = run("rotation", compiled.rotation)
+        scale = run("scale", compiled.scale)
+        scalars = np.empty((self.count, compiled.layout.scalar_width))
+        for dimension, (packed, columns) in compiled.free.items():
+            scalars[:, columns] = run(f"free{dimension}", packed).reshape(self.count, -1)
+        return Pose(translation, rotation, scale, scalars, compiled.layout)
+
+    def advance(self, dt: float) -> None:
+        """Move every playhead forward by ``speed * dt`` seconds (dt may be negative)."""
+        self.state.time += self.state.speed * float(as_float_array(dt, "dt"))
+
+    def seek(self, time: object) -> None:
+        """Set every instance's local time (a number or an (N,) array); offsets stay."""
+        self.state.time = self._per_instance(time, "time").copy()
+
+    def update(self, dt: float, mode: str = "sequential") -> Pose:
+        """Advance by ``dt`` and sample every instance at its new playhead."""
+        self.advance(dt)
+        return self.sample(self.state.playhead, mode)

@@ -1,0 +1,86 @@
+"""Checks shared by the channel classes: key times, value arrays, per-key rule lists."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from player.errors import InvalidArgumentError
+
+
+def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndarray:
+    """``data`` as a float64 array, refusing what is not numeric or not finite.
+
+    With ``allow_nan`` NaN passes (it marks "not given", as for unused tangents); inf never does.
+    """
+    try:
+        array = np.array(data, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidArgumentError(f"{field} must be numbers: {error}", field=field) from None
+    invalid = np.isinf(array) if allow_nan else ~np.isfinite(array)
+    if np.any(invalid):
+        bad = np.argwhere(invalid.reshape(len(array), -1) if array.ndim else invalid)
+        key = int(bad[0][0]) if array.ndim and len(bad) else None
+        raise InvalidArgumentError(f"{field} must be finite (found NaN or inf)", field=field, key=key)
+    return array
+
+
+def as_key_times(times: object) -> np.ndarray:
+    """Key times as a 1-D float64 array: at least one, finite, strictly increasing."""
+    array = as_float_array(times, "times")
+    if array.ndim != 1 or len(array) == 0:
+        raise InvalidArgumentError(
+            f"times must be a non-empty 1-D sequence, got shape {array.shape}", field="time"
+        )
+    steps = np.diff(array)
+    if np.any(steps <= 0.0):
+        key = int(np.argmax(steps <= 0.0)) + 1
+        word = "repeats" if steps[key - 1] == 0.0 else "is before"
+        raise InvalidArgumentError(
+            f"key times must be strictly increasing: key {key} (t={array[key]!r}) {word} "
+            f"key {key - 1} (t={array[key - 1]!r})",
+            field="time",
+            key=key,
+        )
+    return array
+
+
+def as_key_values(
+    values: object, count: int, field: str, dimension: int | None = None, allow_nan: bool = False
+) -> np.ndarray:
+    """Per-key values (K,) or (K, D) as a 2-D (K, D) array, checked against the key count."""
+    array = as_float_array(values, field, allow_nan)
+    if array.ndim == 1:
+        array = array[:, None]
+    if array.ndim != 2 or array.shape[0] != count:
+        raise InvalidArgumentError(
+            f"{field} must have one entry per key ({count} keys), got shape {array.shape}", field=field
+        )
+    if dimension is not None and array.shape[1] != dimension:
+        raise InvalidArgumentError(
+            f"{field} must have {dimension} components per key, got {array.shape[1]}", field=field
+        )
+    return array
+
+
+def per_key_codes(names: object, count: int, parse: Callable[[object], int], field: str) -> np.ndarray:
+    """One code per key from a single name or a sequence of ``count`` names."""
+    if isinstance(names, str) or not isinstance(names, Sequence | np.ndarray):
+        names = [names] * count
+    if len(names) != count:
+        raise InvalidArgumentError(
+            f"{field} must be one rule or one per key ({count} keys), got {len(names)}", field=field
+        )
+    codes = np.empty(count, dtype=np.int8)
+    for key, name in enumerate(names):
+        try:
+            codes[key] = parse(name)
+        except InvalidArgumentError as error:
+            raise InvalidArgumentError(str(error), field=field, key=key) from None
+    return codes
+
+
+def as_time(t: object) -> np.ndarray:
+    """Evaluation times as a float64 array of any shape; NaN and inf are refused."""
+    return as_float_array(t, "t")

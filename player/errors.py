@@ -1,0 +1,43 @@
+"""The exceptions the library raises on bad input, so callers can catch one documented family."""
+
+from __future__ import annotations
+
+
+class PlayerError(Exception):
+    """Base class of every error ``player`` raises because of bad input or a bad file."""
+
+
+class InvalidArgumentError(PlayerError, ValueError):
+    """An argument given through the Python API is invalid (shape, NaN/inf, unknown name, order).
+
+    ``field`` names the offending argument (``times``, ``tangent_in`` ...) and ``key`` the key
+    index where one is at fault, so file loaders can point at the same place in a file.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None, key: int | None = None) -> None:
+        self.field = field
+        self.key = key
+        super().__init__(message)
+
+
+class FileReadError(PlayerError, OSError):
+    """A file could not be read: missing, a directory, unreadable, or not valid UTF-8 text."""
+
+
+class FormatError(PlayerError, ValueError):
+    """A file's content is malformed; the message names the file and the offending field.
+
+    ``path`` is the file, ``location`` the field inside it (for example
+    ``channels[0] (root.translation) keys[1].tangent_in``), ``reason`` what is wrong.
+    """
+
+    def __init__(self, path: str, location: str, reason: str) -> None:
+        self.path = str(path)
+        self.location = location
+        self.reason = reason
+        where = f"{self.path}: {location}: " if location else f"{self.path}: "
+        super().__init__(where + reason)
+
+
+class ClipFormatError(FormatError):
+    """A ``player.clip`` JSON file is malformed (unknown field, wrong type or size, bad keys)."""

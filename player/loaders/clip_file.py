@@ -1,0 +1,326 @@
+"""The ``player.clip`` JSON clip format: strict loading with located errors, and saving.
+
+Every problem is a ``ClipFormatError`` naming the file, the channel (index and target.path),
+the key index and the field. Nothing is fixed up silently. See README "Clip files".
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from player.animation.channel import Channel
+from player.animation.clip import ROTATION, VECTOR3_PATHS, Clip, Track
+from player.animation.rotation_channel import RotationChannel
+from player.animation.rules import Extrapolation, RotationInterpolation
+from player.errors import ClipFormatError, InvalidArgumentError
+from player.loaders.text_file import read_json
+
+FORMAT = "player.clip"
+VERSION = 1
+CLIP_FIELDS = {"format", "version", "name", "channels"}
+CHANNEL_FIELDS = {"target", "path", "pre", "post", "interpolation", "keys"}
+KEY_FIELDS = {"time", "value", "in", "out", "tangent_in", "tangent_out"}
+ROTATION_KEY_FIELDS = {"time", "value", "tangent_in", "tangent_out"}
+#: How far a rotation key's length may stray from 1 before it is refused as not a rotation.
+UNIT_TOLERANCE = 1e-3
+
+
+class _Reader:
+    """Walks one parsed clip document, raising errors located at the current field."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def fail(self, where: str, reason: str) -> ClipFormatError:
+        return ClipFormatError(self.path, where, reason)
+
+    def fields(self, obj: Any, allowed: set[str], required: tuple[str, ...], where: str) -> dict[str, Any]:
+        """``obj`` as a JSON object with only ``allowed`` fields and all ``required`` ones."""
+        if not isinstance(obj, dict):
+            raise self.fail(where, f"expected an object, got {_kind(obj)}")
+        unknown = sorted(set(obj) - allowed)
+        if unknown:
+            raise self.fail(
+                _join(where, unknown[0]), f"unknown field (allowed: {', '.join(sorted(allowed))})"
+            )
+        for name in required:
+            if name not in obj:
+                raise self.fail(_join(where, name), "missing required field")
+        return obj
+
+    def string(self, obj: dict[str, Any], name: str, where: str) -> str:
+        value = obj[name]
+        if not isinstance(value, str):
+            raise self.fail(_join(where, name), f"expected a string, got {_kind(value)}")
+        return value
+
+    def number(self, value: Any, where: str) -> float:
+        """A finite JSON number (booleans are not numbers)."""
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(where, f"expected a number, got {_kind(value)}")
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
+            raise self.fail(where, f"number {value!r} is not finite")
+        return number
+
+    def vector(self, value: Any, size: int | None, where: str) -> list[float] | float:
+        """A number (``size`` None means either) or a list of ``size`` numbers."""
+        if isinstance(value, list):
+            if size is not None and len(value) != size:
+                raise self.fail(where, f"expected {size} numbers, got {len(value)}")
+            if not value:
+                raise self.fail(where, "expected at least one number, got an empty list")
+            return [self.number(item, f"{where}[{i}]") for i, item in enumerate(value)]
+        if size is not None and size != 0:
+            raise self.fail(where, f"expected a list of {size} numbers, got {_kind(value)}")
+        return self.number(value, where)
+
+
+def _kind(value: Any) -> str:
+    """JSON type name of a parsed value, for error messages."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if value is None:
+        return "null"
+    return {dict: "an object", list: "a list", str: "a string"}.get(type(value), "a number")
+
+
+def _join(where: str, name: str) -> str:
+    return f"{where}.{name}" if where else name
+
+
+def _value_shape(path: str, first: Any) -> int | None:
+    """Components a channel's values must have: 3 (TRS vectors), 4 (rotation), or the first key's."""
+    if path in VECTOR3_PATHS:
+        return 3
+    if path == ROTATION:
+        return 4
+    return len(first) if isinstance(first, list) else 0
+
+
+def _read_channel(reader: _Reader, index: int, data: Any) -> Track:
+    """Parse and build one channel; errors name ``channels[i] (target.path)``."""
+    where = f"channels[{index}]"
+    if isinstance(data, dict) and isinstance(data.get("target"), str) and isinstance(data.get("path"), str):
+        where = f"{where} ({data['target']}.{data['path']})"
+    reader.fields(data, CHANNEL_FIELDS, ("target", "path", "keys"), where)
+    target = reader.string(data, "target", where)
+    path = reader.string(data, "path", where)
+    for name in ("target", "path"):
+        if not data[name]:
+            raise reader.fail(_join(where, name), "must not be empty")
+    rotation = path == ROTATION
+    if "interpolation" in data and not rotation:
+        raise reader.fail(
+            _join(where, "interpolation"),
+            "only rotation channels have an interpolation; other channels use the per-key 'in'/'out' rules",
+        )
+    options = {}
+    for name, kind in (
+        ("pre", Extrapolation),
+        ("post", Extrapolation),
+        ("interpolation", RotationInterpolation),
+    ):
+        if name in data:
+            options[name] = reader.string(data, name, where)
+            try:
+                kind.parse(options[name], name)
+            except InvalidArgumentError as failure:
+                raise reader.fail(_join(where, name), str(failure)) from None
+    keys = data["keys"]
+    if not isinstance(keys, list) or not keys:
+        raise reader.fail(_join(where, "keys"), "expected a non-empty list of keys")
+    key_fields = ROTATION_KEY_FIELDS if rotation else KEY_FIELDS
+    first = keys[0].get("value") if isinstance(keys[0], dict) else None
+    size = _value_shape(path, first)
+    columns: dict[str, list[Any]] = {name: [] for name in key_fields}
+    given: dict[str, list[int]] = {name: [] for name in key_fields}
+    for k, key in enumerate(keys):
+        at = f"{where} keys[{k}]"
+        reader.fields(key, key_fields, ("time", "value"), at)
+        columns["time"].append(reader.number(key["time"], f"{at}.time"))
+        columns["value"].append(reader.vector(key["value"], size, f"{at}.value"))
+        for name in ("tangent_in", "tangent_out"):
+            if name in key:
+                columns[name].append(reader.vector(key[name], size, f"{at}.{name}"))
+                given[name].append(k)
+        for name in ("in", "out"):
+            if name in key:
+                columns[name].append(reader.string(key, name, at))
+                given[name].append(k)
+        if rotation:
+            length = math.sqrt(sum(c * c for c in columns["value"][-1]))
+            if abs(length - 1.0) > UNIT_TOLERANCE:
+                raise reader.fail(
+                    f"{at}.value", f"rotation must be a unit quaternion (x, y, z, w), length is {length:g}"
+                )
+    try:
+        channel = _build_channel(rotation, columns, given, len(keys), size, options)
+    except InvalidArgumentError as failure:
+        at = where if failure.key is None else f"{where} keys[{failure.key}]"
+        raise reader.fail(_join(at, failure.field) if failure.field else at, str(failure)) from None
+    return Track(target, path, channel)
+
+
+def _build_channel(
+    rotation: bool,
+    columns: dict[str, list[Any]],
+    given: dict[str, list[int]],
+    count: int,
+    size: int | None,
+    options: dict[str, str],
+) -> Channel | RotationChannel:
+    """Construct the channel from per-key columns; tangents a key omits count as absent."""
+    if rotation:
+        interpolation = options.get("interpolation", "slerp")
+        tangents = {}
+        for name in ("tangent_in", "tangent_out"):
+            keys = given[name]
+            if keys and len(keys) != count:
+                missing = next(k for k in range(count) if k not in keys)
+                raise InvalidArgumentError(
+                    f"every key of a cubic channel needs {name}", field=name, key=missing
+                )
+            if keys and interpolation != "cubic":
+                raise InvalidArgumentError(
+                    f"{name} is only used by cubic interpolation", field=name, key=keys[0]
+                )
+            tangents[name] = columns[name] if keys else None
+        return RotationChannel(
+            columns["time"],
+            columns["value"],
+            interpolation=interpolation,
+            pre=options.get("pre", "constant"),
+            post=options.get("post", "constant"),
+            **tangents,
+        )
+    missing = math.nan if size == 0 else [math.nan] * size
+    arguments: dict[str, Any] = {}
+    for side in ("in", "out"):
+        rules = ["smooth"] * count
+        tangents = [missing] * count
+        for k, rule in zip(given[side], columns[side], strict=True):
+            rules[k] = rule
+        for k, tangent in zip(given[f"tangent_{side}"], columns[f"tangent_{side}"], strict=True):
+            tangents[k] = tangent
+            if k not in given[side]:
+                rules[k] = "fixed"
+        for k in given[side]:
+            if rules[k] != "fixed" and k in given[f"tangent_{side}"]:
+                raise InvalidArgumentError(
+                    f"tangent_{side} is only used by the fixed rule, not {rules[k]!r}",
+                    field=f"tangent_{side}",
+                    key=k,
+                )
+        arguments[f"rule_{side}"] = rules
+        arguments[f"tangent_{side}"] = tangents
+    return Channel(
+        columns["time"],
+        columns["value"],
+        pre=options.get("pre", "constant"),
+        post=options.get("post", "constant"),
+        **arguments,
+    )
+
+
+def load_clip(path: str | os.PathLike[str]) -> Clip:
+    """Read a ``player.clip`` JSON file into a ``Clip``; any problem raises ``ClipFormatError``."""
+    name = str(path)
+    document = read_json(path, ClipFormatError)
+    reader = _Reader(name)
+    reader.fields(document, CLIP_FIELDS, ("format", "version", "channels"), "")
+    if document["format"] != FORMAT:
+        raise reader.fail("format", f"expected {FORMAT!r}, got {document['format']!r}")
+    version = document["version"]
+    if isinstance(version, bool) or version != VERSION or not isinstance(version, int):
+        raise reader.fail("version", f"unsupported version {version!r} (this player reads version {VERSION})")
+    clip_name = reader.string(document, "name", "") if "name" in document else Path(name).name.split(".")[0]
+    channels = document["channels"]
+    if not isinstance(channels, list):
+        raise reader.fail("channels", f"expected a list, got {_kind(channels)}")
+    tracks = [_read_channel(reader, i, data) for i, data in enumerate(channels)]
+    seen: dict[tuple[str, str], int] = {}
+    for i, track in enumerate(tracks):
+        if (track.target, track.path) in seen:
+            raise reader.fail(
+                f"channels[{i}] ({track.label})",
+                f"channel {seen[(track.target, track.path)]} already animates {track.label}",
+            )
+        seen[(track.target, track.path)] = i
+    return Clip(clip_name, tracks)
+
+
+def _number_or_list(row: Any, scalar: bool) -> Any:
+    """One key entry as the file writes it: a plain number for scalar channels, else a list."""
+    return float(row[0]) if scalar else [float(x) for x in row]
+
+
+def clip_document(clip: Clip) -> dict[str, Any]:
+    """The JSON-ready document of ``clip`` (defaults are omitted; fixed tangents are written)."""
+    channels = []
+    for track in clip.tracks:
+        channel = track.channel
+        entry: dict[str, Any] = {"target": track.target, "path": track.path}
+        for mode in ("pre", "post"):
+            if getattr(channel, mode) != "constant":
+                entry[mode] = getattr(channel, mode)
+        keys = []
+        if isinstance(channel, RotationChannel):
+            entry["interpolation"] = channel.interpolation
+            cubic = channel.interpolation == "cubic"
+            for k in range(channel.key_count):
+                key: dict[str, Any] = {
+                    "time": float(channel.times[k]),
+                    "value": _number_or_list(channel.values[k], False),
+                }
+                if cubic:
+                    key["tangent_in"] = _number_or_list(channel.tangent_in[k], False)
+                    key["tangent_out"] = _number_or_list(channel.tangent_out[k], False)
+                keys.append(key)
+        else:
+            scalar = channel.is_scalar
+            values = channel.values.reshape(channel.key_count, -1)
+            given = dict(zip(("in", "out"), channel.given_tangents(), strict=True))
+            rules = {"in": channel.rule_in, "out": channel.rule_out}
+            for k in range(channel.key_count):
+                key = {"time": float(channel.times[k]), "value": _number_or_list(values[k], scalar)}
+                for side in ("in", "out"):
+                    if rules[side][k] != "smooth":
+                        key[side] = rules[side][k]
+                    if rules[side][k] == "fixed":
+                        key[f"tangent_{side}"] = _number_or_list(given[side][k], scalar)
+                keys.append(key)
+        entry["keys"] = keys
+        channels.append(entry)
+    return {"format": FORMAT, "version": VERSION, "name": clip.name, "channels": channels}
+
+
+def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:
+    """Write ``clip`` as a ``player.clip`` file, one key per line, atomically (temp file + rename)."""
+    document = clip_document(clip)
+    channels = document.pop("channels")
+    lines = [json.dumps(document)[:-1] + ', "channels": [']
+    for i, channel in enumerate(channels):
+        keys = channel.pop("keys")
+        head = json.dumps(channel)[:-1] + ', "keys": ['
+        body = ",\n    ".join(json.dumps(key) for key in keys)
+        tail = "]}" + ("," if i < len(channels) - 1 else "")
+        lines.append(f"  {head}\n    {body}{tail}")
+    text = "\n".join(lines) + "]}\n"
+    target = Path(path)
+    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise

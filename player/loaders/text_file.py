@@ -1,0 +1,65 @@
+"""Reading a user-supplied text or JSON file with clear, file-naming errors."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from player.errors import FileReadError, FormatError
+
+#: Largest text file read whole; beyond this a file is refused rather than loaded into memory.
+MAX_TEXT_BYTES = 256 * 1024 * 1024
+
+
+def read_text(path: str | os.PathLike[str], error: type[FormatError] = FormatError) -> str:
+    """The file's text (UTF-8, optional BOM); missing, unreadable, huge or non-UTF-8 files raise."""
+    file = Path(path)
+    try:
+        size = file.stat().st_size
+        if file.is_dir():
+            raise FileReadError(f"{file}: is a directory, not a file")
+        if size > MAX_TEXT_BYTES:
+            raise FileReadError(f"{file}: file is {size} bytes, larger than the {MAX_TEXT_BYTES}-byte limit")
+        data = file.read_bytes()
+    except FileNotFoundError:
+        raise FileReadError(f"{file}: no such file") from None
+    except PermissionError:
+        raise FileReadError(f"{file}: permission denied") from None
+    except OSError as failure:
+        raise FileReadError(f"{file}: cannot read ({failure.strerror or failure})") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as failure:
+        raise error(str(file), f"byte {failure.start}", "not valid UTF-8 text") from None
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """JSON object hook: a field given twice is an error, not a silent override."""
+    result: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in result:
+            raise ValueError(f"field {key!r} appears twice in one object")
+        result[key] = value
+    return result
+
+
+def _refuse_constant(name: str) -> float:
+    """JSON hook for NaN/Infinity, which standard JSON does not allow."""
+    raise ValueError(f"{name} is not a valid JSON number")
+
+
+def read_json(path: str | os.PathLike[str], error: type[FormatError] = FormatError) -> Any:
+    """Parse a JSON file strictly (no NaN/Infinity, no duplicate fields); errors name the line."""
+    text = read_text(path, error)
+    try:
+        return json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_refuse_constant)
+    except json.JSONDecodeError as failure:
+        raise error(
+            str(path), f"line {failure.lineno} column {failure.colno}", f"invalid JSON: {failure.msg}"
+        ) from None
+    except ValueError as failure:
+        raise error(str(path), "", f"invalid JSON: {failure}") from None
+    except RecursionError:
+        raise error(str(path), "", "invalid JSON: nested too deeply") from None

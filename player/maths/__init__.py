@@ -1,0 +1,1 @@
+"""Curve and rotation mathematics: polynomials, Bézier, Hermite, quaternions (numpy, float64)."""

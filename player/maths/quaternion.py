@@ -1,0 +1,477 @@
+"""Vectorized quaternion maths in numpy (float64), components ordered x, y, z, w (glTF order).
+
+Every function broadcasts over leading dimensions: quaternions are arrays of shape
+``(..., 4)`` and vectors ``(..., 3)``; lists are accepted wherever arrays are.
+Rotation matrices use the column-vector convention (``v' = M @ v``).  Functions that
+need a unit quaternion say so; the ones that cannot work with a zero quaternion
+(``normalize``, ``inverse``, ``to_axis_angle``, ``log`` ...) raise
+:class:`player.errors.InvalidArgumentError`, as do wrong shapes and NaN/inf inputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from player.errors import InvalidArgumentError
+
+__all__ = [
+    "IDENTITY",
+    "align_hemisphere",
+    "angle_between",
+    "conjugate",
+    "dot",
+    "exp",
+    "from_axis_angle",
+    "from_euler",
+    "from_matrix3",
+    "inverse",
+    "log",
+    "multiply",
+    "nlerp",
+    "norm",
+    "normalize",
+    "power",
+    "rotate",
+    "slerp",
+    "squad",
+    "squad_control_point",
+    "to_axis_angle",
+    "to_matrix3",
+    "to_matrix4",
+]
+
+FloatArray = NDArray[np.float64]
+
+IDENTITY: FloatArray = np.array([0.0, 0.0, 0.0, 1.0])
+IDENTITY.flags.writeable = False
+
+# Below this magnitude sin(x)/x is evaluated by its Taylor series (error < x**6/5040).
+_SINC_SERIES_BELOW = 1e-4
+# Unit quaternions closer than this to antipodal (|q0 + q1|) have no defined great arc.
+_ANTIPODAL_BELOW = 1e-12
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _as_float(value: ArrayLike, name: str) -> FloatArray:
+    """Convert ``value`` to a finite float64 array or raise InvalidArgumentError."""
+    if isinstance(value, np.ndarray) and np.iscomplexobj(value):
+        raise InvalidArgumentError(f"{name} must be real, got a complex array")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(f"{name} must be a real numeric array: {exc}") from None
+    if not np.all(np.isfinite(arr)):
+        raise InvalidArgumentError(f"{name} contains NaN or infinite values")
+    return arr
+
+
+def _as_vectors(value: ArrayLike, name: str, size: int) -> FloatArray:
+    """Convert ``value`` to a finite float64 array of shape (..., size) or raise."""
+    arr = _as_float(value, name)
+    if arr.ndim == 0 or arr.shape[-1] != size:
+        raise InvalidArgumentError(f"{name} must have shape (..., {size}), got shape {arr.shape}")
+    return arr
+
+
+def _as_quat(value: ArrayLike, name: str = "q") -> FloatArray:
+    """Convert ``value`` to a finite float64 quaternion array (..., 4) or raise."""
+    return _as_vectors(value, name, 4)
+
+
+def _check_broadcast(*named: tuple[str, tuple[int, ...]]) -> tuple[int, ...]:
+    """Return the broadcast of the given leading shapes, or raise InvalidArgumentError."""
+    try:
+        return np.broadcast_shapes(*(shape for _, shape in named))
+    except ValueError:
+        desc = ", ".join(f"{name} {shape}" for name, shape in named)
+        raise InvalidArgumentError(f"shapes do not broadcast: {desc}") from None
+
+
+def _nonzero_norm(q: FloatArray, name: str, what: str) -> FloatArray:
+    """Return |q| over the last axis, raising if any quaternion has zero length."""
+    n = np.sqrt(np.sum(q * q, axis=-1))
+    if np.any(n == 0.0):
+        raise InvalidArgumentError(f"{name} contains a zero-length quaternion; cannot {what}")
+    return n
+
+
+def _sinc(x: FloatArray) -> FloatArray:
+    """sin(x)/x, accurate near zero (Taylor series) and equal to 1 at x = 0."""
+    x = np.asarray(x, dtype=np.float64)
+    small = np.abs(x) < _SINC_SERIES_BELOW
+    safe = np.where(small, 1.0, x)
+    x2 = x * x
+    return np.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, np.sin(safe) / safe)
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product over the last axis with broadcasting (no np.cross size checks)."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+
+
+# --------------------------------------------------------------------------- algebra
+
+
+def multiply(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Hamilton product ``a * b``: b then a: rotate(a*b, v) == rotate(a, rotate(b, v))."""
+    a = _as_quat(a, "a")
+    b = _as_quat(b, "b")
+    _check_broadcast(("a", a.shape[:-1]), ("b", b.shape[:-1]))
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def conjugate(q: ArrayLike) -> FloatArray:
+    """Quaternion conjugate (-x, -y, -z, w); the inverse rotation for unit quaternions."""
+    q = _as_quat(q)
+    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def norm(q: ArrayLike) -> FloatArray:
+    """Euclidean length of each quaternion (shape ``(...)``)."""
+    q = _as_quat(q)
+    return np.sqrt(np.sum(q * q, axis=-1))
+
+
+def dot(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """4D dot product of quaternions (cosine of the half rotation angle between unit ones)."""
+    a = _as_quat(a, "a")
+    b = _as_quat(b, "b")
+    _check_broadcast(("a", a.shape[:-1]), ("b", b.shape[:-1]))
+    return np.sum(a * b, axis=-1)
+
+
+def normalize(q: ArrayLike) -> FloatArray:
+    """Scale quaternions to unit length; raises InvalidArgumentError on zero-length input."""
+    q = _as_quat(q)
+    return q / _nonzero_norm(q, "q", "normalize")[..., None]
+
+
+def inverse(q: ArrayLike) -> FloatArray:
+    """Multiplicative inverse conj(q) / |q|^2 (valid for non-unit quaternions too)."""
+    q = _as_quat(q)
+    n = _nonzero_norm(q, "q", "invert")
+    return conjugate(q) / (n * n)[..., None]
+
+
+# --------------------------------------------------------------------------- conversions
+
+
+def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
+    """Build unit quaternions turning ``angle`` radians about ``axis`` (normalized internally)."""
+    axis = _as_vectors(axis, "axis", 3)
+    angle = _as_float(angle, "angle")
+    _check_broadcast(("axis", axis.shape[:-1]), ("angle", angle.shape))
+    length = np.sqrt(np.sum(axis * axis, axis=-1))
+    if np.any(length == 0.0):
+        raise InvalidArgumentError("axis contains a zero-length vector; cannot normalize it")
+    half = 0.5 * angle
+    vec = axis / length[..., None] * np.sin(half)[..., None]
+    w = np.broadcast_to(np.cos(half), vec.shape[:-1])
+    return np.concatenate([vec, w[..., None]], axis=-1)
+
+
+def to_axis_angle(q: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Axis (..., 3) and angle (...) in [0, pi] of the shortest rotation q represents.
+
+    q need not be unit; q and -q give the same result; the identity gives axis (1, 0, 0).
+    """
+    q = _as_quat(q)
+    q = q / _nonzero_norm(q, "q", "compute an axis-angle")[..., None]
+    q = np.where(q[..., 3:4] < 0.0, -q, q)
+    vec = q[..., :3]
+    vn = np.sqrt(np.sum(vec * vec, axis=-1))
+    angle = 2.0 * np.arctan2(vn, q[..., 3])
+    zero = vn == 0.0
+    axis = np.where(
+        zero[..., None],
+        np.array([1.0, 0.0, 0.0]),
+        vec / np.where(zero, 1.0, vn)[..., None],
+    )
+    return axis, angle
+
+
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def _validate_euler_order(order: object) -> str:
+    """Return ``order`` if it is a valid 3-axis Euler sequence, else raise."""
+    if not isinstance(order, str) or len(order) != 3:
+        raise InvalidArgumentError(
+            f"Euler order must be a 3-letter string like 'XYZ' or 'xyz', got {order!r}"
+        )
+    if not (set(order) <= set("xyz") or set(order) <= set("XYZ")):
+        raise InvalidArgumentError(
+            "Euler order must use only x/y/z, all uppercase (intrinsic) or all lowercase"
+            f" (extrinsic), got {order!r}"
+        )
+    if order[0] == order[1] or order[1] == order[2]:
+        raise InvalidArgumentError(f"Euler order must not repeat an axis consecutively, got {order!r}")
+    return order
+
+
+def from_euler(angles: ArrayLike, order: str = "XYZ", degrees: bool = False) -> FloatArray:
+    """Quaternion from Euler angles; angles[..., k] rotates about axis order[k].
+
+    Uppercase order is intrinsic (q = q0 * q1 * q2, the BVH convention), lowercase extrinsic,
+    as in scipy's Rotation.from_euler; Tait-Bryan and proper Euler orders are accepted.
+    """
+    order = _validate_euler_order(order)
+    angles = _as_vectors(angles, "angles", 3)
+    if degrees:
+        angles = np.deg2rad(angles)
+    half = 0.5 * angles
+    sin_h, cos_h = np.sin(half), np.cos(half)
+    elementary = []
+    for k, letter in enumerate(order.lower()):
+        q = np.zeros((*angles.shape[:-1], 4))
+        q[..., _AXIS_INDEX[letter]] = sin_h[..., k]
+        q[..., 3] = cos_h[..., k]
+        elementary.append(q)
+    if order.isupper():
+        return multiply(multiply(elementary[0], elementary[1]), elementary[2])
+    return multiply(multiply(elementary[2], elementary[1]), elementary[0])
+
+
+def to_matrix3(q: ArrayLike) -> FloatArray:
+    """Rotation matrices (..., 3, 3), column-vector convention (v' = M @ v); q need not be unit."""
+    q = _as_quat(q)
+    n = _nonzero_norm(q, "q", "build a rotation matrix")
+    s = 2.0 / (n * n)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz = x * x * s, y * y * s, z * z * s
+    xy, xz, yz = x * y * s, x * z * s, y * z * s
+    wx, wy, wz = w * x * s, w * y * s, w * z * s
+    rows = [
+        [1.0 - (yy + zz), xy - wz, xz + wy],
+        [xy + wz, 1.0 - (xx + zz), yz - wx],
+        [xz - wy, yz + wx, 1.0 - (xx + yy)],
+    ]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def to_matrix4(q: ArrayLike) -> FloatArray:
+    """Homogeneous rotation matrices (..., 4, 4): to_matrix3(q) in the upper-left block."""
+    m3 = to_matrix3(q)
+    m4 = np.zeros((*m3.shape[:-2], 4, 4))
+    m4[..., :3, :3] = m3
+    m4[..., 3, 3] = 1.0
+    return m4
+
+
+def from_matrix3(m: ArrayLike) -> FloatArray:
+    """Convert rotation matrices (..., 3, 3), column-vector convention, to unit quaternions.
+
+    The result has w >= 0. Shepperd's method: each matrix takes the branch of its largest of
+    (m00, m11, m22, trace), so it never divides by a small number; orthonormality is not
+    checked (the result is normalized).
+    """
+    m = _as_float(m, "m")
+    if m.ndim < 2 or m.shape[-2:] != (3, 3):
+        raise InvalidArgumentError(f"m must have shape (..., 3, 3), got shape {m.shape}")
+    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    trace = m00 + m11 + m22
+    # Each candidate is 4 * c * q where c is the component that branch solves from the diagonal.
+    candidates = np.stack(
+        [
+            np.stack([1.0 + m00 - m11 - m22, m01 + m10, m02 + m20, m21 - m12], axis=-1),
+            np.stack([m01 + m10, 1.0 - m00 + m11 - m22, m12 + m21, m02 - m20], axis=-1),
+            np.stack([m02 + m20, m12 + m21, 1.0 - m00 - m11 + m22, m10 - m01], axis=-1),
+            np.stack([m21 - m12, m02 - m20, m10 - m01, 1.0 + trace], axis=-1),
+        ],
+        axis=-2,
+    )
+    branch = np.argmax(np.stack([m00, m11, m22, trace], axis=-1), axis=-1)
+    q = np.take_along_axis(candidates, branch[..., None, None], axis=-2)[..., 0, :]
+    n = np.sqrt(np.sum(q * q, axis=-1))
+    if np.any(n == 0.0):
+        raise InvalidArgumentError("m contains a matrix that is not a rotation (zero quaternion)")
+    q = q / n[..., None]
+    return np.where(q[..., 3:4] < 0.0, -q, q)
+
+
+# --------------------------------------------------------------------------- exp / log
+
+
+def log(q: ArrayLike) -> FloatArray:
+    """Quaternion logarithm: (v/|v| * atan2(|v|, w), log|q|); for unit q, (axis * theta/2, 0).
+
+    The scalar -|q| (no defined axis) maps to the x axis: (pi, 0, 0, log|q|).
+    """
+    q = _as_quat(q)
+    n = _nonzero_norm(q, "q", "take its logarithm")
+    vec = q[..., :3]
+    w = q[..., 3]
+    vn = np.sqrt(np.sum(vec * vec, axis=-1))
+    half_angle = np.arctan2(vn, w)
+    zero = vn == 0.0
+    # atan2 and |v| are both relatively accurate, so their ratio is too for any |v| > 0.
+    scale = half_angle / np.where(zero, 1.0, vn)
+    vec_log = np.where(zero[..., None], 0.0, vec * scale[..., None])
+    negative_real = zero & (w < 0.0)
+    vec_log = np.where(negative_real[..., None], np.array([np.pi, 0.0, 0.0]), vec_log)
+    return np.concatenate([vec_log, np.log(n)[..., None]], axis=-1)
+
+
+def exp(p: ArrayLike) -> FloatArray:
+    """Quaternion exponential e^w (sin|v| v/|v|, cos|v|) of p = (v, w), accurate near |v| = 0."""
+    p = _as_quat(p, "p")
+    vec = p[..., :3]
+    vn = np.sqrt(np.sum(vec * vec, axis=-1))
+    scale = np.exp(p[..., 3])
+    out_vec = vec * (_sinc(vn) * scale)[..., None]
+    out_w = np.cos(vn) * scale
+    return np.concatenate([out_vec, out_w[..., None]], axis=-1)
+
+
+def power(q: ArrayLike, s: ArrayLike) -> FloatArray:
+    """q**s = exp(s * log(q)); for unit q with w >= 0, the rotation scaled to s times its angle.
+
+    ``s`` broadcasts against q's leading dimensions; integer s gives the repeated product.
+    """
+    q = _as_quat(q)
+    s = _as_float(s, "s")
+    _check_broadcast(("q", q.shape[:-1]), ("s", s.shape))
+    return exp(log(q) * s[..., None])
+
+
+def rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
+    """Rotate vectors (..., 3) by unit quaternions (..., 4): q v q^-1 (q is not renormalized)."""
+    q = _as_quat(q)
+    v = _as_vectors(v, "v", 3)
+    _check_broadcast(("q", q.shape[:-1]), ("v", v.shape[:-1]))
+    u = q[..., :3]
+    w = q[..., 3:4]
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
+
+
+# --------------------------------------------------------------------------- interpolation
+
+
+def _interp_inputs(
+    q0: ArrayLike, q1: ArrayLike, t: ArrayLike, shortest: bool
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Normalize the keys, sign-align q1 when ``shortest``, and validate/broadcast t."""
+    q0 = normalize(_as_quat(q0, "q0"))
+    q1 = normalize(_as_quat(q1, "q1"))
+    t = _as_float(t, "t")
+    _check_broadcast(("q0", q0.shape[:-1]), ("q1", q1.shape[:-1]), ("t", t.shape))
+    if shortest:
+        q1 = np.where((np.sum(q0 * q1, axis=-1) < 0.0)[..., None], -q1, q1)
+    return q0, q1, t
+
+
+def slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike, shortest: bool = True) -> FloatArray:
+    """Spherical linear interpolation at constant angular velocity; t=0 gives q0, t=1 gives q1.
+
+    With ``shortest`` q1 is negated where dot(q0, q1) < 0 (never the long way round);
+    t (scalar or (...)) broadcasts against the quaternions' leading dimensions.
+    """
+    q0, q1, t = _interp_inputs(q0, q1, t, shortest)
+    diff = np.sqrt(np.sum((q0 - q1) ** 2, axis=-1))
+    summ = np.sqrt(np.sum((q0 + q1) ** 2, axis=-1))
+    theta = 2.0 * np.arctan2(diff, summ)  # 4D angle between the keys, accurate when tiny
+    # sin((1-t)theta)/sin(theta) written with sinc so it stays exact as theta -> 0.
+    sinc_theta = _sinc(theta)
+    antipodal = summ < _ANTIPODAL_BELOW
+    sinc_theta = np.where(antipodal, 1.0, sinc_theta)
+    a = (1.0 - t) * _sinc((1.0 - t) * theta) / sinc_theta
+    b = t * _sinc(t * theta) / sinc_theta
+    out = a[..., None] * q0 + b[..., None] * q1
+    if np.any(antipodal):
+        # q1 = -q0 (only possible with shortest=False): take the arc through a perpendicular key.
+        x, y, z, w = q0[..., 0], q0[..., 1], q0[..., 2], q0[..., 3]
+        perp = np.stack([-y, x, -w, z], axis=-1)
+        angle = (t * np.pi)[..., None]
+        arc = np.cos(angle) * q0 + np.sin(angle) * perp
+        out = np.where(antipodal[..., None], arc, out)
+    return out / np.sqrt(np.sum(out * out, axis=-1))[..., None]
+
+
+def nlerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike, shortest: bool = True) -> FloatArray:
+    """Lerp then normalize: cheap, not constant velocity, on the same great arc as slerp."""
+    q0, q1, t = _interp_inputs(q0, q1, t, shortest)
+    out = (1.0 - t)[..., None] * q0 + t[..., None] * q1
+    n = np.sqrt(np.sum(out * out, axis=-1))
+    if np.any(n == 0.0):
+        raise InvalidArgumentError("nlerp of antipodal keys passes through zero; use shortest=True")
+    return out / n[..., None]
+
+
+def squad(q0: ArrayLike, q1: ArrayLike, a0: ArrayLike, a1: ArrayLike, t: ArrayLike) -> FloatArray:
+    """Shoemake's squad: slerp(slerp(q0, q1, t), slerp(a0, a1, t), 2t(1-t)), no sign flips.
+
+    Requires hemisphere-aligned inputs (see align_hemisphere); a0, a1 from squad_control_point.
+    """
+    t = _as_float(t, "t")
+    outer = slerp(q0, q1, t, shortest=False)
+    inner = slerp(a0, a1, t, shortest=False)
+    return slerp(outer, inner, 2.0 * t * (1.0 - t), shortest=False)
+
+
+def squad_control_point(q_prev: ArrayLike, q: ArrayLike, q_next: ArrayLike) -> FloatArray:
+    """Squad inner control point q * exp(-(log(q^-1 q_next) + log(q^-1 q_prev)) / 4).
+
+    Shoemake's formula for uniformly spaced keys; q_prev, q, q_next should be hemisphere-aligned.
+    """
+    q = _as_quat(q, "q")
+    q_inv = inverse(q)
+    tangent = log(multiply(q_inv, _as_quat(q_next, "q_next"))) + log(
+        multiply(q_inv, _as_quat(q_prev, "q_prev"))
+    )
+    return multiply(q, exp(-0.25 * tangent))
+
+
+# --------------------------------------------------------------------------- utilities
+
+
+def angle_between(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Angle in [0, pi] of the rotation taking a to b (a^-1 b); q and -q count as the same.
+
+    Computed as 4 * atan2(|a - b|, |a + b|) on the normalized keys, accurate for tiny angles.
+    """
+    a = normalize(_as_quat(a, "a"))
+    b = normalize(_as_quat(b, "b"))
+    _check_broadcast(("a", a.shape[:-1]), ("b", b.shape[:-1]))
+    diff = np.sqrt(np.sum((a - b) ** 2, axis=-1))
+    summ = np.sqrt(np.sum((a + b) ** 2, axis=-1))
+    return 4.0 * np.arctan2(np.minimum(diff, summ), np.maximum(diff, summ))
+
+
+def align_hemisphere(qs: ArrayLike, axis: int = 0) -> FloatArray:
+    """Copy of a key sequence with signs flipped so consecutive keys along ``axis`` have dot >= 0.
+
+    Flipping never changes the rotations; it stops slerp/squad between keys going the long way.
+    """
+    qs = _as_quat(qs, "qs")
+    if qs.ndim < 2:
+        raise InvalidArgumentError(f"qs must have shape (..., n, 4) with a sequence axis, got {qs.shape}")
+    if not isinstance(axis, (int, np.integer)) or isinstance(axis, bool):
+        raise InvalidArgumentError(f"axis must be an integer, got {axis!r}")
+    ax = int(axis) + qs.ndim if axis < 0 else int(axis)
+    if not 0 <= ax < qs.ndim - 1:
+        raise InvalidArgumentError(
+            f"axis {axis} is out of range for qs of shape {qs.shape} (the last axis holds the components)"
+        )
+    seq = np.moveaxis(qs, ax, 0)
+    dots = np.sum(seq[1:] * seq[:-1], axis=-1)
+    steps = np.where(dots < 0.0, -1.0, 1.0)
+    signs = np.concatenate([np.ones((1, *seq.shape[1:-1])), np.cumprod(steps, axis=0)], axis=0)
+    return np.moveaxis(seq * signs[..., None], 0, ax)

@@ -1,0 +1,250 @@
+"""The player.clip JSON format: the issue's example, round trips, and located errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import player
+from player import ClipFormatError, FileReadError
+
+from factories import random_clip
+
+EXAMPLE = {
+    "format": "player.clip",
+    "version": 1,
+    "name": "wave",
+    "channels": [
+        {
+            "target": "root",
+            "path": "translation",
+            "pre": "linear",
+            "post": "cycle_offset",
+            "keys": [
+                {"time": 0, "value": [0, 0, 0]},
+                {"time": 0.5, "value": [0, 1, 0], "in": "fixed", "tangent_in": [0, 2, 0], "out": "clamped"},
+                {"time": 1, "value": [1, 0, 0], "out": "step"},
+            ],
+        },
+        {
+            "target": "arm",
+            "path": "rotation",
+            "interpolation": "slerp",
+            "post": "bounce",
+            "keys": [{"time": 0, "value": [0, 0, 0, 1]}, {"time": 1, "value": [0, 0, 0.7071068, 0.7071068]}],
+        },
+    ],
+}
+
+
+def _write(tmp_path: Path, document: object, name: str = "clip.json") -> Path:
+    path = tmp_path / name
+    path.write_text(document if isinstance(document, str) else json.dumps(document))
+    return path
+
+
+def test_issue_example_loads_with_its_rules_and_modes(tmp_path: Path) -> None:
+    clip = player.load_clip(_write(tmp_path, EXAMPLE))
+    assert clip.name == "wave"
+    root = clip.track("root", "translation").channel
+    assert (root.pre, root.post) == ("linear", "cycle_offset")
+    assert root.rule_in == ("smooth", "fixed", "smooth")
+    assert root.rule_out == ("smooth", "clamped", "step")
+    np.testing.assert_array_equal(root.tangent_in[1], [0, 2, 0])
+    np.testing.assert_array_equal(root.evaluate(0.5), [0, 1, 0])
+    np.testing.assert_allclose(root.evaluate(1.5), [1, 1, 0], atol=1e-15)  # shifted by v_last - v_first
+    arm = clip.track("arm", "rotation").channel
+    assert (arm.interpolation, arm.post) == ("slerp", "bounce")
+    np.testing.assert_allclose(arm.evaluate(1.5), arm.evaluate(0.5), atol=1e-15)
+
+
+def test_round_trip_of_the_example_and_random_clips(tmp_path: Path) -> None:
+    original = player.load_clip(_write(tmp_path, EXAMPLE))
+    original.save(tmp_path / "saved.clip.json")
+    assert player.load_clip(tmp_path / "saved.clip.json") == original
+    for seed in range(5):
+        clip = random_clip(np.random.default_rng(seed))
+        clip.save(tmp_path / f"r{seed}.clip.json")
+        again = player.load_clip(tmp_path / f"r{seed}.clip.json")
+        assert again == clip
+        times = np.linspace(-2, 6, 41)
+        for track, other in zip(clip.tracks, again.tracks, strict=True):
+            np.testing.assert_array_equal(track.channel.evaluate(times), other.channel.evaluate(times))
+
+
+def test_saving_is_atomic_and_leaves_no_temporary_files(tmp_path: Path) -> None:
+    clip = random_clip(np.random.default_rng(9))
+    clip.save(tmp_path / "a.clip.json")
+    clip.save(tmp_path / "a.clip.json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.clip.json"]
+
+
+def test_the_built_in_wave_clip_loads(wave_clip_path: Path) -> None:
+    clip = player.load_clip(wave_clip_path)
+    assert {t.path for t in clip.tracks} == {"translation", "rotation", "scale", "blink"}
+
+
+def _channel(**changes: object) -> dict:
+    channel = json.loads(json.dumps(EXAMPLE["channels"][0]))
+    channel.update(changes)
+    return channel
+
+
+def _key(index: int, **changes: object) -> dict:
+    channel = _channel()
+    channel["keys"][index].update(changes)
+    return channel
+
+
+def _doc(**changes: object) -> dict:
+    document = json.loads(json.dumps(EXAMPLE))
+    document.update(changes)
+    return document
+
+
+ROT = "channels[0] (arm.rotation)"
+TR = "channels[0] (root.translation)"
+BAD_DOCUMENTS = [
+    (_doc(extra=1), "extra", "unknown field"),
+    ({k: v for k, v in EXAMPLE.items() if k != "format"}, "format", "missing"),
+    (_doc(format="other"), "format", "player.clip"),
+    (_doc(version=2), "version", "unsupported"),
+    (_doc(version=True), "version", "unsupported"),
+    (_doc(name=5), "name", "string"),
+    (_doc(channels={}), "channels", "list"),
+    (_doc(channels=[_channel(speed=2)]), f"{TR}.speed", "unknown field"),
+    (_doc(channels=[{"path": "x", "keys": []}]), "channels[0].target", "missing"),
+    (_doc(channels=[_channel(target="")]), "(.translation).target", "empty"),
+    (_doc(channels=[_channel(interpolation="slerp")]), f"{TR}.interpolation", "only rotation"),
+    (_doc(channels=[_channel(pre="loop")]), f"{TR}.pre", "unknown"),
+    (_doc(channels=[_channel(keys=[])]), f"{TR}.keys", "non-empty"),
+    (_doc(channels=[_key(1, weight=1)]), f"{TR} keys[1].weight", "unknown field"),
+    (_doc(channels=[_key(1, time="0.5")]), f"{TR} keys[1].time", "number"),
+    (_doc(channels=[_key(1, time=True)]), f"{TR} keys[1].time", "number"),
+    (
+        json.dumps(_doc(channels=[_key(1, time=12345.5)])).replace("12345.5", "1e400"),
+        f"{TR} keys[1].time",
+        "finite",
+    ),
+    (_doc(channels=[_key(2, value=[1, 0])]), f"{TR} keys[2].value", "3 numbers"),
+    (_doc(channels=[_key(2, value=1.0)]), f"{TR} keys[2].value", "list of 3"),
+    (_doc(channels=[_key(2, value=[1, "a", 0])]), f"{TR} keys[2].value[1]", "number"),
+    (_doc(channels=[_key(1, time=0)]), f"{TR} keys[1].time", "repeats"),
+    (_doc(channels=[_key(2, time=0.25)]), f"{TR} keys[2].time", "increasing"),
+    (_doc(channels=[_key(0, out="bouncy")]), f"{TR} keys[0].out", "unknown"),
+    (_doc(channels=[_key(0, **{"in": "step"})]), f"{TR} keys[0].in", "out side"),
+    (_doc(channels=[_key(0, out="fixed")]), f"{TR} keys[0].tangent_out", "needs"),
+    (_doc(channels=[_key(1, tangent_in=[0, 2])]), f"{TR} keys[1].tangent_in", "3 numbers"),
+    (_doc(channels=[_key(0, out="linear", tangent_out=[0, 0, 0])]), f"{TR} keys[0].tangent_out", "fixed"),
+    (_doc(channels=[_channel(), _channel()]), "channels[1] (root.translation)", "already animates"),
+]
+ROTATION_CHANNEL = EXAMPLE["channels"][1]
+BAD_ROTATIONS = [
+    ({"interpolation": "nlerp"}, f"{ROT}.interpolation", "unknown"),
+    ({"keys": [{"time": 0, "value": [0, 0, 0, 2]}]}, f"{ROT} keys[0].value", "unit quaternion"),
+    ({"keys": [{"time": 0, "value": [0, 0, 0, 0]}]}, f"{ROT} keys[0].value", "unit quaternion"),
+    ({"keys": [{"time": 0, "value": [0, 0, 1]}]}, f"{ROT} keys[0].value", "4 numbers"),
+    ({"keys": [{"time": 0, "value": [0, 0, 0, 1], "out": "step"}]}, f"{ROT} keys[0].out", "unknown field"),
+    (
+        {"keys": [{"time": 0, "value": [0, 0, 0, 1], "tangent_in": [0, 0, 0, 0]}]},
+        f"{ROT} keys[0].tangent_in",
+        "cubic",
+    ),
+    (
+        {
+            "interpolation": "cubic",
+            "keys": [
+                {"time": 0, "value": [0, 0, 0, 1], "tangent_in": [0, 0, 0, 0], "tangent_out": [0, 0, 0, 0]},
+                {"time": 1, "value": [0, 0, 0, 1]},
+            ],
+        },
+        f"{ROT} keys[1].tangent_in",
+        "cubic",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("document", "location", "reason"),
+    BAD_DOCUMENTS
+    + [
+        (_doc(channels=[{**ROTATION_CHANNEL, **change}]), location, reason)
+        for change, location, reason in BAD_ROTATIONS
+    ],
+)
+def test_bad_documents_name_the_file_and_the_field(
+    tmp_path: Path, document: dict | str, location: str, reason: str
+) -> None:
+    path = _write(tmp_path, document)
+    with pytest.raises(ClipFormatError) as caught:
+        player.load_clip(path)
+    message = str(caught.value)
+    assert message.startswith(str(path) + ": ")
+    assert location in caught.value.location, message
+    assert reason in message, message
+    assert "\n" not in message
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ('{"format": "player.clip", "version": 1, "channels": [', "invalid JSON"),
+        ('{"format": "player.clip", "version": 1, "channels": [], "channels": []}', "appears twice"),
+        (
+            '{"format": "player.clip", "version": 1, "channels": [{"target": "a", "path": "x", '
+            '"keys": [{"time": NaN, "value": 1}]}]}',
+            "NaN",
+        ),
+        (
+            '{"format": "player.clip", "version": 1, "channels": [{"target": "a", "path": "x", '
+            '"keys": [{"time": 0, "value": -Infinity}]}]}',
+            "Infinity",
+        ),
+        ("[" * 100000 + "]" * 100000, "nested too deeply"),
+        ("[1, 2]", "expected an object"),
+        ("", "invalid JSON"),
+    ],
+)
+def test_malformed_json(tmp_path: Path, text: str, reason: str) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(ClipFormatError, match=reason) as caught:
+        player.load_clip(path)
+    assert str(path) in str(caught.value)
+
+
+def test_invalid_utf8_missing_file_and_directory(tmp_path: Path) -> None:
+    path = tmp_path / "bad.json"
+    path.write_bytes(b'{"name": "\xff\xfe"}')
+    with pytest.raises(ClipFormatError, match="UTF-8"):
+        player.load_clip(path)
+    with pytest.raises(FileReadError, match="no such file"):
+        player.load_clip(tmp_path / "missing.json")
+    with pytest.raises(FileReadError, match="directory"):
+        player.load_clip(tmp_path)
+
+
+def test_scalar_and_vector_free_channels(tmp_path: Path) -> None:
+    document = _doc(
+        channels=[
+            {
+                "target": "m",
+                "path": "weights",
+                "keys": [{"time": 0, "value": [0, 1]}, {"time": 1, "value": [1, 0]}],
+            },
+            {
+                "target": "m",
+                "path": "blink",
+                "keys": [{"time": 0, "value": 0, "out": "step"}, {"time": 1, "value": 1}],
+            },
+            {"target": "m", "path": "mixed", "keys": [{"time": 0, "value": 0}, {"time": 1, "value": [1]}]},
+        ]
+    )
+    with pytest.raises(ClipFormatError, match=r"channels\[2\] \(m.mixed\) keys\[1\].value"):
+        player.load_clip(_write(tmp_path, document))
+    document["channels"].pop()
+    clip = player.load_clip(_write(tmp_path, document))
+    assert clip.track("m", "blink").channel.is_scalar
+    assert clip.track("m", "weights").channel.dimension == 2

@@ -1,0 +1,176 @@
+"""The sampler: shared compiled clip data, per-instance state, sequential == random access."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import player
+from player import Channel, Clip, InvalidArgumentError, RotationChannel, Sampler, Track
+from player.maths import quaternion as quat
+
+from factories import random_clip
+
+
+def _assert_same_pose(a: player.Pose, b: player.Pose) -> None:
+    for name in ("translation", "rotation", "scale", "scalars"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_seed_example_twenty_characters_share_one_clip_and_keep_their_own_cursors() -> None:
+    """Seed "Acceso secuencial": 20 runners, one clip stored once, 20 offsets, 20 cursors."""
+    clip = random_clip(np.random.default_rng(20))
+    offsets = np.linspace(0.0, 1.9, 20)
+    sequential = Sampler(clip, 20, offsets=offsets)
+    random = Sampler(clip, 20, offsets=offsets)
+    assert sequential.compiled is random.compiled is clip.compile()
+    cursors = sequential.state.cursors["translation"]
+    assert cursors.shape == (20, sequential.compiled.translation.channel_count)
+    rng = np.random.default_rng(1)
+    distinct_rows = 0
+    for step in range(600):
+        # Mostly playback-like steps, with loops (long forward jumps) and seeks backwards.
+        dt = 1 / 60 if step % 97 else float(rng.choice([-4.0, -0.5, 3.0, 7.5]))
+        pose_seq = sequential.update(dt, "sequential")
+        pose_rnd = random.update(dt, "random")
+        _assert_same_pose(pose_seq, pose_rnd)
+        distinct_rows = max(
+            distinct_rows, len({tuple(row) for row in sequential.state.cursors["translation"]})
+        )
+    assert distinct_rows > 5, "instances at different offsets must sit on different spans"
+    np.testing.assert_array_equal(sequential.state.playhead, random.state.playhead)
+
+
+def test_each_instance_matches_the_channel_evaluated_alone() -> None:
+    rng = np.random.default_rng(5)
+    clip = random_clip(rng)
+    times = rng.uniform(-3, 6, 64)
+    pose = Sampler(clip, len(times)).sample(times, mode="random")
+    for track in clip.tracks:
+        expected = track.channel.evaluate(times)
+        np.testing.assert_allclose(pose.get(track.target, track.path), expected, rtol=0, atol=1e-12)
+
+
+def test_sequential_cursor_walks_and_falls_back_on_jumps() -> None:
+    channel = Channel(np.arange(50.0), np.sin(np.arange(50.0)))
+    clip = Clip("c", [Track("n", "x", channel)])
+    sampler = Sampler(clip, 3)
+    cursors = sampler.state.cursors["free1"]
+    sampler.sample([0.5, 10.5, 48.9])
+    np.testing.assert_array_equal(cursors[:, 0], [0, 10, 48])
+    sampler.sample([1.5, 3.5, 2.0])  # a step forward, a short walk back, a long jump back
+    np.testing.assert_array_equal(cursors[:, 0], [1, 3, 2])
+    np.testing.assert_allclose(
+        sampler.sample([1.5, 3.5, 2.0]).get("n", "x"), channel.evaluate([1.5, 3.5, 2.0])
+    )
+
+
+def test_pose_layout_names_rows() -> None:
+    clip = random_clip(np.random.default_rng(2), tracks=3)
+    pose = Sampler(clip, 4).sample(0.25)
+    assert pose.translation.shape == (4, 3, 3)
+    assert pose.rotation.shape == (4, 3, 4)
+    assert pose.scale.shape == (4, 1, 3)
+    assert pose.scalars.shape == (4, 5)
+    assert pose.targets["translation"] == ("node0", "node1", "node2")
+    assert pose.targets["scalars"] == ("mesh",) * 4 + ("head",)
+    assert pose.get("head", "blink").shape == (4,)
+    np.testing.assert_allclose(np.linalg.norm(pose.rotation, axis=-1), 1.0, atol=1e-12)
+    with pytest.raises(InvalidArgumentError):
+        pose.get("nobody", "translation")
+
+
+def test_playback_state_is_small_and_separate_from_clip_data() -> None:
+    clip = random_clip(np.random.default_rng(3))
+    small, large = Sampler(clip, 10), Sampler(clip, 1000)
+    assert small.compiled is large.compiled
+    per_instance = (large.state.nbytes - small.state.nbytes) / 990
+    channels = sum(group.channel_count for group in clip.compile().groups().values())
+    assert per_instance == 3 * 8 + channels * 8  # time, speed, offset + one cursor per channel
+    with pytest.raises(ValueError):
+        clip.compile().translation.key_values[0, 0] = 1.0  # shared data is read-only
+
+
+def test_update_speeds_offsets_and_seek() -> None:
+    channel = Channel([0.0, 10.0], [0.0, 10.0], rule_in="linear", rule_out="linear")
+    clip = Clip("ramp", [Track("n", "x", channel)])
+    sampler = Sampler(clip, 3, offsets=[0.0, 1.0, 2.0], speeds=[1.0, 2.0, -1.0])
+    pose = sampler.update(1.0)
+    np.testing.assert_allclose(pose.get("n", "x"), [1.0, 3.0, 1.0])
+    sampler.seek(0.0)
+    np.testing.assert_allclose(sampler.update(0.0).get("n", "x"), [0.0, 1.0, 2.0])
+
+
+def test_recompiles_after_an_edit_only() -> None:
+    channel = Channel([0.0, 1.0], [0.0, 1.0])
+    clip = Clip("c", [Track("n", "x", channel)])
+    first = clip.compile()
+    assert clip.compile() is first
+    channel.set_value(1, 5.0)
+    second = clip.compile()
+    assert second is not first
+    assert Sampler(clip, 1).sample(1.0).get("n", "x")[0] == 5.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "times"),
+    [
+        ({"count": 0}, None),
+        ({"count": 2.5}, None),
+        ({"count": 2, "offsets": [0.0]}, None),
+        ({"count": 2, "speeds": [np.nan, 1.0]}, None),
+        ({"count": 2}, [0.0, np.inf]),
+        ({"count": 2}, [0.0, 1.0, 2.0]),
+        ({"count": 2}, [[0.0, 1.0]]),
+    ],
+)
+def test_bad_sampler_input_raises(kwargs: dict, times: list | None) -> None:
+    clip = Clip("c", [Track("n", "x", Channel([0.0, 1.0], [0.0, 1.0]))])
+    with pytest.raises(InvalidArgumentError):
+        sampler = Sampler(clip, **kwargs)
+        sampler.sample(times)
+
+
+def test_unknown_mode_raises() -> None:
+    clip = Clip("c", [Track("n", "x", Channel([0.0, 1.0], [0.0, 1.0]))])
+    with pytest.raises(InvalidArgumentError, match="sampling mode"):
+        Sampler(clip, 1).sample(0.0, mode="fast")
+
+
+def test_empty_groups_and_single_key_channels() -> None:
+    clip = Clip("c", [Track("n", "rotation", RotationChannel([2.0], [[0, 0, 1, 0]], post="linear"))])
+    pose = Sampler(clip, 3).sample([-5.0, 2.0, 9.0])
+    assert pose.translation.shape == (3, 0, 3)
+    np.testing.assert_array_equal(pose.rotation[:, 0], np.tile([0.0, 0.0, 1.0, 0.0], (3, 1)))
+
+
+def test_clip_validation() -> None:
+    rotation = RotationChannel([0.0], [quat.IDENTITY])
+    with pytest.raises(InvalidArgumentError):
+        Track("n", "translation", rotation)
+    with pytest.raises(InvalidArgumentError):
+        Track("n", "rotation", Channel([0.0], [1.0]))
+    with pytest.raises(InvalidArgumentError):
+        Track("n", "scale", Channel([0.0], [[1.0, 1.0]]))
+    with pytest.raises(InvalidArgumentError):
+        Track("", "x", Channel([0.0], [1.0]))
+    with pytest.raises(InvalidArgumentError, match="both animate"):
+        Clip("c", [Track("n", "x", Channel([0.0], [1.0])), Track("n", "x", Channel([0.0], [2.0]))])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    steps=st.lists(st.floats(-5.0, 5.0, allow_nan=False), min_size=1, max_size=30),
+)
+def test_property_sequential_equals_random_for_any_time_steps(seed: int, steps: list[float]) -> None:
+    clip = random_clip(np.random.default_rng(seed), tracks=3)
+    offsets = np.random.default_rng(seed + 1).uniform(-2, 4, 7)
+    sequential, random = Sampler(clip, 7, offsets=offsets), Sampler(clip, 7, offsets=offsets)
+    for dt in steps:
+        _assert_same_pose(sequential.update(dt, "sequential"), random.update(dt, "random"))
+        pose = random.sample(random.state.playhead, "random")
+        assert np.all(np.isfinite(pose.translation))
+        np.testing.assert_allclose(np.linalg.norm(pose.rotation, axis=-1), 1.0, atol=1e-12)
