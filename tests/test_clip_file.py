@@ -136,7 +136,7 @@ BAD_DOCUMENTS = [
     (_doc(channels=[_key(2, time=0.25)]), f"{TR} keys[2].time", "increasing"),
     (_doc(channels=[_key(0, out="bouncy")]), f"{TR} keys[0].out", "unknown"),
     (_doc(channels=[_key(0, **{"in": "step"})]), f"{TR} keys[0].in", "out side"),
-    (_doc(channels=[_key(0, out="fixed")]), f"{TR} keys[0].tangent_out", "needs"),
+    (_doc(channels=[_key(0, out="fixed")]), f"{TR} keys[0].tangent_out", "no tangent_out"),
     (_doc(channels=[_key(1, tangent_in=[0, 2])]), f"{TR} keys[1].tangent_in", "3 numbers"),
     (_doc(channels=[_key(0, out="linear", tangent_out=[0, 0, 0])]), f"{TR} keys[0].tangent_out", "fixed"),
     (_doc(channels=[_channel(), _channel()]), "channels[1] (root.translation)", "already animates"),
