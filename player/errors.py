@@ -41,3 +41,19 @@ class FormatError(PlayerError, ValueError):
 
 class ClipFormatError(FormatError):
     """A ``player.clip`` JSON file is malformed (unknown field, wrong type or size, bad keys)."""
+
+
+class GltfFormatError(FormatError):
+    """A glTF 2.0 file (.gltf/.glb, with its buffers) is malformed or unsupported."""
+
+
+class BvhFormatError(FormatError):
+    """A BVH motion-capture file is malformed."""
+
+
+class SceneFormatError(FormatError):
+    """A scene file is malformed (unknown field, wrong type, missing asset)."""
+
+
+class MeshFormatError(FormatError):
+    """A mesh file could not be read as triangles (unsupported or malformed)."""

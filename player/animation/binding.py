@@ -1,0 +1,77 @@
+"""Binding a compiled clip's channels to a skeleton's nodes (three.js: PropertyBinding).
+
+The binding is index arrays built once; applying it to a pose scatters the sampled rows onto
+the rest transforms of every instance at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from player.animation.compiled_clip import CompiledClip
+from player.animation.pose import Pose
+from player.animation.skeleton import Skeleton
+from player.errors import InvalidArgumentError
+
+
+@dataclass(frozen=True)
+class LocalTransforms:
+    """Per-instance, per-node local TRS: translation (I, N, 3), rotation (I, N, 4), scale (I, N, 3)."""
+
+    translation: np.ndarray
+    rotation: np.ndarray
+    scale: np.ndarray
+
+
+class PoseBinding:
+    """Where each translation/rotation/scale row of a clip's poses goes in a skeleton.
+
+    Channels whose target is not a node raise, unless ``strict=False`` (they are then ignored
+    and listed in ``unbound``).
+    """
+
+    def __init__(self, skeleton: Skeleton, compiled: CompiledClip, strict: bool = True) -> None:
+        self.skeleton = skeleton
+        self.compiled = compiled
+        self.unbound: list[str] = []
+        self.rows: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        layout = compiled.layout
+        for path, targets in (
+            ("translation", layout.translation),
+            ("rotation", layout.rotation),
+            ("scale", layout.scale),
+        ):
+            bound = [(row, skeleton.index(name)) for row, name in enumerate(targets) if skeleton.has(name)]
+            self.unbound += [f"{name}.{path}" for name in targets if not skeleton.has(name)]
+            rows = np.array([r for r, _ in bound], dtype=np.int64)
+            nodes = np.array([n for _, n in bound], dtype=np.int64)
+            self.rows[path] = (rows, nodes)
+        if strict and self.unbound:
+            raise InvalidArgumentError(
+                f"clip {compiled.name!r} animates nodes the skeleton does not have: {', '.join(self.unbound)}"
+            )
+
+    def local_transforms(self, pose: Pose) -> LocalTransforms:
+        """Every node's local TRS for every instance: the rest pose overridden by the clip."""
+        count = pose.count
+        skeleton = self.skeleton
+        result = []
+        for path, rest in (
+            ("translation", skeleton.translation),
+            ("rotation", skeleton.rotation),
+            ("scale", skeleton.scale),
+        ):
+            values = np.repeat(rest[None], count, axis=0)
+            rows, nodes = self.rows[path]
+            values[:, nodes] = getattr(pose, path)[:, rows]
+            result.append(values)
+        return LocalTransforms(*result)
+
+    def world_matrices(self, pose: Pose) -> np.ndarray:
+        """World matrices (I, N, 4, 4) of every node of every instance."""
+        local = self.local_transforms(pose)
+        return self.skeleton.world_matrices(
+            self.skeleton.local_matrices(local.translation, local.rotation, local.scale)
+        )

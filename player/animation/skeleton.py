@@ -1,0 +1,147 @@
+"""A static node hierarchy (glTF nodes, BVH joints): names, parents and rest transforms.
+
+World matrices of every node for many instances are computed one hierarchy level at a time
+(a loop over depth, never over nodes or instances). Matrices follow the column-vector
+convention, ``v' = M @ v``, stored as ordinary (row-major) numpy arrays: the translation is
+the last column.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from player.animation.validation import as_float_array
+from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
+
+
+def compose_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Local matrices T · R · S (..., 4, 4) from translations, unit quaternions and scales."""
+    shape = np.broadcast_shapes(translation.shape[:-1], rotation.shape[:-1], scale.shape[:-1])
+    matrices = np.zeros((*shape, 4, 4))
+    matrices[..., :3, :3] = quat.to_matrix3(rotation) * scale[..., None, :]
+    matrices[..., :3, 3] = translation
+    matrices[..., 3, 3] = 1.0
+    return matrices
+
+
+def hierarchy_levels(parents: np.ndarray) -> list[np.ndarray]:
+    """Node indices grouped by depth (roots first); a cycle or a bad parent index raises."""
+    count = len(parents)
+    if np.any((parents < -1) | (parents >= count)):
+        node = int(np.argmax((parents < -1) | (parents >= count)))
+        raise InvalidArgumentError(f"node {node} has parent {int(parents[node])}, out of range", key=node)
+    depth = np.full(count, -1, dtype=np.int64)
+    depth[parents == -1] = 0
+    levels = [np.flatnonzero(depth == 0)]
+    while levels[-1].size:
+        children = np.flatnonzero(np.isin(parents, levels[-1]) & (depth == -1))
+        depth[children] = len(levels)
+        levels.append(children)
+    levels.pop()
+    if np.any(depth == -1):
+        node = int(np.argmax(depth == -1))
+        raise InvalidArgumentError(f"node {node} is its own ancestor (the hierarchy has a cycle)", key=node)
+    return levels
+
+
+class Skeleton:
+    """Nodes with unique names, parent indices (-1 for roots) and rest TRS.
+
+    A node may instead carry a fixed local ``matrix`` (glTF allows it for nodes that are not
+    animated); ``matrix_nodes`` marks them and their TRS is then ignored.
+    """
+
+    def __init__(
+        self,
+        names: Sequence[str],
+        parents: Sequence[int] | np.ndarray,
+        translation: object = None,
+        rotation: object = None,
+        scale: object = None,
+        matrices: dict[int, np.ndarray] | None = None,
+    ) -> None:
+        self.names = tuple(names)
+        count = len(self.names)
+        if len(set(self.names)) != count:
+            seen: set[str] = set()
+            duplicate = next(name for name in self.names if name in seen or seen.add(name))
+            raise InvalidArgumentError(f"node name {duplicate!r} is used twice", field="name")
+        self.parents = np.asarray(parents, dtype=np.int64).reshape(-1)
+        if len(self.parents) != count:
+            raise InvalidArgumentError(f"{count} node names but {len(self.parents)} parents", field="parents")
+        self.levels = hierarchy_levels(self.parents)
+        self.translation = self._rest(translation, (count, 3), 0.0, "translation")
+        self.rotation = quat.normalize(self._rest(rotation, (count, 4), 0.0, "rotation", identity=True))
+        self.scale = self._rest(scale, (count, 3), 1.0, "scale")
+        self.local_rest = compose_matrices(self.translation, self.rotation, self.scale)
+        self.matrix_nodes = np.zeros(count, dtype=bool)
+        for node, matrix in (matrices or {}).items():
+            self.local_rest[node] = as_float_array(matrix, "matrix").reshape(4, 4)
+            self.matrix_nodes[node] = True
+        self._index = {name: i for i, name in enumerate(self.names)}
+        for array in (
+            self.parents,
+            self.translation,
+            self.rotation,
+            self.scale,
+            self.local_rest,
+            self.matrix_nodes,
+        ):
+            array.setflags(write=False)
+
+    @staticmethod
+    def _rest(
+        values: object, shape: tuple[int, int], fill: float, field: str, identity: bool = False
+    ) -> np.ndarray:
+        """A rest-transform array of ``shape``; missing means identity (zeros / unit scale / w=1)."""
+        if values is None:
+            array = np.full(shape, fill)
+            if identity:
+                array[:, 3] = 1.0
+            return array
+        array = as_float_array(values, field)
+        if array.shape != shape:
+            raise InvalidArgumentError(
+                f"rest {field} must have shape {shape}, got {array.shape}", field=field
+            )
+        return array
+
+    @property
+    def count(self) -> int:
+        """Number of nodes."""
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of the node called ``name``."""
+        try:
+            return self._index[name]
+        except KeyError:
+            raise InvalidArgumentError(f"no node named {name!r}") from None
+
+    def has(self, name: str) -> bool:
+        """True when a node is called ``name``."""
+        return name in self._index
+
+    def local_matrices(self, translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+        """Local matrices (..., N, 4, 4) from per-node TRS; matrix nodes keep their fixed matrix."""
+        local = compose_matrices(translation, rotation, scale)
+        if self.matrix_nodes.any():
+            local[..., self.matrix_nodes, :, :] = self.local_rest[self.matrix_nodes]
+        return local
+
+    def world_matrices(self, local: np.ndarray) -> np.ndarray:
+        """World matrices (..., N, 4, 4): each node's parent world times its local matrix."""
+        world = np.array(local, dtype=np.float64, copy=True)
+        for level in self.levels[1:]:
+            world[..., level, :, :] = world[..., self.parents[level], :, :] @ local[..., level, :, :]
+        return world
+
+    def rest_world(self) -> np.ndarray:
+        """World matrices (N, 4, 4) of the rest pose."""
+        return self.world_matrices(self.local_rest)
+
+    def __repr__(self) -> str:
+        return f"Skeleton({self.count} nodes, {len(self.levels)} levels)"

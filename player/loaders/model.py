@@ -1,0 +1,56 @@
+"""What a model loader returns: a node hierarchy, its clips and (for meshes) geometry."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from player.animation.clip import Clip
+from player.animation.skeleton import Skeleton
+from player.errors import InvalidArgumentError
+
+
+@dataclass(frozen=True, eq=False)
+class MeshData:
+    """One triangle mesh ready for upload: float32/uint32 arrays, optional attributes.
+
+    ``positions`` (V, 3), ``normals`` (V, 3), ``indices`` (F, 3); ``colors`` (V, 4) in [0, 1],
+    ``uvs`` (V, 2) and ``texture`` (H, W, 4) uint8 RGBA are None when the file has none;
+    ``base_color`` is the material's RGBA factor.
+    """
+
+    name: str
+    positions: np.ndarray
+    normals: np.ndarray
+    indices: np.ndarray
+    colors: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    texture: np.ndarray | None = None
+    base_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+
+
+@dataclass(eq=False)
+class Model:
+    """A loaded file: ``skeleton`` (nodes), ``clips`` by name, ``meshes`` and which node draws which.
+
+    ``node_meshes`` maps a node index to the indices of the meshes drawn at that node.
+    """
+
+    path: str
+    skeleton: Skeleton
+    clips: dict[str, Clip] = field(default_factory=dict)
+    meshes: list[MeshData] = field(default_factory=list)
+    node_meshes: dict[int, list[int]] = field(default_factory=dict)
+
+    def clip(self, name: str | None = None) -> Clip:
+        """The clip called ``name``; without a name the first clip."""
+        if not self.clips:
+            raise InvalidArgumentError(f"{self.path}: has no animation clips")
+        if name is None:
+            return next(iter(self.clips.values()))
+        if name not in self.clips:
+            raise InvalidArgumentError(
+                f"{self.path}: no clip named {name!r} (clips: {', '.join(self.clips)})", field="clip"
+            )
+        return self.clips[name]
