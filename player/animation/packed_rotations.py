@@ -24,6 +24,11 @@ def _pad_rows(rows: np.ndarray, count: int, fill: np.ndarray) -> np.ndarray:
     return np.concatenate([rows, np.repeat(rows[-1:], count - len(rows), axis=0)])
 
 
+def _unit(q: np.ndarray) -> np.ndarray:
+    """Quaternions scaled to unit length (they are never zero here)."""
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
 class PackedRotations(PackedGroup):
     """C rotation channels end to end; per channel its interpolation, per span its geometry."""
 
@@ -87,15 +92,21 @@ class PackedRotations(PackedGroup):
         if cubic.any():
             c, w = self.cubic[spans[cubic]], u[cubic][:, None]
             out[cubic] = c[:, 3] + w * (c[:, 2] + w * (c[:, 1] + w * c[:, 0]))
+        lengths = np.linalg.norm(out, axis=-1, keepdims=True)
+        degenerate = lengths[..., 0] == 0.0  # a cubic passing through zero has no rotation: hold
+        if degenerate.any():
+            out[degenerate], lengths[degenerate] = self.keys[spans[degenerate]], 1.0
+        out /= lengths
+        # On a key, the stored unit key itself (bit for bit), not a renormalized copy.
         out = np.where((local.time == start)[..., None], self.keys[spans], out)
         out = np.where((local.time == end)[..., None], self.keys[spans + 1], out)
         shifted = local.cycles != 0.0
         if shifted.any():
             delta = np.broadcast_to(self.cycle_delta, out.shape)[shifted]
-            out[shifted] = quat.multiply(quat.power(delta, local.cycles[shifted]), out[shifted])
+            out[shifted] = _unit(quat.multiply(quat.power(delta, local.cycles[shifted]), out[shifted]))
         linear = local.overshoot != 0.0
         if linear.any():
             velocity = np.where(local.before[..., None], self.velocity_pre, self.velocity_post)[linear]
             turn = quat.exp(velocity * local.overshoot[linear][:, None])
-            out[linear] = quat.multiply(out[linear], turn)
-        return out / np.linalg.norm(out, axis=-1, keepdims=True)
+            out[linear] = _unit(quat.multiply(out[linear], turn))
+        return out

@@ -151,8 +151,10 @@ class RotationChannel(KeyedChannel):
         if count >= 2 and kind == RotationInterpolation.CUBIC:
             fixed = np.full(count, TangentRule.FIXED, dtype=np.int8)
             cubic, inv_dt = span_coefficients(times, self._values, self._tangent_in, self._tangent_out, fixed)
-            velocity_pre = quat.multiply(quat.conjugate(keys[0]), self._tangent_in[0])
-            velocity_post = quat.multiply(quat.conjugate(keys[-1]), self._tangent_out[-1])
+            # The end spans leave the first key along its out tangent and reach the last key
+            # along its in tangent: linear extrapolation continues those angular velocities.
+            velocity_pre = quat.multiply(quat.conjugate(keys[0]), self._tangent_out[0])
+            velocity_post = quat.multiply(quat.conjugate(keys[-1]), self._tangent_in[-1])
             velocity_pre[3] = velocity_post[3] = 0.0
         elif count >= 2:
             if kind == RotationInterpolation.SQUAD:

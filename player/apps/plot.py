@@ -1,0 +1,245 @@
+"""Pictures of animation curves (seed: "las curvas de animación"): keys, tangents, extrapolation.
+
+``plot_tracks`` draws each channel over its keys and beyond, with the key points, the in/out
+tangent handles (Bézier-style, a third of the neighbouring span long) and the extrapolated
+regions shaded and labelled with their mode. ``plot_fit`` draws raw samples against a fitted
+curve with the error below. matplotlib is an optional extra (``pip install '.[plot]'``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from player.animation.channel import Channel
+from player.animation.clip import Track
+from player.animation.rotation_channel import RotationChannel
+from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
+
+#: At most this many channels in one picture; pick others with ``--channel``.
+MAX_PANELS = 16
+SAMPLES = 800
+COMPONENTS = {3: "xyz", 4: "xyzw"}
+
+
+def _pyplot():
+    """matplotlib's pyplot with the file-only Agg backend, or a clear error if it is missing."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise InvalidArgumentError("plotting needs matplotlib: pip install 'player[plot]'") from None
+    return plt
+
+
+def _component_names(dimension: int, scalar: bool) -> list[str]:
+    if scalar:
+        return ["value"]
+    return list(COMPONENTS.get(dimension, [f"c{i}" for i in range(dimension)]))
+
+
+def _time_window(channel: Channel | RotationChannel, margin: float) -> tuple[float, float]:
+    """From before the first key to after the last, so both extrapolations show."""
+    span = max(channel.end - channel.start, 1e-3)
+    return channel.start - margin * span, channel.end + margin * span
+
+
+def _values(channel: Channel | RotationChannel, times: np.ndarray) -> np.ndarray:
+    """Evaluated values as (T, D); rotations are sign-aligned so the plot has no flips."""
+    values = np.asarray(channel.evaluate(times)).reshape(len(times), -1)
+    if isinstance(channel, RotationChannel):
+        values = quat.align_hemisphere(values)
+    return values
+
+
+def _key_values(channel: Channel | RotationChannel) -> np.ndarray:
+    keys = channel.evaluate(channel.times)
+    keys = np.asarray(keys).reshape(channel.key_count, -1)
+    return quat.align_hemisphere(keys) if isinstance(channel, RotationChannel) else keys
+
+
+def _tangents(channel: Channel | RotationChannel) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per-key in/out tangents (K, D) to draw as handles, or None where there are none."""
+    if isinstance(channel, RotationChannel):
+        if channel.interpolation != "cubic":
+            return None
+        return np.asarray(channel.tangent_in), np.asarray(channel.tangent_out)
+    shape = (channel.key_count, channel.dimension)
+    return np.asarray(channel.tangent_in).reshape(shape), np.asarray(channel.tangent_out).reshape(shape)
+
+
+def _draw_handles(axes, channel: Channel | RotationChannel, keys: np.ndarray, colors: list) -> None:
+    """Tangent handles: from each key, a third of the neighbouring span along each tangent."""
+    tangents = _tangents(channel)
+    if tangents is None or channel.key_count < 2:
+        return
+    times = np.asarray(channel.times)
+    gaps = np.diff(times)
+    before = np.concatenate([gaps[:1], gaps]) / 3.0
+    after = np.concatenate([gaps, gaps[-1:]]) / 3.0
+    steps = set()
+    if isinstance(channel, Channel):
+        steps = {i for i, rule in enumerate(channel.rule_out) if rule in ("step", "step_next")}
+    tangent_in, tangent_out = tangents
+    for component in range(keys.shape[1]):
+        for i, (t, v) in enumerate(zip(times, keys[:, component], strict=True)):
+            ends = []
+            if i - 1 not in steps:  # a step span ignores the next key's in tangent
+                ends.append((t - before[i], v - before[i] * tangent_in[i, component]))
+            if i not in steps:
+                ends.append((t + after[i], v + after[i] * tangent_out[i, component]))
+            for end_t, end_v in ends:
+                axes.plot([t, end_t], [v, end_v], color=colors[component], linewidth=0.8, alpha=0.7)
+                axes.plot([end_t], [end_v], marker="s", markersize=2.5, color=colors[component], alpha=0.7)
+
+
+def _shade_extrapolation(axes, channel: Channel | RotationChannel, window: tuple[float, float]) -> None:
+    """Grey bands over the extrapolated regions, labelled with their modes."""
+    for lo, hi, label in (
+        (window[0], channel.start, f"pre: {channel.pre}"),
+        (channel.end, window[1], f"post: {channel.post}"),
+    ):
+        if hi <= lo:
+            continue
+        axes.axvspan(lo, hi, color="0.85", alpha=0.6, linewidth=0)
+        axes.text(
+            (lo + hi) / 2,
+            0.96,
+            label,
+            transform=axes.get_xaxis_transform(),
+            ha="center",
+            va="top",
+            fontsize=8,
+            color="0.3",
+        )
+
+
+def select_tracks(tracks: Sequence[Track], channel: str | None) -> list[Track]:
+    """The tracks to draw: one named ``TARGET/PATH`` (or ``TARGET.PATH``), else all."""
+    if channel is None:
+        return list(tracks)
+    for separator in ("/", "."):
+        target, _, path = channel.rpartition(separator)
+        chosen = [t for t in tracks if t.target == target and t.path == path]
+        if chosen:
+            return chosen
+    names = ", ".join(f"{t.target}/{t.path}" for t in tracks[:20])
+    raise InvalidArgumentError(
+        f"no channel {channel!r} (channels: {names}{' ...' if len(tracks) > 20 else ''})", field="channel"
+    )
+
+
+def plot_tracks(tracks: Sequence[Track], out: str | Path, title: str = "", margin: float = 0.5) -> Path:
+    """Write a PNG with one panel per track: curve, keys, tangent handles, extrapolation bands."""
+    if not tracks:
+        raise InvalidArgumentError("nothing to plot: the clip has no channels")
+    if len(tracks) > MAX_PANELS:
+        raise InvalidArgumentError(
+            f"{len(tracks)} channels are too many for one picture (at most {MAX_PANELS}); "
+            "choose one with --channel"
+        )
+    plt = _pyplot()
+    figure, panels = plt.subplots(len(tracks), 1, figsize=(10, 2.4 * len(tracks)), squeeze=False)
+    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for axes, track in zip(panels[:, 0], tracks, strict=True):
+        channel = track.channel
+        window = _time_window(channel, margin)
+        times = np.union1d(np.linspace(*window, SAMPLES), channel.times)
+        values = _values(channel, times)
+        scalar = isinstance(channel, Channel) and channel.is_scalar
+        names = _component_names(values.shape[1], scalar)
+        colors = [palette[i % len(palette)] for i in range(values.shape[1])]
+        _shade_extrapolation(axes, channel, window)
+        for component, name in enumerate(names):
+            axes.plot(times, values[:, component], color=colors[component], linewidth=1.4, label=name)
+        keys = _key_values(channel)
+        _draw_handles(axes, channel, keys, colors)
+        for component in range(keys.shape[1]):
+            axes.plot(
+                channel.times,
+                keys[:, component],
+                "o",
+                color=colors[component],
+                markersize=4,
+                markeredgecolor="k",
+                markeredgewidth=0.5,
+            )
+        kind = channel.interpolation if isinstance(channel, RotationChannel) else "keys"
+        axes.set_title(f"{track.target}/{track.path}  ({channel.key_count} {kind})", fontsize=9, loc="left")
+        axes.set_xlim(*window)
+        axes.grid(alpha=0.3)
+        axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
+    panels[-1, 0].set_xlabel("time (s)")
+    if title:
+        figure.suptitle(title, fontsize=11)
+    return _save(plt, figure, out)
+
+
+def plot_fit(
+    raw: Sequence[tuple[str, np.ndarray, np.ndarray]],
+    fitted: Sequence[Track],
+    out: str | Path,
+    title: str = "",
+) -> Path:
+    """Write a PNG comparing raw samples with fitted channels; below each, the error per sample.
+
+    ``raw`` holds (label, times, values) per fitted track, in the same order as ``fitted``.
+    """
+    if len(raw) > MAX_PANELS // 2:
+        raise InvalidArgumentError(
+            f"at most {MAX_PANELS // 2} fitted channels per picture; choose with --channel"
+        )
+    plt = _pyplot()
+    figure, panels = plt.subplots(
+        2 * len(raw), 1, figsize=(10, 3.4 * len(raw)), squeeze=False, height_ratios=[3, 1] * len(raw)
+    )
+    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for index, ((label, times, values), track) in enumerate(zip(raw, fitted, strict=True)):
+        curve_axes, error_axes = panels[2 * index, 0], panels[2 * index + 1, 0]
+        channel = track.channel
+        rotation = isinstance(channel, RotationChannel)
+        values = np.asarray(values).reshape(len(times), -1)
+        dense = np.union1d(np.linspace(times[0], times[-1], SAMPLES), channel.times)
+        fitted_values = _values(channel, dense)
+        at_samples = np.asarray(channel.evaluate(times)).reshape(len(times), -1)
+        if rotation:
+            values = quat.align_hemisphere(values)
+            error = np.degrees(quat.angle_between(at_samples, values))
+            unit = "deg"
+        else:
+            error = np.linalg.norm(at_samples - values, axis=1)
+            unit = "units"
+        scalar = isinstance(channel, Channel) and channel.is_scalar
+        for component, name in enumerate(_component_names(values.shape[1], scalar)):
+            color = palette[component % len(palette)]
+            curve_axes.plot(times, values[:, component], ".", color=color, markersize=2.5, alpha=0.5)
+            curve_axes.plot(dense, fitted_values[:, component], color=color, linewidth=1.2, label=name)
+        keys = _key_values(channel)
+        for component in range(keys.shape[1]):
+            curve_axes.plot(channel.times, keys[:, component], "o", color="k", markersize=3)
+        curve_axes.set_title(
+            f"{label}: {len(times)} samples -> {channel.key_count} keys", fontsize=9, loc="left"
+        )
+        curve_axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
+        curve_axes.grid(alpha=0.3)
+        error_axes.plot(times, error, color="tab:red", linewidth=1.0)
+        error_axes.set_ylabel(f"error ({unit})", fontsize=8)
+        error_axes.grid(alpha=0.3)
+    panels[-1, 0].set_xlabel("time (s)")
+    if title:
+        figure.suptitle(title, fontsize=11)
+    return _save(plt, figure, out)
+
+
+def _save(plt, figure, out: str | Path) -> Path:
+    """Save as PNG (no timestamp metadata, so the same input gives the same file) and close."""
+    path = Path(out)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100, metadata={"Software": None})
+    plt.close(figure)
+    return path
