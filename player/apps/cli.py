@@ -1,4 +1,4 @@
-"""The ``player`` command: ``player sample CLIP --at T ...`` (more subcommands follow).
+"""The ``player`` command: info, sample, fit, bake and plot on clip, glTF and BVH files.
 
 Errors in what the user gave (files, arguments) print one line on stderr and exit with 2.
 """
@@ -10,13 +10,20 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from player import __version__
+from player.animation.binding import PoseBinding
+from player.animation.clip import Clip
+from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.errors import PlayerError
-from player.loaders.clip_file import load_clip
+from player.loaders.clip_file import save_clip
+from player.loaders.files import choose_clip, load_clips
+from player.loaders.model import Model
 
 EXIT_USAGE = 2
 
@@ -32,11 +39,22 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _time(text: str) -> float:
-    """A finite number of seconds."""
-    value = float(text)
+def _finite(text: str) -> float:
+    """A finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"time must be a finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def _positive(text: str) -> float:
+    """A finite number greater than zero."""
+    value = _finite(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be greater than 0, got {text!r}")
     return value
 
 
@@ -45,37 +63,248 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="player", description="Real-time keyframe animation player.")
     parser.add_argument("--version", action="version", version=f"player {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    sample = commands.add_parser("sample", help="print a clip's channel values at given times as JSON")
-    sample.add_argument("clip", help="a player.clip JSON file")
-    sample.add_argument(
-        "--at", nargs="+", type=_time, required=True, metavar="T", help="clip times in seconds"
+
+    info = commands.add_parser("info", help="summarize a clip, glTF or BVH file")
+    info.add_argument("file", help="a .clip.json, .gltf, .glb or .bvh file")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    info.set_defaults(run=run_info)
+
+    sample = commands.add_parser(
+        "sample", help="print channel values (clips) or node transforms (models) as JSON"
     )
+    sample.add_argument("file", help="a .clip.json, .gltf, .glb or .bvh file")
+    sample.add_argument("--clip", help="clip name inside a model (default: the first)")
+    sample.add_argument(
+        "--at", nargs="+", type=_finite, required=True, metavar="T", help="clip times in seconds"
+    )
+    sample.add_argument("--world", action="store_true", help="models: add each node's 4x4 world matrix")
     sample.add_argument(
         "--mode",
         choices=("sequential", "random"),
         default="random",
-        help="span search used (both give identical values)",
+        help="span search (both give identical values)",
     )
     sample.set_defaults(run=run_sample)
+
+    fit = commands.add_parser("fit", help="fit keyframes with tangents to sampled data within a tolerance")
+    fit.add_argument("file", help="a .bvh, .gltf, .glb or .clip.json file")
+    fit.add_argument("--clip", help="clip name inside a model (default: the first)")
+    fit.add_argument(
+        "--tol", type=_positive, default=0.5, help="position tolerance in scene units (default 0.5)"
+    )
+    fit.add_argument(
+        "--angle-tol", type=_positive, default=0.5, help="rotation tolerance in degrees (default 0.5)"
+    )
+    fit.add_argument("--out", required=True, help="output .clip.json")
+    fit.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    fit.add_argument(
+        "--plot", help="also write a PNG of raw samples against the fit (with --channel, or the first 8)"
+    )
+    fit.add_argument("--channel", help="TARGET/PATH to plot")
+    fit.set_defaults(run=run_fit)
+
+    bake = commands.add_parser("bake", help="sample a clip at a fixed rate into linear keys")
+    bake.add_argument("file", help="a .clip.json, .gltf, .glb or .bvh file")
+    bake.add_argument("--clip", help="clip name inside a model (default: the first)")
+    bake.add_argument("--fps", type=_positive, required=True, help="samples per second")
+    bake.add_argument("--out", required=True, help="output .clip.json")
+    bake.set_defaults(run=run_bake)
+
+    plot = commands.add_parser("plot", help="draw curves with keys, tangent handles and extrapolation")
+    plot.add_argument("file", help="a .clip.json, .gltf, .glb or .bvh file")
+    plot.add_argument("--clip", help="clip name inside a model (default: the first)")
+    plot.add_argument("--channel", help="TARGET/PATH to draw (default: all, at most 16)")
+    plot.add_argument("--out", required=True, help="output .png")
+    plot.set_defaults(run=run_plot)
     return parser
 
 
-def _plain(values: np.ndarray) -> list:
-    """Numbers as JSON-ready Python floats (rows stay lists)."""
-    return values.tolist()
+def _emit(document: Any) -> None:
+    """Print a JSON document on one line."""
+    sys.stdout.write(json.dumps(document) + "\n")
+
+
+def _clip_of(arguments: argparse.Namespace) -> tuple[Model | None, Clip]:
+    """The model (if any) and the chosen clip of the file named on the command line."""
+    model, clips = load_clips(arguments.file)
+    return model, choose_clip(arguments.file, clips, getattr(arguments, "clip", None))
+
+
+# -- info ---------------------------------------------------------------------------------------
+def clip_summary(clip: Clip) -> dict[str, Any]:
+    """Name, time range and per-channel facts of a clip."""
+    channels = []
+    for track in clip.tracks:
+        channel = track.channel
+        if isinstance(channel, RotationChannel):
+            interpolation = channel.interpolation
+        else:
+            interpolation = "/".join(sorted(set(channel.rule_in) | set(channel.rule_out)))
+        channels.append(
+            {
+                "target": track.target,
+                "path": track.path,
+                "keys": channel.key_count,
+                "interpolation": interpolation,
+                "pre": channel.pre,
+                "post": channel.post,
+            }
+        )
+    interpolations = sorted({c["interpolation"] for c in channels})
+    return {
+        "name": clip.name,
+        "start": clip.start,
+        "end": clip.end,
+        "duration": clip.duration,
+        "channels": len(channels),
+        "interpolations": interpolations,
+        "tracks": channels,
+    }
+
+
+def file_summary(path: str) -> dict[str, Any]:
+    """What ``player info`` reports for any supported file."""
+    model, clips = load_clips(path)
+    if model is None:
+        clip = next(iter(clips.values()))
+        return {"file": path, "kind": "clip", **clip_summary(clip)}
+    summary: dict[str, Any] = {
+        "file": path,
+        "kind": Path(path).suffix.lower().lstrip("."),
+        "nodes": model.skeleton.count,
+        "meshes": len(model.meshes),
+    }
+    summary.update(getattr(model, "summary", {}) or {})
+    summary["animations"] = [
+        {key: value for key, value in clip_summary(clip).items() if key != "tracks"}
+        for clip in clips.values()
+    ]
+    return summary
+
+
+def run_info(arguments: argparse.Namespace) -> int:
+    """``player info``: a summary of the file, as text or JSON."""
+    summary = file_summary(arguments.file)
+    if arguments.json:
+        _emit(summary)
+        return 0
+    lines = [f"{summary['file']} ({summary['kind']})"]
+    if summary["kind"] == "clip":
+        lines.append(f"  clip {summary['name']!r}: {summary['duration']:g} s, {summary['channels']} channels")
+        lines += [
+            f"    {t['target']}.{t['path']}: {t['keys']} keys, {t['interpolation']}, "
+            f"pre {t['pre']}, post {t['post']}"
+            for t in summary["tracks"]
+        ]
+    else:
+        facts = ", ".join(
+            f"{summary[k]} {k}" for k in ("nodes", "meshes", "primitives", "skins") if k in summary
+        )
+        lines.append(f"  {facts}")
+        for clip in summary["animations"]:
+            lines.append(
+                f"  animation {clip['name']!r}: {clip['duration']:g} s, {clip['channels']} channels, "
+                f"{', '.join(clip['interpolations'])}"
+            )
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+# -- sample -------------------------------------------------------------------------------------
+def sample_document(
+    model: Model | None, clip: Clip, times: np.ndarray, world: bool, mode: str
+) -> dict[str, Any]:
+    """Channel values (clip files) or every node's local (and world) transform (models) at ``times``."""
+    pose = Sampler(clip, len(times)).sample(times, mode=mode)
+    if model is None:
+        channels = [
+            {"target": t.target, "path": t.path, "values": pose.get(t.target, t.path).tolist()}
+            for t in clip.tracks
+        ]
+        return {"clip": clip.name, "times": times.tolist(), "channels": channels}
+    binding = PoseBinding(model.skeleton, clip.compile())
+    local = binding.local_transforms(pose)
+    skeleton = model.skeleton
+    matrices = None
+    if world:
+        matrices = skeleton.world_matrices(
+            skeleton.local_matrices(local.translation, local.rotation, local.scale)
+        )
+    nodes = []
+    for index, name in enumerate(skeleton.names):
+        entry: dict[str, Any] = {
+            "index": index,
+            "name": name,
+            "translation": local.translation[:, index].tolist(),
+            "rotation": local.rotation[:, index].tolist(),
+            "scale": local.scale[:, index].tolist(),
+        }
+        if matrices is not None:
+            entry["world"] = matrices[:, index].tolist()
+        nodes.append(entry)
+    return {"clip": clip.name, "times": times.tolist(), "nodes": nodes}
 
 
 def run_sample(arguments: argparse.Namespace) -> int:
-    """``player sample``: sample every channel of a clip at each requested time."""
-    clip = load_clip(arguments.clip)
+    """``player sample``: JSON values at each requested time."""
+    model, clip = _clip_of(arguments)
     times = np.array(arguments.at, dtype=np.float64)
-    pose = Sampler(clip, len(times)).sample(times, mode=arguments.mode)
-    channels = [
-        {"target": track.target, "path": track.path, "values": _plain(pose.get(track.target, track.path))}
-        for track in clip.tracks
-    ]
-    document = {"clip": clip.name, "times": _plain(times), "channels": channels}
-    sys.stdout.write(json.dumps(document) + "\n")
+    _emit(sample_document(model, clip, times, arguments.world, arguments.mode))
+    return 0
+
+
+# -- fit, bake, plot ----------------------------------------------------------------------------
+def run_fit(arguments: argparse.Namespace) -> int:
+    """``player fit``: fewest keys within the tolerances; prints the statistics."""
+    from player.animation.fitting import fit_clip, format_report
+
+    _, clip = _clip_of(arguments)
+    fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol)
+    save_clip(fitted, arguments.out)
+    if arguments.plot:
+        _plot_fit(clip, fitted, arguments)
+    if arguments.json:
+        _emit(report.to_dict())
+    else:
+        sys.stdout.write(format_report(report) + "\n")
+    return 0
+
+
+def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace) -> None:
+    """The raw samples (the raw clip at its keys) against the fitted channels."""
+    from player.apps.plot import MAX_PANELS, plot_fit, select_tracks
+
+    chosen = select_tracks(fitted.tracks, arguments.channel)[: MAX_PANELS // 2]
+    raw = []
+    for track in chosen:
+        source = raw_clip.track(track.target, track.path).channel
+        raw.append((f"{track.target}/{track.path}", np.asarray(source.times), source.evaluate(source.times)))
+    plot_fit(raw, chosen, arguments.plot, title=f"{raw_clip.name}: fit")
+
+
+def run_bake(arguments: argparse.Namespace) -> int:
+    """``player bake``: the clip sampled at ``--fps`` into linear keys."""
+    from player.animation.baking import bake_clip
+
+    _, clip = _clip_of(arguments)
+    baked = bake_clip(clip, arguments.fps)
+    save_clip(baked, arguments.out)
+    keys = sum(track.channel.key_count for track in baked.tracks)
+    sys.stdout.write(
+        f"baked {clip.name!r} at {arguments.fps:g} fps: {len(baked.tracks)} channels, {keys} keys "
+        f"-> {arguments.out}\n"
+    )
+    return 0
+
+
+def run_plot(arguments: argparse.Namespace) -> int:
+    """``player plot``: a PNG of the chosen curves."""
+    from player.apps.plot import plot_tracks, select_tracks
+
+    _, clip = _clip_of(arguments)
+    tracks = select_tracks(clip.tracks, arguments.channel)
+    plot_tracks(tracks, arguments.out, title=f"{Path(arguments.file).name}: {clip.name}")
+    sys.stdout.write(f"wrote {arguments.out}\n")
     return 0
 
 
