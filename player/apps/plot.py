@@ -74,9 +74,12 @@ def _tangents(channel: Channel | RotationChannel) -> tuple[np.ndarray, np.ndarra
 
 
 def _draw_handles(axes, channel: Channel | RotationChannel, keys: np.ndarray, colors: list) -> None:
-    """Tangent handles: from each key, a third of the neighbouring span along each tangent."""
+    """Tangent handles: from each key, a third of the neighbouring span along each tangent.
+
+    Skipped for dense (mocap) channels of more than 100 keys, where they would hide the curve.
+    """
     tangents = _tangents(channel)
-    if tangents is None or channel.key_count < 2:
+    if tangents is None or not 2 <= channel.key_count <= 100:
         return
     times = np.asarray(channel.times)
     gaps = np.diff(times)
@@ -159,15 +162,16 @@ def plot_tracks(tracks: Sequence[Track], out: str | Path, title: str = "", margi
             axes.plot(times, values[:, component], color=colors[component], linewidth=1.4, label=name)
         keys = _key_values(channel)
         _draw_handles(axes, channel, keys, colors)
+        dense_keys = channel.key_count > 100  # mocap: one key per frame, small dots only
         for component in range(keys.shape[1]):
             axes.plot(
                 channel.times,
                 keys[:, component],
                 "o",
                 color=colors[component],
-                markersize=4,
-                markeredgecolor="k",
-                markeredgewidth=0.5,
+                markersize=1.5 if dense_keys else 4,
+                markeredgecolor=colors[component] if dense_keys else "k",
+                markeredgewidth=0.0 if dense_keys else 0.5,
             )
         kind = channel.interpolation if isinstance(channel, RotationChannel) else "keys"
         axes.set_title(f"{track.target}/{track.path}  ({channel.key_count} {kind})", fontsize=9, loc="left")

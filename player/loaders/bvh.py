@@ -1,0 +1,530 @@
+"""BVH motion-capture files: the joint hierarchy becomes a ``Skeleton``, the motion one ``Clip``.
+
+Conventions: each joint's rest translation is its OFFSET and its rest rotation the identity;
+Euler angles (degrees) are composed in the joint's own channel order, intrinsic (channels
+``Zrotation Xrotation Yrotation`` give q = qZ · qX · qY). Position channels, on the root or on
+any other joint, REPLACE the OFFSET as the node's translation (a component without a channel
+keeps the OFFSET's value). ``End Site`` blocks become leaf nodes called ``<parent>_end``
+(``<parent>_end2``, ``_end3`` ... if that name is taken). Key i sits at ``i * Frame Time``;
+translations are piecewise linear, rotations slerped. Keywords and channel names are matched
+case-insensitively; a joint name is the rest of its line (up to a brace), so it may hold spaces.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from player.animation.channel import Channel
+from player.animation.clip import ROTATION, TRANSLATION, Clip, Track
+from player.animation.rotation_channel import RotationChannel
+from player.animation.skeleton import Skeleton
+from player.errors import BvhFormatError, InvalidArgumentError
+from player.loaders.model import Model
+from player.loaders.text_file import read_text
+from player.maths import quaternion as quat
+
+__all__ = ["BvhEndSite", "BvhFile", "BvhJoint", "bone_segments", "load_bvh", "parse_bvh"]
+
+#: The six channel names BVH allows, in the canonical spelling (matched case-insensitively).
+CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
+_CHANNEL_LOOKUP = {name.lower(): name for name in CHANNEL_NAMES}
+
+#: A plain decimal number (no nan/inf, no underscores, no hex), as BVH writers produce.
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_INTEGER = re.compile(r"[+-]?\d+")
+_NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+_TOKEN = re.compile(r"[{}]|[^\s{}]+")
+_FRAMES = re.compile(r"frames\s*:\s*(\S*)", re.IGNORECASE)
+_FRAME_TIME = re.compile(r"frame\s+time\s*:\s*(\S*)", re.IGNORECASE)
+#: A whole motion row of such numbers (checked per line; a failing line is then read token by token).
+_ROW = re.compile(rf"\s*(?:{_NUMBER.pattern}(?:\s+{_NUMBER.pattern})*)?\s*")
+
+
+@dataclass
+class BvhJoint:
+    """A ROOT or JOINT: name, parent node index (-1 for roots), OFFSET and channels in file order.
+
+    ``first_column`` is the index of its first channel's value in a motion row; ``line`` is
+    where the joint is declared.
+    """
+
+    name: str
+    parent: int
+    line: int
+    offset: np.ndarray | None = None
+    channels: tuple[str, ...] | None = None
+    first_column: int = 0
+
+    def column(self, channel: str) -> int | None:
+        """The motion-row column of this joint's ``channel`` (None when it has no such channel)."""
+        channels = self.channels or ()
+        return self.first_column + channels.index(channel) if channel in channels else None
+
+    @property
+    def rotation_order(self) -> str:
+        """Axes of this joint's rotation channels in file order, e.g. ``"ZXY"`` ("" without any)."""
+        return "".join(name[0] for name in self.channels or () if name.endswith("rotation"))
+
+
+@dataclass
+class BvhEndSite:
+    """An ``End Site`` leaf: the node index of the joint it hangs from and its OFFSET."""
+
+    parent: int
+    line: int
+    offset: np.ndarray | None = None
+
+
+@dataclass
+class BvhFile:
+    """A parsed BVH file: its nodes in file order (parents first), the frame time and the motion.
+
+    ``nodes`` holds joints and End Sites, each with the index of its parent in ``nodes``;
+    ``motion`` has shape (frames, channels), one row per frame.
+    """
+
+    path: str
+    nodes: list[BvhJoint | BvhEndSite]
+    frame_time: float
+    motion: np.ndarray
+
+    @property
+    def joints(self) -> list[BvhJoint]:
+        """The ROOT and JOINT nodes, in file order."""
+        return [node for node in self.nodes if isinstance(node, BvhJoint)]
+
+    @property
+    def frame_count(self) -> int:
+        """Number of frames (rows of ``motion``)."""
+        return self.motion.shape[0]
+
+    @property
+    def channel_count(self) -> int:
+        """Values per frame: the sum of every joint's CHANNELS count."""
+        return self.motion.shape[1]
+
+
+class _Tokens:
+    """The hierarchy's tokens with their line numbers: braces are tokens of their own."""
+
+    def __init__(self, path: str, lines: list[str]) -> None:
+        self.path = path
+        self.items = [
+            (number, token) for number, line in enumerate(lines, start=1) for token in _TOKEN.findall(line)
+        ]
+        self.position = 0
+        self.last_line = _last_line(lines)
+
+    def error(self, line: int, reason: str) -> BvhFormatError:
+        """A format error at ``line`` of this file."""
+        return BvhFormatError(self.path, f"line {line}", reason)
+
+    def peek(self) -> tuple[int, str] | None:
+        """The next token and its line, without consuming it (None at the end)."""
+        return self.items[self.position] if self.position < len(self.items) else None
+
+    def next(self, expected: str) -> tuple[int, str]:
+        """Consume the next token; the end of the file is an error saying what was ``expected``."""
+        item = self.peek()
+        if item is None:
+            raise self.error(self.last_line, f"the file ends where {expected} was expected")
+        self.position += 1
+        return item
+
+    def number(self, what: str, line: int) -> float:
+        """Consume one finite decimal number; errors point at ``line`` (the keyword's)."""
+        return _parse_number(self.path, line, self.next(what)[1], what)
+
+
+def _parse_number(path: str, line: int, token: str, what: str) -> float:
+    """``token`` as a finite float; anything else (nan, inf, overflow, text) raises."""
+    if _NUMBER.fullmatch(token):
+        value = float(token)
+        if np.isfinite(value):
+            return value
+        raise BvhFormatError(path, f"line {line}", f"{what}: {token!r} overflows (not a finite number)")
+    if _NON_FINITE.fullmatch(token):
+        raise BvhFormatError(path, f"line {line}", f"{what}: {token!r} is not a finite number")
+    raise BvhFormatError(path, f"line {line}", f"{what}: expected a number, got {token!r}")
+
+
+def _split_lines(text: str) -> list[str]:
+    """Lines as an editor numbers them (LF, CRLF or CR endings)."""
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+
+
+def _last_line(lines: list[str]) -> int:
+    """The number of the last line with any text (1 for a blank file): where end-of-file errors point."""
+    return next((index + 1 for index in range(len(lines) - 1, -1, -1) if lines[index].strip()), 1)
+
+
+def _describe(node: BvhJoint | BvhEndSite, nodes: list[BvhJoint | BvhEndSite]) -> str:
+    """How messages name a joint or an End Site."""
+    if isinstance(node, BvhJoint):
+        return f"{'ROOT' if node.parent < 0 else 'JOINT'} {node.name!r}"
+    return f"the End Site of {_describe(nodes[node.parent], nodes)}"
+
+
+class _HierarchyParser:
+    """Reads HIERARCHY up to MOTION; iterative (a stack of open blocks), so deep nesting is fine."""
+
+    def __init__(self, tokens: _Tokens) -> None:
+        self.tokens = tokens
+        self.nodes: list[BvhJoint | BvhEndSite] = []
+        self.stack: list[tuple[int, int]] = []  # open blocks, innermost last: (node index, '{' line)
+        self.columns = 0
+        self.names: dict[str, int] = {}  # joint name -> line where it is declared
+
+    def error(self, line: int, reason: str) -> BvhFormatError:
+        """A format error at ``line``."""
+        return self.tokens.error(line, reason)
+
+    def describe(self, node: BvhJoint | BvhEndSite) -> str:
+        """How messages name ``node``."""
+        return _describe(node, self.nodes)
+
+    def open_block(self) -> str:
+        """The innermost open block, for unbalanced-brace messages."""
+        index, line = self.stack[-1]
+        return f"the block of {self.describe(self.nodes[index])} opened at line {line}"
+
+    def parse(self) -> tuple[list[BvhJoint | BvhEndSite], int]:
+        """Every node (file order) and the line of the MOTION keyword."""
+        tokens = self.tokens
+        line, token = tokens.next("HIERARCHY")
+        if token.upper() != "HIERARCHY":
+            raise self.error(line, f"a BVH file starts with HIERARCHY, not {token!r}")
+        while tokens.peek() is not None:
+            line, token = tokens.next("a keyword")
+            keyword = token.upper()
+            top = self.nodes[self.stack[-1][0]] if self.stack else None
+            if keyword == "MOTION":
+                if self.stack:
+                    raise self.error(
+                        line, f"unbalanced braces: MOTION inside {self.open_block()} (missing '}}')"
+                    )
+                if not self.nodes:
+                    raise self.error(line, "the hierarchy has no ROOT joint")
+                return self.nodes, line
+            if token == "}":
+                if top is None:
+                    raise self.error(line, "unbalanced braces: '}' without a matching '{'")
+                self.check_complete(top, line)
+                self.stack.pop()
+            elif token == "{":
+                where = "outside any joint" if top is None else f"in {self.describe(top)}"
+                raise self.error(line, f"unbalanced braces: unexpected '{{' {where}")
+            elif keyword in ("ROOT", "JOINT", "END"):
+                self.child(line, token, top)
+            elif top is None:
+                raise self.error(line, f"unknown keyword {token!r} (expected ROOT or MOTION)")
+            elif keyword == "OFFSET":
+                self.offset(line, top)
+            elif keyword == "CHANNELS" and isinstance(top, BvhJoint):
+                self.channels(line, top)
+            elif keyword == "CHANNELS":
+                raise self.error(line, f"{self.describe(top)} cannot have CHANNELS")
+            else:
+                raise self.error(line, f"unknown keyword {token!r} in {self.describe(top)}")
+        if self.stack:
+            raise self.error(
+                tokens.last_line,
+                f"unbalanced braces: the file ends inside {self.open_block()} (missing '}}')",
+            )
+        if not self.nodes:
+            raise self.error(tokens.last_line, "the hierarchy has no ROOT joint")
+        raise self.error(tokens.last_line, "no MOTION section after the hierarchy")
+
+    def child(self, line: int, token: str, top: BvhJoint | BvhEndSite | None) -> None:
+        """A ROOT, JOINT or End Site header and its opening brace."""
+        keyword = token.upper()
+        if keyword == "ROOT" and top is not None:
+            raise self.error(line, f"ROOT inside {self.describe(top)} (a ROOT must be top-level)")
+        if keyword != "ROOT" and not isinstance(top, BvhJoint):
+            where = "outside any ROOT" if top is None else f"inside {self.describe(top)}"
+            raise self.error(line, f"{'End Site' if keyword == 'END' else token} {where}")
+        parent = self.stack[-1][0] if self.stack else -1
+        if keyword == "END":
+            site_line, site = self.tokens.next("'Site' after 'End'")
+            if site.upper() != "SITE":
+                raise self.error(site_line, f"unknown keyword 'End {site}' (expected 'End Site')")
+            node: BvhJoint | BvhEndSite = BvhEndSite(parent, line)
+        else:
+            node = BvhJoint(self.joint_name(token, line), parent, line)
+            if node.name in self.names:
+                raise self.error(
+                    line, f"joint name {node.name!r} is used twice (first at line {self.names[node.name]})"
+                )
+            self.names[node.name] = line
+        if top is not None:
+            self.check_complete(top, line)
+        brace_line, brace = self.tokens.next(f"'{{' after {token}")
+        if brace != "{":
+            raise self.error(brace_line, f"expected '{{' to open {self.describe(node)}, got {brace!r}")
+        self.nodes.append(node)
+        self.stack.append((len(self.nodes) - 1, brace_line))
+
+    def joint_name(self, keyword: str, line: int) -> str:
+        """The name after ROOT/JOINT: its first token and the rest of that line up to a brace."""
+        tokens = self.tokens
+        item = tokens.peek()
+        if item is None or item[1] in "{}":
+            raise self.error(item[0] if item else line, f"{keyword} without a joint name")
+        name_line, first = tokens.next("a joint name")
+        parts = [first]
+        while (
+            (following := tokens.peek()) is not None
+            and following[0] == name_line
+            and following[1] not in "{}"
+        ):
+            parts.append(tokens.next("a joint name")[1])
+        return " ".join(parts)
+
+    def offset(self, line: int, node: BvhJoint | BvhEndSite) -> None:
+        """``OFFSET x y z``, once per block and before CHANNELS."""
+        if node.offset is not None:
+            raise self.error(line, f"{self.describe(node)} has a second OFFSET")
+        if isinstance(node, BvhJoint) and node.channels is not None:
+            raise self.error(line, f"the OFFSET of {self.describe(node)} must come before its CHANNELS")
+        what = f"OFFSET of {self.describe(node)}"
+        node.offset = np.array([self.tokens.number(f"{what}, {axis}", line) for axis in "xyz"])
+        after = self.tokens.peek()
+        if after is not None and after[0] == line and _NUMBER.fullmatch(after[1]):
+            raise self.error(line, f"{what} has more than 3 numbers")
+
+    def channels(self, line: int, joint: BvhJoint) -> None:
+        """``CHANNELS n name...``: a count 0..6, then that many distinct valid channel names."""
+        tokens = self.tokens
+        if joint.channels is not None:
+            raise self.error(line, f"{self.describe(joint)} has a second CHANNELS line")
+        if joint.offset is None:
+            raise self.error(line, f"{self.describe(joint)} has CHANNELS before its OFFSET")
+        count_line, count_text = tokens.next("the CHANNELS count")
+        if not _INTEGER.fullmatch(count_text) or not 0 <= int(count_text) <= 6:
+            raise self.error(
+                count_line, f"CHANNELS of {self.describe(joint)}: the count must be 0..6, got {count_text!r}"
+            )
+        count = int(count_text)
+        names: list[str] = []
+        last_line = count_line
+        for _ in range(count):
+            last_line, token = tokens.next(f"{count} channel names")
+            name = _CHANNEL_LOOKUP.get(token.lower())
+            if name is None:
+                raise self.error(
+                    line,
+                    f"CHANNELS {count} of {self.describe(joint)}: after {len(names)} channel name(s) comes "
+                    f"{token!r}, which is not one of {', '.join(CHANNEL_NAMES)}",
+                )
+            if name in names:
+                raise self.error(line, f"CHANNELS of {self.describe(joint)} lists {name} twice")
+            names.append(name)
+        after = tokens.peek()
+        if after is not None and after[0] == last_line and after[1].lower() in _CHANNEL_LOOKUP:
+            raise self.error(
+                line, f"CHANNELS {count} of {self.describe(joint)} lists more than {count} names"
+            )
+        joint.channels = tuple(names)
+        joint.first_column = self.columns
+        self.columns += count
+
+    def check_complete(self, node: BvhJoint | BvhEndSite, line: int) -> None:
+        """A block gives its OFFSET (and a joint its CHANNELS) before it closes or has children."""
+        if node.offset is None:
+            raise self.error(line, f"{self.describe(node)} (line {node.line}) has no OFFSET")
+        if isinstance(node, BvhJoint) and node.channels is None:
+            raise self.error(line, f"{self.describe(node)} (line {node.line}) has no CHANNELS line")
+
+
+def _header_value(
+    path: str, lines: list[str], start: int, pattern: re.Pattern[str], what: str
+) -> tuple[str, int]:
+    """The value on the next non-blank line after line ``start``, which must read ``what``."""
+    index = start
+    while index < len(lines) and not lines[index].strip():
+        index += 1
+    if index >= len(lines):
+        raise BvhFormatError(path, f"line {_last_line(lines)}", f"the file ends where '{what}' was expected")
+    match = pattern.fullmatch(lines[index].strip())
+    if match is None or not match.group(1):
+        raise BvhFormatError(path, f"line {index + 1}", f"expected '{what}', got {lines[index].strip()!r}")
+    return match.group(1), index + 1
+
+
+def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -> tuple[float, np.ndarray]:
+    """Frame time and the (frames, columns) motion block after the MOTION keyword's line."""
+    if len(_TOKEN.findall(lines[motion_line - 1])) != 1:
+        raise BvhFormatError(path, f"line {motion_line}", "MOTION must be alone on its line")
+    if columns == 0:
+        raise BvhFormatError(path, f"line {motion_line}", "no joint has CHANNELS, so there is no motion")
+    frames_text, frames_line = _header_value(path, lines, motion_line, _FRAMES, "Frames: N")
+    if not _INTEGER.fullmatch(frames_text):
+        raise BvhFormatError(
+            path, f"line {frames_line}", f"Frames: expected a whole number, got {frames_text!r}"
+        )
+    frames = int(frames_text)
+    if frames <= 0:
+        raise BvhFormatError(path, f"line {frames_line}", f"Frames: {frames}: the file has no motion")
+    time_text, time_line = _header_value(path, lines, frames_line, _FRAME_TIME, "Frame Time: seconds")
+    frame_time = _parse_number(path, time_line, time_text, "Frame Time")
+    if frame_time <= 0.0:
+        raise BvhFormatError(path, f"line {time_line}", f"Frame Time must be > 0 seconds, got {time_text}")
+    if not np.isfinite((frames - 1) * frame_time):
+        raise BvhFormatError(
+            path, f"line {time_line}", f"Frame Time {time_text} times {frames} frames overflows"
+        )
+    values: list[str] = []
+    row_lines: list[int] = []
+    for index in range(time_line, len(lines)):
+        row = lines[index].split()
+        if not row:
+            continue
+        if len(row_lines) == frames:
+            raise BvhFormatError(
+                path,
+                f"line {index + 1}",
+                f"unexpected text after the last of the {frames} motion rows (Frames: {frames})",
+            )
+        row_lines.append(index + 1)
+        if len(row) != columns:
+            raise BvhFormatError(
+                path,
+                f"line {index + 1}",
+                f"motion row {len(row_lines)} has {len(row)} values, but the CHANNELS add up to {columns}",
+            )
+        if _ROW.fullmatch(lines[index]) is None:
+            for token in row:
+                _parse_number(path, index + 1, token, f"motion row {len(row_lines)}")
+        values += row
+    if len(row_lines) < frames:
+        raise BvhFormatError(
+            path,
+            f"line {_last_line(lines)}",
+            f"Frames: {frames} announces {frames} motion rows, but the file has {len(row_lines)}",
+        )
+    motion = np.array(values, dtype=np.float64).reshape(frames, columns)
+    bad = ~np.isfinite(motion)
+    if bad.any():
+        row_index, column = (int(i) for i in np.argwhere(bad)[0])
+        raise BvhFormatError(
+            path,
+            f"line {row_lines[row_index]}",
+            f"motion row {row_index + 1}: {values[row_index * columns + column]!r} overflows "
+            "(not a finite number)",
+        )
+    return frame_time, motion
+
+
+def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
+    """Parse BVH text; every malformation raises ``BvhFormatError`` naming ``path`` and the line."""
+    if not text.strip():
+        raise BvhFormatError(path, "line 1", "the file is empty (expected HIERARCHY)")
+    lines = _split_lines(text)
+    # Tokenize only up to the MOTION line: the motion block is read row by row.
+    end = next((i + 1 for i, line in enumerate(lines) if line.strip().upper() == "MOTION"), len(lines))
+    nodes, motion_line = _HierarchyParser(_Tokens(path, lines[:end])).parse()
+    columns = sum(len(node.channels or ()) for node in nodes if isinstance(node, BvhJoint))
+    frame_time, motion = _parse_motion(path, lines, motion_line, columns)
+    return BvhFile(path, nodes, frame_time, motion)
+
+
+def _skeleton(bvh: BvhFile) -> Skeleton:
+    """The nodes as a ``Skeleton``: joint names as given, End Sites as ``<parent>_end`` (made unique)."""
+    taken = {joint.name for joint in bvh.joints}
+    names = []
+    for node in bvh.nodes:
+        if isinstance(node, BvhJoint):
+            names.append(node.name)
+            continue
+        base = f"{names[node.parent]}_end"
+        name, suffix = base, 2
+        while name in taken:
+            name, suffix = f"{base}{suffix}", suffix + 1
+        taken.add(name)
+        names.append(name)
+    parents = [node.parent for node in bvh.nodes]
+    return Skeleton(names, parents, translation=np.array([node.offset for node in bvh.nodes]))
+
+
+def _clip(bvh: BvhFile, name: str) -> Clip:
+    """One clip: a linear translation track per joint with position channels, a slerp rotation
+    track per joint with rotation channels; key i at ``i * frame_time``."""
+    times = np.arange(bvh.frame_count) * bvh.frame_time
+    tracks = []
+    for joint in bvh.joints:
+        try:
+            # Values near the float limit overflow in the span coefficients: reported below.
+            with np.errstate(over="ignore", invalid="ignore"):
+                tracks += _joint_tracks(bvh, joint, times)
+        except InvalidArgumentError as failure:
+            raise BvhFormatError(
+                bvh.path, f"line {joint.line}", f"the motion of {joint.name!r} cannot be keyed: {failure}"
+            ) from None
+    return Clip(name, tracks)
+
+
+def _joint_tracks(bvh: BvhFile, joint: BvhJoint, times: np.ndarray) -> list[Track]:
+    """The translation track (if the joint has position channels) and rotation track (if rotations)."""
+    tracks = []
+    columns = [joint.column(f"{axis}position") for axis in "XYZ"]
+    if any(column is not None for column in columns):
+        values = np.repeat(np.asarray(joint.offset)[None], bvh.frame_count, axis=0)
+        for axis, column in enumerate(columns):
+            if column is not None:
+                values[:, axis] = bvh.motion[:, column]
+        channel = Channel(times, values, rule_in="linear", rule_out="linear")
+        tracks.append(Track(joint.name, TRANSLATION, channel))
+    order = joint.rotation_order
+    if order:
+        angles = np.zeros((bvh.frame_count, 3))
+        for axis, letter in enumerate(order):
+            angles[:, axis] = bvh.motion[:, joint.column(f"{letter}rotation")]
+        # Axes without a channel turn by 0, so any completion of the order is the same rotation.
+        full = order + "".join(letter for letter in "XYZ" if letter not in order)
+        keys = quat.from_euler(angles, full, degrees=True)
+        tracks.append(Track(joint.name, ROTATION, RotationChannel(times, keys, interpolation="slerp")))
+    return tracks
+
+
+def _read_bvh_text(path: str | os.PathLike[str]) -> str:
+    """The file's text; invalid UTF-8 is reported with the line of the bad byte, not just its offset."""
+    try:
+        return read_text(path, BvhFormatError)
+    except BvhFormatError as failure:
+        byte = re.fullmatch(r"byte (\d+)", failure.location)
+        if byte is None:
+            raise
+        try:
+            data = Path(path).read_bytes()
+            # The decoder counts from after a byte-order mark.
+            before = data[: int(byte.group(1)) + (3 if data.startswith(b"\xef\xbb\xbf") else 0)]
+            line = before.replace(b"\r\n", b"\n").replace(b"\r", b"\n").count(b"\n") + 1
+        except OSError:
+            raise failure from None
+        raise BvhFormatError(failure.path, f"line {line}", f"{failure.reason} ({failure.location})") from None
+
+
+def load_bvh(path: str | os.PathLike[str]) -> Model:
+    """Load a BVH file as a ``Model``: the skeleton and one clip named after the file's stem.
+
+    Malformed files raise ``BvhFormatError`` (file and line in the message); missing or
+    unreadable ones ``FileReadError``.
+    """
+    name = str(path)
+    bvh = parse_bvh(_read_bvh_text(path), name)
+    try:
+        skeleton = _skeleton(bvh)
+        clip = _clip(bvh, Path(name).stem)
+    except InvalidArgumentError as failure:
+        raise BvhFormatError(name, "", str(failure)) from None
+    return Model(name, skeleton, {clip.name: clip})
+
+
+def bone_segments(skeleton: Skeleton) -> list[tuple[int, int]]:
+    """(parent, child) node index pairs, one per non-root node: the bones to draw."""
+    return [(int(parent), child) for child, parent in enumerate(skeleton.parents) if parent >= 0]
