@@ -1,0 +1,279 @@
+"""Static triangle meshes (OBJ, PLY, STL, OFF, glTF/GLB) read through trimesh into ``MeshData``.
+
+trimesh is used only here: its scene is flattened to world space (one ``MeshData`` per placed
+geometry) and its conventions are converted at this boundary. Colours become float RGBA in
+[0, 1]; UVs follow glTF (origin at the image's top-left, v down), so ``texture`` rows, which
+start at the image's top, need no flip; vertices are kept as the file gives them (no merging).
+Animated glTF models are read by ``player.loaders.gltf``; this is the static-geometry path.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from player.errors import FileReadError, MeshFormatError
+from player.loaders.model import MeshData
+
+#: File extensions ``load_mesh`` accepts (lower case), mapped to trimesh's file type names.
+MESH_FORMATS: dict[str, str] = {
+    ".obj": "obj",
+    ".ply": "ply",
+    ".stl": "stl",
+    ".off": "off",
+    ".gltf": "gltf",
+    ".glb": "glb",
+}
+
+
+def load_mesh(path: str | os.PathLike[str]) -> list[MeshData]:
+    """Every triangle mesh of a mesh file, in world space, as float32/uint32 ``MeshData``.
+
+    A missing or unreadable file raises ``FileReadError``; an unsupported extension, malformed
+    content or a file without triangles raises ``MeshFormatError`` with one clear reason.
+    """
+    file = Path(path)
+    file_type = _file_type(file)
+    scene = _read_scene(file, file_type)
+    meshes: list[MeshData] = []
+    placements = _placements(scene)
+    drawn: dict[str, int] = {}
+    for _, geometry_name in placements:
+        drawn[geometry_name] = drawn.get(geometry_name, 0) + 1
+    for node, geometry_name in placements:
+        geometry = scene.geometry[geometry_name]
+        if not _is_triangle_mesh(geometry) or len(geometry.faces) == 0:
+            continue
+        transform = np.asarray(scene.graph[node][0], dtype=np.float64)
+        name = str(geometry_name) if drawn[geometry_name] == 1 else f"{geometry_name}@{node}"
+        try:
+            meshes.append(_mesh_data(name, geometry, transform, file))
+        except MeshFormatError:
+            raise
+        except Exception as failure:  # trimesh computes normals and visuals lazily
+            raise MeshFormatError(str(file), name, f"cannot read geometry: {_describe(failure)}") from None
+    if not meshes:
+        raise MeshFormatError(str(file), "", f"no triangle geometry found in this {file_type.upper()} file")
+    return meshes
+
+
+def _file_type(file: Path) -> str:
+    """trimesh's name for the file's format; missing files and directories raise ``FileReadError``."""
+    try:
+        if file.is_dir():
+            raise FileReadError(f"{file}: is a directory, not a file")
+        if not file.exists():
+            raise FileReadError(f"{file}: no such file")
+        with file.open("rb"):
+            pass
+    except PermissionError:
+        raise FileReadError(f"{file}: permission denied") from None
+    except FileReadError:
+        raise
+    except OSError as failure:
+        raise FileReadError(f"{file}: cannot read ({failure.strerror or failure})") from None
+    suffix = file.suffix.lower()
+    if suffix not in MESH_FORMATS:
+        supported = ", ".join(MESH_FORMATS)
+        raise MeshFormatError(
+            str(file), "", f"unsupported mesh format {suffix or '(no extension)'!r} (supported: {supported})"
+        )
+    if file.stat().st_size == 0:
+        raise MeshFormatError(str(file), "", "the file is empty")
+    file_type = MESH_FORMATS[suffix]
+    if file_type == "gltf":
+        _check_json(file)
+    elif file_type == "glb":
+        with file.open("rb") as stream:
+            if stream.read(4) != b"glTF":
+                raise MeshFormatError(str(file), "", "not a GLB file (it does not start with 'glTF')")
+    return file_type
+
+
+def _check_json(file: Path) -> None:
+    """A .gltf must be a JSON object; trimesh's own message for other text is misleading."""
+    try:
+        document = json.loads(file.read_bytes().decode("utf-8-sig"))
+    except UnicodeDecodeError as failure:
+        raise MeshFormatError(str(file), f"byte {failure.start}", "not valid UTF-8 text") from None
+    except json.JSONDecodeError as failure:
+        raise MeshFormatError(
+            str(file), f"line {failure.lineno} column {failure.colno}", f"invalid JSON: {failure.msg}"
+        ) from None
+    except RecursionError:
+        raise MeshFormatError(str(file), "", "invalid JSON: nested too deeply") from None
+    if not isinstance(document, dict):
+        raise MeshFormatError(str(file), "", "a glTF file must hold a JSON object")
+
+
+def _describe(failure: BaseException) -> str:
+    """One line naming what trimesh (or a library under it) complained about."""
+    text = " ".join(str(failure).split())
+    return f"{type(failure).__name__}: {text}" if text else type(failure).__name__
+
+
+def _read_scene(file: Path, file_type: str) -> Any:
+    """trimesh's scene of the file, vertices unmerged; any trimesh failure becomes ``MeshFormatError``."""
+    try:
+        import trimesh
+    except ImportError:
+        raise MeshFormatError(str(file), "", "reading meshes needs trimesh (pip install trimesh)") from None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return trimesh.load_scene(str(file), file_type=file_type, process=False)
+    except MemoryError:
+        raise MeshFormatError(str(file), "", "the file describes more data than fits in memory") from None
+    except RecursionError:
+        raise MeshFormatError(str(file), "", "the file is nested too deeply") from None
+    except FileNotFoundError as failure:  # a buffer or image the file refers to (resolved by trimesh)
+        missing = failure.filename or " ".join(str(failure).split())
+        raise MeshFormatError(str(file), "", f"a file it refers to is missing: {missing}") from None
+    except Exception as failure:  # trimesh raises ValueError, KeyError, IndexError, struct.error ...
+        raise MeshFormatError(
+            str(file), "", f"not a readable {file_type.upper()} file ({_describe(failure)})"
+        ) from None
+
+
+def _placements(scene: Any) -> list[tuple[str, str]]:
+    """(node, geometry name) for every geometry the scene graph places, in the graph's order."""
+    placements = []
+    for node in scene.graph.nodes_geometry:
+        geometry_name = scene.graph[node][1]
+        if geometry_name in scene.geometry:
+            placements.append((node, geometry_name))
+    return placements
+
+
+def _is_triangle_mesh(geometry: Any) -> bool:
+    """True for trimesh ``Trimesh`` objects (point clouds and paths have no triangles)."""
+    import trimesh
+
+    return isinstance(geometry, trimesh.Trimesh)
+
+
+def _mesh_data(name: str, mesh: Any, transform: np.ndarray, file: Path) -> MeshData:
+    """One trimesh ``Trimesh`` placed by ``transform`` as ``MeshData`` (checked, converted)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+        normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
+    count = len(vertices)
+    if not np.all(np.isfinite(vertices)):
+        raise MeshFormatError(str(file), name, "vertex positions contain NaN or infinity")
+    if faces.size and (faces.min() < 0 or faces.max() >= count):
+        raise MeshFormatError(str(file), name, f"a face refers to a vertex outside 0..{count - 1}")
+    if normals.shape != vertices.shape:
+        raise MeshFormatError(str(file), name, "vertex normals do not match the vertices")
+    linear = transform[:3, :3]
+    positions = vertices @ linear.T + transform[:3, 3]
+    if np.linalg.det(linear) < 0:
+        faces = faces[:, [0, 2, 1]]  # a mirroring transform would turn the triangles inside out
+    normals = _unit(normals @ np.linalg.inv(linear))  # the inverse transpose, applied to rows
+    colors, uvs, texture, base_color = _visuals(mesh, count)
+    if colors is not None and colors.shape[0] != count:  # face colours: one vertex copy per corner
+        corners = faces.reshape(-1)
+        positions, normals = positions[corners], normals[corners]
+        uvs = None if uvs is None else uvs[corners]
+        colors = np.repeat(colors, 3, axis=0)
+        faces = np.arange(len(corners), dtype=np.int64).reshape(-1, 3)
+    return MeshData(
+        name=name,
+        positions=_frozen(positions, np.float32),
+        normals=_frozen(normals, np.float32),
+        indices=_frozen(faces, np.uint32),
+        colors=None if colors is None else _frozen(colors, np.float32),
+        uvs=None if uvs is None else _frozen(uvs, np.float32),
+        texture=texture,
+        base_color=base_color,
+    )
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    """Rows scaled to length 1; zero or non-finite rows (unused or degenerate vertices) become 0."""
+    lengths = np.linalg.norm(vectors, axis=1, keepdims=True)
+    good = np.isfinite(lengths) & (lengths > 1e-30)
+    return np.where(good, vectors / np.where(good, lengths, 1.0), 0.0)
+
+
+def _frozen(array: np.ndarray, dtype: type) -> np.ndarray:
+    """A contiguous, read-only copy of ``array`` as ``dtype``."""
+    result = np.ascontiguousarray(array, dtype=dtype)
+    result.setflags(write=False)
+    return result
+
+
+def _rgba(values: Any) -> np.ndarray:
+    """trimesh colours (uint8 0..255, normalized uint16, or floats 0..1) as float RGBA in [0, 1]."""
+    array = np.asarray(values)
+    if array.dtype == np.uint16:
+        result = array.astype(np.float64) / 65535.0
+    elif array.dtype.kind in "uib":
+        result = array.astype(np.float64) / 255.0
+    else:
+        result = array.astype(np.float64)
+    if result.shape[-1] == 3:
+        result = np.concatenate([result, np.ones((*result.shape[:-1], 1))], axis=-1)
+    return np.clip(result, 0.0, 1.0)
+
+
+def _visuals(
+    mesh: Any, count: int
+) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None, tuple[float, float, float, float]]:
+    """(colors per vertex or per face, uvs, texture, base colour) from trimesh's visuals."""
+    from trimesh.visual import ColorVisuals, TextureVisuals
+
+    visual = mesh.visual
+    colors = uvs = texture = None
+    base_color = (1.0, 1.0, 1.0, 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if isinstance(visual, ColorVisuals):
+            if visual.kind == "vertex":
+                colors = _rgba(visual.vertex_colors)
+            elif visual.kind == "face":
+                colors = _rgba(visual.face_colors)
+        elif isinstance(visual, TextureVisuals):
+            attribute = getattr(visual, "vertex_attributes", {}).get("color")
+            if attribute is not None and len(attribute) == count:
+                colors = _rgba(attribute)
+            if visual.uv is not None and len(visual.uv) == count:
+                uv = np.asarray(visual.uv, dtype=np.float64)[:, :2]
+                uvs = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # trimesh flips v to OBJ's origin
+            texture, base_color = _material(visual.material)
+    if colors is not None and colors.ndim != 2:
+        colors = None
+    return colors, uvs, texture, base_color
+
+
+def _material(material: Any) -> tuple[np.ndarray | None, tuple[float, float, float, float]]:
+    """Base-colour texture (H, W, 4) uint8 and RGBA factor of a trimesh material."""
+    from trimesh.visual.material import PBRMaterial, SimpleMaterial
+
+    image = None
+    factor = None
+    if isinstance(material, PBRMaterial):
+        image, factor = material.baseColorTexture, material.baseColorFactor
+    elif isinstance(material, SimpleMaterial):
+        image, factor = material.image, material.diffuse
+    base = (1.0, 1.0, 1.0, 1.0)
+    if factor is not None:
+        rgba = _rgba(factor).reshape(-1)
+        if rgba.size == 4 and np.all(np.isfinite(rgba)):
+            base = (float(rgba[0]), float(rgba[1]), float(rgba[2]), float(rgba[3]))
+    return _image_rgba(image), base
+
+
+def _image_rgba(image: Any) -> np.ndarray | None:
+    """A PIL image (any mode) as a read-only (H, W, 4) uint8 RGBA array, top row first."""
+    if image is None:
+        return None
+    result = np.ascontiguousarray(np.asarray(image.convert("RGBA"), dtype=np.uint8))
+    result.setflags(write=False)
+    return result

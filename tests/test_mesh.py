@@ -1,0 +1,365 @@
+"""Static meshes through trimesh: small OBJ/PLY/STL/OFF files, the Khronos samples, bad input."""
+
+from __future__ import annotations
+
+import json
+import struct
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from player.errors import FileReadError, MeshFormatError
+from player.loaders.mesh import load_mesh
+from player.loaders.model import MeshData
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+BOX_GLB = SAMPLES / "gltf" / "Box" / "glTF-Binary" / "Box.glb"
+BOX_GLTF = SAMPLES / "gltf" / "Box" / "glTF" / "Box.gltf"
+DUCK_GLB = SAMPLES / "gltf" / "Duck" / "glTF-Binary" / "Duck.glb"
+
+CUBE_VERTICES = np.array(
+    [[x, y, z] for z in (-1.0, 1.0) for y in (-1.0, 1.0) for x in (-1.0, 1.0)], dtype=np.float64
+)
+# quads (1-based, counter-clockwise seen from outside) over CUBE_VERTICES
+CUBE_QUADS = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
+
+
+def _cube_obj(tmp_path: Path, name: str = "cube.obj") -> Path:
+    lines = [f"v {x:g} {y:g} {z:g}" for x, y, z in CUBE_VERTICES]
+    lines += ["f " + " ".join(str(i) for i in quad) for quad in CUBE_QUADS]
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _triangle_normals(mesh: MeshData) -> np.ndarray:
+    """Geometric (winding) normal of every triangle, unit length."""
+    a, b, c = (mesh.positions[mesh.indices[:, k]].astype(np.float64) for k in range(3))
+    cross = np.cross(b - a, c - a)
+    return cross / np.linalg.norm(cross, axis=1, keepdims=True)
+
+
+def _check_arrays(mesh: MeshData) -> None:
+    """The dtype and shape contract every ``MeshData`` keeps."""
+    assert mesh.positions.dtype == np.float32 and mesh.positions.shape[1] == 3
+    assert mesh.normals.dtype == np.float32 and mesh.normals.shape == mesh.positions.shape
+    assert mesh.indices.dtype == np.uint32 and mesh.indices.shape[1] == 3
+    assert int(mesh.indices.max()) < len(mesh.positions)
+    assert not mesh.positions.flags.writeable
+    if mesh.colors is not None:
+        assert mesh.colors.shape == (len(mesh.positions), 4)
+        assert mesh.colors.min() >= 0.0 and mesh.colors.max() <= 1.0
+    if mesh.uvs is not None:
+        assert mesh.uvs.dtype == np.float32 and mesh.uvs.shape == (len(mesh.positions), 2)
+    if mesh.texture is not None:
+        assert mesh.texture.dtype == np.uint8 and mesh.texture.ndim == 3 and mesh.texture.shape[2] == 4
+    assert len(mesh.base_color) == 4 and all(isinstance(value, float) for value in mesh.base_color)
+
+
+def _glb_parts(path: Path) -> tuple[dict, bytes]:
+    """The JSON and binary chunks of a GLB file (an independent reader, the test oracle)."""
+    data = path.read_bytes()
+    json_length = struct.unpack_from("<I", data, 12)[0]
+    document = json.loads(data[20 : 20 + json_length])
+    binary_start = 20 + json_length + 8
+    return document, data[binary_start:]
+
+
+def _accessor(document: dict, binary: bytes, index: int) -> np.ndarray:
+    """A float accessor of a GLB as (count, components), honouring byteStride."""
+    accessor = document["accessors"][index]
+    assert accessor["componentType"] == 5126
+    view = document["bufferViews"][accessor["bufferView"]]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[accessor["type"]]
+    stride = view.get("byteStride", 4 * width)
+    start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+    rows = [struct.unpack_from(f"<{width}f", binary, start + i * stride) for i in range(accessor["count"])]
+    return np.array(rows)
+
+
+# ---- small files written here -------------------------------------------------------------
+
+
+def test_obj_cube_keeps_vertices_and_triangulates_quads(tmp_path: Path) -> None:
+    (mesh,) = load_mesh(_cube_obj(tmp_path))
+    _check_arrays(mesh)
+    np.testing.assert_array_equal(mesh.positions, CUBE_VERTICES.astype(np.float32))
+    assert mesh.indices.shape == (12, 3)
+    assert (mesh.colors, mesh.uvs, mesh.texture) == (None, None, None)
+    assert mesh.base_color == (1.0, 1.0, 1.0, 1.0)
+    centre = mesh.positions[mesh.indices].mean(axis=1)
+    assert np.all(np.sum(_triangle_normals(mesh) * centre, axis=1) > 0)  # the winding faces outward
+
+
+def test_obj_without_normals_gets_unit_outward_vertex_normals(tmp_path: Path) -> None:
+    (mesh,) = load_mesh(_cube_obj(tmp_path))
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-6)
+    # each corner's normal is the average of its three faces: along the corner's diagonal
+    np.testing.assert_allclose(mesh.normals, mesh.positions / np.sqrt(3.0), atol=1e-6)
+
+
+def test_obj_with_normals_uvs_material_and_texture(tmp_path: Path) -> None:
+    pixels = np.array(
+        [[[255, 0, 0, 255], [0, 255, 0, 255]], [[0, 0, 255, 255], [255, 255, 255, 128]]], dtype=np.uint8
+    )
+    Image.fromarray(pixels, "RGBA").save(tmp_path / "tex.png")
+    (tmp_path / "quad.mtl").write_text("newmtl paint\nKd 0.5 0.25 1.0\nmap_Kd tex.png\n")
+    (tmp_path / "quad.obj").write_text(
+        "mtllib quad.mtl\nusemtl paint\n"
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+        "vn 0 0 1\n"
+        "f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n"
+    )
+    (mesh,) = load_mesh(tmp_path / "quad.obj")
+    _check_arrays(mesh)
+    np.testing.assert_array_equal(mesh.texture, pixels)  # top image row first, as in the file
+    np.testing.assert_allclose(mesh.normals, np.tile([0.0, 0.0, 1.0], (len(mesh.positions), 1)))
+    # OBJ's v grows upward; MeshData uses glTF's convention (v down from the top-left)
+    for position, uv in zip(mesh.positions, mesh.uvs, strict=True):
+        np.testing.assert_allclose(uv, [position[0], 1.0 - position[1]], atol=1e-6)
+    np.testing.assert_allclose(mesh.base_color, [0.5, 0.25, 1.0, 1.0], atol=1 / 255)
+
+
+def test_ply_vertex_colours_become_float_rgba(tmp_path: Path) -> None:
+    path = tmp_path / "coloured.ply"
+    path.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n"
+        "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        "0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 51\n3 0 1 2\n"
+    )
+    (mesh,) = load_mesh(path)
+    _check_arrays(mesh)
+    assert mesh.colors is not None and mesh.colors.dtype == np.float32
+    np.testing.assert_allclose(mesh.colors, [[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 0.2]], atol=1e-6)
+    np.testing.assert_array_equal(mesh.indices, [[0, 1, 2]])
+    np.testing.assert_allclose(mesh.normals, [[0, 0, 1]] * 3, atol=1e-6)
+
+
+def test_ply_face_colours_give_one_vertex_per_corner(tmp_path: Path) -> None:
+    path = tmp_path / "faces.ply"
+    path.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 4\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        "element face 2\nproperty list uchar int vertex_indices\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+        "0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 255 0 0\n3 0 2 3 0 0 255\n"
+    )
+    (mesh,) = load_mesh(path)
+    _check_arrays(mesh)
+    assert mesh.positions.shape == (6, 3)
+    np.testing.assert_allclose(mesh.colors, [[1, 0, 0, 1]] * 3 + [[0, 0, 1, 1]] * 3, atol=1e-6)
+    np.testing.assert_array_equal(mesh.positions[:3], [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
+
+
+def test_binary_ply(tmp_path: Path) -> None:
+    header = (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\n"
+        b"property float x\nproperty float y\nproperty float z\n"
+        b"element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    body = struct.pack("<9f", 0, 0, 0, 2, 0, 0, 0, 2, 0) + struct.pack("<B3i", 3, 0, 1, 2)
+    path = tmp_path / "binary.ply"
+    path.write_bytes(header + body)
+    (mesh,) = load_mesh(path)
+    np.testing.assert_array_equal(mesh.positions, [[0, 0, 0], [2, 0, 0], [0, 2, 0]])
+
+
+def _cube_facets() -> list[tuple[np.ndarray, np.ndarray]]:
+    """(outward normal, 3 corners) for the 12 triangles of CUBE_VERTICES."""
+    facets = []
+    for quad in CUBE_QUADS:
+        corners = CUBE_VERTICES[[i - 1 for i in quad]]
+        for triangle in (corners[[0, 1, 2]], corners[[0, 2, 3]]):
+            normal = np.cross(triangle[1] - triangle[0], triangle[2] - triangle[0])
+            facets.append((normal / np.linalg.norm(normal), triangle))
+    return facets
+
+
+def test_ascii_stl_cube_is_flat_shaded(tmp_path: Path) -> None:
+    lines = ["solid cube"]
+    for normal, triangle in _cube_facets():
+        lines += [f"facet normal {normal[0]:g} {normal[1]:g} {normal[2]:g}", "outer loop"]
+        lines += [f"vertex {x:g} {y:g} {z:g}" for x, y, z in triangle]
+        lines += ["endloop", "endfacet"]
+    lines.append("endsolid cube")
+    path = tmp_path / "cube.stl"
+    path.write_text("\n".join(lines) + "\n")
+    (mesh,) = load_mesh(path)
+    _check_arrays(mesh)
+    assert mesh.positions.shape == (36, 3) and mesh.indices.shape == (12, 3)  # not merged
+    expected = np.repeat(_triangle_normals(mesh), 3, axis=0)
+    np.testing.assert_allclose(mesh.normals[mesh.indices.reshape(-1)], expected, atol=1e-6)
+    centre = mesh.positions[mesh.indices].mean(axis=1)
+    assert np.all(np.sum(_triangle_normals(mesh) * centre, axis=1) > 0)
+
+
+def test_binary_stl_cube(tmp_path: Path) -> None:
+    facets = _cube_facets()
+    data = b"binary cube".ljust(80, b" ") + struct.pack("<I", len(facets))
+    for normal, triangle in facets:
+        data += struct.pack("<12fH", *normal, *triangle.reshape(-1), 0)
+    path = tmp_path / "cube.stl"
+    path.write_bytes(data)
+    (mesh,) = load_mesh(path)
+    assert mesh.indices.shape == (12, 3)
+    np.testing.assert_array_equal(np.unique(mesh.positions, axis=0), np.unique(CUBE_VERTICES, axis=0))
+
+
+def test_off_file(tmp_path: Path) -> None:
+    path = tmp_path / "square.off"
+    path.write_text("OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n")
+    (mesh,) = load_mesh(path)
+    _check_arrays(mesh)
+    np.testing.assert_array_equal(mesh.positions, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    assert mesh.indices.shape == (2, 3)
+    assert np.all(_triangle_normals(mesh)[:, 2] > 0.99)
+
+
+def test_extension_is_case_insensitive(tmp_path: Path) -> None:
+    (mesh,) = load_mesh(_cube_obj(tmp_path, "CUBE.OBJ"))
+    assert mesh.indices.shape == (12, 3)
+
+
+def test_gltf_node_transforms_are_applied(tmp_path: Path) -> None:
+    import trimesh
+
+    box = trimesh.creation.box(extents=(1.0, 2.0, 4.0))
+    scene = trimesh.Scene()
+    moved = np.eye(4)
+    moved[:3, 3] = [10.0, 0.0, 0.0]
+    mirrored = np.diag([-1.0, 1.0, 1.0, 1.0])
+    scene.add_geometry(box, geom_name="moved", transform=moved)
+    scene.add_geometry(box.copy(), geom_name="mirrored", transform=mirrored)
+    path = tmp_path / "placed.glb"
+    path.write_bytes(scene.export(file_type="glb"))
+    meshes = {mesh.name: mesh for mesh in load_mesh(path)}
+    assert set(meshes) == {"moved", "mirrored"}
+    np.testing.assert_allclose(meshes["moved"].positions.min(axis=0), [9.5, -1.0, -2.0], atol=1e-6)
+    np.testing.assert_allclose(meshes["moved"].positions.max(axis=0), [10.5, 1.0, 2.0], atol=1e-6)
+    for mesh in meshes.values():
+        _check_arrays(mesh)
+        centre = mesh.positions.mean(axis=0)
+        faces = mesh.positions[mesh.indices].mean(axis=1) - centre
+        assert np.all(np.sum(_triangle_normals(mesh) * faces, axis=1) > 0)  # mirroring kept outward
+        assert np.all(np.sum(mesh.normals * (mesh.positions - centre), axis=1) > 0)
+
+
+# ---- Khronos samples ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("path", [BOX_GLB, BOX_GLTF], ids=["glb", "gltf+bin"])
+def test_khronos_box(path: Path) -> None:
+    (mesh,) = load_mesh(path)
+    _check_arrays(mesh)
+    assert mesh.positions.shape == (24, 3) and mesh.indices.shape == (12, 3)
+    np.testing.assert_allclose(np.abs(mesh.positions), 0.5, atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-6)
+    # the file's normals, turned by the root node's matrix, agree with the world-space winding
+    corners = mesh.normals[mesh.indices.reshape(-1)].reshape(-1, 3, 3)
+    assert np.all(np.einsum("fkc,fc->fk", corners, _triangle_normals(mesh)) > 0.999)
+    assert (mesh.colors, mesh.uvs, mesh.texture) == (None, None, None)
+    np.testing.assert_allclose(mesh.base_color, [0.8, 0.0, 0.0, 1.0], atol=1 / 255)
+
+
+def test_khronos_duck_has_texture_and_gltf_uvs() -> None:
+    (mesh,) = load_mesh(DUCK_GLB)
+    _check_arrays(mesh)
+    document, binary = _glb_parts(DUCK_GLB)
+    primitive = document["meshes"][0]["primitives"][0]
+    assert mesh.uvs is not None and mesh.texture is not None
+    np.testing.assert_allclose(mesh.uvs, _accessor(document, binary, primitive["attributes"]["TEXCOORD_0"]))
+    image_view = document["bufferViews"][document["images"][0]["bufferView"]]
+    start = image_view.get("byteOffset", 0)
+    png = binary[start : start + image_view["byteLength"]]
+    expected = np.asarray(Image.open(BytesIO(png)).convert("RGBA"))
+    np.testing.assert_array_equal(mesh.texture, expected)
+    assert mesh.base_color == (1.0, 1.0, 1.0, 1.0)
+    # the file's positions, scaled by the node's 0.01
+    positions = _accessor(document, binary, primitive["attributes"]["POSITION"])
+    assert mesh.positions.shape == positions.shape
+    extent = mesh.positions.max(axis=0) - mesh.positions.min(axis=0)
+    np.testing.assert_allclose(np.sort(extent), np.sort(np.ptp(positions, axis=0)) * 0.01, rtol=1e-5)
+
+
+# ---- bad input ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl", ".off", ".glb", ".gltf"])
+def test_empty_file_is_a_mesh_format_error(tmp_path: Path, suffix: str) -> None:
+    path = tmp_path / f"empty{suffix}"
+    path.write_bytes(b"")
+    with pytest.raises(MeshFormatError, match="empty") as caught:
+        load_mesh(path)
+    assert caught.value.path == str(path)
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl", ".off", ".glb", ".gltf"])
+def test_garbage_bytes_are_one_clear_mesh_format_error(tmp_path: Path, suffix: str) -> None:
+    path = tmp_path / f"garbage{suffix}"
+    path.write_bytes(np.random.default_rng(7).integers(0, 256, 600, dtype=np.uint8).tobytes())
+    with pytest.raises(MeshFormatError) as caught:
+        load_mesh(path)
+    message = str(caught.value)
+    assert message.startswith(str(path)) and "\n" not in message
+
+
+def test_whitespace_only_obj_has_no_triangles(tmp_path: Path) -> None:
+    path = tmp_path / "blank.obj"
+    path.write_text("# nothing here\n\n")
+    with pytest.raises(MeshFormatError, match="no triangle geometry"):
+        load_mesh(path)
+
+
+def test_point_cloud_ply_has_no_triangles(tmp_path: Path) -> None:
+    path = tmp_path / "points.ply"
+    path.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+        "end_header\n0 0 0\n1 1 1\n"
+    )
+    with pytest.raises(MeshFormatError, match="no triangle geometry"):
+        load_mesh(path)
+
+
+def test_face_index_out_of_range_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "bad.off"
+    path.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n")
+    with pytest.raises(MeshFormatError):
+        load_mesh(path)
+
+
+def test_unsupported_extension(tmp_path: Path) -> None:
+    path = tmp_path / "model.fbx"
+    path.write_bytes(b"Kaydara FBX Binary")
+    with pytest.raises(MeshFormatError, match=r"unsupported mesh format '\.fbx'"):
+        load_mesh(path)
+
+
+def test_missing_file_and_directory_are_file_read_errors(tmp_path: Path) -> None:
+    with pytest.raises(FileReadError, match="no such file"):
+        load_mesh(tmp_path / "missing.obj")
+    folder = tmp_path / "folder.obj"
+    folder.mkdir()
+    with pytest.raises(FileReadError, match="directory"):
+        load_mesh(folder)
+
+
+def test_gltf_with_missing_buffer_is_a_mesh_format_error(tmp_path: Path) -> None:
+    document = json.loads(BOX_GLTF.read_text())
+    path = tmp_path / "Box.gltf"  # the same document, but without its Box0.bin next to it
+    path.write_text(json.dumps(document))
+    with pytest.raises(MeshFormatError, match=r"missing: Box0\.bin"):
+        load_mesh(path)
+
+
+def test_gltf_that_is_not_json_names_the_line(tmp_path: Path) -> None:
+    path = tmp_path / "broken.gltf"
+    path.write_text('{"asset": {"version": "2.0"},\n  "nodes": [}\n')
+    with pytest.raises(MeshFormatError, match="invalid JSON") as caught:
+        load_mesh(path)
+    assert caught.value.location == "line 2 column 13"
