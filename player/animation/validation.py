@@ -38,8 +38,8 @@ def as_key_times(times: object) -> np.ndarray:
         key = int(np.argmax(steps <= 0.0)) + 1
         word = "repeats" if steps[key - 1] == 0.0 else "is before"
         raise InvalidArgumentError(
-            f"key times must be strictly increasing: key {key} (t={array[key]!r}) {word} "
-            f"key {key - 1} (t={array[key - 1]!r})",
+            f"key times must be strictly increasing: key {key} (t={float(array[key])!r}) {word} "
+            f"key {key - 1} (t={float(array[key - 1])!r})",
             field="time",
             key=key,
         )

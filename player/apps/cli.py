@@ -174,11 +174,16 @@ def file_summary(path: str) -> dict[str, Any]:
         "nodes": model.skeleton.count,
         "meshes": len(model.meshes),
     }
-    summary.update(getattr(model, "summary", {}) or {})
-    summary["animations"] = [
-        {key: value for key, value in clip_summary(clip).items() if key != "tracks"}
-        for clip in clips.values()
-    ]
+    info = getattr(model, "info", None)  # glTF models carry counts of what the file holds
+    if info is not None:
+        summary.update({"meshes": info.meshes, "primitives": info.primitives, "skins": info.skins})
+    animations = []
+    for clip in clips.values():
+        entry = {key: value for key, value in clip_summary(clip).items() if key != "tracks"}
+        if info is not None and clip.name in info.interpolations:
+            entry["interpolations"] = sorted(info.interpolations[clip.name])  # the file's sampler names
+        animations.append(entry)
+    summary["animations"] = animations
     return summary
 
 

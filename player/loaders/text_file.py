@@ -50,16 +50,23 @@ def _refuse_constant(name: str) -> float:
     raise ValueError(f"{name} is not a valid JSON number")
 
 
-def read_json(path: str | os.PathLike[str], error: type[FormatError] = FormatError) -> Any:
-    """Parse a JSON file strictly (no NaN/Infinity, no duplicate fields); errors name the line."""
-    text = read_text(path, error)
+def parse_json(text: str, path: str, error: type[FormatError] = FormatError, location: str = "") -> Any:
+    """Parse JSON text strictly (no NaN/Infinity, no duplicate fields); errors name the line.
+
+    ``location`` prefixes the place in the error (e.g. the GLB chunk the text came from).
+    """
+    prefix = f"{location} " if location else ""
     try:
         return json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_refuse_constant)
     except json.JSONDecodeError as failure:
-        raise error(
-            str(path), f"line {failure.lineno} column {failure.colno}", f"invalid JSON: {failure.msg}"
-        ) from None
+        where = f"{prefix}line {failure.lineno} column {failure.colno}"
+        raise error(str(path), where, f"invalid JSON: {failure.msg}") from None
     except ValueError as failure:
-        raise error(str(path), "", f"invalid JSON: {failure}") from None
+        raise error(str(path), location, f"invalid JSON: {failure}") from None
     except RecursionError:
-        raise error(str(path), "", "invalid JSON: nested too deeply") from None
+        raise error(str(path), location, "invalid JSON: nested too deeply") from None
+
+
+def read_json(path: str | os.PathLike[str], error: type[FormatError] = FormatError) -> Any:
+    """Parse a JSON file strictly (see ``parse_json``); missing or non-UTF-8 files raise too."""
+    return parse_json(read_text(path, error), str(path), error)
