@@ -77,3 +77,70 @@ def test_errors_are_one_line_on_stderr_with_status_2(
     assert len(lines) == 1, result.stderr
     assert needle in lines[0]
     assert "Traceback" not in result.stderr
+
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+FOX = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
+SINUSOIDAL = SAMPLES / "bvh" / "sinusoidal.bvh"
+
+
+def test_info_of_a_gltf_model_text_and_json() -> None:
+    text = _run("info", str(FOX))
+    assert text.returncode == 0, text.stderr
+    assert "26 nodes" in text.stdout and "1 skins" in text.stdout
+    assert "animation 'Walk'" in text.stdout and "LINEAR" in text.stdout
+    document = json.loads(_run("info", str(FOX), "--json").stdout)
+    assert [a["name"] for a in document["animations"]] == ["Survey", "Walk", "Run"]
+    assert (document["nodes"], document["skins"], document["primitives"]) == (26, 1, 1)
+    walk = document["animations"][1]
+    assert walk["channels"] == 21 and walk["interpolations"] == ["LINEAR"]
+    assert walk["duration"] == pytest.approx(0.708333, abs=1e-5)
+
+
+def test_info_of_bvh_and_clip_files(wave_clip_path: Path) -> None:
+    document = json.loads(_run("info", str(SINUSOIDAL), "--json").stdout)
+    assert document["kind"] == "bvh" and document["nodes"] == 4
+    assert document["animations"][0]["name"] == "sinusoidal"
+    clip = json.loads(_run("info", str(wave_clip_path), "--json").stdout)
+    assert clip["kind"] == "clip" and clip["channels"] == 5
+    assert {t["path"] for t in clip["tracks"]} == {"translation", "rotation", "blink", "scale"}
+
+
+def _trs(translation: list, rotation: list, scale: list) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    matrix = np.eye(4)
+    matrix[:3, :3] = Rotation.from_quat(rotation).as_matrix() * np.array(scale)
+    matrix[:3, 3] = translation
+    return matrix
+
+
+@pytest.mark.parametrize("path", [FOX, SINUSOIDAL])
+def test_sample_model_nodes_and_world_matrices(path: Path) -> None:
+    times = ["0", "0.31", "0.5", "5.0"]
+    result = _run("sample", str(path), "--at", *times, "--world")
+    assert result.returncode == 0, result.stderr
+    document = json.loads(result.stdout)
+    model = player.load_model(path)
+    clip = model.clip()
+    assert document["clip"] == clip.name and document["times"] == [float(t) for t in times]
+    nodes = document["nodes"]
+    assert [n["name"] for n in nodes] == list(model.skeleton.names)
+    for track in clip.tracks:  # animated values are the clip's
+        node = nodes[model.skeleton.index(track.target)]
+        np.testing.assert_allclose(
+            node[track.path], track.channel.evaluate(np.array(document["times"])), atol=1e-12
+        )
+    for node in nodes:  # world = parent world x local TRS, composed independently here
+        parent = model.skeleton.parents[node["index"]]
+        for k in range(len(times)):
+            local = _trs(node["translation"][k], node["rotation"][k], node["scale"][k])
+            expected = local if parent < 0 else np.array(nodes[parent]["world"][k]) @ local
+            np.testing.assert_allclose(node["world"][k], expected, atol=1e-9)
+
+
+def test_model_errors() -> None:
+    missing_clip = _run("sample", str(FOX), "--clip", "Dance", "--at", "0")
+    assert missing_clip.returncode == 2 and "Survey, Walk, Run" in missing_clip.stderr
+    unsupported = _run("info", str(SAMPLES / "MANIFEST.md"))
+    assert unsupported.returncode == 2 and "unsupported file type" in unsupported.stderr
