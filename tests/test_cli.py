@@ -144,3 +144,71 @@ def test_model_errors() -> None:
     assert missing_clip.returncode == 2 and "Survey, Walk, Run" in missing_clip.stderr
     unsupported = _run("info", str(SAMPLES / "MANIFEST.md"))
     assert unsupported.returncode == 2 and "unsupported file type" in unsupported.stderr
+
+
+WALK = SAMPLES / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh"
+
+
+def test_fit_writes_a_clip_within_tolerance_and_prints_statistics(tmp_path: Path) -> None:
+    from player.maths import quaternion as quat
+
+    out, picture = tmp_path / "fit.clip.json", tmp_path / "fit.png"
+    result = _run(
+        "fit",
+        str(SINUSOIDAL),
+        "--tol",
+        "0.05",
+        "--angle-tol",
+        "0.2",
+        "--out",
+        str(out),
+        "--json",
+        "--plot",
+        str(picture),
+    )
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    raw = player.load_model(SINUSOIDAL).clip()
+    fitted = player.load_clip(out)
+    assert report["totals"]["raw_samples"] == sum(t.channel.key_count for t in raw.tracks)
+    assert report["totals"]["keys"] == sum(t.channel.key_count for t in fitted.tracks)
+    for track in raw.tracks:  # re-measured here, independently of the fitter's own report
+        times = track.channel.times
+        expected = track.channel.evaluate(times)
+        got = fitted.track(track.target, track.path).channel.evaluate(times)
+        if track.path == "rotation":
+            assert np.degrees(quat.angle_between(got, expected)).max() <= 0.2
+        else:
+            assert np.linalg.norm(got - expected, axis=-1).max() <= 0.05
+    assert picture.stat().st_size > 10_000
+
+
+def test_fit_text_report_and_bake(tmp_path: Path) -> None:
+    fitted = tmp_path / "walk.clip.json"
+    result = _run("fit", str(WALK), "--out", str(fitted))
+    assert result.returncode == 0, result.stderr
+    assert "total" in result.stdout and "Hips.rotation" in result.stdout
+    baked = tmp_path / "baked.clip.json"
+    result = _run("bake", str(fitted), "--fps", "30", "--out", str(baked))
+    assert result.returncode == 0, result.stderr
+    source, again = player.load_clip(fitted), player.load_clip(baked)
+    hips = again.track("Hips", "rotation").channel
+    assert hips.interpolation == "slerp"
+    np.testing.assert_allclose(np.diff(hips.times)[:-1], 1 / 30, atol=1e-9)
+    np.testing.assert_allclose(
+        hips.values, source.track("Hips", "rotation").channel.evaluate(hips.times), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["fit", str(SINUSOIDAL), "--tol", "0", "--out", "x.json"],
+        ["fit", str(SINUSOIDAL), "--angle-tol", "nan", "--out", "x.json"],
+        ["bake", str(SINUSOIDAL), "--fps", "-3", "--out", "x.json"],
+        ["fit", str(SINUSOIDAL)],
+    ],
+)
+def test_fit_and_bake_argument_errors(arguments: list[str]) -> None:
+    result = _run(*arguments)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1

@@ -284,7 +284,8 @@ def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace) -> No
     for track in chosen:
         source = raw_clip.track(track.target, track.path).channel
         raw.append((f"{track.target}/{track.path}", np.asarray(source.times), source.evaluate(source.times)))
-    plot_fit(raw, chosen, arguments.plot, title=f"{raw_clip.name}: fit")
+    tolerances = [arguments.angle_tol if t.path == "rotation" else arguments.tol for t in chosen]
+    plot_fit(raw, chosen, arguments.plot, title=f"{raw_clip.name}: fit", tolerances=tolerances)
 
 
 def run_bake(arguments: argparse.Namespace) -> int:

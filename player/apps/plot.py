@@ -189,10 +189,12 @@ def plot_fit(
     fitted: Sequence[Track],
     out: str | Path,
     title: str = "",
+    tolerances: Sequence[float] | None = None,
 ) -> Path:
     """Write a PNG comparing raw samples with fitted channels; below each, the error per sample.
 
-    ``raw`` holds (label, times, values) per fitted track, in the same order as ``fitted``.
+    ``raw`` holds (label, times, values) per fitted track, in the same order as ``fitted``;
+    ``tolerances`` (one per track, in units or degrees) are drawn as dashed lines on the errors.
     """
     if len(raw) > MAX_PANELS // 2:
         raise InvalidArgumentError(
@@ -232,6 +234,8 @@ def plot_fit(
         curve_axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
         curve_axes.grid(alpha=0.3)
         error_axes.plot(times, error, color="tab:red", linewidth=1.0)
+        if tolerances is not None:
+            error_axes.axhline(tolerances[index], color="0.3", linestyle="--", linewidth=0.8)
         error_axes.set_ylabel(f"error ({unit})", fontsize=8)
         error_axes.grid(alpha=0.3)
     panels[-1, 0].set_xlabel("time (s)")

@@ -1,0 +1,223 @@
+"""Fitting whole clips: every track's raw samples refitted as few keys, with a per-channel report."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from player.animation.baking import bake_samples, bake_times
+from player.animation.channel import Channel
+from player.animation.clip import ROTATION, Clip, Track
+from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
+from player.animation.fitting.inputs import optional_ratio, positive
+from player.animation.rotation_channel import RotationChannel
+from player.errors import InvalidArgumentError
+
+UNITS, DEGREES = "units", "deg"
+
+
+@dataclass(frozen=True)
+class ChannelFitReport:
+    """One channel's fit: raw samples in, keys kept, max and RMS error (``unit``: units or deg)."""
+
+    target: str
+    path: str
+    raw_samples: int
+    keys: int
+    max_error: float
+    rms_error: float
+    unit: str
+    cuts: int = 0
+
+    @property
+    def label(self) -> str:
+        """``target.path``."""
+        return f"{self.target}.{self.path}"
+
+    @property
+    def kept_fraction(self) -> float:
+        """Keys kept per raw sample."""
+        return self.keys / self.raw_samples
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain-JSON form."""
+        return {
+            "target": self.target,
+            "path": self.path,
+            "unit": self.unit,
+            "raw_samples": self.raw_samples,
+            "keys": self.keys,
+            "kept_fraction": self.kept_fraction,
+            "max_error": self.max_error,
+            "rms_error": self.rms_error,
+            "cuts": self.cuts,
+        }
+
+
+@dataclass(frozen=True)
+class FitReport:
+    """Per-channel fit reports and the totals over them (errors totalled per unit)."""
+
+    channels: tuple[ChannelFitReport, ...]
+    tolerance: float
+    angle_tolerance: float
+
+    @property
+    def raw_samples(self) -> int:
+        """Raw samples over all channels."""
+        return sum(channel.raw_samples for channel in self.channels)
+
+    @property
+    def keys(self) -> int:
+        """Keys kept over all channels."""
+        return sum(channel.keys for channel in self.channels)
+
+    @property
+    def kept_fraction(self) -> float:
+        """Keys kept per raw sample over all channels (0 for an empty clip)."""
+        return self.keys / self.raw_samples if self.raw_samples else 0.0
+
+    def channels_in(self, unit: str) -> list[ChannelFitReport]:
+        """The channels whose errors are measured in ``unit`` (``units`` or ``deg``)."""
+        if unit not in (UNITS, DEGREES):
+            raise InvalidArgumentError(f"unit must be {UNITS!r} or {DEGREES!r}, got {unit!r}", field="unit")
+        return [channel for channel in self.channels if channel.unit == unit]
+
+    def max_error(self, unit: str) -> float:
+        """Largest error of the channels measured in ``unit`` (0 when there are none)."""
+        return max((channel.max_error for channel in self.channels_in(unit)), default=0.0)
+
+    def rms_error(self, unit: str) -> float:
+        """RMS error over every raw sample of the channels measured in ``unit``."""
+        chosen = self.channels_in(unit)
+        samples = sum(channel.raw_samples for channel in chosen)
+        if samples == 0:
+            return 0.0
+        return math.sqrt(sum(channel.raw_samples * channel.rms_error**2 for channel in chosen) / samples)
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain-JSON form: tolerances, channels and totals."""
+        totals: dict[str, object] = {
+            "raw_samples": self.raw_samples,
+            "keys": self.keys,
+            "kept_fraction": self.kept_fraction,
+        }
+        for unit in (UNITS, DEGREES):
+            totals[unit] = {"max_error": self.max_error(unit), "rms_error": self.rms_error(unit)}
+        return {
+            "tolerance": self.tolerance,
+            "angle_tolerance": self.angle_tolerance,
+            "channels": [channel.to_dict() for channel in self.channels],
+            "totals": totals,
+        }
+
+
+def format_report(report: FitReport) -> str:
+    """A readable table: one row per channel, then the totals per unit and overall."""
+    rows = [
+        (
+            c.label,
+            c.unit,
+            str(c.raw_samples),
+            str(c.keys),
+            f"{100 * c.kept_fraction:.1f}%",
+            f"{c.max_error:.4g}",
+            f"{c.rms_error:.4g}",
+            str(c.cuts),
+        )
+        for c in report.channels
+    ]
+    for unit, tolerance in ((UNITS, report.tolerance), (DEGREES, report.angle_tolerance)):
+        chosen = report.channels_in(unit)
+        if chosen:
+            raw, keys = sum(c.raw_samples for c in chosen), sum(c.keys for c in chosen)
+            rows.append(
+                (
+                    f"total {unit} (tol {tolerance:g})",
+                    unit,
+                    str(raw),
+                    str(keys),
+                    f"{100 * keys / raw:.1f}%",
+                    f"{report.max_error(unit):.4g}",
+                    f"{report.rms_error(unit):.4g}",
+                    str(sum(c.cuts for c in chosen)),
+                )
+            )
+    rows.append(
+        (
+            "total",
+            "",
+            str(report.raw_samples),
+            str(report.keys),
+            f"{100 * report.kept_fraction:.1f}%",
+            "",
+            "",
+            str(sum(c.cuts for c in report.channels)),
+        )
+    )
+    header = ("channel", "unit", "raw", "keys", "kept", "max err", "rms err", "cuts")
+    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
+    lines = []
+    for index, row in enumerate([header, *rows]):
+        cells = [cell.ljust(widths[i]) if i < 2 else cell.rjust(widths[i]) for i, cell in enumerate(row)]
+        lines.append("  ".join(cells).rstrip())
+        if index == 0 or index == len(report.channels):
+            lines.append("  ".join("-" * width for width in widths))
+    return "\n".join(lines)
+
+
+def raw_samples(
+    channel: Channel | RotationChannel, rate: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Samples a fit must reproduce: the channel at its key times, or on a ``rate`` grid over its range."""
+    times = np.array(channel.times) if rate is None else bake_times(channel.start, channel.end, rate)
+    return times, bake_samples(channel, times)
+
+
+def fit_clip(
+    clip: Clip,
+    tolerance: float,
+    angle_tolerance: float,
+    rate: float | None = None,
+    *,
+    cut_ratio: float | None = CUT_RATIO,
+) -> tuple[Clip, FitReport]:
+    """Every track of ``clip`` refitted as cubic keys within the tolerances; also the report.
+
+    Raw samples are each channel at its own key times (for BVH or baked clips, one key per
+    sample) or, with ``rate``, on a grid ``start + i / rate`` over its range. Translation,
+    scale and free channels use ``tolerance`` (scale too, as a plain distance between scale
+    vectors); rotations ``angle_tolerance`` in degrees. Targets, paths and pre/post modes stay.
+    """
+    if not isinstance(clip, Clip):
+        raise InvalidArgumentError("fit_clip needs a Clip", field="clip")
+    tolerance = positive(tolerance, "tolerance")
+    angle_tolerance = positive(angle_tolerance, "angle_tolerance")
+    rate = None if rate is None else positive(rate, "rate")
+    cut_ratio = optional_ratio(cut_ratio)
+    tracks, reports = [], []
+    for track in clip.tracks:
+        times, values = raw_samples(track.channel, rate)
+        modes = {"pre": track.channel.pre, "post": track.channel.post, "cut_ratio": cut_ratio}
+        if track.path == ROTATION:
+            fitted = fit_rotation_curve(times, values, angle_tolerance, **modes)
+            unit = DEGREES
+        else:
+            fitted = fit_vector_curve(times, values, tolerance, **modes)
+            unit = UNITS
+        tracks.append(Track(track.target, track.path, fitted.channel))
+        reports.append(
+            ChannelFitReport(
+                track.target,
+                track.path,
+                len(times),
+                fitted.channel.key_count,
+                float(fitted.errors.max()),
+                float(np.sqrt(np.mean(fitted.errors**2))),
+                unit,
+                fitted.cuts,
+            )
+        )
+    return Clip(clip.name, tracks), FitReport(tuple(reports), tolerance, angle_tolerance)

@@ -1,0 +1,366 @@
+"""Raw samples → keyframe channels with as few keys as the tolerance allows (cubic Hermite keys).
+
+Algorithm (offline, per channel):
+
+1. Cuts: a step between two samples much faster than the steps around it (``cut_ratio`` times
+   their median speed, and over 4 tolerances) is a discontinuity, such as a cut in mocap. Both
+   samples become keys; a vector channel holds the value across the cut (``step`` out rule:
+   the jump happens exactly at the later sample); a rotation channel (one interpolation for
+   all spans, so no step) eases between the two keys with zero tangents inside that interval.
+2. Between cuts, greedy farthest reach: from each key, the longest span whose fitted cubic
+   stays within the tolerance at every raw sample inside it (exponential then binary search
+   over the span end). Tangents come from the closed-form least squares of ``spans`` plus
+   Lawson steps towards minimax; key values are the raw samples, in and out tangents are
+   independent, so the curve is C0 at keys (smooth where the data is).
+3. Verification: the finished ``Channel``/``RotationChannel`` is evaluated at every raw sample
+   time; a span with a sample over the tolerance is split at its worst sample and both halves
+   refitted, until none is (a span of two adjacent samples is exact, so this ends).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from player.animation.channel import Channel
+from player.animation.fitting.inputs import (
+    optional_ratio,
+    positive,
+    sample_times,
+    sample_values,
+    unit_quaternions,
+)
+from player.animation.fitting.spans import SpanFit, fit_rotation_span, fit_vector_span
+from player.animation.rotation_channel import RotationChannel
+from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
+
+#: A step this many times faster than the median of the neighbouring steps is a cut.
+CUT_RATIO = 8.0
+#: Steps on each side whose median is the typical step.
+CUT_WINDOW = 4
+#: A cut must also jump by more than this many tolerances (smaller jumps need no sharp key:
+#: mocap jitter of that size is fitted like any other wiggle).
+CUT_MIN_TOLERANCES = 4.0
+#: Spans are fitted against the tolerance shrunk by this factor, so rounding in the channel's own
+#: evaluation rarely fails the verification (which uses the exact tolerance).
+TARGET_MARGIN = 1.0 - 1e-7
+
+SpanFitter = Callable[[int, int, float], SpanFit]
+
+
+@dataclass(frozen=True)
+class Span:
+    """Keys ``a`` and ``b`` (sample indices) of one span, its tangents, and whether it is a cut."""
+
+    a: int
+    b: int
+    fit: SpanFit
+    cut: bool = False
+
+
+@dataclass(frozen=True)
+class FittedCurve:
+    """A fitted channel with its error at every raw sample and the number of cuts kept sharp."""
+
+    channel: Channel | RotationChannel
+    errors: np.ndarray
+    cuts: int
+
+
+def detect_cuts(
+    steps: np.ndarray, tolerance: float, ratio: float | None, durations: np.ndarray | None = None
+) -> np.ndarray:
+    """Indices i whose step i → i+1 is a discontinuity: over 4 × ``tolerance`` and a speed spike.
+
+    ``steps`` (S-1,) are the distances between consecutive samples and ``durations`` their time
+    intervals (default 1 each). A step's speed must exceed ``ratio`` times the median speed of
+    the up to ``CUT_WINDOW`` steps on each side: a few cuts close together (or a one-sample
+    spike) are all found, smooth motion however fast is not, nor a long gap between samples.
+    """
+    count = len(steps)
+    if ratio is None or count < 2:
+        return np.zeros(0, dtype=np.int64)
+    speeds = steps if durations is None else steps / durations
+    padded = np.concatenate([np.full(CUT_WINDOW, np.nan), speeds, np.full(CUT_WINDOW, np.nan)])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * CUT_WINDOW + 1)
+    typical = np.nanmedian(np.delete(windows, CUT_WINDOW, axis=1), axis=1)
+    cuts = (steps > CUT_MIN_TOLERANCES * tolerance) & (speeds > ratio * typical)
+    return np.flatnonzero(cuts)
+
+
+def farthest_span(fit: SpanFitter, a: int, stop: int, target: float) -> Span:
+    """The longest span from key ``a`` (at most to ``stop``) whose fit is within ``target``.
+
+    Doubling the length until a fit fails, then bisecting between the last success and the
+    failure (a span of two adjacent samples always fits).
+    """
+    good_length, good = 1, fit(a, a + 1, target)
+    bad_length = None
+    while good_length < stop - a:
+        length = min(2 * good_length, stop - a)
+        trial = fit(a, a + length, target)
+        if trial.max_error > target:
+            bad_length = length
+            break
+        good_length, good = length, trial
+    if bad_length is not None:
+        while bad_length - good_length > 1:
+            length = (good_length + bad_length) // 2
+            trial = fit(a, a + length, target)
+            if trial.max_error <= target:
+                good_length, good = length, trial
+            else:
+                bad_length = length
+    return Span(a, a + good_length, good)
+
+
+def plan_spans(
+    fit: SpanFitter, cut_fit: Callable[[int], SpanFit], count: int, cuts: np.ndarray, target: float
+) -> list[Span]:
+    """Spans covering samples 0 … count-1: cut spans where given, greedy farthest reach between."""
+    spans: list[Span] = []
+    start = 0
+    for stop in [*cuts.tolist(), count - 1]:
+        a = start
+        while a < stop:
+            span = farthest_span(fit, a, stop, target)
+            spans.append(span)
+            a = span.b
+        if stop < count - 1:
+            spans.append(Span(stop, stop + 1, cut_fit(stop), cut=True))
+        start = stop + 1
+    return spans
+
+
+def refine(
+    spans: list[Span],
+    errors: np.ndarray,
+    tolerance: float,
+    fit: SpanFitter,
+    target: float,
+) -> list[Span] | None:
+    """``spans`` with each one over ``tolerance`` split at its worst sample; None when none is over."""
+    refined: list[Span] = []
+    changed = False
+    for span in spans:
+        inside = errors[span.a + 1 : span.b]
+        if span.cut or len(inside) == 0 or inside.max() <= tolerance:
+            refined.append(span)
+            continue
+        middle = span.a + 1 + int(np.argmax(inside))
+        refined += [
+            Span(span.a, middle, fit(span.a, middle, target)),
+            Span(middle, span.b, fit(middle, span.b, target)),
+        ]
+        changed = True
+    if not changed:
+        if np.any(errors > tolerance):
+            raise InvalidArgumentError(
+                f"tolerance {tolerance!r} is below what float64 evaluation can hold at the keys",
+                field="tolerance",
+            )
+        return None
+    return refined
+
+
+def key_arrays(spans: list[Span], dimension: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Key sample indices (K,), tangent_in and tangent_out (K, D) from spans in order.
+
+    The first key's in tangent and the last key's out tangent continue their span (what
+    ``linear`` extrapolation follows).
+    """
+    count = len(spans) + 1
+    indices = np.array([spans[0].a, *(span.b for span in spans)], dtype=np.int64)
+    tangent_in = np.zeros((count, dimension))
+    tangent_out = np.zeros((count, dimension))
+    for k, span in enumerate(spans):
+        tangent_out[k] = span.fit.tangent_out
+        tangent_in[k + 1] = span.fit.tangent_in
+    tangent_in[0] = tangent_out[0]
+    tangent_out[-1] = tangent_in[-1]
+    return indices, tangent_in, tangent_out
+
+
+def fit_loop(
+    count: int,
+    steps: np.ndarray,
+    durations: np.ndarray,
+    tolerance: float,
+    target: float,
+    cut_ratio: float | None,
+    fit: SpanFitter,
+    cut_fit: Callable[[int], SpanFit],
+    build: Callable[[list[Span]], Channel | RotationChannel],
+    measure: Callable[[Channel | RotationChannel], np.ndarray],
+) -> FittedCurve:
+    """Plan spans, build the channel, verify every raw sample and split failing spans until none fails."""
+    cuts = detect_cuts(steps, tolerance, cut_ratio, durations)
+    spans = plan_spans(fit, cut_fit, count, cuts, target)
+    while True:
+        channel = build(spans)
+        errors = measure(channel)
+        refined = refine(spans, errors, tolerance, fit, target)
+        if refined is None:
+            return FittedCurve(channel, errors, len(cuts))
+        spans = refined
+
+
+def vector_errors(channel: Channel, times: object, values: object) -> np.ndarray:
+    """Euclidean distance (S,) between ``channel`` at ``times`` and the raw ``values`` (S,) or (S, D)."""
+    times = sample_times(times)
+    raw, _ = sample_values(values, len(times))
+    fitted = np.asarray(channel.evaluate(times), dtype=np.float64).reshape(len(times), -1)
+    return np.linalg.norm(fitted - raw, axis=1)
+
+
+def rotation_errors(channel: RotationChannel, times: object, quaternions: object) -> np.ndarray:
+    """Angle in degrees (S,) between ``channel`` at ``times`` and the raw ``quaternions`` (S, 4)."""
+    times = sample_times(times)
+    raw = unit_quaternions(quaternions, len(times))
+    return np.degrees(quat.angle_between(channel.evaluate(times), raw))
+
+
+def fit_vector_curve(
+    times: object,
+    values: object,
+    tolerance: float,
+    *,
+    cut_ratio: float | None = CUT_RATIO,
+    pre: str = "constant",
+    post: str = "constant",
+) -> FittedCurve:
+    """``fit_vector`` with the error at every raw sample and the number of cuts."""
+    times = sample_times(times)
+    raw, scalar = sample_values(values, len(times))
+    tolerance = positive(tolerance, "tolerance")
+    cut_ratio = optional_ratio(cut_ratio)
+    count, dimension = raw.shape
+
+    def build(spans: list[Span]) -> Channel:
+        if not spans:
+            zero = np.zeros((1, dimension))
+            value = raw[:, 0] if scalar else raw
+            return Channel(times, value, tangent_in=zero, tangent_out=zero, pre=pre, post=post)
+        indices, tangent_in, tangent_out = key_arrays(spans, dimension)
+        rule_out = ["fixed"] * len(indices)
+        for k, span in enumerate(spans):
+            if span.cut:
+                rule_out[k] = "step"
+        keys = raw[indices]
+        return Channel(
+            times[indices],
+            keys[:, 0] if scalar else keys,
+            rule_in="fixed",
+            rule_out=rule_out,
+            tangent_in=tangent_in,
+            tangent_out=tangent_out,
+            pre=pre,
+            post=post,
+        )
+
+    def hold(i: int) -> SpanFit:
+        zero = np.zeros(dimension)
+        return SpanFit(zero, zero.copy(), 0.0)
+
+    return fit_loop(
+        count,
+        np.linalg.norm(np.diff(raw, axis=0), axis=1),
+        np.diff(times),
+        tolerance,
+        tolerance * TARGET_MARGIN,
+        cut_ratio,
+        lambda a, b, target: fit_vector_span(times, raw, a, b, target),
+        hold,
+        build,
+        lambda channel: vector_errors(channel, times, raw),
+    )
+
+
+def fit_rotation_curve(
+    times: object,
+    quaternions: object,
+    angle_tolerance_degrees: float,
+    *,
+    cut_ratio: float | None = CUT_RATIO,
+    pre: str = "constant",
+    post: str = "constant",
+) -> FittedCurve:
+    """``fit_rotation`` with the angle (degrees) at every raw sample and the number of cuts."""
+    times = sample_times(times)
+    raw = quat.align_hemisphere(unit_quaternions(quaternions, len(times)))
+    tolerance = positive(angle_tolerance_degrees, "angle_tolerance")
+    cut_ratio = optional_ratio(cut_ratio)
+    count = len(times)
+
+    def build(spans: list[Span]) -> RotationChannel:
+        if not spans:
+            zero = np.zeros((1, 4))
+            return RotationChannel(
+                times, raw, interpolation="cubic", tangent_in=zero, tangent_out=zero, pre=pre, post=post
+            )
+        indices, tangent_in, tangent_out = key_arrays(spans, 4)
+        return RotationChannel(
+            times[indices],
+            raw[indices],
+            interpolation="cubic",
+            tangent_in=tangent_in,
+            tangent_out=tangent_out,
+            pre=pre,
+            post=post,
+        )
+
+    def ease(i: int) -> SpanFit:
+        return SpanFit(np.zeros(4), np.zeros(4), 0.0)
+
+    return fit_loop(
+        count,
+        np.degrees(quat.angle_between(raw[:-1], raw[1:])),
+        np.diff(times),
+        tolerance,
+        np.radians(tolerance) * TARGET_MARGIN,
+        cut_ratio,
+        lambda a, b, target: fit_rotation_span(times, raw, a, b, target),
+        ease,
+        build,
+        lambda channel: rotation_errors(channel, times, raw),
+    )
+
+
+def fit_vector(
+    times: object,
+    values: object,
+    tolerance: float,
+    *,
+    cut_ratio: float | None = CUT_RATIO,
+    pre: str = "constant",
+    post: str = "constant",
+) -> Channel:
+    """A ``Channel`` of cubic Hermite keys within ``tolerance`` (Euclidean) of every raw sample.
+
+    ``values`` (S,) gives a scalar channel, (S, D) a vector one; keys are a subset of the
+    sample times (the first and last always) with ``fixed`` in/out tangents. ``cut_ratio=None``
+    turns cut detection off.
+    """
+    return fit_vector_curve(times, values, tolerance, cut_ratio=cut_ratio, pre=pre, post=post).channel
+
+
+def fit_rotation(
+    times: object,
+    quaternions: object,
+    angle_tolerance_degrees: float,
+    *,
+    cut_ratio: float | None = CUT_RATIO,
+    pre: str = "constant",
+    post: str = "constant",
+) -> RotationChannel:
+    """A ``cubic`` ``RotationChannel`` within ``angle_tolerance_degrees`` of every raw rotation.
+
+    ``quaternions`` (S, 4), x, y, z, w, are normalized and hemisphere-aligned first; the bound
+    is the true angle between the normalized fitted and the raw rotation.
+    """
+    return fit_rotation_curve(
+        times, quaternions, angle_tolerance_degrees, cut_ratio=cut_ratio, pre=pre, post=post
+    ).channel

@@ -1,0 +1,77 @@
+"""Checks of the raw samples and tolerances the fitters take, raising ``InvalidArgumentError``."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from player.animation.validation import as_float_array
+from player.errors import InvalidArgumentError
+
+
+def sample_times(times: object) -> np.ndarray:
+    """Raw sample times as a 1-D float64 array: at least one, finite, strictly increasing."""
+    array = as_float_array(times, "times")
+    if array.ndim != 1 or len(array) == 0:
+        raise InvalidArgumentError(
+            f"times must be a non-empty 1-D sequence, got shape {array.shape}", field="times"
+        )
+    steps = np.diff(array)
+    if np.any(steps <= 0.0):
+        key = int(np.argmax(steps <= 0.0)) + 1
+        raise InvalidArgumentError(
+            f"sample times must be strictly increasing: sample {key} (t={array[key]!r}) follows "
+            f"t={array[key - 1]!r}",
+            field="times",
+            key=key,
+        )
+    return array
+
+
+def sample_values(values: object, count: int, field: str = "values") -> tuple[np.ndarray, bool]:
+    """Raw values (S,) or (S, D) as a finite (S, D) array, and whether they were scalars."""
+    array = as_float_array(values, field)
+    scalar = array.ndim == 1
+    if scalar:
+        array = array[:, None]
+    if array.ndim != 2 or array.shape[0] != count or array.shape[1] == 0:
+        raise InvalidArgumentError(
+            f"{field} must have shape ({count},) or ({count}, D) to match the times, got {np.shape(values)}",
+            field=field,
+        )
+    return array, scalar
+
+
+def unit_quaternions(quaternions: object, count: int) -> np.ndarray:
+    """Raw quaternions (S, 4), x, y, z, w, scaled to unit length; zero length is an error."""
+    array, _ = sample_values(quaternions, count, "quaternions")
+    if array.shape[1] != 4 or np.ndim(quaternions) != 2:
+        raise InvalidArgumentError(
+            f"quaternions must have shape ({count}, 4), got {np.shape(quaternions)}", field="quaternions"
+        )
+    lengths = np.linalg.norm(array, axis=1)
+    if np.any(lengths == 0.0):
+        key = int(np.argmax(lengths == 0.0))
+        raise InvalidArgumentError(f"quaternion {key} has zero length", field="quaternions", key=key)
+    return array / lengths[:, None]
+
+
+def positive(value: object, field: str) -> float:
+    """A finite number > 0 (a tolerance, a rate, a ratio)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidArgumentError(f"{field} must be a number, got {value!r}", field=field)
+    number = float(value)
+    if not math.isfinite(number) or number <= 0.0:
+        raise InvalidArgumentError(f"{field} must be finite and > 0, got {value!r}", field=field)
+    return number
+
+
+def optional_ratio(value: object, field: str = "cut_ratio") -> float | None:
+    """``None`` (feature off) or a finite number > 1."""
+    if value is None:
+        return None
+    number = positive(value, field)
+    if number <= 1.0:
+        raise InvalidArgumentError(f"{field} must be > 1 (or None), got {value!r}", field=field)
+    return number

@@ -1,0 +1,190 @@
+"""One cubic Hermite span fitted to raw samples: closed-form least squares for its two tangents.
+
+Between two kept keys ``a`` and ``b`` the span's end values are the raw samples there, so the
+curve ``h00 p0 + h01 p1 + h10 m0 + h11 m1`` (``u`` = normalized time, ``m = (t1 - t0) v``) is
+linear in the tangents ``m0, m1``: a 2×2 normal system shared by every component. A few Lawson
+reweighting steps (weights grow with the error) then move the least-squares answer towards the
+minimax one, which is what a max-error bound rewards. Rotations are fitted on the 4 quaternion
+components, but only the part of the residual across the unit sphere counts (normalization
+removes the radial part), which makes an 8×8 system; errors are the true angles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Lawson reweighting steps after the least-squares solution (each one is a weighted solve).
+LAWSON_STEPS = 8
+#: A least-squares max error above this multiple of the target is not worth reweighting.
+LAWSON_REACH = 2.0
+#: Relative Tikhonov weight pulling the tangents towards the chord, used only when the 2×2
+#: system is (nearly) singular (interior samples bunched at one end).
+RIDGE = 1e-10
+
+
+@dataclass(frozen=True)
+class SpanFit:
+    """Tangents of one fitted span in value per second, and its max error at the raw samples."""
+
+    tangent_out: np.ndarray
+    tangent_in: np.ndarray
+    max_error: float
+
+
+def hermite_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The Hermite basis ``h00, h01, h10, h11`` at ``u`` (weights of p0, p1, m0, m1)."""
+    u2 = u * u
+    u3 = u2 * u
+    return 2.0 * u3 - 3.0 * u2 + 1.0, 3.0 * u2 - 2.0 * u3, u3 - 2.0 * u2 + u, u3 - u2
+
+
+class _Span:
+    """The interior samples of span [a, b] with the parts of the curve that do not depend on m."""
+
+    def __init__(self, times: np.ndarray, values: np.ndarray, a: int, b: int) -> None:
+        self.duration = times[b] - times[a]
+        self.p0, self.p1 = values[a], values[b]
+        self.chord = self.p1 - self.p0
+        self.samples = values[a + 1 : b]
+        self.u = u = (times[a + 1 : b] - times[a]) / self.duration
+        h00, h01, h10, h11 = hermite_basis(u)
+        self.fixed = h00[:, None] * self.p0 + h01[:, None] * self.p1
+        self.basis = np.stack([h10, h11], axis=1)
+
+    def curve(self, m: np.ndarray) -> np.ndarray:
+        """The span's values at the interior samples for u-space tangents ``m`` (2, D)."""
+        return self.fixed + self.basis @ m
+
+    def least_squares(self, weights: np.ndarray) -> np.ndarray:
+        """Tangents (2, D) minimizing the weighted squared distance to the samples."""
+        weighted = self.basis * weights[:, None]
+        normal = weighted.T @ self.basis
+        rhs = weighted.T @ (self.samples - self.fixed)
+        trace = np.trace(normal)
+        if np.linalg.det(normal) > RIDGE * trace * trace:
+            return np.linalg.solve(normal, rhs)
+        ridge = RIDGE * trace
+        return np.linalg.solve(normal + ridge * np.eye(2), rhs + ridge * self.chord)
+
+    def result(self, m: np.ndarray, error: float) -> SpanFit:
+        """``SpanFit`` of u-space tangents ``m``: scaled to value per second."""
+        return SpanFit(m[0] / self.duration, m[1] / self.duration, float(error))
+
+    def linear(self) -> SpanFit:
+        """The straight span (both tangents the chord), exact when there is no interior sample."""
+        slope = self.chord / self.duration
+        return SpanFit(slope, slope.copy(), 0.0)
+
+    def quadratic(self) -> np.ndarray:
+        """U-space tangents (2, D) of the parabola through the ends and the one interior sample.
+
+        Two unknowns, one sample: the least squares has no unique answer, and the parabola is
+        the smoothest exact one (a Hermite span reproduces any quadratic).
+        """
+        u1 = self.u[0]
+        curvature = (self.samples[0] - self.p0 - self.chord * u1) / (u1 * u1 - u1)
+        slope = self.chord - curvature
+        return np.stack([slope, slope + 2.0 * curvature])
+
+
+def lawson_weights(weights: np.ndarray, errors: np.ndarray) -> np.ndarray:
+    """One Lawson step: weights scaled by the errors (floored so no sample drops out), summing to 1."""
+    floor = 1e-3 * errors.max()
+    updated = weights * np.maximum(errors, floor)
+    return updated / updated.sum()
+
+
+def fit_vector_span(times: np.ndarray, values: np.ndarray, a: int, b: int, target: float) -> SpanFit:
+    """Tangents of span [a, b] of (S, D) ``values`` and its max Euclidean error.
+
+    Least squares first; Lawson steps follow while the error is above ``target`` but within
+    reach of it, keeping the best tangents seen.
+    """
+    span = _Span(times, values, a, b)
+    if b - a < 2:
+        return span.linear()
+    if b - a == 2:
+        m = span.quadratic()
+        return span.result(m, np.linalg.norm(span.curve(m) - span.samples, axis=1).max())
+    weights = np.full(len(span.samples), 1.0 / len(span.samples))
+    best_m, best_error = None, np.inf
+    for step in range(LAWSON_STEPS + 1):
+        m = span.least_squares(weights)
+        errors = np.linalg.norm(span.curve(m) - span.samples, axis=1)
+        worst = errors.max()
+        if worst < best_error:
+            best_m, best_error = m, worst
+        if best_error <= target or (step == 0 and worst > LAWSON_REACH * target) or worst == 0.0:
+            break
+        weights = lawson_weights(weights, errors)
+    return span.result(best_m, best_error)
+
+
+def quaternion_angles(curve: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """Angle (radians) between normalized curve points (n, 4) and unit samples; π where |curve| = 0."""
+    lengths = np.linalg.norm(curve, axis=1, keepdims=True)
+    unit = curve / np.where(lengths == 0.0, 1.0, lengths)
+    diff = np.linalg.norm(unit - samples, axis=1)
+    summ = np.linalg.norm(unit + samples, axis=1)
+    angles = 4.0 * np.arctan2(np.minimum(diff, summ), np.maximum(diff, summ))
+    return np.where(lengths[:, 0] == 0.0, np.pi, angles)
+
+
+def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+    """Tangents (2, 4) minimizing the weighted residual across the sphere, Σ w |P_j h(u_j)|².
+
+    ``P_j = I - q_j q_jᵀ`` removes the direction of sample j (which normalization ignores), so
+    the unknowns m0, m1 couple: an 8×8 system ``Σ w [h10 P; h11 P]ᵀ[h10 P; h11 P]``. A tiny
+    ridge towards ``anchor`` (the plain least squares) fixes the radial parts it cannot see.
+    """
+    h10, h11 = span.basis[:, 0], span.basis[:, 1]
+    q = span.samples
+    projected_fixed = span.fixed - q * np.sum(q * span.fixed, axis=1, keepdims=True)
+    normal = np.empty((8, 8))
+    identity = np.eye(4)
+    for row, left in enumerate((h10, h11)):
+        for col, right in enumerate((h10, h11)):
+            c = weights * left * right
+            normal[4 * row : 4 * row + 4, 4 * col : 4 * col + 4] = c.sum() * identity - (q * c[:, None]).T @ q
+    rhs = -np.concatenate([(weights * h10) @ projected_fixed, (weights * h11) @ projected_fixed])
+    ridge = 1e-6 * np.trace(normal) / 8.0
+    solution = np.linalg.solve(normal + ridge * np.eye(8), rhs + ridge * anchor.reshape(8))
+    return solution.reshape(2, 4)
+
+
+def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float) -> SpanFit:
+    """Cubic (component-wise Hermite, normalized) tangents of span [a, b] and its max angle (radians).
+
+    ``quaternions`` are unit and hemisphere-aligned. Plain least squares on the 4 components
+    seeds a projected least squares (weights 1/|h|², so the error is the normalized one),
+    then Lawson steps as for vectors; the best tangents seen are kept.
+    """
+    span = _Span(times, quaternions, a, b)
+    if b - a < 2:
+        return span.linear()
+    if b - a == 2:
+        m = span.quadratic()
+        return span.result(m, quaternion_angles(span.curve(m), span.samples).max())
+    count = len(span.samples)
+    m = span.least_squares(np.full(count, 1.0 / count))
+    curve = span.curve(m)
+    errors = quaternion_angles(curve, span.samples)
+    best_m, best_error = m, errors.max()
+    if best_error <= target:
+        return span.result(best_m, best_error)
+    anchor = m
+    lawson = np.full(count, 1.0 / count)
+    for step in range(LAWSON_STEPS + 1):
+        lengths_squared = np.maximum(np.sum(curve * curve, axis=1), 1e-12)
+        m = _projected_least_squares(span, lawson / lengths_squared, anchor)
+        curve = span.curve(m)
+        errors = quaternion_angles(curve, span.samples)
+        worst = errors.max()
+        if worst < best_error:
+            best_m, best_error = m, worst
+        if best_error <= target or worst == 0.0 or (step == 0 and worst > LAWSON_REACH * target):
+            break
+        lawson = lawson_weights(lawson, errors)
+    return span.result(best_m, best_error)

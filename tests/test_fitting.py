@@ -1,0 +1,541 @@
+"""Curve fitting and baking: the error bound at every raw sample, few keys, sharp cuts, reports."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from player import Channel, Clip, InvalidArgumentError, RotationChannel, Sampler, Track, load_clip
+from player.animation.baking import bake_clip, bake_samples, bake_times
+from player.animation.fitting import (
+    curves,
+    detect_cuts,
+    fit_clip,
+    fit_rotation,
+    fit_rotation_curve,
+    fit_vector,
+    fit_vector_curve,
+    format_report,
+    raw_samples,
+    rdp_decimate_rotation,
+    rdp_decimate_vector,
+    rotation_errors,
+    vector_errors,
+)
+from player.animation.fitting.spans import SpanFit, fit_rotation_span, fit_vector_span
+from player.loaders.bvh import load_bvh
+from player.maths import quaternion as quat
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+SINUSOIDAL = SAMPLES / "bvh" / "sinusoidal.bvh"
+
+FAST = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+# -- data -----------------------------------------------------------------------------------
+def frame_times(count: int, fps: float = 30.0) -> np.ndarray:
+    """``0 + i / fps``: the grid ``bake_times`` builds, bit for bit."""
+    return 0.0 + np.arange(count) / fps
+
+
+def smooth_function(rng: np.random.Generator, dimension: int) -> Callable[[np.ndarray], np.ndarray]:
+    """A random sum of a few sinusoids per component: a function of times (S,) → (S, D)."""
+    amplitude = rng.uniform(0.2, 2.0, (3, dimension))
+    frequency = rng.uniform(0.1, 1.5, (3, dimension))
+    phase = rng.uniform(0, 2 * np.pi, (3, dimension))
+
+    def evaluate(times: np.ndarray) -> np.ndarray:
+        angles = 2 * np.pi * frequency * times[:, None, None] + phase
+        return np.sum(amplitude * np.sin(angles), axis=1)
+
+    return evaluate
+
+
+def smooth_curve(rng: np.random.Generator, times: np.ndarray, dimension: int) -> np.ndarray:
+    """``smooth_function`` sampled at ``times``, (S, D)."""
+    return smooth_function(rng, dimension)(times)
+
+
+def with_cuts(values: np.ndarray, cuts: list[int], size: float) -> np.ndarray:
+    """``values`` shifted after each sample in ``cuts`` by ``size`` times the largest step of ``values``."""
+    shifted = values.copy()
+    direction = np.ones(values.shape[1]) / np.sqrt(values.shape[1])
+    largest = np.linalg.norm(np.diff(values, axis=0), axis=1).max()
+    for cut in cuts:
+        shifted[cut + 1 :] += size * largest * direction
+    return shifted
+
+
+def smooth_rotations(rng: np.random.Generator, times: np.ndarray, amplitude: float = 1.0) -> np.ndarray:
+    """Unit quaternions exp(r(t)/2) of a smooth random rotation vector r(t), (S, 4)."""
+    rotation_vector = amplitude * smooth_curve(rng, times, 3) / 3.0
+    half = np.concatenate([rotation_vector / 2.0, np.zeros((len(times), 1))], axis=1)
+    return quat.exp(half)
+
+
+def rotation_cuts(quaternions: np.ndarray, cuts: list[int], degrees: float) -> np.ndarray:
+    """Rotations turned by ``degrees`` about a fixed axis after each sample in ``cuts``."""
+    turned = quaternions.copy()
+    turn = quat.from_axis_angle([0.3, 1.0, -0.2], np.radians(degrees))
+    for cut in cuts:
+        turned[cut + 1 :] = quat.multiply(turn, turned[cut + 1 :])
+    return turned
+
+
+def assert_keys_are_samples(
+    channel: Channel | RotationChannel, times: np.ndarray, values: np.ndarray
+) -> None:
+    """Keys sit on sample times, first and last included, with the raw value (up to sign)."""
+    assert channel.times[0] == times[0] and channel.times[-1] == times[-1]
+    indices = np.searchsorted(times, channel.times)
+    np.testing.assert_array_equal(times[indices], channel.times)
+    keys = np.asarray(channel.values).reshape(len(indices), -1)
+    raw = values.reshape(len(times), -1)[indices]
+    if isinstance(channel, RotationChannel):
+        assert np.all(np.abs(np.sum(keys * raw, axis=1)) > 1 - 1e-12)
+    else:
+        np.testing.assert_array_equal(keys, raw)
+
+
+# -- vector channels ------------------------------------------------------------------------
+def test_a_cubic_is_fitted_with_its_two_end_keys_to_machine_precision() -> None:
+    times = np.linspace(-1.0, 2.0, 400)
+    coefficients = np.array([[0.7, -1.2, 0.4], [-2.0, 0.5, 1.0], [1.5, 3.0, -0.2], [0.3, -0.8, 2.0]])
+    values = sum(c * times[:, None] ** (3 - k) for k, c in enumerate(coefficients))
+    channel = fit_vector(times, values, 1e-6)
+    assert channel.key_count == 2
+    assert vector_errors(channel, times, values).max() < 1e-12
+    slope = 3 * coefficients[0] * times[:, None] ** 2 + 2 * coefficients[1] * times[:, None] + coefficients[2]
+    np.testing.assert_allclose(channel.tangent_out[0], slope[0], rtol=1e-9)
+    np.testing.assert_allclose(channel.tangent_in[-1], slope[-1], rtol=1e-9)
+    assert set(channel.rule_in) == set(channel.rule_out) == {"fixed"}
+
+
+@FAST
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    dimension=st.sampled_from([1, 2, 3]),
+    count=st.integers(2, 300),
+    tolerance=st.floats(1e-3, 0.3),
+)
+def test_the_bound_holds_on_random_smooth_curves(
+    seed: int, dimension: int, count: int, tolerance: float
+) -> None:
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(rng.uniform(0.01, 0.05, count))
+    values = smooth_curve(rng, times, dimension)
+    channel = fit_vector(times, values, tolerance)
+    assert vector_errors(channel, times, values).max() <= tolerance
+    assert_keys_are_samples(channel, times, values)
+
+
+@FAST
+@given(seed=st.integers(0, 2**32 - 1), tolerance=st.floats(0.01, 0.3))
+def test_between_dense_samples_the_curve_follows_the_sampled_function(seed: int, tolerance: float) -> None:
+    """Where the samples pin the function down, the unchecked stretches between them hold too."""
+    rng = np.random.default_rng(seed)
+    function = smooth_function(rng, 3)
+    times = frame_times(360, 120.0)
+    channel = fit_vector(times, function(times), tolerance)
+    middles = (times[1:] + times[:-1]) / 2
+    assert np.linalg.norm(channel.evaluate(middles) - function(middles), axis=1).max() <= 1.5 * tolerance
+
+
+@FAST
+@given(seed=st.integers(0, 2**32 - 1), noise=st.floats(0.05, 3.0), tolerance=st.floats(0.01, 0.2))
+def test_the_bound_holds_on_noisy_curves(seed: int, noise: float, tolerance: float) -> None:
+    rng = np.random.default_rng(seed)
+    times = frame_times(240)
+    values = smooth_curve(rng, times, 3) + rng.normal(0.0, noise * tolerance, (240, 3))
+    channel = fit_vector(times, values, tolerance)
+    assert vector_errors(channel, times, values).max() <= tolerance
+    assert channel.key_count <= len(rdp_decimate_vector(times, values, tolerance))
+
+
+@FAST
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    cuts=st.lists(st.integers(5, 190), min_size=1, max_size=3, unique=True),
+    size=st.floats(10.0, 100.0),
+)
+def test_the_bound_holds_and_cuts_stay_sharp_on_curves_with_cuts(
+    seed: int, cuts: list[int], size: float
+) -> None:
+    rng = np.random.default_rng(seed)
+    times = frame_times(200, 60.0)
+    values = with_cuts(smooth_curve(rng, times, 2), cuts, size)
+    tolerance = 0.02
+    fitted = fit_vector_curve(times, values, tolerance)
+    assert fitted.errors.max() <= tolerance
+    assert vector_errors(fitted.channel, times, values).max() <= tolerance
+    assert fitted.cuts == len(cuts)
+    channel = fitted.channel
+    for cut in cuts:
+        before, after = times[cut], times[cut + 1]
+        k = int(np.searchsorted(channel.times, before))
+        assert channel.times[k] == before and channel.times[k + 1] == after
+        assert channel.rule_out[k] == "step"
+        # The value holds right up to the next sample, then jumps by the data's jump.
+        np.testing.assert_array_equal(channel.evaluate(after - 1e-9), values[cut])
+        np.testing.assert_array_equal(channel.evaluate(after), values[cut + 1])
+
+
+def test_a_step_signal_is_kept_as_holds_and_jumps() -> None:
+    times = frame_times(90)
+    values = np.where(times < 1.0, 0.0, 5.0) + np.where(times < 2.0, 0.0, -3.0)
+    channel = fit_vector(times, values, 0.01)
+    assert channel.is_scalar
+    assert channel.key_count <= 6
+    assert vector_errors(channel, times, values).max() <= 0.01
+    np.testing.assert_allclose(channel.evaluate([0.5, 1.5, 2.5]), [0.0, 5.0, 2.0], atol=0.01)
+    assert channel.evaluate(times[30] - 1e-6) == 0.0 and channel.evaluate(times[30]) == 5.0
+
+
+def test_cuts_at_the_first_and_last_step() -> None:
+    times = frame_times(40)
+    values = np.concatenate([[10.0], np.sin(times[1:-1]), [-10.0]])
+    fitted = fit_vector_curve(times, values, 0.01)
+    assert fitted.cuts == 2 and fitted.errors.max() <= 0.01
+    channel = fitted.channel
+    assert channel.rule_out[0] == "step" and channel.rule_out[-2] == "step"
+    assert channel.evaluate(times[1] - 1e-9) == 10.0 and channel.evaluate(times[-1] - 1e-9) == values[-2]
+
+
+def test_cut_detection_finds_jumps_and_ignores_smooth_motion() -> None:
+    steps = np.array([0.1, 0.12, 0.11, 3.0, 0.1, 0.09, 0.1, 0.11, 0.1])
+    np.testing.assert_array_equal(detect_cuts(steps, 0.5, 8.0), [3])
+    assert len(detect_cuts(steps, 1.0, 8.0)) == 0  # a jump under 4 tolerances needs no sharp key
+    assert len(detect_cuts(steps, 0.5, None)) == 0
+    np.testing.assert_array_equal(detect_cuts(np.array([0.1] * 5 + [4.0, 4.0] + [0.1] * 5), 0.5, 8.0), [5, 6])
+    np.testing.assert_array_equal(detect_cuts(np.array([0.0] * 4 + [3.0] + [0.0] * 3), 0.5, 8.0), [4])
+    start = np.array([0.0] * 6 + [0.1 * k for k in range(1, 10)])  # at rest, then accelerating
+    assert len(detect_cuts(start, 0.01, 8.0)) == 0
+    ramp = np.linspace(0.1, 3.0, 20)  # fast but smooth acceleration
+    assert len(detect_cuts(ramp, 0.01, 8.0)) == 0
+
+
+def test_smooth_curves_keep_few_keys_and_fewer_than_rdp() -> None:
+    rng = np.random.default_rng(7)
+    times = frame_times(600, 120.0)
+    values = smooth_curve(rng, times, 3)
+    channel = fit_vector(times, values, 0.01)
+    rdp = rdp_decimate_vector(times, values, 0.01)
+    assert channel.key_count <= 0.05 * len(times)
+    assert 2 * channel.key_count <= len(rdp)
+
+
+def test_one_and_two_samples_and_scalars() -> None:
+    one = fit_vector([0.5], [[1.0, 2.0]], 0.1)
+    assert one.key_count == 1 and np.array_equal(one.evaluate(3.0), [1.0, 2.0])
+    two = fit_vector([0.0, 1.0], [0.0, 2.0], 0.1)
+    assert two.key_count == 2 and two.is_scalar
+    assert two.evaluate(0.5) == pytest.approx(1.0)  # a straight span between two samples
+    line = fit_vector(frame_times(50), 3.0 * frame_times(50) - 1.0, 1e-9, post="linear")
+    assert line.key_count == 2
+    assert line.evaluate(frame_times(50)[-1] + 1.0) == pytest.approx(3.0 * (49 / 30 + 1.0) - 1.0)
+
+
+def test_the_final_verification_splits_spans_until_the_bound_holds(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A span fitter that claims every fit is exact: only the check on the finished channel is left."""
+
+    def optimistic(times: np.ndarray, values: np.ndarray, a: int, b: int, target: float) -> SpanFit:
+        fit = fit_vector_span(times, values, a, b, target)
+        return SpanFit(fit.tangent_out, fit.tangent_in, 0.0)
+
+    def optimistic_rotation(
+        times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float
+    ) -> SpanFit:
+        fit = fit_rotation_span(times, quaternions, a, b, target)
+        return SpanFit(fit.tangent_out, fit.tangent_in, 0.0)
+
+    monkeypatch.setattr(curves, "fit_vector_span", optimistic)
+    monkeypatch.setattr(curves, "fit_rotation_span", optimistic_rotation)
+    rng = np.random.default_rng(4)
+    times = frame_times(300, 60.0)
+    values = smooth_curve(rng, times, 3)
+    fitted = fit_vector_curve(times, values, 0.01)
+    assert fitted.channel.key_count > 2  # the single span planned first was split
+    assert vector_errors(fitted.channel, times, values).max() <= 0.01
+    raw = smooth_rotations(rng, times)
+    rotation = fit_rotation_curve(times, raw, 0.1)
+    assert rotation.channel.key_count > 2
+    assert rotation_errors(rotation.channel, times, raw).max() <= 0.1
+
+
+# -- rotation channels ----------------------------------------------------------------------
+@FAST
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    count=st.integers(2, 300),
+    amplitude=st.floats(0.1, 3.0),
+    tolerance=st.floats(0.05, 2.0),
+)
+def test_the_rotation_bound_holds_on_random_smooth_rotations(
+    seed: int, count: int, amplitude: float, tolerance: float
+) -> None:
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(rng.uniform(0.005, 0.04, count))
+    raw = smooth_rotations(rng, times, amplitude)
+    raw *= rng.choice([-1.0, 1.0], (count, 1))  # q and -q are the same rotation
+    channel = fit_rotation(times, raw, tolerance)
+    assert channel.interpolation == "cubic"
+    assert rotation_errors(channel, times, raw).max() <= tolerance
+    assert_keys_are_samples(channel, times, raw)
+
+
+@FAST
+@given(seed=st.integers(0, 2**32 - 1), noise=st.floats(0.05, 3.0), tolerance=st.floats(0.1, 1.0))
+def test_the_rotation_bound_holds_on_noisy_rotations(seed: int, noise: float, tolerance: float) -> None:
+    rng = np.random.default_rng(seed)
+    times = frame_times(240, 60.0)
+    jitter = quat.exp(
+        np.concatenate([rng.normal(0, np.radians(noise * tolerance) / 2, (240, 3)), np.zeros((240, 1))], 1)
+    )
+    raw = quat.multiply(smooth_rotations(rng, times), jitter)
+    channel = fit_rotation(times, raw, tolerance)
+    assert rotation_errors(channel, times, raw).max() <= tolerance
+    assert channel.key_count <= len(rdp_decimate_rotation(times, raw, tolerance))
+
+
+@FAST
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    cuts=st.lists(st.integers(5, 190), min_size=1, max_size=3, unique=True),
+    size=st.floats(10.0, 40.0),
+)
+def test_the_rotation_bound_holds_and_cuts_stay_sharp(seed: int, cuts: list[int], size: float) -> None:
+    rng = np.random.default_rng(seed)
+    times = frame_times(200, 60.0)
+    smooth = smooth_rotations(rng, times, 0.2)
+    degrees = size * np.degrees(quat.angle_between(smooth[:-1], smooth[1:])).max()
+    raw = rotation_cuts(smooth, cuts, degrees)
+    fitted = fit_rotation_curve(times, raw, 0.2)
+    assert fitted.errors.max() <= 0.2
+    assert fitted.cuts == len(cuts)
+    channel = fitted.channel
+    dt = times[1] - times[0]
+    for cut in cuts:
+        k = int(np.searchsorted(channel.times, times[cut]))
+        assert channel.times[k] == times[cut] and channel.times[k + 1] == times[cut + 1]
+        # The whole turn happens inside the one sample interval of the cut, easing out and in.
+        near_before = channel.evaluate(times[cut] + 0.02 * dt)
+        near_after = channel.evaluate(times[cut + 1] - 0.02 * dt)
+        assert np.degrees(quat.angle_between(near_before, raw[cut])) < 0.01 * degrees
+        assert np.degrees(quat.angle_between(near_after, raw[cut + 1])) < 0.01 * degrees
+
+
+def test_smooth_rotations_keep_few_keys_and_fewer_than_slerp_rdp() -> None:
+    rng = np.random.default_rng(3)
+    times = frame_times(600, 120.0)
+    raw = smooth_rotations(rng, times, 1.5)
+    channel = fit_rotation(times, raw, 0.5)
+    rdp = rdp_decimate_rotation(times, raw, 0.5)
+    assert channel.key_count <= 0.05 * len(times)
+    assert 2 * channel.key_count <= len(rdp)
+
+
+def test_one_rotation_sample_makes_a_constant_channel() -> None:
+    channel = fit_rotation([1.0], [[0.0, 0.0, 0.6, 0.8]], 0.5)
+    assert channel.key_count == 1 and channel.interpolation == "cubic"
+    np.testing.assert_allclose(channel.evaluate([0.0, 5.0]), [[0.0, 0.0, 0.6, 0.8]] * 2)
+
+
+def test_a_constant_rotation_keeps_its_two_end_keys() -> None:
+    raw = np.tile(quat.from_axis_angle([0, 1, 0], 0.3), (50, 1))
+    channel = fit_rotation(frame_times(50), raw, 0.1)
+    assert channel.key_count == 2
+    assert rotation_errors(channel, frame_times(50), raw).max() < 1e-6
+
+
+# -- baseline -------------------------------------------------------------------------------
+def test_rdp_keeps_the_ends_and_holds_the_bound_with_linear_keys() -> None:
+    rng = np.random.default_rng(11)
+    times = frame_times(300)
+    values = smooth_curve(rng, times, 3)
+    kept = rdp_decimate_vector(times, values, 0.05)
+    assert kept[0] == 0 and kept[-1] == 299
+    linear = Channel(times[kept], values[kept], rule_in="linear", rule_out="linear")
+    assert vector_errors(linear, times, values).max() <= 0.05
+    np.testing.assert_array_equal(rdp_decimate_vector(times, 2.0 * times, 0.01), [0, 299])
+    raw = smooth_rotations(rng, times)
+    kept = rdp_decimate_rotation(times, raw, 0.3)
+    slerped = RotationChannel(times[kept], raw[kept], interpolation="slerp")
+    assert rotation_errors(slerped, times, raw).max() <= 0.3
+
+
+# -- clips, reports, baking -----------------------------------------------------------------
+def synthetic_mocap(rng: np.random.Generator, frames: int = 180, fps: float = 60.0) -> Clip:
+    """A BVH-like clip: one key per frame, linear translation and slerp rotation channels."""
+    times = frame_times(frames, fps)
+    tracks = [
+        Track(
+            "hips",
+            "translation",
+            Channel(times, smooth_curve(rng, times, 3), rule_in="linear", rule_out="linear", post="cycle"),
+        )
+    ]
+    for name in ("spine", "arm", "leg"):
+        rotation = RotationChannel(times, smooth_rotations(rng, times), interpolation="slerp", pre="linear")
+        tracks.append(Track(name, "rotation", rotation))
+    tracks.append(Track("face", "blink", Channel(times, np.clip(smooth_curve(rng, times, 1)[:, 0], 0, 1))))
+    return Clip("mocap", tracks)
+
+
+def test_fit_clip_on_a_bvh_keeps_the_bound_and_reports_consistent_totals() -> None:
+    clip = load_bvh(SINUSOIDAL).clip()
+    fitted, report = fit_clip(clip, 0.01, 0.05)
+    assert [(t.target, t.path) for t in fitted.tracks] == [(t.target, t.path) for t in clip.tracks]
+    assert fitted.start == clip.start and fitted.end == clip.end
+    for track, new, entry in zip(clip.tracks, fitted.tracks, report.channels, strict=True):
+        times, values = raw_samples(track.channel)
+        pose = Sampler(fitted, len(times)).sample(times, mode="random")
+        got = pose.get(track.target, track.path)
+        if track.path == "rotation":
+            error = np.degrees(quat.angle_between(got, values))
+            assert entry.unit == "deg" and error.max() <= 0.05
+        else:
+            error = np.linalg.norm(got - values, axis=1)
+            assert entry.unit == "units" and error.max() <= 0.01
+        assert entry.raw_samples == len(times) == 120
+        assert entry.keys == new.channel.key_count
+        assert entry.max_error == pytest.approx(error.max(), abs=1e-9)
+        assert (new.channel.pre, new.channel.post) == (track.channel.pre, track.channel.post)
+    assert report.raw_samples == 600 and report.keys == sum(c.keys for c in report.channels)
+    assert report.keys <= 0.05 * report.raw_samples
+
+
+def test_report_totals_match_the_channels() -> None:
+    _, report = fit_clip(synthetic_mocap(np.random.default_rng(5)), 0.02, 0.3)
+    data = report.to_dict()
+    assert json.loads(json.dumps(data)) == data
+    channels = data["channels"]
+    assert data["totals"]["raw_samples"] == sum(c["raw_samples"] for c in channels) == 5 * 180
+    assert data["totals"]["keys"] == sum(c["keys"] for c in channels) == report.keys
+    for unit, tolerance in (("units", 0.02), ("deg", 0.3)):
+        chosen = [c for c in channels if c["unit"] == unit]
+        assert report.max_error(unit) == max(c["max_error"] for c in chosen) <= tolerance
+        mean_square = sum(c["raw_samples"] * c["rms_error"] ** 2 for c in chosen) / sum(
+            c["raw_samples"] for c in chosen
+        )
+        assert report.rms_error(unit) == pytest.approx(np.sqrt(mean_square))
+        assert 0 < report.rms_error(unit) <= report.max_error(unit)
+    assert len(chosen) == 3
+    text = format_report(report)
+    assert "spine.rotation" in text and "face.blink" in text and str(report.keys) in text.splitlines()[-1]
+
+
+def test_fit_clip_with_a_rate_samples_each_channel_on_a_grid() -> None:
+    clip = Clip(
+        "keys",
+        [
+            Track("a", "translation", Channel([0.0, 0.4, 1.0], [[0, 0, 0], [1, 2, 0], [0, 1, 1]])),
+            Track("a", "rotation", RotationChannel([0.0, 1.0], [[0, 0, 0, 1], [0, 0.6, 0, 0.8]])),
+        ],
+    )
+    fitted, report = fit_clip(clip, 1e-3, 0.01, rate=100)
+    assert [c.raw_samples for c in report.channels] == [101, 101]
+    grid = bake_times(0.0, 1.0, 100)
+    for track, new in zip(clip.tracks, fitted.tracks, strict=True):
+        if track.path == "rotation":
+            assert rotation_errors(new.channel, grid, track.channel.evaluate(grid)).max() <= 0.01
+        else:
+            assert vector_errors(new.channel, grid, track.channel.evaluate(grid)).max() <= 1e-3
+    assert report.keys < 20
+
+
+def test_raw_fit_bake_stays_within_the_tolerance_of_the_raw() -> None:
+    clip = synthetic_mocap(np.random.default_rng(9), frames=150, fps=30.0)
+    fitted, _ = fit_clip(clip, 0.01, 0.2)
+    baked = bake_clip(fitted, 30.0)
+    for raw_track, track in zip(clip.tracks, baked.tracks, strict=True):
+        times, values = raw_samples(raw_track.channel)
+        np.testing.assert_array_equal(track.channel.times, times)
+        if track.path == "rotation":
+            assert track.channel.interpolation == "slerp"
+            assert rotation_errors(track.channel, times, values).max() <= 0.2
+        else:
+            assert set(track.channel.rule_in) == set(track.channel.rule_out) == {"linear"}
+            assert vector_errors(track.channel, times, values).max() <= 0.01
+        assert (track.channel.pre, track.channel.post) == (raw_track.channel.pre, raw_track.channel.post)
+
+
+def test_bake_times_cover_the_range_and_end_exactly() -> None:
+    np.testing.assert_array_equal(bake_times(0.0, 1.0, 4), [0.0, 0.25, 0.5, 0.75, 1.0])
+    times = bake_times(0.1, 1.05, 10)
+    assert times[0] == 0.1 and times[-1] == 1.05 and len(times) == 11
+    np.testing.assert_array_equal(times[1:-1], 0.1 + np.arange(1, 10) / 10)
+    np.testing.assert_array_equal(bake_times(2.0, 2.0, 30), [2.0])
+    channel = Channel([0.0, 1.0], [0.0, 2.0], rule_in="linear", rule_out="linear")
+    np.testing.assert_allclose(bake_samples(channel, [0.0, 0.5, 1.0]), [0.0, 1.0, 2.0])
+
+
+def test_a_baked_clip_keeps_each_channel_range_and_modes() -> None:
+    short = Channel([0.0, 0.5], [0.0, 1.0], rule_in="linear", rule_out="linear", post="cycle")
+    long = Channel([0.0, 2.0], [[0.0, 0, 0], [2.0, 0, 0]], rule_in="linear", rule_out="linear")
+    baked = bake_clip(Clip("c", [Track("n", "w", short), Track("n", "translation", long)]), 10)
+    first, second = baked.tracks[0].channel, baked.tracks[1].channel
+    assert first.end == 0.5 and first.post == "cycle" and first.key_count == 6
+    assert second.end == 2.0 and second.key_count == 21
+    np.testing.assert_allclose(first.evaluate([0.75, 1.2]), short.evaluate([0.75, 1.2]))
+
+
+def test_a_fitted_clip_saves_and_loads_unchanged() -> None:
+    rng = np.random.default_rng(2)
+    clip = synthetic_mocap(rng, frames=120)
+    times = frame_times(120, 60.0)
+    jumpy = Channel(
+        times, with_cuts(smooth_curve(rng, times, 3), [60], 20.0), rule_in="linear", rule_out="linear"
+    )
+    clip = Clip("mocap", [*clip.tracks, Track("root", "translation", jumpy)])
+    fitted, report = fit_clip(clip, 0.01, 0.2)
+    assert report.channels[-1].cuts == 1
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "fitted.clip.json"
+        fitted.save(str(path))
+        assert load_clip(str(path)) == fitted
+
+
+# -- invalid input --------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("call", "field"),
+    [
+        (lambda: fit_vector([0.0, 0.0, 1.0], [0, 1, 2], 0.1), "times"),
+        (lambda: fit_vector([0.0, 2.0, 1.0], [0, 1, 2], 0.1), "times"),
+        (lambda: fit_vector([0.0, np.inf], [0, 1], 0.1), "times"),
+        (lambda: fit_vector([], [], 0.1), "times"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, np.nan], 0.1), "values"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0, 2.0], 0.1), "values"),
+        (lambda: fit_vector([0.0, 1.0], [[[0.0]], [[1.0]]], 0.1), "values"),
+        (lambda: fit_vector([0.0, 1.0], ["a", "b"], 0.1), "values"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0], 0.0), "tolerance"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0], -1.0), "tolerance"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0], np.nan), "tolerance"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0], np.inf), "tolerance"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0], True), "tolerance"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0], "0.1"), "tolerance"),
+        (lambda: fit_vector([0.0, 1.0], [0.0, 1.0], 0.1, cut_ratio=1.0), "cut_ratio"),
+        (lambda: fit_rotation([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 0, 0]], 0.1), "quaternions"),
+        (lambda: fit_rotation([0.0, 1.0], [[0, 0, 1], [0, 0, 1]], 0.1), "quaternions"),
+        (lambda: fit_rotation([0.0, 1.0], [0, 1], 0.1), "quaternions"),
+        (lambda: fit_rotation([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 0, 1]], 0.0), "angle_tolerance"),
+        (lambda: rdp_decimate_vector([1.0, 0.0], [0, 1], 0.1), "times"),
+        (lambda: rdp_decimate_rotation([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 0, 1]], -2), "angle_tolerance"),
+        (lambda: fit_clip("clip", 0.1, 0.1), "clip"),
+        (lambda: fit_clip(Clip("c", []), 0.1, 0.1, rate=0), "rate"),
+        (lambda: bake_clip(Clip("c", []), 0), "fps"),
+        (lambda: bake_clip(Clip("c", []), np.nan), "fps"),
+        (lambda: bake_times(0.0, 1e9, 1000.0), "fps"),
+        (lambda: bake_samples(Channel([0.0], [1.0]), [1.0, 0.0]), "time"),
+    ],
+)
+def test_invalid_input_raises_invalid_argument_error(call, field: str) -> None:
+    with pytest.raises(InvalidArgumentError) as raised:
+        call()
+    assert raised.value.field == field
