@@ -212,3 +212,17 @@ def test_fit_text_report_and_bake(tmp_path: Path) -> None:
 def test_fit_and_bake_argument_errors(arguments: list[str]) -> None:
     result = _run(*arguments)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_malformed_models_exit_2_with_one_line(tmp_path: Path) -> None:
+    truncated = tmp_path / "Fox.glb"
+    truncated.write_bytes(FOX.read_bytes()[:5000])
+    bad_bvh = tmp_path / "bad.bvh"
+    lines = SINUSOIDAL.read_text().splitlines()
+    bad_bvh.write_text("\n".join([*lines[:-1], lines[-1] + " 1.0"]) + "\n")  # one value too many
+    for path, needle in ((truncated, "Fox.glb"), (bad_bvh, "line")):
+        for command in (["info", str(path)], ["sample", str(path), "--at", "0"]):
+            result = _run(*command)
+            assert result.returncode == 2, result.stdout
+            lines_out = result.stderr.strip().splitlines()
+            assert len(lines_out) == 1 and needle in lines_out[0] and "Traceback" not in result.stderr

@@ -26,21 +26,21 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
     return array
 
 
-def as_key_times(times: object) -> np.ndarray:
-    """Key times as a 1-D float64 array: at least one, finite, strictly increasing."""
-    array = as_float_array(times, "times")
+def as_key_times(times: object, field: str = "time", noun: str = "key") -> np.ndarray:
+    """Key (or sample) times as a 1-D float64 array: at least one, finite, strictly increasing."""
+    array = as_float_array(times, field)
     if array.ndim != 1 or len(array) == 0:
         raise InvalidArgumentError(
-            f"times must be a non-empty 1-D sequence, got shape {array.shape}", field="time"
+            f"times must be a non-empty 1-D sequence, got shape {array.shape}", field=field
         )
     steps = np.diff(array)
     if np.any(steps <= 0.0):
         key = int(np.argmax(steps <= 0.0)) + 1
         word = "repeats" if steps[key - 1] == 0.0 else "is before"
         raise InvalidArgumentError(
-            f"key times must be strictly increasing: key {key} (t={float(array[key])!r}) {word} "
-            f"key {key - 1} (t={float(array[key - 1])!r})",
-            field="time",
+            f"{noun} times must be strictly increasing: {noun} {key} (t={float(array[key])!r}) {word} "
+            f"{noun} {key - 1} (t={float(array[key - 1])!r})",
+            field=field,
             key=key,
         )
     return array

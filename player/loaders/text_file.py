@@ -13,22 +13,38 @@ from player.errors import FileReadError, FormatError
 MAX_TEXT_BYTES = 256 * 1024 * 1024
 
 
+def os_failure(file: Path, failure: OSError, prefix: str = "") -> FileReadError:
+    """A one-line ``FileReadError`` for an OS error reading ``file`` (``prefix`` says who asked)."""
+    if isinstance(failure, FileNotFoundError):
+        return FileReadError(f"{prefix}{file}: no such file")
+    if isinstance(failure, PermissionError):
+        return FileReadError(f"{prefix}{file}: permission denied")
+    if isinstance(failure, IsADirectoryError):
+        return FileReadError(f"{prefix}{file}: is a directory, not a file")
+    return FileReadError(f"{prefix}{file}: cannot read ({failure.strerror or failure})")
+
+
+def read_bytes(file: Path, length: int | None = None, prefix: str = "") -> bytes:
+    """A file's bytes (at most ``length``); OS failures raise ``FileReadError`` naming the file."""
+    try:
+        with file.open("rb") as stream:
+            return stream.read() if length is None else stream.read(length)
+    except OSError as failure:
+        raise os_failure(file, failure, prefix) from None
+
+
 def read_text(path: str | os.PathLike[str], error: type[FormatError] = FormatError) -> str:
     """The file's text (UTF-8, optional BOM); missing, unreadable, huge or non-UTF-8 files raise."""
     file = Path(path)
     try:
         size = file.stat().st_size
-        if file.is_dir():
-            raise FileReadError(f"{file}: is a directory, not a file")
-        if size > MAX_TEXT_BYTES:
-            raise FileReadError(f"{file}: file is {size} bytes, larger than the {MAX_TEXT_BYTES}-byte limit")
-        data = file.read_bytes()
-    except FileNotFoundError:
-        raise FileReadError(f"{file}: no such file") from None
-    except PermissionError:
-        raise FileReadError(f"{file}: permission denied") from None
     except OSError as failure:
-        raise FileReadError(f"{file}: cannot read ({failure.strerror or failure})") from None
+        raise os_failure(file, failure) from None
+    if file.is_dir():
+        raise FileReadError(f"{file}: is a directory, not a file")
+    if size > MAX_TEXT_BYTES:
+        raise FileReadError(f"{file}: file is {size} bytes, larger than the {MAX_TEXT_BYTES}-byte limit")
+    data = read_bytes(file)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as failure:

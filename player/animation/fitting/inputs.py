@@ -6,27 +6,13 @@ import math
 
 import numpy as np
 
-from player.animation.validation import as_float_array
+from player.animation.validation import as_float_array, as_key_times
 from player.errors import InvalidArgumentError
 
 
 def sample_times(times: object) -> np.ndarray:
     """Raw sample times as a 1-D float64 array: at least one, finite, strictly increasing."""
-    array = as_float_array(times, "times")
-    if array.ndim != 1 or len(array) == 0:
-        raise InvalidArgumentError(
-            f"times must be a non-empty 1-D sequence, got shape {array.shape}", field="times"
-        )
-    steps = np.diff(array)
-    if np.any(steps <= 0.0):
-        key = int(np.argmax(steps <= 0.0)) + 1
-        raise InvalidArgumentError(
-            f"sample times must be strictly increasing: sample {key} (t={array[key]!r}) follows "
-            f"t={array[key - 1]!r}",
-            field="times",
-            key=key,
-        )
-    return array
+    return as_key_times(times, "times", "sample")
 
 
 def sample_values(values: object, count: int, field: str = "values") -> tuple[np.ndarray, bool]:

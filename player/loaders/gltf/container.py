@@ -22,6 +22,7 @@ from typing import Any
 
 from player.errors import FileReadError, GltfFormatError
 from player.loaders.text_file import parse_json, read_json
+from player.loaders.text_file import read_bytes as read_file
 
 #: Largest binary file (``.glb``, external buffer or image) read; bigger ones are refused.
 MAX_BINARY_BYTES = 1 << 30
@@ -252,19 +253,6 @@ def file_size(file: Path, prefix: str = "") -> int:
             f"{prefix}{file}: file is {size} bytes, larger than the {MAX_BINARY_BYTES}-byte limit"
         )
     return size
-
-
-def read_file(file: Path, length: int | None = None, prefix: str = "") -> bytes:
-    """A file's bytes (at most ``length``); OS failures raise ``FileReadError`` naming the file."""
-    try:
-        with file.open("rb") as stream:
-            return stream.read() if length is None else stream.read(length)
-    except FileNotFoundError:
-        raise FileReadError(f"{prefix}{file}: no such file") from None
-    except PermissionError:
-        raise FileReadError(f"{prefix}{file}: permission denied") from None
-    except OSError as failure:
-        raise FileReadError(f"{prefix}{file}: cannot read ({failure.strerror or failure})") from None
 
 
 def parse_json_bytes(data: bytes, label: str, location: str) -> Any:
