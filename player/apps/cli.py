@@ -24,6 +24,7 @@ from player.errors import PlayerError
 from player.loaders.clip_file import save_clip
 from player.loaders.files import choose_clip, load_clips
 from player.loaders.model import Model
+from player.rendering.stage import Stage
 
 EXIT_USAGE = 2
 
@@ -116,7 +117,57 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--channel", help="TARGET/PATH to draw (default: all, at most 16)")
     plot.add_argument("--out", required=True, help="output .png")
     plot.set_defaults(run=run_plot)
+
+    render = commands.add_parser("render", help="render frames headless (EGL) to PNG, MP4 or GIF")
+    render.add_argument(
+        "scene", nargs="?", help="a .scene.toml, model or clip file (default: the built-in scene)"
+    )
+    _view_options(render)
+    render.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
+    render.add_argument("--frames", default="0:1", help="frame numbers A:B, B excluded (default 0:1)")
+    render.add_argument("--time", type=_finite, help="render one still at this time instead of --frames")
+    render.add_argument("--out", required=True, help="DIR/frame_{:04d}.png, clip.mp4, clip.gif or still.png")
+    render.add_argument("--force", action="store_true", help="overwrite existing output files")
+    render.set_defaults(run=run_render)
+
+    play = commands.add_parser("play", help="play in a window (glfw)")
+    play.add_argument(
+        "file", nargs="?", help="a .scene.toml, model, clip or BVH file (default: the built-in scene)"
+    )
+    play.add_argument("--clip", help="clip name inside a model (default: the first)")
+    play.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT (default 1280x720)")
+    play.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
+    play.add_argument("--frames", type=int, help="close after this many frames (for scripts and tests)")
+    play.set_defaults(run=run_play)
+
+    crowd = commands.add_parser(
+        "crowd", help="a crowd: N characters with their own offsets, speeds and clips"
+    )
+    crowd.add_argument("--count", type=int, default=100, help="number of characters (default 100)")
+    crowd.add_argument("--model", help="a glTF/GLB or BVH model (default: the built-in robot)")
+    crowd.add_argument(
+        "--clip", action="append", default=[], help="a clip file (repeatable; default: the model's clips)"
+    )
+    crowd.add_argument("--seed", type=int, default=0, help="seed of offsets, speeds, clips and tints")
+    crowd.add_argument("--headless", action="store_true", help="render to --out instead of opening a window")
+    crowd.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT (default 1280x720)")
+    crowd.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
+    crowd.add_argument("--time", type=_finite, default=1.0, help="time of the headless still (default 1)")
+    crowd.add_argument("--out", help="output image or video (with --headless)")
+    crowd.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    crowd.add_argument("--frames", type=int, help="window: close after this many frames")
+    crowd.set_defaults(run=run_crowd)
     return parser
+
+
+def _view_options(command: argparse.ArgumentParser) -> None:
+    """Options shared by the rendering commands."""
+    command.add_argument("--clip", help="clip name inside a model (default: the first)")
+    command.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT (default 1280x720)")
+    command.add_argument(
+        "--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling samples (default 4)"
+    )
+    command.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _emit(document: Any) -> None:
@@ -312,6 +363,62 @@ def run_plot(arguments: argparse.Namespace) -> int:
     plot_tracks(tracks, arguments.out, title=f"{Path(arguments.file).name}: {clip.name}")
     sys.stdout.write(f"wrote {arguments.out}\n")
     return 0
+
+
+def _write_frames(stage: Stage, times: np.ndarray, arguments: argparse.Namespace, fps: float) -> None:
+    """Render ``times`` headless and write them to ``--out``."""
+    from player.apps.render import parse_size, render_images
+    from player.rendering.output import open_sink
+
+    size = parse_size(arguments.size)
+    with open_sink(arguments.out, fps, len(times), force=arguments.force) as sink:
+        progress = not getattr(arguments, "quiet", False)
+        for image in render_images(stage, times, size, arguments.msaa, progress=progress):
+            sink.write(image)
+    sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}\n")
+
+
+def run_render(arguments: argparse.Namespace) -> int:
+    """``player render``: headless frames of a scene (default: the built-in one)."""
+    from player.apps.render import parse_frames, sequence_times
+    from player.rendering.scene_stage import stage_from_file
+
+    frames = None if arguments.time is not None else parse_frames(arguments.frames)
+    times = sequence_times(frames, arguments.time, arguments.fps)
+    stage = stage_from_file(arguments.scene, arguments.clip)
+    _write_frames(stage, times, arguments, arguments.fps)
+    return 0
+
+
+def _count(value: int) -> int:
+    if not 1 <= value <= 100_000:
+        raise UsageError(f"player crowd: --count must be 1..100000, got {value}")
+    return value
+
+
+def run_crowd(arguments: argparse.Namespace) -> int:
+    """``player crowd``: N characters on a grid, in a window or rendered headless."""
+    from player.rendering.scene_stage import crowd_stage
+
+    stage = crowd_stage(arguments.model, arguments.clip, _count(arguments.count), seed=arguments.seed)
+    if arguments.headless:
+        if not arguments.out:
+            raise UsageError("player crowd: --headless needs --out")
+        _write_frames(stage, np.array([arguments.time]), arguments, 30.0)
+        return 0
+    from player.apps.window import play_stage
+
+    return play_stage(stage, arguments.size, arguments.msaa, arguments.frames, title="player crowd")
+
+
+def run_play(arguments: argparse.Namespace) -> int:
+    """``player play``: a window playing a scene, model, clip or BVH file."""
+    from player.apps.window import play_stage
+    from player.rendering.scene_stage import stage_from_file
+
+    stage = stage_from_file(arguments.file, arguments.clip)
+    name = Path(arguments.file).name if arguments.file else "default scene"
+    return play_stage(stage, arguments.size, arguments.msaa, arguments.frames, title=f"player - {name}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,215 @@
+"""Windowed playback with glfw: the same renderer as headless frames, drawn to a window.
+
+Keys: space pause/resume, ←/→ one frame back/forward (pauses), ↑/↓ speed ×2/÷2, L cycles the
+loop mode, R restarts, F frames everything, S saves a screenshot, Esc or Q quits. Mouse: left
+drag orbits, right (or middle) drag pans, the wheel zooms. The title shows time, speed, loop
+mode and fps.
+"""
+
+from __future__ import annotations
+
+import os
+import time as clock
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+from player.animation.looping import LOOP_MODES
+from player.apps.render import frame_view, parse_size
+from player.rendering.context import GraphicsUnavailableError
+from player.rendering.renderer import Renderer
+from player.rendering.stage import Stage
+
+#: Frame step of ←/→, in seconds.
+FRAME_STEP = 1.0 / 30.0
+XVFB_HINT = (
+    "no X display to open a window on; set DISPLAY, or run under a virtual display "
+    "(Debian: apt-get install xvfb; xvfb-run player play ...), or use player render for headless frames"
+)
+
+
+def _glfw() -> ModuleType:
+    """glfw, initialised, or a clear error naming what to install."""
+    try:
+        import glfw
+    except ImportError:
+        raise GraphicsUnavailableError("glfw is not installed; pip install glfw") from None
+    glfw.ERROR_REPORTING = "ignore"
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        raise GraphicsUnavailableError(XVFB_HINT)
+    if not glfw.init():
+        raise GraphicsUnavailableError(f"cannot initialise glfw ({XVFB_HINT})")
+    return glfw
+
+
+class PlayerWindow:
+    """A glfw window playing a stage; ``step()`` runs one frame, ``run()`` until closed."""
+
+    def __init__(
+        self, stage: Stage, size: tuple[int, int] = (1280, 720), samples: int = 4, title: str = "player"
+    ) -> None:
+        import moderngl
+
+        glfw = self.glfw = _glfw()
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.RESIZABLE, True)
+        self.window = glfw.create_window(size[0], size[1], title, None, None)
+        if not self.window:
+            glfw.terminate()
+            raise GraphicsUnavailableError(f"cannot open an OpenGL 3.3 window ({XVFB_HINT})")
+        glfw.make_context_current(self.window)
+        glfw.swap_interval(1)
+        self.ctx = moderngl.create_context(require=330)
+        self.stage = stage
+        self.base_title = title
+        self.renderer = Renderer(self.ctx, self.framebuffer_size(), samples)
+        self.time = 0.0
+        self.speed = 1.0
+        self.paused = False
+        self.frames = 0
+        self.fps = 0.0
+        self.screenshots: list[Path] = []
+        self._frame_camera()
+        self._last = clock.perf_counter()
+        self._drag: tuple[int, float, float] | None = None
+        glfw.set_key_callback(self.window, self._on_key)
+        glfw.set_mouse_button_callback(self.window, self._on_button)
+        glfw.set_cursor_pos_callback(self.window, self._on_cursor)
+        glfw.set_scroll_callback(self.window, self._on_scroll)
+
+    # -- state ----------------------------------------------------------------------------
+    def framebuffer_size(self) -> tuple[int, int]:
+        """The window's drawable size in pixels (at least 1×1, also when minimized)."""
+        width, height = self.glfw.get_framebuffer_size(self.window)
+        return max(int(width), 1), max(int(height), 1)
+
+    def _frame_camera(self) -> None:
+        """Frame everything on stage over its clips' duration (the F key)."""
+        times = np.linspace(0.0, max(self.stage.duration, 0.0), 5)
+        self.camera, self.ground = frame_view(self.stage, times, self.renderer.aspect)
+
+    @property
+    def loop(self) -> str:
+        """The stage's clip loop mode."""
+        return self.stage.loop
+
+    def handle_key(self, key: int) -> None:
+        """React to one key press (also used by the key callback)."""
+        glfw = self.glfw
+        if key in (glfw.KEY_ESCAPE, glfw.KEY_Q):
+            glfw.set_window_should_close(self.window, True)
+        elif key == glfw.KEY_SPACE:
+            self.paused = not self.paused
+        elif key in (glfw.KEY_RIGHT, glfw.KEY_LEFT):
+            self.paused = True
+            self.time += FRAME_STEP if key == glfw.KEY_RIGHT else -FRAME_STEP
+        elif key == glfw.KEY_UP:
+            self.speed *= 2.0
+        elif key == glfw.KEY_DOWN:
+            self.speed /= 2.0
+        elif key == glfw.KEY_L:
+            self.stage.loop = LOOP_MODES[(LOOP_MODES.index(self.stage.loop) + 1) % len(LOOP_MODES)]
+        elif key == glfw.KEY_R:
+            self.time = 0.0
+        elif key == glfw.KEY_F:
+            self._frame_camera()
+        elif key == glfw.KEY_S:
+            self.save_screenshot()
+
+    def _on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:
+        if action in (self.glfw.PRESS, self.glfw.REPEAT):
+            self.handle_key(key)
+
+    def _on_button(self, window, button: int, action: int, mods: int) -> None:
+        if action == self.glfw.PRESS:
+            x, y = self.glfw.get_cursor_pos(self.window)
+            self._drag = (button, x, y)
+        else:
+            self._drag = None
+
+    def _on_cursor(self, window, x: float, y: float) -> None:
+        if self._drag is None:
+            return
+        button, last_x, last_y = self._drag
+        width, height = self.framebuffer_size()
+        dx, dy = (x - last_x) / width, (y - last_y) / height
+        if button == self.glfw.MOUSE_BUTTON_LEFT:
+            self.camera.orbit(-dx * 2 * np.pi, dy * np.pi)
+        else:
+            self.camera.pan(-dx, dy)
+        self._drag = (button, x, y)
+
+    def _on_scroll(self, window, x_offset: float, y_offset: float) -> None:
+        self.camera.zoom(0.9 ** float(y_offset))
+
+    # -- frames ---------------------------------------------------------------------------
+    def step(self, dt: float | None = None) -> None:
+        """One frame: advance the clock (real time unless ``dt``), draw, present, poll events."""
+        now = clock.perf_counter()
+        elapsed = now - self._last if dt is None else dt
+        self._last = now
+        if not self.paused:
+            self.time += elapsed * self.speed
+        size = self.framebuffer_size()
+        self.renderer.resize(size)
+        self.renderer.render(self.stage, self.stage.batches(self.time), self.camera, self.ground)
+        self.renderer.present(self.ctx.screen, size)
+        self.glfw.swap_buffers(self.window)
+        self.frames += 1
+        self.fps = 0.9 * self.fps + 0.1 / max(elapsed, 1e-6) if self.frames > 1 else 0.0
+        state = "paused" if self.paused else f"x{self.speed:g}"
+        self.glfw.set_window_title(
+            self.window,
+            f"{self.base_title} | t {self.time:.2f} s | {state} | loop {self.loop} | {self.fps:.0f} fps",
+        )
+        self.glfw.poll_events()
+
+    def read_screen(self) -> np.ndarray:
+        """What the window's default framebuffer shows, (H, W, 3) uint8, top row first."""
+        width, height = self.framebuffer_size()
+        data = self.ctx.screen.read(viewport=(0, 0, width, height), components=3, alignment=1)
+        return np.frombuffer(data, dtype=np.uint8).reshape(height, width, 3)[::-1].copy()
+
+    def save_screenshot(self) -> Path:
+        """Write the last frame to ``screenshot_NNN.png`` in the current folder (never overwriting)."""
+        from player.rendering.output import open_sink
+
+        index = 1
+        while Path(f"screenshot_{index:03d}.png").exists():
+            index += 1
+        path = Path(f"screenshot_{index:03d}.png")
+        with open_sink(path, 30.0, 1) as sink:
+            sink.write(self.renderer.read())
+        self.screenshots.append(path)
+        return path
+
+    @property
+    def should_close(self) -> bool:
+        """True once Esc/Q was pressed or the window was closed."""
+        return bool(self.glfw.window_should_close(self.window))
+
+    def run(self, max_frames: int | None = None) -> None:
+        """Play until closed (or for ``max_frames`` frames)."""
+        while not self.should_close and (max_frames is None or self.frames < max_frames):
+            self.step()
+
+    def close(self) -> None:
+        """Free GL objects and close the window."""
+        self.renderer.release()
+        self.ctx.release()
+        self.glfw.destroy_window(self.window)
+        self.glfw.terminate()
+
+
+def play_stage(stage: Stage, size: str, samples: int, max_frames: int | None, title: str) -> int:
+    """Open a window on ``stage`` and play it; returns the exit status."""
+    window = PlayerWindow(stage, parse_size(size), samples, title)
+    try:
+        window.run(max_frames)
+    finally:
+        window.close()
+    return 0

@@ -1,0 +1,44 @@
+"""4×4 transforms in the column-vector convention (``v' = M @ v``), as float64 numpy arrays.
+
+pyrr builds row-vector matrices (``v' = v @ M``, and ``Matrix44 * Matrix44`` applies the right
+operand first), so its perspective and look-at matrices are used transposed here; the tests
+pin both conventions down.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pyrr import matrix44
+
+from player.errors import InvalidArgumentError
+
+
+def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL perspective projection (camera looks down -Z; depth -near..-far maps to -1..1)."""
+    if not (0.0 < fov_y_degrees < 180.0 and aspect > 0.0 and 0.0 < near < far):
+        raise InvalidArgumentError(
+            f"bad perspective: fov {fov_y_degrees}, aspect {aspect}, near {near}, far {far}"
+        )
+    return matrix44.create_perspective_projection(fov_y_degrees, aspect, near, far, dtype=np.float64).T
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """View matrix putting ``eye`` at the origin and ``target`` on the -Z axis, ``up`` towards +Y."""
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    forward = target - eye
+    if np.linalg.norm(forward) == 0.0 or np.linalg.norm(np.cross(forward, up)) == 0.0:
+        raise InvalidArgumentError("look_at needs a target away from the eye and an up not along the view")
+    return matrix44.create_look_at(eye, target, up, dtype=np.float64).T
+
+
+def translation(offsets: np.ndarray) -> np.ndarray:
+    """Translation matrices (..., 4, 4) for offsets (..., 3)."""
+    offsets = np.asarray(offsets, dtype=np.float64)
+    matrices = np.broadcast_to(np.eye(4), (*offsets.shape[:-1], 4, 4)).copy()
+    matrices[..., :3, 3] = offsets
+    return matrices
+
+
+def to_gl(matrices: np.ndarray) -> np.ndarray:
+    """float32 column-major data (what GLSL ``mat4`` expects) of (..., 4, 4) matrices."""
+    return np.ascontiguousarray(np.swapaxes(matrices, -1, -2), dtype=np.float32)

@@ -1,0 +1,1 @@
+"""Rendering with moderngl: one renderer for windows and headless frames."""

@@ -1,0 +1,90 @@
+"""A perspective orbit camera: framing a bounding box, orbit, zoom and pan (for the window)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from player.maths.transforms import look_at, perspective
+
+UP = np.array([0.0, 1.0, 0.0])
+#: Direction (from the target) the camera frames a scene from by default: front, right, above.
+DEFAULT_VIEW = np.array([0.55, 0.45, 1.0])
+
+
+@dataclass
+class Camera:
+    """Looks at ``target`` from ``distance`` along the ``yaw``/``pitch`` direction (radians)."""
+
+    target: np.ndarray
+    distance: float
+    yaw: float
+    pitch: float
+    fov: float = 40.0
+    near: float = 0.05
+    far: float = 500.0
+
+    @classmethod
+    def looking(cls, position: np.ndarray, target: np.ndarray, fov: float = 40.0) -> Camera:
+        """A camera at ``position`` looking at ``target``."""
+        offset = np.asarray(position, dtype=np.float64) - np.asarray(target, dtype=np.float64)
+        distance = float(np.linalg.norm(offset))
+        yaw = math.atan2(offset[0], offset[2])
+        pitch = math.asin(float(np.clip(offset[1] / max(distance, 1e-12), -1.0, 1.0)))
+        return cls(np.array(target, dtype=np.float64), distance, yaw, pitch, fov)
+
+    @classmethod
+    def framing(cls, low: np.ndarray, high: np.ndarray, fov: float = 40.0, aspect: float = 16 / 9) -> Camera:
+        """A camera from ``DEFAULT_VIEW`` that sees the whole box ``low``..``high``."""
+        low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+        center = (low + high) / 2.0
+        radius = max(float(np.linalg.norm(high - low)) / 2.0, 1e-3)
+        half = math.radians(fov) / 2.0
+        narrowest = min(half, math.atan(math.tan(half) * aspect))
+        distance = radius / math.sin(narrowest) * 1.02
+        direction = DEFAULT_VIEW / np.linalg.norm(DEFAULT_VIEW)
+        camera = cls.looking(center + direction * distance, center, fov)
+        camera.near = max(distance - radius * 1.5, distance * 0.01, 1e-3)
+        camera.far = distance + radius * 4.0 + 10.0
+        return camera
+
+    @property
+    def position(self) -> np.ndarray:
+        """World position of the eye."""
+        direction = np.array(
+            [
+                math.cos(self.pitch) * math.sin(self.yaw),
+                math.sin(self.pitch),
+                math.cos(self.pitch) * math.cos(self.yaw),
+            ]
+        )
+        return self.target + direction * self.distance
+
+    def view(self) -> np.ndarray:
+        """World-to-camera matrix."""
+        return look_at(self.position, self.target, UP)
+
+    def projection(self, aspect: float) -> np.ndarray:
+        """Camera-to-clip matrix for a viewport of ``aspect`` = width / height."""
+        return perspective(self.fov, aspect, self.near, self.far)
+
+    def view_projection(self, aspect: float) -> np.ndarray:
+        """World-to-clip matrix."""
+        return self.projection(aspect) @ self.view()
+
+    def orbit(self, d_yaw: float, d_pitch: float) -> None:
+        """Turn around the target; the pitch stays short of straight up or down."""
+        self.yaw += d_yaw
+        self.pitch = float(np.clip(self.pitch + d_pitch, -1.5, 1.5))
+
+    def zoom(self, factor: float) -> None:
+        """Move towards (factor < 1) or away from the target."""
+        self.distance = float(np.clip(self.distance * factor, self.near * 2.0, self.far * 0.5))
+
+    def pan(self, dx: float, dy: float) -> None:
+        """Slide target and eye sideways/up by fractions of the distance."""
+        view = self.view()
+        right, up = view[0, :3], view[1, :3]
+        self.target = self.target + (right * dx + up * dy) * self.distance

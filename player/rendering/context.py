@@ -1,0 +1,49 @@
+"""OpenGL contexts: headless through EGL, or a glfw window's; missing pieces get install hints."""
+
+from __future__ import annotations
+
+import re
+from typing import TYPE_CHECKING
+
+from player.errors import PlayerError
+from player.resources import shader_source
+
+if TYPE_CHECKING:
+    import moderngl
+
+#: OpenGL version the shaders need (core profile).
+GL_VERSION = 330
+
+
+class GraphicsUnavailableError(PlayerError, RuntimeError):
+    """No usable OpenGL: EGL or an X display is missing; the message says what to install."""
+
+
+EGL_HINT = "install EGL and Mesa's drivers (Debian: apt-get install libegl1 libgl1-mesa-dri)"
+
+
+def headless_context() -> moderngl.Context:
+    """A standalone OpenGL 3.3+ context through EGL (no display needed)."""
+    try:
+        import moderngl
+    except ImportError as failure:
+        raise GraphicsUnavailableError(
+            f"moderngl is not installed ({failure}); pip install moderngl"
+        ) from None
+    try:
+        ctx = moderngl.create_standalone_context(backend="egl", require=GL_VERSION)
+    except Exception as failure:  # moderngl raises plain Exceptions for missing libraries
+        reason = " ".join(str(failure).split()) or type(failure).__name__
+        raise GraphicsUnavailableError(
+            f"cannot create a headless OpenGL context through EGL ({reason}); {EGL_HINT}"
+        ) from None
+    return ctx
+
+
+def shader(name: str) -> str:
+    """A shader file's source with ``#include "file"`` lines replaced by that file (one level)."""
+
+    def include(match: re.Match[str]) -> str:
+        return shader_source(match.group(1))
+
+    return re.sub(r'^#include "([^"]+)"\s*$', include, shader_source(name), flags=re.MULTILINE)

@@ -1,0 +1,169 @@
+"""The one renderer, for windows and headless frames: instanced meshes, a ground, MSAA, sRGB.
+
+It draws a ``Stage``'s batches into its own multisampled framebuffer, resolves it, and either
+reads the pixels back (headless) or copies them to a window. GL objects are created once;
+each frame writes only the instance buffers and a few uniforms.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from player.errors import InvalidArgumentError
+from player.maths.transforms import to_gl
+from player.rendering.camera import Camera
+from player.rendering.context import shader
+from player.rendering.gpu_mesh import GpuMesh
+from player.rendering.stage import Environment, MeshBatch, Stage, srgb_to_linear
+
+if TYPE_CHECKING:
+    import moderngl
+
+MAX_SIZE = 8192
+
+
+def ground_cell(extent: float) -> float:
+    """A round checker size (1, 2 or 5 times a power of ten) giving about ten squares across."""
+    raw = max(extent, 1e-6) / 10.0
+    power = 10.0 ** np.floor(np.log10(raw))
+    return float(min((f * power for f in (1.0, 2.0, 5.0, 10.0)), key=lambda c: abs(np.log(c / raw))))
+
+
+class Renderer:
+    """Draws stages at ``size`` (width, height) with ``samples`` MSAA samples (0 = off)."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], samples: int = 4) -> None:
+        self.ctx = ctx
+        self.samples = min(int(samples), ctx.max_samples) if samples else 0
+        self.mesh_program = ctx.program(
+            vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag")
+        )
+        self.ground_program = ctx.program(
+            vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
+        )
+        square = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float32)
+        self.ground_vertices = ctx.buffer(square.tobytes())
+        self.ground_vao = ctx.vertex_array(self.ground_program, [(self.ground_vertices, "2f", "in_position")])
+        self.meshes: dict[int, GpuMesh] = {}
+        self._stage_meshes: list = []
+        self.framebuffers: list = []
+        self.size = (0, 0)
+        self.resize(size)
+
+    # -- framebuffers ---------------------------------------------------------------------
+    def resize(self, size: tuple[int, int]) -> None:
+        """(Re)create the framebuffers for a new size (only when it changes)."""
+        width, height = (int(v) for v in size)
+        if not (0 < width <= MAX_SIZE and 0 < height <= MAX_SIZE):
+            raise InvalidArgumentError(
+                f"image size must be 1..{MAX_SIZE} pixels a side, got {width}x{height}"
+            )
+        if (width, height) == self.size:
+            return
+        self._release_framebuffers()
+        ctx = self.ctx
+        self.resolved_color = ctx.renderbuffer((width, height), 4)
+        self.resolved_depth = ctx.depth_renderbuffer((width, height))
+        self.resolved = ctx.framebuffer([self.resolved_color], self.resolved_depth)
+        self.framebuffers = [self.resolved, self.resolved_color, self.resolved_depth]
+        self.target = self.resolved
+        if self.samples:
+            color = ctx.renderbuffer((width, height), 4, samples=self.samples)
+            depth = ctx.depth_renderbuffer((width, height), samples=self.samples)
+            self.target = ctx.framebuffer([color], depth)
+            self.framebuffers += [self.target, color, depth]
+        self.size = (width, height)
+
+    @property
+    def aspect(self) -> float:
+        """Width over height."""
+        return self.size[0] / self.size[1]
+
+    # -- meshes ---------------------------------------------------------------------------
+    def _gpu_mesh(self, stage: Stage, index: int) -> GpuMesh:
+        """The GPU copy of ``stage.meshes[index]``, uploaded on first use."""
+        if self._stage_meshes is not stage.meshes:
+            self.release_meshes()
+            self._stage_meshes = stage.meshes
+        if index not in self.meshes:
+            self.meshes[index] = GpuMesh(self.ctx, self.mesh_program, stage.meshes[index])
+        return self.meshes[index]
+
+    def release_meshes(self) -> None:
+        """Free the GPU copies of the current stage's meshes."""
+        for mesh in self.meshes.values():
+            mesh.release()
+        self.meshes.clear()
+
+    # -- drawing --------------------------------------------------------------------------
+    def _lighting(self, program: moderngl.Program, environment: Environment, camera: Camera) -> None:
+        """Light uniforms: the first directional light and the sum of the ambient ones."""
+        directional = next((light for light in environment.lights if light.kind == "directional"), None)
+        ambient = sum((light.color for light in environment.lights if light.kind == "ambient"), np.zeros(3))
+        direction = np.array([0.0, -1.0, 0.0]) if directional is None else directional.direction
+        program["u_light_direction"].value = tuple(direction / np.linalg.norm(direction))
+        program["u_light_color"].value = tuple(np.zeros(3) if directional is None else directional.color)
+        program["u_ambient"].value = tuple(ambient)
+        program["u_eye"].value = tuple(camera.position)
+
+    def render(
+        self, stage: Stage, batches: list[MeshBatch], camera: Camera, ground: tuple[np.ndarray, float] | None
+    ) -> None:
+        """Draw ``batches`` (and the ground: centre (x, z) and half size) into the framebuffer."""
+        ctx = self.ctx
+        environment = stage.environment
+        self.target.use()
+        ctx.viewport = (0, 0, *self.size)
+        ctx.clear(*environment.background, 1.0, depth=1.0)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.disable(ctx.CULL_FACE)
+        view_projection = tuple(to_gl(camera.view_projection(self.aspect)).ravel())
+        if environment.ground_pattern is not None and ground is not None:
+            center, half = ground
+            program = self.ground_program
+            self._lighting(program, environment, camera)
+            program["u_view_projection"].value = view_projection
+            program["u_half_size"].value = float(half)
+            program["u_center"].value = (float(center[0]), float(center[1]))
+            program["u_cell"].value = ground_cell(half)
+            program["u_pattern"].value = 0 if environment.ground_pattern == "checker" else 1
+            a, b = (tuple(srgb_to_linear(c[:3])) for c in environment.ground_colors)
+            program["u_color_a"].value, program["u_color_b"].value = a, b
+            program["u_background"].value = tuple(srgb_to_linear(environment.background))
+            self.ground_vao.render()
+        program = self.mesh_program
+        self._lighting(program, environment, camera)
+        program["u_view_projection"].value = view_projection
+        for batch in batches:
+            self._gpu_mesh(stage, batch.mesh).draw(batch.matrices, batch.tints)
+        if self.target is not self.resolved:
+            ctx.copy_framebuffer(self.resolved, self.target)
+
+    def read(self) -> np.ndarray:
+        """The resolved image as (H, W, 3) uint8, top row first."""
+        width, height = self.size
+        data = self.resolved.read(components=3, alignment=1)
+        return np.frombuffer(data, dtype=np.uint8).reshape(height, width, 3)[::-1].copy()
+
+    def present(self, screen: moderngl.Framebuffer, size: tuple[int, int]) -> None:
+        """Copy the resolved image to a window's framebuffer of ``size``."""
+        if size == self.size:
+            self.ctx.copy_framebuffer(screen, self.resolved)
+
+    def _release_framebuffers(self) -> None:
+        """Free the framebuffers, binding the default one first: moderngl restores the last
+        bound framebuffer when it makes a new one, and a freed one would be a GL error."""
+        if self.framebuffers:
+            self.ctx.detect_framebuffer(0).use()
+        for obj in self.framebuffers:
+            obj.release()
+        self.framebuffers = []
+
+    def release(self) -> None:
+        """Free every GL object this renderer made."""
+        self.release_meshes()
+        self._release_framebuffers()
+        for obj in (self.ground_vao, self.ground_vertices, self.mesh_program, self.ground_program):
+            obj.release()

@@ -1,0 +1,324 @@
+"""What is on stage: characters (models, clips, instances) turned into draw batches per frame.
+
+Everything here is CPU work and GL-free: for a time ``t`` every instance's playhead is mapped
+to a clip time, every clip samples all its instances in one call, poses go through the node
+hierarchy for all instances at once, and each mesh gets one batch of world matrices (one
+instanced draw call). No Python loop runs over instances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from player.animation.binding import PoseBinding
+from player.animation.clip import Clip
+from player.animation.looping import wrap_playhead
+from player.animation.sampler import Sampler
+from player.animation.skeleton import Skeleton
+from player.errors import InvalidArgumentError
+from player.loaders.model import MeshData, Model
+
+WHITE = np.ones(4)
+
+
+@dataclass(frozen=True, eq=False)
+class MeshBatch:
+    """One instanced draw: ``mesh`` (index into ``Stage.meshes``), world ``matrices`` (M, 4, 4),
+    linear ``tints`` (M, 4)."""
+
+    mesh: int
+    matrices: np.ndarray
+    tints: np.ndarray
+
+
+@dataclass(frozen=True)
+class Light:
+    """A light in linear RGB: ``direction`` (unit, the way light travels) for directional ones."""
+
+    kind: str
+    color: np.ndarray
+    direction: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Background (sRGB), lights, and the ground (pattern, sRGB colours, size; None to hide it)."""
+
+    background: tuple[float, float, float] = (0.05, 0.06, 0.08)
+    lights: tuple[Light, ...] = (
+        Light(
+            "directional",
+            np.array([1.0, 0.96, 0.9]),
+            np.array([-0.4, -1.0, -0.3]) / np.linalg.norm([0.4, 1.0, 0.3]),
+        ),
+        Light("ambient", np.array([0.22, 0.24, 0.28])),
+    )
+    ground_pattern: str | None = "checker"
+    ground_colors: tuple[tuple[float, ...], tuple[float, ...]] = ((0.30, 0.31, 0.33), (0.24, 0.25, 0.27))
+    ground_size: float | None = None
+
+
+def srgb_to_linear(color: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] to linear light (the shaders light in linear)."""
+    color = np.clip(np.asarray(color, dtype=np.float64), 0.0, 1.0)
+    return np.where(color <= 0.04045, color / 12.92, ((color + 0.055) / 1.055) ** 2.4)
+
+
+def bone_mesh() -> MeshData:
+    """A unit box from y=0 to y=1 (x, z in ±0.5): scaled along each parent→child bone."""
+    corners = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (0.0, 1.0) for z in (-0.5, 0.5)])
+    faces = [  # (axis, sign) → the 4 corners of that face, counter-clockwise seen from outside
+        (0, -1, [0, 1, 3, 2]), (0, 1, [4, 6, 7, 5]), (1, -1, [0, 2, 6, 4]),
+        (1, 1, [1, 5, 7, 3]), (2, -1, [0, 4, 5, 1]), (2, 1, [2, 3, 7, 6]),
+    ]  # fmt: skip
+    positions, normals, indices = [], [], []
+    for axis, sign, quad in faces:
+        normal = np.zeros(3)
+        normal[axis] = sign
+        base = len(positions)
+        positions += [corners[i] for i in quad]
+        normals += [normal] * 4
+        indices += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
+    return MeshData(
+        "bone",
+        np.array(positions, dtype=np.float32),
+        np.array(normals, dtype=np.float32),
+        np.array(indices, dtype=np.uint32),
+        base_color=(0.85, 0.78, 0.62, 1.0),
+    )
+
+
+def bone_matrices(
+    world: np.ndarray, child_translation: np.ndarray, parents: np.ndarray, width: float
+) -> np.ndarray:
+    """Matrices (N, B, 4, 4) placing the unit bone box from each parent joint to its child.
+
+    ``child_translation`` (N, B, 3) is each child's local translation (the bone in the parent's
+    frame); the box's +Y axis is turned onto it (shortest rotation) and stretched to its length.
+    """
+    length = np.linalg.norm(child_translation, axis=-1)
+    direction = child_translation / np.maximum(length, 1e-12)[..., None]
+    y = np.array([0.0, 1.0, 0.0])
+    axis = np.cross(y, direction)
+    cos = direction[..., 1]
+    # Rodrigues with k = axis (unnormalized, |k| = sin): R = I + [k] + [k]^2 / (1 + cos).
+    k = np.zeros((*axis.shape[:-1], 3, 3))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -axis[..., 2], axis[..., 1], -axis[..., 0]
+    k = k - np.swapaxes(k, -1, -2)
+    flipped = cos < -1.0 + 1e-9  # pointing straight down: turn half way round x
+    rotation = np.eye(3) + k + (k @ k) / np.where(flipped, 1.0, 1.0 + cos)[..., None, None]
+    rotation[flipped] = np.diag([1.0, -1.0, -1.0])
+    local = np.zeros((*child_translation.shape[:-1], 4, 4))
+    local[..., :3, :3] = (
+        rotation
+        * np.stack([np.full_like(length, width), length, np.full_like(length, width)], -1)[..., None, :]
+    )
+    local[..., 3, 3] = 1.0
+    return world[:, parents] @ local
+
+
+@dataclass(eq=False)
+class ClipGroup:
+    """The instances of one character that play one clip: its sampler and node binding."""
+
+    clip: Clip
+    members: np.ndarray
+    sampler: Sampler
+    binding: PoseBinding
+
+
+@dataclass(eq=False)
+class Character:
+    """A crowd of one model: N instances with positions, offsets, speeds, clips and tints.
+
+    ``meshes`` are drawn at ``mesh_nodes`` (pairs of a mesh index into the stage's list and the
+    node indices that draw it); BVH skeletons draw a bone per parent→child segment instead.
+    """
+
+    name: str
+    skeleton: Skeleton
+    positions: np.ndarray
+    time_offsets: np.ndarray
+    speeds: np.ndarray
+    tints: np.ndarray
+    scale: float
+    groups: list[ClipGroup]
+    mesh_nodes: list[tuple[int, np.ndarray]]
+    bone_mesh: int | None = None
+    bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    bone_width: float = 0.1
+
+    @property
+    def count(self) -> int:
+        """Number of instances."""
+        return len(self.positions)
+
+    def placement(self) -> np.ndarray:
+        """Instance matrices (N, 4, 4): scale, then move onto the instance's spot."""
+        matrices = np.zeros((self.count, 4, 4))
+        matrices[:, [0, 1, 2], [0, 1, 2]] = self.scale
+        matrices[:, :3, 3] = self.positions
+        matrices[:, 3, 3] = 1.0
+        return matrices
+
+    def pose(self, t: float, loop: str) -> tuple[np.ndarray, np.ndarray]:
+        """World matrices (N, nodes, 4, 4) and local translations (N, nodes, 3) at time ``t``."""
+        skeleton = self.skeleton
+        world = np.empty((self.count, skeleton.count, 4, 4))
+        translation = np.empty((self.count, skeleton.count, 3))
+        if not self.groups:
+            world[:] = skeleton.rest_world()
+            translation[:] = skeleton.translation
+        for group in self.groups:
+            playheads = self.time_offsets[group.members] + self.speeds[group.members] * t
+            clip = group.clip
+            times = wrap_playhead(playheads, clip.start, clip.end, loop)
+            pose = group.sampler.sample(times, mode="sequential")
+            local = group.binding.local_transforms(pose)
+            matrices = skeleton.local_matrices(local.translation, local.rotation, local.scale)
+            world[group.members] = skeleton.world_matrices(matrices)
+            translation[group.members] = local.translation
+        return self.placement()[:, None] @ world, translation
+
+    def batches(self, t: float, loop: str) -> list[MeshBatch]:
+        """One batch per mesh of this character at time ``t``."""
+        world, translation = self.pose(t, loop)
+        batches = []
+        for mesh, nodes in self.mesh_nodes:
+            matrices = world[:, nodes].reshape(-1, 4, 4)
+            tints = np.repeat(self.tints, len(nodes), axis=0)
+            batches.append(MeshBatch(mesh, matrices, tints))
+        if self.bone_mesh is not None and len(self.bone_pairs):
+            parents, children = self.bone_pairs[:, 0], self.bone_pairs[:, 1]
+            bones = bone_matrices(world, translation[:, children], parents, self.bone_width)
+            batches.append(
+                MeshBatch(
+                    self.bone_mesh, bones.reshape(-1, 4, 4), np.repeat(self.tints, len(parents), axis=0)
+                )
+            )
+        return batches
+
+
+@dataclass(eq=False)
+class Stage:
+    """Characters, the meshes they draw, the environment, and an optional fixed camera."""
+
+    characters: list[Character] = field(default_factory=list)
+    meshes: list[MeshData] = field(default_factory=list)
+    environment: Environment = field(default_factory=Environment)
+    camera_position: np.ndarray | None = None
+    camera_target: np.ndarray | None = None
+    fov: float = 40.0
+    loop: str = "clip"
+    name: str = "stage"
+
+    @property
+    def duration(self) -> float:
+        """Longest clip duration of any character (at speed 1)."""
+        durations = [g.clip.duration for c in self.characters for g in c.groups]
+        return max(durations, default=0.0)
+
+    def add_character(
+        self,
+        model: Model,
+        clips: list[Clip],
+        *,
+        positions: np.ndarray,
+        clip_index: np.ndarray | None = None,
+        time_offsets: np.ndarray | None = None,
+        speeds: np.ndarray | None = None,
+        tints: np.ndarray | None = None,
+        scale: float = 1.0,
+        bones: bool | None = None,
+    ) -> Character:
+        """Put ``len(positions)`` instances of ``model`` on stage; instance i plays ``clips[clip_index[i]]``.
+
+        Tints are sRGB RGBA (converted to linear here). ``bones`` draws the skeleton as boxes
+        (default: when the model has no meshes, as for BVH).
+        """
+        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        count = len(positions)
+        clip_index = (
+            np.zeros(count, dtype=np.int64) if clip_index is None else np.asarray(clip_index, dtype=np.int64)
+        )
+        offsets = np.zeros(count) if time_offsets is None else np.asarray(time_offsets, dtype=np.float64)
+        speeds = np.ones(count) if speeds is None else np.asarray(speeds, dtype=np.float64)
+        tint = (
+            np.tile(WHITE, (count, 1))
+            if tints is None
+            else np.asarray(tints, dtype=np.float64).reshape(count, 4)
+        )
+        linear_tints = np.concatenate([srgb_to_linear(tint[:, :3]), tint[:, 3:]], axis=1)
+        if clips and (clip_index.min() < 0 or clip_index.max() >= len(clips)):
+            raise InvalidArgumentError("clip_index out of range", field="clip_index")
+        groups = []
+        for index, clip in enumerate(clips):
+            members = np.flatnonzero(clip_index == index)
+            if len(members):
+                sampler = Sampler(clip, len(members))
+                groups.append(
+                    ClipGroup(clip, members, sampler, PoseBinding(model.skeleton, sampler.compiled))
+                )
+        first = len(self.meshes)
+        self.meshes.extend(model.meshes)
+        drawn: dict[int, list[int]] = {}
+        for node, mesh_indices in model.node_meshes.items():
+            for mesh in mesh_indices:
+                drawn.setdefault(first + mesh, []).append(node)
+        mesh_nodes = [(mesh, np.array(nodes, dtype=np.int64)) for mesh, nodes in sorted(drawn.items())]
+        character = Character(
+            Path(model.path).stem,
+            model.skeleton,
+            positions,
+            offsets,
+            speeds,
+            linear_tints,
+            float(scale),
+            groups,
+            mesh_nodes,
+        )
+        if bones if bones is not None else not model.meshes:
+            self._add_bones(character)
+        self.characters.append(character)
+        return character
+
+    def _add_bones(self, character: Character) -> None:
+        """Draw the skeleton: a box per parent→child segment, sized from the rest pose."""
+        skeleton = character.skeleton
+        children = np.flatnonzero(skeleton.parents >= 0)
+        pairs = np.stack([skeleton.parents[children], children], axis=1)
+        lengths = np.linalg.norm(skeleton.translation[children], axis=1)
+        extent = np.ptp(skeleton.rest_world()[:, :3, 3], axis=0).max() if skeleton.count > 1 else 1.0
+        character.bone_pairs = pairs[lengths > extent * 1e-4]
+        character.bone_width = max(float(extent) * 0.035, 1e-4)
+        character.bone_mesh = len(self.meshes)
+        self.meshes.append(bone_mesh())
+
+    def batches(self, t: float) -> list[MeshBatch]:
+        """Every instanced draw of the frame at time ``t`` (seconds since the start)."""
+        return [batch for character in self.characters for batch in character.batches(t, self.loop)]
+
+    def bounds(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Box holding every drawn mesh at the given times (for camera framing and the ground)."""
+        low, high = np.full(3, np.inf), np.full(3, -np.inf)
+        boxes = {
+            i: (m.positions.min(axis=0), m.positions.max(axis=0))
+            for i, m in enumerate(self.meshes)
+            if len(m.positions)
+        }
+        for t in np.atleast_1d(times):
+            for batch in self.batches(float(t)):
+                if batch.mesh not in boxes or not len(batch.matrices):
+                    continue
+                lo, hi = boxes[batch.mesh]
+                corners = np.array(
+                    [[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+                )
+                points = (batch.matrices @ corners.T)[:, :3].transpose(0, 2, 1).reshape(-1, 3)
+                low, high = np.minimum(low, points.min(axis=0)), np.maximum(high, points.max(axis=0))
+        if not np.all(np.isfinite(low)):
+            return np.full(3, -1.0), np.full(3, 1.0)
+        return low, high

@@ -1,0 +1,192 @@
+"""Real rendering through EGL (llvmpipe here): projection, motion, instancing, sRGB, textures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from player import Channel, Clip, MeshData, Model, Skeleton, Track
+from player.apps.render import render_images
+from player.rendering import gpu_mesh
+from player.rendering.camera import Camera
+from player.rendering.context import headless_context
+from player.rendering.renderer import Renderer
+from player.rendering.scene_stage import stage_from_file
+from player.rendering.stage import Environment, Light, MeshBatch, Stage, bone_mesh
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+SIZE = (160, 120)
+BACKGROUND = (0.2, 0.4, 0.6)
+PLAIN = Environment(
+    background=BACKGROUND,
+    lights=(
+        Light("directional", np.array([0.8, 0.8, 0.8]), np.array([0.0, -1.0, 0.0])),
+        Light("ambient", np.full(3, 0.2)),
+    ),
+    ground_pattern=None,
+)
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    context = headless_context()
+    yield context
+    context.release()
+
+
+def cube(color: tuple[float, float, float, float] = (1.0, 0.1, 0.1, 1.0)) -> MeshData:
+    """A unit cube centred on the origin."""
+    box = bone_mesh()
+    positions = box.positions - np.array([0.0, 0.5, 0.0], dtype=np.float32)
+    return MeshData("cube", positions, box.normals, box.indices, base_color=color)
+
+
+def box_model(names: tuple[str, ...] = ("box",)) -> Model:
+    skeleton = Skeleton(names, [-1] * len(names), translation=np.zeros((len(names), 3)))
+    return Model("box.glb", skeleton, {}, [cube()], {i: [0] for i in range(len(names))})
+
+
+def moving_clip(target: str = "box") -> Clip:
+    channel = Channel([0.0, 1.0], [[-2.0, 0.0, 0.0], [2.0, 0.0, 0.0]], rule_in="linear", rule_out="linear")
+    return Clip("move", [Track(target, "translation", channel)])
+
+
+def camera() -> Camera:
+    return Camera.looking(np.array([0.0, 2.0, 9.0]), np.zeros(3), 40.0)
+
+
+def draw(ctx, stage: Stage, t: float, samples: int = 4, batches: list[MeshBatch] | None = None) -> np.ndarray:
+    renderer = Renderer(ctx, SIZE, samples)
+    try:
+        renderer.render(stage, stage.batches(t) if batches is None else batches, camera(), None)
+        assert ctx.error == "GL_NO_ERROR"
+        return renderer.read()
+    finally:
+        renderer.release()
+
+
+def project(point: np.ndarray) -> tuple[int, int]:
+    """Pixel (column, row from the top) of a world point, from the camera's matrices."""
+    clip = camera().view_projection(SIZE[0] / SIZE[1]) @ np.append(point, 1.0)
+    ndc = clip[:3] / clip[3]
+    return int((ndc[0] + 1) / 2 * SIZE[0]), int((1 - ndc[1]) / 2 * SIZE[1])
+
+
+def background_bytes() -> np.ndarray:
+    return np.round(np.array(BACKGROUND) * 255).astype(np.uint8)
+
+
+def single_box_stage(clip: Clip | None = None) -> Stage:
+    stage = Stage(environment=PLAIN)
+    stage.add_character(box_model(), [clip] if clip else [], positions=np.zeros((1, 3)))
+    return stage
+
+
+def test_projected_centre_and_background(ctx) -> None:
+    stage = single_box_stage(moving_clip())
+    for t, x in ((0.25, -1.0), (0.75, 1.0)):
+        image = draw(ctx, stage, t)
+        column, row = project(np.array([x, 0.0, 0.0]))
+        red, green, blue = image[row, column].astype(int)
+        assert red > 200 and red > 2 * green and red > 2 * blue, (t, image[row, column])
+        other_column, _ = project(np.array([-x, 0.0, 0.0]))  # where the box is not
+        np.testing.assert_array_equal(image[row, other_column], background_bytes())
+        np.testing.assert_array_equal(image[0, 0], background_bytes())
+
+
+def test_frames_differ_only_where_the_character_moves(ctx) -> None:
+    stage = Stage(environment=PLAIN)
+    stage.add_character(box_model(("box", "still")), [moving_clip()], positions=np.zeros((1, 3)))
+    stage.characters[0].skeleton = Skeleton(("box", "still"), [-1, -1], translation=[[0, 0, 0], [0, 2.2, 0]])
+    stage.characters[0].groups[0].binding = type(stage.characters[0].groups[0].binding)(
+        stage.characters[0].skeleton, stage.characters[0].groups[0].sampler.compiled
+    )
+    first, second = draw(ctx, stage, 0.0), draw(ctx, stage, 1.0)
+    changed = np.any(first != second, axis=-1)
+    assert changed.sum() > 100
+    allowed = np.zeros_like(changed)
+    for x in (-2.0, 2.0):  # the moving box's screen rectangle at both times, 2 pixels margin
+        corners = [
+            project(np.array([x + dx, dy, dz]))
+            for dx in (-0.5, 0.5)
+            for dy in (-0.5, 0.5)
+            for dz in (-0.5, 0.5)
+        ]
+        columns, rows = zip(*corners, strict=True)
+        allowed[max(min(rows) - 2, 0) : max(rows) + 3, max(min(columns) - 2, 0) : max(columns) + 3] = True
+    assert not np.any(changed & ~allowed)
+    column, row = project(np.array([0.0, 2.2, 0.0]))
+    assert first[row, column, 0] > 120  # the still box is drawn, and the same in both frames
+    np.testing.assert_array_equal(
+        first[row - 3 : row + 4, column - 3 : column + 4], second[row - 3 : row + 4, column - 3 : column + 4]
+    )
+
+
+def test_instanced_drawing_equals_one_draw_call_per_instance(ctx, monkeypatch: pytest.MonkeyPatch) -> None:
+    stage = Stage(environment=PLAIN)
+    rng = np.random.default_rng(3)
+    positions = np.column_stack([rng.uniform(-3, 3, 9), np.zeros(9), rng.uniform(-2, 1, 9)])
+    tints = np.column_stack([rng.uniform(0.3, 1, (9, 3)), np.ones(9)])
+    stage.add_character(
+        box_model(), [moving_clip()], positions=positions, tints=tints, time_offsets=rng.uniform(0, 1, 9)
+    )
+    calls: list[int] = []
+    original = gpu_mesh.GpuMesh.draw
+
+    def counting(self, matrices, tints):
+        calls.append(len(matrices))
+        return original(self, matrices, tints)
+
+    monkeypatch.setattr(gpu_mesh.GpuMesh, "draw", counting)
+    batches = stage.batches(0.4)
+    instanced = draw(ctx, stage, 0.4, batches=batches)
+    assert calls == [9]  # one draw call for the nine instances
+    calls.clear()
+    singles = [
+        MeshBatch(b.mesh, b.matrices[i : i + 1], b.tints[i : i + 1])
+        for b in batches
+        for i in range(len(b.matrices))
+    ]
+    separate = draw(ctx, stage, 0.4, batches=singles)
+    assert calls == [1] * 9
+    np.testing.assert_array_equal(instanced, separate)
+    assert len({tuple(p) for p in instanced.reshape(-1, 3)}) > 20  # many shades: the tints are applied
+
+
+def test_output_is_srgb_encoded(ctx) -> None:
+    ambient_only = Environment(
+        background=(0, 0, 0), lights=(Light("ambient", np.full(3, 0.2)),), ground_pattern=None
+    )
+    white = Model("w.glb", Skeleton(("box",), [-1]), {}, [cube((1.0, 1.0, 1.0, 1.0))], {0: [0]})
+    stage = Stage(environment=ambient_only)
+    stage.add_character(white, [], positions=np.zeros((1, 3)))
+    image = draw(ctx, stage, 0.0, samples=0)
+    column, row = project(np.zeros(3))
+    expected = 255 * (1.055 * 0.2 ** (1 / 2.4) - 0.055)  # linear 0.2 -> sRGB 124.2, not 51 (0.2 * 255)
+    assert abs(int(image[row, column, 0]) - expected) <= 1.0
+
+
+def test_msaa_on_and_off(ctx) -> None:
+    stage = single_box_stage(moving_clip())
+    plain, smooth = draw(ctx, stage, 0.3, samples=0), draw(ctx, stage, 0.3, samples=4)
+    assert np.mean(np.abs(plain.astype(int) - smooth.astype(int))) < 2.0
+
+    def blended(image: np.ndarray) -> int:
+        red = image[..., 0].astype(int)
+        return int(np.sum((red > background_bytes()[0] + 10) & (red < 120)))
+
+    assert blended(smooth) > blended(plain)  # edge pixels mixing box and background
+
+
+def test_rendering_is_deterministic_and_textures_show(ctx) -> None:
+    duck = stage_from_file(SAMPLES / "gltf" / "Duck" / "glTF-Binary" / "Duck.glb")
+    first = next(render_images(duck, np.array([0.0]), SIZE, ctx=ctx))
+    second = next(render_images(duck, np.array([0.0]), SIZE, ctx=ctx))
+    np.testing.assert_array_equal(first, second)
+    center = (
+        first[SIZE[1] // 3 : 2 * SIZE[1] // 3, SIZE[0] // 3 : 2 * SIZE[0] // 3].reshape(-1, 3).astype(int)
+    )
+    yellow = (center[:, 0] > 150) & (center[:, 1] > 120) & (center[:, 2] < 90)
+    assert yellow.mean() > 0.2  # the duck's yellow texture, not its white base colour
