@@ -171,7 +171,14 @@ class PlayerWindow:
     def read_screen(self) -> np.ndarray:
         """What the window's default framebuffer shows, (H, W, 3) uint8, top row first."""
         width, height = self.framebuffer_size()
+        pending = self.ctx.error  # reading clears it: report a real earlier error, not ours
         data = self.ctx.screen.read(viewport=(0, 0, width, height), components=3, alignment=1)
+        # moderngl selects GL_COLOR_ATTACHMENT0 as the read buffer even on the window's default
+        # framebuffer, which GL flags as an invalid operation before reading the back buffer as
+        # usual; that one flag is dropped so it cannot hide or fake errors of our own.
+        self.ctx.error  # noqa: B018 - reading the flag clears it
+        if pending != "GL_NO_ERROR":
+            raise RuntimeError(f"OpenGL error before reading the screen: {pending}")
         return np.frombuffer(data, dtype=np.uint8).reshape(height, width, 3)[::-1].copy()
 
     def save_screenshot(self) -> Path:

@@ -1,0 +1,392 @@
+"""Frame sinks: PNG sequences and stills, MP4 and GIF; safe writes, overwrite rules, determinism."""
+
+from __future__ import annotations
+
+import gc
+import hashlib
+import os
+import warnings
+from pathlib import Path
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+from PIL import Image
+
+from player.errors import InvalidArgumentError, PlayerError
+from player.rendering import output
+from player.rendering.output import gif_delays, open_sink
+
+
+def frames(count: int = 5, height: int = 48, width: int = 64) -> list[np.ndarray]:
+    """Smooth gradients (no wrap-around edges) that move a little every frame."""
+    y, x = np.mgrid[0:height, 0:width]
+    result = []
+    for i in range(count):
+        frame = np.empty((height, width, 3), np.uint8)
+        frame[..., 0] = np.clip(x * 180 // max(width - 1, 1) + i * 8, 0, 255)
+        frame[..., 1] = np.clip(y * 180 // max(height - 1, 1) + i * 5, 0, 255)
+        frame[..., 2] = np.clip((x + y) * 2 + 20 + i * 3, 0, 255)
+        result.append(frame)
+    return result
+
+
+def render(
+    out: Path | str, images: list[np.ndarray], fps: float = 30.0, force: bool = False
+) -> output.FrameSink:
+    """Write ``images`` through a sink and return it (closed)."""
+    with open_sink(out, fps, len(images), force=force) as sink:
+        for image in images:
+            sink.write(image)
+    return sink
+
+
+def listing(folder: Path) -> list[str]:
+    """Every file and folder under ``folder``, relative, sorted (temporaries would show up here)."""
+    return sorted(str(path.relative_to(folder)) for path in folder.rglob("*"))
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_mp4(path: Path) -> tuple[tuple[int, int], list[np.ndarray]]:
+    """The size and decoded RGB frames of an MP4, through imageio-ffmpeg."""
+    with warnings.catch_warnings():
+        # read_frames leaves ffmpeg's pipes open when ffmpeg has already exited at the end
+        warnings.simplefilter("ignore", ResourceWarning)
+        reader = imageio_ffmpeg.read_frames(str(path))
+        meta = next(reader)
+        width, height = meta["size"]
+        decoded = [np.frombuffer(data, np.uint8).reshape(height, width, 3) for data in reader]
+        del reader
+        gc.collect()
+    return (width, height), decoded
+
+
+def read_gif(path: Path) -> tuple[list[np.ndarray], list[int], int | None]:
+    with Image.open(path) as image:
+        loop = image.info.get("loop")
+        pixels, durations = [], []
+        for index in range(image.n_frames):
+            image.seek(index)
+            pixels.append(np.asarray(image.convert("RGB")))
+            durations.append(image.info["duration"])
+    return pixels, durations, loop
+
+
+# PNG ---------------------------------------------------------------------------------------------
+
+
+def test_png_sequence_round_trip(tmp_path: Path) -> None:
+    images = frames()
+    sink = render(tmp_path / "out" / "nested" / "frame_{:04d}.png", images)
+    names = [f"frame_{i:04d}.png" for i in range(5)]
+    assert [p.name for p in sink.paths] == names
+    assert listing(tmp_path) == ["out", "out/nested", *[f"out/nested/{n}" for n in names]]
+    for path, image in zip(sink.paths, images, strict=True):
+        with Image.open(path) as read:
+            assert read.mode == "RGB"
+            np.testing.assert_array_equal(np.asarray(read), image)
+
+
+def test_png_plain_field_and_zero_index_field(tmp_path: Path) -> None:
+    assert [p.name for p in render(tmp_path / "shot_{}.png", frames(3)).paths] == [
+        "shot_0.png",
+        "shot_1.png",
+        "shot_2.png",
+    ]
+    assert render(tmp_path / "b_{0:03d}.png", frames(2)).paths[1].name == "b_001.png"
+    assert render(tmp_path / "c{{x}}_{:x}.png", frames(2)).paths[1].name == "c{x}_1.png"
+
+
+def test_png_still(tmp_path: Path) -> None:
+    image = frames(1)[0]
+    sink = render(tmp_path / "still.png", [image])
+    assert sink.paths == (tmp_path / "still.png",)
+    with Image.open(tmp_path / "still.png") as read:
+        np.testing.assert_array_equal(np.asarray(read), image)
+    with pytest.raises(InvalidArgumentError, match=r"one frame.*still_\{:04d\}\.png"):
+        open_sink(tmp_path / "still.png", 30, 2, force=True)
+
+
+def test_png_non_contiguous_frame(tmp_path: Path) -> None:
+    wide = frames(1, 48, 128)[0]
+    view = wide[:, ::2]
+    render(tmp_path / "v.png", [view])
+    with Image.open(tmp_path / "v.png") as read:
+        np.testing.assert_array_equal(np.asarray(read), view)
+
+
+# MP4 ---------------------------------------------------------------------------------------------
+
+
+def test_mp4_frames_size_and_pixels(tmp_path: Path) -> None:
+    images = frames(6)
+    sink = render(tmp_path / "clip.mp4", images, fps=24)
+    assert sink.paths == (tmp_path / "clip.mp4",)
+    assert listing(tmp_path) == ["clip.mp4"]
+    size, decoded = read_mp4(tmp_path / "clip.mp4")
+    assert size == (64, 48)
+    assert len(decoded) == 6
+    for got, want in zip(decoded, images, strict=True):
+        assert np.abs(got.astype(int) - want).mean() < 6
+
+
+def test_mp4_odd_size_is_padded(tmp_path: Path) -> None:
+    images = frames(3, 47, 63)
+    render(tmp_path / "odd.mp4", images)
+    size, decoded = read_mp4(tmp_path / "odd.mp4")
+    assert size == (64, 48)
+    assert len(decoded) == 3
+    for got, want in zip(decoded, images, strict=True):
+        assert np.abs(got[:47, :63].astype(int) - want).mean() < 6
+        assert np.abs(got[47, :63].astype(int) - want[46]).mean() < 8  # the repeated last row
+
+
+def test_mp4_is_byte_identical(tmp_path: Path) -> None:
+    images = frames(8)
+    render(tmp_path / "a.mp4", images)
+    render(tmp_path / "b.mp4", images)
+    assert digest(tmp_path / "a.mp4") == digest(tmp_path / "b.mp4")
+
+
+# GIF ---------------------------------------------------------------------------------------------
+
+
+def test_gif_frames_durations_and_loop(tmp_path: Path) -> None:
+    images = frames(7)
+    sink = render(tmp_path / "anim.gif", images, fps=30)
+    assert sink.paths == (tmp_path / "anim.gif",)
+    pixels, durations, loop = read_gif(tmp_path / "anim.gif")
+    assert len(pixels) == 7
+    assert durations == [30, 40, 30, 30, 40, 30, 30]
+    assert loop == 0
+    for got, want in zip(pixels, images, strict=True):
+        assert got.shape == want.shape
+        assert np.abs(got.astype(int) - want).mean() < 6
+
+
+def test_gif_exact_colours_and_slow_rate(tmp_path: Path) -> None:
+    images = [np.full((8, 10, 3), (10 * i, 200, 40), np.uint8) for i in range(3)]
+    render(tmp_path / "flat.gif", images, fps=10)
+    pixels, durations, _ = read_gif(tmp_path / "flat.gif")
+    assert durations == [100, 100, 100]
+    for got, want in zip(pixels, images, strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_gif_delays_follow_fps() -> None:
+    assert sum(gif_delays(300, 30)) == 1000
+    assert sum(gif_delays(240, 24)) == 1000
+    assert sum(gif_delays(1001, 29.97)) == round(100 * 1001 / 29.97)
+    assert gif_delays(5, 100) == [2, 2, 2, 2, 2]  # viewers slow down shorter delays
+
+
+# Determinism -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["f_{:03d}.png", "anim.gif", "still.png"])
+def test_same_frames_same_bytes(tmp_path: Path, name: str) -> None:
+    images = frames(1 if name == "still.png" else 4)
+    first = render(tmp_path / "a" / name, images).paths
+    second = render(tmp_path / "b" / name, images).paths
+    assert [digest(p) for p in first] == [digest(p) for p in second]
+
+
+# Overwriting -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["f_{:02d}.png", "still.png", "clip.mp4", "anim.gif"])
+def test_overwrite_needs_force(tmp_path: Path, name: str) -> None:
+    count = 1 if name == "still.png" else 3
+    first = render(tmp_path / name, frames(count))
+    before = [digest(p) for p in first.paths]
+    with pytest.raises(InvalidArgumentError, match="--force"):
+        open_sink(tmp_path / name, 30, count)
+    assert [digest(p) for p in first.paths] == before
+    brighter = [np.clip(image.astype(int) + 40, 0, 255).astype(np.uint8) for image in frames(count)]
+    second = render(tmp_path / name, brighter, force=True)
+    assert second.paths == first.paths
+    assert [digest(p) for p in second.paths] != before
+    assert len(listing(tmp_path)) == len(first.paths)
+
+
+def test_png_sequence_checks_every_name_up_front(tmp_path: Path) -> None:
+    (tmp_path / "f_0003.png").write_bytes(b"keep")
+    with pytest.raises(InvalidArgumentError, match=r"f_0003\.png exists.*--force"):
+        open_sink(tmp_path / "f_{:04d}.png", 30, 5)
+    assert listing(tmp_path) == ["f_0003.png"]
+    render(tmp_path / "f_{:04d}.png", frames(3))  # the existing frame is beyond these three
+    assert (tmp_path / "f_0003.png").read_bytes() == b"keep"
+
+
+def test_directory_in_the_way(tmp_path: Path) -> None:
+    (tmp_path / "clip.mp4").mkdir()
+    (tmp_path / "f_1.png").mkdir()
+    with pytest.raises(InvalidArgumentError, match="is a directory"):
+        open_sink(tmp_path / "clip.mp4", 30, 3, force=True)
+    with pytest.raises(InvalidArgumentError, match="is a directory"):
+        open_sink(tmp_path / "f_{}.png", 30, 3, force=True)
+
+
+def test_folder_that_cannot_be_created(tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("not a folder")
+    with pytest.raises(InvalidArgumentError, match="cannot create the folder"):
+        open_sink(tmp_path / "file" / "frames" / "f_{}.png", 30, 2)
+
+
+def test_unwritable_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    real_open = os.open
+
+    def refuse_temporaries(path: object, *args: object, **kwargs: object) -> int:
+        if str(path).endswith(".tmp"):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real_open(path, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(output.os, "open", refuse_temporaries)
+    for name in ["f_{}.png", "clip.mp4", "anim.gif"]:
+        with pytest.raises(InvalidArgumentError, match=r"cannot write .*Permission denied") as caught:
+            open_sink(tmp_path / name, 30, 2)
+        assert isinstance(caught.value, PlayerError)
+    assert listing(tmp_path) == []
+
+
+# Interrupted renders -----------------------------------------------------------------------------
+
+
+class Boom(Exception):
+    pass
+
+
+@pytest.mark.parametrize("name", ["clip.mp4", "anim.gif", "f_{:02d}.png"])
+@pytest.mark.parametrize("error", [Boom, KeyboardInterrupt])
+def test_exception_leaves_no_output(tmp_path: Path, name: str, error: type[BaseException]) -> None:
+    images = frames(4)
+    with pytest.raises(error), open_sink(tmp_path / "new" / name, 30, 4) as sink:
+        if not name.endswith(".png"):  # a PNG sequence keeps the frames already complete
+            sink.write(images[0])
+            sink.write(images[1])
+        raise error()
+    assert listing(tmp_path) == []  # no file, no temporary, not even the folder it created
+    assert sink.closed
+
+
+def test_png_interrupted_keeps_complete_frames_only(tmp_path: Path) -> None:
+    images = frames(4)
+    with pytest.raises(Boom), open_sink(tmp_path / "f_{}.png", 30, 4) as sink:
+        sink.write(images[0])
+        sink.write(images[1])
+        raise Boom()
+    assert listing(tmp_path) == ["f_0.png", "f_1.png"]
+    with Image.open(tmp_path / "f_1.png") as read:
+        np.testing.assert_array_equal(np.asarray(read), images[1])
+
+
+def test_interrupted_overwrite_keeps_the_old_file(tmp_path: Path) -> None:
+    render(tmp_path / "clip.gif", frames(2))
+    before = digest(tmp_path / "clip.gif")
+    with pytest.raises(Boom), open_sink(tmp_path / "clip.gif", 30, 2, force=True) as sink:
+        sink.write(frames(2)[1])
+        raise Boom()
+    assert digest(tmp_path / "clip.gif") == before
+    assert listing(tmp_path) == ["clip.gif"]
+
+
+def test_close_without_frames_and_abort(tmp_path: Path) -> None:
+    sink = open_sink(tmp_path / "clip.mp4", 30, 3)
+    with pytest.raises(InvalidArgumentError, match="no frames"):
+        sink.close()
+    assert listing(tmp_path) == []
+    sink = open_sink(tmp_path / "anim.gif", 30, 3)
+    sink.write(frames(1)[0])
+    sink.abort()
+    assert listing(tmp_path) == []
+    with pytest.raises(InvalidArgumentError, match="closed"):
+        sink.write(frames(1)[0])
+
+
+# Bad arguments -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "{0.__class__}.png",
+        "{0.__class__.__init__.__globals__}.png",
+        "{[0]}.png",
+        "{name}.png",
+        "{1}.png",
+        "f_{}_{}.png",
+        "f_{:s}.png",
+        "f_{:c}.png",
+        "f_{:f}.png",
+        "f_{:n}.png",
+        "f_{!r}.png",
+        "f_{:{}}.png",
+        "f_{:5d}.png",
+        "f_{:/>5}.png",
+        "f_{.png",
+        "f_}.png",
+        "f{{x}}.png",
+        "shot_{}/frame.png",
+        "f.png{}",
+        "f_{}.mp4",
+        "f_{}.gif",
+    ],
+)
+def test_bad_patterns(tmp_path: Path, name: str) -> None:
+    with pytest.raises(InvalidArgumentError):
+        open_sink(tmp_path / name, 30, 3)
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("name", ["clip.avi", "frame.jpg", "noextension", "", "folder/"])
+def test_unsupported_forms(tmp_path: Path, name: str) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"PNG pattern .*\.mp4.*\.gif"):
+        open_sink(str(tmp_path / name) if name else name, 30, 3)
+
+
+@pytest.mark.parametrize("fps", [0, -1, float("nan"), float("inf"), "30", True])
+def test_bad_fps(tmp_path: Path, fps: object) -> None:
+    with pytest.raises(InvalidArgumentError, match="fps"):
+        open_sink(tmp_path / "a.gif", fps, 3)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("count", [0, -2, 2.0, True])
+def test_bad_frame_count(tmp_path: Path, count: object) -> None:
+    with pytest.raises(InvalidArgumentError, match="frame_count"):
+        open_sink(tmp_path / "a.gif", 30, count)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", ["f_{}.png", "clip.mp4", "anim.gif"])
+def test_bad_frames(tmp_path: Path, name: str) -> None:
+    good = frames(2)
+    with open_sink(tmp_path / name, 30, 2) as sink:
+        sink.write(good[0])
+        bad = [
+            good[1].astype(np.float32),  # wrong dtype
+            good[1].astype(np.uint16),
+            frames(1, 48, 66)[0],  # another size
+            frames(1, 50, 64)[0],
+            good[1][..., :2].copy(),  # not three channels
+            np.zeros((48, 64, 4), np.uint8),
+            good[1][..., 0].copy(),  # not (H, W, 3)
+            good[1].tolist(),  # not an array
+        ]
+        for frame in bad:
+            with pytest.raises(InvalidArgumentError) as caught:
+                sink.write(frame)  # type: ignore[arg-type]
+            assert caught.value.field == "frame"
+        sink.write(good[1])  # a refused frame changes nothing
+        with pytest.raises(InvalidArgumentError, match="more frames"):
+            sink.write(good[1])
+    assert sink.frames_written == 2
+    assert len(sink.paths) == (2 if name.endswith(".png") else 1)
+
+
+def test_empty_frame_refused(tmp_path: Path) -> None:
+    with open_sink(tmp_path / "s.png", 30, 1) as sink:
+        with pytest.raises(InvalidArgumentError, match="shape"):
+            sink.write(np.zeros((0, 4, 3), np.uint8))
+        sink.write(frames(1)[0])

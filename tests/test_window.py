@@ -1,0 +1,172 @@
+"""The windowed player in a real glfw window on a virtual X display (Xvfb, started here).
+
+Keys are sent to the window through the X server with xdotool, as a user's would arrive.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from player.apps.window import FRAME_STEP, PlayerWindow
+from player.rendering.context import GraphicsUnavailableError
+from player.rendering.scene_stage import stage_from_file
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+BVH = SAMPLES / "bvh" / "sinusoidal.bvh"
+BACKGROUND = np.round(np.array([0.05, 0.06, 0.08]) * 255)
+
+
+@pytest.fixture(scope="module")
+def display() -> Iterator[str]:
+    """A fresh Xvfb server; its display name is put in DISPLAY for the tests of this module."""
+    for tool in ("Xvfb", "xdotool"):
+        assert shutil.which(tool), f"{tool} is missing: apt-get install xvfb xdotool (.ci/run does)"
+    read, write = os.pipe()
+    server = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+        pass_fds=[write],
+    )
+    os.close(write)
+    number = os.read(read, 16).decode().strip()
+    os.close(read)
+    previous = os.environ.get("DISPLAY")
+    os.environ["DISPLAY"] = f":{number}"
+    try:
+        yield os.environ["DISPLAY"]
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+        if previous is None:
+            os.environ.pop("DISPLAY", None)
+        else:
+            os.environ["DISPLAY"] = previous
+
+
+def send_key(window: PlayerWindow, key: str) -> None:
+    """Deliver a key press to the window through the X server, then let the player see it."""
+    title = window.glfw.get_window_title(window.window) if hasattr(window.glfw, "get_window_title") else None
+    ids = subprocess.run(
+        ["xdotool", "search", "--name", window.base_title], capture_output=True, text=True, timeout=10
+    )
+    window_id = ids.stdout.split()[0]
+    subprocess.run(["xdotool", "key", "--window", window_id, key], check=True, timeout=10)
+    deadline = time.monotonic() + 5
+    before = (window.paused, window.time, window.speed, window.loop, window.should_close)
+    while time.monotonic() < deadline:
+        window.glfw.wait_events_timeout(0.05)
+        if (window.paused, window.time, window.speed, window.loop, window.should_close) != before:
+            return
+    raise AssertionError(f"key {key} had no effect (title {title})")
+
+
+@pytest.fixture
+def window(display: str) -> Iterator[PlayerWindow]:
+    player_window = PlayerWindow(stage_from_file(BVH), (320, 240), 4, title=f"player-test-{os.getpid()}")
+    yield player_window
+    player_window.close()
+
+
+def test_window_draws_the_scene(window: PlayerWindow) -> None:
+    for _ in range(3):
+        window.step(1 / 60)
+    screen = window.read_screen()
+    assert screen.shape == (240, 320, 3)
+    np.testing.assert_array_equal(screen[0, 0], BACKGROUND)  # the sky
+    bones = np.all(screen.astype(int) > 150, axis=-1)  # light bones over a dark background
+    assert bones.sum() > 200
+    np.testing.assert_array_equal(screen, window.renderer.read())  # what the renderer drew is on screen
+
+
+def test_keys_pause_step_speed_loop_and_quit(window: PlayerWindow) -> None:
+    window.step(0.1)
+    send_key(window, "space")
+    assert window.paused
+    held = window.time
+    for _ in range(5):
+        window.step(0.1)
+    assert window.time == held  # paused: time holds while frames are drawn
+    first = window.read_screen()
+    send_key(window, "Right")
+    assert window.time == pytest.approx(held + FRAME_STEP)
+    window.step(0.1)
+    assert not np.array_equal(window.read_screen(), first)  # the stepped frame shows the new pose
+    send_key(window, "Left")
+    assert window.time == pytest.approx(held)
+    send_key(window, "Up")
+    assert window.speed == 2.0
+    send_key(window, "Down")
+    send_key(window, "Down")
+    assert window.speed == 0.5
+    loop = window.loop
+    send_key(window, "l")
+    assert window.loop != loop
+    send_key(window, "space")
+    assert not window.paused
+    window.step(0.2)
+    assert window.time == pytest.approx(held + 0.1)  # 0.2 s at half speed
+    send_key(window, "r")
+    assert window.time == 0.0
+    send_key(window, "Escape")
+    assert window.should_close
+
+
+def test_screenshot_and_resize(window: PlayerWindow, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    window.step(0.1)
+    path = window.save_screenshot()
+    assert path.exists() and path.stat().st_size > 1000
+    window.glfw.set_window_size(window.window, 400, 200)
+    deadline = time.monotonic() + 5
+    while window.framebuffer_size() != (400, 200) and time.monotonic() < deadline:
+        window.glfw.wait_events_timeout(0.05)
+    window.step(0.1)
+    assert window.read_screen().shape == (200, 400, 3)
+    window.glfw.iconify_window(window.window)  # minimized: still steps without errors
+    window.step(0.1)
+    window.glfw.restore_window(window.window)
+    window.step(0.1)
+    assert window.ctx.error == "GL_NO_ERROR"
+
+
+def test_play_command_runs_and_closes(display: str) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "player", "play", str(BVH), "--frames", "5", "--size", "200x150"],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+
+
+def test_no_display_gives_an_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(GraphicsUnavailableError, match="xvfb"):
+        PlayerWindow(stage_from_file(BVH))
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = subprocess.run(
+        [sys.executable, "-m", "player", "play", str(BVH)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        check=False,
+    )
+    assert result.returncode == 2 and "xvfb" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_missing_egl_gives_an_install_hint() -> None:
+    env = {**os.environ, "__EGL_VENDOR_LIBRARY_FILENAMES": "/nonexistent/egl_vendor.json"}
+    result = subprocess.run(
+        [sys.executable, "-m", "player", "render", str(BVH), "--out", "/nonexistent/x.png"],
+        capture_output=True, text=True, timeout=60, env=env, check=False,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert "libegl1" in result.stderr and len(result.stderr.strip().splitlines()) == 1
