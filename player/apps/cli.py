@@ -365,13 +365,15 @@ def run_plot(arguments: argparse.Namespace) -> int:
     return 0
 
 
-def _write_frames(stage: Stage, times: np.ndarray, arguments: argparse.Namespace, fps: float) -> None:
+def _write_frames(
+    stage: Stage, times: np.ndarray, arguments: argparse.Namespace, fps: float, first_frame: int = 0
+) -> None:
     """Render ``times`` headless and write them to ``--out``."""
     from player.apps.render import parse_size, render_images
     from player.rendering.output import open_sink
 
     size = parse_size(arguments.size)
-    with open_sink(arguments.out, fps, len(times), force=arguments.force) as sink:
+    with open_sink(arguments.out, fps, len(times), force=arguments.force, first_frame=first_frame) as sink:
         progress = not getattr(arguments, "quiet", False)
         for image in render_images(stage, times, size, arguments.msaa, progress=progress):
             sink.write(image)
@@ -386,7 +388,7 @@ def run_render(arguments: argparse.Namespace) -> int:
     frames = None if arguments.time is not None else parse_frames(arguments.frames)
     times = sequence_times(frames, arguments.time, arguments.fps)
     stage = stage_from_file(arguments.scene, arguments.clip)
-    _write_frames(stage, times, arguments, arguments.fps)
+    _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
     return 0
 
 

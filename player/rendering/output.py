@@ -62,10 +62,13 @@ _FIELD_TYPES = ("", "d", "x", "X", "o", "b")
 _FIELD_TEXT = re.compile(r"[0-9A-Za-z_+\-,]+")
 
 
-def open_sink(out: str | os.PathLike[str], fps: float, frame_count: int, force: bool = False) -> FrameSink:
+def open_sink(
+    out: str | os.PathLike[str], fps: float, frame_count: int, force: bool = False, first_frame: int = 0
+) -> FrameSink:
     """Open the sink that ``out`` names (see ``SUPPORTED_FORMS``) for ``frame_count`` frames at ``fps``.
 
-    Checks the name, the folder and existing files now, so a render fails before it starts.
+    Checks the name, the folder and existing files now, so a render fails before it starts. A PNG
+    pattern numbers its files from ``first_frame`` (the number of the first frame rendered).
     """
     try:
         text = os.fspath(out)
@@ -77,13 +80,20 @@ def open_sink(out: str | os.PathLike[str], fps: float, frame_count: int, force: 
     frame_count = _check_frame_count(frame_count)
     if not isinstance(force, bool):
         raise InvalidArgumentError("force must be True or False", field="force")
+    if isinstance(first_frame, bool) or not isinstance(first_frame, int) or first_frame < 0:
+        raise InvalidArgumentError(
+            f"first_frame must be a whole number >= 0, got {first_frame!r}", field="first_frame"
+        )
     if not text:
         raise InvalidArgumentError(f"the output name is empty; give {SUPPORTED_FORMS}", field="out")
     pattern = _parse_pattern(text)
     if pattern is not None:
         prefix, spec, suffix = pattern
         return PngSink(
-            lambda i: Path(prefix + _format_field(i, spec, text) + suffix), fps, frame_count, force
+            lambda i: Path(prefix + _format_field(first_frame + i, spec, text) + suffix),
+            fps,
+            frame_count,
+            force,
         )
     extension = Path(text).suffix.lower()
     if extension == ".png":
