@@ -17,7 +17,7 @@ import numpy as np
 
 from player.animation.looping import LOOP_MODES
 from player.apps.render import frame_view, parse_size
-from player.rendering.context import GraphicsUnavailableError
+from player.rendering.context import GraphicsUnavailableError, detach_egl
 from player.rendering.renderer import Renderer
 from player.rendering.stage import Stage
 
@@ -52,6 +52,7 @@ class PlayerWindow:
         import moderngl
 
         glfw = self.glfw = _glfw()
+        detach_egl()
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import re
 from typing import TYPE_CHECKING
 
@@ -38,6 +39,23 @@ def headless_context() -> moderngl.Context:
             f"cannot create a headless OpenGL context through EGL ({reason}); {EGL_HINT}"
         ) from None
     return ctx
+
+
+def detach_egl() -> None:
+    """Make no EGL context current on this thread (a no-op without libEGL).
+
+    A headless EGL context left current makes Mesa's GLX refuse to make a window's context
+    current (X error BadAccess, which ends the process), so windows call this first.
+    """
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+    except OSError:
+        return
+    egl.eglGetCurrentDisplay.restype = ctypes.c_void_p
+    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    display = egl.eglGetCurrentDisplay()
+    if display:
+        egl.eglMakeCurrent(display, None, None, None)
 
 
 def shader(name: str) -> str:
