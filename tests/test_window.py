@@ -170,3 +170,29 @@ def test_missing_egl_gives_an_install_hint() -> None:
     )  # fmt: skip
     assert result.returncode == 2
     assert "libegl1" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def _pointer(window: PlayerWindow, *actions: str) -> None:
+    """Run xdotool pointer actions on the window, then let the player process the events."""
+    ids = subprocess.run(
+        ["xdotool", "search", "--name", window.base_title], capture_output=True, text=True, timeout=10
+    )
+    window_id = ids.stdout.split()[0]
+    subprocess.run(["xdotool", *[a.replace("WID", window_id) for a in actions]], check=True, timeout=10)
+    for _ in range(10):
+        window.glfw.wait_events_timeout(0.05)
+
+
+def test_mouse_orbits_and_zooms(window: PlayerWindow) -> None:
+    window.paused = True  # hold the pose: only the camera changes the picture
+    window.step(0.0)
+    before = window.read_screen()
+    yaw, distance = window.camera.yaw, window.camera.distance
+    _pointer(window, "mousemove", "--window", "WID", "100", "120", "mousedown", "1")
+    _pointer(window, "mousemove", "--window", "WID", "220", "120")
+    _pointer(window, "mouseup", "1")
+    assert window.camera.yaw != yaw  # a left drag turned the camera around its target
+    window.step(0.0)
+    assert not np.array_equal(window.read_screen(), before)
+    _pointer(window, "mousemove", "--window", "WID", "160", "120", "click", "4")  # wheel up
+    assert window.camera.distance < distance

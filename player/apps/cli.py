@@ -126,7 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
     render.add_argument("--frames", default="0:1", help="frame numbers A:B, B excluded (default 0:1)")
     render.add_argument("--time", type=_finite, help="render one still at this time instead of --frames")
-    render.add_argument("--out", required=True, help="DIR/frame_{:04d}.png, clip.mp4, clip.gif or still.png")
+    render.add_argument(
+        "--out",
+        help="DIR/frame_{:04d}.png, clip.mp4, clip.gif or still.png (default for one frame: render.png)",
+    )
     render.add_argument("--force", action="store_true", help="overwrite existing output files")
     render.set_defaults(run=run_render)
 
@@ -387,6 +390,12 @@ def run_render(arguments: argparse.Namespace) -> int:
 
     frames = None if arguments.time is not None else parse_frames(arguments.frames)
     times = sequence_times(frames, arguments.time, arguments.fps)
+    if arguments.out is None:
+        if len(times) != 1:
+            raise UsageError(
+                "player render: --out is required for a sequence (e.g. --out frames/frame_{:04d}.png)"
+            )
+        arguments.out = "render.png"
     stage = stage_from_file(arguments.scene, arguments.clip)
     _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
     return 0
