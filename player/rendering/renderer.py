@@ -15,7 +15,7 @@ from player.errors import InvalidArgumentError
 from player.maths.transforms import to_gl
 from player.rendering.camera import Camera
 from player.rendering.context import shader
-from player.rendering.gpu_mesh import GpuMesh
+from player.rendering.gpu_mesh import GpuMesh, skinned
 from player.rendering.stage import Environment, MeshBatch, Stage, srgb_to_linear
 
 if TYPE_CHECKING:
@@ -39,6 +39,9 @@ class Renderer:
         self.samples = min(int(samples), ctx.max_samples) if samples else 0
         self.mesh_program = ctx.program(
             vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag")
+        )
+        self.skinned_program = ctx.program(
+            vertex_shader=shader("skinned.vert"), fragment_shader=shader("mesh.frag")
         )
         self.ground_program = ctx.program(
             vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
@@ -88,7 +91,9 @@ class Renderer:
             self.release_meshes()
             self._stage_meshes = stage.meshes
         if index not in self.meshes:
-            self.meshes[index] = GpuMesh(self.ctx, self.mesh_program, stage.meshes[index])
+            mesh = stage.meshes[index]
+            program = self.skinned_program if skinned(mesh) else self.mesh_program
+            self.meshes[index] = GpuMesh(self.ctx, program, mesh)
         return self.meshes[index]
 
     def release_meshes(self) -> None:
@@ -133,11 +138,11 @@ class Renderer:
             program["u_color_a"].value, program["u_color_b"].value = a, b
             program["u_background"].value = tuple(srgb_to_linear(environment.background))
             self.ground_vao.render()
-        program = self.mesh_program
-        self._lighting(program, environment, camera)
-        program["u_view_projection"].value = view_projection
+        for program in (self.mesh_program, self.skinned_program):
+            self._lighting(program, environment, camera)
+            program["u_view_projection"].value = view_projection
         for batch in batches:
-            self._gpu_mesh(stage, batch.mesh).draw(batch.matrices, batch.tints)
+            self._gpu_mesh(stage, batch.mesh).draw(batch.matrices, batch.tints, batch.palette)
         if self.target is not self.resolved:
             ctx.copy_framebuffer(self.resolved, self.target)
 
@@ -165,5 +170,6 @@ class Renderer:
         """Free every GL object this renderer made."""
         self.release_meshes()
         self._release_framebuffers()
-        for obj in (self.ground_vao, self.ground_vertices, self.mesh_program, self.ground_program):
+        programs = (self.mesh_program, self.skinned_program, self.ground_program)
+        for obj in (self.ground_vao, self.ground_vertices, *programs):
             obj.release()

@@ -27,11 +27,12 @@ WHITE = np.ones(4)
 @dataclass(frozen=True, eq=False)
 class MeshBatch:
     """One instanced draw: ``mesh`` (index into ``Stage.meshes``), world ``matrices`` (M, 4, 4),
-    linear ``tints`` (M, 4)."""
+    linear ``tints`` (M, 4) and, for skinned meshes, each instance's joint ``palette`` (M, J, 4, 4)."""
 
     mesh: int
     matrices: np.ndarray
     tints: np.ndarray
+    palette: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,44 @@
+#version 330
+// Skinned, instanced mesh (linear-blend skinning). Every instance's joint palette sits in one
+// RGBA32F texture: joint j of instance i is the 4 texels (columns) starting at
+// (i * u_joint_count + j) * 4, laid out in rows of u_palette_width texels. The per-instance
+// model matrix places the mesh node; the joint matrices are relative to it (glTF).
+in vec3 in_position;
+in vec3 in_normal;
+in vec4 in_color;
+in vec2 in_uv;
+in uvec4 in_joints;
+in vec4 in_weights;
+in mat4 in_model;
+in vec4 in_tint;
+
+uniform mat4 u_view_projection;
+uniform sampler2D u_palette;
+uniform int u_joint_count;
+uniform int u_palette_width;
+
+out vec3 v_world;
+out vec3 v_normal;
+out vec4 v_color;
+out vec2 v_uv;
+
+vec4 palette_texel(int index) {
+    return texelFetch(u_palette, ivec2(index % u_palette_width, index / u_palette_width), 0);
+}
+
+mat4 joint_matrix(uint joint) {
+    int base = (gl_InstanceID * u_joint_count + int(joint)) * 4;
+    return mat4(palette_texel(base), palette_texel(base + 1), palette_texel(base + 2), palette_texel(base + 3));
+}
+
+void main() {
+    mat4 skin = in_weights.x * joint_matrix(in_joints.x) + in_weights.y * joint_matrix(in_joints.y)
+              + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w);
+    mat4 model = in_model * skin;
+    vec4 world = model * vec4(in_position, 1.0);
+    v_world = world.xyz;
+    v_normal = transpose(inverse(mat3(model))) * in_normal;
+    v_color = in_color * in_tint;
+    v_uv = in_uv;
+    gl_Position = u_view_projection * world;
+}
