@@ -160,6 +160,26 @@ def build_parser() -> argparse.ArgumentParser:
     crowd.add_argument("--force", action="store_true", help="overwrite an existing output file")
     crowd.add_argument("--frames", type=int, help="window: close after this many frames")
     crowd.set_defaults(run=run_crowd)
+
+    view = commands.add_parser(
+        "view", help="view a (skinned) glTF model, one or many, in a window or headless"
+    )
+    view.add_argument("model", help="a .gltf or .glb file")
+    view.add_argument("--clip", help="clip to play (default: the model's clips, one per instance)")
+    view.add_argument("--count", type=int, default=1, help="number of instances (default 1)")
+    view.add_argument("--seed", type=int, default=0, help="seed of offsets, speeds and tints")
+    view.add_argument("--headless", action="store_true", help="render to --out instead of opening a window")
+    view.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT (default 1280x720)")
+    view.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
+    view.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
+    view.add_argument("--time", type=_finite, help="time of a headless still")
+    view.add_argument(
+        "--frames", help="headless frame numbers A:B, B excluded; window: close after A:B's count"
+    )
+    view.add_argument("--out", help="output image or video (with --headless)")
+    view.add_argument("--force", action="store_true", help="overwrite existing output files")
+    view.add_argument("--quiet", action="store_true", help="no progress bar")
+    view.set_defaults(run=run_view)
     return parser
 
 
@@ -420,6 +440,34 @@ def run_crowd(arguments: argparse.Namespace) -> int:
     from player.apps.window import play_stage
 
     return play_stage(stage, arguments.size, arguments.msaa, arguments.frames, title="player crowd")
+
+
+def run_view(arguments: argparse.Namespace) -> int:
+    """``player view``: one model, or ``--count`` copies at different times, shown or rendered."""
+    from player.apps.render import parse_frames, sequence_times
+    from player.rendering.scene_stage import crowd_stage
+
+    stage = crowd_stage(
+        arguments.model, [], _count(arguments.count), seed=arguments.seed, clip_name=arguments.clip
+    )
+    if arguments.count == 1:
+        stage.characters[0].time_offsets[:] = 0.0
+        stage.characters[0].speeds[:] = 1.0
+        stage.characters[0].tints[:] = 1.0
+    frames = parse_frames(arguments.frames) if arguments.frames else None
+    if not arguments.headless:
+        from player.apps.window import play_stage
+
+        limit = None if frames is None else len(frames)
+        return play_stage(
+            stage, arguments.size, arguments.msaa, limit, title=f"player view - {Path(arguments.model).name}"
+        )
+    if not arguments.out:
+        raise UsageError("player view: --headless needs --out")
+    time = arguments.time if arguments.time is not None or frames is not None else 0.0
+    times = sequence_times(frames, time, arguments.fps)
+    _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
+    return 0
 
 
 def run_play(arguments: argparse.Namespace) -> int:

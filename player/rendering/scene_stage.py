@@ -141,17 +141,20 @@ def crowd_stage(
     count: int,
     seed: int = 0,
     spacing: float | None = None,
+    clip_name: str | None = None,
 ) -> Stage:
     """``count`` characters on a grid, each with its own time offset, speed and clip.
 
-    Clips come from clip files (or the model's own clips when none are given); every clip is
-    compiled once and shared by all the instances that play it.
+    Clips come from clip files, else the model's clip ``clip_name``, else all the model's
+    clips; every clip is compiled once and shared by all the instances that play it.
     """
     model = load_model(model_path if model_path is not None else asset_path(ROBOT))
     clips: list[Clip] = []
     for path in clip_paths:
         _, found = load_clips(path)
         clips.append(choose_clip(path, found, None))
+    if not clips and clip_name is not None:
+        clips = [choose_clip(model.path, model.clips, clip_name)]
     if not clips:
         clips = list(model.clips.values())
     if not clips and model_path is None:
