@@ -8,6 +8,7 @@ import numpy as np
 
 from player.animation.clip import Clip
 from player.animation.skeleton import Skeleton
+from player.animation.skinning import Skin
 from player.errors import InvalidArgumentError
 
 
@@ -17,7 +18,10 @@ class MeshData:
 
     ``positions`` (V, 3), ``normals`` (V, 3), ``indices`` (F, 3); ``colors`` (V, 4) in [0, 1],
     ``uvs`` (V, 2) and ``texture`` (H, W, 4) uint8 RGBA are None when the file has none;
-    ``base_color`` is the material's RGBA factor.
+    ``base_color`` is the material's RGBA factor. Skinned meshes also have ``joints`` (V, 4)
+    uint16 (indices into their skin's joints), ``weights`` (V, 4) float32 (each row sums to 1,
+    or is all zero for a vertex that follows the mesh node) and ``skin`` (an index into
+    ``Model.skins``; None when the mesh is drawn rigidly).
     """
 
     name: str
@@ -28,13 +32,17 @@ class MeshData:
     uvs: np.ndarray | None = None
     texture: np.ndarray | None = None
     base_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    joints: np.ndarray | None = None
+    weights: np.ndarray | None = None
+    skin: int | None = None
 
 
 @dataclass(eq=False)
 class Model:
     """A loaded file: ``skeleton`` (nodes), ``clips`` by name, ``meshes`` and which node draws which.
 
-    ``node_meshes`` maps a node index to the indices of the meshes drawn at that node.
+    ``node_meshes`` maps a node index to the indices of the meshes drawn at that node; ``skins``
+    are the skins that deform meshes (``MeshData.skin`` indexes this list).
     """
 
     path: str
@@ -42,6 +50,7 @@ class Model:
     clips: dict[str, Clip] = field(default_factory=dict)
     meshes: list[MeshData] = field(default_factory=list)
     node_meshes: dict[int, list[int]] = field(default_factory=dict)
+    skins: list[Skin] = field(default_factory=list)
 
     def clip(self, name: str | None = None) -> Clip:
         """The clip called ``name``; without a name the first clip."""

@@ -16,6 +16,7 @@ from player.loaders.gltf.animation import load_animations
 from player.loaders.gltf.container import GltfDocument, load_document
 from player.loaders.gltf.meshes import load_meshes
 from player.loaders.gltf.nodes import load_skeleton, node_names, parent_indices, scene_roots
+from player.loaders.gltf.skins import load_skins
 from player.loaders.model import Model
 
 
@@ -40,7 +41,7 @@ class GltfModel(Model):
 
 
 def load_gltf(path: str | os.PathLike[str]) -> GltfModel:
-    """Load a glTF 2.0 file: skeleton of every node, one clip per animation, mesh primitives.
+    """Load a glTF 2.0 file: skeleton of every node, one clip per animation, mesh primitives, skins.
 
     Malformed input raises ``GltfFormatError`` (naming the file and the field), a missing or
     unreadable file ``FileReadError``.
@@ -59,7 +60,7 @@ def build_model(document: GltfDocument) -> GltfModel:
     roots = scene_roots(document, parent_indices(document))
     animations = load_animations(document, names)
     meshes = load_meshes(document)
-    check_skins(document)
+    skinned = load_skins(document, meshes, skeleton.parents)
     info = GltfInfo(
         nodes=document.count("nodes"),
         meshes=document.count("meshes"),
@@ -73,18 +74,11 @@ def build_model(document: GltfDocument) -> GltfModel:
         path=document.label,
         skeleton=skeleton,
         clips={loaded.clip.name: loaded.clip for loaded in animations},
-        meshes=meshes.meshes,
-        node_meshes=meshes.node_meshes(document),
+        meshes=skinned.meshes,
+        node_meshes=skinned.node_meshes,
+        skins=skinned.skins,
         info=info,
     )
-
-
-def check_skins(document: GltfDocument) -> None:
-    """Skins are only counted, but their joint and node references must still be valid."""
-    for skin in document.items("skins"):
-        skin.references("joints", "nodes")
-    for node in document.items("nodes"):
-        node.reference("skin", "skins", None)
 
 
 def gltf_summary(model: Model) -> dict[str, Any]:

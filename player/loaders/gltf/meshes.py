@@ -9,6 +9,7 @@ taken in order. Missing normals are computed (area-weighted face normals summed 
 ``COLOR_0`` becomes RGBA in [0, 1] (VEC3 gets alpha 1; float colours are clamped). The
 texture is the material's ``baseColorTexture`` decoded with Pillow to RGBA uint8 (rows top
 first, as glTF's UV origin is the top left); the UVs are the ``TEXCOORD_n`` set it names.
+``JOINTS_0``/``WEIGHTS_0`` are decoded by ``skins.vertex_influences`` (see its rules).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from player.loaders.gltf.accessors import (
     read_accessor,
 )
 from player.loaders.gltf.container import GltfDocument, JsonObject, decode_data_uri
+from player.loaders.gltf.skins import vertex_influences
 from player.loaders.model import MeshData
 
 POINTS, LINES, LINE_LOOP, LINE_STRIP, TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN = range(7)
@@ -49,9 +51,10 @@ IMAGE_FORMATS = ("PNG", "JPEG", "WEBP")
 
 @dataclass
 class LoadedMeshes:
-    """Every drawable primitive, which ``MeshData`` each glTF mesh became, and what was skipped."""
+    """Every drawable primitive (and its JSON), which ``MeshData`` each glTF mesh became, what was skipped."""
 
     meshes: list[MeshData] = field(default_factory=list)
+    primitives: list[JsonObject] = field(default_factory=list)
     per_mesh: list[list[int]] = field(default_factory=list)
     primitive_count: int = 0
     skipped: list[str] = field(default_factory=list)
@@ -98,6 +101,7 @@ def load_meshes(document: GltfDocument) -> LoadedMeshes:
                 continue
             indices.append(len(loaded.meshes))
             loaded.meshes.append(data)
+            loaded.primitives.append(primitive)
         loaded.per_mesh.append(indices)
     return loaded
 
@@ -119,6 +123,7 @@ def load_primitive(
     )
     base_color, texture, uv_set = material(document, primitive, textures)
     uvs = attribute(document, attributes, f"TEXCOORD_{uv_set}", ("VEC2",), QUANTIZED, count)
+    joints, weights = vertex_influences(document, attributes, count)
     if normals is None:
         normals = area_weighted_normals(positions, indices)
     return MeshData(
@@ -130,6 +135,8 @@ def load_primitive(
         uvs=None if uvs is None else uvs.astype(np.float32),
         texture=texture,
         base_color=base_color,
+        joints=joints,
+        weights=weights,
     )
 
 
