@@ -33,7 +33,8 @@ mat4 joint_matrix(uint joint) {
 
 void main() {
     mat4 skin = in_weights.x * joint_matrix(in_joints.x) + in_weights.y * joint_matrix(in_joints.y)
-              + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w);
+              + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w)
+              + (1.0 - dot(in_weights, vec4(1.0))) * mat4(1.0);  // all-zero weights: follow the mesh node
     mat4 model = in_model * skin;
     vec4 world = model * vec4(in_position, 1.0);
     v_world = world.xyz;

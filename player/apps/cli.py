@@ -159,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     crowd.add_argument("--out", help="output image or video (with --headless)")
     crowd.add_argument("--force", action="store_true", help="overwrite an existing output file")
     crowd.add_argument("--frames", type=int, help="window: close after this many frames")
+    crowd.add_argument("--quiet", action="store_true", help="no progress bar")
     crowd.set_defaults(run=run_crowd)
 
     view = commands.add_parser(

@@ -18,6 +18,7 @@ from player.animation.clip import Clip
 from player.animation.looping import wrap_playhead
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
+from player.animation.skinning import Skin, joint_matrices
 from player.errors import InvalidArgumentError
 from player.loaders.model import MeshData, Model
 
@@ -148,6 +149,7 @@ class Character:
     scale: float
     groups: list[ClipGroup]
     mesh_nodes: list[tuple[int, np.ndarray]]
+    mesh_skins: dict[int, Skin] = field(default_factory=dict)
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     bone_width: float = 0.1
@@ -191,7 +193,11 @@ class Character:
         for mesh, nodes in self.mesh_nodes:
             matrices = world[:, nodes].reshape(-1, 4, 4)
             tints = np.repeat(self.tints, len(nodes), axis=0)
-            batches.append(MeshBatch(mesh, matrices, tints))
+            skin = self.mesh_skins.get(mesh)
+            palette = None
+            if skin is not None:  # one node per skinned mesh: joints relative to that node
+                palette = joint_matrices(skin, world, world[:, nodes[0]])
+            batches.append(MeshBatch(mesh, matrices, tints, palette))
         if self.bone_mesh is not None and len(self.bone_pairs):
             parents, children = self.bone_pairs[:, 0], self.bone_pairs[:, 1]
             bones = bone_matrices(world, translation[:, children], parents, self.bone_width)
@@ -270,6 +276,12 @@ class Stage:
             for mesh in mesh_indices:
                 drawn.setdefault(first + mesh, []).append(node)
         mesh_nodes = [(mesh, np.array(nodes, dtype=np.int64)) for mesh, nodes in sorted(drawn.items())]
+        skins = getattr(model, "skins", [])
+        mesh_skins = {
+            first + i: skins[mesh.skin]
+            for i, mesh in enumerate(model.meshes)
+            if getattr(mesh, "skin", None) is not None
+        }
         character = Character(
             Path(model.path).stem,
             model.skeleton,
@@ -280,6 +292,7 @@ class Stage:
             float(scale),
             groups,
             mesh_nodes,
+            mesh_skins,
         )
         if bones if bones is not None else not model.meshes:
             self._add_bones(character)

@@ -1,0 +1,117 @@
+"""GPU skinning of glTF characters: the shader against the CPU reference, clips and crowds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from player.animation.skinning import skin_vertices
+from player.apps.render import render_images
+from player.rendering import gpu_mesh
+from player.rendering.context import headless_context, shader
+from player.rendering.gpu_mesh import GpuMesh
+from player.rendering.scene_stage import crowd_stage
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples" / "gltf"
+CESIUM = SAMPLES / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+FOX = SAMPLES / "Fox" / "glTF-Binary" / "Fox.glb"
+SIZE = (160, 100)
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    context = headless_context()
+    yield context
+    context.release()
+
+
+@pytest.mark.parametrize("path", [CESIUM, FOX])
+def test_gpu_skinned_positions_equal_the_cpu_reference(ctx, path: Path) -> None:
+    """Transform feedback captures what the skinned vertex shader computes for every vertex."""
+    assert ctx.error == "GL_NO_ERROR"
+    stage = crowd_stage(path, [], 3, seed=4)
+    batch = next(b for b in stage.batches(0.37) if b.palette is not None)
+    mesh = stage.meshes[batch.mesh]
+    varyings = ["v_world", "v_normal", "v_color", "v_uv"]
+    program = ctx.program(vertex_shader=shader("skinned.vert"), varyings=varyings)
+    program["u_view_projection"].value = tuple(np.eye(4, dtype="f4").ravel())
+    gpu = GpuMesh(ctx, program, mesh)  # the renderer's own buffers and palette upload
+    instance = 2
+    rows = gpu_mesh.instance_data(
+        batch.matrices[instance : instance + 1], batch.tints[instance : instance + 1]
+    )
+    gpu.instances.write(rows.tobytes())
+    gpu._upload_palette(batch.palette[instance : instance + 1])
+    unindexed = ctx.vertex_array(  # one captured record per vertex, in vertex order
+        program,
+        [
+            (gpu.vertices, "3f 3f 4f 2f", "in_position", "in_normal", "in_color", "in_uv"),
+            (gpu.instances, "16f 4f/i", "in_model", "in_tint"),
+            (gpu.influences, "4u4 4f", "in_joints", "in_weights"),
+        ],
+    )
+    captured = ctx.buffer(reserve=len(mesh.positions) * 12 * 4)
+    target = ctx.simple_framebuffer((1, 1))
+    target.use()
+    unindexed.transform(captured, mode=ctx.POINTS, vertices=len(mesh.positions))
+    assert ctx.error == "GL_NO_ERROR"
+    record = np.frombuffer(captured.read(), dtype=np.float32).reshape(-1, 12)
+    skinned, normals = skin_vertices(
+        mesh.positions, mesh.normals, mesh.joints, mesh.weights, batch.palette[instance]
+    )
+    model = batch.matrices[instance]
+    expected = (model @ np.c_[skinned, np.ones(len(skinned))].T).T[:, :3]
+    size = np.ptp(expected, axis=0).max()
+    np.testing.assert_allclose(record[:, :3], expected, atol=2e-5 * size, rtol=0)
+    valid = np.linalg.norm(normals, axis=1) > 0.5
+    gpu_normals = record[valid, 3:6] / np.linalg.norm(record[valid, 3:6], axis=1, keepdims=True)
+    world_normals = normals[valid] @ np.linalg.inv(model[:3, :3])  # inverse-transpose, as row vectors
+    world_normals /= np.linalg.norm(world_normals, axis=1, keepdims=True)
+    assert np.min(np.sum(gpu_normals * world_normals, axis=1)) > 0.9999
+    ctx.detect_framebuffer(0).use()  # never release the bound framebuffer (moderngl rebinds it)
+    for obj in (unindexed, captured, target):
+        obj.release()
+    gpu.release()
+    program.release()
+
+
+def test_fox_plays_all_three_clips(ctx) -> None:
+    images = {}
+    for clip in ("Survey", "Walk", "Run"):
+        stage = crowd_stage(FOX, [], 1, clip_name=clip)
+        stage.characters[0].time_offsets[:] = 0.0
+        frames = list(render_images(stage, np.array([0.1, 0.45]), SIZE, ctx=ctx))
+        assert not np.array_equal(frames[0], frames[1]), clip  # the pose changes over time
+        images[clip] = frames[1]
+    assert not np.array_equal(images["Walk"], images["Run"])
+    assert not np.array_equal(images["Survey"], images["Walk"])
+
+
+def test_crowd_of_200_skinned_characters_one_draw_call_per_primitive(
+    ctx, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    stage = crowd_stage(CESIUM, [], 200, seed=1)
+    batches = stage.batches(0.8)
+    skinned = [b for b in batches if b.palette is not None]
+    primitives = len(stage.meshes)
+    assert len(skinned) == primitives and all(len(b.matrices) == 200 for b in skinned)
+    palette = skinned[0].palette
+    assert palette.shape[:2] == (200, 19)
+    assert not np.allclose(palette[0], palette[1])  # different offsets: different poses
+    calls: list[int] = []
+    original = GpuMesh.draw
+
+    def counting(self, matrices, tints, palette=None):
+        calls.append(len(matrices))
+        return original(self, matrices, tints, palette)
+
+    monkeypatch.setattr(GpuMesh, "draw", counting)
+    image = next(render_images(stage, np.array([0.8]), (320, 180), ctx=ctx))
+    assert calls == [200] * primitives
+    same_time = crowd_stage(CESIUM, [], 200, seed=1)
+    same_time.characters[0].time_offsets[:] = 0.0
+    same_time.characters[0].speeds[:] = 1.0
+    together = next(render_images(same_time, np.array([0.8]), (320, 180), ctx=ctx))
+    assert np.mean(np.any(image != together, axis=-1)) > 0.01  # offsets show as different poses
