@@ -8,17 +8,39 @@ in vec2 v_uv;
 uniform vec4 u_base_color;       // linear RGBA
 uniform bool u_has_texture;
 uniform sampler2D u_texture;     // sRGB-encoded RGBA8
+uniform ivec2 u_wrap;            // per axis: 0 repeat, 1 clamp to edge, 2 mirrored repeat
+uniform int u_alpha_mode;        // 0 opaque, 1 mask, 2 blend
+uniform float u_alpha_cutoff;
 
 out vec4 f_color;
 
 #include "lighting.glsl"
 
+// glTF's wrap modes, applied to the coordinates (the texture itself repeats).
+float wrap(float coordinate, int mode) {
+    if (mode == 1) {
+        return clamp(coordinate, 0.0, 1.0);
+    }
+    if (mode == 2) {
+        return 1.0 - abs(mod(coordinate, 2.0) - 1.0);
+    }
+    return coordinate;
+}
+
+vec2 wrap_uv(vec2 uv) {
+    return vec2(wrap(uv.x, u_wrap.x), wrap(uv.y, u_wrap.y));
+}
+
 void main() {
     vec4 albedo = u_base_color * v_color;
     if (u_has_texture) {
-        vec4 texel = texture(u_texture, v_uv);
+        vec4 texel = texture(u_texture, wrap_uv(v_uv));
         albedo *= vec4(srgb_to_linear(texel.rgb), texel.a);
     }
+    if (u_alpha_mode == 1 && albedo.a < u_alpha_cutoff) {
+        discard;
+    }
+    float alpha = u_alpha_mode == 2 ? albedo.a : 1.0;
     vec3 normal = gl_FrontFacing ? v_normal : -v_normal;
-    f_color = vec4(linear_to_srgb(shade(albedo.rgb, normal, v_world, 48.0, 0.25)), albedo.a);
+    f_color = vec4(linear_to_srgb(shade(albedo.rgb, normal, v_world, 48.0, 0.25)), alpha);
 }

@@ -15,10 +15,15 @@ out vec3 v_normal;
 out vec4 v_color;
 out vec2 v_uv;
 
+#include "morph.glsl"
+
 void main() {
-    vec4 world = in_model * vec4(in_position, 1.0);
+    vec3 position = in_position;
+    vec3 normal = in_normal;
+    apply_morph_targets(position, normal);
+    vec4 world = in_model * vec4(position, 1.0);
     v_world = world.xyz;
-    v_normal = transpose(inverse(mat3(in_model))) * in_normal;
+    v_normal = transpose(inverse(mat3(in_model))) * normal;
     v_color = in_color * in_tint;
     v_uv = in_uv;
     gl_Position = u_view_projection * world;

@@ -22,6 +22,8 @@ out vec3 v_normal;
 out vec4 v_color;
 out vec2 v_uv;
 
+#include "morph.glsl"
+
 vec4 palette_texel(int index) {
     return texelFetch(u_palette, ivec2(index % u_palette_width, index / u_palette_width), 0);
 }
@@ -36,9 +38,12 @@ void main() {
               + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w)
               + (1.0 - dot(in_weights, vec4(1.0))) * mat4(1.0);  // all-zero weights: follow the mesh node
     mat4 model = in_model * skin;
-    vec4 world = model * vec4(in_position, 1.0);
+    vec3 position = in_position;
+    vec3 normal = in_normal;
+    apply_morph_targets(position, normal);
+    vec4 world = model * vec4(position, 1.0);
     v_world = world.xyz;
-    v_normal = transpose(inverse(mat3(model))) * in_normal;
+    v_normal = transpose(inverse(mat3(model))) * normal;
     v_color = in_color * in_tint;
     v_uv = in_uv;
     gl_Position = u_view_projection * world;

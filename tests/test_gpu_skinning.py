@@ -103,9 +103,9 @@ def test_crowd_of_200_skinned_characters_one_draw_call_per_primitive(
     calls: list[int] = []
     original = GpuMesh.draw
 
-    def counting(self, matrices, tints, palette=None):
+    def counting(self, matrices, tints, palette=None, morph_weights=None):
         calls.append(len(matrices))
-        return original(self, matrices, tints, palette)
+        return original(self, matrices, tints, palette, morph_weights)
 
     monkeypatch.setattr(GpuMesh, "draw", counting)
     image = next(render_images(stage, np.array([0.8]), (320, 180), ctx=ctx))

@@ -135,9 +135,9 @@ def test_instanced_drawing_equals_one_draw_call_per_instance(ctx, monkeypatch: p
     calls: list[int] = []
     original = gpu_mesh.GpuMesh.draw
 
-    def counting(self, matrices, tints, palette=None):
+    def counting(self, matrices, tints, palette=None, morph_weights=None):
         calls.append(len(matrices))
-        return original(self, matrices, tints, palette)
+        return original(self, matrices, tints, palette, morph_weights)
 
     monkeypatch.setattr(gpu_mesh.GpuMesh, "draw", counting)
     batches = stage.batches(0.4)

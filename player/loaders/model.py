@@ -22,6 +22,15 @@ class MeshData:
     uint16 (indices into their skin's joints), ``weights`` (V, 4) float32 (each row sums to 1,
     or is all zero for a vertex that follows the mesh node) and ``skin`` (an index into
     ``Model.skins``; None when the mesh is drawn rigidly).
+
+    Material: ``alpha_mode`` is ``OPAQUE``, ``MASK`` (discard where alpha < ``alpha_cutoff``) or
+    ``BLEND``; ``double_sided`` disables back-face culling. ``texture_wrap`` is (wrapS, wrapT) and
+    ``texture_filter`` (magFilter, minFilter) as GL enums (33071 CLAMP_TO_EDGE, 33648 MIRRORED_REPEAT,
+    10497 REPEAT; 9728 NEAREST, 9729 LINEAR, 9984-9987 mipmap modes), a filter None when the file
+    leaves it to the renderer. Morph targets: ``morph_positions`` and ``morph_normals`` (T, V, 3)
+    float32 displacements added as ``sum_t weight_t * target_t`` (normals None when no target has
+    them; zeros for a target without), ``morph_weights`` (T,) float64 default weights; all None
+    without targets.
     """
 
     name: str
@@ -35,6 +44,14 @@ class MeshData:
     joints: np.ndarray | None = None
     weights: np.ndarray | None = None
     skin: int | None = None
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    double_sided: bool = False
+    texture_wrap: tuple[int, int] = (10497, 10497)
+    texture_filter: tuple[int | None, int | None] = (None, None)
+    morph_positions: np.ndarray | None = None
+    morph_normals: np.ndarray | None = None
+    morph_weights: np.ndarray | None = None
 
 
 @dataclass(eq=False)

@@ -23,6 +23,38 @@ INSTANCE_FLOATS = 20
 PALETTE_WIDTH = 1024
 
 
+ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
+REPEAT, CLAMP_TO_EDGE, MIRRORED_REPEAT = 10497, 33071, 33648
+#: glTF wrap enums → the shader's wrap codes.
+WRAP_MODES = {REPEAT: 0, CLAMP_TO_EDGE: 1, MIRRORED_REPEAT: 2}
+NEAREST, LINEAR = 9728, 9729
+
+
+def texture_filter(ctx: moderngl.Context, modes: tuple[int | None, int | None]) -> tuple[int, int]:
+    """moderngl's (min, mag) filter for glTF's (magFilter, minFilter); trilinear when unset."""
+    magnification, minification = modes
+    minify = {
+        NEAREST: ctx.NEAREST,
+        LINEAR: ctx.LINEAR,
+        9984: ctx.NEAREST_MIPMAP_NEAREST,
+        9985: ctx.LINEAR_MIPMAP_NEAREST,
+        9986: ctx.NEAREST_MIPMAP_LINEAR,
+        9987: ctx.LINEAR_MIPMAP_LINEAR,
+    }.get(minification, ctx.LINEAR_MIPMAP_LINEAR)
+    magnify = ctx.NEAREST if magnification == NEAREST else ctx.LINEAR
+    return minify, magnify
+
+
+def _data_texture(ctx: moderngl.Context, texels: np.ndarray) -> moderngl.Texture:
+    """An RGBA32F texture holding ``texels`` (K, 4) in rows of PALETTE_WIDTH (read by texelFetch)."""
+    rows = max(-(-len(texels) // PALETTE_WIDTH), 1)
+    data = np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32)
+    data[: len(texels)] = texels
+    texture = ctx.texture((PALETTE_WIDTH, rows), 4, data.tobytes(), dtype="f4")
+    texture.filter = (ctx.NEAREST, ctx.NEAREST)
+    return texture
+
+
 def skinned(mesh: MeshData) -> bool:
     """True for meshes with per-vertex joints and weights (drawn with GPU skinning)."""
     return getattr(mesh, "joints", None) is not None and getattr(mesh, "weights", None) is not None
@@ -68,39 +100,90 @@ class GpuMesh:
             self.influences = ctx.buffer(influences.tobytes())
             content.append((self.influences, "4u4 4f", "in_joints", "in_weights"))
         self.vao = ctx.vertex_array(program, content, index_buffer=self.indices, index_element_size=4)
+        self.morph_targets = self.morph_weights = None
+        self.morph_count = 0
+        targets = getattr(mesh, "morph_positions", None)
+        if targets is not None and len(targets):
+            self.morph_count = len(targets)
+            normals = getattr(mesh, "morph_normals", None)
+            normals = np.zeros_like(targets) if normals is None else normals
+            texels = np.zeros((len(mesh.positions), self.morph_count, 2, 4), dtype=np.float32)
+            texels[..., 0, :3] = np.swapaxes(targets, 0, 1)
+            texels[..., 1, :3] = np.swapaxes(normals, 0, 1)
+            self.morph_targets = _data_texture(ctx, texels.reshape(-1, 4))
         self.texture = None
         if mesh.texture is not None:
             image = np.ascontiguousarray(mesh.texture, dtype=np.uint8)
             self.texture = ctx.texture((image.shape[1], image.shape[0]), 4, image.tobytes())
             self.texture.build_mipmaps()
             self.texture.repeat_x = self.texture.repeat_y = True
+            self.texture.filter = texture_filter(ctx, getattr(mesh, "texture_filter", (None, None)))
 
-    def _upload_palette(self, palette: np.ndarray) -> None:
-        """Write every instance's joint matrices (M, J, 4, 4) into the palette texture.
+    def _material_uniforms(self) -> None:
+        """Base colour, alpha mode and texture wrap of this mesh's material."""
+        mesh, program = self.mesh, self.program
+        program["u_base_color"].value = tuple(float(c) for c in mesh.base_color)  # linear (glTF)
+        program["u_alpha_mode"].value = ALPHA_MODES.index(getattr(mesh, "alpha_mode", "OPAQUE"))
+        program["u_alpha_cutoff"].value = float(getattr(mesh, "alpha_cutoff", 0.5))
+        wrap = getattr(mesh, "texture_wrap", (REPEAT, REPEAT))
+        program["u_wrap"].value = tuple(WRAP_MODES.get(int(mode), 0) for mode in wrap)
+        self._morph_uniforms()
 
-        Each matrix is 4 RGBA32F texels (its columns); the texture grows (is re-made) only when
-        a bigger crowd needs more rows.
+    def _morph_uniforms(self) -> None:
+        """How many morph targets this mesh has, and its target texture."""
+        program = self.program
+        program["u_morph_count"].value = self.morph_count
+        program["u_morph_width"].value = PALETTE_WIDTH
+        if self.morph_count:
+            self.morph_targets.use(2)
+            program["u_morph_targets"].value = 2
+
+    def _write_texels(self, name: str, texels: np.ndarray, unit: int) -> None:
+        """Write ``texels`` (K, 4) into the data texture attribute ``name`` and bind it to ``unit``.
+
+        The texture is made once and re-made only when more rows are needed than it has.
         """
-        joints = palette.shape[1]
-        texels = to_gl(palette).reshape(-1, 4)
-        rows = -(-len(texels) // PALETTE_WIDTH)
-        if self.palette is None or self.palette.height < rows:
-            if self.palette is not None:
-                self.palette.release()
-            self.palette = self.ctx.texture((PALETTE_WIDTH, max(rows, 1)), 4, dtype="f4")
-            self.palette.filter = (self.ctx.NEAREST, self.ctx.NEAREST)
+        rows = max(-(-len(texels) // PALETTE_WIDTH), 1)
+        texture = getattr(self, name)
+        if texture is None or texture.height < rows:
+            if texture is not None:
+                texture.release()
+            texture = _data_texture(self.ctx, np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32))
+            setattr(self, name, texture)
         data = np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32)
         data[: len(texels)] = texels
-        self.palette.write(data.tobytes(), viewport=(0, 0, PALETTE_WIDTH, rows))
-        self.palette.use(1)
+        texture.write(data.tobytes(), viewport=(0, 0, PALETTE_WIDTH, rows))
+        texture.use(unit)
+
+    def _upload_morph_weights(self, count: int, weights: np.ndarray | None) -> None:
+        """Each instance's morph weights (M, T); the mesh's default weights where none are given."""
+        if weights is None:
+            default = getattr(self.mesh, "morph_weights", None)
+            default = np.zeros(self.morph_count) if default is None else default
+            weights = np.broadcast_to(default, (count, self.morph_count))
+        texels = np.zeros((count * self.morph_count, 4), dtype=np.float32)
+        texels[:, 0] = np.asarray(weights, dtype=np.float32).reshape(-1)
+        self._write_texels("morph_weights", texels, 3)
+        self.program["u_morph_weights"].value = 3
+
+    def _upload_palette(self, palette: np.ndarray) -> None:
+        """Write every instance's joint matrices (M, J, 4, 4): each is 4 texels (its columns)."""
+        self._write_texels("palette", to_gl(palette).reshape(-1, 4), 1)
         self.program["u_palette"].value = 1
-        self.program["u_joint_count"].value = joints
+        self.program["u_joint_count"].value = palette.shape[1]
         self.program["u_palette_width"].value = PALETTE_WIDTH
 
-    def draw(self, matrices: np.ndarray, tints: np.ndarray, palette: np.ndarray | None = None) -> None:
+    def draw(
+        self,
+        matrices: np.ndarray,
+        tints: np.ndarray,
+        palette: np.ndarray | None = None,
+        morph_weights: np.ndarray | None = None,
+    ) -> None:
         """Draw every instance in one call (``matrices`` (M, 4, 4), ``tints`` (M, 4) linear).
 
-        Skinned meshes also take each instance's joint matrices ``palette`` (M, J, 4, 4).
+        Skinned meshes also take each instance's joint matrices ``palette`` (M, J, 4, 4); meshes
+        with morph targets take ``morph_weights`` (M, T) (default: the mesh's own weights).
         """
         count = len(matrices)
         if count == 0:
@@ -116,7 +199,9 @@ class GpuMesh:
             self.capacity = max(count, self.capacity * 2)
             self.instances.orphan(self.capacity * INSTANCE_FLOATS * 4)
         self.instances.write(data.tobytes())
-        self.program["u_base_color"].value = tuple(float(c) for c in self.mesh.base_color)  # linear (glTF)
+        self._material_uniforms()
+        if self.morph_count:
+            self._upload_morph_weights(count, morph_weights)
         self.program["u_has_texture"].value = self.texture is not None
         if self.texture is not None:
             self.texture.use(0)

@@ -141,10 +141,33 @@ class Renderer:
         for program in (self.mesh_program, self.skinned_program):
             self._lighting(program, environment, camera)
             program["u_view_projection"].value = view_projection
-        for batch in batches:
-            self._gpu_mesh(stage, batch.mesh).draw(batch.matrices, batch.tints, batch.palette)
+        meshes = [(self._gpu_mesh(stage, batch.mesh), batch) for batch in batches]
+        blended = [pair for pair in meshes if getattr(pair[0].mesh, "alpha_mode", "OPAQUE") == "BLEND"]
+        opaque = [pair for pair in meshes if pair not in blended]
+        for mesh, batch in opaque:  # opaque and masked first, then blended ones over them
+            self._cull(mesh)
+            mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
+        if blended:
+            ctx.enable(ctx.BLEND)
+            ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+            ctx.depth_mask = False
+            for mesh, batch in blended:
+                self._cull(mesh)
+                mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
+            ctx.depth_mask = True
+            ctx.disable(ctx.BLEND)
+        ctx.disable(ctx.CULL_FACE)
         if self.target is not self.resolved:
             ctx.copy_framebuffer(self.resolved, self.target)
+
+    def _cull(self, mesh: GpuMesh) -> None:
+        """Cull back faces of single-sided materials; double-sided ones show both sides."""
+        if getattr(mesh.mesh, "double_sided", True):
+            self.ctx.disable(self.ctx.CULL_FACE)
+        else:
+            self.ctx.front_face = "ccw"
+            self.ctx.cull_face = "back"
+            self.ctx.enable(self.ctx.CULL_FACE)
 
     def read(self) -> np.ndarray:
         """The resolved image as (H, W, 3) uint8, top row first."""

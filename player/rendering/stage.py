@@ -28,12 +28,14 @@ WHITE = np.ones(4)
 @dataclass(frozen=True, eq=False)
 class MeshBatch:
     """One instanced draw: ``mesh`` (index into ``Stage.meshes``), world ``matrices`` (M, 4, 4),
-    linear ``tints`` (M, 4) and, for skinned meshes, each instance's joint ``palette`` (M, J, 4, 4)."""
+    linear ``tints`` (M, 4), for skinned meshes each instance's joint ``palette`` (M, J, 4, 4),
+    and, where a clip animates its node's morph ``weights``, those weights (M, T)."""
 
     mesh: int
     matrices: np.ndarray
     tints: np.ndarray
     palette: np.ndarray | None = None
+    morph_weights: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,7 @@ class Character:
     groups: list[ClipGroup]
     mesh_nodes: list[tuple[int, np.ndarray]]
     mesh_skins: dict[int, Skin] = field(default_factory=dict)
+    morph_defaults: dict[int, np.ndarray] = field(default_factory=dict)
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     bone_width: float = 0.1
@@ -167,11 +170,13 @@ class Character:
         matrices[:, 3, 3] = 1.0
         return matrices
 
-    def pose(self, t: float, loop: str) -> tuple[np.ndarray, np.ndarray]:
-        """World matrices (N, nodes, 4, 4) and local translations (N, nodes, 3) at time ``t``."""
+    def pose(self, t: float, loop: str) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+        """World matrices (N, nodes, 4, 4), local translations (N, nodes, 3) and animated morph
+        weights (node → (N, T)) of every instance at time ``t``."""
         skeleton = self.skeleton
         world = np.empty((self.count, skeleton.count, 4, 4))
         translation = np.empty((self.count, skeleton.count, 3))
+        weights: dict[int, np.ndarray] = {}
         if not self.groups:
             world[:] = skeleton.rest_world()
             translation[:] = skeleton.translation
@@ -184,11 +189,21 @@ class Character:
             matrices = skeleton.local_matrices(local.translation, local.rotation, local.scale)
             world[group.members] = skeleton.world_matrices(matrices)
             translation[group.members] = local.translation
-        return self.placement()[:, None] @ world, translation
+            for columns in pose.layout.scalar_columns:
+                if columns.path == "weights" and skeleton.has(columns.target):
+                    node = skeleton.index(columns.target)
+                    default = self.morph_defaults.get(node)
+                    if default is None or len(default) != columns.stop - columns.start:
+                        continue
+                    node_weights = weights.setdefault(
+                        node, np.broadcast_to(default, (self.count, len(default))).copy()
+                    )
+                    node_weights[group.members] = pose.scalars[:, columns.start : columns.stop]
+        return self.placement()[:, None] @ world, translation, weights
 
     def batches(self, t: float, loop: str) -> list[MeshBatch]:
         """One batch per mesh of this character at time ``t``."""
-        world, translation = self.pose(t, loop)
+        world, translation, weights = self.pose(t, loop)
         batches = []
         for mesh, nodes in self.mesh_nodes:
             matrices = world[:, nodes].reshape(-1, 4, 4)
@@ -197,7 +212,19 @@ class Character:
             palette = None
             if skin is not None:  # one node per skinned mesh: joints relative to that node
                 palette = joint_matrices(skin, world, world[:, nodes[0]])
-            batches.append(MeshBatch(mesh, matrices, tints, palette))
+            morph = None
+            if any(node in weights for node in nodes):  # instance-major, like the matrices
+                per_node = [
+                    weights.get(
+                        node,
+                        np.broadcast_to(
+                            self.morph_defaults[node], (self.count, len(self.morph_defaults[node]))
+                        ),
+                    )
+                    for node in nodes
+                ]
+                morph = np.stack(per_node, axis=1).reshape(len(matrices), -1)
+            batches.append(MeshBatch(mesh, matrices, tints, palette, morph))
         if self.bone_mesh is not None and len(self.bone_pairs):
             parents, children = self.bone_pairs[:, 0], self.bone_pairs[:, 1]
             bones = bone_matrices(world, translation[:, children], parents, self.bone_width)
@@ -294,6 +321,11 @@ class Stage:
             mesh_nodes,
             mesh_skins,
         )
+        for node, mesh_indices in model.node_meshes.items():  # default weights of morphed nodes
+            for mesh in mesh_indices:
+                default = getattr(model.meshes[mesh], "morph_weights", None)
+                if default is not None:
+                    character.morph_defaults[node] = np.asarray(default, dtype=np.float64)
         if bones if bones is not None else not model.meshes:
             self._add_bones(character)
         self.characters.append(character)

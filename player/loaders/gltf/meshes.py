@@ -10,12 +10,13 @@ taken in order. Missing normals are computed (area-weighted face normals summed 
 texture is the material's ``baseColorTexture`` decoded with Pillow to RGBA uint8 (rows top
 first, as glTF's UV origin is the top left); the UVs are the ``TEXCOORD_n`` set it names.
 ``JOINTS_0``/``WEIGHTS_0`` are decoded by ``skins.vertex_influences`` (see its rules).
+Material fields (alpha, sidedness, sampler) come from ``materials.material``. Morph ``targets``
+(POSITION, NORMAL; TANGENT ignored) become (T, V, 3) displacement arrays; every primitive of a
+mesh must have the same number of targets and ``mesh.weights`` (zeros when absent) one per target.
 """
 
 from __future__ import annotations
 
-import io
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,10 +31,10 @@ from player.loaders.gltf.accessors import (
     UNSIGNED_INTEGERS,
     UNSIGNED_SHORT,
     Format,
-    buffer_view_range,
     read_accessor,
 )
-from player.loaders.gltf.container import GltfDocument, JsonObject, decode_data_uri
+from player.loaders.gltf.container import GltfDocument, JsonObject
+from player.loaders.gltf.materials import Textures, material
 from player.loaders.gltf.skins import vertex_influences
 from player.loaders.model import MeshData
 
@@ -45,8 +46,6 @@ QUANTIZED: tuple[Format, ...] = FLOAT_ONLY + tuple(
     for component in (BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT)
     for normalized in (False, True)
 )
-#: Image formats Pillow may decode (glTF core: PNG and JPEG; WebP through EXT_texture_webp).
-IMAGE_FORMATS = ("PNG", "JPEG", "WEBP")
 
 
 @dataclass
@@ -69,20 +68,6 @@ class LoadedMeshes:
         return result
 
 
-class Textures:
-    """Decodes each image once (Pillow), shared by every primitive whose material uses it."""
-
-    def __init__(self, document: GltfDocument) -> None:
-        self.document = document
-        self.decoded: dict[int, np.ndarray] = {}
-
-    def image(self, index: int) -> np.ndarray:
-        """Image ``index`` as (H, W, 4) uint8 RGBA."""
-        if index not in self.decoded:
-            self.decoded[index] = decode_image(self.document, index)
-        return self.decoded[index]
-
-
 def load_meshes(document: GltfDocument) -> LoadedMeshes:
     """Every mesh's primitives, in file order."""
     loaded = LoadedMeshes()
@@ -90,11 +75,14 @@ def load_meshes(document: GltfDocument) -> LoadedMeshes:
     for m, mesh in enumerate(document.items("meshes")):
         primitives = mesh.list("primitives", min_items=1)
         base = mesh.string("name", "") or f"mesh{m}"
+        objects = [
+            JsonObject(document, value, mesh.at(f"primitives[{p}]")) for p, value in enumerate(primitives)
+        ]
+        weights = morph_weights(document, mesh, objects)
         indices = []
-        for p, value in enumerate(primitives):
-            primitive = JsonObject(document, value, mesh.at(f"primitives[{p}]"))
+        for p, primitive in enumerate(objects):
             name = base if len(primitives) == 1 else f"{base}.{p}"
-            data = load_primitive(document, primitive, name, textures)
+            data = load_primitive(document, primitive, name, textures, weights)
             loaded.primitive_count += 1
             if data is None:
                 loaded.skipped.append(f"{primitive.location} ({SKIPPED_MODES[primitive.integer('mode')]})")
@@ -107,9 +95,16 @@ def load_meshes(document: GltfDocument) -> LoadedMeshes:
 
 
 def load_primitive(
-    document: GltfDocument, primitive: JsonObject, name: str, textures: Textures
+    document: GltfDocument,
+    primitive: JsonObject,
+    name: str,
+    textures: Textures,
+    weights: np.ndarray | None = None,
 ) -> MeshData | None:
-    """One primitive as ``MeshData``; None for point and line primitives (skipped)."""
+    """One primitive as ``MeshData``; None for point and line primitives (skipped).
+
+    ``weights`` are the mesh's default morph weights (see ``morph_weights``), None without targets.
+    """
     mode = primitive.integer("mode", TRIANGLES, maximum=TRIANGLE_FAN)
     if mode in SKIPPED_MODES:
         return None
@@ -121,9 +116,10 @@ def load_primitive(
     colors = attribute(
         document, attributes, "COLOR_0", ("VEC3", "VEC4"), FLOAT_ONLY + NORMALIZED_UNSIGNED, count
     )
-    base_color, texture, uv_set = material(document, primitive, textures)
-    uvs = attribute(document, attributes, f"TEXCOORD_{uv_set}", ("VEC2",), QUANTIZED, count)
-    joints, weights = vertex_influences(document, attributes, count)
+    look = material(document, primitive, textures)
+    uvs = attribute(document, attributes, f"TEXCOORD_{look.uv_set}", ("VEC2",), QUANTIZED, count)
+    joints, influence = vertex_influences(document, attributes, count)
+    morph_positions, morph_normals = morph_targets(document, primitive, count)
     if normals is None:
         normals = area_weighted_normals(positions, indices)
     return MeshData(
@@ -133,10 +129,18 @@ def load_primitive(
         indices=indices,
         colors=None if colors is None else rgba(colors),
         uvs=None if uvs is None else uvs.astype(np.float32),
-        texture=texture,
-        base_color=base_color,
+        texture=look.texture,
+        base_color=look.base_color,
         joints=joints,
-        weights=weights,
+        weights=influence,
+        alpha_mode=look.alpha_mode,
+        alpha_cutoff=look.alpha_cutoff,
+        double_sided=look.double_sided,
+        texture_wrap=look.texture_wrap,
+        texture_filter=look.texture_filter,
+        morph_positions=morph_positions,
+        morph_normals=morph_normals,
+        morph_weights=None if morph_positions is None else weights,
     )
 
 
@@ -230,60 +234,55 @@ def rgba(colors: np.ndarray) -> np.ndarray:
     return np.clip(colors, 0.0, 1.0).astype(np.float32)
 
 
-def material(
-    document: GltfDocument, primitive: JsonObject, textures: Textures
-) -> tuple[tuple[float, float, float, float], np.ndarray | None, int]:
-    """The primitive's base colour factor, base colour texture (or None) and its UV set."""
-    index = primitive.reference("material", "materials", None)
-    if index is None:
-        return (1.0, 1.0, 1.0, 1.0), None, 0
-    pbr = document.item("materials", index).object("pbrMetallicRoughness", None)
-    if pbr is None:
-        return (1.0, 1.0, 1.0, 1.0), None, 0
-    factor = pbr.numbers("baseColorFactor", 4, (1.0, 1.0, 1.0, 1.0))
-    reference = pbr.object("baseColorTexture", None)
-    if reference is None:
-        return factor, None, 0
-    uv_set = reference.integer("texCoord", 0)
-    texture = document.item("textures", reference.reference("index", "textures"))
-    source = texture.reference("source", "images", None)
-    return factor, None if source is None else textures.image(source), uv_set
+def morph_weights(
+    document: GltfDocument, mesh: JsonObject, primitives: list[JsonObject]
+) -> np.ndarray | None:
+    """A mesh's default morph weights (T,) float64: ``weights`` or zeros; None without targets.
+
+    Every primitive must have the same number of targets T (glTF 2.0 §3.7.2.2), ``weights`` T entries.
+    """
+    counts = [len(primitive.list("targets", [])) for primitive in primitives]
+    for primitive, count in zip(primitives, counts, strict=True):
+        if count != counts[0]:
+            raise document.error(
+                primitive.at("targets"),
+                f"has {count} morph targets, {primitives[0].at('targets')} has {counts[0]} "
+                "(every primitive of a mesh needs the same number)",
+            )
+    targets = counts[0]
+    weights = mesh.list("weights", None)
+    if weights is not None and len(weights) != targets:
+        raise document.error(
+            mesh.at("weights"), f"has {len(weights)} entries, the mesh has {targets} morph targets"
+        )
+    if targets == 0:
+        return None
+    if weights is None:
+        return np.zeros(targets)
+    return np.array(mesh.numbers("weights", targets), dtype=np.float64)
 
 
-def image_bytes(document: GltfDocument, index: int) -> bytes:
-    """The encoded bytes of image ``index``: from its bufferView or its (data or file) URI."""
-    image = document.item("images", index)
-    uri = image.string("uri", None)
-    view = image.reference("bufferView", "bufferViews", None)
-    if (uri is None) == (view is None):
-        raise document.error(image.location, "an image needs exactly one of uri and bufferView")
-    if view is not None:
-        image.string("mimeType")
-        data, offset, length, _ = buffer_view_range(document, view, image.at("bufferView"))
-        return data[offset : offset + length]
-    if uri.startswith("data:"):
-        return decode_data_uri(document, uri, image.at("uri"), None, None)
-    return document.read_external(uri, image.at("uri"))
+def morph_targets(
+    document: GltfDocument, primitive: JsonObject, count: int
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The primitive's target displacements: positions (T, V, 3) and normals (T, V, 3) float32.
 
-
-def decode_image(document: GltfDocument, index: int) -> np.ndarray:
-    """Image ``index`` decoded with Pillow to (H, W, 4) uint8 RGBA; undecodable data raises."""
-    where = f"images[{index}]"
-    data = image_bytes(document, index)
-    try:
-        from PIL import Image
-    except ModuleNotFoundError:
-        raise document.error(where, "decoding textures needs Pillow (pip install pillow)") from None
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", Image.DecompressionBombWarning)
-            with Image.open(io.BytesIO(data), formats=IMAGE_FORMATS) as picture:
-                return np.array(picture.convert("RGBA"), dtype=np.uint8)
-    except (
-        OSError,
-        ValueError,
-        SyntaxError,
-        Image.DecompressionBombError,
-        Image.DecompressionBombWarning,
-    ) as failure:
-        raise document.error(where, f"cannot decode the image: {failure}") from None
+    A target without POSITION (or NORMAL) displaces nothing: zeros. Normals are None when no target
+    has NORMAL, both None without targets; TANGENT (and any other attribute) is ignored.
+    """
+    values = primitive.list("targets", [])
+    if not values:
+        return None, None
+    targets = [JsonObject(document, value, primitive.at(f"targets[{t}]")) for t, value in enumerate(values)]
+    positions = np.zeros((len(targets), count, 3), dtype=np.float32)
+    normals = np.zeros((len(targets), count, 3), dtype=np.float32)
+    any_normal = False
+    for t, target in enumerate(targets):
+        offset = attribute(document, target, "POSITION", ("VEC3",), QUANTIZED, count)
+        if offset is not None:
+            positions[t] = offset
+        normal = attribute(document, target, "NORMAL", ("VEC3",), FLOAT_ONLY + NORMALIZED_SIGNED, count)
+        if normal is not None:
+            normals[t] = normal
+            any_normal = True
+    return positions, normals if any_normal else None

@@ -1,0 +1,171 @@
+"""glTF materials as the renderer needs them: base colour, texture, alpha, sidedness, sampler.
+
+Absent fields take the glTF 2.0 defaults (§5.19): alphaMode ``OPAQUE``, alphaCutoff 0.5,
+doubleSided false, base colour factor (1, 1, 1, 1). The sampler is the one of the
+``baseColorTexture``'s texture: wrapS/wrapT default to REPEAT (10497), an undefined
+magFilter/minFilter stays None (the renderer picks). Unknown enum values raise, naming the field
+(``samplers[0].wrapS``). Images are decoded once each with Pillow to RGBA uint8, rows top first.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from player.loaders.gltf.accessors import buffer_view_range
+from player.loaders.gltf.container import GltfDocument, JsonObject, decode_data_uri, describe
+
+#: Image formats Pillow may decode (glTF core: PNG and JPEG; WebP through EXT_texture_webp).
+IMAGE_FORMATS = ("PNG", "JPEG", "WEBP")
+ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
+NEAREST, LINEAR = 9728, 9729
+NEAREST_MIPMAP_NEAREST, LINEAR_MIPMAP_NEAREST, NEAREST_MIPMAP_LINEAR, LINEAR_MIPMAP_LINEAR = range(9984, 9988)
+CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT = 33071, 33648, 10497
+MAG_FILTERS = {NEAREST: "NEAREST", LINEAR: "LINEAR"}
+MIN_FILTERS = {
+    **MAG_FILTERS,
+    NEAREST_MIPMAP_NEAREST: "NEAREST_MIPMAP_NEAREST",
+    LINEAR_MIPMAP_NEAREST: "LINEAR_MIPMAP_NEAREST",
+    NEAREST_MIPMAP_LINEAR: "NEAREST_MIPMAP_LINEAR",
+    LINEAR_MIPMAP_LINEAR: "LINEAR_MIPMAP_LINEAR",
+}
+WRAP_MODES = {CLAMP_TO_EDGE: "CLAMP_TO_EDGE", MIRRORED_REPEAT: "MIRRORED_REPEAT", REPEAT: "REPEAT"}
+
+
+@dataclass(frozen=True, eq=False)
+class Material:
+    """What one primitive's material means for drawing (the ``MeshData`` material fields)."""
+
+    base_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    texture: np.ndarray | None = None
+    uv_set: int = 0
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    double_sided: bool = False
+    texture_wrap: tuple[int, int] = (REPEAT, REPEAT)
+    texture_filter: tuple[int | None, int | None] = (None, None)
+
+
+class Textures:
+    """Decodes each image once (Pillow), shared by every primitive whose material uses it."""
+
+    def __init__(self, document: GltfDocument) -> None:
+        self.document = document
+        self.decoded: dict[int, np.ndarray] = {}
+
+    def image(self, index: int) -> np.ndarray:
+        """Image ``index`` as (H, W, 4) uint8 RGBA."""
+        if index not in self.decoded:
+            self.decoded[index] = decode_image(self.document, index)
+        return self.decoded[index]
+
+
+def material(document: GltfDocument, primitive: JsonObject, textures: Textures) -> Material:
+    """The primitive's material (glTF defaults when it has none)."""
+    index = primitive.reference("material", "materials", None)
+    if index is None:
+        return Material()
+    item = document.item("materials", index)
+    alpha_mode = item.string("alphaMode", "OPAQUE")
+    if alpha_mode not in ALPHA_MODES:
+        raise document.error(
+            item.at("alphaMode"), f"unknown alpha mode {alpha_mode!r} ({', '.join(ALPHA_MODES)})"
+        )
+    alpha_cutoff = cutoff(item)
+    double_sided = item.boolean("doubleSided", False)
+    pbr = item.object("pbrMetallicRoughness", None)
+    factor = (1.0, 1.0, 1.0, 1.0) if pbr is None else pbr.numbers("baseColorFactor", 4, (1.0, 1.0, 1.0, 1.0))
+    reference = None if pbr is None else pbr.object("baseColorTexture", None)
+    common = dict(
+        base_color=factor, alpha_mode=alpha_mode, alpha_cutoff=alpha_cutoff, double_sided=double_sided
+    )
+    if reference is None:
+        return Material(**common)
+    uv_set = reference.integer("texCoord", 0)
+    texture = document.item("textures", reference.reference("index", "textures"))
+    source = texture.reference("source", "images", None)
+    wrap, filters = sampler(document, texture.reference("sampler", "samplers", None))
+    return Material(
+        **common,
+        texture=None if source is None else textures.image(source),
+        uv_set=uv_set,
+        texture_wrap=wrap,
+        texture_filter=filters,
+    )
+
+
+def cutoff(item: JsonObject) -> float:
+    """A material's ``alphaCutoff``: a finite number >= 0 (0.5 when absent)."""
+    value = item.data.get("alphaCutoff", 0.5)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise item.document.error(item.at("alphaCutoff"), f"expected a number, got {describe(value)}")
+    if not math.isfinite(value) or value < 0:
+        raise item.document.error(item.at("alphaCutoff"), f"must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def sampler(
+    document: GltfDocument, index: int | None
+) -> tuple[tuple[int, int], tuple[int | None, int | None]]:
+    """Sampler ``index``'s (wrapS, wrapT) and (magFilter, minFilter), each enum checked."""
+    if index is None:
+        return (REPEAT, REPEAT), (None, None)
+    item = document.item("samplers", index)
+    wrap_s = enum(item, "wrapS", WRAP_MODES, REPEAT)
+    wrap_t = enum(item, "wrapT", WRAP_MODES, REPEAT)
+    return (wrap_s, wrap_t), (
+        enum(item, "magFilter", MAG_FILTERS, None),
+        enum(item, "minFilter", MIN_FILTERS, None),
+    )
+
+
+def enum(item: JsonObject, key: str, names: dict[int, str], default: int | None) -> int | None:
+    """An integer field that must be one of ``names`` (GL enum values), ``default`` when absent."""
+    value = item.integer(key, default, minimum=None)
+    if value is not None and value not in names:
+        valid = ", ".join(f"{code} {name}" for code, name in names.items())
+        raise item.document.error(item.at(key), f"unknown value {value} ({valid})")
+    return value
+
+
+def image_bytes(document: GltfDocument, index: int) -> bytes:
+    """The encoded bytes of image ``index``: from its bufferView or its (data or file) URI."""
+    image = document.item("images", index)
+    uri = image.string("uri", None)
+    view = image.reference("bufferView", "bufferViews", None)
+    if (uri is None) == (view is None):
+        raise document.error(image.location, "an image needs exactly one of uri and bufferView")
+    if view is not None:
+        image.string("mimeType")
+        data, offset, length, _ = buffer_view_range(document, view, image.at("bufferView"))
+        return data[offset : offset + length]
+    if uri.startswith("data:"):
+        return decode_data_uri(document, uri, image.at("uri"), None, None)
+    return document.read_external(uri, image.at("uri"))
+
+
+def decode_image(document: GltfDocument, index: int) -> np.ndarray:
+    """Image ``index`` decoded with Pillow to (H, W, 4) uint8 RGBA; undecodable data raises."""
+    where = f"images[{index}]"
+    data = image_bytes(document, index)
+    try:
+        from PIL import Image
+    except ModuleNotFoundError:
+        raise document.error(where, "decoding textures needs Pillow (pip install pillow)") from None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data), formats=IMAGE_FORMATS) as picture:
+                return np.array(picture.convert("RGBA"), dtype=np.uint8)
+    except (
+        OSError,
+        ValueError,
+        SyntaxError,
+        Image.DecompressionBombError,
+        Image.DecompressionBombWarning,
+    ) as failure:
+        raise document.error(where, f"cannot decode the image: {failure}") from None

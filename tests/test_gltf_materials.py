@@ -1,0 +1,295 @@
+"""glTF material fields (alpha, sidedness, sampler) and morph targets, on synthetic files and samples."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from player.errors import GltfFormatError
+from player.loaders.gltf import load_gltf
+from player.loaders.gltf.container import load_document
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+FLOAT, UINT, USHORT = 5126, 5125, 5123
+CLAMP, MIRROR, REPEAT = 33071, 33648, 10497
+NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR = 9728, 9729, 9987
+TRIANGLE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=np.float32)
+
+
+class Doc:
+    """A one-buffer glTF document built in memory, written as .gltf with a data-URI buffer."""
+
+    def __init__(self) -> None:
+        self.data = bytearray()
+        self.json: dict[str, Any] = {"asset": {"version": "2.0"}, "bufferViews": [], "accessors": []}
+
+    def view(self, raw: bytes) -> int:
+        self.data += b"\0" * (-len(self.data) % 4)
+        self.json["bufferViews"].append({"buffer": 0, "byteOffset": len(self.data), "byteLength": len(raw)})
+        self.data += raw
+        return len(self.json["bufferViews"]) - 1
+
+    def accessor(self, values: Any, component: int = FLOAT, kind: str = "VEC3") -> int:
+        array = np.asarray(values, dtype={FLOAT: "<f4", UINT: "<u4", USHORT: "<u2"}[component])
+        accessor = {"bufferView": self.view(array.tobytes()), "componentType": component, "type": kind}
+        self.json["accessors"].append({**accessor, "count": len(array)})
+        return len(self.json["accessors"]) - 1
+
+    def sparse(self, count: int, indices: list[int], values: Any) -> int:
+        """A FLOAT VEC3 accessor of zeros (no bufferView) with sparse substitutions."""
+        sparse = {
+            "count": len(indices),
+            "indices": {"bufferView": self.view(np.array(indices, "<u2").tobytes()), "componentType": USHORT},
+            "values": {"bufferView": self.view(np.asarray(values, "<f4").tobytes())},
+        }
+        self.json["accessors"].append(
+            {"componentType": FLOAT, "type": "VEC3", "count": count, "sparse": sparse}
+        )
+        return len(self.json["accessors"]) - 1
+
+    def primitive(self, **fields: Any) -> dict[str, Any]:
+        return {"attributes": {"POSITION": self.accessor(TRIANGLE)}, **fields}
+
+    def mesh(self, *primitives: dict[str, Any], **fields: Any) -> None:
+        self.json.setdefault("meshes", []).append({"primitives": list(primitives), **fields})
+
+    def write(self, path: Path) -> Path:
+        document = json.loads(json.dumps(self.json))
+        data = bytes(self.data) + b"\0" * (max(len(self.data), 4) - len(self.data))
+        uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
+        document["buffers"] = [{"byteLength": len(data), "uri": uri}]
+        path.write_text(json.dumps(document))
+        return path
+
+
+def load(tmp_path: Path, doc: Doc):
+    return load_gltf(doc.write(tmp_path / "m.gltf"))
+
+
+def textured(doc: Doc, material: dict[str, Any], sampler: dict[str, Any] | None) -> None:
+    """A triangle with UVs, a 2x2 PNG texture, ``material`` and (when given) a sampler."""
+    png = io.BytesIO()
+    Image.new("RGBA", (2, 2), (10, 20, 30, 255)).save(png, "PNG")
+    doc.json["images"] = [{"bufferView": doc.view(png.getvalue()), "mimeType": "image/png"}]
+    texture: dict[str, Any] = {"source": 0}
+    if sampler is not None:
+        doc.json["samplers"] = [sampler]
+        texture["sampler"] = 0
+    doc.json["textures"] = [texture]
+    pbr = {"baseColorTexture": {"index": 0}}
+    doc.json["materials"] = [{"pbrMetallicRoughness": pbr, **material}]
+    uvs = doc.accessor([[0, 0], [1, 0], [0, 1]], kind="VEC2")
+    primitive = doc.primitive(material=0)
+    primitive["attributes"]["TEXCOORD_0"] = uvs
+    doc.mesh(primitive)
+
+
+def doc_with(doc: Doc, targets: list[dict[str, Any]], **fields: Any) -> Doc:
+    doc.mesh(doc.primitive(targets=targets), **fields)
+    return doc
+
+
+# -- morph targets -------------------------------------------------------------------------------
+def test_morph_targets_decoded_with_sparse_and_default_weights(tmp_path: Path) -> None:
+    doc = Doc()
+    dense_p = np.array([[0, 0, 1], [0, 0, 2], [0, 0, 3]], dtype=np.float32)
+    dense_n = np.array([[0.5, 0, 0], [0, 0.5, 0], [0, 0, 0.5]], dtype=np.float32)
+    sparse_values = np.array([[1, 2, 3]], dtype=np.float32)
+    targets = [
+        {"POSITION": doc.accessor(dense_p), "NORMAL": doc.accessor(dense_n)},
+        {"POSITION": doc.sparse(3, [1], sparse_values), "NORMAL": doc.sparse(3, [2], [[0, 1, 0]])},
+    ]
+    doc.mesh(doc.primitive(targets=targets), weights=[0.25, 0.75])
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.morph_positions.dtype == np.float32 and mesh.morph_positions.shape == (2, 3, 3)
+    np.testing.assert_array_equal(mesh.morph_positions[0], dense_p)
+    np.testing.assert_array_equal(mesh.morph_positions[1], [[0, 0, 0], [1, 2, 3], [0, 0, 0]])
+    assert mesh.morph_normals.dtype == np.float32
+    np.testing.assert_array_equal(mesh.morph_normals[0], dense_n)
+    np.testing.assert_array_equal(mesh.morph_normals[1], [[0, 0, 0], [0, 0, 0], [0, 1, 0]])
+    assert mesh.morph_weights.dtype == np.float64
+    np.testing.assert_array_equal(mesh.morph_weights, [0.25, 0.75])
+
+
+def test_weights_default_to_zero_and_normals_absent(tmp_path: Path) -> None:
+    doc = Doc()
+    doc.mesh(doc.primitive(targets=[{"POSITION": doc.accessor(TRIANGLE)}, {"TANGENT": 0}]))
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.morph_normals is None
+    np.testing.assert_array_equal(mesh.morph_weights, [0.0, 0.0])
+    np.testing.assert_array_equal(mesh.morph_positions[0], TRIANGLE)
+    np.testing.assert_array_equal(mesh.morph_positions[1], np.zeros((3, 3)))
+
+
+def test_target_without_normal_gets_zeros(tmp_path: Path) -> None:
+    doc = Doc()
+    normal = np.full((3, 3), 0.5, dtype=np.float32)
+    targets = [{"POSITION": doc.accessor(TRIANGLE)}, {"NORMAL": doc.accessor(normal)}]
+    mesh = load(tmp_path, doc_with(doc, targets)).meshes[0]
+    np.testing.assert_array_equal(mesh.morph_normals[0], np.zeros((3, 3)))
+    np.testing.assert_array_equal(mesh.morph_normals[1], normal)
+
+
+def test_no_targets_means_no_morph_fields(tmp_path: Path) -> None:
+    doc = Doc()
+    doc.mesh(doc.primitive())
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.morph_positions is None and mesh.morph_normals is None and mesh.morph_weights is None
+
+
+def test_target_count_must_match_across_primitives(tmp_path: Path) -> None:
+    doc = Doc()
+    one = doc.primitive(targets=[{"POSITION": doc.accessor(TRIANGLE)}])
+    two = doc.primitive(targets=[{"POSITION": doc.accessor(TRIANGLE)}] * 2)
+    doc.mesh(one, two)
+    with pytest.raises(GltfFormatError) as caught:
+        load(tmp_path, doc)
+    assert caught.value.location == "meshes[0].primitives[1].targets"
+
+
+@pytest.mark.parametrize("weights", [[1.0], [1.0, 0.0, 0.0]])
+def test_weights_length_must_match_targets(tmp_path: Path, weights: list[float]) -> None:
+    doc = Doc()
+    doc_with(doc, [{"POSITION": doc.accessor(TRIANGLE)}] * 2, weights=weights)
+    with pytest.raises(GltfFormatError) as caught:
+        load(tmp_path, doc)
+    assert caught.value.location == "meshes[0].weights"
+
+
+def test_target_count_must_match_vertices(tmp_path: Path) -> None:
+    doc = Doc()
+    doc_with(doc, [{"POSITION": doc.accessor(TRIANGLE[:2])}])
+    with pytest.raises(GltfFormatError) as caught:
+        load(tmp_path, doc)
+    assert caught.value.location == "meshes[0].primitives[0].targets[0].POSITION"
+
+
+# -- materials -----------------------------------------------------------------------------------
+def test_defaults_without_material(tmp_path: Path) -> None:
+    doc = Doc()
+    doc.mesh(doc.primitive())
+    mesh = load(tmp_path, doc).meshes[0]
+    assert (mesh.alpha_mode, mesh.alpha_cutoff, mesh.double_sided) == ("OPAQUE", 0.5, False)
+    assert mesh.texture_wrap == (REPEAT, REPEAT) and mesh.texture_filter == (None, None)
+
+
+@pytest.mark.parametrize(
+    ("material", "expected"),
+    [
+        ({"alphaMode": "MASK", "alphaCutoff": 0.25}, ("MASK", 0.25, False)),
+        ({"alphaMode": "BLEND", "doubleSided": True}, ("BLEND", 0.5, True)),
+        ({"alphaMode": "MASK", "alphaCutoff": 0}, ("MASK", 0.0, False)),
+    ],
+)
+def test_alpha_and_sidedness(tmp_path: Path, material: dict[str, Any], expected: tuple) -> None:
+    doc = Doc()
+    doc.json["materials"] = [material]
+    doc.mesh(doc.primitive(material=0))
+    mesh = load(tmp_path, doc).meshes[0]
+    assert (mesh.alpha_mode, mesh.alpha_cutoff, mesh.double_sided) == expected
+    assert isinstance(mesh.alpha_cutoff, float)
+
+
+def test_sampler_enums_read(tmp_path: Path) -> None:
+    doc = Doc()
+    sampler = {"wrapS": CLAMP, "wrapT": MIRROR, "magFilter": NEAREST, "minFilter": LINEAR_MIPMAP_LINEAR}
+    textured(doc, {"doubleSided": True}, sampler)
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.texture.shape == (2, 2, 4) and mesh.double_sided
+    assert mesh.texture_wrap == (CLAMP, MIRROR)
+    assert mesh.texture_filter == (NEAREST, LINEAR_MIPMAP_LINEAR)
+
+
+@pytest.mark.parametrize("sampler", [None, {}])
+def test_sampler_defaults(tmp_path: Path, sampler: dict[str, Any] | None) -> None:
+    doc = Doc()
+    textured(doc, {}, sampler)
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.texture_wrap == (REPEAT, REPEAT) and mesh.texture_filter == (None, None)
+
+
+@pytest.mark.parametrize(
+    ("sampler", "location"),
+    [
+        ({"wrapS": 1234}, "samplers[0].wrapS"),
+        ({"wrapT": LINEAR}, "samplers[0].wrapT"),
+        ({"magFilter": LINEAR_MIPMAP_LINEAR}, "samplers[0].magFilter"),
+        ({"minFilter": REPEAT}, "samplers[0].minFilter"),
+        ({"minFilter": "LINEAR"}, "samplers[0].minFilter"),
+    ],
+)
+def test_bad_sampler_enum(tmp_path: Path, sampler: dict[str, Any], location: str) -> None:
+    doc = Doc()
+    textured(doc, {}, sampler)
+    with pytest.raises(GltfFormatError) as caught:
+        load(tmp_path, doc)
+    assert caught.value.location == location
+
+
+@pytest.mark.parametrize(
+    ("material", "location"),
+    [
+        ({"alphaMode": "ADDITIVE"}, "materials[0].alphaMode"),
+        ({"alphaMode": "mask"}, "materials[0].alphaMode"),
+        ({"alphaCutoff": -0.1}, "materials[0].alphaCutoff"),
+        ({"alphaCutoff": 1e400}, "materials[0].alphaCutoff"),
+        ({"alphaCutoff": "0.5"}, "materials[0].alphaCutoff"),
+        ({"doubleSided": 1}, "materials[0].doubleSided"),
+    ],
+)
+def test_bad_material_fields(tmp_path: Path, material: dict[str, Any], location: str) -> None:
+    doc = Doc()
+    doc.json["materials"] = [material]
+    doc.mesh(doc.primitive(material=0))
+    path = doc.write(tmp_path / "m.gltf")
+    if material.get("alphaCutoff") == 1e400:  # json.dumps writes Infinity, which the reader refuses
+        path.write_text(path.read_text().replace("Infinity", "1e400"))
+    with pytest.raises(GltfFormatError) as caught:
+        load_gltf(path)
+    assert caught.value.location == location
+
+
+# -- samples -------------------------------------------------------------------------------------
+def expected_material(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The first material and the sampler of its base colour texture, as the file's JSON says."""
+    root = load_document(path).root.data
+    material = root["materials"][0]
+    texture = root["textures"][material["pbrMetallicRoughness"]["baseColorTexture"]["index"]]
+    return material, root["samplers"][texture["sampler"]] if "sampler" in texture else {}
+
+
+@pytest.mark.parametrize("relative", ["AnimatedCube/glTF/AnimatedCube.gltf", "Duck/glTF-Binary/Duck.glb"])
+def test_sample_materials(relative: str) -> None:
+    path = SAMPLES / "gltf" / relative
+    material, sampler = expected_material(path)
+    for mesh in load_gltf(path).meshes:
+        assert mesh.texture is not None
+        assert mesh.alpha_mode == material.get("alphaMode", "OPAQUE")
+        assert mesh.alpha_cutoff == material.get("alphaCutoff", 0.5)
+        assert mesh.double_sided == material.get("doubleSided", False)
+        assert mesh.texture_wrap == (sampler.get("wrapS", REPEAT), sampler.get("wrapT", REPEAT))
+        assert mesh.texture_filter == (sampler.get("magFilter"), sampler.get("minFilter"))
+        assert mesh.morph_positions is None and mesh.morph_weights is None
+
+
+def test_duck_sampler_is_linear_mipmapped() -> None:
+    mesh = load_gltf(SAMPLES / "gltf" / "Duck" / "glTF-Binary" / "Duck.glb").meshes[0]
+    assert mesh.texture_filter == (LINEAR, 9986) and mesh.texture_wrap == (REPEAT, REPEAT)
+
+
+@pytest.mark.parametrize("relative", ["glTF/Box.gltf", "glTF-Binary/Box.glb"])
+def test_box_defaults(relative: str) -> None:
+    path = SAMPLES / "gltf" / "Box" / relative
+    material = load_document(path).root.data["materials"][0]
+    assert "alphaMode" not in material and "doubleSided" not in material
+    for mesh in load_gltf(path).meshes:
+        assert (mesh.alpha_mode, mesh.alpha_cutoff, mesh.double_sided) == ("OPAQUE", 0.5, False)
+        assert mesh.texture is None and mesh.texture_wrap == (REPEAT, REPEAT)
+        assert mesh.texture_filter == (None, None) and mesh.morph_positions is None

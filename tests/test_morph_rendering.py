@@ -1,0 +1,79 @@
+"""Morph targets on the GPU: displacements weighted per instance by the clip's ``weights``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from player import Channel, Clip, MeshData, Model, Skeleton, Track
+from player.rendering import gpu_mesh
+from player.rendering.context import headless_context, shader
+from player.rendering.gpu_mesh import GpuMesh
+from player.rendering.stage import Stage
+
+
+def morph_quad() -> MeshData:
+    """A unit quad in the xy plane with two targets: lift the top edge, and push x outwards."""
+    positions = np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0]], dtype=np.float32)
+    normals = np.tile(np.array([0, 0, 1], dtype=np.float32), (4, 1))
+    targets = np.zeros((2, 4, 3), dtype=np.float32)
+    targets[0, 2:, 1] = 1.0  # top edge up by 1
+    targets[1, :, 0] = positions[:, 0]  # twice as wide
+    return MeshData(
+        "quad", positions, normals, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32),
+        morph_positions=targets, morph_normals=np.zeros_like(targets), morph_weights=np.array([0.0, 0.0]),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    context = headless_context()
+    yield context
+    context.release()
+
+
+def test_morphed_positions_equal_the_weighted_sum(ctx) -> None:
+    mesh = morph_quad()
+    weights = np.array([[0.25, 0.0], [1.0, 0.5], [0.0, 1.0]])
+    stage = Stage()
+    clip = Clip(
+        "breathe",
+        [
+            Track(
+                "quad", "weights", Channel([0.0, 1.0], [[0, 0], [1, 1]], rule_in="linear", rule_out="linear")
+            )
+        ],
+    )
+    model = Model("quad.glb", Skeleton(("quad",), [-1]), {}, [mesh], {0: [0]})
+    stage.add_character(model, [clip], positions=np.zeros((3, 3)), time_offsets=np.array([0.25, 0.5, 1.0]))
+    batch = stage.batches(0.0)[0]
+    np.testing.assert_allclose(batch.morph_weights, [[0.25, 0.25], [0.5, 0.5], [1.0, 1.0]])  # from the clip
+    varyings = ["v_world", "v_normal", "v_color", "v_uv"]
+    program = ctx.program(vertex_shader=shader("mesh.vert"), varyings=varyings)
+    program["u_view_projection"].value = tuple(np.eye(4, dtype="f4").ravel())
+    gpu = GpuMesh(ctx, program, mesh)
+    unindexed = ctx.vertex_array(
+        program,
+        [
+            (gpu.vertices, "3f 3f 4f 2f", "in_position", "in_normal", "in_color", "in_uv"),
+            (gpu.instances, "16f 4f/i", "in_model", "in_tint"),
+        ],
+    )
+    target = ctx.simple_framebuffer((1, 1))
+    target.use()
+    for instance, w in enumerate(weights):
+        gpu.instances.write(gpu_mesh.instance_data(np.eye(4)[None], np.ones((1, 4))).tobytes())
+        gpu._morph_uniforms()
+        gpu._upload_morph_weights(1, w[None])
+        captured = ctx.buffer(reserve=4 * 12 * 4)
+        unindexed.transform(captured, mode=ctx.POINTS, vertices=4)
+        world = np.frombuffer(captured.read(), dtype=np.float32).reshape(4, 12)[:, :3]
+        expected = mesh.positions + np.tensordot(w, mesh.morph_positions, axes=1)
+        np.testing.assert_allclose(world, expected, atol=1e-6, err_msg=f"instance {instance}")
+        captured.release()
+    assert ctx.error == "GL_NO_ERROR"
+    ctx.detect_framebuffer(0).use()
+    for obj in (unindexed, target):
+        obj.release()
+    gpu.release()
+    program.release()
