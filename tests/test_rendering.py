@@ -190,3 +190,43 @@ def test_rendering_is_deterministic_and_textures_show(ctx) -> None:
     )
     yellow = (center[:, 0] > 150) & (center[:, 1] > 120) & (center[:, 2] < 90)
     assert yellow.mean() > 0.2  # the duck's yellow texture, not its white base colour
+
+
+def _material_stage(**material: object) -> Stage:
+    """One cube with the given material fields, in front of the camera."""
+    import dataclasses
+
+    mesh = dataclasses.replace(cube((1.0, 0.1, 0.1, 0.4)), **material)
+    stage = Stage(environment=PLAIN)
+    stage.add_character(
+        Model("m.glb", Skeleton(("box",), [-1]), {}, [mesh], {0: [0]}), [], positions=np.zeros((1, 3))
+    )
+    return stage
+
+
+def test_alpha_modes(ctx) -> None:
+    column, row = project(np.zeros(3))
+    opaque = draw(ctx, _material_stage(alpha_mode="OPAQUE"), 0.0)[row, column].astype(int)
+    masked = draw(ctx, _material_stage(alpha_mode="MASK", alpha_cutoff=0.5), 0.0)[row, column]
+    kept = draw(ctx, _material_stage(alpha_mode="MASK", alpha_cutoff=0.3), 0.0)[row, column].astype(int)
+    blended = draw(ctx, _material_stage(alpha_mode="BLEND"), 0.0)[row, column].astype(int)
+    np.testing.assert_array_equal(masked, background_bytes())  # alpha 0.4 < cutoff 0.5: discarded
+    np.testing.assert_array_equal(kept, opaque)  # above the cutoff: drawn as opaque
+    expected = 0.4 * opaque + 0.6 * background_bytes()  # blended over the background (sRGB values)
+    assert np.all(np.abs(blended - expected) <= 2), (blended, expected)
+
+
+def test_single_sided_materials_cull_back_faces(ctx) -> None:
+    inside = Camera.looking(np.array([0.0, 0.0, 0.2]), np.array([0.0, 0.0, -1.0]), 60.0)  # inside the cube
+
+    def centre(double_sided: bool) -> np.ndarray:
+        renderer = Renderer(ctx, SIZE, 0)
+        try:
+            stage = _material_stage(double_sided=double_sided)
+            renderer.render(stage, stage.batches(0.0), inside, None)
+            return renderer.read()[SIZE[1] // 2, SIZE[0] // 2]
+        finally:
+            renderer.release()
+
+    np.testing.assert_array_equal(centre(False), background_bytes())  # only back faces face us: culled
+    assert centre(True)[0] > 100  # double-sided: the inner side of the far wall shows
