@@ -115,3 +115,23 @@ def test_crowd_of_200_skinned_characters_one_draw_call_per_primitive(
     same_time.characters[0].speeds[:] = 1.0
     together = next(render_images(same_time, np.array([0.8]), (320, 180), ctx=ctx))
     assert np.mean(np.any(image != together, axis=-1)) > 0.01  # offsets show as different poses
+
+
+def test_skinned_models_as_scene_characters(ctx, tmp_path: Path) -> None:
+    import os
+
+    from player.loaders.scene_file import load_scene
+    from player.rendering.scene_stage import stage_from_scene
+
+    scene = tmp_path / "men.scene.toml"
+    model = os.path.relpath(CESIUM, tmp_path)
+    scene.write_text(
+        'format = "player.scene"\nversion = 1\n\n[[characters]]\n'
+        f'model = "{model}"\ncount = 6\nlayout = {{ kind = "ring", radius = 2.0 }}\n'
+        "time_offset = { min = 0.0, max = 2.0, seed = 5 }\n"
+    )
+    stage = stage_from_scene(load_scene(scene))
+    batches = stage.batches(0.5)
+    assert [len(b.matrices) for b in batches] == [6] and batches[0].palette.shape == (6, 19, 4, 4)
+    image = next(render_images(stage, np.array([0.5]), SIZE, ctx=ctx))
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
