@@ -99,3 +99,20 @@ def test_bad_render_arguments(tmp_path: Path) -> None:
         assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr, (
             result.stderr
         )
+
+
+def test_view_skinned_model_headless(tmp_path: Path) -> None:
+    still, video = tmp_path / "fox.png", tmp_path / "fox.mp4"
+    result = _player("view", str(FOX), "--clip", "Run", "--count", "4", "--headless", "--time", "0.4",
+                     "--size", "96x64", "--out", str(still))  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert _pixels(still).shape == (64, 96, 3)
+    result = _player(
+        "view", str(FOX), "--headless", "--frames", "0:6", "--size", "64x48", "--out", str(video), "--quiet"
+    )
+    assert result.returncode == 0, result.stderr
+    import imageio_ffmpeg
+
+    assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == 6
+    refused = _player("view", str(FOX), "--clip", "Dance", "--headless", "--out", str(tmp_path / "x.png"))
+    assert refused.returncode == 2 and "Survey, Walk, Run" in refused.stderr
