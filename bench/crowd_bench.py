@@ -1,0 +1,237 @@
+"""Benchmark: the per-frame crowd update (sampling, hierarchy, upload data) for N characters.
+
+A synthetic 20-joint skeleton (a spine with a head, two arms and two legs) and a clip that
+animates every joint's rotation (slerp, 30 keys over 2 s, cycling) and the root's translation
+(smooth). Per frame, for N characters each at its own playhead: ``Sampler.sample(times)`` →
+``PoseBinding.world_matrices(pose)`` → ``player.maths.transforms.to_gl`` (the float32
+column-major matrices an instanced draw would upload). Prints ms per frame, µs per instance,
+bytes of playback state per extra instance next to the compiled clip's size (stored once) and
+whether 10 000 characters fit in a 33 ms frame on this machine. Timings are never asserted.
+
+    python bench/crowd_bench.py [--quick] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+try:
+    import player  # noqa: F401
+except ImportError:  # run from a checkout without installing: use the repository's package
+    sys.path.insert(0, str(REPO))
+
+from player import Channel, Clip, RotationChannel, Sampler, Track  # noqa: E402
+from player.animation.binding import PoseBinding  # noqa: E402
+from player.animation.skeleton import Skeleton  # noqa: E402
+from player.maths import quaternion as quat  # noqa: E402
+from player.maths.transforms import to_gl  # noqa: E402
+
+KEYS, DURATION, FPS = 30, 2.0, 60.0
+SIZES, QUICK_SIZES = (100, 1_000, 10_000), (100, 1_000)
+FRAMES, QUICK_FRAMES = 10, 4
+REPEATS, QUICK_REPEATS = 3, 2
+BUDGET_MS, BUDGET_COUNT = 33.0, 10_000
+
+#: (name, parent name) of the 20 joints, parents first.
+JOINTS = (
+    ("hips", None),
+    ("spine", "hips"),
+    ("chest", "spine"),
+    ("neck", "chest"),
+    ("head", "neck"),
+    ("shoulder_l", "chest"),
+    ("arm_l", "shoulder_l"),
+    ("forearm_l", "arm_l"),
+    ("hand_l", "forearm_l"),
+    ("shoulder_r", "chest"),
+    ("arm_r", "shoulder_r"),
+    ("forearm_r", "arm_r"),
+    ("hand_r", "forearm_r"),
+    ("thigh_l", "hips"),
+    ("shin_l", "thigh_l"),
+    ("foot_l", "shin_l"),
+    ("thigh_r", "hips"),
+    ("shin_r", "thigh_r"),
+    ("foot_r", "shin_r"),
+    ("toe_r", "foot_r"),
+)
+
+
+def build_skeleton(seed: int = 3) -> Skeleton:
+    """The 20-node tree with seeded rest offsets (about 0.2 units per bone)."""
+    rng = np.random.default_rng(seed)
+    names = [name for name, _ in JOINTS]
+    parents = [-1 if parent is None else names.index(parent) for _, parent in JOINTS]
+    translation = rng.normal(0.0, 0.1, (len(names), 3)) + np.array([0.0, 0.2, 0.0])
+    translation[0] = [0.0, 1.0, 0.0]
+    return Skeleton(names, parents, translation=translation)
+
+
+def key_times(rng: np.random.Generator) -> np.ndarray:
+    """KEYS strictly increasing times from 0 to DURATION (jittered around an even grid)."""
+    grid = np.linspace(0.0, DURATION, KEYS)
+    jitter = rng.uniform(-0.3, 0.3, KEYS) * (DURATION / (KEYS - 1))
+    jitter[[0, -1]] = 0.0
+    return grid + jitter
+
+
+def build_clip(skeleton: Skeleton, seed: int = 11) -> Clip:
+    """Every joint's rotation (slerp) and the root's translation (smooth), all cycling."""
+    rng = np.random.default_rng(seed)
+    tracks = []
+    for name in skeleton.names:
+        axes = rng.normal(size=(KEYS, 3))
+        angles = rng.uniform(-0.5, 0.5, KEYS)
+        keys = quat.from_axis_angle(axes / np.linalg.norm(axes, axis=1, keepdims=True), angles)
+        channel = RotationChannel(key_times(rng), keys, interpolation="slerp", pre="cycle", post="cycle")
+        tracks.append(Track(name, "rotation", channel))
+    root = skeleton.names[0]
+    values = np.cumsum(rng.normal(0.0, 0.05, (KEYS, 3)), axis=0) + skeleton.translation[0]
+    tracks.append(Track(root, "translation", Channel(key_times(rng), values, pre="cycle", post="cycle")))
+    return Clip("crowd", tracks)
+
+
+def measure(clip: Clip, skeleton: Skeleton, count: int, frames: int, repeats: int) -> dict[str, object]:
+    """Best time per frame of the whole update and of each stage for ``count`` characters."""
+    compiled = clip.compile()
+    binding = PoseBinding(skeleton, compiled)
+    offsets = np.random.default_rng(count).uniform(0.0, DURATION, count)
+    times = offsets[None, :] + np.arange(frames + 1)[:, None] / FPS
+    stage = {"sample": math.inf, "hierarchy": math.inf, "upload": math.inf}
+    best_total = math.inf
+    upload_bytes = 0
+    for repeat in range(repeats + 1):  # the first pass is the warm-up
+        sampler = Sampler(compiled, count)
+        sampler.sample(times[0])
+        parts = {"sample": 0.0, "hierarchy": 0.0, "upload": 0.0}
+        for frame in times[1:]:
+            t0 = time.perf_counter()
+            pose = sampler.sample(frame)
+            t1 = time.perf_counter()
+            world = binding.world_matrices(pose)
+            t2 = time.perf_counter()
+            data = to_gl(world)
+            t3 = time.perf_counter()
+            parts["sample"] += t1 - t0
+            parts["hierarchy"] += t2 - t1
+            parts["upload"] += t3 - t2
+            upload_bytes = data.nbytes
+        if repeat == 0:
+            continue
+        best_total = min(best_total, sum(parts.values()) / frames)
+        for name, seconds in parts.items():
+            stage[name] = min(stage[name], seconds / frames)
+    state_bytes = Sampler(compiled, count).state.nbytes
+    one_bytes = Sampler(compiled, 1).state.nbytes
+    per_extra = (state_bytes - one_bytes) / (count - 1) if count > 1 else float(one_bytes)
+    return {
+        "instances": count,
+        "frames": frames,
+        "ms_per_frame": 1e3 * best_total,
+        "us_per_instance": 1e6 * best_total / count,
+        "stage_ms": {name: 1e3 * seconds for name, seconds in stage.items()},
+        "state_bytes": state_bytes,
+        "state_bytes_per_extra_instance": per_extra,
+        "upload_bytes_per_frame": upload_bytes,
+    }
+
+
+def run(quick: bool) -> dict[str, object]:
+    """Every row of the table and the budget verdict, as a dict."""
+    skeleton = build_skeleton()
+    clip = build_clip(skeleton)
+    sizes = QUICK_SIZES if quick else SIZES
+    frames = QUICK_FRAMES if quick else FRAMES
+    repeats = QUICK_REPEATS if quick else REPEATS
+    rows = [measure(clip, skeleton, n, frames, repeats) for n in sizes]
+    budget = next((r for r in rows if r["instances"] == BUDGET_COUNT), None)
+    return {
+        "joints": skeleton.count,
+        "levels": len(skeleton.levels),
+        "channels": len(clip.tracks),
+        "keys": KEYS,
+        "compiled_clip_bytes": clip.compile().nbytes,
+        "quick": quick,
+        "rows": rows,
+        "budget_ms": BUDGET_MS,
+        "budget_instances": BUDGET_COUNT,
+        # None: not measured (--quick)
+        "fits_budget": None if budget is None else budget["ms_per_frame"] <= BUDGET_MS,
+    }
+
+
+def table(result: dict[str, object]) -> str:
+    """The result as a text table plus memory figures and the budget verdict."""
+    header = (
+        "N",
+        "ms/frame",
+        "us/instance",
+        "sample ms",
+        "hierarchy ms",
+        "to_gl ms",
+        "state B/inst",
+        "upload B/frame",
+    )
+    rows = [
+        (
+            str(r["instances"]),
+            f"{r['ms_per_frame']:.2f}",
+            f"{r['us_per_instance']:.2f}",
+            f"{r['stage_ms']['sample']:.2f}",
+            f"{r['stage_ms']['hierarchy']:.2f}",
+            f"{r['stage_ms']['upload']:.2f}",
+            f"{r['state_bytes_per_extra_instance']:.1f}",
+            str(r["upload_bytes_per_frame"]),
+        )
+        for r in result["rows"]
+    ]
+    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(cell.rjust(widths[i]) for i, cell in enumerate(row)) for row in [header, *rows]]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    us = [r["us_per_instance"] for r in result["rows"]]
+    fits = result["fits_budget"]
+    if fits is None:
+        budget = "not measured (--quick)"
+    else:
+        ms = next(r for r in result["rows"] if r["instances"] == result["budget_instances"])["ms_per_frame"]
+        budget = f"{'yes' if fits else 'no'} ({ms:.1f} ms)"
+    lines += [
+        "",
+        f"skeleton: {result['joints']} joints in {result['levels']} levels; "
+        f"clip: {result['channels']} channels ({result['joints']} slerp rotations + root translation), "
+        f"{result['keys']} keys each",
+        "per frame: Sampler.sample -> PoseBinding.world_matrices -> to_gl (float32 column-major)",
+        f"us per instance from the smallest to the largest N: {us[0]:.2f} -> {us[-1]:.2f} "
+        f"({us[-1] / us[0]:.2f}x)",
+        f"compiled clip (stored once): {result['compiled_clip_bytes']} bytes; "
+        "playback state per extra instance: "
+        f"{result['rows'][-1]['state_bytes_per_extra_instance']:.1f} bytes",
+        f"{result['budget_instances']} characters within {result['budget_ms']:g} ms "
+        f"on this machine: {budget}",
+    ]
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line entry: run, print the table, write JSON (always exit status 0)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--quick", action="store_true", help="only N = 100 and 1000, fewer frames (CI)")
+    args = parser.parse_args(argv)
+    result = run(args.quick)
+    print(table(result))
+    if args.json is not None:
+        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

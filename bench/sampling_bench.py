@@ -1,0 +1,354 @@
+"""Benchmark: channel evaluation throughput of the Sampler vs scipy and plain Python.
+
+Builds a deterministic clip of 20 channels (12 smooth translation channels, 8 slerp rotation
+channels, 30 keys each over 2 s, cycling) and samples it for N instances per frame, in
+sequential (playback: each instance's time advances by 1/60 per frame from a random offset)
+and random (fresh random times every frame) mode. The baselines run on the same curves and
+times: ``scipy.interpolate.CubicHermiteSpline`` (built from the channels' keys and resolved
+tangents) plus ``scipy.spatial.transform.Slerp``, one call per channel per frame, and a
+plain-Python ``Channel::Evaluate`` (a loop over keys to find the span, Horner one component at
+a time; slerp per quaternion), timed on a subset and extrapolated per evaluation. Every figure
+is a ratio against baselines measured in the same run. Exit status 1 only when our translation
+values disagree with scipy's (beyond 1e-9); timings are never asserted.
+
+    python bench/sampling_bench.py [--quick] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+try:
+    import player  # noqa: F401
+except ImportError:  # run from a checkout without installing: use the repository's package
+    sys.path.insert(0, str(REPO))
+
+from scipy.interpolate import CubicHermiteSpline  # noqa: E402
+from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
+
+from player import Channel, Clip, RotationChannel, Sampler, Track  # noqa: E402
+
+TRANSLATIONS, ROTATIONS, KEYS, DURATION = 12, 8, 30, 2.0
+CHANNELS = TRANSLATIONS + ROTATIONS
+FPS = 60.0
+SIZES, QUICK_SIZES = (1, 100, 10_000), (1, 100)
+#: frames per timed run for a given instance count (fewer for big crowds, to stay fast)
+FRAMES = {1: 600, 100: 300, 10_000: 20}
+QUICK_FRAMES = {1: 120, 100: 60}
+REPEATS, QUICK_REPEATS = 3, 2
+#: plain-Python channel evaluations timed (then extrapolated per evaluation)
+PYTHON_EVALUATIONS, QUICK_PYTHON_EVALUATIONS = 20_000, 4_000
+TOLERANCE = 1e-9
+#: The issue's targets.
+TARGET_SCIPY, TARGET_SCIPY_MIN_N, TARGET_PYTHON, TARGET_SEQ_RANDOM = 5.0, 1_000, 100.0, 1.5
+
+
+def key_times(rng: np.random.Generator) -> np.ndarray:
+    """KEYS strictly increasing times from 0 to DURATION (jittered around an even grid)."""
+    grid = np.linspace(0.0, DURATION, KEYS)
+    jitter = rng.uniform(-0.3, 0.3, KEYS) * (DURATION / (KEYS - 1))
+    jitter[[0, -1]] = 0.0
+    return grid + jitter
+
+
+def build_clip(seed: int = 7) -> Clip:
+    """The 20-channel clip: smooth translations, slerp rotations, all cycling (seeded)."""
+    rng = np.random.default_rng(seed)
+    tracks = []
+    for i in range(TRANSLATIONS):
+        values = np.cumsum(rng.normal(0.0, 0.2, (KEYS, 3)), axis=0)
+        channel = Channel(
+            key_times(rng), values, rule_in="smooth", rule_out="smooth", pre="cycle", post="cycle"
+        )
+        tracks.append(Track(f"t{i}", "translation", channel))
+    for i in range(ROTATIONS):
+        axes = rng.normal(size=(KEYS, 3))
+        angles = np.cumsum(rng.uniform(-0.6, 0.6, KEYS))
+        quats = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1, keepdims=True) * angles[:, None])
+        channel = RotationChannel(
+            key_times(rng), quats.as_quat(), interpolation="slerp", pre="cycle", post="cycle"
+        )
+        tracks.append(Track(f"r{i}", "rotation", channel))
+    return Clip("bench", tracks)
+
+
+def frame_times(count: int, frames: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sequential (frames, N) playback times and random (frames, N) times (seeded)."""
+    rng = np.random.default_rng(seed)
+    offsets = rng.uniform(0.0, DURATION, count)
+    sequential = offsets[None, :] + np.arange(frames)[:, None] / FPS
+    random = rng.uniform(0.0, DURATION, (frames, count))
+    return sequential, random
+
+
+def best_of(repeats: int, run) -> float:
+    """Best wall time of ``run()`` over ``repeats`` runs, after one warm-up run."""
+    run()
+    best = math.inf
+    for _ in range(repeats):
+        started = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - started)
+    return best
+
+
+class ScipyBaseline:
+    """One CubicHermiteSpline per translation channel and one Slerp per rotation channel."""
+
+    def __init__(self, clip: Clip) -> None:
+        self.splines, self.slerps = [], []
+        for track in clip.tracks:
+            channel = track.channel
+            if track.path == "translation":
+                assert np.array_equal(channel.tangent_in, channel.tangent_out)  # smooth: in == out
+                self.splines.append(CubicHermiteSpline(channel.times, channel.values, channel.tangent_out))
+            else:
+                self.slerps.append(Slerp(channel.times, Rotation.from_quat(channel.values)))
+
+    def evaluate(self, times: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Translations (N, 3) and rotations (N, 4) of every channel at ``times`` (wrapped to the cycle)."""
+        wrapped = np.mod(times, DURATION)
+        return [s(wrapped) for s in self.splines], [s(wrapped).as_quat() for s in self.slerps]
+
+
+class PythonBaseline:
+    """The seed's ``Channel::Evaluate`` in plain Python: linear key search, Horner per component."""
+
+    def __init__(self, clip: Clip) -> None:
+        self.channels = []
+        for track in clip.tracks:
+            channel = track.channel
+            times = [float(t) for t in channel.times]
+            if track.path == "translation":
+                coefficients = channel.coefficients.tolist()  # (K-1, 4, D) as [A, B, C, D]
+                inv_dt = channel.inv_dt.tolist()
+                self.channels.append(("curve", times, coefficients, inv_dt))
+            else:
+                self.channels.append(("slerp", times, channel.aligned_values.tolist(), None))
+
+    @staticmethod
+    def span(times: list[float], t: float) -> int:
+        """Index of the span holding ``t`` (a plain loop over the keys)."""
+        last = len(times) - 2
+        for i in range(last):
+            if t < times[i + 1]:
+                return i
+        return last
+
+    def evaluate(self, index: int, t: float) -> list[float]:
+        """Value of channel ``index`` at time ``t`` (cycled into the key range)."""
+        kind, times, data, inv_dt = self.channels[index]
+        t = t % DURATION
+        i = self.span(times, t)
+        u = (t - times[i]) * (1.0 / (times[i + 1] - times[i]) if inv_dt is None else inv_dt[i])
+        if kind == "curve":
+            a, b, c, d = data[i]
+            return [d[k] + u * (c[k] + u * (b[k] + u * a[k])) for k in range(len(d))]
+        q0, q1 = data[i], data[i + 1]
+        cos = sum(x * y for x, y in zip(q0, q1, strict=True))
+        if cos > 0.9995:
+            out = [x + u * (y - x) for x, y in zip(q0, q1, strict=True)]
+        else:
+            angle = math.acos(min(1.0, cos))
+            s = math.sin(angle)
+            w0, w1 = math.sin((1.0 - u) * angle) / s, math.sin(u * angle) / s
+            out = [w0 * x + w1 * y for x, y in zip(q0, q1, strict=True)]
+        norm = math.sqrt(sum(x * x for x in out))
+        return [x / norm for x in out]
+
+
+def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluations: int) -> dict[str, object]:
+    """Throughputs (channel evaluations per second) of ours and the baselines for ``count`` instances."""
+    sequential, random = frame_times(count, frames, seed=count)
+    evaluations = count * CHANNELS * frames
+    compiled = clip.compile()
+
+    def ours(times: np.ndarray, mode: str):
+        def run():
+            sampler = Sampler(compiled, count)
+            for frame in times:
+                sampler.sample(frame, mode)
+
+        return run
+
+    seq_seconds = best_of(repeats, ours(sequential, "sequential"))
+    random_seconds = best_of(repeats, ours(random, "random"))
+
+    scipy_baseline = ScipyBaseline(clip)
+
+    def scipy_run():
+        for frame in sequential:
+            scipy_baseline.evaluate(frame)
+
+    scipy_seconds = best_of(repeats, scipy_run)
+
+    python_baseline = PythonBaseline(clip)
+    subset = [float(t) for t in np.resize(sequential.reshape(-1), max(1, python_evaluations // CHANNELS))]
+
+    def python_run():
+        for t in subset:
+            for index in range(CHANNELS):
+                python_baseline.evaluate(index, t)
+
+    python_seconds_subset = best_of(1, python_run)
+    python_per_eval = python_seconds_subset / (len(subset) * CHANNELS)
+
+    # Agreement: last sequential frame and last random frame, ours vs scipy vs plain Python.
+    translation_error, rotation_error, python_error = 0.0, 0.0, 0.0
+    for times, mode in ((sequential[-1], "sequential"), (random[-1], "random")):
+        sampler = Sampler(compiled, count)
+        pose = sampler.sample(times, mode)
+        splines, slerps = scipy_baseline.evaluate(times)
+        for i, expected in enumerate(splines):
+            got = pose.get(f"t{i}", "translation")
+            translation_error = max(translation_error, float(np.abs(got - expected).max()))
+        for i, expected in enumerate(slerps):
+            got = pose.get(f"r{i}", "rotation")
+            same_sign = np.abs(np.sum(got * expected, axis=-1))  # q and -q are the same rotation
+            rotation_error = max(rotation_error, float(np.abs(1.0 - same_sign).max()))
+        for n in range(min(count, 20)):
+            for i in range(TRANSLATIONS):
+                got = pose.get(f"t{i}", "translation")[n]
+                python_error = max(
+                    python_error, float(np.abs(got - python_baseline.evaluate(i, float(times[n]))).max())
+                )
+            for i in range(ROTATIONS):
+                got = pose.get(f"r{i}", "rotation")[n]
+                expected = np.array(python_baseline.evaluate(TRANSLATIONS + i, float(times[n])))
+                python_error = max(python_error, float(1.0 - abs(np.dot(got, expected))))
+
+    ours_seq, ours_random = evaluations / seq_seconds, evaluations / random_seconds
+    scipy_rate, python_rate = evaluations / scipy_seconds, 1.0 / python_per_eval
+    return {
+        "instances": count,
+        "frames": frames,
+        "evaluations": evaluations,
+        "ours_sequential": ours_seq,
+        "ours_random": ours_random,
+        "scipy": scipy_rate,
+        "python": python_rate,
+        "python_evaluations_timed": len(subset) * CHANNELS,
+        "seq_over_scipy": ours_seq / scipy_rate,
+        "seq_over_python": ours_seq / python_rate,
+        "seq_over_random": ours_seq / ours_random,
+        "max_translation_difference_vs_scipy": translation_error,
+        "max_rotation_dot_defect_vs_scipy": rotation_error,
+        "max_difference_vs_python": python_error,
+    }
+
+
+def run(quick: bool) -> dict[str, object]:
+    """Every row of the table and the target verdicts, as a dict."""
+    clip = build_clip()
+    sizes = QUICK_SIZES if quick else SIZES
+    frames = QUICK_FRAMES if quick else FRAMES
+    repeats = QUICK_REPEATS if quick else REPEATS
+    python_evaluations = QUICK_PYTHON_EVALUATIONS if quick else PYTHON_EVALUATIONS
+    rows = [measure(clip, n, frames[n], repeats, python_evaluations) for n in sizes]
+    agree = all(r["max_translation_difference_vs_scipy"] <= TOLERANCE for r in rows)
+    big = [r for r in rows if r["instances"] >= TARGET_SCIPY_MIN_N]
+    return {
+        "channels": {"translation": TRANSLATIONS, "rotation": ROTATIONS, "keys": KEYS, "duration": DURATION},
+        "quick": quick,
+        "rows": rows,
+        "agree": agree,
+        "tolerance": TOLERANCE,
+        "targets": {
+            "seq_over_scipy_at_least": TARGET_SCIPY,
+            "seq_over_scipy_min_instances": TARGET_SCIPY_MIN_N,
+            "seq_over_python_at_least": TARGET_PYTHON,
+            "seq_over_random_at_least": TARGET_SEQ_RANDOM,
+            # None: not measured (no row with enough instances, e.g. --quick)
+            "scipy_met": all(r["seq_over_scipy"] >= TARGET_SCIPY for r in big) if big else None,
+            "python_met": all(r["seq_over_python"] >= TARGET_PYTHON for r in big) if big else None,
+            "seq_random_met": all(r["seq_over_random"] >= TARGET_SEQ_RANDOM for r in big) if big else None,
+        },
+    }
+
+
+def rate(value: float) -> str:
+    """An evaluations-per-second figure, compact."""
+    return f"{value:.3g}" if value < 1e3 else f"{value / 1e6:.3f}M"
+
+
+def verdict(met: bool | None) -> str:
+    return "not measured" if met is None else ("met" if met else "NOT met")
+
+
+def table(result: dict[str, object]) -> str:
+    """The result as a text table plus agreement and the target verdicts."""
+    header = (
+        "N",
+        "frames",
+        "ours seq/s",
+        "ours rand/s",
+        "scipy/s",
+        "python/s",
+        "seq/scipy",
+        "seq/python",
+        "seq/rand",
+    )
+    rows = [
+        (
+            str(r["instances"]),
+            str(r["frames"]),
+            rate(r["ours_sequential"]),
+            rate(r["ours_random"]),
+            rate(r["scipy"]),
+            rate(r["python"]),
+            f"{r['seq_over_scipy']:.2f}",
+            f"{r['seq_over_python']:.1f}",
+            f"{r['seq_over_random']:.2f}",
+        )
+        for r in result["rows"]
+    ]
+    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(cell.rjust(widths[i]) for i, cell in enumerate(row)) for row in [header, *rows]]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    targets = result["targets"]
+    worst = max(r["max_translation_difference_vs_scipy"] for r in result["rows"])
+    worst_rot = max(r["max_rotation_dot_defect_vs_scipy"] for r in result["rows"])
+    worst_py = max(r["max_difference_vs_python"] for r in result["rows"])
+    c = result["channels"]
+    lines += [
+        "",
+        f"clip: {c['translation']} smooth translation + {c['rotation']} slerp rotation channels, "
+        f"{c['keys']} keys over {c['duration']:g} s, cycling; rates are channel evaluations per second "
+        "(instances x 20 channels x frames / s)",
+        "scipy: CubicHermiteSpline + Slerp, one call per channel per frame on the sequential times",
+        "python: plain-Python Channel::Evaluate timed on a subset "
+        f"({result['rows'][0]['python_evaluations_timed']} evaluations per row) "
+        "and extrapolated per evaluation",
+        f"agree: {'yes' if result['agree'] else 'no'} (max |ours - scipy| on translations {worst:.2e}, "
+        f"tolerance {result['tolerance']:g}; rotations 1-|dot| {worst_rot:.1e}; vs python {worst_py:.1e})",
+        f"targets, judged on the rows with >= {targets['seq_over_scipy_min_instances']} instances:",
+        f"  seq >= {targets['seq_over_scipy_at_least']:g}x scipy: {verdict(targets['scipy_met'])}",
+        f"  seq >= {targets['seq_over_python_at_least']:g}x plain python: {verdict(targets['python_met'])}",
+        f"  seq >= {targets['seq_over_random_at_least']:g}x random: {verdict(targets['seq_random_met'])}",
+    ]
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line entry: run, print the table, write JSON; 1 when ours and scipy disagree."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--quick", action="store_true", help="only N = 1 and 100, fewer frames (CI)")
+    args = parser.parse_args(argv)
+    result = run(args.quick)
+    print(table(result))
+    if args.json is not None:
+        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return 0 if result["agree"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
