@@ -12,6 +12,8 @@ import numpy as np
 
 from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip
+from player.animation.packed_curves import PackedCurves
+from player.animation.packed_rotations import PackedRotations
 from player.animation.pose import Pose
 from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
@@ -93,7 +95,9 @@ class Sampler:
         compiled, cursors = self.compiled, self.state.cursors
         sequential = mode == "sequential"
 
-        def run(name: str, group):
+        def run(name: str, group: PackedCurves | PackedRotations) -> np.ndarray:
+            if group.channel_count == 0:  # nothing to evaluate: an empty (N, 0, D) block
+                return np.empty((self.count, 0, 4 if isinstance(group, PackedRotations) else group.dimension))
             return group.evaluate(t, cursors[name] if sequential else None)
 
         translation = run("translation", compiled.translation)
