@@ -25,6 +25,22 @@ BVH = SAMPLES / "bvh" / "sinusoidal.bvh"
 BACKGROUND = np.round(np.array([0.05, 0.06, 0.08]) * 255)
 
 
+def _wait_for_server(number: str) -> None:
+    """Block until the X server accepts connections on its socket (at most 10 s)."""
+    import socket
+
+    deadline = time.monotonic() + 10
+    while True:
+        try:
+            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
+                probe.connect(f"/tmp/.X11-unix/X{number}")
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.05)
+
+
 @pytest.fixture(scope="module")
 def display() -> Iterator[str]:
     """A fresh Xvfb server; its display name is put in DISPLAY for the tests of this module."""
@@ -38,6 +54,7 @@ def display() -> Iterator[str]:
     os.close(write)
     number = os.read(read, 16).decode().strip()
     os.close(read)
+    _wait_for_server(number)
     previous = os.environ.get("DISPLAY")
     os.environ["DISPLAY"] = f":{number}"
     try:
