@@ -13,26 +13,18 @@ whether 10 000 characters fit in a 33 ms frame on this machine. Timings are neve
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from common import bench_main, key_times  # also puts the checkout on sys.path if needed
 
-REPO = Path(__file__).resolve().parents[1]
-try:
-    import player  # noqa: F401
-except ImportError:  # run from a checkout without installing: use the repository's package
-    sys.path.insert(0, str(REPO))
-
-from player import Channel, Clip, RotationChannel, Sampler, Track  # noqa: E402
-from player.animation.binding import PoseBinding  # noqa: E402
-from player.animation.skeleton import Skeleton  # noqa: E402
-from player.maths import quaternion as quat  # noqa: E402
-from player.maths.transforms import to_gl  # noqa: E402
+from player import Channel, Clip, RotationChannel, Sampler, Track
+from player.animation.binding import PoseBinding
+from player.animation.skeleton import Skeleton
+from player.maths import quaternion as quat
+from player.maths.transforms import to_gl
 
 KEYS, DURATION, FPS = 30, 2.0, 60.0
 SIZES, QUICK_SIZES = (100, 1_000, 10_000), (100, 1_000)
@@ -75,14 +67,6 @@ def build_skeleton(seed: int = 3) -> Skeleton:
     return Skeleton(names, parents, translation=translation)
 
 
-def key_times(rng: np.random.Generator) -> np.ndarray:
-    """KEYS strictly increasing times from 0 to DURATION (jittered around an even grid)."""
-    grid = np.linspace(0.0, DURATION, KEYS)
-    jitter = rng.uniform(-0.3, 0.3, KEYS) * (DURATION / (KEYS - 1))
-    jitter[[0, -1]] = 0.0
-    return grid + jitter
-
-
 def build_clip(skeleton: Skeleton, seed: int = 11) -> Clip:
     """Every joint's rotation (slerp) and the root's translation (smooth), all cycling."""
     rng = np.random.default_rng(seed)
@@ -91,11 +75,15 @@ def build_clip(skeleton: Skeleton, seed: int = 11) -> Clip:
         axes = rng.normal(size=(KEYS, 3))
         angles = rng.uniform(-0.5, 0.5, KEYS)
         keys = quat.from_axis_angle(axes / np.linalg.norm(axes, axis=1, keepdims=True), angles)
-        channel = RotationChannel(key_times(rng), keys, interpolation="slerp", pre="cycle", post="cycle")
+        channel = RotationChannel(
+            key_times(rng, KEYS, DURATION), keys, interpolation="slerp", pre="cycle", post="cycle"
+        )
         tracks.append(Track(name, "rotation", channel))
     root = skeleton.names[0]
     values = np.cumsum(rng.normal(0.0, 0.05, (KEYS, 3)), axis=0) + skeleton.translation[0]
-    tracks.append(Track(root, "translation", Channel(key_times(rng), values, pre="cycle", post="cycle")))
+    tracks.append(
+        Track(root, "translation", Channel(key_times(rng, KEYS, DURATION), values, pre="cycle", post="cycle"))
+    )
     return Clip("crowd", tracks)
 
 
@@ -222,15 +210,7 @@ def table(result: dict[str, object]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line entry: run, print the table, write JSON (always exit status 0)."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", type=Path, help="also write the results here")
-    parser.add_argument("--quick", action="store_true", help="only N = 100 and 1000, fewer frames (CI)")
-    args = parser.parse_args(argv)
-    result = run(args.quick)
-    print(table(result))
-    if args.json is not None:
-        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    return 0
+    return bench_main(argv, __doc__.splitlines()[0], "only N = 100 and 1000, fewer frames (CI)", run, table)
 
 
 if __name__ == "__main__":

@@ -18,22 +18,17 @@ import time
 from pathlib import Path
 
 import numpy as np
+from common import REPO  # also puts the checkout on sys.path if needed
 
-REPO = Path(__file__).resolve().parents[1]
-try:
-    import player  # noqa: F401
-except ImportError:  # run from a checkout without installing: use the repository's package
-    sys.path.insert(0, str(REPO))
-
-from player import Channel, Clip, RotationChannel, Sampler, Track  # noqa: E402
-from player.animation.fitting import (  # noqa: E402
+from player import Channel, Clip, RotationChannel, Sampler, Track
+from player.animation.fitting import (
     fit_clip,
     raw_samples,
     rdp_decimate_rotation,
     rdp_decimate_vector,
 )
-from player.loaders.bvh import load_bvh  # noqa: E402
-from player.maths import quaternion as quat  # noqa: E402
+from player.loaders.bvh import load_bvh
+from player.maths import quaternion as quat
 
 DEFAULT_BVH = REPO.parent / "shared" / "samples" / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh"
 QUICK_FRAMES = 120

@@ -16,25 +16,16 @@ values disagree with scipy's (beyond 1e-9); timings are never asserted.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from common import bench_main, key_times  # also puts the checkout on sys.path if needed
+from scipy.interpolate import CubicHermiteSpline
+from scipy.spatial.transform import Rotation, Slerp
 
-REPO = Path(__file__).resolve().parents[1]
-try:
-    import player  # noqa: F401
-except ImportError:  # run from a checkout without installing: use the repository's package
-    sys.path.insert(0, str(REPO))
-
-from scipy.interpolate import CubicHermiteSpline  # noqa: E402
-from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
-
-from player import Channel, Clip, RotationChannel, Sampler, Track  # noqa: E402
+from player import Channel, Clip, RotationChannel, Sampler, Track
 
 TRANSLATIONS, ROTATIONS, KEYS, DURATION = 12, 8, 30, 2.0
 CHANNELS = TRANSLATIONS + ROTATIONS
@@ -51,14 +42,6 @@ TOLERANCE = 1e-9
 TARGET_SCIPY, TARGET_SCIPY_MIN_N, TARGET_PYTHON, TARGET_SEQ_RANDOM = 5.0, 1_000, 100.0, 1.5
 
 
-def key_times(rng: np.random.Generator) -> np.ndarray:
-    """KEYS strictly increasing times from 0 to DURATION (jittered around an even grid)."""
-    grid = np.linspace(0.0, DURATION, KEYS)
-    jitter = rng.uniform(-0.3, 0.3, KEYS) * (DURATION / (KEYS - 1))
-    jitter[[0, -1]] = 0.0
-    return grid + jitter
-
-
 def build_clip(seed: int = 7) -> Clip:
     """The 20-channel clip: smooth translations, slerp rotations, all cycling (seeded)."""
     rng = np.random.default_rng(seed)
@@ -66,7 +49,12 @@ def build_clip(seed: int = 7) -> Clip:
     for i in range(TRANSLATIONS):
         values = np.cumsum(rng.normal(0.0, 0.2, (KEYS, 3)), axis=0)
         channel = Channel(
-            key_times(rng), values, rule_in="smooth", rule_out="smooth", pre="cycle", post="cycle"
+            key_times(rng, KEYS, DURATION),
+            values,
+            rule_in="smooth",
+            rule_out="smooth",
+            pre="cycle",
+            post="cycle",
         )
         tracks.append(Track(f"t{i}", "translation", channel))
     for i in range(ROTATIONS):
@@ -74,7 +62,7 @@ def build_clip(seed: int = 7) -> Clip:
         angles = np.cumsum(rng.uniform(-0.6, 0.6, KEYS))
         quats = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1, keepdims=True) * angles[:, None])
         channel = RotationChannel(
-            key_times(rng), quats.as_quat(), interpolation="slerp", pre="cycle", post="cycle"
+            key_times(rng, KEYS, DURATION), quats.as_quat(), interpolation="slerp", pre="cycle", post="cycle"
         )
         tracks.append(Track(f"r{i}", "rotation", channel))
     return Clip("bench", tracks)
@@ -339,15 +327,14 @@ def table(result: dict[str, object]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line entry: run, print the table, write JSON; 1 when ours and scipy disagree."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", type=Path, help="also write the results here")
-    parser.add_argument("--quick", action="store_true", help="only N = 1 and 100, fewer frames (CI)")
-    args = parser.parse_args(argv)
-    result = run(args.quick)
-    print(table(result))
-    if args.json is not None:
-        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    return 0 if result["agree"] else 1
+    return bench_main(
+        argv,
+        __doc__.splitlines()[0],
+        "only N = 1 and 100, fewer frames (CI)",
+        run,
+        table,
+        lambda result: 0 if result["agree"] else 1,
+    )
 
 
 if __name__ == "__main__":

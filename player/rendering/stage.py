@@ -9,6 +9,7 @@ instanced draw call). No Python loop runs over instances.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -162,8 +163,9 @@ class Character:
         """Number of instances."""
         return len(self.positions)
 
+    @cached_property
     def placement(self) -> np.ndarray:
-        """Instance matrices (N, 4, 4): scale, then move onto the instance's spot."""
+        """Instance matrices (N, 4, 4): scale, then move onto the instance's spot (made once)."""
         matrices = np.zeros((self.count, 4, 4))
         matrices[:, [0, 1, 2], [0, 1, 2]] = self.scale
         matrices[:, :3, 3] = self.positions
@@ -199,7 +201,7 @@ class Character:
                         node, np.broadcast_to(default, (self.count, len(default))).copy()
                     )
                     node_weights[group.members] = pose.scalars[:, columns.start : columns.stop]
-        return self.placement()[:, None] @ world, translation, weights
+        return self.placement[:, None] @ world, translation, weights
 
     def batches(self, t: float, loop: str) -> list[MeshBatch]:
         """One batch per mesh of this character at time ``t``."""

@@ -1,0 +1,45 @@
+"""What the benchmark scripts share: the package import, jittered key times, the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+try:
+    import player  # noqa: F401
+except ImportError:  # run from a checkout without installing: use the repository's package
+    sys.path.insert(0, str(REPO))
+
+
+def key_times(rng: np.random.Generator, keys: int, duration: float) -> np.ndarray:
+    """``keys`` strictly increasing times from 0 to ``duration``, jittered around an even grid."""
+    grid = np.linspace(0.0, duration, keys)
+    jitter = rng.uniform(-0.3, 0.3, keys) * (duration / (keys - 1))
+    jitter[[0, -1]] = 0.0
+    return grid + jitter
+
+
+def bench_main(
+    argv: list[str] | None,
+    description: str,
+    quick_help: str,
+    run: Callable[[bool], dict],
+    table: Callable[[dict], str],
+    status: Callable[[dict], int] = lambda result: 0,
+) -> int:
+    """Parse ``--quick``/``--json``, run, print the table, write JSON; return ``status(result)``."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    args = parser.parse_args(argv)
+    result = run(args.quick)
+    print(table(result))
+    if args.json is not None:
+        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return status(result)
