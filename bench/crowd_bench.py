@@ -2,7 +2,8 @@
 
 A synthetic 20-joint skeleton (a spine with a head, two arms and two legs) and a clip that
 animates every joint's rotation (slerp, 30 keys over 2 s, cycling) and the root's translation
-(smooth). Per frame, for N characters each at its own playhead: ``Sampler.sample(times)`` →
+(smooth), all keyed at the same times (as a BVH's joints and a glTF sampler's channels are).
+Per frame, for N characters each at its own playhead: ``Sampler.sample(times)`` →
 ``PoseBinding.world_matrices(pose)`` → ``player.maths.transforms.to_gl`` (the float32
 column-major matrices an instanced draw would upload). Prints ms per frame, µs per instance,
 bytes of playback state per extra instance next to the compiled clip's size (stored once) and
@@ -68,22 +69,22 @@ def build_skeleton(seed: int = 3) -> Skeleton:
 
 
 def build_clip(skeleton: Skeleton, seed: int = 11) -> Clip:
-    """Every joint's rotation (slerp) and the root's translation (smooth), all cycling."""
+    """Every joint's rotation (slerp) and the root's translation (smooth), all cycling.
+
+    All channels are keyed at the same times, as a BVH's joints and a glTF sampler's are.
+    """
     rng = np.random.default_rng(seed)
+    times = key_times(rng, KEYS, DURATION)
     tracks = []
     for name in skeleton.names:
         axes = rng.normal(size=(KEYS, 3))
         angles = rng.uniform(-0.5, 0.5, KEYS)
         keys = quat.from_axis_angle(axes / np.linalg.norm(axes, axis=1, keepdims=True), angles)
-        channel = RotationChannel(
-            key_times(rng, KEYS, DURATION), keys, interpolation="slerp", pre="cycle", post="cycle"
-        )
+        channel = RotationChannel(times, keys, interpolation="slerp", pre="cycle", post="cycle")
         tracks.append(Track(name, "rotation", channel))
     root = skeleton.names[0]
     values = np.cumsum(rng.normal(0.0, 0.05, (KEYS, 3)), axis=0) + skeleton.translation[0]
-    tracks.append(
-        Track(root, "translation", Channel(key_times(rng, KEYS, DURATION), values, pre="cycle", post="cycle"))
-    )
+    tracks.append(Track(root, "translation", Channel(times, values, pre="cycle", post="cycle")))
     return Clip("crowd", tracks)
 
 

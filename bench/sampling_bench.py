@@ -1,15 +1,17 @@
 """Benchmark: channel evaluation throughput of the Sampler vs scipy and plain Python.
 
 Builds a deterministic clip of 20 channels (12 smooth translation channels, 8 slerp rotation
-channels, 30 keys each over 2 s, cycling) and samples it for N instances per frame, in
-sequential (playback: each instance's time advances by 1/60 per frame from a random offset)
-and random (fresh random times every frame) mode. The baselines run on the same curves and
-times: ``scipy.interpolate.CubicHermiteSpline`` (built from the channels' keys and resolved
-tangents) plus ``scipy.spatial.transform.Slerp``, one call per channel per frame, and a
-plain-Python ``Channel::Evaluate`` (a loop over keys to find the span, Horner one component at
-a time; slerp per quaternion), timed on a subset and extrapolated per evaluation. Every figure
-is a ratio against baselines measured in the same run. Exit status 1 only when our translation
-values disagree with scipy's (beyond 1e-9); timings are never asserted.
+channels, 30 keys each over 2 s, cycling) in two layouts: ``shared``, every channel keyed at
+the same times (as every channel of a glTF sampler, every joint of a BVH and baked clips are),
+and ``own``, each channel at its own jittered times. It samples the clip for N instances per
+frame, in sequential (playback: each instance's time advances by 1/60 per frame from a random
+offset) and random (fresh random times every frame) mode. The baselines run on the same
+curves and times: ``scipy.interpolate.CubicHermiteSpline`` (built from the channels' keys and
+resolved tangents) plus ``scipy.spatial.transform.Slerp``, one call per channel per frame, and
+a plain-Python ``Channel::Evaluate`` (a loop over keys to find the span, Horner one component
+at a time; slerp per quaternion), timed on a subset and extrapolated per evaluation. Every
+figure is a ratio against baselines measured in the same run. Exit status 1 only when our
+translation values disagree with scipy's (beyond 1e-9); timings are never asserted.
 
     python bench/sampling_bench.py [--quick] [--json out.json]
 """
@@ -30,9 +32,9 @@ from player import Channel, Clip, RotationChannel, Sampler, Track
 TRANSLATIONS, ROTATIONS, KEYS, DURATION = 12, 8, 30, 2.0
 CHANNELS = TRANSLATIONS + ROTATIONS
 FPS = 60.0
-SIZES, QUICK_SIZES = (1, 100, 10_000), (1, 100)
+SIZES, QUICK_SIZES = (1, 100, 1_000, 10_000), (1, 100)
 #: frames per timed run for a given instance count (fewer for big crowds, to stay fast)
-FRAMES = {1: 600, 100: 300, 10_000: 20}
+FRAMES = {1: 600, 100: 300, 1_000: 60, 10_000: 20}
 QUICK_FRAMES = {1: 120, 100: 60}
 REPEATS, QUICK_REPEATS = 3, 2
 #: plain-Python channel evaluations timed (then extrapolated per evaluation)
@@ -42,14 +44,25 @@ TOLERANCE = 1e-9
 TARGET_SCIPY, TARGET_SCIPY_MIN_N, TARGET_PYTHON, TARGET_SEQ_RANDOM = 5.0, 1_000, 100.0, 1.5
 
 
-def build_clip(seed: int = 7) -> Clip:
-    """The 20-channel clip: smooth translations, slerp rotations, all cycling (seeded)."""
+LAYOUTS = ("shared", "own")
+
+
+def build_clip(seed: int = 7, layout: str = "shared") -> Clip:
+    """The 20-channel clip: smooth translations, slerp rotations, all cycling (seeded).
+
+    ``layout="shared"`` keys every channel at one set of times; ``"own"`` jitters each channel's.
+    """
     rng = np.random.default_rng(seed)
+    shared_times = key_times(rng, KEYS, DURATION)
+
+    def key_track() -> np.ndarray:
+        return shared_times if layout == "shared" else key_times(rng, KEYS, DURATION)
+
     tracks = []
     for i in range(TRANSLATIONS):
         values = np.cumsum(rng.normal(0.0, 0.2, (KEYS, 3)), axis=0)
         channel = Channel(
-            key_times(rng, KEYS, DURATION),
+            key_track(),
             values,
             rule_in="smooth",
             rule_out="smooth",
@@ -62,7 +75,7 @@ def build_clip(seed: int = 7) -> Clip:
         angles = np.cumsum(rng.uniform(-0.6, 0.6, KEYS))
         quats = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1, keepdims=True) * angles[:, None])
         channel = RotationChannel(
-            key_times(rng, KEYS, DURATION), quats.as_quat(), interpolation="slerp", pre="cycle", post="cycle"
+            key_track(), quats.as_quat(), interpolation="slerp", pre="cycle", post="cycle"
         )
         tracks.append(Track(f"r{i}", "rotation", channel))
     return Clip("bench", tracks)
@@ -218,6 +231,7 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
     return {
         "instances": count,
         "frames": frames,
+        "blocks": len(compiled.blocks),
         "evaluations": evaluations,
         "ours_sequential": ours_seq,
         "ours_random": ours_random,
@@ -234,15 +248,23 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
 
 
 def run(quick: bool) -> dict[str, object]:
-    """Every row of the table and the target verdicts, as a dict."""
-    clip = build_clip()
+    """Every row of the table (per key layout) and the target verdicts, as a dict."""
     sizes = QUICK_SIZES if quick else SIZES
     frames = QUICK_FRAMES if quick else FRAMES
     repeats = QUICK_REPEATS if quick else REPEATS
     python_evaluations = QUICK_PYTHON_EVALUATIONS if quick else PYTHON_EVALUATIONS
-    rows = [measure(clip, n, frames[n], repeats, python_evaluations) for n in sizes]
+    rows = []
+    for layout in LAYOUTS:
+        clip = build_clip(layout=layout)
+        for n in sizes:
+            rows.append({"layout": layout, **measure(clip, n, frames[n], repeats, python_evaluations)})
     agree = all(r["max_translation_difference_vs_scipy"] <= TOLERANCE for r in rows)
-    big = [r for r in rows if r["instances"] >= TARGET_SCIPY_MIN_N]
+
+    def met(layout: str, key: str, target: float) -> bool | None:
+        # None: not measured (no row with enough instances, e.g. --quick)
+        big = [r for r in rows if r["layout"] == layout and r["instances"] >= TARGET_SCIPY_MIN_N]
+        return all(r[key] >= target for r in big) if big else None
+
     return {
         "channels": {"translation": TRANSLATIONS, "rotation": ROTATIONS, "keys": KEYS, "duration": DURATION},
         "quick": quick,
@@ -254,10 +276,15 @@ def run(quick: bool) -> dict[str, object]:
             "seq_over_scipy_min_instances": TARGET_SCIPY_MIN_N,
             "seq_over_python_at_least": TARGET_PYTHON,
             "seq_over_random_at_least": TARGET_SEQ_RANDOM,
-            # None: not measured (no row with enough instances, e.g. --quick)
-            "scipy_met": all(r["seq_over_scipy"] >= TARGET_SCIPY for r in big) if big else None,
-            "python_met": all(r["seq_over_python"] >= TARGET_PYTHON for r in big) if big else None,
-            "seq_random_met": all(r["seq_over_random"] >= TARGET_SEQ_RANDOM for r in big) if big else None,
+            **{
+                f"{layout}_{name}_met": met(layout, key, target)
+                for layout in LAYOUTS
+                for name, key, target in (
+                    ("scipy", "seq_over_scipy", TARGET_SCIPY),
+                    ("python", "seq_over_python", TARGET_PYTHON),
+                    ("seq_random", "seq_over_random", TARGET_SEQ_RANDOM),
+                )
+            },
         },
     }
 
@@ -274,6 +301,7 @@ def verdict(met: bool | None) -> str:
 def table(result: dict[str, object]) -> str:
     """The result as a text table plus agreement and the target verdicts."""
     header = (
+        "keys",
         "N",
         "frames",
         "ours seq/s",
@@ -286,6 +314,7 @@ def table(result: dict[str, object]) -> str:
     )
     rows = [
         (
+            r["layout"],
             str(r["instances"]),
             str(r["frames"]),
             rate(r["ours_sequential"]),
@@ -317,10 +346,18 @@ def table(result: dict[str, object]) -> str:
         "and extrapolated per evaluation",
         f"agree: {'yes' if result['agree'] else 'no'} (max |ours - scipy| on translations {worst:.2e}, "
         f"tolerance {result['tolerance']:g}; rotations 1-|dot| {worst_rot:.1e}; vs python {worst_py:.1e})",
+        "keys: shared = every channel keyed at the same times (one block per kind); "
+        "own = each channel at its own times",
         f"targets, judged on the rows with >= {targets['seq_over_scipy_min_instances']} instances:",
-        f"  seq >= {targets['seq_over_scipy_at_least']:g}x scipy: {verdict(targets['scipy_met'])}",
-        f"  seq >= {targets['seq_over_python_at_least']:g}x plain python: {verdict(targets['python_met'])}",
-        f"  seq >= {targets['seq_over_random_at_least']:g}x random: {verdict(targets['seq_random_met'])}",
+        *(
+            f"  {layout:>6} keys: seq >= {targets['seq_over_scipy_at_least']:g}x scipy: "
+            f"{verdict(targets[f'{layout}_scipy_met'])}; "
+            f">= {targets['seq_over_python_at_least']:g}x plain python: "
+            f"{verdict(targets[f'{layout}_python_met'])}; "
+            f">= {targets['seq_over_random_at_least']:g}x random: "
+            f"{verdict(targets[f'{layout}_seq_random_met'])}"
+            for layout in LAYOUTS
+        ),
     ]
     return "\n".join(line.rstrip() for line in lines)
 

@@ -52,7 +52,14 @@ def display() -> Iterator[str]:
         pass_fds=[write],
     )
     os.close(write)
-    number = os.read(read, 16).decode().strip()
+    # Xvfb writes the number and then a newline; closing the pipe before the newline is
+    # written makes that second write fail, and Xvfb exits. Read the whole line first.
+    line = b""
+    while not line.endswith(b"\n"):
+        chunk = os.read(read, 16)
+        assert chunk, "Xvfb exited before it reported its display number"
+        line += chunk
+    number = line.decode().strip()
     os.close(read)
     _wait_for_server(number)
     previous = os.environ.get("DISPLAY")

@@ -54,24 +54,33 @@ class PoseBinding:
             )
 
     def local_transforms(self, pose: Pose) -> LocalTransforms:
-        """Every node's local TRS for every instance: the rest pose overridden by the clip."""
+        """Every node's local TRS for every instance: the rest pose overridden by the clip.
+
+        Read-only where nothing needs copying: a path the clip does not animate is the rest
+        pose broadcast, and one it animates for every node in order is the pose's own array.
+        """
         count = pose.count
         skeleton = self.skeleton
+        identity = np.arange(skeleton.count)
         result = []
         for path, rest in (
             ("translation", skeleton.translation),
             ("rotation", skeleton.rotation),
             ("scale", skeleton.scale),
         ):
-            values = np.repeat(rest[None], count, axis=0)
             rows, nodes = self.rows[path]
-            values[:, nodes] = getattr(pose, path)[:, rows]
+            sampled = getattr(pose, path)
+            if len(nodes) == 0:
+                values = np.broadcast_to(rest, (count, *rest.shape))
+            elif np.array_equal(nodes, identity) and np.array_equal(rows, identity):
+                values = sampled
+            else:
+                values = np.repeat(rest[None], count, axis=0)
+                values[:, nodes] = sampled[:, rows]
             result.append(values)
         return LocalTransforms(*result)
 
     def world_matrices(self, pose: Pose) -> np.ndarray:
         """World matrices (I, N, 4, 4) of every node of every instance."""
         local = self.local_transforms(pose)
-        return self.skeleton.world_matrices(
-            self.skeleton.local_matrices(local.translation, local.rotation, local.scale)
-        )
+        return self.skeleton.world_from_trs(local.translation, local.rotation, local.scale)

@@ -1,22 +1,66 @@
 """A clip compiled for playback: immutable packed arrays shared by every instance.
 
-Channels are grouped by kind (translation, scale, rotation, and free channels by dimension);
-each group is one packed array set, so sampling loops over kinds, never over channels.
+Channels that share their key times (and extrapolation modes, and for rotations their
+interpolation) form blocks, each searched once per instance (see ``key_block``). The rest,
+each keyed at its own times, are packed by kind (translation, scale, rotation, and free
+channels by dimension). Sampling loops over blocks and kinds, never over channels.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from player.animation.clip import ROTATION, SCALE, TRANSLATION
+from player.animation.curve_block import CurveBlock
 from player.animation.packed_curves import PackedCurves
 from player.animation.packed_rotations import PackedRotations
 from player.animation.pose import PoseLayout, ScalarColumns
+from player.animation.rotation_block import RotationBlock
 
 if TYPE_CHECKING:
-    from player.animation.clip import Clip
+    from player.animation.clip import Clip, Track
+
+PackedGroupType = PackedCurves | PackedRotations | CurveBlock | RotationBlock
+
+
+@dataclass(frozen=True)
+class Run:
+    """Block columns ``source`` copied to columns ``destination`` of one flattened pose array."""
+
+    field: str
+    destination: slice
+    source: slice
+
+
+def _key_track(track: Track) -> tuple:
+    """What channels must share to sit in one block: key times, modes (and interpolation)."""
+    data = track.channel.data
+    key = (data.times.tobytes(), data.pre, data.post)
+    return (*key, data.interpolation) if track.path == ROTATION else key
+
+
+def _merge(runs: list[Run]) -> tuple[Run, ...]:
+    """Adjacent runs into one where both their sources and destinations continue each other."""
+    merged: list[Run] = []
+    for run in runs:
+        last = merged[-1] if merged else None
+        if (
+            last is not None
+            and last.field == run.field
+            and last.destination.stop == run.destination.start
+            and last.source.stop == run.source.start
+        ):
+            merged[-1] = Run(
+                run.field,
+                slice(last.destination.start, run.destination.stop),
+                slice(last.source.start, run.source.stop),
+            )
+        else:
+            merged.append(run)
+    return tuple(merged)
 
 
 class CompiledClip:
@@ -26,17 +70,30 @@ class CompiledClip:
         self.name = clip.name
         self.start = clip.start
         self.end = clip.end
-        tracks = clip.tracks
-        by_path = {path: [t for t in tracks if t.path == path] for path in (TRANSLATION, ROTATION, SCALE)}
-        free = [t for t in tracks if t.path not in (TRANSLATION, ROTATION, SCALE)]
+        buckets: dict[tuple, list[Track]] = {}
+        for track in clip.tracks:
+            buckets.setdefault((track.path == ROTATION, *_key_track(track)), []).append(track)
+        shared = [members for members in buckets.values() if len(members) > 1]
+        alone = [t for t in clip.tracks if len(buckets[(t.path == ROTATION, *_key_track(t))]) == 1]
+
+        by_path = {path: [t for t in alone if t.path == path] for path in (TRANSLATION, ROTATION, SCALE)}
+        free = [t for t in alone if t.path not in (TRANSLATION, ROTATION, SCALE)]
         self.translation = PackedCurves([t.channel.data for t in by_path[TRANSLATION]], 3)
         self.scale = PackedCurves([t.channel.data for t in by_path[SCALE]], 3)
         self.rotation = PackedRotations([t.channel.data for t in by_path[ROTATION]])
-        columns, start = [], 0
+        rows = {path: [t.target for t in by_path[path]] for path in (TRANSLATION, ROTATION, SCALE)}
+        columns: list[ScalarColumns] = []
+
+        def add_columns(track: Track) -> ScalarColumns:
+            start = columns[-1].stop if columns else 0
+            placed = ScalarColumns(
+                track.target, track.path, start, start + track.channel.dimension, track.channel.is_scalar
+            )
+            columns.append(placed)
+            return placed
+
         for track in free:
-            stop = start + track.channel.dimension
-            columns.append(ScalarColumns(track.target, track.path, start, stop, track.channel.is_scalar))
-            start = stop
+            add_columns(track)
         self.free: dict[int, tuple[PackedCurves, np.ndarray]] = {}
         for dimension in sorted({t.channel.dimension for t in free}):
             members = [i for i, t in enumerate(free) if t.channel.dimension == dimension]
@@ -44,32 +101,64 @@ class CompiledClip:
             column_index.setflags(write=False)
             packed = PackedCurves([free[i].channel.data for i in members], dimension)
             self.free[dimension] = (packed, column_index)
-        self.layout = PoseLayout(
-            tuple(t.target for t in by_path[TRANSLATION]),
-            tuple(t.target for t in by_path[ROTATION]),
-            tuple(t.target for t in by_path[SCALE]),
-            tuple(columns),
-        )
 
-    def groups(self) -> dict[str, PackedCurves | PackedRotations]:
-        """Every packed group by name (``free<D>`` for free channels of dimension D)."""
-        named: dict[str, PackedCurves | PackedRotations] = {
+        self.blocks: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
+        order = {TRANSLATION: 0, SCALE: 1}
+        for members in shared:
+            if members[0].path == ROTATION:
+                first_row = len(rows[ROTATION])
+                rows[ROTATION] += [t.target for t in members]
+                run = Run(ROTATION, slice(4 * first_row, 4 * len(rows[ROTATION])), slice(0, 4 * len(members)))
+                self.blocks.append((RotationBlock([t.channel.data for t in members]), (run,)))
+                continue
+            members = sorted(members, key=lambda t: order.get(t.path, 2))
+            runs, source = [], 0
+            for track in members:
+                width = track.channel.dimension
+                if track.path in order:
+                    row = len(rows[track.path])
+                    rows[track.path].append(track.target)
+                    destination = slice(3 * row, 3 * row + 3)
+                    runs.append(Run(track.path, destination, slice(source, source + width)))
+                else:
+                    placed = add_columns(track)
+                    runs.append(
+                        Run("scalars", slice(placed.start, placed.stop), slice(source, source + width))
+                    )
+                source += width
+            self.blocks.append((CurveBlock([t.channel.data for t in members]), _merge(runs)))
+        self.layout = PoseLayout(
+            tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(columns)
+        )
+        widths = {
+            TRANSLATION: 3 * len(rows[TRANSLATION]),
+            ROTATION: 4 * len(rows[ROTATION]),
+            SCALE: 3 * len(rows[SCALE]),
+            "scalars": self.layout.scalar_width,
+        }
+        #: Pose arrays that one block fills entirely: field -> (block index, its source columns).
+        self.whole_field: dict[str, tuple[int, slice]] = {
+            run.field: (index, run.source)
+            for index, (_, runs) in enumerate(self.blocks)
+            for run in runs
+            if run.destination == slice(0, widths[run.field])
+        }
+
+    def groups(self) -> dict[str, PackedGroupType]:
+        """Every packed group by name: ``free<D>`` for free channels of dimension D, ``block<i>``."""
+        named: dict[str, PackedGroupType] = {
             TRANSLATION: self.translation,
             ROTATION: self.rotation,
             SCALE: self.scale,
         }
         named.update({f"free{d}": packed for d, (packed, _) in self.free.items()})
+        named.update({f"block{i}": block for i, (block, _) in enumerate(self.blocks)})
         return named
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the packed arrays (stored once, however many instances play the clip)."""
-        return sum(
-            value.nbytes
-            for group in self.groups().values()
-            for value in vars(group).values()
-            if isinstance(value, np.ndarray)
-        ) + sum(g.index.times.nbytes * 3 for g in self.groups().values())
+        return sum(group.nbytes for group in self.groups().values())
 
     def __repr__(self) -> str:
         counts = {name: group.channel_count for name, group in self.groups().items()}

@@ -12,6 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from player.animation.rules import Extrapolation
+from player.maths import quaternion as quat
+
+# The modes as plain ints: comparing against an IntEnum member costs an attribute lookup.
+CONSTANT, LINEAR, CYCLE, CYCLE_OFFSET, BOUNCE = (int(mode) for mode in Extrapolation)
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,10 @@ def map_time(
     The range is inclusive: ``t == t_last`` stays ``t_last`` in every mode. A channel whose
     range is empty (one key) maps every time onto its key: it is constant.
     """
+    if np.ndim(t_first) == 0 and np.ndim(t_last) == 0 and np.ndim(pre) == 0 and np.ndim(post) == 0:
+        return _map_one_range(
+            np.asarray(t, dtype=np.float64), float(t_first), float(t_last), int(pre), int(post)
+        )
     t, t_first, t_last = np.broadcast_arrays(t, t_first, t_last)
     period = t_last - t_first
     before = t < t_first
@@ -49,15 +57,105 @@ def map_time(
     rel = t - t_first
     cycles = np.floor(rel / np.where(positive, period, 1.0))
     offset = np.clip(rel - cycles * period, 0.0, period)
-    repeating = (mode == Extrapolation.CYCLE) | (mode == Extrapolation.CYCLE_OFFSET)
-    mirrored = (mode == Extrapolation.BOUNCE) & (np.remainder(cycles, 2.0) != 0.0) & positive
+    repeating = (mode == CYCLE) | (mode == CYCLE_OFFSET)
+    mirrored = (mode == BOUNCE) & (np.remainder(cycles, 2.0) != 0.0) & positive
     wrapped = np.where(mirrored, t_last - offset, t_first + offset)
-    local = np.where(repeating | (mode == Extrapolation.BOUNCE), wrapped, np.clip(t, t_first, t_last))
+    local = np.where(repeating | (mode == BOUNCE), wrapped, np.clip(t, t_first, t_last))
     local = np.where(positive, local, t_first)
-    linear = (mode == Extrapolation.LINEAR) & positive
+    linear = (mode == LINEAR) & positive
     overshoot = np.where(linear, t - np.where(before, t_first, t_last), 0.0)
-    cycles = np.where((mode == Extrapolation.CYCLE_OFFSET) & positive, cycles, 0.0)
+    cycles = np.where((mode == CYCLE_OFFSET) & positive, cycles, 0.0)
     outside = before | after
-    clamps = (mode == Extrapolation.CONSTANT) | (mode == Extrapolation.LINEAR)
+    clamps = (mode == CONSTANT) | (mode == LINEAR)
     held = (outside & clamps) | ~positive
     return LocalTime(local, cycles, overshoot, before, mirrored, held)
+
+
+def _map_one_range(t: np.ndarray, t_first: float, t_last: float, pre: int, post: int) -> LocalTime:
+    """``map_time`` for one key range and one pair of modes (a block of channels sharing keys).
+
+    Only the times outside the range are mapped (most are inside); the arithmetic is the
+    general case's, so both give the same bits.
+    """
+    period = t_last - t_first
+    zeros, no = np.zeros(t.shape), np.zeros(t.shape, dtype=bool)
+    before, after = t < t_first, t > t_last
+    if period <= 0.0:
+        return LocalTime(np.full(t.shape, t_first), zeros, zeros, before, no, ~no)
+    if not (before.any() or after.any()):
+        return LocalTime(t, zeros, zeros, before, no, no)
+    local, cycles, overshoot, mirrored, held = t.copy(), zeros, zeros.copy(), no, no.copy()
+    for side, mode, end in ((before, pre, t_first), (after, post, t_last)):
+        if not side.any():
+            continue
+        outside = t[side]
+        if mode in (CONSTANT, LINEAR):
+            local[side] = end
+            held[side] = True
+            if mode == LINEAR:
+                overshoot[side] = outside - end
+            continue
+        rel = outside - t_first
+        count = np.floor(rel / period)
+        offset = np.clip(rel - count * period, 0.0, period)
+        if mode == BOUNCE:
+            flipped = np.remainder(count, 2.0) != 0.0
+            local[side] = np.where(flipped, t_last - offset, t_first + offset)
+            mirrored = mirrored.copy() if mirrored is no else mirrored
+            mirrored[side] = flipped
+        else:
+            local[side] = t_first + offset
+            if mode == CYCLE_OFFSET:
+                cycles = cycles.copy() if cycles is zeros else cycles
+                cycles[side] = count
+    return LocalTime(local, cycles, overshoot, before, mirrored, held)
+
+
+def add_vector_extrapolation(
+    values: np.ndarray,
+    local: LocalTime,
+    cycle_delta: np.ndarray,
+    slope_pre: np.ndarray,
+    slope_post: np.ndarray,
+) -> np.ndarray:
+    """Add ``cycle_offset`` shifts and ``linear`` overshoots to values (N, C, D) or (N, W) in place.
+
+    ``local`` fields broadcast against the values' leading axes; the per-channel arrays against
+    the trailing ones. Each step is skipped when no instance needs it.
+    """
+    if local.cycles.any():
+        values += local.cycles[..., None] * cycle_delta
+    if local.overshoot.any():
+        values += local.overshoot[..., None] * np.where(local.before[..., None], slope_pre, slope_post)
+    return values
+
+
+def _unit(q: np.ndarray) -> np.ndarray:
+    """Quaternions scaled to unit length (they are never zero here)."""
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def add_rotation_extrapolation(
+    out: np.ndarray,
+    local: LocalTime,
+    cycle_delta: np.ndarray,
+    velocity_pre: np.ndarray,
+    velocity_post: np.ndarray,
+) -> np.ndarray:
+    """Turn rotations (N, C, 4) in place by whole cycles (``cycle_offset``) and past the ends (``linear``).
+
+    ``local`` fields are (N, C) or (N, 1); the per-channel arrays are (C, 4).
+    """
+    rows = out.shape[:-1]
+    shifted = np.broadcast_to(local.cycles != 0.0, rows)
+    if shifted.any():
+        delta = np.broadcast_to(cycle_delta, out.shape)[shifted]
+        cycles = np.broadcast_to(local.cycles, rows)[shifted]
+        out[shifted] = _unit(quat.multiply(quat.power(delta, cycles), out[shifted]))
+    linear = np.broadcast_to(local.overshoot != 0.0, rows)
+    if linear.any():
+        before = np.broadcast_to(local.before, rows)[..., None]
+        velocity = np.where(before, velocity_pre, velocity_post)[linear]
+        overshoot = np.broadcast_to(local.overshoot, rows)[linear]
+        out[linear] = _unit(quat.multiply(out[linear], quat.exp(velocity * overshoot[:, None])))
+    return out

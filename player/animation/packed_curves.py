@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from player.animation.curve_data import CurveData, padded_keys
-from player.animation.extrapolation import LocalTime, map_time
+from player.animation.extrapolation import LocalTime, add_vector_extrapolation, map_time
 from player.animation.span_search import SpanIndex
 
 
@@ -26,6 +26,16 @@ class PackedGroup:
     t_last: np.ndarray
     pre: np.ndarray
     post: np.ndarray
+
+    def new_cursors(self, count: int) -> np.ndarray:
+        """Cursors (N, C) for ``count`` instances, on every channel's first span."""
+        return self.index.new_cursors(count)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the packed arrays and of the span index."""
+        arrays = [*vars(self).values(), *vars(self.index).values()]
+        return sum(value.nbytes for value in arrays if isinstance(value, np.ndarray))
 
     def locate(self, t: np.ndarray, cursors: np.ndarray | None) -> tuple[LocalTime, np.ndarray]:
         """Map times (N, 1) or (N, C) into key ranges and find the spans.
@@ -82,10 +92,7 @@ class PackedCurves(PackedGroup):
         )
         values = np.where((local.time == start)[..., None], self.key_values[spans], values)
         values = np.where((local.time == end)[..., None], self.key_values[spans + 1], values)
-        values += local.cycles[..., None] * self.cycle_delta
-        slope = np.where(local.before[..., None], self.slope_pre, self.slope_post)
-        values += local.overshoot[..., None] * slope
-        return values
+        return add_vector_extrapolation(values, local, self.cycle_delta, self.slope_pre, self.slope_post)
 
     def evaluate_derivative(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
         """Rate of change (N, C, D) per unit of clip time at ``t``.

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from player.animation.curve_data import padded_keys
+from player.animation.extrapolation import add_rotation_extrapolation
 from player.animation.packed_curves import PackedGroup, frozen
 from player.animation.rotation_data import RotationData
 from player.animation.rules import RotationInterpolation
@@ -22,11 +23,6 @@ def _pad_rows(rows: np.ndarray, count: int, fill: np.ndarray) -> np.ndarray:
     if len(rows) == 0:
         rows = fill[None]
     return np.concatenate([rows, np.repeat(rows[-1:], count - len(rows), axis=0)])
-
-
-def _unit(q: np.ndarray) -> np.ndarray:
-    """Quaternions scaled to unit length (they are never zero here)."""
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 class PackedRotations(PackedGroup):
@@ -52,9 +48,12 @@ class PackedRotations(PackedGroup):
             return frozen(np.concatenate(arrays)) if arrays else np.zeros(shape)
 
         self.keys = concat(keys, (0, 4))
-        self.inner_a = concat(spans_a, (0, 4))
-        self.inner_b = concat(spans_b, (0, 4))
-        self.cubic = concat(cubics, (0, 4, 4))
+        # Squad control points and cubic coefficients only when some channel uses them.
+        kinds = {c.interpolation for c in channels}
+        squad = RotationInterpolation.SQUAD in kinds
+        self.inner_a = concat(spans_a if squad else [], (0, 4))
+        self.inner_b = concat(spans_b if squad else [], (0, 4))
+        self.cubic = concat(cubics if RotationInterpolation.CUBIC in kinds else [], (0, 4, 4))
         self.inv_dt = concat(inv_dts, (0,))
         self.index = SpanIndex(concat(times, (0,)), np.array(counts, dtype=np.int64))
 
@@ -100,13 +99,5 @@ class PackedRotations(PackedGroup):
         # On a key, the stored unit key itself (bit for bit), not a renormalized copy.
         out = np.where((local.time == start)[..., None], self.keys[spans], out)
         out = np.where((local.time == end)[..., None], self.keys[spans + 1], out)
-        shifted = local.cycles != 0.0
-        if shifted.any():
-            delta = np.broadcast_to(self.cycle_delta, out.shape)[shifted]
-            out[shifted] = _unit(quat.multiply(quat.power(delta, local.cycles[shifted]), out[shifted]))
-        linear = local.overshoot != 0.0
-        if linear.any():
-            velocity = np.where(local.before[..., None], self.velocity_pre, self.velocity_post)[linear]
-            turn = quat.exp(velocity * local.overshoot[linear][:, None])
-            out[linear] = _unit(quat.multiply(out[linear], turn))
+        add_rotation_extrapolation(out, local, self.cycle_delta, self.velocity_pre, self.velocity_post)
         return out

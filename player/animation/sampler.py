@@ -12,8 +12,6 @@ import numpy as np
 
 from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip
-from player.animation.packed_curves import PackedCurves
-from player.animation.packed_rotations import PackedRotations
 from player.animation.pose import Pose
 from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
@@ -25,7 +23,8 @@ MODES = ("sequential", "random")
 class PlaybackState:
     """Per-instance playback state: the playhead is ``offset + time``; ``time`` grows by ``speed``.
 
-    ``cursors`` holds, per packed group, the span each instance used last for each channel.
+    ``cursors`` holds, per packed group, the span each instance used last: one per channel
+    keyed alone, one per block of channels that share their key times.
     """
 
     time: np.ndarray
@@ -64,9 +63,7 @@ class Sampler:
         if not isinstance(self.compiled, CompiledClip):
             raise InvalidArgumentError("Sampler needs a Clip or a CompiledClip", field="clip")
         self.count = int(count)
-        cursors = {
-            name: group.index.new_cursors(self.count) for name, group in self.compiled.groups().items()
-        }
+        cursors = {name: group.new_cursors(self.count) for name, group in self.compiled.groups().items()}
         self.state = PlaybackState(
             np.zeros(self.count),
             self._per_instance(speeds, "speeds").copy(),
@@ -92,21 +89,45 @@ class Sampler:
                 f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})"
             )
         t = self._per_instance(times, "times")[:, None]
-        compiled, cursors = self.compiled, self.state.cursors
+        compiled, cursors, count = self.compiled, self.state.cursors, self.count
         sequential = mode == "sequential"
-
-        def run(name: str, group: PackedCurves | PackedRotations) -> np.ndarray:
-            if group.channel_count == 0:  # nothing to evaluate: an empty (N, 0, D) block
-                return np.empty((self.count, 0, 4 if isinstance(group, PackedRotations) else group.dimension))
-            return group.evaluate(t, cursors[name] if sequential else None)
-
-        translation = run("translation", compiled.translation)
-        rotation = run("rotation", compiled.rotation)
-        scale = run("scale", compiled.scale)
-        scalars = np.empty((self.count, compiled.layout.scalar_width))
+        layout = compiled.layout
+        block_values = [
+            block.evaluate(t, cursors[f"block{index}"] if sequential else None).reshape(count, -1)
+            for index, (block, _) in enumerate(compiled.blocks)
+        ]
+        fields = {}
+        for name, width in (
+            ("translation", 3 * len(layout.translation)),
+            ("rotation", 4 * len(layout.rotation)),
+            ("scale", 3 * len(layout.scale)),
+            ("scalars", layout.scalar_width),
+        ):
+            whole = compiled.whole_field.get(name)
+            # One block filling the whole array: use its values as they are, no copy.
+            fields[name] = block_values[whole[0]][:, whole[1]] if whole else np.empty((count, width))
+        for name, group in (
+            ("translation", compiled.translation),
+            ("rotation", compiled.rotation),
+            ("scale", compiled.scale),
+        ):
+            if group.channel_count:  # channels keyed alone come first in each array
+                values = group.evaluate(t, cursors[name] if sequential else None)
+                fields[name][:, : values[0].size] = values.reshape(count, -1)
         for dimension, (packed, columns) in compiled.free.items():
-            scalars[:, columns] = run(f"free{dimension}", packed).reshape(self.count, -1)
-        return Pose(translation, rotation, scale, scalars, compiled.layout)
+            values = packed.evaluate(t, cursors[f"free{dimension}"] if sequential else None)
+            fields["scalars"][:, columns] = values.reshape(count, -1)
+        for values, (_, runs) in zip(block_values, compiled.blocks, strict=True):
+            for run in runs:
+                if compiled.whole_field.get(run.field) is None:
+                    fields[run.field][:, run.destination] = values[:, run.source]
+        return Pose(
+            fields["translation"].reshape(count, -1, 3),
+            fields["rotation"].reshape(count, -1, 4),
+            fields["scale"].reshape(count, -1, 3),
+            fields["scalars"],
+            layout,
+        )
 
     def advance(self, dt: float) -> None:
         """Move every playhead forward by ``speed * dt`` seconds (dt may be negative)."""

@@ -13,16 +13,42 @@ from collections.abc import Sequence
 import numpy as np
 
 from player.animation.validation import as_float_array
+from player.animation.world_kernel import world_from_trs
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
 
 def compose_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Local matrices T · R · S (..., 4, 4) from translations, unit quaternions and scales."""
+    """Local matrices T · R · S (..., 4, 4) from translations, quaternions and scales.
+
+    Written entry by entry into one array (the arithmetic of ``quat.to_matrix3``, times the
+    scale): a crowd composes hundreds of thousands of these per frame.
+    """
     shape = np.broadcast_shapes(translation.shape[:-1], rotation.shape[:-1], scale.shape[:-1])
-    matrices = np.zeros((*shape, 4, 4))
-    matrices[..., :3, :3] = quat.to_matrix3(rotation) * scale[..., None, :]
+    x, y, z, w = (rotation[..., i] for i in range(4))
+    norm = np.sqrt(np.sum(rotation * rotation, axis=-1))
+    if np.any(norm == 0.0):
+        raise InvalidArgumentError("a rotation is a zero-length quaternion; cannot build a matrix")
+    s = 2.0 / (norm * norm)
+    xx, yy, zz = x * x * s, y * y * s, z * z * s
+    xy, xz, yz = x * y * s, x * z * s, y * z * s
+    wx, wy, wz = w * x * s, w * y * s, w * z * s
+    sx, sy, sz = scale[..., 0], scale[..., 1], scale[..., 2]
+    matrices = np.empty((*shape, 4, 4))
+    for (row, column), entry, factor in (
+        ((0, 0), 1.0 - (yy + zz), sx),
+        ((0, 1), xy - wz, sy),
+        ((0, 2), xz + wy, sz),
+        ((1, 0), xy + wz, sx),
+        ((1, 1), 1.0 - (xx + zz), sy),
+        ((1, 2), yz - wx, sz),
+        ((2, 0), xz - wy, sx),
+        ((2, 1), yz + wx, sy),
+        ((2, 2), 1.0 - (xx + yy), sz),
+    ):
+        np.multiply(entry, factor, out=matrices[..., row, column])
     matrices[..., :3, 3] = translation
+    matrices[..., 3, :3] = 0.0
     matrices[..., 3, 3] = 1.0
     return matrices
 
@@ -73,6 +99,7 @@ class Skeleton:
         if len(self.parents) != count:
             raise InvalidArgumentError(f"{count} node names but {len(self.parents)} parents", field="parents")
         self.levels = hierarchy_levels(self.parents)
+        self.order = np.concatenate([np.zeros(0, dtype=np.int64), *self.levels])  # parents first
         self.translation = self._rest(translation, (count, 3), 0.0, "translation")
         self.rotation = quat.normalize(self._rest(rotation, (count, 4), 0.0, "rotation", identity=True))
         self.scale = self._rest(scale, (count, 3), 1.0, "scale")
@@ -83,6 +110,7 @@ class Skeleton:
             self.matrix_nodes[node] = True
         self._index = {name: i for i, name in enumerate(self.names)}
         for array in (
+            self.order,
             self.parents,
             self.translation,
             self.rotation,
@@ -138,6 +166,27 @@ class Skeleton:
         for level in self.levels[1:]:
             world[..., level, :, :] = world[..., self.parents[level], :, :] @ local[..., level, :, :]
         return world
+
+    def world_from_trs(self, translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+        """World matrices (..., N, 4, 4) straight from per-node local TRS (unit quaternions).
+
+        The same as ``world_matrices(local_matrices(...))``, in one compiled pass (see
+        ``world_kernel``): what a crowd frame runs for every character.
+        """
+        shape = np.broadcast_shapes(translation.shape[:-1], rotation.shape[:-1], scale.shape[:-1])
+        if shape[-1:] != (self.count,):
+            raise InvalidArgumentError(f"local transforms must have {self.count} nodes, got shape {shape}")
+        flat = (-1, self.count)
+        world = world_from_trs(
+            np.broadcast_to(translation, (*shape, 3)).reshape(*flat, 3),
+            np.broadcast_to(rotation, (*shape, 4)).reshape(*flat, 4),
+            np.broadcast_to(scale, (*shape, 3)).reshape(*flat, 3),
+            self.order,
+            self.parents,
+            self.matrix_nodes,
+            self.local_rest,
+        )
+        return world.reshape(*shape, 4, 4)
 
     def rest_world(self) -> np.ndarray:
         """World matrices (N, 4, 4) of the rest pose."""

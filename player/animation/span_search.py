@@ -46,18 +46,29 @@ class SpanIndex:
         spans = np.searchsorted(self._search_keys, queries, side="right") - 1
         return np.minimum(spans, self.last_span[channels])
 
-    def sequential(self, local_time: np.ndarray, cursors: np.ndarray) -> np.ndarray:
-        """Span of each time walking from ``cursors`` (N, C), which are updated in place."""
-        spans = cursors
+    def _holds(self, local_time: np.ndarray, spans: np.ndarray, last: np.ndarray) -> np.ndarray:
+        """True where ``spans`` holds ``local_time`` (a channel's last span also holds its end)."""
         times = self.times
-        for _ in range(WALK_STEPS):
-            ahead = (local_time >= times[spans + 1]) & (spans < self.last_span)
-            behind = local_time < times[spans]
-            spans = spans + ahead - behind
-        found = (times[spans] <= local_time) & ((local_time < times[spans + 1]) | (spans == self.last_span))
-        if not found.all():
-            lost = ~found
-            channels = np.broadcast_to(np.arange(self.channel_count), spans.shape)[lost]
-            spans[lost] = self.random(local_time[lost], channels)
-        cursors[...] = spans
-        return spans
+        return (times[spans] <= local_time) & ((local_time < times[spans + 1]) | (spans == last))
+
+    def sequential(self, local_time: np.ndarray, cursors: np.ndarray) -> np.ndarray:
+        """Span of each time walking from ``cursors`` (N, C), which are updated in place.
+
+        Most (instance, channel) pairs are still in the span they used last: only the others
+        walk, a few spans at most, and any still lost after that are searched for.
+        """
+        last_span = np.broadcast_to(self.last_span, cursors.shape)
+        moved = ~self._holds(local_time, cursors, last_span)
+        if moved.any():
+            times = self.times
+            spans, t, last = cursors[moved], local_time[moved], last_span[moved]
+            for _ in range(WALK_STEPS):
+                ahead = (t >= times[spans + 1]) & (spans < last)
+                behind = t < times[spans]
+                spans = spans + ahead - behind
+            lost = ~self._holds(t, spans, last)
+            if lost.any():
+                channels = np.broadcast_to(np.arange(self.channel_count), cursors.shape)[moved][lost]
+                spans[lost] = self.random(t[lost], channels)
+            cursors[moved] = spans
+        return cursors

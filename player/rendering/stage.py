@@ -188,8 +188,7 @@ class Character:
             times = wrap_playhead(playheads, clip.start, clip.end, loop)
             pose = group.sampler.sample(times, mode="sequential")
             local = group.binding.local_transforms(pose)
-            matrices = skeleton.local_matrices(local.translation, local.rotation, local.scale)
-            world[group.members] = skeleton.world_matrices(matrices)
+            world[group.members] = skeleton.world_from_trs(local.translation, local.rotation, local.scale)
             translation[group.members] = local.translation
             for columns in pose.layout.scalar_columns:
                 if columns.path == "weights" and skeleton.has(columns.target):

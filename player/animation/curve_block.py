@@ -1,0 +1,61 @@
+"""Vector channels sharing one key track, evaluated together in the seed's matrix form.
+
+All members' span coefficients sit side by side, ``C[k]`` of shape (4, W) for W components
+in all, so an instance's values are one product ``[u³ u² u 1] · C[span]`` (seed: "forma
+matricial"): one gather of whole rows and one batched product, whatever the channel count.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from player.animation.curve_data import CurveData
+from player.animation.extrapolation import add_vector_extrapolation
+from player.animation.key_block import KeyBlock
+from player.animation.packed_curves import frozen
+
+
+class CurveBlock(KeyBlock):
+    """Vector channels (any dimensions) with identical key times and extrapolation modes."""
+
+    def __init__(self, curves: Sequence[CurveData]) -> None:
+        first = curves[0]
+        super().__init__(first.times, first.pre, first.post)
+        self.channel_count = len(curves)
+        self.dimensions = tuple(c.dimension for c in curves)
+        width = sum(self.dimensions)
+        coefficients = np.zeros((self.key_count, 4, width))
+        columns = np.cumsum((0, *self.dimensions))
+        for curve, start, stop in zip(curves, columns[:-1], columns[1:], strict=True):
+            coefficients[:-1, :, start:stop] = curve.coefficients
+            coefficients[-1, 3, start:stop] = curve.values[-1]  # the padding span holds the last key
+        self.coefficients = frozen(coefficients)
+        # On a span's first key u = 0 and the product is exactly D, which is the key itself
+        # unless a rule such as step_next starts the span elsewhere: only then fix keys up.
+        keys = np.concatenate([c.values for c in curves], axis=1)
+        self.key_values = None if np.array_equal(coefficients[:, 3], keys) else frozen(keys)
+        self.slope_pre = frozen(np.concatenate([c.slope_pre.reshape(-1) for c in curves]))
+        self.slope_post = frozen(np.concatenate([c.slope_post.reshape(-1) for c in curves]))
+        self.cycle_delta = frozen(np.concatenate([c.cycle_delta for c in curves]))
+
+    @property
+    def width(self) -> int:
+        """Number of value columns W (the members' dimensions added up)."""
+        return self.coefficients.shape[2]
+
+    def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
+        """Values (N, W) of every member at clip times ``t`` (N, 1); exact on keys."""
+        local, spans, u = self.locate(t, cursors)
+        basis = np.empty((len(u), 1, 4))
+        basis[:, 0, 2] = u[:, 0]
+        basis[:, 0, 1] = u[:, 0] * u[:, 0]
+        basis[:, 0, 0] = basis[:, 0, 1] * u[:, 0]
+        basis[:, 0, 3] = 1.0
+        values = np.matmul(basis, self.coefficients[spans[:, 0]])[:, 0]
+        if self.key_values is not None:
+            values = np.where(u == 0.0, self.key_values[spans[:, 0]], values)
+        # As (N, 1, W): one block row per instance, like a packed group's (N, C, D).
+        add_vector_extrapolation(values[:, None], local, self.cycle_delta, self.slope_pre, self.slope_post)
+        return values

@@ -1,0 +1,86 @@
+"""Channels that share one key-time track, searched once per instance for all of them.
+
+Every channel of a glTF sampler, every joint of a BVH and most baked clips key all their
+channels at the same times. A block holds those times once, maps each instance's clip time
+into them once (one extrapolation mapping, one span search, one ``u``) and lets its subclass
+evaluate every member channel from that one ``u``.
+
+Span ``K - 1`` is a padding span that starts on the last key and holds it: a time on the
+last key lands there with ``u = 0``, so on-key values come out exact with no extra test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from player.animation.extrapolation import LocalTime, map_time
+from player.animation.packed_curves import frozen
+from player.animation.span_search import WALK_STEPS
+
+
+def share_key_track(a_times: np.ndarray, b_times: np.ndarray) -> bool:
+    """True when two channels' key times are identical, bit for bit."""
+    return a_times.shape == b_times.shape and bool(np.array_equal(a_times, b_times))
+
+
+class KeyBlock:
+    """Key times (K,) shared by ``channel_count`` channels with the same extrapolation modes."""
+
+    channel_count: int
+
+    def __init__(self, times: np.ndarray, pre: int, post: int) -> None:
+        times = np.asarray(times, dtype=np.float64)
+        self.key_count = len(times)
+        self.times = frozen(times)
+        # Span k runs from times[k] to bounds[k + 1]; the padding span K-1 runs to +inf.
+        self.bounds = frozen(np.append(times, np.inf))
+        widths = np.diff(times)
+        self.inv_dt = frozen(np.append(1.0 / widths, 0.0))
+        self.t_first = float(times[0])
+        self.t_last = float(times[-1])
+        self.pre = int(pre)
+        self.post = int(post)
+
+    def new_cursors(self, count: int) -> np.ndarray:
+        """One cursor per instance (the span it used last), all on the first span."""
+        return np.zeros((count, 1), dtype=np.int64)
+
+    def random_spans(self, local_time: np.ndarray) -> np.ndarray:
+        """Span of each local time by binary search (a time an ulp before the first key: span 0)."""
+        return np.maximum(np.searchsorted(self.times, local_time, side="right") - 1, 0)
+
+    def sequential_spans(self, local_time: np.ndarray, cursors: np.ndarray) -> np.ndarray:
+        """Span of each local time from ``cursors`` (updated in place and returned); same as random.
+
+        Most instances are still in the span they used last frame: only the others walk, a
+        few spans at most, and any still lost after that are searched for.
+        """
+        bounds = self.bounds
+        moved = (local_time < bounds[cursors]) | (local_time >= bounds[cursors + 1])
+        if moved.any():
+            flat = cursors.reshape(-1)
+            rows = np.flatnonzero(moved)
+            spans, times = flat[rows], local_time.reshape(-1)[rows]
+            for _ in range(WALK_STEPS):
+                # Local times lie in [t_first, t_last]: a walk never leaves spans 0 .. K-1.
+                spans = spans + (times >= bounds[spans + 1]) - (times < bounds[spans])
+            lost = (times < bounds[spans]) | (times >= bounds[spans + 1])
+            if lost.any():
+                spans[lost] = self.random_spans(times[lost])
+            flat[rows] = spans
+        return cursors
+
+    def locate(self, t: np.ndarray, cursors: np.ndarray | None) -> tuple[LocalTime, np.ndarray, np.ndarray]:
+        """Local times, spans and ``u`` in [0, 1), each (N, 1), for clip times ``t`` (N, 1)."""
+        local = map_time(t, self.t_first, self.t_last, self.pre, self.post)
+        if cursors is None:
+            spans = self.random_spans(local.time)
+        else:
+            spans = self.sequential_spans(local.time, cursors)
+        u = (local.time - self.times[spans]) * self.inv_dt[spans]
+        return local, spans, u
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the block's shared arrays."""
+        return sum(value.nbytes for value in vars(self).values() if hasattr(value, "nbytes"))

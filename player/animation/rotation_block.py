@@ -1,0 +1,109 @@
+"""Rotation channels sharing one key track and one interpolation, evaluated together.
+
+Per span the block stores the arc from key to key, so slerp at run time is a sine, a cosine
+and a weighted sum, with no arccos per instance. Squad adds the same for its inner control
+points; only its final blend needs a run-time angle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from player.animation.extrapolation import add_rotation_extrapolation
+from player.animation.key_block import KeyBlock
+from player.animation.packed_curves import frozen
+from player.animation.rotation_data import RotationData
+from player.animation.rules import RotationInterpolation
+from player.maths import quaternion as quat
+
+STEP, SLERP, SQUAD, CUBIC = (int(kind) for kind in RotationInterpolation)
+
+
+class Arcs:
+    """Per span of m channels: its start key, the unit quaternion at right angles to it
+    towards the end key (the arc's second axis), and the arc's 4D angle.
+
+    With them slerp is ``q0·cos(uθ) + q⊥·sin(uθ)``: no arccos and no division per instance,
+    and exactly q0 at u = 0 (seed: "Interpolación esférica").
+    """
+
+    def __init__(self, start: np.ndarray, end: np.ndarray) -> None:
+        cosine = np.sum(start * end, axis=-1)
+        across = end - cosine[..., None] * start  # Gram-Schmidt: the part of end at right angles
+        sine = np.linalg.norm(across, axis=-1)
+        axis = np.divide(across, sine[..., None], out=np.zeros_like(across), where=sine[..., None] > 0.0)
+        self.frames = frozen(np.stack([start, axis], axis=-2))  # (K, m, 2, 4)
+        self.angle = frozen(np.arctan2(sine, cosine))
+
+    def slerp(self, span: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Slerp (N, m, 4) along each instance's span at ``u`` (N, 1)."""
+        turned = u * self.angle[span]
+        weights = np.empty((*turned.shape, 2))
+        np.cos(turned, out=weights[..., 0])
+        np.sin(turned, out=weights[..., 1])
+        return np.einsum("nmk,nmkd->nmd", weights, self.frames[span])
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the stored arrays."""
+        return self.frames.nbytes + self.angle.nbytes
+
+
+class RotationBlock(KeyBlock):
+    """Rotation channels with identical key times, extrapolation modes and interpolation."""
+
+    def __init__(self, channels: Sequence[RotationData]) -> None:
+        first = channels[0]
+        super().__init__(first.times, first.pre, first.post)
+        self.channel_count = len(channels)
+        self.interpolation = RotationInterpolation(first.interpolation)
+        self._kind = int(self.interpolation)
+        keys = np.stack([c.keys for c in channels], axis=1)  # (K, m, 4)
+        self.keys = frozen(keys)
+        following = np.concatenate([keys[1:], keys[-1:]])  # the padding span ends on its own key
+        self.arcs = Arcs(keys, following)
+        if self.interpolation == RotationInterpolation.SQUAD:
+            last = keys[-1:]
+            inner_a = np.concatenate([np.stack([c.inner_a for c in channels], axis=1), last])
+            inner_b = np.concatenate([np.stack([c.inner_b for c in channels], axis=1), last])
+            self.inner_arcs = Arcs(inner_a, inner_b)
+        if self.interpolation == RotationInterpolation.CUBIC:
+            cubic = np.zeros((self.key_count, 4, self.channel_count, 4))
+            cubic[:-1] = np.stack([c.cubic for c in channels], axis=2)
+            cubic[-1, 3] = keys[-1]
+            self.cubic = frozen(cubic)
+        self.velocity_pre = frozen(np.stack([c.velocity_pre for c in channels]))
+        self.velocity_post = frozen(np.stack([c.velocity_post for c in channels]))
+        self.cycle_delta = frozen(np.stack([c.cycle_delta for c in channels]))
+
+    @property
+    def width(self) -> int:
+        """Number of value columns: four per member."""
+        return 4 * self.channel_count
+
+    def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
+        """Unit quaternions (N, m, 4) of every member at clip times ``t`` (N, 1); exact on keys."""
+        local, spans, u = self.locate(t, cursors)
+        span = spans[:, 0]
+        kind = self._kind
+        if kind == STEP:
+            out = self.keys[span]
+        elif kind == SLERP:
+            out = self.arcs.slerp(span, u)
+        elif kind == SQUAD:
+            outer = self.arcs.slerp(span, u)
+            inner = self.inner_arcs.slerp(span, u)
+            blend = np.broadcast_to(2.0 * u * (1.0 - u), outer.shape[:-1])
+            out = quat.slerp(outer, inner, blend, shortest=False)
+            out = np.where((u == 0.0)[..., None], self.keys[span], out)
+        else:
+            c = self.cubic[span]  # (N, 4, m, 4)
+            w = u[..., None]
+            out = c[:, 3] + w * (c[:, 2] + w * (c[:, 1] + w * c[:, 0]))
+            lengths = np.linalg.norm(out, axis=-1, keepdims=True)
+            held = lengths == 0.0  # a cubic passing through zero has no rotation: hold the key
+            out = np.where(held, self.keys[span], out) / np.where(held, 1.0, lengths)
+            out = np.where((u == 0.0)[..., None], self.keys[span], out)
+        return add_rotation_extrapolation(out, local, self.cycle_delta, self.velocity_pre, self.velocity_post)

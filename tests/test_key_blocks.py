@@ -1,0 +1,132 @@
+"""Channels sharing key times are sampled as blocks: one search, one ``u``, every member at once."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from player import Channel, Clip, RotationChannel, Sampler, Track
+from player.animation.curve_block import CurveBlock
+from player.animation.rotation_block import RotationBlock
+
+MODES = ["constant", "linear", "cycle", "cycle_offset", "bounce"]
+RULES = ["constant", "linear", "smooth", "clamped", "step", "step_next"]
+KINDS = ["step", "slerp", "squad", "cubic"]
+
+
+def shared_clip(rng: np.random.Generator, keys: int = 7, pre: str = "cycle", post: str = "cycle") -> Clip:
+    """Every kind of channel keyed at the same times (as glTF samplers and BVH joints are)."""
+    times = np.cumsum(rng.uniform(0.05, 0.6, keys)) - 0.3
+    tracks = []
+    for i in range(4):
+        tracks.append(
+            Track(
+                f"n{i}",
+                "translation",
+                Channel(
+                    times,
+                    rng.normal(size=(keys, 3)),
+                    rule_out=list(rng.choice(RULES, keys)),
+                    pre=pre,
+                    post=post,
+                ),
+            )
+        )
+        tracks.append(
+            Track(f"n{i}", "scale", Channel(times, rng.uniform(0.5, 2.0, (keys, 3)), pre=pre, post=post))
+        )
+        extra = {}
+        kind = KINDS[i]
+        if kind == "cubic":
+            extra = {"tangent_in": rng.normal(size=(keys, 4)), "tangent_out": rng.normal(size=(keys, 4))}
+        for j in range(2):  # two channels of each interpolation, so every kind forms a block
+            tracks.append(
+                Track(
+                    f"r{i}{j}",
+                    "rotation",
+                    RotationChannel(
+                        times, rng.normal(size=(keys, 4)), interpolation=kind, pre=pre, post=post, **extra
+                    ),
+                )
+            )
+    tracks.append(Track("mesh", "weights", Channel(times, rng.uniform(0, 1, (keys, 2)), pre=pre, post=post)))
+    tracks.append(Track("head", "blink", Channel(times, rng.uniform(0, 1, keys), pre=pre, post=post)))
+    own = np.array([-0.25, 0.1, 0.45])  # keyed at its own times: packed on its own
+    tracks.append(Track("alone", "translation", Channel(own, rng.normal(size=(3, 3)), pre=pre, post=post)))
+    return Clip("shared", tracks)
+
+
+def test_channels_sharing_key_times_form_blocks_and_the_rest_stay_packed() -> None:
+    compiled = shared_clip(np.random.default_rng(0)).compile()
+    curves = [block for block, _ in compiled.blocks if isinstance(block, CurveBlock)]
+    rotations = [block for block, _ in compiled.blocks if isinstance(block, RotationBlock)]
+    assert len(curves) == 1 and curves[0].channel_count == 10  # 4 translations, 4 scales, 2 free
+    assert curves[0].width == 4 * 3 + 4 * 3 + 2 + 1
+    assert sorted(int(b.interpolation) for b in rotations) == [0, 1, 2, 3]
+    assert all(b.channel_count == 2 for b in rotations)
+    assert compiled.translation.channel_count == 1  # keyed at its own times
+    assert compiled.layout.translation[0] == "alone"
+    # Per instance: time, speed, offset, one cursor per block, one for the lone channel.
+    small, large = Sampler(compiled, 1), Sampler(compiled, 101)
+    assert (large.state.nbytes - small.state.nbytes) / 100 == 3 * 8 + (len(compiled.blocks) + 1) * 8
+
+
+@pytest.mark.parametrize("pre", MODES)
+@pytest.mark.parametrize("post", MODES)
+def test_every_block_member_matches_its_channel_evaluated_alone(pre: str, post: str) -> None:
+    rng = np.random.default_rng(MODES.index(pre) * 5 + MODES.index(post))
+    clip = shared_clip(rng, pre=pre, post=post)
+    keys = clip.tracks[0].channel.times
+    times = np.concatenate([rng.uniform(keys[0] - 3.0, keys[-1] + 3.0, 200), keys, [keys[0] - 1e-9]])
+    pose = Sampler(clip, len(times)).sample(times, mode="random")
+    for track in clip.tracks:
+        expected = track.channel.evaluate(times)
+        got = pose.get(track.target, track.path)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12, err_msg=track.label)
+        on_keys = slice(200, 200 + len(keys)) if len(track.channel.times) == len(keys) else slice(0, 0)
+        # On a key the key itself, bit for bit (the channel gives that too).
+        np.testing.assert_array_equal(got[on_keys], expected[on_keys], err_msg=track.label)
+
+
+def test_sequential_and_random_blocks_are_bit_identical_through_loops_and_jumps() -> None:
+    rng = np.random.default_rng(4)
+    clip = shared_clip(rng, pre="bounce", post="cycle_offset")
+    offsets = rng.uniform(-2.0, 4.0, 50)
+    sequential, random = Sampler(clip, 50, offsets=offsets), Sampler(clip, 50, offsets=offsets)
+    for step in range(400):
+        dt = 1 / 60 if step % 37 else float(rng.choice([-3.0, 0.2, 5.5]))
+        a, b = sequential.update(dt, "sequential"), random.update(dt, "random")
+        for name in ("translation", "rotation", "scale", "scalars"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(1, 6),
+    st.sampled_from(MODES),
+    st.sampled_from(MODES),
+    st.lists(st.floats(-20.0, 20.0, allow_nan=False), min_size=1, max_size=12),
+    st.integers(0, 2**31 - 1),
+)
+def test_blocks_agree_with_channels_for_any_keys_and_times(
+    keys: int, pre: str, post: str, times: list[float], seed: int
+) -> None:
+    clip = shared_clip(np.random.default_rng(seed), keys=keys, pre=pre, post=post)
+    t = np.array(times)
+    pose = Sampler(clip, len(t)).sample(t, mode="sequential")
+    for track in clip.tracks:
+        np.testing.assert_allclose(
+            pose.get(track.target, track.path), track.channel.evaluate(t), rtol=0, atol=1e-11
+        )
+    assert np.isfinite(pose.rotation).all()
+    np.testing.assert_allclose(np.linalg.norm(pose.rotation, axis=-1), 1.0, atol=1e-12)
+
+
+def test_slerp_block_on_coincident_keys_holds_the_key() -> None:
+    q = np.array([[0.0, 0.0, 0.0, 1.0]] * 3)
+    channels = [RotationChannel([0.0, 1.0, 2.0], q, interpolation="slerp") for _ in range(2)]
+    clip = Clip("still", [Track(f"j{i}", "rotation", c) for i, c in enumerate(channels)])
+    pose = Sampler(clip, 5).sample(np.linspace(0.0, 2.0, 5))
+    np.testing.assert_allclose(pose.rotation, np.broadcast_to(q[0], (5, 2, 4)), atol=1e-15)
