@@ -109,6 +109,10 @@ class Skeleton:
             self.local_rest[node] = as_float_array(matrix, "matrix").reshape(4, 4)
             self.matrix_nodes[node] = True
         self._index = {name: i for i, name in enumerate(self.names)}
+        # The tree as the compiled kernel takes it (private writable copies, made once).
+        self._kernel_tree = tuple(
+            np.array(a) for a in (self.order, self.parents, self.matrix_nodes, self.local_rest)
+        )
         for array in (
             self.order,
             self.parents,
@@ -176,15 +180,12 @@ class Skeleton:
         shape = np.broadcast_shapes(translation.shape[:-1], rotation.shape[:-1], scale.shape[:-1])
         if shape[-1:] != (self.count,):
             raise InvalidArgumentError(f"local transforms must have {self.count} nodes, got shape {shape}")
-        flat = (-1, self.count)
+        flat = (int(np.prod(shape[:-1])), self.count)
         world = world_from_trs(
             np.broadcast_to(translation, (*shape, 3)).reshape(*flat, 3),
             np.broadcast_to(rotation, (*shape, 4)).reshape(*flat, 4),
             np.broadcast_to(scale, (*shape, 3)).reshape(*flat, 3),
-            self.order,
-            self.parents,
-            self.matrix_nodes,
-            self.local_rest,
+            *self._kernel_tree,
         )
         return world.reshape(*shape, 4, 4)
 

@@ -12,8 +12,11 @@ import numba
 import numpy as np
 
 
-@numba.njit(parallel=True, cache=True, nogil=True)
-def _world_from_trs(translation, rotation, scale, order, parents, fixed, fixed_matrices, world):
+#: Below this many instances the kernel runs on one thread (waking the others costs more).
+PARALLEL_FROM = 2048
+
+
+def _world_loop(translation, rotation, scale, order, parents, fixed, fixed_matrices, world):
     """Fill ``world`` (N, J, 4, 4); nodes run in ``order`` (parents first)."""
     for i in numba.prange(translation.shape[0]):
         local = np.empty((4, 4))
@@ -45,6 +48,10 @@ def _world_from_trs(translation, rotation, scale, order, parents, fixed, fixed_m
                     )
 
 
+_world_serial = numba.njit(cache=True, nogil=True)(_world_loop)
+_world_parallel = numba.njit(parallel=True, cache=True, nogil=True)(_world_loop)
+
+
 def world_from_trs(
     translation: np.ndarray,
     rotation: np.ndarray,
@@ -60,14 +67,20 @@ def world_from_trs(
     ``fixed_matrices[node]`` instead of their TRS.
     """
     world = np.empty((*translation.shape[:2], 4, 4))
-    _world_from_trs(
-        np.ascontiguousarray(translation, dtype=np.float64),
-        np.ascontiguousarray(rotation, dtype=np.float64),
-        np.ascontiguousarray(scale, dtype=np.float64),
-        order,
-        parents,
-        fixed,
-        fixed_matrices,
-        world,
-    )
+    kernel = _world_parallel if len(world) >= PARALLEL_FROM else _world_serial
+    # Writable C arrays only: each mix of read-only flags is a separate compiled variant, and
+    # some variants dispatch far slower; copies are made only where a flag differs.
+    arrays = [
+        np.require(array, dtype=dtype, requirements=("C", "W"))
+        for array, dtype in (
+            (translation, np.float64),
+            (rotation, np.float64),
+            (scale, np.float64),
+            (order, np.int64),
+            (parents, np.int64),
+            (fixed, np.bool_),
+            (fixed_matrices, np.float64),
+        )
+    ]
+    kernel(*arrays, world)
     return world

@@ -1,0 +1,83 @@
+"""The compiled hierarchy kernel gives what the numpy reference (compose, then chain) gives."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from player import InvalidArgumentError
+from player.animation import world_kernel
+from player.animation.skeleton import Skeleton
+from player.maths import quaternion as quat
+
+
+def random_tree(rng: np.random.Generator, count: int, fixed: int = 0) -> Skeleton:
+    """A random tree of ``count`` nodes (parents listed in a shuffled order), some fixed-matrix nodes."""
+    parents = np.array([-1] + [int(rng.integers(0, i)) for i in range(1, count)])
+    shuffle = rng.permutation(count)  # nodes need not be stored parents first
+    inverse = np.argsort(shuffle)
+    stored = np.where(parents[shuffle] < 0, -1, inverse[np.maximum(parents[shuffle], 0)])
+    matrices = {}
+    for node in rng.choice(count, fixed, replace=False):
+        m = np.eye(4)
+        m[:3, :3] = quat.to_matrix3(quat.normalize(rng.normal(size=4))) * rng.uniform(0.5, 2.0)
+        m[:3, 3] = rng.normal(size=3)
+        matrices[int(node)] = m
+    return Skeleton(
+        [f"n{i}" for i in range(count)],
+        stored,
+        translation=rng.normal(size=(count, 3)),
+        rotation=rng.normal(size=(count, 4)),
+        scale=rng.uniform(0.5, 2.0, (count, 3)),
+        matrices=matrices,
+    )
+
+
+@pytest.mark.parametrize("instances", [1, 7, world_kernel.PARALLEL_FROM + 3])
+def test_kernel_matches_compose_then_chain(instances: int) -> None:
+    rng = np.random.default_rng(instances)
+    skeleton = random_tree(rng, 17, fixed=3)
+    translation = rng.normal(size=(instances, 17, 3))
+    rotation = rng.normal(size=(instances, 17, 4))  # not unit: scaled out as to_matrix3 does
+    scale = rng.uniform(-2.0, 2.0, (instances, 17, 3))  # mirrored and non-uniform too
+    expected = skeleton.world_matrices(skeleton.local_matrices(translation, rotation, scale))
+    got = skeleton.world_from_trs(translation, rotation, scale)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_kernel_broadcasts_leading_axes_and_rest_values() -> None:
+    rng = np.random.default_rng(3)
+    skeleton = random_tree(rng, 6)
+    rotation = quat.normalize(rng.normal(size=(2, 3, 6, 4)))
+    got = skeleton.world_from_trs(skeleton.translation, rotation, skeleton.scale)
+    assert got.shape == (2, 3, 6, 4, 4)
+    expected = skeleton.world_matrices(
+        skeleton.local_matrices(skeleton.translation, rotation, skeleton.scale)
+    )
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    rest = skeleton.world_from_trs(skeleton.translation, skeleton.rotation, skeleton.scale)
+    np.testing.assert_allclose(rest, skeleton.rest_world(), rtol=1e-12, atol=1e-12)
+
+
+def test_deep_chain_and_empty_skeleton() -> None:
+    count = 300
+    chain = Skeleton(
+        [f"j{i}" for i in range(count)],
+        np.arange(count) - 1,
+        translation=np.tile([0.0, 1.0, 0.0], (count, 1)),
+    )
+    world = chain.world_from_trs(chain.translation, chain.rotation, chain.scale)
+    np.testing.assert_allclose(world[-1, :3, 3], [0.0, count, 0.0])
+    empty = Skeleton([], [])
+    assert empty.world_from_trs(np.zeros((4, 0, 3)), np.zeros((4, 0, 4)), np.ones((4, 0, 3))).shape == (
+        4,
+        0,
+        4,
+        4,
+    )
+
+
+def test_kernel_rejects_transforms_for_the_wrong_node_count() -> None:
+    skeleton = random_tree(np.random.default_rng(1), 5)
+    with pytest.raises(InvalidArgumentError, match="5 nodes"):
+        skeleton.world_from_trs(np.zeros((2, 4, 3)), np.zeros((2, 4, 4)), np.ones((2, 4, 3)))
