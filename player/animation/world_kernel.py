@@ -11,7 +11,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-
 #: Below this many instances the kernel runs on one thread (waking the others costs more).
 PARALLEL_FROM = 2048
 
