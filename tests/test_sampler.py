@@ -87,8 +87,9 @@ def test_playback_state_is_small_and_separate_from_clip_data() -> None:
     small, large = Sampler(clip, 10), Sampler(clip, 1000)
     assert small.compiled is large.compiled
     per_instance = (large.state.nbytes - small.state.nbytes) / 990
-    channels = sum(group.channel_count for group in clip.compile().groups().values())
-    assert per_instance == 3 * 8 + channels * 8  # time, speed, offset + one cursor per channel
+    assert not clip.compile().blocks  # every channel keyed at its own times
+    # time, speed, offset + one cursor per channel (packed groups for 10, one-channel blocks for 1000)
+    assert per_instance == 3 * 8 + len(clip.tracks) * 8
     with pytest.raises(ValueError):
         clip.compile().translation.key_values[0, 0] = 1.0  # shared data is read-only
 
@@ -174,3 +175,29 @@ def test_property_sequential_equals_random_for_any_time_steps(seed: int, steps: 
         pose = random.sample(random.state.playhead, "random")
         assert np.all(np.isfinite(pose.translation))
         np.testing.assert_allclose(np.linalg.norm(pose.rotation, axis=-1), 1.0, atol=1e-12)
+
+
+def test_many_instances_sample_channels_keyed_alone_as_blocks_with_the_same_results() -> None:
+    from player.animation.sampler import SOLO_FROM
+
+    rng = np.random.default_rng(8)
+    clip = random_clip(rng)
+    count = SOLO_FROM + 5
+    few, many = Sampler(clip, 5), Sampler(clip, count)
+    assert not few.solo and many.solo
+    assert "translation" in few.state.cursors and "translation" not in many.state.cursors
+    times = rng.uniform(-3.0, 6.0, count)
+    pose = many.sample(times, mode="random")
+    for track in clip.tracks:
+        np.testing.assert_allclose(
+            pose.get(track.target, track.path), track.channel.evaluate(times), rtol=0, atol=1e-12
+        )
+    packed = Sampler(clip, 5).sample(times[:5], mode="random")
+    np.testing.assert_allclose(pose.translation[:5], packed.translation, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pose.rotation[:5], packed.rotation, rtol=0, atol=1e-12)
+    sequential, random = Sampler(clip, count, offsets=times), Sampler(clip, count, offsets=times)
+    for step in range(120):
+        dt = 1 / 60 if step % 29 else 2.5
+        a, b = sequential.update(dt, "sequential"), random.update(dt, "random")
+        for name in ("translation", "rotation", "scale", "scalars"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)

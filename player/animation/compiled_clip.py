@@ -15,6 +15,7 @@ import numpy as np
 
 from player.animation.clip import ROTATION, SCALE, TRANSLATION
 from player.animation.curve_block import CurveBlock
+from player.animation.key_block import KeyBlock
 from player.animation.packed_curves import PackedCurves
 from player.animation.packed_rotations import PackedRotations
 from player.animation.pose import PoseLayout, ScalarColumns
@@ -130,36 +131,71 @@ class CompiledClip:
         self.layout = PoseLayout(
             tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(columns)
         )
-        widths = {
+        # Each channel keyed alone also as a one-channel block writing where its packed group
+        # would: many instances sample faster that way, a few faster from the packed groups.
+        self.solo: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
+        for path in (TRANSLATION, ROTATION, SCALE):
+            width = 4 if path == ROTATION else 3
+            block_type = RotationBlock if path == ROTATION else CurveBlock
+            for row, track in enumerate(by_path[path]):
+                run = Run(path, slice(width * row, width * (row + 1)), slice(0, width))
+                self.solo.append((block_type([track.channel.data]), (run,)))
+        for track, placed in zip(free, columns, strict=False):
+            run = Run("scalars", slice(placed.start, placed.stop), slice(0, placed.stop - placed.start))
+            self.solo.append((CurveBlock([track.channel.data]), (run,)))
+        self._widths = {
             TRANSLATION: 3 * len(rows[TRANSLATION]),
             ROTATION: 4 * len(rows[ROTATION]),
             SCALE: 3 * len(rows[SCALE]),
             "scalars": self.layout.scalar_width,
         }
-        #: Pose arrays that one block fills entirely: field -> (block index, its source columns).
-        self.whole_field: dict[str, tuple[int, slice]] = {
-            run.field: (index, run.source)
-            for index, (_, runs) in enumerate(self.blocks)
-            for run in runs
-            if run.destination == slice(0, widths[run.field])
-        }
 
-    def groups(self) -> dict[str, PackedGroupType]:
-        """Every packed group by name: ``free<D>`` for free channels of dimension D, ``block<i>``."""
-        named: dict[str, PackedGroupType] = {
+    def block_plan(
+        self, solo: bool
+    ) -> tuple[list[tuple[str, KeyBlock, tuple[Run, ...]]], dict[str, tuple[int, slice]]]:
+        """The blocks a sampler evaluates, by cursor name, and the pose arrays one block fills.
+
+        With ``solo`` the channels keyed alone are sampled as one-channel blocks too, instead
+        of from the packed groups. The second result maps a pose field to (index in the
+        first, source columns) where that block's output is the whole array, to use uncopied.
+        """
+        plan = [(f"block{i}", block, runs) for i, (block, runs) in enumerate(self.blocks)]
+        if solo:
+            plan += [(f"solo{i}", block, runs) for i, (block, runs) in enumerate(self.solo)]
+        whole = {
+            run.field: (index, run.source)
+            for index, (_, _, runs) in enumerate(plan)
+            for run in runs
+            if run.destination == slice(0, self._widths[run.field])
+        }
+        return plan, whole
+
+    def packed_groups(self) -> dict[str, PackedCurves | PackedRotations]:
+        """The groups of channels keyed alone, by kind (``free<D>``: free channels of dimension D)."""
+        named: dict[str, PackedCurves | PackedRotations] = {
             TRANSLATION: self.translation,
             ROTATION: self.rotation,
             SCALE: self.scale,
         }
         named.update({f"free{d}": packed for d, (packed, _) in self.free.items()})
+        return named
+
+    def groups(self) -> dict[str, PackedGroupType]:
+        """Every group by name: the packed ones, ``block<i>`` (shared keys), ``solo<i>``."""
+        named: dict[str, PackedGroupType] = dict(self.packed_groups())
         named.update({f"block{i}": block for i, (block, _) in enumerate(self.blocks)})
+        named.update({f"solo{i}": block for i, (block, _) in enumerate(self.solo)})
         return named
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the packed arrays (stored once, however many instances play the clip)."""
+        """Bytes held by the packed arrays (stored once, however many instances play the clip).
+
+        Channels keyed alone are held twice (packed by kind and as one-channel blocks).
+        """
         return sum(group.nbytes for group in self.groups().values())
 
     def __repr__(self) -> str:
-        counts = {name: group.channel_count for name, group in self.groups().items()}
+        groups = {**self.packed_groups(), **{f"block{i}": b for i, (b, _) in enumerate(self.blocks)}}
+        counts = {name: group.channel_count for name, group in groups.items()}
         return f"CompiledClip({self.name!r}, {counts})"

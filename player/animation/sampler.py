@@ -17,6 +17,9 @@ from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
 
 MODES = ("sequential", "random")
+#: From this many instances, channels keyed alone are sampled as one-channel blocks (one
+#: search and one ``u`` each, batched over the instances); below it, packed by kind.
+SOLO_FROM = 160
 
 
 @dataclass
@@ -63,7 +66,13 @@ class Sampler:
         if not isinstance(self.compiled, CompiledClip):
             raise InvalidArgumentError("Sampler needs a Clip or a CompiledClip", field="clip")
         self.count = int(count)
-        cursors = {name: group.new_cursors(self.count) for name, group in self.compiled.groups().items()}
+        # Many instances: channels keyed alone run as one-channel blocks (see CompiledClip.solo).
+        self.solo = self.count >= SOLO_FROM
+        self._blocks, self._whole = self.compiled.block_plan(self.solo)
+        groups = [(name, block) for name, block, _ in self._blocks]
+        if not self.solo:
+            groups += list(self.compiled.packed_groups().items())
+        cursors = {name: group.new_cursors(self.count) for name, group in groups}
         self.state = PlaybackState(
             np.zeros(self.count),
             self._per_instance(speeds, "speeds").copy(),
@@ -93,9 +102,10 @@ class Sampler:
         sequential = mode == "sequential"
         layout = compiled.layout
         block_values = [
-            block.evaluate(t, cursors[f"block{index}"] if sequential else None).reshape(count, -1)
-            for index, (block, _) in enumerate(compiled.blocks)
+            block.evaluate(t, cursors[name] if sequential else None).reshape(count, -1)
+            for name, block, _ in self._blocks
         ]
+        whole = self._whole
         fields = {}
         for name, width in (
             ("translation", 3 * len(layout.translation)),
@@ -103,23 +113,25 @@ class Sampler:
             ("scale", 3 * len(layout.scale)),
             ("scalars", layout.scalar_width),
         ):
-            whole = compiled.whole_field.get(name)
             # One block filling the whole array: use its values as they are, no copy.
-            fields[name] = block_values[whole[0]][:, whole[1]] if whole else np.empty((count, width))
-        for name, group in (
-            ("translation", compiled.translation),
-            ("rotation", compiled.rotation),
-            ("scale", compiled.scale),
-        ):
-            if group.channel_count:  # channels keyed alone come first in each array
-                values = group.evaluate(t, cursors[name] if sequential else None)
-                fields[name][:, : values[0].size] = values.reshape(count, -1)
-        for dimension, (packed, columns) in compiled.free.items():
-            values = packed.evaluate(t, cursors[f"free{dimension}"] if sequential else None)
-            fields["scalars"][:, columns] = values.reshape(count, -1)
-        for values, (_, runs) in zip(block_values, compiled.blocks, strict=True):
+            fields[name] = (
+                block_values[whole[name][0]][:, whole[name][1]] if name in whole else np.empty((count, width))
+            )
+        if not self.solo:
+            for name, group in (
+                ("translation", compiled.translation),
+                ("rotation", compiled.rotation),
+                ("scale", compiled.scale),
+            ):
+                if group.channel_count:  # channels keyed alone come first in each array
+                    values = group.evaluate(t, cursors[name] if sequential else None)
+                    fields[name][:, : values[0].size] = values.reshape(count, -1)
+            for dimension, (packed, columns) in compiled.free.items():
+                values = packed.evaluate(t, cursors[f"free{dimension}"] if sequential else None)
+                fields["scalars"][:, columns] = values.reshape(count, -1)
+        for values, (_, _, runs) in zip(block_values, self._blocks, strict=True):
             for run in runs:
-                if compiled.whole_field.get(run.field) is None:
+                if run.field not in whole:
                     fields[run.field][:, run.destination] = values[:, run.source]
         return Pose(
             fields["translation"].reshape(count, -1, 3),
