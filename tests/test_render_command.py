@@ -116,3 +116,16 @@ def test_view_skinned_model_headless(tmp_path: Path) -> None:
     assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == 6
     refused = _player("view", str(FOX), "--clip", "Dance", "--headless", "--out", str(tmp_path / "x.png"))
     assert refused.returncode == 2 and "Survey, Walk, Run" in refused.stderr
+
+
+def test_crowd_gpu_animation_matches_the_cpu_frame(tmp_path: Path) -> None:
+    frames = {}
+    for name, extra in (("cpu", []), ("gpu", ["--gpu-animation"])):
+        out = tmp_path / f"{name}.png"
+        result = _player("crowd", "--count", "6", "--headless", "--size", "96x64", "--msaa", "0",
+                         "--out", str(out), *extra)  # fmt: skip
+        assert result.returncode == 0, result.stderr
+        frames[name] = _pixels(out).astype(int)
+    assert np.abs(frames["cpu"] - frames["gpu"]).mean() < 1.0
+    refused = _player("crowd", "--gpu-animation", "--frames", "1")
+    assert refused.returncode == 2 and "--headless" in refused.stderr

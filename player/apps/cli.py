@@ -131,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="DIR/frame_{:04d}.png, clip.mp4, clip.gif or still.png (default for one frame: render.png)",
     )
     render.add_argument("--force", action="store_true", help="overwrite existing output files")
+    _gpu_option(render)
     render.set_defaults(run=run_render)
 
     play = commands.add_parser("play", help="play in a window (glfw)")
@@ -160,6 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     crowd.add_argument("--force", action="store_true", help="overwrite an existing output file")
     crowd.add_argument("--frames", type=int, help="window: close after this many frames")
     crowd.add_argument("--quiet", action="store_true", help="no progress bar")
+    _gpu_option(crowd)
     crowd.set_defaults(run=run_crowd)
 
     view = commands.add_parser(
@@ -182,6 +184,15 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--quiet", action="store_true", help="no progress bar")
     view.set_defaults(run=run_view)
     return parser
+
+
+def _gpu_option(command: argparse.ArgumentParser) -> None:
+    """``--gpu-animation``: animate characters with compute shaders (headless, OpenGL 4.3+)."""
+    command.add_argument(
+        "--gpu-animation",
+        action="store_true",
+        help="sample clips and run hierarchies in a compute shader (headless; needs OpenGL 4.3)",
+    )
 
 
 def _view_options(command: argparse.ArgumentParser) -> None:
@@ -399,7 +410,8 @@ def _write_frames(
     size = parse_size(arguments.size)
     with open_sink(arguments.out, fps, len(times), force=arguments.force, first_frame=first_frame) as sink:
         progress = not getattr(arguments, "quiet", False)
-        for image in render_images(stage, times, size, arguments.msaa, progress=progress):
+        gpu = getattr(arguments, "gpu_animation", False)
+        for image in render_images(stage, times, size, arguments.msaa, progress=progress, gpu_animation=gpu):
             sink.write(image)
     sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}\n")
 
@@ -438,6 +450,8 @@ def run_crowd(arguments: argparse.Namespace) -> int:
             raise UsageError("player crowd: --headless needs --out")
         _write_frames(stage, np.array([arguments.time]), arguments, 30.0)
         return 0
+    if arguments.gpu_animation:
+        raise UsageError("player crowd: --gpu-animation needs --headless (windows use OpenGL 3.3)")
     from player.apps.window import play_stage
 
     return play_stage(stage, arguments.size, arguments.msaa, arguments.frames, title="player crowd")

@@ -77,10 +77,12 @@ def render_images(
     samples: int = 4,
     ctx: moderngl.Context | None = None,
     progress: bool = False,
+    gpu_animation: bool = False,
 ) -> Iterator[np.ndarray]:
     """Yield one (H, W, 3) uint8 image per time, rendered headless with one renderer.
 
-    Without ``ctx`` a headless EGL context is made (and released at the end).
+    Without ``ctx`` a headless EGL context is made (and released at the end). With
+    ``gpu_animation`` the characters are animated by compute shaders (OpenGL 4.3+).
     """
     from player.rendering.context import headless_context
 
@@ -88,17 +90,25 @@ def render_images(
     own = ctx is None
     ctx = headless_context() if own else ctx
     renderer = Renderer(ctx, size, samples)
-    camera, ground = frame_view(stage, times, renderer.aspect)
-    steps = times
-    if progress and len(times) > 1:
-        from tqdm import tqdm
-
-        steps = tqdm(times, desc="render", unit="frame", leave=False)
+    animator = None
     try:
+        if gpu_animation:
+            from player.rendering.gpu_animation import GpuStageAnimator
+
+            animator = GpuStageAnimator(renderer, stage)
+        batches = stage.batches if animator is None else animator.batches
+        camera, ground = frame_view(stage, times, renderer.aspect)
+        steps = times
+        if progress and len(times) > 1:
+            from tqdm import tqdm
+
+            steps = tqdm(times, desc="render", unit="frame", leave=False)
         for t in steps:
-            renderer.render(stage, stage.batches(float(t)), camera, ground)
+            renderer.render(stage, batches(float(t)), camera, ground)
             yield renderer.read()
     finally:
+        if animator is not None:
+            animator.release()
         renderer.release()
         if own:
             ctx.release()

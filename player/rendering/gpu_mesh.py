@@ -6,6 +6,7 @@ written (its storage grows, keeping the same buffer object, when a crowd gets bi
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -28,6 +29,16 @@ REPEAT, CLAMP_TO_EDGE, MIRRORED_REPEAT = 10497, 33071, 33648
 #: glTF wrap enums → the shader's wrap codes.
 WRAP_MODES = {REPEAT: 0, CLAMP_TO_EDGE: 1, MIRRORED_REPEAT: 2}
 NEAREST, LINEAR = 9728, 9729
+
+
+@dataclass(frozen=True)
+class PreparedBatch:
+    """A draw whose ``count`` instance rows (and joint palettes of ``joint_count`` joints) the GPU
+    already wrote into mesh ``mesh``'s buffers (see ``player.rendering.gpu_animation``)."""
+
+    mesh: int
+    count: int
+    joint_count: int = 0
 
 
 def texture_filter(ctx: moderngl.Context, modes: tuple[int | None, int | None]) -> tuple[int, int]:
@@ -169,9 +180,41 @@ class GpuMesh:
     def _upload_palette(self, palette: np.ndarray) -> None:
         """Write every instance's joint matrices (M, J, 4, 4): each is 4 texels (its columns)."""
         self._write_texels("palette", to_gl(palette).reshape(-1, 4), 1)
+        self._palette_uniforms(palette.shape[1])
+
+    def _palette_uniforms(self, joint_count: int) -> None:
+        """Point the skinned shader at the palette texture (unit 1) of ``joint_count`` joints."""
+        self.palette.use(1)
         self.program["u_palette"].value = 1
-        self.program["u_joint_count"].value = palette.shape[1]
+        self.program["u_joint_count"].value = joint_count
         self.program["u_palette_width"].value = PALETTE_WIDTH
+
+    def reserve(self, count: int) -> None:
+        """Make the instance buffer hold at least ``count`` rows (the buffer object stays the same)."""
+        if count > self.capacity:
+            self.capacity = max(int(count), self.capacity * 2)
+            self.instances.orphan(self.capacity * INSTANCE_FLOATS * 4)
+
+    def reserve_palette(self, matrices: int) -> moderngl.Texture:
+        """The palette texture, (re)made to hold at least ``matrices`` joint matrices."""
+        rows = max(-(-int(matrices) * 4 // PALETTE_WIDTH), 1)
+        if self.palette is None or self.palette.height < rows:
+            if self.palette is not None:
+                self.palette.release()
+            self.palette = _data_texture(self.ctx, np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32))
+        return self.palette
+
+    def draw_prepared(self, count: int, joint_count: int = 0) -> None:
+        """Draw ``count`` instances whose rows (and palettes) are already in this mesh's buffers."""
+        if count == 0:
+            return
+        if count > self.capacity or (self.skinned and (not joint_count or self.palette is None)):
+            raise InvalidArgumentError(
+                f"mesh {self.mesh.name!r} holds no prepared rows for {count} instances"
+            )
+        if self.skinned:
+            self._palette_uniforms(joint_count)
+        self._render(count, None)
 
     def draw(
         self,
@@ -195,10 +238,12 @@ class GpuMesh:
                 )
             self._upload_palette(palette)
         data = instance_data(matrices, tints)
-        if count > self.capacity:
-            self.capacity = max(count, self.capacity * 2)
-            self.instances.orphan(self.capacity * INSTANCE_FLOATS * 4)
+        self.reserve(count)
         self.instances.write(data.tobytes())
+        self._render(count, morph_weights)
+
+    def _render(self, count: int, morph_weights: np.ndarray | None) -> None:
+        """Set the material and morph uniforms and draw ``count`` instances from the buffers."""
         self._material_uniforms()
         if self.morph_count:
             self._upload_morph_weights(count, morph_weights)

@@ -15,7 +15,7 @@ from player.errors import InvalidArgumentError
 from player.maths.transforms import to_gl
 from player.rendering.camera import Camera
 from player.rendering.context import shader
-from player.rendering.gpu_mesh import GpuMesh, skinned
+from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, skinned
 from player.rendering.stage import Environment, MeshBatch, Stage, srgb_to_linear
 
 if TYPE_CHECKING:
@@ -85,6 +85,10 @@ class Renderer:
         return self.size[0] / self.size[1]
 
     # -- meshes ---------------------------------------------------------------------------
+    def gpu_mesh(self, stage: Stage, index: int) -> GpuMesh:
+        """The GPU copy of ``stage.meshes[index]``, uploaded on first use (GPU animation writes it)."""
+        return self._gpu_mesh(stage, index)
+
     def _gpu_mesh(self, stage: Stage, index: int) -> GpuMesh:
         """The GPU copy of ``stage.meshes[index]``, uploaded on first use."""
         if self._stage_meshes is not stage.meshes:
@@ -114,9 +118,16 @@ class Renderer:
         program["u_eye"].value = tuple(camera.position)
 
     def render(
-        self, stage: Stage, batches: list[MeshBatch], camera: Camera, ground: tuple[np.ndarray, float] | None
+        self,
+        stage: Stage,
+        batches: list[MeshBatch | PreparedBatch],
+        camera: Camera,
+        ground: tuple[np.ndarray, float] | None,
     ) -> None:
-        """Draw ``batches`` (and the ground: centre (x, z) and half size) into the framebuffer."""
+        """Draw ``batches`` (and the ground: centre (x, z) and half size) into the framebuffer.
+
+        ``PreparedBatch`` entries are drawn from rows the GPU already wrote (gpu_animation).
+        """
         ctx = self.ctx
         environment = stage.environment
         self.target.use()
@@ -146,19 +157,27 @@ class Renderer:
         opaque = [pair for pair in meshes if pair not in blended]
         for mesh, batch in opaque:  # opaque and masked first, then blended ones over them
             self._cull(mesh)
-            mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
+            self._draw(mesh, batch)
         if blended:
             ctx.enable(ctx.BLEND)
             ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
             ctx.depth_mask = False
             for mesh, batch in blended:
                 self._cull(mesh)
-                mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
+                self._draw(mesh, batch)
             ctx.depth_mask = True
             ctx.disable(ctx.BLEND)
         ctx.disable(ctx.CULL_FACE)
         if self.target is not self.resolved:
             ctx.copy_framebuffer(self.resolved, self.target)
+
+    @staticmethod
+    def _draw(mesh: GpuMesh, batch: MeshBatch | PreparedBatch) -> None:
+        """One instanced draw: prepared rows as they are, CPU batches uploaded first."""
+        if isinstance(batch, PreparedBatch):
+            mesh.draw_prepared(batch.count, batch.joint_count)
+        else:
+            mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
 
     def _cull(self, mesh: GpuMesh) -> None:
         """Cull back faces of single-sided materials; double-sided ones show both sides."""

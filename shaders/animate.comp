@@ -1,0 +1,274 @@
+#version 430
+// GPU crowd animation (player.rendering.gpu_animation). One source, three passes chosen by a
+// define the loader puts after the #version line:
+//   PASS_ANIMATE  one invocation per instance: evaluate every channel lane at the instance's
+//                 clip time into Pose, then compose local TRS over the rest pose and run the
+//                 hierarchy in topological order into World (skeleton space, column vectors;
+//                 each affine matrix stored as its top three rows).
+//   PASS_ROWS     one invocation per (instance, mesh node): a GpuMesh instance row
+//                 placement * world[node] and the tint, written straight into its buffer.
+//   PASS_PALETTE  one invocation per (instance, joint): the joint matrix
+//                 inverse(world[mesh node]) * world[joint] * inverse_bind, stored as 4 texels
+//                 (its columns) of the mesh's RGBA32F palette texture.
+// It mirrors player.animation (extrapolation.map_time, packed_curves, packed_rotations) in
+// float32; the data layout is written by gpu_animation.py (std430, vec4-aligned).
+layout(local_size_x = LOCAL_SIZE) in;
+
+#include "animate_common.glsl"
+
+#ifdef PASS_ANIMATE
+layout(std430, binding = 0) readonly buffer Times { float times[]; };
+layout(std430, binding = 1) readonly buffer Channels { Channel channels[]; };
+layout(std430, binding = 2) readonly buffer KeyTimes { vec2 key_times[]; };  // (time, 1/dt of the span)
+layout(std430, binding = 3) readonly buffer KeyData { vec4 key_data[]; };    // KEY_STRIDE per key
+layout(std430, binding = 4) readonly buffer Nodes { Node nodes[]; };         // topological order
+layout(std430, binding = 5) buffer Pose { vec4 pose[]; };                    // instance-major lanes
+layout(std430, binding = 6) writeonly buffer World { vec4 world[]; };  // 3 rows per node, instance-major
+layout(std430, binding = 13) readonly buffer Buckets { int bucket_spans[]; };  // per channel grid
+
+uniform int u_count;
+uniform int u_channel_count;
+uniform int u_node_count;
+
+// The span k (0 .. count-2) with key k <= t < key k+1, or the last span when t is the last key:
+// the span at the start of t's bucket (an even grid over the key range), then a short walk.
+int find_span(Channel channel, float t) {
+    int first = channel.info.y;
+    int last_span = channel.info.z - 2;
+    if (last_span <= 0) {
+        return 0;
+    }
+    int bucket = clamp(int((t - channel.range.x) * channel.range.w), 0, channel.modes.w - 1);
+    int span = bucket_spans[channel.modes.z + bucket];
+    while (span < last_span && key_times[first + span + 1].x <= t) {
+        ++span;
+    }
+    while (span > 0 && key_times[first + span].x > t) {
+        --span;
+    }
+    return span;
+}
+
+// extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
+Local map_time(float t, Channel channel) {
+    float first = channel.range.x;
+    float last = channel.range.y;
+    float period = channel.range.z;
+    Local local;
+    local.time = first;
+    local.cycles = 0.0;
+    local.overshoot = 0.0;
+    local.before = t < first;
+    if (!(period > 0.0)) {
+        return local;  // one key: constant
+    }
+    int mode = local.before ? channel.modes.x : (t > last ? channel.modes.y : -1);
+    if (mode == -1 || mode == CONSTANT || mode == LINEAR) {
+        local.time = clamp(t, first, last);
+        if (mode == LINEAR) {
+            local.overshoot = t - (local.before ? first : last);
+        }
+        return local;
+    }
+    float rel = t - first;
+    float cycles = floor(rel / period);
+    float offset = clamp(rel - cycles * period, 0.0, period);
+    bool mirrored = mode == BOUNCE && mod(cycles, 2.0) != 0.0;
+    local.time = clamp(mirrored ? last - offset : first + offset, first, last);
+    if (mode == CYCLE_OFFSET) {
+        local.cycles = cycles;
+    }
+    return local;
+}
+
+// A vector lane: Horner per span, exact on keys, then cycle_offset shifts and linear overshoots.
+vec4 vector_lane(Channel channel, Local local, int span) {
+    int k = channel.info.y + span;
+    int d = channel.info.w + span * KEY_STRIDE;
+    vec2 start = key_times[k];
+    float end = key_times[k + 1].x;
+    vec4 value;
+    if (local.time == start.x) {
+        value = key_data[d];
+    } else if (local.time == end) {
+        value = key_data[d + KEY_STRIDE];
+    } else {
+        float u = (local.time - start.x) * start.y;
+        value = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
+    }
+    value += local.cycles * channel.delta;
+    value += local.overshoot * (local.before ? channel.slope_pre : channel.slope_post);
+    return value;
+}
+
+// A rotation lane: step / slerp / squad / cubic, exact on keys, then cycles and overshoots.
+vec4 rotation_lane(Channel channel, Local local, int span) {
+    int kind = channel.info.x;
+    int k = channel.info.y + span;
+    int d = channel.info.w + span * KEY_STRIDE;
+    vec2 start = key_times[k];
+    float end = key_times[k + 1].x;
+    vec4 key = key_data[d];
+    vec4 q = key;
+    if (local.time == start.x) {
+        q = key;
+    } else if (local.time == end) {
+        q = key_data[d + KEY_STRIDE];
+    } else if (kind != ROTATION_STEP) {
+        float u = (local.time - start.x) * start.y;
+        if (kind == ROTATION_CUBIC) {
+            q = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
+            float len = length(q);
+            q = len == 0.0 ? key : q / len;  // a cubic through zero has no rotation: hold
+        } else {
+            vec4 arc = key_data[d + 1];
+            q = arc_slerp(key, key_data[d + KEY_STRIDE], arc.x, arc.y, u);
+            if (kind == ROTATION_SQUAD) {
+                vec4 inner = arc_slerp(key_data[d + 2], key_data[d + 3], arc.z, arc.w, u);
+                q = slerp(q, inner, 2.0 * u * (1.0 - u));
+            }
+            q = normalize(q);
+        }
+    }
+    if (local.cycles != 0.0) {
+        q = normalize(qmul(qexp(local.cycles * channel.delta.xyz), q));
+    }
+    if (local.overshoot != 0.0) {
+        vec4 velocity = local.before ? channel.slope_pre : channel.slope_post;
+        q = normalize(qmul(q, qexp(velocity.xyz * local.overshoot)));
+    }
+    return q;
+}
+
+vec4 evaluate(Channel channel, float t) {
+    Local local = map_time(t, channel);
+    int span = find_span(channel, local.time);
+    if (channel.info.x == VECTOR) {
+        return vector_lane(channel, local, span);
+    }
+    return rotation_lane(channel, local, span);
+}
+
+// The linear part R * S of a local transform, from a unit quaternion (x, y, z, w) and a scale.
+mat3 rotation_scale(vec4 q, vec3 s) {
+    float x = q.x, y = q.y, z = q.z, w = q.w;
+    vec3 c0 = vec3(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w));
+    vec3 c1 = vec3(2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w));
+    vec3 c2 = vec3(2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y));
+    return mat3(c0 * s.x, c1 * s.y, c2 * s.z);
+}
+
+void main() {
+    int instance = invocation_index();
+    if (instance >= u_count) {
+        return;
+    }
+    float t = times[instance];
+    int lanes = instance * u_channel_count;
+    for (int c = 0; c < u_channel_count; ++c) {
+        pose[lanes + c] = evaluate(channels[c], t);
+    }
+    // Affine world transforms (linear part, translation) of the nodes done so far.
+    mat3 linear[NODE_COUNT];
+    vec3 offset[NODE_COUNT];
+    int rows = instance * u_node_count * 3;
+    for (int n = 0; n < u_node_count; ++n) {
+        ivec4 links = nodes[n].links;
+        ivec4 flags = nodes[n].flags;
+        mat3 m;
+        vec3 p;
+        if (flags.y != 0) {
+            mat4 fixed_matrix = nodes[n].local_rest;
+            m = mat3(fixed_matrix);
+            p = fixed_matrix[3].xyz;
+        } else {
+            p = links.y >= 0 ? pose[lanes + links.y].xyz : nodes[n].translation.xyz;
+            vec4 rotation = links.z >= 0 ? pose[lanes + links.z] : nodes[n].rotation;
+            vec3 scale = links.w >= 0 ? pose[lanes + links.w].xyz : nodes[n].scale.xyz;
+            m = rotation_scale(rotation, scale);
+        }
+        if (links.x >= 0) {
+            p = linear[links.x] * p + offset[links.x];
+            m = linear[links.x] * m;
+        }
+        linear[flags.x] = m;
+        offset[flags.x] = p;
+        int row = rows + flags.x * 3;
+        world[row] = vec4(m[0].x, m[1].x, m[2].x, p.x);
+        world[row + 1] = vec4(m[0].y, m[1].y, m[2].y, p.y);
+        world[row + 2] = vec4(m[0].z, m[1].z, m[2].z, p.z);
+    }
+}
+#endif
+
+#if defined(PASS_ROWS) || defined(PASS_PALETTE)
+layout(std430, binding = 6) readonly buffer World { vec4 world[]; };
+
+// World matrix ``slot`` (instance * nodes + node) from its three stored rows.
+mat4 world_matrix(int slot) {
+    return transpose(mat4(world[3 * slot], world[3 * slot + 1], world[3 * slot + 2], vec4(0.0, 0.0, 0.0, 1.0)));
+}
+#endif
+
+#ifdef PASS_ROWS
+struct Row {
+    mat4 model;
+    vec4 tint;
+};
+layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };
+layout(std430, binding = 8) readonly buffer Tints { vec4 tints[]; };
+layout(std430, binding = 9) readonly buffer Slots { int slots[]; };       // output instance of each
+layout(std430, binding = 10) readonly buffer MeshNodes { int mesh_nodes[]; };
+layout(std430, binding = 11) writeonly buffer Rows { Row rows[]; };      // the GpuMesh's buffer
+
+uniform int u_count;
+uniform int u_node_count;
+uniform int u_mesh_node_count;
+
+void main() {
+    int index = invocation_index();
+    if (index >= u_count * u_mesh_node_count) {
+        return;
+    }
+    int instance = index / u_mesh_node_count;
+    int j = index - instance * u_mesh_node_count;
+    int row = slots[instance] * u_mesh_node_count + j;
+    rows[row].model = placement[instance] * world_matrix(instance * u_node_count + mesh_nodes[j]);
+    rows[row].tint = tints[instance];
+}
+#endif
+
+#ifdef PASS_PALETTE
+struct Joint {
+    ivec4 node;  // joint node, 0, 0, 0
+    mat4 inverse_bind;
+};
+layout(std430, binding = 9) readonly buffer Slots { int slots[]; };
+layout(std430, binding = 12) readonly buffer Joints { Joint joints[]; };
+layout(rgba32f, binding = 0) writeonly uniform image2D u_palette;
+
+uniform int u_count;
+uniform int u_node_count;
+uniform int u_joint_count;
+uniform int u_mesh_node;  // -1: world-space joint matrices
+uniform int u_palette_width;
+
+void main() {
+    int index = invocation_index();
+    if (index >= u_count * u_joint_count) {
+        return;
+    }
+    int instance = index / u_joint_count;
+    int j = index - instance * u_joint_count;
+    int base = instance * u_node_count;
+    mat4 matrix = world_matrix(base + joints[j].node.x) * joints[j].inverse_bind;
+    if (u_mesh_node >= 0) {
+        matrix = inverse(world_matrix(base + u_mesh_node)) * matrix;
+    }
+    int texel = (slots[instance] * u_joint_count + j) * 4;
+    for (int column = 0; column < 4; ++column) {
+        int at = texel + column;
+        imageStore(u_palette, ivec2(at % u_palette_width, at / u_palette_width), matrix[column]);
+    }
+}
+#endif

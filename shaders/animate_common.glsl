@@ -1,0 +1,88 @@
+// Codes, data layouts and quaternion helpers of animate.comp (see gpu_animation.py).
+const int KEY_STRIDE = 5;  // vec4 slots per key in KeyData
+
+// Channel kinds: a vector lane, or a rotation with rules.RotationInterpolation + 1.
+const int VECTOR = 0;
+const int ROTATION_STEP = 1;
+const int ROTATION_SLERP = 2;
+const int ROTATION_SQUAD = 3;
+const int ROTATION_CUBIC = 4;
+
+// rules.Extrapolation
+const int CONSTANT = 0;
+const int LINEAR = 1;
+const int CYCLE = 2;
+const int CYCLE_OFFSET = 3;
+const int BOUNCE = 4;
+
+const float PI = 3.14159265358979;
+
+// One channel lane (a vector channel of D > 4 components takes ceil(D / 4) lanes).
+struct Channel {
+    ivec4 info;       // kind, first key (KeyTimes index), key count, first KeyData slot
+    ivec4 modes;      // pre, post, first bucket (Buckets index), bucket count
+    vec4 range;       // t_first, t_last, t_last - t_first, buckets per second
+    vec4 slope_pre;   // vector: slope before the first key; rotation: body-frame velocity
+    vec4 slope_post;  // the same after the last key
+    vec4 delta;       // vector: last - first value; rotation: log(q_last q_first^-1)
+};
+
+// One skeleton node, in topological order (parents first).
+struct Node {
+    ivec4 links;      // parent node (-1: root), translation, rotation, scale lane (-1: rest)
+    ivec4 flags;      // node index, 1 for a fixed-matrix node, 0, 0
+    vec4 translation; // rest TRS
+    vec4 rotation;
+    vec4 scale;
+    mat4 local_rest;  // the fixed matrix of matrix nodes
+};
+
+// A clip time mapped into one channel's key range (extrapolation.LocalTime, float32).
+struct Local {
+    float time;
+    float cycles;
+    float overshoot;
+    bool before;
+};
+
+// Hamilton product of quaternions (x, y, z, w).
+vec4 qmul(vec4 a, vec4 b) {
+    return vec4(a.w * b.xyz + b.w * a.xyz + cross(a.xyz, b.xyz), a.w * b.w - dot(a.xyz, b.xyz));
+}
+
+// sin(x) / x, by its series near 0.
+float sinc(float x) {
+    return abs(x) < 1e-3 ? 1.0 - x * x / 6.0 : sin(x) / x;
+}
+
+// exp of the pure quaternion (v, 0): (sin|v| v/|v|, cos|v|).
+vec4 qexp(vec3 v) {
+    float n = length(v);
+    return vec4(v * sinc(n), cos(n));
+}
+
+// Slerp along an arc of 4D angle theta (1/sin(theta) given); linear weights for tiny arcs.
+vec4 arc_slerp(vec4 a, vec4 b, float theta, float inv_sin, float u) {
+    if (theta < 1e-4) {
+        return (1.0 - u) * a + u * b;
+    }
+    return (sin((1.0 - u) * theta) * inv_sin) * a + (sin(u * theta) * inv_sin) * b;
+}
+
+// quaternion.slerp(a, b, u, shortest=False) of unit quaternions, antipodal ends included.
+vec4 slerp(vec4 a, vec4 b, float u) {
+    float diff = length(a - b);
+    float summ = length(a + b);
+    if (summ < 1e-6) {
+        vec4 perp = vec4(-a.y, a.x, -a.w, a.z);
+        return cos(u * PI) * a + sin(u * PI) * perp;
+    }
+    float theta = 2.0 * atan(diff, summ);
+    return normalize(arc_slerp(a, b, theta, 1.0 / sin(theta), u));
+}
+
+// This invocation's index: dispatches past 65535 groups run as rows of groups (gpu_animation.dispatch).
+int invocation_index() {
+    uvec3 id = gl_GlobalInvocationID;
+    return int(id.x + id.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x);
+}

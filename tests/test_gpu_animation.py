@@ -1,0 +1,385 @@
+"""GPU crowd animation (compute shaders, real EGL) against the CPU sampler and hierarchy."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from player import Channel, Clip, RotationChannel, Sampler, Track
+from player.animation.binding import PoseBinding
+from player.animation.extrapolation import map_time
+from player.animation.skeleton import Skeleton
+from player.animation.skinning import joint_matrices
+from player.apps.render import render_images
+from player.errors import InvalidArgumentError
+from player.loaders.files import load_clips, load_model
+from player.maths import quaternion as quat
+from player.rendering import gpu_animation
+from player.rendering.context import GraphicsUnavailableError, headless_context
+from player.rendering.gpu_animation import GpuClip, GpuCrowd, GpuStageAnimator
+from player.rendering.gpu_mesh import GpuMesh
+from player.rendering.renderer import Renderer
+from player.rendering.scene_stage import crowd_stage
+from player.rendering.stage import Stage
+from player.resources import asset_path
+
+from factories import random_clip
+
+MODES = ("constant", "linear", "cycle", "cycle_offset", "bounce")
+INTERPOLATIONS = ("step", "slerp", "squad", "cubic")
+RULES = ("constant", "linear", "smooth", "clamped", "step", "step_next")
+CESIUM = (
+    Path(__file__).resolve().parents[1].parent / "shared" / "samples" / "gltf" / "CesiumMan" / "glTF-Binary"
+)
+#: Keep clip times this far (after extrapolation) from every key: float32 rounding may flip a step.
+KEY_MARGIN = 1e-4
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    context = headless_context()
+    yield context
+    context.release()
+
+
+def off_key_times(clip: Clip, times: np.ndarray) -> np.ndarray:
+    """``times`` without those whose local time in some channel lies within KEY_MARGIN of a key."""
+    keep = np.ones(len(times), dtype=bool)
+    for track in clip.tracks:
+        data = track.channel.data
+        local = map_time(times, data.times[0], data.times[-1], data.pre, data.post)
+        near = np.abs(local.time[:, None] - data.times[None, :]).min(axis=1) < KEY_MARGIN
+        keep &= ~near | local.held  # held on an end key: exact on both sides
+    return times[keep]
+
+
+def run_gpu(ctx, clip: Clip, skeleton: Skeleton, times: np.ndarray, strict: bool = True) -> GpuCrowd:
+    """A crowd of len(times) instances updated once at ``times``, checking for GL errors."""
+    assert ctx.error == "GL_NO_ERROR"
+    crowd = GpuCrowd(GpuClip(ctx, clip, skeleton, strict=strict), len(times))
+    crowd.update(times)
+    assert ctx.error == "GL_NO_ERROR"
+    return crowd
+
+
+def assert_close(gpu: np.ndarray, cpu: np.ndarray, tolerance: float = 5e-5) -> None:
+    """Equal to float32 precision: |gpu - cpu| <= tolerance * (1 + |cpu|)."""
+    assert gpu.shape == cpu.shape
+    error = np.abs(gpu - cpu) / (1.0 + np.abs(cpu))
+    assert error.max(initial=0.0) <= tolerance, f"worst relative error {error.max():.3g}"
+
+
+def assert_matrices_close(gpu: np.ndarray, cpu: np.ndarray, tolerance: float = 1e-4) -> None:
+    """Matrices (..., 4, 4) equal to float32 precision relative to each matrix's largest entry."""
+    assert gpu.shape == cpu.shape
+    scale = 1.0 + np.abs(cpu).max(axis=(-1, -2), keepdims=True)
+    error = np.abs(gpu - cpu) / scale
+    assert error.max(initial=0.0) <= tolerance, f"worst relative error {error.max():.3g}"
+
+
+def assert_pose_equal(crowd: GpuCrowd, clip: Clip, times: np.ndarray) -> None:
+    """Every track's GPU values equal the CPU sampler's."""
+    cpu = Sampler(clip, len(times)).sample(times)
+    gpu = crowd.read_pose()
+    for track in clip.tracks:
+        assert_close(gpu.get(track.target, track.path), cpu.get(track.target, track.path))
+
+
+def chain_skeleton(names: list[str], seed: int = 0, branch: int = 0) -> Skeleton:
+    """A chain of nodes (each the child of the one ``branch + 1`` before it), random rest TRS."""
+    rng = np.random.default_rng(seed)
+    parents = [i - 1 - branch if i > branch else -1 for i in range(len(names))]
+    rotation = quat.normalize(rng.normal(size=(len(names), 4)))
+    return Skeleton(
+        names, parents, translation=rng.normal(0, 0.3, (len(names), 3)), rotation=rotation,
+        scale=rng.uniform(0.8, 1.2, (len(names), 3)),
+    )  # fmt: skip
+
+
+def vector_clip(rng: np.random.Generator) -> Clip:
+    """Free vector channels of 1 to 5 components for every (pre, post) pair and every rule."""
+    tracks = []
+    for index, (pre, post) in enumerate(itertools.product(MODES, MODES)):
+        count = 2 + index % 5
+        times = np.cumsum(rng.uniform(0.1, 0.5, count)) - 0.4
+        dimension = 1 + index % 5
+        values = rng.normal(size=(count,) if dimension == 1 else (count, dimension))
+        rules = [RULES[(index + k) % len(RULES)] for k in range(count)]
+        channel = Channel(times, values, rule_out=rules, pre=pre, post=post)
+        tracks.append(Track("body", f"v_{pre}_{post}", channel))
+    return Clip("vectors", tracks)
+
+
+def test_vector_channels_every_extrapolation_mode_and_rule(ctx) -> None:
+    rng = np.random.default_rng(1)
+    clip = vector_clip(rng)
+    times = off_key_times(clip, rng.uniform(-6.0, 7.0, 400))
+    crowd = run_gpu(ctx, clip, chain_skeleton(["body"]), times)
+    assert_pose_equal(crowd, clip, times)
+
+
+def test_span_search_on_many_uneven_keys(ctx) -> None:
+    rng = np.random.default_rng(9)
+    times = np.cumsum(np.geomspace(1e-3, 0.4, 80))  # crowded at the start, sparse at the end
+    values = rng.normal(size=(80, 2))
+    keys = quat.normalize(np.array([0.3, 0.1, -0.2, 0.9]) + rng.normal(0.0, 0.02, (80, 4)))  # gentle turns
+    clip = Clip(
+        "uneven",
+        [
+            Track("a", "steps", Channel(times, values, rule_out="step", post="cycle")),
+            Track("a", "rotation", RotationChannel(times[::-1].max() - times[::-1], keys, pre="bounce")),
+        ],
+    )
+    sample = off_key_times(clip, np.concatenate([rng.uniform(-6.0, 12.0, 300), rng.uniform(0.0, 0.2, 300)]))
+    crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), sample)
+    assert_pose_equal(crowd, clip, sample)
+
+
+def rotation_clip(rng: np.random.Generator, names: list[str]) -> Clip:
+    """Per node a rotation (every interpolation and mode pair in turn) and a translation."""
+    tracks = []
+    pairs = list(itertools.product(MODES, MODES))
+    for index, name in enumerate(names):
+        kind = INTERPOLATIONS[index % 4]
+        pre, post = pairs[(index * 7) % len(pairs)]
+        count = 2 + index % 6
+        times = np.cumsum(rng.uniform(0.1, 0.6, count)) - 0.3
+        extra = {}
+        if kind == "cubic":
+            extra = {"tangent_in": rng.normal(size=(count, 4)), "tangent_out": rng.normal(size=(count, 4))}
+        keys = rng.normal(size=(count, 4))
+        tracks.append(
+            Track(
+                name,
+                "rotation",
+                RotationChannel(times, keys, interpolation=kind, pre=pre, post=post, **extra),
+            )
+        )
+        if index % 3 == 0:
+            values = rng.normal(0, 0.5, (count, 3))
+            tracks.append(Track(name, "translation", Channel(times * 0.7, values, pre=post, post=pre)))
+        if index % 5 == 1:
+            values = rng.uniform(0.5, 1.5, (count, 3))
+            tracks.append(Track(name, "scale", Channel(times, values, pre="linear", post="bounce")))
+    return Clip("rotations", tracks)
+
+
+def test_rotations_every_interpolation_and_mode_on_a_deep_hierarchy(ctx) -> None:
+    rng = np.random.default_rng(2)
+    names = [f"n{i}" for i in range(24)]
+    skeleton = chain_skeleton(names, seed=3, branch=0)  # 24 levels deep
+    clip = rotation_clip(rng, names)
+    assert {t.channel.interpolation for t in clip.tracks if t.path == "rotation"} == set(INTERPOLATIONS)
+    times = off_key_times(clip, rng.uniform(-5.0, 6.0, 300))
+    crowd = run_gpu(ctx, clip, skeleton, times)
+    assert_pose_equal(crowd, clip, times)
+    cpu = PoseBinding(skeleton, clip.compile()).world_matrices(Sampler(clip, len(times)).sample(times))
+    assert_matrices_close(crowd.read_world(), cpu)
+
+
+@pytest.mark.parametrize("mode", ["cycle_offset", "linear"])
+def test_rotation_cycle_offset_and_linear_extrapolation_far_out(ctx, mode: str) -> None:
+    rng = np.random.default_rng(4)
+    tracks = []
+    for index, kind in enumerate(INTERPOLATIONS):
+        count = 4
+        times = np.array([0.0, 0.3, 0.7, 1.0]) + index * 0.1
+        extra = {}
+        if kind == "cubic":
+            extra = {"tangent_in": rng.normal(size=(count, 4)), "tangent_out": rng.normal(size=(count, 4))}
+        keys = quat.from_axis_angle(rng.normal(size=(count, 3)), rng.uniform(0.2, 2.5, count))
+        channel = RotationChannel(times, keys, interpolation=kind, pre=mode, post=mode, **extra)
+        tracks.append(Track(f"n{index}", "rotation", channel))
+    clip = Clip(mode, tracks)
+    times = off_key_times(clip, rng.uniform(-4.0, 5.0, 200))
+    crowd = run_gpu(ctx, clip, chain_skeleton([f"n{i}" for i in range(4)], branch=3), times)
+    assert_pose_equal(crowd, clip, times)
+
+
+def test_one_key_channels_are_constant(ctx) -> None:
+    tracks = [Track("a", f"v_{m}", Channel([0.5], [[1.0, -2.0, 3.0]], pre=m, post=m)) for m in MODES]
+    tracks += [Track("a", "translation", Channel([0.2], [[0.1, 0.2, 0.3]], pre="linear", post="cycle"))]
+    for index, kind in enumerate(INTERPOLATIONS):
+        extra = {"tangent_in": [[0.3, 0, 0, 0]], "tangent_out": [[0, 0.2, 0, 0]]} if kind == "cubic" else {}
+        channel = RotationChannel(
+            [0.1 * index], [[0.1, 0.2, 0.3, 0.9]], interpolation=kind, post="linear", **extra
+        )
+        tracks.append(Track(f"r{index}", "rotation", channel))
+    clip = Clip("one key", tracks)
+    times = np.linspace(-3.0, 3.0, 37)
+    crowd = run_gpu(ctx, clip, chain_skeleton(["a", "r0", "r1", "r2", "r3"]), times)
+    assert_pose_equal(crowd, clip, times)
+    assert np.all(crowd.read_pose().get("a", "v_linear") == np.float32([1.0, -2.0, 3.0]))
+
+
+def test_an_empty_clip_gives_the_rest_pose(ctx) -> None:
+    skeleton = chain_skeleton(["a", "b", "c"], branch=1)
+    crowd = run_gpu(ctx, Clip("empty", []), skeleton, np.zeros(5))
+    assert_matrices_close(crowd.read_world(), np.broadcast_to(skeleton.rest_world(), (5, 3, 4, 4)), 1e-6)
+    assert crowd.read_pose().translation.shape == (5, 0, 3)
+
+
+def test_fixed_matrix_nodes_and_unanimated_nodes_keep_their_rest_transform(ctx) -> None:
+    rng = np.random.default_rng(5)
+    fixed = np.eye(4)
+    fixed[:3, :3] = quat.to_matrix3(quat.normalize(rng.normal(size=4))) * 1.5
+    fixed[:3, 3] = [0.2, -0.4, 0.9]
+    names = ["root", "fixed", "child", "leaf", "other"]
+    skeleton = Skeleton(
+        names, [-1, 0, 1, 2, 0], translation=rng.normal(size=(5, 3)),
+        rotation=quat.normalize(rng.normal(size=(5, 4))), matrices={1: fixed},
+    )  # fmt: skip
+    tracks = [
+        Track("fixed", "rotation", RotationChannel([0, 1], quat.normalize(rng.normal(size=(2, 4))))),
+        Track("child", "rotation", RotationChannel([0, 1], quat.normalize(rng.normal(size=(2, 4))))),
+        Track("root", "translation", Channel([0, 1], rng.normal(size=(2, 3)), post="cycle_offset")),
+    ]
+    clip = Clip("fixed", tracks)
+    times = off_key_times(clip, rng.uniform(-1.0, 3.0, 50))
+    crowd = run_gpu(ctx, clip, skeleton, times)
+    cpu = PoseBinding(skeleton, clip.compile()).world_matrices(Sampler(clip, len(times)).sample(times))
+    world = crowd.read_world()
+    assert_matrices_close(world, cpu)
+    assert_matrices_close(world[:, 1], np.broadcast_to(cpu[:, 0] @ fixed, world[:, 1].shape))
+
+
+def test_random_clips_and_many_work_group_rows(ctx, monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(6)
+    clip = random_clip(rng)
+    names = [f"node{i}" for i in range(6)] + ["mesh", "head"]
+    skeleton = chain_skeleton(names, seed=7, branch=1)
+    monkeypatch.setattr(gpu_animation, "MAX_GROUPS", 2)  # 7 groups run as 4 rows of 2
+    times = off_key_times(clip, rng.uniform(-4.0, 6.0, 420))
+    crowd = run_gpu(ctx, clip, skeleton, times)
+    assert_pose_equal(crowd, clip, times)
+    cpu = PoseBinding(skeleton, clip.compile()).world_matrices(Sampler(clip, len(times)).sample(times))
+    assert_matrices_close(crowd.read_world(), cpu)
+
+
+def robot_stage(count: int) -> Stage:
+    """``count`` robots walking on a grid, each at its own offset and speed."""
+    return crowd_stage(None, [str(asset_path("clips/robot_walk.clip.json"))], count, seed=3)
+
+
+def test_robot_rows_equal_the_cpu_batches(ctx) -> None:
+    stage = robot_stage(12)
+    renderer = Renderer(ctx, (64, 48), 0)
+    animator = GpuStageAnimator(renderer, stage)
+    character = stage.characters[0]
+    (entry,) = animator.characters
+    try:
+        for t in (0.0, 0.37, 1.91):
+            gpu_batches = animator.batches(t)
+            assert ctx.error == "GL_NO_ERROR"
+            world, _, _ = character.pose(t, stage.loop)
+            (crowd,) = entry.crowds
+            gpu_world = character.placement[:, None] @ crowd.read_world()
+            assert_matrices_close(gpu_world, world)
+            for cpu_batch, gpu_batch, target in zip(
+                character.batches(t, stage.loop), gpu_batches, crowd.targets, strict=True
+            ):
+                assert gpu_batch.mesh == cpu_batch.mesh and gpu_batch.count == len(cpu_batch.matrices)
+                matrices, tints = crowd.read_rows(target)
+                assert_matrices_close(matrices, cpu_batch.matrices)
+                assert_close(tints, cpu_batch.tints, 1e-6)
+    finally:
+        animator.release()
+        renderer.release()
+
+
+def test_robot_world_matrices_equal_the_cpu_path(ctx) -> None:
+    model = load_model(asset_path("models/robot.glb"))
+    _, clips = load_clips(asset_path("clips/robot_walk.clip.json"))
+    clip = next(iter(clips.values()))
+    times = np.random.default_rng(8).uniform(-2.0, 3.0, 64)
+    crowd = run_gpu(ctx, clip, model.skeleton, times)
+    cpu = PoseBinding(model.skeleton, clip.compile()).world_matrices(Sampler(clip, len(times)).sample(times))
+    assert_matrices_close(crowd.read_world(), cpu)
+
+
+def test_skinned_palettes_equal_the_cpu_joint_matrices(ctx) -> None:
+    stage = crowd_stage(CESIUM / "CesiumMan.glb", [], 5, seed=4)
+    character = stage.characters[0]
+    renderer = Renderer(ctx, (64, 48), 0)
+    animator = GpuStageAnimator(renderer, stage)
+    try:
+        t = 0.61
+        animator.batches(t)
+        assert ctx.error == "GL_NO_ERROR"
+        crowd = animator.characters[0].crowds[0]
+        world, _, _ = character.pose(t, stage.loop)
+        for mesh, nodes in character.mesh_nodes:
+            skin = character.mesh_skins.get(mesh)
+            target = next(target for target in crowd.targets if target.mesh is renderer.meshes[mesh])
+            if skin is not None:
+                cpu = joint_matrices(skin, world, world[:, nodes[0]])
+                assert_matrices_close(crowd.read_palette(target), cpu)
+    finally:
+        animator.release()
+        renderer.release()
+
+
+@pytest.mark.parametrize("samples", [0, 4])
+def test_gpu_frames_equal_cpu_frames(ctx, samples: int) -> None:
+    times = np.array([0.0, 0.45])
+    stage = robot_stage(9)
+    cpu = list(render_images(stage, times, (160, 120), samples, ctx=ctx))
+    gpu = list(render_images(stage, times, (160, 120), samples, ctx=ctx, gpu_animation=True))
+    assert ctx.error == "GL_NO_ERROR"
+    for a, b in zip(cpu, gpu, strict=True):
+        assert np.abs(a.astype(np.int16) - b.astype(np.int16)).mean() < 1.0
+    assert np.abs(cpu[0].astype(np.int16) - cpu[1].astype(np.int16)).mean() > 0.1  # the robots move
+
+
+def test_skinned_gpu_frame_equals_cpu_frame(ctx) -> None:
+    stage = crowd_stage(CESIUM / "CesiumMan.glb", [], 4, seed=2)
+    cpu = next(render_images(stage, np.array([0.8]), (120, 90), 0, ctx=ctx))
+    gpu = next(render_images(stage, np.array([0.8]), (120, 90), 0, ctx=ctx, gpu_animation=True))
+    assert np.abs(cpu.astype(np.int16) - gpu.astype(np.int16)).mean() < 1.0
+
+
+def test_bad_inputs_raise_clear_errors(ctx) -> None:
+    skeleton = chain_skeleton(["a", "b"])
+    clip = Clip("c", [Track("a", "rotation", RotationChannel([0, 1], [[0, 0, 0, 1], [0, 0, 1, 0]]))])
+    gpu_clip = GpuClip(ctx, clip, skeleton)
+    with pytest.raises(InvalidArgumentError, match="positive integer"):
+        GpuCrowd(gpu_clip, 0)
+    crowd = GpuCrowd(gpu_clip, 3)
+    with pytest.raises(InvalidArgumentError, match=r"shape \(3,\)"):
+        crowd.update(np.zeros(4))
+    with pytest.raises(InvalidArgumentError, match="finite"):
+        crowd.update([0.0, np.nan, 1.0])
+    with pytest.raises(InvalidArgumentError, match="placement"):
+        GpuCrowd(gpu_clip, 2, placement=np.eye(4))
+    with pytest.raises(InvalidArgumentError, match="slots"):
+        GpuCrowd(gpu_clip, 2, slots=[1, 1], slot_count=3)
+    with pytest.raises(InvalidArgumentError, match=r"does not have: z\.rotation"):
+        GpuClip(ctx, Clip("z", [Track("z", "rotation", clip.tracks[0].channel)]), skeleton)
+    loose = GpuClip(ctx, Clip("z", [Track("z", "rotation", clip.tracks[0].channel)]), skeleton, strict=False)
+    assert loose.unbound == ["z.rotation"]
+    projective = np.eye(4)
+    projective[3, 2] = 0.5
+    with pytest.raises(InvalidArgumentError, match="affine"):
+        GpuClip(ctx, clip, Skeleton(["a", "b"], [-1, 0], matrices={1: projective}))
+    model = load_model(asset_path("models/robot.glb"))
+    renderer = Renderer(ctx, (8, 8), 0)
+    mesh = GpuMesh(ctx, renderer.mesh_program, model.meshes[0])
+    with pytest.raises(InvalidArgumentError, match="node indices"):
+        crowd.add_mesh(mesh, [5])
+    with pytest.raises(InvalidArgumentError, match="GpuMesh"):
+        crowd.add_mesh("mesh", [0])
+    for obj in (mesh, renderer, crowd, loose, gpu_clip):
+        obj.release()
+    assert ctx.error == "GL_NO_ERROR"
+
+
+def test_contexts_without_compute_shaders_are_refused() -> None:
+    class OldContext:
+        version_code = 330
+
+    skeleton = chain_skeleton(["a"])
+    with pytest.raises(GraphicsUnavailableError, match=r"OpenGL 4\.3"):
+        GpuClip(OldContext(), Clip("empty", []), skeleton)
