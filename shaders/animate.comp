@@ -11,7 +11,7 @@
 //                 inverse(world[mesh node]) * world[joint] * inverse_bind, stored as 4 texels
 //                 (its columns) of the mesh's RGBA32F palette texture.
 // It mirrors player.animation (extrapolation.map_time, packed_curves, packed_rotations) in
-// float32; the data layout is written by gpu_animation.py (std430, vec4-aligned).
+// float32; the data layout is written by gpu_animation/lanes.py (std430, vec4-aligned).
 layout(local_size_x = LOCAL_SIZE) in;
 
 #include "animate_common.glsl"

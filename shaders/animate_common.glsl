@@ -1,4 +1,4 @@
-// Codes, data layouts and quaternion helpers of animate.comp (see gpu_animation.py).
+// Codes, data layouts and quaternion helpers of animate.comp (see player/rendering/gpu_animation/lanes.py).
 const int KEY_STRIDE = 5;  // vec4 slots per key in KeyData
 
 // Channel kinds: a vector lane, or a rotation with rules.RotationInterpolation + 1.
@@ -81,7 +81,7 @@ vec4 slerp(vec4 a, vec4 b, float u) {
     return normalize(arc_slerp(a, b, theta, 1.0 / sin(theta), u));
 }
 
-// This invocation's index: dispatches past 65535 groups run as rows of groups (gpu_animation.dispatch).
+// This invocation's index: dispatches past 65535 groups run as rows of groups (gpu_animation.compute.dispatch).
 int invocation_index() {
     uvec3 id = gl_GlobalInvocationID;
     return int(id.x + id.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x);

@@ -17,9 +17,9 @@ from player.apps.render import render_images
 from player.errors import InvalidArgumentError
 from player.loaders.files import load_clips, load_model
 from player.maths import quaternion as quat
-from player.rendering import gpu_animation
 from player.rendering.context import GraphicsUnavailableError, headless_context
 from player.rendering.gpu_animation import GpuClip, GpuCrowd, GpuStageAnimator
+from player.rendering.gpu_animation import compute as gpu_animation
 from player.rendering.gpu_mesh import GpuMesh
 from player.rendering.renderer import Renderer
 from player.rendering.scene_stage import crowd_stage

@@ -1,0 +1,106 @@
+"""Crowd animation on the GPU: a compute shader samples a clip and runs the hierarchy per instance.
+
+``GpuClip`` packs one clip bound to one skeleton into read-only storage buffers, once: every
+channel's keys and span coefficients (built from ``Track.channel.data``, the same immutable
+data the CPU sampler packs) and the nodes in topological order with their rest pose.
+``GpuCrowd`` plays it for N instances: per frame it writes the N clip times (the only upload)
+and dispatches ``shaders/animate.comp``, which evaluates every channel (all extrapolation
+modes; step, slerp, squad and cubic rotations), composes local TRS over the rest pose and
+writes world matrices; further passes write each mesh's instance rows (placement × world, tint)
+straight into the ``GpuMesh`` instance buffer and skinned meshes' joint palettes into their
+palette texture, so the vertex shaders draw them with no CPU copy. ``GpuStageAnimator`` does
+this for a whole ``Stage`` drawn by a ``Renderer``.
+
+Results equal the CPU path (``Sampler`` → ``PoseBinding.world_matrices``) to float32 precision;
+clip times are float32, so a time within float32 rounding of a key may land on either side.
+
+Modules: ``compute`` (running ``animate.comp`` passes), ``lanes`` (channel → lane packing),
+``gpu_clip`` (``GpuClip``), ``gpu_crowd`` (``GpuCrowd``) and ``stage_animator``
+(``GpuStageAnimator``); every public name is re-exported here.
+"""
+
+from player.rendering.gpu_animation.compute import (
+    BUCKETS,
+    CHANNELS,
+    COMPUTE_GL_VERSION,
+    JOINTS,
+    KEY_DATA,
+    KEY_TIMES,
+    LOCAL_SIZE,
+    MAX_GROUPS,
+    MESH_NODES,
+    NODES,
+    PLACEMENT,
+    POSE,
+    ROWS,
+    SLOTS,
+    TIMES,
+    TINTS,
+    WORLD,
+    compute_program,
+    dispatch,
+    draw_barriers,
+    require_compute,
+    set_uniforms,
+)
+from player.rendering.gpu_animation.gpu_clip import GpuClip
+from player.rendering.gpu_animation.gpu_crowd import JOINT_DTYPE, WORLD_BYTES, GpuCrowd, MeshTarget
+from player.rendering.gpu_animation.lanes import (
+    BUCKETS_PER_SPAN,
+    CHANNEL_DTYPE,
+    KEY_STRIDE,
+    NODE_DTYPE,
+    TINY_ARC,
+    VECTOR_KIND,
+    node_table,
+    pack_lanes,
+    rotation_lane,
+    span_buckets,
+    track_lanes,
+    vector_lanes,
+)
+from player.rendering.gpu_animation.stage_animator import GpuStageAnimator, gpu_ready
+
+__all__ = [
+    "BUCKETS",
+    "BUCKETS_PER_SPAN",
+    "CHANNELS",
+    "CHANNEL_DTYPE",
+    "COMPUTE_GL_VERSION",
+    "JOINTS",
+    "JOINT_DTYPE",
+    "KEY_DATA",
+    "KEY_STRIDE",
+    "KEY_TIMES",
+    "LOCAL_SIZE",
+    "MAX_GROUPS",
+    "MESH_NODES",
+    "NODES",
+    "NODE_DTYPE",
+    "PLACEMENT",
+    "POSE",
+    "ROWS",
+    "SLOTS",
+    "TIMES",
+    "TINTS",
+    "TINY_ARC",
+    "VECTOR_KIND",
+    "WORLD",
+    "WORLD_BYTES",
+    "GpuClip",
+    "GpuCrowd",
+    "GpuStageAnimator",
+    "MeshTarget",
+    "compute_program",
+    "dispatch",
+    "draw_barriers",
+    "gpu_ready",
+    "node_table",
+    "pack_lanes",
+    "require_compute",
+    "rotation_lane",
+    "set_uniforms",
+    "span_buckets",
+    "track_lanes",
+    "vector_lanes",
+]

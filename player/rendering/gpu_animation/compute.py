@@ -1,0 +1,74 @@
+"""Running ``shaders/animate.comp``: the OpenGL 4.3 check, compiling a pass, uniforms, dispatch, barriers.
+
+Every GPU animation pass is one compute program over a flat range of invocations, with its
+inputs and outputs in storage buffers at fixed bindings. This module holds that contract with
+the shader (binding slots, work-group size) and the few calls that run a pass, so the clip and
+crowd modules only say which buffers go where and how many invocations they need.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from player.rendering.context import GraphicsUnavailableError, shader
+
+if TYPE_CHECKING:
+    import moderngl
+
+#: OpenGL version with compute shaders and storage buffers.
+COMPUTE_GL_VERSION = 430
+#: Invocations per work group (llvmpipe runs them as SIMD lanes).
+LOCAL_SIZE = 64
+#: Largest work-group count along one axis that GL 4.3 guarantees.
+MAX_GROUPS = 65535
+
+# Storage buffer bindings (animate.comp).
+TIMES, CHANNELS, KEY_TIMES, KEY_DATA, NODES, POSE, WORLD = range(7)
+PLACEMENT, TINTS, SLOTS, MESH_NODES, ROWS, JOINTS, BUCKETS = range(7, 14)
+
+
+def require_compute(ctx: moderngl.Context) -> None:
+    """Raise ``GraphicsUnavailableError`` unless ``ctx`` has compute shaders (OpenGL 4.3+)."""
+    version = int(getattr(ctx, "version_code", 0) or 0)
+    if version < COMPUTE_GL_VERSION:
+        raise GraphicsUnavailableError(
+            f"GPU animation needs OpenGL {COMPUTE_GL_VERSION // 100}.{COMPUTE_GL_VERSION % 100 // 10} "
+            f"compute shaders; this context has OpenGL {version // 100}.{version % 100 // 10}"
+        )
+
+
+def compute_program(ctx: moderngl.Context, stage: str, node_count: int = 1) -> moderngl.ComputeShader:
+    """``animate.comp`` compiled for one pass (``ANIMATE``, ``ROWS`` or ``PALETTE``)."""
+    version, _, body = shader("animate.comp").partition("\n")
+    defines = (
+        f"#define PASS_{stage}\n#define LOCAL_SIZE {LOCAL_SIZE}\n#define NODE_COUNT {max(node_count, 1)}\n"
+    )
+    return ctx.compute_shader(f"{version}\n{defines}{body}")
+
+
+def set_uniforms(program: moderngl.ComputeShader, **values: int) -> None:
+    """Set integer uniforms the program uses (the compiler may drop unused ones)."""
+    for name, value in values.items():
+        if name in program:
+            program[name].value = int(value)
+
+
+def dispatch(program: moderngl.ComputeShader, invocations: int) -> None:
+    """Run ``program`` over ``invocations`` (one per x index; a second axis past 65535 groups)."""
+    groups = -(-invocations // LOCAL_SIZE)
+    if groups == 0:
+        return
+    columns = min(groups, MAX_GROUPS)
+    program.run(columns, -(-groups // columns))
+
+
+def draw_barriers(ctx: moderngl.Context) -> int:
+    """Barrier bits that make compute writes visible to draws and to buffer/texture reads."""
+    return (
+        ctx.VERTEX_ATTRIB_ARRAY_BARRIER_BIT
+        | ctx.TEXTURE_FETCH_BARRIER_BIT
+        | ctx.SHADER_IMAGE_ACCESS_BARRIER_BIT
+        | ctx.BUFFER_UPDATE_BARRIER_BIT
+        | ctx.TEXTURE_UPDATE_BARRIER_BIT
+        | ctx.SHADER_STORAGE_BARRIER_BIT
+    )

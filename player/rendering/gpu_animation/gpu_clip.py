@@ -1,0 +1,130 @@
+"""``GpuClip``: one clip bound to one skeleton, packed into read-only GPU buffers once.
+
+The packed clip (channel headers, keys, buckets and the node table, see ``lanes``) and its
+compiled passes are shared by every ``GpuCrowd`` that plays it, so a crowd only owns its
+per-instance buffers. It also records which lanes belong to which track, for reading poses back.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from player.animation.clip import ROTATION, SCALE, TRANSLATION, Clip, Track
+from player.animation.pose import PoseLayout, ScalarColumns
+from player.animation.skeleton import Skeleton
+from player.errors import InvalidArgumentError
+from player.rendering.gpu_animation.compute import (
+    BUCKETS,
+    CHANNELS,
+    KEY_DATA,
+    KEY_TIMES,
+    NODES,
+    compute_program,
+    require_compute,
+)
+from player.rendering.gpu_animation.lanes import CHANNEL_DTYPE, _Lane, node_table, pack_lanes, track_lanes
+
+if TYPE_CHECKING:
+    import moderngl
+
+
+class GpuClip:
+    """One clip bound to one skeleton, packed into read-only GPU buffers once and shared.
+
+    Every track is evaluated (free channels too, for ``GpuCrowd.read_pose``); translation,
+    rotation and scale tracks drive their nodes. A track whose target is not a node raises,
+    unless ``strict=False`` (it is then listed in ``unbound``), as ``PoseBinding`` does.
+    """
+
+    def __init__(self, ctx: moderngl.Context, clip: Clip, skeleton: Skeleton, strict: bool = True) -> None:
+        require_compute(ctx)
+        if not isinstance(clip, Clip):
+            raise InvalidArgumentError("GpuClip needs a Clip", field="clip")
+        if not isinstance(skeleton, Skeleton):
+            raise InvalidArgumentError("GpuClip needs a Skeleton", field="skeleton")
+        fixed = skeleton.local_rest[skeleton.matrix_nodes]
+        if fixed.size and not np.allclose(fixed[:, 3], [0.0, 0.0, 0.0, 1.0], rtol=0.0, atol=1e-12):
+            raise InvalidArgumentError(
+                "GPU animation needs affine fixed node matrices (last row 0, 0, 0, 1)", field="skeleton"
+            )
+        self.ctx, self.clip, self.skeleton = ctx, clip, skeleton
+        lanes: list[_Lane] = []
+        self.track_lanes: list[tuple[Track, int, int]] = []  # track, first lane, lane count
+        bound: dict[str, dict[int, int]] = {TRANSLATION: {}, ROTATION: {}, SCALE: {}}
+        self.unbound: list[str] = []
+        for track in clip.tracks:
+            own = track_lanes(track)
+            self.track_lanes.append((track, len(lanes), len(own)))
+            if track.path in bound:
+                if skeleton.has(track.target):
+                    bound[track.path][skeleton.index(track.target)] = len(lanes)
+                else:
+                    self.unbound.append(track.label)
+            lanes += own
+        if strict and self.unbound:
+            raise InvalidArgumentError(
+                f"clip {clip.name!r} animates nodes the skeleton does not have: {', '.join(self.unbound)}"
+            )
+        self.lane_count = len(lanes)
+        self.layout = self._layout()
+        headers, key_times, key_data, buckets = pack_lanes(lanes)
+        self.channels = ctx.buffer(headers.tobytes() or bytes(CHANNEL_DTYPE.itemsize))
+        self.key_times = ctx.buffer(key_times.tobytes())
+        self.key_data = ctx.buffer(key_data.tobytes())
+        self.buckets = ctx.buffer(buckets.tobytes())
+        self.nodes = ctx.buffer(node_table(skeleton, bound).tobytes())
+        self.program = compute_program(ctx, "ANIMATE", skeleton.count)
+        self._passes: dict[str, moderngl.ComputeShader] = {}
+
+    def pass_program(self, stage: str) -> moderngl.ComputeShader:
+        """The ``ROWS`` or ``PALETTE`` pass, compiled on first use and shared by every crowd."""
+        if stage not in self._passes:
+            self._passes[stage] = compute_program(self.ctx, stage)
+        return self._passes[stage]
+
+    @property
+    def node_count(self) -> int:
+        """Number of skeleton nodes (world matrices per instance)."""
+        return self.skeleton.count
+
+    def _layout(self) -> PoseLayout:
+        """The pose layout of ``read_pose``: rows and scalar columns in track order."""
+        rows: dict[str, list[str]] = {TRANSLATION: [], ROTATION: [], SCALE: []}
+        columns: list[ScalarColumns] = []
+        for track, _, _ in self.track_lanes:
+            if track.path in rows:
+                rows[track.path].append(track.target)
+                continue
+            start = columns[-1].stop if columns else 0
+            stop = start + track.channel.dimension
+            columns.append(ScalarColumns(track.target, track.path, start, stop, track.channel.is_scalar))
+        return PoseLayout(tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(columns))
+
+    def bind(self) -> None:
+        """Bind the clip's read-only buffers to their storage-buffer slots."""
+        self.channels.bind_to_storage_buffer(CHANNELS)
+        self.key_times.bind_to_storage_buffer(KEY_TIMES)
+        self.key_data.bind_to_storage_buffer(KEY_DATA)
+        self.buckets.bind_to_storage_buffer(BUCKETS)
+        self.nodes.bind_to_storage_buffer(NODES)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of GPU memory the packed clip takes (stored once for every crowd)."""
+        return sum(b.size for b in (self.channels, self.key_times, self.key_data, self.buckets, self.nodes))
+
+    def release(self) -> None:
+        """Free the GL objects."""
+        for obj in (
+            self.channels,
+            self.key_times,
+            self.key_data,
+            self.buckets,
+            self.nodes,
+            self.program,
+            *self._passes.values(),
+        ):
+            obj.release()
+        self._passes.clear()

@@ -1,0 +1,277 @@
+"""``GpuCrowd``: N instances of one ``GpuClip`` animated per frame, written into meshes on the GPU.
+
+A crowd owns the per-instance buffers (clip times, pose, world matrices, placement, tints,
+slots) and, per mesh it feeds (a ``MeshTarget``), the node and joint tables; ``update`` uploads
+the N times and dispatches the animate, rows and palette passes. Its inputs are checked here,
+where they enter, so the shader never sees a malformed array; ``read_*`` copy results back.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from player.animation.clip import ROTATION, SCALE, TRANSLATION
+from player.animation.pose import Pose
+from player.animation.skinning import Skin
+from player.errors import InvalidArgumentError
+from player.maths.transforms import to_gl
+from player.rendering.gpu_animation.compute import (
+    JOINTS,
+    MESH_NODES,
+    PLACEMENT,
+    POSE,
+    ROWS,
+    SLOTS,
+    TIMES,
+    TINTS,
+    WORLD,
+    dispatch,
+    draw_barriers,
+    set_uniforms,
+)
+from player.rendering.gpu_animation.gpu_clip import GpuClip
+from player.rendering.gpu_mesh import INSTANCE_FLOATS, PALETTE_WIDTH, GpuMesh
+
+if TYPE_CHECKING:
+    import moderngl
+
+#: Bytes per stored world matrix: its top three rows (affine; the last row is 0, 0, 0, 1).
+WORLD_BYTES = 48
+JOINT_DTYPE = np.dtype([("node", "<i4", 4), ("inverse_bind", "<f4", 16)])
+
+
+@dataclass(eq=False)
+class MeshTarget:
+    """Where a crowd writes one mesh's instance rows (and, skinned, its joint palette)."""
+
+    mesh: GpuMesh
+    nodes: np.ndarray
+    node_buffer: moderngl.Buffer
+    joint_count: int = 0
+    mesh_node: int = -1
+    joint_buffer: moderngl.Buffer | None = None
+
+
+def _int_array(values: object, field: str) -> np.ndarray:
+    """A 1-D integer array (bools and fractions refused)."""
+    array = np.asarray(values)
+    if array.dtype.kind not in "iu" or array.ndim != 1:
+        raise InvalidArgumentError(f"{field} must be a 1-D array of integers", field=field)
+    return array.astype(np.int64)
+
+
+def _float_array(values: object, shape: tuple[int, ...], field: str) -> np.ndarray:
+    """A finite float64 array of exactly ``shape``."""
+    try:
+        array = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{field} must be numbers", field=field) from None
+    if array.shape != shape:
+        raise InvalidArgumentError(f"{field} must have shape {shape}, got {array.shape}", field=field)
+    if not np.all(np.isfinite(array)):
+        raise InvalidArgumentError(f"{field} must be finite (no NaN or infinity)", field=field)
+    return array
+
+
+class GpuCrowd:
+    """N instances of one ``GpuClip``: per frame N clip times in, world matrices and rows out.
+
+    Instance i is drawn as row ``slots[i] * len(nodes) + j`` of every mesh it is added to
+    (``slots`` default to 0 .. N-1; ``slot_count`` is the rows' instance count, larger when
+    several crowds fill one mesh), placed by ``placement[i]`` (default identity) and tinted by
+    ``tints[i]`` (linear RGBA, default white). GL objects are made here, once.
+    """
+
+    def __init__(
+        self,
+        clip: GpuClip,
+        count: int,
+        *,
+        placement: object = None,
+        tints: object = None,
+        slots: object = None,
+        slot_count: int | None = None,
+    ) -> None:
+        if not isinstance(clip, GpuClip):
+            raise InvalidArgumentError("GpuCrowd needs a GpuClip", field="clip")
+        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+            raise InvalidArgumentError(
+                f"instance count must be a positive integer, got {count!r}", field="count"
+            )
+        self.clip, self.count, self.ctx = clip, int(count), clip.ctx
+        placement = np.broadcast_to(np.eye(4), (self.count, 4, 4)) if placement is None else placement
+        tints = np.ones((self.count, 4)) if tints is None else tints
+        placement = _float_array(placement, (self.count, 4, 4), "placement")
+        tints = _float_array(tints, (self.count, 4), "tints")
+        slots = np.arange(self.count) if slots is None else _int_array(slots, "slots")
+        self.slot_count = self.count if slot_count is None else int(slot_count)
+        if len(slots) != self.count or len(np.unique(slots)) != self.count:
+            raise InvalidArgumentError(f"slots must be {self.count} distinct integers", field="slots")
+        if slots.min() < 0 or slots.max() >= self.slot_count:
+            raise InvalidArgumentError(f"slots must lie in 0 .. {self.slot_count - 1}", field="slots")
+        ctx = self.ctx
+        self.times = ctx.buffer(reserve=self.count * 4, dynamic=True)
+        self.pose = ctx.buffer(reserve=self.count * max(clip.lane_count, 1) * 16)
+        self.world = ctx.buffer(reserve=self.count * clip.node_count * WORLD_BYTES)
+        self.placement = ctx.buffer(to_gl(placement).tobytes())
+        self.tints = ctx.buffer(tints.astype(np.float32).tobytes())
+        self.slots = ctx.buffer(slots.astype(np.int32).tobytes())
+        self.targets: list[MeshTarget] = []
+
+    def add_mesh(
+        self, mesh: GpuMesh, nodes: Sequence[int] | np.ndarray, skin: Skin | None = None
+    ) -> MeshTarget:
+        """Write rows of ``mesh`` for ``nodes`` every update; a skinned mesh needs its ``skin``.
+
+        The mesh's instance buffer (and palette texture) are sized here for ``slot_count``.
+        """
+        if not isinstance(mesh, GpuMesh):
+            raise InvalidArgumentError("add_mesh needs a GpuMesh", field="mesh")
+        nodes = _int_array(nodes, "nodes")
+        node_count = self.clip.node_count
+        if len(nodes) == 0 or nodes.min() < 0 or nodes.max() >= node_count:
+            raise InvalidArgumentError(f"nodes must be node indices in 0 .. {node_count - 1}", field="nodes")
+        rows = self.slot_count * len(nodes)
+        mesh.reserve(rows)
+        target = MeshTarget(mesh, nodes, self.ctx.buffer(nodes.astype(np.int32).tobytes()))
+        if mesh.skinned:
+            self._add_skin(target, skin, rows)
+        self.targets.append(target)
+        return target
+
+    def _add_skin(self, target: MeshTarget, skin: Skin | None, rows: int) -> None:
+        """The joint table of a skinned mesh's palette (relative to the mesh's first node)."""
+        if not isinstance(skin, Skin):
+            raise InvalidArgumentError(f"skinned mesh {target.mesh.mesh.name!r} needs its Skin", field="skin")
+        if int(skin.joints.max()) >= self.clip.node_count:
+            raise InvalidArgumentError(
+                f"skin {skin.name!r} refers to nodes beyond the skeleton", field="skin"
+            )
+        joints = np.zeros(skin.joint_count, dtype=JOINT_DTYPE)
+        joints["node"][:, 0] = skin.joints
+        joints["inverse_bind"] = to_gl(skin.inverse_bind).reshape(-1, 16)
+        target.joint_count = skin.joint_count
+        target.mesh_node = int(target.nodes[0])
+        target.joint_buffer = self.ctx.buffer(joints.tobytes())
+        target.mesh.reserve_palette(rows * skin.joint_count)
+
+    def update(self, times: object, barrier: bool = True) -> None:
+        """Animate every instance at its clip time (``times`` (N,), already wrapped) on the GPU.
+
+        Writes the times (the only upload), dispatches the passes and, with ``barrier``, makes
+        their results visible to vertex fetches, texture reads and buffer reads.
+        """
+        times = _float_array(times, (self.count,), "times")
+        self.times.write(times.astype(np.float32).tobytes())
+        clip = self.clip
+        clip.bind()
+        self.times.bind_to_storage_buffer(TIMES)
+        self.pose.bind_to_storage_buffer(POSE)
+        self.world.bind_to_storage_buffer(WORLD)
+        set_uniforms(
+            clip.program, u_count=self.count, u_channel_count=clip.lane_count, u_node_count=clip.node_count
+        )
+        dispatch(clip.program, self.count)
+        if self.targets:
+            self.ctx.memory_barrier(self.ctx.SHADER_STORAGE_BARRIER_BIT)
+            for target in self.targets:
+                self._write_rows(target)
+                if target.joint_count:
+                    self._write_palette(target)
+        if barrier:
+            self.ctx.memory_barrier(draw_barriers(self.ctx))
+
+    def _write_rows(self, target: MeshTarget) -> None:
+        """Dispatch the rows pass into ``target``'s instance buffer."""
+        self.placement.bind_to_storage_buffer(PLACEMENT)
+        self.tints.bind_to_storage_buffer(TINTS)
+        self.slots.bind_to_storage_buffer(SLOTS)
+        target.node_buffer.bind_to_storage_buffer(MESH_NODES)
+        target.mesh.instances.bind_to_storage_buffer(ROWS)
+        program = self.clip.pass_program("ROWS")
+        set_uniforms(
+            program,
+            u_count=self.count,
+            u_node_count=self.clip.node_count,
+            u_mesh_node_count=len(target.nodes),
+        )
+        dispatch(program, self.count * len(target.nodes))
+
+    def _write_palette(self, target: MeshTarget) -> None:
+        """Dispatch the palette pass into ``target``'s palette texture."""
+        program = self.clip.pass_program("PALETTE")
+        target.joint_buffer.bind_to_storage_buffer(JOINTS)
+        self.slots.bind_to_storage_buffer(SLOTS)
+        target.mesh.palette.bind_to_image(0, read=False, write=True)
+        set_uniforms(
+            program,
+            u_count=self.count,
+            u_node_count=self.clip.node_count,
+            u_joint_count=target.joint_count,
+            u_mesh_node=target.mesh_node,
+            u_palette_width=PALETTE_WIDTH,
+        )
+        dispatch(program, self.count * target.joint_count)
+
+    def read_world(self) -> np.ndarray:
+        """World matrices (N, nodes, 4, 4) float64 of the last update (skeleton space, no placement)."""
+        shape = (self.count, self.clip.node_count)
+        rows = np.frombuffer(self.world.read(), dtype=np.float32).reshape(*shape, 3, 4)
+        world = np.zeros((*shape, 4, 4))
+        world[..., :3, :] = rows
+        world[..., 3, 3] = 1.0
+        return world
+
+    def read_pose(self) -> Pose:
+        """The last update's channel values as a ``Pose`` (rows and columns in track order)."""
+        lanes = max(self.clip.lane_count, 1)
+        data = np.frombuffer(self.pose.read(), dtype=np.float32).reshape(self.count, lanes, 4)
+        data = data.astype(np.float64)
+        parts: dict[str, list[np.ndarray]] = {TRANSLATION: [], ROTATION: [], SCALE: []}
+        scalars = []
+        for track, first, count in self.clip.track_lanes:
+            values = data[:, first : first + count].reshape(self.count, -1)
+            if track.path in parts:
+                parts[track.path].append(values[:, : 4 if track.path == ROTATION else 3])
+            else:
+                scalars.append(values[:, : track.channel.dimension])
+
+        def stacked(rows: list[np.ndarray], width: int) -> np.ndarray:
+            """Per-track (N, width) values side by side as (N, rows, width)."""
+            return np.stack(rows, axis=1) if rows else np.zeros((self.count, 0, width))
+
+        return Pose(
+            stacked(parts[TRANSLATION], 3),
+            stacked(parts[ROTATION], 4),
+            stacked(parts[SCALE], 3),
+            np.concatenate(scalars, axis=1) if scalars else np.zeros((self.count, 0)),
+            self.clip.layout,
+        )
+
+    def read_rows(self, target: MeshTarget) -> tuple[np.ndarray, np.ndarray]:
+        """A mesh's instance rows as (matrices (M, 4, 4), tints (M, 4)) float64, as the mesh has them."""
+        rows = self.slot_count * len(target.nodes)
+        data = np.frombuffer(target.mesh.instances.read(rows * INSTANCE_FLOATS * 4), dtype=np.float32)
+        data = data.reshape(rows, INSTANCE_FLOATS).astype(np.float64)
+        return np.swapaxes(data[:, :16].reshape(rows, 4, 4), -1, -2), data[:, 16:]
+
+    def read_palette(self, target: MeshTarget) -> np.ndarray:
+        """A skinned mesh's joint palette (M, J, 4, 4) float64 as the palette texture holds it."""
+        texels = np.frombuffer(target.mesh.palette.read(), dtype=np.float32).reshape(-1, 4)
+        count = self.slot_count * target.joint_count
+        matrices = texels[: count * 4].reshape(self.slot_count, target.joint_count, 4, 4)
+        return np.swapaxes(matrices, -1, -2).astype(np.float64)
+
+    def release(self) -> None:
+        """Free the GL objects this crowd made (not the clip's, nor the meshes')."""
+        owned = [self.times, self.pose, self.world, self.placement, self.tints, self.slots]
+        for target in self.targets:
+            owned.append(target.node_buffer)
+            if target.joint_buffer is not None:
+                owned.append(target.joint_buffer)
+        for obj in owned:
+            obj.release()

@@ -1,0 +1,206 @@
+"""Packing channels into lanes: the storage-buffer layout of a clip's keys for ``animate.comp``.
+
+The shader evaluates 4-wide lanes, so each channel becomes one lane (rotations) or ceil(D / 4)
+lanes (vectors): a header row (``CHANNEL_DTYPE``), its key times, its key data (values, then
+per span the coefficients, arcs or squad/cubic terms) and a span-search bucket grid, all built
+from the immutable ``CurveData``/``RotationData`` the CPU sampler packs. ``pack_lanes`` lays the
+lanes end to end and ``node_table`` writes the skeleton's nodes with the lanes driving them.
+Pure numpy: nothing here touches OpenGL.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from player.animation.clip import ROTATION, SCALE, TRANSLATION, Track
+from player.animation.curve_data import CurveData
+from player.animation.rotation_data import RotationData
+from player.animation.rules import RotationInterpolation
+from player.animation.skeleton import Skeleton
+from player.maths import quaternion as quat
+from player.maths.transforms import to_gl
+
+#: vec4 slots per key in the key data buffer (must match animate_common.glsl).
+KEY_STRIDE = 5
+#: Below this 4D angle slerp uses linear weights (animate_common.glsl's arc_slerp).
+TINY_ARC = 1e-4
+VECTOR_KIND = 0
+#: Span-search buckets per span of a channel (an even grid over its key range).
+BUCKETS_PER_SPAN = 2
+
+CHANNEL_DTYPE = np.dtype(
+    [
+        ("info", "<i4", 4),
+        ("modes", "<i4", 4),
+        ("range", "<f4", 4),
+        ("slope_pre", "<f4", 4),
+        ("slope_post", "<f4", 4),
+        ("delta", "<f4", 4),
+    ]
+)
+NODE_DTYPE = np.dtype(
+    [
+        ("links", "<i4", 4),
+        ("flags", "<i4", 4),
+        ("translation", "<f4", 4),
+        ("rotation", "<f4", 4),
+        ("scale", "<f4", 4),
+        ("local_rest", "<f4", 16),
+    ]
+)
+
+
+def _padded(vectors: np.ndarray, width: int) -> np.ndarray:
+    """Rows (..., D) padded with zeros (or cut) to ``width`` components."""
+    out = np.zeros((*vectors.shape[:-1], width))
+    take = min(width, vectors.shape[-1])
+    out[..., :take] = vectors[..., :take]
+    return out
+
+
+@dataclass(frozen=True)
+class _Lane:
+    """One packed channel lane: header row, key times (K, 2), key data (K, KEY_STRIDE, 4), buckets."""
+
+    header: np.ndarray
+    key_times: np.ndarray
+    key_data: np.ndarray
+    buckets: np.ndarray
+
+
+def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float]:
+    """The span at the start of each bucket of an even grid over the keys, and buckets per second.
+
+    The shader looks up a time's bucket, then walks to its span (forward or back), so the grid
+    only has to be close: float32 rounding of the bucket index costs a step, never a wrong span.
+    """
+    spans = len(times) - 1
+    if spans < 2:
+        return np.zeros(1, dtype=np.int64), 0.0
+    count = BUCKETS_PER_SPAN * spans
+    starts = times[0] + (times[-1] - times[0]) * np.arange(count) / count
+    table = np.clip(np.searchsorted(times, starts, side="right") - 1, 0, spans - 1)
+    return table, count / (times[-1] - times[0])
+
+
+def _key_times(times: np.ndarray, inv_dt: np.ndarray) -> np.ndarray:
+    """(time, 1/dt of the span starting there) per key; 0 for the last key."""
+    return np.stack([times, np.append(inv_dt, 0.0)[: len(times)]], axis=1)
+
+
+def _header(kind: int, data: CurveData | RotationData, buckets: np.ndarray, rate: float) -> np.ndarray:
+    """A channel header row (CHANNEL_DTYPE) without key or bucket offsets, nor end extras."""
+    header = np.zeros((), dtype=CHANNEL_DTYPE)
+    header["info"] = (kind, 0, len(data.times), 0)
+    header["modes"] = (data.pre, data.post, 0, len(buckets))
+    first, last = float(data.times[0]), float(data.times[-1])
+    header["range"] = (first, last, last - first, rate)
+    return header
+
+
+def vector_lanes(data: CurveData) -> list[_Lane]:
+    """A vector channel as ceil(D / 4) lanes of 4 components: keys, then per span A, B, C, D."""
+    lanes = []
+    spans = len(data.times) - 1
+    buckets, rate = span_buckets(data.times)
+    for start in range(0, data.dimension, 4):
+        part = slice(start, start + 4)
+        header = _header(VECTOR_KIND, data, buckets, rate)
+        header["slope_pre"] = _padded(np.asarray(data.slope_pre)[part], 4)
+        header["slope_post"] = _padded(np.asarray(data.slope_post)[part], 4)
+        header["delta"] = _padded(data.cycle_delta[part], 4)
+        block = np.zeros((len(data.times), KEY_STRIDE, 4))
+        block[:, 0] = _padded(data.values[:, part], 4)
+        if spans:
+            block[:spans, 1:5] = _padded(data.coefficients[:, :, part], 4)
+        lanes.append(_Lane(header, _key_times(data.times, data.inv_dt), block, buckets))
+    return lanes
+
+
+def _arcs(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """4D angle between paired unit quaternions and 1/sin of it (0 for tiny arcs): (S, 2)."""
+    diff = np.linalg.norm(start - end, axis=-1)
+    summ = np.linalg.norm(start + end, axis=-1)
+    angle = 2.0 * np.arctan2(diff, summ)
+    tiny = angle < TINY_ARC
+    inverse_sine = np.where(tiny, 0.0, 1.0 / np.where(tiny, 1.0, np.sin(angle)))
+    return np.stack([angle, inverse_sine], axis=-1)
+
+
+def rotation_lane(data: RotationData) -> _Lane:
+    """A rotation channel as one lane: keys, then per span its arcs (slerp, squad) or cubic."""
+    kind = int(data.interpolation)
+    buckets, rate = span_buckets(data.times)
+    header = _header(kind + 1, data, buckets, rate)
+    header["slope_pre"] = data.velocity_pre
+    header["slope_post"] = data.velocity_post
+    header["delta"] = _padded(quat.log(data.cycle_delta)[:3], 4)
+    keys = np.asarray(data.keys, dtype=np.float64)
+    spans = len(keys) - 1
+    block = np.zeros((len(keys), KEY_STRIDE, 4))
+    block[:, 0] = keys
+    if spans and kind in (RotationInterpolation.SLERP, RotationInterpolation.SQUAD):
+        block[:spans, 1, :2] = _arcs(keys[:-1], keys[1:])
+    if spans and kind == RotationInterpolation.SQUAD:
+        block[:spans, 1, 2:] = _arcs(data.inner_a, data.inner_b)
+        block[:spans, 2] = data.inner_a
+        block[:spans, 3] = data.inner_b
+    if spans and kind == RotationInterpolation.CUBIC:
+        block[:spans, 1:5] = data.cubic
+    return _Lane(header, _key_times(data.times, data.inv_dt), block, buckets)
+
+
+def track_lanes(track: Track) -> list[_Lane]:
+    """The lanes of one track (one for rotations and 3-vectors)."""
+    if track.path == ROTATION:
+        return [rotation_lane(track.channel.data)]
+    return vector_lanes(track.channel.data)
+
+
+def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Headers (C,), key times (K + 1, 2), key data ((K + 1) * KEY_STRIDE, 4) and buckets, end to end.
+
+    One padding key at the end keeps every lookup of "the key after this one" in range.
+    """
+    headers = np.zeros(len(lanes), dtype=CHANNEL_DTYPE)
+    key_times, key_data, buckets = [], [], [np.zeros(0, dtype=np.int64)]
+    first = first_bucket = 0
+    for index, lane in enumerate(lanes):
+        headers[index] = lane.header
+        headers["info"][index, 1] = first
+        headers["info"][index, 3] = first * KEY_STRIDE
+        headers["modes"][index, 2] = first_bucket
+        key_times.append(lane.key_times)
+        key_data.append(lane.key_data)
+        buckets.append(lane.buckets)
+        first += len(lane.key_times)
+        first_bucket += len(lane.buckets)
+    key_times.append(np.zeros((1, 2)))
+    key_data.append(np.zeros((1, KEY_STRIDE, 4)))
+    times = np.concatenate(key_times).astype(np.float32)
+    data = np.concatenate(key_data).reshape(-1, 4).astype(np.float32)
+    table = np.concatenate([*buckets, [0]]).astype(np.int32)
+    return headers, times, data, table
+
+
+def node_table(skeleton: Skeleton, lanes: dict[str, dict[int, int]]) -> np.ndarray:
+    """Skeleton nodes in topological order (NODE_DTYPE) with their animated lanes (-1: rest)."""
+    order = np.concatenate(skeleton.levels)
+    table = np.zeros(len(order), dtype=NODE_DTYPE)
+    for row, node in enumerate(order):
+        node = int(node)
+        table[row]["links"] = (
+            int(skeleton.parents[node]),
+            lanes[TRANSLATION].get(node, -1),
+            lanes[ROTATION].get(node, -1),
+            lanes[SCALE].get(node, -1),
+        )
+        table[row]["flags"] = (node, int(skeleton.matrix_nodes[node]), 0, 0)
+    table["translation"][:, :3] = skeleton.translation[order]
+    table["rotation"] = skeleton.rotation[order]
+    table["scale"][:, :3] = skeleton.scale[order]
+    table["local_rest"] = to_gl(skeleton.local_rest[order]).reshape(-1, 16)
+    return table

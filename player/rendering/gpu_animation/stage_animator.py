@@ -1,0 +1,127 @@
+"""``GpuStageAnimator``: a whole ``Stage`` animated on the GPU into a ``Renderer``'s meshes.
+
+It decides per character whether the GPU path can draw it like the CPU path (``gpu_ready``),
+builds one ``GpuCrowd`` per clip group over shared ``GpuClip``s, and per frame dispatches them
+all with a single barrier before the draws; characters it cannot draw keep the CPU path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from player.animation.clip import Clip
+from player.animation.looping import wrap_playhead
+from player.animation.skeleton import Skeleton
+from player.rendering.gpu_animation.compute import draw_barriers, require_compute
+from player.rendering.gpu_animation.gpu_clip import GpuClip
+from player.rendering.gpu_animation.gpu_crowd import GpuCrowd
+from player.rendering.gpu_mesh import PreparedBatch
+
+if TYPE_CHECKING:
+    from player.rendering.renderer import Renderer
+    from player.rendering.stage import Character, MeshBatch, Stage
+
+
+def gpu_ready(character: Character) -> bool:
+    """True when the GPU path draws ``character`` like the CPU path.
+
+    Not yet: characters without clips, BVH bone boxes, or clips animating morph weights.
+    """
+    if not character.groups or character.bone_mesh is not None:
+        return False
+    skeleton = character.skeleton
+    for group in character.groups:
+        for track in group.clip.tracks:
+            morphed = track.path == "weights" and skeleton.has(track.target)
+            if morphed and skeleton.index(track.target) in character.morph_defaults:
+                return False
+    return True
+
+
+@dataclass(eq=False)
+class _GpuCharacter:
+    """A character's crowds (one per clip group) and its meshes' prepared batches."""
+
+    character: Character
+    crowds: list[GpuCrowd]
+    batches: list[PreparedBatch]
+
+
+class GpuStageAnimator:
+    """A ``Stage`` animated on the GPU into a ``Renderer``'s meshes (``batches(t)`` per frame).
+
+    Characters the GPU path cannot draw yet (see ``gpu_ready``) keep the CPU path. Build it
+    after the renderer and keep it for that stage: it writes into the renderer's GpuMeshes.
+    """
+
+    def __init__(self, renderer: Renderer, stage: Stage) -> None:
+        self.ctx = renderer.ctx
+        require_compute(self.ctx)
+        self.stage = stage
+        self.clips: dict[tuple[int, int], GpuClip] = {}
+        self.characters: list[_GpuCharacter | Character] = []
+        for character in stage.characters:
+            if gpu_ready(character):
+                self.characters.append(self._build(renderer, character))
+            else:
+                self.characters.append(character)
+
+    def _clip(self, clip: Clip, skeleton: Skeleton) -> GpuClip:
+        """The packed clip for (clip, skeleton), made once and shared by every crowd."""
+        key = (id(clip), id(skeleton))
+        if key not in self.clips:
+            self.clips[key] = GpuClip(self.ctx, clip, skeleton)
+        return self.clips[key]
+
+    def _build(self, renderer: Renderer, character: Character) -> _GpuCharacter:
+        """One crowd per clip group, each writing its members' rows of every mesh."""
+        crowds = []
+        for group in character.groups:
+            crowd = GpuCrowd(
+                self._clip(group.clip, character.skeleton),
+                len(group.members),
+                placement=character.placement[group.members],
+                tints=character.tints[group.members],
+                slots=group.members,
+                slot_count=character.count,
+            )
+            for mesh, nodes in character.mesh_nodes:
+                crowd.add_mesh(renderer.gpu_mesh(self.stage, mesh), nodes, character.mesh_skins.get(mesh))
+            crowds.append(crowd)
+        batches = []
+        for mesh, nodes in character.mesh_nodes:
+            skin = character.mesh_skins.get(mesh)
+            joints = skin.joint_count if skin is not None else 0
+            batches.append(PreparedBatch(mesh, character.count * len(nodes), joints))
+        return _GpuCharacter(character, crowds, batches)
+
+    def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
+        """Every draw of the frame at time ``t``: GPU-animated characters dispatched, the rest sampled."""
+        out: list[MeshBatch | PreparedBatch] = []
+        animated = False
+        for entry in self.characters:
+            if not isinstance(entry, _GpuCharacter):
+                out += entry.batches(t, self.stage.loop)
+                continue
+            character = entry.character
+            for group, crowd in zip(character.groups, entry.crowds, strict=True):
+                members = group.members
+                playheads = character.time_offsets[members] + character.speeds[members] * t
+                clip = group.clip
+                crowd.update(wrap_playhead(playheads, clip.start, clip.end, self.stage.loop), barrier=False)
+                animated = True
+            out += entry.batches
+        if animated:
+            self.ctx.memory_barrier(draw_barriers(self.ctx))
+        return out
+
+    def release(self) -> None:
+        """Free the crowds' and clips' GL objects (the renderer keeps its meshes)."""
+        for entry in self.characters:
+            if isinstance(entry, _GpuCharacter):
+                for crowd in entry.crowds:
+                    crowd.release()
+        for clip in self.clips.values():
+            clip.release()
+        self.clips.clear()
