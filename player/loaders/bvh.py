@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import re
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from player.animation.clip import ROTATION, TRANSLATION, Clip, Track
 from player.animation.rotation_channel import RotationChannel
 from player.animation.skeleton import Skeleton
 from player.errors import BvhFormatError, InvalidArgumentError
+from player.loaders.hierarchy import MAX_DEPTH
 from player.loaders.model import Model
 from player.loaders.text_file import read_text
 from player.maths import quaternion as quat
@@ -37,6 +39,8 @@ _CHANNEL_LOOKUP = {name.lower(): name for name in CHANNEL_NAMES}
 #: A plain decimal number (no nan/inf, no underscores, no hex), as BVH writers produce.
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
+#: Digits an integer field (Frames, a CHANNELS count) may have; longer ones are refused unread.
+_MAX_DIGITS = 18
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 _FRAMES = re.compile(r"frames\s*:\s*(\S*)", re.IGNORECASE)
@@ -153,6 +157,13 @@ def _parse_number(path: str, line: int, token: str, what: str) -> float:
     raise BvhFormatError(path, f"line {line}", f"{what}: expected a number, got {token!r}")
 
 
+def _whole_number(text: str) -> int | None:
+    """``text`` as an integer when it is a plain decimal integer of at most 18 digits, else None."""
+    if not _INTEGER.fullmatch(text) or len(text.lstrip("+-")) > _MAX_DIGITS:
+        return None
+    return int(text)
+
+
 def _split_lines(text: str) -> list[str]:
     """Lines as an editor numbers them (LF, CRLF or CR endings)."""
     return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
@@ -263,6 +274,12 @@ class _HierarchyParser:
             self.names[node.name] = line
         if top is not None:
             self.check_complete(top, line)
+        if len(self.stack) >= MAX_DEPTH:
+            raise self.error(
+                line,
+                f"{self.describe(node)} is nested more than {MAX_DEPTH} levels deep (the deepest "
+                "hierarchy this reader accepts)",
+            )
         brace_line, brace = self.tokens.next(f"'{{' after {token}")
         if brace != "{":
             raise self.error(brace_line, f"expected '{{' to open {self.describe(node)}, got {brace!r}")
@@ -305,11 +322,12 @@ class _HierarchyParser:
         if joint.offset is None:
             raise self.error(line, f"{self.describe(joint)} has CHANNELS before its OFFSET")
         count_line, count_text = tokens.next("the CHANNELS count")
-        if not _INTEGER.fullmatch(count_text) or not 0 <= int(count_text) <= 6:
+        count = _whole_number(count_text)
+        if count is None or not 0 <= count <= 6:
             raise self.error(
-                count_line, f"CHANNELS of {self.describe(joint)}: the count must be 0..6, got {count_text!r}"
+                count_line,
+                f"CHANNELS of {self.describe(joint)}: the count must be 0..6, got {count_text[:40]!r}",
             )
-        count = int(count_text)
         names: list[str] = []
         last_line = count_line
         for _ in range(count):
@@ -363,11 +381,12 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
     if columns == 0:
         raise BvhFormatError(path, f"line {motion_line}", "no joint has CHANNELS, so there is no motion")
     frames_text, frames_line = _header_value(path, lines, motion_line, _FRAMES, "Frames: N")
-    if not _INTEGER.fullmatch(frames_text):
+    frames = _whole_number(frames_text)
+    if frames is None:
+        what = "a whole number" if not _INTEGER.fullmatch(frames_text) else f"at most {_MAX_DIGITS} digits"
         raise BvhFormatError(
-            path, f"line {frames_line}", f"Frames: expected a whole number, got {frames_text!r}"
+            path, f"line {frames_line}", f"Frames: expected {what}, got {frames_text[:40]!r}"
         )
-    frames = int(frames_text)
     if frames <= 0:
         raise BvhFormatError(path, f"line {frames_line}", f"Frames: {frames}: the file has no motion")
     time_text, time_line = _header_value(path, lines, frames_line, _FRAME_TIME, "Frame Time: seconds")
@@ -378,7 +397,9 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
         raise BvhFormatError(
             path, f"line {time_line}", f"Frame Time {time_text} times {frames} frames overflows"
         )
-    values: list[str] = []
+    # Numbers go straight into a float64 array (8 bytes each), never a list of strings; the
+    # announced frame count allocates nothing (rows are counted as they come).
+    values = array("d")
     row_lines: list[int] = []
     for index in range(time_line, len(lines)):
         row = lines[index].split()
@@ -400,22 +421,23 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
         if _ROW.fullmatch(lines[index]) is None:
             for token in row:
                 _parse_number(path, index + 1, token, f"motion row {len(row_lines)}")
-        values += row
+        values.extend(map(float, row))
     if len(row_lines) < frames:
         raise BvhFormatError(
             path,
             f"line {_last_line(lines)}",
             f"Frames: {frames} announces {frames} motion rows, but the file has {len(row_lines)}",
         )
-    motion = np.array(values, dtype=np.float64).reshape(frames, columns)
+    motion = np.frombuffer(values, dtype=np.float64).reshape(frames, columns).copy()
+    del values
     bad = ~np.isfinite(motion)
     if bad.any():
         row_index, column = (int(i) for i in np.argwhere(bad)[0])
+        token = lines[row_lines[row_index] - 1].split()[column]
         raise BvhFormatError(
             path,
             f"line {row_lines[row_index]}",
-            f"motion row {row_index + 1}: {values[row_index * columns + column]!r} overflows "
-            "(not a finite number)",
+            f"motion row {row_index + 1}: {token!r} overflows (not a finite number)",
         )
     return frame_time, motion
 
@@ -458,12 +480,19 @@ def _clip(bvh: BvhFile, name: str) -> Clip:
     tracks = []
     for joint in bvh.joints:
         try:
-            # Values near the float limit overflow in the span coefficients: reported below.
-            with np.errstate(over="ignore", invalid="ignore"):
+            # Values near the float limit overflow in the span coefficients: refused, not inf/NaN.
+            with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
                 tracks += _joint_tracks(bvh, joint, times)
         except InvalidArgumentError as failure:
             raise BvhFormatError(
                 bvh.path, f"line {joint.line}", f"the motion of {joint.name!r} cannot be keyed: {failure}"
+            ) from None
+        except FloatingPointError as failure:
+            raise BvhFormatError(
+                bvh.path,
+                f"line {joint.line}",
+                f"the motion of {joint.name!r} cannot be keyed: its values are too large "
+                f"(the curve arithmetic overflows: {failure})",
             ) from None
     return Clip(name, tracks)
 
@@ -516,12 +545,14 @@ def load_bvh(path: str | os.PathLike[str]) -> Model:
     unreadable ones ``FileReadError``.
     """
     name = str(path)
-    bvh = parse_bvh(_read_bvh_text(path), name)
     try:
+        bvh = parse_bvh(_read_bvh_text(path), name)
         skeleton = _skeleton(bvh)
         clip = _clip(bvh, Path(name).stem)
     except InvalidArgumentError as failure:
         raise BvhFormatError(name, "", str(failure)) from None
+    except MemoryError:
+        raise BvhFormatError(name, "", "the file needs more memory than is available") from None
     return Model(name, skeleton, {clip.name: clip})
 
 

@@ -13,6 +13,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from player.animation.channel import Channel
 from player.animation.clip import ROTATION, VECTOR3_PATHS, Clip, Track
 from player.animation.rotation_channel import RotationChannel
@@ -163,10 +165,16 @@ def _read_channel(reader: _Reader, index: int, data: Any) -> Track:
                     f"{at}.value", f"rotation must be a unit quaternion (x, y, z, w), length is {length:g}"
                 )
     try:
-        channel = _build_channel(rotation, columns, given, len(keys), size, options)
+        # Numbers so large that the span arithmetic overflows are refused, not turned into inf/NaN.
+        with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
+            channel = _build_channel(rotation, columns, given, len(keys), size, options)
     except InvalidArgumentError as failure:
         at = where if failure.key is None else f"{where} keys[{failure.key}]"
         raise reader.fail(_join(at, failure.field) if failure.field else at, str(failure)) from None
+    except FloatingPointError as failure:
+        raise reader.fail(
+            where, f"the key times or values are too large: the curve arithmetic overflows ({failure})"
+        ) from None
     return Track(target, path, channel)
 
 
@@ -233,6 +241,13 @@ def _build_channel(
 
 def load_clip(path: str | os.PathLike[str]) -> Clip:
     """Read a ``player.clip`` JSON file into a ``Clip``; any problem raises ``ClipFormatError``."""
+    try:
+        return _load_clip(path)
+    except MemoryError:
+        raise ClipFormatError(str(path), "", "the file needs more memory than is available") from None
+
+
+def _load_clip(path: str | os.PathLike[str]) -> Clip:
     name = str(path)
     document = read_json(path, ClipFormatError)
     reader = _Reader(name)
@@ -255,7 +270,12 @@ def load_clip(path: str | os.PathLike[str]) -> Clip:
                 f"channel {seen[(track.target, track.path)]} already animates {track.label}",
             )
         seen[(track.target, track.path)] = i
-    return Clip(clip_name, tracks)
+    clip = Clip(clip_name, tracks)
+    if tracks and not math.isfinite(float(clip.end) - float(clip.start)):
+        raise reader.fail(
+            "channels", f"the keys span {clip.start!r} to {clip.end!r} seconds: the duration overflows"
+        )
+    return clip
 
 
 def _number_or_list(row: Any, scalar: bool) -> Any:
@@ -316,11 +336,21 @@ def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:
         lines.append(f"  {head}\n    {body}{tail}")
     text = "\n".join(lines) + "]}\n"
     target = Path(path)
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    except OSError as failure:
+        raise _write_error(target, failure) from None
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
         os.replace(temporary, target)
-    except BaseException:
+    except BaseException as failure:
         Path(temporary).unlink(missing_ok=True)
+        if isinstance(failure, OSError):
+            raise _write_error(target, failure) from None
         raise
+
+
+def _write_error(target: Path, failure: OSError) -> InvalidArgumentError:
+    """A one-line error for a clip file that cannot be written (missing folder, permission, full disk)."""
+    return InvalidArgumentError(f"cannot write {target}: {failure.strerror or failure}", field="path")

@@ -23,6 +23,13 @@ from player.loaders.text_file import read_text
 
 FORMAT, VERSION = "player.scene", 1
 MAX_COUNT = 100_000
+#: Largest scene file read (scenes are hand-written and small; TOML parsing is slow in Python).
+MAX_SCENE_BYTES = 16 << 20
+#: Most parts a dotted key may have (``a.b.c`` has 3): Python's TOML reader takes time quadratic
+#: in the parts, so a file of one absurdly long dotted key would otherwise hang it.
+MAX_KEY_PARTS = 64
+_KEY_PART = r"(?:[A-Za-z0-9_-]++|\"(?:[^\"\\\n]|\\.)*+\"|'[^'\n]*+')"
+_LONG_DOTTED_KEY = re.compile(rf"(?<![A-Za-z0-9_\-\"'])(?:{_KEY_PART}[ \t]*+\.[ \t]*+){{{MAX_KEY_PARTS},}}")
 DEFAULT_BACKGROUND = (0.05, 0.06, 0.08)
 DEFAULT_FOV = 40.0
 DEFAULT_GROUND_COLORS = ((0.30, 0.31, 0.33), (0.24, 0.25, 0.27))
@@ -284,9 +291,26 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     reason; a missing or unreadable scene file raises ``FileReadError``.
     """
     file = Path(path)
-    text = read_text(file, SceneFormatError)
     try:
-        document = tomllib.loads(text)
+        return _Reader(file).scene(_parse(file, read_text(file, SceneFormatError, MAX_SCENE_BYTES)))
+    except MemoryError:
+        raise SceneFormatError(str(file), "", "the file needs more memory than is available") from None
+
+
+def _parse(file: Path, text: str) -> dict[str, Any]:
+    """The TOML document of ``text``; syntax errors name the line and column."""
+    long_key = _LONG_DOTTED_KEY.search(text)
+    if long_key is not None:
+        line = text.count("\n", 0, long_key.start()) + 1
+        raise SceneFormatError(
+            str(file),
+            f"line {line}",
+            f"a dotted key with more than {MAX_KEY_PARTS} parts is nested too deeply",
+        )
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise SceneFormatError(str(file), "", "invalid TOML: arrays or tables nested too deeply") from None
     except tomllib.TOMLDecodeError as failure:
         message = str(failure)
         where = re.search(r"\(at line (\d+), column (\d+)\)$", message)
@@ -295,7 +319,6 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
             location = "end of document"
         reason = re.sub(r"\s*\(at [^()]*\)$", "", message)
         raise SceneFormatError(str(file), location, f"invalid TOML: {reason}") from None
-    return _Reader(file).scene(document)
 
 
 class _Reader:
@@ -409,13 +432,21 @@ class _Reader:
     def file_path(self, value: Any, location: str, extensions: tuple[str, ...] | None = None) -> str:
         """An existing file, relative to the scene's folder, as an absolute path."""
         text = self.string(value, location)
+        shown = repr(text) if len(text) <= 200 else repr(text[:200]) + "..."
         if extensions is not None and not text.lower().endswith(extensions):
-            raise self.fail(location, f"{text!r} must be a {' / '.join(extensions)} file")
-        resolved = (self.folder / text).resolve()
-        if resolved.is_dir():
-            raise self.fail(location, f"{text!r} is a directory, not a file ({resolved})")
-        if not resolved.is_file():
-            raise self.fail(location, f"file not found: {text!r} ({resolved})")
+            raise self.fail(location, f"{shown} must be a {' / '.join(extensions)} file")
+        if "\0" in text:
+            raise self.fail(location, f"{shown} is not a valid file name (it holds a NUL character)")
+        try:
+            resolved = (self.folder / text).resolve()
+            directory, regular = resolved.is_dir(), resolved.is_file()
+        except (OSError, RuntimeError) as failure:
+            reason = getattr(failure, "strerror", None) or failure
+            raise self.fail(location, f"cannot use the path {shown}: {reason}") from None
+        if directory:
+            raise self.fail(location, f"{shown} is a directory, not a file ({resolved})")
+        if not regular:
+            raise self.fail(location, f"file not found: {shown} ({resolved})")
         return str(resolved)
 
     # -- the format --

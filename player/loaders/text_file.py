@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -33,18 +34,36 @@ def read_bytes(file: Path, length: int | None = None, prefix: str = "") -> bytes
         raise os_failure(file, failure, prefix) from None
 
 
-def read_text(path: str | os.PathLike[str], error: type[FormatError] = FormatError) -> str:
-    """The file's text (UTF-8, optional BOM); missing, unreadable, huge or non-UTF-8 files raise."""
-    file = Path(path)
+def regular_file_size(file: Path, prefix: str = "", limit: int | None = None) -> int:
+    """The size of ``file``, which must be a regular file (not a folder, FIFO, device or socket:
+    reading those could block forever or never end) of at most ``limit`` bytes."""
     try:
-        size = file.stat().st_size
-    except OSError as failure:
-        raise os_failure(file, failure) from None
-    if file.is_dir():
-        raise FileReadError(f"{file}: is a directory, not a file")
-    if size > MAX_TEXT_BYTES:
-        raise FileReadError(f"{file}: file is {size} bytes, larger than the {MAX_TEXT_BYTES}-byte limit")
+        status = file.stat()
+    except (OSError, ValueError) as failure:
+        if isinstance(failure, ValueError):  # an embedded NUL character
+            raise FileReadError(f"{prefix}{file!s:.200}: not a valid file name") from None
+        raise os_failure(file, failure, prefix) from None
+    if stat.S_ISDIR(status.st_mode):
+        raise FileReadError(f"{prefix}{file}: is a directory, not a file")
+    if not stat.S_ISREG(status.st_mode):
+        raise FileReadError(f"{prefix}{file}: not a regular file (a FIFO, device or socket)")
+    if limit is not None and status.st_size > limit:
+        raise FileReadError(
+            f"{prefix}{file}: file is {status.st_size} bytes, larger than the {limit}-byte limit"
+        )
+    return status.st_size
+
+
+def read_text(
+    path: str | os.PathLike[str], error: type[FormatError] = FormatError, limit: int = MAX_TEXT_BYTES
+) -> str:
+    """The file's text (UTF-8, optional BOM); missing, unreadable, special, larger than ``limit``
+    or non-UTF-8 files raise."""
+    file = Path(path)
+    regular_file_size(file, limit=limit)
     data = read_bytes(file)
+    if len(data) > limit:
+        raise FileReadError(f"{file}: file grew past the {limit}-byte limit while it was read")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as failure:
@@ -78,7 +97,10 @@ def parse_json(text: str, path: str, error: type[FormatError] = FormatError, loc
         where = f"{prefix}line {failure.lineno} column {failure.colno}"
         raise error(str(path), where, f"invalid JSON: {failure.msg}") from None
     except ValueError as failure:
-        raise error(str(path), location, f"invalid JSON: {failure}") from None
+        reason = str(failure)
+        if "integer string conversion" in reason:
+            reason = "an integer has more digits than the 4300 Python converts"
+        raise error(str(path), location, f"invalid JSON: {reason}") from None
     except RecursionError:
         raise error(str(path), location, "invalid JSON: nested too deeply") from None
 

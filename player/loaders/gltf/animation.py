@@ -30,6 +30,7 @@ from player.loaders.gltf.accessors import (
     FLOAT_ONLY,
     NORMALIZED_SIGNED,
     NORMALIZED_UNSIGNED,
+    accessor_info,
     read_accessor,
 )
 from player.loaders.gltf.container import GltfDocument, JsonObject
@@ -147,19 +148,55 @@ def load_track(
             sampler.at("interpolation"),
             f"unknown interpolation {interpolation!r} ({', '.join(INTERPOLATIONS)})",
         )
-    times = read_accessor(document, sampler.integer("input"), sampler.at("input"), ("SCALAR",), FLOAT_ONLY)[
-        :, 0
-    ]
-    kind, formats = OUTPUT_FORMATS[target.path]
-    output = read_accessor(document, sampler.integer("output"), sampler.at("output"), (kind,), formats)
+    input_index = sampler.integer("input")
+    output_index = sampler.integer("output")
     where = f"{target.label} sampler {sampler_index}"
+    # Counts first: a sampler whose input and output disagree is refused before either is decoded.
+    document.check_index("accessors", input_index, sampler.at("input"))
+    document.check_index("accessors", output_index, sampler.at("output"))
+    keys = accessor_info(document, input_index).count
+    expected_rows(document, accessor_info(document, output_index).count, keys, interpolation, target, where)
+    times = read_accessor(document, input_index, sampler.at("input"), ("SCALAR",), FLOAT_ONLY)[:, 0]
+    kind, formats = OUTPUT_FORMATS[target.path]
+    output = read_accessor(document, output_index, sampler.at("output"), (kind,), formats)
     values = key_values(document, output, len(times), interpolation, target, where)
     try:
-        channel = build_channel(target.path, interpolation, times, values)
+        # Numbers so large that the span arithmetic overflows are refused, not turned into inf/NaN.
+        with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
+            channel = build_channel(target.path, interpolation, times, values)
     except InvalidArgumentError as failure:
         key = f" key {failure.key}" if failure.key is not None else ""
         raise document.error(f"{where}{key}", str(failure)) from None
+    except FloatingPointError as failure:
+        raise document.error(
+            where, f"the key values are too large: the curve arithmetic overflows ({failure})"
+        ) from None
     return Track(target.name, target.path, channel), interpolation
+
+
+def expected_rows(
+    document: GltfDocument, rows: int, keys: int, interpolation: str, target: ChannelTarget, where: str
+) -> int:
+    """Raise unless the output has ``rows`` elements for ``keys`` keys; returns the components per
+    key (morph targets for ``weights``, else 0: the accessor type's width)."""
+    per_key = 3 if interpolation == CUBICSPLINE else 1
+    if target.path == WEIGHTS:
+        morphs = morph_target_count(document, target.node)
+        if morphs == 0:
+            raise document.error(where, f"node {target.node} has no mesh with morph targets to weight")
+        if rows != keys * per_key * morphs:
+            raise document.error(
+                where,
+                f"output has {rows} values, expected {keys} keys × {per_key} × {morphs} morph targets "
+                f"= {keys * per_key * morphs}",
+            )
+        return morphs
+    if rows != keys * per_key:
+        extra = " (in-tangent, value, out-tangent per key)" if per_key == 3 else ""
+        raise document.error(
+            where, f"output has {rows} elements, expected {keys * per_key}{extra} for {keys} keys"
+        )
+    return 0
 
 
 def key_values(
@@ -171,26 +208,8 @@ def key_values(
     where: str,
 ) -> np.ndarray:
     """Output values per key: (K, n), or (K, 3, n) as (in-tangent, value, out-tangent) for CUBICSPLINE."""
-    per_key = 3 if interpolation == CUBICSPLINE else 1
-    rows = output.shape[0]
-    width = output.shape[1]
-    if target.path == WEIGHTS:
-        morphs = morph_target_count(document, target.node)
-        if morphs == 0:
-            raise document.error(where, f"node {target.node} has no mesh with morph targets to weight")
-        if rows != keys * per_key * morphs:
-            raise document.error(
-                where,
-                f"output has {rows} values, expected {keys} keys × {per_key} × {morphs} morph targets "
-                f"= {keys * per_key * morphs}",
-            )
-        width = morphs
-    elif rows != keys * per_key:
-        extra = " (in-tangent, value, out-tangent per key)" if per_key == 3 else ""
-        raise document.error(
-            where, f"output has {rows} elements, expected {keys * per_key}{extra} for {keys} keys"
-        )
-    shape = (keys, 3, width) if per_key == 3 else (keys, width)
+    width = expected_rows(document, output.shape[0], keys, interpolation, target, where) or output.shape[1]
+    shape = (keys, 3, width) if interpolation == CUBICSPLINE else (keys, width)
     return output.reshape(shape)
 
 

@@ -21,7 +21,7 @@ from pathlib import Path, PureWindowsPath
 from typing import Any
 
 from player.errors import FileReadError, GltfFormatError
-from player.loaders.text_file import parse_json, read_json
+from player.loaders.text_file import parse_json, read_json, regular_file_size
 from player.loaders.text_file import read_bytes as read_file
 
 #: Largest binary file (``.glb``, external buffer or image) read; bigger ones are refused.
@@ -227,10 +227,13 @@ class GltfDocument:
             raise self.error(where, f"URI {decoded[:80]!r} resolves outside the model's folder ({target})")
         return target
 
-    def read_external(self, uri: str, where: str, length: int | None = None) -> bytes:
-        """The bytes of the confined file ``uri`` (its first ``length`` bytes when given)."""
+    def read_external(
+        self, uri: str, where: str, length: int | None = None, limit: int = MAX_BINARY_BYTES
+    ) -> bytes:
+        """The bytes of the confined file ``uri`` (its first ``length`` bytes when given); a file
+        larger than ``limit`` bytes is refused before it is read."""
         file = self.resolve_uri(uri, where)
-        size = file_size(file, f"{self.label}: {where}: ")
+        size = file_size(file, f"{self.label}: {where}: ", limit)
         if length is not None and size < length:
             raise self.error(
                 where, f"byteLength {length} is larger than the file {file.name!r} ({size} bytes)"
@@ -238,21 +241,10 @@ class GltfDocument:
         return read_file(file, length, f"{self.label}: {where}: ")
 
 
-def file_size(file: Path, prefix: str = "") -> int:
-    """The size of a regular file; missing, directory or too large raises ``FileReadError``."""
-    try:
-        if file.is_dir():
-            raise FileReadError(f"{prefix}{file}: is a directory, not a file")
-        size = file.stat().st_size
-    except FileNotFoundError:
-        raise FileReadError(f"{prefix}{file}: no such file") from None
-    except OSError as failure:
-        raise FileReadError(f"{prefix}{file}: cannot read ({failure.strerror or failure})") from None
-    if size > MAX_BINARY_BYTES:
-        raise FileReadError(
-            f"{prefix}{file}: file is {size} bytes, larger than the {MAX_BINARY_BYTES}-byte limit"
-        )
-    return size
+def file_size(file: Path, prefix: str = "", limit: int = MAX_BINARY_BYTES) -> int:
+    """The size of a regular file; missing, a directory, a FIFO or device, or too large raises
+    ``FileReadError``."""
+    return regular_file_size(file, prefix, limit)
 
 
 def parse_json_bytes(data: bytes, label: str, location: str) -> Any:
@@ -331,9 +323,15 @@ def check_asset(document: GltfDocument) -> None:
 
 
 def decode_data_uri(
-    document: GltfDocument, uri: str, where: str, media_types: tuple[str, ...] | None, length: int | None
+    document: GltfDocument,
+    uri: str,
+    where: str,
+    media_types: tuple[str, ...] | None,
+    length: int | None,
+    limit: int = MAX_BINARY_BYTES,
 ) -> bytes:
-    """The bytes of a base64 ``data:`` URI; size-checked against ``length`` before decoding.
+    """The bytes of a base64 ``data:`` URI; size-checked against ``length`` (buffers) and
+    ``limit`` before decoding.
 
     ``media_types`` None accepts any ``image/*`` type and ``application/octet-stream`` (images).
     """
@@ -347,12 +345,13 @@ def decode_data_uri(
         allowed = media in media_types
     if not allowed:
         raise document.error(where, f"data: URI media type {media!r} is not supported here")
-    if length is not None:
-        estimate = len(payload) * 3 // 4
-        if estimate < length or estimate > length + DATA_URI_SLACK:
-            raise document.error(
-                where, f"base64 data holds about {estimate} bytes but byteLength is {length}"
-            )
+    estimate = len(payload) * 3 // 4  # the decoded size, or up to 2 bytes (padding) more
+    if estimate > limit + 2:
+        raise document.error(
+            where, f"base64 data holds about {estimate} bytes, more than the {limit}-byte limit"
+        )
+    if length is not None and not length <= estimate <= length + DATA_URI_SLACK:
+        raise document.error(where, f"base64 data holds about {estimate} bytes but byteLength is {length}")
     try:
         decoded = base64.b64decode(payload, validate=True)
     except (binascii.Error, ValueError) as failure:

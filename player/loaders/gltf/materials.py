@@ -19,6 +19,9 @@ import numpy as np
 from player.loaders.gltf.accessors import buffer_view_range
 from player.loaders.gltf.container import GltfDocument, JsonObject, decode_data_uri, describe
 
+#: Largest encoded image (bufferView, data URI, external file) decoded; checked before decoding
+#: (and before reading or base64-decoding it). Decoded pixels are bounded by Pillow's bomb check.
+MAX_IMAGE_BYTES = 128 << 20
 #: Image formats Pillow may decode (glTF core: PNG and JPEG; WebP through EXT_texture_webp).
 IMAGE_FORMATS = ("PNG", "JPEG", "WEBP")
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
@@ -142,10 +145,15 @@ def image_bytes(document: GltfDocument, index: int) -> bytes:
     if view is not None:
         image.string("mimeType")
         data, offset, length, _ = buffer_view_range(document, view, image.at("bufferView"))
+        if length > MAX_IMAGE_BYTES:
+            raise document.error(
+                image.at("bufferView"),
+                f"image of {length} bytes, more than the {MAX_IMAGE_BYTES}-byte limit",
+            )
         return data[offset : offset + length]
     if uri.startswith("data:"):
-        return decode_data_uri(document, uri, image.at("uri"), None, None)
-    return document.read_external(uri, image.at("uri"))
+        return decode_data_uri(document, uri, image.at("uri"), None, None, MAX_IMAGE_BYTES)
+    return document.read_external(uri, image.at("uri"), limit=MAX_IMAGE_BYTES)
 
 
 def decode_image(document: GltfDocument, index: int) -> np.ndarray:

@@ -18,6 +18,7 @@ import numpy as np
 from player.animation.skeleton import Skeleton
 from player.errors import InvalidArgumentError
 from player.loaders.gltf.container import GltfDocument
+from player.loaders.hierarchy import hierarchy_problem
 
 
 def unique_names(bases: list[str]) -> list[str]:
@@ -113,8 +114,13 @@ def scene_roots(document: GltfDocument, parents: np.ndarray) -> tuple[int, ...]:
 
 
 def load_skeleton(document: GltfDocument, names: list[str]) -> Skeleton:
-    """The ``Skeleton`` of every node (named ``names``); a cycle in ``children`` raises."""
+    """The ``Skeleton`` of every node (named ``names``); a cycle in ``children`` or a hierarchy
+    deeper than ``hierarchy.MAX_DEPTH`` raises."""
     parents = parent_indices(document)
+    problem = hierarchy_problem(parents.tolist())
+    if problem is not None:
+        node, reason = problem
+        raise document.error(f"nodes[{node}]", reason)
     translation, rotation, scale, matrices = rest_transforms(document)
     try:
         return Skeleton(names, parents, translation, rotation, scale, matrices)
