@@ -4,9 +4,9 @@ A synthetic 20-joint skeleton (a spine with a head, two arms and two legs) and a
 animates every joint's rotation (slerp, 30 keys over 2 s, cycling) and the root's translation
 (smooth), all keyed at the same times (as a BVH's joints and a glTF sampler's channels are).
 Per frame, for N characters each at its own playhead: ``Sampler.sample(times)`` →
-``PoseBinding.world_matrices(pose)`` → ``player.maths.transforms.to_gl`` (the float32
-column-major matrices an instanced draw would upload). Prints ms per frame, µs per instance,
-bytes of playback state per extra instance next to the compiled clip's size (stored once) and
+``PoseBinding.gl_matrices(pose, out=rows)`` (the hierarchy, written straight into the float32
+column-major rows an instanced draw uploads, reused from frame to frame). Prints ms per frame,
+µs per instance, bytes of playback state per extra instance next to the compiled clip's size (stored once) and
 whether 10 000 characters fit in a 33 ms frame on this machine. Timings are never asserted.
 
     python bench/crowd_bench.py [--quick] [--json out.json]
@@ -25,7 +25,6 @@ from player import Channel, Clip, RotationChannel, Sampler, Track
 from player.animation.binding import PoseBinding
 from player.animation.skeleton import Skeleton
 from player.maths import quaternion as quat
-from player.maths.transforms import to_gl
 
 KEYS, DURATION, FPS = 30, 2.0, 60.0
 SIZES, QUICK_SIZES = (100, 1_000, 10_000), (100, 1_000)
@@ -94,25 +93,21 @@ def measure(clip: Clip, skeleton: Skeleton, count: int, frames: int, repeats: in
     binding = PoseBinding(skeleton, compiled)
     offsets = np.random.default_rng(count).uniform(0.0, DURATION, count)
     times = offsets[None, :] + np.arange(frames + 1)[:, None] / FPS
-    stage = {"sample": math.inf, "hierarchy": math.inf, "upload": math.inf}
+    stage = {"sample": math.inf, "hierarchy": math.inf}
     best_total = math.inf
-    upload_bytes = 0
+    data = np.empty((count, skeleton.count, 4, 4), dtype=np.float32)  # the upload rows, reused
     for repeat in range(repeats + 1):  # the first pass is the warm-up
         sampler = Sampler(compiled, count)
         sampler.sample(times[0])
-        parts = {"sample": 0.0, "hierarchy": 0.0, "upload": 0.0}
+        parts = {"sample": 0.0, "hierarchy": 0.0}
         for frame in times[1:]:
             t0 = time.perf_counter()
             pose = sampler.sample(frame)
             t1 = time.perf_counter()
-            world = binding.world_matrices(pose)
+            binding.gl_matrices(pose, out=data)  # world matrices as float32 column-major rows
             t2 = time.perf_counter()
-            data = to_gl(world)
-            t3 = time.perf_counter()
             parts["sample"] += t1 - t0
             parts["hierarchy"] += t2 - t1
-            parts["upload"] += t3 - t2
-            upload_bytes = data.nbytes
         if repeat == 0:
             continue
         best_total = min(best_total, sum(parts.values()) / frames)
@@ -129,7 +124,7 @@ def measure(clip: Clip, skeleton: Skeleton, count: int, frames: int, repeats: in
         "stage_ms": {name: 1e3 * seconds for name, seconds in stage.items()},
         "state_bytes": state_bytes,
         "state_bytes_per_extra_instance": per_extra,
-        "upload_bytes_per_frame": upload_bytes,
+        "upload_bytes_per_frame": data.nbytes,
     }
 
 
@@ -164,8 +159,7 @@ def table(result: dict[str, object]) -> str:
         "ms/frame",
         "us/instance",
         "sample ms",
-        "hierarchy ms",
-        "to_gl ms",
+        "hierarchy+rows ms",
         "state B/inst",
         "upload B/frame",
     )
@@ -176,7 +170,6 @@ def table(result: dict[str, object]) -> str:
             f"{r['us_per_instance']:.2f}",
             f"{r['stage_ms']['sample']:.2f}",
             f"{r['stage_ms']['hierarchy']:.2f}",
-            f"{r['stage_ms']['upload']:.2f}",
             f"{r['state_bytes_per_extra_instance']:.1f}",
             str(r["upload_bytes_per_frame"]),
         )
@@ -197,7 +190,8 @@ def table(result: dict[str, object]) -> str:
         f"skeleton: {result['joints']} joints in {result['levels']} levels; "
         f"clip: {result['channels']} channels ({result['joints']} slerp rotations + root translation), "
         f"{result['keys']} keys each",
-        "per frame: Sampler.sample -> PoseBinding.world_matrices -> to_gl (float32 column-major)",
+        "per frame: Sampler.sample -> PoseBinding.gl_matrices (world matrices written as float32 "
+        "column-major upload rows in the same compiled pass)",
         f"us per instance from the smallest to the largest N: {us[0]:.2f} -> {us[-1]:.2f} "
         f"({us[-1] / us[0]:.2f}x)",
         f"compiled clip (stored once): {result['compiled_clip_bytes']} bytes; "

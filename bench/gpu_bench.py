@@ -2,7 +2,7 @@
 
 The crowd of ``crowd_bench`` (a 20-joint skeleton, a clip of 20 slerp rotations and a root
 translation, all cycling), N characters each at its own playhead. CPU path, as crowd_bench
-measures it: ``Sampler.sample(times)`` → ``PoseBinding.world_matrices(pose)`` → ``to_gl``.
+measures it: ``Sampler.sample(times)`` → ``PoseBinding.gl_matrices(pose, out=rows)``.
 GPU path (``player.rendering.gpu_animation``): write the N times, dispatch the compute shader
 that samples every channel and runs the hierarchy into a world-matrix buffer, ``ctx.finish()``;
 "+rows" also writes the instance rows of a mesh drawn at every joint (what a draw reads).
@@ -28,7 +28,6 @@ from crowd_bench import build_clip, build_skeleton
 from player import Sampler
 from player.animation.binding import PoseBinding
 from player.errors import PlayerError
-from player.maths.transforms import to_gl
 from player.rendering.stage import bone_mesh
 
 DURATION, FPS = 2.0, 60.0
@@ -72,8 +71,10 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
     binding = PoseBinding(skeleton, compiled)
     sampler = Sampler(compiled, count)
 
+    rows = np.empty((count, skeleton.count, 4, 4), dtype=np.float32)  # reused, as crowd_bench does
+
     def cpu_step(frame: np.ndarray) -> np.ndarray:
-        return to_gl(binding.world_matrices(sampler.sample(frame)))
+        return binding.gl_matrices(sampler.sample(frame), out=rows)
 
     gpu_clip = GpuClip(ctx, clip, skeleton)
     crowd = GpuCrowd(gpu_clip, count)
@@ -182,7 +183,7 @@ def table(result: dict[str, object]) -> str:
         "",
         f"GL: {result['renderer']}; GL errors: {', '.join(errors)}",
         f"skeleton: {result['joints']} joints; clip: {result['channels']} channels",
-        "cpu: Sampler.sample -> PoseBinding.world_matrices -> to_gl; "
+        "cpu: Sampler.sample -> PoseBinding.gl_matrices (float32 rows); "
         "gpu: write N times -> compute dispatch -> ctx.finish()",
         f"GPU path >= {result['target_speedup']:g}x the CPU path at {result['target_instances']} "
         f"characters: {verdict}",

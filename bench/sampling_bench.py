@@ -199,7 +199,7 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
             for index in range(CHANNELS):
                 python_baseline.evaluate(index, t)
 
-    python_seconds_subset = best_of(1, python_run)
+    python_seconds_subset = best_of(repeats, python_run)
     python_per_eval = python_seconds_subset / (len(subset) * CHANNELS)
 
     # Agreement: last sequential frame and last random frame, ours vs scipy vs plain Python.
@@ -231,7 +231,7 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
     return {
         "instances": count,
         "frames": frames,
-        "blocks": len(compiled.blocks),
+        "blocks": len(getattr(compiled, "blocks", ())),  # older checkouts have none
         "evaluations": evaluations,
         "ours_sequential": ours_seq,
         "ours_random": ours_random,

@@ -140,9 +140,7 @@ vec4 rotation_lane(Channel channel, Local local, int span) {
     return q;
 }
 
-vec4 evaluate(Channel channel, float t) {
-    Local local = map_time(t, channel);
-    int span = find_span(channel, local.time);
+vec4 evaluate(Channel channel, Local local, int span) {
     if (channel.info.x == VECTOR) {
         return vector_lane(channel, local, span);
     }
@@ -165,8 +163,16 @@ void main() {
     }
     float t = times[instance];
     int lanes = instance * u_channel_count;
+    // Lanes sharing a key track (flagged by the packer) reuse one mapped time and span.
+    Local local;
+    int span = 0;
     for (int c = 0; c < u_channel_count; ++c) {
-        pose[lanes + c] = evaluate(channels[c], t);
+        Channel channel = channels[c];
+        if (c == 0 || channel.track.x == 0) {
+            local = map_time(t, channel);
+            span = find_span(channel, local.time);
+        }
+        pose[lanes + c] = evaluate(channel, local, span);
     }
     // Affine world transforms (linear part, translation) of the nodes done so far.
     mat3 linear[NODE_COUNT];

@@ -1074,3 +1074,27 @@ def test_vector_tangent_shape_must_match():
 def test_invalid_argument_error_is_a_value_error():
     with pytest.raises(ValueError):
         Channel([1.0, 0.0], [0.0, 1.0])
+
+
+def test_keys_too_large_for_the_curve_arithmetic_raise_and_edits_are_undone() -> None:
+    with pytest.raises(InvalidArgumentError, match="overflows"):
+        Channel([0.0, 1.0], [[1e308] * 3, [-1e308, 0.0, 0.0]], rule_in="linear", rule_out="linear")
+    with pytest.raises(InvalidArgumentError, match="overflows"):
+        Channel([0.0, 5e-324], [0.0, 1.0], rule_in="linear", rule_out="linear")
+    channel = Channel([0.0, 1.0, 2.0], [0.0, 1.0, 0.0], rule_in="linear", rule_out="linear")
+    before = channel.evaluate([0.5, 1.5])
+    revision = channel.revision
+    with pytest.raises(InvalidArgumentError, match="overflows"):
+        channel.set_value(1, 1.7e308)
+    np.testing.assert_array_equal(channel.values, [0.0, 1.0, 0.0])
+    np.testing.assert_array_equal(channel.evaluate([0.5, 1.5]), before)
+    assert channel.revision == revision
+
+
+def test_hierarchy_levels_of_a_very_deep_chain_come_fast() -> None:
+    from player.animation.skeleton import hierarchy_levels
+
+    levels = hierarchy_levels(np.arange(200_000) - 1)  # O(N log N): well under a second
+    assert len(levels) == 200_000 and levels[-1].tolist() == [199_999]
+    with pytest.raises(InvalidArgumentError, match="own ancestor"):
+        hierarchy_levels(np.array([-1, 3, 1, 2]))

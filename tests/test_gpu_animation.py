@@ -383,3 +383,38 @@ def test_contexts_without_compute_shaders_are_refused() -> None:
     skeleton = chain_skeleton(["a"])
     with pytest.raises(GraphicsUnavailableError, match=r"OpenGL 4\.3"):
         GpuClip(OldContext(), Clip("empty", []), skeleton)
+
+
+def test_lanes_on_a_shared_key_track_reuse_one_search(ctx) -> None:
+    """Consecutive lanes keyed at the same times with the same modes share the mapped time and
+    span (flagged by the packer); a lane keyed elsewhere or with other modes searches again."""
+    from player.rendering.gpu_animation.lanes import pack_lanes, track_lanes
+
+    rng = np.random.default_rng(21)
+    times = np.array([0.0, 0.4, 1.1, 1.5, 2.0])
+    other = np.array([0.0, 0.7, 2.0])
+    names = [f"j{i}" for i in range(6)]
+    tracks = [
+        Track(names[0], "translation", Channel(times, rng.normal(size=(5, 3)), pre="cycle", post="cycle")),
+        Track(
+            names[1], "rotation", RotationChannel(times, rng.normal(size=(5, 4)), pre="cycle", post="cycle")
+        ),
+        Track(
+            names[2], "rotation", RotationChannel(times, rng.normal(size=(5, 4)), pre="cycle", post="cycle")
+        ),
+        Track(
+            names[3], "rotation", RotationChannel(other, rng.normal(size=(3, 4)), pre="cycle", post="cycle")
+        ),
+        Track(
+            names[4], "rotation", RotationChannel(other, rng.normal(size=(3, 4)), pre="bounce", post="cycle")
+        ),
+        Track(names[5], "weights", Channel(other, rng.normal(size=(3, 6)), pre="bounce", post="cycle")),
+    ]
+    headers = pack_lanes([lane for track in tracks for lane in track_lanes(track)])[0]
+    # translation, rotation x2 (same times), rotation (other times), other modes, 6 weights = 2 lanes
+    assert headers["track"][:, 0].tolist() == [0, 1, 1, 0, 0, 1, 1]
+    clip = Clip("shared", tracks)
+    skeleton = chain_skeleton(names, seed=3)
+    sample = off_key_times(clip, np.random.default_rng(2).uniform(-3.0, 5.0, 300))
+    crowd = run_gpu(ctx, clip, skeleton, sample)
+    assert_pose_equal(crowd, clip, sample)

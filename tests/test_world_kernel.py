@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from player import InvalidArgumentError
+from player import Clip, InvalidArgumentError, RotationChannel, Sampler, Track
 from player.animation import world_kernel
+from player.animation.binding import PoseBinding
 from player.animation.skeleton import Skeleton
 from player.maths import quaternion as quat
+from player.maths.transforms import to_gl
 
 
 def random_tree(rng: np.random.Generator, count: int, fixed: int = 0) -> Skeleton:
@@ -81,3 +83,44 @@ def test_kernel_rejects_transforms_for_the_wrong_node_count() -> None:
     skeleton = random_tree(np.random.default_rng(1), 5)
     with pytest.raises(InvalidArgumentError, match="5 nodes"):
         skeleton.world_from_trs(np.zeros((2, 4, 3)), np.zeros((2, 4, 4)), np.ones((2, 4, 3)))
+
+
+@pytest.mark.parametrize("instances", [3, world_kernel.PARALLEL_FROM + 1])
+def test_base_matrices_out_arrays_and_float32_gl_rows(instances: int) -> None:
+    rng = np.random.default_rng(9)
+    skeleton = random_tree(rng, 9, fixed=2)
+    translation = rng.normal(size=(instances, 9, 3))
+    rotation = quat.normalize(rng.normal(size=(instances, 9, 4)))
+    base = np.tile(np.eye(4), (instances, 1, 1))
+    base[:, :3, :3] *= rng.uniform(0.5, 2.0, (instances, 1, 1))
+    base[:, :3, 3] = rng.normal(size=(instances, 3))
+    expected = base[:, None] @ skeleton.world_matrices(
+        skeleton.local_matrices(translation, rotation, skeleton.scale)
+    )
+    out = np.empty((instances, 9, 4, 4))
+    got = skeleton.world_from_trs(translation, rotation, skeleton.scale, base=base, out=out)
+    assert got is out
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    gl = skeleton.gl_world_from_trs(translation, rotation, skeleton.scale, base=base)
+    assert gl.dtype == np.float32
+    np.testing.assert_array_equal(gl, to_gl(got))  # the same float64 chain, rounded once
+    with pytest.raises(InvalidArgumentError, match="out must be"):
+        skeleton.world_from_trs(
+            translation, rotation, skeleton.scale, out=np.empty((instances, 9, 4, 4), np.float32)
+        )
+
+
+def test_binding_gl_rows_equal_the_world_matrices_converted() -> None:
+    rng = np.random.default_rng(4)
+    skeleton = random_tree(rng, 6)
+    clip = Clip(
+        "spin",
+        [
+            Track(name, "rotation", RotationChannel([0.0, 1.0], quat.normalize(rng.normal(size=(2, 4)))))
+            for name in skeleton.names[:4]
+        ],
+    )
+    sampler = Sampler(clip, 5)
+    binding = PoseBinding(skeleton, sampler.compiled)
+    pose = sampler.sample(rng.uniform(0.0, 1.0, 5))
+    np.testing.assert_array_equal(binding.gl_matrices(pose), to_gl(binding.world_matrices(pose)))

@@ -80,7 +80,20 @@ class PoseBinding:
             result.append(values)
         return LocalTransforms(*result)
 
-    def world_matrices(self, pose: Pose) -> np.ndarray:
-        """World matrices (I, N, 4, 4) of every node of every instance."""
+    def world_matrices(
+        self, pose: Pose, *, base: np.ndarray | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """World matrices (I, N, 4, 4) of every node of every instance (``base``: placements)."""
         local = self.local_transforms(pose)
-        return self.skeleton.world_from_trs(local.translation, local.rotation, local.scale)
+        return self.skeleton.world_from_trs(
+            local.translation, local.rotation, local.scale, base=base, out=out
+        )
+
+    def gl_matrices(
+        self, pose: Pose, *, base: np.ndarray | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``to_gl(world_matrices(pose))`` in one pass: the float32 rows an instanced draw uploads."""
+        local = self.local_transforms(pose)
+        return self.skeleton.gl_world_from_trs(
+            local.translation, local.rotation, local.scale, base=base, out=out
+        )

@@ -63,6 +63,7 @@ class Channel(KeyedChannel):
     """
 
     _per_key = ("_times", "_values", "_rule_in", "_rule_out", "_given_in", "_given_out")
+    _derived = ("_tangent_in", "_tangent_out", "_coefficients", "_inv_dt")
 
     def __init__(
         self,

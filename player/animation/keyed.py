@@ -28,6 +28,8 @@ class KeyedChannel:
     """
 
     _per_key: tuple[str, ...] = ("_times",)
+    #: Derived arrays that must come out finite (checked after every rebuild).
+    _derived: tuple[str, ...] = ()
     _times: np.ndarray
 
     def _init_modes(self, pre: str | Extrapolation, post: str | Extrapolation) -> None:
@@ -36,8 +38,32 @@ class KeyedChannel:
         self.revision = 0
 
     def _rebuild(self) -> None:
-        """Recompute derived data after any change and drop cached evaluation data."""
-        self._derive()
+        """Recompute derived data after any change and drop cached evaluation data.
+
+        Keys so large that the curve arithmetic overflows raise ``InvalidArgumentError``; an
+        edit that would cause it is undone, so the channel stays as it was.
+        """
+        try:
+            try:
+                with np.errstate(all="ignore"):
+                    self._derive()
+                finite = all(np.all(np.isfinite(getattr(self, name))) for name in self._derived)
+            except InvalidArgumentError:  # the curve maths refused a non-finite intermediate
+                finite = False
+            if not finite:
+                raise InvalidArgumentError(
+                    "key values or times too large: the curve arithmetic overflows", field="value"
+                )
+        except InvalidArgumentError:
+            previous = getattr(self, "_last_good", None)
+            if previous is not None:  # undo the edit; the previous keys derived fine
+                for name, value in previous.items():
+                    setattr(self, name, value)
+                with np.errstate(all="ignore"):
+                    self._derive()
+            raise
+        # Per-key arrays are replaced, never edited in place: keeping references is a snapshot.
+        self._last_good = {name: getattr(self, name) for name in (*self._per_key, "_pre", "_post")}
         self.revision += 1
         self.__dict__.pop("data", None)
         self.__dict__.pop("_pack", None)

@@ -54,23 +54,31 @@ def compose_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.nd
 
 
 def hierarchy_levels(parents: np.ndarray) -> list[np.ndarray]:
-    """Node indices grouped by depth (roots first); a cycle or a bad parent index raises."""
+    """Node indices grouped by depth (roots first); a cycle or a bad parent index raises.
+
+    Depths come from pointer jumping (each step doubles how far every node has looked up),
+    so a deep chain costs O(N log N), not O(N × depth).
+    """
     count = len(parents)
     if np.any((parents < -1) | (parents >= count)):
         node = int(np.argmax((parents < -1) | (parents >= count)))
         raise InvalidArgumentError(f"node {node} has parent {int(parents[node])}, out of range", key=node)
-    depth = np.full(count, -1, dtype=np.int64)
-    depth[parents == -1] = 0
-    levels = [np.flatnonzero(depth == 0)]
-    while levels[-1].size:
-        children = np.flatnonzero(np.isin(parents, levels[-1]) & (depth == -1))
-        depth[children] = len(levels)
-        levels.append(children)
-    levels.pop()
-    if np.any(depth == -1):
-        node = int(np.argmax(depth == -1))
+    depth = (parents >= 0).astype(np.int64)
+    ancestor = np.array(parents, dtype=np.int64)
+    for _ in range(int(np.ceil(np.log2(count + 1))) + 1):
+        looking = np.flatnonzero(ancestor >= 0)
+        if looking.size == 0:
+            break
+        above = ancestor[looking]
+        depth[looking] += depth[above]  # both right-hand sides read the values of the last step
+        ancestor[looking] = ancestor[above]
+    if np.any(ancestor >= 0):  # still not at a root after log2(N) doublings: a cycle
+        node = int(np.argmax(ancestor >= 0))
         raise InvalidArgumentError(f"node {node} is its own ancestor (the hierarchy has a cycle)", key=node)
-    return levels
+    if count == 0:
+        return []
+    order = np.argsort(depth, kind="stable")
+    return np.split(order, np.cumsum(np.bincount(depth))[:-1])
 
 
 class Skeleton:
@@ -171,23 +179,92 @@ class Skeleton:
             world[..., level, :, :] = world[..., self.parents[level], :, :] @ local[..., level, :, :]
         return world
 
-    def world_from_trs(self, translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    def _run_kernel(
+        self,
+        translation: np.ndarray,
+        rotation: np.ndarray,
+        scale: np.ndarray,
+        base: np.ndarray | None,
+        out: np.ndarray | None,
+        dtype: type,
+    ) -> np.ndarray:
+        """Run ``world_kernel`` over every leading index; the result is (..., N, 4, 4) of ``dtype``."""
+        parts = [(np.asarray(translation), 3), (np.asarray(rotation), 4), (np.asarray(scale), 3)]
+        for array, width in parts:
+            if array.ndim < 2 or array.shape[-2:] != (self.count, width):
+                raise InvalidArgumentError(
+                    f"local transforms must have {self.count} nodes, (..., {self.count}, {width}), "
+                    f"got shape {array.shape}"
+                )
+        leading = [array.shape[:-2] for array, _ in parts]
+        if base is not None:
+            base = np.asarray(base, dtype=np.float64)
+            if base.shape[-2:] != (4, 4):
+                raise InvalidArgumentError(
+                    f"base matrices must be (..., 4, 4), got {base.shape}", field="base"
+                )
+            leading.append(base.shape[:-2])
+        shape = np.broadcast_shapes(*leading)
+        count = int(np.prod(shape))
+
+        def flat(array: np.ndarray, tail: tuple[int, ...]) -> np.ndarray:
+            # Shared by every instance (no leading axes, all of size 1 or broadcast): pass it once.
+            lead = array.ndim - len(tail)
+            if all(array.shape[k] == 1 or array.strides[k] == 0 for k in range(lead)):
+                return array[(0,) * lead].reshape(1, *tail)
+            return np.broadcast_to(array, (*shape, *tail)).reshape(count, *tail)
+
+        inputs = [flat(array, (self.count, width)) for array, width in parts]
+        result_shape = (*shape, self.count, 4, 4)
+        if out is None:
+            out = np.empty(result_shape, dtype=dtype)
+        elif out.shape != result_shape or out.dtype != dtype or not out.flags.c_contiguous:
+            raise InvalidArgumentError(
+                f"out must be a C-contiguous {np.dtype(dtype).name} array of shape {result_shape}",
+                field="out",
+            )
+        target = out.reshape(count, self.count, 4, 4)
+        outputs = {"world": target} if dtype == np.float64 else {"gl": target}
+        world_from_trs(
+            *inputs,
+            self._kernel_tree,
+            count=count,
+            base=None if base is None else flat(base, (4, 4)),
+            **outputs,
+        )
+        return out
+
+    def world_from_trs(
+        self,
+        translation: np.ndarray,
+        rotation: np.ndarray,
+        scale: np.ndarray,
+        *,
+        base: np.ndarray | None = None,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
         """World matrices (..., N, 4, 4) straight from per-node local TRS (unit quaternions).
 
-        The same as ``world_matrices(local_matrices(...))``, in one compiled pass (see
-        ``world_kernel``): what a crowd frame runs for every character.
+        The same as ``base @ world_matrices(local_matrices(...))`` in one compiled pass (see
+        ``world_kernel``): what a crowd frame runs for every character. ``base`` (..., 4, 4)
+        places each instance; ``out`` is reused instead of a new array when given.
         """
-        shape = np.broadcast_shapes(translation.shape[:-1], rotation.shape[:-1], scale.shape[:-1])
-        if shape[-1:] != (self.count,):
-            raise InvalidArgumentError(f"local transforms must have {self.count} nodes, got shape {shape}")
-        flat = (int(np.prod(shape[:-1])), self.count)
-        world = world_from_trs(
-            np.broadcast_to(translation, (*shape, 3)).reshape(*flat, 3),
-            np.broadcast_to(rotation, (*shape, 4)).reshape(*flat, 4),
-            np.broadcast_to(scale, (*shape, 3)).reshape(*flat, 3),
-            *self._kernel_tree,
-        )
-        return world.reshape(*shape, 4, 4)
+        return self._run_kernel(translation, rotation, scale, base, out, np.float64)
+
+    def gl_world_from_trs(
+        self,
+        translation: np.ndarray,
+        rotation: np.ndarray,
+        scale: np.ndarray,
+        *,
+        base: np.ndarray | None = None,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``to_gl(world_from_trs(...))`` in the same pass: float32, each matrix column-major.
+
+        The hierarchy is chained in float64; only the written result is float32.
+        """
+        return self._run_kernel(translation, rotation, scale, base, out, np.float32)
 
     def rest_world(self) -> np.ndarray:
         """World matrices (N, 4, 4) of the rest pose."""

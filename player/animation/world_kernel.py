@@ -2,8 +2,10 @@
 
 A crowd frame composes and chains hundreds of thousands of 4×4 matrices; in numpy that is
 dozens of passes over memory (about 35 ms for 10 000 characters of 20 joints here), so
-this one loop is compiled with numba and runs the instances in parallel. It does what
-``compose_matrices`` and ``Skeleton.world_matrices`` do, entry for entry.
+this one loop is compiled with numba. It does what ``compose_matrices`` and
+``Skeleton.world_matrices`` do, entry for entry, and can also apply a per-instance base
+matrix (the instance's placement) and write float32 column-major rows for the GPU in the
+same pass, so a crowd's upload data needs no further copies.
 """
 
 from __future__ import annotations
@@ -11,75 +13,110 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-#: Below this many instances the kernel runs on one thread (waking the others costs more).
+#: From this many instances the kernel runs on every core.
 PARALLEL_FROM = 2048
 
 
-def _world_loop(translation, rotation, scale, order, parents, fixed, fixed_matrices, world):
-    """Fill ``world`` (N, J, 4, 4); nodes run in ``order`` (parents first)."""
-    for i in numba.prange(translation.shape[0]):
+def _world_loop(
+    translation, rotation, scale, base, order, parents, fixed, fixed_matrices, world, gl
+):  # pragma: no cover - compiled by numba
+    """Fill ``world`` (N, J, 4, 4) and/or ``gl`` (N, J, 4, 4 transposed, float32).
+
+    Per-node inputs are (N, J, ·) or (1, J, ·) (the same for every instance); ``base`` is
+    (N, 4, 4), (1, 4, 4) or (0, 4, 4) for none; an output with 0 rows is not written.
+    Nodes run in ``order`` (parents first).
+    """
+    count, nodes = max(translation.shape[0], rotation.shape[0], scale.shape[0], base.shape[0]), order.shape[0]
+    t_all, r_all, s_all = translation.shape[0] > 1, rotation.shape[0] > 1, scale.shape[0] > 1
+    has_base, b_all = base.shape[0] > 0, base.shape[0] > 1
+    write_world, write_gl = world.shape[0] > 0, gl.shape[0] > 0
+    for i in numba.prange(count):
         local = np.empty((4, 4))
-        for k in range(order.shape[0]):
+        chain = np.empty((nodes, 4, 4))  # this instance's world matrices, float64
+        ti, ri, si, bi = i if t_all else 0, i if r_all else 0, i if s_all else 0, i if b_all else 0
+        for k in range(nodes):
             node = order[k]
             if fixed[node]:
                 local[:, :] = fixed_matrices[node]
             else:
-                x, y, z, w = rotation[i, node]
+                x, y, z, w = rotation[ri, node]
                 s = 2.0 / (x * x + y * y + z * z + w * w)
                 xx, yy, zz = x * x * s, y * y * s, z * z * s
                 xy, xz, yz = x * y * s, x * z * s, y * z * s
                 wx, wy, wz = w * x * s, w * y * s, w * z * s
-                sx, sy, sz = scale[i, node]
+                sx, sy, sz = scale[si, node]
                 local[0, 0], local[0, 1], local[0, 2] = (1.0 - (yy + zz)) * sx, (xy - wz) * sy, (xz + wy) * sz
                 local[1, 0], local[1, 1], local[1, 2] = (xy + wz) * sx, (1.0 - (xx + zz)) * sy, (yz - wx) * sz
                 local[2, 0], local[2, 1], local[2, 2] = (xz - wy) * sx, (yz + wx) * sy, (1.0 - (xx + yy)) * sz
-                local[0, 3], local[1, 3], local[2, 3] = translation[i, node]
+                local[0, 3], local[1, 3], local[2, 3] = translation[ti, node]
                 local[3, 0], local[3, 1], local[3, 2], local[3, 3] = 0.0, 0.0, 0.0, 1.0
             parent = parents[node]
-            if parent < 0:
-                world[i, node] = local
-                continue
-            for r in range(4):
-                a0, a1, a2, a3 = world[i, parent, r]
-                for c in range(4):
-                    world[i, node, r, c] = (
-                        a0 * local[0, c] + a1 * local[1, c] + a2 * local[2, c] + a3 * local[3, c]
-                    )
+            if parent < 0 and not has_base:
+                chain[node] = local
+            else:
+                above = base[bi] if parent < 0 else chain[parent]
+                for r in range(4):
+                    a0, a1, a2, a3 = above[r, 0], above[r, 1], above[r, 2], above[r, 3]
+                    for c in range(4):
+                        chain[node, r, c] = (
+                            a0 * local[0, c] + a1 * local[1, c] + a2 * local[2, c] + a3 * local[3, c]
+                        )
+            if write_world:
+                world[i, node] = chain[node]
+            if write_gl:
+                for r in range(4):
+                    for c in range(4):
+                        gl[i, node, c, r] = chain[node, r, c]
 
 
 _world_serial = numba.njit(cache=True, nogil=True)(_world_loop)
 _world_parallel = numba.njit(parallel=True, cache=True, nogil=True)(_world_loop)
 
 
+def _per_instance(array: np.ndarray | None, count: int, tail: tuple[int, ...], field: str) -> np.ndarray:
+    """``array`` as (count, *tail) or (1, *tail) float64 C data, without copying a shared value."""
+    if array is None:
+        return np.zeros((0, *tail))
+    array = np.asarray(array, dtype=np.float64)
+    if array.shape == tail:
+        array = array[None]
+    if array.shape not in ((count, *tail), (1, *tail)):
+        raise ValueError(f"{field} has shape {array.shape}, expected {(count, *tail)} or {tail}")
+    return np.require(array, dtype=np.float64, requirements=("C", "W"))
+
+
 def world_from_trs(
     translation: np.ndarray,
     rotation: np.ndarray,
     scale: np.ndarray,
-    order: np.ndarray,
-    parents: np.ndarray,
-    fixed: np.ndarray,
-    fixed_matrices: np.ndarray,
-) -> np.ndarray:
-    """World matrices (N, J, 4, 4) from local TRS (N, J, 3/4/3) over a node tree.
+    tree: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    *,
+    count: int,
+    base: np.ndarray | None = None,
+    world: np.ndarray | None = None,
+    gl: np.ndarray | None = None,
+) -> None:
+    """Chain local TRS over a node tree for ``count`` instances into ``world`` and/or ``gl``.
 
-    ``order`` lists every node after its parent; ``fixed`` marks nodes whose local matrix is
-    ``fixed_matrices[node]`` instead of their TRS.
+    ``translation`` (count or 1, J, 3), ``rotation`` (…, J, 4), ``scale`` (…, J, 3); ``tree``
+    is (order: parents first, parents, fixed-matrix flags, fixed matrices) as int64/bool/float64
+    writable arrays; ``base`` (count or 1, 4, 4) multiplies the roots. ``world`` receives
+    float64 (count, J, 4, 4), ``gl`` float32 (count, J, 4, 4) holding each matrix transposed
+    (column-major, what GLSL ``mat4`` reads); either may be None.
     """
-    world = np.empty((*translation.shape[:2], 4, 4))
-    kernel = _world_parallel if len(world) >= PARALLEL_FROM else _world_serial
-    # Writable C arrays only: each mix of read-only flags is a separate compiled variant, and
-    # some variants dispatch far slower; copies are made only where a flag differs.
+    nodes = len(tree[0])
     arrays = [
-        np.require(array, dtype=dtype, requirements=("C", "W"))
-        for array, dtype in (
-            (translation, np.float64),
-            (rotation, np.float64),
-            (scale, np.float64),
-            (order, np.int64),
-            (parents, np.int64),
-            (fixed, np.bool_),
-            (fixed_matrices, np.float64),
-        )
+        _per_instance(translation, count, (nodes, 3), "translation"),
+        _per_instance(rotation, count, (nodes, 4), "rotation"),
+        _per_instance(scale, count, (nodes, 3), "scale"),
+        _per_instance(base, count, (4, 4), "base"),
     ]
-    kernel(*arrays, world)
-    return world
+    if count > 1 and max(len(a) for a in arrays) == 1:  # every input shared: still `count` rows
+        arrays[0] = np.require(np.broadcast_to(arrays[0], (count, nodes, 3)), requirements=("C", "W"))
+    kernel = _world_parallel if count >= PARALLEL_FROM else _world_serial
+    kernel(
+        *arrays,
+        *tree,
+        np.zeros((0, nodes, 4, 4)) if world is None else world,
+        np.zeros((0, nodes, 4, 4), dtype=np.float32) if gl is None else gl,
+    )

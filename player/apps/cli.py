@@ -504,6 +504,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = " ".join(str(failure).split())
         print(f"player: error: {message}" if isinstance(failure, PlayerError) else message, file=sys.stderr)
         return EXIT_USAGE
+    except MemoryError:  # e.g. a command line asking for billions of samples
+        print("player: error: out of memory (the input asks for more than this machine has)", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print("player: interrupted", file=sys.stderr)
         return 130

@@ -180,7 +180,7 @@ class Character:
         translation = np.empty((self.count, skeleton.count, 3))
         weights: dict[int, np.ndarray] = {}
         if not self.groups:
-            world[:] = skeleton.rest_world()
+            world[:] = self.placement[:, None] @ skeleton.rest_world()
             translation[:] = skeleton.translation
         for group in self.groups:
             playheads = self.time_offsets[group.members] + self.speeds[group.members] * t
@@ -188,7 +188,15 @@ class Character:
             times = wrap_playhead(playheads, clip.start, clip.end, loop)
             pose = group.sampler.sample(times, mode="sequential")
             local = group.binding.local_transforms(pose)
-            world[group.members] = skeleton.world_from_trs(local.translation, local.rotation, local.scale)
+            placement = self.placement[group.members]
+            if len(group.members) == self.count:  # one clip for everyone: write in place
+                skeleton.world_from_trs(
+                    local.translation, local.rotation, local.scale, base=placement, out=world
+                )
+            else:
+                world[group.members] = skeleton.world_from_trs(
+                    local.translation, local.rotation, local.scale, base=placement
+                )
             translation[group.members] = local.translation
             for columns in pose.layout.scalar_columns:
                 if columns.path == "weights" and skeleton.has(columns.target):
@@ -200,7 +208,7 @@ class Character:
                         node, np.broadcast_to(default, (self.count, len(default))).copy()
                     )
                     node_weights[group.members] = pose.scalars[:, columns.start : columns.stop]
-        return self.placement[:, None] @ world, translation, weights
+        return world, translation, weights
 
     def batches(self, t: float, loop: str) -> list[MeshBatch]:
         """One batch per mesh of this character at time ``t``."""

@@ -39,6 +39,7 @@ CHANNEL_DTYPE = np.dtype(
         ("slope_pre", "<f4", 4),
         ("slope_post", "<f4", 4),
         ("delta", "<f4", 4),
+        ("track", "<i4", 4),  # x: 1 when the lane shares the previous lane's key track
     ]
 )
 NODE_DTYPE = np.dtype(
@@ -170,6 +171,14 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
     first = first_bucket = 0
     for index, lane in enumerate(lanes):
         headers[index] = lane.header
+        # Lanes keyed at the previous lane's times with its modes reuse its mapped time and
+        # span in the shader (every channel of a glTF sampler or a BVH: one search for all).
+        previous = lanes[index - 1] if index else None
+        headers["track"][index, 0] = int(
+            previous is not None
+            and np.array_equal(previous.key_times, lane.key_times)
+            and tuple(previous.header["modes"][:2]) == tuple(lane.header["modes"][:2])
+        )
         headers["info"][index, 1] = first
         headers["info"][index, 3] = first * KEY_STRIDE
         headers["modes"][index, 2] = first_bucket
