@@ -15,7 +15,6 @@ import numpy as np
 
 from player.animation.extrapolation import LocalTime, map_time
 from player.animation.packed_curves import frozen
-from player.animation.span_search import WALK_STEPS
 
 
 def share_key_track(a_times: np.ndarray, b_times: np.ndarray) -> bool:
@@ -52,22 +51,14 @@ class KeyBlock:
     def sequential_spans(self, local_time: np.ndarray, cursors: np.ndarray) -> np.ndarray:
         """Span of each local time from ``cursors`` (updated in place and returned); same as random.
 
-        Most instances are still in the span they used last frame: only the others walk, a
-        few spans at most, and any still lost after that are searched for.
+        Most instances are still in the span they used last frame (seed: "Acceso secuencial"):
+        one test per instance finds them, and only the others are searched for. With a whole
+        block behind each cursor, a search costs less than walking there span by span.
         """
         bounds = self.bounds
         moved = (local_time < bounds[cursors]) | (local_time >= bounds[cursors + 1])
         if moved.any():
-            flat = cursors.reshape(-1)
-            rows = np.flatnonzero(moved)
-            spans, times = flat[rows], local_time.reshape(-1)[rows]
-            for _ in range(WALK_STEPS):
-                # Local times lie in [t_first, t_last]: a walk never leaves spans 0 .. K-1.
-                spans = spans + (times >= bounds[spans + 1]) - (times < bounds[spans])
-            lost = (times < bounds[spans]) | (times >= bounds[spans + 1])
-            if lost.any():
-                spans[lost] = self.random_spans(times[lost])
-            flat[rows] = spans
+            cursors[moved] = self.random_spans(local_time[moved])
         return cursors
 
     def locate(self, t: np.ndarray, cursors: np.ndarray | None) -> tuple[LocalTime, np.ndarray, np.ndarray]:

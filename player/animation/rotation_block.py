@@ -35,20 +35,26 @@ class Arcs:
         sine = np.linalg.norm(across, axis=-1)
         axis = np.divide(across, sine[..., None], out=np.zeros_like(across), where=sine[..., None] > 0.0)
         self.frames = frozen(np.stack([start, axis], axis=-2))  # (K, m, 2, 4)
-        self.angle = frozen(np.arctan2(sine, cosine))
+        self.half_angle = frozen(np.arctan2(sine, cosine) / 2.0)
 
     def slerp(self, span: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Slerp (N, m, 4) along each instance's span at ``u`` (N, 1)."""
-        turned = u * self.angle[span]
-        weights = np.empty((*turned.shape, 2))
-        np.cos(turned, out=weights[..., 0])
-        np.sin(turned, out=weights[..., 1])
+        """Slerp (N, m, 4) along each instance's span at ``u`` (N, 1).
+
+        cos(uθ) and sin(uθ) come from one sine of the half angle h = sin(uθ/2), which is at
+        most sin(π/4) on hemisphere-aligned keys: cos = 1 - 2h², sin = 2h·sqrt(1 - h²), both
+        well conditioned there, and exactly 1 and 0 at u = 0.
+        """
+        half = np.sin(u * self.half_angle[span])
+        squared = half * half
+        weights = np.empty((*half.shape, 2))
+        np.subtract(1.0, squared + squared, out=weights[..., 0])
+        np.multiply(half + half, np.sqrt(1.0 - squared), out=weights[..., 1])
         return np.einsum("nmk,nmkd->nmd", weights, self.frames[span])
 
     @property
     def nbytes(self) -> int:
         """Bytes of the stored arrays."""
-        return self.frames.nbytes + self.angle.nbytes
+        return self.frames.nbytes + self.half_angle.nbytes
 
 
 class RotationBlock(KeyBlock):
