@@ -74,81 +74,89 @@ class CompiledClip:
         buckets: dict[tuple, list[Track]] = {}
         for track in clip.tracks:
             buckets.setdefault((track.path == ROTATION, *_key_track(track)), []).append(track)
-        shared = [members for members in buckets.values() if len(members) > 1]
         alone = [t for t in clip.tracks if len(buckets[(t.path == ROTATION, *_key_track(t))]) == 1]
-
-        by_path = {path: [t for t in alone if t.path == path] for path in (TRANSLATION, ROTATION, SCALE)}
-        free = [t for t in alone if t.path not in (TRANSLATION, ROTATION, SCALE)]
-        self.translation = PackedCurves([t.channel.data for t in by_path[TRANSLATION]], 3)
-        self.scale = PackedCurves([t.channel.data for t in by_path[SCALE]], 3)
-        self.rotation = PackedRotations([t.channel.data for t in by_path[ROTATION]])
-        rows = {path: [t.target for t in by_path[path]] for path in (TRANSLATION, ROTATION, SCALE)}
-        columns: list[ScalarColumns] = []
-
-        def add_columns(track: Track) -> ScalarColumns:
-            start = columns[-1].stop if columns else 0
-            placed = ScalarColumns(
-                track.target, track.path, start, start + track.channel.dimension, track.channel.is_scalar
-            )
-            columns.append(placed)
-            return placed
-
-        for track in free:
-            add_columns(track)
-        self.free: dict[int, tuple[PackedCurves, np.ndarray]] = {}
-        for dimension in sorted({t.channel.dimension for t in free}):
-            members = [i for i, t in enumerate(free) if t.channel.dimension == dimension]
-            column_index = np.concatenate([np.arange(columns[i].start, columns[i].stop) for i in members])
-            column_index.setflags(write=False)
-            packed = PackedCurves([free[i].channel.data for i in members], dimension)
-            self.free[dimension] = (packed, column_index)
-
+        # Pose rows and scalar columns are handed out in order: channels keyed alone first
+        # (by kind, in track order), then each block's members.
+        self._rows: dict[str, list[str]] = {TRANSLATION: [], ROTATION: [], SCALE: []}
+        self._columns: list[ScalarColumns] = []
+        self._pack_alone(alone)
         self.blocks: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
-        order = {TRANSLATION: 0, SCALE: 1}
-        for members in shared:
-            if members[0].path == ROTATION:
-                first_row = len(rows[ROTATION])
-                rows[ROTATION] += [t.target for t in members]
-                run = Run(ROTATION, slice(4 * first_row, 4 * len(rows[ROTATION])), slice(0, 4 * len(members)))
-                self.blocks.append((RotationBlock([t.channel.data for t in members]), (run,)))
-                continue
-            members = sorted(members, key=lambda t: order.get(t.path, 2))
-            runs, source = [], 0
-            for track in members:
-                width = track.channel.dimension
-                if track.path in order:
-                    row = len(rows[track.path])
-                    rows[track.path].append(track.target)
-                    destination = slice(3 * row, 3 * row + 3)
-                    runs.append(Run(track.path, destination, slice(source, source + width)))
-                else:
-                    placed = add_columns(track)
-                    runs.append(
-                        Run("scalars", slice(placed.start, placed.stop), slice(source, source + width))
-                    )
-                source += width
-            self.blocks.append((CurveBlock([t.channel.data for t in members]), _merge(runs)))
+        for members in buckets.values():
+            if len(members) > 1:
+                self.blocks.append(self._block(members))
+        rows = self._rows
         self.layout = PoseLayout(
-            tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(columns)
+            tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(self._columns)
         )
-        # Each channel keyed alone also as a one-channel block writing where its packed group
-        # would: many instances sample faster that way, a few faster from the packed groups.
-        self.solo: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
-        for path in (TRANSLATION, ROTATION, SCALE):
-            width = 4 if path == ROTATION else 3
-            block_type = RotationBlock if path == ROTATION else CurveBlock
-            for row, track in enumerate(by_path[path]):
-                run = Run(path, slice(width * row, width * (row + 1)), slice(0, width))
-                self.solo.append((block_type([track.channel.data]), (run,)))
-        for track, placed in zip(free, columns, strict=False):
-            run = Run("scalars", slice(placed.start, placed.stop), slice(0, placed.stop - placed.start))
-            self.solo.append((CurveBlock([track.channel.data]), (run,)))
         self._widths = {
             TRANSLATION: 3 * len(rows[TRANSLATION]),
             ROTATION: 4 * len(rows[ROTATION]),
             SCALE: 3 * len(rows[SCALE]),
             "scalars": self.layout.scalar_width,
         }
+
+    def _add_columns(self, track: Track) -> ScalarColumns:
+        """The next scalar columns, for one free (non-TRS) channel."""
+        start = self._columns[-1].stop if self._columns else 0
+        placed = ScalarColumns(
+            track.target, track.path, start, start + track.channel.dimension, track.channel.is_scalar
+        )
+        self._columns.append(placed)
+        return placed
+
+    def _pack_alone(self, alone: list[Track]) -> None:
+        """Channels keyed at their own times: packed by kind, and each as a one-channel block.
+
+        Both write the same pose rows: a few instances sample faster from the packed groups,
+        many from the one-channel blocks (``solo``; see ``block_plan``).
+        """
+        by_path = {path: [t for t in alone if t.path == path] for path in (TRANSLATION, ROTATION, SCALE)}
+        free = [t for t in alone if t.path not in (TRANSLATION, ROTATION, SCALE)]
+        self.translation = PackedCurves([t.channel.data for t in by_path[TRANSLATION]], 3)
+        self.scale = PackedCurves([t.channel.data for t in by_path[SCALE]], 3)
+        self.rotation = PackedRotations([t.channel.data for t in by_path[ROTATION]])
+        self.solo: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
+        for path in (TRANSLATION, ROTATION, SCALE):
+            width = 4 if path == ROTATION else 3
+            block_type = RotationBlock if path == ROTATION else CurveBlock
+            for row, track in enumerate(by_path[path]):
+                self._rows[path].append(track.target)
+                run = Run(path, slice(width * row, width * (row + 1)), slice(0, width))
+                self.solo.append((block_type([track.channel.data]), (run,)))
+        placed = [self._add_columns(track) for track in free]
+        for track, columns in zip(free, placed, strict=True):
+            run = Run("scalars", slice(columns.start, columns.stop), slice(0, columns.stop - columns.start))
+            self.solo.append((CurveBlock([track.channel.data]), (run,)))
+        self.free: dict[int, tuple[PackedCurves, np.ndarray]] = {}
+        for dimension in sorted({t.channel.dimension for t in free}):
+            members = [i for i, t in enumerate(free) if t.channel.dimension == dimension]
+            column_index = np.concatenate([np.arange(placed[i].start, placed[i].stop) for i in members])
+            column_index.setflags(write=False)
+            packed = PackedCurves([free[i].channel.data for i in members], dimension)
+            self.free[dimension] = (packed, column_index)
+
+    def _block(self, members: list[Track]) -> tuple[CurveBlock | RotationBlock, tuple[Run, ...]]:
+        """A block of channels sharing key times, and where its output columns go in the pose."""
+        if members[0].path == ROTATION:
+            rows = self._rows[ROTATION]
+            first = len(rows)
+            rows += [t.target for t in members]
+            run = Run(ROTATION, slice(4 * first, 4 * len(rows)), slice(0, 4 * len(members)))
+            return RotationBlock([t.channel.data for t in members]), (run,)
+        order = {TRANSLATION: 0, SCALE: 1}  # translations, then scales, then free channels
+        members = sorted(members, key=lambda t: order.get(t.path, 2))
+        runs, source = [], 0
+        for track in members:
+            width = track.channel.dimension
+            if track.path in order:
+                row = len(self._rows[track.path])
+                self._rows[track.path].append(track.target)
+                runs.append(Run(track.path, slice(3 * row, 3 * row + 3), slice(source, source + width)))
+            else:
+                placed = self._add_columns(track)
+                runs.append(Run("scalars", slice(placed.start, placed.stop), slice(source, source + width)))
+            source += width
+        return CurveBlock([t.channel.data for t in members]), _merge(runs)
 
     def block_plan(
         self, solo: bool
