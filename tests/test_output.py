@@ -5,6 +5,10 @@ from __future__ import annotations
 import gc
 import hashlib
 import os
+import signal
+import subprocess
+import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -13,9 +17,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from player.apps import cli
+from player.apps import render as render_module
 from player.errors import InvalidArgumentError, PlayerError
 from player.rendering import output
 from player.rendering.output import gif_delays, open_sink
+
+BVH = Path(__file__).resolve().parents[1].parent / "shared" / "samples" / "bvh" / "sinusoidal.bvh"
 
 
 def frames(count: int = 5, height: int = 48, width: int = 64) -> list[np.ndarray]:
@@ -304,6 +312,90 @@ def test_close_without_frames_and_abort(tmp_path: Path) -> None:
     assert listing(tmp_path) == []
     with pytest.raises(InvalidArgumentError, match="closed"):
         sink.write(frames(1)[0])
+
+
+# Interrupted renders through the command line ---------------------------------------------------
+
+
+def interrupting(monkeypatch: pytest.MonkeyPatch, error: type[BaseException], after: int) -> None:
+    """Make ``render_images`` raise ``error`` instead of yielding frame ``after`` (as Ctrl+C would)."""
+    real = render_module.render_images
+
+    def images(*args, **kwargs):
+        frames = real(*args, **kwargs)
+        try:
+            for index, image in enumerate(frames):
+                if index == after:
+                    raise error()
+                yield image
+        finally:
+            frames.close()
+
+    monkeypatch.setattr(render_module, "render_images", images)
+
+
+def render_command(out: Path, *extra: str) -> int:
+    """``player render`` of the small BVH into ``out`` (five frames, a still for a plain .png)."""
+    frames = ["--time", "0.2"] if out.suffix == ".png" and "{" not in out.name else ["--frames", "0:5"]
+    return cli.main(["render", str(BVH), *frames, "--size", "32x24", "--out", str(out), "--quiet", *extra])
+
+
+@pytest.mark.parametrize("name", ["clip.mp4", "anim.gif", "still.png", "f_{:02d}.png"])
+@pytest.mark.parametrize("error", [Boom, KeyboardInterrupt])
+def test_interrupted_render_command_leaves_no_partial_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], name: str, error
+) -> None:
+    interrupting(monkeypatch, error, after=0 if name == "still.png" else 2)
+    out = tmp_path / "new" / name
+    if error is KeyboardInterrupt:
+        assert render_command(out) == 130
+        assert "interrupted" in capsys.readouterr().err
+    else:
+        with pytest.raises(Boom):
+            render_command(out)
+    if name.startswith("f_"):  # the two complete frames stay; nothing else
+        assert listing(tmp_path) == ["new", "new/f_00.png", "new/f_01.png"]
+    else:  # no file, no temporary, not even the folder the sink created
+        assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("name", ["clip.mp4", "f_{:02d}.png"])
+def test_render_command_keeps_existing_files(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], name: str
+) -> None:
+    existing = tmp_path / ("clip.mp4" if name == "clip.mp4" else "f_03.png")
+    existing.write_bytes(b"keep me")
+    assert render_command(tmp_path / name) == 2  # refused before anything is rendered
+    assert "--force" in capsys.readouterr().err
+    assert listing(tmp_path) == [existing.name] and existing.read_bytes() == b"keep me"
+    interrupting(monkeypatch, KeyboardInterrupt, after=2)
+    assert render_command(tmp_path / name, "--force") == 130  # forced, but interrupted
+    assert existing.read_bytes() == b"keep me"  # an MP4 is renamed into place only when complete
+    expected = ["clip.mp4"] if name == "clip.mp4" else ["f_00.png", "f_01.png", "f_03.png"]
+    assert listing(tmp_path) == expected
+
+
+def test_ctrl_c_during_a_real_render_leaves_no_file(tmp_path: Path) -> None:
+    out = tmp_path / "clip.mp4"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "player", "render", str(BVH), "--frames", "0:5000", "--size", "64x48",
+         "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not list(tmp_path.glob(".clip.mp4.*.tmp")) and time.monotonic() < deadline:
+            time.sleep(0.02)  # the sink's temporary file exists once the render has begun
+        time.sleep(1.0)  # frames are being drawn and encoded
+        assert process.poll() is None, "the render ended before it could be interrupted"
+        process.send_signal(signal.SIGINT)
+        _, errors = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 130 and "interrupted" in errors, errors
+    assert listing(tmp_path) == []
 
 
 # Bad arguments -----------------------------------------------------------------------------------

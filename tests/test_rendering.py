@@ -36,6 +36,14 @@ def ctx():
     context.release()
 
 
+@pytest.fixture(autouse=True)
+def no_gl_errors(ctx):
+    """Every test starts without a GL error and leaves none."""
+    assert ctx.error == "GL_NO_ERROR"
+    yield
+    assert ctx.error == "GL_NO_ERROR"
+
+
 def cube(color: tuple[float, float, float, float] = (1.0, 0.1, 0.1, 1.0)) -> MeshData:
     """A unit cube centred on the origin."""
     box = bone_mesh()

@@ -5,6 +5,7 @@ Keys are sent to the window through the X server with xdotool, as a user's would
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
 import subprocess
@@ -18,6 +19,7 @@ import pytest
 
 from player.apps.window import FRAME_STEP, PlayerWindow
 from player.rendering.context import GraphicsUnavailableError
+from player.rendering.renderer import gl_object_counts
 from player.rendering.scene_stage import stage_from_file
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
@@ -220,3 +222,81 @@ def test_mouse_orbits_and_zooms(window: PlayerWindow) -> None:
     assert not np.array_equal(window.read_screen(), before)
     _pointer(window, "mousemove", "--window", "WID", "160", "120", "click", "4")  # wheel up
     assert window.camera.distance < distance
+
+
+def _wm_state(window: PlayerWindow, iconic: bool) -> None:
+    """Do what a window manager does to minimize (or restore) a window: set its ICCCM WM_STATE
+    (3 iconic, 1 normal) and unmap it. Xvfb has no window manager to do it for glfw."""
+    x11 = ctypes.CDLL("libX11.so.6")
+    x11.XInternAtom.restype = ctypes.c_ulong
+    x11.XInternAtom.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int]
+    x11.XChangeProperty.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong,
+                                    ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_int]  # fmt: skip
+    x11.XUnmapWindow.argtypes = [ctypes.c_void_p, ctypes.c_ulong]
+    x11.XFlush.argtypes = [ctypes.c_void_p]
+    display, handle = window.glfw.get_x11_display(), window.glfw.get_x11_window(window.window)
+    state = x11.XInternAtom(display, b"WM_STATE", 0)
+    data = (ctypes.c_long * 2)(3 if iconic else 1, 0)
+    x11.XChangeProperty(display, handle, state, state, 32, 0, data, 2)  # 0: PropModeReplace
+    if iconic:
+        x11.XUnmapWindow(display, handle)
+    x11.XFlush(display)
+
+
+def _settle(window: PlayerWindow, done) -> None:
+    """Let glfw process X events until ``done()`` holds (at most 5 s)."""
+    deadline = time.monotonic() + 5
+    while not done() and time.monotonic() < deadline:
+        window.glfw.wait_events_timeout(0.05)
+    assert done()
+
+
+def _shows_the_bones(window: PlayerWindow, size: tuple[int, int]) -> None:
+    """Two frames, then the screen must show the renderer's picture of the bones at ``size``.
+
+    The screen is read from the back buffer after the swap, which keeps what was drawn except
+    on the first swap after a resize (Mesa reallocates the buffer then): hence two frames.
+    """
+    window.step(0.05)
+    window.step(0.05)
+    screen = window.read_screen()
+    assert screen.shape == (size[1], size[0], 3)
+    assert np.all(screen.astype(int) > 150, axis=-1).sum() > 50  # light bones over a dark background
+    np.testing.assert_array_equal(screen, window.renderer.read())
+
+
+def test_resize_minimize_and_restore_keep_drawing(
+    window: PlayerWindow, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    glfw = window.glfw
+    window.step(0.1)
+    objects = gl_object_counts(window.ctx)
+    assert window.ctx.error == "GL_NO_ERROR"
+    for size in ((400, 200), (160, 300), (321, 241), (320, 240)):  # odd sizes too
+        glfw.set_window_size(window.window, *size)
+        _settle(window, lambda size=size: window.framebuffer_size() == size)
+        _shows_the_bones(window, size)
+    assert gl_object_counts(window.ctx) == objects  # each size's framebuffers replaced the last ones
+    framebuffers, frames = list(window.renderer.framebuffers), window.frames
+
+    _wm_state(window, iconic=True)  # minimized, as a window manager does it
+    _settle(window, lambda: window.minimized)
+    held = window.time
+    for _ in range(3):
+        window.step(0.1)  # the clock runs on; nothing is drawn or presented
+    assert window.time == pytest.approx(held + 0.3) and window.frames == frames
+    with monkeypatch.context() as patch:  # minimized where the framebuffer shrinks to 0x0 (Windows)
+        patch.setattr(glfw, "get_framebuffer_size", lambda handle: (0, 0))
+        assert window.minimized and window.framebuffer_size() == (1, 1)
+        window.step(0.1)
+        window._on_cursor(window.window, 5.0, 5.0)  # a drag divides by the size
+    assert window.frames == frames and window.renderer.framebuffers == framebuffers  # kept, not remade
+    assert window.ctx.error == "GL_NO_ERROR"
+
+    glfw.restore_window(window.window)  # maps the window again
+    _wm_state(window, iconic=False)
+    _settle(window, lambda: not window.minimized)
+    _shows_the_bones(window, (320, 240))
+    assert window.frames == frames + 2
+    assert gl_object_counts(window.ctx) == objects
+    assert window.ctx.error == "GL_NO_ERROR"

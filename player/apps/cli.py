@@ -10,6 +10,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from contextlib import closing
 from pathlib import Path
 from typing import Any
 
@@ -411,8 +412,10 @@ def _write_frames(
     with open_sink(arguments.out, fps, len(times), force=arguments.force, first_frame=first_frame) as sink:
         progress = not getattr(arguments, "quiet", False)
         gpu = getattr(arguments, "gpu_animation", False)
-        for image in render_images(stage, times, size, arguments.msaa, progress=progress, gpu_animation=gpu):
-            sink.write(image)
+        frames = render_images(stage, times, size, arguments.msaa, progress=progress, gpu_animation=gpu)
+        with closing(frames):  # a failed write releases the GL objects now, not at garbage collection
+            for image in frames:
+                sink.write(image)
     sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}\n")
 
 

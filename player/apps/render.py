@@ -82,16 +82,18 @@ def render_images(
     """Yield one (H, W, 3) uint8 image per time, rendered headless with one renderer.
 
     Without ``ctx`` a headless EGL context is made (and released at the end). With
-    ``gpu_animation`` the characters are animated by compute shaders (OpenGL 4.3+).
+    ``gpu_animation`` the characters are animated by compute shaders (OpenGL 4.3+). Every GL
+    object made here is released when the images end, when the generator is closed (or
+    garbage-collected) early, and when anything raises, also while setting up.
     """
     from player.rendering.context import headless_context
 
     times = np.asarray(times, dtype=np.float64)
     own = ctx is None
     ctx = headless_context() if own else ctx
-    renderer = Renderer(ctx, size, samples)
-    animator = None
+    renderer = animator = bar = None
     try:
+        renderer = Renderer(ctx, size, samples)
         if gpu_animation:
             from player.rendering.gpu_animation import GpuStageAnimator
 
@@ -102,16 +104,21 @@ def render_images(
         if progress and len(times) > 1:
             from tqdm import tqdm
 
-            steps = tqdm(times, desc="render", unit="frame", leave=False)
+            steps = bar = tqdm(times, desc="render", unit="frame", leave=False)
         for t in steps:
             renderer.render(stage, batches(float(t)), camera, ground)
             yield renderer.read()
     finally:
-        if animator is not None:
-            animator.release()
-        renderer.release()
-        if own:
-            ctx.release()
+        if bar is not None:
+            bar.close()
+        try:
+            if animator is not None:
+                animator.release()
+            if renderer is not None:
+                renderer.release()
+        finally:
+            if own:
+                ctx.release()
 
 
 def sequence_times(frames: range | None, time: float | None, fps: float) -> np.ndarray:

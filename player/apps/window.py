@@ -23,6 +23,8 @@ from player.rendering.stage import Stage
 
 #: Frame step of ←/→, in seconds.
 FRAME_STEP = 1.0 / 30.0
+#: How long a minimized window waits for events per step, in seconds (it draws nothing).
+MINIMIZED_WAIT = 0.05
 XVFB_HINT = (
     "no X display to open a window on; set DISPLAY, or run under a virtual display "
     "(Debian: apt-get install xvfb; xvfb-run player play ...), or use player render for headless frames"
@@ -88,6 +90,13 @@ class PlayerWindow:
         width, height = self.glfw.get_framebuffer_size(self.window)
         return max(int(width), 1), max(int(height), 1)
 
+    @property
+    def minimized(self) -> bool:
+        """True while the window is iconified or has no drawable area (nothing it drew would show)."""
+        glfw = self.glfw
+        width, height = glfw.get_framebuffer_size(self.window)
+        return width < 1 or height < 1 or bool(glfw.get_window_attrib(self.window, glfw.ICONIFIED))
+
     def _frame_camera(self) -> None:
         """Frame everything on stage over its clips' duration (the F key)."""
         times = np.linspace(0.0, max(self.stage.duration, 0.0), 5)
@@ -149,12 +158,20 @@ class PlayerWindow:
 
     # -- frames ---------------------------------------------------------------------------
     def step(self, dt: float | None = None) -> None:
-        """One frame: advance the clock (real time unless ``dt``), draw, present, poll events."""
+        """One frame: advance the clock (real time unless ``dt``), draw, present, poll events.
+
+        While minimized the clock runs on but nothing is drawn (``frames`` counts drawn frames):
+        the step waits up to ``MINIMIZED_WAIT`` for events instead, and the renderer keeps its
+        framebuffers for the size the window comes back at.
+        """
         now = clock.perf_counter()
         elapsed = now - self._last if dt is None else dt
         self._last = now
         if not self.paused:
             self.time += elapsed * self.speed
+        if self.minimized:
+            self.glfw.wait_events_timeout(MINIMIZED_WAIT)
+            return
         size = self.framebuffer_size()
         self.renderer.resize(size)
         self.renderer.render(self.stage, self.stage.batches(self.time), self.camera, self.ground)

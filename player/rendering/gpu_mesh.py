@@ -95,24 +95,33 @@ class GpuMesh:
         self.ctx = ctx
         self.mesh = mesh
         self.program = program
+        self.vertices = self.indices = self.instances = self.vao = None
+        self.influences = self.palette = self.texture = None
+        self.morph_targets = self.morph_weights = None
+        self.morph_count = 0
+        self.skinned = skinned(mesh)
+        self.capacity = max(int(capacity), 1)
+        try:  # a failure part way (e.g. a texture too large for the driver) frees what was made
+            self._upload(ctx, program, mesh)
+        except BaseException:
+            self.release()
+            raise
+
+    def _upload(self, ctx: moderngl.Context, program: moderngl.Program, mesh: MeshData) -> None:
+        """Create the buffers, the vertex array and the textures."""
         self.vertices = ctx.buffer(interleave(mesh).tobytes())
         self.indices = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
-        self.capacity = max(int(capacity), 1)
         self.instances = ctx.buffer(reserve=self.capacity * INSTANCE_FLOATS * 4, dynamic=True)
         content = [
             (self.vertices, "3f 3f 4f 2f", "in_position", "in_normal", "in_color", "in_uv"),
             (self.instances, "16f 4f/i", "in_model", "in_tint"),
         ]
-        self.influences = self.palette = None
-        self.skinned = skinned(mesh)
         if self.skinned:
             influences = np.zeros(len(mesh.positions), dtype=[("joints", "<u4", 4), ("weights", "<f4", 4)])
             influences["joints"], influences["weights"] = mesh.joints, mesh.weights
             self.influences = ctx.buffer(influences.tobytes())
             content.append((self.influences, "4u4 4f", "in_joints", "in_weights"))
         self.vao = ctx.vertex_array(program, content, index_buffer=self.indices, index_element_size=4)
-        self.morph_targets = self.morph_weights = None
-        self.morph_count = 0
         targets = getattr(mesh, "morph_positions", None)
         if targets is not None and len(targets):
             self.morph_count = len(targets)
@@ -122,7 +131,6 @@ class GpuMesh:
             texels[..., 0, :3] = np.swapaxes(targets, 0, 1)
             texels[..., 1, :3] = np.swapaxes(normals, 0, 1)
             self.morph_targets = _data_texture(ctx, texels.reshape(-1, 4))
-        self.texture = None
         if mesh.texture is not None:
             image = np.ascontiguousarray(mesh.texture, dtype=np.uint8)
             self.texture = ctx.texture((image.shape[1], image.shape[0]), 4, image.tobytes())
@@ -254,7 +262,7 @@ class GpuMesh:
         self.vao.render(instances=count)
 
     def release(self) -> None:
-        """Free the GL objects."""
+        """Free the GL objects (the vertex array first; calling it again does nothing)."""
         for obj in (
             self.vao,
             self.vertices,
@@ -263,6 +271,8 @@ class GpuMesh:
             self.texture,
             self.influences,
             self.palette,
+            self.morph_targets,
+            self.morph_weights,
         ):
             if obj is not None:
                 obj.release()

@@ -7,6 +7,8 @@ each frame writes only the instance buffers and a few uniforms.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -23,6 +25,86 @@ if TYPE_CHECKING:
 
 MAX_SIZE = 8192
 
+#: Kinds of GL object ``gl_object_counts`` counts: (glIs*, glGen*) by kind; programs and shaders
+#: share one namespace, whose next name glCreateProgram gives.
+GL_OBJECT_KINDS = {
+    "buffers": ("glIsBuffer", "glGenBuffers"),
+    "textures": ("glIsTexture", "glGenTextures"),
+    "renderbuffers": ("glIsRenderbuffer", "glGenRenderbuffers"),
+    "framebuffers": ("glIsFramebuffer", "glGenFramebuffers"),
+    "vertex_arrays": ("glIsVertexArray", "glGenVertexArrays"),
+    "samplers": ("glIsSampler", "glGenSamplers"),
+    "queries": ("glIsQuery", "glGenQueries"),
+    "programs": ("glIsProgram", None),
+    "shaders": ("glIsShader", None),
+}
+GL_DELETE_STATUS = 0x8B80
+
+
+@functools.cache
+def _gl(name: str) -> ctypes._CFuncPtr:
+    """A GL entry point of libglvnd's dispatch library (else Mesa's libGL); it calls the current context."""
+    for library in ("libOpenGL.so.0", "libGL.so.1"):
+        try:
+            function = getattr(ctypes.CDLL(library), name)
+            break
+        except (OSError, AttributeError):
+            continue
+    else:
+        raise OSError(f"no OpenGL library (libOpenGL.so.0 or libGL.so.1) with {name}")
+    uint = ctypes.c_uint
+    if name.startswith("glIs"):
+        function.restype, function.argtypes = ctypes.c_ubyte, [uint]
+    elif name in ("glGetProgramiv", "glGetShaderiv"):
+        function.restype, function.argtypes = None, [uint, uint, ctypes.POINTER(ctypes.c_int)]
+    elif name == "glCreateProgram":
+        function.restype, function.argtypes = uint, []
+    elif name == "glDeleteProgram":
+        function.restype, function.argtypes = None, [uint]
+    else:  # glGen* and glDelete*: a count and an array of names
+        function.restype, function.argtypes = None, [ctypes.c_int, ctypes.POINTER(uint)]
+    return function
+
+
+def _alive(kind: str, name: int) -> bool:
+    """Whether GL object ``name`` of ``kind`` exists and the program has not deleted it.
+
+    A deleted program (and its shaders) may live on while the driver still uses it; it is
+    flagged (GL_DELETE_STATUS) and freed later by GL, so it is not counted.
+    """
+    if not _gl(GL_OBJECT_KINDS[kind][0])(name):
+        return False
+    if kind not in ("programs", "shaders"):
+        return True
+    status = ctypes.c_int(0)
+    query = _gl("glGetProgramiv" if kind == "programs" else "glGetShaderiv")
+    query(name, GL_DELETE_STATUS, ctypes.byref(status))
+    return not status.value
+
+
+def gl_object_counts(ctx: moderngl.Context) -> dict[str, int]:
+    """How many GL objects of each kind (``GL_OBJECT_KINDS``) the program holds in ``ctx`` now.
+
+    A leak check that sees every object, whoever made it and whether or not a Python object
+    still refers to it: each kind's names from 1 up to the next unused one are probed with
+    ``glIs*`` (drivers need not reuse freed names, so a gap in the names does not end the
+    scan). Needs libglvnd or Mesa's libGL. ``ctx`` is made current and left current (leaving
+    a ``with ctx`` block would leave no context current).
+    """
+    ctx.__enter__()
+    next_shader = _gl("glCreateProgram")()  # programs and shaders share one namespace
+    _gl("glDeleteProgram")(next_shader)
+    counts = {}
+    for kind, (_, generate) in GL_OBJECT_KINDS.items():
+        upper = next_shader
+        if generate is not None:
+            name = ctypes.c_uint(0)
+            _gl(generate)(1, ctypes.byref(name))
+            _gl("glDelete" + generate.removeprefix("glGen"))(1, ctypes.byref(name))
+            upper = name.value
+        counts[kind] = sum(1 for index in range(1, upper) if _alive(kind, index))
+    return counts
+
 
 def ground_cell(extent: float) -> float:
     """A round checker size (1, 2 or 5 times a power of ten) giving about ten squares across."""
@@ -37,23 +119,31 @@ class Renderer:
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], samples: int = 4) -> None:
         self.ctx = ctx
         self.samples = min(int(samples), ctx.max_samples) if samples else 0
-        self.mesh_program = ctx.program(
-            vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag")
-        )
-        self.skinned_program = ctx.program(
-            vertex_shader=shader("skinned.vert"), fragment_shader=shader("mesh.frag")
-        )
-        self.ground_program = ctx.program(
-            vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
-        )
-        square = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float32)
-        self.ground_vertices = ctx.buffer(square.tobytes())
-        self.ground_vao = ctx.vertex_array(self.ground_program, [(self.ground_vertices, "2f", "in_position")])
         self.meshes: dict[int, GpuMesh] = {}
         self._stage_meshes: list = []
         self.framebuffers: list = []
         self.size = (0, 0)
-        self.resize(size)
+        self.mesh_program = self.skinned_program = self.ground_program = None
+        self.ground_vertices = self.ground_vao = None
+        try:  # a failure part way (a bad size, a shader the driver refuses) frees what was made
+            self.mesh_program = ctx.program(
+                vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag")
+            )
+            self.skinned_program = ctx.program(
+                vertex_shader=shader("skinned.vert"), fragment_shader=shader("mesh.frag")
+            )
+            self.ground_program = ctx.program(
+                vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
+            )
+            square = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float32)
+            self.ground_vertices = ctx.buffer(square.tobytes())
+            self.ground_vao = ctx.vertex_array(
+                self.ground_program, [(self.ground_vertices, "2f", "in_position")]
+            )
+            self.resize(size)
+        except BaseException:
+            self.release()
+            raise
 
     # -- framebuffers ---------------------------------------------------------------------
     def resize(self, size: tuple[int, int]) -> None:
@@ -66,17 +156,22 @@ class Renderer:
         if (width, height) == self.size:
             return
         self._release_framebuffers()
+        self.size = (0, 0)
         ctx = self.ctx
-        self.resolved_color = ctx.renderbuffer((width, height), 4)
-        self.resolved_depth = ctx.depth_renderbuffer((width, height))
-        self.resolved = ctx.framebuffer([self.resolved_color], self.resolved_depth)
-        self.framebuffers = [self.resolved, self.resolved_color, self.resolved_depth]
+        made = self.framebuffers  # listed as soon as each exists: a failure part way frees them
+
+        def listed(obj):
+            made.append(obj)
+            return obj
+
+        self.resolved_color = listed(ctx.renderbuffer((width, height), 4))
+        self.resolved_depth = listed(ctx.depth_renderbuffer((width, height)))
+        self.resolved = listed(ctx.framebuffer([self.resolved_color], self.resolved_depth))
         self.target = self.resolved
         if self.samples:
-            color = ctx.renderbuffer((width, height), 4, samples=self.samples)
-            depth = ctx.depth_renderbuffer((width, height), samples=self.samples)
-            self.target = ctx.framebuffer([color], depth)
-            self.framebuffers += [self.target, color, depth]
+            color = listed(ctx.renderbuffer((width, height), 4, samples=self.samples))
+            depth = listed(ctx.depth_renderbuffer((width, height), samples=self.samples))
+            self.target = listed(ctx.framebuffer([color], depth))
         self.size = (width, height)
 
     @property
@@ -101,10 +196,11 @@ class Renderer:
         return self.meshes[index]
 
     def release_meshes(self) -> None:
-        """Free the GPU copies of the current stage's meshes."""
+        """Free the GPU copies of the current stage's meshes (a stage drawn later uploads its own)."""
         for mesh in self.meshes.values():
             mesh.release()
         self.meshes.clear()
+        self._stage_meshes = []
 
     # -- drawing --------------------------------------------------------------------------
     def _lighting(self, program: moderngl.Program, environment: Environment, camera: Camera) -> None:
@@ -204,14 +300,15 @@ class Renderer:
         bound framebuffer when it makes a new one, and a freed one would be a GL error."""
         if self.framebuffers:
             self.ctx.detect_framebuffer(0).use()
-        for obj in self.framebuffers:
+        for obj in reversed(self.framebuffers):  # framebuffers before their attachments
             obj.release()
         self.framebuffers = []
 
     def release(self) -> None:
-        """Free every GL object this renderer made."""
+        """Free every GL object this renderer made (calling it again does nothing)."""
         self.release_meshes()
         self._release_framebuffers()
         programs = (self.mesh_program, self.skinned_program, self.ground_program)
         for obj in (self.ground_vao, self.ground_vertices, *programs):
-            obj.release()
+            if obj is not None:
+                obj.release()

@@ -70,13 +70,19 @@ class GpuClip:
         self.lane_count = len(lanes)
         self.layout = self._layout()
         headers, key_times, key_data, buckets = pack_lanes(lanes)
-        self.channels = ctx.buffer(headers.tobytes() or bytes(CHANNEL_DTYPE.itemsize))
-        self.key_times = ctx.buffer(key_times.tobytes())
-        self.key_data = ctx.buffer(key_data.tobytes())
-        self.buckets = ctx.buffer(buckets.tobytes())
-        self.nodes = ctx.buffer(node_table(skeleton, bound).tobytes())
-        self.program = compute_program(ctx, "ANIMATE", skeleton.count)
+        nodes = node_table(skeleton, bound)
         self._passes: dict[str, moderngl.ComputeShader] = {}
+        self.channels = self.key_times = self.key_data = self.buckets = self.nodes = self.program = None
+        try:  # a failure part way (a shader the driver refuses) frees what was made
+            self.channels = ctx.buffer(headers.tobytes() or bytes(CHANNEL_DTYPE.itemsize))
+            self.key_times = ctx.buffer(key_times.tobytes())
+            self.key_data = ctx.buffer(key_data.tobytes())
+            self.buckets = ctx.buffer(buckets.tobytes())
+            self.nodes = ctx.buffer(nodes.tobytes())
+            self.program = compute_program(ctx, "ANIMATE", skeleton.count)
+        except BaseException:
+            self.release()
+            raise
 
     def pass_program(self, stage: str) -> moderngl.ComputeShader:
         """The ``ROWS`` or ``PALETTE`` pass, compiled on first use and shared by every crowd."""
@@ -116,7 +122,7 @@ class GpuClip:
         return sum(b.size for b in (self.channels, self.key_times, self.key_data, self.buckets, self.nodes))
 
     def release(self) -> None:
-        """Free the GL objects."""
+        """Free the GL objects (calling it again does nothing)."""
         for obj in (
             self.channels,
             self.key_times,
@@ -126,5 +132,6 @@ class GpuClip:
             self.program,
             *self._passes.values(),
         ):
-            obj.release()
+            if obj is not None:
+                obj.release()
         self._passes.clear()

@@ -114,13 +114,18 @@ class GpuCrowd:
         if slots.min() < 0 or slots.max() >= self.slot_count:
             raise InvalidArgumentError(f"slots must lie in 0 .. {self.slot_count - 1}", field="slots")
         ctx = self.ctx
-        self.times = ctx.buffer(reserve=self.count * 4, dynamic=True)
-        self.pose = ctx.buffer(reserve=self.count * max(clip.lane_count, 1) * 16)
-        self.world = ctx.buffer(reserve=self.count * clip.node_count * WORLD_BYTES)
-        self.placement = ctx.buffer(to_gl(placement).tobytes())
-        self.tints = ctx.buffer(tints.astype(np.float32).tobytes())
-        self.slots = ctx.buffer(slots.astype(np.int32).tobytes())
         self.targets: list[MeshTarget] = []
+        self.times = self.pose = self.world = self.placement = self.tints = self.slots = None
+        try:  # a failure part way (out of GPU memory) frees what was made
+            self.times = ctx.buffer(reserve=self.count * 4, dynamic=True)
+            self.pose = ctx.buffer(reserve=self.count * max(clip.lane_count, 1) * 16)
+            self.world = ctx.buffer(reserve=self.count * clip.node_count * WORLD_BYTES)
+            self.placement = ctx.buffer(to_gl(placement).tobytes())
+            self.tints = ctx.buffer(tints.astype(np.float32).tobytes())
+            self.slots = ctx.buffer(slots.astype(np.int32).tobytes())
+        except BaseException:
+            self.release()
+            raise
 
     def add_mesh(
         self, mesh: GpuMesh, nodes: Sequence[int] | np.ndarray, skin: Skin | None = None
@@ -138,8 +143,12 @@ class GpuCrowd:
         rows = self.slot_count * len(nodes)
         mesh.reserve(rows)
         target = MeshTarget(mesh, nodes, self.ctx.buffer(nodes.astype(np.int32).tobytes()))
-        if mesh.skinned:
-            self._add_skin(target, skin, rows)
+        try:
+            if mesh.skinned:
+                self._add_skin(target, skin, rows)
+        except BaseException:  # e.g. a skinned mesh without its Skin: free the node table again
+            _release_target(target)
+            raise
         self.targets.append(target)
         return target
 
@@ -267,11 +276,16 @@ class GpuCrowd:
         return np.swapaxes(matrices, -1, -2).astype(np.float64)
 
     def release(self) -> None:
-        """Free the GL objects this crowd made (not the clip's, nor the meshes')."""
-        owned = [self.times, self.pose, self.world, self.placement, self.tints, self.slots]
+        """Free the GL objects this crowd made (not the clip's, nor the meshes'); again: nothing."""
+        for obj in (self.times, self.pose, self.world, self.placement, self.tints, self.slots):
+            if obj is not None:
+                obj.release()
         for target in self.targets:
-            owned.append(target.node_buffer)
-            if target.joint_buffer is not None:
-                owned.append(target.joint_buffer)
-        for obj in owned:
-            obj.release()
+            _release_target(target)
+
+
+def _release_target(target: MeshTarget) -> None:
+    """Free the node and joint tables a crowd made for one mesh."""
+    target.node_buffer.release()
+    if target.joint_buffer is not None:
+        target.joint_buffer.release()

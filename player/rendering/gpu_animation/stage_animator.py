@@ -61,11 +61,16 @@ class GpuStageAnimator:
         self.stage = stage
         self.clips: dict[tuple[int, int], GpuClip] = {}
         self.characters: list[_GpuCharacter | Character] = []
-        for character in stage.characters:
-            if gpu_ready(character):
-                self.characters.append(self._build(renderer, character))
-            else:
-                self.characters.append(character)
+        self._building: list[GpuCrowd] = []  # crowds of the character being built
+        try:  # a failure part way (a clip the GPU path refuses) frees what was made
+            for character in stage.characters:
+                if gpu_ready(character):
+                    self.characters.append(self._build(renderer, character))
+                else:
+                    self.characters.append(character)
+        except BaseException:
+            self.release()
+            raise
 
     def _clip(self, clip: Clip, skeleton: Skeleton) -> GpuClip:
         """The packed clip for (clip, skeleton), made once and shared by every crowd."""
@@ -76,7 +81,7 @@ class GpuStageAnimator:
 
     def _build(self, renderer: Renderer, character: Character) -> _GpuCharacter:
         """One crowd per clip group, each writing its members' rows of every mesh."""
-        crowds = []
+        crowds = self._building = []
         for group in character.groups:
             crowd = GpuCrowd(
                 self._clip(group.clip, character.skeleton),
@@ -86,9 +91,10 @@ class GpuStageAnimator:
                 slots=group.members,
                 slot_count=character.count,
             )
+            crowds.append(crowd)
             for mesh, nodes in character.mesh_nodes:
                 crowd.add_mesh(renderer.gpu_mesh(self.stage, mesh), nodes, character.mesh_skins.get(mesh))
-            crowds.append(crowd)
+        self._building = []
         batches = []
         for mesh, nodes in character.mesh_nodes:
             skin = character.mesh_skins.get(mesh)
@@ -117,11 +123,14 @@ class GpuStageAnimator:
         return out
 
     def release(self) -> None:
-        """Free the crowds' and clips' GL objects (the renderer keeps its meshes)."""
+        """Free the crowds' and clips' GL objects (the renderer keeps its meshes); again: nothing."""
         for entry in self.characters:
             if isinstance(entry, _GpuCharacter):
                 for crowd in entry.crowds:
                     crowd.release()
+        for crowd in self._building:
+            crowd.release()
+        self._building = []
         for clip in self.clips.values():
             clip.release()
         self.clips.clear()
