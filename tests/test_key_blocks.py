@@ -68,9 +68,12 @@ def test_channels_sharing_key_times_form_blocks_and_the_rest_stay_packed() -> No
     assert all(b.channel_count == 2 for b in rotations)
     assert compiled.translation.channel_count == 1  # keyed at its own times
     assert compiled.layout.translation[0] == "alone"
-    # Per instance: time, speed, offset, one cursor per block, one for the lone channel.
+    # Every block sits on the one key track: one search serves them all.
+    assert compiled.block_tracks == [0] * len(compiled.blocks)
+    # Per instance: time, speed, offset, one cursor for the key track, one for the lone channel.
     small, large = Sampler(compiled, 1), Sampler(compiled, 101)
-    assert (large.state.nbytes - small.state.nbytes) / 100 == 3 * 8 + (len(compiled.blocks) + 1) * 8
+    assert (large.state.nbytes - small.state.nbytes) / 100 == 3 * 8 + 2 * 8
+    assert "track0" in large.state.cursors
 
 
 @pytest.mark.parametrize("pre", MODES)
@@ -130,3 +133,26 @@ def test_slerp_block_on_coincident_keys_holds_the_key() -> None:
     clip = Clip("still", [Track(f"j{i}", "rotation", c) for i, c in enumerate(channels)])
     pose = Sampler(clip, 5).sample(np.linspace(0.0, 2.0, 5))
     np.testing.assert_allclose(pose.rotation, np.broadcast_to(q[0], (5, 2, 4)), atol=1e-15)
+
+
+def test_a_nodes_translation_and_rotation_on_one_input_share_a_track() -> None:
+    """glTF writes one sampler per channel but often one input accessor per node: its
+    translation and rotation (different kinds) sit on one key track and share the search."""
+    rng = np.random.default_rng(6)
+    times = np.array([0.0, 0.5, 1.25, 2.0])
+    tracks = [
+        Track("hand", "translation", Channel(times, rng.normal(size=(4, 3)))),
+        Track("hand", "rotation", RotationChannel(times, rng.normal(size=(4, 4)))),
+        Track("foot", "rotation", RotationChannel(times, rng.normal(size=(4, 4)), post="cycle")),
+    ]
+    compiled = Clip("node", tracks).compile()
+    assert len(compiled.blocks) == 2 and compiled.block_tracks == [0, 0]  # "foot" cycles: alone
+    assert compiled.rotation.channel_count == 1
+    t = rng.uniform(-1.0, 3.0, 40)
+    sequential = Sampler(compiled, 40)
+    assert [name for name in sequential.state.cursors if name.startswith("track")] == ["track0"]
+    pose = sequential.sample(t)
+    for track in tracks:
+        np.testing.assert_allclose(pose.get(track.target, track.path), track.channel.evaluate(t), atol=1e-12)
+    random = Sampler(compiled, 40).sample(t, mode="random")
+    np.testing.assert_array_equal(pose.rotation, random.rotation)

@@ -37,10 +37,9 @@ class Run:
 
 
 def _key_track(track: Track) -> tuple:
-    """What channels must share to sit in one block: key times, modes (and interpolation)."""
+    """What channels must share to sit on one key track: key times and extrapolation modes."""
     data = track.channel.data
-    key = (data.times.tobytes(), data.pre, data.post)
-    return (*key, data.interpolation) if track.path == ROTATION else key
+    return (data.times.tobytes(), data.pre, data.post)
 
 
 def _merge(runs: list[Run]) -> tuple[Run, ...]:
@@ -71,19 +70,28 @@ class CompiledClip:
         self.name = clip.name
         self.start = clip.start
         self.end = clip.end
-        buckets: dict[tuple, list[Track]] = {}
+        tracks: dict[tuple, list[Track]] = {}
         for track in clip.tracks:
-            buckets.setdefault((track.path == ROTATION, *_key_track(track)), []).append(track)
-        alone = [t for t in clip.tracks if len(buckets[(t.path == ROTATION, *_key_track(t))]) == 1]
+            tracks.setdefault(_key_track(track), []).append(track)
+        alone = [t for t in clip.tracks if len(tracks[_key_track(t)]) == 1]
         # Pose rows and scalar columns are handed out in order: channels keyed alone first
         # (by kind, in track order), then each block's members.
         self._rows: dict[str, list[str]] = {TRANSLATION: [], ROTATION: [], SCALE: []}
         self._columns: list[ScalarColumns] = []
         self._pack_alone(alone)
+        # A key track of several channels: one vector block and one rotation block per
+        # interpolation, all located once per instance (``block_tracks`` names the track).
         self.blocks: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
-        for members in buckets.values():
-            if len(members) > 1:
-                self.blocks.append(self._block(members))
+        self.block_tracks: list[int] = []
+        for number, members in enumerate(m for m in tracks.values() if len(m) > 1):
+            vectors = [t for t in members if t.path != ROTATION]
+            kinds: dict[int, list[Track]] = {}
+            for t in members:
+                if t.path == ROTATION:
+                    kinds.setdefault(t.channel.data.interpolation, []).append(t)
+            for group in ([vectors] if vectors else []) + list(kinds.values()):
+                self.blocks.append(self._block(group))
+                self.block_tracks.append(number)
         rows = self._rows
         self.layout = PoseLayout(
             tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(self._columns)
@@ -161,13 +169,19 @@ class CompiledClip:
     def block_plan(
         self, solo: bool
     ) -> tuple[list[tuple[str, KeyBlock, tuple[Run, ...]]], dict[str, tuple[int, slice]]]:
-        """The blocks a sampler evaluates, by cursor name, and the pose arrays one block fills.
+        """The blocks a sampler evaluates with the cursor name of their key track, and the
+        pose arrays one block fills.
 
-        With ``solo`` the channels keyed alone are sampled as one-channel blocks too, instead
-        of from the packed groups. The second result maps a pose field to (index in the
-        first, source columns) where that block's output is the whole array, to use uncopied.
+        Blocks on one key track share a cursor name (``track<i>``): the sampler locates the
+        instances once for all of them. With ``solo`` the channels keyed alone are sampled as
+        one-channel blocks too (``solo<i>``), instead of from the packed groups. The second
+        result maps a pose field to (index in the first, source columns) where that block's
+        output is the whole array, to use uncopied.
         """
-        plan = [(f"block{i}", block, runs) for i, (block, runs) in enumerate(self.blocks)]
+        plan = [
+            (f"track{number}", block, runs)
+            for number, (block, runs) in zip(self.block_tracks, self.blocks, strict=True)
+        ]
         if solo:
             plan += [(f"solo{i}", block, runs) for i, (block, runs) in enumerate(self.solo)]
         whole = {

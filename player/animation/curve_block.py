@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from player.animation.curve_data import CurveData
-from player.animation.extrapolation import add_vector_extrapolation
+from player.animation.extrapolation import LocalTime, add_vector_extrapolation
 from player.animation.key_block import KeyBlock
 from player.animation.packed_curves import frozen
 
@@ -45,9 +45,8 @@ class CurveBlock(KeyBlock):
         """Number of value columns W (the members' dimensions added up)."""
         return self.coefficients.shape[2]
 
-    def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
-        """Values (N, W) of every member at clip times ``t`` (N, 1); exact on keys."""
-        local, spans, u = self.locate(t, cursors)
+    def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Values (N, W) of every member at located times (see ``KeyBlock.locate``); exact on keys."""
         basis = np.empty((len(u), 1, 4))
         basis[:, 0, 2] = u[:, 0]
         basis[:, 0, 1] = u[:, 0] * u[:, 0]

@@ -71,6 +71,14 @@ class KeyBlock:
         u = (local.time - self.times[spans]) * self.inv_dt[spans]
         return local, spans, u
 
+    def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The members' values at times already located on this block's key track."""
+        raise NotImplementedError
+
+    def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
+        """The members' values at clip times ``t`` (N, 1): locate, then evaluate there."""
+        return self.evaluate_at(*self.locate(t, cursors))
+
     @property
     def nbytes(self) -> int:
         """Bytes of the block's shared arrays."""

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.extrapolation import add_rotation_extrapolation
+from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
 from player.animation.key_block import KeyBlock
 from player.animation.packed_curves import frozen
 from player.animation.rotation_data import RotationData
@@ -89,9 +89,8 @@ class RotationBlock(KeyBlock):
         """Number of value columns: four per member."""
         return 4 * self.channel_count
 
-    def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
-        """Unit quaternions (N, m, 4) of every member at clip times ``t`` (N, 1); exact on keys."""
-        local, spans, u = self.locate(t, cursors)
+    def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Unit quaternions (N, m, 4) of every member at located times; exact on keys."""
         span = spans[:, 0]
         kind = self._kind
         if kind == STEP:

@@ -101,10 +101,12 @@ class Sampler:
         compiled, cursors, count = self.compiled, self.state.cursors, self.count
         sequential = mode == "sequential"
         layout = compiled.layout
-        block_values = [
-            block.evaluate(t, cursors[name] if sequential else None).reshape(count, -1)
-            for name, block, _ in self._blocks
-        ]
+        located: dict[str, tuple] = {}  # blocks on one key track locate the instances once
+        block_values = []
+        for name, block, _ in self._blocks:
+            if name not in located:
+                located[name] = block.locate(t, cursors[name] if sequential else None)
+            block_values.append(block.evaluate_at(*located[name]).reshape(count, -1))
         whole = self._whole
         fields = {}
         for name, width in (
