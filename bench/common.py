@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,25 @@ def key_times(rng: np.random.Generator, keys: int, duration: float) -> np.ndarra
     jitter = rng.uniform(-0.3, 0.3, keys) * (duration / (keys - 1))
     jitter[[0, -1]] = 0.0
     return grid + jitter
+
+
+def text_table(
+    header: Sequence[str], rows: Sequence[Sequence[str]], left: int = 0, total: bool = False
+) -> list[str]:
+    """Lines of a plain-text table: columns padded to width (the first ``left`` columns on the
+    left, the rest right-aligned), a rule under the header and, with ``total``, one above the
+    last row."""
+    table = [header, *rows]
+    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
+    rule = "  ".join("-" * width for width in widths)
+    lines = [
+        "  ".join(cell.ljust(widths[i]) if i < left else cell.rjust(widths[i]) for i, cell in enumerate(row))
+        for row in table
+    ]
+    lines.insert(1, rule)
+    if total and rows:
+        lines.insert(len(lines) - 1, rule)
+    return lines
 
 
 def bench_main(

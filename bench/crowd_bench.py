@@ -19,7 +19,7 @@ import sys
 import time
 
 import numpy as np
-from common import bench_main, key_times  # also puts the checkout on sys.path if needed
+from common import bench_main, key_times, text_table  # also puts the checkout on sys.path if needed
 
 from player import Channel, Clip, RotationChannel, Sampler, Track
 from player.animation.binding import PoseBinding
@@ -175,9 +175,7 @@ def table(result: dict[str, object]) -> str:
         )
         for r in result["rows"]
     ]
-    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
-    lines = ["  ".join(cell.rjust(widths[i]) for i, cell in enumerate(row)) for row in [header, *rows]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = text_table(header, rows)
     us = [r["us_per_instance"] for r in result["rows"]]
     fits = result["fits_budget"]
     if fits is None:

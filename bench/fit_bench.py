@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import REPO  # also puts the checkout on sys.path if needed
+from common import REPO, text_table  # also puts the checkout on sys.path if needed
 
 from player import Channel, Clip, RotationChannel, Sampler, Track
 from player.animation.fitting import (
@@ -199,13 +199,7 @@ def table(result: dict[str, object]) -> str:
             "",
         )
     )
-    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
-    lines = []
-    for index, row in enumerate([header, *rows]):
-        cells = [cell.ljust(widths[i]) if i < 2 else cell.rjust(widths[i]) for i, cell in enumerate(row)]
-        lines.append("  ".join(cells))
-        if index in (0, len(rows) - 1):
-            lines.append("  ".join("-" * width for width in widths))
+    lines = text_table(header, rows, left=2, total=True)
     targets = result["targets"]
     scope = "" if result["frames"] is None else f"; first {result['frames']} frames only"
     seconds = (

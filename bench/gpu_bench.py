@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from common import bench_main  # also puts the checkout on sys.path if needed
+from common import bench_main, text_table  # also puts the checkout on sys.path if needed
 from crowd_bench import build_clip, build_skeleton
 
 from player import Sampler
@@ -169,9 +169,7 @@ def table(result: dict[str, object]) -> str:
         )
         for r in result["rows"]
     ]
-    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
-    lines = ["  ".join(cell.rjust(widths[i]) for i, cell in enumerate(row)) for row in [header, *rows]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = text_table(header, rows)
     meets = result["meets_target"]
     if meets is None:
         verdict = "not measured (--quick)"

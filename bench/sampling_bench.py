@@ -23,7 +23,7 @@ import sys
 import time
 
 import numpy as np
-from common import bench_main, key_times  # also puts the checkout on sys.path if needed
+from common import bench_main, key_times, text_table  # also puts the checkout on sys.path if needed
 from scipy.interpolate import CubicHermiteSpline
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -327,9 +327,7 @@ def table(result: dict[str, object]) -> str:
         )
         for r in result["rows"]
     ]
-    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
-    lines = ["  ".join(cell.rjust(widths[i]) for i, cell in enumerate(row)) for row in [header, *rows]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = text_table(header, rows)
     targets = result["targets"]
     worst = max(r["max_translation_difference_vs_scipy"] for r in result["rows"])
     worst_rot = max(r["max_rotation_dot_defect_vs_scipy"] for r in result["rows"])

@@ -49,7 +49,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from common import REPO, bench_main  # also puts the checkout on sys.path if needed
+from common import REPO, bench_main, text_table  # also puts the checkout on sys.path if needed
 
 from player.apps.render import render_images
 from player.errors import PlayerError
@@ -255,9 +255,7 @@ def table(result: dict[str, object]) -> str:
         )
         for r in result["rows"]
     ]
-    widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
-    lines = ["  ".join(cell.rjust(widths[i]) for i, cell in enumerate(row)) for row in [header, *rows]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = text_table(header, rows)
     width, height = result["size"]
     lines += [
         "",

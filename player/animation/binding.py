@@ -48,6 +48,13 @@ class PoseBinding:
             rows = np.array([r for r, _ in bound], dtype=np.int64)
             nodes = np.array([n for _, n in bound], dtype=np.int64)
             self.rows[path] = (rows, nodes)
+        identity = np.arange(skeleton.count)
+        #: Paths the clip animates for every node, rows in node order: the pose's arrays serve as is.
+        self._in_order = {
+            path
+            for path, (rows, nodes) in self.rows.items()
+            if np.array_equal(nodes, identity) and np.array_equal(rows, identity)
+        }
         if strict and self.unbound:
             raise InvalidArgumentError(
                 f"clip {compiled.name!r} animates nodes the skeleton does not have: {', '.join(self.unbound)}"
@@ -61,7 +68,6 @@ class PoseBinding:
         """
         count = pose.count
         skeleton = self.skeleton
-        identity = np.arange(skeleton.count)
         result = []
         for path, rest in (
             ("translation", skeleton.translation),
@@ -72,7 +78,7 @@ class PoseBinding:
             sampled = getattr(pose, path)
             if len(nodes) == 0:
                 values = np.broadcast_to(rest, (count, *rest.shape))
-            elif np.array_equal(nodes, identity) and np.array_equal(rows, identity):
+            elif path in self._in_order:
                 values = sampled
             else:
                 values = np.repeat(rest[None], count, axis=0)

@@ -73,7 +73,8 @@ class CompiledClip:
         tracks: dict[tuple, list[Track]] = {}
         for track in clip.tracks:
             tracks.setdefault(_key_track(track), []).append(track)
-        alone = [t for t in clip.tracks if len(tracks[_key_track(t)]) == 1]
+        position = {id(t): i for i, t in enumerate(clip.tracks)}
+        alone = sorted((m[0] for m in tracks.values() if len(m) == 1), key=lambda t: position[id(t)])
         # Pose rows and scalar columns are handed out in order: channels keyed alone first
         # (by kind, in track order), then each block's members.
         self._rows: dict[str, list[str]] = {TRANSLATION: [], ROTATION: [], SCALE: []}

@@ -172,6 +172,11 @@ class Character:
         matrices[:, 3, 3] = 1.0
         return matrices
 
+    @cached_property
+    def rest_world(self) -> np.ndarray:
+        """World matrices (N, nodes, 4, 4) of every instance standing in the rest pose (made once)."""
+        return self.placement[:, None] @ self.skeleton.rest_world()
+
     def pose(self, t: float, loop: str) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
         """World matrices (N, nodes, 4, 4), local translations (N, nodes, 3) and animated morph
         weights (node → (N, T)) of every instance at time ``t``."""
@@ -180,7 +185,7 @@ class Character:
         translation = np.empty((self.count, skeleton.count, 3))
         weights: dict[int, np.ndarray] = {}
         if not self.groups:
-            world[:] = self.placement[:, None] @ skeleton.rest_world()
+            world[:] = self.rest_world
             translation[:] = skeleton.translation
         for group in self.groups:
             playheads = self.time_offsets[group.members] + self.speeds[group.members] * t
@@ -188,14 +193,13 @@ class Character:
             times = wrap_playhead(playheads, clip.start, clip.end, loop)
             pose = group.sampler.sample(times, mode="sequential")
             local = group.binding.local_transforms(pose)
-            placement = self.placement[group.members]
             if len(group.members) == self.count:  # one clip for everyone: write in place
                 skeleton.world_from_trs(
-                    local.translation, local.rotation, local.scale, base=placement, out=world
+                    local.translation, local.rotation, local.scale, base=self.placement, out=world
                 )
             else:
                 world[group.members] = skeleton.world_from_trs(
-                    local.translation, local.rotation, local.scale, base=placement
+                    local.translation, local.rotation, local.scale, base=self.placement[group.members]
                 )
             translation[group.members] = local.translation
             for columns in pose.layout.scalar_columns:

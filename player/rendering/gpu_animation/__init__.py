@@ -16,91 +16,13 @@ clip times are float32, so a time within float32 rounding of a key may land on e
 
 Modules: ``compute`` (running ``animate.comp`` passes), ``lanes`` (channel → lane packing),
 ``gpu_clip`` (``GpuClip``), ``gpu_crowd`` (``GpuCrowd``) and ``stage_animator``
-(``GpuStageAnimator``); every public name is re-exported here.
+(``GpuStageAnimator``). The classes a caller needs are exported here; the packing and
+dispatch details stay in their modules.
 """
 
-from player.rendering.gpu_animation.compute import (
-    BUCKETS,
-    CHANNELS,
-    COMPUTE_GL_VERSION,
-    JOINTS,
-    KEY_DATA,
-    KEY_TIMES,
-    LOCAL_SIZE,
-    MAX_GROUPS,
-    MESH_NODES,
-    NODES,
-    PLACEMENT,
-    POSE,
-    ROWS,
-    SLOTS,
-    TIMES,
-    TINTS,
-    WORLD,
-    compute_program,
-    dispatch,
-    draw_barriers,
-    require_compute,
-    set_uniforms,
-)
+from player.rendering.gpu_animation.compute import require_compute
 from player.rendering.gpu_animation.gpu_clip import GpuClip
-from player.rendering.gpu_animation.gpu_crowd import JOINT_DTYPE, WORLD_BYTES, GpuCrowd, MeshTarget
-from player.rendering.gpu_animation.lanes import (
-    BUCKETS_PER_SPAN,
-    CHANNEL_DTYPE,
-    KEY_STRIDE,
-    NODE_DTYPE,
-    TINY_ARC,
-    VECTOR_KIND,
-    node_table,
-    pack_lanes,
-    rotation_lane,
-    span_buckets,
-    track_lanes,
-    vector_lanes,
-)
+from player.rendering.gpu_animation.gpu_crowd import GpuCrowd, MeshTarget
 from player.rendering.gpu_animation.stage_animator import GpuStageAnimator, gpu_ready
 
-__all__ = [
-    "BUCKETS",
-    "BUCKETS_PER_SPAN",
-    "CHANNELS",
-    "CHANNEL_DTYPE",
-    "COMPUTE_GL_VERSION",
-    "JOINTS",
-    "JOINT_DTYPE",
-    "KEY_DATA",
-    "KEY_STRIDE",
-    "KEY_TIMES",
-    "LOCAL_SIZE",
-    "MAX_GROUPS",
-    "MESH_NODES",
-    "NODES",
-    "NODE_DTYPE",
-    "PLACEMENT",
-    "POSE",
-    "ROWS",
-    "SLOTS",
-    "TIMES",
-    "TINTS",
-    "TINY_ARC",
-    "VECTOR_KIND",
-    "WORLD",
-    "WORLD_BYTES",
-    "GpuClip",
-    "GpuCrowd",
-    "GpuStageAnimator",
-    "MeshTarget",
-    "compute_program",
-    "dispatch",
-    "draw_barriers",
-    "gpu_ready",
-    "node_table",
-    "pack_lanes",
-    "require_compute",
-    "rotation_lane",
-    "set_uniforms",
-    "span_buckets",
-    "track_lanes",
-    "vector_lanes",
-]
+__all__ = ["GpuClip", "GpuCrowd", "GpuStageAnimator", "MeshTarget", "gpu_ready", "require_compute"]
