@@ -124,3 +124,35 @@ def test_binding_gl_rows_equal_the_world_matrices_converted() -> None:
     binding = PoseBinding(skeleton, sampler.compiled)
     pose = sampler.sample(rng.uniform(0.0, 1.0, 5))
     np.testing.assert_array_equal(binding.gl_matrices(pose), to_gl(binding.world_matrices(pose)))
+
+
+@pytest.mark.parametrize("projective", ["base", "fixed"])
+def test_matrices_with_a_projective_last_row_are_chained_in_full(projective: str) -> None:
+    # Affine inputs chain three rows only; a base or fixed matrix with another last row must
+    # switch the kernel to full 4x4 products, or the last rows come out as 0 0 0 1.
+    rng = np.random.default_rng(12)
+    skeleton = random_tree(rng, 7, fixed=2)
+    if projective == "fixed":
+        node = int(np.flatnonzero(skeleton.matrix_nodes)[0])
+        matrices = {int(n): skeleton.local_rest[n] for n in np.flatnonzero(skeleton.matrix_nodes)}
+        matrices[node] = matrices[node].copy()
+        matrices[node][3] = [0.1, -0.2, 0.3, 0.9]
+        skeleton = Skeleton(
+            list(skeleton.names),
+            skeleton.parents,
+            translation=skeleton.translation,
+            rotation=skeleton.rotation,
+            scale=skeleton.scale,
+            matrices=matrices,
+        )
+    base = np.tile(np.eye(4), (5, 1, 1))
+    if projective == "base":
+        base[:, 3, :3] = rng.normal(size=(5, 3))
+    translation = rng.normal(size=(5, 7, 3))
+    rotation = quat.normalize(rng.normal(size=(5, 7, 4)))
+    expected = base[:, None] @ skeleton.world_matrices(
+        skeleton.local_matrices(translation, rotation, skeleton.scale)
+    )
+    got = skeleton.world_from_trs(translation, rotation, skeleton.scale, base=base)
+    assert not np.allclose(expected[..., 3, :], [0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)

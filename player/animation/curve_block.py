@@ -2,7 +2,7 @@
 
 All members' span coefficients sit side by side, ``C[k]`` of shape (4, W) for W components
 in all, so an instance's values are one product ``[u³ u² u 1] · C[span]`` (seed: "forma
-matricial"): one gather of whole rows and one batched product, whatever the channel count.
+matricial"), done for every instance in one compiled pass, whatever the channel count.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from player.animation.block_kernels import curve_values, flat
 from player.animation.curve_data import CurveData
 from player.animation.extrapolation import LocalTime, add_vector_extrapolation
 from player.animation.key_block import KeyBlock
@@ -47,12 +48,8 @@ class CurveBlock(KeyBlock):
 
     def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Values (N, W) of every member at located times (see ``KeyBlock.locate``); exact on keys."""
-        basis = np.empty((len(u), 1, 4))
-        basis[:, 0, 2] = u[:, 0]
-        basis[:, 0, 1] = u[:, 0] * u[:, 0]
-        basis[:, 0, 0] = basis[:, 0, 1] * u[:, 0]
-        basis[:, 0, 3] = 1.0
-        values = np.matmul(basis, self.coefficients[spans[:, 0]])[:, 0]
+        values = np.empty((len(u), self.width))
+        curve_values(spans.reshape(-1), flat(u), self.coefficients, values)
         if self.key_values is not None:
             values = np.where(u == 0.0, self.key_values[spans[:, 0]], values)
         # As (N, 1, W): one block row per instance, like a packed group's (N, C, D).

@@ -13,8 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from player.animation.block_kernels import flat, locate_spans
 from player.animation.extrapolation import LocalTime, map_time
 from player.animation.packed_curves import frozen
+
+
+_NO_CURSORS = np.zeros(1, dtype=np.int64)
 
 
 def share_key_track(a_times: np.ndarray, b_times: np.ndarray) -> bool:
@@ -44,31 +48,27 @@ class KeyBlock:
         """One cursor per instance (the span it used last), all on the first span."""
         return np.zeros((count, 1), dtype=np.int64)
 
-    def random_spans(self, local_time: np.ndarray) -> np.ndarray:
-        """Span of each local time by binary search (a time an ulp before the first key: span 0)."""
-        return np.maximum(np.searchsorted(self.times, local_time, side="right") - 1, 0)
-
-    def sequential_spans(self, local_time: np.ndarray, cursors: np.ndarray) -> np.ndarray:
-        """Span of each local time from ``cursors`` (updated in place and returned); same as random.
-
-        Most instances are still in the span they used last frame (seed: "Acceso secuencial"):
-        one test per instance finds them, and only the others are searched for. With a whole
-        block behind each cursor, a search costs less than walking there span by span.
-        """
-        bounds = self.bounds
-        moved = (local_time < bounds[cursors]) | (local_time >= bounds[cursors + 1])
-        if moved.any():
-            cursors[moved] = self.random_spans(local_time[moved])
-        return cursors
-
     def locate(self, t: np.ndarray, cursors: np.ndarray | None) -> tuple[LocalTime, np.ndarray, np.ndarray]:
-        """Local times, spans and ``u`` in [0, 1), each (N, 1), for clip times ``t`` (N, 1)."""
+        """Local times, spans and ``u`` in [0, 1), each (N, 1), for clip times ``t`` (N, 1).
+
+        With ``cursors`` (sequential access) each instance's last span is tried first and the
+        cursors are updated; without, every span is binary-searched. Both find the same span.
+        """
         local = map_time(t, self.t_first, self.t_last, self.pre, self.post)
-        if cursors is None:
-            spans = self.random_spans(local.time)
-        else:
-            spans = self.sequential_spans(local.time, cursors)
-        u = (local.time - self.times[spans]) * self.inv_dt[spans]
+        count = len(t)
+        spans = np.empty((count, 1), dtype=np.int64)
+        u = np.empty((count, 1))
+        sequential = cursors is not None
+        locate_spans(
+            flat(local.time),
+            self.times,
+            self.bounds,
+            self.inv_dt,
+            cursors.reshape(-1) if sequential else _NO_CURSORS,
+            sequential,
+            spans.reshape(-1),
+            u.reshape(-1),
+        )
         return local, spans, u
 
     def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:

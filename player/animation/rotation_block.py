@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from player.animation.block_kernels import arc_slerp, flat
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
 from player.animation.key_block import KeyBlock
 from player.animation.packed_curves import frozen
@@ -44,12 +45,9 @@ class Arcs:
         most sin(π/4) on hemisphere-aligned keys: cos = 1 - 2h², sin = 2h·sqrt(1 - h²), both
         well conditioned there, and exactly 1 and 0 at u = 0.
         """
-        half = np.sin(u * self.half_angle[span])
-        squared = half * half
-        weights = np.empty((*half.shape, 2))
-        np.subtract(1.0, squared + squared, out=weights[..., 0])
-        np.multiply(half + half, np.sqrt(1.0 - squared), out=weights[..., 1])
-        return np.einsum("nmk,nmkd->nmd", weights, self.frames[span])
+        out = np.empty((len(span), self.half_angle.shape[1], 4))
+        arc_slerp(np.ascontiguousarray(span), flat(u), self.frames, self.half_angle, out)
+        return out
 
     @property
     def nbytes(self) -> int:
