@@ -17,7 +17,6 @@ from player.animation.block_kernels import flat, locate_spans
 from player.animation.extrapolation import LocalTime, map_time
 from player.animation.packed_curves import frozen
 
-
 _NO_CURSORS = np.zeros(1, dtype=np.int64)
 
 

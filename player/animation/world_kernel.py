@@ -69,7 +69,8 @@ def _world_loop(
                     l30, l31, l32, l33 = 0.0, 0.0, 0.0, 1.0
                 above = parents[node] if parents[node] >= 0 else nodes
                 for r in range(4 if projective else 3):
-                    a0, a1, a2, a3 = chain[above, r, 0], chain[above, r, 1], chain[above, r, 2], chain[above, r, 3]
+                    a0, a1 = chain[above, r, 0], chain[above, r, 1]
+                    a2, a3 = chain[above, r, 2], chain[above, r, 3]
                     chain[node, r, 0] = a0 * l00 + a1 * l10 + a2 * l20 + a3 * l30
                     chain[node, r, 1] = a0 * l01 + a1 * l11 + a2 * l21 + a3 * l31
                     chain[node, r, 2] = a0 * l02 + a1 * l12 + a2 * l22 + a3 * l32
@@ -134,7 +135,7 @@ def world_from_trs(
     if count > 1 and max(len(a) for a in arrays) == 1:  # every input shared: still `count` rows
         arrays[0] = np.require(np.broadcast_to(arrays[0], (count, nodes, 3)), requirements=("C", "W"))
     kernel = _world_parallel if count >= PARALLEL_FROM else _world_serial
-    order, parents, fixed, fixed_matrices = tree
+    fixed, fixed_matrices = tree[2], tree[3]
     projective = _not_affine(arrays[3]) or _not_affine(fixed_matrices[fixed])
     kernel(
         *arrays,
