@@ -201,3 +201,30 @@ def test_many_instances_sample_channels_keyed_alone_as_blocks_with_the_same_resu
         a, b = sequential.update(dt, "sequential"), random.update(dt, "random")
         for name in ("translation", "rotation", "scale", "scalars"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.parametrize("count", [4, 300])
+def test_poses_returned_earlier_keep_their_values_when_the_sampler_reuses_its_scratch(count: int) -> None:
+    # The sampler reuses its span and time scratch from frame to frame, and blocks write
+    # straight into the pose arrays: a pose handed out must never change afterwards.
+    rng = np.random.default_rng(21)
+    shared = np.sort(rng.uniform(0.0, 2.0, 6))
+    tracks = [
+        Track(f"n{i}", "translation", Channel(shared, rng.normal(size=(6, 3)), pre="cycle_offset"))
+        for i in range(3)
+    ] + [
+        Track(f"n{i}", "rotation", RotationChannel(shared, quat.normalize(rng.normal(size=(6, 4)))))
+        for i in range(3)
+    ]
+    tracks += random_clip(rng, tracks=3).tracks  # channels keyed alone too
+    clip = Clip("mixed", tracks)
+    sampler = Sampler(clip, count)
+    first_times = rng.uniform(-3.0, 4.0, count)
+    first = sampler.sample(first_times)
+    kept = {name: getattr(first, name).copy() for name in ("translation", "rotation", "scale", "scalars")}
+    for _ in range(3):
+        sampler.sample(rng.uniform(-3.0, 4.0, count), "random")
+        sampler.update(1 / 60)
+    for name, values in kept.items():
+        np.testing.assert_array_equal(getattr(first, name), values, err_msg=name)
+    _assert_same_pose(first, Sampler(clip, count).sample(first_times, "random"))

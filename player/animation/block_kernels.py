@@ -14,6 +14,8 @@ import math
 import numba
 import numpy as np
 
+from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR
+
 _jit = numba.njit(cache=True, nogil=True, boundscheck=False)
 
 
@@ -34,24 +36,60 @@ def _search(times, t):  # pragma: no cover - compiled by numba
 
 
 @_jit
-def locate_spans(local_time, times, bounds, inv_dt, cursors, sequential, spans, u):  # pragma: no cover
-    """Fill ``spans`` and ``u`` (N,) for local times (N,) on one key track.
+def locate(
+    t, t_first, t_last, pre, post, times, bounds, inv_dt, cursors, sequential, floats, flags, spans
+):  # pragma: no cover - compiled by numba
+    """Map clip times (N,) into one key track and find each instance's span and ``u``.
 
-    Sequential access first tests each instance's cursor span (seed: "Acceso secuencial")
-    and searches only when the time has left it; the cursors are updated in place. Random
-    access always searches. Both land on the same span, so their results are identical.
+    Fills ``floats`` (4, N): local time, cycles, overshoot, ``u``; ``flags`` (3, N): before,
+    mirrored, held; and ``spans``. The mapping is ``extrapolation.map_time`` for one range,
+    operation for operation. Sequential access then tries each instance's cursor span and
+    the next one (seed: "Acceso secuencial": most likely the same key or the next) before
+    searching, and updates the cursors; random access always searches. Both land on the same
+    span, so their results are identical. Returns whether any instance has cycles or an
+    overshoot to add afterwards.
     """
-    for i in range(local_time.shape[0]):
-        t = local_time[i]
+    period = t_last - t_first
+    extras = False
+    for i in range(t.shape[0]):
+        time = t[i]
+        early, late = time < t_first, time > t_last
+        cycles, overshoot, mirrored, held = 0.0, 0.0, False, False
+        if period <= 0.0:
+            time, held = t_first, True
+        elif early or late:
+            mode, end = (pre, t_first) if early else (post, t_last)
+            if mode in (CONSTANT, LINEAR):
+                held = True
+                if mode == LINEAR:
+                    overshoot = time - end
+                time = end
+            else:
+                rel = time - t_first
+                count = np.floor(rel / period)
+                offset = min(max(rel - count * period, 0.0), period)
+                if mode == BOUNCE and count % 2.0 != 0.0:
+                    time, mirrored = t_last - offset, True
+                else:
+                    time = t_first + offset
+                    if mode == CYCLE_OFFSET:
+                        cycles = count
         if sequential:
             span = cursors[i]
-            if not (bounds[span] <= t < bounds[span + 1]):
-                span = _search(times, t)
+            if not (bounds[span] <= time < bounds[span + 1]):
+                if bounds[span + 1] <= time < bounds[min(span + 2, bounds.shape[0] - 1)]:
+                    span += 1
+                else:
+                    span = _search(times, time)
                 cursors[i] = span
         else:
-            span = _search(times, t)
+            span = _search(times, time)
         spans[i] = span
-        u[i] = (t - times[span]) * inv_dt[span]
+        floats[0, i], floats[1, i], floats[2, i] = time, cycles, overshoot
+        floats[3, i] = (time - times[span]) * inv_dt[span]
+        flags[0, i], flags[1, i], flags[2, i] = early, mirrored, held
+        extras = extras or cycles != 0.0 or overshoot != 0.0
+    return extras
 
 
 @_jit
@@ -67,7 +105,7 @@ def curve_values(spans, u, coefficients, out):  # pragma: no cover - compiled by
 
 @_jit
 def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled by numba
-    """Slerp ``q0·cos(uθ) + q⊥·sin(uθ)`` of every instance's m arcs into ``out`` (N, m, 4).
+    """Slerp ``q0·cos(uθ) + q⊥·sin(uθ)`` of every instance's m arcs into ``out`` (N, 4m).
 
     cos(uθ) and sin(uθ) come from h = sin(uθ/2): 1 - 2h² and 2h·sqrt(1 - h²), exactly 1 and 0
     at u = 0 (see ``rotation_block.Arcs``).
@@ -82,9 +120,14 @@ def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled
             along = 1.0 - (squared + squared)
             across = (half + half) * math.sqrt(1.0 - squared)
             for d in range(4):
-                out[i, j, d] = along * frames[span, j, 0, d] + across * frames[span, j, 1, d]
+                out[i, 4 * j + d] = along * frames[span, j, 0, d] + across * frames[span, j, 1, d]
 
 
 def flat(array: np.ndarray) -> np.ndarray:
     """An (N, 1) column as the (N,) C-contiguous view the kernels take (copied only if it must)."""
     return np.ascontiguousarray(array.reshape(-1))
+
+
+def as_quaternions(rows: np.ndarray) -> np.ndarray:
+    """Rows (N, 4m) with contiguous columns as (N, m, 4): splitting that axis is always a view."""
+    return rows.reshape(len(rows), -1, 4)

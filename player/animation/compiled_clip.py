@@ -97,7 +97,7 @@ class CompiledClip:
         self.layout = PoseLayout(
             tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(self._columns)
         )
-        self._widths = {
+        self.widths = {
             TRANSLATION: 3 * len(rows[TRANSLATION]),
             ROTATION: 4 * len(rows[ROTATION]),
             SCALE: 3 * len(rows[SCALE]),
@@ -167,17 +167,13 @@ class CompiledClip:
             source += width
         return CurveBlock([t.channel.data for t in members]), _merge(runs)
 
-    def block_plan(
-        self, solo: bool
-    ) -> tuple[list[tuple[str, KeyBlock, tuple[Run, ...]]], dict[str, tuple[int, slice]]]:
-        """The blocks a sampler evaluates with the cursor name of their key track, and the
-        pose arrays one block fills.
+    def block_plan(self, solo: bool) -> list[tuple[str, KeyBlock, tuple[Run, ...]]]:
+        """The blocks a sampler evaluates, each with the cursor name of its key track.
 
-        Blocks on one key track share a cursor name (``track<i>``): the sampler locates the
-        instances once for all of them. With ``solo`` the channels keyed alone are sampled as
-        one-channel blocks too (``solo<i>``), instead of from the packed groups. The second
-        result maps a pose field to (index in the first, source columns) where that block's
-        output is the whole array, to use uncopied.
+        Blocks on one key track share a cursor name (``track<i>``) and come one after another:
+        the sampler locates the instances once for all of them. With ``solo`` the channels
+        keyed alone are sampled as one-channel blocks too (``solo<i>``), instead of from the
+        packed groups.
         """
         plan = [
             (f"track{number}", block, runs)
@@ -185,13 +181,7 @@ class CompiledClip:
         ]
         if solo:
             plan += [(f"solo{i}", block, runs) for i, (block, runs) in enumerate(self.solo)]
-        whole = {
-            run.field: (index, run.source)
-            for index, (_, _, runs) in enumerate(plan)
-            for run in runs
-            if run.destination == slice(0, self._widths[run.field])
-        }
-        return plan, whole
+        return plan
 
     def packed_groups(self) -> dict[str, PackedCurves | PackedRotations]:
         """The groups of channels keyed alone, by kind (``free<D>``: free channels of dimension D)."""

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.block_kernels import curve_values, flat
+from player.animation.block_kernels import curve_values
 from player.animation.curve_data import CurveData
 from player.animation.extrapolation import LocalTime, add_vector_extrapolation
 from player.animation.key_block import KeyBlock
@@ -46,12 +46,18 @@ class CurveBlock(KeyBlock):
         """Number of value columns W (the members' dimensions added up)."""
         return self.coefficients.shape[2]
 
-    def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Values (N, W) of every member at located times (see ``KeyBlock.locate``); exact on keys."""
-        values = np.empty((len(u), self.width))
-        curve_values(spans.reshape(-1), flat(u), self.coefficients, values)
+    def evaluate_at(
+        self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Values (N, W) of every member at located times (see ``KeyBlock.locate``); exact on keys.
+
+        ``out`` (N, W), for instance columns of a pose array, receives them in place.
+        """
+        values = np.empty((len(u), self.width)) if out is None else out
+        curve_values(spans[:, 0], u[:, 0], self.coefficients, values)
         if self.key_values is not None:
-            values = np.where(u == 0.0, self.key_values[spans[:, 0]], values)
+            on_key = u[:, 0] == 0.0
+            values[on_key] = self.key_values[spans[on_key, 0]]
         # As (N, 1, W): one block row per instance, like a packed group's (N, C, D).
         add_vector_extrapolation(values[:, None], local, self.cycle_delta, self.slope_pre, self.slope_post)
         return values

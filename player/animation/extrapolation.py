@@ -34,6 +34,8 @@ class LocalTime:
     """True where ``bounce`` plays the keys backwards (the derivative changes sign)."""
     held: np.ndarray
     """True where the time is clamped to an end key (constant or linear mode, or one key)."""
+    extras: bool = True
+    """False when no time has cycles or an overshoot: the evaluators then add nothing."""
 
 
 def map_time(
@@ -123,6 +125,8 @@ def add_vector_extrapolation(
     ``local`` fields broadcast against the values' leading axes; the per-channel arrays against
     the trailing ones. Each step is skipped when no instance needs it.
     """
+    if not local.extras:
+        return values
     if local.cycles.any():
         values += local.cycles[..., None] * cycle_delta
     if local.overshoot.any():
@@ -146,6 +150,8 @@ def add_rotation_extrapolation(
 
     ``local`` fields are (N, C) or (N, 1); the per-channel arrays are (C, 4).
     """
+    if not local.extras:
+        return out
     rows = out.shape[:-1]
     shifted = np.broadcast_to(local.cycles != 0.0, rows)
     if shifted.any():

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from player.animation.block_kernels import flat, locate_spans
-from player.animation.extrapolation import LocalTime, map_time
+from player.animation.block_kernels import flat
+from player.animation.block_kernels import locate as kernel_locate
+from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
 
 _NO_CURSORS = np.zeros(1, dtype=np.int64)
@@ -47,31 +48,53 @@ class KeyBlock:
         """One cursor per instance (the span it used last), all on the first span."""
         return np.zeros((count, 1), dtype=np.int64)
 
-    def locate(self, t: np.ndarray, cursors: np.ndarray | None) -> tuple[LocalTime, np.ndarray, np.ndarray]:
+    @staticmethod
+    def new_scratch(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arrays ``locate`` can fill frame after frame for ``count`` instances (no allocation).
+
+        Floats (4, count, 1): local time, cycles, overshoot, ``u``; flags (3, count, 1):
+        before, mirrored, held; spans (count, 1).
+        """
+        flags = np.empty((3, count, 1), dtype=np.bool_)
+        return np.empty((4, count, 1)), flags, np.empty((count, 1), dtype=np.int64)
+
+    def locate(
+        self,
+        t: np.ndarray,
+        cursors: np.ndarray | None,
+        scratch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[LocalTime, np.ndarray, np.ndarray]:
         """Local times, spans and ``u`` in [0, 1), each (N, 1), for clip times ``t`` (N, 1).
 
-        With ``cursors`` (sequential access) each instance's last span is tried first and the
-        cursors are updated; without, every span is binary-searched. Both find the same span.
+        One compiled pass maps the times (``extrapolation.map_time``) and finds the spans:
+        with ``cursors`` (sequential access) from each instance's last span, updating them;
+        without, by binary search. Both find the same span. The results live in ``scratch``
+        (see ``new_scratch``) when given, so they last until its next use.
         """
-        local = map_time(t, self.t_first, self.t_last, self.pre, self.post)
-        count = len(t)
-        spans = np.empty((count, 1), dtype=np.int64)
-        u = np.empty((count, 1))
+        floats, flags, spans = self.new_scratch(len(t)) if scratch is None else scratch
         sequential = cursors is not None
-        locate_spans(
-            flat(local.time),
+        extras = kernel_locate(
+            flat(t),
+            self.t_first,
+            self.t_last,
+            self.pre,
+            self.post,
             self.times,
             self.bounds,
             self.inv_dt,
             cursors.reshape(-1) if sequential else _NO_CURSORS,
             sequential,
-            spans.reshape(-1),
-            u.reshape(-1),
+            floats[:, :, 0],
+            flags[:, :, 0],
+            spans[:, 0],
         )
-        return local, spans, u
+        local = LocalTime(floats[0], floats[1], floats[2], flags[0], flags[1], flags[2], extras)
+        return local, spans, floats[3]
 
-    def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The members' values at times already located on this block's key track."""
+    def evaluate_at(
+        self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The members' values at times already located on this block's key track (into ``out``)."""
         raise NotImplementedError
 
     def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:

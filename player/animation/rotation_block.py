@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.block_kernels import arc_slerp, flat
+from player.animation.block_kernels import arc_slerp, as_quaternions, flat
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
 from player.animation.key_block import KeyBlock
 from player.animation.packed_curves import frozen
@@ -38,16 +38,16 @@ class Arcs:
         self.frames = frozen(np.stack([start, axis], axis=-2))  # (K, m, 2, 4)
         self.half_angle = frozen(np.arctan2(sine, cosine) / 2.0)
 
-    def slerp(self, span: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Slerp (N, m, 4) along each instance's span at ``u`` (N, 1).
+    def slerp(self, span: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Slerp (N, m, 4) along each instance's span at ``u`` (N, 1), into ``out`` (N, 4m) if given.
 
         cos(uθ) and sin(uθ) come from one sine of the half angle h = sin(uθ/2), which is at
         most sin(π/4) on hemisphere-aligned keys: cos = 1 - 2h², sin = 2h·sqrt(1 - h²), both
         well conditioned there, and exactly 1 and 0 at u = 0.
         """
-        out = np.empty((len(span), self.half_angle.shape[1], 4))
-        arc_slerp(np.ascontiguousarray(span), flat(u), self.frames, self.half_angle, out)
-        return out
+        rows = np.empty((len(span), 4 * self.half_angle.shape[1])) if out is None else out
+        arc_slerp(span, flat(u), self.frames, self.half_angle, rows)
+        return as_quaternions(rows)
 
     @property
     def nbytes(self) -> int:
@@ -87,26 +87,34 @@ class RotationBlock(KeyBlock):
         """Number of value columns: four per member."""
         return 4 * self.channel_count
 
-    def evaluate_at(self, local: LocalTime, spans: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Unit quaternions (N, m, 4) of every member at located times; exact on keys."""
+    def evaluate_at(
+        self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Unit quaternions (N, m, 4) of every member at located times; exact on keys.
+
+        ``out`` (N, 4m), for instance columns of a pose array, receives them in place.
+        """
         span = spans[:, 0]
         kind = self._kind
-        if kind == STEP:
-            out = self.keys[span]
-        elif kind == SLERP:
-            out = self.arcs.slerp(span, u)
-        elif kind == SQUAD:
-            outer = self.arcs.slerp(span, u)
-            inner = self.inner_arcs.slerp(span, u)
-            blend = np.broadcast_to(2.0 * u * (1.0 - u), outer.shape[:-1])
-            out = quat.slerp(outer, inner, blend, shortest=False)
-            out = np.where((u == 0.0)[..., None], self.keys[span], out)
+        rows = np.empty((len(span), self.width)) if out is None else out
+        if kind == SLERP:
+            q = self.arcs.slerp(span, u, rows)
         else:
-            c = self.cubic[span]  # (N, 4, m, 4)
-            w = u[..., None]
-            out = c[:, 3] + w * (c[:, 2] + w * (c[:, 1] + w * c[:, 0]))
-            lengths = np.linalg.norm(out, axis=-1, keepdims=True)
-            held = lengths == 0.0  # a cubic passing through zero has no rotation: hold the key
-            out = np.where(held, self.keys[span], out) / np.where(held, 1.0, lengths)
-            out = np.where((u == 0.0)[..., None], self.keys[span], out)
-        return add_rotation_extrapolation(out, local, self.cycle_delta, self.velocity_pre, self.velocity_post)
+            q = as_quaternions(rows)
+            if kind == STEP:
+                q[...] = self.keys[span]
+            elif kind == SQUAD:
+                outer = self.arcs.slerp(span, u)
+                inner = self.inner_arcs.slerp(span, u)
+                blend = np.broadcast_to(2.0 * u * (1.0 - u), outer.shape[:-1])
+                turned = quat.slerp(outer, inner, blend, shortest=False)
+                q[...] = np.where((u == 0.0)[..., None], self.keys[span], turned)
+            else:
+                c = self.cubic[span]  # (N, 4, m, 4)
+                w = u[..., None]
+                cubic = c[:, 3] + w * (c[:, 2] + w * (c[:, 1] + w * c[:, 0]))
+                lengths = np.linalg.norm(cubic, axis=-1, keepdims=True)
+                held = lengths == 0.0  # a cubic passing through zero has no rotation: hold the key
+                cubic = np.where(held, self.keys[span], cubic) / np.where(held, 1.0, lengths)
+                q[...] = np.where((u == 0.0)[..., None], self.keys[span], cubic)
+        return add_rotation_extrapolation(q, local, self.cycle_delta, self.velocity_pre, self.velocity_post)

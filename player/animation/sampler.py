@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from player.animation.clip import Clip
-from player.animation.compiled_clip import CompiledClip
+from player.animation.compiled_clip import CompiledClip, Run
+from player.animation.key_block import KeyBlock
 from player.animation.pose import Pose
 from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
@@ -47,6 +48,11 @@ class PlaybackState:
         return sum(array.nbytes for array in arrays)
 
 
+def _fills_in_place(block: KeyBlock, runs: tuple[Run, ...]) -> bool:
+    """True when a block's whole output is one column range of one pose array."""
+    return len(runs) == 1 and runs[0].source == slice(0, block.width)
+
+
 class Sampler:
     """Evaluates every channel of one clip for ``count`` instances per call, vectorized.
 
@@ -68,10 +74,18 @@ class Sampler:
         self.count = int(count)
         # Many instances: channels keyed alone run as one-channel blocks (see CompiledClip.solo).
         self.solo = self.count >= SOLO_FROM
-        self._blocks, self._whole = self.compiled.block_plan(self.solo)
-        groups = [(name, block) for name, block, _ in self._blocks]
+        self._blocks = [
+            (name, block, runs, _fills_in_place(block, runs))
+            for name, block, runs in self.compiled.block_plan(self.solo)
+        ]
+        groups = [(name, block) for name, block, _, _ in self._blocks]
         if not self.solo:
             groups += list(self.compiled.packed_groups().items())
+        # Reused every frame: what one key track's locate fills (the blocks of a track come one
+        # after another), and the values of a block whose columns go to several places.
+        self._scratch = KeyBlock.new_scratch(self.count)
+        spread = [block.width for _, block, _, in_place in self._blocks if not in_place]
+        self._values = np.empty((self.count, max(spread, default=0)))
         cursors = {name: group.new_cursors(self.count) for name, group in groups}
         self.state = PlaybackState(
             np.zeros(self.count),
@@ -100,25 +114,18 @@ class Sampler:
         t = self._per_instance(times, "times")[:, None]
         compiled, cursors, count = self.compiled, self.state.cursors, self.count
         sequential = mode == "sequential"
-        layout = compiled.layout
-        located: dict[str, tuple] = {}  # blocks on one key track locate the instances once
-        block_values = []
-        for name, block, _ in self._blocks:
-            if name not in located:
-                located[name] = block.locate(t, cursors[name] if sequential else None)
-            block_values.append(block.evaluate_at(*located[name]).reshape(count, -1))
-        whole = self._whole
-        fields = {}
-        for name, width in (
-            ("translation", 3 * len(layout.translation)),
-            ("rotation", 4 * len(layout.rotation)),
-            ("scale", 3 * len(layout.scale)),
-            ("scalars", layout.scalar_width),
-        ):
-            # One block filling the whole array: use its values as they are, no copy.
-            fields[name] = (
-                block_values[whole[name][0]][:, whole[name][1]] if name in whole else np.empty((count, width))
-            )
+        fields = {name: np.empty((count, width)) for name, width in compiled.widths.items()}
+        track, located = None, None
+        for name, block, runs, in_place in self._blocks:
+            if name != track:  # blocks on one key track locate the instances once
+                track = name
+                located = block.locate(t, cursors[name] if sequential else None, self._scratch)
+            if in_place:
+                block.evaluate_at(*located, out=fields[runs[0].field][:, runs[0].destination])
+                continue
+            values = block.evaluate_at(*located, out=self._values[:, : block.width])
+            for run in runs:
+                fields[run.field][:, run.destination] = values[:, run.source]
         if not self.solo:
             for name, group in (
                 ("translation", compiled.translation),
@@ -131,16 +138,12 @@ class Sampler:
             for dimension, (packed, columns) in compiled.free.items():
                 values = packed.evaluate(t, cursors[f"free{dimension}"] if sequential else None)
                 fields["scalars"][:, columns] = values.reshape(count, -1)
-        for values, (_, _, runs) in zip(block_values, self._blocks, strict=True):
-            for run in runs:
-                if run.field not in whole:
-                    fields[run.field][:, run.destination] = values[:, run.source]
         return Pose(
             fields["translation"].reshape(count, -1, 3),
             fields["rotation"].reshape(count, -1, 4),
             fields["scale"].reshape(count, -1, 3),
             fields["scalars"],
-            layout,
+            compiled.layout,
         )
 
     def advance(self, dt: float) -> None:
