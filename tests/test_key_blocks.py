@@ -156,3 +156,38 @@ def test_a_nodes_translation_and_rotation_on_one_input_share_a_track() -> None:
         np.testing.assert_allclose(pose.get(track.target, track.path), track.channel.evaluate(t), atol=1e-12)
     random = Sampler(compiled, 40).sample(t, mode="random")
     np.testing.assert_array_equal(pose.rotation, random.rotation)
+
+
+def test_the_compiled_slerp_sine_is_within_two_ulp_of_numpy_on_its_whole_range() -> None:
+    import numba
+
+    from player.animation.block_kernels import quarter_sine
+
+    @numba.njit
+    def sines(x: np.ndarray) -> np.ndarray:
+        out = np.empty_like(x)
+        for i in range(x.size):
+            out[i] = quarter_sine(x[i])
+        return out
+
+    x = np.concatenate([np.linspace(0.0, np.pi / 2, 200_001), [1e-300, 1e-8, np.pi / 4]])
+    got, expected = sines(x), np.sin(x)
+    assert sines(np.zeros(1))[0] == 0.0  # exactly the start key at u = 0
+    assert np.all(np.abs(got - expected) <= 2 * np.spacing(np.maximum(np.abs(expected), 1e-300)))
+
+
+def test_sequential_cursors_step_to_the_next_span_and_search_on_jumps() -> None:
+    times = np.linspace(0.0, 1.0, 11)
+    block = (
+        Clip("steps", [Track("a", "translation", Channel(times, np.arange(33.0).reshape(11, 3)))])
+        .compile()
+        .solo[0][0]
+    )
+    cursors = block.new_cursors(3)
+    for t in ([0.05, 0.55, 0.95], [0.15, 0.65, 0.95], [0.95, 0.05, 1.0], [0.5, 0.5, 0.0]):
+        clip_times = np.array(t)[:, None]
+        _, spans, u = block.locate(clip_times, cursors)
+        _, expected, expected_u = block.locate(clip_times, None)
+        np.testing.assert_array_equal(spans, expected)
+        np.testing.assert_array_equal(u, expected_u)
+        np.testing.assert_array_equal(cursors, expected)

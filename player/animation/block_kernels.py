@@ -103,24 +103,46 @@ def curve_values(spans, u, coefficients, out):  # pragma: no cover - compiled by
             out[i, j] = ((c[0, j] * w + c[1, j]) * w + c[2, j]) * w + c[3, j]
 
 
+#: Taylor coefficients of sin x = x·Σ c_k x^(2k), k = 0..10: on |x| ≤ π/2 the first term left
+#: out is below 1e-18, so the sum is as accurate as its rounding (within 2 ulp of ``np.sin``).
+SINE_TERMS = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(11))
+
+
+@numba.njit(cache=True, inline="always")
+def quarter_sine(x):  # pragma: no cover - compiled by numba
+    """sin x for |x| ≤ π/2 as a polynomial: unlike a libm call, a loop of these vectorizes."""
+    c = SINE_TERMS
+    y = x * x
+    p = c[10]
+    for k in range(9, 0, -1):
+        p = p * y + c[k]
+    return x + (x * y) * p  # x exactly, plus the smaller correction: within an ulp or two
+
+
 @_jit
 def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled by numba
     """Slerp ``q0·cos(uθ) + q⊥·sin(uθ)`` of every instance's m arcs into ``out`` (N, 4m).
 
-    cos(uθ) and sin(uθ) come from h = sin(uθ/2): 1 - 2h² and 2h·sqrt(1 - h²), exactly 1 and 0
-    at u = 0 (see ``rotation_block.Arcs``).
+    cos(uθ) and sin(uθ) come from h = sin(uθ/2) (uθ/2 ≤ π/2): 1 - 2h² and 2h·sqrt(1 - h²),
+    exactly 1 and 0 at u = 0 (see ``rotation_block.Arcs``). The weights of all m arcs are
+    found first, then the sums: two loops the compiler can vectorize.
     """
     members = half_angle.shape[1]
+    along = np.empty(members)
+    across = np.empty(members)
     for i in range(spans.shape[0]):
         span = spans[i]
         w = u[i]
         for j in range(members):
-            half = math.sin(w * half_angle[span, j])
+            half = quarter_sine(w * half_angle[span, j])
             squared = half * half
-            along = 1.0 - (squared + squared)
-            across = (half + half) * math.sqrt(1.0 - squared)
+            along[j] = 1.0 - (squared + squared)
+            across[j] = (half + half) * math.sqrt(1.0 - squared)
+        frame = frames[span]
+        for j in range(members):
+            a, b = along[j], across[j]
             for d in range(4):
-                out[i, 4 * j + d] = along * frames[span, j, 0, d] + across * frames[span, j, 1, d]
+                out[i, 4 * j + d] = a * frame[j, 0, d] + b * frame[j, 1, d]
 
 
 def flat(array: np.ndarray) -> np.ndarray:
