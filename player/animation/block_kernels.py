@@ -88,7 +88,7 @@ def locate(
         floats[0, i], floats[1, i], floats[2, i] = time, cycles, overshoot
         floats[3, i] = (time - times[span]) * inv_dt[span]
         flags[0, i], flags[1, i], flags[2, i] = early, mirrored, held
-        extras = extras or cycles != 0.0 or overshoot != 0.0
+        extras |= (cycles != 0.0) | (overshoot != 0.0)
     return extras
 
 

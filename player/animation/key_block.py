@@ -21,6 +21,27 @@ from player.animation.packed_curves import frozen
 _NO_CURSORS = np.zeros(1, dtype=np.int64)
 
 
+class LocateScratch:
+    """Arrays ``KeyBlock.locate`` fills for ``count`` instances, with their views made once.
+
+    ``floats`` (4, count): local time, cycles, overshoot, ``u``; ``flags`` (3, count): before,
+    mirrored, held; the spans. What ``locate`` returns are (count, 1) views of them.
+    """
+
+    def __init__(self, count: int) -> None:
+        self.floats = np.empty((4, count))
+        self.flags = np.empty((3, count), dtype=np.bool_)
+        self.spans = np.empty((count, 1), dtype=np.int64)
+        self.span_row = self.spans[:, 0]
+        self.u = self.floats[3][:, None]
+        self.local_rows = (*(row[:, None] for row in self.floats[:3]), *(row[:, None] for row in self.flags))
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held."""
+        return self.floats.nbytes + self.flags.nbytes + self.spans.nbytes
+
+
 def share_key_track(a_times: np.ndarray, b_times: np.ndarray) -> bool:
     """True when two channels' key times are identical, bit for bit."""
     return a_times.shape == b_times.shape and bool(np.array_equal(a_times, b_times))
@@ -49,29 +70,21 @@ class KeyBlock:
         return np.zeros((count, 1), dtype=np.int64)
 
     @staticmethod
-    def new_scratch(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Arrays ``locate`` can fill frame after frame for ``count`` instances (no allocation).
-
-        Floats (4, count, 1): local time, cycles, overshoot, ``u``; flags (3, count, 1):
-        before, mirrored, held; spans (count, 1).
-        """
-        flags = np.empty((3, count, 1), dtype=np.bool_)
-        return np.empty((4, count, 1)), flags, np.empty((count, 1), dtype=np.int64)
+    def new_scratch(count: int) -> LocateScratch:
+        """What ``locate`` fills, made once and reused frame after frame for ``count`` instances."""
+        return LocateScratch(count)
 
     def locate(
-        self,
-        t: np.ndarray,
-        cursors: np.ndarray | None,
-        scratch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+        self, t: np.ndarray, cursors: np.ndarray | None, scratch: LocateScratch | None = None
     ) -> tuple[LocalTime, np.ndarray, np.ndarray]:
         """Local times, spans and ``u`` in [0, 1), each (N, 1), for clip times ``t`` (N, 1).
 
         One compiled pass maps the times (``extrapolation.map_time``) and finds the spans:
         with ``cursors`` (sequential access) from each instance's last span, updating them;
         without, by binary search. Both find the same span. The results live in ``scratch``
-        (see ``new_scratch``) when given, so they last until its next use.
+        when given, so they last until its next use.
         """
-        floats, flags, spans = self.new_scratch(len(t)) if scratch is None else scratch
+        scratch = LocateScratch(len(t)) if scratch is None else scratch
         sequential = cursors is not None
         extras = kernel_locate(
             flat(t),
@@ -84,12 +97,11 @@ class KeyBlock:
             self.inv_dt,
             cursors.reshape(-1) if sequential else _NO_CURSORS,
             sequential,
-            floats[:, :, 0],
-            flags[:, :, 0],
-            spans[:, 0],
+            scratch.floats,
+            scratch.flags,
+            scratch.span_row,
         )
-        local = LocalTime(floats[0], floats[1], floats[2], flags[0], flags[1], flags[2], extras)
-        return local, spans, floats[3]
+        return LocalTime(*scratch.local_rows, extras), scratch.spans, scratch.u
 
     def evaluate_at(
         self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
