@@ -24,7 +24,9 @@ from common import bench_main, key_times, text_table  # also puts the checkout o
 from player import Channel, Clip, RotationChannel, Sampler, Track
 from player.animation.binding import PoseBinding
 from player.animation.skeleton import Skeleton
+from player.errors import PlayerError
 from player.maths import quaternion as quat
+from player.rendering.context import headless_context
 
 KEYS, DURATION, FPS = 30, 2.0, 60.0
 SIZES, QUICK_SIZES = (100, 1_000, 10_000), (100, 1_000)
@@ -87,19 +89,26 @@ def build_clip(skeleton: Skeleton, seed: int = 11) -> Clip:
     return Clip("crowd", tracks)
 
 
-def measure(clip: Clip, skeleton: Skeleton, count: int, frames: int, repeats: int) -> dict[str, object]:
-    """Best time per frame of the whole update and of each stage for ``count`` characters."""
+def measure(
+    clip: Clip, skeleton: Skeleton, count: int, frames: int, repeats: int, ctx: object | None
+) -> dict[str, object]:
+    """Best time per frame of the whole update and of each stage for ``count`` characters.
+
+    With a GL context ``ctx`` the rows are also written into a GL buffer (the upload);
+    without one that stage is not measured.
+    """
     compiled = clip.compile()
     binding = PoseBinding(skeleton, compiled)
     offsets = np.random.default_rng(count).uniform(0.0, DURATION, count)
     times = offsets[None, :] + np.arange(frames + 1)[:, None] / FPS
-    stage = {"sample": math.inf, "hierarchy": math.inf}
-    best_total = math.inf
     data = np.empty((count, skeleton.count, 4, 4), dtype=np.float32)  # the upload rows, reused
+    buffer = None if ctx is None else ctx.buffer(reserve=data.nbytes)
+    stage = dict.fromkeys(("sample", "hierarchy", *(() if buffer is None else ("upload",))), math.inf)
+    best_total = math.inf
     for repeat in range(repeats + 1):  # the first pass is the warm-up
         sampler = Sampler(compiled, count)
         sampler.sample(times[0])
-        parts = {"sample": 0.0, "hierarchy": 0.0}
+        parts = dict.fromkeys(stage, 0.0)
         for frame in times[1:]:
             t0 = time.perf_counter()
             pose = sampler.sample(frame)
@@ -108,22 +117,31 @@ def measure(clip: Clip, skeleton: Skeleton, count: int, frames: int, repeats: in
             t2 = time.perf_counter()
             parts["sample"] += t1 - t0
             parts["hierarchy"] += t2 - t1
+            if buffer is not None:
+                buffer.write(data)
+                ctx.finish()
+                parts["upload"] += time.perf_counter() - t2
         if repeat == 0:
             continue
         best_total = min(best_total, sum(parts.values()) / frames)
         for name, seconds in parts.items():
             stage[name] = min(stage[name], seconds / frames)
-    state_bytes = Sampler(compiled, count).state.nbytes
-    one_bytes = Sampler(compiled, 1).state.nbytes
-    per_extra = (state_bytes - one_bytes) / (count - 1) if count > 1 else float(one_bytes)
+    if buffer is not None:
+        buffer.release()
+    many, one = Sampler(compiled, count), Sampler(compiled, 1)
+
+    def per_extra(big: int, small: int) -> float:
+        return (big - small) / (count - 1) if count > 1 else float(small)
+
     return {
         "instances": count,
         "frames": frames,
         "ms_per_frame": 1e3 * best_total,
         "us_per_instance": 1e6 * best_total / count,
         "stage_ms": {name: 1e3 * seconds for name, seconds in stage.items()},
-        "state_bytes": state_bytes,
-        "state_bytes_per_extra_instance": per_extra,
+        "state_bytes": many.state.nbytes,
+        "state_bytes_per_extra_instance": per_extra(many.state.nbytes, one.state.nbytes),
+        "scratch_bytes_per_extra_instance": per_extra(many.scratch_nbytes, one.scratch_nbytes),
         "upload_bytes_per_frame": data.nbytes,
     }
 
@@ -135,7 +153,17 @@ def run(quick: bool) -> dict[str, object]:
     sizes = QUICK_SIZES if quick else SIZES
     frames = QUICK_FRAMES if quick else FRAMES
     repeats = QUICK_REPEATS if quick else REPEATS
-    rows = [measure(clip, skeleton, n, frames, repeats) for n in sizes]
+    try:
+        ctx = headless_context()
+    except PlayerError as failure:  # no GL here: the upload is not measured
+        ctx, upload_unmeasured = None, str(failure)
+    else:
+        upload_unmeasured = None
+    try:
+        rows = [measure(clip, skeleton, n, frames, repeats, ctx) for n in sizes]
+    finally:
+        if ctx is not None:
+            ctx.release()
     budget = next((r for r in rows if r["instances"] == BUDGET_COUNT), None)
     return {
         "joints": skeleton.count,
@@ -145,6 +173,7 @@ def run(quick: bool) -> dict[str, object]:
         "compiled_clip_bytes": clip.compile().nbytes,
         "quick": quick,
         "rows": rows,
+        "upload_unmeasured": upload_unmeasured,
         "budget_ms": BUDGET_MS,
         "budget_instances": BUDGET_COUNT,
         # None: not measured (--quick)
@@ -160,7 +189,9 @@ def table(result: dict[str, object]) -> str:
         "us/instance",
         "sample ms",
         "hierarchy+rows ms",
+        "upload ms",
         "state B/inst",
+        "scratch B/inst",
         "upload B/frame",
     )
     rows = [
@@ -170,7 +201,9 @@ def table(result: dict[str, object]) -> str:
             f"{r['us_per_instance']:.2f}",
             f"{r['stage_ms']['sample']:.2f}",
             f"{r['stage_ms']['hierarchy']:.2f}",
+            f"{r['stage_ms']['upload']:.2f}" if "upload" in r["stage_ms"] else "-",
             f"{r['state_bytes_per_extra_instance']:.1f}",
+            f"{r['scratch_bytes_per_extra_instance']:.1f}",
             str(r["upload_bytes_per_frame"]),
         )
         for r in result["rows"]
@@ -189,12 +222,19 @@ def table(result: dict[str, object]) -> str:
         f"clip: {result['channels']} channels ({result['joints']} slerp rotations + root translation), "
         f"{result['keys']} keys each",
         "per frame: Sampler.sample -> PoseBinding.gl_matrices (world matrices written as float32 "
-        "column-major upload rows in the same compiled pass)",
+        "column-major upload rows in the same compiled pass) -> Buffer.write of those rows + ctx.finish()",
+        *(
+            [f"upload not measured (no GL context: {result['upload_unmeasured']})"]
+            if result["upload_unmeasured"]
+            else []
+        ),
         f"us per instance from the smallest to the largest N: {us[0]:.2f} -> {us[-1]:.2f} "
         f"({us[-1] / us[0]:.2f}x)",
         f"compiled clip (stored once): {result['compiled_clip_bytes']} bytes; "
         "playback state per extra instance: "
-        f"{result['rows'][-1]['state_bytes_per_extra_instance']:.1f} bytes",
+        f"{result['rows'][-1]['state_bytes_per_extra_instance']:.1f} bytes, plus "
+        f"{result['rows'][-1]['scratch_bytes_per_extra_instance']:.1f} bytes of per-frame working "
+        "arrays the sampler reuses",
         f"{result['budget_instances']} characters within {result['budget_ms']:g} ms "
         f"on this machine: {budget}",
     ]

@@ -156,3 +156,15 @@ def test_matrices_with_a_projective_last_row_are_chained_in_full(projective: str
     got = skeleton.world_from_trs(translation, rotation, skeleton.scale, base=base)
     assert not np.allclose(expected[..., 3, :], [0.0, 0.0, 0.0, 1.0])
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_serial_and_parallel_kernels_are_cached_apart() -> None:
+    # numba's on-disk cache keys a function by its qualified name and argument types, not by
+    # its options: compiled from one function, whichever of serial and parallel was cached
+    # first would serve both (a large crowd then ran on one core).
+    names = {
+        kernel.py_func.__qualname__ for kernel in (world_kernel._world_serial, world_kernel._world_parallel)
+    }
+    assert len(names) == 2
+    assert world_kernel._world_parallel.targetoptions.get("parallel")
+    assert not world_kernel._world_serial.targetoptions.get("parallel")

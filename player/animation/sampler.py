@@ -94,6 +94,11 @@ class Sampler:
             cursors,
         )
 
+    @property
+    def scratch_nbytes(self) -> int:
+        """Bytes of the per-frame working arrays the sampler reuses (besides ``state``)."""
+        return self._scratch.nbytes + self._values.nbytes
+
     def _per_instance(self, values: object, field: str) -> np.ndarray:
         """A scalar or an (N,) array of finite numbers as an (N,) float64 array."""
         array = as_float_array(values, field)

@@ -19,72 +19,114 @@ PARALLEL_FROM = 2048
 CHUNK = 64
 
 
-def _world_loop(
-    translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl
+@numba.njit(cache=True, nogil=True)
+def _world_chunk(
+    chunk, translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl
 ):  # pragma: no cover - compiled by numba
-    """Fill ``world`` (N, J, 4, 4) and/or ``gl`` (N, J, 4, 4 transposed, float32).
+    """Fill ``world`` (N, J, 4, 4) and/or ``gl`` (N, J, 4, 4 transposed, float32) for the
+    instances of one chunk (``CHUNK`` of them).
 
     Per-node inputs are (N, J, ·) or (1, J, ·) (the same for every instance); ``base`` is
     (N, 4, 4), (1, 4, 4) or (0, 4, 4) for none; an output with 0 rows is not written.
     Nodes run in ``order`` (parents first). Unless ``projective`` (a base or fixed matrix
     whose last row is not 0 0 0 1), every matrix is affine: only its top three rows are
-    chained, and the products skip the known zeros (the same sums, term for term).
+    chained (the same sums, term for term, as full 4x4 products).
     """
     count, nodes = max(translation.shape[0], rotation.shape[0], scale.shape[0], base.shape[0]), order.shape[0]
     t_all, r_all, s_all = translation.shape[0] > 1, rotation.shape[0] > 1, scale.shape[0] > 1
     has_base, b_all = base.shape[0] > 0, base.shape[0] > 1
     write_world, write_gl = world.shape[0] > 0, gl.shape[0] > 0
-    chunks = (count + CHUNK - 1) // CHUNK
+    # Scratch allocated once per chunk of instances, not once per instance: one instance's
+    # world matrices (float64), and in the extra last slot the matrix above its roots.
+    chain = np.zeros((nodes + 1, 4, 4))
+    chain[:, 3, 3] = 1.0  # the last row of affine matrices, never written over
+    if not has_base:
+        chain[nodes] = np.eye(4)
+    for i in range(chunk * CHUNK, min(count, chunk * CHUNK + CHUNK)):
+        ti, ri, si, bi = i if t_all else 0, i if r_all else 0, i if s_all else 0, i if b_all else 0
+        if has_base:
+            chain[nodes] = base[bi]
+        for k in range(nodes):
+            node = order[k]
+            # The local matrix as scalars (registers, not memory).
+            if fixed[node]:
+                m = fixed_matrices[node]
+                l00, l01, l02, l03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
+                l10, l11, l12, l13 = m[1, 0], m[1, 1], m[1, 2], m[1, 3]
+                l20, l21, l22, l23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
+                l30, l31, l32, l33 = m[3, 0], m[3, 1], m[3, 2], m[3, 3]
+            else:
+                x, y, z, w = rotation[ri, node]
+                s = 2.0 / (x * x + y * y + z * z + w * w)
+                xx, yy, zz = x * x * s, y * y * s, z * z * s
+                xy, xz, yz = x * y * s, x * z * s, y * z * s
+                wx, wy, wz = w * x * s, w * y * s, w * z * s
+                sx, sy, sz = scale[si, node]
+                l00, l01, l02 = (1.0 - (yy + zz)) * sx, (xy - wz) * sy, (xz + wy) * sz
+                l10, l11, l12 = (xy + wz) * sx, (1.0 - (xx + zz)) * sy, (yz - wx) * sz
+                l20, l21, l22 = (xz - wy) * sx, (yz + wx) * sy, (1.0 - (xx + yy)) * sz
+                l03, l13, l23 = translation[ti, node]
+                l30, l31, l32, l33 = 0.0, 0.0, 0.0, 1.0
+            above = parents[node] if parents[node] >= 0 else nodes
+            for r in range(4 if projective else 3):
+                a0, a1 = chain[above, r, 0], chain[above, r, 1]
+                a2, a3 = chain[above, r, 2], chain[above, r, 3]
+                chain[node, r, 0] = a0 * l00 + a1 * l10 + a2 * l20 + a3 * l30
+                chain[node, r, 1] = a0 * l01 + a1 * l11 + a2 * l21 + a3 * l31
+                chain[node, r, 2] = a0 * l02 + a1 * l12 + a2 * l22 + a3 * l32
+                chain[node, r, 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3 * l33
+            if write_world:
+                world[i, node] = chain[node]
+            if write_gl:
+                for r in range(4):
+                    for c in range(4):
+                        gl[i, node, c, r] = chain[node, r, c]
+
+
+# Two kernels with their own names: numba's cache keys a function by name and argument types,
+# not by its options, so one function compiled both serial and parallel shares one entry.
+@numba.njit(cache=True, nogil=True)
+def _world_serial(
+    chunks, translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl
+):  # pragma: no cover - compiled by numba
+    """Every chunk, one after another on this thread."""
+    for chunk in range(chunks):
+        _world_chunk(
+            chunk,
+            translation,
+            rotation,
+            scale,
+            base,
+            order,
+            parents,
+            fixed,
+            fixed_matrices,
+            projective,
+            world,
+            gl,
+        )
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _world_parallel(
+    chunks, translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl
+):  # pragma: no cover - compiled by numba
+    """Every chunk, spread over all cores."""
     for chunk in numba.prange(chunks):
-        # Scratch allocated once per chunk of instances, not once per instance: one instance's
-        # world matrices (float64), and in the extra last slot the matrix above its roots.
-        chain = np.zeros((nodes + 1, 4, 4))
-        chain[:, 3, 3] = 1.0  # the last row of affine matrices, never written over
-        if not has_base:
-            chain[nodes] = np.eye(4)
-        for i in range(chunk * CHUNK, min(count, chunk * CHUNK + CHUNK)):
-            ti, ri, si, bi = i if t_all else 0, i if r_all else 0, i if s_all else 0, i if b_all else 0
-            if has_base:
-                chain[nodes] = base[bi]
-            for k in range(nodes):
-                node = order[k]
-                # The local matrix as scalars (registers, not memory).
-                if fixed[node]:
-                    m = fixed_matrices[node]
-                    l00, l01, l02, l03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
-                    l10, l11, l12, l13 = m[1, 0], m[1, 1], m[1, 2], m[1, 3]
-                    l20, l21, l22, l23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
-                    l30, l31, l32, l33 = m[3, 0], m[3, 1], m[3, 2], m[3, 3]
-                else:
-                    x, y, z, w = rotation[ri, node]
-                    s = 2.0 / (x * x + y * y + z * z + w * w)
-                    xx, yy, zz = x * x * s, y * y * s, z * z * s
-                    xy, xz, yz = x * y * s, x * z * s, y * z * s
-                    wx, wy, wz = w * x * s, w * y * s, w * z * s
-                    sx, sy, sz = scale[si, node]
-                    l00, l01, l02 = (1.0 - (yy + zz)) * sx, (xy - wz) * sy, (xz + wy) * sz
-                    l10, l11, l12 = (xy + wz) * sx, (1.0 - (xx + zz)) * sy, (yz - wx) * sz
-                    l20, l21, l22 = (xz - wy) * sx, (yz + wx) * sy, (1.0 - (xx + yy)) * sz
-                    l03, l13, l23 = translation[ti, node]
-                    l30, l31, l32, l33 = 0.0, 0.0, 0.0, 1.0
-                above = parents[node] if parents[node] >= 0 else nodes
-                for r in range(4 if projective else 3):
-                    a0, a1 = chain[above, r, 0], chain[above, r, 1]
-                    a2, a3 = chain[above, r, 2], chain[above, r, 3]
-                    chain[node, r, 0] = a0 * l00 + a1 * l10 + a2 * l20 + a3 * l30
-                    chain[node, r, 1] = a0 * l01 + a1 * l11 + a2 * l21 + a3 * l31
-                    chain[node, r, 2] = a0 * l02 + a1 * l12 + a2 * l22 + a3 * l32
-                    chain[node, r, 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3 * l33
-                if write_world:
-                    world[i, node] = chain[node]
-                if write_gl:
-                    for r in range(4):
-                        for c in range(4):
-                            gl[i, node, c, r] = chain[node, r, c]
-
-
-_world_serial = numba.njit(cache=True, nogil=True)(_world_loop)
-_world_parallel = numba.njit(parallel=True, cache=True, nogil=True)(_world_loop)
+        _world_chunk(
+            chunk,
+            translation,
+            rotation,
+            scale,
+            base,
+            order,
+            parents,
+            fixed,
+            fixed_matrices,
+            projective,
+            world,
+            gl,
+        )
 
 
 def _not_affine(matrices: np.ndarray) -> bool:
@@ -138,6 +180,7 @@ def world_from_trs(
     fixed, fixed_matrices = tree[2], tree[3]
     projective = _not_affine(arrays[3]) or _not_affine(fixed_matrices[fixed])
     kernel(
+        -(-count // CHUNK),
         *arrays,
         *tree,
         projective,
