@@ -191,3 +191,25 @@ def test_sequential_cursors_step_to_the_next_span_and_search_on_jumps() -> None:
         np.testing.assert_array_equal(spans, expected)
         np.testing.assert_array_equal(u, expected_u)
         np.testing.assert_array_equal(cursors, expected)
+
+
+def test_compiled_span_search_equals_searchsorted_with_repeated_and_outside_times() -> None:
+    import numba
+
+    from player.animation.block_kernels import _search
+
+    @numba.njit
+    def spans(times: np.ndarray, queries: np.ndarray) -> np.ndarray:
+        out = np.empty(queries.size, dtype=np.int64)
+        for i in range(queries.size):
+            out[i] = _search(times, queries[i])
+        return out
+
+    rng = np.random.default_rng(5)
+    for count in (1, 2, 3, 7, 31, 32, 33, 200):
+        times = np.sort(rng.uniform(0.0, 1.0, count))
+        if count > 3:
+            times[2] = times[3]  # a repeated key time
+        queries = np.concatenate([rng.uniform(-0.5, 1.5, 500), times, np.nextafter(times, -np.inf)])
+        expected = np.maximum(np.searchsorted(times, queries, side="right") - 1, 0)
+        np.testing.assert_array_equal(spans(times, queries), expected, err_msg=str(count))

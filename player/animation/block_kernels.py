@@ -23,16 +23,15 @@ _jit = numba.njit(cache=True, nogil=True, boundscheck=False)
 def _search(times, t):  # pragma: no cover - compiled by numba
     """Span of ``t``: the last key at or before it (0 before the first), by binary search.
 
-    The same as ``max(searchsorted(times, t, side="right") - 1, 0)``.
+    The same as ``max(searchsorted(times, t, side="right") - 1, 0)``, written so that each
+    halving is a conditional move rather than a branch the processor must guess.
     """
-    low, high = 0, times.shape[0]
-    while low < high:
-        middle = (low + high) >> 1
-        if times[middle] <= t:
-            low = middle + 1
-        else:
-            high = middle
-    return max(low - 1, 0)
+    low, size = 0, times.shape[0]
+    while size > 1:
+        half = size >> 1
+        low = low + half if times[low + half] <= t else low
+        size -= half
+    return low
 
 
 @_jit
@@ -76,12 +75,10 @@ def locate(
                         cycles = count
         if sequential:
             span = cursors[i]
+            span += time >= bounds[span + 1]  # on to the next span, without a branch
             if not (bounds[span] <= time < bounds[span + 1]):
-                if bounds[span + 1] <= time < bounds[min(span + 2, bounds.shape[0] - 1)]:
-                    span += 1
-                else:
-                    span = _search(times, time)
-                cursors[i] = span
+                span = _search(times, time)
+            cursors[i] = span
         else:
             span = _search(times, time)
         spans[i] = span
