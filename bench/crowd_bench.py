@@ -141,7 +141,10 @@ def measure(
         "stage_ms": {name: 1e3 * seconds for name, seconds in stage.items()},
         "state_bytes": many.state.nbytes,
         "state_bytes_per_extra_instance": per_extra(many.state.nbytes, one.state.nbytes),
-        "scratch_bytes_per_extra_instance": per_extra(many.scratch_nbytes, one.scratch_nbytes),
+        # (older checkouts, measured for "before" figures, have no reused scratch)
+        "scratch_bytes_per_extra_instance": per_extra(
+            getattr(many, "scratch_nbytes", 0), getattr(one, "scratch_nbytes", 0)
+        ),
         "upload_bytes_per_frame": data.nbytes,
     }
 

@@ -2,14 +2,16 @@
 
 The crowd of ``crowd_bench`` (a 20-joint skeleton, a clip of 20 slerp rotations and a root
 translation, all cycling), N characters each at its own playhead. CPU path, as crowd_bench
-measures it: ``Sampler.sample(times)`` → ``PoseBinding.gl_matrices(pose, out=rows)``.
+measures it: ``Sampler.sample(times)`` → ``PoseBinding.gl_matrices(pose, out=rows)``, and
+"+upload" writes those rows into a GL buffer (``Buffer.write``, ``ctx.finish()``).
 GPU path (``player.rendering.gpu_animation``): write the N times, dispatch the compute shader
 that samples every channel and runs the hierarchy into a world-matrix buffer, ``ctx.finish()``;
 "+rows" also writes the instance rows of a mesh drawn at every joint (what a draw reads).
-Prints ms per frame, µs per instance, the GPU/CPU speedup, the largest difference between the
-two paths' world matrices and whether the GPU path is at least 2x faster at 10 000
-characters. On a machine without a GPU the GL is Mesa's llvmpipe (on the CPU cores).
-Timings are never asserted.
+The speedup compares the two complete updates, CPU+upload against GPU+rows: both end with the
+rows a draw reads in a GL buffer. Prints ms per frame, µs per instance, the speedup, the
+largest difference between the two paths' world matrices and whether the GPU path is at least
+2x faster at 10 000 characters. On a machine without a GPU the GL is Mesa's llvmpipe (on the
+CPU cores). Timings are never asserted.
 
     python bench/gpu_bench.py [--quick] [--json out.json]
 """
@@ -73,8 +75,14 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
 
     rows = np.empty((count, skeleton.count, 4, 4), dtype=np.float32)  # reused, as crowd_bench does
 
+    upload = ctx.buffer(reserve=rows.nbytes)
+
     def cpu_step(frame: np.ndarray) -> np.ndarray:
         return binding.gl_matrices(sampler.sample(frame), out=rows)
+
+    def cpu_upload_step(frame: np.ndarray) -> None:
+        upload.write(cpu_step(frame))
+        ctx.finish()
 
     gpu_clip = GpuClip(ctx, clip, skeleton)
     crowd = GpuCrowd(gpu_clip, count)
@@ -91,23 +99,28 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
         with_rows.update(frame)
         ctx.finish()
 
-    best = best_per_frame({"cpu": cpu_step, "gpu": gpu_step, "rows": rows_step}, times, repeats)
-    cpu_seconds, gpu_seconds, rows_seconds = best["cpu"], best["gpu"], best["rows"]
+    steps = {"cpu": cpu_step, "upload": cpu_upload_step, "gpu": gpu_step, "rows": rows_step}
+    best = best_per_frame(steps, times, repeats)
+    cpu_seconds, upload_seconds = best["cpu"], best["upload"]
+    gpu_seconds, rows_seconds = best["gpu"], best["rows"]
     crowd.update(times[-1])
     cpu_world = binding.world_matrices(Sampler(compiled, count).sample(times[-1]))
     error = float(np.abs(crowd.read_world() - cpu_world).max())
     gl_error = ctx.error
-    for obj in (with_rows, mesh, program, crowd, gpu_clip):
+    for obj in (upload, with_rows, mesh, program, crowd, gpu_clip):
         obj.release()
     return {
         "instances": count,
         "frames": frames,
         "cpu_ms": 1e3 * cpu_seconds,
+        "cpu_upload_ms": 1e3 * upload_seconds,
         "gpu_ms": 1e3 * gpu_seconds,
         "gpu_rows_ms": 1e3 * rows_seconds,
-        "cpu_us_per_instance": 1e6 * cpu_seconds / count,
-        "gpu_us_per_instance": 1e6 * gpu_seconds / count,
-        "speedup": cpu_seconds / gpu_seconds,
+        "cpu_us_per_instance": 1e6 * upload_seconds / count,
+        "gpu_us_per_instance": 1e6 * rows_seconds / count,
+        # Like for like: both end with every joint's instance row in a GL buffer a draw reads.
+        "speedup": upload_seconds / rows_seconds,
+        "world_speedup": cpu_seconds / gpu_seconds,
         "max_abs_difference": error,
         "gl_error": gl_error,
         "upload_bytes_per_frame": {"cpu": count * skeleton.count * 64, "gpu": count * 4},
@@ -155,14 +168,25 @@ def table(result: dict[str, object]) -> str:
     """The result as a text table plus the 2x verdict."""
     if result["unavailable"]:
         return f"GPU path not measured: {result['unavailable']}"
-    header = ("N", "cpu ms", "gpu ms", "gpu+rows ms", "speedup", "cpu us/inst", "gpu us/inst", "max |diff|")
+    header = (
+        "N",
+        "cpu ms",
+        "cpu+upload ms",
+        "gpu ms",
+        "gpu+rows ms",
+        "speedup",
+        "cpu us/inst",
+        "gpu us/inst",
+        "max |diff|",
+    )
     rows = [
         (
             str(r["instances"]),
             f"{r['cpu_ms']:.2f}",
+            f"{r['cpu_upload_ms']:.2f}",
             f"{r['gpu_ms']:.2f}",
             f"{r['gpu_rows_ms']:.2f}",
-            f"{r['speedup']:.1f}x",
+            f"{r['speedup']:.2f}x",
             f"{r['cpu_us_per_instance']:.2f}",
             f"{r['gpu_us_per_instance']:.2f}",
             f"{r['max_abs_difference']:.1e}",
@@ -181,8 +205,11 @@ def table(result: dict[str, object]) -> str:
         "",
         f"GL: {result['renderer']}; GL errors: {', '.join(errors)}",
         f"skeleton: {result['joints']} joints; clip: {result['channels']} channels",
-        "cpu: Sampler.sample -> PoseBinding.gl_matrices (float32 rows); "
-        "gpu: write N times -> compute dispatch -> ctx.finish()",
+        "cpu: Sampler.sample -> PoseBinding.gl_matrices (float32 rows); +upload: Buffer.write of "
+        "the rows, ctx.finish()",
+        "gpu: write N times -> compute dispatch -> ctx.finish(); +rows: also the instance rows of a "
+        "mesh at every joint, written into its GL buffer",
+        "speedup and us/inst: cpu+upload against gpu+rows (both leave the rows a draw reads in a GL buffer)",
         f"GPU path >= {result['target_speedup']:g}x the CPU path at {result['target_instances']} "
         f"characters: {verdict}",
     ]

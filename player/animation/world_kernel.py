@@ -56,16 +56,17 @@ def _world_chunk(
                 l20, l21, l22, l23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
                 l30, l31, l32, l33 = m[3, 0], m[3, 1], m[3, 2], m[3, 3]
             else:
-                x, y, z, w = rotation[ri, node]
+                x, y = rotation[ri, node, 0], rotation[ri, node, 1]
+                z, w = rotation[ri, node, 2], rotation[ri, node, 3]
                 s = 2.0 / (x * x + y * y + z * z + w * w)
                 xx, yy, zz = x * x * s, y * y * s, z * z * s
                 xy, xz, yz = x * y * s, x * z * s, y * z * s
                 wx, wy, wz = w * x * s, w * y * s, w * z * s
-                sx, sy, sz = scale[si, node]
+                sx, sy, sz = scale[si, node, 0], scale[si, node, 1], scale[si, node, 2]
                 l00, l01, l02 = (1.0 - (yy + zz)) * sx, (xy - wz) * sy, (xz + wy) * sz
                 l10, l11, l12 = (xy + wz) * sx, (1.0 - (xx + zz)) * sy, (yz - wx) * sz
                 l20, l21, l22 = (xz - wy) * sx, (yz + wx) * sy, (1.0 - (xx + yy)) * sz
-                l03, l13, l23 = translation[ti, node]
+                l03, l13, l23 = translation[ti, node, 0], translation[ti, node, 1], translation[ti, node, 2]
                 l30, l31, l32, l33 = 0.0, 0.0, 0.0, 1.0
             above = parents[node] if parents[node] >= 0 else nodes
             for r in range(4 if projective else 3):
