@@ -121,10 +121,10 @@ vec4 rotation_lane(Channel channel, Local local, int span) {
             float len = length(q);
             q = len == 0.0 ? key : q / len;  // a cubic through zero has no rotation: hold
         } else {
-            vec4 arc = key_data[d + 1];
-            q = arc_slerp(key, key_data[d + KEY_STRIDE], arc.x, arc.y, u);
+            vec4 half_angles = key_data[d + 1];
+            q = arc_slerp(key, key_data[d + 2], half_angles.x, u);
             if (kind == ROTATION_SQUAD) {
-                vec4 inner = arc_slerp(key_data[d + 2], key_data[d + 3], arc.z, arc.w, u);
+                vec4 inner = arc_slerp(key_data[d + 3], key_data[d + 4], half_angles.y, u);
                 q = slerp(q, inner, 2.0 * u * (1.0 - u));
             }
             q = normalize(q);

@@ -62,12 +62,13 @@ vec4 qexp(vec3 v) {
     return vec4(v * sinc(n), cos(n));
 }
 
-// Slerp along an arc of 4D angle theta (1/sin(theta) given); linear weights for tiny arcs.
-vec4 arc_slerp(vec4 a, vec4 b, float theta, float inv_sin, float u) {
-    if (theta < 1e-4) {
-        return (1.0 - u) * a + u * b;
-    }
-    return (sin((1.0 - u) * theta) * inv_sin) * a + (sin(u * theta) * inv_sin) * b;
+// Slerp along a stored arc (rotation_block.Arcs): start key a, its unit perpendicular towards
+// the end key, half the 4D angle. cos and sin of the angle at u come from h = sin(u * half):
+// 1 - 2h^2 and 2h sqrt(1 - h^2), exactly a at u = 0.
+vec4 arc_slerp(vec4 a, vec4 perpendicular, float half_angle, float u) {
+    float h = sin(u * half_angle);
+    float h2 = h * h;
+    return (1.0 - 2.0 * h2) * a + (2.0 * h * sqrt(max(1.0 - h2, 0.0))) * perpendicular;
 }
 
 // quaternion.slerp(a, b, u, shortest=False) of unit quaternions, antipodal ends included.
@@ -79,7 +80,11 @@ vec4 slerp(vec4 a, vec4 b, float u) {
         return cos(u * PI) * a + sin(u * PI) * perp;
     }
     float theta = 2.0 * atan(diff, summ);
-    return normalize(arc_slerp(a, b, theta, 1.0 / sin(theta), u));
+    if (theta < 1e-4) {
+        return normalize((1.0 - u) * a + u * b);
+    }
+    float inv_sin = 1.0 / sin(theta);
+    return normalize((sin((1.0 - u) * theta) * inv_sin) * a + (sin(u * theta) * inv_sin) * b);
 }
 
 // This invocation's index: dispatches past 65535 groups run as rows of groups (gpu_animation.compute.dispatch).

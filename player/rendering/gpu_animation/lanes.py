@@ -2,7 +2,7 @@
 
 The shader evaluates 4-wide lanes, so each channel becomes one lane (rotations) or ceil(D / 4)
 lanes (vectors): a header row (``CHANNEL_DTYPE``), its key times, its key data (values, then
-per span the coefficients, arcs or squad/cubic terms) and a span-search bucket grid, all built
+per span the coefficients, the arcs of ``rotation_block.Arcs`` or cubic terms) and a span-search bucket grid, all built
 from the immutable ``CurveData``/``RotationData`` the CPU sampler packs. ``pack_lanes`` lays the
 lanes end to end and ``node_table`` writes the skeleton's nodes with the lanes driving them.
 Pure numpy: nothing here touches OpenGL.
@@ -17,6 +17,7 @@ import numpy as np
 
 from player.animation.clip import ROTATION, SCALE, TRANSLATION, Track
 from player.animation.curve_data import CurveData
+from player.animation.rotation_block import Arcs
 from player.animation.rotation_data import RotationData
 from player.animation.rules import RotationInterpolation
 from player.animation.skeleton import Skeleton
@@ -25,8 +26,6 @@ from player.maths.transforms import to_gl
 
 #: vec4 slots per key in the key data buffer (must match animate_common.glsl).
 KEY_STRIDE = 5
-#: Below this 4D angle slerp uses linear weights (animate_common.glsl's arc_slerp).
-TINY_ARC = 1e-4
 VECTOR_KIND = 0
 #: Span-search buckets per span of a channel (an even grid over its key range).
 BUCKETS_PER_SPAN = 2
@@ -121,18 +120,13 @@ def vector_lanes(data: CurveData) -> list[_Lane]:
     return lanes
 
 
-def _arcs(start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """4D angle between paired unit quaternions and 1/sin of it (0 for tiny arcs): (S, 2)."""
-    diff = np.linalg.norm(start - end, axis=-1)
-    summ = np.linalg.norm(start + end, axis=-1)
-    angle = 2.0 * np.arctan2(diff, summ)
-    tiny = angle < TINY_ARC
-    inverse_sine = np.where(tiny, 0.0, 1.0 / np.where(tiny, 1.0, np.sin(angle)))
-    return np.stack([angle, inverse_sine], axis=-1)
-
-
 def rotation_lane(data: RotationData) -> _Lane:
-    """A rotation channel as one lane: keys, then per span its arcs (slerp, squad) or cubic."""
+    """A rotation channel as one lane: keys, then per span its arcs (slerp, squad) or cubic.
+
+    A slerp span holds (half angle, inner half angle, 0, 0), the perpendicular of the key
+    towards the next one, and for squad the inner arc's start and perpendicular: the arcs of
+    ``rotation_block.Arcs``, the form the CPU sampler evaluates.
+    """
     kind = int(data.interpolation)
     buckets, rate = span_buckets(data.times)
     header = _header(kind + 1, data, buckets, rate)
@@ -144,11 +138,13 @@ def rotation_lane(data: RotationData) -> _Lane:
     block = np.zeros((len(keys), KEY_STRIDE, 4))
     block[:, 0] = keys
     if spans and kind in (RotationInterpolation.SLERP, RotationInterpolation.SQUAD):
-        block[:spans, 1, :2] = _arcs(keys[:-1], keys[1:])
+        arcs = Arcs(keys[:-1], keys[1:])
+        block[:spans, 1, 0] = arcs.half_angle
+        block[:spans, 2] = arcs.frames[:, 1]
     if spans and kind == RotationInterpolation.SQUAD:
-        block[:spans, 1, 2:] = _arcs(data.inner_a, data.inner_b)
-        block[:spans, 2] = data.inner_a
-        block[:spans, 3] = data.inner_b
+        inner = Arcs(np.asarray(data.inner_a), np.asarray(data.inner_b))
+        block[:spans, 1, 1] = inner.half_angle
+        block[:spans, 3:5] = inner.frames
     if spans and kind == RotationInterpolation.CUBIC:
         block[:spans, 1:5] = data.cubic
     return _Lane(header, _key_times(data.times, data.inv_dt), block, buckets)
