@@ -2,8 +2,9 @@
 
 The shader evaluates 4-wide lanes, so each channel becomes one lane (rotations) or ceil(D / 4)
 lanes (vectors): a header row (``CHANNEL_DTYPE``), its key times, its key data (values, then
-per span the coefficients, the arcs of ``rotation_block.Arcs`` or cubic terms) and a span-search bucket grid, all built
-from the immutable ``CurveData``/``RotationData`` the CPU sampler packs. ``pack_lanes`` lays the
+per span the coefficients, the arcs of ``rotation_block.Arcs`` or cubic terms) and a
+span-search bucket grid, all built from the immutable ``CurveData``/``RotationData`` the CPU
+sampler packs. ``pack_lanes`` lays the
 lanes end to end and ``node_table`` writes the skeleton's nodes with the lanes driving them.
 Pure numpy: nothing here touches OpenGL.
 """
