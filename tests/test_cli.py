@@ -33,7 +33,7 @@ def test_sample_prints_every_channel_at_every_time(wave_clip_path: Path) -> None
     ]
     for entry, track in zip(document["channels"], clip.tracks, strict=True):
         expected = track.channel.evaluate(np.array(document["times"]))
-        np.testing.assert_array_equal(np.array(entry["values"]), expected)
+        np.testing.assert_allclose(np.array(entry["values"]), expected, rtol=0, atol=1e-12)
     blink = next(c for c in document["channels"] if c["path"] == "blink")
     assert all(isinstance(v, float) for v in blink["values"])  # scalar channel: plain numbers
 

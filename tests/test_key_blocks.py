@@ -58,7 +58,7 @@ def shared_clip(rng: np.random.Generator, keys: int = 7, pre: str = "cycle", pos
     return Clip("shared", tracks)
 
 
-def test_channels_sharing_key_times_form_blocks_and_the_rest_stay_packed() -> None:
+def test_channels_sharing_key_times_form_blocks_and_the_rest_one_channel_blocks() -> None:
     compiled = shared_clip(np.random.default_rng(0)).compile()
     curves = [block for block, _ in compiled.blocks if isinstance(block, CurveBlock)]
     rotations = [block for block, _ in compiled.blocks if isinstance(block, RotationBlock)]
@@ -66,7 +66,7 @@ def test_channels_sharing_key_times_form_blocks_and_the_rest_stay_packed() -> No
     assert curves[0].width == 4 * 3 + 4 * 3 + 2 + 1
     assert sorted(int(b.interpolation) for b in rotations) == [0, 1, 2, 3]
     assert all(b.channel_count == 2 for b in rotations)
-    assert compiled.translation.channel_count == 1  # keyed at its own times
+    assert len(compiled.solo) == 1  # keyed at its own times: a one-channel block
     assert compiled.layout.translation[0] == "alone"
     # Every block sits on the one key track: one search serves them all.
     assert compiled.block_tracks == [0] * len(compiled.blocks)
@@ -147,7 +147,7 @@ def test_a_nodes_translation_and_rotation_on_one_input_share_a_track() -> None:
     ]
     compiled = Clip("node", tracks).compile()
     assert len(compiled.blocks) == 2 and compiled.block_tracks == [0, 0]  # "foot" cycles: alone
-    assert compiled.rotation.channel_count == 1
+    assert len(compiled.solo) == 1
     t = rng.uniform(-1.0, 3.0, 40)
     sequential = Sampler(compiled, 40)
     assert [name for name in sequential.state.cursors if name.startswith("track")] == ["track0"]

@@ -26,8 +26,9 @@ def test_seed_example_twenty_characters_share_one_clip_and_keep_their_own_cursor
     sequential = Sampler(clip, 20, offsets=offsets)
     random = Sampler(clip, 20, offsets=offsets)
     assert sequential.compiled is random.compiled is clip.compile()
-    cursors = sequential.state.cursors["translation"]
-    assert cursors.shape == (20, sequential.compiled.translation.channel_count)
+    # Every channel of this clip is keyed at its own times: one cursor per channel per runner.
+    assert len(sequential.state.cursors) == len(clip.tracks)
+    assert all(c.shape == (20, 1) for c in sequential.state.cursors.values())
     rng = np.random.default_rng(1)
     distinct_rows = 0
     for step in range(600):
@@ -36,9 +37,8 @@ def test_seed_example_twenty_characters_share_one_clip_and_keep_their_own_cursor
         pose_seq = sequential.update(dt, "sequential")
         pose_rnd = random.update(dt, "random")
         _assert_same_pose(pose_seq, pose_rnd)
-        distinct_rows = max(
-            distinct_rows, len({tuple(row) for row in sequential.state.cursors["translation"]})
-        )
+        cursors = np.hstack(list(sequential.state.cursors.values()))
+        distinct_rows = max(distinct_rows, len({tuple(row) for row in cursors}))
     assert distinct_rows > 5, "instances at different offsets must sit on different spans"
     np.testing.assert_array_equal(sequential.state.playhead, random.state.playhead)
 
@@ -57,7 +57,7 @@ def test_sequential_cursor_walks_and_falls_back_on_jumps() -> None:
     channel = Channel(np.arange(50.0), np.sin(np.arange(50.0)))
     clip = Clip("c", [Track("n", "x", channel)])
     sampler = Sampler(clip, 3)
-    cursors = sampler.state.cursors["free1"]
+    cursors = sampler.state.cursors["solo0"]
     sampler.sample([0.5, 10.5, 48.9])
     np.testing.assert_array_equal(cursors[:, 0], [0, 10, 48])
     sampler.sample([1.5, 3.5, 2.0])  # a step forward, a short walk back, a long jump back
@@ -88,10 +88,10 @@ def test_playback_state_is_small_and_separate_from_clip_data() -> None:
     assert small.compiled is large.compiled
     per_instance = (large.state.nbytes - small.state.nbytes) / 990
     assert not clip.compile().blocks  # every channel keyed at its own times
-    # time, speed, offset + one cursor per channel (packed groups for 10, one-channel blocks for 1000)
+    # time, speed, offset + one cursor per channel (each keyed alone: a one-channel block)
     assert per_instance == 3 * 8 + len(clip.tracks) * 8
     with pytest.raises(ValueError):
-        clip.compile().translation.key_values[0, 0] = 1.0  # shared data is read-only
+        clip.compile().solo[0][0].coefficients[0, 0, 0] = 1.0  # shared data is read-only
 
 
 def test_update_speeds_offsets_and_seek() -> None:
@@ -177,24 +177,21 @@ def test_property_sequential_equals_random_for_any_time_steps(seed: int, steps: 
         np.testing.assert_allclose(np.linalg.norm(pose.rotation, axis=-1), 1.0, atol=1e-12)
 
 
-def test_many_instances_sample_channels_keyed_alone_as_blocks_with_the_same_results() -> None:
-    from player.animation.sampler import SOLO_FROM
-
+def test_few_and_many_instances_sample_channels_keyed_alone_alike() -> None:
     rng = np.random.default_rng(8)
     clip = random_clip(rng)
-    count = SOLO_FROM + 5
-    few, many = Sampler(clip, 5), Sampler(clip, count)
-    assert not few.solo and many.solo
-    assert "translation" in few.state.cursors and "translation" not in many.state.cursors
+    count = 165
+    many = Sampler(clip, count)
+    assert set(many.state.cursors) == {f"solo{i}" for i in range(len(clip.tracks))}
     times = rng.uniform(-3.0, 6.0, count)
     pose = many.sample(times, mode="random")
     for track in clip.tracks:
         np.testing.assert_allclose(
             pose.get(track.target, track.path), track.channel.evaluate(times), rtol=0, atol=1e-12
         )
-    packed = Sampler(clip, 5).sample(times[:5], mode="random")
-    np.testing.assert_allclose(pose.translation[:5], packed.translation, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pose.rotation[:5], packed.rotation, rtol=0, atol=1e-12)
+    few = Sampler(clip, 5).sample(times[:5], mode="random")
+    for name in ("translation", "rotation", "scale", "scalars"):
+        np.testing.assert_array_equal(getattr(pose, name)[:5], getattr(few, name), err_msg=name)
     sequential, random = Sampler(clip, count, offsets=times), Sampler(clip, count, offsets=times)
     for step in range(120):
         dt = 1 / 60 if step % 29 else 2.5

@@ -2,8 +2,8 @@
 
 Channels that share their key times (and extrapolation modes, and for rotations their
 interpolation) form blocks, each searched once per instance (see ``key_block``). The rest,
-each keyed at its own times, are packed by kind (translation, scale, rotation, and free
-channels by dimension). Sampling loops over blocks and kinds, never over channels.
+each keyed at its own times, are one-channel blocks (``solo``). Sampling loops over blocks,
+never over instances or keys.
 """
 
 from __future__ import annotations
@@ -11,20 +11,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from player.animation.clip import ROTATION, SCALE, TRANSLATION
 from player.animation.curve_block import CurveBlock
 from player.animation.key_block import KeyBlock
-from player.animation.packed_curves import PackedCurves
-from player.animation.packed_rotations import PackedRotations
 from player.animation.pose import PoseLayout, ScalarColumns
 from player.animation.rotation_block import RotationBlock
 
 if TYPE_CHECKING:
     from player.animation.clip import Clip, Track
-
-PackedGroupType = PackedCurves | PackedRotations | CurveBlock | RotationBlock
 
 
 @dataclass(frozen=True)
@@ -114,16 +108,9 @@ class CompiledClip:
         return placed
 
     def _pack_alone(self, alone: list[Track]) -> None:
-        """Channels keyed at their own times: packed by kind, and each as a one-channel block.
-
-        Both write the same pose rows: a few instances sample faster from the packed groups,
-        many from the one-channel blocks (``solo``; see ``block_plan``).
-        """
+        """Channels keyed at their own times: each a one-channel block, by kind in track order."""
         by_path = {path: [t for t in alone if t.path == path] for path in (TRANSLATION, ROTATION, SCALE)}
         free = [t for t in alone if t.path not in (TRANSLATION, ROTATION, SCALE)]
-        self.translation = PackedCurves([t.channel.data for t in by_path[TRANSLATION]], 3)
-        self.scale = PackedCurves([t.channel.data for t in by_path[SCALE]], 3)
-        self.rotation = PackedRotations([t.channel.data for t in by_path[ROTATION]])
         self.solo: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
         for path in (TRANSLATION, ROTATION, SCALE):
             width = 4 if path == ROTATION else 3
@@ -132,17 +119,10 @@ class CompiledClip:
                 self._rows[path].append(track.target)
                 run = Run(path, slice(width * row, width * (row + 1)), slice(0, width))
                 self.solo.append((block_type([track.channel.data]), (run,)))
-        placed = [self._add_columns(track) for track in free]
-        for track, columns in zip(free, placed, strict=True):
+        for track in free:
+            columns = self._add_columns(track)
             run = Run("scalars", slice(columns.start, columns.stop), slice(0, columns.stop - columns.start))
             self.solo.append((CurveBlock([track.channel.data]), (run,)))
-        self.free: dict[int, tuple[PackedCurves, np.ndarray]] = {}
-        for dimension in sorted({t.channel.dimension for t in free}):
-            members = [i for i, t in enumerate(free) if t.channel.dimension == dimension]
-            column_index = np.concatenate([np.arange(placed[i].start, placed[i].stop) for i in members])
-            column_index.setflags(write=False)
-            packed = PackedCurves([free[i].channel.data for i in members], dimension)
-            self.free[dimension] = (packed, column_index)
 
     def _block(self, members: list[Track]) -> tuple[CurveBlock | RotationBlock, tuple[Run, ...]]:
         """A block of channels sharing key times, and where its output columns go in the pose."""
@@ -167,48 +147,32 @@ class CompiledClip:
             source += width
         return CurveBlock([t.channel.data for t in members]), _merge(runs)
 
-    def block_plan(self, solo: bool) -> list[tuple[str, KeyBlock, tuple[Run, ...]]]:
+    def block_plan(self) -> list[tuple[str, KeyBlock, tuple[Run, ...]]]:
         """The blocks a sampler evaluates, each with the cursor name of its key track.
 
         Blocks on one key track share a cursor name (``track<i>``) and come one after another:
-        the sampler locates the instances once for all of them. With ``solo`` the channels
-        keyed alone are sampled as one-channel blocks too (``solo<i>``), instead of from the
-        packed groups.
+        the sampler locates the instances once for all of them. Channels keyed alone follow,
+        each its own key track (``solo<i>``).
         """
         plan = [
             (f"track{number}", block, runs)
             for number, (block, runs) in zip(self.block_tracks, self.blocks, strict=True)
         ]
-        if solo:
-            plan += [(f"solo{i}", block, runs) for i, (block, runs) in enumerate(self.solo)]
-        return plan
+        return plan + [(f"solo{i}", block, runs) for i, (block, runs) in enumerate(self.solo)]
 
-    def packed_groups(self) -> dict[str, PackedCurves | PackedRotations]:
-        """The groups of channels keyed alone, by kind (``free<D>``: free channels of dimension D)."""
-        named: dict[str, PackedCurves | PackedRotations] = {
-            TRANSLATION: self.translation,
-            ROTATION: self.rotation,
-            SCALE: self.scale,
-        }
-        named.update({f"free{d}": packed for d, (packed, _) in self.free.items()})
-        return named
-
-    def groups(self) -> dict[str, PackedGroupType]:
-        """Every group by name: the packed ones, ``block<i>`` (shared keys), ``solo<i>``."""
-        named: dict[str, PackedGroupType] = dict(self.packed_groups())
-        named.update({f"block{i}": block for i, (block, _) in enumerate(self.blocks)})
+    def groups(self) -> dict[str, KeyBlock]:
+        """Every block by name: ``block<i>`` (channels sharing keys), ``solo<i>`` (keyed alone)."""
+        named: dict[str, KeyBlock] = {f"block{i}": block for i, (block, _) in enumerate(self.blocks)}
         named.update({f"solo{i}": block for i, (block, _) in enumerate(self.solo)})
         return named
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the packed arrays (stored once, however many instances play the clip).
-
-        Channels keyed alone are held twice (packed by kind and as one-channel blocks).
-        """
+        """Bytes held by the packed arrays (stored once, however many instances play the clip)."""
         return sum(group.nbytes for group in self.groups().values())
 
     def __repr__(self) -> str:
-        groups = {**self.packed_groups(), **{f"block{i}": b for i, (b, _) in enumerate(self.blocks)}}
-        counts = {name: group.channel_count for name, group in groups.items()}
-        return f"CompiledClip({self.name!r}, {counts})"
+        counts = {
+            name: group.channel_count for name, group in self.groups().items() if name.startswith("block")
+        }
+        return f"CompiledClip({self.name!r}, {counts}, solo={len(self.solo)})"

@@ -46,10 +46,6 @@ def map_time(
     The range is inclusive: ``t == t_last`` stays ``t_last`` in every mode. A channel whose
     range is empty (one key) maps every time onto its key: it is constant.
     """
-    if np.ndim(t_first) == 0 and np.ndim(t_last) == 0 and np.ndim(pre) == 0 and np.ndim(post) == 0:
-        return _map_one_range(
-            np.asarray(t, dtype=np.float64), float(t_first), float(t_last), int(pre), int(post)
-        )
     t, t_first, t_last = np.broadcast_arrays(t, t_first, t_last)
     period = t_last - t_first
     before = t < t_first
@@ -70,46 +66,6 @@ def map_time(
     outside = before | after
     clamps = (mode == CONSTANT) | (mode == LINEAR)
     held = (outside & clamps) | ~positive
-    return LocalTime(local, cycles, overshoot, before, mirrored, held)
-
-
-def _map_one_range(t: np.ndarray, t_first: float, t_last: float, pre: int, post: int) -> LocalTime:
-    """``map_time`` for one key range and one pair of modes (a block of channels sharing keys).
-
-    Only the times outside the range are mapped (most are inside); the arithmetic is the
-    general case's, so both give the same bits.
-    """
-    period = t_last - t_first
-    zeros, no = np.zeros(t.shape), np.zeros(t.shape, dtype=bool)
-    before, after = t < t_first, t > t_last
-    if period <= 0.0:
-        return LocalTime(np.full(t.shape, t_first), zeros, zeros, before, no, ~no)
-    if not (before.any() or after.any()):
-        return LocalTime(t, zeros, zeros, before, no, no)
-    local, cycles, overshoot, mirrored, held = t.copy(), zeros, zeros.copy(), no, no.copy()
-    for side, mode, end in ((before, pre, t_first), (after, post, t_last)):
-        if not side.any():
-            continue
-        outside = t[side]
-        if mode in (CONSTANT, LINEAR):
-            local[side] = end
-            held[side] = True
-            if mode == LINEAR:
-                overshoot[side] = outside - end
-            continue
-        rel = outside - t_first
-        count = np.floor(rel / period)
-        offset = np.clip(rel - count * period, 0.0, period)
-        if mode == BOUNCE:
-            flipped = np.remainder(count, 2.0) != 0.0
-            local[side] = np.where(flipped, t_last - offset, t_first + offset)
-            mirrored = mirrored.copy() if mirrored is no else mirrored
-            mirrored[side] = flipped
-        else:
-            local[side] = t_first + offset
-            if mode == CYCLE_OFFSET:
-                cycles = cycles.copy() if cycles is zeros else cycles
-                cycles[side] = count
     return LocalTime(local, cycles, overshoot, before, mirrored, held)
 
 

@@ -27,31 +27,22 @@ class PackedGroup:
     pre: np.ndarray
     post: np.ndarray
 
-    def new_cursors(self, count: int) -> np.ndarray:
-        """Cursors (N, C) for ``count`` instances, on every channel's first span."""
-        return self.index.new_cursors(count)
-
     @property
     def nbytes(self) -> int:
         """Bytes of the packed arrays and of the span index."""
         arrays = [*vars(self).values(), *vars(self.index).values()]
         return sum(value.nbytes for value in arrays if isinstance(value, np.ndarray))
 
-    def locate(self, t: np.ndarray, cursors: np.ndarray | None) -> tuple[LocalTime, np.ndarray]:
-        """Map times (N, 1) or (N, C) into key ranges and find the spans.
-
-        With ``cursors`` (N, C) the search is sequential and updates them; without, random.
-        """
+    def locate(self, t: np.ndarray) -> tuple[LocalTime, np.ndarray]:
+        """Map times (N, 1) or (N, C) into key ranges and find the spans (binary search)."""
         local = map_time(t, self.t_first, self.t_last, self.pre, self.post)
-        if cursors is None:
-            return local, self.index.random(local.time)
-        return local, self.index.sequential(local.time, cursors)
+        return local, self.index.random(local.time)
 
 
 class PackedCurves(PackedGroup):
     """C vector channels of one dimension D, their keys and coefficients end to end.
 
-    Immutable once built; instances keep only their cursors (see ``SpanIndex.sequential``).
+    Immutable once built; what ``Channel`` evaluates a channel with on its own.
     """
 
     def __init__(self, curves: Sequence[CurveData], dimension: int) -> None:
@@ -77,12 +68,12 @@ class PackedCurves(PackedGroup):
         for array in (self.pre, self.post):
             array.setflags(write=False)
 
-    def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
+    def evaluate(self, t: np.ndarray) -> np.ndarray:
         """Values (N, C, D) at clip times ``t`` (N, 1) or (N, C).
 
         On a key the key's value is returned exactly; between keys ``D + u(C + u(B + uA))``.
         """
-        local, spans = self.locate(t, cursors)
+        local, spans = self.locate(t)
         times = self.index.times
         start, end = times[spans], times[spans + 1]
         u = ((local.time - start) * self.inv_dt[spans])[..., None]
@@ -94,13 +85,13 @@ class PackedCurves(PackedGroup):
         values = np.where((local.time == end)[..., None], self.key_values[spans + 1], values)
         return add_vector_extrapolation(values, local, self.cycle_delta, self.slope_pre, self.slope_post)
 
-    def evaluate_derivative(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
+    def evaluate_derivative(self, t: np.ndarray) -> np.ndarray:
         """Rate of change (N, C, D) per unit of clip time at ``t``.
 
         On a key the span starting there is used (the out side), except at the last key.
         Constant extrapolation gives 0 outside the keys, linear its slope.
         """
-        local, spans = self.locate(t, cursors)
+        local, spans = self.locate(t)
         u = ((local.time - self.index.times[spans]) * self.inv_dt[spans])[..., None]
         coefficients = self.coefficients[spans]
         per_u = coefficients[..., 2, :] + u * (

@@ -71,9 +71,9 @@ class PackedRotations(PackedGroup):
         for array in (self.interpolation, self.pre, self.post):
             array.setflags(write=False)
 
-    def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
+    def evaluate(self, t: np.ndarray) -> np.ndarray:
         """Unit quaternions (N, C, 4) at clip times ``t`` (N, 1) or (N, C); exact on keys."""
-        local, spans = self.locate(t, cursors)
+        local, spans = self.locate(t)
         start, end = self.index.times[spans], self.index.times[spans + 1]
         u = (local.time - start) * self.inv_dt[spans]
         kind = np.broadcast_to(self.interpolation, spans.shape)

@@ -18,17 +18,15 @@ from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
 
 MODES = ("sequential", "random")
-#: From this many instances, channels keyed alone are sampled as one-channel blocks (one
-#: search and one ``u`` each, batched over the instances); below it, packed by kind.
-SOLO_FROM = 160
 
 
 @dataclass
 class PlaybackState:
     """Per-instance playback state: the playhead is ``offset + time``; ``time`` grows by ``speed``.
 
-    ``cursors`` holds, per packed group, the span each instance used last: one per channel
-    keyed alone, one per block of channels that share their key times.
+    ``cursors`` holds, per key track, the span each instance used last: one per block of
+    channels that share their key times (``track<i>``), one per channel keyed alone
+    (``solo<i>``).
     """
 
     time: np.ndarray
@@ -72,21 +70,16 @@ class Sampler:
         if not isinstance(self.compiled, CompiledClip):
             raise InvalidArgumentError("Sampler needs a Clip or a CompiledClip", field="clip")
         self.count = int(count)
-        # Many instances: channels keyed alone run as one-channel blocks (see CompiledClip.solo).
-        self.solo = self.count >= SOLO_FROM
         self._blocks = [
             (name, block, runs, _fills_in_place(block, runs))
-            for name, block, runs in self.compiled.block_plan(self.solo)
+            for name, block, runs in self.compiled.block_plan()
         ]
-        groups = [(name, block) for name, block, _, _ in self._blocks]
-        if not self.solo:
-            groups += list(self.compiled.packed_groups().items())
         # Reused every frame: what one key track's locate fills (the blocks of a track come one
         # after another), and the values of a block whose columns go to several places.
         self._scratch = KeyBlock.new_scratch(self.count)
         spread = [block.width for _, block, _, in_place in self._blocks if not in_place]
         self._values = np.empty((self.count, max(spread, default=0)))
-        cursors = {name: group.new_cursors(self.count) for name, group in groups}
+        cursors = {name: block.new_cursors(self.count) for name, block, _, _ in self._blocks}
         self.state = PlaybackState(
             np.zeros(self.count),
             self._per_instance(speeds, "speeds").copy(),
@@ -131,18 +124,6 @@ class Sampler:
             values = block.evaluate_at(*located, out=self._values[:, : block.width])
             for run in runs:
                 fields[run.field][:, run.destination] = values[:, run.source]
-        if not self.solo:
-            for name, group in (
-                ("translation", compiled.translation),
-                ("rotation", compiled.rotation),
-                ("scale", compiled.scale),
-            ):
-                if group.channel_count:  # channels keyed alone come first in each array
-                    values = group.evaluate(t, cursors[name] if sequential else None)
-                    fields[name][:, : values[0].size] = values.reshape(count, -1)
-            for dimension, (packed, columns) in compiled.free.items():
-                values = packed.evaluate(t, cursors[f"free{dimension}"] if sequential else None)
-                fields["scalars"][:, columns] = values.reshape(count, -1)
         return Pose(
             fields["translation"].reshape(count, -1, 3),
             fields["rotation"].reshape(count, -1, 4),

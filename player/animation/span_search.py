@@ -1,17 +1,13 @@
 """Finding each channel's span for many (instance, channel) times at once.
 
-Random access is one binary search over all channels' key times packed together; sequential
-access starts from each instance's cursor per channel (seed: "Acceso secuencial") and walks a
-few spans before falling back to the binary search. Both pick the same span, so results are
-bit-identical.
+One binary search over all channels' key times packed together: what a channel evaluated on
+its own (``Channel.evaluate``) uses. Playback of compiled clips searches per key track
+instead, from each instance's cursor (``key_block``).
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-#: Spans a cursor walks (forward or back) before sequential access falls back to binary search.
-WALK_STEPS = 2
 
 
 class SpanIndex:
@@ -34,10 +30,6 @@ class SpanIndex:
         for array in (self.times, self.first_key, self.last_span, self._search_keys):
             array.setflags(write=False)
 
-    def new_cursors(self, count: int) -> np.ndarray:
-        """Cursors for ``count`` instances, each at the first span of every channel."""
-        return np.array(np.broadcast_to(self.first_key, (count, self.channel_count)))
-
     def random(self, local_time: np.ndarray, channels: np.ndarray | None = None) -> np.ndarray:
         """Span of each time by binary search; ``local_time`` is (..., C) or matches ``channels``."""
         if channels is None:
@@ -45,30 +37,3 @@ class SpanIndex:
         queries = channels + 1j * local_time
         spans = np.searchsorted(self._search_keys, queries, side="right") - 1
         return np.minimum(spans, self.last_span[channels])
-
-    def _holds(self, local_time: np.ndarray, spans: np.ndarray, last: np.ndarray) -> np.ndarray:
-        """True where ``spans`` holds ``local_time`` (a channel's last span also holds its end)."""
-        times = self.times
-        return (times[spans] <= local_time) & ((local_time < times[spans + 1]) | (spans == last))
-
-    def sequential(self, local_time: np.ndarray, cursors: np.ndarray) -> np.ndarray:
-        """Span of each time walking from ``cursors`` (N, C), which are updated in place.
-
-        Most (instance, channel) pairs are still in the span they used last: only the others
-        walk, a few spans at most, and any still lost after that are searched for.
-        """
-        last_span = np.broadcast_to(self.last_span, cursors.shape)
-        moved = ~self._holds(local_time, cursors, last_span)
-        if moved.any():
-            times = self.times
-            spans, t, last = cursors[moved], local_time[moved], last_span[moved]
-            for _ in range(WALK_STEPS):
-                ahead = (t >= times[spans + 1]) & (spans < last)
-                behind = t < times[spans]
-                spans = spans + ahead - behind
-            lost = ~self._holds(t, spans, last)
-            if lost.any():
-                channels = np.broadcast_to(np.arange(self.channel_count), cursors.shape)[moved][lost]
-                spans[lost] = self.random(t[lost], channels)
-            cursors[moved] = spans
-        return cursors
