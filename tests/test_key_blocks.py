@@ -213,3 +213,24 @@ def test_compiled_span_search_equals_searchsorted_with_repeated_and_outside_time
         queries = np.concatenate([rng.uniform(-0.5, 1.5, 500), times, np.nextafter(times, -np.inf)])
         expected = np.maximum(np.searchsorted(times, queries, side="right") - 1, 0)
         np.testing.assert_array_equal(spans(times, queries), expected, err_msg=str(count))
+
+
+def test_compiled_block_loops_refuse_arrays_of_the_wrong_size() -> None:
+    # The compiled loops do not check bounds, so the Python side must: a wrong-sized scratch,
+    # cursor or output array raises instead of writing past its end.
+    from player import InvalidArgumentError
+
+    times = np.linspace(0.0, 1.0, 5)
+    compiled = Clip("c", [Track("a", "translation", Channel(times, np.zeros((5, 3))))]).compile()
+    block = compiled.solo[0][0]
+    t = np.full((4, 1), 0.5)
+    with pytest.raises(InvalidArgumentError, match="4 instances"):
+        block.locate(t, None, block.new_scratch(3))
+    with pytest.raises(InvalidArgumentError, match="4 instances"):
+        block.locate(t, block.new_cursors(2))
+    located = block.locate(t, None)
+    with pytest.raises(InvalidArgumentError, match="out must be"):
+        block.evaluate_at(*located, out=np.empty((3, 3)))
+    with pytest.raises(InvalidArgumentError, match="out must be"):
+        block.evaluate_at(*located, out=np.empty((4, 6))[:, ::2])
+    np.testing.assert_array_equal(block.evaluate_at(*located, out=np.empty((4, 3))), np.zeros((4, 3)))

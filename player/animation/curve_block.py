@@ -53,7 +53,7 @@ class CurveBlock(KeyBlock):
 
         ``out`` (N, W), for instance columns of a pose array, receives them in place.
         """
-        values = np.empty((len(u), self.width)) if out is None else out
+        values = self._output(len(u), out)
         curve_values(spans[:, 0], u[:, 0], self.coefficients, values)
         if self.key_values is not None:
             on_key = u[:, 0] == 0.0

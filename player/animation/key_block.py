@@ -17,6 +17,7 @@ from player.animation.block_kernels import flat
 from player.animation.block_kernels import locate as kernel_locate
 from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
+from player.errors import InvalidArgumentError
 
 _NO_CURSORS = np.zeros(1, dtype=np.int64)
 
@@ -51,6 +52,7 @@ class KeyBlock:
     """Key times (K,) shared by ``channel_count`` channels with the same extrapolation modes."""
 
     channel_count: int
+    width: int
 
     def __init__(self, times: np.ndarray, pre: int, post: int) -> None:
         times = np.asarray(times, dtype=np.float64)
@@ -84,8 +86,15 @@ class KeyBlock:
         without, by binary search. Both find the same span. The results live in ``scratch``
         when given, so they last until its next use.
         """
-        scratch = LocateScratch(len(t)) if scratch is None else scratch
+        count = len(t)
+        scratch = LocateScratch(count) if scratch is None else scratch
         sequential = cursors is not None
+        # The compiled loop does not check bounds: every array must hold ``count`` instances.
+        if scratch.spans.shape != (count, 1) or (sequential and cursors.shape != (count, 1)):
+            raise InvalidArgumentError(
+                f"scratch and cursors must be for {count} instances, got {scratch.spans.shape[0]} and "
+                f"{None if cursors is None else cursors.shape}"
+            )
         extras = kernel_locate(
             flat(t),
             self.t_first,
@@ -108,6 +117,18 @@ class KeyBlock:
     ) -> np.ndarray:
         """The members' values at times already located on this block's key track (into ``out``)."""
         raise NotImplementedError
+
+    def _output(self, count: int, out: np.ndarray | None) -> np.ndarray:
+        """``out`` checked to be (count, width) float64 with contiguous columns, or a new array."""
+        if out is None:
+            return np.empty((count, self.width))
+        if out.shape != (count, self.width) or out.dtype != np.float64 or out.strides[1] != 8:
+            raise InvalidArgumentError(
+                f"out must be float64 of shape ({count}, {self.width}) with contiguous columns, "
+                f"got {out.dtype} {out.shape}",
+                field="out",
+            )
+        return out
 
     def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
         """The members' values at clip times ``t`` (N, 1): locate, then evaluate there."""

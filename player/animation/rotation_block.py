@@ -96,7 +96,7 @@ class RotationBlock(KeyBlock):
         """
         span = spans[:, 0]
         kind = self._kind
-        rows = np.empty((len(span), self.width)) if out is None else out
+        rows = self._output(len(span), out)
         if kind == SLERP:
             q = self.arcs.slerp(span, u, rows)
         else:
