@@ -66,7 +66,7 @@ def test_channels_sharing_key_times_form_blocks_and_the_rest_one_channel_blocks(
     assert curves[0].width == 4 * 3 + 4 * 3 + 2 + 1
     assert sorted(int(b.interpolation) for b in rotations) == [0, 1, 2, 3]
     assert all(b.channel_count == 2 for b in rotations)
-    assert len(compiled.solo) == 1  # keyed at its own times: a one-channel block
+    assert len(compiled.alone_blocks) == 1  # keyed at its own times: a one-channel block
     assert compiled.layout.translation[0] == "alone"
     # Every block sits on the one key track: one search serves them all.
     assert compiled.block_tracks == [0] * len(compiled.blocks)
@@ -147,7 +147,7 @@ def test_a_nodes_translation_and_rotation_on_one_input_share_a_track() -> None:
     ]
     compiled = Clip("node", tracks).compile()
     assert len(compiled.blocks) == 2 and compiled.block_tracks == [0, 0]  # "foot" cycles: alone
-    assert len(compiled.solo) == 1
+    assert len(compiled.alone_blocks) == 1
     t = rng.uniform(-1.0, 3.0, 40)
     sequential = Sampler(compiled, 40)
     assert [name for name in sequential.state.cursors if name.startswith("track")] == ["track0"]
@@ -181,7 +181,7 @@ def test_sequential_cursors_step_to_the_next_span_and_search_on_jumps() -> None:
     block = (
         Clip("steps", [Track("a", "translation", Channel(times, np.arange(33.0).reshape(11, 3)))])
         .compile()
-        .solo[0][0]
+        .alone_blocks[0][0]
     )
     cursors = block.new_cursors(3)
     for t in ([0.05, 0.55, 0.95], [0.15, 0.65, 0.95], [0.95, 0.05, 1.0], [0.5, 0.5, 0.0]):
@@ -222,7 +222,7 @@ def test_compiled_block_loops_refuse_arrays_of_the_wrong_size() -> None:
 
     times = np.linspace(0.0, 1.0, 5)
     compiled = Clip("c", [Track("a", "translation", Channel(times, np.zeros((5, 3))))]).compile()
-    block = compiled.solo[0][0]
+    block = compiled.alone_blocks[0][0]
     t = np.full((4, 1), 0.5)
     with pytest.raises(InvalidArgumentError, match="4 instances"):
         block.locate(t, None, block.new_scratch(3))
@@ -234,3 +234,45 @@ def test_compiled_block_loops_refuse_arrays_of_the_wrong_size() -> None:
     with pytest.raises(InvalidArgumentError, match="out must be"):
         block.evaluate_at(*located, out=np.empty((4, 6))[:, ::2])
     np.testing.assert_array_equal(block.evaluate_at(*located, out=np.empty((4, 3))), np.zeros((4, 3)))
+
+
+def test_channels_keyed_alone_are_sampled_together_per_pose_array() -> None:
+    # Vectors, step and slerp rotations keyed alone go to one compiled loop per pose array
+    # (no Python loop over them); squad and cubic rotations stay blocks of their own.
+    rng = np.random.default_rng(17)
+
+    def times(count: int) -> np.ndarray:
+        return np.sort(rng.uniform(0.0, 2.0, count))
+
+    tracks = [Track(f"t{i}", "translation", Channel(times(5), rng.normal(size=(5, 3)))) for i in range(3)]
+    tangents = {"tangent_in": rng.normal(size=(4, 4)), "tangent_out": rng.normal(size=(4, 4))}
+    tracks += [
+        Track(
+            f"r{index}",
+            "rotation",
+            RotationChannel(
+                times(4), rng.normal(size=(4, 4)), interpolation=kind, **(tangents if kind == "cubic" else {})
+            ),
+        )
+        for index, kind in enumerate(("step", "slerp", "squad", "cubic", "slerp"))
+    ]
+    tracks += [Track("m", "weights", Channel(times(3), rng.uniform(size=(3, 2)), pre="cycle_offset"))]
+    compiled = Clip("alone", tracks).compile()
+    assert [name for name, _, _ in compiled.solo_groups] == [
+        "alone_translation",
+        "alone_rotation",
+        "alone_scalars",
+    ]
+    assert [group.channel_count for _, group, _ in compiled.solo_groups] == [3, 3, 1]
+    assert sorted(block.interpolation.name for block, _ in compiled.solo) == ["CUBIC", "SQUAD"]
+    assert len(compiled.alone_blocks) == len(tracks)
+    t = rng.uniform(-1.0, 3.0, 50)
+    pose = Sampler(compiled, 50).sample(t)
+    for track in tracks:
+        np.testing.assert_allclose(
+            pose.get(track.target, track.path),
+            track.channel.evaluate(t),
+            rtol=0,
+            atol=1e-12,
+            err_msg=track.target,
+        )

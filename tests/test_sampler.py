@@ -19,6 +19,11 @@ def _assert_same_pose(a: player.Pose, b: player.Pose) -> None:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
+def _cursor_rows(state: player.animation.sampler.PlaybackState) -> np.ndarray:
+    """Every cursor of every instance, one row per instance (channels keyed alone are (C, N))."""
+    return np.hstack([c.T if name.startswith("alone_") else c for name, c in state.cursors.items()])
+
+
 def test_seed_example_twenty_characters_share_one_clip_and_keep_their_own_cursors() -> None:
     """Seed "Acceso secuencial": 20 runners, one clip stored once, 20 offsets, 20 cursors."""
     clip = random_clip(np.random.default_rng(20))
@@ -27,8 +32,7 @@ def test_seed_example_twenty_characters_share_one_clip_and_keep_their_own_cursor
     random = Sampler(clip, 20, offsets=offsets)
     assert sequential.compiled is random.compiled is clip.compile()
     # Every channel of this clip is keyed at its own times: one cursor per channel per runner.
-    assert len(sequential.state.cursors) == len(clip.tracks)
-    assert all(c.shape == (20, 1) for c in sequential.state.cursors.values())
+    assert _cursor_rows(sequential.state).shape == (20, len(clip.tracks))
     rng = np.random.default_rng(1)
     distinct_rows = 0
     for step in range(600):
@@ -37,8 +41,7 @@ def test_seed_example_twenty_characters_share_one_clip_and_keep_their_own_cursor
         pose_seq = sequential.update(dt, "sequential")
         pose_rnd = random.update(dt, "random")
         _assert_same_pose(pose_seq, pose_rnd)
-        cursors = np.hstack(list(sequential.state.cursors.values()))
-        distinct_rows = max(distinct_rows, len({tuple(row) for row in cursors}))
+        distinct_rows = max(distinct_rows, len({tuple(row) for row in _cursor_rows(sequential.state)}))
     assert distinct_rows > 5, "instances at different offsets must sit on different spans"
     np.testing.assert_array_equal(sequential.state.playhead, random.state.playhead)
 
@@ -57,11 +60,11 @@ def test_sequential_cursor_walks_and_falls_back_on_jumps() -> None:
     channel = Channel(np.arange(50.0), np.sin(np.arange(50.0)))
     clip = Clip("c", [Track("n", "x", channel)])
     sampler = Sampler(clip, 3)
-    cursors = sampler.state.cursors["solo0"]
+    cursors = sampler.state.cursors["alone_scalars"]  # (channels keyed alone, instances)
     sampler.sample([0.5, 10.5, 48.9])
-    np.testing.assert_array_equal(cursors[:, 0], [0, 10, 48])
+    np.testing.assert_array_equal(cursors[0], [0, 10, 48])
     sampler.sample([1.5, 3.5, 2.0])  # a step forward, a short walk back, a long jump back
-    np.testing.assert_array_equal(cursors[:, 0], [1, 3, 2])
+    np.testing.assert_array_equal(cursors[0], [1, 3, 2])
     np.testing.assert_allclose(
         sampler.sample([1.5, 3.5, 2.0]).get("n", "x"), channel.evaluate([1.5, 3.5, 2.0])
     )
@@ -91,7 +94,7 @@ def test_playback_state_is_small_and_separate_from_clip_data() -> None:
     # time, speed, offset + one cursor per channel (each keyed alone: a one-channel block)
     assert per_instance == 3 * 8 + len(clip.tracks) * 8
     with pytest.raises(ValueError):
-        clip.compile().solo[0][0].coefficients[0, 0, 0] = 1.0  # shared data is read-only
+        clip.compile().alone_blocks[0][0].coefficients[0, 0, 0] = 1.0  # shared data is read-only
 
 
 def test_update_speeds_offsets_and_seek() -> None:
@@ -182,7 +185,7 @@ def test_few_and_many_instances_sample_channels_keyed_alone_alike() -> None:
     clip = random_clip(rng)
     count = 165
     many = Sampler(clip, count)
-    assert set(many.state.cursors) == {f"solo{i}" for i in range(len(clip.tracks))}
+    assert _cursor_rows(many.state).shape == (count, len(clip.tracks))
     times = rng.uniform(-3.0, 6.0, count)
     pose = many.sample(times, mode="random")
     for track in clip.tracks:

@@ -150,3 +150,136 @@ def flat(array: np.ndarray) -> np.ndarray:
 def as_quaternions(rows: np.ndarray) -> np.ndarray:
     """Rows (N, 4m) with contiguous columns as (N, m, 4): splitting that axis is always a view."""
     return rows.reshape(len(rows), -1, 4)
+
+
+@_jit
+def solo_curves(
+    t,
+    t_first,
+    t_last,
+    pre,
+    post,
+    key_start,
+    times,
+    bounds,
+    inv_dt,
+    cursors,
+    sequential,
+    floats,
+    flags,
+    spans,
+    coefficient_start,
+    coefficients,
+    widths,
+    columns,
+    key_values,
+    value_start,
+    cycle_delta,
+    slope_pre,
+    slope_post,
+    out,
+):  # pragma: no cover - compiled by numba
+    """Every vector channel keyed alone, one after another, into its columns of ``out``.
+
+    Per channel c: its keys are ``times[key_start[c]:key_start[c + 1]]`` (bounds: one more
+    each), its coefficients (K, 4, W) flattened from ``coefficient_start[c]``, its columns
+    from ``columns[c]``; its key values (for on-key fixes, when ``value_start[c] >= 0``) and
+    its extrapolation rows (``cycle_delta`` etc., W each) are flat the same way. Each channel
+    is located (``locate``, into the shared scratch), evaluated (``curve_values``) and
+    extrapolated as ``CurveBlock.evaluate_at`` does.
+    """
+    extra = 0
+    for c in range(t_first.shape[0]):
+        first, last = key_start[c], key_start[c + 1]
+        keys = last - first
+        width, column = widths[c], columns[c]
+        extras = locate(
+            t,
+            t_first[c],
+            t_last[c],
+            pre[c],
+            post[c],
+            times[first:last],
+            bounds[first + c : last + c + 1],
+            inv_dt[first:last],
+            cursors[c],
+            sequential,
+            floats,
+            flags,
+            spans,
+        )
+        start = coefficient_start[c]
+        block = coefficients[start : start + keys * 4 * width].reshape((keys, 4, width))
+        target = out[:, column : column + width]
+        curve_values(spans, floats[3], block, target)
+        if value_start[c] >= 0:
+            values = key_values[value_start[c] : value_start[c] + keys * width].reshape((keys, width))
+            for i in range(t.shape[0]):
+                if floats[3, i] == 0.0:
+                    for j in range(width):
+                        target[i, j] = values[spans[i], j]
+        if extras:
+            for i in range(t.shape[0]):
+                for j in range(width):
+                    target[i, j] += floats[1, i] * cycle_delta[extra + j]
+            for i in range(t.shape[0]):
+                slope = slope_pre if flags[0, i] else slope_post
+                for j in range(width):
+                    target[i, j] += floats[2, i] * slope[extra + j]
+        extra += width
+
+
+@_jit
+def solo_rotations(
+    t,
+    t_first,
+    t_last,
+    pre,
+    post,
+    key_start,
+    times,
+    bounds,
+    inv_dt,
+    cursors,
+    sequential,
+    floats,
+    flags,
+    spans,
+    step,
+    keys,
+    frames,
+    half_angle,
+    columns,
+    extras,
+    out,
+):  # pragma: no cover - compiled by numba
+    """Every step or slerp rotation channel keyed alone, one after another, into ``out``.
+
+    Laid out as in ``solo_curves``; ``step[c]`` picks the held key over the arc. Sets
+    ``extras[c]`` where channel c still needs its cycles or overshoot applied (in numpy,
+    ``extrapolation.add_rotation_extrapolation``).
+    """
+    for c in range(t_first.shape[0]):
+        first, last = key_start[c], key_start[c + 1]
+        extras[c] = locate(
+            t,
+            t_first[c],
+            t_last[c],
+            pre[c],
+            post[c],
+            times[first:last],
+            bounds[first + c : last + c + 1],
+            inv_dt[first:last],
+            cursors[c],
+            sequential,
+            floats,
+            flags,
+            spans,
+        )
+        target = out[:, columns[c] : columns[c] + 4]
+        if step[c]:
+            for i in range(t.shape[0]):
+                for d in range(4):
+                    target[i, d] = keys[first + spans[i], d]
+        else:
+            arc_slerp(spans, floats[3], frames[first:last], half_angle[first:last], target)

@@ -2,8 +2,9 @@
 
 Channels that share their key times (and extrapolation modes, and for rotations their
 interpolation) form blocks, each searched once per instance (see ``key_block``). The rest,
-each keyed at its own times, are one-channel blocks (``solo``). Sampling loops over blocks,
-never over instances or keys.
+each keyed at its own times, are one-channel blocks, sampled together per pose array by one
+compiled loop (``solo_channels``). Sampling loops over blocks, never over instances, keys or
+channels keyed alone.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from player.animation.curve_block import CurveBlock
 from player.animation.key_block import KeyBlock
 from player.animation.pose import PoseLayout, ScalarColumns
 from player.animation.rotation_block import RotationBlock
+from player.animation.rules import RotationInterpolation
+from player.animation.solo_channels import SoloCurves, SoloRotations, SoloTracks
 
 if TYPE_CHECKING:
     from player.animation.clip import Clip, Track
@@ -108,21 +111,43 @@ class CompiledClip:
         return placed
 
     def _pack_alone(self, alone: list[Track]) -> None:
-        """Channels keyed at their own times: each a one-channel block, by kind in track order."""
+        """Channels keyed at their own times: one-channel blocks, by kind in track order.
+
+        Those a compiled loop can take together (``solo_channels``: vectors, step and slerp
+        rotations) are grouped per pose array; squad and cubic rotations stay single blocks.
+        """
         by_path = {path: [t for t in alone if t.path == path] for path in (TRANSLATION, ROTATION, SCALE)}
         free = [t for t in alone if t.path not in (TRANSLATION, ROTATION, SCALE)]
+        self.alone_blocks: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
         self.solo: list[tuple[CurveBlock | RotationBlock, tuple[Run, ...]]] = []
+        grouped: dict[str, list[tuple[CurveBlock | RotationBlock, int]]] = {}
         for path in (TRANSLATION, ROTATION, SCALE):
             width = 4 if path == ROTATION else 3
-            block_type = RotationBlock if path == ROTATION else CurveBlock
             for row, track in enumerate(by_path[path]):
                 self._rows[path].append(track.target)
                 run = Run(path, slice(width * row, width * (row + 1)), slice(0, width))
-                self.solo.append((block_type([track.channel.data]), (run,)))
+                data = track.channel.data
+                block = RotationBlock([data]) if path == ROTATION else CurveBlock([data])
+                self.alone_blocks.append((block, (run,)))
+                if path == ROTATION and block.interpolation not in (
+                    RotationInterpolation.STEP,
+                    RotationInterpolation.SLERP,
+                ):
+                    self.solo.append((block, (run,)))
+                else:
+                    grouped.setdefault(path, []).append((block, width * row))
         for track in free:
             columns = self._add_columns(track)
             run = Run("scalars", slice(columns.start, columns.stop), slice(0, columns.stop - columns.start))
-            self.solo.append((CurveBlock([track.channel.data]), (run,)))
+            block = CurveBlock([track.channel.data])
+            self.alone_blocks.append((block, (run,)))
+            grouped.setdefault("scalars", []).append((block, columns.start))
+        #: (cursor name, group, pose array) of the channels keyed alone sampled together.
+        self.solo_groups: list[tuple[str, SoloTracks, str]] = []
+        for field, members in grouped.items():
+            kind = SoloRotations if field == ROTATION else SoloCurves
+            group = kind([block for block, _ in members], [column for _, column in members])
+            self.solo_groups.append((f"alone_{field}", group, field))
 
     def _block(self, members: list[Track]) -> tuple[CurveBlock | RotationBlock, tuple[Run, ...]]:
         """A block of channels sharing key times, and where its output columns go in the pose."""
@@ -151,8 +176,9 @@ class CompiledClip:
         """The blocks a sampler evaluates, each with the cursor name of its key track.
 
         Blocks on one key track share a cursor name (``track<i>``) and come one after another:
-        the sampler locates the instances once for all of them. Channels keyed alone follow,
-        each its own key track (``solo<i>``).
+        the sampler locates the instances once for all of them. Squad and cubic rotations keyed
+        alone follow, each its own key track (``solo<i>``); the other channels keyed alone are
+        sampled by ``solo_groups``.
         """
         plan = [
             (f"track{number}", block, runs)
@@ -160,19 +186,28 @@ class CompiledClip:
         ]
         return plan + [(f"solo{i}", block, runs) for i, (block, runs) in enumerate(self.solo)]
 
-    def groups(self) -> dict[str, KeyBlock]:
-        """Every block by name: ``block<i>`` (channels sharing keys), ``solo<i>`` (keyed alone)."""
-        named: dict[str, KeyBlock] = {f"block{i}": block for i, (block, _) in enumerate(self.blocks)}
+    def groups(self) -> dict[str, KeyBlock | SoloTracks]:
+        """Every group by name: ``block<i>`` (channels sharing keys), ``solo<i>`` and
+        ``alone_<pose array>`` (channels keyed alone)."""
+        named: dict[str, KeyBlock | SoloTracks] = {
+            f"block{i}": block for i, (block, _) in enumerate(self.blocks)
+        }
         named.update({f"solo{i}": block for i, (block, _) in enumerate(self.solo)})
+        named.update({name: group for name, group, _ in self.solo_groups})
         return named
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the packed arrays (stored once, however many instances play the clip)."""
-        return sum(group.nbytes for group in self.groups().values())
+        """Bytes held by the packed arrays (stored once, however many instances play the clip).
+
+        Channels keyed alone count twice: as one-channel blocks and laid end to end for
+        ``solo_groups``.
+        """
+        groups = [block for block, _ in self.blocks + self.alone_blocks]
+        return sum(g.nbytes for g in groups) + sum(group.nbytes for _, group, _ in self.solo_groups)
 
     def __repr__(self) -> str:
         counts = {
             name: group.channel_count for name, group in self.groups().items() if name.startswith("block")
         }
-        return f"CompiledClip({self.name!r}, {counts}, solo={len(self.solo)})"
+        return f"CompiledClip({self.name!r}, {counts}, alone={len(self.alone_blocks)})"

@@ -24,9 +24,10 @@ MODES = ("sequential", "random")
 class PlaybackState:
     """Per-instance playback state: the playhead is ``offset + time``; ``time`` grows by ``speed``.
 
-    ``cursors`` holds, per key track, the span each instance used last: one per block of
-    channels that share their key times (``track<i>``), one per channel keyed alone
-    (``solo<i>``).
+    ``cursors`` holds, per key track, the span each instance used last: (N, 1) per block of
+    channels that share their key times (``track<i>``), (C, N) for the C channels keyed alone
+    that fill one pose array (``alone_<array>``), (N, 1) for a squad or cubic rotation keyed
+    alone (``solo<i>``).
     """
 
     time: np.ndarray
@@ -80,6 +81,7 @@ class Sampler:
         spread = [block.width for _, block, _, in_place in self._blocks if not in_place]
         self._values = np.empty((self.count, max(spread, default=0)))
         cursors = {name: block.new_cursors(self.count) for name, block, _, _ in self._blocks}
+        cursors.update({name: group.new_cursors(self.count) for name, group, _ in self.compiled.solo_groups})
         self.state = PlaybackState(
             np.zeros(self.count),
             self._per_instance(speeds, "speeds").copy(),
@@ -124,6 +126,8 @@ class Sampler:
             values = block.evaluate_at(*located, out=self._values[:, : block.width])
             for run in runs:
                 fields[run.field][:, run.destination] = values[:, run.source]
+        for name, group, target in compiled.solo_groups:  # every channel keyed alone, per array
+            group.sample(t[:, 0], cursors[name], sequential, self._scratch, fields[target])
         return Pose(
             fields["translation"].reshape(count, -1, 3),
             fields["rotation"].reshape(count, -1, 4),

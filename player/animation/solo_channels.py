@@ -1,0 +1,154 @@
+"""Channels keyed at their own times, sampled together: one compiled call per pose array.
+
+Each channel keyed alone is its own key track, a one-channel ``CurveBlock`` or
+``RotationBlock``. Calling each of them from Python would cost a call per channel per frame;
+here their arrays are laid end to end, and one compiled loop over the channels locates every
+instance on each channel's keys and evaluates it straight into that channel's pose columns,
+with the very loops the blocks run (``block_kernels.locate``, ``curve_values``,
+``arc_slerp``). Squad and cubic rotations keyed alone stay blocks of their own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from player.animation.block_kernels import solo_curves, solo_rotations
+from player.animation.curve_block import CurveBlock
+from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
+from player.animation.key_block import LocateScratch
+from player.animation.packed_curves import frozen
+from player.animation.rotation_block import STEP, RotationBlock
+
+
+def _starts(sizes: Sequence[int]) -> np.ndarray:
+    """Offsets of consecutive pieces of ``sizes`` (one more than pieces: the end)."""
+    return frozen(np.concatenate([[0], np.cumsum(sizes)])).astype(np.int64)
+
+
+def _flat(arrays: Sequence[np.ndarray], dtype: type = np.float64) -> np.ndarray:
+    """Arrays raveled and laid end to end, read-only."""
+    flat = np.concatenate([np.ravel(a) for a in arrays]) if arrays else np.zeros(0)
+    flat = np.ascontiguousarray(flat, dtype=dtype)
+    flat.setflags(write=False)
+    return flat
+
+
+class SoloTracks:
+    """What channels keyed alone share: their key tracks end to end, one cursor row each."""
+
+    def __init__(self, blocks: Sequence[CurveBlock | RotationBlock], columns: Sequence[int]) -> None:
+        self.blocks = tuple(blocks)
+        self.channel_count = len(self.blocks)
+        self.columns = np.asarray(columns, dtype=np.int64).reshape(-1)
+        self.t_first = _flat([b.t_first for b in self.blocks])
+        self.t_last = _flat([b.t_last for b in self.blocks])
+        self.pre = _flat([b.pre for b in self.blocks], np.int64)
+        self.post = _flat([b.post for b in self.blocks], np.int64)
+        self.key_start = _starts([b.key_count for b in self.blocks])
+        self.times = _flat([b.times for b in self.blocks])
+        self.bounds = _flat([b.bounds for b in self.blocks])
+        self.inv_dt = _flat([b.inv_dt for b in self.blocks])
+
+    def new_cursors(self, count: int) -> np.ndarray:
+        """Cursors (C, count): every instance on every channel's first span."""
+        return np.zeros((self.channel_count, count), dtype=np.int64)
+
+    def _located(self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch) -> tuple:
+        """The arguments every solo kernel starts with."""
+        return (
+            t,
+            self.t_first,
+            self.t_last,
+            self.pre,
+            self.post,
+            self.key_start,
+            self.times,
+            self.bounds,
+            self.inv_dt,
+            cursors,
+            sequential,
+            scratch.floats,
+            scratch.flags,
+            scratch.span_row,
+        )
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the packed arrays."""
+        return sum(value.nbytes for value in vars(self).values() if isinstance(value, np.ndarray))
+
+
+class SoloCurves(SoloTracks):
+    """Vector channels keyed alone, each filling ``width`` columns of one pose array."""
+
+    def __init__(self, blocks: Sequence[CurveBlock], columns: Sequence[int]) -> None:
+        super().__init__(blocks, columns)
+        self.widths = np.array([b.width for b in self.blocks], dtype=np.int64)
+        self.coefficient_start = _starts([b.coefficients.size for b in self.blocks])
+        self.coefficients = _flat([b.coefficients for b in self.blocks])
+        fixed = [b for b in self.blocks if b.key_values is not None]
+        value_sizes = [b.key_values.size if b.key_values is not None else 0 for b in self.blocks]
+        self.value_start = np.where(
+            [b.key_values is not None for b in self.blocks], _starts(value_sizes)[:-1], -1
+        ).astype(np.int64)
+        self.key_values = _flat([b.key_values for b in fixed])
+        self.cycle_delta = _flat([b.cycle_delta for b in self.blocks])
+        self.slope_pre = _flat([b.slope_pre for b in self.blocks])
+        self.slope_post = _flat([b.slope_post for b in self.blocks])
+
+    def sample(
+        self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
+    ) -> None:
+        """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
+        solo_curves(
+            *self._located(t, cursors, sequential, scratch),
+            self.coefficient_start,
+            self.coefficients,
+            self.widths,
+            self.columns,
+            self.key_values,
+            self.value_start,
+            self.cycle_delta,
+            self.slope_pre,
+            self.slope_post,
+            out,
+        )
+
+
+class SoloRotations(SoloTracks):
+    """Step and slerp rotation channels keyed alone, each filling 4 columns of the rotations."""
+
+    def __init__(self, blocks: Sequence[RotationBlock], columns: Sequence[int]) -> None:
+        super().__init__(blocks, columns)
+        self.step = np.array([b.interpolation == STEP for b in self.blocks], dtype=np.bool_)
+        self.keys = _flat([b.keys for b in self.blocks]).reshape(-1, 4)
+        self.frames = _flat([b.arcs.frames for b in self.blocks]).reshape(-1, 1, 2, 4)
+        self.half_angle = _flat([b.arcs.half_angle for b in self.blocks]).reshape(-1, 1)
+        self._extras = np.zeros(self.channel_count, dtype=np.bool_)
+
+    def sample(
+        self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
+    ) -> None:
+        """Every channel at clip times ``t`` (N,), into its 4 columns of ``out`` (N, ·).
+
+        The few channels whose instances need cycles or an overshoot applied get it afterwards,
+        as their block would (located again, with no cursors: the same spans).
+        """
+        extras = self._extras
+        solo_rotations(
+            *self._located(t, cursors, sequential, scratch),
+            self.step,
+            self.keys,
+            self.frames,
+            self.half_angle,
+            self.columns,
+            extras,
+            out,
+        )
+        for c in np.flatnonzero(extras):
+            block, column = self.blocks[c], int(self.columns[c])
+            local: LocalTime = block.locate(t[:, None], None)[0]
+            q = out[:, column : column + 4].reshape(len(t), 1, 4)
+            add_rotation_extrapolation(q, local, block.cycle_delta, block.velocity_pre, block.velocity_post)
