@@ -153,61 +153,62 @@ def as_quaternions(rows: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def solo_curves(
-    t,
-    t_first,
-    t_last,
-    pre,
-    post,
-    key_start,
-    times,
-    bounds,
-    inv_dt,
-    cursors,
-    sequential,
-    floats,
-    flags,
-    spans,
-    coefficient_start,
-    coefficients,
-    widths,
-    columns,
-    key_values,
-    value_start,
-    cycle_delta,
-    slope_pre,
-    slope_post,
-    out,
-):  # pragma: no cover - compiled by numba
+def _locate_channel(c, t, tracks, cursors, sequential, scratch):  # pragma: no cover - compiled by numba
+    """``locate`` of channel ``c`` of laid-out key tracks into the shared ``scratch``.
+
+    ``tracks`` = (t_first, t_last, pre, post, key_start, times, bounds, inv_dt): per channel
+    its range and modes; its keys ``times[key_start[c]:key_start[c + 1]]``, its bounds one more
+    (the padding span's end). Returns the channel's first key index and ``locate``'s extras.
+    """
+    t_first, t_last, pre, post, key_start, times, bounds, inv_dt = tracks
+    floats, flags, spans = scratch
+    first, last = key_start[c], key_start[c + 1]
+    extras = locate(
+        t,
+        t_first[c],
+        t_last[c],
+        pre[c],
+        post[c],
+        times[first:last],
+        bounds[first + c : last + c + 1],
+        inv_dt[first:last],
+        cursors[c],
+        sequential,
+        floats,
+        flags,
+        spans,
+    )
+    return first, extras
+
+
+@_jit
+def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma: no cover - compiled
     """Every vector channel keyed alone, one after another, into its columns of ``out``.
 
-    Per channel c: its keys are ``times[key_start[c]:key_start[c + 1]]`` (bounds: one more
-    each), its coefficients (K, 4, W) flattened from ``coefficient_start[c]``, its columns
-    from ``columns[c]``; its key values (for on-key fixes, when ``value_start[c] >= 0``) and
-    its extrapolation rows (``cycle_delta`` etc., W each) are flat the same way. Each channel
-    is located (``locate``, into the shared scratch), evaluated (``curve_values``) and
-    extrapolated as ``CurveBlock.evaluate_at`` does.
+    ``curves`` = (coefficient_start, coefficients, widths, columns, value_start, key_values,
+    cycle_delta, slope_pre, slope_post): per channel c its coefficients (K, 4, W) flattened from
+    ``coefficient_start[c]``, its first column; its key values (for on-key fixes, when
+    ``value_start[c] >= 0``) and its extrapolation rows (W each) flat the same way. Each channel
+    is located (``_locate_channel``), evaluated (``curve_values``) and extrapolated as
+    ``CurveBlock.evaluate_at`` does.
     """
+    (
+        coefficient_start,
+        coefficients,
+        widths,
+        columns,
+        value_start,
+        key_values,
+        cycle_delta,
+        slope_pre,
+        slope_post,
+    ) = curves
+    floats, flags, spans = scratch
+    key_start = tracks[4]
     extra = 0
-    for c in range(t_first.shape[0]):
-        first, last = key_start[c], key_start[c + 1]
-        keys = last - first
-        width, column = widths[c], columns[c]
-        extras = locate(
-            t,
-            t_first[c],
-            t_last[c],
-            pre[c],
-            post[c],
-            times[first:last],
-            bounds[first + c : last + c + 1],
-            inv_dt[first:last],
-            cursors[c],
-            sequential,
-            floats,
-            flags,
-            spans,
-        )
+    for c in range(widths.shape[0]):
+        _, extras = _locate_channel(c, t, tracks, cursors, sequential, scratch)
+        keys, width, column = key_start[c + 1] - key_start[c], widths[c], columns[c]
         start = coefficient_start[c]
         block = coefficients[start : start + keys * 4 * width].reshape((keys, 4, width))
         target = out[:, column : column + width]
@@ -230,52 +231,19 @@ def solo_curves(
 
 
 @_jit
-def solo_rotations(
-    t,
-    t_first,
-    t_last,
-    pre,
-    post,
-    key_start,
-    times,
-    bounds,
-    inv_dt,
-    cursors,
-    sequential,
-    floats,
-    flags,
-    spans,
-    step,
-    keys,
-    frames,
-    half_angle,
-    columns,
-    extras,
-    out,
-):  # pragma: no cover - compiled by numba
+def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, out):  # pragma: no cover
     """Every step or slerp rotation channel keyed alone, one after another, into ``out``.
 
-    Laid out as in ``solo_curves``; ``step[c]`` picks the held key over the arc. Sets
-    ``extras[c]`` where channel c still needs its cycles or overshoot applied (in numpy,
-    ``extrapolation.add_rotation_extrapolation``).
+    ``rotations`` = (step, keys, frames, half_angle, columns), laid out as in ``solo_curves``;
+    ``step[c]`` picks the held key over the arc. Sets ``extras[c]`` where channel c still needs
+    its cycles or overshoot applied (in numpy, ``extrapolation.add_rotation_extrapolation``).
     """
-    for c in range(t_first.shape[0]):
-        first, last = key_start[c], key_start[c + 1]
-        extras[c] = locate(
-            t,
-            t_first[c],
-            t_last[c],
-            pre[c],
-            post[c],
-            times[first:last],
-            bounds[first + c : last + c + 1],
-            inv_dt[first:last],
-            cursors[c],
-            sequential,
-            floats,
-            flags,
-            spans,
-        )
+    step, keys, frames, half_angle, columns = rotations
+    floats, _, spans = scratch
+    key_start = tracks[4]
+    for c in range(step.shape[0]):
+        first, extras[c] = _locate_channel(c, t, tracks, cursors, sequential, scratch)
+        last = key_start[c + 1]
         target = out[:, columns[c] : columns[c] + 4]
         if step[c]:
             for i in range(t.shape[0]):

@@ -55,10 +55,9 @@ class SoloTracks:
         """Cursors (C, count): every instance on every channel's first span."""
         return np.zeros((self.channel_count, count), dtype=np.int64)
 
-    def _located(self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch) -> tuple:
-        """The arguments every solo kernel starts with."""
+    def _tracks(self) -> tuple[np.ndarray, ...]:
+        """The laid-out key tracks as the kernels take them (``block_kernels._locate_channel``)."""
         return (
-            t,
             self.t_first,
             self.t_last,
             self.pre,
@@ -67,11 +66,6 @@ class SoloTracks:
             self.times,
             self.bounds,
             self.inv_dt,
-            cursors,
-            sequential,
-            scratch.floats,
-            scratch.flags,
-            scratch.span_row,
         )
 
     @property
@@ -102,19 +96,19 @@ class SoloCurves(SoloTracks):
         self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
     ) -> None:
         """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
-        solo_curves(
-            *self._located(t, cursors, sequential, scratch),
+        curves = (
             self.coefficient_start,
             self.coefficients,
             self.widths,
             self.columns,
-            self.key_values,
             self.value_start,
+            self.key_values,
             self.cycle_delta,
             self.slope_pre,
             self.slope_post,
-            out,
         )
+        located = (scratch.floats, scratch.flags, scratch.span_row)
+        solo_curves(t, self._tracks(), cursors, sequential, located, curves, out)
 
 
 class SoloRotations(SoloTracks):
@@ -137,16 +131,9 @@ class SoloRotations(SoloTracks):
         as their block would (located again, with no cursors: the same spans).
         """
         extras = self._extras
-        solo_rotations(
-            *self._located(t, cursors, sequential, scratch),
-            self.step,
-            self.keys,
-            self.frames,
-            self.half_angle,
-            self.columns,
-            extras,
-            out,
-        )
+        rotations = (self.step, self.keys, self.frames, self.half_angle, self.columns)
+        located = (scratch.floats, scratch.flags, scratch.span_row)
+        solo_rotations(t, self._tracks(), cursors, sequential, located, rotations, extras, out)
         for c in np.flatnonzero(extras):
             block, column = self.blocks[c], int(self.columns[c])
             local: LocalTime = block.locate(t[:, None], None)[0]

@@ -20,18 +20,19 @@ CHUNK = 64
 
 
 @numba.njit(cache=True, nogil=True)
-def _world_chunk(
-    chunk, translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl
-):  # pragma: no cover - compiled by numba
+def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
     """Fill ``world`` (N, J, 4, 4) and/or ``gl`` (N, J, 4, 4 transposed, float32) for the
     instances of one chunk (``CHUNK`` of them).
 
-    Per-node inputs are (N, J, ·) or (1, J, ·) (the same for every instance); ``base`` is
-    (N, 4, 4), (1, 4, 4) or (0, 4, 4) for none; an output with 0 rows is not written.
+    ``arrays`` = (translation, rotation, scale, base, order, parents, fixed, fixed_matrices,
+    projective, world, gl). Per-node inputs are (N, J, ·) or (1, J, ·) (the same for every
+    instance); ``base`` is (N, 4, 4), (1, 4, 4) or (0, 4, 4) for none; an output with 0 rows
+    is not written.
     Nodes run in ``order`` (parents first). Unless ``projective`` (a base or fixed matrix
     whose last row is not 0 0 0 1), every matrix is affine: only its top three rows are
     chained (the same sums, term for term, as full 4x4 products).
     """
+    translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl = arrays
     count, nodes = max(translation.shape[0], rotation.shape[0], scale.shape[0], base.shape[0]), order.shape[0]
     t_all, r_all, s_all = translation.shape[0] > 1, rotation.shape[0] > 1, scale.shape[0] > 1
     has_base, b_all = base.shape[0] > 0, base.shape[0] > 1
@@ -87,47 +88,17 @@ def _world_chunk(
 # Two kernels with their own names: numba's cache keys a function by name and argument types,
 # not by its options, so one function compiled both serial and parallel shares one entry.
 @numba.njit(cache=True, nogil=True)
-def _world_serial(
-    chunks, translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl
-):  # pragma: no cover - compiled by numba
+def _world_serial(chunks, arrays):  # pragma: no cover - compiled by numba
     """Every chunk, one after another on this thread."""
     for chunk in range(chunks):
-        _world_chunk(
-            chunk,
-            translation,
-            rotation,
-            scale,
-            base,
-            order,
-            parents,
-            fixed,
-            fixed_matrices,
-            projective,
-            world,
-            gl,
-        )
+        _world_chunk(chunk, arrays)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def _world_parallel(
-    chunks, translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl
-):  # pragma: no cover - compiled by numba
+def _world_parallel(chunks, arrays):  # pragma: no cover - compiled by numba
     """Every chunk, spread over all cores."""
     for chunk in numba.prange(chunks):
-        _world_chunk(
-            chunk,
-            translation,
-            rotation,
-            scale,
-            base,
-            order,
-            parents,
-            fixed,
-            fixed_matrices,
-            projective,
-            world,
-            gl,
-        )
+        _world_chunk(chunk, arrays)
 
 
 def _not_affine(matrices: np.ndarray) -> bool:
@@ -180,11 +151,8 @@ def world_from_trs(
     kernel = _world_parallel if count >= PARALLEL_FROM else _world_serial
     fixed, fixed_matrices = tree[2], tree[3]
     projective = _not_affine(arrays[3]) or _not_affine(fixed_matrices[fixed])
-    kernel(
-        -(-count // CHUNK),
-        *arrays,
-        *tree,
-        projective,
+    outputs = (
         np.zeros((0, nodes, 4, 4)) if world is None else world,
         np.zeros((0, nodes, 4, 4), dtype=np.float32) if gl is None else gl,
     )
+    kernel(-(-count // CHUNK), (*arrays, *tree, projective, *outputs))
