@@ -96,8 +96,12 @@ vec4 vector_lane(Channel channel, Local local, int span) {
         float u = (local.time - start.x) * start.y;
         value = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
     }
+#if HAS_CYCLE_OFFSET
     value += local.cycles * channel.delta;
+#endif
+#if HAS_LINEAR
     value += local.overshoot * (local.before ? channel.slope_pre : channel.slope_post);
+#endif
     return value;
 }
 
@@ -116,34 +120,52 @@ vec4 rotation_lane(Channel channel, Local local, int span) {
         q = key_data[d + KEY_STRIDE];
     } else if (kind != ROTATION_STEP) {
         float u = (local.time - start.x) * start.y;
+        // Only the kinds the clip has are compiled in (HAS_*, set per clip by compute.py):
+        // llvmpipe would otherwise run every kind's code under masks.
+#if HAS_CUBIC
         if (kind == ROTATION_CUBIC) {
             q = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
             float len = length(q);
             q = len == 0.0 ? key : q / len;  // a cubic through zero has no rotation: hold
-        } else {
+        } else
+#endif
+        {
+#if HAS_SLERP || HAS_SQUAD
             vec4 half_angles = key_data[d + 1];
             q = arc_slerp(key, key_data[d + 2], half_angles.x, u);
+#if HAS_SQUAD
             if (kind == ROTATION_SQUAD) {
                 vec4 inner = arc_slerp(key_data[d + 3], key_data[d + 4], half_angles.y, u);
                 q = slerp(q, inner, 2.0 * u * (1.0 - u));
             }
+#endif
             q = normalize(q);
+#endif
         }
     }
+#if HAS_CYCLE_OFFSET
     if (local.cycles != 0.0) {
         q = normalize(qmul(qexp(local.cycles * channel.delta.xyz), q));
     }
+#endif
+#if HAS_LINEAR
     if (local.overshoot != 0.0) {
         vec4 velocity = local.before ? channel.slope_pre : channel.slope_post;
         q = normalize(qmul(q, qexp(velocity.xyz * local.overshoot)));
     }
+#endif
     return q;
 }
 
 vec4 evaluate(Channel channel, Local local, int span) {
-    if (channel.info.x == VECTOR) {
+#if HAS_VECTOR
+#if HAS_STEP || HAS_SLERP || HAS_SQUAD || HAS_CUBIC
+    if (channel.info.x == VECTOR)
+#endif
+    {
         return vector_lane(channel, local, span);
     }
+#endif
     return rotation_lane(channel, local, span);
 }
 

@@ -418,3 +418,43 @@ def test_lanes_on_a_shared_key_track_reuse_one_search(ctx) -> None:
     sample = off_key_times(clip, np.random.default_rng(2).uniform(-3.0, 5.0, 300))
     crowd = run_gpu(ctx, clip, skeleton, sample)
     assert_pose_equal(crowd, clip, sample)
+
+
+@pytest.mark.parametrize("kind", INTERPOLATIONS)
+def test_each_rotation_kind_alone_compiles_only_its_code_and_matches_the_cpu(ctx, kind: str) -> None:
+    # The ANIMATE pass leaves out the code of lane kinds and modes a clip does not use
+    # (HAS_* defines); each subset must still compile and give the CPU's results.
+    from player.rendering.gpu_animation.lanes import lane_features, pack_lanes, track_lanes
+
+    rng = np.random.default_rng(INTERPOLATIONS.index(kind))
+    times = np.array([0.0, 0.4, 1.1, 1.5])
+    extra = (
+        {"tangent_in": rng.normal(size=(4, 4)), "tangent_out": rng.normal(size=(4, 4))}
+        if kind == "cubic"
+        else {}
+    )
+    skeleton = Skeleton(["a", "b"], [-1, 0], translation=[[0, 0, 0], [0, 1, 0]])
+    channel = RotationChannel(times, rng.normal(size=(4, 4)), interpolation=kind, post="cycle", **extra)
+    clip = Clip(kind, [Track("b", "rotation", channel)])
+    headers = pack_lanes([lane for track in clip.tracks for lane in track_lanes(track)])[0]
+    assert lane_features(headers) == {kind.upper()}
+    t = off_key_times(clip, rng.uniform(-1.0, 4.0, 40))
+    crowd = run_gpu(ctx, clip, skeleton, t)
+    expected = PoseBinding(skeleton, clip.compile()).world_matrices(Sampler(clip, len(t)).sample(t))
+    assert_close(crowd.read_world(), expected)
+    crowd.release()
+    crowd.clip.release()
+
+
+def test_lane_features_name_vectors_and_the_modes_that_add_to_values() -> None:
+    from player.rendering.gpu_animation.lanes import lane_features, pack_lanes, track_lanes
+
+    times = [0.0, 1.0]
+    tracks = [
+        Track("a", "translation", Channel(times, [[0, 0, 0], [1, 1, 1]], pre="linear")),
+        Track("a", "rotation", RotationChannel(times, [[0, 0, 0, 1], [0, 0, 1, 0]], post="cycle_offset")),
+        Track("b", "rotation", RotationChannel(times, [[0, 0, 0, 1], [0, 1, 0, 0]], interpolation="step")),
+    ]
+    headers = pack_lanes([lane for track in tracks for lane in track_lanes(track)])[0]
+    assert lane_features(headers) == {"VECTOR", "SLERP", "STEP", "LINEAR", "CYCLE_OFFSET"}
+    assert lane_features(headers[:0]) == frozenset()

@@ -37,12 +37,23 @@ def require_compute(ctx: moderngl.Context) -> None:
         )
 
 
-def compute_program(ctx: moderngl.Context, stage: str, node_count: int = 1) -> moderngl.ComputeShader:
-    """``animate.comp`` compiled for one pass (``ANIMATE``, ``ROWS`` or ``PALETTE``)."""
+#: Code paths of the ANIMATE pass a clip may leave out (``compute_program(features=...)``).
+FEATURES = ("VECTOR", "STEP", "SLERP", "SQUAD", "CUBIC", "CYCLE_OFFSET", "LINEAR")
+
+
+def compute_program(
+    ctx: moderngl.Context, stage: str, node_count: int = 1, features: frozenset[str] = frozenset(FEATURES)
+) -> moderngl.ComputeShader:
+    """``animate.comp`` compiled for one pass (``ANIMATE``, ``ROWS`` or ``PALETTE``).
+
+    ``features`` names the lane kinds and extrapolation modes the clip uses; the others'
+    code is left out (``HAS_<feature>`` 0). llvmpipe runs the code of every branch under masks,
+    so code a clip never takes still costs there.
+    """
     version, _, body = shader("animate.comp").partition("\n")
-    defines = (
-        f"#define PASS_{stage}\n#define LOCAL_SIZE {LOCAL_SIZE}\n#define NODE_COUNT {max(node_count, 1)}\n"
-    )
+    values = {"PASS_" + stage: 1, "LOCAL_SIZE": LOCAL_SIZE, "NODE_COUNT": max(node_count, 1)}
+    values.update({f"HAS_{name}": int(name in features) for name in FEATURES})
+    defines = "".join(f"#define {name} {value}\n" for name, value in values.items())
     return ctx.compute_shader(f"{version}\n{defines}{body}")
 
 

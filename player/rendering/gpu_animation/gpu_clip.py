@@ -24,7 +24,14 @@ from player.rendering.gpu_animation.compute import (
     compute_program,
     require_compute,
 )
-from player.rendering.gpu_animation.lanes import CHANNEL_DTYPE, _Lane, node_table, pack_lanes, track_lanes
+from player.rendering.gpu_animation.lanes import (
+    CHANNEL_DTYPE,
+    _Lane,
+    lane_features,
+    node_table,
+    pack_lanes,
+    track_lanes,
+)
 
 if TYPE_CHECKING:
     import moderngl
@@ -79,7 +86,7 @@ class GpuClip:
             self.key_data = ctx.buffer(key_data.tobytes())
             self.buckets = ctx.buffer(buckets.tobytes())
             self.nodes = ctx.buffer(nodes.tobytes())
-            self.program = compute_program(ctx, "ANIMATE", skeleton.count)
+            self.program = compute_program(ctx, "ANIMATE", skeleton.count, lane_features(headers))
         except BaseException:
             self.release()
             raise

@@ -20,7 +20,7 @@ from player.animation.clip import ROTATION, SCALE, TRANSLATION, Track
 from player.animation.curve_data import CurveData
 from player.animation.rotation_block import Arcs
 from player.animation.rotation_data import RotationData
-from player.animation.rules import RotationInterpolation
+from player.animation.rules import Extrapolation, RotationInterpolation
 from player.animation.skeleton import Skeleton
 from player.maths import quaternion as quat
 from player.maths.transforms import to_gl
@@ -190,6 +190,22 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
     data = np.concatenate(key_data).reshape(-1, 4).astype(np.float32)
     table = np.concatenate([*buckets, [0]]).astype(np.int32)
     return headers, times, data, table
+
+
+def lane_features(headers: np.ndarray) -> frozenset[str]:
+    """The lane kinds and extrapolation modes packed headers use (``compute.FEATURES`` names).
+
+    The ANIMATE pass is compiled with only these code paths.
+    """
+    kinds = {int(k) for k in headers["info"][:, 0]}
+    names = {VECTOR_KIND: "VECTOR"}
+    names.update({int(kind) + 1: kind.name for kind in RotationInterpolation})
+    modes = {int(m) for m in headers["modes"][:, :2].reshape(-1)}
+    features = {names[k] for k in kinds}
+    features.update(
+        mode.name for mode in (Extrapolation.CYCLE_OFFSET, Extrapolation.LINEAR) if int(mode) in modes
+    )
+    return frozenset(features)
 
 
 def node_table(skeleton: Skeleton, lanes: dict[str, dict[int, int]]) -> np.ndarray:
