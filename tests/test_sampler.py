@@ -228,3 +228,26 @@ def test_poses_returned_earlier_keep_their_values_when_the_sampler_reuses_its_sc
     for name, values in kept.items():
         np.testing.assert_array_equal(getattr(first, name), values, err_msg=name)
     _assert_same_pose(first, Sampler(clip, count).sample(first_times, "random"))
+
+
+def test_warm_up_compiles_every_loop_and_says_so_only_when_slow(monkeypatch: pytest.MonkeyPatch) -> None:
+    from player.animation import warm_up as module
+
+    notices: list[str] = []
+    monkeypatch.setattr(module, "_done", False)
+    module.warm_up(notify=notices.append, after=60.0)  # quick (cached or compiled): no notice
+    assert notices == [] and module._done
+    module.warm_up(notify=notices.append, after=0.0)  # done once per process: returns at once
+    assert notices == []
+    import time
+
+    tiny_clip = module._tiny_clip
+
+    def slow_clip() -> Clip:
+        time.sleep(0.3)  # the timer thread fires well before this returns
+        return tiny_clip()
+
+    monkeypatch.setattr(module, "_tiny_clip", slow_clip)
+    monkeypatch.setattr(module, "_done", False)
+    module.warm_up(notify=notices.append, after=0.01)  # slower than its threshold: one notice
+    assert notices == [module.NOTICE]

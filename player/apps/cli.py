@@ -21,6 +21,7 @@ from player.animation.binding import PoseBinding
 from player.animation.clip import Clip
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
+from player.animation.warm_up import warm_up
 from player.errors import PlayerError
 from player.loaders.clip_file import save_clip
 from player.loaders.files import choose_clip, load_clips
@@ -498,10 +499,18 @@ def run_play(arguments: argparse.Namespace) -> int:
     return play_stage(stage, arguments.size, arguments.msaa, arguments.frames, title=f"player - {name}")
 
 
+#: Commands that sample clips (and so run the compiled loops).
+ANIMATING = frozenset({"sample", "render", "play", "crowd", "view"})
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for bad input, with one stderr line)."""
     try:
         arguments = build_parser().parse_args(argv)
+        if arguments.command in ANIMATING and sys.stderr.isatty():
+            # A person is watching: compile the loops now, saying so if it takes a while
+            # (the first run after installing). Otherwise they compile on first use, silently.
+            warm_up(notify=lambda notice: print(f"player: {notice}", file=sys.stderr, flush=True))
         return arguments.run(arguments)
     except (PlayerError, UsageError) as failure:
         message = " ".join(str(failure).split())
