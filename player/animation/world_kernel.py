@@ -109,15 +109,22 @@ def _not_affine(matrices: np.ndarray) -> bool:
 
 
 def _per_instance(array: np.ndarray | None, count: int, tail: tuple[int, ...], field: str) -> np.ndarray:
-    """``array`` as (count, *tail) or (1, *tail) float64 C data, without copying a shared value."""
-    if array is None:
-        return np.zeros((0, *tail))
+    """``array`` as a read-only (count, *tail) or (1, *tail) float64 C view, copied only if it
+    is not float64 C data already.
+
+    The kernel only reads its inputs; passing every one read-only keeps one compiled
+    signature whether the caller's array is writable (a pose) or not (a rest pose).
+    """
+    if array is None:  # no base: an empty (0, *tail) array says so
+        return _per_instance(np.zeros((0, *tail)), 0, tail, field)
     array = np.asarray(array, dtype=np.float64)
     if array.shape == tail:
         array = array[None]
     if array.shape not in ((count, *tail), (1, *tail)):
         raise ValueError(f"{field} has shape {array.shape}, expected {(count, *tail)} or {tail}")
-    return np.require(array, dtype=np.float64, requirements=("C", "W"))
+    view = np.ascontiguousarray(array).view()
+    view.setflags(write=False)
+    return view
 
 
 def world_from_trs(
@@ -147,7 +154,8 @@ def world_from_trs(
         _per_instance(base, count, (4, 4), "base"),
     ]
     if count > 1 and max(len(a) for a in arrays) == 1:  # every input shared: still `count` rows
-        arrays[0] = np.require(np.broadcast_to(arrays[0], (count, nodes, 3)), requirements=("C", "W"))
+        shared = np.broadcast_to(arrays[0], (count, nodes, 3))
+        arrays[0] = _per_instance(shared, count, (nodes, 3), "translation")
     kernel = _world_parallel if count >= PARALLEL_FROM else _world_serial
     fixed, fixed_matrices = tree[2], tree[3]
     projective = _not_affine(arrays[3]) or _not_affine(fixed_matrices[fixed])
