@@ -18,13 +18,14 @@ from player.animation.block_kernels import solo_curves, solo_rotations
 from player.animation.curve_block import CurveBlock
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
 from player.animation.key_block import LocateScratch
-from player.animation.packed_curves import frozen
 from player.animation.rotation_block import STEP, RotationBlock
 
 
 def _starts(sizes: Sequence[int]) -> np.ndarray:
-    """Offsets of consecutive pieces of ``sizes`` (one more than pieces: the end)."""
-    return frozen(np.concatenate([[0], np.cumsum(sizes)])).astype(np.int64)
+    """Offsets of consecutive pieces of ``sizes`` (one more than pieces: the end), read-only."""
+    starts = np.concatenate([[0], np.cumsum(np.asarray(sizes, dtype=np.int64))]).astype(np.int64)
+    starts.setflags(write=False)
+    return starts
 
 
 def _flat(arrays: Sequence[np.ndarray], dtype: type = np.float64) -> np.ndarray:
