@@ -1,7 +1,8 @@
 """Sampling a compiled clip for many instances at once, each with its own playback state.
 
 The clip data is shared (``sampler.compiled``); per instance there is only a time, a speed,
-a start offset and one cursor per channel (seed: "Acceso secuencial", twenty characters).
+a start offset and one cursor per key track (seed: "Acceso secuencial", twenty characters),
+plus working arrays the sampler reuses from frame to frame.
 """
 
 from __future__ import annotations
@@ -56,8 +57,8 @@ class Sampler:
     """Evaluates every channel of one clip for ``count`` instances per call, vectorized.
 
     ``sample(times)`` takes each instance's clip time; ``update(dt)`` advances the playheads
-    by ``speed * dt`` and samples there. ``mode="sequential"`` walks from the cursors,
-    ``"random"`` binary-searches; both give bit-identical poses.
+    by ``speed * dt`` and samples there. ``mode="sequential"`` starts from the cursors (the
+    span used last, then the next), ``"random"`` binary-searches; both give bit-identical poses.
     """
 
     def __init__(
