@@ -186,16 +186,6 @@ class CompiledClip:
         ]
         return plan + [(f"solo{i}", block, runs) for i, (block, runs) in enumerate(self.solo)]
 
-    def groups(self) -> dict[str, KeyBlock | SoloTracks]:
-        """Every group by name: ``block<i>`` (channels sharing keys), ``solo<i>`` and
-        ``alone_<pose array>`` (channels keyed alone)."""
-        named: dict[str, KeyBlock | SoloTracks] = {
-            f"block{i}": block for i, (block, _) in enumerate(self.blocks)
-        }
-        named.update({f"solo{i}": block for i, (block, _) in enumerate(self.solo)})
-        named.update({name: group for name, group, _ in self.solo_groups})
-        return named
-
     @property
     def nbytes(self) -> int:
         """Bytes held by the packed arrays (stored once, however many instances play the clip).

@@ -34,6 +34,8 @@ class LocateScratch:
         self.flags = np.empty((3, count), dtype=np.bool_)
         self.spans = np.empty((count, 1), dtype=np.int64)
         self.span_row = self.spans[:, 0]
+        #: What the compiled loops fill, as they take it: (floats, flags, spans (count,)).
+        self.kernel_arrays = (self.floats, self.flags, self.span_row)
         self.u = self.floats[3][:, None]
         self.local_rows = (*(row[:, None] for row in self.floats[:3]), *(row[:, None] for row in self.flags))
 
@@ -106,9 +108,7 @@ class KeyBlock:
             self.inv_dt,
             cursors.reshape(-1) if sequential else _NO_CURSORS,
             sequential,
-            scratch.floats,
-            scratch.flags,
-            scratch.span_row,
+            *scratch.kernel_arrays,
         )
         return LocalTime(*scratch.local_rows, extras), scratch.spans, scratch.u
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from player.animation.validation import as_float_array
-from player.animation.world_kernel import world_from_trs
+from player.animation.world_kernel import kernel_tree, world_from_trs
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
@@ -117,10 +117,8 @@ class Skeleton:
             self.local_rest[node] = as_float_array(matrix, "matrix").reshape(4, 4)
             self.matrix_nodes[node] = True
         self._index = {name: i for i, name in enumerate(self.names)}
-        # The tree as the compiled kernel takes it (private writable copies, made once).
-        self._kernel_tree = tuple(
-            np.array(a) for a in (self.order, self.parents, self.matrix_nodes, self.local_rest)
-        )
+        # The tree as the compiled kernel takes it (private copies, made once).
+        self._kernel_tree = kernel_tree(self.order, self.parents, self.matrix_nodes, self.local_rest)
         for array in (
             self.order,
             self.parents,

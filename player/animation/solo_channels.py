@@ -51,14 +51,8 @@ class SoloTracks:
         self.times = _flat([b.times for b in self.blocks])
         self.bounds = _flat([b.bounds for b in self.blocks])
         self.inv_dt = _flat([b.inv_dt for b in self.blocks])
-
-    def new_cursors(self, count: int) -> np.ndarray:
-        """Cursors (C, count): every instance on every channel's first span."""
-        return np.zeros((self.channel_count, count), dtype=np.int64)
-
-    def _tracks(self) -> tuple[np.ndarray, ...]:
-        """The laid-out key tracks as the kernels take them (``block_kernels._locate_channel``)."""
-        return (
+        #: The laid-out key tracks as the kernels take them (``block_kernels._locate_channel``).
+        self.tracks = (
             self.t_first,
             self.t_last,
             self.pre,
@@ -68,6 +62,10 @@ class SoloTracks:
             self.bounds,
             self.inv_dt,
         )
+
+    def new_cursors(self, count: int) -> np.ndarray:
+        """Cursors (C, count): every instance on every channel's first span."""
+        return np.zeros((self.channel_count, count), dtype=np.int64)
 
     @property
     def nbytes(self) -> int:
@@ -92,12 +90,7 @@ class SoloCurves(SoloTracks):
         self.cycle_delta = _flat([b.cycle_delta for b in self.blocks])
         self.slope_pre = _flat([b.slope_pre for b in self.blocks])
         self.slope_post = _flat([b.slope_post for b in self.blocks])
-
-    def sample(
-        self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
-    ) -> None:
-        """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
-        curves = (
+        self._curves = (
             self.coefficient_start,
             self.coefficients,
             self.widths,
@@ -108,8 +101,12 @@ class SoloCurves(SoloTracks):
             self.slope_pre,
             self.slope_post,
         )
-        located = (scratch.floats, scratch.flags, scratch.span_row)
-        solo_curves(t, self._tracks(), cursors, sequential, located, curves, out)
+
+    def sample(
+        self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
+    ) -> None:
+        """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
+        solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out)
 
 
 class SoloRotations(SoloTracks):
@@ -121,6 +118,7 @@ class SoloRotations(SoloTracks):
         self.keys = _flat([b.keys for b in self.blocks]).reshape(-1, 4)
         self.frames = _flat([b.arcs.frames for b in self.blocks]).reshape(-1, 1, 2, 4)
         self.half_angle = _flat([b.arcs.half_angle for b in self.blocks]).reshape(-1, 1)
+        self._rotations = (self.step, self.keys, self.frames, self.half_angle, self.columns)
         self._extras = np.zeros(self.channel_count, dtype=np.bool_)
 
     def sample(
@@ -132,9 +130,9 @@ class SoloRotations(SoloTracks):
         as their block would (located again, with no cursors: the same spans).
         """
         extras = self._extras
-        rotations = (self.step, self.keys, self.frames, self.half_angle, self.columns)
-        located = (scratch.floats, scratch.flags, scratch.span_row)
-        solo_rotations(t, self._tracks(), cursors, sequential, located, rotations, extras, out)
+        solo_rotations(
+            t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._rotations, extras, out
+        )
         for c in np.flatnonzero(extras):
             block, column = self.blocks[c], int(self.columns[c])
             local: LocalTime = block.locate(t[:, None], None)[0]

@@ -10,6 +10,8 @@ same pass, so a crowd's upload data needs no further copies.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -127,11 +129,36 @@ def _per_instance(array: np.ndarray | None, count: int, tail: tuple[int, ...], f
     return view
 
 
+class KernelTree(NamedTuple):
+    """A node tree as the kernel takes it, made once per skeleton."""
+
+    order: np.ndarray  # int64, parents first
+    parents: np.ndarray  # int64, -1 for roots
+    fixed: np.ndarray  # bool: the node keeps a fixed matrix
+    fixed_matrices: np.ndarray  # float64 (J, 4, 4)
+    projective: bool  # some fixed matrix's last row is not 0 0 0 1
+
+
+def kernel_tree(
+    order: np.ndarray, parents: np.ndarray, fixed: np.ndarray, matrices: np.ndarray
+) -> KernelTree:
+    """The tree's arrays as private copies, with whether its fixed matrices need full 4x4 products."""
+    fixed = np.array(fixed, dtype=np.bool_)
+    matrices = np.array(matrices, dtype=np.float64)
+    return KernelTree(
+        np.array(order, dtype=np.int64),
+        np.array(parents, dtype=np.int64),
+        fixed,
+        matrices,
+        _not_affine(matrices[fixed]),
+    )
+
+
 def world_from_trs(
     translation: np.ndarray,
     rotation: np.ndarray,
     scale: np.ndarray,
-    tree: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    tree: KernelTree,
     *,
     count: int,
     base: np.ndarray | None = None,
@@ -141,12 +168,11 @@ def world_from_trs(
     """Chain local TRS over a node tree for ``count`` instances into ``world`` and/or ``gl``.
 
     ``translation`` (count or 1, J, 3), ``rotation`` (…, J, 4), ``scale`` (…, J, 3); ``tree``
-    is (order: parents first, parents, fixed-matrix flags, fixed matrices) as int64/bool/float64
-    writable arrays; ``base`` (count or 1, 4, 4) multiplies the roots. ``world`` receives
+    from ``kernel_tree``; ``base`` (count or 1, 4, 4) multiplies the roots. ``world`` receives
     float64 (count, J, 4, 4), ``gl`` float32 (count, J, 4, 4) holding each matrix transposed
     (column-major, what GLSL ``mat4`` reads); either may be None.
     """
-    nodes = len(tree[0])
+    nodes = len(tree.order)
     arrays = [
         _per_instance(translation, count, (nodes, 3), "translation"),
         _per_instance(rotation, count, (nodes, 4), "rotation"),
@@ -157,10 +183,9 @@ def world_from_trs(
         shared = np.broadcast_to(arrays[0], (count, nodes, 3))
         arrays[0] = _per_instance(shared, count, (nodes, 3), "translation")
     kernel = _world_parallel if count >= PARALLEL_FROM else _world_serial
-    fixed, fixed_matrices = tree[2], tree[3]
-    projective = _not_affine(arrays[3]) or _not_affine(fixed_matrices[fixed])
+    projective = tree.projective or _not_affine(arrays[3])
     outputs = (
         np.zeros((0, nodes, 4, 4)) if world is None else world,
         np.zeros((0, nodes, 4, 4), dtype=np.float32) if gl is None else gl,
     )
-    kernel(-(-count // CHUNK), (*arrays, *tree, projective, *outputs))
+    kernel(-(-count // CHUNK), (*arrays, *tree[:4], projective, *outputs))
