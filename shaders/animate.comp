@@ -1,12 +1,16 @@
 #version 430
-// GPU crowd animation (player.rendering.gpu_animation). One source, three passes chosen by a
+// GPU crowd animation (player.rendering.gpu_animation). One source, four passes chosen by a
 // define the loader puts after the #version line:
 //   PASS_ANIMATE  one invocation per instance: evaluate every channel lane at the instance's
 //                 clip time into Pose, then compose local TRS over the rest pose and run the
 //                 hierarchy in topological order into World (skeleton space, column vectors;
-//                 each affine matrix stored as its top three rows).
+//                 each affine matrix stored as its top three rows). With GENERATED_MAIN the
+//                 main comes after this file, written per clip (animate_source.py), and may
+//                 also write meshes' instance rows itself.
 //   PASS_ROWS     one invocation per (instance, mesh node): a GpuMesh instance row
 //                 placement * world[node] and the tint, written straight into its buffer.
+//   PASS_TINTS    one invocation per (instance, mesh node): the tint of a row whose model the
+//                 generated ANIMATE pass writes.
 //   PASS_PALETTE  one invocation per (instance, joint): the joint matrix
 //                 inverse(world[mesh node]) * world[joint] * inverse_bind, stored as 4 texels
 //                 (its columns) of the mesh's RGBA32F palette texture.
@@ -18,29 +22,31 @@ layout(local_size_x = LOCAL_SIZE) in;
 
 #ifdef PASS_ANIMATE
 layout(std430, binding = 0) readonly buffer Times { float times[]; };
-layout(std430, binding = 1) readonly buffer Channels { Channel channels[]; };
 layout(std430, binding = 2) readonly buffer KeyTimes { vec2 key_times[]; };  // (time, 1/dt of the span)
 layout(std430, binding = 3) readonly buffer KeyData { vec4 key_data[]; };    // KEY_STRIDE per key
+layout(std430, binding = 13) readonly buffer Buckets { int bucket_spans[]; };  // per channel grid
+// Every declared block counts against the limit of 8 or more, so a generated main declares
+// only the outputs it writes (and needs no tables: they are its constants).
+#ifndef GENERATED_MAIN
+layout(std430, binding = 1) readonly buffer Channels { Channel channels[]; };
 layout(std430, binding = 4) readonly buffer Nodes { Node nodes[]; };         // topological order
 layout(std430, binding = 5) buffer Pose { vec4 pose[]; };                    // instance-major lanes
 layout(std430, binding = 6) writeonly buffer World { vec4 world[]; };  // 3 rows per node, instance-major
-layout(std430, binding = 13) readonly buffer Buckets { int bucket_spans[]; };  // per channel grid
+#endif
 
 uniform int u_count;
 uniform int u_channel_count;
 uniform int u_node_count;
 
-// The span k (0 .. count-2) with key k <= t < key k+1, or the last span when t is the last key:
-// the span at the start of t's bucket (an even grid over the key range), then a short walk.
+// The span k with key k <= t < key k+1, or the padding span k = count-1 when t is the last key
+// (it holds that key, so on-key values are exact without a test): the span at the start of
+// t's bucket (an even grid over the key range), then a short walk.
 int find_span(Channel channel, float t) {
     int first = channel.info.y;
-    int last_span = channel.info.z - 2;
-    if (last_span <= 0) {
-        return 0;
-    }
+    int last_key = channel.info.z - 1;
     int bucket = clamp(int((t - channel.range.x) * channel.range.w), 0, channel.modes.w - 1);
     int span = bucket_spans[channel.modes.z + bucket];
-    while (span < last_span && key_times[first + span + 1].x <= t) {
+    while (span < last_key && key_times[first + span + 1].x <= t) {
         ++span;
     }
     while (span > 0 && key_times[first + span].x > t) {
@@ -81,21 +87,19 @@ Local map_time(float t, Channel channel) {
     return local;
 }
 
-// A vector lane: Horner per span, exact on keys, then cycle_offset shifts and linear overshoots.
+// A vector lane: Horner per span (exact on keys: D is the key, or is fixed up where a rule
+// starts the span elsewhere, and the last key has a padding span), then cycle_offset shifts and
+// linear overshoots.
 vec4 vector_lane(Channel channel, Local local, int span) {
-    int k = channel.info.y + span;
     int d = channel.info.w + span * KEY_STRIDE;
-    vec2 start = key_times[k];
-    float end = key_times[k + 1].x;
-    vec4 value;
-    if (local.time == start.x) {
-        value = key_data[d];
-    } else if (local.time == end) {
-        value = key_data[d + KEY_STRIDE];
-    } else {
-        float u = (local.time - start.x) * start.y;
-        value = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
+    vec2 start = key_times[channel.info.y + span];
+    float u = (local.time - start.x) * start.y;
+    vec4 value = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
+#if HAS_KEY_FIX
+    if (channel.track.y != 0 && u == 0.0) {
+        value = key_data[d];  // a step_next span holds the next key, but on its own key: the key
     }
+#endif
 #if HAS_CYCLE_OFFSET
     value += local.cycles * channel.delta;
 #endif
@@ -105,28 +109,26 @@ vec4 vector_lane(Channel channel, Local local, int span) {
     return value;
 }
 
-// A rotation lane: step / slerp / squad / cubic, exact on keys, then cycles and overshoots.
+// A rotation lane: step / slerp / squad / cubic, then cycles and overshoots. On a key u is 0
+// and the arcs give the key itself (the last key has a padding span holding it).
 vec4 rotation_lane(Channel channel, Local local, int span) {
     int kind = channel.info.x;
-    int k = channel.info.y + span;
     int d = channel.info.w + span * KEY_STRIDE;
-    vec2 start = key_times[k];
-    float end = key_times[k + 1].x;
+    vec2 start = key_times[channel.info.y + span];
     vec4 key = key_data[d];
     vec4 q = key;
-    if (local.time == start.x) {
-        q = key;
-    } else if (local.time == end) {
-        q = key_data[d + KEY_STRIDE];
-    } else if (kind != ROTATION_STEP) {
-        float u = (local.time - start.x) * start.y;
+    float u = (local.time - start.x) * start.y;
+#if HAS_STEP
+    if (kind != ROTATION_STEP)
+#endif
+    {
         // Only the kinds the clip has are compiled in (HAS_*, set per clip by compute.py):
         // llvmpipe would otherwise run every kind's code under masks.
 #if HAS_CUBIC
         if (kind == ROTATION_CUBIC) {
             q = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
             float len = length(q);
-            q = len == 0.0 ? key : q / len;  // a cubic through zero has no rotation: hold
+            q = len == 0.0 || u == 0.0 ? key : q / len;  // a cubic through zero has no rotation: hold
         } else
 #endif
         {
@@ -134,12 +136,11 @@ vec4 rotation_lane(Channel channel, Local local, int span) {
             vec4 half_angles = key_data[d + 1];
             q = arc_slerp(key, key_data[d + 2], half_angles.x, u);
 #if HAS_SQUAD
-            if (kind == ROTATION_SQUAD) {
+            if (kind == ROTATION_SQUAD && u != 0.0) {
                 vec4 inner = arc_slerp(key_data[d + 3], key_data[d + 4], half_angles.y, u);
                 q = slerp(q, inner, 2.0 * u * (1.0 - u));
             }
 #endif
-            q = normalize(q);
 #endif
         }
     }
@@ -178,6 +179,10 @@ mat3 rotation_scale(vec4 q, vec3 s) {
     return mat3(c0 * s.x, c1 * s.y, c2 * s.z);
 }
 
+#ifndef GENERATED_MAIN
+// The loop pass: any clip, its tables read from the storage buffers. Most clips instead get a
+// main written for them (gpu_animation/animate_source.py, appended after this file), which
+// calls the functions above with their tables as constants.
 void main() {
     int instance = invocation_index();
     if (instance >= u_count) {
@@ -228,6 +233,7 @@ void main() {
     }
 }
 #endif
+#endif
 
 #if defined(PASS_ROWS) || defined(PASS_PALETTE)
 layout(std430, binding = 6) readonly buffer World { vec4 world[]; };
@@ -238,20 +244,36 @@ mat4 world_matrix(int slot) {
 }
 #endif
 
-#ifdef PASS_ROWS
+#if defined(PASS_ROWS) || defined(PASS_TINTS)
 struct Row {
     mat4 model;
     vec4 tint;
 };
-layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };
 layout(std430, binding = 8) readonly buffer Tints { vec4 tints[]; };
 layout(std430, binding = 9) readonly buffer Slots { int slots[]; };       // output instance of each
-layout(std430, binding = 10) readonly buffer MeshNodes { int mesh_nodes[]; };
 layout(std430, binding = 11) writeonly buffer Rows { Row rows[]; };      // the GpuMesh's buffer
 
 uniform int u_count;
-uniform int u_node_count;
 uniform int u_mesh_node_count;
+#endif
+
+#ifdef PASS_TINTS
+// The tints of a mesh's rows the ANIMATE pass writes the models of (once: they do not change).
+void main() {
+    int index = invocation_index();
+    if (index >= u_count * u_mesh_node_count) {
+        return;
+    }
+    int instance = index / u_mesh_node_count;
+    rows[slots[instance] * u_mesh_node_count + index - instance * u_mesh_node_count].tint = tints[instance];
+}
+#endif
+
+#ifdef PASS_ROWS
+layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };
+layout(std430, binding = 10) readonly buffer MeshNodes { int mesh_nodes[]; };
+
+uniform int u_node_count;
 
 void main() {
     int index = invocation_index();

@@ -25,7 +25,8 @@ struct Channel {
     vec4 slope_pre;   // vector: slope before the first key; rotation: body-frame velocity
     vec4 slope_post;  // the same after the last key
     vec4 delta;       // vector: last - first value; rotation: log(q_last q_first^-1)
-    ivec4 track;      // x: 1 when keyed at the previous lane's times with its modes
+    ivec4 track;      // x: 1 when keyed at the previous lane's times with its modes;
+                      // y: 1 when a span does not start at its key (step_next)
 };
 
 // One skeleton node, in topological order (parents first).

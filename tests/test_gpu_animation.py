@@ -20,6 +20,7 @@ from player.maths import quaternion as quat
 from player.rendering.context import GraphicsUnavailableError, headless_context
 from player.rendering.gpu_animation import GpuClip, GpuCrowd, GpuStageAnimator
 from player.rendering.gpu_animation import compute as gpu_animation
+from player.rendering.gpu_animation import gpu_clip as gpu_clip_module
 from player.rendering.gpu_mesh import GpuMesh
 from player.rendering.renderer import Renderer
 from player.rendering.scene_stage import crowd_stage
@@ -45,6 +46,14 @@ def ctx():
     context.release()
 
 
+@pytest.fixture(autouse=True, params=["generated", "loop"])
+def animate_pass(request, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Every test on both ANIMATE passes: written for the clip (the default) and the loop pass."""
+    if request.param == "loop":
+        monkeypatch.setattr(gpu_clip_module, "GENERATED_LIMIT", -1)
+    return request.param
+
+
 def off_key_times(clip: Clip, times: np.ndarray) -> np.ndarray:
     """``times`` without those whose local time in some channel lies within KEY_MARGIN of a key."""
     keep = np.ones(len(times), dtype=bool)
@@ -60,6 +69,7 @@ def run_gpu(ctx, clip: Clip, skeleton: Skeleton, times: np.ndarray, strict: bool
     """A crowd of len(times) instances updated once at ``times``, checking for GL errors."""
     assert ctx.error == "GL_NO_ERROR"
     crowd = GpuCrowd(GpuClip(ctx, clip, skeleton, strict=strict), len(times))
+    assert crowd.clip.generated == (gpu_clip_module.GENERATED_LIMIT >= 0)  # the pass under test
     crowd.update(times)
     assert ctx.error == "GL_NO_ERROR"
     return crowd
@@ -290,6 +300,96 @@ def test_robot_rows_equal_the_cpu_batches(ctx) -> None:
         renderer.release()
 
 
+@pytest.mark.parametrize("direct", [0, 1, 100])
+def test_rows_written_by_the_animate_pass_or_a_rows_pass_equal_the_cpu_batches(ctx, direct: int) -> None:
+    # The generated pass writes the first ``direct_rows`` meshes' rows itself (as many as the
+    # storage-block limit allows) and leaves the rest to the rows pass; every split gives the
+    # CPU's rows, and world matrices and poses read back afterwards are the same frame's.
+    stage = robot_stage(5)
+    renderer = Renderer(ctx, (64, 48), 0)
+    animator = GpuStageAnimator(renderer, stage)
+    character = stage.characters[0]
+    ((entry,), (clip,)) = animator.characters, animator.clips.values()
+    (crowd,) = entry.crowds
+    if clip.generated:
+        assert 0 < clip.direct_rows < len(crowd.targets)  # the robot has more meshes than fit
+        clip.direct_rows = min(direct, clip.direct_rows)  # 100: as many as the limit allows
+    try:
+        for t in (0.21, 1.4):
+            cpu_batches = character.batches(t, stage.loop)
+            animator.batches(t)
+            assert ctx.error == "GL_NO_ERROR"
+            for cpu_batch, target in zip(cpu_batches, crowd.targets, strict=True):
+                matrices, tints = crowd.read_rows(target)
+                assert_matrices_close(matrices, cpu_batch.matrices)
+                assert_close(tints, cpu_batch.tints, 1e-6)
+            world, _, _ = character.pose(t, stage.loop)
+            assert_matrices_close(character.placement[:, None] @ crowd.read_world(), world)
+    finally:
+        animator.release()
+        renderer.release()
+
+
+def test_poses_and_world_matrices_read_back_are_the_last_updates(ctx) -> None:
+    # A plain update of the generated pass writes neither (nothing draws from them); reading
+    # one re-animates the last update's times, and the next update forgets that again.
+    skeleton = chain_skeleton(["a", "b", "c"], seed=4)
+    rng = np.random.default_rng(6)
+    tracks = [Track(name, "rotation", RotationChannel([0.0, 0.5, 1.2], rng.normal(size=(3, 4)), post="cycle"))
+              for name in ("a", "b", "c")]  # fmt: skip
+    clip = Clip("three", tracks)
+    binding = PoseBinding(skeleton, clip.compile())
+    first, second = (off_key_times(clip, rng.uniform(0.0, 3.0, 40))[:20] for _ in range(2))
+    crowd = GpuCrowd(GpuClip(ctx, clip, skeleton), 20)
+    for t in (first, second):
+        crowd.update(first)
+        crowd.update(t)  # reading back follows the last update
+        expected = binding.world_matrices(Sampler(clip, 20).sample(t))
+        assert_matrices_close(crowd.read_world(), expected)
+        assert_pose_equal(crowd, clip, t)
+    crowd.release()
+    crowd.clip.release()
+
+
+@pytest.mark.parametrize("projective", [False, True])
+def test_rows_are_placement_times_world_and_tints_survive_a_grown_buffer(ctx, projective: bool) -> None:
+    # Affine placements are folded into the roots by the generated pass, others multiply each
+    # row; the tints are written once and again whenever the mesh's rows buffer is replaced.
+    from player.rendering.context import shader
+    from player.rendering.stage import bone_mesh
+
+    skeleton = chain_skeleton(["a", "b", "c", "d"], seed=9, branch=1)
+    rng = np.random.default_rng(10)
+    tracks = [Track(name, "rotation", RotationChannel([0.0, 0.6, 1.0], rng.normal(size=(3, 4)), post="cycle"))
+              for name in ("a", "b", "d")]  # fmt: skip
+    clip = Clip("four", tracks)
+    count = 6
+    placement = np.tile(np.eye(4), (count, 1, 1))
+    placement[:, :3] = rng.normal(size=(count, 3, 4))
+    if projective:
+        placement[2, 3] = (0.1, 0.0, 0.2, 1.5)
+    tints = rng.uniform(0.0, 1.0, (count, 4))
+    slots = rng.permutation(count)
+    program = ctx.program(vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag"))
+    mesh = GpuMesh(ctx, program, bone_mesh())
+    crowd = GpuCrowd(GpuClip(ctx, clip, skeleton), count, placement=placement, tints=tints, slots=slots)
+    nodes = np.array([3, 0, 1])
+    target = crowd.add_mesh(mesh, nodes)
+    t = off_key_times(clip, rng.uniform(0.0, 2.0, 40))[:count]
+    world = PoseBinding(skeleton, clip.compile()).world_matrices(Sampler(clip, count).sample(t))
+    expected = np.empty((count, len(nodes), 4, 4))
+    expected[slots] = placement[:, None] @ world[:, nodes]
+    for grow in (False, True):
+        if grow:
+            mesh.reserve(mesh.capacity + 1)  # a new buffer store: the tints must be written again
+        crowd.update(t)
+        matrices, row_tints = crowd.read_rows(target)
+        assert_matrices_close(matrices, expected.reshape(-1, 4, 4))
+        assert_close(row_tints, np.repeat(tints[np.argsort(slots)], len(nodes), axis=0), 1e-6)
+    for obj in (crowd, crowd.clip, mesh, program):
+        obj.release()
+
+
 def test_robot_world_matrices_equal_the_cpu_path(ctx) -> None:
     model = load_model(asset_path("models/robot.glb"))
     _, clips = load_clips(asset_path("clips/robot_walk.clip.json"))
@@ -458,3 +558,29 @@ def test_lane_features_name_vectors_and_the_modes_that_add_to_values() -> None:
     headers = pack_lanes([lane for track in tracks for lane in track_lanes(track)])[0]
     assert lane_features(headers) == {"VECTOR", "SLERP", "STEP", "LINEAR", "CYCLE_OFFSET"}
     assert lane_features(headers[:0]) == frozenset()
+
+
+def test_generated_source_writes_float32_constants_exactly_and_refuses_what_it_cannot() -> None:
+    from player.rendering.gpu_animation import animate_source
+
+    values = np.random.default_rng(3).normal(0.0, 1e3, 200).astype(np.float32)
+    assert all(np.float32(float(animate_source._float(v))) == v for v in values)
+    with pytest.raises(ValueError, match="cannot write"):
+        animate_source._float(float("nan"))
+    headers = np.zeros(0, dtype=animate_source_headers_dtype())
+    with pytest.raises(ValueError, match="skeleton space"):
+        animate_source.animate_main(
+            headers, np.zeros(0, dtype=node_dtype()), animate_source.Outputs(placed=True)
+        )
+
+
+def animate_source_headers_dtype() -> np.dtype:
+    from player.rendering.gpu_animation.lanes import CHANNEL_DTYPE
+
+    return CHANNEL_DTYPE
+
+
+def node_dtype() -> np.dtype:
+    from player.rendering.gpu_animation.lanes import NODE_DTYPE
+
+    return NODE_DTYPE

@@ -101,6 +101,9 @@ class GpuMesh:
         self.morph_count = 0
         self.skinned = skinned(mesh)
         self.capacity = max(int(capacity), 1)
+        #: Counts replacements of the instance buffer's contents (growing it, CPU rows), so
+        #: writers of part of each row (GPU animation's tints) know when to write it again.
+        self.rows_version = 0
         try:  # a failure part way (e.g. a texture too large for the driver) frees what was made
             self._upload(ctx, program, mesh)
         except BaseException:
@@ -202,6 +205,7 @@ class GpuMesh:
         if count > self.capacity:
             self.capacity = max(int(count), self.capacity * 2)
             self.instances.orphan(self.capacity * INSTANCE_FLOATS * 4)
+            self.rows_version += 1
 
     def reserve_palette(self, matrices: int) -> moderngl.Texture:
         """The palette texture, (re)made to hold at least ``matrices`` joint matrices."""
@@ -248,6 +252,7 @@ class GpuMesh:
         data = instance_data(matrices, tints)
         self.reserve(count)
         self.instances.write(data.tobytes())
+        self.rows_version += 1
         self._render(count, morph_weights)
 
     def _render(self, count: int, morph_weights: np.ndarray | None) -> None:

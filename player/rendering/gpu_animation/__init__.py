@@ -6,16 +6,18 @@ data the CPU sampler packs) and the nodes in topological order with their rest p
 ``GpuCrowd`` plays it for N instances: per frame it writes the N clip times (the only upload)
 and dispatches ``shaders/animate.comp``, which evaluates every channel (all extrapolation
 modes; step, slerp, squad and cubic rotations), composes local TRS over the rest pose and
-writes world matrices; further passes write each mesh's instance rows (placement × world, tint)
-straight into the ``GpuMesh`` instance buffer and skinned meshes' joint palettes into their
-palette texture, so the vertex shaders draw them with no CPU copy. ``GpuStageAnimator`` does
+writes each mesh's instance rows (placement × world) straight into the ``GpuMesh`` instance
+buffer (the world matrices too where a further pass reads them: the rows of meshes past the
+storage-block limit, and skinned meshes' joint palettes in their palette texture), so the
+vertex shaders draw them with no CPU copy. Most clips get that pass written out for them
+(``animate_source``). ``GpuStageAnimator`` does
 this for a whole ``Stage`` drawn by a ``Renderer``.
 
 Results equal the CPU path (``Sampler`` → ``PoseBinding.world_matrices``) to float32 precision;
 clip times are float32, so a time within float32 rounding of a key may land on either side.
 
 Modules: ``compute`` (running ``animate.comp`` passes), ``lanes`` (channel → lane packing),
-``gpu_clip`` (``GpuClip``), ``gpu_crowd`` (``GpuCrowd``) and ``stage_animator``
+``animate_source`` (the ANIMATE pass written out for one clip), ``gpu_clip`` (``GpuClip``), ``gpu_crowd`` (``GpuCrowd``) and ``stage_animator``
 (``GpuStageAnimator``). The classes a caller needs are exported here; the packing and
 dispatch details stay in their modules.
 """

@@ -37,24 +37,39 @@ def require_compute(ctx: moderngl.Context) -> None:
         )
 
 
-#: Code paths of the ANIMATE pass a clip may leave out (``compute_program(features=...)``).
-FEATURES = ("VECTOR", "STEP", "SLERP", "SQUAD", "CUBIC", "CYCLE_OFFSET", "LINEAR")
+#: Code paths of the ANIMATE pass a clip may leave out (``compute_program(features=...)``); KEY_FIX:
+#: vector lanes whose spans do not start at their keys (step_next), fixed up on keys.
+FEATURES = ("VECTOR", "STEP", "SLERP", "SQUAD", "CUBIC", "CYCLE_OFFSET", "LINEAR", "KEY_FIX")
 
 
 def compute_program(
-    ctx: moderngl.Context, stage: str, node_count: int = 1, features: frozenset[str] = frozenset(FEATURES)
+    ctx: moderngl.Context,
+    stage: str,
+    node_count: int = 1,
+    features: frozenset[str] = frozenset(FEATURES),
+    main: str = "",
 ) -> moderngl.ComputeShader:
     """``animate.comp`` compiled for one pass (``ANIMATE``, ``ROWS`` or ``PALETTE``).
 
     ``features`` names the lane kinds and extrapolation modes the clip uses; the others'
     code is left out (``HAS_<feature>`` 0). llvmpipe runs the code of every branch under masks,
-    so code a clip never takes still costs there.
+    so code a clip never takes still costs there. ``main``, if given, replaces the ANIMATE
+    pass's loop ``main`` (``animate_source.animate_main``).
     """
     version, _, body = shader("animate.comp").partition("\n")
     values = {"PASS_" + stage: 1, "LOCAL_SIZE": LOCAL_SIZE, "NODE_COUNT": max(node_count, 1)}
     values.update({f"HAS_{name}": int(name in features) for name in FEATURES})
+    if main:
+        values["GENERATED_MAIN"] = 1
     defines = "".join(f"#define {name} {value}\n" for name, value in values.items())
-    return ctx.compute_shader(f"{version}\n{defines}{body}")
+    return ctx.compute_shader(f"{version}\n{defines}{body}{main}")
+
+
+def storage_limits(ctx: moderngl.Context) -> tuple[int, int]:
+    """Storage blocks one compute program may use, and storage-buffer binding points, here."""
+    blocks = ctx.info.get("GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS", 8)
+    bindings = ctx.info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", 8)
+    return int(blocks), int(bindings)
 
 
 def set_uniforms(program: moderngl.ComputeShader, **values: int) -> None:

@@ -15,6 +15,13 @@ from player.animation.clip import ROTATION, SCALE, TRANSLATION, Clip, Track
 from player.animation.pose import PoseLayout, ScalarColumns
 from player.animation.skeleton import Skeleton
 from player.errors import InvalidArgumentError
+from player.rendering.gpu_animation.animate_source import (
+    BASE_BLOCKS,
+    GENERATED_LIMIT,
+    ROWS_FIRST,
+    Outputs,
+    animate_main,
+)
 from player.rendering.gpu_animation.compute import (
     BUCKETS,
     CHANNELS,
@@ -23,6 +30,7 @@ from player.rendering.gpu_animation.compute import (
     NODES,
     compute_program,
     require_compute,
+    storage_limits,
 )
 from player.rendering.gpu_animation.lanes import (
     CHANNEL_DTYPE,
@@ -43,9 +51,18 @@ class GpuClip:
     Every track is evaluated (free channels too, for ``GpuCrowd.read_pose``); translation,
     rotation and scale tracks drive their nodes. A track whose target is not a node raises,
     unless ``strict=False`` (it is then listed in ``unbound``), as ``PoseBinding`` does.
+    ``generated`` picks the ANIMATE pass: written for this clip (``animate_source``; the
+    default up to ``GENERATED_LIMIT`` lanes + nodes) or the loop pass (``False``).
     """
 
-    def __init__(self, ctx: moderngl.Context, clip: Clip, skeleton: Skeleton, strict: bool = True) -> None:
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        clip: Clip,
+        skeleton: Skeleton,
+        strict: bool = True,
+        generated: bool | None = None,
+    ) -> None:
         require_compute(ctx)
         if not isinstance(clip, Clip):
             raise InvalidArgumentError("GpuClip needs a Clip", field="clip")
@@ -77,19 +94,39 @@ class GpuClip:
         self.lane_count = len(lanes)
         self.layout = self._layout()
         headers, key_times, key_data, buckets = pack_lanes(lanes)
-        nodes = node_table(skeleton, bound)
+        self._headers, self._nodes = headers, node_table(skeleton, bound)
+        self._features = lane_features(headers)
+        if generated is None:
+            generated = self.lane_count + skeleton.count <= GENERATED_LIMIT
+        self.generated = bool(generated)
+        blocks, bindings = storage_limits(ctx)
+        #: How many meshes' instance rows the ANIMATE pass writes itself (the rest: a rows pass).
+        self.direct_rows = max(0, min(blocks - BASE_BLOCKS, bindings - ROWS_FIRST)) if self.generated else 0
         self._passes: dict[str, moderngl.ComputeShader] = {}
-        self.channels = self.key_times = self.key_data = self.buckets = self.nodes = self.program = None
+        self._animate: dict[Outputs, moderngl.ComputeShader] = {}
+        self.channels = self.key_times = self.key_data = self.buckets = self.nodes = None
         try:  # a failure part way (a shader the driver refuses) frees what was made
             self.channels = ctx.buffer(headers.tobytes() or bytes(CHANNEL_DTYPE.itemsize))
             self.key_times = ctx.buffer(key_times.tobytes())
             self.key_data = ctx.buffer(key_data.tobytes())
             self.buckets = ctx.buffer(buckets.tobytes())
-            self.nodes = ctx.buffer(nodes.tobytes())
-            self.program = compute_program(ctx, "ANIMATE", skeleton.count, lane_features(headers))
+            self.nodes = ctx.buffer(self._nodes.tobytes())
+            self.animate_program(Outputs())
         except BaseException:
             self.release()
             raise
+
+    def animate_program(self, outputs: Outputs) -> moderngl.ComputeShader:
+        """The ANIMATE pass writing ``outputs``, compiled on first use and shared by every crowd.
+
+        The loop pass (``generated`` False) always writes the pose and the world matrices,
+        and no rows.
+        """
+        key = outputs if self.generated else Outputs(pose=True, world=True)
+        if key not in self._animate:
+            main = animate_main(self._headers, self._nodes, key) if self.generated else ""
+            self._animate[key] = compute_program(self.ctx, "ANIMATE", self.node_count, self._features, main)
+        return self._animate[key]
 
     def pass_program(self, stage: str) -> moderngl.ComputeShader:
         """The ``ROWS`` or ``PALETTE`` pass, compiled on first use and shared by every crowd."""
@@ -136,9 +173,10 @@ class GpuClip:
             self.key_data,
             self.buckets,
             self.nodes,
-            self.program,
+            *self._animate.values(),
             *self._passes.values(),
         ):
             if obj is not None:
                 obj.release()
+        self._animate.clear()
         self._passes.clear()

@@ -19,6 +19,7 @@ from player.animation.pose import Pose
 from player.animation.skinning import Skin
 from player.errors import InvalidArgumentError
 from player.maths.transforms import to_gl
+from player.rendering.gpu_animation.animate_source import ROWS_FIRST, Outputs
 from player.rendering.gpu_animation.compute import (
     JOINTS,
     MESH_NODES,
@@ -54,6 +55,8 @@ class MeshTarget:
     joint_count: int = 0
     mesh_node: int = -1
     joint_buffer: moderngl.Buffer | None = None
+    #: The mesh's ``rows_version`` when this crowd last wrote its rows' tints (-1: never).
+    tinted: int = -1
 
 
 def _int_array(values: object, field: str) -> np.ndarray:
@@ -106,6 +109,8 @@ class GpuCrowd:
         placement = np.broadcast_to(np.eye(4), (self.count, 4, 4)) if placement is None else placement
         tints = np.ones((self.count, 4)) if tints is None else tints
         placement = _float_array(placement, (self.count, 4, 4), "placement")
+        #: Every placement affine (last row 0, 0, 0, 1): the ANIMATE pass may fold them in.
+        self.affine = bool(np.all(placement[:, 3] == (0.0, 0.0, 0.0, 1.0)))
         tints = _float_array(tints, (self.count, 4), "tints")
         slots = np.arange(self.count) if slots is None else _int_array(slots, "slots")
         self.slot_count = self.count if slot_count is None else int(slot_count)
@@ -115,6 +120,7 @@ class GpuCrowd:
             raise InvalidArgumentError(f"slots must lie in 0 .. {self.slot_count - 1}", field="slots")
         ctx = self.ctx
         self.targets: list[MeshTarget] = []
+        self._written = {"pose": True, "world": True}  # which buffers hold the last update's values
         self.times = self.pose = self.world = self.placement = self.tints = self.slots = None
         try:  # a failure part way (out of GPU memory) frees what was made
             self.times = ctx.buffer(reserve=self.count * 4, dynamic=True)
@@ -172,27 +178,59 @@ class GpuCrowd:
         """Animate every instance at its clip time (``times`` (N,), already wrapped) on the GPU.
 
         Writes the times (the only upload), dispatches the passes and, with ``barrier``, makes
-        their results visible to vertex fetches, texture reads and buffer reads.
+        their results visible to vertex fetches, texture reads and buffer reads. The ANIMATE
+        pass writes the first ``clip.direct_rows`` meshes' rows itself, and the world matrices
+        unless those rows are all there is to write (no rows or palette pass reads them, and
+        ``read_world`` then animates them again); ``read_pose`` likewise.
         """
         times = _float_array(times, (self.count,), "times")
         self.times.write(times.astype(np.float32).tobytes())
+        direct = self.targets[: self.clip.direct_rows]
+        later = self.targets[len(direct) :]
+        skinned = any(t.joint_count for t in self.targets)
+        world = not self.clip.generated or not self.targets or bool(later) or skinned
+        rows = tuple(tuple(int(n) for n in t.nodes) for t in direct)
+        outputs = Outputs(pose=False, world=world, rows=rows, placed=bool(rows) and self.affine and not world)
+        for target in direct:
+            if target.tinted != target.mesh.rows_version:
+                self._write_tints(target)
+        if direct:
+            self.placement.bind_to_storage_buffer(PLACEMENT)
+            self.slots.bind_to_storage_buffer(SLOTS)
+            for index, target in enumerate(direct):
+                target.mesh.instances.bind_to_storage_buffer(ROWS_FIRST + index)
+        self._animate(outputs)
+        self._written = {"pose": not self.clip.generated, "world": world}
+        if later or skinned:
+            self.ctx.memory_barrier(self.ctx.SHADER_STORAGE_BARRIER_BIT)
+            for target in later:
+                self._write_rows(target)
+            for target in self.targets:
+                if target.joint_count:
+                    self._write_palette(target)
+        if barrier:
+            self.ctx.memory_barrier(draw_barriers(self.ctx))
+
+    def _animate(self, outputs: Outputs) -> None:
+        """Dispatch the ANIMATE pass writing ``outputs`` at the times in the times buffer."""
         clip = self.clip
+        program = clip.animate_program(outputs)
         clip.bind()
         self.times.bind_to_storage_buffer(TIMES)
         self.pose.bind_to_storage_buffer(POSE)
         self.world.bind_to_storage_buffer(WORLD)
         set_uniforms(
-            clip.program, u_count=self.count, u_channel_count=clip.lane_count, u_node_count=clip.node_count
+            program, u_count=self.count, u_channel_count=clip.lane_count, u_node_count=clip.node_count
         )
-        dispatch(clip.program, self.count)
-        if self.targets:
-            self.ctx.memory_barrier(self.ctx.SHADER_STORAGE_BARRIER_BIT)
-            for target in self.targets:
-                self._write_rows(target)
-                if target.joint_count:
-                    self._write_palette(target)
-        if barrier:
-            self.ctx.memory_barrier(draw_barriers(self.ctx))
+        dispatch(program, self.count)
+
+    def _recorded(self, output: str) -> None:
+        """Make sure the pose and world buffers hold the last update's ``output`` (re-animating)."""
+        if self._written[output]:
+            return
+        self._animate(Outputs(pose=True, world=True))
+        self.ctx.memory_barrier(draw_barriers(self.ctx))
+        self._written = {"pose": True, "world": True}
 
     def _write_rows(self, target: MeshTarget) -> None:
         """Dispatch the rows pass into ``target``'s instance buffer."""
@@ -209,6 +247,16 @@ class GpuCrowd:
             u_mesh_node_count=len(target.nodes),
         )
         dispatch(program, self.count * len(target.nodes))
+
+    def _write_tints(self, target: MeshTarget) -> None:
+        """Dispatch the tints pass: the tints of rows whose models the ANIMATE pass writes."""
+        program = self.clip.pass_program("TINTS")
+        self.tints.bind_to_storage_buffer(TINTS)
+        self.slots.bind_to_storage_buffer(SLOTS)
+        target.mesh.instances.bind_to_storage_buffer(ROWS)
+        set_uniforms(program, u_count=self.count, u_mesh_node_count=len(target.nodes))
+        dispatch(program, self.count * len(target.nodes))
+        target.tinted = target.mesh.rows_version
 
     def _write_palette(self, target: MeshTarget) -> None:
         """Dispatch the palette pass into ``target``'s palette texture."""
@@ -228,6 +276,7 @@ class GpuCrowd:
 
     def read_world(self) -> np.ndarray:
         """World matrices (N, nodes, 4, 4) float64 of the last update (skeleton space, no placement)."""
+        self._recorded("world")
         shape = (self.count, self.clip.node_count)
         rows = np.frombuffer(self.world.read(), dtype=np.float32).reshape(*shape, 3, 4)
         world = np.zeros((*shape, 4, 4))
@@ -237,6 +286,7 @@ class GpuCrowd:
 
     def read_pose(self) -> Pose:
         """The last update's channel values as a ``Pose`` (rows and columns in track order)."""
+        self._recorded("pose")
         lanes = max(self.clip.lane_count, 1)
         data = np.frombuffer(self.pose.read(), dtype=np.float32).reshape(self.count, lanes, 4)
         data = data.astype(np.float64)

@@ -39,7 +39,7 @@ CHANNEL_DTYPE = np.dtype(
         ("slope_pre", "<f4", 4),
         ("slope_post", "<f4", 4),
         ("delta", "<f4", 4),
-        ("track", "<i4", 4),  # x: 1 when the lane shares the previous lane's key track
+        ("track", "<i4", 4),  # x: shares the previous lane's key track; y: keys need a fix-up
     ]
 )
 NODE_DTYPE = np.dtype(
@@ -116,13 +116,19 @@ def vector_lanes(data: CurveData) -> list[_Lane]:
         block = np.zeros((len(data.times), KEY_STRIDE, 4))
         block[:, 0] = _padded(data.values[:, part], 4)
         if spans:
-            block[:spans, 1:5] = _padded(data.coefficients[:, :, part], 4)
+            block[:spans, 1:5] = _padded(data.coefficients[:spans, :, part], 4)
+        block[spans, 4] = block[spans, 0]  # the last key's padding span: constant, so exact there
+        # On a key u = 0 gives D, the key itself, unless a rule (step_next) starts the span elsewhere.
+        header["track"][1] = int(not np.array_equal(block[:, 4], block[:, 0]))
         lanes.append(_Lane(header, _key_times(data.times, data.inv_dt), block, buckets))
     return lanes
 
 
 def rotation_lane(data: RotationData) -> _Lane:
     """A rotation channel as one lane: keys, then per span its arcs (slerp, squad) or cubic.
+
+    The last key starts a padding span that holds it (zero arcs, a constant cubic), as a
+    vector lane's does, so a time on the last key evaluates to it exactly without a test.
 
     A slerp span holds (half angle, inner half angle, 0, 0), the perpendicular of the key
     towards the next one, and for squad the inner arc's start and perpendicular: the arcs of
@@ -146,8 +152,12 @@ def rotation_lane(data: RotationData) -> _Lane:
         inner = Arcs(np.asarray(data.inner_a), np.asarray(data.inner_b))
         block[:spans, 1, 1] = inner.half_angle
         block[:spans, 3:5] = inner.frames
+    if kind == RotationInterpolation.SQUAD:
+        block[spans, 3] = keys[-1]  # the padding span's inner arc: the last key, zero angle
     if spans and kind == RotationInterpolation.CUBIC:
         block[:spans, 1:5] = data.cubic
+    if kind == RotationInterpolation.CUBIC:
+        block[spans, 4] = keys[-1]  # the padding span's cubic: constant
     return _Lane(header, _key_times(data.times, data.inv_dt), block, buckets)
 
 
@@ -193,7 +203,7 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 def lane_features(headers: np.ndarray) -> frozenset[str]:
-    """The lane kinds and extrapolation modes packed headers use (``compute.FEATURES`` names).
+    """The lane kinds, extrapolation modes and key fix-ups packed headers use (``compute.FEATURES``).
 
     The ANIMATE pass is compiled with only these code paths.
     """
@@ -202,6 +212,8 @@ def lane_features(headers: np.ndarray) -> frozenset[str]:
     names.update({int(kind) + 1: kind.name for kind in RotationInterpolation})
     modes = {int(m) for m in headers["modes"][:, :2].reshape(-1)}
     features = {names[k] for k in kinds}
+    if np.any(headers["track"][:, 1]):
+        features.add("KEY_FIX")
     features.update(
         mode.name for mode in (Extrapolation.CYCLE_OFFSET, Extrapolation.LINEAR) if int(mode) in modes
     )

@@ -1,0 +1,184 @@
+"""The ANIMATE pass written out for one packed clip: its tables as constants, straight-line code.
+
+The loop pass of ``animate.comp`` reads every channel header and node from storage buffers and
+keeps the parents' matrices in arrays indexed at run time. Generated for one clip, the headers
+and the node table become constants the compiler folds in, each lane and node matrix gets its
+own variable, and the pass writes only the outputs asked for (``Outputs``), including a mesh's
+instance rows straight from the hierarchy, so no rows pass has to read the world matrices back.
+On llvmpipe this made the crowd update about three times faster. The helpers it calls
+(``map_time``, ``find_span``, ``evaluate``, ``rotation_scale``) are the loop pass's own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Lanes + nodes up to which clips get a generated pass; larger ones keep the loop pass, whose
+#: compile time does not grow with the clip.
+GENERATED_LIMIT = 64
+#: Storage-buffer binding of the first mesh's instance rows written by the generated pass.
+ROWS_FIRST = 14
+#: Storage blocks the generated pass may use besides the rows it writes: times, key times,
+#: key data, buckets, placement, slots and world (pose is only written without rows).
+BASE_BLOCKS = 7
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """What a generated pass writes: lane values, world matrices, and instance rows of meshes.
+
+    ``rows`` holds, per mesh, the nodes it is drawn at; mesh i's rows buffer is bound at
+    ``ROWS_FIRST + i`` and receives the model matrix of row ``slot * len(nodes) + j`` for its
+    node j (the tints are written once, by the TINTS pass). ``placed``: the placements are
+    affine, so they are folded into the roots' transforms (not with ``world``, which is
+    skeleton space) instead of multiplying every row.
+    """
+
+    pose: bool = False
+    world: bool = True
+    rows: tuple[tuple[int, ...], ...] = ()
+    placed: bool = False
+
+
+def _float(value: float) -> str:
+    """A GLSL literal that reads back as exactly this float32."""
+    value = float(np.float32(value))
+    if not np.isfinite(value):
+        raise ValueError(f"cannot write {value} into a shader")
+    return repr(value)
+
+
+def _vector(kind: str, values: Iterable[float]) -> str:
+    """``vec3(...)``/``vec4(...)`` of float32 literals."""
+    return f"{kind}({', '.join(_float(v) for v in values)})"
+
+
+def _ivec4(values: Iterable[int]) -> str:
+    """``ivec4(...)`` of integers."""
+    return f"ivec4({', '.join(str(int(v)) for v in values)})"
+
+
+def _channel(header: np.void) -> str:
+    """A channel header (``lanes.CHANNEL_DTYPE``) as a GLSL ``Channel`` constant."""
+    parts = [_ivec4(header["info"]), _ivec4(header["modes"])]
+    parts += [_vector("vec4", header[name]) for name in ("range", "slope_pre", "slope_post", "delta")]
+    parts.append(_ivec4(header["track"]))
+    return f"Channel({', '.join(parts)})"
+
+
+def _declarations(outputs: Outputs) -> list[str]:
+    """The storage blocks of the outputs (every declared block counts against the limit)."""
+    lines = []
+    if outputs.pose:
+        lines.append("layout(std430, binding = 5) writeonly buffer Pose { vec4 pose[]; };")
+    if outputs.world:
+        lines.append("layout(std430, binding = 6) writeonly buffer World { vec4 world[]; };")
+    if not outputs.rows:
+        return lines
+    lines += [
+        "struct Row {",
+        "    mat4 model;",
+        "    vec4 tint;",
+        "};",
+        "layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };",
+        "layout(std430, binding = 9) readonly buffer Slots { int slots[]; };",
+    ]
+    for index in range(len(outputs.rows)):
+        block = f"Rows{index} {{ Row rows{index}[]; }}"
+        lines.append(f"layout(std430, binding = {ROWS_FIRST + index}) writeonly buffer {block};")
+    return lines
+
+
+def _lanes(headers: np.ndarray, pose: bool) -> list[str]:
+    """Every lane's value at the instance's time: one time mapping and span per key track."""
+    lines = ["    Local local;", "    int span;"]
+    for lane, header in enumerate(headers):
+        if lane == 0 or header["track"][0] == 0:
+            lines.append(f"    local = map_time(t, CHANNEL{lane});")
+            lines.append(f"    span = find_span(CHANNEL{lane}, local.time);")
+        lines.append(f"    vec4 lane{lane} = evaluate(CHANNEL{lane}, local, span);")
+        if pose:
+            lines.append(f"    pose[instance * {len(headers)} + {lane}] = lane{lane};")
+    return lines
+
+
+def _node(row: np.void, placed: bool) -> list[str]:
+    """One node's world transform (``linear<n>``, ``offset<n>``) from its parent's and its local TRS.
+
+    ``placed``: a root's transform starts from the instance's (affine) placement.
+    """
+    parent, translation, rotation, scale = (int(v) for v in row["links"])
+    node, fixed = int(row["flags"][0]), int(row["flags"][1])
+    if fixed:
+        columns = np.asarray(row["local_rest"]).reshape(4, 4)  # column-major
+        linear = _vector("mat3", columns[:3, :3].reshape(-1))
+        offset = _vector("vec3", columns[3, :3])
+    else:
+        offset = f"lane{translation}.xyz" if translation >= 0 else _vector("vec3", row["translation"][:3])
+        quaternion = f"lane{rotation}" if rotation >= 0 else _vector("vec4", row["rotation"])
+        size = f"lane{scale}.xyz" if scale >= 0 else _vector("vec3", row["scale"][:3])
+        linear = f"rotation_scale({quaternion}, {size})"
+    lines = [f"    mat3 linear{node} = {linear};", f"    vec3 offset{node} = {offset};"]
+    if parent >= 0:
+        lines.append(f"    offset{node} = linear{parent} * offset{node} + offset{parent};")
+        lines.append(f"    linear{node} = linear{parent} * linear{node};")
+    elif placed:
+        lines.append(f"    offset{node} = mat3(placement_matrix) * offset{node} + placement_matrix[3].xyz;")
+        lines.append(f"    linear{node} = mat3(placement_matrix) * linear{node};")
+    return lines
+
+
+def _writes(node: int, node_count: int, outputs: Outputs) -> list[str]:
+    """The stores of one node's world rows and of the instance rows of meshes drawn at it."""
+    lines = []
+    if outputs.world:
+        row = f"instance * {3 * node_count} + {3 * node}"
+        m, p = f"linear{node}", f"offset{node}"
+        for axis, name in enumerate("xyz"):
+            lines.append(
+                f"    world[{row} + {axis}] = vec4({m}[0].{name}, {m}[1].{name}, {m}[2].{name}, {p}.{name});"
+            )
+    for index, nodes in enumerate(outputs.rows):
+        for column, drawn in enumerate(nodes):
+            if drawn != node:
+                continue
+            at = f"slots[instance] * {len(nodes)} + {column}"
+            model = (
+                f"mat4(vec4(linear{node}[0], 0.0), vec4(linear{node}[1], 0.0), "
+                f"vec4(linear{node}[2], 0.0), vec4(offset{node}, 1.0))"
+            )
+            if not outputs.placed:
+                model = f"placement_matrix * {model}"
+            lines.append(f"    rows{index}[{at}].model = {model};")
+    return lines
+
+
+def animate_main(headers: np.ndarray, nodes: np.ndarray, outputs: Outputs) -> str:
+    """GLSL after ``animate.comp`` (compiled with GENERATED_MAIN): constants and ``main``.
+
+    ``headers`` and ``nodes`` are ``lanes.pack_lanes``'s headers and ``lanes.node_table``
+    (topological order); every node index and lane in them must be in range.
+    """
+    lines = _declarations(outputs)
+    lines += [f"const Channel CHANNEL{lane} = {_channel(header)};" for lane, header in enumerate(headers)]
+    lines += [
+        "void main() {",
+        "    int instance = invocation_index();",
+        "    if (instance >= u_count) {",
+        "        return;",
+        "    }",
+        "    float t = times[instance];",
+    ]
+    lines += _lanes(headers, outputs.pose)
+    if outputs.world and outputs.placed:
+        raise ValueError("world matrices are skeleton space: placements cannot be folded in")
+    if outputs.rows:
+        lines.append("    mat4 placement_matrix = placement[instance];")
+    for row in nodes:
+        lines += _node(row, outputs.placed)
+        lines += _writes(int(row["flags"][0]), len(nodes), outputs)
+    lines.append("}")
+    return "\n".join(lines) + "\n"
