@@ -17,9 +17,9 @@ Results equal the CPU path (``Sampler`` → ``PoseBinding.world_matrices``) to f
 clip times are float32, so a time within float32 rounding of a key may land on either side.
 
 Modules: ``compute`` (running ``animate.comp`` passes), ``lanes`` (channel → lane packing),
-``animate_source`` (the ANIMATE pass written out for one clip), ``gpu_clip`` (``GpuClip``), ``gpu_crowd`` (``GpuCrowd``) and ``stage_animator``
-(``GpuStageAnimator``). The classes a caller needs are exported here; the packing and
-dispatch details stay in their modules.
+``animate_source`` (the ANIMATE pass written out for one clip), ``gpu_clip`` (``GpuClip``),
+``gpu_crowd`` (``GpuCrowd``) and ``stage_animator`` (``GpuStageAnimator``). The classes a
+caller needs are exported here; the packing and dispatch details stay in their modules.
 """
 
 from player.rendering.gpu_animation.compute import require_compute
