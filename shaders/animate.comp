@@ -9,8 +9,8 @@
 //                 also write meshes' instance rows itself.
 //   PASS_ROWS     one invocation per (instance, mesh node): a GpuMesh instance row
 //                 placement * world[node] and the tint, written straight into its buffer.
-//   PASS_TINTS    one invocation per (instance, mesh node): the tint of a row whose model the
-//                 generated ANIMATE pass writes.
+//   PASS_ROW_CONSTANTS  one invocation per (instance, mesh node): the tint and the model's last
+//                 row of a row whose model the generated ANIMATE pass writes (once).
 //   PASS_PALETTE  one invocation per (instance, joint): the joint matrix
 //                 inverse(world[mesh node]) * world[joint] * inverse_bind, stored as 4 texels
 //                 (its columns) of the mesh's RGBA32F palette texture.
@@ -244,7 +244,7 @@ mat4 world_matrix(int slot) {
 }
 #endif
 
-#if defined(PASS_ROWS) || defined(PASS_TINTS)
+#if defined(PASS_ROWS) || defined(PASS_ROW_CONSTANTS)
 struct Row {
     mat4 model;
     vec4 tint;
@@ -257,15 +257,20 @@ uniform int u_count;
 uniform int u_mesh_node_count;
 #endif
 
-#ifdef PASS_TINTS
-// The tints of a mesh's rows the ANIMATE pass writes the models of (once: they do not change).
+#ifdef PASS_ROW_CONSTANTS
+// What does not change in the rows whose models the generated ANIMATE pass writes: the tint,
+// and the model's last row (0, 0, 0, 1) where placements are affine (written once).
 void main() {
     int index = invocation_index();
     if (index >= u_count * u_mesh_node_count) {
         return;
     }
     int instance = index / u_mesh_node_count;
-    rows[slots[instance] * u_mesh_node_count + index - instance * u_mesh_node_count].tint = tints[instance];
+    int row = slots[instance] * u_mesh_node_count + index - instance * u_mesh_node_count;
+    rows[row].tint = tints[instance];
+    for (int column = 0; column < 4; ++column) {
+        rows[row].model[column].w = column == 3 ? 1.0 : 0.0;
+    }
 }
 #endif
 

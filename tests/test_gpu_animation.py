@@ -567,20 +567,3 @@ def test_generated_source_writes_float32_constants_exactly_and_refuses_what_it_c
     assert all(np.float32(float(animate_source._float(v))) == v for v in values)
     with pytest.raises(ValueError, match="cannot write"):
         animate_source._float(float("nan"))
-    headers = np.zeros(0, dtype=animate_source_headers_dtype())
-    with pytest.raises(ValueError, match="skeleton space"):
-        animate_source.animate_main(
-            headers, np.zeros(0, dtype=node_dtype()), animate_source.Outputs(placed=True)
-        )
-
-
-def animate_source_headers_dtype() -> np.dtype:
-    from player.rendering.gpu_animation.lanes import CHANNEL_DTYPE
-
-    return CHANNEL_DTYPE
-
-
-def node_dtype() -> np.dtype:
-    from player.rendering.gpu_animation.lanes import NODE_DTYPE
-
-    return NODE_DTYPE

@@ -32,15 +32,16 @@ class Outputs:
 
     ``rows`` holds, per mesh, the nodes it is drawn at; mesh i's rows buffer is bound at
     ``ROWS_FIRST + i`` and receives the model matrix of row ``slot * len(nodes) + j`` for its
-    node j (the tints are written once, by the TINTS pass). ``placed``: the placements are
-    affine, so they are folded into the roots' transforms (not with ``world``, which is
-    skeleton space) instead of multiplying every row.
+    node j (the tints are written once, by the ROW_CONSTANTS pass). ``affine``: every
+    placement is affine, so the rows' last row is the constant (0, 0, 0, 1), written once with
+    the tints, and the placements are folded into the roots' transforms instead of multiplying
+    every row (unless ``world`` is written too: it is skeleton space).
     """
 
     pose: bool = False
     world: bool = True
     rows: tuple[tuple[int, ...], ...] = ()
-    placed: bool = False
+    affine: bool = False
 
 
 def _float(value: float) -> str:
@@ -92,17 +93,37 @@ def _declarations(outputs: Outputs) -> list[str]:
     return lines
 
 
-def _lanes(headers: np.ndarray, pose: bool) -> list[str]:
-    """Every lane's value at the instance's time: one time mapping and span per key track."""
-    lines = ["    Local local;", "    int span;"]
-    for lane, header in enumerate(headers):
-        if lane == 0 or header["track"][0] == 0:
-            lines.append(f"    local = map_time(t, CHANNEL{lane});")
-            lines.append(f"    span = find_span(CHANNEL{lane}, local.time);")
-        lines.append(f"    vec4 lane{lane} = evaluate(CHANNEL{lane}, local, span);")
-        if pose:
-            lines.append(f"    pose[instance * {len(headers)} + {lane}] = lane{lane};")
-    return lines
+class _Lanes:
+    """Each lane's evaluation, written once where first needed, after its key track's mapping.
+
+    Evaluating a lane next to the node that uses it keeps few values live at a time, which
+    the shader compiler's time grows with.
+    """
+
+    def __init__(self, headers: np.ndarray, pose: bool) -> None:
+        self.headers, self.pose = headers, pose
+        self.tracks: list[int] = []  # the first lane of each lane's key track
+        for lane, header in enumerate(headers):
+            self.tracks.append(self.tracks[-1] if lane and header["track"][0] else lane)
+        self.done: set[int] = set()
+        self.mapped: set[int] = set()
+
+    def need(self, *lanes: int) -> list[str]:
+        """The lines that evaluate ``lanes`` (-1: none) not evaluated yet."""
+        lines = []
+        for lane in lanes:
+            if lane < 0 or lane in self.done:
+                continue
+            track = self.tracks[lane]
+            if track not in self.mapped:
+                lines.append(f"    Local local{track} = map_time(t, CHANNEL{track});")
+                lines.append(f"    int span{track} = find_span(CHANNEL{track}, local{track}.time);")
+                self.mapped.add(track)
+            lines.append(f"    vec4 lane{lane} = evaluate(CHANNEL{lane}, local{track}, span{track});")
+            if self.pose:
+                lines.append(f"    pose[instance * {len(self.headers)} + {lane}] = lane{lane};")
+            self.done.add(lane)
+        return lines
 
 
 def _node(row: np.void, placed: bool) -> list[str]:
@@ -131,12 +152,15 @@ def _node(row: np.void, placed: bool) -> list[str]:
     return lines
 
 
-def _writes(node: int, node_count: int, outputs: Outputs) -> list[str]:
-    """The stores of one node's world rows and of the instance rows of meshes drawn at it."""
+def _writes(node: int, node_count: int, outputs: Outputs, placed: bool) -> list[str]:
+    """The stores of one node's world rows and of the instance rows of meshes drawn at it.
+
+    ``placed``: the node's transform already includes the placement.
+    """
     lines = []
+    m, p = f"linear{node}", f"offset{node}"
     if outputs.world:
         row = f"instance * {3 * node_count} + {3 * node}"
-        m, p = f"linear{node}", f"offset{node}"
         for axis, name in enumerate("xyz"):
             lines.append(
                 f"    world[{row} + {axis}] = vec4({m}[0].{name}, {m}[1].{name}, {m}[2].{name}, {p}.{name});"
@@ -145,14 +169,17 @@ def _writes(node: int, node_count: int, outputs: Outputs) -> list[str]:
         for column, drawn in enumerate(nodes):
             if drawn != node:
                 continue
-            at = f"slots[instance] * {len(nodes)} + {column}"
-            model = (
-                f"mat4(vec4(linear{node}[0], 0.0), vec4(linear{node}[1], 0.0), "
-                f"vec4(linear{node}[2], 0.0), vec4(offset{node}, 1.0))"
-            )
-            if not outputs.placed:
-                model = f"placement_matrix * {model}"
-            lines.append(f"    rows{index}[{at}].model = {model};")
+            at = f"rows{index}[slots[instance] * {len(nodes)} + {column}].model"
+            model = f"mat4(vec4({m}[0], 0.0), vec4({m}[1], 0.0), vec4({m}[2], 0.0), vec4({p}, 1.0))"
+            if not outputs.affine:
+                lines.append(f"    {at} = placement_matrix * {model};")
+                continue
+            columns = [f"{m}[0]", f"{m}[1]", f"{m}[2]", p]
+            if not placed:
+                lines.append(f"    mat4 model{index}_{column} = placement_matrix * {model};")
+                columns = [f"model{index}_{column}[{c}].xyz" for c in range(4)]
+            # The last row (0, 0, 0, 1) was written once, with the tints (ROW_CONSTANTS pass).
+            lines += [f"    {at}[{c}].xyz = {value};" for c, value in enumerate(columns)]
     return lines
 
 
@@ -172,13 +199,16 @@ def animate_main(headers: np.ndarray, nodes: np.ndarray, outputs: Outputs) -> st
         "    }",
         "    float t = times[instance];",
     ]
-    lines += _lanes(headers, outputs.pose)
-    if outputs.world and outputs.placed:
-        raise ValueError("world matrices are skeleton space: placements cannot be folded in")
+    placed = outputs.affine and not outputs.world
     if outputs.rows:
         lines.append("    mat4 placement_matrix = placement[instance];")
+    lanes = _Lanes(headers, outputs.pose)
     for row in nodes:
-        lines += _node(row, outputs.placed)
-        lines += _writes(int(row["flags"][0]), len(nodes), outputs)
+        if not row["flags"][1]:
+            lines += lanes.need(*(int(v) for v in row["links"][1:]))
+        lines += _node(row, placed)
+        lines += _writes(int(row["flags"][0]), len(nodes), outputs, placed)
+    if outputs.pose:
+        lines += lanes.need(*range(len(headers)))
     lines.append("}")
     return "\n".join(lines) + "\n"

@@ -55,8 +55,8 @@ class MeshTarget:
     joint_count: int = 0
     mesh_node: int = -1
     joint_buffer: moderngl.Buffer | None = None
-    #: The mesh's ``rows_version`` when this crowd last wrote its rows' tints (-1: never).
-    tinted: int = -1
+    #: The mesh's ``rows_version`` when this crowd last wrote its rows' constant parts (-1: never).
+    constants_written: int = -1
 
 
 def _int_array(values: object, field: str) -> np.ndarray:
@@ -190,10 +190,10 @@ class GpuCrowd:
         skinned = any(t.joint_count for t in self.targets)
         world = not self.clip.generated or not self.targets or bool(later) or skinned
         rows = tuple(tuple(int(n) for n in t.nodes) for t in direct)
-        outputs = Outputs(pose=False, world=world, rows=rows, placed=bool(rows) and self.affine and not world)
+        outputs = Outputs(pose=False, world=world, rows=rows, affine=self.affine)
         for target in direct:
-            if target.tinted != target.mesh.rows_version:
-                self._write_tints(target)
+            if target.constants_written != target.mesh.rows_version:
+                self._write_row_constants(target)
         if direct:
             self.placement.bind_to_storage_buffer(PLACEMENT)
             self.slots.bind_to_storage_buffer(SLOTS)
@@ -248,15 +248,15 @@ class GpuCrowd:
         )
         dispatch(program, self.count * len(target.nodes))
 
-    def _write_tints(self, target: MeshTarget) -> None:
-        """Dispatch the tints pass: the tints of rows whose models the ANIMATE pass writes."""
-        program = self.clip.pass_program("TINTS")
+    def _write_row_constants(self, target: MeshTarget) -> None:
+        """Dispatch the ROW_CONSTANTS pass: tints and last rows of rows the ANIMATE pass writes."""
+        program = self.clip.pass_program("ROW_CONSTANTS")
         self.tints.bind_to_storage_buffer(TINTS)
         self.slots.bind_to_storage_buffer(SLOTS)
         target.mesh.instances.bind_to_storage_buffer(ROWS)
         set_uniforms(program, u_count=self.count, u_mesh_node_count=len(target.nodes))
         dispatch(program, self.count * len(target.nodes))
-        target.tinted = target.mesh.rows_version
+        target.constants_written = target.mesh.rows_version
 
     def _write_palette(self, target: MeshTarget) -> None:
         """Dispatch the palette pass into ``target``'s palette texture."""
