@@ -5,7 +5,8 @@ animates every joint's rotation (slerp, 30 keys over 2 s, cycling) and the root'
 (smooth), all keyed at the same times (as a BVH's joints and a glTF sampler's channels are).
 Per frame, for N characters each at its own playhead: ``Sampler.sample(times)`` →
 ``PoseBinding.gl_matrices(pose, out=rows)`` (the hierarchy, written straight into the float32
-column-major rows an instanced draw uploads, reused from frame to frame). Prints ms per frame,
+instance rows an instanced draw uploads, each matrix's top three rows, reused from frame to
+frame). Prints ms per frame,
 µs per instance, bytes of playback state per extra instance next to the compiled clip's size (stored once) and
 whether 10 000 characters fit in a 33 ms frame on this machine. Timings are never asserted.
 
@@ -101,7 +102,7 @@ def measure(
     binding = PoseBinding(skeleton, compiled)
     offsets = np.random.default_rng(count).uniform(0.0, DURATION, count)
     times = offsets[None, :] + np.arange(frames + 1)[:, None] / FPS
-    data = np.empty((count, skeleton.count, 4, 4), dtype=np.float32)  # the upload rows, reused
+    data = np.empty((count, skeleton.count, 3, 4), dtype=np.float32)  # the upload rows, reused
     buffer = None if ctx is None else ctx.buffer(reserve=data.nbytes)
     stage = dict.fromkeys(("sample", "hierarchy", *(() if buffer is None else ("upload",))), math.inf)
     best_total = math.inf
@@ -113,7 +114,7 @@ def measure(
             t0 = time.perf_counter()
             pose = sampler.sample(frame)
             t1 = time.perf_counter()
-            binding.gl_matrices(pose, out=data)  # world matrices as float32 column-major rows
+            binding.gl_matrices(pose, out=data)  # world matrices' top rows, float32 (instance rows)
             t2 = time.perf_counter()
             parts["sample"] += t1 - t0
             parts["hierarchy"] += t2 - t1
@@ -224,8 +225,8 @@ def table(result: dict[str, object]) -> str:
         f"skeleton: {result['joints']} joints in {result['levels']} levels; "
         f"clip: {result['channels']} channels ({result['joints']} slerp rotations + root translation), "
         f"{result['keys']} keys each",
-        "per frame: Sampler.sample -> PoseBinding.gl_matrices (world matrices written as float32 "
-        "column-major upload rows in the same compiled pass) -> Buffer.write of those rows + ctx.finish()",
+        "per frame: Sampler.sample -> PoseBinding.gl_matrices (the world matrices' top three rows, float32, "
+        "written in the same compiled pass) -> Buffer.write of those rows + ctx.finish()",
         *(
             [f"upload not measured (no GL context: {result['upload_unmeasured']})"]
             if result["upload_unmeasured"]

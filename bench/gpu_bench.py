@@ -73,7 +73,7 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
     binding = PoseBinding(skeleton, compiled)
     sampler = Sampler(compiled, count)
 
-    rows = np.empty((count, skeleton.count, 4, 4), dtype=np.float32)  # reused, as crowd_bench does
+    rows = np.empty((count, skeleton.count, 3, 4), dtype=np.float32)  # reused, as crowd_bench does
 
     upload = ctx.buffer(reserve=rows.nbytes)
 
@@ -123,7 +123,7 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
         "world_speedup": cpu_seconds / gpu_seconds,
         "max_abs_difference": error,
         "gl_error": gl_error,
-        "upload_bytes_per_frame": {"cpu": count * skeleton.count * 64, "gpu": count * 4},
+        "upload_bytes_per_frame": {"cpu": count * skeleton.count * 48, "gpu": count * 4},
     }
 
 

@@ -7,10 +7,10 @@
 //                 each affine matrix stored as its top three rows). With GENERATED_MAIN the
 //                 main comes after this file, written per clip (animate_source.py), and may
 //                 also write meshes' instance rows itself.
-//   PASS_ROWS     one invocation per (instance, mesh node): a GpuMesh instance row
-//                 placement * world[node] and the tint, written straight into its buffer.
-//   PASS_ROW_CONSTANTS  one invocation per (instance, mesh node): the tint and the model's last
-//                 row of a row whose model the generated ANIMATE pass writes (once).
+//   PASS_ROWS     one invocation per (instance, mesh node): a GpuMesh instance row, the top
+//                 three rows of placement * world[node], written straight into its buffer.
+//   PASS_TINTS    one invocation per (instance, mesh node): the tint of each of a mesh's rows,
+//                 into its tints buffer (once).
 //   PASS_PALETTE  one invocation per (instance, joint): the joint matrix
 //                 inverse(world[mesh node]) * world[joint] * inverse_bind, stored as 4 texels
 //                 (its columns) of the mesh's RGBA32F palette texture.
@@ -244,41 +244,34 @@ mat4 world_matrix(int slot) {
 }
 #endif
 
-#if defined(PASS_ROWS) || defined(PASS_ROW_CONSTANTS)
-struct Row {
-    mat4 model;
-    vec4 tint;
-};
+#ifdef PASS_TINTS
+// The tints of a mesh's rows (a buffer of their own; written once, they do not change).
 layout(std430, binding = 8) readonly buffer Tints { vec4 tints[]; };
 layout(std430, binding = 9) readonly buffer Slots { int slots[]; };       // output instance of each
-layout(std430, binding = 11) writeonly buffer Rows { Row rows[]; };      // the GpuMesh's buffer
+layout(std430, binding = 11) writeonly buffer RowTints { vec4 row_tints[]; };  // the GpuMesh's tints
 
 uniform int u_count;
 uniform int u_mesh_node_count;
-#endif
 
-#ifdef PASS_ROW_CONSTANTS
-// What does not change in the rows whose models the generated ANIMATE pass writes: the tint,
-// and the model's last row (0, 0, 0, 1) where placements are affine (written once).
 void main() {
     int index = invocation_index();
     if (index >= u_count * u_mesh_node_count) {
         return;
     }
     int instance = index / u_mesh_node_count;
-    int row = slots[instance] * u_mesh_node_count + index - instance * u_mesh_node_count;
-    rows[row].tint = tints[instance];
-    for (int column = 0; column < 4; ++column) {
-        rows[row].model[column].w = column == 3 ? 1.0 : 0.0;
-    }
+    row_tints[slots[instance] * u_mesh_node_count + index - instance * u_mesh_node_count] = tints[instance];
 }
 #endif
 
 #ifdef PASS_ROWS
 layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };
+layout(std430, binding = 9) readonly buffer Slots { int slots[]; };       // output instance of each
 layout(std430, binding = 10) readonly buffer MeshNodes { int mesh_nodes[]; };
+layout(std430, binding = 11) writeonly buffer Rows { vec4 rows[]; };     // the GpuMesh's rows, 3 each
 
+uniform int u_count;
 uniform int u_node_count;
+uniform int u_mesh_node_count;
 
 void main() {
     int index = invocation_index();
@@ -287,9 +280,11 @@ void main() {
     }
     int instance = index / u_mesh_node_count;
     int j = index - instance * u_mesh_node_count;
-    int row = slots[instance] * u_mesh_node_count + j;
-    rows[row].model = placement[instance] * world_matrix(instance * u_node_count + mesh_nodes[j]);
-    rows[row].tint = tints[instance];
+    int row = (slots[instance] * u_mesh_node_count + j) * 3;
+    mat4 model = placement[instance] * world_matrix(instance * u_node_count + mesh_nodes[j]);
+    rows[row] = vec4(model[0].x, model[1].x, model[2].x, model[3].x);
+    rows[row + 1] = vec4(model[0].y, model[1].y, model[2].y, model[3].y);
+    rows[row + 2] = vec4(model[0].z, model[1].z, model[2].z, model[3].z);
 }
 #endif
 

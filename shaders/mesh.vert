@@ -1,11 +1,13 @@
 #version 330
 // Instanced mesh: one draw call draws every instance; each instance brings its model matrix
-// (column-major, from the per-instance buffer) and a tint.
+// (its top three rows, from the per-instance buffer) and a tint.
 in vec3 in_position;
 in vec3 in_normal;
 in vec4 in_color;
 in vec2 in_uv;
-in mat4 in_model;
+in vec4 in_row0;  // the model matrix's top three rows (it is affine)
+in vec4 in_row1;
+in vec4 in_row2;
 in vec4 in_tint;
 
 uniform mat4 u_view_projection;
@@ -17,13 +19,19 @@ out vec2 v_uv;
 
 #include "morph.glsl"
 
+// The instance's model matrix from its three stored rows.
+mat4 instance_model() {
+    return transpose(mat4(in_row0, in_row1, in_row2, vec4(0.0, 0.0, 0.0, 1.0)));
+}
+
 void main() {
     vec3 position = in_position;
     vec3 normal = in_normal;
     apply_morph_targets(position, normal);
-    vec4 world = in_model * vec4(position, 1.0);
+    mat4 model = instance_model();
+    vec4 world = model * vec4(position, 1.0);
     v_world = world.xyz;
-    v_normal = transpose(inverse(mat3(in_model))) * normal;
+    v_normal = transpose(inverse(mat3(model))) * normal;
     v_color = in_color * in_tint;
     v_uv = in_uv;
     gl_Position = u_view_projection * world;

@@ -9,7 +9,9 @@ in vec4 in_color;
 in vec2 in_uv;
 in uvec4 in_joints;
 in vec4 in_weights;
-in mat4 in_model;
+in vec4 in_row0;  // the model matrix's top three rows (it is affine)
+in vec4 in_row1;
+in vec4 in_row2;
 in vec4 in_tint;
 
 uniform mat4 u_view_projection;
@@ -24,6 +26,11 @@ out vec2 v_uv;
 
 #include "morph.glsl"
 
+// The instance's model matrix from its three stored rows.
+mat4 instance_model() {
+    return transpose(mat4(in_row0, in_row1, in_row2, vec4(0.0, 0.0, 0.0, 1.0)));
+}
+
 vec4 palette_texel(int index) {
     return texelFetch(u_palette, ivec2(index % u_palette_width, index / u_palette_width), 0);
 }
@@ -37,7 +44,7 @@ void main() {
     mat4 skin = in_weights.x * joint_matrix(in_joints.x) + in_weights.y * joint_matrix(in_joints.y)
               + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w)
               + (1.0 - dot(in_weights, vec4(1.0))) * mat4(1.0);  // all-zero weights: follow the mesh node
-    mat4 model = in_model * skin;
+    mat4 model = instance_model() * skin;
     vec3 position = in_position;
     vec3 normal = in_normal;
     apply_morph_targets(position, normal);

@@ -351,10 +351,10 @@ def test_poses_and_world_matrices_read_back_are_the_last_updates(ctx) -> None:
     crowd.clip.release()
 
 
-@pytest.mark.parametrize("projective", [False, True])
-def test_rows_are_placement_times_world_and_tints_survive_a_grown_buffer(ctx, projective: bool) -> None:
-    # Affine placements are folded into the roots by the generated pass, others multiply each
-    # row; the tints are written once and again whenever the mesh's rows buffer is replaced.
+def test_rows_are_placement_times_world_and_tints_survive_a_grown_buffer(ctx) -> None:
+    # The generated pass folds the placements into the roots; the tints are written once, and
+    # again whenever the mesh's buffers are replaced. Projective placements are refused: the
+    # instance rows hold three rows of an affine matrix.
     from player.rendering.context import shader
     from player.rendering.stage import bone_mesh
 
@@ -366,13 +366,16 @@ def test_rows_are_placement_times_world_and_tints_survive_a_grown_buffer(ctx, pr
     count = 6
     placement = np.tile(np.eye(4), (count, 1, 1))
     placement[:, :3] = rng.normal(size=(count, 3, 4))
-    if projective:
-        placement[2, 3] = (0.1, 0.0, 0.2, 1.5)
     tints = rng.uniform(0.0, 1.0, (count, 4))
     slots = rng.permutation(count)
     program = ctx.program(vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag"))
     mesh = GpuMesh(ctx, program, bone_mesh())
-    crowd = GpuCrowd(GpuClip(ctx, clip, skeleton), count, placement=placement, tints=tints, slots=slots)
+    gpu_clip = GpuClip(ctx, clip, skeleton)
+    projective = placement.copy()
+    projective[2, 3] = (0.1, 0.0, 0.2, 1.5)
+    with pytest.raises(InvalidArgumentError, match="affine"):
+        GpuCrowd(gpu_clip, count, placement=projective)
+    crowd = GpuCrowd(gpu_clip, count, placement=placement, tints=tints, slots=slots)
     nodes = np.array([3, 0, 1])
     target = crowd.add_mesh(mesh, nodes)
     t = off_key_times(clip, rng.uniform(0.0, 2.0, 40))[:count]

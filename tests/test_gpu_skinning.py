@@ -39,16 +39,18 @@ def test_gpu_skinned_positions_equal_the_cpu_reference(ctx, path: Path) -> None:
     program["u_view_projection"].value = tuple(np.eye(4, dtype="f4").ravel())
     gpu = GpuMesh(ctx, program, mesh)  # the renderer's own buffers and palette upload
     instance = 2
-    rows = gpu_mesh.instance_data(
+    rows, tints = gpu_mesh.instance_data(
         batch.matrices[instance : instance + 1], batch.tints[instance : instance + 1]
     )
     gpu.instances.write(rows.tobytes())
+    gpu.tints.write(tints.tobytes())
     gpu._upload_palette(batch.palette[instance : instance + 1])
     unindexed = ctx.vertex_array(  # one captured record per vertex, in vertex order
         program,
         [
             (gpu.vertices, "3f 3f 4f 2f", "in_position", "in_normal", "in_color", "in_uv"),
-            (gpu.instances, "16f 4f/i", "in_model", "in_tint"),
+            (gpu.instances, gpu_mesh.INSTANCE_FORMAT, *gpu_mesh.INSTANCE_ATTRIBUTES),
+            (gpu.tints, "4f/i", "in_tint"),
             (gpu.influences, "4u4 4f", "in_joints", "in_weights"),
         ],
     )

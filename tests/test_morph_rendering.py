@@ -56,13 +56,16 @@ def test_morphed_positions_equal_the_weighted_sum(ctx) -> None:
         program,
         [
             (gpu.vertices, "3f 3f 4f 2f", "in_position", "in_normal", "in_color", "in_uv"),
-            (gpu.instances, "16f 4f/i", "in_model", "in_tint"),
+            (gpu.instances, gpu_mesh.INSTANCE_FORMAT, *gpu_mesh.INSTANCE_ATTRIBUTES),
+            (gpu.tints, "4f/i", "in_tint"),
         ],
     )
     target = ctx.simple_framebuffer((1, 1))
     target.use()
     for instance, w in enumerate(weights):
-        gpu.instances.write(gpu_mesh.instance_data(np.eye(4)[None], np.ones((1, 4))).tobytes())
+        rows, tints = gpu_mesh.instance_data(np.eye(4)[None], np.ones((1, 4)))
+        gpu.instances.write(rows.tobytes())
+        gpu.tints.write(tints.tobytes())
         gpu._morph_uniforms()
         gpu._upload_morph_weights(1, w[None])
         captured = ctx.buffer(reserve=4 * 12 * 4)

@@ -10,7 +10,6 @@ from player.animation import world_kernel
 from player.animation.binding import PoseBinding
 from player.animation.skeleton import Skeleton
 from player.maths import quaternion as quat
-from player.maths.transforms import to_gl
 
 
 def random_tree(rng: np.random.Generator, count: int, fixed: int = 0) -> Skeleton:
@@ -103,7 +102,7 @@ def test_base_matrices_out_arrays_and_float32_gl_rows(instances: int) -> None:
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
     gl = skeleton.gl_world_from_trs(translation, rotation, skeleton.scale, base=base)
     assert gl.dtype == np.float32
-    np.testing.assert_array_equal(gl, to_gl(got))  # the same float64 chain, rounded once
+    np.testing.assert_array_equal(gl, got[..., :3, :].astype(np.float32))  # one chain, rounded once
     with pytest.raises(InvalidArgumentError, match="out must be"):
         skeleton.world_from_trs(
             translation, rotation, skeleton.scale, out=np.empty((instances, 9, 4, 4), np.float32)
@@ -123,7 +122,12 @@ def test_binding_gl_rows_equal_the_world_matrices_converted() -> None:
     sampler = Sampler(clip, 5)
     binding = PoseBinding(skeleton, sampler.compiled)
     pose = sampler.sample(rng.uniform(0.0, 1.0, 5))
-    np.testing.assert_array_equal(binding.gl_matrices(pose), to_gl(binding.world_matrices(pose)))
+    expected = binding.world_matrices(pose)[..., :3, :].astype(np.float32)  # the top rows
+    np.testing.assert_array_equal(binding.gl_matrices(pose), expected)
+    projective = np.eye(4)
+    projective[3, 2] = 0.5
+    with pytest.raises(InvalidArgumentError, match="affine"):
+        binding.gl_matrices(pose, base=projective)  # instance rows hold affine matrices only
 
 
 @pytest.mark.parametrize("projective", ["base", "fixed"])

@@ -98,7 +98,8 @@ class PoseBinding:
     def gl_matrices(
         self, pose: Pose, *, base: np.ndarray | None = None, out: np.ndarray | None = None
     ) -> np.ndarray:
-        """``to_gl(world_matrices(pose))`` in one pass: the float32 rows an instanced draw uploads."""
+        """``world_matrices(pose)[..., :3, :]`` as float32 in one pass: the rows an instanced
+        draw uploads (``GpuMesh`` instance rows)."""
         local = self.local_transforms(pose)
         return self.skeleton.gl_world_from_trs(
             local.translation, local.rotation, local.scale, base=base, out=out

@@ -186,7 +186,8 @@ class Skeleton:
         out: np.ndarray | None,
         dtype: type,
     ) -> np.ndarray:
-        """Run ``world_kernel`` over every leading index; the result is (..., N, 4, 4) of ``dtype``."""
+        """Run ``world_kernel`` over every leading index: (..., N, 4, 4) float64, or the top three
+        rows (..., N, 3, 4) float32."""
         parts = [(np.asarray(translation), 3), (np.asarray(rotation), 4), (np.asarray(scale), 3)]
         for array, width in parts:
             if array.ndim < 2 or array.shape[-2:] != (self.count, width):
@@ -213,7 +214,8 @@ class Skeleton:
             return np.broadcast_to(array, (*shape, *tail)).reshape(count, *tail)
 
         inputs = [flat(array, (self.count, width)) for array, width in parts]
-        result_shape = (*shape, self.count, 4, 4)
+        rows = 4 if dtype == np.float64 else 3
+        result_shape = (*shape, self.count, rows, 4)
         if out is None:
             out = np.empty(result_shape, dtype=dtype)
         elif out.shape != result_shape or out.dtype != dtype or not out.flags.c_contiguous:
@@ -221,7 +223,7 @@ class Skeleton:
                 f"out must be a C-contiguous {np.dtype(dtype).name} array of shape {result_shape}",
                 field="out",
             )
-        target = out.reshape(count, self.count, 4, 4)
+        target = out.reshape(count, self.count, rows, 4)
         outputs = {"world": target} if dtype == np.float64 else {"gl": target}
         world_from_trs(
             *inputs,
@@ -258,7 +260,8 @@ class Skeleton:
         base: np.ndarray | None = None,
         out: np.ndarray | None = None,
     ) -> np.ndarray:
-        """``to_gl(world_from_trs(...))`` in the same pass: float32, each matrix column-major.
+        """``world_from_trs(...)[..., :3, :]`` in the same pass, float32: the instance rows a
+        ``GpuMesh`` draws from (its top three rows; the matrices must be affine).
 
         The hierarchy is chained in float64; only the written result is float32.
         """

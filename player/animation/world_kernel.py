@@ -4,8 +4,9 @@ A crowd frame composes and chains hundreds of thousands of 4×4 matrices; in num
 dozens of passes over memory (about 35 ms for 10 000 characters of 20 joints here), so
 this one loop is compiled with numba. It does what ``compose_matrices`` and
 ``Skeleton.world_matrices`` do, entry for entry, and can also apply a per-instance base
-matrix (the instance's placement) and write float32 column-major rows for the GPU in the
-same pass, so a crowd's upload data needs no further copies.
+matrix (the instance's placement) and write each matrix's top three rows in float32 for the
+GPU (the instance rows ``GpuMesh`` draws from) in the same pass, so a crowd's upload data needs
+no further copies.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from player.errors import InvalidArgumentError
+
 #: From this many instances the kernel runs on every core.
 PARALLEL_FROM = 2048
 #: Instances per unit of parallel work (each allocates its scratch once).
@@ -23,7 +26,7 @@ CHUNK = 64
 
 @numba.njit(cache=True, nogil=True)
 def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
-    """Fill ``world`` (N, J, 4, 4) and/or ``gl`` (N, J, 4, 4 transposed, float32) for the
+    """Fill ``world`` (N, J, 4, 4) and/or ``gl`` (N, J, 3, 4: the top rows, float32) for the
     instances of one chunk (``CHUNK`` of them).
 
     ``arrays`` = (translation, rotation, scale, base, order, parents, fixed, fixed_matrices,
@@ -82,9 +85,9 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
             if write_world:
                 world[i, node] = chain[node]
             if write_gl:
-                for r in range(4):
+                for r in range(3):
                     for c in range(4):
-                        gl[i, node, c, r] = chain[node, r, c]
+                        gl[i, node, r, c] = chain[node, r, c]
 
 
 # Two kernels with their own names: numba's cache keys a function by name and argument types,
@@ -169,8 +172,9 @@ def world_from_trs(
 
     ``translation`` (count or 1, J, 3), ``rotation`` (…, J, 4), ``scale`` (…, J, 3); ``tree``
     from ``kernel_tree``; ``base`` (count or 1, 4, 4) multiplies the roots. ``world`` receives
-    float64 (count, J, 4, 4), ``gl`` float32 (count, J, 4, 4) holding each matrix transposed
-    (column-major, what GLSL ``mat4`` reads); either may be None.
+    float64 (count, J, 4, 4), ``gl`` float32 (count, J, 3, 4) each matrix's top three rows
+    (the instance rows the vertex shaders read; they hold affine matrices only, so a projective
+    tree or base raises ``InvalidArgumentError``); either may be None.
     """
     nodes = len(tree.order)
     arrays = [
@@ -184,8 +188,12 @@ def world_from_trs(
         arrays[0] = _per_instance(shared, count, (nodes, 3), "translation")
     kernel = _world_parallel if count >= PARALLEL_FROM else _world_serial
     projective = tree.projective or _not_affine(arrays[3])
+    if projective and gl is not None:
+        raise InvalidArgumentError(
+            "instance rows hold affine matrices; this skeleton or base matrix is projective", field="base"
+        )
     outputs = (
         np.zeros((0, nodes, 4, 4)) if world is None else world,
-        np.zeros((0, nodes, 4, 4), dtype=np.float32) if gl is None else gl,
+        np.zeros((0, nodes, 3, 4), dtype=np.float32) if gl is None else gl,
     )
     kernel(-(-count // CHUNK), (*arrays, *tree[:4], projective, *outputs))

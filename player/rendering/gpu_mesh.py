@@ -1,7 +1,10 @@
-"""One mesh on the GPU: vertex and index buffers, a texture, and a per-instance buffer.
+"""One mesh on the GPU: vertex and index buffers, a texture, and per-instance buffers.
 
-The buffers and the vertex array are created once; each frame only the instance buffer is
-written (its storage grows, keeping the same buffer object, when a crowd gets bigger).
+The buffers and the vertex array are created once; each frame only the instance buffers are
+written (their storage grows, keeping the same buffer objects, when a crowd gets bigger). An
+instance is the top three rows of its affine model matrix (48 bytes; the last row is always
+0, 0, 0, 1) and, in a buffer of its own, its tint: a compute pass writing the rows stores three
+vec4s per instance, and GPU animation writes the tints once.
 """
 
 from __future__ import annotations
@@ -18,8 +21,15 @@ from player.maths.transforms import to_gl
 if TYPE_CHECKING:
     import moderngl
 
-#: Per-instance floats: a column-major mat4 and an RGBA tint.
-INSTANCE_FLOATS = 20
+#: Per-instance floats of the rows buffer: the model matrix's top three rows (it is affine; its
+#: last row is 0, 0, 0, 1). The RGBA tints live in a buffer of their own, which GPU animation
+#: writes once rather than every frame.
+INSTANCE_FLOATS = 12
+#: Largest |last row - (0, 0, 0, 1)| of a model matrix taken as affine.
+AFFINE_TOLERANCE = 1e-9
+#: How the rows buffer feeds the vertex shaders (``mesh.vert``, ``skinned.vert``).
+INSTANCE_FORMAT = "4f 4f 4f/i"
+INSTANCE_ATTRIBUTES = ("in_row0", "in_row1", "in_row2")
 #: Texels per row of a joint palette texture (a multiple of 4: one matrix never wraps a row).
 PALETTE_WIDTH = 1024
 
@@ -81,9 +91,20 @@ def interleave(mesh: MeshData) -> np.ndarray:
     )
 
 
-def instance_data(matrices: np.ndarray, tints: np.ndarray) -> np.ndarray:
-    """Per-instance rows (M, 20) float32: the model matrix column-major, then the tint."""
-    return np.concatenate([to_gl(matrices).reshape(-1, 16), np.asarray(tints, dtype=np.float32)], axis=1)
+def instance_data(matrices: np.ndarray, tints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-instance rows (M, 12) and tints (M, 4), float32: each model matrix's top three rows.
+
+    Raises ``InvalidArgumentError`` for a projective model matrix, which the rows cannot hold.
+    """
+    matrices = np.asarray(matrices)
+    last = np.abs(matrices[:, 3] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
+    if not last <= AFFINE_TOLERANCE:
+        raise InvalidArgumentError(
+            f"instance model matrices must be affine (last row 0, 0, 0, 1); off by {last:.3g}",
+            field="matrices",
+        )
+    rows = np.ascontiguousarray(matrices[:, :3], dtype=np.float32).reshape(-1, INSTANCE_FLOATS)
+    return rows, np.ascontiguousarray(tints, dtype=np.float32)
 
 
 class GpuMesh:
@@ -95,14 +116,14 @@ class GpuMesh:
         self.ctx = ctx
         self.mesh = mesh
         self.program = program
-        self.vertices = self.indices = self.instances = self.vao = None
+        self.vertices = self.indices = self.instances = self.tints = self.vao = None
         self.influences = self.palette = self.texture = None
         self.morph_targets = self.morph_weights = None
         self.morph_count = 0
         self.skinned = skinned(mesh)
         self.capacity = max(int(capacity), 1)
-        #: Counts replacements of the instance buffer's contents (growing it, CPU rows), so
-        #: writers of part of each row (GPU animation's tints) know when to write it again.
+        #: Counts replacements of the instance buffers' contents (growing them, CPU rows), so
+        #: GPU animation, which writes the tints once, knows when to write them again.
         self.rows_version = 0
         try:  # a failure part way (e.g. a texture too large for the driver) frees what was made
             self._upload(ctx, program, mesh)
@@ -115,9 +136,11 @@ class GpuMesh:
         self.vertices = ctx.buffer(interleave(mesh).tobytes())
         self.indices = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
         self.instances = ctx.buffer(reserve=self.capacity * INSTANCE_FLOATS * 4, dynamic=True)
+        self.tints = ctx.buffer(reserve=self.capacity * 16, dynamic=True)
         content = [
             (self.vertices, "3f 3f 4f 2f", "in_position", "in_normal", "in_color", "in_uv"),
-            (self.instances, "16f 4f/i", "in_model", "in_tint"),
+            (self.instances, INSTANCE_FORMAT, *INSTANCE_ATTRIBUTES),
+            (self.tints, "4f/i", "in_tint"),
         ]
         if self.skinned:
             influences = np.zeros(len(mesh.positions), dtype=[("joints", "<u4", 4), ("weights", "<f4", 4)])
@@ -205,6 +228,7 @@ class GpuMesh:
         if count > self.capacity:
             self.capacity = max(int(count), self.capacity * 2)
             self.instances.orphan(self.capacity * INSTANCE_FLOATS * 4)
+            self.tints.orphan(self.capacity * 16)
             self.rows_version += 1
 
     def reserve_palette(self, matrices: int) -> moderngl.Texture:
@@ -249,9 +273,10 @@ class GpuMesh:
                     f"skinned mesh {self.mesh.name!r} needs one joint palette per instance"
                 )
             self._upload_palette(palette)
-        data = instance_data(matrices, tints)
+        rows, row_tints = instance_data(matrices, tints)
         self.reserve(count)
-        self.instances.write(data.tobytes())
+        self.instances.write(rows.tobytes())
+        self.tints.write(row_tints.tobytes())
         self.rows_version += 1
         self._render(count, morph_weights)
 
@@ -273,6 +298,7 @@ class GpuMesh:
             self.vertices,
             self.indices,
             self.instances,
+            self.tints,
             self.texture,
             self.influences,
             self.palette,

@@ -31,17 +31,15 @@ class Outputs:
     """What a generated pass writes: lane values, world matrices, and instance rows of meshes.
 
     ``rows`` holds, per mesh, the nodes it is drawn at; mesh i's rows buffer is bound at
-    ``ROWS_FIRST + i`` and receives the model matrix of row ``slot * len(nodes) + j`` for its
-    node j (the tints are written once, by the ROW_CONSTANTS pass). ``affine``: every
-    placement is affine, so the rows' last row is the constant (0, 0, 0, 1), written once with
-    the tints, and the placements are folded into the roots' transforms instead of multiplying
-    every row (unless ``world`` is written too: it is skeleton space).
+    ``ROWS_FIRST + i`` and receives instance row ``slot * len(nodes) + j`` for its node j: the
+    top three rows of placement × world (the tints have a buffer of their own, written once
+    by the TINTS pass). Without ``world`` (skeleton space) the placements are folded into the
+    roots' transforms instead of multiplying every row.
     """
 
     pose: bool = False
     world: bool = True
     rows: tuple[tuple[int, ...], ...] = ()
-    affine: bool = False
 
 
 def _float(value: float) -> str:
@@ -80,15 +78,11 @@ def _declarations(outputs: Outputs) -> list[str]:
     if not outputs.rows:
         return lines
     lines += [
-        "struct Row {",
-        "    mat4 model;",
-        "    vec4 tint;",
-        "};",
         "layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };",
         "layout(std430, binding = 9) readonly buffer Slots { int slots[]; };",
     ]
     for index in range(len(outputs.rows)):
-        block = f"Rows{index} {{ Row rows{index}[]; }}"
+        block = f"Rows{index} {{ vec4 rows{index}[]; }}"
         lines.append(f"layout(std430, binding = {ROWS_FIRST + index}) writeonly buffer {block};")
     return lines
 
@@ -169,17 +163,18 @@ def _writes(node: int, node_count: int, outputs: Outputs, placed: bool) -> list[
         for column, drawn in enumerate(nodes):
             if drawn != node:
                 continue
-            at = f"rows{index}[slots[instance] * {len(nodes)} + {column}].model"
-            model = f"mat4(vec4({m}[0], 0.0), vec4({m}[1], 0.0), vec4({m}[2], 0.0), vec4({p}, 1.0))"
-            if not outputs.affine:
-                lines.append(f"    {at} = placement_matrix * {model};")
-                continue
-            columns = [f"{m}[0]", f"{m}[1]", f"{m}[2]", p]
-            if not placed:
-                lines.append(f"    mat4 model{index}_{column} = placement_matrix * {model};")
-                columns = [f"model{index}_{column}[{c}].xyz" for c in range(4)]
-            # The last row (0, 0, 0, 1) was written once, with the tints (ROW_CONSTANTS pass).
-            lines += [f"    {at}[{c}].xyz = {value};" for c, value in enumerate(columns)]
+            at = f"(slots[instance] * {len(nodes)} + {column}) * 3"
+            if placed:
+                rows = [f"vec4({m}[0].{a}, {m}[1].{a}, {m}[2].{a}, {p}.{a})" for a in "xyz"]
+            else:
+                model = f"model{index}_{column}"
+                lines.append(
+                    f"    mat4 {model} = placement_matrix * mat4(vec4({m}[0], 0.0), vec4({m}[1], 0.0), "
+                    f"vec4({m}[2], 0.0), vec4({p}, 1.0));"
+                )
+                rows = [f"vec4({', '.join(f'{model}[{c}].{a}' for c in range(4))})" for a in "xyz"]
+            # Three whole vec4 stores: llvmpipe's cost is per store, whatever its width.
+            lines += [f"    rows{index}[{at} + {r}] = {row};" for r, row in enumerate(rows)]
     return lines
 
 
@@ -199,7 +194,7 @@ def animate_main(headers: np.ndarray, nodes: np.ndarray, outputs: Outputs) -> st
         "    }",
         "    float t = times[instance];",
     ]
-    placed = outputs.affine and not outputs.world
+    placed = not outputs.world
     if outputs.rows:
         lines.append("    mat4 placement_matrix = placement[instance];")
     lanes = _Lanes(headers, outputs.pose)

@@ -49,7 +49,7 @@ def compute_program(
     features: frozenset[str] = frozenset(FEATURES),
     main: str = "",
 ) -> moderngl.ComputeShader:
-    """``animate.comp`` compiled for one pass (``ANIMATE``, ``ROWS``, ``ROW_CONSTANTS``, ``PALETTE``).
+    """``animate.comp`` compiled for one pass (``ANIMATE``, ``ROWS``, ``TINTS``, ``PALETTE``).
 
     ``features`` names the lane kinds and extrapolation modes the clip uses; the others'
     code is left out (``HAS_<feature>`` 0). llvmpipe runs the code of every branch under masks,

@@ -129,7 +129,7 @@ class GpuClip:
         return self._animate[key]
 
     def pass_program(self, stage: str) -> moderngl.ComputeShader:
-        """The ``ROWS``, ``ROW_CONSTANTS`` or ``PALETTE`` pass, compiled once, shared by every crowd."""
+        """The ``ROWS``, ``TINTS`` or ``PALETTE`` pass, compiled once, shared by every crowd."""
         if stage not in self._passes:
             self._passes[stage] = compute_program(self.ctx, stage)
         return self._passes[stage]

@@ -55,8 +55,8 @@ class MeshTarget:
     joint_count: int = 0
     mesh_node: int = -1
     joint_buffer: moderngl.Buffer | None = None
-    #: The mesh's ``rows_version`` when this crowd last wrote its rows' constant parts (-1: never).
-    constants_written: int = -1
+    #: The mesh's ``rows_version`` when this crowd last wrote its rows' tints (-1: never).
+    tinted: int = -1
 
 
 def _int_array(values: object, field: str) -> np.ndarray:
@@ -109,8 +109,11 @@ class GpuCrowd:
         placement = np.broadcast_to(np.eye(4), (self.count, 4, 4)) if placement is None else placement
         tints = np.ones((self.count, 4)) if tints is None else tints
         placement = _float_array(placement, (self.count, 4, 4), "placement")
-        #: Every placement affine (last row 0, 0, 0, 1): the ANIMATE pass may fold them in.
-        self.affine = bool(np.all(placement[:, 3] == (0.0, 0.0, 0.0, 1.0)))
+        if not np.all(placement[:, 3] == (0.0, 0.0, 0.0, 1.0)):
+            raise InvalidArgumentError(
+                "placement matrices must be affine (last row 0, 0, 0, 1): instance rows hold no other",
+                field="placement",
+            )
         tints = _float_array(tints, (self.count, 4), "tints")
         slots = np.arange(self.count) if slots is None else _int_array(slots, "slots")
         self.slot_count = self.count if slot_count is None else int(slot_count)
@@ -190,10 +193,10 @@ class GpuCrowd:
         skinned = any(t.joint_count for t in self.targets)
         world = not self.clip.generated or not self.targets or bool(later) or skinned
         rows = tuple(tuple(int(n) for n in t.nodes) for t in direct)
-        outputs = Outputs(pose=False, world=world, rows=rows, affine=self.affine)
-        for target in direct:
-            if target.constants_written != target.mesh.rows_version:
-                self._write_row_constants(target)
+        outputs = Outputs(pose=False, world=world, rows=rows)
+        for target in self.targets:
+            if target.tinted != target.mesh.rows_version:
+                self._write_tints(target)
         if direct:
             self.placement.bind_to_storage_buffer(PLACEMENT)
             self.slots.bind_to_storage_buffer(SLOTS)
@@ -235,7 +238,6 @@ class GpuCrowd:
     def _write_rows(self, target: MeshTarget) -> None:
         """Dispatch the rows pass into ``target``'s instance buffer."""
         self.placement.bind_to_storage_buffer(PLACEMENT)
-        self.tints.bind_to_storage_buffer(TINTS)
         self.slots.bind_to_storage_buffer(SLOTS)
         target.node_buffer.bind_to_storage_buffer(MESH_NODES)
         target.mesh.instances.bind_to_storage_buffer(ROWS)
@@ -248,15 +250,15 @@ class GpuCrowd:
         )
         dispatch(program, self.count * len(target.nodes))
 
-    def _write_row_constants(self, target: MeshTarget) -> None:
-        """Dispatch the ROW_CONSTANTS pass: tints and last rows of rows the ANIMATE pass writes."""
-        program = self.clip.pass_program("ROW_CONSTANTS")
+    def _write_tints(self, target: MeshTarget) -> None:
+        """Dispatch the TINTS pass: the tints of the mesh's rows (they do not change)."""
+        program = self.clip.pass_program("TINTS")
         self.tints.bind_to_storage_buffer(TINTS)
         self.slots.bind_to_storage_buffer(SLOTS)
-        target.mesh.instances.bind_to_storage_buffer(ROWS)
+        target.mesh.tints.bind_to_storage_buffer(ROWS)
         set_uniforms(program, u_count=self.count, u_mesh_node_count=len(target.nodes))
         dispatch(program, self.count * len(target.nodes))
-        target.constants_written = target.mesh.rows_version
+        target.tinted = target.mesh.rows_version
 
     def _write_palette(self, target: MeshTarget) -> None:
         """Dispatch the palette pass into ``target``'s palette texture."""
@@ -315,8 +317,11 @@ class GpuCrowd:
         """A mesh's instance rows as (matrices (M, 4, 4), tints (M, 4)) float64, as the mesh has them."""
         rows = self.slot_count * len(target.nodes)
         data = np.frombuffer(target.mesh.instances.read(rows * INSTANCE_FLOATS * 4), dtype=np.float32)
-        data = data.reshape(rows, INSTANCE_FLOATS).astype(np.float64)
-        return np.swapaxes(data[:, :16].reshape(rows, 4, 4), -1, -2), data[:, 16:]
+        matrices = np.zeros((rows, 4, 4))
+        matrices[:, :3] = data.reshape(rows, 3, 4)
+        matrices[:, 3, 3] = 1.0
+        tints = np.frombuffer(target.mesh.tints.read(rows * 16), dtype=np.float32).reshape(rows, 4)
+        return matrices, tints.astype(np.float64)
 
     def read_palette(self, target: MeshTarget) -> np.ndarray:
         """A skinned mesh's joint palette (M, J, 4, 4) float64 as the palette texture holds it."""
