@@ -90,10 +90,8 @@ Local map_time(float t, Channel channel) {
 // A vector lane: Horner per span (exact on keys: D is the key, or is fixed up where a rule
 // starts the span elsewhere, and the last key has a padding span), then cycle_offset shifts and
 // linear overshoots.
-vec4 vector_lane(Channel channel, Local local, int span) {
+vec4 vector_lane(Channel channel, Local local, int span, float u) {
     int d = channel.info.w + span * KEY_STRIDE;
-    vec2 start = key_times[channel.info.y + span];
-    float u = (local.time - start.x) * start.y;
     vec4 value = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
 #if HAS_KEY_FIX
     if (channel.track.y != 0 && u == 0.0) {
@@ -111,13 +109,11 @@ vec4 vector_lane(Channel channel, Local local, int span) {
 
 // A rotation lane: step / slerp / squad / cubic, then cycles and overshoots. On a key u is 0
 // and the arcs give the key itself (the last key has a padding span holding it).
-vec4 rotation_lane(Channel channel, Local local, int span) {
+vec4 rotation_lane(Channel channel, Local local, int span, float u) {
     int kind = channel.info.x;
     int d = channel.info.w + span * KEY_STRIDE;
-    vec2 start = key_times[channel.info.y + span];
     vec4 key = key_data[d];
     vec4 q = key;
-    float u = (local.time - start.x) * start.y;
 #if HAS_STEP
     if (kind != ROTATION_STEP)
 #endif
@@ -158,16 +154,23 @@ vec4 rotation_lane(Channel channel, Local local, int span) {
     return q;
 }
 
-vec4 evaluate(Channel channel, Local local, int span) {
+// Where the mapped time lies in its span, 0 .. 1 (0 on the span's key). Lanes on one key
+// track share it (the generated pass computes it once per track).
+float span_u(Channel channel, Local local, int span) {
+    vec2 start = key_times[channel.info.y + span];
+    return (local.time - start.x) * start.y;
+}
+
+vec4 evaluate(Channel channel, Local local, int span, float u) {
 #if HAS_VECTOR
 #if HAS_STEP || HAS_SLERP || HAS_SQUAD || HAS_CUBIC
     if (channel.info.x == VECTOR)
 #endif
     {
-        return vector_lane(channel, local, span);
+        return vector_lane(channel, local, span, u);
     }
 #endif
-    return rotation_lane(channel, local, span);
+    return rotation_lane(channel, local, span, u);
 }
 
 // The linear part R * S of a local transform, from a unit quaternion (x, y, z, w) and a scale.
@@ -199,7 +202,7 @@ void main() {
             local = map_time(t, channel);
             span = find_span(channel, local.time);
         }
-        pose[lanes + c] = evaluate(channel, local, span);
+        pose[lanes + c] = evaluate(channel, local, span, span_u(channel, local, span));
     }
     // Affine world transforms (linear part, translation) of the nodes done so far.
     mat3 linear[NODE_COUNT];

@@ -112,8 +112,10 @@ class _Lanes:
             if track not in self.mapped:
                 lines.append(f"    Local local{track} = map_time(t, CHANNEL{track});")
                 lines.append(f"    int span{track} = find_span(CHANNEL{track}, local{track}.time);")
+                lines.append(f"    float u{track} = span_u(CHANNEL{track}, local{track}, span{track});")
                 self.mapped.add(track)
-            lines.append(f"    vec4 lane{lane} = evaluate(CHANNEL{lane}, local{track}, span{track});")
+            value = f"evaluate(CHANNEL{lane}, local{track}, span{track}, u{track})"
+            lines.append(f"    vec4 lane{lane} = {value};")
             if self.pose:
                 lines.append(f"    pose[instance * {len(self.headers)} + {lane}] = lane{lane};")
             self.done.add(lane)
