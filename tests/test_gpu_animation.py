@@ -570,3 +570,21 @@ def test_generated_source_writes_float32_constants_exactly_and_refuses_what_it_c
     assert all(np.float32(float(animate_source._float(v))) == v for v in values)
     with pytest.raises(ValueError, match="cannot write"):
         animate_source._float(float("nan"))
+
+
+@pytest.mark.parametrize("keys", [10, 40])  # span by comparisons with constants; by the bucket grid
+def test_times_on_keys_give_the_keys_exactly(ctx, keys: int) -> None:
+    rng = np.random.default_rng(keys)
+    times = np.cumsum(rng.uniform(0.05, 0.3, keys)).astype(np.float32).astype(np.float64)
+    rotations = quat.normalize(np.array([0.2, 0.1, -0.3, 0.9]) + rng.normal(0.0, 0.1, (keys, 4)))
+    positions = rng.normal(size=(keys, 3))
+    tracks = [
+        Track("a", "translation", Channel(times, positions)),
+        Track("a", "rotation", RotationChannel(times, rotations)),
+    ]
+    clip = Clip("on keys", tracks)
+    crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), times)  # instance i at key i, the last included
+    pose = crowd.read_pose()
+    np.testing.assert_array_equal(pose.get("a", "translation"), positions.astype(np.float32))
+    expected = clip.tracks[1].channel.data.keys.astype(np.float32)  # hemisphere-aligned keys
+    np.testing.assert_array_equal(pose.get("a", "rotation"), expected)

@@ -19,6 +19,8 @@ import numpy as np
 #: Lanes + nodes up to which clips get a generated pass; larger ones keep the loop pass, whose
 #: compile time does not grow with the clip.
 GENERATED_LIMIT = 64
+#: Key tracks of up to this many keys find their span by comparisons with constants (no loads).
+COMPARED_KEYS = 32
 #: Storage-buffer binding of the first mesh's instance rows written by the generated pass.
 ROWS_FIRST = 14
 #: Storage blocks the generated pass may use besides the rows it writes: times, key times,
@@ -90,17 +92,26 @@ def _declarations(outputs: Outputs) -> list[str]:
 class _Lanes:
     """Each lane's evaluation, written once where first needed, after its key track's mapping.
 
-    Evaluating a lane next to the node that uses it keeps few values live at a time, which
-    the shader compiler's time grows with.
+    Lanes are evaluated next to the node that uses them, and only if something reads them
+    (a node, or the pose output). A track of few keys finds its span by comparing the time
+    with its key times as constants; longer ones search the bucket grid (``find_span``).
     """
 
-    def __init__(self, headers: np.ndarray, pose: bool) -> None:
-        self.headers, self.pose = headers, pose
+    def __init__(self, headers: np.ndarray, key_times: np.ndarray, pose: bool) -> None:
+        self.headers, self.key_times, self.pose = headers, key_times, pose
         self.tracks: list[int] = []  # the first lane of each lane's key track
         for lane, header in enumerate(headers):
             self.tracks.append(self.tracks[-1] if lane and header["track"][0] else lane)
         self.done: set[int] = set()
         self.mapped: set[int] = set()
+
+    def _span(self, lane: int) -> str:
+        """The GLSL expression of the span of ``local<lane>.time`` on ``lane``'s keys (``find_span``)."""
+        first, count = int(self.headers[lane]["info"][1]), int(self.headers[lane]["info"][2])
+        if count > COMPARED_KEYS:
+            return f"find_span(CHANNEL{lane}, local{lane}.time)"
+        keys = self.key_times[first + 1 : first + count, 0]  # key k <= t counts k: the span, padding included
+        return " + ".join(f"int(local{lane}.time >= {_float(k)})" for k in keys) or "0"
 
     def need(self, *lanes: int) -> list[str]:
         """The lines that evaluate ``lanes`` (-1: none) not evaluated yet."""
@@ -111,7 +122,7 @@ class _Lanes:
             track = self.tracks[lane]
             if track not in self.mapped:
                 lines.append(f"    Local local{track} = map_time(t, CHANNEL{track});")
-                lines.append(f"    int span{track} = find_span(CHANNEL{track}, local{track}.time);")
+                lines.append(f"    int span{track} = {self._span(track)};")
                 lines.append(f"    float u{track} = span_u(CHANNEL{track}, local{track}, span{track});")
                 self.mapped.add(track)
             value = f"evaluate(CHANNEL{lane}, local{track}, span{track}, u{track})"
@@ -180,13 +191,14 @@ def _writes(node: int, node_count: int, outputs: Outputs, placed: bool) -> list[
     return lines
 
 
-def animate_main(headers: np.ndarray, nodes: np.ndarray, outputs: Outputs) -> str:
+def animate_main(headers: np.ndarray, key_times: np.ndarray, nodes: np.ndarray, outputs: Outputs) -> str:
     """GLSL after ``animate.comp`` (compiled with GENERATED_MAIN): constants and ``main``.
 
-    ``headers`` and ``nodes`` are ``lanes.pack_lanes``'s headers and ``lanes.node_table``
-    (topological order); every node index and lane in them must be in range.
+    ``headers`` and ``key_times`` are ``lanes.pack_lanes``'s, ``nodes`` is ``lanes.node_table``
+    (topological order); every node index, key and lane in them must be in range.
     """
     lines = _declarations(outputs)
+    key_times = np.asarray(key_times, dtype=np.float32)
     lines += [f"const Channel CHANNEL{lane} = {_channel(header)};" for lane, header in enumerate(headers)]
     lines += [
         "void main() {",
@@ -199,7 +211,7 @@ def animate_main(headers: np.ndarray, nodes: np.ndarray, outputs: Outputs) -> st
     placed = not outputs.world
     if outputs.rows:
         lines.append("    mat4 placement_matrix = placement[instance];")
-    lanes = _Lanes(headers, outputs.pose)
+    lanes = _Lanes(headers, key_times, outputs.pose)
     for row in nodes:
         if not row["flags"][1]:
             lines += lanes.need(*(int(v) for v in row["links"][1:]))

@@ -94,7 +94,7 @@ class GpuClip:
         self.lane_count = len(lanes)
         self.layout = self._layout()
         headers, key_times, key_data, buckets = pack_lanes(lanes)
-        self._headers, self._nodes = headers, node_table(skeleton, bound)
+        self._headers, self._key_times, self._nodes = headers, key_times, node_table(skeleton, bound)
         self._features = lane_features(headers)
         if generated is None:
             generated = self.lane_count + skeleton.count <= GENERATED_LIMIT
@@ -124,7 +124,7 @@ class GpuClip:
         """
         key = outputs if self.generated else Outputs(pose=True, world=True)
         if key not in self._animate:
-            main = animate_main(self._headers, self._nodes, key) if self.generated else ""
+            main = animate_main(self._headers, self._key_times, self._nodes, key) if self.generated else ""
             self._animate[key] = compute_program(self.ctx, "ANIMATE", self.node_count, self._features, main)
         return self._animate[key]
 
