@@ -129,11 +129,10 @@ vec4 rotation_lane(Channel channel, Local local, int span, float u) {
 #endif
         {
 #if HAS_SLERP || HAS_SQUAD
-            vec4 half_angles = key_data[d + 1];
-            q = arc_slerp(key, key_data[d + 2], half_angles.x, u);
+            q = arc_slerp(key, key_data[d + 1], u);
 #if HAS_SQUAD
             if (kind == ROTATION_SQUAD && u != 0.0) {
-                vec4 inner = arc_slerp(key_data[d + 3], key_data[d + 4], half_angles.y, u);
+                vec4 inner = arc_slerp(key_data[d + 2], key_data[d + 3], u);
                 q = slerp(q, inner, 2.0 * u * (1.0 - u));
             }
 #endif

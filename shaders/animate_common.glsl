@@ -63,10 +63,13 @@ vec4 qexp(vec3 v) {
     return vec4(v * sinc(n), cos(n));
 }
 
-// Slerp along a stored arc (rotation_block.Arcs): start key a, its unit perpendicular towards
-// the end key, half the 4D angle. cos and sin of the angle at u come from h = sin(u * half):
-// 1 - 2h^2 and 2h sqrt(1 - h^2), exactly a at u = 0.
-vec4 arc_slerp(vec4 a, vec4 perpendicular, float half_angle, float u) {
+// Slerp along a stored arc (rotation_block.Arcs): start key a, and its unit perpendicular
+// towards the end key scaled by half the 4D angle (one vec4 to load: its length is the half
+// angle). cos and sin of the angle at u come from h = sin(u * half): 1 - 2h^2 and
+// 2h sqrt(1 - h^2), exactly a at u = 0 and on arcs of zero angle.
+vec4 arc_slerp(vec4 a, vec4 arc, float u) {
+    float half_angle = length(arc);
+    vec4 perpendicular = half_angle > 0.0 ? arc / half_angle : vec4(0.0);
     float h = sin(u * half_angle);
     float h2 = h * h;
     return (1.0 - 2.0 * h2) * a + (2.0 * h * sqrt(max(1.0 - h2, 0.0))) * perpendicular;

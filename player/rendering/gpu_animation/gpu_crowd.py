@@ -124,6 +124,7 @@ class GpuCrowd:
         ctx = self.ctx
         self.targets: list[MeshTarget] = []
         self._written = {"pose": True, "world": True}  # which buffers hold the last update's values
+        self._planned: tuple | None = None  # (key, _plan()'s result)
         self.times = self.pose = self.world = self.placement = self.tints = self.slots = None
         try:  # a failure part way (out of GPU memory) frees what was made
             self.times = ctx.buffer(reserve=self.count * 4, dynamic=True)
@@ -187,13 +188,8 @@ class GpuCrowd:
         ``read_world`` then animates them again); ``read_pose`` likewise.
         """
         times = _float_array(times, (self.count,), "times")
-        self.times.write(times.astype(np.float32).tobytes())
-        direct = self.targets[: self.clip.direct_rows]
-        later = self.targets[len(direct) :]
-        skinned = any(t.joint_count for t in self.targets)
-        world = not self.clip.generated or not self.targets or bool(later) or skinned
-        rows = tuple(tuple(int(n) for n in t.nodes) for t in direct)
-        outputs = Outputs(pose=False, world=world, rows=rows)
+        self.times.write(times.astype(np.float32))
+        direct, later, skinned, outputs = self._plan()
         for target in self.targets:
             if target.tinted != target.mesh.rows_version:
                 self._write_tints(target)
@@ -203,7 +199,7 @@ class GpuCrowd:
             for index, target in enumerate(direct):
                 target.mesh.instances.bind_to_storage_buffer(ROWS_FIRST + index)
         self._animate(outputs)
-        self._written = {"pose": not self.clip.generated, "world": world}
+        self._written = {"pose": not self.clip.generated, "world": outputs.world}
         if later or skinned:
             self.ctx.memory_barrier(self.ctx.SHADER_STORAGE_BARRIER_BIT)
             for target in later:
@@ -213,6 +209,19 @@ class GpuCrowd:
                     self._write_palette(target)
         if barrier:
             self.ctx.memory_barrier(draw_barriers(self.ctx))
+
+    def _plan(self) -> tuple[list[MeshTarget], list[MeshTarget], bool, Outputs]:
+        """Which meshes the ANIMATE pass writes, which a rows pass, whether any is skinned, and the
+        pass's outputs; worked out again only when meshes are added or the limit changes."""
+        key = (len(self.targets), self.clip.direct_rows)
+        if self._planned is None or self._planned[0] != key:
+            direct = self.targets[: self.clip.direct_rows]
+            later = self.targets[len(direct) :]
+            skinned = any(t.joint_count for t in self.targets)
+            world = not self.clip.generated or not self.targets or bool(later) or skinned
+            rows = tuple(tuple(int(n) for n in t.nodes) for t in direct)
+            self._planned = (key, (direct, later, skinned, Outputs(pose=False, world=world, rows=rows)))
+        return self._planned[1]
 
     def _animate(self, outputs: Outputs) -> None:
         """Dispatch the ANIMATE pass writing ``outputs`` at the times in the times buffer."""

@@ -130,9 +130,9 @@ def rotation_lane(data: RotationData) -> _Lane:
     The last key starts a padding span that holds it (zero arcs, a constant cubic), as a
     vector lane's does, so a time on the last key evaluates to it exactly without a test.
 
-    A slerp span holds (half angle, inner half angle, 0, 0), the perpendicular of the key
-    towards the next one, and for squad the inner arc's start and perpendicular: the arcs of
-    ``rotation_block.Arcs``, the form the CPU sampler evaluates.
+    A slerp span holds the perpendicular of the key towards the next one scaled by the half
+    angle, and for squad the inner arc's start and scaled perpendicular: the arcs of
+    ``rotation_block.Arcs``, the form the CPU sampler evaluates, one vec4 fewer to load each.
     """
     kind = int(data.interpolation)
     buckets, rate = span_buckets(data.times)
@@ -145,20 +145,23 @@ def rotation_lane(data: RotationData) -> _Lane:
     block = np.zeros((len(keys), KEY_STRIDE, 4))
     block[:, 0] = keys
     if spans and kind in (RotationInterpolation.SLERP, RotationInterpolation.SQUAD):
-        arcs = Arcs(keys[:-1], keys[1:])
-        block[:spans, 1, 0] = arcs.half_angle
-        block[:spans, 2] = arcs.frames[:, 1]
+        block[:spans, 1] = _scaled_arcs(Arcs(keys[:-1], keys[1:]))
     if spans and kind == RotationInterpolation.SQUAD:
         inner = Arcs(np.asarray(data.inner_a), np.asarray(data.inner_b))
-        block[:spans, 1, 1] = inner.half_angle
-        block[:spans, 3:5] = inner.frames
+        block[:spans, 2] = inner.frames[:, 0]
+        block[:spans, 3] = _scaled_arcs(inner)
     if kind == RotationInterpolation.SQUAD:
-        block[spans, 3] = keys[-1]  # the padding span's inner arc: the last key, zero angle
+        block[spans, 2] = keys[-1]  # the padding span's inner arc: the last key, zero angle
     if spans and kind == RotationInterpolation.CUBIC:
         block[:spans, 1:5] = data.cubic
     if kind == RotationInterpolation.CUBIC:
         block[spans, 4] = keys[-1]  # the padding span's cubic: constant
     return _Lane(header, _key_times(data.times, data.inv_dt), block, buckets)
+
+
+def _scaled_arcs(arcs: Arcs) -> np.ndarray:
+    """Each arc's unit perpendicular times its half angle (K, 4): the shader's ``arc_slerp`` input."""
+    return arcs.frames[:, 1] * arcs.half_angle[:, None]
 
 
 def track_lanes(track: Track) -> list[_Lane]:
