@@ -63,6 +63,20 @@ vec4 qexp(vec3 v) {
     return vec4(v * sinc(n), cos(n));
 }
 
+// sin(x) for 0 <= x <= pi/2 (a slerp's h) by its Taylor polynomial to x^13, as the CPU
+// sampler's block_kernels.quarter_sine does in float64: the truncation is below 1e-9, and it
+// is exactly 0 at x = 0. llvmpipe's sin() spends as much again on a general range reduction.
+float half_sine(float x) {
+    float x2 = x * x;
+    float p = 1.0 / 6227020800.0;
+    p = 1.0 / 39916800.0 - x2 * p;
+    p = 1.0 / 362880.0 - x2 * p;
+    p = 1.0 / 5040.0 - x2 * p;
+    p = 1.0 / 120.0 - x2 * p;
+    p = 1.0 / 6.0 - x2 * p;
+    return x - x * x2 * p;
+}
+
 // Slerp along a stored arc (rotation_block.Arcs): start key a, and its unit perpendicular
 // towards the end key scaled by half the 4D angle (one vec4 to load: its length is the half
 // angle). cos and sin of the angle at u come from h = sin(u * half): 1 - 2h^2 and
@@ -70,7 +84,7 @@ vec4 qexp(vec3 v) {
 vec4 arc_slerp(vec4 a, vec4 arc, float u) {
     float half_angle = length(arc);
     vec4 perpendicular = half_angle > 0.0 ? arc / half_angle : vec4(0.0);
-    float h = sin(u * half_angle);
+    float h = half_sine(u * half_angle);
     float h2 = h * h;
     return (1.0 - 2.0 * h2) * a + (2.0 * h * sqrt(max(1.0 - h2, 0.0))) * perpendicular;
 }
