@@ -8,7 +8,8 @@
 //                 main comes after this file, written per clip (animate_source.py), and may
 //                 also write meshes' instance rows itself.
 //   PASS_ROWS     one invocation per (instance, mesh node): a GpuMesh instance row, the top
-//                 three rows of placement * world[node], written straight into its buffer.
+//                 three rows of placement * world[node], written straight into its buffer
+//                 (with GENERATED_MAIN: one invocation per instance, several meshes).
 //   PASS_TINTS    one invocation per (instance, mesh node): the tint of each of a mesh's rows,
 //                 into its tints buffer (once).
 //   PASS_PALETTE  one invocation per (instance, joint): the joint matrix
@@ -268,10 +269,15 @@ void main() {
 #ifdef PASS_ROWS
 layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };
 layout(std430, binding = 9) readonly buffer Slots { int slots[]; };       // output instance of each
+
+uniform int u_count;
+
+#ifndef GENERATED_MAIN
+// The loop rows pass: one mesh. A generated one (animate_source.rows_main, appended after this
+// file) writes several meshes' rows in one dispatch, one invocation per instance.
 layout(std430, binding = 10) readonly buffer MeshNodes { int mesh_nodes[]; };
 layout(std430, binding = 11) writeonly buffer Rows { vec4 rows[]; };     // the GpuMesh's rows, 3 each
 
-uniform int u_count;
 uniform int u_node_count;
 uniform int u_mesh_node_count;
 
@@ -288,6 +294,7 @@ void main() {
     rows[row + 1] = vec4(model[0].y, model[1].y, model[2].y, model[3].y);
     rows[row + 2] = vec4(model[0].z, model[1].z, model[2].z, model[3].z);
 }
+#endif
 #endif
 
 #ifdef PASS_PALETTE

@@ -70,6 +70,22 @@ def _channel(header: np.void) -> str:
     return f"Channel({', '.join(parts)})"
 
 
+def _rows_blocks(count: int) -> list[str]:
+    """The storage blocks of ``count`` meshes' instance rows, at ``ROWS_FIRST`` on."""
+    lines = []
+    for index in range(count):
+        block = f"Rows{index} {{ vec4 rows{index}[]; }}"
+        lines.append(f"layout(std430, binding = {ROWS_FIRST + index}) writeonly buffer {block};")
+    return lines
+
+
+def _row_stores(index: int, at: str, model: str) -> list[str]:
+    """Three vec4 stores: the top rows of ``model`` (a mat4) as row ``at`` of mesh ``index``."""
+    rows = [f"vec4({', '.join(f'{model}[{c}].{a}' for c in range(4))})" for a in "xyz"]
+    # Three whole vec4 stores: llvmpipe's cost is per store, whatever its width.
+    return [f"    rows{index}[({at}) * 3 + {r}] = {row};" for r, row in enumerate(rows)]
+
+
 def _declarations(outputs: Outputs) -> list[str]:
     """The storage blocks of the outputs (every declared block counts against the limit)."""
     lines = []
@@ -83,10 +99,7 @@ def _declarations(outputs: Outputs) -> list[str]:
         "layout(std430, binding = 7) readonly buffer Placement { mat4 placement[]; };",
         "layout(std430, binding = 9) readonly buffer Slots { int slots[]; };",
     ]
-    for index in range(len(outputs.rows)):
-        block = f"Rows{index} {{ vec4 rows{index}[]; }}"
-        lines.append(f"layout(std430, binding = {ROWS_FIRST + index}) writeonly buffer {block};")
-    return lines
+    return lines + _rows_blocks(len(outputs.rows))
 
 
 class _Lanes:
@@ -176,18 +189,17 @@ def _writes(node: int, node_count: int, outputs: Outputs, placed: bool) -> list[
         for column, drawn in enumerate(nodes):
             if drawn != node:
                 continue
-            at = f"(slots[instance] * {len(nodes)} + {column}) * 3"
+            at = f"slots[instance] * {len(nodes)} + {column}"
             if placed:
                 rows = [f"vec4({m}[0].{a}, {m}[1].{a}, {m}[2].{a}, {p}.{a})" for a in "xyz"]
-            else:
-                model = f"model{index}_{column}"
-                lines.append(
-                    f"    mat4 {model} = placement_matrix * mat4(vec4({m}[0], 0.0), vec4({m}[1], 0.0), "
-                    f"vec4({m}[2], 0.0), vec4({p}, 1.0));"
-                )
-                rows = [f"vec4({', '.join(f'{model}[{c}].{a}' for c in range(4))})" for a in "xyz"]
-            # Three whole vec4 stores: llvmpipe's cost is per store, whatever its width.
-            lines += [f"    rows{index}[{at} + {r}] = {row};" for r, row in enumerate(rows)]
+                lines += [f"    rows{index}[({at}) * 3 + {r}] = {row};" for r, row in enumerate(rows)]
+                continue
+            model = f"model{index}_{column}"
+            lines.append(
+                f"    mat4 {model} = placement_matrix * mat4(vec4({m}[0], 0.0), vec4({m}[1], 0.0), "
+                f"vec4({m}[2], 0.0), vec4({p}, 1.0));"
+            )
+            lines += _row_stores(index, at, model)
     return lines
 
 
@@ -219,5 +231,32 @@ def animate_main(headers: np.ndarray, key_times: np.ndarray, nodes: np.ndarray, 
         lines += _writes(int(row["flags"][0]), len(nodes), outputs, placed)
     if outputs.pose:
         lines += lanes.need(*range(len(headers)))
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def rows_main(node_count: int, rows: tuple[tuple[int, ...], ...]) -> str:
+    """GLSL after ``animate.comp`` (PASS_ROWS with GENERATED_MAIN): meshes' rows from world matrices.
+
+    One invocation per instance writes the rows of every mesh in ``rows`` (per mesh, the
+    nodes it is drawn at; mesh i bound at ``ROWS_FIRST + i``), as ``Outputs.rows`` does, but
+    from the world matrices an ANIMATE pass wrote: one dispatch for the meshes past the
+    ANIMATE pass's storage-block limit instead of one each.
+    """
+    lines = _rows_blocks(len(rows))
+    lines += [
+        "void main() {",
+        "    int instance = invocation_index();",
+        "    if (instance >= u_count) {",
+        "        return;",
+        "    }",
+        "    mat4 placement_matrix = placement[instance];",
+    ]
+    for node in sorted({node for nodes in rows for node in nodes}):
+        world = f"world_matrix(instance * {node_count} + {node})"
+        lines.append(f"    mat4 model{node} = placement_matrix * {world};")
+    for index, nodes in enumerate(rows):
+        for column, node in enumerate(nodes):
+            lines += _row_stores(index, f"slots[instance] * {len(nodes)} + {column}", f"model{node}")
     lines.append("}")
     return "\n".join(lines) + "\n"

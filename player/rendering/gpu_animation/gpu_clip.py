@@ -21,6 +21,7 @@ from player.rendering.gpu_animation.animate_source import (
     ROWS_FIRST,
     Outputs,
     animate_main,
+    rows_main,
 )
 from player.rendering.gpu_animation.compute import (
     BUCKETS,
@@ -100,10 +101,13 @@ class GpuClip:
             generated = self.lane_count + skeleton.count <= GENERATED_LIMIT
         self.generated = bool(generated)
         blocks, bindings = storage_limits(ctx)
-        #: How many meshes' instance rows the ANIMATE pass writes itself (the rest: a rows pass).
+        #: How many meshes' instance rows the ANIMATE pass writes itself (the rest: rows passes)
+        #: and one generated rows pass (besides world, placement and slots); 0: the loop passes.
         self.direct_rows = max(0, min(blocks - BASE_BLOCKS, bindings - ROWS_FIRST)) if self.generated else 0
+        self.rows_batch = max(0, min(blocks - 3, bindings - ROWS_FIRST)) if self.generated else 0
         self._passes: dict[str, moderngl.ComputeShader] = {}
         self._animate: dict[Outputs, moderngl.ComputeShader] = {}
+        self._rows: dict[tuple[tuple[int, ...], ...], moderngl.ComputeShader] = {}
         self.channels = self.key_times = self.key_data = self.buckets = self.nodes = None
         try:  # a failure part way (a shader the driver refuses) frees what was made
             self.channels = ctx.buffer(headers.tobytes() or bytes(CHANNEL_DTYPE.itemsize))
@@ -127,6 +131,13 @@ class GpuClip:
             main = animate_main(self._headers, self._key_times, self._nodes, key) if self.generated else ""
             self._animate[key] = compute_program(self.ctx, "ANIMATE", self.node_count, self._features, main)
         return self._animate[key]
+
+    def rows_program(self, rows: tuple[tuple[int, ...], ...]) -> moderngl.ComputeShader:
+        """A generated rows pass writing meshes drawn at ``rows`` (per mesh its nodes), shared."""
+        if rows not in self._rows:
+            main = rows_main(self.node_count, rows)
+            self._rows[rows] = compute_program(self.ctx, "ROWS", self.node_count, self._features, main)
+        return self._rows[rows]
 
     def pass_program(self, stage: str) -> moderngl.ComputeShader:
         """The ``ROWS``, ``TINTS`` or ``PALETTE`` pass, compiled once, shared by every crowd."""
@@ -174,9 +185,11 @@ class GpuClip:
             self.buckets,
             self.nodes,
             *self._animate.values(),
+            *self._rows.values(),
             *self._passes.values(),
         ):
             if obj is not None:
                 obj.release()
         self._animate.clear()
+        self._rows.clear()
         self._passes.clear()

@@ -202,8 +202,8 @@ class GpuCrowd:
         self._written = {"pose": not self.clip.generated, "world": outputs.world}
         if later or skinned:
             self.ctx.memory_barrier(self.ctx.SHADER_STORAGE_BARRIER_BIT)
-            for target in later:
-                self._write_rows(target)
+            for batch in self._rows_batches(later):
+                self._write_rows(batch)
             for target in self.targets:
                 if target.joint_count:
                     self._write_palette(target)
@@ -244,8 +244,24 @@ class GpuCrowd:
         self.ctx.memory_barrier(draw_barriers(self.ctx))
         self._written = {"pose": True, "world": True}
 
-    def _write_rows(self, target: MeshTarget) -> None:
-        """Dispatch the rows pass into ``target``'s instance buffer."""
+    def _rows_batches(self, targets: list[MeshTarget]) -> list[list[MeshTarget]]:
+        """Meshes written together by one rows pass: ``clip.rows_batch`` at a time, or one each."""
+        size = max(self.clip.rows_batch, 1)
+        return [targets[start : start + size] for start in range(0, len(targets), size)]
+
+    def _write_rows(self, batch: list[MeshTarget]) -> None:
+        """Dispatch a rows pass into the meshes' instance buffers (generated for several, or loop)."""
+        if self.clip.rows_batch:
+            self.world.bind_to_storage_buffer(WORLD)
+            self.placement.bind_to_storage_buffer(PLACEMENT)
+            self.slots.bind_to_storage_buffer(SLOTS)
+            for index, target in enumerate(batch):
+                target.mesh.instances.bind_to_storage_buffer(ROWS_FIRST + index)
+            program = self.clip.rows_program(tuple(tuple(int(n) for n in t.nodes) for t in batch))
+            set_uniforms(program, u_count=self.count)
+            dispatch(program, self.count)
+            return
+        (target,) = batch
         self.placement.bind_to_storage_buffer(PLACEMENT)
         self.slots.bind_to_storage_buffer(SLOTS)
         target.node_buffer.bind_to_storage_buffer(MESH_NODES)
