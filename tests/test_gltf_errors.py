@@ -344,6 +344,18 @@ def test_animating_a_matrix_node(tmp_path: Path) -> None:
     failure(gltf_copy(tmp_path, change), "channels[1].target.node", "matrix")
 
 
+def test_projective_node_matrix(tmp_path: Path) -> None:
+    # glTF node matrices decompose into TRS: the last row must be 0, 0, 0, 1 (instance rows and
+    # the GPU path hold affine matrices only).
+    def change(document: dict[str, Any]) -> None:
+        node = document["nodes"][1]
+        for key in ("translation", "rotation", "scale"):
+            node.pop(key, None)
+        node["matrix"] = [1, 0, 0, 0.5, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]  # column-major
+
+    failure(gltf_copy(tmp_path, change), "nodes[1].matrix", "last row [0.5, 0.0, 0.0, 1.0]")
+
+
 def test_decreasing_times(tmp_path: Path) -> None:
     path = gltf_copy(tmp_path)
     patch_bin(path, TRANSLATION_TIMES + 4, struct.pack("<f", 10.0))

@@ -20,6 +20,9 @@ from player.errors import InvalidArgumentError
 from player.loaders.gltf.container import GltfDocument
 from player.loaders.hierarchy import hierarchy_problem
 
+#: Allowed deviation of a node matrix's last row from [0, 0, 0, 1] (as for inverse-bind matrices).
+LAST_ROW_TOLERANCE = 1e-6
+
 
 def unique_names(bases: list[str]) -> list[str]:
     """Unique names from base names: the first keeps its base, later ones get ``#{index}``."""
@@ -85,6 +88,11 @@ def rest_transforms(
             )
         if matrix is not None:
             matrices[index] = np.array(matrix).reshape(4, 4).T
+            last = matrices[index][3]
+            if np.abs(last - (0.0, 0.0, 0.0, 1.0)).max() > LAST_ROW_TOLERANCE:
+                raise document.error(  # glTF: a node matrix decomposes into TRS, so it is affine
+                    node.at("matrix"), f"has last row {last.tolist()}, not [0, 0, 0, 1] (not affine)"
+                )
         translation[index] = node.numbers("translation", 3, (0.0, 0.0, 0.0))
         rotation[index] = node.numbers("rotation", 4, (0.0, 0.0, 0.0, 1.0))
         scale[index] = node.numbers("scale", 3, (1.0, 1.0, 1.0))
