@@ -6,7 +6,8 @@ measures it: ``Sampler.sample(times)`` → ``PoseBinding.gl_matrices(pose, out=r
 "+upload" writes those rows into a GL buffer (``Buffer.write``, ``ctx.finish()``).
 GPU path (``player.rendering.gpu_animation``): write the N times, dispatch the compute shader
 that samples every channel and runs the hierarchy into a world-matrix buffer, ``ctx.finish()``;
-"+rows" also writes the instance rows of a mesh drawn at every joint (what a draw reads).
+"+rows" writes the instance rows of a mesh drawn at every joint (what a draw reads) instead of
+the world matrices.
 The speedup compares the two complete updates, CPU+upload against GPU+rows: both end with the
 rows a draw reads in a GL buffer. Prints ms per frame, µs per instance, the speedup, the
 largest difference between the two paths' world matrices and whether the GPU path is at least
@@ -207,8 +208,8 @@ def table(result: dict[str, object]) -> str:
         f"skeleton: {result['joints']} joints; clip: {result['channels']} channels",
         "cpu: Sampler.sample -> PoseBinding.gl_matrices (float32 rows); +upload: Buffer.write of "
         "the rows, ctx.finish()",
-        "gpu: write N times -> compute dispatch -> ctx.finish(); +rows: also the instance rows of a "
-        "mesh at every joint, written into its GL buffer",
+        "gpu: write N times -> compute dispatch (world matrices) -> ctx.finish(); +rows: the instance rows "
+        "of a mesh at every joint instead, written into its GL buffer by the same pass",
         "speedup and us/inst: cpu+upload against gpu+rows (both leave the rows a draw reads in a GL buffer)",
         f"GPU path >= {result['target_speedup']:g}x the CPU path at {result['target_instances']} "
         f"characters: {verdict}",

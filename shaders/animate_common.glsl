@@ -63,9 +63,10 @@ vec4 qexp(vec3 v) {
     return vec4(v * sinc(n), cos(n));
 }
 
-// sin(x) for 0 <= x <= pi/2 (a slerp's h) by its Taylor polynomial to x^13, as the CPU
-// sampler's block_kernels.quarter_sine does in float64: the truncation is below 1e-9, and it
-// is exactly 0 at x = 0. llvmpipe's sin() spends as much again on a general range reduction.
+// sin(x) for 0 <= x <= pi/2 (a slerp's h) by its Taylor polynomial to x^13 (the CPU sampler's
+// block_kernels.quarter_sine goes to x^21 in float64): the truncation is below 1e-9, the
+// result within 2 ulp, exactly 0 at x = 0. llvmpipe's sin() spends as much again on a general
+// range reduction.
 float half_sine(float x) {
     float x2 = x * x;
     float p = 1.0 / 6227020800.0;

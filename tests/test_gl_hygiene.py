@@ -276,7 +276,8 @@ def test_gpu_clip_and_crowd_release_what_they_made(ctx, made: Made) -> None:
     # What stays is the renderer's: its meshes, and the palette texture add_mesh sized for the
     # skinned one (the mesh owns it and frees it).
     assert renderer.meshes[mesh].palette is not None
-    assert gl_object_counts(ctx) == {**meshes_only, "textures": meshes_only["textures"] + 1}
+    meshes_only["textures"] += 1
+    assert gl_object_counts(ctx) == meshes_only
     crowd.release()
     clip.release()  # again: nothing
     renderer.release()
@@ -314,8 +315,11 @@ def test_stage_animator_release_and_failures(ctx, made: Made, monkeypatch: pytes
     with monkeypatch.context() as patch:
         patch.setattr(gpu_clip, "compute_program", refuse_the_second_clip)
         with pytest.raises(moderngl.Error, match="cannot compile"):
-            GpuStageAnimator(renderer, stage)  # the robots' clip and crowd were made, then this failed
+            GpuStageAnimator(renderer, stage)  # the robots' crowd was prepared, then CesiumMan's failed
     assert passes.count("ANIMATE") == 2
+    # What stays is the renderer's: its meshes, and the palette texture add_mesh sized for the
+    # skinned one before its crowd's passes were compiled (the mesh owns it and frees it).
+    meshes_only["textures"] += 1
     assert gl_object_counts(ctx) == meshes_only
     real_add = GpuCrowd.add_mesh
     added = []

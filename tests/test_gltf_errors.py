@@ -356,6 +356,23 @@ def test_projective_node_matrix(tmp_path: Path) -> None:
     failure(gltf_copy(tmp_path, change), "nodes[1].matrix", "last row [0.5, 0.0, 0.0, 1.0]")
 
 
+def test_node_matrix_within_rounding_of_affine_loads_as_exactly_affine(tmp_path: Path) -> None:
+    # A last row off by float rounding (here 5e-7, within the 1e-6 allowed) is snapped to
+    # 0, 0, 0, 1, so the instance rows of both render paths can hold the node's matrices.
+    def change(document: dict[str, Any]) -> None:
+        node = document["nodes"][1]
+        for key in ("translation", "rotation", "scale"):
+            node.pop(key, None)
+        node["matrix"] = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0.5, 0, 0, 1.0000005]
+
+    skeleton = load_gltf(gltf_copy(tmp_path, change)).skeleton
+    assert skeleton.matrix_nodes[1]
+    assert skeleton.local_rest[1][3].tolist() == [0.0, 0.0, 0.0, 1.0]
+    assert skeleton.local_rest[1][0, 3] == 0.5
+    rows = skeleton.gl_world_from_trs(skeleton.translation, skeleton.rotation, skeleton.scale)
+    assert rows.shape == (skeleton.count, 3, 4)
+
+
 def test_decreasing_times(tmp_path: Path) -> None:
     path = gltf_copy(tmp_path)
     patch_bin(path, TRANSLATION_TIMES + 4, struct.pack("<f", 10.0))

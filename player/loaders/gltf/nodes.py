@@ -93,6 +93,7 @@ def rest_transforms(
                 raise document.error(  # glTF: a node matrix decomposes into TRS, so it is affine
                     node.at("matrix"), f"has last row {last.tolist()}, not [0, 0, 0, 1] (not affine)"
                 )
+            matrices[index][3] = (0.0, 0.0, 0.0, 1.0)  # within rounding: exactly affine from here on
         translation[index] = node.numbers("translation", 3, (0.0, 0.0, 0.0))
         rotation[index] = node.numbers("rotation", 4, (0.0, 0.0, 0.0, 1.0))
         scale[index] = node.numbers("scale", 3, (1.0, 1.0, 1.0))

@@ -115,7 +115,6 @@ class GpuClip:
             self.key_data = ctx.buffer(key_data.tobytes())
             self.buckets = ctx.buffer(buckets.tobytes())
             self.nodes = ctx.buffer(self._nodes.tobytes())
-            self.animate_program(Outputs())
         except BaseException:
             self.release()
             raise

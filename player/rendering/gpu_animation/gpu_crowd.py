@@ -210,6 +210,21 @@ class GpuCrowd:
         if barrier:
             self.ctx.memory_barrier(draw_barriers(self.ctx))
 
+    def prepare(self) -> None:
+        """Compile the passes ``update`` will run with the meshes added so far (else the first
+        update does): a shader the driver refuses then fails here."""
+        _, later, skinned, outputs = self._plan()
+        self.clip.animate_program(outputs)
+        for batch in self._rows_batches(later):
+            if self.clip.rows_batch:
+                self.clip.rows_program(tuple(tuple(int(n) for n in t.nodes) for t in batch))
+            else:
+                self.clip.pass_program("ROWS")
+        if self.targets:
+            self.clip.pass_program("TINTS")
+        if skinned:
+            self.clip.pass_program("PALETTE")
+
     def _plan(self) -> tuple[list[MeshTarget], list[MeshTarget], bool, Outputs]:
         """Which meshes the ANIMATE pass writes, which a rows pass, whether any is skinned, and the
         pass's outputs; worked out again only when meshes are added or the limit changes."""

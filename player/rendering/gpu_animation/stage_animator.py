@@ -94,6 +94,7 @@ class GpuStageAnimator:
             crowds.append(crowd)
             for mesh, nodes in character.mesh_nodes:
                 crowd.add_mesh(renderer.gpu_mesh(self.stage, mesh), nodes, character.mesh_skins.get(mesh))
+            crowd.prepare()  # compiled now, so a refused shader fails here rather than mid-playback
         self._building = []
         batches = []
         for mesh, nodes in character.mesh_nodes:
