@@ -79,11 +79,31 @@ def _rows_blocks(count: int) -> list[str]:
     return lines
 
 
-def _row_stores(index: int, at: str, model: str) -> list[str]:
-    """Three vec4 stores: the top rows of ``model`` (a mat4) as row ``at`` of mesh ``index``."""
-    rows = [f"vec4({', '.join(f'{model}[{c}].{a}' for c in range(4))})" for a in "xyz"]
+def _affine_rows(linear: str, offset: str) -> list[str]:
+    """The three top rows (vec4 expressions) of the affine matrix [``linear`` | ``offset``]."""
+    return [f"vec4({linear}[0].{a}, {linear}[1].{a}, {linear}[2].{a}, {offset}.{a})" for a in "xyz"]
+
+
+def _matrix_rows(model: str) -> list[str]:
+    """The three top rows (vec4 expressions) of the mat4 ``model``."""
+    return [f"vec4({', '.join(f'{model}[{c}].{a}' for c in range(4))})" for a in "xyz"]
+
+
+def _row_stores(index: int, nodes: tuple[int, ...], column: int, rows: list[str]) -> list[str]:
+    """Three vec4 stores: ``rows`` as the instance's row for ``nodes[column]`` of mesh ``index``."""
+    at = f"(slots[instance] * {len(nodes)} + {column}) * 3"
     # Three whole vec4 stores: llvmpipe's cost is per store, whatever its width.
-    return [f"    rows{index}[({at}) * 3 + {r}] = {row};" for r, row in enumerate(rows)]
+    return [f"    rows{index}[{at} + {r}] = {row};" for r, row in enumerate(rows)]
+
+
+#: The start of every generated ``main``: one invocation per instance.
+_MAIN_START = [
+    "void main() {",
+    "    int instance = invocation_index();",
+    "    if (instance >= u_count) {",
+    "        return;",
+    "    }",
+]
 
 
 def _declarations(outputs: Outputs) -> list[str]:
@@ -181,25 +201,20 @@ def _writes(node: int, node_count: int, outputs: Outputs, placed: bool) -> list[
     m, p = f"linear{node}", f"offset{node}"
     if outputs.world:
         row = f"instance * {3 * node_count} + {3 * node}"
-        for axis, name in enumerate("xyz"):
-            lines.append(
-                f"    world[{row} + {axis}] = vec4({m}[0].{name}, {m}[1].{name}, {m}[2].{name}, {p}.{name});"
-            )
+        lines += [f"    world[{row} + {axis}] = {value};" for axis, value in enumerate(_affine_rows(m, p))]
     for index, nodes in enumerate(outputs.rows):
         for column, drawn in enumerate(nodes):
             if drawn != node:
                 continue
-            at = f"slots[instance] * {len(nodes)} + {column}"
             if placed:
-                rows = [f"vec4({m}[0].{a}, {m}[1].{a}, {m}[2].{a}, {p}.{a})" for a in "xyz"]
-                lines += [f"    rows{index}[({at}) * 3 + {r}] = {row};" for r, row in enumerate(rows)]
+                lines += _row_stores(index, nodes, column, _affine_rows(m, p))
                 continue
             model = f"model{index}_{column}"
             lines.append(
                 f"    mat4 {model} = placement_matrix * mat4(vec4({m}[0], 0.0), vec4({m}[1], 0.0), "
                 f"vec4({m}[2], 0.0), vec4({p}, 1.0));"
             )
-            lines += _row_stores(index, at, model)
+            lines += _row_stores(index, nodes, column, _matrix_rows(model))
     return lines
 
 
@@ -212,14 +227,7 @@ def animate_main(headers: np.ndarray, key_times: np.ndarray, nodes: np.ndarray, 
     lines = _declarations(outputs)
     key_times = np.asarray(key_times, dtype=np.float32)
     lines += [f"const Channel CHANNEL{lane} = {_channel(header)};" for lane, header in enumerate(headers)]
-    lines += [
-        "void main() {",
-        "    int instance = invocation_index();",
-        "    if (instance >= u_count) {",
-        "        return;",
-        "    }",
-        "    float t = times[instance];",
-    ]
+    lines += [*_MAIN_START, "    float t = times[instance];"]
     placed = not outputs.world
     if outputs.rows:
         lines.append("    mat4 placement_matrix = placement[instance];")
@@ -244,19 +252,12 @@ def rows_main(node_count: int, rows: tuple[tuple[int, ...], ...]) -> str:
     ANIMATE pass's storage-block limit instead of one each.
     """
     lines = _rows_blocks(len(rows))
-    lines += [
-        "void main() {",
-        "    int instance = invocation_index();",
-        "    if (instance >= u_count) {",
-        "        return;",
-        "    }",
-        "    mat4 placement_matrix = placement[instance];",
-    ]
+    lines += [*_MAIN_START, "    mat4 placement_matrix = placement[instance];"]
     for node in sorted({node for nodes in rows for node in nodes}):
         world = f"world_matrix(instance * {node_count} + {node})"
         lines.append(f"    mat4 model{node} = placement_matrix * {world};")
     for index, nodes in enumerate(rows):
         for column, node in enumerate(nodes):
-            lines += _row_stores(index, f"slots[instance] * {len(nodes)} + {column}", f"model{node}")
+            lines += _row_stores(index, nodes, column, _matrix_rows(f"model{node}"))
     lines.append("}")
     return "\n".join(lines) + "\n"

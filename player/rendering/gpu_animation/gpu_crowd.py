@@ -59,6 +59,11 @@ class MeshTarget:
     tinted: int = -1
 
 
+def _drawn_at(targets: list[MeshTarget]) -> tuple[tuple[int, ...], ...]:
+    """Per mesh, the nodes it is drawn at: the key of the generated passes that write its rows."""
+    return tuple(tuple(int(n) for n in target.nodes) for target in targets)
+
+
 def _int_array(values: object, field: str) -> np.ndarray:
     """A 1-D integer array (bools and fractions refused)."""
     array = np.asarray(values)
@@ -217,7 +222,7 @@ class GpuCrowd:
         self.clip.animate_program(outputs)
         for batch in self._rows_batches(later):
             if self.clip.rows_batch:
-                self.clip.rows_program(tuple(tuple(int(n) for n in t.nodes) for t in batch))
+                self.clip.rows_program(_drawn_at(batch))
             else:
                 self.clip.pass_program("ROWS")
         if self.targets:
@@ -234,7 +239,7 @@ class GpuCrowd:
             later = self.targets[len(direct) :]
             skinned = any(t.joint_count for t in self.targets)
             world = not self.clip.generated or not self.targets or bool(later) or skinned
-            rows = tuple(tuple(int(n) for n in t.nodes) for t in direct)
+            rows = _drawn_at(direct)
             self._planned = (key, (direct, later, skinned, Outputs(pose=False, world=world, rows=rows)))
         return self._planned[1]
 
@@ -266,13 +271,12 @@ class GpuCrowd:
 
     def _write_rows(self, batch: list[MeshTarget]) -> None:
         """Dispatch a rows pass into the meshes' instance buffers (generated for several, or loop)."""
-        if self.clip.rows_batch:
-            self.world.bind_to_storage_buffer(WORLD)
+        if self.clip.rows_batch:  # the world matrices are still bound from the ANIMATE pass
             self.placement.bind_to_storage_buffer(PLACEMENT)
             self.slots.bind_to_storage_buffer(SLOTS)
             for index, target in enumerate(batch):
                 target.mesh.instances.bind_to_storage_buffer(ROWS_FIRST + index)
-            program = self.clip.rows_program(tuple(tuple(int(n) for n in t.nodes) for t in batch))
+            program = self.clip.rows_program(_drawn_at(batch))
             set_uniforms(program, u_count=self.count)
             dispatch(program, self.count)
             return
