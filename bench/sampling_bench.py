@@ -1,9 +1,11 @@
 """Benchmark: channel evaluation throughput of the Sampler vs scipy and plain Python.
 
 Builds a deterministic clip of 20 channels (12 smooth translation channels, 8 slerp rotation
-channels, 30 keys each over 2 s, cycling) in two layouts: ``shared``, every channel keyed at
-the same times (as every channel of a glTF sampler, every joint of a BVH and baked clips are),
-and ``own``, each channel at its own jittered times. It samples the clip for N instances per
+channels, 30 keys each over 2 s, cycling) in three layouts: ``shared``, every channel keyed at
+the same times (as every channel of a glTF sampler, every joint of a BVH and baked clips are);
+``own``, each channel at its own jittered times; and ``mocap``, every channel keyed at the same
+241 times, 120 per second, as motion capture is (the BVH samples are 120 Hz), so a 60 fps
+playhead moves two spans a frame. It samples the clip for N instances per
 frame, in sequential (playback: each instance's time advances by 1/60 per frame from a random
 offset) and random (fresh random times every frame) mode. The baselines run on the same
 curves and times: ``scipy.interpolate.CubicHermiteSpline`` (built from the channels' keys and
@@ -28,8 +30,11 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.spatial.transform import Rotation, Slerp
 
 from player import Channel, Clip, RotationChannel, Sampler, Track
+from player.animation.key_block import KeyBlock
 
 TRANSLATIONS, ROTATIONS, KEYS, DURATION = 12, 8, 30, 2.0
+#: Motion-capture rate of the ``mocap`` layout (keys per second).
+CAPTURE_RATE = 120
 CHANNELS = TRANSLATIONS + ROTATIONS
 FPS = 60.0
 SIZES, QUICK_SIZES = (1, 100, 1_000, 10_000), (1, 100)
@@ -44,23 +49,25 @@ TOLERANCE = 1e-9
 TARGET_SCIPY, TARGET_SCIPY_MIN_N, TARGET_PYTHON, TARGET_SEQ_RANDOM = 5.0, 1_000, 100.0, 1.5
 
 
-LAYOUTS = ("shared", "own")
+LAYOUTS = ("shared", "own", "mocap")
 
 
 def build_clip(seed: int = 7, layout: str = "shared") -> Clip:
     """The 20-channel clip: smooth translations, slerp rotations, all cycling (seeded).
 
-    ``layout="shared"`` keys every channel at one set of times; ``"own"`` jitters each channel's.
+    ``layout="shared"`` keys every channel at one set of times; ``"own"`` jitters each channel's;
+    ``"mocap"`` keys every channel at ``CAPTURE_RATE`` keys per second.
     """
     rng = np.random.default_rng(seed)
-    shared_times = key_times(rng, KEYS, DURATION)
+    keys = round(DURATION * CAPTURE_RATE) + 1 if layout == "mocap" else KEYS
+    shared_times = np.linspace(0.0, DURATION, keys) if layout == "mocap" else key_times(rng, keys, DURATION)
 
     def key_track() -> np.ndarray:
-        return shared_times if layout == "shared" else key_times(rng, KEYS, DURATION)
+        return key_times(rng, keys, DURATION) if layout == "own" else shared_times
 
     tracks = []
     for i in range(TRANSLATIONS):
-        values = np.cumsum(rng.normal(0.0, 0.2, (KEYS, 3)), axis=0)
+        values = np.cumsum(rng.normal(0.0, 0.2 * math.sqrt(KEYS / keys), (keys, 3)), axis=0)
         channel = Channel(
             key_track(),
             values,
@@ -71,8 +78,8 @@ def build_clip(seed: int = 7, layout: str = "shared") -> Clip:
         )
         tracks.append(Track(f"t{i}", "translation", channel))
     for i in range(ROTATIONS):
-        axes = rng.normal(size=(KEYS, 3))
-        angles = np.cumsum(rng.uniform(-0.6, 0.6, KEYS))
+        axes = rng.normal(size=(keys, 3))
+        angles = np.cumsum(rng.uniform(-0.6, 0.6, keys) * (KEYS / keys))
         quats = Rotation.from_rotvec(axes / np.linalg.norm(axes, axis=1, keepdims=True) * angles[:, None])
         channel = RotationChannel(
             key_track(), quats.as_quat(), interpolation="slerp", pre="cycle", post="cycle"
@@ -166,6 +173,28 @@ class PythonBaseline:
         return [x / norm for x in out]
 
 
+def random_search_seconds(compiled, times: np.ndarray, repeats: int) -> float | None:
+    """Seconds the random-access span searches of ``times`` (frames, N) take on their own.
+
+    Each key track is searched once per frame, as ``Sampler.sample`` does. ``None`` when some
+    channels are sampled alone in one compiled pass (their searches cannot be timed apart).
+    """
+    if compiled.solo_groups:
+        return None
+    tracks = {}
+    for name, block, _ in compiled.block_plan():
+        tracks.setdefault(name, block)  # the blocks of one track share its search
+    scratch = KeyBlock.new_scratch(times.shape[1])
+
+    def run():
+        for frame in times:
+            column = frame[:, None]
+            for block in tracks.values():
+                block.locate(column, None, scratch)
+
+    return best_of(repeats, run)
+
+
 def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluations: int) -> dict[str, object]:
     """Throughputs (channel evaluations per second) of ours and the baselines for ``count`` instances."""
     sequential, random = frame_times(count, frames, seed=count)
@@ -182,6 +211,7 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
 
     seq_seconds = best_of(repeats, ours(sequential, "sequential"))
     random_seconds = best_of(repeats, ours(random, "random"))
+    search_seconds = random_search_seconds(compiled, random, repeats)
 
     scipy_baseline = ScipyBaseline(clip)
 
@@ -241,6 +271,12 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
         "seq_over_scipy": ours_seq / scipy_rate,
         "seq_over_python": ours_seq / python_rate,
         "seq_over_random": ours_seq / ours_random,
+        # The share of a random-access frame spent searching, and the seq/random ratio if the
+        # sequential search cost nothing: what sequential access can gain at most.
+        "random_search_share": None if search_seconds is None else search_seconds / random_seconds,
+        "seq_over_random_ceiling": None
+        if search_seconds is None
+        else random_seconds / max(random_seconds - search_seconds, 1e-12),
         "max_translation_difference_vs_scipy": translation_error,
         "max_rotation_dot_defect_vs_scipy": rotation_error,
         "max_difference_vs_python": python_error,
@@ -266,7 +302,13 @@ def run(quick: bool) -> dict[str, object]:
         return all(r[key] >= target for r in big) if big else None
 
     return {
-        "channels": {"translation": TRANSLATIONS, "rotation": ROTATIONS, "keys": KEYS, "duration": DURATION},
+        "channels": {
+            "translation": TRANSLATIONS,
+            "rotation": ROTATIONS,
+            "keys": KEYS,
+            "duration": DURATION,
+            "capture_rate": CAPTURE_RATE,
+        },
         "quick": quick,
         "rows": rows,
         "agree": agree,
@@ -311,6 +353,8 @@ def table(result: dict[str, object]) -> str:
         "seq/scipy",
         "seq/python",
         "seq/rand",
+        "search %",
+        "seq/rand max",
     )
     rows = [
         (
@@ -324,6 +368,8 @@ def table(result: dict[str, object]) -> str:
             f"{r['seq_over_scipy']:.2f}",
             f"{r['seq_over_python']:.1f}",
             f"{r['seq_over_random']:.2f}",
+            "-" if r["random_search_share"] is None else f"{100 * r['random_search_share']:.0f}",
+            "-" if r["seq_over_random_ceiling"] is None else f"{r['seq_over_random_ceiling']:.2f}",
         )
         for r in result["rows"]
     ]
@@ -336,16 +382,20 @@ def table(result: dict[str, object]) -> str:
     lines += [
         "",
         f"clip: {c['translation']} smooth translation + {c['rotation']} slerp rotation channels, "
-        f"{c['keys']} keys over {c['duration']:g} s, cycling; rates are channel evaluations per second "
-        "(instances x 20 channels x frames / s)",
+        f"{c['keys']} keys (mocap: {round(c['duration'] * c['capture_rate']) + 1}) over {c['duration']:g} s, "
+        "cycling; rates are channel evaluations per second (instances x 20 channels x frames / s)",
         "scipy: CubicHermiteSpline + Slerp, one call per channel per frame on the sequential times",
         "python: plain-Python Channel::Evaluate timed on a subset "
         f"({result['rows'][0]['python_evaluations_timed']} evaluations per row) "
         "and extrapolated per evaluation",
+        "search %: share of a random-access frame spent in the span searches (timed alone); seq/rand max: "
+        "the seq/rand ratio if sequential searching cost nothing ('-': channels keyed alone share one "
+        "compiled pass, not timed apart)",
         f"agree: {'yes' if result['agree'] else 'no'} (max |ours - scipy| on translations {worst:.2e}, "
         f"tolerance {result['tolerance']:g}; rotations 1-|dot| {worst_rot:.1e}; vs python {worst_py:.1e})",
         "keys: shared = every channel keyed at the same times (one block per kind); "
-        "own = each channel at its own times",
+        f"own = each channel at its own times; mocap = shared, {result['channels']['capture_rate']} keys "
+        "per second (a 60 fps playhead moves two spans a frame)",
         f"targets, judged on the rows with >= {targets['seq_over_scipy_min_instances']} instances:",
         *(
             f"  {layout:>6} keys: seq >= {targets['seq_over_scipy_at_least']:g}x scipy: "

@@ -193,6 +193,56 @@ def test_sequential_cursors_step_to_the_next_span_and_search_on_jumps() -> None:
         np.testing.assert_array_equal(cursors, expected)
 
 
+def test_seeking_from_any_cursor_finds_the_span_a_search_finds() -> None:
+    """Sequential access seeks outwards from the cursor (keys denser than frames move several
+    spans a frame): from every start span, forwards and backwards, the same span as ``_search``."""
+    import numba
+
+    from player.animation.block_kernels import _search, _seek
+
+    @numba.njit
+    def both(times: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sought = np.empty((times.size, queries.size), dtype=np.int64)
+        searched = np.empty(queries.size, dtype=np.int64)
+        for q in range(queries.size):
+            searched[q] = _search(times, queries[q])
+            for start in range(times.size):
+                sought[start, q] = _seek(times, start, queries[q])
+        return sought, searched
+
+    rng = np.random.default_rng(8)
+    for count in (1, 2, 3, 5, 17, 64, 129):
+        times = np.sort(rng.uniform(0.0, 1.0, count))
+        if count > 4:
+            times[3] = times[4] = times[2]  # repeated key times
+        queries = np.concatenate([rng.uniform(-0.5, 1.5, 300), times, np.nextafter(times, -np.inf)])
+        sought, searched = both(times, queries)
+        np.testing.assert_array_equal(sought, np.broadcast_to(searched, sought.shape), err_msg=str(count))
+
+
+def test_sequential_playback_of_keys_denser_than_frames_matches_random_access() -> None:
+    """120 Hz keys played at 60 fps (and at 4x, and backwards): the cursors land where a search does."""
+    rng = np.random.default_rng(9)
+    times = np.arange(241) / 120.0
+    tracks = [
+        Track("a", "translation", Channel(times, np.cumsum(rng.normal(size=(241, 3)), axis=0), post="cycle")),
+        Track("a", "rotation", RotationChannel(times, rng.normal(size=(241, 4)), post="cycle")),
+    ]
+    clip = Clip("dense", tracks).compile()
+    offsets = rng.uniform(0.0, 2.0, 64)
+    speeds = rng.choice([1.0, 4.0, -1.0, 0.5], 64)
+    sequential = Sampler(clip, 64, offsets=offsets, speeds=speeds)
+    random = Sampler(clip, 64, offsets=offsets, speeds=speeds)
+    for _ in range(300):
+        a, b = sequential.update(1 / 60, "sequential"), random.update(1 / 60, "random")
+        np.testing.assert_array_equal(a.translation, b.translation)
+        np.testing.assert_array_equal(a.rotation, b.rotation)
+    block = clip.block_plan()[0][1]
+    _, spans, _ = block.locate(sequential.state.playhead[:, None], None)
+    np.testing.assert_array_equal(sequential.state.cursors["track0"], spans)
+    assert len(np.unique(spans)) > 30  # the instances are spread over the clip, not held on a key
+
+
 def test_compiled_span_search_equals_searchsorted_with_repeated_and_outside_times() -> None:
     import numba
 

@@ -70,6 +70,34 @@ def test_sequential_cursor_walks_and_falls_back_on_jumps() -> None:
     )
 
 
+def test_cursors_start_empty_and_a_seek_clears_them() -> None:
+    """No span is known before the first sample or after a seek: the next one searches, and
+    lands where random access does."""
+    from player.animation.block_kernels import NO_SPAN
+
+    rng = np.random.default_rng(12)
+    times = np.arange(121) / 60.0
+    tracks = [
+        Track("a", "translation", Channel(times, rng.normal(size=(121, 3)), post="cycle")),
+        Track("a", "rotation", RotationChannel(times, rng.normal(size=(121, 4)), post="cycle")),
+        Track("b", "x", Channel(times[::3], rng.normal(size=41))),  # keyed alone
+    ]
+    compiled = Clip("c", tracks).compile()
+    sampler = Sampler(compiled, 4, offsets=[0.0, 0.5, 1.0, 1.9])
+    assert set(sampler.state.cursors) == {"track0", "alone_scalars"}
+    assert all((cursors == NO_SPAN).all() for cursors in sampler.state.cursors.values())
+    sampler.update(1 / 60)
+    assert all((cursors >= 0).all() for cursors in sampler.state.cursors.values())
+    sampler.seek([1.7, 0.1, 0.3, 5.0])
+    assert all((cursors == NO_SPAN).all() for cursors in sampler.state.cursors.values())
+    got = sampler.update(1 / 60)
+    expected = Sampler(compiled, 4).sample(sampler.state.playhead, mode="random")
+    for name in ("translation", "rotation", "scalars"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(expected, name), err_msg=name)
+    _, spans, _ = compiled.block_plan()[0][1].locate(sampler.state.playhead[:, None], None)
+    np.testing.assert_array_equal(sampler.state.cursors["track0"], spans)
+
+
 def test_pose_layout_names_rows() -> None:
     clip = random_clip(np.random.default_rng(2), tracks=3)
     pose = Sampler(clip, 4).sample(0.25)

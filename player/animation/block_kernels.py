@@ -18,6 +18,9 @@ from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEA
 
 _jit = numba.njit(cache=True, nogil=True, boundscheck=False)
 
+#: A cursor that holds no span yet: the next sequential locate searches instead of seeking.
+NO_SPAN = -1
+
 
 @_jit
 def _search(times, t):  # pragma: no cover - compiled by numba
@@ -35,6 +38,36 @@ def _search(times, t):  # pragma: no cover - compiled by numba
 
 
 @_jit
+def _seek(times, span, t):  # pragma: no cover - compiled by numba
+    """``_search(times, t)`` for a ``t`` outside span ``span``, from that span outwards.
+
+    Steps of 1, 2, 4, ... keys away from the span (forward when ``t`` is past it, backward
+    when before) bracket ``t``; a binary search inside the bracket finishes. The cost grows
+    with the log of how far the playhead moved, not of the key count: keys denser than the
+    frames (120 Hz motion capture played at 60 fps) move several spans a frame.
+    """
+    last = times.shape[0] - 1
+    step = 1
+    if t >= times[span]:  # forward: times[low] <= t, and t < times[high] unless high is past the end
+        low = span
+        high = span + 1
+        while high <= last and times[high] <= t:
+            low = high
+            high = span + 2 * step
+            step *= 2
+        high = min(high, last + 1)
+    else:  # backward: t < times[high]; times[low] <= t unless low is the first key
+        high = span
+        low = span - 1
+        while low > 0 and times[low] > t:
+            high = low
+            low = span - 2 * step
+            step *= 2
+        low = max(low, 0)
+    return low + _search(times[low:high], t)
+
+
+@_jit
 def locate(
     t, t_first, t_last, pre, post, times, bounds, inv_dt, cursors, sequential, floats, flags, spans
 ):  # pragma: no cover - compiled by numba
@@ -43,8 +76,9 @@ def locate(
     Fills ``floats`` (4, N): local time, cycles, overshoot, ``u``; ``flags`` (3, N): before,
     mirrored, held; and ``spans``. The mapping is ``extrapolation.map_time`` for one range,
     operation for operation. Sequential access then tries each instance's cursor span and
-    the next one (seed: "Acceso secuencial": most likely the same key or the next) before
-    searching, and updates the cursors; random access always searches. Both land on the same
+    the next one (seed: "Acceso secuencial": most likely the same key or the next), else
+    seeks outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet)
+    searches. It updates the cursors. Random access always searches. Both land on the same
     span, so their results are identical. Returns whether any instance has cycles or an
     overshoot to add afterwards.
     """
@@ -75,9 +109,12 @@ def locate(
                         cycles = count
         if sequential:
             span = cursors[i]
-            span += time >= bounds[span + 1]  # on to the next span, without a branch
-            if not (bounds[span] <= time < bounds[span + 1]):
+            if span < 0:  # no span used yet (a new playback, or after a seek): search
                 span = _search(times, time)
+            else:
+                span += time >= bounds[span + 1]  # on to the next span, without a branch
+                if not (bounds[span] <= time < bounds[span + 1]):
+                    span = _seek(times, span, time)
             cursors[i] = span
         else:
             span = _search(times, time)

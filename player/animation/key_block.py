@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from player.animation.block_kernels import flat
+from player.animation.block_kernels import NO_SPAN, flat
 from player.animation.block_kernels import locate as kernel_locate
 from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
@@ -70,8 +70,8 @@ class KeyBlock:
         self.post = int(post)
 
     def new_cursors(self, count: int) -> np.ndarray:
-        """One cursor per instance (the span it used last), all on the first span."""
-        return np.zeros((count, 1), dtype=np.int64)
+        """One cursor per instance (the span it used last), none used yet (``NO_SPAN``)."""
+        return np.full((count, 1), NO_SPAN, dtype=np.int64)
 
     @staticmethod
     def new_scratch(count: int) -> LocateScratch:

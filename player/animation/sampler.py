@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from player.animation.block_kernels import NO_SPAN
 from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip, Run
 from player.animation.key_block import KeyBlock
@@ -25,10 +26,10 @@ MODES = ("sequential", "random")
 class PlaybackState:
     """Per-instance playback state: the playhead is ``offset + time``; ``time`` grows by ``speed``.
 
-    ``cursors`` holds, per key track, the span each instance used last: (N, 1) per block of
-    channels that share their key times (``track<i>``), (C, N) for the C channels keyed alone
-    that fill one pose array (``alone_<array>``), (N, 1) for a squad or cubic rotation keyed
-    alone (``solo<i>``).
+    ``cursors`` holds, per key track, the span each instance used last (``NO_SPAN`` before the
+    first sample and after a seek): (N, 1) per block of channels that share their key times
+    (``track<i>``), (C, N) for the C channels keyed alone that fill one pose array
+    (``alone_<array>``), (N, 1) for a squad or cubic rotation keyed alone (``solo<i>``).
     """
 
     time: np.ndarray
@@ -142,8 +143,14 @@ class Sampler:
         self.state.time += self.state.speed * float(as_float_array(dt, "dt"))
 
     def seek(self, time: object) -> None:
-        """Set every instance's local time (a number or an (N,) array); offsets stay."""
+        """Set every instance's local time (a number or an (N,) array); offsets stay.
+
+        A seek is a jump: the cursors are cleared, so the next sequential sample searches
+        (as random access does) rather than seeking outwards from spans now far away.
+        """
         self.state.time = self._per_instance(time, "time").copy()
+        for cursors in self.state.cursors.values():
+            cursors.fill(NO_SPAN)
 
     def update(self, dt: float, mode: str = "sequential") -> Pose:
         """Advance by ``dt`` and sample every instance at its new playhead."""

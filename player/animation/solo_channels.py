@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.block_kernels import solo_curves, solo_rotations
+from player.animation.block_kernels import NO_SPAN, solo_curves, solo_rotations
 from player.animation.curve_block import CurveBlock
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
 from player.animation.key_block import LocateScratch
@@ -64,8 +64,8 @@ class SoloTracks:
         )
 
     def new_cursors(self, count: int) -> np.ndarray:
-        """Cursors (C, count): every instance on every channel's first span."""
-        return np.zeros((self.channel_count, count), dtype=np.int64)
+        """Cursors (C, count): no span used yet on any channel (``NO_SPAN``)."""
+        return np.full((self.channel_count, count), NO_SPAN, dtype=np.int64)
 
     @property
     def nbytes(self) -> int:
