@@ -29,7 +29,12 @@ def _search(times, t):  # pragma: no cover - compiled by numba
     The same as ``max(searchsorted(times, t, side="right") - 1, 0)``, written so that each
     halving is a conditional move rather than a branch the processor must guess.
     """
-    low, size = 0, times.shape[0]
+    return _search_in(times, t, 0, times.shape[0])
+
+
+@_jit
+def _search_in(times, t, low, size):  # pragma: no cover - compiled by numba
+    """``_search`` within keys ``low .. low + size - 1`` (``low`` when ``t`` is before them all)."""
     while size > 1:
         half = size >> 1
         low = low + half if times[low + half] <= t else low
@@ -64,7 +69,7 @@ def _seek(times, span, t):  # pragma: no cover - compiled by numba
             low = span - 2 * step
             step *= 2
         low = max(low, 0)
-    return low + _search(times[low:high], t)
+    return _search_in(times, t, low, high - low)
 
 
 @_jit
@@ -76,7 +81,7 @@ def locate(
     Fills ``floats`` (4, N): local time, cycles, overshoot, ``u``; ``flags`` (3, N): before,
     mirrored, held; and ``spans``. The mapping is ``extrapolation.map_time`` for one range,
     operation for operation. Sequential access then tries each instance's cursor span and
-    the next one (seed: "Acceso secuencial": most likely the same key or the next), else
+    the next two (seed: "Acceso secuencial": most likely the same key or the next), else
     seeks outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet)
     searches. It updates the cursors. Random access always searches. Both land on the same
     span, so their results are identical. Returns whether any instance has cycles or an
@@ -112,7 +117,10 @@ def locate(
             if span < 0:  # no span used yet (a new playback, or after a seek): search
                 span = _search(times, time)
             else:
-                span += time >= bounds[span + 1]  # on to the next span, without a branch
+                # On to the next span and the one after, without a branch: a frame moves a
+                # playhead by two spans of 120 Hz motion capture at 60 fps.
+                span += time >= bounds[span + 1]
+                span += time >= bounds[span + 1]
                 if not (bounds[span] <= time < bounds[span + 1]):
                     span = _seek(times, span, time)
             cursors[i] = span
