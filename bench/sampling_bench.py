@@ -5,9 +5,10 @@ channels, 30 keys each over 2 s, cycling) in three layouts: ``shared``, every ch
 the same times (as every channel of a glTF sampler, every joint of a BVH and baked clips are);
 ``own``, each channel at its own jittered times; and ``mocap``, every channel keyed at the same
 241 times, 120 per second, as motion capture is (the BVH samples are 120 Hz), so a 60 fps
-playhead moves two spans a frame. It samples the clip for N instances per
-frame, in sequential (playback: each instance's time advances by 1/60 per frame from a random
-offset) and random (fresh random times every frame) mode. The baselines run on the same
+playhead moves two spans a frame. It samples the clip for N instances per frame, in
+sequential (playback: each instance's time advances by 1/60 per frame from a random offset;
+timed once playback is under way, as a sampler's first frame searches like random access) and
+random (fresh random times every frame) mode. The baselines run on the same
 curves and times: ``scipy.interpolate.CubicHermiteSpline`` (built from the channels' keys and
 resolved tangents) plus ``scipy.spatial.transform.Slerp``, one call per channel per frame, and
 a plain-Python ``Channel::Evaluate`` (a loop over keys to find the span, Horner one component
@@ -97,14 +98,19 @@ def frame_times(count: int, frames: int, seed: int) -> tuple[np.ndarray, np.ndar
     return sequential, random
 
 
-def best_of(repeats: int, run) -> float:
-    """Best wall time of ``run()`` over ``repeats`` runs, after one warm-up run."""
-    run()
+def best_of(repeats: int, run, setup=None) -> float:
+    """Best wall time of ``run()`` over ``repeats`` runs, after one warm-up run.
+
+    ``setup()``, if given, runs untimed before each run.
+    """
     best = math.inf
-    for _ in range(repeats):
+    for repeat in range(repeats + 1):
+        if setup is not None:
+            setup()
         started = time.perf_counter()
         run()
-        best = min(best, time.perf_counter() - started)
+        if repeat:
+            best = min(best, time.perf_counter() - started)
     return best
 
 
@@ -201,16 +207,25 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
     evaluations = count * CHANNELS * frames
     compiled = clip.compile()
 
+    lead_in = sequential[0] - 1.0 / FPS
+    playing: list[Sampler] = []
+
+    def start() -> None:
+        # Playback already under way: a new sampler plays the frame before the first timed
+        # one (its cursors then hold spans; a first frame searches, as random access does).
+        playing[:] = [Sampler(compiled, count)]
+        playing[0].sample(lead_in, "sequential")
+
     def ours(times: np.ndarray, mode: str):
         def run():
-            sampler = Sampler(compiled, count)
+            sampler = playing[0]
             for frame in times:
                 sampler.sample(frame, mode)
 
         return run
 
-    seq_seconds = best_of(repeats, ours(sequential, "sequential"))
-    random_seconds = best_of(repeats, ours(random, "random"))
+    seq_seconds = best_of(repeats, ours(sequential, "sequential"), start)
+    random_seconds = best_of(repeats, ours(random, "random"), start)
     search_seconds = random_search_seconds(compiled, random, repeats)
 
     scipy_baseline = ScipyBaseline(clip)
@@ -389,8 +404,8 @@ def table(result: dict[str, object]) -> str:
         f"({result['rows'][0]['python_evaluations_timed']} evaluations per row) "
         "and extrapolated per evaluation",
         "search %: share of a random-access frame spent in the span searches (timed alone); seq/rand max: "
-        "the seq/rand ratio if sequential searching cost nothing ('-': channels keyed alone share one "
-        "compiled pass, not timed apart)",
+        "about the seq/rand ratio if sequential searching cost nothing, random frame / (random frame - "
+        "searches) ('-': channels keyed alone share one compiled pass, not timed apart)",
         f"agree: {'yes' if result['agree'] else 'no'} (max |ours - scipy| on translations {worst:.2e}, "
         f"tolerance {result['tolerance']:g}; rotations 1-|dot| {worst_rot:.1e}; vs python {worst_py:.1e})",
         "keys: shared = every channel keyed at the same times (one block per kind); "

@@ -59,7 +59,8 @@ class Sampler:
 
     ``sample(times)`` takes each instance's clip time; ``update(dt)`` advances the playheads
     by ``speed * dt`` and samples there. ``mode="sequential"`` starts from the cursors (the
-    span used last, then the next), ``"random"`` binary-searches; both give bit-identical poses.
+    span used last, then the next two, then a search outwards from there), ``"random"``
+    binary-searches; both give bit-identical poses.
     """
 
     def __init__(

@@ -18,8 +18,10 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
         array = np.array(data, dtype=np.float64)
     except (TypeError, ValueError) as error:
         raise InvalidArgumentError(f"{field} must be numbers: {error}", field=field) from None
+    if np.isfinite(array).all():  # the common case, tested in one pass
+        return array
     invalid = np.isinf(array) if allow_nan else ~np.isfinite(array)
-    if np.any(invalid):
+    if invalid.any():
         bad = np.argwhere(invalid.reshape(len(array), -1) if array.ndim else invalid)
         key = int(bad[0][0]) if array.ndim and len(bad) else None
         raise InvalidArgumentError(f"{field} must be finite (found NaN or inf)", field=field, key=key)
