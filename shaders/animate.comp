@@ -24,7 +24,12 @@ layout(local_size_x = LOCAL_SIZE) in;
 #ifdef PASS_ANIMATE
 layout(std430, binding = 0) readonly buffer Times { float times[]; };
 layout(std430, binding = 2) readonly buffer KeyTimes { vec2 key_times[]; };  // (time, 1/dt of the span)
+#ifdef KEYS_UNIFORM
+// The keys in a uniform block, where they fit and llvmpipe reads them faster (GpuClip decides).
+layout(std140, binding = 3) uniform KeyData { vec4 key_data[KEYS_UNIFORM]; };
+#else
 layout(std430, binding = 3) readonly buffer KeyData { vec4 key_data[]; };    // KEY_STRIDE per key
+#endif
 layout(std430, binding = 13) readonly buffer Buckets { int bucket_spans[]; };  // per channel grid
 // Every declared block counts against the limit of 8 or more, so a generated main declares
 // only the outputs it writes (and needs no tables: they are its constants).

@@ -21,6 +21,7 @@ from player.rendering.context import GraphicsUnavailableError, headless_context
 from player.rendering.gpu_animation import GpuClip, GpuCrowd, GpuStageAnimator
 from player.rendering.gpu_animation import compute as gpu_animation
 from player.rendering.gpu_animation import gpu_clip as gpu_clip_module
+from player.rendering.gpu_animation.animate_source import Outputs
 from player.rendering.gpu_mesh import GpuMesh
 from player.rendering.renderer import Renderer
 from player.rendering.scene_stage import crowd_stage
@@ -46,11 +47,15 @@ def ctx():
     context.release()
 
 
-@pytest.fixture(autouse=True, params=["generated", "loop"])
+@pytest.fixture(autouse=True, params=["generated", "loop", "generated-storage", "loop-storage"])
 def animate_pass(request, monkeypatch: pytest.MonkeyPatch) -> str:
-    """Every test on both ANIMATE passes: written for the clip (the default) and the loop pass."""
-    if request.param == "loop":
+    """Every test on both ANIMATE passes, written for the clip (the default) and the loop pass,
+    each reading its keys from a uniform block (llvmpipe's default where they fit) and from a
+    storage buffer (a GPU's default: the renderer is taken for hardware)."""
+    if request.param.startswith("loop"):
         monkeypatch.setattr(gpu_clip_module, "GENERATED_LIMIT", -1)
+    if request.param.endswith("storage"):
+        monkeypatch.setattr(gpu_clip_module, "software_renderer", lambda ctx: False)
     return request.param
 
 
@@ -70,6 +75,8 @@ def run_gpu(ctx, clip: Clip, skeleton: Skeleton, times: np.ndarray, strict: bool
     assert ctx.error == "GL_NO_ERROR"
     crowd = GpuCrowd(GpuClip(ctx, clip, skeleton, strict=strict), len(times))
     assert crowd.clip.generated == (gpu_clip_module.GENERATED_LIMIT >= 0)  # the pass under test
+    if not gpu_clip_module.software_renderer(ctx):
+        assert crowd.clip.uniform_keys == 0  # the key storage under test
     crowd.update(times)
     assert ctx.error == "GL_NO_ERROR"
     return crowd
@@ -570,6 +577,41 @@ def test_generated_source_writes_float32_constants_exactly_and_refuses_what_it_c
     assert all(np.float32(float(animate_source._float(v))) == v for v in values)
     with pytest.raises(ValueError, match="cannot write"):
         animate_source._float(float("nan"))
+
+
+def test_keys_in_a_uniform_block_or_a_storage_buffer_give_identical_results(ctx) -> None:
+    """The key storage changes where the ANIMATE pass reads, not what: rows, poses and world
+    matrices bit for bit. A software GL takes the uniform block where the keys fit it; a
+    clip too big for one stays in storage, and asking for the block then raises."""
+    rng = np.random.default_rng(31)
+    skeleton = chain_skeleton([f"node{i}" for i in range(4)])
+    clip = random_clip(rng, tracks=4)
+    times = rng.uniform(-1.0, 3.0, 70)
+    results = []
+    for uniform in (True, False):
+        gpu_clip = GpuClip(ctx, clip, skeleton, uniform_keys=uniform)
+        assert (gpu_clip.uniform_keys > 0) == uniform
+        crowd = GpuCrowd(gpu_clip, len(times))
+        crowd.update(times)
+        kind = type(gpu_clip.animate_program(Outputs(pose=True, world=True))["KeyData"]).__name__
+        assert kind == ("UniformBlock" if uniform else "StorageBlock")
+        results.append((crowd.read_world(), crowd.read_pose().rotation, crowd.read_pose().translation))
+        crowd.release()
+        gpu_clip.release()
+    for uniform, storage in zip(*results, strict=True):
+        np.testing.assert_array_equal(uniform, storage)
+    assert ctx.error == "GL_NO_ERROR"
+
+    auto = GpuClip(ctx, clip, skeleton)
+    assert (auto.uniform_keys > 0) == gpu_clip_module.software_renderer(ctx)
+    auto.release()
+    key_times = np.linspace(0.0, 10.0, 1 + gpu_animation.uniform_block_bytes(ctx) // 16)
+    track = Track("node0", "translation", Channel(key_times, np.zeros((len(key_times), 3))))
+    long_clip = Clip("long", [track])
+    assert GpuClip(ctx, long_clip, skeleton).uniform_keys == 0
+    with pytest.raises(InvalidArgumentError, match="do not fit a uniform block") as raised:
+        GpuClip(ctx, long_clip, skeleton, uniform_keys=True)
+    assert raised.value.field == "uniform_keys"
 
 
 @pytest.mark.parametrize("keys", [10, 40])  # span by comparisons with constants; by the bucket grid

@@ -48,21 +48,37 @@ def compute_program(
     node_count: int = 1,
     features: frozenset[str] = frozenset(FEATURES),
     main: str = "",
+    uniform_keys: int = 0,
 ) -> moderngl.ComputeShader:
     """``animate.comp`` compiled for one pass (``ANIMATE``, ``ROWS``, ``TINTS``, ``PALETTE``).
 
     ``features`` names the lane kinds and extrapolation modes the clip uses; the others'
     code is left out (``HAS_<feature>`` 0). llvmpipe runs the code of every branch under masks,
     so code a clip never takes still costs there. ``main``, if given, replaces the ANIMATE
-    pass's loop ``main`` (``animate_source.animate_main``).
+    pass's loop ``main`` (``animate_source.animate_main``). ``uniform_keys``, if not 0, reads
+    the key data from a uniform block of that many vec4s (bound at ``KEY_DATA``) instead of
+    a storage buffer.
     """
     version, _, body = shader("animate.comp").partition("\n")
     values = {"PASS_" + stage: 1, "LOCAL_SIZE": LOCAL_SIZE, "NODE_COUNT": max(node_count, 1)}
     values.update({f"HAS_{name}": int(name in features) for name in FEATURES})
     if main:
         values["GENERATED_MAIN"] = 1
+    if uniform_keys:
+        values["KEYS_UNIFORM"] = int(uniform_keys)
     defines = "".join(f"#define {name} {value}\n" for name, value in values.items())
     return ctx.compute_shader(f"{version}\n{defines}{body}{main}")
+
+
+def uniform_block_bytes(ctx: moderngl.Context) -> int:
+    """The largest uniform block a shader may declare here (GL guarantees 16 KiB)."""
+    return int(ctx.info.get("GL_MAX_UNIFORM_BLOCK_SIZE", 16384))
+
+
+def software_renderer(ctx: moderngl.Context) -> bool:
+    """True when the GL runs on the CPU (Mesa's llvmpipe, softpipe or swrast)."""
+    renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
+    return any(name in renderer for name in ("llvmpipe", "softpipe", "swrast"))
 
 
 def storage_limits(ctx: moderngl.Context) -> tuple[int, int]:

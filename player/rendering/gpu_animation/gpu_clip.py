@@ -31,7 +31,9 @@ from player.rendering.gpu_animation.compute import (
     NODES,
     compute_program,
     require_compute,
+    software_renderer,
     storage_limits,
+    uniform_block_bytes,
 )
 from player.rendering.gpu_animation.lanes import (
     CHANNEL_DTYPE,
@@ -54,6 +56,10 @@ class GpuClip:
     unless ``strict=False`` (it is then listed in ``unbound``), as ``PoseBinding`` does.
     ``generated`` picks the ANIMATE pass: written for this clip (``animate_source``; the
     default up to ``GENERATED_LIMIT`` lanes + nodes) or the loop pass (``False``).
+    ``uniform_keys`` reads the keys from a uniform block instead of a storage buffer: by
+    default where they fit and the GL is software (llvmpipe's uniform reads are cheaper; a
+    GPU serves a crowd's scattered reads better from storage, NVIDIA serializing uniform
+    reads that differ within a warp). ``True`` where they do not fit raises.
     """
 
     def __init__(
@@ -63,6 +69,7 @@ class GpuClip:
         skeleton: Skeleton,
         strict: bool = True,
         generated: bool | None = None,
+        uniform_keys: bool | None = None,
     ) -> None:
         require_compute(ctx)
         if not isinstance(clip, Clip):
@@ -100,6 +107,17 @@ class GpuClip:
         if generated is None:
             generated = self.lane_count + skeleton.count <= GENERATED_LIMIT
         self.generated = bool(generated)
+        fits = 0 < key_data.nbytes <= uniform_block_bytes(ctx)
+        if uniform_keys and not fits:
+            raise InvalidArgumentError(
+                f"clip {clip.name!r}: its keys ({key_data.nbytes} bytes) do not fit a uniform block "
+                f"here ({uniform_block_bytes(ctx)} bytes)",
+                field="uniform_keys",
+            )
+        if uniform_keys is None:
+            uniform_keys = fits and software_renderer(ctx)
+        #: vec4s of key data the ANIMATE pass reads from a uniform block (0: a storage buffer).
+        self.uniform_keys = key_data.nbytes // 16 if uniform_keys else 0
         blocks, bindings = storage_limits(ctx)
         #: How many meshes' instance rows the ANIMATE pass writes itself (the rest: rows passes)
         #: and one generated rows pass (besides world, placement and slots); 0: the loop passes.
@@ -128,7 +146,9 @@ class GpuClip:
         key = outputs if self.generated else Outputs(pose=True, world=True)
         if key not in self._animate:
             main = animate_main(self._headers, self._key_times, self._nodes, key) if self.generated else ""
-            self._animate[key] = compute_program(self.ctx, "ANIMATE", self.node_count, self._features, main)
+            self._animate[key] = compute_program(
+                self.ctx, "ANIMATE", self.node_count, self._features, main, self.uniform_keys
+            )
         return self._animate[key]
 
     def rows_program(self, rows: tuple[tuple[int, ...], ...]) -> moderngl.ComputeShader:
@@ -163,10 +183,14 @@ class GpuClip:
         return PoseLayout(tuple(rows[TRANSLATION]), tuple(rows[ROTATION]), tuple(rows[SCALE]), tuple(columns))
 
     def bind(self) -> None:
-        """Bind the clip's read-only buffers to their storage-buffer slots."""
+        """Bind the clip's read-only buffers to their storage-buffer slots (the keys to their
+        uniform block instead, with ``uniform_keys``)."""
         self.channels.bind_to_storage_buffer(CHANNELS)
         self.key_times.bind_to_storage_buffer(KEY_TIMES)
-        self.key_data.bind_to_storage_buffer(KEY_DATA)
+        if self.uniform_keys:
+            self.key_data.bind_to_uniform_block(KEY_DATA)
+        else:
+            self.key_data.bind_to_storage_buffer(KEY_DATA)
         self.buckets.bind_to_storage_buffer(BUCKETS)
         self.nodes.bind_to_storage_buffer(NODES)
 
