@@ -391,6 +391,18 @@ def test_nan_time(tmp_path: Path) -> None:
     failure(path, f"{CHANNEL_1} key 2", "finite")
 
 
+def test_signaling_nan_values_are_refused_like_quiet_ones(tmp_path: Path) -> None:
+    """A float32 signaling NaN (converting it to float64 raises numpy's "invalid" flag; tests
+    make that warning an error) is refused as a NaN, naming the key."""
+    signaling = struct.pack("<I", 0x7F800001)
+    path = gltf_copy(tmp_path)
+    patch_bin(path, TRANSLATIONS + 12, signaling)
+    failure(path, f"{CHANNEL_1} key 1", "finite")
+    path = gltf_copy(tmp_path)
+    patch_bin(path, 16 + 8, signaling)
+    failure(path, "channels[0] (node2.rotation) sampler 0 key 1", "finite")
+
+
 def test_infinite_value(tmp_path: Path) -> None:
     path = gltf_copy(tmp_path)
     patch_bin(path, TRANSLATIONS + 12, struct.pack("<f", float("inf")))

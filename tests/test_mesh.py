@@ -333,6 +333,14 @@ def test_face_index_out_of_range_is_refused(tmp_path: Path) -> None:
         load_mesh(path)
 
 
+def test_nan_texture_coordinates_are_refused(tmp_path: Path) -> None:
+    path = tmp_path / "nan.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 nan\nvt 0 1\nf 1/1 2/2 3/3\n")
+    with pytest.raises(MeshFormatError, match="texture coordinates contain NaN or infinity") as caught:
+        load_mesh(path)
+    assert "nan.obj" in str(caught.value)
+
+
 def test_unsupported_extension(tmp_path: Path) -> None:
     path = tmp_path / "model.fbx"
     path.write_bytes(b"Kaydara FBX Binary")

@@ -177,6 +177,9 @@ def _mesh_data(name: str, mesh: Any, transform: np.ndarray, file: Path) -> MeshD
         faces = faces[:, [0, 2, 1]]  # a mirroring transform would turn the triangles inside out
     normals = _unit(normals @ np.linalg.inv(linear))  # the inverse transpose, applied to rows
     colors, uvs, texture, base_color = _visuals(mesh, count)
+    for values, what in ((colors, "vertex colours"), (uvs, "texture coordinates")):
+        if values is not None and not np.isfinite(values).all():
+            raise MeshFormatError(str(file), name, f"{what} contain NaN or infinity")
     if colors is not None and colors.shape[0] != count:  # face colours: one vertex copy per corner
         corners = faces.reshape(-1)
         positions, normals = positions[corners], normals[corners]
@@ -217,7 +220,8 @@ def _rgba(values: Any) -> np.ndarray:
     elif array.dtype.kind in "uib":
         result = array.astype(np.float64) / 255.0
     else:
-        result = array.astype(np.float64)
+        with np.errstate(invalid="ignore"):  # a signaling NaN stays NaN (refused by the caller)
+            result = array.astype(np.float64)
     if result.shape[-1] == 3:
         result = np.concatenate([result, np.ones((*result.shape[:-1], 1))], axis=-1)
     return np.clip(result, 0.0, 1.0)

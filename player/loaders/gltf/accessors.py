@@ -300,7 +300,8 @@ def apply_sparse(document: GltfDocument, accessor: Accessor, base: np.ndarray) -
 def to_output(accessor: Accessor, raw: np.ndarray) -> np.ndarray:
     """A new native-order array: float64 for FLOAT/normalized, integers otherwise; matrices transposed."""
     if accessor.component_type == FLOAT:
-        values = raw.astype(np.float64)
+        with np.errstate(invalid="ignore"):  # a signaling NaN stays NaN, refused by its reader
+            values = raw.astype(np.float64)
     elif accessor.normalized:
         bits = accessor.dtype.itemsize * 8
         if accessor.dtype.kind == "i":
