@@ -118,6 +118,42 @@ def test_morph_targets_decoded_with_sparse_and_default_weights(tmp_path: Path) -
     np.testing.assert_array_equal(mesh.morph_weights, [0.25, 0.75])
 
 
+def test_node_weights_override_the_mesh_weights_at_that_node(tmp_path: Path) -> None:
+    doc = Doc()
+    targets = [{"POSITION": doc.accessor(TRIANGLE)}, {"POSITION": doc.accessor(TRIANGLE * 2)}]
+    doc.mesh(doc.primitive(targets=targets), weights=[0.25, 0.75])
+    doc.json["nodes"] = [{"mesh": 0, "weights": [1, 0.5]}, {"mesh": 0}]
+    doc.json["scenes"] = [{"nodes": [0, 1]}]
+    model = load(tmp_path, doc)
+    assert list(model.node_weights) == [0]
+    assert model.node_weights[0].dtype == np.float64
+    np.testing.assert_array_equal(model.node_weights[0], [1.0, 0.5])
+    np.testing.assert_array_equal(model.meshes[0].morph_weights, [0.25, 0.75])  # the mesh keeps its own
+
+
+@pytest.mark.parametrize(
+    "node, targets, fragment",
+    [
+        ({"weights": [1.0, 0.5]}, 2, "nodes[0].weights: needs a mesh on the node"),
+        ({"mesh": 0, "weights": [1.0]}, 2, "nodes[0].weights: has 1 entries, meshes[0] has 2 morph targets"),
+        ({"mesh": 0, "weights": [1.0, "x"]}, 2, "nodes[0].weights[1]: expected a finite number"),
+        ({"mesh": 0, "weights": [1.0]}, 0, "nodes[0].weights: given, but meshes[0] has no morph targets"),
+        ({"mesh": 0, "weights": 3}, 2, "nodes[0].weights"),
+    ],
+    ids=["no-mesh", "count", "not-a-number", "no-targets", "not-a-list"],
+)
+def test_bad_node_weights_name_the_node(
+    tmp_path: Path, node: dict[str, Any], targets: int, fragment: str
+) -> None:
+    doc = Doc()
+    doc.mesh(doc.primitive(targets=[{"POSITION": doc.accessor(TRIANGLE)}] * targets))
+    doc.json["nodes"] = [node]
+    with pytest.raises(GltfFormatError) as caught:
+        load(tmp_path, doc)
+    message = str(caught.value)
+    assert fragment in message and "m.gltf" in message and "\n" not in message, message
+
+
 def test_weights_default_to_zero_and_normals_absent(tmp_path: Path) -> None:
     doc = Doc()
     doc.mesh(doc.primitive(targets=[{"POSITION": doc.accessor(TRIANGLE)}, {"TANGENT": 0}]))

@@ -80,3 +80,39 @@ def test_morphed_positions_equal_the_weighted_sum(ctx) -> None:
         obj.release()
     gpu.release()
     program.release()
+
+
+def test_node_weights_replace_the_mesh_weights_on_both_paths(ctx) -> None:
+    """glTF ``nodes[i].weights`` override the mesh's own default weights at that node: the node
+    with weights draws as the mesh would with those weights, on the CPU and the GPU path."""
+    from dataclasses import replace
+
+    from player.apps.render import render_images
+
+    weights = np.array([1.0, 0.5])
+    mesh = morph_quad()  # its own weights are 0, 0
+    skeleton = Skeleton(("quad",), [-1])
+    still = Clip("still", [Track("quad", "translation", Channel([0.0, 1.0], [[0, 0, 0], [0, 0, 0]]))])
+    models = {
+        "node": Model("node.glb", skeleton, {}, [mesh], {0: [0]}, node_weights={0: weights}),
+        "mesh": Model("mesh.glb", skeleton, {}, [replace(mesh, morph_weights=weights)], {0: [0]}),
+        "plain": Model("plain.glb", skeleton, {}, [mesh], {0: [0]}),
+    }
+    images = {}
+    for name, model in models.items():
+        stage = Stage()
+        character = stage.add_character(model, [still], positions=np.array([[0.0, 0, 0], [2.0, 0, 0]]))
+        if name == "node":
+            assert character.weighted_nodes == {0}
+            np.testing.assert_array_equal(stage.batches(0.0)[0].morph_weights, [weights, weights])
+        else:
+            assert stage.batches(0.0)[0].morph_weights is None  # the mesh supplies its own
+        for gpu in (False, True):
+            images[name, gpu] = next(
+                render_images(stage, np.array([0.0]), (96, 64), 0, ctx=ctx, gpu_animation=gpu)
+            )
+    assert ctx.error == "GL_NO_ERROR"
+    for gpu in (False, True):
+        np.testing.assert_array_equal(images["node", gpu], images["mesh", gpu])
+        assert np.abs(images["node", gpu].astype(int) - images["plain", gpu].astype(int)).mean() > 1.0
+    assert np.abs(images["node", True].astype(int) - images["node", False].astype(int)).mean() < 1.0

@@ -58,8 +58,10 @@ class MeshData:
 class Model:
     """A loaded file: ``skeleton`` (nodes), ``clips`` by name, ``meshes`` and which node draws which.
 
-    ``node_meshes`` maps a node index to the indices of the meshes drawn at that node; ``skins``
-    are the skins that deform meshes (``MeshData.skin`` indexes this list).
+    ``node_meshes`` maps a node index to the indices of the meshes drawn at that node;
+    ``node_weights`` a node index to the default morph weights its meshes take there instead of
+    their own ``MeshData.morph_weights`` (glTF ``nodes[i].weights``); ``skins`` are the skins
+    that deform meshes (``MeshData.skin`` indexes this list).
     """
 
     path: str
@@ -68,6 +70,7 @@ class Model:
     meshes: list[MeshData] = field(default_factory=list)
     node_meshes: dict[int, list[int]] = field(default_factory=dict)
     skins: list[Skin] = field(default_factory=list)
+    node_weights: dict[int, np.ndarray] = field(default_factory=dict)
 
     def clip(self, name: str | None = None) -> Clip:
         """The clip called ``name``; without a name the first clip."""

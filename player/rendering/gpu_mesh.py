@@ -41,7 +41,7 @@ WRAP_MODES = {REPEAT: 0, CLAMP_TO_EDGE: 1, MIRRORED_REPEAT: 2}
 NEAREST, LINEAR = 9728, 9729
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PreparedBatch:
     """A draw whose ``count`` instance rows (and joint palettes of ``joint_count`` joints) the GPU
     already wrote into mesh ``mesh``'s buffers (see ``player.rendering.gpu_animation``)."""
@@ -49,6 +49,8 @@ class PreparedBatch:
     mesh: int
     count: int
     joint_count: int = 0
+    #: Morph weights (count, T) when the mesh's nodes give their own (else the mesh's are used).
+    morph_weights: np.ndarray | None = None
 
 
 def texture_filter(ctx: moderngl.Context, modes: tuple[int | None, int | None]) -> tuple[int, int]:
@@ -240,8 +242,11 @@ class GpuMesh:
             self.palette = _data_texture(self.ctx, np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32))
         return self.palette
 
-    def draw_prepared(self, count: int, joint_count: int = 0) -> None:
-        """Draw ``count`` instances whose rows (and palettes) are already in this mesh's buffers."""
+    def draw_prepared(
+        self, count: int, joint_count: int = 0, morph_weights: np.ndarray | None = None
+    ) -> None:
+        """Draw ``count`` instances whose rows (and palettes) are already in this mesh's buffers,
+        with ``morph_weights`` (count, T) if given, else the mesh's own."""
         if count == 0:
             return
         if count > self.capacity or (self.skinned and (not joint_count or self.palette is None)):
@@ -250,7 +255,7 @@ class GpuMesh:
             )
         if self.skinned:
             self._palette_uniforms(joint_count)
-        self._render(count, None)
+        self._render(count, morph_weights)
 
     def draw(
         self,

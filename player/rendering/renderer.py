@@ -271,7 +271,7 @@ class Renderer:
     def _draw(mesh: GpuMesh, batch: MeshBatch | PreparedBatch) -> None:
         """One instanced draw: prepared rows as they are, CPU batches uploaded first."""
         if isinstance(batch, PreparedBatch):
-            mesh.draw_prepared(batch.count, batch.joint_count)
+            mesh.draw_prepared(batch.count, batch.joint_count, batch.morph_weights)
         else:
             mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
 

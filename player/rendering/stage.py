@@ -30,7 +30,8 @@ WHITE = np.ones(4)
 class MeshBatch:
     """One instanced draw: ``mesh`` (index into ``Stage.meshes``), world ``matrices`` (M, 4, 4),
     linear ``tints`` (M, 4), for skinned meshes each instance's joint ``palette`` (M, J, 4, 4),
-    and, where a clip animates its node's morph ``weights``, those weights (M, T)."""
+    and, where a clip animates its node's morph ``weights`` or a node gives its own defaults
+    (glTF ``nodes[i].weights``), those weights (M, T)."""
 
     mesh: int
     matrices: np.ndarray
@@ -154,6 +155,8 @@ class Character:
     mesh_nodes: list[tuple[int, np.ndarray]]
     mesh_skins: dict[int, Skin] = field(default_factory=dict)
     morph_defaults: dict[int, np.ndarray] = field(default_factory=dict)
+    #: Nodes whose morph defaults are their own (glTF ``nodes[i].weights``), not their mesh's.
+    weighted_nodes: frozenset[int] = frozenset()
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     bone_width: float = 0.1
@@ -214,6 +217,23 @@ class Character:
                     node_weights[group.members] = pose.scalars[:, columns.start : columns.stop]
         return world, translation, weights
 
+    def morph_weights(
+        self, nodes: np.ndarray, animated: dict[int, np.ndarray] | None = None
+    ) -> np.ndarray | None:
+        """Morph weights (N · len(nodes), T), instance-major like the rows, of a mesh drawn at
+        ``nodes``: ``animated`` ones (node → (N, T)) where given, else each node's defaults.
+        None when every node takes the mesh's own weights (the mesh then supplies them)."""
+        animated = {} if animated is None else animated
+        if not any(node in animated or node in self.weighted_nodes for node in nodes):
+            return None
+        per_node = [
+            animated.get(
+                node, np.broadcast_to(self.morph_defaults[node], (self.count, len(self.morph_defaults[node])))
+            )
+            for node in nodes
+        ]
+        return np.stack(per_node, axis=1).reshape(self.count * len(nodes), -1)
+
     def batches(self, t: float, loop: str) -> list[MeshBatch]:
         """One batch per mesh of this character at time ``t``."""
         world, translation, weights = self.pose(t, loop)
@@ -225,19 +245,7 @@ class Character:
             palette = None
             if skin is not None:  # one node per skinned mesh: joints relative to that node
                 palette = joint_matrices(skin, world, world[:, nodes[0]])
-            morph = None
-            if any(node in weights for node in nodes):  # instance-major, like the matrices
-                per_node = [
-                    weights.get(
-                        node,
-                        np.broadcast_to(
-                            self.morph_defaults[node], (self.count, len(self.morph_defaults[node]))
-                        ),
-                    )
-                    for node in nodes
-                ]
-                morph = np.stack(per_node, axis=1).reshape(len(matrices), -1)
-            batches.append(MeshBatch(mesh, matrices, tints, palette, morph))
+            batches.append(MeshBatch(mesh, matrices, tints, palette, self.morph_weights(nodes, weights)))
         if self.bone_mesh is not None and len(self.bone_pairs):
             parents, children = self.bone_pairs[:, 0], self.bone_pairs[:, 1]
             bones = bone_matrices(world, translation[:, children], parents, self.bone_width)
@@ -334,11 +342,17 @@ class Stage:
             mesh_nodes,
             mesh_skins,
         )
+        node_weights = getattr(model, "node_weights", {})
         for node, mesh_indices in model.node_meshes.items():  # default weights of morphed nodes
             for mesh in mesh_indices:
                 default = getattr(model.meshes[mesh], "morph_weights", None)
                 if default is not None:
-                    character.morph_defaults[node] = np.asarray(default, dtype=np.float64)
+                    character.morph_defaults[node] = np.asarray(
+                        node_weights.get(node, default), dtype=np.float64
+                    )
+        character.weighted_nodes = frozenset(
+            node for node in node_weights if node in character.morph_defaults
+        )
         if bones if bones is not None else not model.meshes:
             self._add_bones(character)
         self.characters.append(character)

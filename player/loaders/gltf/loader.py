@@ -76,6 +76,7 @@ def build_model(document: GltfDocument) -> GltfModel:
         clips={loaded.clip.name: loaded.clip for loaded in animations},
         meshes=skinned.meshes,
         node_meshes=skinned.node_meshes,
+        node_weights=meshes.node_weights(document),
         skins=skinned.skins,
         info=info,
     )

@@ -55,6 +55,8 @@ class LoadedMeshes:
     meshes: list[MeshData] = field(default_factory=list)
     primitives: list[JsonObject] = field(default_factory=list)
     per_mesh: list[list[int]] = field(default_factory=list)
+    #: Morph targets of each glTF mesh (0 without).
+    target_counts: list[int] = field(default_factory=list)
     primitive_count: int = 0
     skipped: list[str] = field(default_factory=list)
 
@@ -65,6 +67,30 @@ class LoadedMeshes:
             mesh = node.reference("mesh", "meshes", None)
             if mesh is not None and self.per_mesh[mesh]:
                 result[index] = list(self.per_mesh[mesh])
+        return result
+
+    def node_weights(self, document: GltfDocument) -> dict[int, np.ndarray]:
+        """Node index → the morph weights (T,) a node's ``weights`` give its mesh in place of the
+        mesh's own (glTF 2.0: as many as the mesh has targets; a node with weights has a mesh)."""
+        result = {}
+        for index, node in enumerate(document.items("nodes")):
+            if node.list("weights", None) is None:
+                continue
+            mesh = node.reference("mesh", "meshes", None)
+            if mesh is None:
+                raise document.error(
+                    node.at("weights"), "needs a mesh on the node (they are its morph weights)"
+                )
+            targets = self.target_counts[mesh]
+            if targets == 0:
+                raise document.error(node.at("weights"), f"given, but meshes[{mesh}] has no morph targets")
+            weights = node.list("weights")
+            if len(weights) != targets:
+                raise document.error(
+                    node.at("weights"),
+                    f"has {len(weights)} entries, meshes[{mesh}] has {targets} morph targets",
+                )
+            result[index] = np.array(node.numbers("weights", targets), dtype=np.float64)
         return result
 
 
@@ -79,6 +105,7 @@ def load_meshes(document: GltfDocument) -> LoadedMeshes:
             JsonObject(document, value, mesh.at(f"primitives[{p}]")) for p, value in enumerate(primitives)
         ]
         weights = morph_weights(document, mesh, objects)
+        loaded.target_counts.append(0 if weights is None else len(weights))
         indices = []
         for p, primitive in enumerate(objects):
             name = base if len(primitives) == 1 else f"{base}.{p}"

@@ -100,7 +100,8 @@ class GpuStageAnimator:
         for mesh, nodes in character.mesh_nodes:
             skin = character.mesh_skins.get(mesh)
             joints = skin.joint_count if skin is not None else 0
-            batches.append(PreparedBatch(mesh, character.count * len(nodes), joints))
+            morph = character.morph_weights(nodes)  # static: node-given defaults, if any
+            batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph))
         return _GpuCharacter(character, crowds, batches)
 
     def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
