@@ -4,6 +4,7 @@ in vec3 v_world;
 in vec3 v_normal;
 in vec4 v_color;
 in vec2 v_uv;
+flat in float v_facing;          // -1 where the instance's model matrix mirrors
 
 uniform vec4 u_base_color;       // linear RGBA
 uniform bool u_has_texture;
@@ -11,6 +12,7 @@ uniform sampler2D u_texture;     // sRGB-encoded RGBA8
 uniform ivec2 u_wrap;            // per axis: 0 repeat, 1 clamp to edge, 2 mirrored repeat
 uniform int u_alpha_mode;        // 0 opaque, 1 mask, 2 blend
 uniform float u_alpha_cutoff;
+uniform bool u_cull_back;        // single-sided, instances mirrored or not: cull here, not in GL
 
 out vec4 f_color;
 
@@ -32,6 +34,10 @@ vec2 wrap_uv(vec2 uv) {
 }
 
 void main() {
+    bool front = gl_FrontFacing == (v_facing > 0.0);  // the geometric front, mirrored or not
+    if (u_cull_back && !front) {
+        discard;
+    }
     vec4 albedo = u_base_color * v_color;
     if (u_has_texture) {
         vec4 texel = texture(u_texture, wrap_uv(v_uv));
@@ -41,6 +47,6 @@ void main() {
         discard;
     }
     float alpha = u_alpha_mode == 2 ? albedo.a : 1.0;
-    vec3 normal = gl_FrontFacing ? v_normal : -v_normal;
+    vec3 normal = front ? v_normal : -v_normal;
     f_color = vec4(linear_to_srgb(shade(albedo.rgb, normal, v_world, 48.0, 0.25)), alpha);
 }

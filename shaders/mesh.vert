@@ -16,6 +16,7 @@ out vec3 v_world;
 out vec3 v_normal;
 out vec4 v_color;
 out vec2 v_uv;
+flat out float v_facing;  // 1, or -1 where the model matrix mirrors (its front faces turn clockwise)
 
 #include "morph.glsl"
 
@@ -34,5 +35,6 @@ void main() {
     v_normal = transpose(inverse(mat3(model))) * normal;
     v_color = in_color * in_tint;
     v_uv = in_uv;
+    v_facing = determinant(mat3(model)) < 0.0 ? -1.0 : 1.0;
     gl_Position = u_view_projection * world;
 }

@@ -17,6 +17,7 @@ import numpy as np
 from player.errors import InvalidArgumentError
 from player.loaders.model import MeshData
 from player.maths.transforms import to_gl
+from player.rendering.winding import FRONT
 
 if TYPE_CHECKING:
     import moderngl
@@ -51,6 +52,8 @@ class PreparedBatch:
     joint_count: int = 0
     #: Morph weights (count, T) when the mesh's nodes give their own (else the mesh's are used).
     morph_weights: np.ndarray | None = None
+    #: How its triangles face on screen (``winding``: FRONT, MIRRORED or VARIES per instance).
+    winding: int = FRONT
 
 
 def texture_filter(ctx: moderngl.Context, modes: tuple[int | None, int | None]) -> tuple[int, int]:

@@ -19,6 +19,7 @@ from player.rendering.camera import Camera
 from player.rendering.context import shader
 from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, skinned
 from player.rendering.stage import Environment, MeshBatch, Stage, srgb_to_linear
+from player.rendering.winding import FRONT, VARIES
 
 if TYPE_CHECKING:
     import moderngl
@@ -252,14 +253,14 @@ class Renderer:
         blended = [pair for pair in meshes if getattr(pair[0].mesh, "alpha_mode", "OPAQUE") == "BLEND"]
         opaque = [pair for pair in meshes if pair not in blended]
         for mesh, batch in opaque:  # opaque and masked first, then blended ones over them
-            self._cull(mesh)
+            self._cull(mesh, batch.winding)
             self._draw(mesh, batch)
         if blended:
             ctx.enable(ctx.BLEND)
             ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
             ctx.depth_mask = False
             for mesh, batch in blended:
-                self._cull(mesh)
+                self._cull(mesh, batch.winding)
                 self._draw(mesh, batch)
             ctx.depth_mask = True
             ctx.disable(ctx.BLEND)
@@ -275,14 +276,22 @@ class Renderer:
         else:
             mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
 
-    def _cull(self, mesh: GpuMesh) -> None:
-        """Cull back faces of single-sided materials; double-sided ones show both sides."""
-        if getattr(mesh.mesh, "double_sided", True):
-            self.ctx.disable(self.ctx.CULL_FACE)
-        else:
+    def _cull(self, mesh: GpuMesh, winding: int = FRONT) -> None:
+        """Cull back faces of single-sided materials; double-sided ones show both sides.
+
+        Mirrored draws (``winding``) show their front faces clockwise, so GL culls the
+        counter-clockwise ones instead; where instances differ, the fragment shader culls.
+        """
+        single_sided = not getattr(mesh.mesh, "double_sided", True)
+        for program in (self.mesh_program, self.skinned_program):  # the programs meshes draw with
+            if "u_cull_back" in program:
+                program["u_cull_back"].value = single_sided and winding == VARIES
+        if single_sided and winding != VARIES:
             self.ctx.front_face = "ccw"
-            self.ctx.cull_face = "back"
+            self.ctx.cull_face = "back" if winding == FRONT else "front"
             self.ctx.enable(self.ctx.CULL_FACE)
+        else:
+            self.ctx.disable(self.ctx.CULL_FACE)
 
     def read(self) -> np.ndarray:
         """The resolved image as (H, W, 3) uint8, top row first."""

@@ -22,6 +22,7 @@ from player.animation.skeleton import Skeleton
 from player.animation.skinning import Skin, joint_matrices
 from player.errors import InvalidArgumentError
 from player.loaders.model import MeshData, Model
+from player.rendering.winding import FRONT, mesh_winding, node_signs
 
 WHITE = np.ones(4)
 
@@ -38,6 +39,8 @@ class MeshBatch:
     tints: np.ndarray
     palette: np.ndarray | None = None
     morph_weights: np.ndarray | None = None
+    #: How its triangles face on screen (``winding``: FRONT, MIRRORED or VARIES per instance).
+    winding: int = FRONT
 
 
 @dataclass(frozen=True)
@@ -157,6 +160,8 @@ class Character:
     morph_defaults: dict[int, np.ndarray] = field(default_factory=dict)
     #: Nodes whose morph defaults are their own (glTF ``nodes[i].weights``), not their mesh's.
     weighted_nodes: frozenset[int] = frozenset()
+    #: Per mesh, how its triangles face on screen (``winding``; meshes not listed: FRONT).
+    mesh_windings: dict[int, int] = field(default_factory=dict)
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     bone_width: float = 0.1
@@ -245,7 +250,9 @@ class Character:
             palette = None
             if skin is not None:  # one node per skinned mesh: joints relative to that node
                 palette = joint_matrices(skin, world, world[:, nodes[0]])
-            batches.append(MeshBatch(mesh, matrices, tints, palette, self.morph_weights(nodes, weights)))
+            morph = self.morph_weights(nodes, weights)
+            winding = self.mesh_windings.get(mesh, FRONT)
+            batches.append(MeshBatch(mesh, matrices, tints, palette, morph, winding))
         if self.bone_mesh is not None and len(self.bone_pairs):
             parents, children = self.bone_pairs[:, 0], self.bone_pairs[:, 1]
             bones = bone_matrices(world, translation[:, children], parents, self.bone_width)
@@ -353,6 +360,12 @@ class Stage:
         character.weighted_nodes = frozenset(
             node for node in node_weights if node in character.morph_defaults
         )
+        signs = node_signs(model.skeleton, clips)
+        placement_sign = int(np.sign(scale))
+        character.mesh_windings = {
+            mesh: mesh_winding(signs, nodes, mesh_skins.get(mesh), placement_sign)
+            for mesh, nodes in mesh_nodes
+        }
         if bones if bones is not None else not model.meshes:
             self._add_bones(character)
         self.characters.append(character)

@@ -17,6 +17,7 @@ from player.rendering.gpu_animation.compute import draw_barriers, require_comput
 from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_animation.gpu_crowd import GpuCrowd
 from player.rendering.gpu_mesh import PreparedBatch
+from player.rendering.winding import FRONT
 
 if TYPE_CHECKING:
     from player.rendering.renderer import Renderer
@@ -101,7 +102,8 @@ class GpuStageAnimator:
             skin = character.mesh_skins.get(mesh)
             joints = skin.joint_count if skin is not None else 0
             morph = character.morph_weights(nodes)  # static: node-given defaults, if any
-            batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph))
+            winding = character.mesh_windings.get(mesh, FRONT)
+            batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph, winding))
         return _GpuCharacter(character, crowds, batches)
 
     def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
