@@ -15,6 +15,7 @@ import numpy as np
 
 from player.errors import InvalidArgumentError
 from player.maths.transforms import to_gl
+from player.rendering.blending import back_to_front
 from player.rendering.camera import Camera
 from player.rendering.context import shader
 from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, skinned
@@ -258,11 +259,11 @@ class Renderer:
         if blended:
             ctx.enable(ctx.BLEND)
             ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
-            ctx.depth_mask = False
-            for mesh, batch in blended:
+            self.target.depth_mask = False  # moderngl keeps the depth mask on the framebuffer
+            for mesh, batch in back_to_front(blended, camera.position, camera.target):
                 self._cull(mesh, batch.winding)
                 self._draw(mesh, batch)
-            ctx.depth_mask = True
+            self.target.depth_mask = True
             ctx.disable(ctx.BLEND)
         ctx.disable(ctx.CULL_FACE)
         if self.target is not self.resolved:
