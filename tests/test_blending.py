@@ -34,9 +34,11 @@ def test_draws_and_their_instances_come_farthest_first() -> None:
     )
     far = MeshBatch(1, placed(-10.0), np.zeros((1, 4)))
     gpu = PreparedBatch(2, 5)
-    ordered = back_to_front([("a", near_far), ("b", far), ("c", gpu)], EYE, TARGET)
-    assert [mesh for mesh, _ in ordered] == ["c", "b", "a"]  # GPU rows first, then by mean depth
-    _, batch = ordered[2]
+    gpu_middle = PreparedBatch(3, 5, center=(0.0, 0.0, -5.0))
+    draws = [("a", near_far), ("b", far), ("c", gpu), ("d", gpu_middle)]
+    ordered = back_to_front(draws, EYE, TARGET)
+    assert [mesh for mesh, _ in ordered] == ["c", "b", "d", "a"]  # unplaced first, then by mean depth
+    _, batch = ordered[3]
     np.testing.assert_array_equal(batch.matrices[:, 2, 3], [-3.0, 0.0, 1.0])
     np.testing.assert_array_equal(batch.tints[:, 0], [4.0, 8.0, 0.0])
     np.testing.assert_array_equal(batch.palette[:, 0, 0, 0], [1.0, 2.0, 0.0])

@@ -54,6 +54,8 @@ class PreparedBatch:
     morph_weights: np.ndarray | None = None
     #: How its triangles face on screen (``winding``: FRONT, MIRRORED or VARIES per instance).
     winding: int = FRONT
+    #: Where its instances stand on average (world), to order blended draws; None: unknown.
+    center: tuple[float, float, float] | None = None
 
 
 def texture_filter(ctx: moderngl.Context, modes: tuple[int | None, int | None]) -> tuple[int, int]:

@@ -98,12 +98,13 @@ class GpuStageAnimator:
             crowd.prepare()  # compiled now, so a refused shader fails here rather than mid-playback
         self._building = []
         batches = []
+        center = tuple(float(x) for x in character.positions.mean(axis=0))  # for blended draw order
         for mesh, nodes in character.mesh_nodes:
             skin = character.mesh_skins.get(mesh)
             joints = skin.joint_count if skin is not None else 0
             morph = character.morph_weights(nodes)  # static: node-given defaults, if any
             winding = character.mesh_windings.get(mesh, FRONT)
-            batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph, winding))
+            batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph, winding, center))
         return _GpuCharacter(character, crowds, batches)
 
     def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
