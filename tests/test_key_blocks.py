@@ -215,7 +215,9 @@ def test_seeking_from_any_cursor_finds_the_span_a_search_finds() -> None:
         times = np.sort(rng.uniform(0.0, 1.0, count))
         if count > 4:
             times[3] = times[4] = times[2]  # repeated key times
-        queries = np.concatenate([rng.uniform(-0.5, 1.5, 300), times, np.nextafter(times, -np.inf)])
+        queries = np.concatenate(
+            [rng.uniform(-0.5, 1.5, 300), times, np.nextafter(times, -np.inf), [np.nan, np.inf, -np.inf]]
+        )
         sought, searched = both(times, queries)
         np.testing.assert_array_equal(sought, np.broadcast_to(searched, sought.shape), err_msg=str(count))
 

@@ -13,7 +13,7 @@ from player.animation.skinning import Skin
 from player.apps.render import render_images
 from player.rendering.context import headless_context
 from player.rendering.stage import Stage
-from player.rendering.winding import FRONT, MIRRORED, VARIES, mesh_winding, node_signs
+from player.rendering.winding import FRONT, MIRRORED, VARIES, mesh_winding, node_signs, scale_sign
 
 MIRROR_X = (-1.0, 1.0, 1.0)
 
@@ -39,6 +39,60 @@ def test_node_signs_follow_rest_scales_matrices_and_scale_keys() -> None:
     assert node_signs(skeleton, both)[3] == VARIES
     assert node_signs(skeleton, [scale_clip("fixed", [(1, 1, 1)])])[4] == -1  # a matrix node's own
     assert node_signs(Skeleton(["flat"], [-1], scale=[(1, 0, 1)]), [])[0] == VARIES
+
+
+def test_scale_curves_that_can_reach_zero_between_keys_or_far_out_vary() -> None:
+    """The sign is that of every time the channel gives, not only of its keys."""
+
+    def sign(keys, **options) -> int:
+        return scale_sign(Channel(np.arange(len(keys), dtype=float), keys, **options).data)
+
+    breathing = [(1.0, 1.0, 1.0), (1.012, 1.012, 1.012), (1.0, 1.0, 1.0)]  # the robot's torso
+    assert sign(breathing, rule_in="smooth", rule_out="smooth", post="cycle") == FRONT
+    assert sign([(-1.0, 2.0, 1.0), (-3.0, 1.0, 1.0)], rule_in="smooth", rule_out="smooth") == MIRRORED
+    steep = {
+        "rule_in": "fixed",
+        "rule_out": "fixed",
+        "tangent_in": [(-3, 0, 0)] * 2,
+        "tangent_out": [(-3, 0, 0)] * 2,
+    }
+    assert sign([(0.2, 1, 1), (0.2, 1, 1)], **steep) == VARIES  # dips below 0 inside the span
+    shrinking = [(1.0, 1.0, 1.0), (0.5, 1.0, 1.0)]
+    assert sign(shrinking, post="linear") == VARIES  # reaches 0 at t = 2
+    assert sign(shrinking, pre="linear") == FRONT  # grows going back
+    assert sign(shrinking, post="cycle_offset") == VARIES
+    assert sign(shrinking, pre="cycle_offset", post="cycle") == FRONT
+    assert sign([(1.0, 1.0, 1.0)], post="linear") == FRONT  # one key: no slope
+
+
+def test_clips_that_keep_a_nodes_rest_scale_count_too() -> None:
+    """Instances playing a clip without the node's scale keep its rest sign: with another clip
+    that un-mirrors it, the node's sign varies from instance to instance."""
+    skeleton = Skeleton(["body"], [-1], scale=[MIRROR_X])
+    moves = Clip("moves", [Track("body", "translation", Channel([0.0, 1.0], [[0, 0, 0], [1, 0, 0]]))])
+    unmirrors = scale_clip("body", [(1, 1, 1)] * 2)
+    assert node_signs(skeleton, [moves])[0] == MIRRORED
+    assert node_signs(skeleton, [unmirrors])[0] == FRONT
+    assert node_signs(skeleton, [unmirrors, moves])[0] == VARIES
+    stage = Stage()
+    one_clip = stage.add_character(
+        Model("m.glb", skeleton, {}, [coloured_box()], {0: [0]}),
+        [unmirrors, moves],
+        positions=np.zeros((2, 3)),
+    )
+    assert one_clip.mesh_windings == {0: FRONT}  # clip_index all 0: nobody plays "moves"
+
+
+def test_bone_boxes_follow_the_placement_sign() -> None:
+    skeleton = Skeleton(["hips", "knee"], [-1, 0], translation=[(0, 0, 0), (0, 1, 0)])
+    bvh = Model("walk.bvh", skeleton, {})
+    for scale, winding in ((1.0, FRONT), (-1.0, MIRRORED)):
+        stage = Stage()
+        character = stage.add_character(bvh, [], positions=np.zeros((1, 3)), scale=scale)
+        assert character.mesh_windings == {character.bone_mesh: winding}
+        (batch,) = stage.batches(0.0)
+        assert batch.winding == winding
+        assert np.sign(np.linalg.det(batch.matrices[0, :3, :3])) == winding
 
 
 def test_mesh_winding_of_plain_skinned_and_placed_draws() -> None:

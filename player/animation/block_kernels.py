@@ -51,6 +51,8 @@ def _seek(times, span, t):  # pragma: no cover - compiled by numba
     with the log of how far the playhead moved, not of the key count: keys denser than the
     frames (120 Hz motion capture played at 60 fps) move several spans a frame.
     """
+    if t != t:  # NaN: no bracket holds it; land where the binary search does
+        return _search(times, t)
     last = times.shape[0] - 1
     step = 1
     if t >= times[span]:  # forward: times[low] <= t, and t < times[high] unless high is past the end

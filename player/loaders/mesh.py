@@ -224,7 +224,7 @@ def _rgba(values: Any) -> np.ndarray:
             result = array.astype(np.float64)
     if result.shape[-1] == 3:
         result = np.concatenate([result, np.ones((*result.shape[:-1], 1))], axis=-1)
-    return np.clip(result, 0.0, 1.0)
+    return np.where(np.isfinite(result), np.clip(result, 0.0, 1.0), np.nan)  # the caller refuses NaN
 
 
 def _visuals(

@@ -260,11 +260,13 @@ class Renderer:
             ctx.enable(ctx.BLEND)
             ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
             self.target.depth_mask = False  # moderngl keeps the depth mask on the framebuffer
-            for mesh, batch in back_to_front(blended, camera.position, camera.target):
-                self._cull(mesh, batch.winding)
-                self._draw(mesh, batch)
-            self.target.depth_mask = True
-            ctx.disable(ctx.BLEND)
+            try:
+                for mesh, batch in back_to_front(blended, camera.position, camera.target):
+                    self._cull(mesh, batch.winding)
+                    self._draw(mesh, batch)
+            finally:  # a failing draw must not leave later frames' clears without depth
+                self.target.depth_mask = True
+                ctx.disable(ctx.BLEND)
         ctx.disable(ctx.CULL_FACE)
         if self.target is not self.resolved:
             ctx.copy_framebuffer(self.resolved, self.target)

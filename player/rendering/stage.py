@@ -237,7 +237,7 @@ class Character:
             )
             for node in nodes
         ]
-        return np.stack(per_node, axis=1).reshape(self.count * len(nodes), -1)
+        return np.stack(per_node, axis=1).reshape(self.count * len(nodes), per_node[0].shape[-1])
 
     def batches(self, t: float, loop: str) -> list[MeshBatch]:
         """One batch per mesh of this character at time ``t``."""
@@ -256,11 +256,9 @@ class Character:
         if self.bone_mesh is not None and len(self.bone_pairs):
             parents, children = self.bone_pairs[:, 0], self.bone_pairs[:, 1]
             bones = bone_matrices(world, translation[:, children], parents, self.bone_width)
-            batches.append(
-                MeshBatch(
-                    self.bone_mesh, bones.reshape(-1, 4, 4), np.repeat(self.tints, len(parents), axis=0)
-                )
-            )
+            winding = self.mesh_windings.get(self.bone_mesh, FRONT)
+            tints = np.repeat(self.tints, len(parents), axis=0)
+            batches.append(MeshBatch(self.bone_mesh, bones.reshape(-1, 4, 4), tints, winding=winding))
         return batches
 
 
@@ -360,14 +358,17 @@ class Stage:
         character.weighted_nodes = frozenset(
             node for node in node_weights if node in character.morph_defaults
         )
-        signs = node_signs(model.skeleton, clips)
+        if bones if bones is not None else not model.meshes:
+            self._add_bones(character)
+        signs = node_signs(model.skeleton, [group.clip for group in groups])  # the clips played
         placement_sign = int(np.sign(scale))
         character.mesh_windings = {
             mesh: mesh_winding(signs, nodes, mesh_skins.get(mesh), placement_sign)
             for mesh, nodes in mesh_nodes
         }
-        if bones if bones is not None else not model.meshes:
-            self._add_bones(character)
+        if character.bone_mesh is not None and len(character.bone_pairs):  # boxes in parent frames
+            winding = mesh_winding(signs, character.bone_pairs[:, 0], None, placement_sign)
+            character.mesh_windings[character.bone_mesh] = winding
         self.characters.append(character)
         return character
 
