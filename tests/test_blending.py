@@ -90,3 +90,32 @@ def test_a_blended_crowd_looks_the_same_whatever_the_instance_order(
     unsorted = picture(ctx, [near, far], [red, blue])
     assert np.abs(unsorted.astype(int) - near_first.astype(int)).max() > 20
     assert unsorted[25, 40, 2] > unsorted[25, 40, 0]  # blue over red
+
+
+def test_a_failing_blended_draw_leaves_depth_writes_on(ctx, monkeypatch: pytest.MonkeyPatch) -> None:
+    """moderngl keeps the depth mask on the framebuffer: left off, every later clear would
+    keep the old depth. A blended draw that raises must turn it back on."""
+    from player.rendering.camera import Camera
+    from player.rendering.gpu_mesh import GpuMesh
+    from player.rendering.renderer import Renderer
+
+    still = Clip("still", [Track("pane", "translation", Channel([0.0, 1.0], [[0, 0, 0], [0, 0, 0]]))])
+    stage = Stage()
+    stage.add_character(
+        Model("glass.glb", Skeleton(["pane"], [-1]), {}, [glass()], {0: [0]}),
+        [still],
+        positions=np.zeros((1, 3)),
+    )
+    renderer = Renderer(ctx, (32, 24), 0)
+    try:
+
+        def failing(*args, **kwargs) -> None:
+            raise RuntimeError("draw failed")
+
+        monkeypatch.setattr(GpuMesh, "draw", failing)
+        with pytest.raises(RuntimeError, match="draw failed"):
+            renderer.render(stage, stage.batches(0.0), Camera.looking(EYE, TARGET), None)
+        assert renderer.target.depth_mask is True
+    finally:
+        renderer.release()
+        ctx.detect_framebuffer(0).use()
