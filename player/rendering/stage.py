@@ -231,10 +231,9 @@ class Character:
         animated = {} if animated is None else animated
         if not any(node in animated or node in self.weighted_nodes for node in nodes):
             return None
+        defaults = self.morph_defaults
         per_node = [
-            animated.get(
-                node, np.broadcast_to(self.morph_defaults[node], (self.count, len(self.morph_defaults[node])))
-            )
+            animated.get(node, np.broadcast_to(defaults[node], (self.count, *defaults[node].shape)))
             for node in nodes
         ]
         return np.stack(per_node, axis=1).reshape(self.count * len(nodes), per_node[0].shape[-1])
@@ -347,7 +346,7 @@ class Stage:
             mesh_nodes,
             mesh_skins,
         )
-        node_weights = getattr(model, "node_weights", {})
+        node_weights = model.node_weights
         for node, mesh_indices in model.node_meshes.items():  # default weights of morphed nodes
             for mesh in mesh_indices:
                 default = getattr(model.meshes[mesh], "morph_weights", None)

@@ -74,7 +74,8 @@ class LoadedMeshes:
         mesh's own (glTF 2.0: as many as the mesh has targets; a node with weights has a mesh)."""
         result = {}
         for index, node in enumerate(document.items("nodes")):
-            if node.list("weights", None) is None:
+            weights = node.list("weights", None)
+            if weights is None:
                 continue
             mesh = node.reference("mesh", "meshes", None)
             if mesh is None:
@@ -84,7 +85,6 @@ class LoadedMeshes:
             targets = self.target_counts[mesh]
             if targets == 0:
                 raise document.error(node.at("weights"), f"given, but meshes[{mesh}] has no morph targets")
-            weights = node.list("weights")
             if len(weights) != targets:
                 raise document.error(
                     node.at("weights"),
