@@ -27,7 +27,7 @@ from player.animation.skeleton import Skeleton
 from player.errors import BvhFormatError, InvalidArgumentError
 from player.loaders.hierarchy import MAX_DEPTH
 from player.loaders.model import Model
-from player.loaders.text_file import read_text
+from player.loaders.text_file import MAX_TEXT_BYTES, decode_text, read_regular_file
 from player.maths import quaternion as quat
 
 __all__ = ["BvhEndSite", "BvhFile", "BvhJoint", "bone_segments", "load_bvh", "parse_bvh"]
@@ -522,19 +522,14 @@ def _joint_tracks(bvh: BvhFile, joint: BvhJoint, times: np.ndarray) -> list[Trac
 
 def _read_bvh_text(path: str | os.PathLike[str]) -> str:
     """The file's text; invalid UTF-8 is reported with the line of the bad byte, not just its offset."""
+    file = Path(path)
+    data = read_regular_file(file, limit=MAX_TEXT_BYTES)
     try:
-        return read_text(path, BvhFormatError)
+        return decode_text(data, file, BvhFormatError)
     except BvhFormatError as failure:
-        byte = re.fullmatch(r"byte (\d+)", failure.location)
-        if byte is None:
-            raise
-        try:
-            data = Path(path).read_bytes()
-            # The decoder counts from after a byte-order mark.
-            before = data[: int(byte.group(1)) + (3 if data.startswith(b"\xef\xbb\xbf") else 0)]
-            line = before.replace(b"\r\n", b"\n").replace(b"\r", b"\n").count(b"\n") + 1
-        except OSError:
-            raise failure from None
+        # The decoder counts from after a byte-order mark.
+        bad = int(failure.location.removeprefix("byte ")) + (3 if data.startswith(b"\xef\xbb\xbf") else 0)
+        line = data[:bad].replace(b"\r\n", b"\n").replace(b"\r", b"\n").count(b"\n") + 1
         raise BvhFormatError(failure.path, f"line {line}", f"{failure.reason} ({failure.location})") from None
 
 

@@ -10,6 +10,11 @@ from typing import Any
 
 from player.errors import FileReadError, FormatError
 
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
+
 #: Largest text file read whole; beyond this a file is refused rather than loaded into memory.
 MAX_TEXT_BYTES = 256 * 1024 * 1024
 
@@ -25,33 +30,98 @@ def os_failure(file: Path, failure: OSError, prefix: str = "") -> FileReadError:
     return FileReadError(f"{prefix}{file}: cannot read ({failure.strerror or failure})")
 
 
-def read_bytes(file: Path, length: int | None = None, prefix: str = "") -> bytes:
-    """A file's bytes (at most ``length``); OS failures raise ``FileReadError`` naming the file."""
-    try:
-        with file.open("rb") as stream:
-            return stream.read() if length is None else stream.read(length)
-    except OSError as failure:
-        raise os_failure(file, failure, prefix) from None
+#: How a file is opened: never blocking (a FIFO opened to read would wait for a writer), never
+#: inherited by child processes.
+_OPEN_FLAGS = (
+    os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+)
 
 
-def regular_file_size(file: Path, prefix: str = "", limit: int | None = None) -> int:
-    """The size of ``file``, which must be a regular file (not a folder, FIFO, device or socket:
-    reading those could block forever or never end) of at most ``limit`` bytes."""
+def opened_path(descriptor: int) -> Path | None:
+    """The real path of the file an open descriptor refers to, where the OS says (Linux's
+    ``/proc/self/fd``, macOS's ``F_GETPATH``); None elsewhere."""
     try:
-        status = file.stat()
+        return Path(os.readlink(f"/proc/self/fd/{descriptor}"))
+    except OSError:
+        pass
+    get_path = getattr(fcntl, "F_GETPATH", None) if fcntl is not None else None
+    if get_path is not None:
+        try:
+            name = fcntl.fcntl(descriptor, get_path, bytes(1024))
+            return Path(os.fsdecode(name.split(b"\0", 1)[0]))
+        except OSError:
+            pass
+    return None
+
+
+def _check_inside(file: Path, descriptor: int, folder: Path, prefix: str) -> None:
+    """Raise unless the open file lies in ``folder``: the check is made on what was opened, so a
+    path swapped for a symlink out after it was resolved is still caught."""
+    real = opened_path(descriptor)
+    if real is None:  # no way to ask the OS: the opened file must be the one the path names now
+        try:
+            same = os.path.samestat(os.fstat(descriptor), os.stat(file))
+        except OSError:
+            same = False
+        if same and file.resolve().is_relative_to(folder):
+            return
+        raise FileReadError(f"{prefix}{file}: the file changed while it was opened")
+    if not real.is_relative_to(folder):
+        raise FileReadError(f"{prefix}{file}: resolves outside the folder {folder} (to {real})")
+
+
+def read_regular_file(
+    file: Path,
+    prefix: str = "",
+    limit: int | None = None,
+    length: int | None = None,
+    inside: Path | None = None,
+) -> bytes:
+    """The bytes of ``file`` (its first ``length`` when given), which must be a regular file
+    (not a folder, FIFO, device or socket: reading those could block forever or never end) of at
+    most ``limit`` bytes and, when ``inside`` is given, lie in that folder.
+
+    Every check is made on the open file (``fstat`` of its descriptor), not on the path before
+    it is opened, so nothing can be swapped in between. Failures raise ``FileReadError``
+    naming the file, ``prefix`` first (who asked).
+    """
+    try:
+        descriptor = os.open(file, _OPEN_FLAGS)
     except (OSError, ValueError) as failure:
         if isinstance(failure, ValueError):  # an embedded NUL character
             raise FileReadError(f"{prefix}{file!s:.200}: not a valid file name") from None
         raise os_failure(file, failure, prefix) from None
-    if stat.S_ISDIR(status.st_mode):
-        raise FileReadError(f"{prefix}{file}: is a directory, not a file")
-    if not stat.S_ISREG(status.st_mode):
-        raise FileReadError(f"{prefix}{file}: not a regular file (a FIFO, device or socket)")
-    if limit is not None and status.st_size > limit:
-        raise FileReadError(
-            f"{prefix}{file}: file is {status.st_size} bytes, larger than the {limit}-byte limit"
-        )
-    return status.st_size
+    try:
+        status = os.fstat(descriptor)
+        if stat.S_ISDIR(status.st_mode):
+            raise FileReadError(f"{prefix}{file}: is a directory, not a file")
+        if not stat.S_ISREG(status.st_mode):
+            raise FileReadError(f"{prefix}{file}: not a regular file (a FIFO, device or socket)")
+        if inside is not None:
+            _check_inside(file, descriptor, inside, prefix)
+        if limit is not None and status.st_size > limit:
+            raise FileReadError(
+                f"{prefix}{file}: file is {status.st_size} bytes, larger than the {limit}-byte limit"
+            )
+        wanted = status.st_size + 1 if length is None else min(length, status.st_size)
+        with os.fdopen(os.dup(descriptor), "rb") as stream:  # a regular file: reads until EOF
+            data = stream.read(wanted)
+    except OSError as failure:
+        raise os_failure(file, failure, prefix) from None
+    finally:
+        os.close(descriptor)
+    if length is None and len(data) != status.st_size:
+        raise FileReadError(f"{prefix}{file}: the file changed while it was read")
+    return data
+
+
+def decode_text(data: bytes, file: Path, error: type[FormatError] = FormatError) -> str:
+    """UTF-8 text (an optional byte-order mark dropped); invalid bytes raise ``error`` located at
+    the first bad byte, counted from after the mark."""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as failure:
+        raise error(str(file), f"byte {failure.start}", "not valid UTF-8 text") from None
 
 
 def read_text(
@@ -60,14 +130,7 @@ def read_text(
     """The file's text (UTF-8, optional BOM); missing, unreadable, special, larger than ``limit``
     or non-UTF-8 files raise."""
     file = Path(path)
-    regular_file_size(file, limit=limit)
-    data = read_bytes(file)
-    if len(data) > limit:
-        raise FileReadError(f"{file}: file grew past the {limit}-byte limit while it was read")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as failure:
-        raise error(str(file), f"byte {failure.start}", "not valid UTF-8 text") from None
+    return decode_text(read_regular_file(file, limit=limit), file, error)
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:

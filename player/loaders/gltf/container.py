@@ -20,9 +20,8 @@ from collections.abc import Callable
 from pathlib import Path, PureWindowsPath
 from typing import Any
 
-from player.errors import FileReadError, GltfFormatError
-from player.loaders.text_file import parse_json, read_json, regular_file_size
-from player.loaders.text_file import read_bytes as read_file
+from player.errors import GltfFormatError
+from player.loaders.text_file import parse_json, read_json, read_regular_file
 
 #: Largest binary file (``.glb``, external buffer or image) read; bigger ones are refused.
 MAX_BINARY_BYTES = 1 << 30
@@ -231,20 +230,15 @@ class GltfDocument:
         self, uri: str, where: str, length: int | None = None, limit: int = MAX_BINARY_BYTES
     ) -> bytes:
         """The bytes of the confined file ``uri`` (its first ``length`` bytes when given); a file
-        larger than ``limit`` bytes is refused before it is read."""
+        larger than ``limit`` bytes is refused before it is read, and the folder check is made
+        again on the opened file (a path swapped for a symlink out in between is caught)."""
         file = self.resolve_uri(uri, where)
-        size = file_size(file, f"{self.label}: {where}: ", limit)
-        if length is not None and size < length:
+        data = read_regular_file(file, f"{self.label}: {where}: ", limit, length, self.path.parent.resolve())
+        if length is not None and len(data) < length:
             raise self.error(
-                where, f"byteLength {length} is larger than the file {file.name!r} ({size} bytes)"
+                where, f"byteLength {length} is larger than the file {file.name!r} ({len(data)} bytes)"
             )
-        return read_file(file, length, f"{self.label}: {where}: ")
-
-
-def file_size(file: Path, prefix: str = "", limit: int = MAX_BINARY_BYTES) -> int:
-    """The size of a regular file; missing, a directory, a FIFO or device, or too large raises
-    ``FileReadError``."""
-    return regular_file_size(file, prefix, limit)
+        return data
 
 
 def parse_json_bytes(data: bytes, label: str, location: str) -> Any:
@@ -390,10 +384,7 @@ def load_document(path: str | os.PathLike[str]) -> GltfDocument:
     suffix = file.suffix.lower()
     if suffix == ".gltf":
         return GltfDocument(file, read_json(file, GltfFormatError), None)
-    size = file_size(file)
-    data = read_file(file)
-    if len(data) != size:
-        raise FileReadError(f"{label}: file changed while it was read")
+    data = read_regular_file(file, limit=MAX_BINARY_BYTES)
     if suffix == ".glb" or data[:4] == GLB_MAGIC:
         content, binary = split_glb(data, label)
         return GltfDocument(file, content, binary)
