@@ -66,7 +66,9 @@ def test_a_buffer_swapped_for_a_symlink_out_of_the_folder_is_refused(
     assert BUFFER in str(caught.value) and "buffers[0].uri" in str(caught.value)
 
 
-def test_a_folder_swapped_for_a_symlink_out_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_folder_swapped_for_a_symlink_out_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A folder on the path replaced after the check: the opened file's real path is outside."""
     folder = tmp_path / "model"
     (folder / "data").mkdir(parents=True)
@@ -94,7 +96,7 @@ def test_a_buffer_swapped_for_a_fifo_is_refused_without_blocking(
     def load() -> None:
         try:
             load_gltf(model)
-        except BaseException as failure:  # noqa: BLE001 - handed to the test thread
+        except BaseException as failure:  # handed to the test thread
             outcome.append(failure)
 
     worker = threading.Thread(target=load, daemon=True)
@@ -108,7 +110,9 @@ def test_a_buffer_swapped_for_a_fifo_is_refused_without_blocking(
     assert "not a regular file" in str(outcome[0])
 
 
-def test_a_file_that_changes_size_while_read_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_file_that_changes_size_while_read_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     file = tmp_path / "clip.json"
     file.write_text("{}")
     real_fstat = os.fstat
