@@ -1,10 +1,21 @@
-"""Shared fixtures: paths to the repository's assets and the shared third-party samples."""
+"""Shared fixtures: paths to the repository's assets and the shared third-party samples.
+
+Also the hypothesis profiles: ``dev`` (the default) draws new examples every run, which is how
+new failures are found; ``ci`` (``PLAYER_HYPOTHESIS_PROFILE=ci``, set by ``.ci/run``) draws the
+same examples every run of the same test code, so a landing cannot fail on a fresh draw.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("dev", print_blob=True)
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.load_profile(os.environ.get("PLAYER_HYPOTHESIS_PROFILE", "dev"))
 
 REPO = Path(__file__).resolve().parents[1]
 ASSETS = REPO / "assets"
