@@ -385,8 +385,10 @@ def test_an_unwritable_clip_output_is_a_clean_error(corpus: Path, capsys: pytest
     clip = load_clips(corpus / "valid.clip.json")[1]["wave"]
     with pytest.raises(InvalidArgumentError, match=r"cannot write .*missing_folder.*No such file"):
         save_clip(clip, corpus / "missing_folder" / "out.clip.json")
-    assert (
-        main(["bake", str(corpus / "valid.bvh"), "--fps", "10", "--out", str(corpus / "a_folder.glb")]) == 2
-    )
-    lines = capsys.readouterr().err.splitlines()
-    assert len(lines) == 1 and "cannot write" in lines[0] and "Is a directory" in lines[0]
+    with pytest.raises(InvalidArgumentError, match=r"cannot write .*a_folder.glb.*Is a directory"):
+        save_clip(clip, corpus / "a_folder.glb")
+    (corpus / "folder.clip.json").mkdir(exist_ok=True)
+    for out, reason in (("folder.clip.json", "is a directory"), ("a_folder.glb", "must end in .clip.json")):
+        assert main(["bake", str(corpus / "valid.bvh"), "--fps", "10", "--out", str(corpus / out)]) == 2
+        lines = capsys.readouterr().err.splitlines()
+        assert len(lines) == 1 and out in lines[0] and reason in lines[0]

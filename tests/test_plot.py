@@ -79,5 +79,5 @@ def test_cli_plot(tmp_path: Path, wave_clip_path: Path, capsys: pytest.CaptureFi
     out = tmp_path / "wave.png"
     assert main(["plot", str(wave_clip_path), "--channel", "root/translation", "--out", str(out)]) == 0
     assert _read(out).shape[0] > 100
-    assert main(["plot", str(wave_clip_path), "--channel", "nope/x", "--out", str(out)]) == 2
+    assert main(["plot", str(wave_clip_path), "--channel", "nope/x", "--out", str(out), "--force"]) == 2
     assert "no channel" in capsys.readouterr().err

@@ -25,6 +25,15 @@ class LocalTransforms:
     scale: np.ndarray
 
 
+def unbound_error(clip_name: str, unbound: list[str], most: int = 6) -> InvalidArgumentError:
+    """The error for a clip animating nodes a skeleton lacks: the first ``most`` named, then
+    how many there are in all (a clip made for another model can miss hundreds)."""
+    shown = ", ".join(unbound[:most]) + (f", ... ({len(unbound)} in all)" if len(unbound) > most else "")
+    return InvalidArgumentError(
+        f"clip {clip_name!r} animates nodes the skeleton does not have: {shown}", field="clip"
+    )
+
+
 class PoseBinding:
     """Where each translation/rotation/scale row of a clip's poses goes in a skeleton.
 
@@ -56,9 +65,7 @@ class PoseBinding:
             if np.array_equal(nodes, identity) and np.array_equal(rows, identity)
         }
         if strict and self.unbound:
-            raise InvalidArgumentError(
-                f"clip {compiled.name!r} animates nodes the skeleton does not have: {', '.join(self.unbound)}"
-            )
+            raise unbound_error(compiled.name, self.unbound)
 
     def local_transforms(self, pose: Pose) -> LocalTransforms:
         """Every node's local TRS for every instance: the rest pose overridden by the clip.

@@ -1,6 +1,7 @@
 """The ``player`` command: info, sample, fit, bake and plot on clip, glTF and BVH files.
 
-Errors in what the user gave (files, arguments) print one line on stderr and exit with 2.
+Errors in what the user gave (files, arguments) print one line on stderr and exit with 2;
+Ctrl-C exits with 130 and SIGTERM with 143, both after removing half-written outputs.
 """
 
 from __future__ import annotations
@@ -8,6 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import signal
 import sys
 from collections.abc import Sequence
 from contextlib import closing
@@ -19,6 +22,7 @@ import numpy as np
 from player import __version__
 from player.animation.binding import PoseBinding
 from player.animation.clip import Clip
+from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
@@ -29,10 +33,23 @@ from player.loaders.model import Model
 from player.rendering.stage import Stage
 
 EXIT_USAGE = 2
+#: Exit status after SIGTERM (128 + the signal's number, as shells report it).
+EXIT_TERMINATED = 128 + signal.SIGTERM
+#: What fit and bake write, and what plots are.
+CLIP_OUTPUTS = (".clip.json", ".json")
+PLOT_OUTPUTS = (".png",)
 
 
 class UsageError(Exception):
     """A command-line argument is wrong (reported like argparse's own errors)."""
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so half-written outputs are removed on the way."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,6 +76,27 @@ def _positive(text: str) -> float:
     if value <= 0.0:
         raise argparse.ArgumentTypeError(f"must be greater than 0, got {text!r}")
     return value
+
+
+def _seed(text: str) -> int:
+    """A whole number >= 0 (numpy's seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}")
+    return value
+
+
+def _loop_option(command: argparse.ArgumentParser) -> None:
+    """``--loop``: how playheads past a clip's end map back into it."""
+    command.add_argument(
+        "--loop",
+        choices=LOOP_MODES,
+        help="past a clip's end: clip (its channels' extrapolation), repeat, pingpong or once "
+        "(default: repeat for a model's own clips, else clip)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,7 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument(
         "--plot", help="also write a PNG of raw samples against the fit (with --channel, or the first 8)"
     )
-    fit.add_argument("--channel", help="TARGET/PATH to plot")
+    fit.add_argument("--channel", help="TARGET/PATH to plot (with --plot)")
+    fit.add_argument("--force", action="store_true", help="overwrite existing output files")
     fit.set_defaults(run=run_fit)
 
     bake = commands.add_parser("bake", help="sample a clip at a fixed rate into linear keys")
@@ -111,13 +150,15 @@ def build_parser() -> argparse.ArgumentParser:
     bake.add_argument("--clip", help="clip name inside a model (default: the first)")
     bake.add_argument("--fps", type=_positive, required=True, help="samples per second")
     bake.add_argument("--out", required=True, help="output .clip.json")
+    bake.add_argument("--force", action="store_true", help="overwrite an existing output file")
     bake.set_defaults(run=run_bake)
 
     plot = commands.add_parser("plot", help="draw curves with keys, tangent handles and extrapolation")
     plot.add_argument("file", help="a .clip.json, .gltf, .glb or .bvh file")
     plot.add_argument("--clip", help="clip name inside a model (default: the first)")
-    plot.add_argument("--channel", help="TARGET/PATH to draw (default: all, at most 16)")
+    plot.add_argument("--channel", help="TARGET/PATH to draw (default: all, the first 16 of more)")
     plot.add_argument("--out", required=True, help="output .png")
+    plot.add_argument("--force", action="store_true", help="overwrite an existing output file")
     plot.set_defaults(run=run_plot)
 
     render = commands.add_parser("render", help="render frames headless (EGL) to PNG, MP4 or GIF")
@@ -126,8 +167,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _view_options(render)
     render.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
-    render.add_argument("--frames", default="0:1", help="frame numbers A:B, B excluded (default 0:1)")
+    render.add_argument(
+        "--frames", help="frame numbers A:B, B excluded, or N for 0:N (default: one frame, 0)"
+    )
     render.add_argument("--time", type=_finite, help="render one still at this time instead of --frames")
+    _loop_option(render)
     render.add_argument(
         "--out",
         help="DIR/frame_{:04d}.png, clip.mp4, clip.gif or still.png (default for one frame: render.png)",
@@ -143,7 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--clip", help="clip name inside a model (default: the first)")
     play.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT (default 1280x720)")
     play.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
-    play.add_argument("--frames", type=int, help="close after this many frames (for scripts and tests)")
+    play.add_argument("--frames", help="close after this many frames, N or A:B (for scripts and tests)")
+    _loop_option(play)
     play.set_defaults(run=run_play)
 
     crowd = commands.add_parser(
@@ -154,14 +199,18 @@ def build_parser() -> argparse.ArgumentParser:
     crowd.add_argument(
         "--clip", action="append", default=[], help="a clip file (repeatable; default: the model's clips)"
     )
-    crowd.add_argument("--seed", type=int, default=0, help="seed of offsets, speeds, clips and tints")
+    crowd.add_argument("--seed", type=_seed, default=0, help="seed of offsets, speeds, clips and tints")
     crowd.add_argument("--headless", action="store_true", help="render to --out instead of opening a window")
     crowd.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT (default 1280x720)")
     crowd.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
-    crowd.add_argument("--time", type=_finite, default=1.0, help="time of the headless still (default 1)")
+    crowd.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
+    crowd.add_argument("--time", type=_finite, help="time of a headless still (default 1)")
+    crowd.add_argument(
+        "--frames", help="headless: frame numbers A:B, B excluded, or N for 0:N; window: close after as many"
+    )
     crowd.add_argument("--out", help="output image or video (with --headless)")
     crowd.add_argument("--force", action="store_true", help="overwrite an existing output file")
-    crowd.add_argument("--frames", type=int, help="window: close after this many frames")
+    _loop_option(crowd)
     crowd.add_argument("--quiet", action="store_true", help="no progress bar")
     _gpu_option(crowd)
     crowd.set_defaults(run=run_crowd)
@@ -172,15 +221,16 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("model", help="a .gltf or .glb file")
     view.add_argument("--clip", help="clip to play (default: the model's clips, one per instance)")
     view.add_argument("--count", type=int, default=1, help="number of instances (default 1)")
-    view.add_argument("--seed", type=int, default=0, help="seed of offsets, speeds and tints")
+    view.add_argument("--seed", type=_seed, default=0, help="seed of offsets, speeds and tints")
     view.add_argument("--headless", action="store_true", help="render to --out instead of opening a window")
     view.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT (default 1280x720)")
     view.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
     view.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
     view.add_argument("--time", type=_finite, help="time of a headless still")
     view.add_argument(
-        "--frames", help="headless frame numbers A:B, B excluded; window: close after A:B's count"
+        "--frames", help="headless: frame numbers A:B, B excluded, or N for 0:N; window: close after as many"
     )
+    _loop_option(view)
     view.add_argument("--out", help="output image or video (with --headless)")
     view.add_argument("--force", action="store_true", help="overwrite existing output files")
     view.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -347,10 +397,28 @@ def run_sample(arguments: argparse.Namespace) -> int:
 
 
 # -- fit, bake, plot ----------------------------------------------------------------------------
+def _output(text: str, extensions: tuple[str, ...], force: bool, command: str, option: str = "--out") -> Path:
+    """An output file name checked before any work: its extension, no folder in the way, and an
+    existing file only with ``--force``."""
+    path = Path(text)
+    if not text.lower().endswith(extensions):
+        raise UsageError(f"player {command}: {option} {text!r} must end in {' or '.join(extensions)}")
+    if path.is_dir():
+        raise UsageError(f"player {command}: {option} {text!r} is a directory")
+    if os.path.lexists(path) and not force:
+        raise UsageError(f"player {command}: {text} exists; pass --force to overwrite it")
+    return path
+
+
 def run_fit(arguments: argparse.Namespace) -> int:
     """``player fit``: fewest keys within the tolerances; prints the statistics."""
     from player.animation.fitting import fit_clip, format_report
 
+    _output(arguments.out, CLIP_OUTPUTS, arguments.force, "fit")
+    if arguments.plot is not None:
+        _output(arguments.plot, PLOT_OUTPUTS, arguments.force, "fit", "--plot")
+    elif arguments.channel is not None:
+        raise UsageError("player fit: --channel chooses what --plot draws; give --plot too")
     _, clip = _clip_of(arguments)
     fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol)
     save_clip(fitted, arguments.out)
@@ -380,6 +448,7 @@ def run_bake(arguments: argparse.Namespace) -> int:
     """``player bake``: the clip sampled at ``--fps`` into linear keys."""
     from player.animation.baking import bake_clip
 
+    _output(arguments.out, CLIP_OUTPUTS, arguments.force, "bake")
     _, clip = _clip_of(arguments)
     baked = bake_clip(clip, arguments.fps)
     save_clip(baked, arguments.out)
@@ -392,13 +461,20 @@ def run_bake(arguments: argparse.Namespace) -> int:
 
 
 def run_plot(arguments: argparse.Namespace) -> int:
-    """``player plot``: a PNG of the chosen curves."""
-    from player.apps.plot import plot_tracks, select_tracks
+    """``player plot``: a PNG of the chosen curves (without ``--channel``, the first panels' worth)."""
+    from player.apps.plot import MAX_PANELS, plot_tracks, select_tracks
 
+    _output(arguments.out, PLOT_OUTPUTS, arguments.force, "plot")
     _, clip = _clip_of(arguments)
     tracks = select_tracks(clip.tracks, arguments.channel)
-    plot_tracks(tracks, arguments.out, title=f"{Path(arguments.file).name}: {clip.name}")
-    sys.stdout.write(f"wrote {arguments.out}\n")
+    shown = tracks[:MAX_PANELS]
+    plot_tracks(shown, arguments.out, title=f"{Path(arguments.file).name}: {clip.name}")
+    more = (
+        ""
+        if len(shown) == len(tracks)
+        else f" (the first {len(shown)} of {len(tracks)} channels; pick one with --channel)"
+    )
+    sys.stdout.write(f"wrote {arguments.out}{more}\n")
     return 0
 
 
@@ -420,12 +496,23 @@ def _write_frames(
     sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}\n")
 
 
+def _frames_of(arguments: argparse.Namespace, command: str) -> range | None:
+    """``--frames`` as a range (None when not given); with ``--time`` too, a usage error."""
+    from player.apps.render import parse_frames
+
+    if arguments.frames is None:
+        return None
+    if getattr(arguments, "time", None) is not None:
+        raise UsageError(f"player {command}: give --time (one still) or --frames (a sequence), not both")
+    return parse_frames(arguments.frames)
+
+
 def run_render(arguments: argparse.Namespace) -> int:
     """``player render``: headless frames of a scene (default: the built-in one)."""
-    from player.apps.render import parse_frames, sequence_times
+    from player.apps.render import sequence_times
     from player.rendering.scene_stage import stage_from_file
 
-    frames = None if arguments.time is not None else parse_frames(arguments.frames)
+    frames = _frames_of(arguments, "render")
     times = sequence_times(frames, arguments.time, arguments.fps)
     if arguments.out is None:
         if len(times) != 1:
@@ -433,60 +520,64 @@ def run_render(arguments: argparse.Namespace) -> int:
                 "player render: --out is required for a sequence (e.g. --out frames/frame_{:04d}.png)"
             )
         arguments.out = "render.png"
-    stage = stage_from_file(arguments.scene, arguments.clip)
+    stage = stage_from_file(arguments.scene, arguments.clip, arguments.loop)
     _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
     return 0
 
 
-def _count(value: int) -> int:
+def _count(value: int, command: str) -> int:
     if not 1 <= value <= 100_000:
-        raise UsageError(f"player crowd: --count must be 1..100000, got {value}")
+        raise UsageError(f"player {command}: --count must be 1..100000, got {value}")
     return value
+
+
+def _headless_or_window(stage: Stage, arguments: argparse.Namespace, command: str, title: str) -> int:
+    """Render ``--frames`` (or the still at ``--time``, default ``still``) to ``--out`` with
+    ``--headless``; else open a window that closes after ``--frames``' count, if given."""
+    from player.apps.render import sequence_times
+
+    frames = _frames_of(arguments, command)
+    if not arguments.headless:
+        if getattr(arguments, "gpu_animation", False):
+            raise UsageError(f"player {command}: --gpu-animation needs --headless (windows use OpenGL 3.3)")
+        from player.apps.window import play_stage
+
+        limit = None if frames is None else len(frames)
+        return play_stage(stage, arguments.size, arguments.msaa, limit, title=title)
+    if not arguments.out:
+        raise UsageError(f"player {command}: --headless needs --out")
+    still = arguments.time if arguments.time is not None else STILL_TIME[command]
+    times = sequence_times(frames, None if frames is not None else still, arguments.fps)
+    _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
+    return 0
+
+
+#: The time of a headless still when neither --time nor --frames is given.
+STILL_TIME = {"crowd": 1.0, "view": 0.0}
 
 
 def run_crowd(arguments: argparse.Namespace) -> int:
     """``player crowd``: N characters on a grid, in a window or rendered headless."""
     from player.rendering.scene_stage import crowd_stage
 
-    stage = crowd_stage(arguments.model, arguments.clip, _count(arguments.count), seed=arguments.seed)
-    if arguments.headless:
-        if not arguments.out:
-            raise UsageError("player crowd: --headless needs --out")
-        _write_frames(stage, np.array([arguments.time]), arguments, 30.0)
-        return 0
-    if arguments.gpu_animation:
-        raise UsageError("player crowd: --gpu-animation needs --headless (windows use OpenGL 3.3)")
-    from player.apps.window import play_stage
-
-    return play_stage(stage, arguments.size, arguments.msaa, arguments.frames, title="player crowd")
+    count = _count(arguments.count, "crowd")
+    stage = crowd_stage(arguments.model, arguments.clip, count, seed=arguments.seed, loop=arguments.loop)
+    return _headless_or_window(stage, arguments, "crowd", "player crowd")
 
 
 def run_view(arguments: argparse.Namespace) -> int:
     """``player view``: one model, or ``--count`` copies at different times, shown or rendered."""
-    from player.apps.render import parse_frames, sequence_times
     from player.rendering.scene_stage import crowd_stage
 
+    count = _count(arguments.count, "view")
     stage = crowd_stage(
-        arguments.model, [], _count(arguments.count), seed=arguments.seed, clip_name=arguments.clip
+        arguments.model, [], count, seed=arguments.seed, clip_name=arguments.clip, loop=arguments.loop
     )
-    if arguments.count == 1:
+    if count == 1:
         stage.characters[0].time_offsets[:] = 0.0
         stage.characters[0].speeds[:] = 1.0
         stage.characters[0].tints[:] = 1.0
-    frames = parse_frames(arguments.frames) if arguments.frames else None
-    if not arguments.headless:
-        from player.apps.window import play_stage
-
-        limit = None if frames is None else len(frames)
-        return play_stage(
-            stage, arguments.size, arguments.msaa, limit, title=f"player view - {Path(arguments.model).name}"
-        )
-    if not arguments.out:
-        raise UsageError("player view: --headless needs --out")
-    time = arguments.time if arguments.time is not None or frames is not None else 0.0
-    times = sequence_times(frames, time, arguments.fps)
-    _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
-    return 0
+    return _headless_or_window(stage, arguments, "view", f"player view - {Path(arguments.model).name}")
 
 
 def run_play(arguments: argparse.Namespace) -> int:
@@ -494,9 +585,11 @@ def run_play(arguments: argparse.Namespace) -> int:
     from player.apps.window import play_stage
     from player.rendering.scene_stage import stage_from_file
 
-    stage = stage_from_file(arguments.file, arguments.clip)
+    frames = _frames_of(arguments, "play")
+    stage = stage_from_file(arguments.file, arguments.clip, arguments.loop)
     name = Path(arguments.file).name if arguments.file else "default scene"
-    return play_stage(stage, arguments.size, arguments.msaa, arguments.frames, title=f"player - {name}")
+    limit = None if frames is None else len(frames)
+    return play_stage(stage, arguments.size, arguments.msaa, limit, title=f"player - {name}")
 
 
 #: Commands that sample clips (and so run the compiled loops).
@@ -505,6 +598,7 @@ ANIMATING = frozenset({"sample", "render", "play", "crowd", "view"})
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for bad input, with one stderr line)."""
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         arguments = build_parser().parse_args(argv)
         if arguments.command in ANIMATING and sys.stderr.isatty():
@@ -522,6 +616,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("player: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("player: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ curve with the error below. matplotlib is an optional extra (``pip install '.[pl
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import numpy as np
 from player.animation.channel import Channel
 from player.animation.clip import Track
 from player.animation.rotation_channel import RotationChannel
+from player.atomic_write import write_atomically
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
@@ -245,9 +247,22 @@ def plot_fit(
 
 
 def _save(plt, figure, out: str | Path) -> Path:
-    """Save as PNG (no timestamp metadata, so the same input gives the same file) and close."""
+    """Save as PNG (no timestamp metadata, so the same input gives the same file) and close.
+
+    The file is written whole or not at all (``atomic_write``); a name not ending in ``.png``,
+    or a folder that cannot be written, raises ``InvalidArgumentError`` naming it.
+    """
     path = Path(out)
-    figure.tight_layout()
-    figure.savefig(path, dpi=100, metadata={"Software": None})
-    plt.close(figure)
+    try:
+        if path.suffix.lower() != ".png":
+            raise InvalidArgumentError(f"plots are PNG files: {str(path)!r} must end in .png", field="out")
+        figure.tight_layout()
+        image = io.BytesIO()
+        figure.savefig(image, format="png", dpi=100, metadata={"Software": None})
+        write_atomically(path, image.getvalue())
+    except OSError as failure:
+        reason = failure.strerror or failure
+        raise InvalidArgumentError(f"cannot write {path}: {reason}", field="out") from None
+    finally:
+        plt.close(figure)
     return path

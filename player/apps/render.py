@@ -23,24 +23,46 @@ if TYPE_CHECKING:
 
 #: How many times across a sequence are sampled to frame the camera and size the ground.
 FRAMING_SAMPLES = 5
+#: Largest coordinate a float32 holds: the renderer draws in float32.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def parse_size(text: str) -> tuple[int, int]:
     """``WIDTHxHEIGHT`` as two positive integers."""
     width, sep, height = text.lower().partition("x")
-    if not sep or not width.isdigit() or not height.isdigit() or int(width) < 1 or int(height) < 1:
+    if not sep or not width.isdigit() or not height.isdigit():
         raise InvalidArgumentError(f"size must look like 1280x720, got {text!r}", field="size")
+    if int(width) < 1 or int(height) < 1:
+        raise InvalidArgumentError(f"size must be at least 1x1, got {text!r}", field="size")
     return int(width), int(height)
 
 
 def parse_frames(text: str) -> range:
-    """``A:B`` frame numbers A (included) to B (excluded), 0 <= A < B."""
+    """``A:B`` frame numbers A (included) to B (excluded), 0 <= A < B; ``N`` is ``0:N``."""
     start, sep, stop = text.partition(":")
-    if not sep or not start.strip().isdigit() or not stop.strip().isdigit() or int(start) >= int(stop):
+    if not sep:
+        start, stop = "0", start
+    start, stop = start.strip(), stop.strip()
+    if not start.isdigit() or not stop.isdigit():
         raise InvalidArgumentError(
-            f"frames must look like 0:120 (start < stop), got {text!r}", field="frames"
+            f"frames must look like 0:120 (whole frame numbers A:B, B excluded) or 120, got {text!r}",
+            field="frames",
+        )
+    if int(start) >= int(stop):
+        raise InvalidArgumentError(
+            f"frames {text!r} select no frame: the start must be less than the stop", field="frames"
         )
     return range(int(start), int(stop))
+
+
+def framed_times(stage: Stage, times: np.ndarray) -> np.ndarray:
+    """The times a render frames: a sequence's own; for one still of repeating clips, one run
+    of the clips (as the window frames), so stills at any times share one view and show the
+    motion (framed on the instant alone, the camera would follow whatever moved). Stills of
+    clips that run on (``clip``, ``once``: walkers leave their start) frame their instant."""
+    if len(times) != 1 or not stage.duration > 0.0 or stage.loop not in ("repeat", "pingpong"):
+        return times
+    return np.linspace(0.0, stage.duration, FRAMING_SAMPLES)
 
 
 def framing_times(times: np.ndarray) -> np.ndarray:
@@ -48,9 +70,20 @@ def framing_times(times: np.ndarray) -> np.ndarray:
     return np.unique(np.quantile(times, np.linspace(0.0, 1.0, FRAMING_SAMPLES)))
 
 
-def frame_view(stage: Stage, times: np.ndarray, aspect: float) -> tuple[Camera, tuple[np.ndarray, float]]:
-    """The camera (the stage's own, or framed on its bounds) and the ground (centre, half size)."""
+def frame_view(
+    stage: Stage, times: np.ndarray, aspect: float
+) -> tuple[Camera, tuple[np.ndarray, float, float]]:
+    """The camera (the stage's own, or framed on its bounds) and the ground: centre (x, z), half
+    size and height. A scene's ground is its square on y = 0 centred on the origin; otherwise the
+    ground follows what is framed, at y = 0 or under the lowest point shown if that is lower
+    (a model hanging below the origin is not cut by an opaque floor)."""
     low, high = stage.bounds(framing_times(times))
+    if not np.abs(np.concatenate([low, high])).max(initial=0.0) <= FLOAT32_MAX:
+        raise InvalidArgumentError(
+            f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s) characters are "
+            "beyond the ±3.4e38 that float32 drawing holds (a time far past their clips' extrapolation)",
+            field="time",
+        )
     low = np.minimum(low, [low[0], 0.0, low[2]])  # the ground is part of the picture
     center = (low + high) / 2.0
     extent = float(np.max(high - low))
@@ -65,9 +98,13 @@ def frame_view(stage: Stage, times: np.ndarray, aspect: float) -> tuple[Camera, 
     else:
         camera = Camera.framing(low, high, stage.fov, aspect)
     size = stage.environment.ground_size
-    half = size / 2.0 if size is not None else max(extent * 1.5, 1e-3)
-    camera.far = max(camera.far, camera.distance + half * 2.0)
-    return camera, (center[[0, 2]], half)
+    if size is not None:  # a scene's ground: a fixed square centred on the origin (scene-format.md)
+        ground_center, half, height = np.zeros(2), size / 2.0, 0.0
+    else:  # otherwise it follows what is framed
+        ground_center, half, height = center[[0, 2]], max(extent * 1.5, 1e-3), float(low[1])
+    offset = float(np.linalg.norm(ground_center - center[[0, 2]]))
+    camera.far = max(camera.far, camera.distance + half * 2.0 + offset)
+    return camera, (ground_center, half, height)
 
 
 def render_images(
@@ -99,14 +136,17 @@ def render_images(
 
             animator = GpuStageAnimator(renderer, stage)
         batches = stage.batches if animator is None else animator.batches
-        camera, ground = frame_view(stage, times, renderer.aspect)
+        camera, ground = frame_view(stage, framed_times(stage, times), renderer.aspect)
         steps = times
         if progress and len(times) > 1:
             from tqdm import tqdm
 
             steps = bar = tqdm(times, desc="render", unit="frame", leave=False)
         for t in steps:
-            renderer.render(stage, batches(float(t)), camera, ground)
+            try:
+                renderer.render(stage, batches(float(t)), camera, ground)
+            except InvalidArgumentError as failure:  # say which frame: e.g. a time out of range
+                raise InvalidArgumentError(f"at time {t:g}: {failure}", field=failure.field) from None
             yield renderer.read()
     finally:
         if bar is not None:

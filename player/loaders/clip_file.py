@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ from player.animation.channel import Channel
 from player.animation.clip import ROTATION, VECTOR3_PATHS, Clip, Track
 from player.animation.rotation_channel import RotationChannel
 from player.animation.rules import Extrapolation, RotationInterpolation
+from player.atomic_write import write_atomically
 from player.errors import ClipFormatError, InvalidArgumentError
 from player.loaders.text_file import read_json
 
@@ -337,18 +337,9 @@ def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:
     text = "\n".join(lines) + "]}\n"
     target = Path(path)
     try:
-        handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+        write_atomically(target, text.encode("utf-8"))
     except OSError as failure:
         raise _write_error(target, failure) from None
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, target)
-    except BaseException as failure:
-        Path(temporary).unlink(missing_ok=True)
-        if isinstance(failure, OSError):
-            raise _write_error(target, failure) from None
-        raise
 
 
 def _write_error(target: Path, failure: OSError) -> InvalidArgumentError:

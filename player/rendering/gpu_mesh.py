@@ -101,16 +101,25 @@ def interleave(mesh: MeshData) -> np.ndarray:
 def instance_data(matrices: np.ndarray, tints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-instance rows (M, 12) and tints (M, 4), float32: each model matrix's top three rows.
 
-    Raises ``InvalidArgumentError`` for a projective model matrix, which the rows cannot hold.
+    Raises ``InvalidArgumentError`` for a projective model matrix, which the rows cannot hold,
+    and for one that float32 cannot hold (NaN, or beyond ±3.4e38: a time so far past a clip that
+    linear or cycle_offset extrapolation carries a character there).
     """
     matrices = np.asarray(matrices)
+    with np.errstate(over="ignore", invalid="ignore"):
+        rows = np.ascontiguousarray(matrices[:, :3], dtype=np.float32).reshape(-1, INSTANCE_FLOATS)
+    if not np.isfinite(rows).all():
+        raise InvalidArgumentError(
+            "instance transforms are not finite in float32 (NaN, or beyond ±3.4e38: a time so far "
+            "past a clip that its extrapolation moves a character out of range)",
+            field="matrices",
+        )
     last = np.abs(matrices[:, 3] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
     if not last <= AFFINE_TOLERANCE:
         raise InvalidArgumentError(
             f"instance model matrices must be affine (last row 0, 0, 0, 1); off by {last:.3g}",
             field="matrices",
         )
-    rows = np.ascontiguousarray(matrices[:, :3], dtype=np.float32).reshape(-1, INSTANCE_FLOATS)
     return rows, np.ascontiguousarray(tints, dtype=np.float32)
 
 

@@ -33,7 +33,6 @@ import itertools
 import math
 import os
 import re
-import secrets
 import string
 import time
 from collections.abc import Callable, Iterator
@@ -45,6 +44,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from player.atomic_write import create_temporary
 from player.errors import InvalidArgumentError, PlayerError
 
 SUPPORTED_FORMS = (
@@ -566,16 +566,12 @@ def _parents(folder: Path) -> Iterator[Path]:
 
 def _create_temporary(target: Path) -> tuple[int, Path]:
     """Open a new hidden file beside ``target`` with the permissions a normal file would get."""
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    for _ in range(100):
-        path = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
-        try:
-            return os.open(path, flags, 0o666), path
-        except FileExistsError:
-            continue
-        except OSError as error:
-            raise _write_error(target, error) from error
-    raise InvalidArgumentError(f"cannot create a temporary file beside {target}", field="out")
+    try:
+        return create_temporary(target)
+    except FileExistsError:
+        raise InvalidArgumentError(f"cannot create a temporary file beside {target}", field="out") from None
+    except OSError as error:
+        raise _write_error(target, error) from error
 
 
 def _remove(path: Path) -> None:

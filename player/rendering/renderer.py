@@ -220,9 +220,9 @@ class Renderer:
         stage: Stage,
         batches: list[MeshBatch | PreparedBatch],
         camera: Camera,
-        ground: tuple[np.ndarray, float] | None,
+        ground: tuple[np.ndarray, float, float] | None,
     ) -> None:
-        """Draw ``batches`` (and the ground: centre (x, z) and half size) into the framebuffer.
+        """Draw ``batches`` (and the ground: centre (x, z), half size and height) into the framebuffer.
 
         ``PreparedBatch`` entries are drawn from rows the GPU already wrote (gpu_animation).
         """
@@ -235,12 +235,13 @@ class Renderer:
         ctx.disable(ctx.CULL_FACE)
         view_projection = tuple(to_gl(camera.view_projection(self.aspect)).ravel())
         if environment.ground_pattern is not None and ground is not None:
-            center, half = ground
+            center, half, height = ground
             program = self.ground_program
             self._lighting(program, environment, camera)
             program["u_view_projection"].value = view_projection
             program["u_half_size"].value = float(half)
             program["u_center"].value = (float(center[0]), float(center[1]))
+            program["u_height"].value = float(height)
             program["u_cell"].value = ground_cell(half)
             program["u_pattern"].value = 0 if environment.ground_pattern == "checker" else 1
             a, b = (tuple(srgb_to_linear(c[:3])) for c in environment.ground_colors)

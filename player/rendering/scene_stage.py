@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from player.animation.clip import Clip
+from player.animation.looping import LOOP_MODES
+from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.files import choose_clip, file_kind, load_clips, load_model
 from player.loaders.mesh import load_mesh
 from player.loaders.model import Model
@@ -68,14 +70,21 @@ def environment_of(scene: Scene) -> Environment:
     )
 
 
-def _character_model(spec: CharacterSpec, cache: _Cache) -> Model:
-    """The model a character draws: its model file, or its mesh carried by a skeleton node."""
+def _character_model(spec: CharacterSpec, cache: _Cache, scene: Scene, number: int) -> Model:
+    """The model a character draws: its model file, or its mesh carried by a skeleton node
+    (a node the skeleton lacks is a ``SceneFormatError`` at ``characters[number].node``)."""
     if spec.model is not None:
         return cache.model(spec.model)
     skeleton_model = cache.model(spec.skeleton)
-    node = (
-        skeleton_model.skeleton.index(spec.node) if spec.node else int(skeleton_model.skeleton.levels[0][0])
-    )
+    skeleton = skeleton_model.skeleton
+    if spec.node and not skeleton.has(spec.node):
+        shown = ", ".join(skeleton.names[:8]) + (", ..." if skeleton.count > 8 else "")
+        raise SceneFormatError(
+            scene.path,
+            f"characters[{number}].node",
+            f"{Path(spec.skeleton).name} has no node named {spec.node!r} (its nodes: {shown})",
+        )
+    node = skeleton.index(spec.node) if spec.node else int(skeleton.levels[0][0])
     meshes = load_mesh(spec.mesh)
     return Model(
         spec.mesh, skeleton_model.skeleton, skeleton_model.clips, meshes, {node: list(range(len(meshes)))}
@@ -90,8 +99,8 @@ def stage_from_scene(scene: Scene) -> Stage:
         stage.camera_position = np.asarray(scene.camera.position, dtype=np.float64)
     if scene.camera.target is not None:
         stage.camera_target = np.asarray(scene.camera.target, dtype=np.float64)
-    for spec in scene.characters:
-        model = _character_model(spec, cache)
+    for number, spec in enumerate(scene.characters):
+        model = _character_model(spec, cache, scene, number)
         clips = [cache.clip(reference) for reference in spec.clips]
         instances = spec.instances()
         stage.add_character(
@@ -112,27 +121,53 @@ def default_scene_path() -> Path:
     return asset_path(DEFAULT_SCENE)
 
 
-def stage_from_file(path: str | os.PathLike[str] | None, clip: str | None = None) -> Stage:
+#: The loop mode of a model's own clips (glTF, BVH): they hold their end poses, so playback
+#: repeats them (three.js's default, ``LoopRepeat``). Clip files and scenes keep ``clip``: their
+#: channels' authored extrapolation (cycle, cycle_offset root motion) decides.
+MODEL_LOOP = "repeat"
+
+
+def _with_loop(stage: Stage, loop: str | None, default: str) -> Stage:
+    """``stage`` with loop mode ``loop`` (None: ``default``), checked."""
+    mode = default if loop is None else loop
+    if mode not in LOOP_MODES:
+        raise InvalidArgumentError(
+            f"unknown loop mode {mode!r} (expected one of: {', '.join(LOOP_MODES)})", field="loop"
+        )
+    stage.loop = mode
+    return stage
+
+
+def stage_from_file(
+    path: str | os.PathLike[str] | None, clip: str | None = None, loop: str | None = None
+) -> Stage:
     """A stage for a scene file, a model (glTF/BVH, one instance) or a clip file (on the robot).
 
-    No path means the built-in default scene.
+    No path means the built-in default scene. ``clip`` picks a clip of a model or clip file (a
+    scene names its characters' clips itself, so ``clip`` with a scene is an error). ``loop`` is
+    the stage's loop mode; by default ``repeat`` for a model's own clips, else ``clip``.
     """
-    if path is None:
-        return stage_from_scene(load_scene(default_scene_path()))
-    name = str(path)
-    if name.lower().endswith(".toml"):
-        return stage_from_scene(load_scene(name))
+    name = None if path is None else str(path)
+    if name is None or name.lower().endswith(".toml"):
+        if clip is not None:
+            raise InvalidArgumentError(
+                f"a scene names its characters' clips itself; clip {clip!r} applies only to a model "
+                "or clip file",
+                field="clip",
+            )
+        scene = load_scene(default_scene_path() if name is None else name)
+        return _with_loop(stage_from_scene(scene), loop, "clip")
     if file_kind(name) == "clip":
         _, clips = load_clips(name)
         model = load_model(asset_path(ROBOT))
         stage = Stage(name=Path(name).stem)
         stage.add_character(model, [choose_clip(name, clips, clip)], positions=np.zeros((1, 3)))
-        return stage
+        return _with_loop(stage, loop, "clip")
     model, clips = load_clips(name)
     stage = Stage(name=Path(name).stem)
     chosen = [choose_clip(name, clips, clip)] if clips else []
     stage.add_character(model, chosen, positions=np.zeros((1, 3)))
-    return stage
+    return _with_loop(stage, loop, MODEL_LOOP)
 
 
 def crowd_stage(
@@ -142,17 +177,20 @@ def crowd_stage(
     seed: int = 0,
     spacing: float | None = None,
     clip_name: str | None = None,
+    loop: str | None = None,
 ) -> Stage:
     """``count`` characters on a grid, each with its own time offset, speed and clip.
 
     Clips come from clip files, else the model's clip ``clip_name``, else all the model's
-    clips; every clip is compiled once and shared by all the instances that play it.
+    clips; every clip is compiled once and shared by all the instances that play it. ``loop``
+    as for ``stage_from_file``: by default ``repeat`` when the clips are the model's own.
     """
     model = load_model(model_path if model_path is not None else asset_path(ROBOT))
     clips: list[Clip] = []
     for path in clip_paths:
         _, found = load_clips(path)
         clips.append(choose_clip(path, found, None))
+    own_clips = not clips and bool(model.clips)
     if not clips and clip_name is not None:
         clips = [choose_clip(model.path, model.clips, clip_name)]
     if not clips:
@@ -169,16 +207,23 @@ def crowd_stage(
     positions[:, 2] = (index // columns - (int(np.ceil(count / columns)) - 1) / 2.0) * spacing
     longest = max((c.duration for c in clips), default=1.0) or 1.0
     stage = Stage(name="crowd")
-    stage.add_character(
-        model,
-        clips,
-        positions=positions,
-        clip_index=rng.integers(0, max(len(clips), 1), count) if clips else None,
-        time_offsets=rng.uniform(0.0, longest, count),
-        speeds=rng.uniform(0.85, 1.15, count),
-        tints=np.concatenate([rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
-    )
-    return stage
+    try:
+        stage.add_character(
+            model,
+            clips,
+            positions=positions,
+            clip_index=rng.integers(0, max(len(clips), 1), count) if clips else None,
+            time_offsets=rng.uniform(0.0, longest, count),
+            speeds=rng.uniform(0.85, 1.15, count),
+            tints=np.concatenate([rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
+        )
+    except InvalidArgumentError as failure:
+        if not clip_paths:
+            raise
+        # Clip files made for another model: say which files, on which model.
+        sources = ", ".join(str(path) for path in clip_paths)
+        raise InvalidArgumentError(f"{sources} on {model.path}: {failure}", field="clip") from None
+    return _with_loop(stage, loop, MODEL_LOOP if own_clips else "clip")
 
 
 def _robot_clips() -> list[str]:

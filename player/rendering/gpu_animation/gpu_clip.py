@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from player.animation.binding import unbound_error
 from player.animation.clip import ROTATION, SCALE, TRANSLATION, Clip, Track
 from player.animation.pose import PoseLayout, ScalarColumns
 from player.animation.skeleton import Skeleton
@@ -96,9 +97,7 @@ class GpuClip:
                     self.unbound.append(track.label)
             lanes += own
         if strict and self.unbound:
-            raise InvalidArgumentError(
-                f"clip {clip.name!r} animates nodes the skeleton does not have: {', '.join(self.unbound)}"
-            )
+            raise unbound_error(clip.name, self.unbound)
         self.lane_count = len(lanes)
         self.layout = self._layout()
         headers, key_times, key_data, buckets = pack_lanes(lanes)

@@ -37,6 +37,9 @@ from player.rendering.gpu_animation.compute import (
 from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_mesh import INSTANCE_FLOATS, PALETTE_WIDTH, GpuMesh
 
+#: Largest time a float32 holds: the GPU path samples in float32.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 if TYPE_CHECKING:
     import moderngl
 
@@ -193,6 +196,11 @@ class GpuCrowd:
         ``read_world`` then animates them again); ``read_pose`` likewise.
         """
         times = _float_array(times, (self.count,), "times")
+        if not np.abs(times).max(initial=0.0) <= FLOAT32_MAX:
+            raise InvalidArgumentError(
+                f"times must fit float32 (|t| <= 3.4e38) on the GPU path, got {np.abs(times).max():g}",
+                field="times",
+            )
         self.times.write(times.astype(np.float32))
         direct, later, skinned, outputs = self._plan()
         for target in self.targets:

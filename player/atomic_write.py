@@ -1,0 +1,40 @@
+"""Writing an output file whole or not at all: a hidden temporary file beside it, then a rename.
+
+Readers never see half a file, a failed or interrupted write leaves the old file (or none),
+and the new file gets the permissions any file would (0666 less the umask; ``mkstemp``'s
+0600 would hide outputs from other users).
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from pathlib import Path
+
+
+def create_temporary(target: Path) -> tuple[int, Path]:
+    """A new, empty hidden file beside ``target`` opened for writing: its descriptor and path.
+
+    OS failures (a missing folder, no permission) raise ``OSError`` for the caller to word.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0) | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(100):
+        path = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
+        try:
+            return os.open(path, flags, 0o666), path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name beside {target}")
+
+
+def write_atomically(target: Path, data: bytes) -> None:
+    """Write ``data`` to ``target`` through a temporary file renamed over it; on any failure
+    (``OSError``, or an interrupt) the temporary file is removed and the error goes on."""
+    descriptor, temporary = create_temporary(target)
+    try:
+        with os.fdopen(descriptor, "wb") as stream:
+            stream.write(data)
+        os.replace(temporary, target)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise

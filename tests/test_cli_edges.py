@@ -1,0 +1,296 @@
+"""Command-line edges a first-time user meets: every mistake is one stderr line and status 2,
+outputs are checked before any work, clips loop the same way in windows and renders."""
+
+from __future__ import annotations
+
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import SAMPLES
+from PIL import Image
+
+from player.apps.cli import EXIT_TERMINATED, main
+from player.apps.render import frame_view, framed_times, parse_frames, render_images
+from player.errors import InvalidArgumentError, SceneFormatError
+from player.rendering.scene_stage import crowd_stage, stage_from_file
+
+FOX = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
+BOX_ANIMATED = SAMPLES / "gltf" / "BoxAnimated" / "glTF-Binary" / "BoxAnimated.glb"
+BOX_DURATION = 3.708329916000366
+BVH = SAMPLES / "bvh" / "sinusoidal.bvh"
+SIZE = ["--size", "64x48", "--msaa", "0", "--quiet"]
+
+
+def fails_cleanly(capsys: pytest.CaptureFixture, *arguments: str) -> str:
+    """Run the command in this process: it must exit 2 with one stderr line, which is returned."""
+    assert main(list(arguments)) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "Traceback" not in error, error
+    return error
+
+
+def pixels(path: Path) -> np.ndarray:
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGB"))
+
+
+def test_negative_seeds_are_refused(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    for command in (["crowd", "--headless"], ["view", str(BVH), "--headless"]):
+        error = fails_cleanly(capsys, *command, "--seed=-1", "--out", str(tmp_path / "c.png"))
+        assert "--seed" in error and "-1" in error
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("name", ["p.jpg", "p.svg", "p.xyz", "p"])
+def test_plots_are_png_files_checked_before_any_work(
+    capsys: pytest.CaptureFixture, tmp_path: Path, name: str
+) -> None:
+    error = fails_cleanly(capsys, "plot", str(BVH), "--out", str(tmp_path / name))
+    assert name in error and ".png" in error
+    clip = tmp_path / "f.clip.json"
+    error = fails_cleanly(capsys, "fit", str(BVH), "--out", str(clip), "--plot", str(tmp_path / name))
+    assert "--plot" in error
+    assert not list(tmp_path.iterdir())  # nothing written, not even the fitted clip
+
+
+def test_a_plot_that_cannot_be_written_leaves_nothing(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    error = fails_cleanly(capsys, "plot", str(BVH), "--out", str(tmp_path / "missing" / "p.png"))
+    assert "cannot write" in error and "missing" in error
+    (tmp_path / "folder.png").mkdir()
+    assert "is a directory" in fails_cleanly(capsys, "plot", str(BVH), "--out", str(tmp_path / "folder.png"))
+    assert [p.name for p in tmp_path.iterdir()] == ["folder.png"]
+
+
+def test_outputs_are_kept_unless_forced_and_get_normal_permissions(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    previous = os.umask(0o022)
+    try:
+        clip, plot = tmp_path / "b.clip.json", tmp_path / "p.png"
+        assert main(["bake", str(BVH), "--fps", "10", "--out", str(clip)]) == 0
+        assert main(["plot", str(BVH), "--out", str(plot)]) == 0
+        capsys.readouterr()
+        for path in (clip, plot):
+            assert stat.S_IMODE(path.stat().st_mode) == 0o644, path  # not mkstemp's 0600
+        before = clip.read_bytes()
+        assert "--force" in fails_cleanly(capsys, "bake", str(BVH), "--fps", "5", "--out", str(clip))
+        assert "--force" in fails_cleanly(capsys, "fit", str(BVH), "--out", str(clip))
+        assert "--force" in fails_cleanly(capsys, "plot", str(BVH), "--out", str(plot))
+        assert clip.read_bytes() == before
+        assert main(["bake", str(BVH), "--fps", "5", "--out", str(clip), "--force"]) == 0
+        assert clip.read_bytes() != before
+        assert ".json" in fails_cleanly(
+            capsys, "bake", str(BVH), "--fps", "5", "--out", str(tmp_path / "b.png")
+        )
+        assert "--plot" in fails_cleanly(
+            capsys, "fit", str(BVH), "--out", str(tmp_path / "f.json"), "--channel", "x/y"
+        )
+    finally:
+        os.umask(previous)
+
+
+def test_a_plot_of_many_channels_draws_the_first_sixteen(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    out = tmp_path / "fox.png"
+    assert main(["plot", str(FOX), "--out", str(out)]) == 0
+    assert "the first 16 of 21 channels" in capsys.readouterr().out
+    assert pixels(out).shape[0] > 400
+
+
+def test_clip_names_apply_only_to_models_and_clip_files(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    error = fails_cleanly(capsys, "render", "--clip", "Nope", "--out", str(tmp_path / "x.png"))
+    assert "'Nope'" in error and "scene" in error
+    with pytest.raises(InvalidArgumentError) as caught:
+        stage_from_file(None, "Walk")
+    assert caught.value.field == "clip"
+    assert "no clip" in fails_cleanly(
+        capsys, "render", str(FOX), "--clip", "Nope", "--out", str(tmp_path / "y.png")
+    )
+
+
+def test_times_beyond_float32_are_refused_on_both_paths(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """1e308 s of cycle_offset walking puts robots beyond what float32 drawing holds."""
+    for path in ([], ["--gpu-animation"]):
+        error = fails_cleanly(
+            capsys, "render", "--time", "1e308", *SIZE, *path, "--out", str(tmp_path / "t.png")
+        )
+        assert "1e+308" in error and "float32" in error
+    assert not list(tmp_path.iterdir())
+
+
+def test_model_clips_repeat_by_default_and_hold_with_loop_clip(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """glTF clips hold their end poses; the player repeats them (as the window does)."""
+    frames = {}
+    for loop, times in {
+        "default": (0.5, BOX_DURATION + 0.5),
+        "clip": (BOX_DURATION + 0.5, BOX_DURATION + 1.0),
+    }.items():
+        for t in times:
+            out = tmp_path / f"{loop}_{t:.2f}.png"
+            extra = [] if loop == "default" else ["--loop", loop]
+            assert (
+                main(["render", str(BOX_ANIMATED), "--time", str(t), *SIZE, *extra, "--out", str(out)]) == 0
+            )
+            frames[loop, t] = pixels(out)
+    capsys.readouterr()
+    a, b = frames["default", 0.5], frames["default", BOX_DURATION + 0.5]
+    assert np.abs(a.astype(int) - b).max() <= 1  # one cycle later, the same picture
+    assert np.array_equal(frames["clip", BOX_DURATION + 0.5], frames["clip", BOX_DURATION + 1.0])  # held
+    assert not np.array_equal(a, frames["clip", BOX_DURATION + 0.5])
+    assert stage_from_file(BOX_ANIMATED).loop == "repeat"
+    assert stage_from_file(None).loop == "clip"  # the robots' authored cycle_offset walk
+    assert crowd_stage(FOX, [], 2).loop == "repeat"
+    assert crowd_stage(None, [], 2).loop == "clip"
+    with pytest.raises(InvalidArgumentError):
+        stage_from_file(BVH, loop="sideways")
+
+
+def test_a_scene_ground_stays_at_the_origin(tmp_path: Path) -> None:
+    """The default scene's walkers leave; its ground stays under the camera's view (scene-format.md)."""
+    stage = stage_from_file(None)
+    for t in (0.0, 100.0):
+        _, (center, half, height) = frame_view(stage, np.array([t]), 16 / 9)
+        assert np.array_equal(center, [0.0, 0.0]) and half == 20.0 and height == 0.0
+    late = next(render_images(stage, np.array([100.0]), (64, 36), 0))
+    background = np.round(255 * (np.array([0.12, 0.14, 0.19]) + 0.0))  # sRGB written as is
+    assert np.abs(late[-1].astype(float) - background).max(axis=1).min() > 10  # the bottom row is ground
+    model = stage_from_file(BVH)  # no scene ground: it follows what is framed
+    low, high = model.bounds(np.array([0.0]))
+    _, (center, _, height) = frame_view(model, np.array([0.0]), 1.0)
+    np.testing.assert_allclose(center, ((np.minimum(low, [low[0], 0.0, low[2]]) + high) / 2.0)[[0, 2]])
+    assert height == min(low[1], 0.0)
+
+
+def test_a_model_hanging_below_the_origin_has_its_ground_under_it() -> None:
+    """AnimatedTriangle turns about the origin: an opaque floor at y = 0 would cut it."""
+    stage = stage_from_file(SAMPLES / "gltf" / "AnimatedTriangle" / "glTF" / "AnimatedTriangle.gltf")
+    times = np.array([0.5])  # a quarter turn: the triangle reaches below y = 0
+    low, _ = stage.bounds(times)
+    assert low[1] < -0.1
+    _, ground = frame_view(stage, times, 1.0)
+    assert ground[2] == low[1]
+    with_ground = next(render_images(stage, times, (64, 64), 0)).astype(int)
+    stage.environment = replace(stage.environment, ground_pattern=None)
+    alone = next(render_images(stage, times, (64, 64), 0)).astype(int)
+    background = np.round(255 * np.array(stage.environment.background))  # cleared to, as sRGB
+    triangle = np.abs(alone - background).max(axis=2) > 8
+    assert triangle.sum() > 50
+    covered = np.abs(with_ground - alone).max(axis=2)[triangle] > 8  # the floor drawn over it
+    assert covered.mean() < 0.02
+
+
+def test_crowd_and_view_render_sequences(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    gif = tmp_path / "crowd.gif"
+    assert main(["crowd", "--headless", "--count", "4", "--frames", "0:3", *SIZE, "--out", str(gif)]) == 0
+    with Image.open(gif) as image:
+        assert image.n_frames == 3
+    assert (
+        main(
+            ["view", str(FOX), "--headless", "--frames", "2", *SIZE, "--out", str(tmp_path / "v_{:02d}.png")]
+        )
+        == 0
+    )
+    assert sorted(p.name for p in tmp_path.glob("v_*.png")) == ["v_00.png", "v_01.png"]
+    capsys.readouterr()
+    error = fails_cleanly(
+        capsys, "crowd", "--headless", "--time", "1", "--frames", "0:3", "--out", str(tmp_path / "c.gif")
+    )
+    assert "--time" in error and "--frames" in error
+    assert "player view:" in fails_cleanly(capsys, "view", str(FOX), "--count", "0")
+    assert "frames '0' select no frame" in fails_cleanly(capsys, "play", "--frames", "0")
+
+
+def test_frame_ranges() -> None:
+    assert parse_frames("0:120") == range(0, 120)
+    assert parse_frames("30") == range(0, 30)
+    assert parse_frames(" 3 : 5 ") == range(3, 5)
+    for text in ("10:5", "0", "0:0", "-5:3", "a:b", "1.5:3", ""):
+        with pytest.raises(InvalidArgumentError) as caught:
+            parse_frames(text)
+        assert caught.value.field == "frames"
+
+
+def test_sizes_must_be_positive(capsys: pytest.CaptureFixture) -> None:
+    assert "at least 1x1" in fails_cleanly(capsys, "render", "--size", "0x0")
+    assert "1280x720" in fails_cleanly(capsys, "render", "--size", "wide")
+
+
+def test_errors_name_the_file_and_the_field(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    error = fails_cleanly(capsys, "crowd", "--headless", "--clip", str(FOX), "--out", str(tmp_path / "c.png"))
+    assert str(FOX) in error and "(21 in all)" in error and len(error) < 400
+    scene = tmp_path / "node.scene.toml"
+    scene.write_text(
+        'format = "player.scene"\nversion = 1\n[[characters]]\n'
+        f'mesh = "{SAMPLES / "gltf" / "Box" / "glTF-Binary" / "Box.glb"}"\nskeleton = "{BVH}"\n'
+        'node = "NoSuchJoint"\ncount = 1\n'
+    )
+    with pytest.raises(SceneFormatError) as caught:
+        stage_from_file(scene)
+    assert caught.value.location == "characters[0].node" and "NoSuchJoint" in str(caught.value)
+    assert str(scene) in fails_cleanly(capsys, "render", str(scene), "--out", str(tmp_path / "n.png"))
+
+
+def test_sigterm_removes_the_half_written_output(tmp_path: Path) -> None:
+    """Killed politely mid-render, the command says so, exits 143 and leaves no temporary file."""
+    out = tmp_path / "long.gif"
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "player",
+            "render",
+            "--frames",
+            "0:2000",
+            "--size",
+            "32x24",
+            "--msaa",
+            "0",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while (
+        not list(tmp_path.glob(".long.gif.*.tmp")) and process.poll() is None and time.monotonic() < deadline
+    ):
+        time.sleep(0.05)
+    assert process.poll() is None, "the render ended before it could be interrupted"
+    time.sleep(0.3)  # a few frames into the temporary file
+    process.send_signal(signal.SIGTERM)
+    _, error = process.communicate(timeout=60)
+    assert process.returncode == EXIT_TERMINATED == 143
+    assert error.strip().splitlines()[-1] == "player: terminated"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_stills_of_a_repeating_clip_share_one_view() -> None:
+    """Framed on the instant, the camera followed the moving box: stills looked alike."""
+    stage = stage_from_file(BOX_ANIMATED)
+    cameras = [frame_view(stage, framed_times(stage, np.array([t])), 1.0)[0] for t in (0.5, 1.5, 2.5)]
+    for camera in cameras[1:]:
+        np.testing.assert_array_equal(camera.position, cameras[0].position)
+        np.testing.assert_array_equal(camera.target, cameras[0].target)
+    stills = [next(render_images(stage, np.array([t]), (48, 48), 0)) for t in (0.5, 1.5)]
+    assert np.abs(stills[0].astype(int) - stills[1]).max() > 60  # the box visibly moved
+    walkers = stage_from_file(None)  # clip mode: walkers leave, so a still frames its instant
+    np.testing.assert_array_equal(framed_times(walkers, np.array([10.0])), [10.0])
+    sequence = np.array([0.0, 1.0])  # sequences frame their own times
+    np.testing.assert_array_equal(framed_times(stage, sequence), sequence)
