@@ -294,3 +294,29 @@ def test_stills_of_a_repeating_clip_share_one_view() -> None:
     np.testing.assert_array_equal(framed_times(walkers, np.array([10.0])), [10.0])
     sequence = np.array([0.0, 1.0])  # sequences frame their own times
     np.testing.assert_array_equal(framed_times(stage, sequence), sequence)
+
+
+@pytest.mark.parametrize("aspect", [16 / 9, 1.0, 0.5])
+@pytest.mark.parametrize(
+    "low, high",
+    [
+        ((-10.0, 0.0, -10.0), (10.0, 1.8, 10.0)),
+        ((-0.3, 0.0, -0.2), (0.3, 1.8, 0.2)),
+        ((0, 0, 0), (4.0, 0.1, 0.5)),
+    ],
+)
+def test_framing_fits_the_box_tightly(aspect: float, low: tuple, high: tuple) -> None:
+    """Every corner in the picture, and the box as large as the margin allows (a wide flat crowd
+    framed by its bounding sphere filled about half the picture)."""
+    from player.rendering.camera import FRAME_FILL, Camera
+
+    camera = Camera.framing(np.array(low), np.array(high), 40.0, aspect)
+    corners = np.array(
+        [[x, y, z, 1.0] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
+    )
+    clip = corners @ camera.view_projection(aspect).T
+    assert np.all(clip[:, 3] > 0)  # all in front of the eye, and between the near and far planes
+    ndc = clip[:, :3] / clip[:, 3:]
+    assert np.all(np.abs(ndc[:, 2]) <= 1.0)
+    extent = np.abs(ndc[:, :2]).max(axis=0)
+    assert extent.max() == pytest.approx(FRAME_FILL, abs=1e-9) and np.all(extent <= FRAME_FILL + 1e-9)

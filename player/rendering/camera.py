@@ -12,6 +12,8 @@ from player.maths.transforms import look_at, perspective
 UP = np.array([0.0, 1.0, 0.0])
 #: Direction (from the target) the camera frames a scene from by default: front, right, above.
 DEFAULT_VIEW = np.array([0.55, 0.45, 1.0])
+#: How much of the picture's half width or height a framed box may fill (the rest is margin).
+FRAME_FILL = 0.92
 
 
 @dataclass
@@ -37,16 +39,30 @@ class Camera:
 
     @classmethod
     def framing(cls, low: np.ndarray, high: np.ndarray, fov: float = 40.0, aspect: float = 16 / 9) -> Camera:
-        """A camera from ``DEFAULT_VIEW`` that sees the whole box ``low``..``high``."""
+        """A camera from ``DEFAULT_VIEW`` that sees the whole box ``low``..``high``, as close as
+        it can: each of the box's corners projects inside ``FRAME_FILL`` of the picture's half
+        width and height (a bounding sphere would leave a wide, flat crowd small in the frame)."""
         low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
         center = (low + high) / 2.0
         radius = max(float(np.linalg.norm(high - low)) / 2.0, 1e-3)
-        half = math.radians(fov) / 2.0
-        narrowest = min(half, math.atan(math.tan(half) * aspect))
-        distance = radius / math.sin(narrowest) * 1.02
         direction = DEFAULT_VIEW / np.linalg.norm(DEFAULT_VIEW)
+        right = np.cross(-direction, UP)
+        right /= np.linalg.norm(right)
+        up = np.cross(right, -direction)
+        corners = np.array(
+            [[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
+        )
+        offsets = corners - center
+        across, upward, towards = offsets @ right, offsets @ up, offsets @ direction
+        half = math.radians(fov) / 2.0
+        tan_y = math.tan(half) * FRAME_FILL
+        tan_x = tan_y * aspect
+        # A corner at (x, y) across the view and z towards the eye is in the picture when
+        # |x| <= (distance - z) tan_x and |y| <= (distance - z) tan_y.
+        fitted = float(np.max(towards + np.maximum(np.abs(across) / tan_x, np.abs(upward) / tan_y)))
+        distance = max(fitted, float(towards.max()) + radius * 0.05, 1e-3 / math.sin(half))
         camera = cls.looking(center + direction * distance, center, fov)
-        camera.near = max(distance - radius * 1.5, distance * 0.01, 1e-3)
+        camera.near = max((distance - float(towards.max())) * 0.5, distance * 0.001, 1e-3)
         camera.far = distance + radius * 4.0 + 10.0
         return camera
 
