@@ -17,6 +17,8 @@ def create_temporary(target: Path) -> tuple[int, Path]:
 
     OS failures (a missing folder, no permission) raise ``OSError`` for the caller to word.
     """
+    if not target.name or target.name in (".", ".."):
+        raise IsADirectoryError(21, "Is a directory", str(target))
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0) | getattr(os, "O_CLOEXEC", 0)
     for _ in range(100):
         path = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
@@ -28,13 +30,18 @@ def create_temporary(target: Path) -> tuple[int, Path]:
 
 
 def write_atomically(target: Path, data: bytes) -> None:
-    """Write ``data`` to ``target`` through a temporary file renamed over it; on any failure
-    (``OSError``, or an interrupt) the temporary file is removed and the error goes on."""
-    descriptor, temporary = create_temporary(target)
+    """Write ``data`` to ``target`` through a temporary file, flushed to disk, renamed over it;
+    on any failure (``OSError``, or an interrupt) the temporary file is removed and the error
+    goes on. A name that is a folder (``""``, ``"."``) raises ``IsADirectoryError``."""
+    temporary = None
     try:
+        descriptor, temporary = create_temporary(target)
         with os.fdopen(descriptor, "wb") as stream:
             stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())  # on disk before the rename makes it the file
         os.replace(temporary, target)
     except BaseException:
-        temporary.unlink(missing_ok=True)
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
         raise

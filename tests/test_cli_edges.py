@@ -20,6 +20,8 @@ from PIL import Image
 from player.apps.cli import EXIT_TERMINATED, main
 from player.apps.render import frame_view, framed_times, parse_frames, render_images
 from player.errors import InvalidArgumentError, SceneFormatError
+from player.loaders.clip_file import save_clip
+from player.loaders.files import load_clips, load_model
 from player.rendering.scene_stage import crowd_stage, stage_from_file
 
 FOX = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
@@ -320,3 +322,72 @@ def test_framing_fits_the_box_tightly(aspect: float, low: tuple, high: tuple) ->
     assert np.all(np.abs(ndc[:, 2]) <= 1.0)
     extent = np.abs(ndc[:, :2]).max(axis=0)
     assert extent.max() == pytest.approx(FRAME_FILL, abs=1e-9) and np.all(extent <= FRAME_FILL + 1e-9)
+
+
+def test_a_bad_plot_channel_leaves_no_fitted_clip(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    out, plot = tmp_path / "f.clip.json", tmp_path / "p.png"
+    error = fails_cleanly(
+        capsys, "fit", str(BVH), "--out", str(out), "--plot", str(plot), "--channel", "nope/x"
+    )
+    assert "no channel" in error and not list(tmp_path.iterdir())
+    assert ".png" in fails_cleanly(capsys, "plot", str(BVH), "--out", str(tmp_path / ".png"))
+
+
+def test_saving_a_clip_to_a_folder_name_is_a_clean_error(tmp_path: Path) -> None:
+    clip = next(iter(load_clips(BVH)[1].values()))
+    for name in (".", str(tmp_path) + "/", ""):
+        with pytest.raises(InvalidArgumentError, match="cannot write"):
+            save_clip(clip, name)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_huge_times_are_one_line_naming_the_time(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    error = fails_cleanly(
+        capsys, "crowd", "--headless", "--time", "1.7e308", "--out", str(tmp_path / "c.png")
+    )
+    assert "1.7e+308" in error and "overflows" in error
+
+
+def test_instance_rows_and_gpu_times_must_fit_float32() -> None:
+    from player.rendering.context import headless_context
+    from player.rendering.gpu_animation import GpuClip, GpuCrowd
+    from player.rendering.gpu_mesh import instance_data
+
+    matrices = np.tile(np.eye(4), (2, 1, 1))
+    matrices[1, 0, 3] = 1e39  # fine in float64, inf in float32
+    with pytest.raises(InvalidArgumentError, match="float32") as caught:
+        instance_data(matrices, np.ones((2, 4)))
+    assert caught.value.field == "matrices"
+    model = load_model(BVH)
+    ctx = headless_context()
+    try:
+        clip = next(iter(model.clips.values()))
+        gpu_clip = GpuClip(ctx, clip, model.skeleton)
+        crowd = GpuCrowd(gpu_clip, 2)
+        with pytest.raises(InvalidArgumentError, match="float32") as caught:
+            crowd.update(np.array([0.0, 1e39]))
+        assert caught.value.field == "times"
+        crowd.update(np.array([0.0, 1e30]))  # large but held by float32: fine
+        crowd.release()
+        gpu_clip.release()
+    finally:
+        ctx.release()
+
+
+def test_sigterm_handling_leaves_other_choices_alone(capsys: pytest.CaptureFixture) -> None:
+    """An ignored SIGTERM stays ignored, and main() runs off the main thread too."""
+    import threading
+
+    previous = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        assert main(["info", str(BVH)]) == 0
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    codes: list[int] = []
+    worker = threading.Thread(target=lambda: codes.append(main(["info", str(BVH)])))
+    worker.start()
+    worker.join(timeout=60)
+    assert codes == [0]
+    capsys.readouterr()

@@ -151,3 +151,37 @@ def test_the_opened_path_is_the_real_one(tmp_path: Path) -> None:
         assert text_file.opened_path(descriptor) == (tmp_path / "real.bin").resolve()
     finally:
         os.close(descriptor)
+
+
+def test_refusals_are_worded_once(tmp_path: Path) -> None:
+    """The checks made on the open file are not wrapped again as an OS error."""
+    (tmp_path / "folder.bvh").mkdir()
+    os.mkfifo(tmp_path / "pipe.bvh")
+    for name, reason in (("folder.bvh", "is a directory, not a file"), ("pipe.bvh", "not a regular file")):
+        with pytest.raises(FileReadError) as caught:
+            read_text(tmp_path / name)
+        assert str(caught.value) == f"{tmp_path / name}: {reason}" + (
+            " (a FIFO, device or socket)" if name == "pipe.bvh" else ""
+        )
+
+
+def test_a_socket_is_called_a_special_file(tmp_path: Path) -> None:
+    import socket
+
+    path = tmp_path / "s.json"
+    server = socket.socket(socket.AF_UNIX)
+    try:
+        server.bind(str(path))
+        with pytest.raises(FileReadError, match=r"s\.json: not a regular file \(a FIFO, device or socket\)$"):
+            read_text(path)
+    finally:
+        server.close()
+
+
+def test_the_folder_check_goes_by_identity_too(tmp_path: Path) -> None:
+    """A path the OS spells differently (case, a bind mount) still counts as inside."""
+    folder = tmp_path / "folder"
+    (folder / "sub").mkdir(parents=True)
+    (tmp_path / "alias").symlink_to(folder)
+    assert text_file._within(folder / "sub" / "a.bin", tmp_path / "alias")
+    assert not text_file._within(tmp_path / "a.bin", folder)

@@ -12,6 +12,7 @@ import math
 import os
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 from contextlib import closing
 from pathlib import Path
@@ -401,7 +402,7 @@ def _output(text: str, extensions: tuple[str, ...], force: bool, command: str, o
     """An output file name checked before any work: its extension, no folder in the way, and an
     existing file only with ``--force``."""
     path = Path(text)
-    if not text.lower().endswith(extensions):
+    if not any(path.name.lower().endswith(ext) and len(path.name) > len(ext) for ext in extensions):
         raise UsageError(f"player {command}: {option} {text!r} must end in {' or '.join(extensions)}")
     if path.is_dir():
         raise UsageError(f"player {command}: {option} {text!r} is a directory")
@@ -420,6 +421,10 @@ def run_fit(arguments: argparse.Namespace) -> int:
     elif arguments.channel is not None:
         raise UsageError("player fit: --channel chooses what --plot draws; give --plot too")
     _, clip = _clip_of(arguments)
+    if arguments.plot is not None:  # a bad --channel fails before anything is written
+        from player.apps.plot import select_tracks
+
+        select_tracks(clip.tracks, arguments.channel)
     fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol)
     save_clip(fitted, arguments.out)
     if arguments.plot:
@@ -598,7 +603,14 @@ ANIMATING = frozenset({"sample", "render", "play", "crowd", "view"})
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for bad input, with one stderr line)."""
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    # SIGTERM unwinds like Ctrl-C, where nobody chose otherwise (an ignored SIGTERM stays
+    # ignored) and only in the main thread (the only one signals reach).
+    handles_sigterm = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    )
+    if handles_sigterm:
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         arguments = build_parser().parse_args(argv)
         if arguments.command in ANIMATING and sys.stderr.isatty():
@@ -620,7 +632,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("player: terminated", file=sys.stderr)
         return EXIT_TERMINATED
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if handles_sigterm:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 if __name__ == "__main__":

@@ -66,8 +66,32 @@ def _check_inside(file: Path, descriptor: int, folder: Path, prefix: str) -> Non
         if same and file.resolve().is_relative_to(folder):
             return
         raise FileReadError(f"{prefix}{file}: the file changed while it was opened")
-    if not real.is_relative_to(folder):
+    if not _within(real, folder):
         raise FileReadError(f"{prefix}{file}: resolves outside the folder {folder} (to {real})")
+
+
+def _within(real: Path, folder: Path) -> bool:
+    """True when ``folder`` is ``real`` or one of its parents, by path or by identity (a
+    case-insensitive disk may spell the OS's path in other letters than the user typed)."""
+    if real.is_relative_to(folder):
+        return True
+    try:
+        target = os.stat(folder)
+        return any(os.path.samestat(os.stat(parent), target) for parent in real.parents)
+    except OSError:
+        return False
+
+
+def _refuse_special(file: Path, prefix: str) -> None:
+    """Raise the clear error for a path that names a folder or a special file (else nothing)."""
+    try:
+        mode = os.stat(file).st_mode
+    except (OSError, ValueError):
+        return
+    if stat.S_ISDIR(mode):
+        raise FileReadError(f"{prefix}{file}: is a directory, not a file")
+    if not stat.S_ISREG(mode):
+        raise FileReadError(f"{prefix}{file}: not a regular file (a FIFO, device or socket)")
 
 
 def read_regular_file(
@@ -90,6 +114,7 @@ def read_regular_file(
     except (OSError, ValueError) as failure:
         if isinstance(failure, ValueError):  # an embedded NUL character
             raise FileReadError(f"{prefix}{file!s:.200}: not a valid file name") from None
+        _refuse_special(file, prefix)  # a socket fails to open (ENXIO): say what it is
         raise os_failure(file, failure, prefix) from None
     try:
         status = os.fstat(descriptor)
@@ -106,6 +131,8 @@ def read_regular_file(
         wanted = status.st_size + 1 if length is None else min(length, status.st_size)
         with os.fdopen(os.dup(descriptor), "rb") as stream:  # a regular file: reads until EOF
             data = stream.read(wanted)
+    except FileReadError:
+        raise
     except OSError as failure:
         raise os_failure(file, failure, prefix) from None
     finally:

@@ -185,6 +185,17 @@ class Character:
         """World matrices (N, nodes, 4, 4) of every instance standing in the rest pose (made once)."""
         return self.placement[:, None] @ self.skeleton.rest_world()
 
+    def playheads(self, members: np.ndarray, t: float) -> np.ndarray:
+        """Clip times before looping, ``offset + speed · t``, of instances ``members`` at stage
+        time ``t``; a time so large that they overflow raises ``InvalidArgumentError``."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            heads = self.time_offsets[members] + self.speeds[members] * t
+        if not np.isfinite(heads).all():
+            raise InvalidArgumentError(
+                f"time {t:g} s is too large: offset + speed x time overflows float64", field="time"
+            )
+        return heads
+
     def pose(self, t: float, loop: str) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
         """World matrices (N, nodes, 4, 4), local translations (N, nodes, 3) and animated morph
         weights (node → (N, T)) of every instance at time ``t``."""
@@ -196,7 +207,7 @@ class Character:
             world[:] = self.rest_world
             translation[:] = skeleton.translation
         for group in self.groups:
-            playheads = self.time_offsets[group.members] + self.speeds[group.members] * t
+            playheads = self.playheads(group.members, t)
             clip = group.clip
             times = wrap_playhead(playheads, clip.start, clip.end, loop)
             pose = group.sampler.sample(times, mode="sequential")

@@ -118,7 +118,7 @@ class GpuStageAnimator:
             character = entry.character
             for group, crowd in zip(character.groups, entry.crowds, strict=True):
                 members = group.members
-                playheads = character.time_offsets[members] + character.speeds[members] * t
+                playheads = character.playheads(members, t)
                 clip = group.clip
                 crowd.update(wrap_playhead(playheads, clip.start, clip.end, self.stage.loop), barrier=False)
                 animated = True
