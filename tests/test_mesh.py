@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import json
+import logging
+import os
 import struct
+import threading
+from collections.abc import Callable
 from io import BytesIO
 from pathlib import Path
 
@@ -371,3 +375,271 @@ def test_gltf_that_is_not_json_names_the_line(tmp_path: Path) -> None:
     with pytest.raises(MeshFormatError, match="invalid JSON") as caught:
         load_mesh(path)
     assert caught.value.location == "line 2 column 13"
+
+
+# ---- defects the fuzz tests found (tests/test_property_meshes.py) --------------------------
+
+_TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
+_PLY = (
+    "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+    "{extra}element face {faces}\nproperty list uchar int vertex_indices\nend_header\n"
+)
+
+
+_RGB = "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+
+
+def _ply(body: str, extra: str = "", faces: int = 1) -> str:
+    return _PLY.format(extra=extra, faces=faces) + body
+
+
+def _facet(*vertices: str, normal: str = "0 0 1") -> str:
+    lines = [
+        f"facet normal {normal}",
+        "outer loop",
+        *(f"vertex {v}" for v in vertices),
+        "endloop",
+        "endfacet",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+_STL_TRIANGLE = _facet("0 0 0", "1 0 0", "0 1 0")
+_OFF = "OFF\n{counts}\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n"
+
+#: (file name, content, fragment of the error): each loaded silently wrong, or failed with a
+#: misleading message or a warning, before the fix.
+BAD_FILES = [
+    # OBJ: index 0 wrapped to the last vertex
+    ("zero.obj", _TRIANGLE + "f 1 2 0\n", "line 4: vertex index 0 (OBJ counts from 1)"),
+    # OBJ: texture coordinates or normals a face refers to past the end were dropped
+    (
+        "uv_index.obj",
+        _TRIANGLE + "vt 0 0\nf 1/1 2/2 3/3\n",
+        "refers to texture coordinate 2, but the file has 1",
+    ),
+    (
+        "normal_index.obj",
+        _TRIANGLE + "vn 0 0 1\nf 1//1 2//1 3//9\n",
+        "refers to normal 9, but the file has 1",
+    ),
+    # OBJ: a face of two corners was skipped
+    ("two_corners.obj", _TRIANGLE + "f 1 2 3\nf 1 2\n", "line 5: a face needs at least 3 corners, not 2"),
+    # OBJ: a NaN normal became a zero normal, a NaN colour black
+    ("nan_normal.obj", _TRIANGLE + "vn nan 0 1\nf 1//1 2//1 3//1\n", "line 4: vertex normals contain NaN"),
+    ("nan_colour.obj", "v 0 0 0 1 0 0\nv 1 0 0 nan 0 0\nv 0 1 0 1 1 1\nf 1 2 3\n", "line 2: vertex colours"),
+    # OBJ: finite doubles beyond float32 became infinity (with a RuntimeWarning)
+    ("big.obj", "v 1e39 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "vertex positions exceed the float32 range"),
+    ("big_uv.obj", _TRIANGLE + "vt 0 0\nvt 1e39 0\nvt 0 1\nf 1/1 2/2 3/3\n", "texture coordinates exceed"),
+    # OBJ: a row of two numbers gave "vertex normals do not match the vertices"
+    ("short_row.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n", "line 2: 'v' takes 3, 4 or 6 numbers, not 2"),
+    # OBJ: a statement that lost its space was ignored, shifting every later index
+    (
+        "no_space.obj",
+        "v 9 9 9\nv0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 2 3 4\n",
+        "line 2: unknown statement 'v0'",
+    ),
+    # PLY: a file cut short loaded with the rows it had
+    ("cut.ply", _ply("0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", faces=2), "the file ends after 1 of its 2 face rows"),
+    ("huge_count.ply", _ply("0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", faces=10**9), "ends after 1 of its 1000000000"),
+    # PLY: extra values, a list longer than its values, 2.5 as an index, 300 in a uchar: all read as something
+    (
+        "extra.ply",
+        _ply("0 0 0\n1 0 0 5\n0 1 0\n3 0 1 2\n"),
+        "line 11: the row has 4 values, the vertex properties take 3",
+    ),
+    (
+        "long_list.ply",
+        _ply("0 0 0\n1 0 0\n0 1 0\n300 0 1 2\n"),
+        "vertex_indices: 300 does not fit a PLY uint8",
+    ),
+    ("half_index.ply", _ply("0 0 0\n1 0 0\n0 1 0\n3 0 1 2.5\n"), "vertex_indices: 2.5 is not an integer"),
+    (
+        "wrapped.ply",
+        _ply("0 0 0 300 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n", _RGB),
+        "red: 300 does not fit a PLY uint8",
+    ),
+    # PLY: an index past int32 gave "IndexError: index -2147483648 is out of bounds"
+    (
+        "int_range.ply",
+        _ply("0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999\n"),
+        "99999999999 does not fit a PLY int32",
+    ),
+    # PLY: NaN normals became zero normals, NaN float colours black
+    (
+        "nan_normal.ply",
+        _ply(
+            "0 0 0 nan 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n",
+            "property float nx\nproperty float ny\nproperty float nz\n",
+        ),
+        "line 13: nx: nan does not fit a PLY float32",
+    ),
+    # PLY: a property declared twice, or with an extra word, was dropped or ignored
+    (
+        "twice.ply",
+        _ply("0 0 0 7\n1 0 0 7\n0 1 0 7\n3 0 1 2\n", "property float x\n"),
+        "'x' of 'vertex' is declared twice",
+    ),
+    (
+        "odd_property.ply",
+        _ply("0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "property float w extra\n"),
+        "malformed property",
+    ),
+    # STL: a facet of two vertices next to one of four gave wrong triangles
+    (
+        "regrouped.stl",
+        f"solid a\n{_facet('0 0 0', '1 0 0')}{_facet('0 1 0', '0 0 0', '1 0 0', '0 1 0')}endsolid a\n",
+        "line 2: malformed facet",
+    ),
+    # STL: a vertex line with two numbers next to one with four gave a wrong triangle
+    (
+        "misaligned.stl",
+        f"solid a\n{_facet('0 0 0', '1 0', '0 1 0 0')}endsolid a\n",
+        "line 2: malformed facet",
+    ),
+    # STL: a facet after 'endsolid' was dropped
+    ("outside.stl", f"solid a\n{_STL_TRIANGLE}endsolid a\n{_STL_TRIANGLE}", "'vertex' lines outside 'solid'"),
+    # STL: a malformed normal made trimesh log a warning with a traceback
+    (
+        "hex_normal.stl",
+        f"solid a\n{_facet('0 0 0', '1 0 0', '0 1 0', normal='0x10 0 0')}endsolid a\n",
+        "line 2: malformed facet",
+    ),
+    # OFF: faces past the header's count were dropped; a face short of its count read as a triangle
+    ("more_faces.off", _OFF.format(counts="4 1 0") + "3 0 1 2\n3 1 3 2\n", "data after the last face"),
+    ("fewer_faces.off", _OFF.format(counts="4 2 0") + "3 0 1 2\n", "ends before its 4 vertices and 2 faces"),
+    ("short_face.off", _OFF.format(counts="4 1 0") + "4 0 1 2\n", "face 0: expected 'n i1 .. in'"),
+    # OFF: too few vertex lines gave "no triangle geometry found"
+    ("few_vertices.off", _OFF.format(counts="5 1 0") + "3 0 1 2\n", "ends before its 5 vertices and 1 faces"),
+]
+
+
+@pytest.mark.parametrize(("name", "content", "fragment"), BAD_FILES, ids=[case[0] for case in BAD_FILES])
+def test_fuzzed_defects_are_refused(tmp_path: Path, name: str, content: str, fragment: str) -> None:
+    path = tmp_path / name
+    path.write_text(content)
+    with pytest.raises(MeshFormatError) as caught:
+        load_mesh(path)
+    message = str(caught.value)
+    assert message.startswith(str(path)) and fragment in message and "\n" not in message, message
+
+
+def test_binary_stl_cut_short_says_so(tmp_path: Path) -> None:
+    data = b"x".ljust(80) + struct.pack("<I", 1) + struct.pack("<12fH", 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0)
+    path = tmp_path / "cut.stl"
+    path.write_bytes(data[:-1])  # was: "no triangle geometry found in this STL file"
+    with pytest.raises(MeshFormatError, match="a binary STL of 1 triangles has 134 bytes, this file 133"):
+        load_mesh(path)
+
+
+def test_binary_ply_lists_of_different_lengths_are_refused(tmp_path: Path) -> None:
+    header = (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 6\n"
+        b"property float x\nproperty float y\nproperty float z\n"
+        b"element face 3\nproperty list uchar uchar vertex_indices\nend_header\n"
+    )
+    vertices = struct.pack("<18f", 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 2, 0, 0, 2, 1, 0)
+    # 5 + 4 + 6 bytes: as long as three rows like the first, so trimesh read three wrong quads
+    faces = bytes([4, 0, 1, 2, 3, 3, 0, 1, 2, 5, 0, 1, 2, 3, 4])
+    path = tmp_path / "lists.ply"
+    path.write_bytes(header + vertices + faces)
+    with pytest.raises(MeshFormatError, match=r"face 1: 'vertex_indices' has 3 entries where row 0 has 4"):
+        load_mesh(path)
+
+
+@pytest.mark.parametrize("nan", [struct.pack("<f", float("nan")), struct.pack("<f", float("inf"))])
+def test_binary_ply_non_finite_colours_are_refused(tmp_path: Path, nan: bytes) -> None:
+    header = (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\n"
+        b"property float x\nproperty float y\nproperty float z\n"
+        b"property float red\nproperty float green\nproperty float blue\n"
+        b"element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    rows = [struct.pack("<6f", x, y, 0, 0.5, 0.5, 0.5) for x, y in ((0, 0), (1, 0), (0, 1))]
+    rows[1] = rows[1][:12] + nan + rows[1][16:]  # was: a black vertex, without a word
+    path = tmp_path / "colours.ply"
+    path.write_bytes(header + b"".join(rows) + struct.pack("<B3i", 3, 0, 1, 2))
+    with pytest.raises(MeshFormatError, match="vertex 1: red: not a finite number"):
+        load_mesh(path)
+
+
+def test_negative_ply_index_is_refused_before_trimesh_uses_it(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    path = tmp_path / "negative.ply"
+    path.write_text(_ply("0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n"))
+    with (
+        caplog.at_level(logging.WARNING, logger="trimesh"),
+        pytest.raises(MeshFormatError, match=r"outside 0\.\.2"),
+    ):
+        load_mesh(path)
+    assert not caplog.records  # was: "unable to use sparse matrix, falling back!" and a traceback
+
+
+def test_obj_relative_indices_count_back_from_where_the_face_is(tmp_path: Path) -> None:
+    path = tmp_path / "relative.obj"
+    path.write_text(_TRIANGLE + "f -3 -2 -1\nv 5 5 5\nv 6 5 5\nv 5 6 5\nf 4 5 6\n")
+    (mesh,) = load_mesh(path)  # was: both faces on the last three vertices
+    corners = mesh.positions[mesh.indices]
+    np.testing.assert_array_equal(np.sort(corners[:, :, 0].max(axis=1)), [1.0, 6.0])
+
+
+def test_obj_mixed_corner_forms_under_one_material_drop_what_not_all_have(tmp_path: Path) -> None:
+    path = tmp_path / "mixed.obj"
+    path.write_text(
+        _TRIANGLE + "v 0 0 1\nv 1 0 1\nv 0 1 1\nvt 0 0\nvt 1 1\nvn 0 0 1\nvn 0 1 0\n"
+        "f 1/1 2/1 3/1\nf 4//2 5//2 6//2\n"
+    )
+    (mesh,) = load_mesh(path)  # was: the second face's normal index 2 read as texture coordinate 2
+    assert mesh.uvs is None and mesh.indices.shape == (2, 3)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "v 9 9 9\n  v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 2 3 4\n",  # was: indented vertex ignored,
+        "v 9 9 9\nv\t0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf\t2 3 4\n",  # the face's indices shifted
+        "v 9 9 9 # a comment\n" + _TRIANGLE + "f 2 3 4 # another\n",  # was: "not a readable OBJ file"
+        "v 9 9 9\nv 0 0 \\\n0\nv 1 0 0\nv 0 1 0\nf 2 3 4\n",  # a continued line
+    ],
+    ids=["indented", "tabs", "comments", "continued"],
+)
+def test_obj_statements_are_read_however_they_are_spaced(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "spaced.obj"
+    path.write_text(text)
+    (mesh,) = load_mesh(path)
+    np.testing.assert_array_equal(mesh.positions[mesh.indices[0]], [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+
+
+def test_obj_texture_coordinate_with_u_only(tmp_path: Path) -> None:
+    path = tmp_path / "u.obj"
+    path.write_text(_TRIANGLE + "vt 0.25\nf 1/1 2/1 3/1\n")
+    (mesh,) = load_mesh(path)  # was: "cannot read geometry: IndexError"
+    np.testing.assert_allclose(mesh.uvs, [[0.25, 1.0]] * 3)  # v defaults to 0 (1 from the top)
+
+
+def _finishes(call: Callable[[], object], seconds: float = 10.0) -> BaseException | None:
+    """Run ``call`` in a daemon thread; fail if it is still running after ``seconds``."""
+    outcome: list[BaseException | None] = []
+
+    def run() -> None:
+        try:
+            call()
+            outcome.append(None)
+        except BaseException as failure:
+            outcome.append(failure)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(seconds)
+    assert outcome, "the call blocked"
+    return outcome[0]
+
+
+def test_fifo_mesh_and_fifo_material_do_not_block(tmp_path: Path) -> None:
+    os.mkfifo(tmp_path / "pipe.obj")  # was: load_mesh waited forever for a writer
+    failure = _finishes(lambda: load_mesh(tmp_path / "pipe.obj"))
+    assert isinstance(failure, FileReadError) and "not a regular file" in str(failure)
+    os.mkfifo(tmp_path / "pipe.mtl")
+    (tmp_path / "uses_pipe.obj").write_text("mtllib pipe.mtl\n" + _TRIANGLE + "f 1 2 3\n")
+    assert _finishes(lambda: load_mesh(tmp_path / "uses_pipe.obj")) is None  # loads, without material

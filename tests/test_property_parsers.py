@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 from hostile.make_corpus import base_files, clip_document, data_uri, gltf_parts
+from hostile.mutations import mutated, mutation
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -465,21 +466,7 @@ NOISE = st.binary(max_size=6) | st.sampled_from(
         b"MOTION\n",
     ]
 )
-MUTATION = st.tuples(st.sampled_from(("replace", "delete", "insert", "truncate")), st.floats(0, 1), NOISE)
-
-
-def mutated(data: bytes, mutations: list[tuple[str, float, bytes]]) -> bytes:
-    for kind, where, noise in mutations:
-        at = int(where * len(data))
-        if kind == "replace":
-            data = data[:at] + noise + data[at + len(noise) :]
-        elif kind == "delete":
-            data = data[:at] + data[at + len(noise) + 1 :]
-        elif kind == "insert":
-            data = data[:at] + noise + data[at:]
-        else:
-            data = data[:at]
-    return data
+MUTATION = mutation(NOISE)
 
 
 @FUZZ

@@ -9,6 +9,7 @@ Animated glTF models are read by ``player.loaders.gltf``; this is the static-geo
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import warnings
@@ -18,7 +19,9 @@ from typing import Any
 import numpy as np
 
 from player.errors import FileReadError, MeshFormatError
+from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj
 from player.loaders.model import MeshData
+from player.loaders.text_file import read_regular_file
 
 #: File extensions ``load_mesh`` accepts (lower case), mapped to trimesh's file type names.
 MESH_FORMATS: dict[str, str] = {
@@ -29,17 +32,27 @@ MESH_FORMATS: dict[str, str] = {
     ".gltf": "gltf",
     ".glb": "glb",
 }
+#: Largest mesh file (or file it refers to) read; bigger ones are refused.
+MAX_MESH_BYTES = 1 << 30
+#: Largest magnitude a float32 holds: positions and texture coordinates beyond it are refused.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+#: Structure checks made before trimesh reads a file (see ``player.loaders.mesh_checks``).
+CHECKS = {"ply": check_ply, "stl": check_stl, "off": check_off}
 
 
 def load_mesh(path: str | os.PathLike[str]) -> list[MeshData]:
     """Every triangle mesh of a mesh file, in world space, as float32/uint32 ``MeshData``.
 
-    A missing or unreadable file raises ``FileReadError``; an unsupported extension, malformed
-    content or a file without triangles raises ``MeshFormatError`` with one clear reason.
+    A missing or unreadable file (or a FIFO, device or folder) raises ``FileReadError``; an
+    unsupported extension, malformed content or a file without triangles raises
+    ``MeshFormatError`` with one clear reason.
     """
     file = Path(path)
     file_type = _file_type(file)
-    scene = _read_scene(file, file_type)
+    data = read_regular_file(file, limit=MAX_MESH_BYTES)
+    if not data:
+        raise MeshFormatError(str(file), "", "the file is empty")
+    scene = _read_scene(file, file_type, _checked(file, file_type, data))
     meshes: list[MeshData] = []
     placements = _placements(scene)
     drawn: dict[str, int] = {}
@@ -63,42 +76,34 @@ def load_mesh(path: str | os.PathLike[str]) -> list[MeshData]:
 
 
 def _file_type(file: Path) -> str:
-    """trimesh's name for the file's format; missing files and directories raise ``FileReadError``."""
-    try:
-        if file.is_dir():
-            raise FileReadError(f"{file}: is a directory, not a file")
-        if not file.exists():
-            raise FileReadError(f"{file}: no such file")
-        with file.open("rb"):
-            pass
-    except PermissionError:
-        raise FileReadError(f"{file}: permission denied") from None
-    except FileReadError:
-        raise
-    except OSError as failure:
-        raise FileReadError(f"{file}: cannot read ({failure.strerror or failure})") from None
+    """trimesh's name for the file's format, from its extension."""
     suffix = file.suffix.lower()
     if suffix not in MESH_FORMATS:
         supported = ", ".join(MESH_FORMATS)
         raise MeshFormatError(
             str(file), "", f"unsupported mesh format {suffix or '(no extension)'!r} (supported: {supported})"
         )
-    if file.stat().st_size == 0:
-        raise MeshFormatError(str(file), "", "the file is empty")
-    file_type = MESH_FORMATS[suffix]
+    return MESH_FORMATS[suffix]
+
+
+def _checked(file: Path, file_type: str, data: bytes) -> bytes | None:
+    """What trimesh is to parse once the content passed its format's checks: the OBJ as
+    ``clean_obj`` rewrote it, or None for the file itself."""
+    if file_type == "obj":
+        return clean_obj(file, data)
     if file_type == "gltf":
-        _check_json(file)
-    elif file_type == "glb":
-        with file.open("rb") as stream:
-            if stream.read(4) != b"glTF":
-                raise MeshFormatError(str(file), "", "not a GLB file (it does not start with 'glTF')")
-    return file_type
+        _check_json(file, data)
+    elif file_type == "glb" and data[:4] != b"glTF":
+        raise MeshFormatError(str(file), "", "not a GLB file (it does not start with 'glTF')")
+    elif file_type in CHECKS:
+        CHECKS[file_type](file, data)
+    return None
 
 
-def _check_json(file: Path) -> None:
+def _check_json(file: Path, data: bytes) -> None:
     """A .gltf must be a JSON object; trimesh's own message for other text is misleading."""
     try:
-        document = json.loads(file.read_bytes().decode("utf-8-sig"))
+        document = json.loads(data.decode("utf-8-sig"))
     except UnicodeDecodeError as failure:
         raise MeshFormatError(str(file), f"byte {failure.start}", "not valid UTF-8 text") from None
     except json.JSONDecodeError as failure:
@@ -117,16 +122,20 @@ def _describe(failure: BaseException) -> str:
     return f"{type(failure).__name__}: {text}" if text else type(failure).__name__
 
 
-def _read_scene(file: Path, file_type: str) -> Any:
-    """trimesh's scene of the file, vertices unmerged; any trimesh failure becomes ``MeshFormatError``."""
+def _read_scene(file: Path, file_type: str, text: bytes | None) -> Any:
+    """trimesh's scene of ``text`` (None: of the file), vertices unmerged; any trimesh failure
+    becomes ``MeshFormatError``."""
     try:
         import trimesh
     except ImportError:
         raise MeshFormatError(str(file), "", "reading meshes needs trimesh (pip install trimesh)") from None
+    source = str(file) if text is None else io.BytesIO(text)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return trimesh.load_scene(str(file), file_type=file_type, process=False)
+            return trimesh.load_scene(source, file_type=file_type, resolver=_resolver(file), process=False)
+    except FileReadError as failure:  # a file it refers to, read by ``_resolver``
+        raise MeshFormatError(str(file), "", f"a file it refers to cannot be read ({failure})") from None
     except MemoryError:
         raise MeshFormatError(str(file), "", "the file describes more data than fits in memory") from None
     except RecursionError:
@@ -138,6 +147,25 @@ def _read_scene(file: Path, file_type: str) -> Any:
         raise MeshFormatError(
             str(file), "", f"not a readable {file_type.upper()} file ({_describe(failure)})"
         ) from None
+
+
+def _resolver(file: Path) -> Any:
+    """trimesh's resolver of the files a mesh names (materials, textures, buffers): confined to
+    the mesh's folder like trimesh's own, but reading only regular files (a FIFO would block)."""
+    from trimesh.resolvers import FilePathResolver
+
+    class RegularFiles(FilePathResolver):
+        def get(self, name: str) -> bytes:
+            for candidate in (name.strip(), name.strip().lstrip("/"), os.path.split(name)[-1]):
+                try:
+                    found = self.absolute(candidate)
+                except ValueError:  # outside the folder
+                    continue
+                if found.exists():
+                    return read_regular_file(found, limit=MAX_MESH_BYTES)
+            raise FileNotFoundError(name)
+
+    return RegularFiles(str(file))
 
 
 def _placements(scene: Any) -> list[tuple[str, str]]:
@@ -159,27 +187,29 @@ def _is_triangle_mesh(geometry: Any) -> bool:
 
 def _mesh_data(name: str, mesh: Any, transform: np.ndarray, file: Path) -> MeshData:
     """One trimesh ``Trimesh`` placed by ``transform`` as ``MeshData`` (checked, converted)."""
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+    count = len(vertices)
+    if faces.size and (faces.min() < 0 or faces.max() >= count):  # before trimesh uses the faces
+        raise MeshFormatError(str(file), name, f"a face refers to a vertex outside 0..{count - 1}")
+    _check_values(file, name, vertices, "vertex positions")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        vertices = np.asarray(mesh.vertices, dtype=np.float64)
-        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
         normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
-    count = len(vertices)
-    if not np.all(np.isfinite(vertices)):
-        raise MeshFormatError(str(file), name, "vertex positions contain NaN or infinity")
-    if faces.size and (faces.min() < 0 or faces.max() >= count):
-        raise MeshFormatError(str(file), name, f"a face refers to a vertex outside 0..{count - 1}")
     if normals.shape != vertices.shape:
         raise MeshFormatError(str(file), name, "vertex normals do not match the vertices")
+    if not np.isfinite(normals).all():  # the file's own (computed ones are finite)
+        raise MeshFormatError(str(file), name, "vertex normals contain NaN or infinity")
     linear = transform[:3, :3]
     positions = vertices @ linear.T + transform[:3, 3]
+    _check_values(file, name, positions, "vertex positions")
     if np.linalg.det(linear) < 0:
         faces = faces[:, [0, 2, 1]]  # a mirroring transform would turn the triangles inside out
     normals = _unit(normals @ np.linalg.inv(linear))  # the inverse transpose, applied to rows
     colors, uvs, texture, base_color = _visuals(mesh, count)
     for values, what in ((colors, "vertex colours"), (uvs, "texture coordinates")):
-        if values is not None and not np.isfinite(values).all():
-            raise MeshFormatError(str(file), name, f"{what} contain NaN or infinity")
+        if values is not None:
+            _check_values(file, name, values, what)
     if colors is not None and colors.shape[0] != count:  # face colours: one vertex copy per corner
         corners = faces.reshape(-1)
         positions, normals = positions[corners], normals[corners]
@@ -196,6 +226,14 @@ def _mesh_data(name: str, mesh: Any, transform: np.ndarray, file: Path) -> MeshD
         texture=texture,
         base_color=base_color,
     )
+
+
+def _check_values(file: Path, name: str, values: np.ndarray, what: str) -> None:
+    """Refuse NaN, infinity and magnitudes a float32 cannot hold (they would become infinity)."""
+    if not np.isfinite(values).all():
+        raise MeshFormatError(str(file), name, f"{what} contain NaN or infinity")
+    if values.size and np.abs(values).max() > FLOAT32_MAX:
+        raise MeshFormatError(str(file), name, f"{what} exceed the float32 range")
 
 
 def _unit(vectors: np.ndarray) -> np.ndarray:
