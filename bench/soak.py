@@ -4,7 +4,7 @@ Renders N frames (default 5 000) of a C-character crowd (default 500) through th
 pipeline, ``player.apps.render.render_images`` (one ``Renderer`` at 320x180 with 4x MSAA, as
 ``player render`` draws), keeping no frame (each is read back, then dropped; the first few are
 hashed). Model: the motion-capture walk ``../shared/samples/bvh/AV_8Walk_Meredith_HVHA_Rep1.bvh``
-(22 joints, 1 064 frames at 120 fps) drawn as bone boxes, each character at its own offset and
+(23 joints, 1 064 frames at 120 fps) drawn as bone boxes, each character at its own offset and
 speed: a real captured clip on a real skeleton, and affordable. 500 of them take about 55 ms a
 frame on llvmpipe with 2 cores, so the full run takes about 5 minutes; 500 built-in robots
 (40 meshes each, about 0.6 ms per robot per frame there) would take about 25. A second,

@@ -21,7 +21,8 @@ class InvalidArgumentError(PlayerError, ValueError):
 
 
 class FileReadError(PlayerError, OSError):
-    """A file could not be read: missing, a directory, unreadable, or not valid UTF-8 text."""
+    """A file could not be read: missing, a directory or special file, unreadable, too large,
+    or changed while read (text that is not valid UTF-8 is its format's error instead)."""
 
 
 class FormatError(PlayerError, ValueError):

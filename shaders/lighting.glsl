@@ -1,7 +1,10 @@
-// Shared lighting: sRGB transfer functions and Blinn-Phong with one directional light + ambient.
-uniform vec3 u_light_direction;  // direction the light travels (unit)
-uniform vec3 u_light_color;      // linear RGB times intensity
-uniform vec3 u_ambient;          // linear RGB times intensity
+// Shared lighting: sRGB transfer functions and Blinn-Phong with up to MAX_LIGHTS directional
+// lights + ambient (renderer.MAX_DIRECTIONAL_LIGHTS is the same number).
+const int MAX_LIGHTS = 4;
+uniform vec3 u_light_directions[MAX_LIGHTS];  // direction each light travels (unit)
+uniform vec3 u_light_colors[MAX_LIGHTS];      // linear RGB times intensity
+uniform int u_light_count;
+uniform vec3 u_ambient;                       // linear RGB times intensity
 uniform vec3 u_eye;
 
 vec3 srgb_to_linear(vec3 c) {
@@ -15,10 +18,14 @@ vec3 linear_to_srgb(vec3 c) {
 
 vec3 shade(vec3 albedo, vec3 normal, vec3 world, float shininess, float specular) {
     vec3 n = normalize(normal);
-    vec3 l = -u_light_direction;
-    float diffuse = max(dot(n, l), 0.0);
     vec3 v = normalize(u_eye - world);
-    vec3 h = normalize(l + v);
-    float highlight = diffuse > 0.0 ? pow(max(dot(n, h), 0.0), shininess) * specular : 0.0;
-    return albedo * (u_ambient + u_light_color * diffuse) + u_light_color * highlight;
+    vec3 lit = albedo * u_ambient;
+    for (int i = 0; i < u_light_count; ++i) {
+        vec3 l = -u_light_directions[i];
+        float diffuse = max(dot(n, l), 0.0);
+        vec3 h = normalize(l + v);
+        float highlight = diffuse > 0.0 ? pow(max(dot(n, h), 0.0), shininess) * specular : 0.0;
+        lit += (albedo * diffuse + highlight) * u_light_colors[i];
+    }
+    return lit;
 }

@@ -9,6 +9,7 @@ import pytest
 
 from player import Channel, Clip, MeshData, Model, Skeleton, Track
 from player.apps.render import render_images
+from player.errors import InvalidArgumentError
 from player.rendering import gpu_mesh
 from player.rendering.camera import Camera
 from player.rendering.context import headless_context
@@ -238,3 +239,56 @@ def test_single_sided_materials_cull_back_faces(ctx) -> None:
 
     np.testing.assert_array_equal(centre(False), background_bytes())  # only back faces face us: culled
     assert centre(True)[0] > 100  # double-sided: the inner side of the far wall shows
+
+
+def test_every_directional_light_adds_its_light(ctx) -> None:
+    """A light from above and a slanted one: they light the cube differently, and together more."""
+    white = Model("w.glb", Skeleton(("box",), [-1]), {}, [cube((1.0, 1.0, 1.0, 1.0))], {0: [0]})
+
+    def lit(*directions: tuple[float, float, float]) -> np.ndarray:
+        lights = tuple(Light("directional", np.full(3, 0.5), np.array(d)) for d in directions)
+        stage = Stage(environment=Environment(background=(0, 0, 0), lights=lights, ground_pattern=None))
+        stage.add_character(white, [], positions=np.zeros((1, 3)))
+        return draw(ctx, stage, 0.0, samples=0).astype(int)
+
+    down, slanted = (0.0, -1.0, 0.0), (0.0, -1.0, -1.0)  # onto the top; onto the top and the front
+    left, right, both = lit(down), lit(slanted), lit(down, slanted)
+    assert not np.array_equal(left, right)
+    assert np.all(both >= np.maximum(left, right) - 1)  # the second light adds, it does not replace
+    assert (both > np.maximum(left, right) + 8).sum() > 20
+    five = tuple(Light("directional", np.ones(3), np.array([0.0, -1.0, 0.0])) for _ in range(5))
+    stage = Stage(environment=Environment(lights=five))
+    stage.add_character(white, [], positions=np.zeros((1, 3)))
+    with pytest.raises(InvalidArgumentError, match="at most 4 directional"):
+        draw(ctx, stage, 0.0)
+
+
+def test_a_scenes_clipping_distances_are_used(tmp_path: Path) -> None:
+    from player.apps.render import frame_view
+    from player.loaders.scene_file import MAX_DIRECTIONAL_LIGHTS
+    from player.rendering.renderer import MAX_DIRECTIONAL_LIGHTS as DRAWN
+
+    assert MAX_DIRECTIONAL_LIGHTS == DRAWN
+    assert (
+        f"const int MAX_LIGHTS = {DRAWN};"
+        in (Path(__file__).parents[1] / "shaders" / "lighting.glsl").read_text()
+    )
+    scene = tmp_path / "clip.scene.toml"
+    base = (
+        'format = "player.scene"\nversion = 1\n'
+        "[camera]\nposition = [0.0, 1.5, 6.0]\ntarget = [0.0, 1.0, 0.0]\n"
+        "{extra}\n[[characters]]\n"
+        f'model = "{Path(__file__).parents[1] / "assets" / "models" / "robot.glb"}"\n'
+        f'clips = ["{Path(__file__).parents[1] / "assets" / "clips" / "robot_wave.clip.json"}"]\n'
+    )
+    images = {}
+    for name, extra in (("auto", ""), ("near", "near = 0.01\nfar = 100.0"), ("cut", "near = 5.5\nfar = 7.0")):
+        scene.write_text(base.format(extra=extra))
+        stage = stage_from_file(scene)
+        camera, _ = frame_view(stage, np.array([0.5]), 1.0)
+        if name != "auto":
+            expected = [float(v.split("=")[1]) for v in extra.splitlines()]
+            assert [camera.near, camera.far] == expected
+        images[name] = next(render_images(stage, np.array([0.5]), (48, 48), 0)).astype(int)
+    assert np.abs(images["auto"] - images["near"]).max() <= 2  # the robot is within both ranges
+    assert np.abs(images["auto"] - images["cut"]).max() > 40  # a 1.5-unit slab cuts the robot and the ground

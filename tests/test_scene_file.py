@@ -120,7 +120,7 @@ def test_documented_example_loads(tmp_path: Path) -> None:
     assert robots.kind == "gltf" and robots.model == str(root / "models" / "robot.glb")
     assert robots.clips == (
         ClipRef("file", str(root / "clips" / "walk.clip.json")),
-        ClipRef("model", str(root / "models" / "robot.glb"), "Run"),
+        ClipRef("file", str(root / "clips" / "wave.clip.json")),
     )
     assert (robots.clip_choice, robots.count) == ("cycle", 25)
     assert robots.layout == GridLayout(2.0)
@@ -733,3 +733,20 @@ def test_missing_scene_file_and_directory(tmp_path: Path) -> None:
         load_scene(tmp_path / "missing.toml")
     with pytest.raises(FileReadError, match="directory"):
         load_scene(tmp_path)
+
+
+def test_at_most_four_directional_lights(tmp_path: Path) -> None:
+    light = '[[lights]]\nkind = "directional"\ndirection = [0.0, -1.0, 0.0]\n'
+    robot = Path(__file__).resolve().parents[1] / "assets" / "models" / "robot.glb"
+    head = f'format = "player.scene"\nversion = 1\n[[characters]]\nmodel = "{robot}"\n'
+    head += 'clips = ["x.clip.json"]\n'
+    (tmp_path / "x.clip.json").write_text("{}")
+    for count in (4, 5):
+        scene = tmp_path / f"{count}.scene.toml"
+        scene.write_text(head + light * count + '[[lights]]\nkind = "ambient"\n')
+        if count == 4:
+            assert sum(item.kind == "directional" for item in load_scene(scene).lights) == 4
+        else:
+            with pytest.raises(SceneFormatError, match="at most 4 directional") as caught:
+                load_scene(scene)
+            assert caught.value.location == "lights"

@@ -592,7 +592,8 @@ def run_play(arguments: argparse.Namespace) -> int:
 
     frames = _frames_of(arguments, "play")
     stage = stage_from_file(arguments.file, arguments.clip, arguments.loop)
-    name = Path(arguments.file).name if arguments.file else "default scene"
+    scene = arguments.file is None or arguments.file.lower().endswith(".toml")
+    name = stage.name if scene else Path(arguments.file).name  # a scene's title is its name
     limit = None if frames is None else len(frames)
     return play_stage(stage, arguments.size, arguments.msaa, limit, title=f"player - {name}")
 

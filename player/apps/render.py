@@ -104,6 +104,13 @@ def frame_view(
         ground_center, half, height = center[[0, 2]], max(extent * 1.5, 1e-3), float(low[1])
     offset = float(np.linalg.norm(ground_center - center[[0, 2]]))
     camera.far = max(camera.far, camera.distance + half * 2.0 + offset)
+    near, far = stage.camera_near, stage.camera_far  # the scene's own clipping distances win
+    if near is not None:
+        camera.near = near
+        camera.far = far if far is not None else max(camera.far, near * 2.0)
+    elif far is not None:
+        camera.far = far
+        camera.near = min(camera.near, far / 2.0)
     return camera, (ground_center, half, height)
 
 

@@ -240,7 +240,8 @@ def _build_channel(
 
 
 def load_clip(path: str | os.PathLike[str]) -> Clip:
-    """Read a ``player.clip`` JSON file into a ``Clip``; any problem raises ``ClipFormatError``."""
+    """Read a ``player.clip`` JSON file into a ``Clip``; a missing, unreadable or special file
+    raises ``FileReadError``, any problem with its content ``ClipFormatError``."""
     try:
         return _load_clip(path)
     except MemoryError:

@@ -71,6 +71,8 @@ class Light:
     direction: Vec3 | None = None
 
 
+#: Directional lights a scene may have (the renderer's ``MAX_DIRECTIONAL_LIGHTS``).
+MAX_DIRECTIONAL_LIGHTS = 4
 #: The lights of a scene that has no ``[[lights]]``: a warm key light and a soft ambient fill.
 DEFAULT_LIGHTS = (
     Light("directional", (1.0, 0.98, 0.95), 1.0, (-0.4, -1.0, -0.3)),
@@ -476,6 +478,11 @@ class _Reader:
             if "lights" in top
             else DEFAULT_LIGHTS
         )
+        if sum(light.kind == "directional" for light in lights) > MAX_DIRECTIONAL_LIGHTS:
+            raise self.fail(
+                "lights",
+                f"at most {MAX_DIRECTIONAL_LIGHTS} directional lights (the renderer adds up that many)",
+            )
         ground = self.ground(top["ground"]) if "ground" in top else Ground()
         entries = self.array(top["characters"], "characters")
         if not entries:

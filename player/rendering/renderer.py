@@ -108,6 +108,10 @@ def gl_object_counts(ctx: moderngl.Context) -> dict[str, int]:
     return counts
 
 
+#: Directional lights the shaders add up (``MAX_LIGHTS`` in shaders/lighting.glsl).
+MAX_DIRECTIONAL_LIGHTS = 4
+
+
 def ground_cell(extent: float) -> float:
     """A round checker size (1, 2 or 5 times a power of ten) giving about ten squares across."""
     raw = max(extent, 1e-6) / 10.0
@@ -206,12 +210,23 @@ class Renderer:
 
     # -- drawing --------------------------------------------------------------------------
     def _lighting(self, program: moderngl.Program, environment: Environment, camera: Camera) -> None:
-        """Light uniforms: the first directional light and the sum of the ambient ones."""
-        directional = next((light for light in environment.lights if light.kind == "directional"), None)
+        """Light uniforms: every directional light (at most ``MAX_DIRECTIONAL_LIGHTS``) and the
+        sum of the ambient ones."""
+        directional = [light for light in environment.lights if light.kind == "directional"]
+        if len(directional) > MAX_DIRECTIONAL_LIGHTS:
+            raise InvalidArgumentError(
+                f"at most {MAX_DIRECTIONAL_LIGHTS} directional lights are drawn, got {len(directional)}",
+                field="lights",
+            )
         ambient = sum((light.color for light in environment.lights if light.kind == "ambient"), np.zeros(3))
-        direction = np.array([0.0, -1.0, 0.0]) if directional is None else directional.direction
-        program["u_light_direction"].value = tuple(direction / np.linalg.norm(direction))
-        program["u_light_color"].value = tuple(np.zeros(3) if directional is None else directional.color)
+        directions = np.tile([0.0, -1.0, 0.0], (MAX_DIRECTIONAL_LIGHTS, 1))
+        colors = np.zeros((MAX_DIRECTIONAL_LIGHTS, 3))
+        for slot, light in enumerate(directional):
+            directions[slot] = light.direction / np.linalg.norm(light.direction)
+            colors[slot] = light.color
+        program["u_light_directions"].value = [tuple(d) for d in directions]
+        program["u_light_colors"].value = [tuple(c) for c in colors]
+        program["u_light_count"].value = len(directional)
         program["u_ambient"].value = tuple(ambient)
         program["u_eye"].value = tuple(camera.position)
 

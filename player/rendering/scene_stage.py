@@ -99,6 +99,7 @@ def stage_from_scene(scene: Scene) -> Stage:
         stage.camera_position = np.asarray(scene.camera.position, dtype=np.float64)
     if scene.camera.target is not None:
         stage.camera_target = np.asarray(scene.camera.target, dtype=np.float64)
+    stage.camera_near, stage.camera_far = scene.camera.near, scene.camera.far
     for number, spec in enumerate(scene.characters):
         model = _character_model(spec, cache, scene, number)
         clips = [cache.clip(reference) for reference in spec.clips]

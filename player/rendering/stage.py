@@ -282,6 +282,9 @@ class Stage:
     camera_position: np.ndarray | None = None
     camera_target: np.ndarray | None = None
     fov: float = 40.0
+    #: Clipping distances of the camera; None: chosen by the framing.
+    camera_near: float | None = None
+    camera_far: float | None = None
     loop: str = "clip"
     name: str = "stage"
 
