@@ -643,3 +643,22 @@ def test_fifo_mesh_and_fifo_material_do_not_block(tmp_path: Path) -> None:
     os.mkfifo(tmp_path / "pipe.mtl")
     (tmp_path / "uses_pipe.obj").write_text("mtllib pipe.mtl\n" + _TRIANGLE + "f 1 2 3\n")
     assert _finishes(lambda: load_mesh(tmp_path / "uses_pipe.obj")) is None  # loads, without material
+
+
+@pytest.mark.parametrize("corner", ["{v}/{v}/", "{v}//", "{v}/"])
+def test_obj_corners_with_a_trailing_slash_load(tmp_path: Path, corner: str) -> None:
+    """Some exporters end corners with '/': 'v/vt/', 'v//', 'v/' mean 'v/vt' and 'v'."""
+    face = " ".join(corner.format(v=i) for i in (1, 2, 3))
+    path = tmp_path / "slash.obj"
+    path.write_text(f"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf {face}\n")
+    (mesh,) = load_mesh(path)
+    np.testing.assert_array_equal(mesh.positions[mesh.indices.reshape(-1)], [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    assert (mesh.uvs is not None) == corner.startswith("{v}/{v}")
+
+
+def test_an_ascii_stl_named_in_latin_1_loads(tmp_path: Path) -> None:
+    path = tmp_path / "piece.stl"
+    facet = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
+    path.write_bytes(("solid Pièce\n" + facet + "endsolid Pièce\n").encode("latin-1"))
+    (mesh,) = load_mesh(path)
+    assert len(mesh.indices.reshape(-1, 3)) == 1

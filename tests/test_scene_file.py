@@ -429,7 +429,10 @@ ERRORS: list[tuple[str, list[tuple[str, Any]], str, str]] = [
     ("position inf", [("camera", {"position": [0.0, math.inf, 1.0]})], "camera.position[1]", "finite"),
     ("position size", [("camera", {"position": [0, 1]})], "camera.position", "3 numbers, got 2"),
     ("target not array", [("camera", {"target": 1})], "camera.target", "must be an array"),
-    ("near zero", [("camera", {"near": 0})], "camera.near", "> 0"),
+    ("near zero", [("camera", {"near": 0})], "camera.near", ">= 1e-06"),
+    ("near tiny", [("camera", {"near": 1e-30})], "camera.near", ">= 1e-06"),
+    ("far huge", [("camera", {"far": 1e308})], "camera.far", r"<= 1e\+09"),
+    ("depth range", [("camera", {"near": 1e-3, "far": 1e6})], "camera.far", r"at most 1e\+08 x camera"),
     ("far before near", [("camera", {"near": 1.0, "far": 0.5})], "camera.far", "greater than camera.near"),
     (
         "target on position",

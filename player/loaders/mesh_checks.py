@@ -182,11 +182,17 @@ class _Obj:
             for code, texts in enumerate(self.plain)
             if not _in_range(texts, OBJ_FORMS[code], self.counts)
         }
-        faces = zip(self.face_at, self.face_line, self.face_form, self.face_material, strict=True)
-        for face, (at, number, code, material) in enumerate(faces):
+        # The faces to rewrite, found for all at once: those read corner by corner, those of a
+        # form with an index out of range, and those whose material drops an attribute they give.
+        forms, codes = np.array(OBJ_FORMS), np.array(self.face_form, dtype=np.int64)
+        materials = np.array(self.face_material, dtype=np.int64)
+        keep_vt = ~np.isin(materials, list(self.without[0]))
+        keep_vn = ~np.isin(materials, list(self.without[1]))
+        rewrite = (keep_vt != forms[codes, 1]) | (keep_vn != forms[codes, 2]) | np.isin(codes, list(recheck))
+        rewrite[list(self.read)] = True
+        for face in np.flatnonzero(rewrite).tolist():
+            at, number, material = self.face_at[face], self.face_line[face], self.face_material[face]
             keep = (material not in self.without[0], material not in self.without[1])
-            if face not in self.read and code not in recheck and keep == OBJ_FORMS[code][1:]:
-                continue  # plain, in range, and its corners stay as written
             corners = (
                 self.read.get(face)
                 or _obj_face(self.file, number, self.lines[at].split()[1:], self.counts)[1]
@@ -226,6 +232,8 @@ def _obj_face(file: Path, number: int, values: list[str], counts: dict[str, int]
     shape = None
     for corner in values:
         parts = corner.split("/")
+        while len(parts) > 1 and not parts[-1]:  # '1/2/', '1//' and '1/' as exporters write them
+            parts.pop()
         if shape is not None and tuple(bool(part) for part in parts) != shape:
             raise _error(file, where, "the corners of one face mix forms (such as '1/2' and '3')")
         shape = tuple(bool(part) for part in parts)
@@ -562,10 +570,8 @@ def check_stl(file: Path, data: bytes) -> None:
         triangles = int.from_bytes(data[80:84], "little")
         if len(data) == 84 + 50 * triangles:
             return  # binary (trimesh decides by the length too)
-    try:
-        text = data.decode("utf-8").lower() if data.lstrip()[:5].lower() == b"solid" else ""
-    except UnicodeDecodeError:
-        text = ""
+    # Latin-1 keeps every byte: a solid's name in another encoding is still an ASCII STL.
+    text = data.decode("latin-1").lower() if data.lstrip()[:5].lower() == b"solid" else ""
     if not text:
         if len(data) < 84:
             raise _error(file, "", "too short for a binary STL and not an ASCII one ('solid ...')")

@@ -71,6 +71,10 @@ class Light:
     direction: Vec3 | None = None
 
 
+#: Range of the camera's near and far distances (world units), and of far / near: beyond
+#: them the float32 projection and the 24-bit depth buffer give an empty picture.
+CLIP_DISTANCES = (1e-6, 1e9)
+MAX_DEPTH_RATIO = 1e8
 #: Directional lights a scene may have (the renderer's ``MAX_DIRECTIONAL_LIGHTS``).
 MAX_DIRECTIONAL_LIGHTS = 4
 #: The lights of a scene that has no ``[[lights]]``: a warm key light and a soft ambient fill.
@@ -508,10 +512,17 @@ class _Reader:
         )
         position = self.vector(table["position"], "camera.position") if "position" in table else None
         target = self.vector(table["target"], "camera.target") if "target" in table else None
-        near = self.number(table["near"], "camera.near", 0.0, open_low=True) if "near" in table else None
-        far = self.number(table["far"], "camera.far", 0.0, open_low=True) if "far" in table else None
+        low, high = CLIP_DISTANCES
+        near = self.number(table["near"], "camera.near", low, high) if "near" in table else None
+        far = self.number(table["far"], "camera.far", low, high) if "far" in table else None
         if near is not None and far is not None and far <= near:
             raise self.fail("camera.far", f"must be greater than camera.near ({near:g}), got {far:g}")
+        if near is not None and far is not None and far > near * MAX_DEPTH_RATIO:
+            raise self.fail(
+                "camera.far",
+                f"must be at most {MAX_DEPTH_RATIO:g} x camera.near ({near:g}): the depth buffer "
+                f"cannot tell such a range apart, got {far:g}",
+            )
         if position is not None and target is not None and position == target:
             raise self.fail("camera.target", "must differ from camera.position")
         return Camera(fov, position, target, near, far)  # type: ignore[arg-type]

@@ -97,7 +97,8 @@ class Camera:
 
     def zoom(self, factor: float) -> None:
         """Move towards (factor < 1) or away from the target."""
-        self.distance = float(np.clip(self.distance * factor, self.near * 2.0, self.far * 0.5))
+        closest = min(self.near * 2.0, self.far * 0.5)  # a scene's own near/far may be close
+        self.distance = float(np.clip(self.distance * factor, closest, max(self.far * 0.5, closest)))
 
     def pan(self, dx: float, dy: float) -> None:
         """Slide target and eye sideways/up by fractions of the distance."""
