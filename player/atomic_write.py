@@ -7,8 +7,10 @@ and the new file gets the permissions any file would (0666 less the umask; ``mks
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
+import stat
 from pathlib import Path
 
 
@@ -29,10 +31,30 @@ def create_temporary(target: Path) -> tuple[int, Path]:
     raise FileExistsError(f"no free temporary name beside {target}")
 
 
+def check_replaceable(target: Path) -> None:
+    """Raise ``OSError`` unless ``target`` is absent, a regular file or a symbolic link: a
+    rename over a device node, FIFO or socket would silently replace it with a plain file
+    (``/dev/null`` too, for root)."""
+    try:
+        mode = os.lstat(target).st_mode
+    except FileNotFoundError:
+        return
+    except OSError:
+        return  # unreadable or a bad name: the write itself reports it
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(errno.EISDIR, "Is a directory", str(target))
+    if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
+        raise FileExistsError(
+            errno.EEXIST, "not a regular file (a device, FIFO or socket): it is not replaced", str(target)
+        )
+
+
 def write_atomically(target: Path, data: bytes) -> None:
     """Write ``data`` to ``target`` through a temporary file, flushed to disk, renamed over it;
     on any failure (``OSError``, or an interrupt) the temporary file is removed and the error
-    goes on. A name that is a folder (``""``, ``"."``) raises ``IsADirectoryError``."""
+    goes on. A name that is a folder (``""``, ``"."``) raises ``IsADirectoryError``, a device,
+    FIFO or socket ``FileExistsError`` (``check_replaceable``)."""
+    check_replaceable(target)
     temporary = None
     try:
         descriptor, temporary = create_temporary(target)

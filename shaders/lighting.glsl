@@ -16,16 +16,23 @@ vec3 linear_to_srgb(vec3 c) {
     return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
 }
 
+// One directional light's diffuse and highlight on a surface (its albedo, normal, view vector).
+vec3 directional(int i, vec3 albedo, vec3 n, vec3 v, float shininess, float specular) {
+    vec3 l = -u_light_directions[i];
+    float diffuse = max(dot(n, l), 0.0);
+    vec3 h = normalize(l + v);
+    float highlight = diffuse > 0.0 ? pow(max(dot(n, h), 0.0), shininess) * specular : 0.0;
+    return (albedo * diffuse + highlight) * u_light_colors[i];
+}
+
 vec3 shade(vec3 albedo, vec3 normal, vec3 world, float shininess, float specular) {
     vec3 n = normalize(normal);
     vec3 v = normalize(u_eye - world);
-    vec3 lit = albedo * u_ambient;
-    for (int i = 0; i < u_light_count; ++i) {
-        vec3 l = -u_light_directions[i];
-        float diffuse = max(dot(n, l), 0.0);
-        vec3 h = normalize(l + v);
-        float highlight = diffuse > 0.0 ? pow(max(dot(n, h), 0.0), shininess) * specular : 0.0;
-        lit += (albedo * diffuse + highlight) * u_light_colors[i];
+    // The first light outside the loop: most scenes have one, and llvmpipe runs a loop with a
+    // uniform bound far slower than straight code.
+    vec3 lit = albedo * u_ambient + directional(0, albedo, n, v, shininess, specular);
+    for (int i = 1; i < u_light_count; ++i) {
+        lit += directional(i, albedo, n, v, shininess, specular);
     }
     return lit;
 }

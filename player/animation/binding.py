@@ -73,6 +73,14 @@ class PoseBinding:
         Read-only where nothing needs copying: a path the clip does not animate is the rest
         pose broadcast, and one it animates for every node in order is the pose's own array.
         """
+        expected = self.compiled.layout
+        layout = getattr(pose, "layout", None)
+        if not isinstance(pose, Pose) or (layout is not expected and layout != expected):
+            raise InvalidArgumentError(
+                f"the pose must be sampled from clip {self.compiled.name!r}, the clip this binding "
+                f"is for (got a {type(pose).__name__} of other channels)",
+                field="pose",
+            )
         count = pose.count
         skeleton = self.skeleton
         result = []

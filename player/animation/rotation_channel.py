@@ -32,12 +32,16 @@ def unit_keys(values: np.ndarray, field: str = "value") -> np.ndarray:
     Keys already unit to within ``UNIT_EPSILON`` are left bit-for-bit unchanged, so loading a
     saved clip gives back exactly the keys that were saved.
     """
-    lengths = np.linalg.norm(values, axis=1)
+    lengths = quat.norm(values)
     if np.any(lengths == 0.0):
         key = int(np.argmax(lengths == 0.0))
         raise InvalidArgumentError(f"key {key} has a zero-length quaternion", field=field, key=key)
     scale = np.where(np.abs(lengths - 1.0) > UNIT_EPSILON, 1.0 / lengths, 1.0)
-    return values * scale[:, None]
+    unit = values * scale[:, None]
+    extreme = (lengths > 1e150) | (lengths < 1e-150)  # 1 / length or the product would not hold
+    if np.any(extreme):
+        unit[extreme] = quat.normalize(values[extreme])
+    return unit
 
 
 def span_logs(keys: np.ndarray) -> np.ndarray:

@@ -103,7 +103,10 @@ class Skeleton:
             seen: set[str] = set()
             duplicate = next(name for name in self.names if name in seen or seen.add(name))
             raise InvalidArgumentError(f"node name {duplicate!r} is used twice", field="name")
-        self.parents = np.asarray(parents, dtype=np.int64).reshape(-1)
+        given = as_float_array(parents, "parents").reshape(-1)
+        if np.any(given != np.round(given)) or np.any(np.abs(given) > 2**62):
+            raise InvalidArgumentError("parents must be whole node indices (-1 for a root)", field="parents")
+        self.parents = given.astype(np.int64)
         if len(self.parents) != count:
             raise InvalidArgumentError(f"{count} node names but {len(self.parents)} parents", field="parents")
         self.levels = hierarchy_levels(self.parents)

@@ -15,8 +15,14 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
     With ``allow_nan`` NaN passes (it marks "not given", as for unused tangents); inf never does.
     """
     try:
-        array = np.array(data, dtype=np.float64)
-    except (TypeError, ValueError) as error:
+        given = np.asarray(data)
+        if given.dtype.kind in "bUSV":  # True/False and text are not numbers, though numpy casts them
+            kind = "booleans" if given.dtype.kind == "b" else "text"
+            raise InvalidArgumentError(f"{field} must be numbers, not {kind}", field=field)
+        array = np.array(given, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as error:
+        if isinstance(error, InvalidArgumentError):
+            raise
         raise InvalidArgumentError(f"{field} must be numbers: {error}", field=field) from None
     if np.isfinite(array).all():  # the common case, tested in one pass
         return array
@@ -35,7 +41,15 @@ def as_key_times(times: object, field: str = "time", noun: str = "key") -> np.nd
         raise InvalidArgumentError(
             f"times must be a non-empty 1-D sequence, got shape {array.shape}", field=field
         )
-    steps = np.diff(array)
+    with np.errstate(over="ignore"):
+        steps = np.diff(array)
+        span = array[-1] - array[0]
+    if not np.isfinite(span):  # the spans' lengths, u and the loop period would be infinite
+        raise InvalidArgumentError(
+            f"{noun} times span {float(array[0])!r} .. {float(array[-1])!r}: their difference "
+            "overflows float64",
+            field=field,
+        )
     if np.any(steps <= 0.0):
         key = int(np.argmax(steps <= 0.0)) + 1
         word = "repeats" if steps[key - 1] == 0.0 else "is before"

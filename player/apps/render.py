@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
 from player.rendering.camera import Camera
 from player.rendering.renderer import Renderer
@@ -132,7 +133,11 @@ def render_images(
     """
     from player.rendering.context import headless_context
 
-    times = np.asarray(times, dtype=np.float64)
+    times = as_float_array(times, "times")
+    if times.ndim != 1 or len(times) == 0:
+        raise InvalidArgumentError(
+            f"times must be a non-empty 1-D array, got shape {times.shape}", field="times"
+        )
     own = ctx is None
     ctx = headless_context() if own else ctx
     renderer = animator = bar = None

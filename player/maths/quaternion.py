@@ -90,11 +90,34 @@ def _check_broadcast(*named: tuple[str, tuple[int, ...]]) -> tuple[int, ...]:
         raise InvalidArgumentError(f"shapes do not broadcast: {desc}") from None
 
 
+#: Below this length (or where the squares overflowed) a norm is taken on the quaternion scaled
+#: by its largest component: squares of components under ~1e-154 underflow, over ~1e154 overflow.
+_SCALED_NORM_BELOW = 1e-150
+
+
+def _unscaled(n: FloatArray) -> FloatArray:
+    """Where a plain norm ``n`` may have lost its squares to overflow or underflow."""
+    return ~np.isfinite(n) | (n < _SCALED_NORM_BELOW)
+
+
+def _norm(q: FloatArray) -> FloatArray:
+    """|q| over the last axis, without overflow or underflow for quaternions of any finite size
+    (0 for zero)."""
+    with np.errstate(over="ignore", under="ignore"):
+        n = np.sqrt(np.sum(q * q, axis=-1))
+        odd = _unscaled(n)
+        if np.any(odd):  # the same bits as ever for ordinary quaternions; these are rare
+            scale = np.max(np.abs(q), axis=-1)
+            scaled = q / np.where(scale > 0.0, scale, 1.0)[..., None]
+            n = np.where(odd, scale * np.sqrt(np.sum(scaled * scaled, axis=-1)), n)
+    return n
+
+
 def _nonzero_norm(q: FloatArray, name: str, what: str) -> FloatArray:
     """Return |q| over the last axis, raising if any quaternion has zero length."""
-    n = np.sqrt(np.sum(q * q, axis=-1))
+    n = _norm(q)
     if np.any(n == 0.0):
-        raise InvalidArgumentError(f"{name} contains a zero-length quaternion; cannot {what}")
+        raise InvalidArgumentError(f"{name} contains a zero-length quaternion; cannot {what}", field=name)
     return n
 
 
@@ -142,9 +165,8 @@ def conjugate(q: ArrayLike) -> FloatArray:
 
 
 def norm(q: ArrayLike) -> FloatArray:
-    """Euclidean length of each quaternion (shape ``(...)``)."""
-    q = _as_quat(q)
-    return np.sqrt(np.sum(q * q, axis=-1))
+    """Euclidean length of each quaternion (shape ``(...)``), without overflow or underflow."""
+    return _norm(_as_quat(q))
 
 
 def dot(a: ArrayLike, b: ArrayLike) -> FloatArray:
@@ -158,7 +180,13 @@ def dot(a: ArrayLike, b: ArrayLike) -> FloatArray:
 def normalize(q: ArrayLike) -> FloatArray:
     """Scale quaternions to unit length; raises InvalidArgumentError on zero-length input."""
     q = _as_quat(q)
-    return q / _nonzero_norm(q, "q", "normalize")[..., None]
+    n = _nonzero_norm(q, "q", "normalize")
+    unit = q / n[..., None]
+    odd = _unscaled(n)
+    if np.any(odd):  # huge or tiny: divide by the largest component first (|q| may be inf)
+        big = q[odd] / np.max(np.abs(q[odd]), axis=-1)[..., None]
+        unit[odd] = big / np.sqrt(np.sum(big * big, axis=-1))[..., None]
+    return unit
 
 
 def inverse(q: ArrayLike) -> FloatArray:

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from player.atomic_write import create_temporary
+from player.atomic_write import check_replaceable, create_temporary
 from player.errors import InvalidArgumentError, PlayerError
 
 SUPPORTED_FORMS = (
@@ -244,6 +244,7 @@ class FrameSink:
                 field="out",
             )
         try:
+            check_replaceable(target)  # again: something may have appeared while rendering
             os.replace(temporary, target)
         except OSError as error:
             raise _write_error(target, error) from error
@@ -262,6 +263,10 @@ class PngSink(FrameSink):
             target = first if index == 0 else name_of(index)
             if target.is_dir():
                 raise InvalidArgumentError(f"{target} is a directory; give a file name", field="out")
+            try:
+                check_replaceable(target)
+            except OSError as error:
+                raise _write_error(target, error) from None
             if not force and os.path.lexists(target):
                 if not existing:
                     first_existing = target
@@ -543,6 +548,10 @@ def _check_target(target: Path, force: bool) -> None:
     """Refuse a directory in the way, or an existing file without ``force``."""
     if target.is_dir():
         raise InvalidArgumentError(f"{target} is a directory; give a file name", field="out")
+    try:
+        check_replaceable(target)
+    except OSError as error:
+        raise _write_error(target, error) from None
     if os.path.lexists(target) and not force:
         raise InvalidArgumentError(f"{target} exists; pass --force (force=True) to overwrite it", field="out")
 

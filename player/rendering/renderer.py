@@ -119,10 +119,34 @@ def ground_cell(extent: float) -> float:
     return float(min((f * power for f in (1.0, 2.0, 5.0, 10.0)), key=lambda c: abs(np.log(c / raw))))
 
 
+#: MSAA sample counts a framebuffer takes (0: off).
+SAMPLE_COUNTS = (0, 1, 2, 4, 8, 16)
+
+
+def checked_target(size: object, samples: object) -> tuple[tuple[int, int], int]:
+    """``size`` (width, height) as two whole numbers and ``samples`` one of ``SAMPLE_COUNTS``,
+    else ``InvalidArgumentError`` (the size's range is checked with the framebuffers)."""
+    whole = (int, np.integer)
+    if (
+        not isinstance(size, tuple | list)
+        or len(size) != 2
+        or any(isinstance(v, bool) or not isinstance(v, whole) for v in size)
+    ):
+        raise InvalidArgumentError(
+            f"size must be (width, height), two whole numbers, got {size!r}", field="size"
+        )
+    if isinstance(samples, bool) or not isinstance(samples, whole) or samples not in SAMPLE_COUNTS:
+        raise InvalidArgumentError(
+            f"samples must be one of {', '.join(map(str, SAMPLE_COUNTS))}, got {samples!r}", field="samples"
+        )
+    return (int(size[0]), int(size[1])), int(samples)
+
+
 class Renderer:
     """Draws stages at ``size`` (width, height) with ``samples`` MSAA samples (0 = off)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], samples: int = 4) -> None:
+        size, samples = checked_target(size, samples)
         self.ctx = ctx
         self.samples = min(int(samples), ctx.max_samples) if samples else 0
         self.meshes: dict[int, GpuMesh] = {}
@@ -157,7 +181,7 @@ class Renderer:
         width, height = (int(v) for v in size)
         if not (0 < width <= MAX_SIZE and 0 < height <= MAX_SIZE):
             raise InvalidArgumentError(
-                f"image size must be 1..{MAX_SIZE} pixels a side, got {width}x{height}"
+                f"image size must be 1..{MAX_SIZE} pixels a side, got {width}x{height}", field="size"
             )
         if (width, height) == self.size:
             return
@@ -224,8 +248,10 @@ class Renderer:
         for slot, light in enumerate(directional):
             directions[slot] = light.direction / np.linalg.norm(light.direction)
             colors[slot] = light.color
-        program["u_light_directions"].value = [tuple(d) for d in directions]
-        program["u_light_colors"].value = [tuple(c) for c in colors]
+        # As many as the compiled shader kept (a driver may drop array entries it proves unused).
+        kept = program["u_light_directions"].array_length
+        program["u_light_directions"].value = [tuple(d) for d in directions[:kept]]
+        program["u_light_colors"].value = [tuple(c) for c in colors[: program["u_light_colors"].array_length]]
         program["u_light_count"].value = len(directional)
         program["u_ambient"].value = tuple(ambient)
         program["u_eye"].value = tuple(camera.position)

@@ -20,6 +20,7 @@ from player.animation.looping import wrap_playhead
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.animation.skinning import Skin, joint_matrices
+from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
 from player.loaders.model import MeshData, Model
 from player.rendering.winding import FRONT, mesh_winding, node_signs
@@ -272,6 +273,27 @@ class Character:
         return batches
 
 
+def _per_instance(values: object, count: int, field: str) -> np.ndarray:
+    """One finite number per instance: (count,) float64."""
+    array = as_float_array(values, field)
+    if array.shape != (count,):
+        raise InvalidArgumentError(
+            f"{field} must have one number per instance ({count},), got {array.shape}", field=field
+        )
+    return array
+
+
+def _indices(values: object, count: int) -> np.ndarray:
+    """One whole-number clip index per instance: (count,) int64."""
+    array = as_float_array(values, "clip_index")
+    if array.shape != (count,) or np.any(array != np.round(array)):
+        raise InvalidArgumentError(
+            f"clip_index must be one whole number per instance ({count},), got {array.shape}",
+            field="clip_index",
+        )
+    return array.astype(np.int64)
+
+
 @dataclass(eq=False)
 class Stage:
     """Characters, the meshes they draw, the environment, and an optional fixed camera."""
@@ -312,18 +334,26 @@ class Stage:
         Tints are sRGB RGBA (converted to linear here). ``bones`` draws the skeleton as boxes
         (default: when the model has no meshes, as for BVH).
         """
-        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        positions = as_float_array(positions, "positions")
+        if positions.ndim != 2 or positions.shape[1] != 3 or len(positions) == 0:
+            raise InvalidArgumentError(
+                f"positions must be (N, 3) with N >= 1, got shape {positions.shape}", field="positions"
+            )
         count = len(positions)
-        clip_index = (
-            np.zeros(count, dtype=np.int64) if clip_index is None else np.asarray(clip_index, dtype=np.int64)
+        clip_index = np.zeros(count, dtype=np.int64) if clip_index is None else _indices(clip_index, count)
+        offsets = (
+            np.zeros(count) if time_offsets is None else _per_instance(time_offsets, count, "time_offsets")
         )
-        offsets = np.zeros(count) if time_offsets is None else np.asarray(time_offsets, dtype=np.float64)
-        speeds = np.ones(count) if speeds is None else np.asarray(speeds, dtype=np.float64)
-        tint = (
-            np.tile(WHITE, (count, 1))
-            if tints is None
-            else np.asarray(tints, dtype=np.float64).reshape(count, 4)
-        )
+        speeds = np.ones(count) if speeds is None else _per_instance(speeds, count, "speeds")
+        tint = np.tile(WHITE, (count, 1)) if tints is None else as_float_array(tints, "tints")
+        if tint.shape != (count, 4):
+            raise InvalidArgumentError(
+                f"tints must be ({count}, 4) sRGB RGBA, got shape {tint.shape}", field="tints"
+            )
+        scale = as_float_array(scale, "scale")
+        if scale.shape != () or scale == 0.0:  # negative mirrors the character (see ``winding``)
+            raise InvalidArgumentError(f"scale must be one non-zero number, got {scale!r}", field="scale")
+        scale = float(scale)
         linear_tints = np.concatenate([srgb_to_linear(tint[:, :3]), tint[:, 3:]], axis=1)
         if clips and (clip_index.min() < 0 or clip_index.max() >= len(clips)):
             raise InvalidArgumentError("clip_index out of range", field="clip_index")

@@ -1,0 +1,139 @@
+"""Hostile arguments to the Python API: documented errors naming the field, never a bare
+numpy/Python exception, never a device replaced or a silently wrong value."""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import SAMPLES
+
+from player import Channel, RotationChannel, Sampler, Skeleton
+from player.animation.binding import PoseBinding
+from player.apps.render import render_images
+from player.errors import InvalidArgumentError
+from player.loaders.clip_file import save_clip
+from player.loaders.files import load_clips, load_model
+from player.maths import quaternion as quat
+from player.rendering.output import open_sink
+from player.rendering.scene_stage import stage_from_file
+from player.rendering.stage import Stage
+
+BVH = SAMPLES / "bvh" / "sinusoidal.bvh"
+FOX = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
+
+
+def raises(field: str | None, call) -> InvalidArgumentError:
+    with pytest.raises(InvalidArgumentError) as caught:
+        call()
+    if field is not None:
+        assert caught.value.field == field, caught.value
+    return caught.value
+
+
+def test_booleans_text_and_huge_integers_are_not_numbers() -> None:
+    for times in ([False, True], ["0", "1"], [0, 10**400]):
+        assert "must be numbers" in str(raises("time", lambda t=times: Channel(t, [0.0, 1.0])))
+    channel = Channel([0.0, 1.0], [0.0, 1.0])
+    for t in (True, "1.5"):
+        raises("t", lambda t=t: channel.evaluate(t))
+    sampler = Sampler(load_clips(BVH)[1]["sinusoidal"], 2)
+    raises("speeds", lambda: Sampler(sampler.compiled, 2, speeds=True))
+    raises("time", lambda: sampler.seek(True))
+    raises("times", lambda: sampler.sample([True, False]))
+
+
+def test_key_times_whose_span_overflows_are_refused() -> None:
+    for make in (
+        lambda: Channel([-1e308, 1e308], [0.0, 1.0]),
+        lambda: RotationChannel([-1e308, 1e308], [[0, 0, 0, 1], [0, 0, 1, 0]]),
+    ):
+        assert "overflows" in str(raises("time", make))
+
+
+def test_quaternions_of_any_finite_size_normalize() -> None:
+    for scale in (1e160, 1e-170, 1.0):
+        np.testing.assert_allclose(quat.normalize([0.0, 0.0, 3 * scale, 4 * scale]), [0, 0, 0.6, 0.8])
+        assert quat.norm([0.0, 0.0, 3 * scale, 4 * scale]) == pytest.approx(5 * scale)
+    channel = RotationChannel([0.0, 1.0], [[0.0, 0.0, 3e160, 4e160], [0.0, 0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(np.linalg.norm(channel.evaluate(0.5)), 1.0)
+    np.testing.assert_allclose(channel.evaluate(0.0), [0, 0, 0.6, 0.8])
+    ordinary = np.array([0.1, 0.2, 0.3, 0.4])  # the same bits as the plain formula
+    plain = ordinary / np.sqrt(np.sum(ordinary * ordinary))
+    assert quat.normalize(ordinary).tolist() == plain.tolist()
+
+
+def test_outputs_never_replace_a_device_or_fifo(tmp_path: Path) -> None:
+    clip = next(iter(load_clips(BVH)[1].values()))
+    fifo = tmp_path / "pipe.clip.json"
+    os.mkfifo(fifo)
+    assert "not a regular file" in str(raises("path", lambda: save_clip(clip, fifo)))
+    png = tmp_path / "pipe.png"
+    os.mkfifo(png)
+    for frames in (1, 2):
+        name = png if frames == 1 else tmp_path / "pipe_{}.png"
+        if frames == 2:
+            os.mkfifo(tmp_path / "pipe_0.png")
+        assert "not a regular file" in str(
+            raises("out", lambda n=name, f=frames: open_sink(n, 30, f, force=True))
+        )
+    assert all(stat.S_ISFIFO(p.stat().st_mode) for p in tmp_path.iterdir())
+
+
+def test_a_binding_takes_only_poses_of_its_own_clip() -> None:
+    model = load_model(FOX)
+    survey, walk = model.clips["Survey"], load_clips(BVH)[1]["sinusoidal"]
+    binding = PoseBinding(model.skeleton, survey.compile())
+    other = Sampler(walk, 2).sample([0.0, 0.5])
+    assert "clip 'Survey'" in str(raises("pose", lambda: binding.world_matrices(other)))
+    raises("pose", lambda: binding.world_matrices(None))
+    assert binding.world_matrices(Sampler(survey, 2).sample([0.0, 0.5])).shape == (
+        2,
+        model.skeleton.count,
+        4,
+        4,
+    )
+
+
+def test_render_images_checks_its_arguments() -> None:
+    stage = stage_from_file(BVH)
+    for times in ([], [[0.0]], "x", [np.nan]):
+        raises("times", lambda t=times: next(render_images(stage, t, (8, 6), 0)))
+    for size in ("8x6", (8, 6, 1), (True, 6), (8.5, 6), (0, 6)):
+        raises("size", lambda s=size: next(render_images(stage, [0.0], s, 0)))
+    for samples in (3, -1, 1000, True):
+        raises("samples", lambda n=samples: next(render_images(stage, [0.0], (8, 6), n)))
+    assert next(render_images(stage, [0.0], (8, 6), 0)).shape == (6, 8, 3)
+
+
+def test_add_character_checks_its_arguments() -> None:
+    model = load_model(BVH)
+    clip = model.clips["sinusoidal"]
+    good = np.zeros((2, 3))
+    cases = {
+        "positions": [
+            {"positions": np.full((2, 3), np.nan)},
+            {"positions": np.zeros((2, 2))},
+            {"positions": np.zeros((0, 3))},
+        ],
+        "tints": [{"tints": np.full((2, 4), np.nan)}, {"tints": np.ones(3)}],
+        "time_offsets": [{"time_offsets": [0.0, 1.0, 2.0]}],
+        "speeds": [{"speeds": [np.nan, 1.0]}, {"speeds": "x"}],
+        "clip_index": [{"clip_index": [0]}, {"clip_index": [0.5, 0]}],
+        "scale": [{"scale": np.nan}, {"scale": 0.0}],
+    }
+    for field, variants in cases.items():
+        for extra in variants:
+            arguments = {"positions": good, **extra}
+            raises(field, lambda a=arguments: Stage().add_character(model, [clip], **a))
+    Stage().add_character(model, [clip], positions=good, scale=-1.0)  # a mirrored character is fine
+
+
+def test_skeleton_parents_are_whole_indices() -> None:
+    raises("parents", lambda: Skeleton(["a", "b"], [-1, 0.5]))
+    raises("parents", lambda: Skeleton(["a", "b"], [-1, 2**70]))
+    raises("parents", lambda: Skeleton(["a"], ["x"]))
+    assert Skeleton(["a", "b"], [-1, 0]).parents.tolist() == [-1, 0]
