@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from conftest import SAMPLES
 
-from player import Channel, RotationChannel, Sampler, Skeleton
+from player import Channel, Clip, RotationChannel, Sampler, Skeleton
 from player.animation.binding import PoseBinding
 from player.apps.render import render_images
 from player.errors import InvalidArgumentError
-from player.loaders.clip_file import save_clip
+from player.loaders.clip_file import load_clip, save_clip
 from player.loaders.files import load_clips, load_model
 from player.maths import quaternion as quat
 from player.rendering.output import open_sink
@@ -137,3 +137,18 @@ def test_skeleton_parents_are_whole_indices() -> None:
     raises("parents", lambda: Skeleton(["a", "b"], [-1, 2**70]))
     raises("parents", lambda: Skeleton(["a"], ["x"]))
     assert Skeleton(["a", "b"], [-1, 0]).parents.tolist() == [-1, 0]
+
+
+def test_flags_names_and_clips_are_checked() -> None:
+    raises("tracks", lambda: Clip("c", None))
+    for path in (5, b"x.clip.json", None):
+        raises("path", lambda p=path: load_clip(p))
+    clip = next(iter(load_clips(BVH)[1].values()))
+    raises("path", lambda: save_clip(clip, None))
+    raises("clip", lambda: save_clip(None, "x.clip.json"))
+    raises("shortest", lambda: quat.slerp([0, 0, 0, 1], [0, 0, 1, 0], 0.5, shortest=np.zeros(2)))
+    raises("shortest", lambda: quat.nlerp([0, 0, 0, 1], [0, 0, 1, 0], 0.5, shortest="no"))
+    raises("degrees", lambda: quat.from_euler([0, 0, 0], degrees="no"))
+    np.testing.assert_allclose(
+        quat.slerp([0, 0, 0, 1], [0, 0, 1, 0], 0.5, shortest=np.True_), [0, 0, 0.5**0.5, 0.5**0.5]
+    )

@@ -54,7 +54,11 @@ class Clip:
         if not isinstance(name, str):
             raise InvalidArgumentError("clip name must be a string", field="name")
         self.name = name
-        self.tracks: tuple[Track, ...] = tuple(tracks)
+        try:
+            self.tracks: tuple[Track, ...] = tuple(tracks)
+        except TypeError:
+            message = f"tracks must be a sequence of Track, got {tracks!r}"
+            raise InvalidArgumentError(message, field="tracks") from None
         seen: dict[tuple[str, str], int] = {}
         for index, track in enumerate(self.tracks):
             if not isinstance(track, Track):

@@ -20,7 +20,7 @@ from player.animation.rotation_channel import RotationChannel
 from player.animation.rules import Extrapolation, RotationInterpolation
 from player.atomic_write import write_atomically
 from player.errors import ClipFormatError, InvalidArgumentError
-from player.loaders.text_file import read_json
+from player.loaders.text_file import as_path, read_json
 
 FORMAT = "player.clip"
 VERSION = 1
@@ -326,6 +326,9 @@ def clip_document(clip: Clip) -> dict[str, Any]:
 
 def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:
     """Write ``clip`` as a ``player.clip`` file, one key per line, atomically (temp file + rename)."""
+    if not isinstance(clip, Clip):
+        raise InvalidArgumentError(f"save_clip needs a Clip, got {type(clip).__name__}", field="clip")
+    target = as_path(path)
     document = clip_document(clip)
     channels = document.pop("channels")
     lines = [json.dumps(document)[:-1] + ', "channels": [']
@@ -336,7 +339,6 @@ def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:
         tail = "]}" + ("," if i < len(channels) - 1 else "")
         lines.append(f"  {head}\n    {body}{tail}")
     text = "\n".join(lines) + "]}\n"
-    target = Path(path)
     try:
         write_atomically(target, text.encode("utf-8"))
     except OSError as failure:

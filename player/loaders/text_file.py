@@ -8,7 +8,7 @@ import stat
 from pathlib import Path
 from typing import Any
 
-from player.errors import FileReadError, FormatError
+from player.errors import FileReadError, FormatError, InvalidArgumentError
 
 try:
     import fcntl
@@ -17,6 +17,13 @@ except ImportError:  # Windows
 
 #: Largest text file read whole; beyond this a file is refused rather than loaded into memory.
 MAX_TEXT_BYTES = 256 * 1024 * 1024
+
+
+def as_path(value: object, field: str = "path") -> Path:
+    """A file name given as ``str`` or ``os.PathLike`` (not bytes, None or a number) as a Path."""
+    if isinstance(value, bytes) or not isinstance(value, str | os.PathLike):
+        raise InvalidArgumentError(f"{field} must be a file name (str or Path), got {value!r}", field=field)
+    return Path(value)
 
 
 def os_failure(file: Path, failure: OSError, prefix: str = "") -> FileReadError:
@@ -156,7 +163,7 @@ def read_text(
 ) -> str:
     """The file's text (UTF-8, optional BOM); missing, unreadable, special, larger than ``limit``
     or non-UTF-8 files raise."""
-    file = Path(path)
+    file = as_path(path)
     return decode_text(read_regular_file(file, limit=limit), file, error)
 
 
