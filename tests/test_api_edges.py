@@ -152,3 +152,11 @@ def test_flags_names_and_clips_are_checked() -> None:
     np.testing.assert_allclose(
         quat.slerp([0, 0, 0, 1], [0, 0, 1, 0], 0.5, shortest=np.True_), [0, 0, 0.5**0.5, 0.5**0.5]
     )
+
+
+def test_counts_dimensions_and_name_lengths_have_limits(tmp_path: Path) -> None:
+    clip = next(iter(load_clips(BVH)[1].values()))
+    for count in (10**30, 0, True):
+        raises("count", lambda n=count: Sampler(clip, n))
+    raises("value", lambda: Channel([0.0, 1.0, 2.0], np.zeros((3, 0))))
+    assert "cannot write" in str(raises("out", lambda: open_sink(tmp_path / "f_{:0999999d}.png", 30, 3)))

@@ -20,6 +20,8 @@ from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
 
 MODES = ("sequential", "random")
+#: Most instances one sampler plays (its state and working arrays take ~75 bytes each).
+MAX_INSTANCES = 100_000_000
 
 
 @dataclass
@@ -66,9 +68,13 @@ class Sampler:
     def __init__(
         self, clip: Clip | CompiledClip, count: int, *, offsets: object = 0.0, speeds: object = 1.0
     ) -> None:
-        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+        if (
+            isinstance(count, bool)
+            or not isinstance(count, int | np.integer)
+            or not 1 <= count <= MAX_INSTANCES
+        ):
             raise InvalidArgumentError(
-                f"instance count must be a positive integer, got {count!r}", field="count"
+                f"instance count must be a whole number 1..{MAX_INSTANCES}, got {count!r}", field="count"
             )
         self.compiled = clip.compile() if isinstance(clip, Clip) else clip
         if not isinstance(self.compiled, CompiledClip):

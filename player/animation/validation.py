@@ -69,9 +69,11 @@ def as_key_values(
     array = as_float_array(values, field, allow_nan)
     if array.ndim == 1:
         array = array[:, None]
-    if array.ndim != 2 or array.shape[0] != count:
+    if array.ndim != 2 or array.shape[0] != count or array.shape[1] == 0:
         raise InvalidArgumentError(
-            f"{field} must have one entry per key ({count} keys), got shape {array.shape}", field=field
+            f"{field} must have one entry of one or more numbers per key ({count} keys), got shape "
+            f"{array.shape}",
+            field=field,
         )
     if dimension is not None and array.shape[1] != dimension:
         raise InvalidArgumentError(

@@ -29,6 +29,7 @@ frame, an MP4 or GIF at ``close``), so an interrupted render leaves no half-writ
 from __future__ import annotations
 
 import contextlib
+import errno
 import itertools
 import math
 import os
@@ -261,6 +262,11 @@ class PngSink(FrameSink):
         existing = 0
         for index in range(frame_count):  # every name up front: fail before rendering anything
             target = first if index == 0 else name_of(index)
+            try:
+                target.lstat()
+            except OSError as error:  # a missing file or folder is fine here; a bad name is not
+                if error.errno == errno.ENAMETOOLONG:
+                    raise _write_error(target, error) from None
             if target.is_dir():
                 raise InvalidArgumentError(f"{target} is a directory; give a file name", field="out")
             try:
