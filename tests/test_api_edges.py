@@ -160,3 +160,13 @@ def test_counts_dimensions_and_name_lengths_have_limits(tmp_path: Path) -> None:
         raises("count", lambda n=count: Sampler(clip, n))
     raises("value", lambda: Channel([0.0, 1.0, 2.0], np.zeros((3, 0))))
     assert "cannot write" in str(raises("out", lambda: open_sink(tmp_path / "f_{:0999999d}.png", 30, 3)))
+
+
+def test_skeleton_arguments_are_checked() -> None:
+    for names in (None, 5, "ab"):
+        raises("names", lambda n=names: Skeleton(n, [-1]))
+    raises("names", lambda: Skeleton([1, 2], [-1, 0]))
+    for matrices in ({5: np.eye(4)}, {"a": np.eye(4)}, {0: np.zeros(3)}, [np.eye(4)]):
+        raises("matrices", lambda m=matrices: Skeleton(["a"], [-1], matrices=m))
+    fixed = Skeleton(["a"], [-1], matrices={0: 2 * np.eye(4)})
+    assert fixed.matrix_nodes.tolist() == [True]

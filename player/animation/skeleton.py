@@ -97,7 +97,13 @@ class Skeleton:
         scale: object = None,
         matrices: dict[int, np.ndarray] | None = None,
     ) -> None:
+        if isinstance(names, str) or not isinstance(names, Sequence | np.ndarray):
+            raise InvalidArgumentError(
+                f"names must be a sequence of node names, got {names!r}", field="names"
+            )
         self.names = tuple(names)
+        if not all(isinstance(name, str) for name in self.names):
+            raise InvalidArgumentError("node names must be strings", field="names")
         count = len(self.names)
         if len(set(self.names)) != count:
             seen: set[str] = set()
@@ -116,8 +122,19 @@ class Skeleton:
         self.scale = self._rest(scale, (count, 3), 1.0, "scale")
         self.local_rest = compose_matrices(self.translation, self.rotation, self.scale)
         self.matrix_nodes = np.zeros(count, dtype=bool)
+        if matrices is not None and not isinstance(matrices, dict):
+            raise InvalidArgumentError("matrices must map node indices to 4x4 matrices", field="matrices")
         for node, matrix in (matrices or {}).items():
-            self.local_rest[node] = as_float_array(matrix, "matrix").reshape(4, 4)
+            if isinstance(node, bool) or not isinstance(node, int | np.integer) or not 0 <= node < count:
+                raise InvalidArgumentError(
+                    f"matrices: {node!r} is not a node index (0..{count - 1})", field="matrices"
+                )
+            local = as_float_array(matrix, "matrices")
+            if local.shape != (4, 4):
+                raise InvalidArgumentError(
+                    f"matrices[{node}] must be 4x4, got shape {local.shape}", field="matrices"
+                )
+            self.local_rest[node] = local
             self.matrix_nodes[node] = True
         self._index = {name: i for i, name in enumerate(self.names)}
         # The tree as the compiled kernel takes it (private copies, made once).

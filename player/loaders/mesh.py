@@ -88,7 +88,7 @@ def _file_type(file: Path) -> str:
 
 def _checked(file: Path, file_type: str, data: bytes) -> bytes | None:
     """What trimesh is to parse once the content passed its format's checks: the OBJ as
-    ``clean_obj`` rewrote it, or None for the file itself."""
+    ``clean_obj`` rewrote it, an ASCII STL re-encoded as UTF-8, or None for the file itself."""
     if file_type == "obj":
         return clean_obj(file, data)
     if file_type == "gltf":
@@ -97,7 +97,19 @@ def _checked(file: Path, file_type: str, data: bytes) -> bytes | None:
         raise MeshFormatError(str(file), "", "not a GLB file (it does not start with 'glTF')")
     elif file_type in CHECKS:
         CHECKS[file_type](file, data)
+        if file_type == "stl" and data.lstrip()[:5].lower() == b"solid" and not _is_utf8(data):
+            # An ASCII STL whose solid name is in another encoding: trimesh would guess it with
+            # charset_normalizer, an optional package; Latin-1 keeps every byte and the facets.
+            return data.decode("latin-1").encode("utf-8")
     return None
+
+
+def _is_utf8(data: bytes) -> bool:
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return True
 
 
 def _check_json(file: Path, data: bytes) -> None:
