@@ -170,3 +170,15 @@ def test_skeleton_arguments_are_checked() -> None:
         raises("matrices", lambda m=matrices: Skeleton(["a"], [-1], matrices=m))
     fixed = Skeleton(["a"], [-1], matrices={0: 2 * np.eye(4)})
     assert fixed.matrix_nodes.tolist() == [True]
+
+
+def test_skeleton_transforms_of_the_wrong_shape_are_refused() -> None:
+    skeleton = Skeleton(["a", "b"], [-1, 0])
+    trs = (np.zeros((2, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (2, 1)), np.ones((2, 3)))
+    raises("translation", lambda: skeleton.local_matrices(np.zeros((2, 2)), *trs[1:]))
+    raises("rotation", lambda: skeleton.local_matrices(trs[0], "x", trs[2]))
+    raises("local", lambda: skeleton.world_matrices(np.zeros((2, 3, 4))))
+    raises("scale", lambda: skeleton.world_from_trs(*trs[:2], np.ones((3, 3))))
+    np.testing.assert_array_equal(
+        skeleton.world_matrices(skeleton.local_matrices(*trs)), np.tile(np.eye(4), (2, 1, 1))
+    )

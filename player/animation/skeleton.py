@@ -183,8 +183,27 @@ class Skeleton:
         """True when a node is called ``name``."""
         return name in self._index
 
+    def _trs(self, translation: object, rotation: object, scale: object) -> tuple[np.ndarray, ...]:
+        """Per-node TRS as float arrays (..., N, 3 | 4 | 3), else ``InvalidArgumentError`` (float
+        arrays pass as they are: this is on every frame's path)."""
+        arrays = tuple(
+            np.asarray(value)
+            if isinstance(value, np.ndarray) and value.dtype.kind == "f"
+            else as_float_array(value, name)
+            for value, name in ((translation, "translation"), (rotation, "rotation"), (scale, "scale"))
+        )
+        for array, width, name in zip(arrays, (3, 4, 3), ("translation", "rotation", "scale"), strict=True):
+            if array.ndim < 2 or array.shape[-2:] != (self.count, width):
+                raise InvalidArgumentError(
+                    f"{name} must be (..., {self.count}, {width}), a row for each of the {self.count} nodes, "
+                    f"got shape {array.shape}",
+                    field=name,
+                )
+        return arrays
+
     def local_matrices(self, translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
         """Local matrices (..., N, 4, 4) from per-node TRS; matrix nodes keep their fixed matrix."""
+        translation, rotation, scale = self._trs(translation, rotation, scale)
         local = compose_matrices(translation, rotation, scale)
         if self.matrix_nodes.any():
             local[..., self.matrix_nodes, :, :] = self.local_rest[self.matrix_nodes]
@@ -192,7 +211,12 @@ class Skeleton:
 
     def world_matrices(self, local: np.ndarray) -> np.ndarray:
         """World matrices (..., N, 4, 4): each node's parent world times its local matrix."""
-        world = np.array(local, dtype=np.float64, copy=True)
+        local = as_float_array(local, "local")
+        if local.ndim < 3 or local.shape[-3:] != (self.count, 4, 4):
+            raise InvalidArgumentError(
+                f"local matrices must be (..., {self.count}, 4, 4), got shape {local.shape}", field="local"
+            )
+        world = local.copy()
         for level in self.levels[1:]:
             world[..., level, :, :] = world[..., self.parents[level], :, :] @ local[..., level, :, :]
         return world
@@ -208,13 +232,8 @@ class Skeleton:
     ) -> np.ndarray:
         """Run ``world_kernel`` over every leading index: (..., N, 4, 4) float64, or the top three
         rows (..., N, 3, 4) float32."""
-        parts = [(np.asarray(translation), 3), (np.asarray(rotation), 4), (np.asarray(scale), 3)]
-        for array, width in parts:
-            if array.ndim < 2 or array.shape[-2:] != (self.count, width):
-                raise InvalidArgumentError(
-                    f"local transforms must have {self.count} nodes, (..., {self.count}, {width}), "
-                    f"got shape {array.shape}"
-                )
+        translation, rotation, scale = self._trs(translation, rotation, scale)
+        parts = [(translation, 3), (rotation, 4), (scale, 3)]
         leading = [array.shape[:-2] for array, _ in parts]
         if base is not None:
             base = np.asarray(base, dtype=np.float64)
