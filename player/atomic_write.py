@@ -34,13 +34,13 @@ def create_temporary(target: Path) -> tuple[int, Path]:
 def check_replaceable(target: Path) -> None:
     """Raise ``OSError`` unless ``target`` is absent, a regular file or a symbolic link: a
     rename over a device node, FIFO or socket would silently replace it with a plain file
-    (``/dev/null`` too, for root)."""
+    (``/dev/null`` too, for root). A name too long for the file system raises too."""
     try:
         mode = os.lstat(target).st_mode
-    except FileNotFoundError:
-        return
-    except OSError:
-        return  # unreadable or a bad name: the write itself reports it
+    except OSError as error:
+        if error.errno == errno.ENAMETOOLONG:  # no file can have this name
+            raise
+        return  # absent (or unreadable: the write itself reports it)
     if stat.S_ISDIR(mode):
         raise IsADirectoryError(errno.EISDIR, "Is a directory", str(target))
     if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):

@@ -14,10 +14,18 @@ from player.errors import InvalidArgumentError
 LOOP_MODES = ("clip", "repeat", "pingpong", "once")
 
 
+def check_loop_mode(mode: object) -> str:
+    """``mode`` if it is one of ``LOOP_MODES``, else ``InvalidArgumentError`` (field ``loop``)."""
+    if mode not in LOOP_MODES:
+        raise InvalidArgumentError(
+            f"unknown loop mode {mode!r} (expected one of: {', '.join(LOOP_MODES)})", field="loop"
+        )
+    return mode
+
+
 def wrap_playhead(times: np.ndarray, start: float, end: float, mode: str) -> np.ndarray:
     """Clip times for playheads ``times`` under loop ``mode`` (vectorized)."""
-    if mode not in LOOP_MODES:
-        raise InvalidArgumentError(f"unknown loop mode {mode!r} (expected one of: {', '.join(LOOP_MODES)})")
+    check_loop_mode(mode)
     times = np.asarray(times, dtype=np.float64)
     period = end - start
     if mode == "clip" or period <= 0.0:

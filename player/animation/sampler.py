@@ -16,7 +16,7 @@ from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip, Run
 from player.animation.key_block import KeyBlock
 from player.animation.pose import Pose
-from player.animation.validation import as_float_array
+from player.animation.validation import as_float_array, per_instance
 from player.errors import InvalidArgumentError
 
 MODES = ("sequential", "random")
@@ -105,14 +105,7 @@ class Sampler:
 
     def _per_instance(self, values: object, field: str) -> np.ndarray:
         """A scalar or an (N,) array of finite numbers as an (N,) float64 array."""
-        array = as_float_array(values, field)
-        if array.ndim == 0:
-            return np.full(self.count, float(array))
-        if array.shape != (self.count,):
-            raise InvalidArgumentError(
-                f"{field} must be a number or have shape ({self.count},), got {array.shape}", field=field
-            )
-        return array
+        return per_instance(values, self.count, field)
 
     def sample(self, times: object, mode: str = "sequential") -> Pose:
         """Pose of every instance at its clip time (``times``: a number or an (N,) array)."""

@@ -8,6 +8,9 @@ import numpy as np
 
 from player.errors import InvalidArgumentError
 
+#: Largest magnitude a float32 holds: what the GPU path and the renderer's rows can carry.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 
 def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndarray:
     """``data`` as a float64 array, refusing what is not numeric or not finite.
@@ -31,6 +34,18 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
         bad = np.argwhere(invalid.reshape(len(array), -1) if array.ndim else invalid)
         key = int(bad[0][0]) if array.ndim and len(bad) else None
         raise InvalidArgumentError(f"{field} must be finite (found NaN or inf)", field=field, key=key)
+    return array
+
+
+def per_instance(values: object, count: int, field: str) -> np.ndarray:
+    """A number for every instance, or one number for all, as a (count,) float64 array."""
+    array = as_float_array(values, field)
+    if array.ndim == 0:
+        return np.full(count, float(array))
+    if array.shape != (count,):
+        raise InvalidArgumentError(
+            f"{field} must be a number or have shape ({count},), got {array.shape}", field=field
+        )
     return array
 
 

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from player.animation.validation import as_float_array
+from player.animation.validation import FLOAT32_MAX, as_float_array
 from player.errors import InvalidArgumentError
 from player.rendering.camera import Camera
 from player.rendering.renderer import Renderer
@@ -24,8 +24,6 @@ if TYPE_CHECKING:
 
 #: How many times across a sequence are sampled to frame the camera and size the ground.
 FRAMING_SAMPLES = 5
-#: Largest coordinate a float32 holds: the renderer draws in float32.
-FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -523,14 +523,7 @@ def _joint_tracks(bvh: BvhFile, joint: BvhJoint, times: np.ndarray) -> list[Trac
 def _read_bvh_text(path: str | os.PathLike[str]) -> str:
     """The file's text; invalid UTF-8 is reported with the line of the bad byte, not just its offset."""
     file = Path(path)
-    data = read_regular_file(file, limit=MAX_TEXT_BYTES)
-    try:
-        return decode_text(data, file, BvhFormatError)
-    except BvhFormatError as failure:
-        # The decoder counts from after a byte-order mark.
-        bad = int(failure.location.removeprefix("byte ")) + (3 if data.startswith(b"\xef\xbb\xbf") else 0)
-        line = data[:bad].replace(b"\r\n", b"\n").replace(b"\r", b"\n").count(b"\n") + 1
-        raise BvhFormatError(failure.path, f"line {line}", f"{failure.reason} ({failure.location})") from None
+    return decode_text(read_regular_file(file, limit=MAX_TEXT_BYTES), file, BvhFormatError, by_line=True)
 
 
 def load_bvh(path: str | os.PathLike[str]) -> Model:

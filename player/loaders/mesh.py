@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from player.animation.validation import FLOAT32_MAX
 from player.errors import FileReadError, MeshFormatError
 from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj
 from player.loaders.model import MeshData
@@ -34,8 +35,6 @@ MESH_FORMATS: dict[str, str] = {
 }
 #: Largest mesh file (or file it refers to) read; bigger ones are refused.
 MAX_MESH_BYTES = 1 << 30
-#: Largest magnitude a float32 holds: positions and texture coordinates beyond it are refused.
-FLOAT32_MAX = float(np.finfo(np.float32).max)
 #: Structure checks made before trimesh reads a file (see ``player.loaders.mesh_checks``).
 CHECKS = {"ply": check_ply, "stl": check_stl, "off": check_off}
 

@@ -70,7 +70,7 @@ def _check_inside(file: Path, descriptor: int, folder: Path, prefix: str) -> Non
             same = os.path.samestat(os.fstat(descriptor), os.stat(file))
         except OSError:
             same = False
-        if same and file.resolve().is_relative_to(folder):
+        if same and _within(file.resolve(), folder):
             return
         raise FileReadError(f"{prefix}{file}: the file changed while it was opened")
     if not _within(real, folder):
@@ -89,12 +89,8 @@ def _within(real: Path, folder: Path) -> bool:
         return False
 
 
-def _refuse_special(file: Path, prefix: str) -> None:
-    """Raise the clear error for a path that names a folder or a special file (else nothing)."""
-    try:
-        mode = os.stat(file).st_mode
-    except (OSError, ValueError):
-        return
+def _refuse_unless_regular(file: Path, mode: int, prefix: str) -> None:
+    """Raise the clear error for a folder or a special file (``mode`` from a stat of it)."""
     if stat.S_ISDIR(mode):
         raise FileReadError(f"{prefix}{file}: is a directory, not a file")
     if not stat.S_ISREG(mode):
@@ -121,14 +117,15 @@ def read_regular_file(
     except (OSError, ValueError) as failure:
         if isinstance(failure, ValueError):  # an embedded NUL character
             raise FileReadError(f"{prefix}{file!s:.200}: not a valid file name") from None
-        _refuse_special(file, prefix)  # a socket fails to open (ENXIO): say what it is
+        try:  # a socket fails to open (ENXIO): say what it is
+            mode = os.stat(file).st_mode
+        except OSError:
+            mode = stat.S_IFREG
+        _refuse_unless_regular(file, mode, prefix)
         raise os_failure(file, failure, prefix) from None
     try:
         status = os.fstat(descriptor)
-        if stat.S_ISDIR(status.st_mode):
-            raise FileReadError(f"{prefix}{file}: is a directory, not a file")
-        if not stat.S_ISREG(status.st_mode):
-            raise FileReadError(f"{prefix}{file}: not a regular file (a FIFO, device or socket)")
+        _refuse_unless_regular(file, status.st_mode, prefix)
         if inside is not None:
             _check_inside(file, descriptor, inside, prefix)
         if limit is not None and status.st_size > limit:
@@ -149,13 +146,20 @@ def read_regular_file(
     return data
 
 
-def decode_text(data: bytes, file: Path, error: type[FormatError] = FormatError) -> str:
+def decode_text(
+    data: bytes, file: Path, error: type[FormatError] = FormatError, by_line: bool = False
+) -> str:
     """UTF-8 text (an optional byte-order mark dropped); invalid bytes raise ``error`` located at
-    the first bad byte, counted from after the mark."""
+    the first bad byte, counted from after the mark (``by_line``: at its line, the byte after)."""
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as failure:
-        raise error(str(file), f"byte {failure.start}", "not valid UTF-8 text") from None
+        where = f"byte {failure.start}"
+        if not by_line:
+            raise error(str(file), where, "not valid UTF-8 text") from None
+        before = data[: failure.start + (3 if data.startswith(b"\xef\xbb\xbf") else 0)]
+        line = before.replace(b"\r\n", b"\n").replace(b"\r", b"\n").count(b"\n") + 1
+        raise error(str(file), f"line {line}", f"not valid UTF-8 text ({where})") from None
 
 
 def read_text(

@@ -29,7 +29,6 @@ frame, an MP4 or GIF at ``close``), so an interrupted render leaves no half-writ
 from __future__ import annotations
 
 import contextlib
-import errno
 import itertools
 import math
 import os
@@ -262,17 +261,7 @@ class PngSink(FrameSink):
         existing = 0
         for index in range(frame_count):  # every name up front: fail before rendering anything
             target = first if index == 0 else name_of(index)
-            try:
-                target.lstat()
-            except OSError as error:  # a missing file or folder is fine here; a bad name is not
-                if error.errno == errno.ENAMETOOLONG:
-                    raise _write_error(target, error) from None
-            if target.is_dir():
-                raise InvalidArgumentError(f"{target} is a directory; give a file name", field="out")
-            try:
-                check_replaceable(target)
-            except OSError as error:
-                raise _write_error(target, error) from None
+            _check_name(target)
             if not force and os.path.lexists(target):
                 if not existing:
                     first_existing = target
@@ -550,14 +539,23 @@ def _check_frame(frame: np.ndarray, shape: tuple[int, ...] | None, index: int) -
     return np.ascontiguousarray(frame)
 
 
-def _check_target(target: Path, force: bool) -> None:
-    """Refuse a directory in the way, or an existing file without ``force``."""
-    if target.is_dir():
-        raise InvalidArgumentError(f"{target} is a directory; give a file name", field="out")
+def _check_name(target: Path) -> None:
+    """Refuse an output name that no file can take: a directory, a device, FIFO or socket in
+    the way (``check_replaceable``), or a name too long for the file system."""
     try:
         check_replaceable(target)
+        directory = target.is_dir()  # also behind a symbolic link
     except OSError as error:
-        raise _write_error(target, error) from None
+        directory = isinstance(error, IsADirectoryError)
+        if not directory:
+            raise _write_error(target, error) from None
+    if directory:
+        raise InvalidArgumentError(f"{target} is a directory; give a file name", field="out")
+
+
+def _check_target(target: Path, force: bool) -> None:
+    """Refuse a name no file can take (``_check_name``), or an existing file without ``force``."""
+    _check_name(target)
     if os.path.lexists(target) and not force:
         raise InvalidArgumentError(f"{target} exists; pass --force (force=True) to overwrite it", field="out")
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from player.animation.clip import Clip
-from player.animation.looping import LOOP_MODES
+from player.animation.looping import check_loop_mode
 from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.files import choose_clip, file_kind, load_clips, load_model
 from player.loaders.mesh import load_mesh
@@ -130,12 +130,7 @@ MODEL_LOOP = "repeat"
 
 def _with_loop(stage: Stage, loop: str | None, default: str) -> Stage:
     """``stage`` with loop mode ``loop`` (None: ``default``), checked."""
-    mode = default if loop is None else loop
-    if mode not in LOOP_MODES:
-        raise InvalidArgumentError(
-            f"unknown loop mode {mode!r} (expected one of: {', '.join(LOOP_MODES)})", field="loop"
-        )
-    stage.loop = mode
+    stage.loop = check_loop_mode(default if loop is None else loop)
     return stage
 
 

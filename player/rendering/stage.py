@@ -20,7 +20,7 @@ from player.animation.looping import wrap_playhead
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.animation.skinning import Skin, joint_matrices
-from player.animation.validation import as_float_array
+from player.animation.validation import as_float_array, per_instance
 from player.errors import InvalidArgumentError
 from player.loaders.model import MeshData, Model
 from player.rendering.winding import FRONT, mesh_winding, node_signs
@@ -273,16 +273,6 @@ class Character:
         return batches
 
 
-def _per_instance(values: object, count: int, field: str) -> np.ndarray:
-    """One finite number per instance: (count,) float64."""
-    array = as_float_array(values, field)
-    if array.shape != (count,):
-        raise InvalidArgumentError(
-            f"{field} must have one number per instance ({count},), got {array.shape}", field=field
-        )
-    return array
-
-
 def _indices(values: object, count: int) -> np.ndarray:
     """One whole-number clip index per instance: (count,) int64."""
     array = as_float_array(values, "clip_index")
@@ -342,9 +332,9 @@ class Stage:
         count = len(positions)
         clip_index = np.zeros(count, dtype=np.int64) if clip_index is None else _indices(clip_index, count)
         offsets = (
-            np.zeros(count) if time_offsets is None else _per_instance(time_offsets, count, "time_offsets")
+            np.zeros(count) if time_offsets is None else per_instance(time_offsets, count, "time_offsets")
         )
-        speeds = np.ones(count) if speeds is None else _per_instance(speeds, count, "speeds")
+        speeds = np.ones(count) if speeds is None else per_instance(speeds, count, "speeds")
         tint = np.tile(WHITE, (count, 1)) if tints is None else as_float_array(tints, "tints")
         if tint.shape != (count, 4):
             raise InvalidArgumentError(

@@ -17,6 +17,7 @@ import numpy as np
 from player.animation.clip import ROTATION, SCALE, TRANSLATION
 from player.animation.pose import Pose
 from player.animation.skinning import Skin
+from player.animation.validation import FLOAT32_MAX
 from player.errors import InvalidArgumentError
 from player.maths.transforms import to_gl
 from player.rendering.gpu_animation.animate_source import ROWS_FIRST, Outputs
@@ -36,9 +37,6 @@ from player.rendering.gpu_animation.compute import (
 )
 from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_mesh import INSTANCE_FLOATS, PALETTE_WIDTH, GpuMesh
-
-#: Largest time a float32 holds: the GPU path samples in float32.
-FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 if TYPE_CHECKING:
     import moderngl
