@@ -176,6 +176,30 @@ def test_the_compiled_slerp_sine_is_within_two_ulp_of_numpy_on_its_whole_range()
     assert np.all(np.abs(got - expected) <= 2 * np.spacing(np.maximum(np.abs(expected), 1e-300)))
 
 
+@pytest.mark.parametrize("members", [1, 3, 8, 20])
+def test_slerp_blocks_give_each_instance_the_same_bits_whatever_the_crowd_size(members: int) -> None:
+    # ``arc_slerp`` works through the instances in chunks (SLERP_CHUNK), with vector code
+    # inside a chunk and scalar code for what is left over: an instance's rotation must not
+    # depend on how many are sampled with it, nor on where the chunks fall.
+    from player.animation.block_kernels import SLERP_CHUNK
+    from player.maths import quaternion as quat
+
+    rng = np.random.default_rng(members)
+    times = np.cumsum(rng.uniform(0.1, 0.5, 9))
+    channels = [RotationChannel(times, quat.normalize(rng.normal(size=(9, 4)))) for _ in range(members)]
+    clip = Clip("arcs", [Track(f"n{i}", "rotation", c) for i, c in enumerate(channels)])
+    count = 2 * SLERP_CHUNK + 37
+    t = rng.uniform(times[0], times[-1], count)
+    t[:3] = times[:3]  # on keys: exactly the key
+    crowd = Sampler(clip, count).sample(t, "random").rotation
+    for start, size in ((0, 1), (5, 7), (SLERP_CHUNK - 2, 5), (count - 40, 40)):
+        part = Sampler(clip, size).sample(t[start : start + size], "random").rotation
+        np.testing.assert_array_equal(crowd[start : start + size], part)
+    for i, channel in enumerate(channels):
+        np.testing.assert_allclose(crowd[:, i], channel.evaluate(t), rtol=0, atol=2e-15)
+        np.testing.assert_array_equal(crowd[:3, i], channel.data.keys[:3])
+
+
 def test_sequential_cursors_step_to_the_next_span_and_search_on_jumps() -> None:
     times = np.linspace(0.0, 1.0, 11)
     block = (

@@ -163,30 +163,47 @@ def quarter_sine(x):  # pragma: no cover - compiled by numba
     return x + (x * y) * p  # x exactly, plus the smaller correction: within an ulp or two
 
 
-@_jit
+#: Instances per pass of ``arc_slerp``: its working arrays (three of CHUNK × m) stay in L1.
+SLERP_CHUNK = 128
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False, fastmath={"contract"})
 def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled by numba
     """Slerp ``q0·cos(uθ) + q⊥·sin(uθ)`` of every instance's m arcs into ``out`` (N, 4m).
 
     cos(uθ) and sin(uθ) come from h = sin(uθ/2) (uθ/2 ≤ π/2): 1 - 2h² and 2h·sqrt(1 - h²),
-    exactly 1 and 0 at u = 0 (see ``rotation_block.Arcs``). The weights of all m arcs are
-    found first, then the sums: two loops the compiler can vectorize.
+    exactly 1 and 0 at u = 0 (see ``rotation_block.Arcs``). Per chunk of instances the
+    angles, then the weights, then the sums are found in three loops: the weights' loop runs
+    over chunk × m values in a row, so it vectorizes even when m is 1 or 8 (a loop over one
+    instance's m arcs is too short for the vector path). Multiply-adds may fuse (one rounding
+    fewer); both access modes run this same code, so they still give the same bits.
     """
     members = half_angle.shape[1]
-    along = np.empty(members)
-    across = np.empty(members)
-    for i in range(spans.shape[0]):
-        span = spans[i]
-        w = u[i]
-        for j in range(members):
-            half = quarter_sine(w * half_angle[span, j])
+    count = spans.shape[0]
+    angle = np.empty(SLERP_CHUNK * members)
+    along = np.empty(SLERP_CHUNK * members)
+    across = np.empty(SLERP_CHUNK * members)
+    for start in range(0, count, SLERP_CHUNK):
+        size = min(SLERP_CHUNK, count - start)
+        for i in range(size):
+            span, w = spans[start + i], u[start + i]
+            for j in range(members):
+                angle[i * members + j] = w * half_angle[span, j]
+        for k in range(size * members):
+            half = quarter_sine(angle[k])
             squared = half * half
-            along[j] = 1.0 - (squared + squared)
-            across[j] = (half + half) * math.sqrt(1.0 - squared)
-        frame = frames[span]
-        for j in range(members):
-            a, b = along[j], across[j]
-            for d in range(4):
-                out[i, 4 * j + d] = a * frame[j, 0, d] + b * frame[j, 1, d]
+            along[k] = 1.0 - (squared + squared)
+            across[k] = (half + half) * math.sqrt(1.0 - squared)
+        for i in range(size):
+            frame = frames[spans[start + i]]
+            row = out[start + i]
+            for j in range(members):
+                a, b = along[i * members + j], across[i * members + j]
+                first, second = frame[j, 0], frame[j, 1]
+                row[4 * j] = a * first[0] + b * second[0]  # written out: one vector per arc
+                row[4 * j + 1] = a * first[1] + b * second[1]
+                row[4 * j + 2] = a * first[2] + b * second[2]
+                row[4 * j + 3] = a * first[3] + b * second[3]
 
 
 def flat(array: np.ndarray) -> np.ndarray:
