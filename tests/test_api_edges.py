@@ -182,3 +182,45 @@ def test_skeleton_transforms_of_the_wrong_shape_are_refused() -> None:
     np.testing.assert_array_equal(
         skeleton.world_matrices(skeleton.local_matrices(*trs)), np.tile(np.eye(4), (2, 1, 1))
     )
+
+
+def _far_clip(shared: bool) -> Clip:
+    """A translation and a rotation extrapolated linearly after the keys and by cycle_offset before:
+    on one key track (``shared``) or each keyed alone."""
+    from player import Track
+
+    times = [0.0, 1.0]
+    turn = [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, np.sqrt(0.5), np.sqrt(0.5)]]
+    modes = {"pre": "cycle_offset", "post": "linear"}
+    moves = Channel(times if shared else [0.0, 1.5], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], **modes)
+    return Clip(
+        "far",
+        [Track("a", "translation", moves), Track("a", "rotation", RotationChannel(times, turn, **modes))],
+    )
+
+
+@pytest.mark.parametrize("shared", [True, False], ids=["one key track", "keyed alone"])
+def test_times_whose_extrapolation_overflows_are_refused_by_name(shared: bool) -> None:
+    # Before, the sampler returned inf values, a channel warned and returned inf, and rotations
+    # failed deep inside the quaternion product ("b contains NaN or infinite values").
+    clip = _far_clip(shared)
+    moves, turn = (track.channel for track in clip.tracks)
+    sampler = Sampler(clip, 3)
+    for t in (1e308, -1e308):
+        with pytest.raises(InvalidArgumentError, match="outside the keys: the extrapolated values") as caught:
+            moves.evaluate(np.array([t]))
+        assert caught.value.field == "times"
+        with pytest.raises(InvalidArgumentError, match="too far outside the keys") as caught:
+            sampler.sample([0.5, t, 0.25], mode="random")
+        assert caught.value.field == "times"
+    for t in (1e300, -1e17):  # the values still fit; the rotation has turned past 2**52 radians
+        with pytest.raises(InvalidArgumentError, match="rotation turns by more than 2\\*\\*52 radians"):
+            turn.evaluate(np.array([t]))
+        far, near = (moves.evaluate(np.array([time]))[0] for time in (t, np.sign(t) * 1e12))
+        np.testing.assert_allclose(far / t, near / (np.sign(t) * 1e12), rtol=1e-6)  # still the line
+    # Far but resolvable times keep working, on both paths alike.
+    t = np.array([1e12, -1e12, 0.5])
+    pose = sampler.sample(t, mode="random")
+    np.testing.assert_allclose(pose.get("a", "translation"), moves.evaluate(t), rtol=1e-15)
+    np.testing.assert_allclose(pose.get("a", "rotation"), turn.evaluate(t), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(pose.get("a", "rotation"), axis=-1), 1.0, atol=1e-12)

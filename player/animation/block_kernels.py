@@ -254,7 +254,7 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
     ``coefficient_start[c]``, its first column; its key values (for on-key fixes, when
     ``value_start[c] >= 0``) and its extrapolation rows (W each) flat the same way. Each channel
     is located (``_locate_channel``), evaluated (``curve_values``) and extrapolated as
-    ``CurveBlock.evaluate_at`` does.
+    ``CurveBlock.evaluate_at`` does. Returns False when an extrapolated value overflowed.
     """
     (
         coefficient_start,
@@ -270,6 +270,7 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
     floats, flags, spans = scratch
     key_start = tracks[4]
     extra = 0
+    finite = True
     for c in range(widths.shape[0]):
         _, extras = _locate_channel(c, t, tracks, cursors, sequential, scratch)
         keys, width, column = key_start[c + 1] - key_start[c], widths[c], columns[c]
@@ -291,7 +292,9 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
                 slope = slope_pre if flags[0, i] else slope_post
                 for j in range(width):
                     target[i, j] += floats[2, i] * slope[extra + j]
+                    finite &= math.isfinite(target[i, j])
         extra += width
+    return finite
 
 
 @_jit

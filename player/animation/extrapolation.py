@@ -7,15 +7,38 @@ end key (``linear``) and whether the time runs backwards (``bounce``, for deriva
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from player.animation.rules import Extrapolation
+from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
 # The modes as plain ints: comparing against an IntEnum member costs an attribute lookup.
 CONSTANT, LINEAR, CYCLE, CYCLE_OFFSET, BOUNCE = (int(mode) for mode in Extrapolation)
+
+#: Largest angle (radians) a rotation may turn through by ``cycle_offset`` or ``linear``
+#: extrapolation: beyond 2**52 a float64 angle cannot tell one radian from the next, so the
+#: rotation would be noise (and far beyond, its arithmetic overflows).
+MAX_TURN = 2.0**52
+
+
+#: Why ``too_far_outside`` refuses, per kind of channel.
+TOO_FAR = {
+    "value": "the extrapolated values overflow float64",
+    "rotation": "the extrapolated rotation turns by more than 2**52 radians, which float64 cannot resolve",
+}
+
+
+def too_far_outside(kind: str) -> InvalidArgumentError:
+    """The error for times so far outside the keys that their extrapolation cannot be represented."""
+    return InvalidArgumentError(
+        f"times too far outside the keys: {TOO_FAR[kind]} "
+        "(cycle_offset and linear extrapolation grow without bound)",
+        field="times",
+    )
 
 
 @dataclass(frozen=True)
@@ -83,10 +106,14 @@ def add_vector_extrapolation(
     """
     if not local.extras:
         return values
-    if local.cycles.any():
-        values += local.cycles[..., None] * cycle_delta
-    if local.overshoot.any():
-        values += local.overshoot[..., None] * np.where(local.before[..., None], slope_pre, slope_post)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+        if local.cycles.any():
+            values += local.cycles[..., None] * cycle_delta
+        if local.overshoot.any():
+            values += local.overshoot[..., None] * np.where(local.before[..., None], slope_pre, slope_post)
+        total = float(values.sum())  # finite unless some value is not (or the sum overflows)
+    if not math.isfinite(total) and not np.isfinite(values).all():
+        raise too_far_outside("value")
     return values
 
 
@@ -113,11 +140,22 @@ def add_rotation_extrapolation(
     if shifted.any():
         delta = np.broadcast_to(cycle_delta, out.shape)[shifted]
         cycles = np.broadcast_to(local.cycles, rows)[shifted]
-        out[shifted] = _unit(quat.multiply(quat.power(delta, cycles), out[shifted]))
+        turn = _turn(quat.log(delta), cycles)  # q**s = exp(s log q)
+        out[shifted] = _unit(quat.multiply(quat.exp(turn), out[shifted]))
     linear = np.broadcast_to(local.overshoot != 0.0, rows)
     if linear.any():
         before = np.broadcast_to(local.before, rows)[..., None]
         velocity = np.where(before, velocity_pre, velocity_post)[linear]
         overshoot = np.broadcast_to(local.overshoot, rows)[linear]
-        out[linear] = _unit(quat.multiply(out[linear], quat.exp(velocity * overshoot[:, None])))
+        out[linear] = _unit(quat.multiply(out[linear], quat.exp(_turn(velocity, overshoot))))
     return out
+
+
+def _turn(rate: np.ndarray, amount: np.ndarray) -> np.ndarray:
+    """``rate * amount``: logarithms (M, 4) (half angles about axes) times (M,), at most ``MAX_TURN``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        turn = rate * amount[:, None]
+        largest = np.abs(turn).max(initial=0.0)
+    if not largest <= MAX_TURN / 2.0:  # half angles; NaN fails too
+        raise too_far_outside("rotation")
+    return turn

@@ -16,7 +16,7 @@ import numpy as np
 
 from player.animation.block_kernels import NO_SPAN, solo_curves, solo_rotations
 from player.animation.curve_block import CurveBlock
-from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
+from player.animation.extrapolation import LocalTime, add_rotation_extrapolation, too_far_outside
 from player.animation.key_block import LocateScratch
 from player.animation.rotation_block import STEP, RotationBlock
 
@@ -106,7 +106,8 @@ class SoloCurves(SoloTracks):
         self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
     ) -> None:
         """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
-        solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out)
+        if not solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out):
+            raise too_far_outside("value")
 
 
 class SoloRotations(SoloTracks):
