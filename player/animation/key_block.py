@@ -37,7 +37,9 @@ class LocateScratch:
         #: What the compiled loops fill, as they take it: (floats, flags, spans (count,)).
         self.kernel_arrays = (self.floats, self.flags, self.span_row)
         self.u = self.floats[3][:, None]
-        self.local_rows = (*(row[:, None] for row in self.floats[:3]), *(row[:, None] for row in self.flags))
+        rows = (*(row[:, None] for row in self.floats[:3]), *(row[:, None] for row in self.flags))
+        #: The located times as ``LocalTime`` views, without and with extras to add (made once).
+        self.local_times = (LocalTime(*rows, False), LocalTime(*rows, True))
 
     @property
     def nbytes(self) -> int:
@@ -110,7 +112,7 @@ class KeyBlock:
             sequential,
             *scratch.kernel_arrays,
         )
-        return LocalTime(*scratch.local_rows, extras), scratch.spans, scratch.u
+        return scratch.local_times[extras], scratch.spans, scratch.u
 
     def evaluate_at(
         self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
