@@ -51,13 +51,20 @@ def bench_main(
     run: Callable[[bool], dict],
     table: Callable[[dict], str],
     status: Callable[[dict], int] = lambda result: 0,
+    arguments: Callable[[argparse.ArgumentParser], None] | None = None,
 ) -> int:
-    """Parse ``--quick``/``--json``, run, print the table, write JSON; return ``status(result)``."""
+    """Parse ``--quick``/``--json``, run, print the table, write JSON; return ``status(result)``.
+
+    ``arguments(parser)``, if given, adds a script's own options; ``run`` then also gets them
+    (``run(quick, args)``).
+    """
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--json", type=Path, help="also write the results here")
     parser.add_argument("--quick", action="store_true", help=quick_help)
+    if arguments is not None:
+        arguments(parser)
     args = parser.parse_args(argv)
-    result = run(args.quick)
+    result = run(args.quick) if arguments is None else run(args.quick, args)
     print(table(result))
     if args.json is not None:
         args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")

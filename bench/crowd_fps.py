@@ -1,0 +1,289 @@
+"""Benchmark: the largest crowd that holds 60 fps, found by doubling the crowd, then bisecting.
+
+Robots (the built-in ``models/robot.glb``: 40 meshes, 3 384 vertices, walking; the crowd
+``player crowd`` makes) drawn headless by the project's ``Renderer``, by default at 1920x1080
+with 4x MSAA. One frame = the animation (``gpu`` path: ``GpuStageAnimator.batches``, which
+writes N times and dispatches the compute shaders; ``cpu`` path: ``Stage.batches``, sampling and
+hierarchy in numpy and numba) + ``Renderer.render`` + ``ctx.finish()``; nothing is read back (a
+window would swap instead). A crowd holds 60 fps when the 95th percentile of its frame times,
+over one second of frames after a warm-up, is within 1000/60 ms. Per path the crowd doubles from
+one robot until it no longer holds, then bisects between the last that held and the first that
+did not. The search stops at ``--max-count`` robots or after ``--time-limit`` seconds; the answer
+then reads "at least". Prints every crowd tried and the largest that held; ``--json`` writes them.
+Timings are never asserted. This is the figure issue 6 asks of a machine with a real GPU; on
+llvmpipe (the CPU as the GPU) it is small.
+
+    python bench/crowd_fps.py [--size 1920x1080] [--samples 4] [--paths gpu,cpu]
+                              [--max-count 1048576] [--time-limit 300] [--quick] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from common import bench_main, text_table  # also puts the checkout on sys.path if needed
+from tqdm import tqdm
+
+from player.apps.render import frame_view
+from player.errors import PlayerError
+from player.rendering.context import headless_context
+from player.rendering.renderer import SAMPLE_COUNTS, Renderer
+from player.rendering.scene_stage import crowd_stage
+from player.resources import asset_path
+
+CLIP = "clips/robot_walk.clip.json"
+FPS = 60.0
+BUDGET_MS = 1000.0 / FPS
+PERCENTILE = 95.0
+SIZE, QUICK_SIZE = (1920, 1080), (160, 90)
+SAMPLES, QUICK_SAMPLES = 4, 0
+FRAMES, QUICK_FRAMES = 60, 3  # one second of frames at 60 fps
+WARM_UP = 3
+BISECTIONS = 4  # after the doubling: the answer is within 1/16 of the last crowd that held
+MAX_COUNT, QUICK_MAX_COUNT = 1 << 20, 4
+TIME_LIMIT, QUICK_TIME_LIMIT = 300.0, 60.0
+PATHS = ("gpu", "cpu")
+
+
+@dataclass
+class Trial:
+    """One crowd measured: robots, instance rows drawn per frame, frame times (ms), verdict."""
+
+    count: int
+    instances: int
+    median_ms: float
+    p95_ms: float
+    holds: bool
+
+
+@dataclass
+class Search:
+    """The crowds one path tried, in order, and what they say."""
+
+    path: str
+    trials: list[Trial] = field(default_factory=list)
+    largest: int | None = None  # the largest crowd that held (None: not even one robot)
+    at_least: bool = False  # the search stopped (count cap, time limit) before a crowd failed
+    stopped_by: str | None = None  # "max count" or "time limit", when it stopped early
+    error: str | None = None  # why the path could not run (e.g. no compute shaders)
+
+
+def find_largest(
+    measure: Callable[[int], Trial], max_count: int, bisections: int, deadline: float, clock=time.monotonic
+) -> Search:
+    """Double the crowd from 1 while ``measure(count).holds``, then bisect ``bisections`` times.
+
+    Stops early at ``max_count`` or when ``clock()`` passes ``deadline`` (after the crowd being
+    measured); ``largest`` is then a lower bound (``at_least``).
+    """
+    search = Search(path="")
+    good, bad, count = 0, None, 1
+    while True:  # doubling
+        trial = measure(count)
+        search.trials.append(trial)
+        if not trial.holds:
+            bad = count
+            break
+        good = count
+        if count >= max_count or clock() > deadline:
+            search.stopped_by = "max count" if count >= max_count else "time limit"
+            break
+        count = min(2 * count, max_count)
+    for _ in range(bisections if bad is not None else 0):
+        middle = (good + bad) // 2
+        if middle <= good or clock() > deadline:
+            break
+        trial = measure(middle)
+        search.trials.append(trial)
+        good, bad = (middle, bad) if trial.holds else (good, middle)
+    search.largest = good or None
+    search.at_least = bad is None
+    return search
+
+
+def frame_clock(ctx, size: tuple[int, int], samples: int, path: str, frames: int) -> Callable[[int], Trial]:
+    """``measure(count)``: the frame times of ``count`` walking robots on one path."""
+
+    allowed = math.floor(frames * (1.0 - PERCENTILE / 100.0))  # slow frames a crowd that holds may have
+
+    def measure(count: int) -> Trial:
+        stage = crowd_stage(None, [str(asset_path(CLIP))], count, seed=1)
+        renderer = Renderer(ctx, size, samples)
+        animator = None
+        try:
+            if path == "gpu":
+                from player.rendering.gpu_animation import GpuStageAnimator
+
+                animator = GpuStageAnimator(renderer, stage)
+            batches = stage.batches if animator is None else animator.batches
+            camera, ground = frame_view(stage, [0.5], renderer.aspect)
+            seconds, over = [], 0
+            for frame in range(WARM_UP + frames):
+                started = time.perf_counter()
+                renderer.render(stage, batches(0.5 + frame / FPS), camera, ground)
+                ctx.finish()
+                seconds.append(time.perf_counter() - started)
+                over += frame >= WARM_UP and seconds[-1] > BUDGET_MS / 1e3
+                if over > allowed:  # already too many slow frames to hold: a big crowd fails fast
+                    break
+            error = ctx.error
+            if error != "GL_NO_ERROR":
+                raise PlayerError(f"{count} robots on the {path} path left {error}")
+        finally:
+            if animator is not None:
+                animator.release()
+            renderer.release()
+        timed = 1e3 * np.array(seconds[WARM_UP:] or seconds[-1:])
+        p95 = float(np.percentile(timed, PERCENTILE))
+        instances = sum(c.count * sum(len(nodes) for _, nodes in c.mesh_nodes) for c in stage.characters)
+        return Trial(count, instances, float(np.median(timed)), p95, p95 <= BUDGET_MS and over <= allowed)
+
+    return measure
+
+
+def run(quick: bool, args: argparse.Namespace | None = None) -> dict[str, object]:
+    """Every path's search, the machine's GL and the settings, as a dict."""
+    size = QUICK_SIZE if quick else (args.size if args is not None else SIZE)
+    samples = QUICK_SAMPLES if quick else (args.samples if args is not None else SAMPLES)
+    paths = args.paths if args is not None else PATHS
+    max_count = QUICK_MAX_COUNT if quick else (args.max_count if args is not None else MAX_COUNT)
+    limit = QUICK_TIME_LIMIT if quick else (args.time_limit if args is not None else TIME_LIMIT)
+    frames = QUICK_FRAMES if quick else FRAMES
+    bisections = 1 if quick else BISECTIONS
+    ctx = headless_context()
+    searches = []
+    try:
+        gl = f"{ctx.info['GL_RENDERER']} ({ctx.info['GL_VERSION']})"
+        deadline = time.monotonic() + limit
+        for number, path in enumerate(paths):  # each path gets an equal share of the time left
+            own_deadline = time.monotonic() + (deadline - time.monotonic()) / (len(paths) - number)
+            measure = frame_clock(ctx, size, samples, path, frames)
+            with tqdm(desc=f"{path} path", unit="crowd", leave=False, disable=None) as bar:
+
+                def shown(count: int, measure=measure, bar=bar) -> Trial:
+                    bar.set_postfix(robots=count)
+                    trial = measure(count)
+                    bar.update()
+                    return trial
+
+                try:
+                    search = find_largest(shown, max_count, bisections, own_deadline)
+                except PlayerError as failure:  # e.g. no compute shaders for the gpu path
+                    search = Search(path=path, error=str(failure))
+            search.path = path
+            searches.append(search)
+    finally:
+        ctx.release()
+    return {
+        "quick": quick,
+        "gl_renderer": gl,
+        "size": list(size),
+        "samples": samples,
+        "budget_ms": BUDGET_MS,
+        "percentile": PERCENTILE,
+        "frames": frames,
+        "max_count": max_count,
+        "time_limit_s": limit,
+        "searches": [asdict(search) for search in searches],
+    }
+
+
+def verdict(search: dict) -> str:
+    """The answer of one path's search in words."""
+    if search["error"] is not None:
+        return f"{search['path']}: not measured ({search['error']})"
+    if search["largest"] is None:
+        return f"{search['path']}: not even 1 robot holds 60 fps here"
+    bound = "at least " if search["at_least"] else ""
+    stopped = f" (stopped by the {search['stopped_by']})" if search["stopped_by"] else ""
+    return f"{search['path']}: {bound}{search['largest']} robots hold 60 fps{stopped}"
+
+
+def table(result: dict[str, object]) -> str:
+    """Every crowd tried per path, then each path's answer and the settings."""
+    rows = [
+        [
+            s["path"],
+            str(t["count"]),
+            str(t["instances"]),
+            f"{t['median_ms']:.2f}",
+            f"{t['p95_ms']:.2f}",
+            "yes" if t["holds"] else "no",
+        ]
+        for s in result["searches"]
+        for t in s["trials"]
+    ]
+    lines = text_table(["path", "robots", "instances", "median ms", "p95 ms", "holds"], rows, left=1)
+    lines.append("")
+    lines += [verdict(s) for s in result["searches"]]
+    width, height = result["size"]
+    lines.append(
+        f"GL: {result['gl_renderer']}; {width}x{height}, {result['samples']}x MSAA; "
+        f"a crowd holds 60 fps when the p{result['percentile']:g} of {result['frames']} frames "
+        f"is at most {result['budget_ms']:.1f} ms"
+    )
+    lines.append(
+        "frame: animate (gpu: GpuStageAnimator.batches; cpu: Stage.batches) + Renderer.render + ctx.finish()"
+    )
+    return "\n".join(lines)
+
+
+def _size(text: str) -> tuple[int, int]:
+    """``WIDTHxHEIGHT`` as two positive whole numbers."""
+    width, _, height = text.lower().partition("x")
+    try:
+        size = (int(width), int(height))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, got {text!r}") from None
+    if min(size) < 1:
+        raise argparse.ArgumentTypeError(f"size must be positive, got {text!r}")
+    return size
+
+
+def _paths(text: str) -> tuple[str, ...]:
+    """A comma-separated list of paths, each ``gpu`` or ``cpu``."""
+    paths = tuple(p.strip() for p in text.split(",") if p.strip())
+    if not paths or any(p not in PATHS for p in paths):
+        raise argparse.ArgumentTypeError(f"paths must be among {', '.join(PATHS)}, got {text!r}")
+    return paths
+
+
+def _positive(kind: type) -> Callable[[str], float]:
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+        return value
+
+    return parse
+
+
+def options(parser: argparse.ArgumentParser) -> None:
+    """The search's own options."""
+    parser.add_argument("--size", type=_size, default=SIZE, help="WIDTHxHEIGHT (default 1920x1080)")
+    parser.add_argument("--samples", type=int, choices=SAMPLE_COUNTS, default=SAMPLES, help="MSAA samples")
+    parser.add_argument("--paths", type=_paths, default=PATHS, help="gpu, cpu or both (default gpu,cpu)")
+    parser.add_argument("--max-count", type=_positive(int), default=MAX_COUNT, help="most robots tried")
+    parser.add_argument(
+        "--time-limit", type=_positive(float), default=TIME_LIMIT, help="seconds for the whole search"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line entry: run the searches, print them, write JSON (always exit status 0)."""
+    return bench_main(
+        argv, __doc__.splitlines()[0], "a 160x90 frame, at most 4 robots (CI)", run, table, arguments=options
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""The 60 fps crowd search: its doubling and bisecting on a model of frame times, and a real quick run.
+
+Timings are never asserted: the search is tested on made-up verdicts, the real run only for the
+structure of what it reports.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+@pytest.fixture(scope="module")
+def crowd_fps():
+    """The ``bench/crowd_fps.py`` module (its folder goes on sys.path for ``common``)."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        yield importlib.import_module("crowd_fps")
+    finally:
+        sys.path.remove(str(BENCH))
+
+
+def _model(crowd_fps, largest_holding: int | None):
+    """``measure(count)`` for a machine where crowds up to ``largest_holding`` hold, and the counts asked."""
+    asked: list[int] = []
+
+    def measure(count: int):
+        asked.append(count)
+        holds = largest_holding is not None and count <= largest_holding
+        return crowd_fps.Trial(count, 40 * count, 1.0, 1.0, holds)
+
+    return measure, asked
+
+
+@pytest.mark.parametrize("largest", [1, 2, 3, 20, 37, 64, 1000])
+def test_doubling_then_bisecting_finds_the_largest_crowd_that_holds(crowd_fps, largest: int) -> None:
+    measure, asked = _model(crowd_fps, largest)
+    search = crowd_fps.find_largest(measure, max_count=1 << 20, bisections=20, deadline=float("inf"))
+    assert search.largest == largest and not search.at_least and search.stopped_by is None
+    doubling = [c for c in asked if c & (c - 1) == 0][: largest.bit_length() + 1]
+    assert doubling == [1 << i for i in range(largest.bit_length() + 1)]  # 1, 2, 4, ... past it
+    assert [t.count for t in search.trials] == asked
+    assert len(asked) <= 2 * largest.bit_length() + 2  # bisecting, not stepping one by one
+
+
+def test_few_bisections_give_a_crowd_that_held_below_the_answer(crowd_fps) -> None:
+    measure, asked = _model(crowd_fps, 20)
+    search = crowd_fps.find_largest(measure, max_count=1 << 20, bisections=1, deadline=float("inf"))
+    assert asked == [1, 2, 4, 8, 16, 32, 24] and search.largest == 16 and not search.at_least
+
+
+def test_the_search_stops_at_the_count_cap_or_the_deadline_and_says_at_least(crowd_fps) -> None:
+    measure, asked = _model(crowd_fps, 10_000)
+    capped = crowd_fps.find_largest(measure, max_count=10, bisections=4, deadline=float("inf"))
+    assert asked == [1, 2, 4, 8, 10]
+    assert capped.largest == 10 and capped.at_least and capped.stopped_by == "max count"
+    ticks = iter(range(100))
+    measure, asked = _model(crowd_fps, 10_000)
+    timed = crowd_fps.find_largest(measure, 1 << 20, 4, deadline=2.5, clock=lambda: next(ticks))
+    assert asked == [1, 2, 4, 8] and timed.largest == 8 and timed.at_least
+    assert timed.stopped_by == "time limit"
+
+
+def test_a_machine_where_no_crowd_holds_says_so(crowd_fps) -> None:
+    measure, asked = _model(crowd_fps, None)
+    search = crowd_fps.find_largest(measure, max_count=1 << 20, bisections=4, deadline=float("inf"))
+    assert asked == [1] and search.largest is None and not search.at_least
+    search.path = "gpu"
+    assert crowd_fps.verdict(asdict(search)) == "gpu: not even 1 robot holds 60 fps here"
+
+
+def test_quick_run_renders_both_paths_and_writes_json(crowd_fps, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "fps.json"
+    assert crowd_fps.main(["--quick", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "robots hold 60 fps" in printed and "GL: " in printed
+    result = json.loads(out.read_text(encoding="utf-8"))
+    assert result["quick"] is True and result["size"] == list(crowd_fps.QUICK_SIZE)
+    assert [s["path"] for s in result["searches"]] == list(crowd_fps.PATHS)
+    for search in result["searches"]:
+        assert search["error"] is None, search["error"]
+        counts = [t["count"] for t in search["trials"]]
+        assert counts[0] == 1 and max(counts) <= crowd_fps.QUICK_MAX_COUNT
+        for trial in search["trials"]:  # 40 meshes per robot, one instance row each
+            assert trial["instances"] == 40 * trial["count"]
+            assert trial["median_ms"] > 0.0
+            assert trial["p95_ms"] <= result["budget_ms"] or not trial["holds"]
+        held = [t["count"] for t in search["trials"] if t["holds"]]
+        assert search["largest"] == (max(held) if held else None)
+
+
+def test_options_are_checked(crowd_fps, capsys) -> None:
+    for bad in (["--size", "0x10"], ["--size", "wide"], ["--paths", "gpu,tpu"], ["--max-count", "-3"]):
+        with pytest.raises(SystemExit) as exit_status:
+            crowd_fps.main(bad)
+        assert exit_status.value.code == 2
+        assert "error" in capsys.readouterr().err
