@@ -20,6 +20,7 @@ from player.errors import (
     GltfFormatError,
     InvalidArgumentError,
     MeshFormatError,
+    OutputExistsError,
     PlayerError,
     SceneFormatError,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "MeshData",
     "MeshFormatError",
     "Model",
+    "OutputExistsError",
     "PlaybackState",
     "PlayerError",
     "Pose",

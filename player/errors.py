@@ -20,6 +20,18 @@ class InvalidArgumentError(PlayerError, ValueError):
         super().__init__(message)
 
 
+class OutputExistsError(InvalidArgumentError):
+    """An output file exists and overwriting was not asked for (``force=True``; ``--force``).
+
+    ``situation`` says what exists (``out.png exists``), so the command line can word the way
+    out in its own terms.
+    """
+
+    def __init__(self, situation: str) -> None:
+        self.situation = situation
+        super().__init__(f"{situation}; pass force=True to overwrite", field="out")
+
+
 class FileReadError(PlayerError, OSError):
     """A file could not be read: missing, a directory or special file, unreadable, too large,
     or changed while read (text that is not valid UTF-8 is its format's error instead)."""

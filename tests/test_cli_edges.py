@@ -86,6 +86,9 @@ def test_outputs_are_kept_unless_forced_and_get_normal_permissions(
         assert "--force" in fails_cleanly(capsys, "bake", str(BVH), "--fps", "5", "--out", str(clip))
         assert "--force" in fails_cleanly(capsys, "fit", str(BVH), "--out", str(clip))
         assert "--force" in fails_cleanly(capsys, "plot", str(BVH), "--out", str(plot))
+        # The renderers' refusal comes from the API (OutputExistsError): worded for the command line.
+        error = fails_cleanly(capsys, "render", str(BVH), "--size", "32x18", "--out", str(plot))
+        assert "exists; pass --force to overwrite" in error and "force=True" not in error
         assert clip.read_bytes() == before
         assert main(["bake", str(BVH), "--fps", "5", "--out", str(clip), "--force"]) == 0
         assert clip.read_bytes() != before

@@ -19,7 +19,7 @@ from PIL import Image
 
 from player.apps import cli
 from player.apps import render as render_module
-from player.errors import InvalidArgumentError, PlayerError
+from player.errors import InvalidArgumentError, OutputExistsError, PlayerError
 from player.rendering import output
 from player.rendering.output import gif_delays, open_sink
 
@@ -210,7 +210,7 @@ def test_overwrite_needs_force(tmp_path: Path, name: str) -> None:
     count = 1 if name == "still.png" else 3
     first = render(tmp_path / name, frames(count))
     before = [digest(p) for p in first.paths]
-    with pytest.raises(InvalidArgumentError, match="--force"):
+    with pytest.raises(OutputExistsError, match="force=True"):
         open_sink(tmp_path / name, 30, count)
     assert [digest(p) for p in first.paths] == before
     brighter = [np.clip(image.astype(int) + 40, 0, 255).astype(np.uint8) for image in frames(count)]
@@ -222,8 +222,9 @@ def test_overwrite_needs_force(tmp_path: Path, name: str) -> None:
 
 def test_png_sequence_checks_every_name_up_front(tmp_path: Path) -> None:
     (tmp_path / "f_0003.png").write_bytes(b"keep")
-    with pytest.raises(InvalidArgumentError, match=r"f_0003\.png exists.*--force"):
+    with pytest.raises(OutputExistsError, match=r"f_0003\.png exists.*force=True") as caught:
         open_sink(tmp_path / "f_{:04d}.png", 30, 5)
+    assert caught.value.field == "out" and caught.value.situation.startswith(str(tmp_path / "f_0003.png"))
     assert listing(tmp_path) == ["f_0003.png"]
     render(tmp_path / "f_{:04d}.png", frames(3))  # the existing frame is beyond these three
     assert (tmp_path / "f_0003.png").read_bytes() == b"keep"

@@ -27,7 +27,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
-from player.errors import PlayerError
+from player.errors import OutputExistsError, PlayerError
 from player.loaders.clip_file import save_clip
 from player.loaders.files import choose_clip, load_clips
 from player.loaders.model import Model
@@ -621,6 +621,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return arguments.run(arguments)
     except (PlayerError, UsageError) as failure:
         message = " ".join(str(failure).split())
+        if isinstance(failure, OutputExistsError):  # the command line's way out, not the API's
+            message = " ".join(f"{failure.situation}; pass --force to overwrite".split())
         print(f"player: error: {message}" if isinstance(failure, PlayerError) else message, file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:  # e.g. a command line asking for billions of samples

@@ -45,7 +45,7 @@ import numpy as np
 from PIL import Image
 
 from player.atomic_write import check_replaceable, create_temporary
-from player.errors import InvalidArgumentError, PlayerError
+from player.errors import InvalidArgumentError, OutputExistsError, PlayerError
 
 SUPPORTED_FORMS = (
     "a PNG pattern with one frame-number field (frames/frame_{:04d}.png or shot_{}.png), "
@@ -239,10 +239,7 @@ class FrameSink:
     def _publish(self, temporary: Path, target: Path) -> None:
         """Rename a complete temporary file onto ``target`` (checking it again without ``force``)."""
         if not self.force and os.path.lexists(target):
-            raise InvalidArgumentError(
-                f"{target} appeared while rendering; pass --force (force=True) to overwrite it",
-                field="out",
-            )
+            raise OutputExistsError(f"{target} appeared while rendering")
         try:
             check_replaceable(target)  # again: something may have appeared while rendering
             os.replace(temporary, target)
@@ -268,9 +265,7 @@ class PngSink(FrameSink):
                 existing += 1
         if existing:
             more = f" (and {existing - 1} more of the {frame_count} frames)" if existing > 1 else ""
-            raise InvalidArgumentError(
-                f"{first_existing} exists{more}; pass --force (force=True) to overwrite", field="out"
-            )
+            raise OutputExistsError(f"{first_existing} exists{more}")
         self._first = first
         super().__init__(first.parent, fps, frame_count, force)
 
@@ -557,7 +552,7 @@ def _check_target(target: Path, force: bool) -> None:
     """Refuse a name no file can take (``_check_name``), or an existing file without ``force``."""
     _check_name(target)
     if os.path.lexists(target) and not force:
-        raise InvalidArgumentError(f"{target} exists; pass --force (force=True) to overwrite it", field="out")
+        raise OutputExistsError(f"{target} exists")
 
 
 def _make_folder(folder: Path) -> list[Path]:
