@@ -70,3 +70,12 @@ class SceneFormatError(FormatError):
 
 class MeshFormatError(FormatError):
     """A mesh file could not be read as triangles (unsupported or malformed)."""
+
+
+class PlayerWarning(UserWarning):
+    """Base class of the warnings ``player`` gives when it goes on without part of an input."""
+
+
+class MissingFileWarning(PlayerWarning):
+    """A file an input refers to (an OBJ's material library, a texture) is missing or unreadable;
+    the input is loaded without it. The message names the input and each file left out."""

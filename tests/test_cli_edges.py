@@ -394,3 +394,21 @@ def test_sigterm_handling_leaves_other_choices_alone(capsys: pytest.CaptureFixtu
     worker.join(timeout=60)
     assert codes == [0]
     capsys.readouterr()
+
+
+def test_a_mesh_without_its_material_renders_with_one_warning_line(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    (tmp_path / "lone.obj").write_text("mtllib gone.mtl\nusemtl paint\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    scene = tmp_path / "lone.scene.toml"
+    scene.write_text(
+        'format = "player.scene"\nversion = 1\n[[characters]]\n'
+        f'mesh = "lone.obj"\nskeleton = "{BVH}"\ncount = 2\nlayout = {{ kind = "grid", spacing = 2.0 }}\n'
+    )
+    out = tmp_path / "lone.png"
+    assert main(["render", str(scene), "--size", "48x27", "--out", str(out)]) == 0
+    error = capsys.readouterr().err
+    assert (
+        error == f"player: warning: {tmp_path / 'lone.obj'}: drawn without gone.mtl (not found next to it)\n"
+    )
+    assert out.exists()

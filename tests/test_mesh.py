@@ -7,6 +7,7 @@ import logging
 import os
 import struct
 import threading
+import warnings
 from collections.abc import Callable
 from io import BytesIO
 from pathlib import Path
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from player.errors import FileReadError, MeshFormatError
+from player.errors import FileReadError, MeshFormatError, MissingFileWarning
 from player.loaders.mesh import load_mesh
 from player.loaders.model import MeshData
 
@@ -642,7 +643,35 @@ def test_fifo_mesh_and_fifo_material_do_not_block(tmp_path: Path) -> None:
     assert isinstance(failure, FileReadError) and "not a regular file" in str(failure)
     os.mkfifo(tmp_path / "pipe.mtl")
     (tmp_path / "uses_pipe.obj").write_text("mtllib pipe.mtl\n" + _TRIANGLE + "f 1 2 3\n")
-    assert _finishes(lambda: load_mesh(tmp_path / "uses_pipe.obj")) is None  # loads, without material
+    with pytest.warns(
+        MissingFileWarning, match=r"uses_pipe\.obj: drawn without pipe\.mtl \(not a regular file"
+    ):
+        assert _finishes(lambda: load_mesh(tmp_path / "uses_pipe.obj")) is None  # loads, without material
+
+
+def test_missing_materials_and_textures_are_named_in_a_warning(tmp_path: Path) -> None:
+    # Many OBJ files travel without their .mtl or textures: they load, and the warning says what
+    # was left out (before, silently).
+    (tmp_path / "lone.obj").write_text("mtllib gone.mtl\nusemtl paint\n" + _TRIANGLE + "f 1 2 3\n")
+    with pytest.warns(MissingFileWarning) as caught:
+        (mesh,) = load_mesh(tmp_path / "lone.obj")
+    assert [str(w.message) for w in caught] == [
+        f"{tmp_path / 'lone.obj'}: drawn without gone.mtl (not found next to it)"
+    ]
+    assert mesh.texture is None and len(mesh.indices) == 1
+    (tmp_path / "paint.mtl").write_text("newmtl paint\nKd 1 0 0\nmap_Kd missing.png\n")
+    (tmp_path / "painted.obj").write_text(
+        "mtllib paint.mtl\nusemtl paint\n" + _TRIANGLE + "vt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n"
+    )
+    with pytest.warns(MissingFileWarning, match=r"painted\.obj: drawn without missing\.png"):
+        (mesh,) = load_mesh(tmp_path / "painted.obj")
+    assert mesh.texture is None
+    np.testing.assert_allclose(mesh.base_color, [1.0, 0.0, 0.0, 1.0])  # the material itself is read
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a complete OBJ loads without a warning
+        Image.fromarray(np.full((2, 2, 4), 255, np.uint8), "RGBA").save(tmp_path / "missing.png")
+        (mesh,) = load_mesh(tmp_path / "painted.obj")
+    assert mesh.texture is not None
 
 
 @pytest.mark.parametrize("corner", ["{v}/{v}/", "{v}//", "{v}/"])

@@ -27,7 +27,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from player.errors import FileReadError, MeshFormatError, PlayerError
+from player.errors import FileReadError, MeshFormatError, MissingFileWarning, PlayerError
 from player.loaders.mesh import load_mesh
 from player.loaders.model import MeshData
 
@@ -173,7 +173,12 @@ def loads_or_fails_cleanly(path: Path) -> list[MeshData]:
                 meshes = []
     finally:
         logging.getLogger("trimesh").removeHandler(records)
-    assert not caught, [str(warning.message) for warning in caught]
+    # A file it refers to that cannot be read is left out with a MissingFileWarning naming both.
+    missing = [str(w.message) for w in caught if issubclass(w.category, MissingFileWarning)]
+    assert all(message.startswith(f"{path}: drawn without ") for message in missing), missing
+    assert not [w for w in caught if not issubclass(w.category, MissingFileWarning)], [
+        str(warning.message) for warning in caught
+    ]
     assert not records.records, [record.getMessage() for record in records.records]
     assert time.monotonic() - started < 10.0, "loading took too long"
     for mesh in meshes:

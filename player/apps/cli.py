@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Sequence
 from contextlib import closing
 from pathlib import Path
@@ -27,7 +28,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
-from player.errors import OutputExistsError, PlayerError
+from player.errors import OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
 from player.loaders.files import choose_clip, load_clips
 from player.loaders.model import Model
@@ -602,6 +603,17 @@ def run_play(arguments: argparse.Namespace) -> int:
 ANIMATING = frozenset({"sample", "render", "play", "crowd", "view"})
 
 
+_python_show_warning = warnings.showwarning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Print the library's warnings (a file left out) as one ``player: warning:`` line each."""
+    if issubclass(category, PlayerWarning):
+        print(f"player: warning: {' '.join(str(message).split())}", file=sys.stderr)
+    else:
+        _python_show_warning(message, category, filename, lineno, file, line)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for bad input, with one stderr line)."""
     # SIGTERM unwinds like Ctrl-C, where nobody chose otherwise (an ignored SIGTERM stays
@@ -612,6 +624,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     if handles_sigterm:
         signal.signal(signal.SIGTERM, _terminate)
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        warnings.simplefilter("default", PlayerWarning)  # once per file, even if loaded again
+        return _run(argv, handles_sigterm)
+
+
+def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
+    """``main`` inside its warning display: run the command, turn failures into exit statuses."""
     try:
         arguments = build_parser().parse_args(argv)
         if arguments.command in ANIMATING and sys.stderr.isatty():

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from player.animation.validation import FLOAT32_MAX
-from player.errors import FileReadError, MeshFormatError
+from player.errors import FileReadError, MeshFormatError, MissingFileWarning
 from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj
 from player.loaders.model import MeshData
 from player.loaders.text_file import read_regular_file
@@ -141,10 +141,11 @@ def _read_scene(file: Path, file_type: str, text: bytes | None) -> Any:
     except ImportError:
         raise MeshFormatError(str(file), "", "reading meshes needs trimesh (pip install trimesh)") from None
     source = str(file) if text is None else io.BytesIO(text)
+    resolver = _resolver(file)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return trimesh.load_scene(source, file_type=file_type, resolver=_resolver(file), process=False)
+            scene = trimesh.load_scene(source, file_type=file_type, resolver=resolver, process=False)
     except FileReadError as failure:  # a file it refers to, read by ``_resolver``
         raise MeshFormatError(str(file), "", f"a file it refers to cannot be read ({failure})") from None
     except MemoryError:
@@ -158,6 +159,10 @@ def _read_scene(file: Path, file_type: str, text: bytes | None) -> Any:
         raise MeshFormatError(
             str(file), "", f"not a readable {file_type.upper()} file ({_describe(failure)})"
         ) from None
+    if resolver.unread:  # trimesh goes on without a material or texture it cannot read: say so
+        listed = "; ".join(f"{name} ({why})" for name, why in resolver.unread.items())
+        warnings.warn(MissingFileWarning(f"{file}: drawn without {listed}"), stacklevel=3)
+    return scene
 
 
 def _resolver(file: Path) -> Any:
@@ -166,6 +171,9 @@ def _resolver(file: Path) -> Any:
     from trimesh.resolvers import FilePathResolver
 
     class RegularFiles(FilePathResolver):
+        #: What could not be read, by name, and why: the loader warns about it afterwards.
+        unread: dict[str, str]
+
         def get(self, name: str) -> bytes:
             for candidate in (name.strip(), name.strip().lstrip("/"), os.path.split(name)[-1]):
                 try:
@@ -173,10 +181,18 @@ def _resolver(file: Path) -> Any:
                 except ValueError:  # outside the folder
                     continue
                 if found.exists():
-                    return read_regular_file(found, limit=MAX_MESH_BYTES)
+                    try:
+                        return read_regular_file(found, limit=MAX_MESH_BYTES)
+                    except FileReadError as failure:
+                        why = " ".join(str(failure).split())
+                        self.unread.setdefault(name, why.removeprefix(f"{found}: "))
+                        raise
+            self.unread.setdefault(name, "not found next to it")
             raise FileNotFoundError(name)
 
-    return RegularFiles(str(file))
+    resolver = RegularFiles(str(file))
+    resolver.unread = {}
+    return resolver
 
 
 def _placements(scene: Any) -> list[tuple[str, str]]:
