@@ -300,3 +300,45 @@ def test_resize_minimize_and_restore_keep_drawing(
     assert window.frames == frames + 2
     assert gl_object_counts(window.ctx) == objects
     assert window.ctx.error == "GL_NO_ERROR"
+
+
+def test_gpu_animation_in_a_window_draws_what_the_cpu_path_draws(display: str) -> None:
+    # The compute-shader path needs an OpenGL 4.3 window; it must show the same crowd, move it
+    # with the clock, and free its GL objects with the window.
+    from player.rendering.scene_stage import crowd_stage
+
+    screens = {}
+    for gpu in (False, True):
+        window = PlayerWindow(
+            crowd_stage(None, [], 6, seed=1), (320, 180), 4, f"gpu-{gpu}-{os.getpid()}", gpu
+        )
+        try:
+            assert (window.animator is not None) == gpu
+            assert window.ctx.version_code >= (430 if gpu else 330)
+            window.paused, window.time = True, 0.7
+            window.step(0.0)
+            screens[gpu] = window.read_screen()
+            window.time = 1.3
+            window.step(0.0)
+            screens[gpu, "later"] = window.read_screen()
+            assert window.ctx.error == "GL_NO_ERROR"
+            if gpu:
+                made = gl_object_counts(window.ctx)
+                window.animator.release()
+                window.animator = None
+                assert sum(gl_object_counts(window.ctx).values()) < sum(made.values())  # it held its own
+        finally:
+            window.close()
+    difference = np.abs(screens[True].astype(int) - screens[False].astype(int))
+    assert difference.mean() < 0.5 and np.mean(difference.max(axis=-1) > 24) < 0.002
+    assert not np.array_equal(screens[True, "later"], screens[True])  # the robots walked on
+    robots = np.any(screens[True] != screens[True][0, 0], axis=-1)
+    assert robots.mean() > 0.05  # something is drawn besides the sky
+
+
+def test_play_command_animates_on_the_gpu_in_a_window(display: str) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "player", "play", "--gpu-animation", "--frames", "3", "--size", "160x90"],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr

@@ -191,6 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
     play.add_argument("--frames", help="close after this many frames, N or A:B (for scripts and tests)")
     _loop_option(play)
+    _gpu_option(play)
     play.set_defaults(run=run_play)
 
     crowd = commands.add_parser(
@@ -236,16 +237,17 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--out", help="output image or video (with --headless)")
     view.add_argument("--force", action="store_true", help="overwrite existing output files")
     view.add_argument("--quiet", action="store_true", help="no progress bar")
+    _gpu_option(view)
     view.set_defaults(run=run_view)
     return parser
 
 
 def _gpu_option(command: argparse.ArgumentParser) -> None:
-    """``--gpu-animation``: animate characters with compute shaders (headless, OpenGL 4.3+)."""
+    """``--gpu-animation``: animate characters with compute shaders (OpenGL 4.3+)."""
     command.add_argument(
         "--gpu-animation",
         action="store_true",
-        help="sample clips and run hierarchies in a compute shader (headless; needs OpenGL 4.3)",
+        help="sample clips and run hierarchies in a compute shader (needs OpenGL 4.3)",
     )
 
 
@@ -544,12 +546,11 @@ def _headless_or_window(stage: Stage, arguments: argparse.Namespace, command: st
 
     frames = _frames_of(arguments, command)
     if not arguments.headless:
-        if getattr(arguments, "gpu_animation", False):
-            raise UsageError(f"player {command}: --gpu-animation needs --headless (windows use OpenGL 3.3)")
         from player.apps.window import play_stage
 
         limit = None if frames is None else len(frames)
-        return play_stage(stage, arguments.size, arguments.msaa, limit, title=title)
+        gpu = getattr(arguments, "gpu_animation", False)
+        return play_stage(stage, arguments.size, arguments.msaa, limit, title=title, gpu_animation=gpu)
     if not arguments.out:
         raise UsageError(f"player {command}: --headless needs --out")
     still = arguments.time if arguments.time is not None else STILL_TIME[command]
@@ -596,7 +597,8 @@ def run_play(arguments: argparse.Namespace) -> int:
     scene = arguments.file is None or arguments.file.lower().endswith(".toml")
     name = stage.name if scene else Path(arguments.file).name  # a scene's title is its name
     limit = None if frames is None else len(frames)
-    return play_stage(stage, arguments.size, arguments.msaa, limit, title=f"player - {name}")
+    title = f"player - {name}"
+    return play_stage(stage, arguments.size, arguments.msaa, limit, title, arguments.gpu_animation)
 
 
 #: Commands that sample clips (and so run the compiled loops).

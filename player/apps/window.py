@@ -49,27 +49,47 @@ class PlayerWindow:
     """A glfw window playing a stage; ``step()`` runs one frame, ``run()`` until closed."""
 
     def __init__(
-        self, stage: Stage, size: tuple[int, int] = (1280, 720), samples: int = 4, title: str = "player"
+        self,
+        stage: Stage,
+        size: tuple[int, int] = (1280, 720),
+        samples: int = 4,
+        title: str = "player",
+        gpu_animation: bool = False,
     ) -> None:
         import moderngl
 
         glfw = self.glfw = _glfw()
         detach_egl()
-        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
-        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        # The GPU animation path needs compute shaders (OpenGL 4.3); drawing alone needs 3.3.
+        major, minor = (4, 3) if gpu_animation else (3, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, major)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, minor)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
         glfw.window_hint(glfw.RESIZABLE, True)
         self.window = glfw.create_window(size[0], size[1], title, None, None)
         if not self.window:
             glfw.terminate()
-            raise GraphicsUnavailableError(f"cannot open an OpenGL 3.3 window ({XVFB_HINT})")
+            needs = " (--gpu-animation needs compute shaders; macOS stops at 4.1)" if gpu_animation else ""
+            raise GraphicsUnavailableError(
+                f"cannot open an OpenGL {major}.{minor} window{needs} ({XVFB_HINT})"
+            )
         glfw.make_context_current(self.window)
         glfw.swap_interval(1)
-        self.ctx = moderngl.create_context(require=330)
+        self.ctx = moderngl.create_context(require=100 * major + 10 * minor)
         self.stage = stage
         self.base_title = title
         self.renderer = Renderer(self.ctx, self.framebuffer_size(), samples)
+        #: Animates the characters with compute shaders (``gpu_animation``), else None: the CPU.
+        self.animator = None
+        if gpu_animation:
+            from player.rendering.gpu_animation import GpuStageAnimator
+
+            try:
+                self.animator = GpuStageAnimator(self.renderer, stage)
+            except BaseException:  # e.g. a clip the GPU path refuses: close what was opened
+                self.close()
+                raise
         self.time = 0.0
         self.speed = 1.0
         self.paused = False
@@ -174,7 +194,8 @@ class PlayerWindow:
             return
         size = self.framebuffer_size()
         self.renderer.resize(size)
-        self.renderer.render(self.stage, self.stage.batches(self.time), self.camera, self.ground)
+        batches = self.stage.batches if self.animator is None else self.animator.batches
+        self.renderer.render(self.stage, batches(self.time), self.camera, self.ground)
         self.renderer.present(self.ctx.screen, size)
         self.glfw.swap_buffers(self.window)
         self.frames += 1
@@ -224,15 +245,19 @@ class PlayerWindow:
 
     def close(self) -> None:
         """Free GL objects and close the window."""
+        if self.animator is not None:
+            self.animator.release()
         self.renderer.release()
         self.ctx.release()
         self.glfw.destroy_window(self.window)
         self.glfw.terminate()
 
 
-def play_stage(stage: Stage, size: str, samples: int, max_frames: int | None, title: str) -> int:
-    """Open a window on ``stage`` and play it; returns the exit status."""
-    window = PlayerWindow(stage, parse_size(size), samples, title)
+def play_stage(
+    stage: Stage, size: str, samples: int, max_frames: int | None, title: str, gpu_animation: bool = False
+) -> int:
+    """Open a window on ``stage`` and play it (animated by compute shaders with ``gpu_animation``)."""
+    window = PlayerWindow(stage, parse_size(size), samples, title, gpu_animation)
     try:
         window.run(max_frames)
     finally:
