@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
+import moderngl
 import numpy as np
 from common import bench_main, text_table  # also puts the checkout on sys.path if needed
 from tqdm import tqdm
@@ -64,14 +65,20 @@ class Trial:
 
 @dataclass
 class Search:
-    """The crowds one path tried, in order, and what they say."""
+    """The crowds one path tried, in order, and what they say: the answer lies in
+    ``largest .. below - 1`` (``below`` None: no crowd tried failed)."""
 
     path: str
     trials: list[Trial] = field(default_factory=list)
-    largest: int | None = None  # the largest crowd that held (None: not even one robot)
-    at_least: bool = False  # the search stopped (count cap, time limit) before a crowd failed
-    stopped_by: str | None = None  # "max count" or "time limit", when it stopped early
-    error: str | None = None  # why the path could not run (e.g. no compute shaders)
+    largest: int | None = None  # the largest crowd that held (None: none did)
+    below: int | None = None  # the smallest crowd that did not hold
+    at_least: bool = False  # no crowd failed before the search stopped: ``largest`` is a lower bound
+    stopped_by: str | None = None  # "max count", "time limit" or "error" when it stopped early
+    error: str | None = None  # what went wrong ("error"), e.g. no compute shaders for the gpu path
+
+
+#: Failures a crowd's measurement may end with; the search keeps what it found before.
+MEASURE_ERRORS = (PlayerError, moderngl.Error, MemoryError, OSError)
 
 
 def find_largest(
@@ -79,14 +86,27 @@ def find_largest(
 ) -> Search:
     """Double the crowd from 1 while ``measure(count).holds``, then bisect ``bisections`` times.
 
-    Stops early at ``max_count`` or when ``clock()`` passes ``deadline`` (after the crowd being
-    measured); ``largest`` is then a lower bound (``at_least``).
+    Stops early at ``max_count``, when ``clock()`` passes ``deadline`` (checked after each
+    crowd) or when a measurement fails (``MEASURE_ERRORS``), keeping the crowds measured.
     """
     search = Search(path="")
-    good, bad, count = 0, None, 1
-    while True:  # doubling
-        trial = measure(count)
+    good, bad = 0, None
+
+    def tried(count: int) -> Trial | None:
+        try:
+            trial = measure(count)
+        except MEASURE_ERRORS as failure:
+            search.stopped_by = "error"
+            search.error = f"{count} robots: " + " ".join(f"{type(failure).__name__}: {failure}".split())
+            return None
         search.trials.append(trial)
+        return trial
+
+    count = 1
+    while True:  # doubling
+        trial = tried(count)
+        if trial is None:
+            break
         if not trial.holds:
             bad = count
             break
@@ -97,13 +117,17 @@ def find_largest(
         count = min(2 * count, max_count)
     for _ in range(bisections if bad is not None else 0):
         middle = (good + bad) // 2
-        if middle <= good or clock() > deadline:
+        if middle <= good:
             break
-        trial = measure(middle)
-        search.trials.append(trial)
+        if clock() > deadline:
+            search.stopped_by = "time limit"
+            break
+        trial = tried(middle)
+        if trial is None:
+            break
         good, bad = (middle, bad) if trial.holds else (good, middle)
-    search.largest = good or None
-    search.at_least = bad is None
+    search.largest, search.below = good or None, bad
+    search.at_least = bad is None and good > 0
     return search
 
 
@@ -172,10 +196,7 @@ def run(quick: bool, args: argparse.Namespace | None = None) -> dict[str, object
                     bar.update()
                     return trial
 
-                try:
-                    search = find_largest(shown, max_count, bisections, own_deadline)
-                except PlayerError as failure:  # e.g. no compute shaders for the gpu path
-                    search = Search(path=path, error=str(failure))
+                search = find_largest(shown, max_count, bisections, own_deadline)
             search.path = path
             searches.append(search)
     finally:
@@ -196,13 +217,16 @@ def run(quick: bool, args: argparse.Namespace | None = None) -> dict[str, object
 
 def verdict(search: dict) -> str:
     """The answer of one path's search in words."""
-    if search["error"] is not None:
-        return f"{search['path']}: not measured ({search['error']})"
-    if search["largest"] is None:
-        return f"{search['path']}: not even 1 robot holds 60 fps here"
-    bound = "at least " if search["at_least"] else ""
-    stopped = f" (stopped by the {search['stopped_by']})" if search["stopped_by"] else ""
-    return f"{search['path']}: {bound}{search['largest']} robots hold 60 fps{stopped}"
+    name, largest, below = search["path"], search["largest"], search["below"]
+    stopped = search["stopped_by"]
+    why = f" (stopped by the {stopped}" + (f": {search['error']}" if search["error"] else "") + ")"
+    if largest is None:
+        if below == 1:
+            return f"{name}: not even 1 robot holds 60 fps here"
+        return f"{name}: not measured{why if stopped else ''}"
+    answer = f"at least {largest}" if search["at_least"] else str(largest)
+    bracket = f" ({below} do not)" if below is not None and below > largest + 1 else ""
+    return f"{name}: {answer} robots hold 60 fps{bracket}{why if stopped else ''}"
 
 
 def table(result: dict[str, object]) -> str:
@@ -255,11 +279,14 @@ def _paths(text: str) -> tuple[str, ...]:
 
 
 def _positive(kind: type) -> Callable[[str], float]:
+    """A parser of positive numbers of ``kind`` (int: whole numbers) for argparse."""
+    noun = "a whole number" if kind is int else "a number"
+
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
         if not (math.isfinite(value) and value > 0):
             raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
         return value
@@ -280,9 +307,8 @@ def options(parser: argparse.ArgumentParser) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line entry: run the searches, print them, write JSON (always exit status 0)."""
-    return bench_main(
-        argv, __doc__.splitlines()[0], "a 160x90 frame, at most 4 robots (CI)", run, table, arguments=options
-    )
+    quick = "CI: 160x90 without MSAA, 3 frames, at most 4 robots, one bisection (other options ignored)"
+    return bench_main(argv, __doc__.splitlines()[0], quick, run, table, arguments=options)
 
 
 if __name__ == "__main__":

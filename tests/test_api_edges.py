@@ -206,14 +206,15 @@ def test_times_whose_extrapolation_overflows_are_refused_by_name(shared: bool) -
     clip = _far_clip(shared)
     moves, turn = (track.channel for track in clip.tracks)
     sampler = Sampler(clip, 3)
-    for t in (1e308, -1e308):
-        with pytest.raises(InvalidArgumentError, match="outside the keys: the extrapolated values") as caught:
+    # After the keys (linear) the values overflow; before them (cycle_offset) the cycles do.
+    for t, why in ((1e308, "the extrapolated values"), (-1e308, "a time lies 2\\*\\*53 or more cycles")):
+        with pytest.raises(InvalidArgumentError, match=f"outside the keys: {why}") as caught:
             moves.evaluate(np.array([t]))
         assert caught.value.field == "times"
         with pytest.raises(InvalidArgumentError, match="too far outside the keys") as caught:
             sampler.sample([0.5, t, 0.25], mode="random")
         assert caught.value.field == "times"
-    for t in (1e300, -1e17):  # the values still fit; the rotation has turned past 2**52 radians
+    for t in (1e300, 1e17):  # the values still fit; the rotation has turned past 2**52 radians
         with pytest.raises(InvalidArgumentError, match="rotation turns by more than 2\\*\\*52 radians"):
             turn.evaluate(np.array([t]))
         far, near = (moves.evaluate(np.array([time]))[0] for time in (t, np.sign(t) * 1e12))
@@ -224,3 +225,48 @@ def test_times_whose_extrapolation_overflows_are_refused_by_name(shared: bool) -
     np.testing.assert_allclose(pose.get("a", "translation"), moves.evaluate(t), rtol=1e-15)
     np.testing.assert_allclose(pose.get("a", "rotation"), turn.evaluate(t), atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(pose.get("a", "rotation"), axis=-1), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["cycle", "cycle_offset", "bounce"])
+def test_times_more_cycles_out_than_float64_counts_are_refused_everywhere(mode: str) -> None:
+    # t - t_first overflowing (or too many cycles to count) made the sampler's local times NaN
+    # silently and the channels fail inside the quaternion maths with a confusing message.
+    from player import Track
+    from player.maths import quaternion as quat
+
+    moves = Channel([-1e308, 0.0], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], post=mode)
+    turn = RotationChannel([-1e308, 0.0], quat.normalize([[0, 0, 0, 1.0], [0, 0, 1, 1.0]]), post=mode)
+    alone = RotationChannel([-1e308, 1.0], quat.normalize([[0, 0, 0, 1.0], [0, 0, 1, 1.0]]), post=mode)
+    shared = Clip("shared", [Track("a", "translation", moves), Track("a", "rotation", turn)])
+    apart = Clip("alone", [Track("a", "translation", moves), Track("b", "rotation", alone)])
+    for clip in (shared, apart):
+        for sampling in ("random", "sequential"):
+            with pytest.raises(InvalidArgumentError, match="2\\*\\*53 or more cycles") as caught:
+                Sampler(clip, 2).sample([0.0, 1.7e308], sampling)
+            assert caught.value.field == "times"
+    for call in (moves.evaluate, moves.evaluate_derivative, turn.evaluate):
+        with pytest.raises(InvalidArgumentError, match="2\\*\\*53 or more cycles"):
+            call(1.7e308)
+    short = Channel([0.0, 0.5], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], post=mode)
+    assert np.isfinite(short.evaluate(0.5 * 2.0**52)).all()  # 2**52 cycles: still counted
+    with pytest.raises(InvalidArgumentError, match="2\\*\\*53 or more cycles"):
+        short.evaluate(0.5 * 2.0**53)
+
+
+def test_far_times_with_modes_that_hold_give_the_end_values_without_warnings() -> None:
+    # map_time divided a huge time by the period in every mode and numpy warned (an error
+    # under -W error), even where the mode just holds the end value.
+    held = Channel([0.0, 0.5], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], post="constant")
+    np.testing.assert_array_equal(held.evaluate(1e308), [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(held.evaluate_derivative(1e308), [0.0, 0.0, 0.0])
+    turn = RotationChannel([0.0, 0.5], [[0, 0, 0, 1.0], [0, 0, 1.0, 0]], post="constant")
+    np.testing.assert_array_equal(turn.evaluate(1e308), [0.0, 0.0, 1.0, 0.0])
+
+
+def test_the_turn_limit_is_on_the_rotation_angle_not_a_component() -> None:
+    axis = np.ones(3) / np.sqrt(3.0)  # 1 radian a second about a diagonal axis
+    keys = [[0.0, 0.0, 0.0, 1.0], [*(axis * np.sin(0.5)), np.cos(0.5)]]
+    turn = RotationChannel([0.0, 1.0], keys, post="linear")
+    assert np.isfinite(turn.evaluate(1.0 + 0.9 * 2.0**52)).all()
+    with pytest.raises(InvalidArgumentError, match="more than 2\\*\\*52 radians"):
+        turn.evaluate(1.0 + 1.1 * 2.0**52)  # its largest component has turned only 0.64 of that

@@ -43,7 +43,8 @@ def _model(crowd_fps, largest_holding: int | None):
 def test_doubling_then_bisecting_finds_the_largest_crowd_that_holds(crowd_fps, largest: int) -> None:
     measure, asked = _model(crowd_fps, largest)
     search = crowd_fps.find_largest(measure, max_count=1 << 20, bisections=20, deadline=float("inf"))
-    assert search.largest == largest and not search.at_least and search.stopped_by is None
+    assert search.largest == largest and search.below == largest + 1
+    assert not search.at_least and search.stopped_by is None and search.error is None
     doubling = [c for c in asked if c & (c - 1) == 0][: largest.bit_length() + 1]
     assert doubling == [1 << i for i in range(largest.bit_length() + 1)]  # 1, 2, 4, ... past it
     assert [t.count for t in search.trials] == asked
@@ -53,7 +54,8 @@ def test_doubling_then_bisecting_finds_the_largest_crowd_that_holds(crowd_fps, l
 def test_few_bisections_give_a_crowd_that_held_below_the_answer(crowd_fps) -> None:
     measure, asked = _model(crowd_fps, 20)
     search = crowd_fps.find_largest(measure, max_count=1 << 20, bisections=1, deadline=float("inf"))
-    assert asked == [1, 2, 4, 8, 16, 32, 24] and search.largest == 16 and not search.at_least
+    assert asked == [1, 2, 4, 8, 16, 32, 24] and search.largest == 16 and search.below == 24
+    assert crowd_fps.verdict(asdict(search) | {"path": "gpu"}) == "gpu: 16 robots hold 60 fps (24 do not)"
 
 
 def test_the_search_stops_at_the_count_cap_or_the_deadline_and_says_at_least(crowd_fps) -> None:
@@ -66,21 +68,51 @@ def test_the_search_stops_at_the_count_cap_or_the_deadline_and_says_at_least(cro
     timed = crowd_fps.find_largest(measure, 1 << 20, 4, deadline=2.5, clock=lambda: next(ticks))
     assert asked == [1, 2, 4, 8] and timed.largest == 8 and timed.at_least
     assert timed.stopped_by == "time limit"
+    # Cut off while bisecting: the answer is a bracket, and says why it is not narrower.
+    ticks = iter(range(100))
+    measure, asked = _model(crowd_fps, 20)
+    cut = crowd_fps.find_largest(measure, 1 << 20, 4, deadline=4.5, clock=lambda: next(ticks))
+    assert asked == [1, 2, 4, 8, 16, 32] and (cut.largest, cut.below) == (16, 32)
+    assert cut.stopped_by == "time limit" and not cut.at_least
+    verdict = crowd_fps.verdict(asdict(cut) | {"path": "cpu"})
+    assert verdict == "cpu: 16 robots hold 60 fps (32 do not) (stopped by the time limit)"
+
+
+def test_a_failing_measurement_keeps_the_crowds_measured_before_it(crowd_fps) -> None:
+    def measure(count: int):
+        if count == 4:
+            raise crowd_fps.PlayerError("4 robots on the gpu path left GL_OUT_OF_MEMORY")
+        return crowd_fps.Trial(count, 40 * count, 1.0, 1.0, True)
+
+    search = crowd_fps.find_largest(measure, 1 << 20, 4, deadline=float("inf"))
+    assert [t.count for t in search.trials] == [1, 2] and search.largest == 2 and search.at_least
+    assert search.stopped_by == "error" and "GL_OUT_OF_MEMORY" in search.error
+    assert crowd_fps.verdict(asdict(search) | {"path": "gpu"}).startswith(
+        "gpu: at least 2 robots hold 60 fps (stopped by the error: 4 robots: PlayerError: 4 robots"
+    )
+
+    def unavailable(count: int):
+        raise crowd_fps.PlayerError("compute shaders need OpenGL 4.3")
+
+    search = crowd_fps.find_largest(unavailable, 1 << 20, 4, deadline=float("inf"))
+    assert search.trials == [] and search.largest is None
+    assert crowd_fps.verdict(asdict(search) | {"path": "gpu"}).startswith("gpu: not measured (stopped by")
 
 
 def test_a_machine_where_no_crowd_holds_says_so(crowd_fps) -> None:
     measure, asked = _model(crowd_fps, None)
     search = crowd_fps.find_largest(measure, max_count=1 << 20, bisections=4, deadline=float("inf"))
     assert asked == [1] and search.largest is None and not search.at_least
-    search.path = "gpu"
-    assert crowd_fps.verdict(asdict(search)) == "gpu: not even 1 robot holds 60 fps here"
+    assert crowd_fps.verdict(asdict(search) | {"path": "gpu"}) == "gpu: not even 1 robot holds 60 fps here"
 
 
 def test_quick_run_renders_both_paths_and_writes_json(crowd_fps, tmp_path: Path, capsys) -> None:
     out = tmp_path / "fps.json"
     assert crowd_fps.main(["--quick", "--json", str(out)]) == 0
-    printed = capsys.readouterr().out
-    assert "robots hold 60 fps" in printed and "GL: " in printed
+    printed = capsys.readouterr().out.splitlines()
+    assert any(line.startswith("GL: ") for line in printed)
+    for path in crowd_fps.PATHS:  # a verdict per path (which one depends on the machine's speed)
+        assert sum(line.startswith(f"{path}: ") and "60 fps" in line for line in printed) == 1, printed
     result = json.loads(out.read_text(encoding="utf-8"))
     assert result["quick"] is True and result["size"] == list(crowd_fps.QUICK_SIZE)
     assert [s["path"] for s in result["searches"]] == list(crowd_fps.PATHS)
@@ -93,7 +125,9 @@ def test_quick_run_renders_both_paths_and_writes_json(crowd_fps, tmp_path: Path,
             assert trial["median_ms"] > 0.0
             assert trial["p95_ms"] <= result["budget_ms"] or not trial["holds"]
         held = [t["count"] for t in search["trials"] if t["holds"]]
+        failed = [t["count"] for t in search["trials"] if not t["holds"]]
         assert search["largest"] == (max(held) if held else None)
+        assert search["below"] == (min(failed) if failed else None)
 
 
 def test_options_are_checked(crowd_fps, capsys) -> None:

@@ -176,7 +176,7 @@ def test_the_compiled_slerp_sine_is_within_two_ulp_of_numpy_on_its_whole_range()
     assert np.all(np.abs(got - expected) <= 2 * np.spacing(np.maximum(np.abs(expected), 1e-300)))
 
 
-@pytest.mark.parametrize("members", [1, 3, 8, 20])
+@pytest.mark.parametrize("members", [1, 3, 8, 20, 300])
 def test_slerp_blocks_give_each_instance_the_same_bits_whatever_the_crowd_size(members: int) -> None:
     # ``arc_slerp`` works through the instances in chunks (SLERP_CHUNK), with vector code
     # inside a chunk and scalar code for what is left over: an instance's rotation must not

@@ -14,12 +14,17 @@ import math
 import numba
 import numpy as np
 
-from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR
+from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR, MAX_CYCLES
 
 _jit = numba.njit(cache=True, nogil=True, boundscheck=False)
 
 #: A cursor that holds no span yet: the next sequential locate searches instead of seeking.
 NO_SPAN = -1
+
+#: What ``locate`` and the loops over channels keyed alone report: nothing to add afterwards;
+#: cycles or overshoots to add (``extrapolation.add_*``); a time so far outside the keys that
+#: float64 cannot count its cycles (``MAX_CYCLES``); an extrapolated value that overflowed.
+NO_EXTRAS, EXTRAS, TIME_TOO_FAR, VALUE_TOO_FAR = 0, 1, 2, 3
 
 
 @_jit
@@ -86,11 +91,13 @@ def locate(
     the next two (seed: "Acceso secuencial": most likely the same key or the next), else
     seeks outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet)
     searches. It updates the cursors. Random access always searches. Both land on the same
-    span, so their results are identical. Returns whether any instance has cycles or an
-    overshoot to add afterwards.
+    span, so their results are identical. Returns ``EXTRAS`` when some instance has cycles or
+    an overshoot to add afterwards, ``TIME_TOO_FAR`` when some time lies ``MAX_CYCLES`` or more
+    cycles out (its local time would be noise), else ``NO_EXTRAS``.
     """
     period = t_last - t_first
     extras = False
+    too_far = False
     for i in range(t.shape[0]):
         time = t[i]
         early, late = time < t_first, time > t_last
@@ -107,6 +114,8 @@ def locate(
             else:
                 rel = time - t_first
                 count = np.floor(rel / period)
+                if not abs(count) < MAX_CYCLES:  # also inf and NaN: t - t_first overflowed
+                    too_far, count = True, 0.0
                 offset = min(max(rel - count * period, 0.0), period)
                 if mode == BOUNCE and count % 2.0 != 0.0:
                     time, mirrored = t_last - offset, True
@@ -133,7 +142,7 @@ def locate(
         floats[3, i] = (time - times[span]) * inv_dt[span]
         flags[0, i], flags[1, i], flags[2, i] = early, mirrored, held
         extras |= (cycles != 0.0) | (overshoot != 0.0)
-    return extras
+    return TIME_TOO_FAR if too_far else (EXTRAS if extras else NO_EXTRAS)
 
 
 @_jit
@@ -163,8 +172,10 @@ def quarter_sine(x):  # pragma: no cover - compiled by numba
     return x + (x * y) * p  # x exactly, plus the smaller correction: within an ulp or two
 
 
-#: Instances per pass of ``arc_slerp``: its working arrays (three of CHUNK × m) stay in L1.
+#: Instances per pass of ``arc_slerp`` (fewer for blocks of over 16 arcs: at most
+#: ``SLERP_VALUES`` arcs a pass), so that its three working arrays stay in the L1 cache.
 SLERP_CHUNK = 128
+SLERP_VALUES = 2048
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False, fastmath={"contract"})
@@ -180,11 +191,12 @@ def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled
     """
     members = half_angle.shape[1]
     count = spans.shape[0]
-    angle = np.empty(SLERP_CHUNK * members)
-    along = np.empty(SLERP_CHUNK * members)
-    across = np.empty(SLERP_CHUNK * members)
-    for start in range(0, count, SLERP_CHUNK):
-        size = min(SLERP_CHUNK, count - start)
+    chunk = max(1, min(SLERP_CHUNK, SLERP_VALUES // max(members, 1), count))
+    angle = np.empty(chunk * members)
+    along = np.empty(chunk * members)
+    across = np.empty(chunk * members)
+    for start in range(0, count, chunk):
+        size = min(chunk, count - start)
         for i in range(size):
             span, w = spans[start + i], u[start + i]
             for j in range(members):
@@ -222,7 +234,7 @@ def _locate_channel(c, t, tracks, cursors, sequential, scratch):  # pragma: no c
 
     ``tracks`` = (t_first, t_last, pre, post, key_start, times, bounds, inv_dt): per channel
     its range and modes; its keys ``times[key_start[c]:key_start[c + 1]]``, its bounds one more
-    (the padding span's end). Returns the channel's first key index and ``locate``'s extras.
+    (the padding span's end). Returns the channel's first key index and ``locate``'s status.
     """
     t_first, t_last, pre, post, key_start, times, bounds, inv_dt = tracks
     floats, flags, spans = scratch
@@ -254,7 +266,8 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
     ``coefficient_start[c]``, its first column; its key values (for on-key fixes, when
     ``value_start[c] >= 0``) and its extrapolation rows (W each) flat the same way. Each channel
     is located (``_locate_channel``), evaluated (``curve_values``) and extrapolated as
-    ``CurveBlock.evaluate_at`` does. Returns False when an extrapolated value overflowed.
+    ``CurveBlock.evaluate_at`` does. Returns ``NO_EXTRAS``, or ``TIME_TOO_FAR`` / ``VALUE_TOO_FAR``
+    when a time is too far out to map or an extrapolated value overflowed.
     """
     (
         coefficient_start,
@@ -272,7 +285,9 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
     extra = 0
     finite = True
     for c in range(widths.shape[0]):
-        _, extras = _locate_channel(c, t, tracks, cursors, sequential, scratch)
+        _, status = _locate_channel(c, t, tracks, cursors, sequential, scratch)
+        if status == TIME_TOO_FAR:
+            return TIME_TOO_FAR
         keys, width, column = key_start[c + 1] - key_start[c], widths[c], columns[c]
         start = coefficient_start[c]
         block = coefficients[start : start + keys * 4 * width].reshape((keys, 4, width))
@@ -284,7 +299,7 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
                 if floats[3, i] == 0.0:
                     for j in range(width):
                         target[i, j] = values[spans[i], j]
-        if extras:
+        if status == EXTRAS:
             for i in range(t.shape[0]):
                 for j in range(width):
                     target[i, j] += floats[1, i] * cycle_delta[extra + j]
@@ -294,7 +309,7 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
                     target[i, j] += floats[2, i] * slope[extra + j]
                     finite &= math.isfinite(target[i, j])
         extra += width
-    return finite
+    return NO_EXTRAS if finite else VALUE_TOO_FAR
 
 
 @_jit
@@ -302,8 +317,9 @@ def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, o
     """Every step or slerp rotation channel keyed alone, one after another, into ``out``.
 
     ``rotations`` = (step, keys, frames, half_angle, columns), laid out as in ``solo_curves``;
-    ``step[c]`` picks the held key over the arc. Sets ``extras[c]`` where channel c still needs
-    its cycles or overshoot applied (in numpy, ``extrapolation.add_rotation_extrapolation``).
+    ``step[c]`` picks the held key over the arc. Sets ``extras[c]`` to channel c's ``locate``
+    status: ``EXTRAS`` where it still needs its cycles or overshoot applied (in numpy,
+    ``extrapolation.add_rotation_extrapolation``), ``TIME_TOO_FAR`` where a time cannot be mapped.
     """
     step, keys, frames, half_angle, columns = rotations
     floats, _, spans = scratch

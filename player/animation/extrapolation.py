@@ -19,6 +19,11 @@ from player.maths import quaternion as quat
 # The modes as plain ints: comparing against an IntEnum member costs an attribute lookup.
 CONSTANT, LINEAR, CYCLE, CYCLE_OFFSET, BOUNCE = (int(mode) for mode in Extrapolation)
 
+#: Most cycles a ``cycle``, ``cycle_offset`` or ``bounce`` time may lie outside the keys: from
+#: 2**53 on float64 cannot count them (nor tell an odd bounce from an even one), so the time
+#: inside the keys would be noise.
+MAX_CYCLES = 2.0**53
+
 #: Largest angle (radians) a rotation may turn through by ``cycle_offset`` or ``linear``
 #: extrapolation: beyond 2**52 a float64 angle cannot tell one radian from the next, so the
 #: rotation would be noise (and far beyond, its arithmetic overflows).
@@ -27,6 +32,7 @@ MAX_TURN = 2.0**52
 
 #: Why ``too_far_outside`` refuses, per kind of channel.
 TOO_FAR = {
+    "time": "a time lies 2**53 or more cycles outside the keys, more than float64 counts",
     "value": "the extrapolated values overflow float64",
     "rotation": "the extrapolated rotation turns by more than 2**52 radians, which float64 cannot resolve",
 }
@@ -35,8 +41,8 @@ TOO_FAR = {
 def too_far_outside(kind: str) -> InvalidArgumentError:
     """The error for times so far outside the keys that their extrapolation cannot be represented."""
     return InvalidArgumentError(
-        f"times too far outside the keys: {TOO_FAR[kind]} "
-        "(cycle_offset and linear extrapolation grow without bound)",
+        f"times too far outside the keys: {TOO_FAR[kind]}"
+        + ("" if kind == "time" else " (cycle_offset and linear extrapolation grow without bound)"),
         field="times",
     )
 
@@ -75,11 +81,15 @@ def map_time(
     after = t > t_last
     mode = np.where(before, pre, np.where(after, post, -1))
     positive = period > 0.0
-    rel = t - t_first
-    cycles = np.floor(rel / np.where(positive, period, 1.0))
-    offset = np.clip(rel - cycles * period, 0.0, period)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # refused just below
+        rel = t - t_first
+        cycles = np.floor(rel / np.where(positive, period, 1.0))
+        offset = np.clip(rel - cycles * period, 0.0, period)
+        odd = np.remainder(cycles, 2.0) != 0.0  # (cycles are only used where the modes repeat)
     repeating = (mode == CYCLE) | (mode == CYCLE_OFFSET)
-    mirrored = (mode == BOUNCE) & (np.remainder(cycles, 2.0) != 0.0) & positive
+    if not (np.abs(cycles) < MAX_CYCLES)[(repeating | (mode == BOUNCE)) & positive].all():
+        raise too_far_outside("time")
+    mirrored = (mode == BOUNCE) & odd & positive
     wrapped = np.where(mirrored, t_last - offset, t_first + offset)
     local = np.where(repeating | (mode == BOUNCE), wrapped, np.clip(t, t_first, t_last))
     local = np.where(positive, local, t_first)
@@ -155,7 +165,7 @@ def _turn(rate: np.ndarray, amount: np.ndarray) -> np.ndarray:
     """``rate * amount``: logarithms (M, 4) (half angles about axes) times (M,), at most ``MAX_TURN``."""
     with np.errstate(over="ignore", invalid="ignore"):
         turn = rate * amount[:, None]
-        largest = np.abs(turn).max(initial=0.0)
-    if not largest <= MAX_TURN / 2.0:  # half angles; NaN fails too
+        largest = np.sqrt(np.sum(turn[:, :3] ** 2, axis=1)).max(initial=0.0)  # half the angle
+    if not largest <= MAX_TURN / 2.0:  # NaN fails too
         raise too_far_outside("rotation")
     return turn

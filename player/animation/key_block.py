@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from player.animation.block_kernels import NO_SPAN, flat
+from player.animation.block_kernels import NO_SPAN, TIME_TOO_FAR, flat
 from player.animation.block_kernels import locate as kernel_locate
-from player.animation.extrapolation import LocalTime
+from player.animation.extrapolation import LocalTime, too_far_outside
 from player.animation.packed_curves import frozen
 from player.errors import InvalidArgumentError
 
@@ -99,7 +99,7 @@ class KeyBlock:
                 f"scratch and cursors must be for {count} instances, got {scratch.spans.shape[0]} and "
                 f"{None if cursors is None else cursors.shape}"
             )
-        extras = kernel_locate(
+        status = kernel_locate(
             flat(t),
             self.t_first,
             self.t_last,
@@ -112,7 +112,9 @@ class KeyBlock:
             sequential,
             *scratch.kernel_arrays,
         )
-        return scratch.local_times[extras], scratch.spans, scratch.u
+        if status == TIME_TOO_FAR:
+            raise too_far_outside("time")
+        return scratch.local_times[status], scratch.spans, scratch.u
 
     def evaluate_at(
         self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None

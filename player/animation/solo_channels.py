@@ -14,7 +14,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.block_kernels import NO_SPAN, solo_curves, solo_rotations
+from player.animation.block_kernels import (
+    EXTRAS,
+    NO_EXTRAS,
+    NO_SPAN,
+    TIME_TOO_FAR,
+    solo_curves,
+    solo_rotations,
+)
 from player.animation.curve_block import CurveBlock
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation, too_far_outside
 from player.animation.key_block import LocateScratch
@@ -106,8 +113,9 @@ class SoloCurves(SoloTracks):
         self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
     ) -> None:
         """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
-        if not solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out):
-            raise too_far_outside("value")
+        status = solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out)
+        if status != NO_EXTRAS:
+            raise too_far_outside("time" if status == TIME_TOO_FAR else "value")
 
 
 class SoloRotations(SoloTracks):
@@ -120,7 +128,7 @@ class SoloRotations(SoloTracks):
         self.frames = _flat([b.arcs.frames for b in self.blocks]).reshape(-1, 1, 2, 4)
         self.half_angle = _flat([b.arcs.half_angle for b in self.blocks]).reshape(-1, 1)
         self._rotations = (self.step, self.keys, self.frames, self.half_angle, self.columns)
-        self._extras = np.zeros(self.channel_count, dtype=np.bool_)
+        self._extras = np.zeros(self.channel_count, dtype=np.int64)  # each channel's locate status
 
     def sample(
         self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
@@ -134,7 +142,9 @@ class SoloRotations(SoloTracks):
         solo_rotations(
             t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._rotations, extras, out
         )
-        for c in np.flatnonzero(extras):
+        if (extras == TIME_TOO_FAR).any():
+            raise too_far_outside("time")
+        for c in np.flatnonzero(extras == EXTRAS):
             block, column = self.blocks[c], int(self.columns[c])
             local: LocalTime = block.locate(t[:, None], None)[0]
             q = out[:, column : column + 4].reshape(len(t), 1, 4)
