@@ -7,8 +7,13 @@ same examples every run of the same test code, so a landing cannot fail on a fre
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 from hypothesis import settings
@@ -20,6 +25,17 @@ settings.load_profile(os.environ.get("PLAYER_HYPOTHESIS_PROFILE", "dev"))
 REPO = Path(__file__).resolve().parents[1]
 ASSETS = REPO / "assets"
 SAMPLES = REPO.parent / "shared" / "samples"
+BENCH = REPO / "bench"
+
+
+@contextmanager
+def bench_script(name: str) -> Iterator[ModuleType]:
+    """The module of ``bench/<name>.py``, imported with its folder on sys.path (for ``common``)."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        yield importlib.import_module(name)
+    finally:
+        sys.path.remove(str(BENCH))
 
 
 @pytest.fixture

@@ -6,25 +6,19 @@ structure of what it reports.
 
 from __future__ import annotations
 
-import importlib
 import json
-import sys
 from dataclasses import asdict
 from pathlib import Path
 
 import pytest
-
-BENCH = Path(__file__).resolve().parents[1] / "bench"
+from conftest import bench_script
 
 
 @pytest.fixture(scope="module")
 def crowd_fps():
-    """The ``bench/crowd_fps.py`` module (its folder goes on sys.path for ``common``)."""
-    sys.path.insert(0, str(BENCH))
-    try:
-        yield importlib.import_module("crowd_fps")
-    finally:
-        sys.path.remove(str(BENCH))
+    """The ``bench/crowd_fps.py`` module."""
+    with bench_script("crowd_fps") as module:
+        yield module
 
 
 def _model(crowd_fps, largest_holding: int | None):

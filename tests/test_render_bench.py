@@ -5,25 +5,19 @@ Timings are never asserted; only the structure of the result and the image agree
 
 from __future__ import annotations
 
-import importlib
 import json
-import sys
-from pathlib import Path
 
 import pytest
+from conftest import bench_script
 
-BENCH = Path(__file__).resolve().parents[1] / "bench"
 WAYS = ("instanced", "per_instance")
 
 
 @pytest.fixture(scope="module")
 def render_bench():
-    """The ``bench/render_bench.py`` module (its folder goes on sys.path for ``common``)."""
-    sys.path.insert(0, str(BENCH))
-    try:
-        yield importlib.import_module("render_bench")
-    finally:
-        sys.path.remove(str(BENCH))
+    """The ``bench/render_bench.py`` module."""
+    with bench_script("render_bench") as module:
+        yield module
 
 
 def test_quick_run_writes_json_and_images_agree(render_bench, tmp_path, capsys):
