@@ -23,6 +23,7 @@ from player.errors import (
     OutputExistsError,
     PlayerError,
     SceneFormatError,
+    TimeRangeError,
 )
 from player.loaders.clip_file import load_clip, save_clip
 from player.loaders.files import load_model
@@ -52,6 +53,7 @@ __all__ = [
     "Sampler",
     "SceneFormatError",
     "Skeleton",
+    "TimeRangeError",
     "Track",
     "load_clip",
     "load_model",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 
 class PlayerError(Exception):
     """Base class of every error ``player`` raises because of bad input or a bad file."""
@@ -30,6 +32,26 @@ class OutputExistsError(InvalidArgumentError):
     def __init__(self, situation: str) -> None:
         self.situation = situation
         super().__init__(f"{situation}; pass force=True to overwrite", field="out")
+
+
+class TimeRangeError(InvalidArgumentError):
+    """Times so far outside the keys that extrapolating there cannot be represented in float64
+    (values that overflow, more cycles than it counts, a rotation turned beyond 2**52 radians).
+
+    ``time`` is the given time farthest from zero, when the caller that raises knows the times
+    (``Sampler.sample``, ``Channel.evaluate``), else None; ``field`` is ``times``.
+    """
+
+    def __init__(self, reason: str, time: float | None = None) -> None:
+        self.reason = reason
+        self.time = time
+        where = "" if time is None else f" (the times reach {time:g} s)"
+        super().__init__(reason + where, field="times")
+
+    def at(self, times: object) -> TimeRangeError:
+        """This error naming the time farthest from zero among ``times``."""
+        values = np.asarray(times, dtype=np.float64).reshape(-1)
+        return TimeRangeError(self.reason, float(values[np.argmax(np.abs(values))]))
 
 
 class FileReadError(PlayerError, OSError):

@@ -127,13 +127,27 @@ def test_clip_names_apply_only_to_models_and_clip_files(
 def test_times_beyond_float32_are_refused_on_both_paths(
     capsys: pytest.CaptureFixture, tmp_path: Path
 ) -> None:
-    """1e308 s of cycle_offset walking puts robots beyond what float32 drawing holds."""
+    """1e308 s of cycle_offset walking is more cycles than float64 counts; 1e39 s of linear
+    drift puts a robot beyond what float32 drawing holds. Both are refused naming the times."""
     for path in ([], ["--gpu-animation"]):
         error = fails_cleanly(
             capsys, "render", "--time", "1e308", *SIZE, *path, "--out", str(tmp_path / "t.png")
         )
-        assert "1e+308" in error and "float32" in error
+        assert "(from 1e+308 to 1e+308 s): times too far outside the keys" in error
+        assert "2**53 or more cycles" in error
     assert not list(tmp_path.iterdir())
+    from player import Channel, Clip, Track
+    from player.rendering.stage import Stage
+    from player.resources import asset_path
+
+    robot = load_model(asset_path("models/robot.glb"))
+    root = robot.skeleton.names[int(robot.skeleton.levels[0][0])]
+    drift = Channel([0.0, 1.0], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], post="linear")
+    stage = Stage()
+    stage.add_character(robot, [Clip("drift", [Track(root, "translation", drift)])], positions=[[0, 0, 0]])
+    with pytest.raises(InvalidArgumentError, match=r"from 1e\+39 to 1e\+39 s.*float32 drawing holds"):
+        frame_view(stage, [1e39], 1.0)
+    frame_view(stage, [1e30], 1.0)  # far, but drawable
 
 
 def test_model_clips_repeat_by_default_and_hold_with_loop_clip(

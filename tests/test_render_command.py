@@ -126,6 +126,4 @@ def test_crowd_gpu_animation_matches_the_cpu_frame(tmp_path: Path) -> None:
                          "--out", str(out), *extra)  # fmt: skip
         assert result.returncode == 0, result.stderr
         frames[name] = _pixels(out).astype(int)
-    assert np.abs(frames["cpu"] - frames["gpu"]).mean() < 1.0
-    refused = _player("crowd", "--gpu-animation", "--frames", "1")
-    assert refused.returncode == 2 and "--headless" in refused.stderr
+    assert np.abs(frames["cpu"] - frames["gpu"]).mean() < 1.0  # (windows: tests/test_window.py)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from player.animation.rules import Extrapolation
-from player.errors import InvalidArgumentError
+from player.errors import TimeRangeError
 from player.maths import quaternion as quat
 
 # The modes as plain ints: comparing against an IntEnum member costs an attribute lookup.
@@ -38,12 +38,12 @@ TOO_FAR = {
 }
 
 
-def too_far_outside(kind: str) -> InvalidArgumentError:
-    """The error for times so far outside the keys that their extrapolation cannot be represented."""
-    return InvalidArgumentError(
+def too_far_outside(kind: str) -> TimeRangeError:
+    """The error for times so far outside the keys that their extrapolation cannot be represented
+    (the sampler and the channels, which know the times, name the farthest: ``TimeRangeError.at``)."""
+    return TimeRangeError(
         f"times too far outside the keys: {TOO_FAR[kind]}"
-        + ("" if kind == "time" else " (cycle_offset and linear extrapolation grow without bound)"),
-        field="times",
+        + ("" if kind == "time" else "; cycle_offset and linear extrapolation grow without bound")
     )
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from player.animation.rules import Extrapolation
 from player.animation.validation import as_key_times, as_time
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, TimeRangeError
 
 
 def read_only(array: np.ndarray) -> np.ndarray:
@@ -168,7 +168,10 @@ class KeyedChannel:
     ) -> np.ndarray:
         """Run a packed evaluator on flattened times; the result is ``t.shape + shape``."""
         times = as_time(t)
-        flat = method(times.reshape(-1, 1))[:, 0, :]
+        try:
+            flat = method(times.reshape(-1, 1))[:, 0, :]
+        except TimeRangeError as failure:
+            raise failure.at(times) from None
         return flat.reshape(times.shape + shape)
 
     def _same_keys(self, other: KeyedChannel, exclude: tuple[str, ...] = ()) -> bool:

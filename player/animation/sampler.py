@@ -17,7 +17,7 @@ from player.animation.compiled_clip import CompiledClip, Run
 from player.animation.key_block import KeyBlock
 from player.animation.pose import Pose
 from player.animation.validation import as_float_array, per_instance
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, TimeRangeError
 
 MODES = ("sequential", "random")
 #: Most instances one sampler plays (its state and working arrays take ~75 bytes each).
@@ -114,8 +114,14 @@ class Sampler:
                 f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})"
             )
         t = self._per_instance(times, "times")[:, None]
+        try:
+            return self._sample(t, mode == "sequential")
+        except TimeRangeError as failure:  # name the time
+            raise failure.at(t) from None
+
+    def _sample(self, t: np.ndarray, sequential: bool) -> Pose:
+        """``sample`` of checked times (N, 1)."""
         compiled, cursors, count = self.compiled, self.state.cursors, self.count
-        sequential = mode == "sequential"
         fields = {name: np.empty((count, width)) for name, width in compiled.widths.items()}
         track, located = None, None
         for name, block, runs, in_place in self._blocks:

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from player.animation.validation import FLOAT32_MAX, as_float_array
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, TimeRangeError
 from player.rendering.camera import Camera
 from player.rendering.renderer import Renderer
 from player.rendering.stage import Stage
@@ -76,7 +76,12 @@ def frame_view(
     size and height. A scene's ground is its square on y = 0 centred on the origin; otherwise the
     ground follows what is framed, at y = 0 or under the lowest point shown if that is lower
     (a model hanging below the origin is not cut by an opaque floor)."""
-    low, high = stage.bounds(framing_times(times))
+    try:
+        low, high = stage.bounds(framing_times(times))
+    except TimeRangeError as failure:  # say which times, as the user gave them
+        raise TimeRangeError(
+            f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s): {failure.reason}"
+        ) from None
     if not np.abs(np.concatenate([low, high])).max(initial=0.0) <= FLOAT32_MAX:
         raise InvalidArgumentError(
             f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s) characters are "
