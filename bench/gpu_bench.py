@@ -124,7 +124,7 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
         "world_speedup": cpu_seconds / gpu_seconds,
         "max_abs_difference": error,
         "gl_error": gl_error,
-        "upload_bytes_per_frame": {"cpu": count * skeleton.count * 48, "gpu": count * 4},
+        "upload_bytes_per_frame": {"cpu": count * skeleton.count * 48, "gpu": count * 8},  # float64 times
     }
 
 

@@ -22,7 +22,7 @@ layout(local_size_x = LOCAL_SIZE) in;
 #include "animate_common.glsl"
 
 #ifdef PASS_ANIMATE
-layout(std430, binding = 0) readonly buffer Times { float times[]; };
+layout(std430, binding = 0) readonly buffer Times { double times[]; };  // float64: see map_time
 layout(std430, binding = 2) readonly buffer KeyTimes { vec2 key_times[]; };  // (time, 1/dt of the span)
 #ifdef KEYS_UNIFORM
 // The keys in a uniform block, where they fit and llvmpipe reads them faster (GpuClip decides).
@@ -62,33 +62,36 @@ int find_span(Channel channel, float t) {
 }
 
 // extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
-Local map_time(float t, Channel channel) {
-    float first = channel.range.x;
-    float last = channel.range.y;
-    float period = channel.range.z;
+// In double precision, operation for operation as on the CPU, so that a clip time of hours or
+// days (float32 resolves 8 ms at one day) still maps to the right local time; what comes out
+// lies in the key range (or is a cycle count or an overshoot) and is float32 from here on.
+Local map_time(double t, Channel channel) {
+    double first = channel.ends.x;
+    double last = channel.ends.y;
+    double period = last - first;
     Local local;
-    local.time = first;
+    local.time = channel.range.x;
     local.cycles = 0.0;
     local.overshoot = 0.0;
     local.before = t < first;
-    if (!(period > 0.0)) {
+    if (!(period > 0.0LF)) {
         return local;  // one key: constant
     }
     int mode = local.before ? channel.modes.x : (t > last ? channel.modes.y : -1);
     if (mode == -1 || mode == CONSTANT || mode == LINEAR) {
-        local.time = clamp(t, first, last);
+        local.time = float(clamp(t, first, last));
         if (mode == LINEAR) {
-            local.overshoot = t - (local.before ? first : last);
+            local.overshoot = float(t - (local.before ? first : last));
         }
         return local;
     }
-    float rel = t - first;
-    float cycles = floor(rel / period);
-    float offset = clamp(rel - cycles * period, 0.0, period);
-    bool mirrored = mode == BOUNCE && mod(cycles, 2.0) != 0.0;
-    local.time = clamp(mirrored ? last - offset : first + offset, first, last);
+    double rel = t - first;
+    double cycles = floor(rel / period);
+    double offset = clamp(rel - cycles * period, 0.0LF, period);
+    bool mirrored = mode == BOUNCE && mod(cycles, 2.0LF) != 0.0LF;
+    local.time = float(clamp(mirrored ? last - offset : first + offset, first, last));
     if (mode == CYCLE_OFFSET) {
-        local.cycles = cycles;
+        local.cycles = float(cycles);
     }
     return local;
 }
@@ -196,7 +199,7 @@ void main() {
     if (instance >= u_count) {
         return;
     }
-    float t = times[instance];
+    double t = times[instance];
     int lanes = instance * u_channel_count;
     // Lanes sharing a key track (flagged by the packer) reuse one mapped time and span.
     Local local;

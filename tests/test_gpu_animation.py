@@ -630,3 +630,22 @@ def test_times_on_keys_give_the_keys_exactly(ctx, keys: int) -> None:
     np.testing.assert_array_equal(pose.get("a", "translation"), positions.astype(np.float32))
     expected = clip.tracks[1].channel.data.keys.astype(np.float32)  # hemisphere-aligned keys
     np.testing.assert_array_equal(pose.get("a", "rotation"), expected)
+
+
+@pytest.mark.parametrize("base", [3600.0, 86400.0, 7 * 86400.0], ids=["an hour", "a day", "a week"])
+def test_long_playback_maps_clip_times_as_precisely_as_the_cpu(ctx, base: float) -> None:
+    # Clip times are mapped into the key ranges in double precision: in float32 a time of one
+    # day resolves only 8 ms, and after a week of the robots' walk (cycle_offset) the joints
+    # were 0.12 off in rotation. Now the pose equals the CPU sampler's to float32 precision.
+    model = load_model(asset_path("models/robot.glb"))
+    _, clips = load_clips(asset_path("clips/robot_walk.clip.json"))
+    clip = next(iter(clips.values()))
+    times = off_key_times(clip, base + np.random.default_rng(5).uniform(-1.0, 1.0, 48))
+    crowd = run_gpu(ctx, clip, model.skeleton, times)
+    try:
+        assert_pose_equal(crowd, clip, times)
+        pose = Sampler(clip, len(times)).sample(times)
+        world = PoseBinding(model.skeleton, clip.compile()).world_matrices(pose)
+        assert_matrices_close(crowd.read_world(), world)
+    finally:
+        crowd.release()

@@ -14,7 +14,9 @@ vertex shaders draw them with no CPU copy. Most clips get that pass written out 
 this for a whole ``Stage`` drawn by a ``Renderer``.
 
 Results equal the CPU path (``Sampler`` → ``PoseBinding.world_matrices``) to float32 precision;
-clip times are float32, so a time within float32 rounding of a key may land on either side.
+clip times are float64 and mapped into the key ranges in double precision (a float32 time of
+one day resolves only 8 ms), the rest is float32, so a local time within float32 rounding of a
+key may land on either side.
 
 Modules: ``compute`` (running ``animate.comp`` passes), ``lanes`` (channel → lane packing),
 ``animate_source`` (the ANIMATE pass written out for one clip), ``gpu_clip`` (``GpuClip``),

@@ -62,10 +62,18 @@ def _ivec4(values: Iterable[int]) -> str:
     return f"ivec4({', '.join(str(int(v)) for v in values)})"
 
 
+def _double(value: float) -> str:
+    """A GLSL double literal that reads back as exactly this float64."""
+    if not np.isfinite(value):
+        raise ValueError(f"cannot write {value} into a shader")
+    return f"{float(value)!r}LF"
+
+
 def _channel(header: np.void) -> str:
     """A channel header (``lanes.CHANNEL_DTYPE``) as a GLSL ``Channel`` constant."""
-    parts = [_ivec4(header["info"]), _ivec4(header["modes"])]
-    parts += [_vector("vec4", header[name]) for name in ("range", "slope_pre", "slope_post", "delta")]
+    parts = [_ivec4(header["info"]), _ivec4(header["modes"]), _vector("vec4", header["range"])]
+    parts.append(f"dvec2({', '.join(_double(v) for v in header['ends'])})")
+    parts += [_vector("vec4", header[name]) for name in ("slope_pre", "slope_post", "delta")]
     parts.append(_ivec4(header["track"]))
     return f"Channel({', '.join(parts)})"
 
@@ -227,7 +235,7 @@ def animate_main(headers: np.ndarray, key_times: np.ndarray, nodes: np.ndarray, 
     lines = _declarations(outputs)
     key_times = np.asarray(key_times, dtype=np.float32)
     lines += [f"const Channel CHANNEL{lane} = {_channel(header)};" for lane, header in enumerate(headers)]
-    lines += [*_MAIN_START, "    float t = times[instance];"]
+    lines += [*_MAIN_START, "    double t = times[instance];"]
     placed = not outputs.world
     if outputs.rows:
         lines.append("    mat4 placement_matrix = placement[instance];")

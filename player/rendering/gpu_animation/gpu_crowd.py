@@ -133,7 +133,7 @@ class GpuCrowd:
         self._planned: tuple | None = None  # (key, _plan()'s result)
         self.times = self.pose = self.world = self.placement = self.tints = self.slots = None
         try:  # a failure part way (out of GPU memory) frees what was made
-            self.times = ctx.buffer(reserve=self.count * 4, dynamic=True)
+            self.times = ctx.buffer(reserve=self.count * 8, dynamic=True)  # float64
             self.pose = ctx.buffer(reserve=self.count * max(clip.lane_count, 1) * 16)
             self.world = ctx.buffer(reserve=self.count * clip.node_count * WORLD_BYTES)
             self.placement = ctx.buffer(to_gl(placement).tobytes())
@@ -199,7 +199,7 @@ class GpuCrowd:
                 f"times must fit float32 (|t| <= 3.4e38) on the GPU path, got {np.abs(times).max():g}",
                 field="times",
             )
-        self.times.write(times.astype(np.float32))
+        self.times.write(times.astype(np.float64))  # mapped in double precision (map_time)
         direct, later, skinned, outputs = self._plan()
         for target in self.targets:
             if target.tinted != target.mesh.rows_version:

@@ -36,6 +36,7 @@ CHANNEL_DTYPE = np.dtype(
         ("info", "<i4", 4),
         ("modes", "<i4", 4),
         ("range", "<f4", 4),
+        ("ends", "<f8", 2),  # t_first, t_last in float64 (clip times are mapped in double)
         ("slope_pre", "<f4", 4),
         ("slope_post", "<f4", 4),
         ("delta", "<f4", 4),
@@ -99,6 +100,7 @@ def _header(kind: int, data: CurveData | RotationData, buckets: np.ndarray, rate
     header["modes"] = (data.pre, data.post, 0, len(buckets))
     first, last = float(data.times[0]), float(data.times[-1])
     header["range"] = (first, last, last - first, rate)
+    header["ends"] = (first, last)
     return header
 
 
