@@ -649,3 +649,27 @@ def test_long_playback_maps_clip_times_as_precisely_as_the_cpu(ctx, base: float)
         assert_matrices_close(crowd.read_world(), world)
     finally:
         crowd.release()
+
+
+def test_times_beyond_what_float32_extrapolation_holds_are_refused_on_the_gpu(ctx) -> None:
+    # The GPU extrapolates in float32: a linear or cycle_offset turn past 2**23 radians is noise
+    # there (the CPU, in float64, refuses from 2**52); cycle and bounce map in float64 and hold
+    # as far as the CPU's 2**53 cycles. Before, far times drew noise without a word.
+    from player.errors import TimeRangeError
+
+    skeleton = Skeleton(["a"], [-1])
+    turn = [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, np.sin(0.5), np.cos(0.5)]]  # 1 radian a second
+    cases = (("linear", 8e6, 9e6), ("cycle_offset", 8e6, 9e6), ("cycle", 1e12, 1e16))
+    for mode, far_enough, too_far in cases:
+        clip = Clip(mode, [Track("a", "rotation", RotationChannel([0.0, 1.0], turn, post=mode))])
+        crowd = run_gpu(ctx, clip, skeleton, np.array([0.25, far_enough]))
+        try:
+            if mode == "cycle":  # mapped in float64: equal to the CPU's far out too
+                times = np.array([0.25, far_enough + 0.3])
+                crowd.update(times)
+                assert_pose_equal(crowd, clip, times)
+            with pytest.raises(TimeRangeError, match="float32 extrapolation holds from -inf to") as caught:
+                crowd.update(np.array([0.25, too_far]))
+            assert caught.value.time == too_far and caught.value.field == "times"
+        finally:
+            crowd.release()

@@ -39,6 +39,7 @@ from player.rendering.gpu_animation.compute import (
 from player.rendering.gpu_animation.lanes import (
     CHANNEL_DTYPE,
     _Lane,
+    drawable_times,
     lane_features,
     node_table,
     pack_lanes,
@@ -103,6 +104,8 @@ class GpuClip:
         headers, key_times, key_data, buckets = pack_lanes(lanes)
         self._headers, self._key_times, self._nodes = headers, key_times, node_table(skeleton, bound)
         self._features = lane_features(headers)
+        #: The clip times the GPU's float32 extrapolation represents (``lanes.drawable_times``).
+        self.drawable_times = drawable_times(headers)
         if generated is None:
             generated = self.lane_count + skeleton.count <= GENERATED_LIMIT
         self.generated = bool(generated)

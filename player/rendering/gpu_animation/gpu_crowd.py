@@ -18,7 +18,7 @@ from player.animation.clip import ROTATION, SCALE, TRANSLATION
 from player.animation.pose import Pose
 from player.animation.skinning import Skin
 from player.animation.validation import FLOAT32_MAX
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, TimeRangeError
 from player.maths.transforms import to_gl
 from player.rendering.gpu_animation.animate_source import ROWS_FIRST, Outputs
 from player.rendering.gpu_animation.compute import (
@@ -199,6 +199,13 @@ class GpuCrowd:
                 f"times must fit float32 (|t| <= 3.4e38) on the GPU path, got {np.abs(times).max():g}",
                 field="times",
             )
+        low, high = self.clip.drawable_times
+        if times.size and not (low <= times.min() and times.max() <= high):
+            reason = (
+                "times too far outside the keys for the GPU path: its float32 extrapolation holds "
+                f"from {low:g} to {high:g} s (values within ±1.7e38, turns under 2**23 radians)"
+            )
+            raise TimeRangeError(reason).at(times)
         self.times.write(times.astype(np.float64))  # mapped in double precision (map_time)
         direct, later, skinned, outputs = self._plan()
         for target in self.targets:

@@ -11,6 +11,7 @@ Pure numpy: nothing here touches OpenGL.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -18,10 +19,12 @@ import numpy as np
 
 from player.animation.clip import ROTATION, SCALE, TRANSLATION, Track
 from player.animation.curve_data import CurveData
+from player.animation.extrapolation import MAX_CYCLES
 from player.animation.rotation_block import Arcs
 from player.animation.rotation_data import RotationData
 from player.animation.rules import Extrapolation, RotationInterpolation
 from player.animation.skeleton import Skeleton
+from player.animation.validation import FLOAT32_MAX
 from player.maths import quaternion as quat
 from player.maths.transforms import to_gl
 
@@ -243,3 +246,47 @@ def node_table(skeleton: Skeleton, lanes: dict[str, dict[int, int]]) -> np.ndarr
     table["scale"][:, :3] = skeleton.scale[order]
     table["local_rest"] = to_gl(skeleton.local_rest[order]).reshape(-1, 16)
     return table
+
+
+#: Largest angle (radians) a GPU lane's ``cycle_offset`` or ``linear`` extrapolation may turn a
+#: rotation through: float32 stops resolving a radian at 2**23 (the CPU's float64 at 2**52).
+MAX_TURN_FLOAT32 = 2.0**23
+
+
+def _reach(kind: int, mode: int, period: float, rate: np.ndarray) -> float:
+    """How far (seconds) past one end of its keys a lane's extrapolation stays representable.
+
+    ``rate``: the lane's slope or angular velocity (``linear``) or its per-cycle change
+    (``cycle_offset``); ``cycle``/``bounce`` map in float64 up to ``MAX_CYCLES`` cycles.
+    """
+    if mode == Extrapolation.CONSTANT:
+        return math.inf
+    if mode in (Extrapolation.CYCLE, Extrapolation.BOUNCE):
+        return MAX_CYCLES * period
+    if kind == VECTOR_KIND:  # values in float32: keep a margin for the key they add to
+        size, limit = float(np.abs(rate).max(initial=0.0)), FLOAT32_MAX / 2.0
+    else:  # half-angle vectors, as extrapolation._turn measures them
+        size, limit = float(np.linalg.norm(rate[:3])), MAX_TURN_FLOAT32 / 2.0
+    reach = limit / size if size > 0.0 else math.inf
+    return reach if mode == Extrapolation.LINEAR else min(reach, MAX_CYCLES) * period
+
+
+def drawable_times(headers: np.ndarray) -> tuple[float, float]:
+    """The clip times whose extrapolation every lane represents on the GPU (float32 values and
+    angles, float64 cycle counts): outside them a crowd's update is refused, as the CPU path
+    refuses its own limits (``extrapolation.too_far_outside``)."""
+    low, high = -math.inf, math.inf
+    for header in headers:
+        kind, (pre, post) = int(header["info"][0]), (int(m) for m in header["modes"][:2])
+        first, last = (float(v) for v in header["ends"])
+        period = last - first
+        if not period > 0.0:
+            continue  # one key: constant
+        low = max(low, first - _reach(kind, pre, period, _rate(header, pre, "slope_pre")))
+        high = min(high, last + _reach(kind, post, period, _rate(header, post, "slope_post")))
+    return low, high
+
+
+def _rate(header: np.void, mode: int, slope: str) -> np.ndarray:
+    """What a lane's extrapolation on one side grows by: per cycle (``delta``) or per second."""
+    return np.asarray(header["delta" if mode == Extrapolation.CYCLE_OFFSET else slope], dtype=np.float64)
