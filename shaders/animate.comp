@@ -64,15 +64,15 @@ int find_span(Channel channel, float t) {
 // extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
 // In double precision, operation for operation as on the CPU, so that a clip time of hours or
 // days (float32 resolves 8 ms at one day) still maps to the right local time; what comes out
-// lies in the key range (or is a cycle count or an overshoot) and is float32 from here on.
+// lies in the key range and is float32 from here on; cycle counts and overshoots stay float64.
 Local map_time(double t, Channel channel) {
     double first = channel.ends.x;
     double last = channel.ends.y;
     double period = last - first;
     Local local;
     local.time = channel.range.x;
-    local.cycles = 0.0;
-    local.overshoot = 0.0;
+    local.cycles = 0.0LF;
+    local.overshoot = 0.0LF;
     local.before = t < first;
     if (!(period > 0.0LF)) {
         return local;  // one key: constant
@@ -81,7 +81,7 @@ Local map_time(double t, Channel channel) {
     if (mode == -1 || mode == CONSTANT || mode == LINEAR) {
         local.time = float(clamp(t, first, last));
         if (mode == LINEAR) {
-            local.overshoot = float(t - (local.before ? first : last));
+            local.overshoot = t - (local.before ? first : last);
         }
         return local;
     }
@@ -91,7 +91,7 @@ Local map_time(double t, Channel channel) {
     bool mirrored = mode == BOUNCE && mod(cycles, 2.0LF) != 0.0LF;
     local.time = float(clamp(mirrored ? last - offset : first + offset, first, last));
     if (mode == CYCLE_OFFSET) {
-        local.cycles = float(cycles);
+        local.cycles = cycles;
     }
     return local;
 }
@@ -108,10 +108,10 @@ vec4 vector_lane(Channel channel, Local local, int span, float u) {
     }
 #endif
 #if HAS_CYCLE_OFFSET
-    value += local.cycles * channel.delta;
+    value += float(local.cycles) * channel.delta;
 #endif
 #if HAS_LINEAR
-    value += local.overshoot * (local.before ? channel.slope_pre : channel.slope_post);
+    value += float(local.overshoot) * (local.before ? channel.slope_pre : channel.slope_post);
 #endif
     return value;
 }
@@ -149,14 +149,14 @@ vec4 rotation_lane(Channel channel, Local local, int span, float u) {
         }
     }
 #if HAS_CYCLE_OFFSET
-    if (local.cycles != 0.0) {
-        q = normalize(qmul(qexp(local.cycles * channel.delta.xyz), q));
+    if (local.cycles != 0.0LF) {
+        q = normalize(qmul(qexp_turn(local.cycles * channel.delta64.xyz), q));
     }
 #endif
 #if HAS_LINEAR
-    if (local.overshoot != 0.0) {
-        vec4 velocity = local.before ? channel.slope_pre : channel.slope_post;
-        q = normalize(qmul(q, qexp(velocity.xyz * local.overshoot)));
+    if (local.overshoot != 0.0LF) {
+        dvec4 velocity = local.before ? channel.slope_pre64 : channel.slope_post64;
+        q = normalize(qmul(q, qexp_turn(velocity.xyz * local.overshoot)));
     }
 #endif
     return q;

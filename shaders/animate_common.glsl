@@ -28,6 +28,11 @@ struct Channel {
     vec4 delta;       // vector: last - first value; rotation: log(q_last q_first^-1)
     ivec4 track;      // x: 1 when keyed at the previous lane's times with its modes;
                       // y: 1 when a span does not start at its key (step_next)
+    // Rotation lanes: delta and the velocities again in float64, so that the angle turned by
+    // cycles or an overshoot is found (and reduced modulo 2 pi) in double precision.
+    dvec4 delta64;
+    dvec4 slope_pre64;
+    dvec4 slope_post64;
 };
 
 // One skeleton node, in topological order (parents first).
@@ -40,11 +45,12 @@ struct Node {
     mat4 local_rest;  // the fixed matrix of matrix nodes
 };
 
-// A clip time mapped into one channel's key range (extrapolation.LocalTime, float32).
+// A clip time mapped into one channel's key range (extrapolation.LocalTime): the time in the
+// range in float32, the cycle count and overshoot in float64 (they grow with playback).
 struct Local {
     float time;
-    float cycles;
-    float overshoot;
+    double cycles;
+    double overshoot;
     bool before;
 };
 
@@ -62,6 +68,19 @@ float sinc(float x) {
 vec4 qexp(vec3 v) {
     float n = length(v);
     return vec4(v * sinc(n), cos(n));
+}
+
+// qexp of a turn given in float64 (cycles or overshoot times a rate): its length reduced
+// modulo 2 pi in double first (exp repeats with that period), so the float32 rotation is as
+// precise after a week of turning as after a second.
+vec4 qexp_turn(dvec3 v) {
+    double n = length(v);
+    if (n < 1.0LF) {
+        return qexp(vec3(v));
+    }
+    const double TWO_PI = 6.283185307179586LF;
+    float reduced = float(n - TWO_PI * floor(n / TWO_PI));
+    return vec4(vec3(v / n) * sin(reduced), cos(reduced));
 }
 
 // sin(x) for 0 <= x <= pi/2 (a slerp's h) by its Taylor polynomial to x^13 (the CPU sampler's

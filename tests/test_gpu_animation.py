@@ -651,25 +651,29 @@ def test_long_playback_maps_clip_times_as_precisely_as_the_cpu(ctx, base: float)
         crowd.release()
 
 
-def test_times_beyond_what_float32_extrapolation_holds_are_refused_on_the_gpu(ctx) -> None:
-    # The GPU extrapolates in float32: a linear or cycle_offset turn past 2**23 radians is noise
-    # there (the CPU, in float64, refuses from 2**52); cycle and bounce map in float64 and hold
-    # as far as the CPU's 2**53 cycles. Before, far times drew noise without a word.
+@pytest.mark.parametrize("mode", ["linear", "cycle_offset", "cycle", "bounce"])
+def test_far_times_turn_as_on_the_cpu_and_are_refused_where_the_cpu_refuses(ctx, mode: str) -> None:
+    # Cycle counts, overshoots and the angles they turn are float64 on the GPU too (the angle
+    # reduced modulo 2 pi before float32): after a week of turning at 1 radian a second the
+    # rotation still equals the CPU's. Where the CPU refuses (2**52 radians, 2**53 cycles) so
+    # does the GPU; before, it drew noise.
     from player.errors import TimeRangeError
 
     skeleton = Skeleton(["a"], [-1])
     turn = [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, np.sin(0.5), np.cos(0.5)]]  # 1 radian a second
-    cases = (("linear", 8e6, 9e6), ("cycle_offset", 8e6, 9e6), ("cycle", 1e12, 1e16))
-    for mode, far_enough, too_far in cases:
-        clip = Clip(mode, [Track("a", "rotation", RotationChannel([0.0, 1.0], turn, post=mode))])
-        crowd = run_gpu(ctx, clip, skeleton, np.array([0.25, far_enough]))
-        try:
-            if mode == "cycle":  # mapped in float64: equal to the CPU's far out too
-                times = np.array([0.25, far_enough + 0.3])
-                crowd.update(times)
-                assert_pose_equal(crowd, clip, times)
-            with pytest.raises(TimeRangeError, match="float32 extrapolation holds from -inf to") as caught:
-                crowd.update(np.array([0.25, too_far]))
-            assert caught.value.time == too_far and caught.value.field == "times"
-        finally:
-            crowd.release()
+    channel = RotationChannel([0.0, 1.0], turn, pre=mode, post=mode)
+    moves = Channel([0.0, 1.0], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], pre=mode, post=mode)
+    clip = Clip(mode, [Track("a", "rotation", channel), Track("a", "translation", moves)])
+    week = 7 * 86400.0
+    times = np.array([0.25, 3600.3, 86400.6, week + 0.7, -week - 0.2, 1e12 + 0.4])
+    crowd = run_gpu(ctx, clip, skeleton, times)
+    try:
+        assert_pose_equal(crowd, clip, times)
+        too_far = 1e16  # 2**52 radians are 4.5e15 s here, 2**53 cycles 9e15 s
+        with pytest.raises(TimeRangeError, match="extrapolation holds from") as caught:
+            crowd.update(np.array([0.25, 1.0, 2.0, 3.0, 4.0, too_far]))
+        assert caught.value.time == too_far and caught.value.field == "times"
+        with pytest.raises(TimeRangeError):
+            Sampler(clip, 1).sample(too_far)  # the CPU refuses there too
+    finally:
+        crowd.release()

@@ -15,8 +15,8 @@ this for a whole ``Stage`` drawn by a ``Renderer``.
 
 Results equal the CPU path (``Sampler`` → ``PoseBinding.world_matrices``) to float32 precision;
 clip times are float64 and mapped into the key ranges in double precision (a float32 time of
-one day resolves only 8 ms), the rest is float32, so a local time within float32 rounding of a
-key may land on either side.
+one day resolves only 8 ms), as are cycle counts, overshoots and the angles they turn; the rest
+is float32, so a local time within float32 rounding of a key may land on either side.
 
 Modules: ``compute`` (running ``animate.comp`` passes), ``lanes`` (channel → lane packing),
 ``animate_source`` (the ANIMATE pass written out for one clip), ``gpu_clip`` (``GpuClip``),

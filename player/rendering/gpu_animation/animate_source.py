@@ -75,6 +75,8 @@ def _channel(header: np.void) -> str:
     parts.append(f"dvec2({', '.join(_double(v) for v in header['ends'])})")
     parts += [_vector("vec4", header[name]) for name in ("slope_pre", "slope_post", "delta")]
     parts.append(_ivec4(header["track"]))
+    for name in ("delta64", "slope_pre64", "slope_post64"):
+        parts.append(f"dvec4({', '.join(_double(v) for v in header[name])})")
     return f"Channel({', '.join(parts)})"
 
 

@@ -203,7 +203,7 @@ class GpuCrowd:
         if times.size and not (low <= times.min() and times.max() <= high):
             reason = (
                 "times too far outside the keys for the GPU path: its float32 extrapolation holds "
-                f"from {low:g} to {high:g} s (values within ±1.7e38, turns under 2**23 radians)"
+                f"from {low:g} to {high:g} s (values within ±1.7e38, turns under 2**52 radians)"
             )
             raise TimeRangeError(reason).at(times)
         self.times.write(times.astype(np.float64))  # mapped in double precision (map_time)

@@ -19,7 +19,7 @@ import numpy as np
 
 from player.animation.clip import ROTATION, SCALE, TRANSLATION, Track
 from player.animation.curve_data import CurveData
-from player.animation.extrapolation import MAX_CYCLES
+from player.animation.extrapolation import MAX_CYCLES, MAX_TURN
 from player.animation.rotation_block import Arcs
 from player.animation.rotation_data import RotationData
 from player.animation.rules import Extrapolation, RotationInterpolation
@@ -44,6 +44,10 @@ CHANNEL_DTYPE = np.dtype(
         ("slope_post", "<f4", 4),
         ("delta", "<f4", 4),
         ("track", "<i4", 4),  # x: shares the previous lane's key track; y: keys need a fix-up
+        # Rotation lanes: delta and the velocities in float64 (angles turned in double precision).
+        ("delta64", "<f8", 4),
+        ("slope_pre64", "<f8", 4),
+        ("slope_post64", "<f8", 4),
     ]
 )
 NODE_DTYPE = np.dtype(
@@ -142,9 +146,9 @@ def rotation_lane(data: RotationData) -> _Lane:
     kind = int(data.interpolation)
     buckets, rate = span_buckets(data.times)
     header = _header(kind + 1, data, buckets, rate)
-    header["slope_pre"] = data.velocity_pre
-    header["slope_post"] = data.velocity_post
-    header["delta"] = _padded(quat.log(data.cycle_delta)[:3], 4)
+    header["slope_pre"] = header["slope_pre64"] = data.velocity_pre
+    header["slope_post"] = header["slope_post64"] = data.velocity_post
+    header["delta"] = header["delta64"] = _padded(quat.log(data.cycle_delta)[:3], 4)
     keys = np.asarray(data.keys, dtype=np.float64)
     spans = len(keys) - 1
     block = np.zeros((len(keys), KEY_STRIDE, 4))
@@ -248,11 +252,6 @@ def node_table(skeleton: Skeleton, lanes: dict[str, dict[int, int]]) -> np.ndarr
     return table
 
 
-#: Largest angle (radians) a GPU lane's ``cycle_offset`` or ``linear`` extrapolation may turn a
-#: rotation through: float32 stops resolving a radian at 2**23 (the CPU's float64 at 2**52).
-MAX_TURN_FLOAT32 = 2.0**23
-
-
 def _reach(kind: int, mode: int, period: float, rate: np.ndarray) -> float:
     """How far (seconds) past one end of its keys a lane's extrapolation stays representable.
 
@@ -265,15 +264,15 @@ def _reach(kind: int, mode: int, period: float, rate: np.ndarray) -> float:
         return MAX_CYCLES * period
     if kind == VECTOR_KIND:  # values in float32: keep a margin for the key they add to
         size, limit = float(np.abs(rate).max(initial=0.0)), FLOAT32_MAX / 2.0
-    else:  # half-angle vectors, as extrapolation._turn measures them
-        size, limit = float(np.linalg.norm(rate[:3])), MAX_TURN_FLOAT32 / 2.0
+    else:  # half-angle vectors, turned in float64 as on the CPU (extrapolation._turn)
+        size, limit = float(np.linalg.norm(rate[:3])), MAX_TURN / 2.0
     reach = limit / size if size > 0.0 else math.inf
     return reach if mode == Extrapolation.LINEAR else min(reach, MAX_CYCLES) * period
 
 
 def drawable_times(headers: np.ndarray) -> tuple[float, float]:
-    """The clip times whose extrapolation every lane represents on the GPU (float32 values and
-    angles, float64 cycle counts): outside them a crowd's update is refused, as the CPU path
+    """The clip times whose extrapolation every lane represents on the GPU (float32 values,
+    float64 cycle counts and angles): outside them a crowd's update is refused, as the CPU path
     refuses its own limits (``extrapolation.too_far_outside``)."""
     low, high = -math.inf, math.inf
     for header in headers:
@@ -288,5 +287,8 @@ def drawable_times(headers: np.ndarray) -> tuple[float, float]:
 
 
 def _rate(header: np.void, mode: int, slope: str) -> np.ndarray:
-    """What a lane's extrapolation on one side grows by: per cycle (``delta``) or per second."""
-    return np.asarray(header["delta" if mode == Extrapolation.CYCLE_OFFSET else slope], dtype=np.float64)
+    """What a lane's extrapolation on one side grows by: per cycle (``delta``) or per second
+    (rotation lanes: their float64 copies, which the shader turns with)."""
+    name = "delta" if mode == Extrapolation.CYCLE_OFFSET else slope
+    rotation = int(header["info"][0]) != VECTOR_KIND
+    return np.asarray(header[name + "64" if rotation else name], dtype=np.float64)
