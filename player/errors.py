@@ -21,6 +21,10 @@ class InvalidArgumentError(PlayerError, ValueError):
         self.key = key
         super().__init__(message)
 
+    def __reduce__(self) -> tuple:
+        """Pickled (and copied) with its field and key."""
+        return (_rebuild, (type(self), str(self), self.field, self.key))
+
 
 class OutputExistsError(InvalidArgumentError):
     """An output file exists and overwriting was not asked for (``force=True``; ``--force``).
@@ -32,6 +36,9 @@ class OutputExistsError(InvalidArgumentError):
     def __init__(self, situation: str) -> None:
         self.situation = situation
         super().__init__(f"{situation}; pass force=True to overwrite", field="out")
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.situation,))
 
 
 class TimeRangeError(InvalidArgumentError):
@@ -47,6 +54,9 @@ class TimeRangeError(InvalidArgumentError):
         self.time = time
         where = "" if time is None else f" (the times reach {time:g} s)"
         super().__init__(reason + where, field="times")
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.reason, self.time))
 
     def at(self, times: object) -> TimeRangeError:
         """This error naming the time farthest from zero among ``times``."""
@@ -72,6 +82,10 @@ class FormatError(PlayerError, ValueError):
         self.reason = reason
         where = f"{self.path}: {location}: " if location else f"{self.path}: "
         super().__init__(where + reason)
+
+    def __reduce__(self) -> tuple:
+        """Pickled (and copied) from its parts (the message alone cannot rebuild it)."""
+        return (type(self), (self.path, self.location, self.reason))
 
 
 class ClipFormatError(FormatError):
@@ -101,3 +115,8 @@ class PlayerWarning(UserWarning):
 class MissingFileWarning(PlayerWarning):
     """A file an input refers to (an OBJ's material library, a texture) is missing or unreadable;
     the input is loaded without it. The message names the input and each file left out."""
+
+
+def _rebuild(kind: type, message: str, field: str | None, key: int | None) -> InvalidArgumentError:
+    """An unpickled ``InvalidArgumentError`` (or a subclass taking the same arguments)."""
+    return kind(message, field=field, key=key)

@@ -270,3 +270,24 @@ def test_the_turn_limit_is_on_the_rotation_angle_not_a_component() -> None:
     assert np.isfinite(turn.evaluate(1.0 + 0.9 * 2.0**52)).all()
     with pytest.raises(InvalidArgumentError, match="more than 2\\*\\*52 radians"):
         turn.evaluate(1.0 + 1.1 * 2.0**52)  # its largest component has turned only 0.64 of that
+
+
+def test_errors_survive_pickling_and_copying_with_their_details() -> None:
+    # Errors cross process boundaries (multiprocessing, pytest-xdist): OutputExistsError used to
+    # double its advice and FormatError could not be rebuilt at all.
+    import copy
+    import pickle
+
+    from player.errors import FormatError, GltfFormatError, OutputExistsError, TimeRangeError
+
+    errors = [
+        InvalidArgumentError("bad", field="times", key=3),
+        OutputExistsError("out.png exists"),
+        TimeRangeError("times too far", 1e9),
+        FormatError("a.json", "channels[0]", "bad"),
+        GltfFormatError("a.gltf", "nodes[2]", "cycle"),
+    ]
+    for error in errors:
+        for again in (pickle.loads(pickle.dumps(error)), copy.copy(error)):
+            assert type(again) is type(error) and str(again) == str(error)
+            assert vars(again) == vars(error)

@@ -415,10 +415,9 @@ def test_a_mesh_without_its_material_renders_with_one_warning_line(
 ) -> None:
     (tmp_path / "lone.obj").write_text("mtllib gone.mtl\nusemtl paint\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     scene = tmp_path / "lone.scene.toml"
-    scene.write_text(
-        'format = "player.scene"\nversion = 1\n[[characters]]\n'
-        f'mesh = "lone.obj"\nskeleton = "{BVH}"\ncount = 2\nlayout = {{ kind = "grid", spacing = 2.0 }}\n'
-    )
+    character = f'[[characters]]\nmesh = "lone.obj"\nskeleton = "{BVH}"\ncount = 2\n'
+    # Two characters carry the same mesh: it is read once and its warning printed once.
+    scene.write_text('format = "player.scene"\nversion = 1\n' + character + character)
     out = tmp_path / "lone.png"
     assert main(["render", str(scene), "--size", "48x27", "--out", str(out)]) == 0
     error = capsys.readouterr().err

@@ -667,6 +667,10 @@ def test_missing_materials_and_textures_are_named_in_a_warning(tmp_path: Path) -
         (mesh,) = load_mesh(tmp_path / "painted.obj")
     assert mesh.texture is None
     np.testing.assert_allclose(mesh.base_color, [1.0, 0.0, 0.0, 1.0])  # the material itself is read
+    (tmp_path / "missing.png").write_bytes(b"not an image at all")
+    with pytest.warns(MissingFileWarning, match=r"without missing\.png \(not an image that can be decoded\)"):
+        (mesh,) = load_mesh(tmp_path / "painted.obj")
+    assert mesh.texture is None
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a complete OBJ loads without a warning
         Image.fromarray(np.full((2, 2, 4), 255, np.uint8), "RGBA").save(tmp_path / "missing.png")

@@ -342,3 +342,33 @@ def test_play_command_animates_on_the_gpu_in_a_window(display: str) -> None:
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
+
+
+def test_a_window_that_fails_to_open_part_way_closes_what_it_opened(
+    display: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A renderer (or context, or GPU animator) that fails used to leave the window open and
+    # glfw initialised; now the failure closes what was opened and the next window opens as usual.
+    from player.apps import window as window_module
+    from player.errors import PlayerError
+    from player.rendering import gpu_animation
+    from player.rendering.scene_stage import crowd_stage
+
+    def refuse(*arguments, **keywords):
+        raise PlayerError("refused for the test")
+
+    title = f"fails-{os.getpid()}"
+    for module, name in ((window_module, "Renderer"), (gpu_animation, "GpuStageAnimator")):
+        with monkeypatch.context() as patch:
+            patch.setattr(module, name, refuse)
+            with pytest.raises(PlayerError, match="refused for the test"):
+                PlayerWindow(crowd_stage(None, [], 2, seed=1), (160, 90), 0, title, True)
+        search = ["xdotool", "search", "--name", title]
+        left = subprocess.run(search, capture_output=True, text=True, timeout=10)
+        assert left.stdout.split() == [], name  # no window of that name is left on the display
+    window = PlayerWindow(stage_from_file(BVH), (160, 90), 0, f"after-{os.getpid()}")
+    try:
+        window.step(1 / 60)
+        assert window.ctx.error == "GL_NO_ERROR"
+    finally:
+        window.close()

@@ -608,12 +608,20 @@ ANIMATING = frozenset({"sample", "render", "play", "crowd", "view"})
 _python_show_warning = warnings.showwarning
 
 
+#: The warnings printed during this run of the command (each once, however often it recurs).
+_shown: set[str] = set()
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """Print the library's warnings (a file left out) as one ``player: warning:`` line each."""
-    if issubclass(category, PlayerWarning):
-        print(f"player: warning: {' '.join(str(message).split())}", file=sys.stderr)
-    else:
+    """Print the library's warnings (a file left out) as one ``player: warning:`` line each,
+    once per run (a mesh loaded for several characters warns once)."""
+    if not issubclass(category, PlayerWarning):
         _python_show_warning(message, category, filename, lineno, file, line)
+        return
+    text = " ".join(str(message).split())
+    if text not in _shown:
+        _shown.add(text)
+        print(f"player: warning: {text}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -628,7 +636,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _terminate)
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
-        warnings.simplefilter("default", PlayerWarning)  # once per file, even if loaded again
+        warnings.simplefilter("always", PlayerWarning)  # _show_warning prints each text once
+        _shown.clear()
         return _run(argv, handles_sigterm)
 
 

@@ -79,9 +79,8 @@ def frame_view(
     try:
         low, high = stage.bounds(framing_times(times))
     except TimeRangeError as failure:  # say which times, as the user gave them
-        raise TimeRangeError(
-            f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s): {failure.reason}"
-        ) from None
+        shown = f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s): {failure.reason}"
+        raise TimeRangeError(shown, failure.time) from None
     if not np.abs(np.concatenate([low, high])).max(initial=0.0) <= FLOAT32_MAX:
         raise InvalidArgumentError(
             f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s) characters are "

@@ -74,29 +74,28 @@ class PlayerWindow:
             raise GraphicsUnavailableError(
                 f"cannot open an OpenGL {major}.{minor} window{needs} ({XVFB_HINT})"
             )
-        glfw.make_context_current(self.window)
-        glfw.swap_interval(1)
-        self.ctx = moderngl.create_context(require=100 * major + 10 * minor)
-        self.stage = stage
-        self.base_title = title
-        self.renderer = Renderer(self.ctx, self.framebuffer_size(), samples)
-        #: Animates the characters with compute shaders (``gpu_animation``), else None: the CPU.
-        self.animator = None
-        if gpu_animation:
-            from player.rendering.gpu_animation import GpuStageAnimator
+        self.ctx = self.renderer = self.animator = None
+        try:  # a failure from here on (a context, a clip the GPU path refuses) closes what is open
+            glfw.make_context_current(self.window)
+            glfw.swap_interval(1)
+            self.ctx = moderngl.create_context(require=100 * major + 10 * minor)
+            self.stage = stage
+            self.base_title = title
+            self.renderer = Renderer(self.ctx, self.framebuffer_size(), samples)
+            if gpu_animation:  # else None: the CPU animates
+                from player.rendering.gpu_animation import GpuStageAnimator
 
-            try:
                 self.animator = GpuStageAnimator(self.renderer, stage)
-            except BaseException:  # e.g. a clip the GPU path refuses: close what was opened
-                self.close()
-                raise
+            self._frame_camera()
+        except BaseException:
+            self.close()
+            raise
         self.time = 0.0
         self.speed = 1.0
         self.paused = False
         self.frames = 0
         self.fps = 0.0
         self.screenshots: list[Path] = []
-        self._frame_camera()
         self._last = clock.perf_counter()
         self._drag: tuple[int, float, float] | None = None
         glfw.set_key_callback(self.window, self._on_key)
@@ -244,11 +243,13 @@ class PlayerWindow:
             self.step()
 
     def close(self) -> None:
-        """Free GL objects and close the window."""
+        """Free GL objects and close the window (also of a window whose opening failed part way)."""
         if self.animator is not None:
             self.animator.release()
-        self.renderer.release()
-        self.ctx.release()
+        if self.renderer is not None:
+            self.renderer.release()
+        if self.ctx is not None:
+            self.ctx.release()
         self.glfw.destroy_window(self.window)
         self.glfw.terminate()
 

@@ -165,6 +165,22 @@ def _read_scene(file: Path, file_type: str, text: bytes | None) -> Any:
     return scene
 
 
+#: File names a mesh's material may point at as its texture (checked to decode, see _decodable).
+IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tga", ".gif", ".tif", ".tiff", ".webp"})
+
+
+def _decodable(data: bytes) -> bool:
+    """Whether Pillow reads ``data`` as an image (trimesh leaves out one it cannot, silently)."""
+    from PIL import Image
+
+    try:
+        with Image.open(io.BytesIO(data)) as image:
+            image.verify()
+    except Exception:  # Pillow raises many kinds for a broken image
+        return False
+    return True
+
+
 def _resolver(file: Path) -> Any:
     """trimesh's resolver of the files a mesh names (materials, textures, buffers): confined to
     the mesh's folder like trimesh's own, but reading only regular files (a FIFO would block)."""
@@ -182,11 +198,14 @@ def _resolver(file: Path) -> Any:
                     continue
                 if found.exists():
                     try:
-                        return read_regular_file(found, limit=MAX_MESH_BYTES)
+                        data = read_regular_file(found, limit=MAX_MESH_BYTES)
                     except FileReadError as failure:
                         why = " ".join(str(failure).split())
                         self.unread.setdefault(name, why.removeprefix(f"{found}: "))
                         raise
+                    if found.suffix.lower() in IMAGE_SUFFIXES and not _decodable(data):
+                        self.unread.setdefault(name, "not an image that can be decoded")
+                    return data
             self.unread.setdefault(name, "not found next to it")
             raise FileNotFoundError(name)
 

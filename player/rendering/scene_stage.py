@@ -16,7 +16,7 @@ from player.animation.looping import check_loop_mode
 from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.files import choose_clip, file_kind, load_clips, load_model
 from player.loaders.mesh import load_mesh
-from player.loaders.model import Model
+from player.loaders.model import MeshData, Model
 from player.loaders.scene_file import Character as CharacterSpec
 from player.loaders.scene_file import ClipRef, Scene, load_scene
 from player.rendering.stage import Environment, Light, Stage, srgb_to_linear
@@ -31,6 +31,13 @@ class _Cache:
 
     def __init__(self) -> None:
         self.files: dict[str, tuple[Model | None, dict[str, Clip]]] = {}
+        self.meshes: dict[str, list[MeshData]] = {}
+
+    def mesh(self, path: str) -> list[MeshData]:
+        """A static mesh file's meshes (read once however many characters carry it)."""
+        if path not in self.meshes:
+            self.meshes[path] = load_mesh(path)
+        return self.meshes[path]
 
     def load(self, path: str) -> tuple[Model | None, dict[str, Clip]]:
         if path not in self.files:
@@ -85,7 +92,7 @@ def _character_model(spec: CharacterSpec, cache: _Cache, scene: Scene, number: i
             f"{Path(spec.skeleton).name} has no node named {spec.node!r} (its nodes: {shown})",
         )
     node = skeleton.index(spec.node) if spec.node else int(skeleton.levels[0][0])
-    meshes = load_mesh(spec.mesh)
+    meshes = cache.mesh(spec.mesh)
     return Model(
         spec.mesh, skeleton_model.skeleton, skeleton_model.clips, meshes, {node: list(range(len(meshes)))}
     )
