@@ -14,7 +14,8 @@ Timings are never asserted. This is the figure issue 6 asks of a machine with a 
 llvmpipe (the CPU as the GPU) it is small.
 
     python bench/crowd_fps.py [--size 1920x1080] [--samples 4] [--paths gpu,cpu]
-                              [--max-count 1048576] [--time-limit 300] [--quick] [--json out.json]
+                              [--max-count 1048576] [--time-limit 300] [--plot fps.png]
+                              [--quick] [--json out.json]
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import moderngl
 import numpy as np
@@ -45,7 +47,7 @@ PERCENTILE = 95.0
 SIZE, QUICK_SIZE = (1920, 1080), (160, 90)
 SAMPLES, QUICK_SAMPLES = 4, 0
 FRAMES, QUICK_FRAMES = 60, 3  # one second of frames at 60 fps
-WARM_UP = 3
+WARM_UP = 10  # frames before timing: first uses compile shaders and fill caches
 BISECTIONS = 4  # after the doubling: the answer is within 1/16 of the last crowd that held
 MAX_COUNT, QUICK_MAX_COUNT = 1 << 20, 4
 TIME_LIMIT, QUICK_TIME_LIMIT = 300.0, 60.0
@@ -201,7 +203,7 @@ def run(quick: bool, args: argparse.Namespace | None = None) -> dict[str, object
             searches.append(search)
     finally:
         ctx.release()
-    return {
+    result = {
         "quick": quick,
         "gl_renderer": gl,
         "size": list(size),
@@ -213,6 +215,50 @@ def run(quick: bool, args: argparse.Namespace | None = None) -> dict[str, object
         "time_limit_s": limit,
         "searches": [asdict(search) for search in searches],
     }
+    if args is not None and args.plot is not None:
+        plot_searches(result, args.plot)
+    return result
+
+
+def plot_searches(result: dict[str, object], path: Path) -> None:
+    """Frame time (median and p95) against crowd size per path, with the 60 fps budget, as a PNG."""
+    from player.apps.plot import _pyplot
+
+    plt = _pyplot()
+    figure, axes = plt.subplots(figsize=(7.0, 4.2), dpi=120)
+    try:
+        for search, colour in zip(result["searches"], ("tab:blue", "tab:orange"), strict=False):
+            trials = sorted(search["trials"], key=lambda trial: trial["count"])
+            if not trials:
+                continue
+            counts = [trial["count"] for trial in trials]
+            axes.plot(
+                counts, [t["p95_ms"] for t in trials], "o-", color=colour, label=f"{search['path']}: p95"
+            )
+            axes.plot(
+                counts,
+                [t["median_ms"] for t in trials],
+                ".:",
+                color=colour,
+                label=f"{search['path']}: median",
+            )
+            if search["largest"] is not None:
+                axes.axvline(search["largest"], color=colour, alpha=0.3, linewidth=6)
+        axes.axhline(result["budget_ms"], color="black", linestyle="--", label="60 fps (16.7 ms)")
+        axes.set_xscale("log", base=2)
+        axes.set_yscale("log")
+        axes.set_xlabel("robots (40 instanced meshes each)")
+        axes.set_ylabel("frame time (ms)")
+        width, height = result["size"]
+        axes.set_title(
+            f"{result['gl_renderer'][:60]}, {width}x{height}, {result['samples']}x MSAA", fontsize=9
+        )
+        axes.legend(fontsize=8)
+        axes.grid(True, which="both", alpha=0.3)
+        figure.tight_layout()
+        figure.savefig(path)
+    finally:
+        plt.close(figure)
 
 
 def verdict(search: dict) -> str:
@@ -303,6 +349,14 @@ def options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--time-limit", type=_positive(float), default=TIME_LIMIT, help="seconds for the whole search"
     )
+    parser.add_argument("--plot", type=_png, help="also draw frame time against crowd size into this .png")
+
+
+def _png(text: str) -> Path:
+    """An output picture's name: it must end in .png (checked before the search runs)."""
+    if not text.lower().endswith(".png"):
+        raise argparse.ArgumentTypeError(f"the plot is a .png file, got {text!r}")
+    return Path(text)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,8 +10,10 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import bench_script
+from PIL import Image
 
 
 @pytest.fixture(scope="module")
@@ -130,3 +132,16 @@ def test_options_are_checked(crowd_fps, capsys) -> None:
             crowd_fps.main(bad)
         assert exit_status.value.code == 2
         assert "error" in capsys.readouterr().err
+
+
+def test_the_plot_option_draws_a_picture_and_checks_its_name_first(crowd_fps, tmp_path: Path, capsys) -> None:
+    picture = tmp_path / "fps.png"
+    assert crowd_fps.main(["--quick", "--plot", str(picture)]) == 0
+    with Image.open(picture) as image:
+        assert image.format == "PNG" and image.width > 400 and image.height > 300
+        pixels = np.asarray(image.convert("L"))
+    assert pixels.std() > 10  # lines and labels on the white page, not an empty figure
+    with pytest.raises(SystemExit) as exit_status:
+        crowd_fps.main(["--quick", "--plot", str(tmp_path / "fps.jpg")])
+    assert exit_status.value.code == 2 and ".png" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fps.png"]
