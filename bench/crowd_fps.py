@@ -173,15 +173,15 @@ def frame_clock(ctx, size: tuple[int, int], samples: int, path: str, frames: int
     return measure
 
 
-def run(quick: bool, args: argparse.Namespace | None = None) -> dict[str, object]:
-    """Every path's search, the machine's GL and the settings, as a dict."""
-    size = QUICK_SIZE if quick else (args.size if args is not None else SIZE)
-    samples = QUICK_SAMPLES if quick else (args.samples if args is not None else SAMPLES)
-    paths = args.paths if args is not None else PATHS
-    max_count = QUICK_MAX_COUNT if quick else (args.max_count if args is not None else MAX_COUNT)
-    limit = QUICK_TIME_LIMIT if quick else (args.time_limit if args is not None else TIME_LIMIT)
-    frames = QUICK_FRAMES if quick else FRAMES
-    bisections = 1 if quick else BISECTIONS
+def run(quick: bool, args: argparse.Namespace) -> dict[str, object]:
+    """Every path's search, the machine's GL and the settings (``--quick``: CI's), as a dict."""
+    if quick:
+        size, samples, max_count, limit = QUICK_SIZE, QUICK_SAMPLES, QUICK_MAX_COUNT, QUICK_TIME_LIMIT
+        frames, bisections = QUICK_FRAMES, 1
+    else:
+        size, samples, max_count, limit = args.size, args.samples, args.max_count, args.time_limit
+        frames, bisections = FRAMES, BISECTIONS
+    paths = args.paths
     ctx = headless_context()
     searches = []
     try:
@@ -215,7 +215,7 @@ def run(quick: bool, args: argparse.Namespace | None = None) -> dict[str, object
         "time_limit_s": limit,
         "searches": [asdict(search) for search in searches],
     }
-    if args is not None and args.plot is not None:
+    if args.plot is not None:
         plot_searches(result, args.plot)
     return result
 

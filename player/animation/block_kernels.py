@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR, MAX_CYCLES
+from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR, MAX_CYCLES, too_far_outside
 
 _jit = numba.njit(cache=True, nogil=True, boundscheck=False)
 
@@ -25,6 +25,14 @@ NO_SPAN = -1
 #: cycles or overshoots to add (``extrapolation.add_*``); a time so far outside the keys that
 #: float64 cannot count its cycles (``MAX_CYCLES``); an extrapolated value that overflowed.
 NO_EXTRAS, EXTRAS, TIME_TOO_FAR, VALUE_TOO_FAR = 0, 1, 2, 3
+
+
+def refuse_too_far(status: int) -> None:
+    """Raise the ``TimeRangeError`` a status of ``TIME_TOO_FAR`` or ``VALUE_TOO_FAR`` stands for."""
+    if status == TIME_TOO_FAR:
+        raise too_far_outside("time")
+    if status == VALUE_TOO_FAR:
+        raise too_far_outside("value")
 
 
 @_jit

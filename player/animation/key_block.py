@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from player.animation.block_kernels import NO_SPAN, TIME_TOO_FAR, flat
+from player.animation.block_kernels import NO_SPAN, flat, refuse_too_far
 from player.animation.block_kernels import locate as kernel_locate
-from player.animation.extrapolation import LocalTime, too_far_outside
+from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
 from player.errors import InvalidArgumentError
 
@@ -112,8 +112,7 @@ class KeyBlock:
             sequential,
             *scratch.kernel_arrays,
         )
-        if status == TIME_TOO_FAR:
-            raise too_far_outside("time")
+        refuse_too_far(status)
         return scratch.local_times[status], scratch.spans, scratch.u
 
     def evaluate_at(

@@ -14,16 +14,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.block_kernels import (
-    EXTRAS,
-    NO_EXTRAS,
-    NO_SPAN,
-    TIME_TOO_FAR,
-    solo_curves,
-    solo_rotations,
-)
+from player.animation.block_kernels import EXTRAS, NO_SPAN, refuse_too_far, solo_curves, solo_rotations
 from player.animation.curve_block import CurveBlock
-from player.animation.extrapolation import LocalTime, add_rotation_extrapolation, too_far_outside
+from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
 from player.animation.key_block import LocateScratch
 from player.animation.rotation_block import STEP, RotationBlock
 
@@ -113,9 +106,9 @@ class SoloCurves(SoloTracks):
         self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
     ) -> None:
         """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
-        status = solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out)
-        if status != NO_EXTRAS:
-            raise too_far_outside("time" if status == TIME_TOO_FAR else "value")
+        refuse_too_far(
+            solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out)
+        )
 
 
 class SoloRotations(SoloTracks):
@@ -142,8 +135,7 @@ class SoloRotations(SoloTracks):
         solo_rotations(
             t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._rotations, extras, out
         )
-        if (extras == TIME_TOO_FAR).any():
-            raise too_far_outside("time")
+        refuse_too_far(int(extras.max(initial=0)))  # the statuses rise with their severity
         for c in np.flatnonzero(extras == EXTRAS):
             block, column = self.blocks[c], int(self.columns[c])
             local: LocalTime = block.locate(t[:, None], None)[0]

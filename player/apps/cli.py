@@ -14,7 +14,7 @@ import signal
 import sys
 import threading
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import closing
 from pathlib import Path
 from typing import Any
@@ -605,23 +605,22 @@ def run_play(arguments: argparse.Namespace) -> int:
 ANIMATING = frozenset({"sample", "render", "play", "crowd", "view"})
 
 
-_python_show_warning = warnings.showwarning
+def _warning_display(python_display: Callable[..., None]) -> Callable[..., None]:
+    """A ``warnings.showwarning`` printing the library's warnings (a file left out) as one
+    ``player: warning:`` line each, once per run (a mesh loaded for several characters warns
+    once); other warnings go to ``python_display``."""
+    shown: set[str] = set()
 
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if not issubclass(category, PlayerWarning):
+            python_display(message, category, filename, lineno, file, line)
+            return
+        text = " ".join(str(message).split())
+        if text not in shown:
+            shown.add(text)
+            print(f"player: warning: {text}", file=sys.stderr)
 
-#: The warnings printed during this run of the command (each once, however often it recurs).
-_shown: set[str] = set()
-
-
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """Print the library's warnings (a file left out) as one ``player: warning:`` line each,
-    once per run (a mesh loaded for several characters warns once)."""
-    if not issubclass(category, PlayerWarning):
-        _python_show_warning(message, category, filename, lineno, file, line)
-        return
-    text = " ".join(str(message).split())
-    if text not in _shown:
-        _shown.add(text)
-        print(f"player: warning: {text}", file=sys.stderr)
+    return show
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -635,9 +634,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if handles_sigterm:
         signal.signal(signal.SIGTERM, _terminate)
     with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
-        warnings.simplefilter("always", PlayerWarning)  # _show_warning prints each text once
-        _shown.clear()
+        warnings.showwarning = _warning_display(warnings.showwarning)
+        warnings.simplefilter("always", PlayerWarning)  # the display prints each text once
         return _run(argv, handles_sigterm)
 
 
@@ -651,9 +649,13 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
             warm_up(notify=lambda notice: print(f"player: {notice}", file=sys.stderr, flush=True))
         return arguments.run(arguments)
     except (PlayerError, UsageError) as failure:
-        message = " ".join(str(failure).split())
-        if isinstance(failure, OutputExistsError):  # the command line's way out, not the API's
-            message = " ".join(f"{failure.situation}; pass --force to overwrite".split())
+        # An existing output: the command line's way out, not the API's.
+        text = (
+            f"{failure.situation}; pass --force to overwrite"
+            if isinstance(failure, OutputExistsError)
+            else str(failure)
+        )
+        message = " ".join(text.split())
         print(f"player: error: {message}" if isinstance(failure, PlayerError) else message, file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:  # e.g. a command line asking for billions of samples

@@ -76,15 +76,17 @@ def frame_view(
     size and height. A scene's ground is its square on y = 0 centred on the origin; otherwise the
     ground follows what is framed, at y = 0 or under the lowest point shown if that is lower
     (a model hanging below the origin is not cut by an opaque floor)."""
+    rendered = (
+        f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s)"  # as the user gave them
+    )
     try:
         low, high = stage.bounds(framing_times(times))
-    except TimeRangeError as failure:  # say which times, as the user gave them
-        shown = f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s): {failure.reason}"
-        raise TimeRangeError(shown, failure.time) from None
+    except TimeRangeError as failure:
+        raise TimeRangeError(f"{rendered}: {failure.reason}", failure.time) from None
     if not np.abs(np.concatenate([low, high])).max(initial=0.0) <= FLOAT32_MAX:
         raise InvalidArgumentError(
-            f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s) characters are "
-            "beyond the ±3.4e38 that float32 drawing holds (a time far past their clips' extrapolation)",
+            f"{rendered} characters are beyond the ±3.4e38 that float32 drawing holds (a time far "
+            "past their clips' extrapolation)",
             field="time",
         )
     low = np.minimum(low, [low[0], 0.0, low[2]])  # the ground is part of the picture

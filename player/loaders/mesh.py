@@ -22,7 +22,7 @@ from player.animation.validation import FLOAT32_MAX
 from player.errors import FileReadError, MeshFormatError, MissingFileWarning
 from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj
 from player.loaders.model import MeshData
-from player.loaders.text_file import read_regular_file
+from player.loaders.text_file import decode_text, read_regular_file
 
 #: File extensions ``load_mesh`` accepts (lower case), mapped to trimesh's file type names.
 MESH_FORMATS: dict[str, str] = {
@@ -113,10 +113,9 @@ def _is_utf8(data: bytes) -> bool:
 
 def _check_json(file: Path, data: bytes) -> None:
     """A .gltf must be a JSON object; trimesh's own message for other text is misleading."""
+    text = decode_text(data, file, MeshFormatError)
     try:
-        document = json.loads(data.decode("utf-8-sig"))
-    except UnicodeDecodeError as failure:
-        raise MeshFormatError(str(file), f"byte {failure.start}", "not valid UTF-8 text") from None
+        document = json.loads(text)
     except json.JSONDecodeError as failure:
         raise MeshFormatError(
             str(file), f"line {failure.lineno} column {failure.colno}", f"invalid JSON: {failure.msg}"

@@ -194,13 +194,14 @@ class GpuCrowd:
         ``read_world`` then animates them again); ``read_pose`` likewise.
         """
         times = _float_array(times, (self.count,), "times")
-        if not np.abs(times).max(initial=0.0) <= FLOAT32_MAX:
+        earliest, latest = (float(times.min()), float(times.max())) if times.size else (0.0, 0.0)
+        if not max(-earliest, latest) <= FLOAT32_MAX:
             raise InvalidArgumentError(
-                f"times must fit float32 (|t| <= 3.4e38) on the GPU path, got {np.abs(times).max():g}",
+                f"times must fit float32 (|t| <= 3.4e38) on the GPU path, got {max(-earliest, latest):g}",
                 field="times",
             )
         low, high = self.clip.drawable_times
-        if times.size and not (low <= times.min() and times.max() <= high):
+        if not (low <= earliest and latest <= high):
             reason = (
                 "times too far outside the keys for the GPU path: its float32 extrapolation holds "
                 f"from {low:g} to {high:g} s (values within ±1.7e38, turns under 2**52 radians)"
