@@ -18,11 +18,9 @@ out vec4 f_color;
 
 #include "lighting.glsl"
 
-// glTF's wrap modes, applied to the coordinates (the texture itself repeats).
+// glTF's wrap modes: the texture repeats or clamps to its edge texels itself (gpu_mesh sets
+// it per axis); mirrored repeat is folded into [0, 1] here and then clamped by the texture.
 float wrap(float coordinate, int mode) {
-    if (mode == 1) {
-        return clamp(coordinate, 0.0, 1.0);
-    }
     if (mode == 2) {
         return 1.0 - abs(mod(coordinate, 2.0) - 1.0);
     }

@@ -36,7 +36,7 @@ def raises(field: str | None, call) -> InvalidArgumentError:
 
 def test_booleans_text_and_huge_integers_are_not_numbers() -> None:
     for times in ([False, True], ["0", "1"], [0, 10**400]):
-        assert "must be numbers" in str(raises("time", lambda t=times: Channel(t, [0.0, 1.0])))
+        assert "must be real numbers" in str(raises("time", lambda t=times: Channel(t, [0.0, 1.0])))
     channel = Channel([0.0, 1.0], [0.0, 1.0])
     for t in (True, "1.5"):
         raises("t", lambda t=t: channel.evaluate(t))

@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicHermiteSpline
 
+from player import Clip, RotationChannel, Sampler, Track
 from player.animation.channel import Channel
 from player.errors import InvalidArgumentError
 
@@ -1098,3 +1099,40 @@ def test_hierarchy_levels_of_a_very_deep_chain_come_fast() -> None:
     assert len(levels) == 200_000 and levels[-1].tolist() == [199_999]
     with pytest.raises(InvalidArgumentError, match="own ancestor"):
         hierarchy_levels(np.array([-1, 3, 1, 2]))
+
+
+@pytest.mark.parametrize("mode", ["constant", "linear", "cycle", "cycle_offset", "bounce"])
+def test_times_an_ulp_outside_the_range_stay_on_the_curve(mode: str) -> None:
+    """Mapping a time a hair outside the keys can round to just outside them (bounce: t_last - offset
+    a hair before t_first). The channel on its own, the sampler and the lecture's mirror must still
+    agree: before, Channel.evaluate read the packed arrays' last row there (0.0 instead of 2.0)."""
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        t0 = round(rng.uniform(0, 3), int(rng.integers(1, 4)))
+        t1 = t0 + round(rng.uniform(0.01, 3), int(rng.integers(1, 4)))
+        channel = Channel([t0, (t0 + t1) / 2, t1], [2.0, 3.0, 4.0], pre=mode, post=mode)
+        period = t1 - t0
+        times = np.array(
+            [np.nextafter(t0 - k * period, -np.inf) for k in range(5)]
+            + [np.nextafter(t1 + k * period, np.inf) for k in range(5)]
+        )
+        alone = channel.evaluate(times).reshape(-1)
+        sampled = Sampler(Clip("c", [Track("a", "x", channel)]), len(times)).sample(times, mode="random")
+        np.testing.assert_array_equal(alone, sampled.get("a", "x").reshape(-1))
+        if mode in ("constant", "bounce"):  # every one of these times lands on an end key
+            assert np.all((np.abs(alone - 2.0) < 1e-9) | (np.abs(alone - 4.0) < 1e-9)), (t0, t1, alone)
+
+
+def test_a_rotation_an_ulp_before_a_bouncing_range_is_its_first_key() -> None:
+    t = np.nextafter(0.1, -np.inf)
+    rotation = RotationChannel([0.1, 1.0], [[0, 0, 0, 1], [0, 0, 1, 0]], pre="bounce")
+    np.testing.assert_allclose(rotation.evaluate(t), [0, 0, 0, 1], atol=1e-12)
+
+
+def test_complex_numbers_are_refused_not_truncated() -> None:
+    with pytest.raises(InvalidArgumentError, match="real numbers, not complex"):
+        Channel([0.0, 1.0], np.array([1 + 5j, 2]))
+    with pytest.raises(InvalidArgumentError, match="real numbers, not complex"):
+        Channel([0.0, 1.0], [0.0, 1.0]).evaluate(np.array(0.5 + 9j))
+    with pytest.raises(InvalidArgumentError, match="real numbers, not complex"):
+        Sampler(Clip("c", [Track("a", "x", Channel([0.0, 1.0], [0.0, 1.0]))]), 1).sample(np.array([1j]))

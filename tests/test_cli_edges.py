@@ -425,3 +425,20 @@ def test_a_mesh_without_its_material_renders_with_one_warning_line(
         error == f"player: warning: {tmp_path / 'lone.obj'}: drawn without gone.mtl (not found next to it)\n"
     )
     assert out.exists()
+
+
+def test_motion_too_large_to_fit_names_the_file_and_channel(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    huge = tmp_path / "huge.bvh"
+    rows = ["0 0 0 0 0 0", "1e160 0 0 10 0 0", "2e160 0 0 20 0 0", "1e160 0 0 20 0 0"]
+    huge.write_text(
+        "HIERARCHY\nROOT hip\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation "
+        "Xrotation Yrotation\n End Site\n {\n OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 4\nFrame Time: 0.1\n"
+        + "\n".join(rows)
+        + "\n"
+    )
+    out = tmp_path / "o.clip.json"
+    error = fails_cleanly(capsys, "fit", str(huge), "--tol", "0.5", "--angle-tol", "0.5", "--out", str(out))
+    assert f"{huge}: hip.translation: values beyond" in error and "cannot be fitted" in error
+    assert not out.exists()

@@ -153,6 +153,16 @@ BAD_ROTATIONS = [
         f"{ROT} keys[0].tangent_in",
         "cubic",
     ),
+    (  # a slerp channel: the tangent is the fault, not the keys without one
+        {
+            "keys": [
+                {"time": 0, "value": [0, 0, 0, 1], "tangent_in": [0, 0, 0, 0]},
+                {"time": 1, "value": [0, 0, 0, 1]},
+            ]
+        },
+        f"{ROT} keys[0].tangent_in",
+        "only used by cubic interpolation",
+    ),
     (
         {
             "interpolation": "cubic",
@@ -248,3 +258,45 @@ def test_scalar_and_vector_free_channels(tmp_path: Path) -> None:
     clip = player.load_clip(_write(tmp_path, document))
     assert clip.track("m", "blink").channel.is_scalar
     assert clip.track("m", "weights").channel.dimension == 2
+
+
+def test_a_start_before_the_keys_round_trips(tmp_path: Path) -> None:
+    document = {**EXAMPLE, "start": -0.5}
+    clip = player.load_clip(_write(tmp_path, document))
+    assert (clip.given_start, clip.start, clip.end) == (-0.5, -0.5, 1.0)
+    clip.save(tmp_path / "saved.clip.json")
+    assert json.loads((tmp_path / "saved.clip.json").read_text())["start"] == -0.5
+    again = player.load_clip(tmp_path / "saved.clip.json")
+    assert again == clip and again.start == -0.5
+    assert again != player.load_clip(_write(tmp_path, EXAMPLE, "plain.json"))  # the start counts
+
+
+@pytest.mark.parametrize(("start", "reason"), [("0", "expected a number"), (True, "expected a number")])
+def test_a_bad_start_is_refused(tmp_path: Path, start: object, reason: str) -> None:
+    with pytest.raises(ClipFormatError, match=rf": start: {reason}"):
+        player.load_clip(_write(tmp_path, {**EXAMPLE, "start": start}))
+
+
+def test_a_start_so_early_the_duration_overflows(tmp_path: Path) -> None:
+    with pytest.raises(ClipFormatError, match=r": start: the clip spans .* the duration overflows"):
+        player.load_clip(
+            _write(
+                tmp_path,
+                {
+                    **EXAMPLE,
+                    "start": -1.7e308,
+                    "channels": [{"target": "a", "path": "x", "keys": [{"time": 1.7e308, "value": 1}]}],
+                },
+            )
+        )
+
+
+def test_rotation_keys_whose_spans_overflow_are_refused(tmp_path: Path) -> None:
+    keys = [{"time": t, "value": [0, 0, 0, 1]} for t in (0, 1e-310, 1)]  # 1 / dt overflows
+    document = {
+        "format": "player.clip",
+        "version": 1,
+        "channels": [{"target": "a", "path": "rotation", "keys": keys}],
+    }
+    with pytest.raises(ClipFormatError, match=r"channels\[0\] \(a.rotation\).*curve arithmetic overflows"):
+        player.load_clip(_write(tmp_path, document))

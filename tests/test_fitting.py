@@ -438,8 +438,10 @@ def test_fit_clip_with_a_rate_samples_each_channel_on_a_grid() -> None:
             Track("a", "translation", Channel([0.0, 0.4, 1.0], [[0, 0, 0], [1, 2, 0], [0, 1, 1]])),
             Track("a", "rotation", RotationChannel([0.0, 1.0], [[0, 0, 0, 1], [0, 0.6, 0, 0.8]])),
         ],
+        start=-1.0,
     )
     fitted, report = fit_clip(clip, 1e-3, 0.01, rate=100)
+    assert fitted.start == clip.start == -1.0  # the clip still begins where it did
     assert [c.raw_samples for c in report.channels] == [101, 101]
     grid = bake_times(0.0, 1.0, 100)
     for track, new in zip(clip.tracks, fitted.tracks, strict=True):
@@ -539,3 +541,14 @@ def test_invalid_input_raises_invalid_argument_error(call, field: str) -> None:
     with pytest.raises(InvalidArgumentError) as raised:
         call()
     assert raised.value.field == field
+
+
+def test_values_too_large_to_fit_are_refused_by_name() -> None:
+    x = np.linspace(0.0, 1.0, 50)
+    with pytest.raises(InvalidArgumentError, match="cannot be fitted") as caught:
+        fit_vector_curve(x, 1e160 * np.sin(7 * x), 1e157)  # before: a TypeError from deep inside
+    assert caught.value.field == "values"
+    assert fit_vector_curve(x, 1e99 * np.sin(7 * x), 1e96).errors.max() <= 1e96  # large but fittable
+    clip = Clip("big", [Track("a", "x", Channel(x, 1e160 * np.sin(7 * x)))])
+    with pytest.raises(InvalidArgumentError, match=r"^a\.x: values beyond"):
+        fit_clip(clip, 1.0, 1.0)

@@ -73,10 +73,14 @@ def load(tmp_path: Path, doc: Doc):
     return load_gltf(doc.write(tmp_path / "m.gltf"))
 
 
-def textured(doc: Doc, material: dict[str, Any], sampler: dict[str, Any] | None) -> None:
-    """A triangle with UVs, a 2x2 PNG texture, ``material`` and (when given) a sampler."""
+def textured(
+    doc: Doc, material: dict[str, Any], sampler: dict[str, Any] | None, picture: Image.Image | None = None
+) -> None:
+    """A triangle with UVs, a PNG texture (2x2 unless ``picture``), ``material`` and (when given)
+    a sampler."""
     png = io.BytesIO()
-    Image.new("RGBA", (2, 2), (10, 20, 30, 255)).save(png, "PNG")
+    picture = Image.new("RGBA", (2, 2), (10, 20, 30, 255)) if picture is None else picture
+    picture.save(png, "PNG")
     doc.json["images"] = [{"bufferView": doc.view(png.getvalue()), "mimeType": "image/png"}]
     texture: dict[str, Any] = {"source": 0}
     if sampler is not None:
@@ -241,6 +245,39 @@ def test_sampler_enums_read(tmp_path: Path) -> None:
     assert mesh.texture.shape == (2, 2, 4) and mesh.double_sided
     assert mesh.texture_wrap == (CLAMP, MIRROR)
     assert mesh.texture_filter == (NEAREST, LINEAR_MIPMAP_LINEAR)
+
+
+@pytest.mark.parametrize("texcoord", [0, 1])
+def test_texture_without_its_coordinates_is_refused(tmp_path: Path, texcoord: int) -> None:
+    doc = Doc()
+    textured(doc, {}, None)
+    doc.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["texCoord"] = texcoord
+    attributes = doc.json["meshes"][0]["primitives"][0]["attributes"]
+    if texcoord == 0:
+        del attributes["TEXCOORD_0"]
+    with pytest.raises(
+        GltfFormatError, match=rf"meshes\[0\]\.primitives\[0\]\.attributes: has no TEXCOORD_{texcoord}"
+    ):
+        load(tmp_path, doc)
+
+
+def test_sixteen_bit_grey_texture_keeps_its_levels(tmp_path: Path) -> None:
+    # Pillow opens 16-bit grey PNGs as I;16; convert("RGBA") would clip every level above 255 to white.
+    levels = np.array([[0, 32768], [65535, 1000]], dtype=np.uint16)
+    doc = Doc()
+    textured(doc, {}, None, Image.fromarray(levels))
+    texture = load(tmp_path, doc).meshes[0].texture
+    assert texture[..., 0].tolist() == [[0, 128], [255, 4]]
+    assert (texture[..., 0] == texture[..., 2]).all() and (texture[..., 3] == 255).all()
+
+
+def test_sixteen_bit_grey_transparent_level(tmp_path: Path) -> None:
+    levels = np.array([[0, 32768], [65535, 1000]], dtype=np.uint16)
+    picture = Image.fromarray(levels)
+    picture.info["transparency"] = 1000  # written as the PNG's tRNS chunk
+    doc = Doc()
+    textured(doc, {}, None, picture)
+    assert load(tmp_path, doc).meshes[0].texture[..., 3].tolist() == [[255, 255], [255, 0]]
 
 
 @pytest.mark.parametrize("sampler", [None, {}])

@@ -18,6 +18,8 @@ from player.errors import GltfFormatError
 from player.loaders.gltf import load_gltf
 from player.loaders.gltf.accessors import read_accessor
 from player.loaders.gltf.container import load_document
+from player.loaders.gltf.loader import gltf_summary
+from player.rendering.stage import Stage
 
 BYTE, UBYTE, SHORT, USHORT, UINT, FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
 
@@ -190,38 +192,45 @@ def test_non_indexed_triangle_gets_computed_normals(tmp_path: Path) -> None:
     assert mesh.name == "mesh0" and model.node_meshes == {0: [0]} and model.skeleton.names == ("node0",)
 
 
-def test_area_weighted_normals(tmp_path: Path) -> None:
+def test_missing_normals_are_flat(tmp_path: Path) -> None:
+    """glTF 2.0 §3.7.2.1: without NORMAL, flat normals. Vertex 0 is shared by a big triangle in
+    the z = 0 plane and a small one in the x = 0 plane; each keeps its own face's normal, so the
+    corners are split (with every attribute) instead of averaging the two."""
     builder = Builder()
-    # Vertex 0 is shared by a big triangle in the z=0 plane and a small one in the x=0 plane.
     positions = [[0, 0, 0], [4, 0, 0], [0, 4, 0], [0, 1, 0], [0, 0, 1]]
+    uvs = [[0, 0], [1, 0], [0, 1], [0.5, 0.5], [0.25, 0.75]]
+    attributes = {
+        "POSITION": builder.accessor(positions, FLOAT, "VEC3"),
+        "TEXCOORD_0": builder.accessor(uvs, FLOAT, "VEC2"),
+    }
     builder.json["meshes"] = [
         {
             "primitives": [
-                {
-                    "attributes": {"POSITION": builder.accessor(positions, FLOAT, "VEC3")},
-                    "indices": builder.accessor([0, 1, 2, 0, 3, 4], UBYTE, "SCALAR"),
-                }
+                {"attributes": attributes, "indices": builder.accessor([0, 1, 2, 0, 3, 4], UBYTE, "SCALAR")}
             ]
         }
     ]
     builder.json["nodes"] = [{"mesh": 0}]
-    normals = load_gltf(builder.write(tmp_path / "t.gltf")).meshes[0].normals
-    expected = np.array([0.5, 0, 8.0]) / np.linalg.norm([0.5, 0, 8.0])
-    np.testing.assert_allclose(normals[0], expected, rtol=1e-6)
-    np.testing.assert_allclose(normals[1], [0, 0, 1])
-    np.testing.assert_allclose(normals[3], [1, 0, 0])
+    mesh = load_gltf(builder.write(tmp_path / "t.gltf")).meshes[0]
+    corners = [0, 1, 2, 0, 3, 4]
+    np.testing.assert_array_equal(mesh.positions, np.array(positions, dtype=np.float32)[corners])
+    np.testing.assert_array_equal(mesh.uvs, np.array(uvs, dtype=np.float32)[corners])
+    np.testing.assert_array_equal(mesh.normals, [[0, 0, 1]] * 3 + [[1, 0, 0]] * 3)
+    assert mesh.indices.tolist() == [[0, 1, 2], [3, 4, 5]]
 
 
 def test_strips_fans_and_skipped_points(tmp_path: Path) -> None:
     builder = Builder()
     positions = builder.accessor(np.random.default_rng(1).random((5, 3)), FLOAT, "VEC3")
+    normals = builder.accessor([[0, 0, 1]] * 5, FLOAT, "VEC3")  # given: the vertices stay shared
+    attributes = {"POSITION": positions, "NORMAL": normals}
     builder.json["meshes"] = [
         {
             "name": "shape",
             "primitives": [
-                {"attributes": {"POSITION": positions}, "mode": 5},
-                {"attributes": {"POSITION": positions}, "mode": 6},
-                {"attributes": {"POSITION": positions}, "mode": 0},
+                {"attributes": attributes, "mode": 5},
+                {"attributes": attributes, "mode": 6},
+                {"attributes": attributes, "mode": 0},
             ],
         }
     ]
@@ -403,6 +412,45 @@ def test_normalized_short_rotations(tmp_path: Path) -> None:
 
 
 # -- names and scenes ----------------------------------------------------------------------------------
+def translation_model(builder: Builder, times: list[float], xs: list[float]) -> None:
+    """The triangle node with one LINEAR translation channel keyed at ``times``."""
+    triangle_model(builder)
+    builder.json["animations"] = [
+        {
+            "samplers": [
+                {
+                    "input": builder.accessor(times, FLOAT, "SCALAR"),
+                    "output": builder.accessor([[x, 0, 0] for x in xs], FLOAT, "VEC3"),
+                }
+            ],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}],
+        }
+    ]
+
+
+def test_animation_time_starts_at_zero(tmp_path: Path) -> None:
+    """Key times count from the animation's start: keys at 1 and 2 s make a 2 s clip that holds
+    its first key until 1 s, and loops over [0, 2]."""
+    builder = Builder()
+    translation_model(builder, [1.0, 2.0], [0.0, 10.0])
+    model = load_gltf(builder.write(tmp_path / "t.gltf"))
+    clip = model.clip()
+    assert (clip.start, clip.end, clip.duration) == (0.0, 2.0, 2.0)
+    stage = Stage()
+    stage.add_character(model, [clip], positions=np.zeros((1, 3)))
+    for t, x in ((0.5, 0.0), (1.5, 5.0), (2.5, 0.0), (3.5, 5.0)):
+        world, _, _ = stage.characters[0].pose(t, "repeat")
+        assert world[0, 0, 0, 3] == pytest.approx(x), t
+    assert gltf_summary(model)["animations"][0]["duration"] == 2.0
+
+
+def test_negative_key_times_are_refused(tmp_path: Path) -> None:
+    builder = Builder()
+    translation_model(builder, [-1.0, 0.0, 1.0], [0.0, 1.0, 2.0])
+    with pytest.raises(GltfFormatError, match=r"sampler 0 key 0: key time -1.0 is negative"):
+        load_gltf(builder.write(tmp_path / "t.gltf"))
+
+
 def test_unique_node_and_clip_names(tmp_path: Path) -> None:
     builder = Builder()
     triangle_model(builder)
@@ -445,6 +493,36 @@ def test_nodes_outside_the_scene_are_roots(tmp_path: Path) -> None:
     assert model.skeleton.parents.tolist() == [-1, 0, -1]
     assert model.info.scene_roots == (0,)
     np.testing.assert_array_equal(model.skeleton.rest_world()[1][:3, 3], [1, 2, 3])
+
+
+@pytest.mark.parametrize(
+    ("scenes", "scene", "drawn"),
+    [
+        ([{"nodes": [0]}, {"nodes": [2]}], 1, [2, 3]),  # the chosen scene's nodes and their children
+        ([{"nodes": [0]}, {"nodes": [2]}], None, [0, 1]),  # no "scene": scene 0
+        (None, None, [0, 1, 2, 3, 4]),  # no scenes at all: a library, every node with a mesh
+    ],
+)
+def test_only_the_default_scene_is_drawn(
+    tmp_path: Path, scenes: list[dict[str, Any]] | None, scene: int | None, drawn: list[int]
+) -> None:
+    builder = Builder()
+    triangle_model(builder)
+    builder.json["nodes"] = [
+        {"mesh": 0, "children": [1]},
+        {"mesh": 0},
+        {"mesh": 0, "children": [3]},
+        {"mesh": 0},
+        {"mesh": 0},
+    ]
+    builder.json.pop("scenes", None)
+    builder.json.pop("scene", None)
+    if scenes is not None:
+        builder.json["scenes"] = scenes
+    if scene is not None:
+        builder.json["scene"] = scene
+    model = load_gltf(builder.write(tmp_path / "t.gltf"))
+    assert sorted(model.node_meshes) == drawn  # node 4 is in no scene
 
 
 def test_empty_document(tmp_path: Path) -> None:

@@ -33,6 +33,7 @@ from hostile.make_corpus import (
     gltf_bytes,
     gltf_parts,
     tiny_png,
+    with_texture,
 )
 
 from player.apps.cli import main
@@ -238,10 +239,7 @@ def textured(uri: str | None = None, view: bool = False) -> Callable[[dict[str, 
     """The base model with a texture from ``uri``, or (``view``) from a new bufferView of the PNG."""
 
     def change(document: dict[str, Any]) -> None:
-        document["images"] = [{"uri": uri}]
-        document["textures"] = [{"source": 0}]
-        document["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]
-        document["meshes"][0]["primitives"][0]["material"] = 0
+        with_texture(uri)(document)
         if view:
             png = tiny_png()
             document["buffers"] = [

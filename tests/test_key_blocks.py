@@ -352,3 +352,16 @@ def test_channels_keyed_alone_are_sampled_together_per_pose_array() -> None:
             atol=1e-12,
             err_msg=track.target,
         )
+
+
+def test_compiled_clips_describe_themselves() -> None:
+    shared = [0.0, 1.0, 2.0]
+    clip = Clip(
+        "mix",
+        [
+            Track("a", "translation", Channel(shared, [[0, 0, 0], [1, 0, 0], [0, 0, 0]])),
+            Track("b", "translation", Channel(shared, [[0, 0, 0], [0, 1, 0], [0, 0, 0]])),
+            Track("c", "x", Channel([0.0, 0.5], [1.0, 2.0])),
+        ],
+    )
+    assert repr(clip.compile()) == "CompiledClip('mix', blocks of [2] channels, 1 keyed alone)"

@@ -241,8 +241,9 @@ def test_directory_in_the_way(tmp_path: Path) -> None:
 
 def test_folder_that_cannot_be_created(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("not a folder")
-    with pytest.raises(InvalidArgumentError, match="cannot create the folder"):
+    with pytest.raises(InvalidArgumentError, match="cannot create the folder") as raised:
         open_sink(tmp_path / "file" / "frames" / "f_{}.png", 30, 2)
+    assert str(raised.value).endswith(f"{tmp_path / 'file'} is not a folder")  # not "File exists"
 
 
 def test_unwritable_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

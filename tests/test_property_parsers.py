@@ -92,8 +92,8 @@ RULES_OUT = (*RULES_IN, "step", "step_next")
 
 
 @st.composite
-def increasing_times(draw: st.DrawFn, count: int) -> list[float]:
-    start = draw(st.floats(-10.0, 10.0))
+def increasing_times(draw: st.DrawFn, count: int, earliest: float = -10.0) -> list[float]:
+    start = draw(st.floats(earliest, 10.0))
     gaps = draw(st.lists(st.floats(0.01, 3.0), min_size=count - 1, max_size=count - 1))
     times = [start]
     for gap in gaps:
@@ -252,7 +252,8 @@ def gltf_models(draw: st.DrawFn) -> tuple[dict[str, Any], bytes, dict[str, Any]]
         samplers, channels, expected = [], [], []
         for node, path in targets:
             keys = draw(st.integers(1, 5))
-            times = np.array(draw(increasing_times(keys)), dtype=np.float32).astype(np.float64)
+            # glTF animation time starts at 0: key times are never negative.
+            times = np.array(draw(increasing_times(keys, earliest=0.0)), dtype=np.float32).astype(np.float64)
             if len(np.unique(times)) != keys:
                 times = np.arange(keys, dtype=np.float64)
             interpolation = draw(st.sampled_from(("LINEAR", "STEP", "CUBICSPLINE")))

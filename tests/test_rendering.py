@@ -241,6 +241,63 @@ def test_single_sided_materials_cull_back_faces(ctx) -> None:
     assert centre(True)[0] > 100  # double-sided: the inner side of the far wall shows
 
 
+CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT, LINEAR = 33071, 33648, 10497, 9729
+
+
+def striped_quad(wrap_s: int, filter_min: int = LINEAR) -> MeshData:
+    """A quad from x = -2 to 2 facing the camera, u running 0 → 2 across it, with a texture whose
+    columns are red, red, red, green: each wrap mode shows its own colour at each u."""
+    positions = np.array([[-2, -1, 0], [2, -1, 0], [2, 1, 0], [-2, 1, 0]], dtype=np.float32)
+    texture = np.zeros((4, 4, 4), dtype=np.uint8)
+    texture[..., 3] = 255
+    texture[:, :3, 0] = 255
+    texture[:, 3, 1] = 255
+    return MeshData(
+        "quad",
+        positions,
+        np.tile(np.array([0, 0, 1], dtype=np.float32), (4, 1)),
+        np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32),
+        uvs=np.array([[0, 0.5], [2, 0.5], [2, 0.5], [0, 0.5]], dtype=np.float32),
+        texture=texture,
+        double_sided=True,
+        texture_wrap=(wrap_s, REPEAT),
+        texture_filter=(LINEAR, filter_min),
+    )
+
+
+@pytest.mark.parametrize("filter_min", [LINEAR, 9987])  # LINEAR_MIPMAP_LINEAR too
+def test_texture_wrap_modes(ctx, filter_min: int) -> None:
+    """Clamped coordinates keep the edge texels and never filter across to the opposite edge;
+    mirrored ones fold back; repeated ones start again."""
+
+    def colours(wrap_s: int) -> dict[float, np.ndarray]:
+        stage = Stage(environment=PLAIN)
+        model = Model("q.glb", Skeleton(("quad",), [-1]), {}, [striped_quad(wrap_s, filter_min)], {0: [0]})
+        stage.add_character(model, [], positions=np.zeros((1, 3)))
+        image = draw(ctx, stage, 0.0, samples=0)
+        picked = {}
+        for u in (0.03, 0.5, 1.1, 1.5, 1.875, 1.97):
+            column, row = project(np.array([2.0 * u - 2.0, 0.0, 0.0]))
+            picked[u] = image[row, column].astype(int)
+        return picked
+
+    def red(rgb: np.ndarray) -> bool:
+        return rgb[0] > 100 and rgb[1] < 10
+
+    def green(rgb: np.ndarray) -> bool:
+        return rgb[1] > 100 and rgb[0] < 10
+
+    clamped, mirrored, repeated = (colours(mode) for mode in (CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT))
+    assert red(clamped[0.03]) and red(clamped[0.5]), clamped  # no green from the far edge at u = 0
+    assert all(green(clamped[u]) for u in (1.1, 1.5, 1.875, 1.97)), clamped  # past 1: the edge column
+    assert red(mirrored[0.03]) and green(mirrored[1.1]) and red(mirrored[1.5]) and red(mirrored[1.97]), (
+        mirrored
+    )
+    assert red(repeated[0.5]) and red(repeated[1.5]) and green(repeated[1.875]), repeated
+    for u in (0.03, 1.97):  # filtered across the seam: red and green mixed
+        assert not red(repeated[u]) and not green(repeated[u]), repeated
+
+
 def test_every_directional_light_adds_its_light(ctx) -> None:
     """A light from above and a slanted one: they light the cube differently, and together more."""
     white = Model("w.glb", Skeleton(("box",), [-1]), {}, [cube((1.0, 1.0, 1.0, 1.0))], {0: [0]})

@@ -765,3 +765,31 @@ def test_one_key_channel_is_constant(interpolation):
         )
         out = channel.evaluate([-10.0, 0.5, 1.0, 1.5, 20.0])
         np.testing.assert_array_equal(out, np.tile([0.0, 0.0, 0.0, 1.0], (5, 1)))
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: RotationChannel([0.0, 1e-310, 1.0], [[0, 0, 0, 1]] * 3),  # 1/dt overflows
+        lambda: RotationChannel(
+            [0.0, 1.0],
+            [[0, 0, 0, 1]] * 2,
+            interpolation="cubic",
+            tangent_in=np.zeros((2, 4)),
+            tangent_out=[[1e308, 1e308, 0, 0], [0, 0, 0, 0]],  # the coefficients overflow
+        ),
+    ],
+)
+def test_keys_whose_arithmetic_overflows_are_refused(make) -> None:
+    """As vector channels are, rather than sampling NaN quaternions later."""
+    with pytest.raises(InvalidArgumentError, match="curve arithmetic overflows"):
+        make()
+
+
+def test_an_edit_that_would_overflow_is_undone() -> None:
+    channel = RotationChannel([0.0, 1.0, 2.0], [[0, 0, 0, 1], [0, 0, 0.6, 0.8], [0, 0, 1, 0]])
+    before = channel.evaluate(np.linspace(0, 2, 9))
+    with pytest.raises(InvalidArgumentError, match="overflows"):
+        channel.move_key(1, 1e-310)
+    np.testing.assert_array_equal(channel.times, [0.0, 1.0, 2.0])
+    np.testing.assert_array_equal(channel.evaluate(np.linspace(0, 2, 9)), before)

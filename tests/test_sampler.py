@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 import player
 from player import Channel, Clip, InvalidArgumentError, RotationChannel, Sampler, Track
+from player.animation.baking import bake_clip
 from player.maths import quaternion as quat
 
 from factories import random_clip
@@ -279,3 +280,23 @@ def test_warm_up_compiles_every_loop_and_says_so_only_when_slow(monkeypatch: pyt
     monkeypatch.setattr(module, "_done", False)
     module.warm_up(notify=notices.append, after=0.01)  # slower than its threshold: one notice
     assert notices == [module.NOTICE]
+
+
+def test_a_clip_may_begin_before_its_keys() -> None:
+    channel = Channel([1.0, 2.0], [0.0, 10.0], rule_in="linear", rule_out="linear")
+    later = Clip("c", [Track("n", "x", channel)])
+    assert (later.start, later.given_start, later.duration) == (1.0, None, 1.0)
+    clip = Clip("c", [Track("n", "x", channel)], start=0)
+    assert (clip.start, clip.given_start, clip.duration) == (0.0, 0.0, 2.0)
+    assert clip != later and "t=[0, 2]" in repr(clip)
+    assert Clip("c", [Track("n", "x", channel)], start=1.5).start == 1.0  # the earliest key is earlier
+    assert Clip("empty", [], start=3.0).start == 3.0 and Clip("empty", []).start == 0.0
+    baked = bake_clip(clip, 4.0)
+    assert baked.given_start == 0.0 and baked.start == 0.0
+
+
+@pytest.mark.parametrize("start", [float("nan"), float("inf"), True, "0", 10**400])
+def test_a_clip_start_must_be_a_finite_number(start: object) -> None:
+    with pytest.raises(InvalidArgumentError, match="start must be") as caught:
+        Clip("c", [Track("n", "x", Channel([0.0], [1.0]))], start=start)
+    assert caught.value.field == "start"

@@ -88,4 +88,4 @@ def bake_clip(clip: Clip, fps: float) -> Clip:
     tracks = [
         Track(track.target, track.path, bake_channel(track.channel, fps, clip.start)) for track in clip.tracks
     ]
-    return Clip(clip.name, tracks)
+    return Clip(clip.name, tracks, start=clip.given_start)

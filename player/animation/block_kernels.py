@@ -131,6 +131,7 @@ def locate(
                     time = t_first + offset
                     if mode == CYCLE_OFFSET:
                         cycles = count
+                time = min(max(time, t_first), t_last)  # rounding stays inside the range
         if sequential:
             span = cursors[i]
             if span < 0:  # no span used yet (a new playback, or after a seek): search

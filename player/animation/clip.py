@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from player.animation.channel import Channel
 from player.animation.rotation_channel import RotationChannel
@@ -50,10 +53,12 @@ class Clip:
     it; the packed clip is cached and rebuilt only after a channel is edited.
     """
 
-    def __init__(self, name: str, tracks: Iterable[Track]) -> None:
+    def __init__(self, name: str, tracks: Iterable[Track], *, start: float | None = None) -> None:
         if not isinstance(name, str):
             raise InvalidArgumentError("clip name must be a string", field="name")
         self.name = name
+        #: Where playback begins when that is before every key (glTF: 0); None: the earliest key.
+        self.given_start = None if start is None else _finite_time(start, "start")
         try:
             self.tracks: tuple[Track, ...] = tuple(tracks)
         except TypeError:
@@ -76,8 +81,12 @@ class Clip:
 
     @property
     def start(self) -> float:
-        """Earliest key time of any track (0 for an empty clip)."""
-        return min((track.channel.start for track in self.tracks), default=0.0)
+        """Where playback begins: the earliest key time of any track, or ``given_start`` when that
+        is earlier (0 for an empty clip without one)."""
+        earliest = min((track.channel.start for track in self.tracks), default=None)
+        if self.given_start is None:
+            return 0.0 if earliest is None else earliest
+        return self.given_start if earliest is None else min(self.given_start, earliest)
 
     @property
     def end(self) -> float:
@@ -115,9 +124,24 @@ class Clip:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Clip):
             return NotImplemented
-        return self.name == other.name and self.tracks == other.tracks
+        return (
+            self.name == other.name and self.tracks == other.tracks and self.given_start == other.given_start
+        )
 
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"Clip({self.name!r}, {len(self.tracks)} tracks, t=[{self.start:g}, {self.end:g}])"
+
+
+def _finite_time(value: object, field: str) -> float:
+    """A real, finite number of seconds as a float; anything else raises ``InvalidArgumentError``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidArgumentError(f"{field} must be a number of seconds, got {value!r}", field=field)
+    try:
+        seconds = float(value)
+    except OverflowError:  # a whole number too large for a float
+        seconds = math.inf
+    if not math.isfinite(seconds):
+        raise InvalidArgumentError(f"{field} must be finite, got {value!r}", field=field)
+    return seconds

@@ -197,7 +197,7 @@ class CompiledClip:
         return sum(g.nbytes for g in groups) + sum(group.nbytes for _, group, _ in self.solo_groups)
 
     def __repr__(self) -> str:
-        counts = {
-            name: group.channel_count for name, group in self.groups().items() if name.startswith("block")
-        }
-        return f"CompiledClip({self.name!r}, {counts}, alone={len(self.alone_blocks)})"
+        shared = [block.channel_count for block, _ in self.blocks]
+        return (
+            f"CompiledClip({self.name!r}, blocks of {shared} channels, {len(self.alone_blocks)} keyed alone)"
+        )

@@ -90,7 +90,9 @@ def map_time(
     if not (np.abs(cycles) < MAX_CYCLES)[(repeating | (mode == BOUNCE)) & positive].all():
         raise too_far_outside("time")
     mirrored = (mode == BOUNCE) & odd & positive
-    wrapped = np.where(mirrored, t_last - offset, t_first + offset)
+    # Within the range even where rounding puts t_last - offset a hair before t_first (or
+    # t_first + offset after t_last).
+    wrapped = np.clip(np.where(mirrored, t_last - offset, t_first + offset), t_first, t_last)
     local = np.where(repeating | (mode == BOUNCE), wrapped, np.clip(t, t_first, t_last))
     local = np.where(positive, local, t_first)
     linear = (mode == LINEAR) & positive

@@ -9,8 +9,6 @@ tangents (scaled by the span duration), then normalized.
 
 from __future__ import annotations
 
-from functools import cached_property
-
 import numpy as np
 
 from player.animation.keyed import KeyedChannel, read_only
@@ -112,9 +110,14 @@ class RotationChannel(KeyedChannel):
         self._rebuild()
 
     def _derive(self) -> None:
-        """Sign-align the keys (except for cubic) so every span turns the short way."""
+        """Sign-align the keys (except for cubic) so every span turns the short way, then build
+        the evaluation data, which must come out finite (times 1e-310 apart overflow ``1/dt``)."""
         cubic = self._interpolation == RotationInterpolation.CUBIC
         self._unit = self._values if cubic else quat.align_hemisphere(self._values)
+        self._data = self._evaluation_data()
+        arrays = [value for value in vars(self._data).values() if isinstance(value, np.ndarray)]
+        if not all(np.all(np.isfinite(array)) for array in arrays):
+            raise InvalidArgumentError("non-finite rotation evaluation data")  # _rebuild words it
 
     # -- read access ----------------------------------------------------------------------
     @property
@@ -142,9 +145,13 @@ class RotationChannel(KeyedChannel):
         """Cubic out tangents (K, 4), per second (zeros for other interpolations)."""
         return read_only(self._tangent_out)
 
-    @cached_property
+    @property
     def data(self) -> RotationData:
         """Immutable evaluation data of the current keys (rebuilt after edits)."""
+        return self._data
+
+    def _evaluation_data(self) -> RotationData:
+        """``data`` of the current keys, modes and interpolation."""
         keys, times, count = self._unit, self._times, self.key_count
         kind = self._interpolation
         spans = max(count - 1, 0)

@@ -36,4 +36,5 @@ class SpanIndex:
             channels = np.broadcast_to(np.arange(self.channel_count), local_time.shape)
         queries = channels + 1j * local_time
         spans = np.searchsorted(self._search_keys, queries, side="right") - 1
-        return np.minimum(spans, self.last_span[channels])
+        # Times before a channel's first key take its first span, not the last of the channel before.
+        return np.clip(spans, self.first_key[channels], self.last_span[channels])

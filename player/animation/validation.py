@@ -34,14 +34,14 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
     """
     try:
         given = np.asarray(data)
-        if given.dtype.kind in "bUSV":  # True/False and text are not numbers, though numpy casts them
-            kind = "booleans" if given.dtype.kind == "b" else "text"
-            raise InvalidArgumentError(f"{field} must be numbers, not {kind}", field=field)
+        if given.dtype.kind in "bcUSV":  # numpy would cast booleans and text, and drop imaginary parts
+            kind = {"b": "booleans", "c": "complex numbers"}.get(given.dtype.kind, "text")
+            raise InvalidArgumentError(f"{field} must be real numbers, not {kind}", field=field)
         array = np.array(given, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as error:
         if isinstance(error, InvalidArgumentError):
             raise
-        raise InvalidArgumentError(f"{field} must be numbers: {error}", field=field) from None
+        raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None
     if _all_finite(array.reshape(-1)):  # the common case, tested in one pass
         return array
     invalid = np.isinf(array) if allow_nan else ~np.isfinite(array)

@@ -28,7 +28,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
-from player.errors import OutputExistsError, PlayerError, PlayerWarning
+from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
 from player.loaders.files import choose_clip, load_clips
 from player.loaders.model import Model
@@ -428,7 +428,12 @@ def run_fit(arguments: argparse.Namespace) -> int:
         from player.apps.plot import select_tracks
 
         select_tracks(clip.tracks, arguments.channel)
-    fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol)
+    try:
+        fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol)
+    except InvalidArgumentError as failure:  # the file's data cannot be fitted: name the file
+        raise InvalidArgumentError(
+            f"{arguments.file}: {failure}", field=failure.field, key=failure.key
+        ) from None
     save_clip(fitted, arguments.out)
     if arguments.plot:
         _plot_fit(clip, fitted, arguments)

@@ -24,7 +24,7 @@ from player.loaders.text_file import as_path, read_json
 
 FORMAT = "player.clip"
 VERSION = 1
-CLIP_FIELDS = {"format", "version", "name", "channels"}
+CLIP_FIELDS = {"format", "version", "name", "start", "channels"}
 CHANNEL_FIELDS = {"target", "path", "pre", "post", "interpolation", "keys"}
 KEY_FIELDS = {"time", "value", "in", "out", "tangent_in", "tangent_out"}
 ROTATION_KEY_FIELDS = {"time", "value", "tangent_in", "tangent_out"}
@@ -192,14 +192,14 @@ def _build_channel(
         tangents = {}
         for name in ("tangent_in", "tangent_out"):
             keys = given[name]
+            if keys and interpolation != "cubic":  # first: a slerp key with a tangent is the fault
+                raise InvalidArgumentError(
+                    f"{name} is only used by cubic interpolation", field=name, key=keys[0]
+                )
             if keys and len(keys) != count:
                 missing = next(k for k in range(count) if k not in keys)
                 raise InvalidArgumentError(
                     f"every key of a cubic channel needs {name}", field=name, key=missing
-                )
-            if keys and interpolation != "cubic":
-                raise InvalidArgumentError(
-                    f"{name} is only used by cubic interpolation", field=name, key=keys[0]
                 )
             tangents[name] = columns[name] if keys else None
         return RotationChannel(
@@ -271,10 +271,12 @@ def _load_clip(path: str | os.PathLike[str]) -> Clip:
                 f"channel {seen[(track.target, track.path)]} already animates {track.label}",
             )
         seen[(track.target, track.path)] = i
-    clip = Clip(clip_name, tracks)
-    if tracks and not math.isfinite(float(clip.end) - float(clip.start)):
+    start = reader.number(document["start"], "start") if "start" in document else None
+    clip = Clip(clip_name, tracks, start=start)
+    if not math.isfinite(float(clip.end) - float(clip.start)):
+        where = "start" if start is not None and start == clip.start else "channels"
         raise reader.fail(
-            "channels", f"the keys span {clip.start!r} to {clip.end!r} seconds: the duration overflows"
+            where, f"the clip spans {clip.start!r} to {clip.end!r} seconds: the duration overflows"
         )
     return clip
 
@@ -321,7 +323,10 @@ def clip_document(clip: Clip) -> dict[str, Any]:
                 keys.append(key)
         entry["keys"] = keys
         channels.append(entry)
-    return {"format": FORMAT, "version": VERSION, "name": clip.name, "channels": channels}
+    document: dict[str, Any] = {"format": FORMAT, "version": VERSION, "name": clip.name}
+    if clip.given_start is not None:
+        document["start"] = clip.given_start
+    return {**document, "channels": channels}
 
 
 def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:

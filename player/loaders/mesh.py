@@ -22,6 +22,7 @@ from player.animation.validation import FLOAT32_MAX
 from player.errors import FileReadError, MeshFormatError, MissingFileWarning
 from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj
 from player.loaders.model import MeshData
+from player.loaders.pixels import rgba_pixels
 from player.loaders.text_file import decode_text, read_regular_file
 
 #: File extensions ``load_mesh`` accepts (lower case), mapped to trimesh's file type names.
@@ -361,6 +362,6 @@ def _image_rgba(image: Any) -> np.ndarray | None:
     """A PIL image (any mode) as a read-only (H, W, 4) uint8 RGBA array, top row first."""
     if image is None:
         return None
-    result = np.ascontiguousarray(np.asarray(image.convert("RGBA"), dtype=np.uint8))
+    result = np.ascontiguousarray(rgba_pixels(image))
     result.setflags(write=False)
     return result

@@ -177,7 +177,10 @@ class GpuMesh:
             image = np.ascontiguousarray(mesh.texture, dtype=np.uint8)
             self.texture = ctx.texture((image.shape[1], image.shape[0]), 4, image.tobytes())
             self.texture.build_mipmaps()
-            self.texture.repeat_x = self.texture.repeat_y = True
+            # GL repeats or clamps to the edge; mirrored repeat folds the coordinates into
+            # [0, 1] in the shader and clamps here, so no filter reaches across the opposite edge.
+            wrap_s, wrap_t = (int(mode) for mode in getattr(mesh, "texture_wrap", (REPEAT, REPEAT)))
+            self.texture.repeat_x, self.texture.repeat_y = wrap_s == REPEAT, wrap_t == REPEAT
             self.texture.filter = texture_filter(ctx, getattr(mesh, "texture_filter", (None, None)))
 
     def _material_uniforms(self) -> None:

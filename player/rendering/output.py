@@ -561,9 +561,9 @@ def _make_folder(folder: Path) -> list[Path]:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        raise InvalidArgumentError(
-            f"cannot create the folder {folder}: {_reason(error)}", field="out"
-        ) from error
+        blocking = next((path for path in _parents(folder) if path.exists() and not path.is_dir()), None)
+        reason = f"{blocking} is not a folder" if blocking is not None else _reason(error)
+        raise InvalidArgumentError(f"cannot create the folder {folder}: {reason}", field="out") from error
     return missing
 
 

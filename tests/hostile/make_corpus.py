@@ -248,13 +248,19 @@ def tiny_png(width: int = 1, height: int = 1) -> bytes:
 
 
 def with_texture(uri: str) -> Callable[[dict[str, Any]], None]:
-    """Give the triangle a material whose base-colour texture is the image ``uri``."""
+    """Give the triangle a material whose base-colour texture is the image ``uri``, and UVs
+    (the first two coordinates of each position) for it to be read at."""
 
     def change(document: dict[str, Any]) -> None:
         document["images"] = [{"uri": uri}]
         document["textures"] = [{"source": 0}]
         document["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]
-        document["meshes"][0]["primitives"][0]["material"] = 0
+        primitive = document["meshes"][0]["primitives"][0]
+        primitive["material"] = 0
+        positions = document["accessors"][primitive["attributes"]["POSITION"]]
+        document["accessors"].append({**positions, "type": "VEC2", "byteOffset": 0})
+        document["bufferViews"][positions["bufferView"]]["byteStride"] = 12
+        primitive["attributes"]["TEXCOORD_0"] = len(document["accessors"]) - 1
 
     return change
 

@@ -201,12 +201,17 @@ def fit_clip(
     for track in clip.tracks:
         times, values = raw_samples(track.channel, rate)
         modes = {"pre": track.channel.pre, "post": track.channel.post, "cut_ratio": cut_ratio}
-        if track.path == ROTATION:
-            fitted = fit_rotation_curve(times, values, angle_tolerance, **modes)
-            unit = DEGREES
-        else:
-            fitted = fit_vector_curve(times, values, tolerance, **modes)
-            unit = UNITS
+        try:
+            if track.path == ROTATION:
+                fitted = fit_rotation_curve(times, values, angle_tolerance, **modes)
+                unit = DEGREES
+            else:
+                fitted = fit_vector_curve(times, values, tolerance, **modes)
+                unit = UNITS
+        except InvalidArgumentError as failure:  # say which channel
+            raise InvalidArgumentError(
+                f"{track.label}: {failure}", field=failure.field, key=failure.key
+            ) from None
         tracks.append(Track(track.target, track.path, fitted.channel))
         reports.append(
             ChannelFitReport(
@@ -220,4 +225,5 @@ def fit_clip(
                 fitted.cuts,
             )
         )
-    return Clip(clip.name, tracks), FitReport(tuple(reports), tolerance, angle_tolerance)
+    report = FitReport(tuple(reports), tolerance, angle_tolerance)
+    return Clip(clip.name, tracks, start=clip.given_start), report

@@ -15,6 +15,11 @@ def sample_times(times: object) -> np.ndarray:
     return as_key_times(times, "times", "sample")
 
 
+#: Largest raw sample magnitude fitted: the least-squares sums square values and times, and
+#: beyond ~1e154 those squares overflow float64 (1e100 leaves room for the sums and tolerances).
+MAX_MAGNITUDE = 1e100
+
+
 def sample_values(values: object, count: int, field: str = "values") -> tuple[np.ndarray, bool]:
     """Raw values (S,) or (S, D) as a finite (S, D) array, and whether they were scalars."""
     array = as_float_array(values, field)
@@ -25,6 +30,14 @@ def sample_values(values: object, count: int, field: str = "values") -> tuple[np
         raise InvalidArgumentError(
             f"{field} must have shape ({count},) or ({count}, D) to match the times, got {np.shape(values)}",
             field=field,
+        )
+    if array.size and np.abs(array).max() > MAX_MAGNITUDE:
+        key = int(np.argmax(np.abs(array).max(axis=1) > MAX_MAGNITUDE))
+        raise InvalidArgumentError(
+            f"{field} beyond ±{MAX_MAGNITUDE:g} cannot be fitted (sample {key}): the fit's squared "
+            "errors would overflow",
+            field=field,
+            key=key,
         )
     return array, scalar
 

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from player.errors import InvalidArgumentError
+
 #: Lawson reweighting steps after the least-squares solution (each one is a weighted solve).
 LAWSON_STEPS = 8
 #: A least-squares max error above this multiple of the target is not worth reweighting.
@@ -119,6 +121,8 @@ def fit_vector_span(times: np.ndarray, values: np.ndarray, a: int, b: int, targe
         if best_error <= target or (step == 0 and worst > LAWSON_REACH * target) or worst == 0.0:
             break
         weights = lawson_weights(weights, errors)
+    if best_m is None:  # every error was NaN: arithmetic gone wrong, never a fit to return
+        raise InvalidArgumentError(f"samples {a}..{b} cannot be fitted: the fit's errors are not finite")
     return span.result(best_m, best_error)
 
 

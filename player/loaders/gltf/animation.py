@@ -109,7 +109,8 @@ def load_animation(document: GltfDocument, index: int, name: str, node_names: li
         track, interpolation = load_track(document, samplers[sampler_index], sampler_index, target)
         tracks.append(track)
         interpolations.add(interpolation)
-    return LoadedAnimation(Clip(name, tracks), tuple(sorted(interpolations)))
+    # Key times count from the animation's start, t = 0, even where the first key comes later.
+    return LoadedAnimation(Clip(name, tracks, start=0.0), tuple(sorted(interpolations)))
 
 
 def channel_target(
@@ -157,6 +158,11 @@ def load_track(
     keys = accessor_info(document, input_index).count
     expected_rows(document, accessor_info(document, output_index).count, keys, interpolation, target, where)
     times = read_accessor(document, input_index, sampler.at("input"), ("SCALAR",), FLOAT_ONLY)[:, 0]
+    if np.any(times < 0.0):  # glTF 2.0: an animation's time starts at 0 (input[0] >= 0)
+        key = int(np.argmax(times < 0.0))
+        raise document.error(
+            f"{where} key {key}", f"key time {float(times[key])!r} is negative: animation time starts at 0"
+        )
     kind, formats = OUTPUT_FORMATS[target.path]
     output = read_accessor(document, output_index, sampler.at("output"), (kind,), formats)
     values = key_values(document, output, len(times), interpolation, target, where)

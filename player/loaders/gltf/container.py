@@ -310,6 +310,11 @@ def check_asset(document: GltfDocument) -> None:
         raise document.error(asset.at("minVersion"), f"needs glTF {minimum!r}; this reader implements 2.0")
     required = document.root.list("extensionsRequired", [])
     for index, name in enumerate(required):
+        if not isinstance(name, str):
+            raise document.error(
+                f"extensionsRequired[{index}]",
+                f"must be an extension name (a string), not {type(name).__name__}",
+            )
         if name not in SUPPORTED_REQUIRED_EXTENSIONS:
             raise document.error(
                 f"extensionsRequired[{index}]", f"required extension {name!r} is not supported"

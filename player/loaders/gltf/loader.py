@@ -15,7 +15,7 @@ from player.errors import GltfFormatError, InvalidArgumentError
 from player.loaders.gltf.animation import load_animations
 from player.loaders.gltf.container import GltfDocument, load_document
 from player.loaders.gltf.meshes import load_meshes
-from player.loaders.gltf.nodes import load_skeleton, node_names, parent_indices, scene_roots
+from player.loaders.gltf.nodes import load_skeleton, node_names, parent_indices, scene_members, scene_roots
 from player.loaders.gltf.skins import load_skins
 from player.loaders.model import Model
 
@@ -58,6 +58,7 @@ def build_model(document: GltfDocument) -> GltfModel:
     names = node_names(document)
     skeleton = load_skeleton(document, names)
     roots = scene_roots(document, parent_indices(document))
+    shown = scene_members(document, roots, skeleton.parents)  # nodes of other scenes are not drawn
     animations = load_animations(document, names)
     meshes = load_meshes(document)
     skinned = load_skins(document, meshes, skeleton.parents)
@@ -75,7 +76,7 @@ def build_model(document: GltfDocument) -> GltfModel:
         skeleton=skeleton,
         clips={loaded.clip.name: loaded.clip for loaded in animations},
         meshes=skinned.meshes,
-        node_meshes=skinned.node_meshes,
+        node_meshes={node: drawn for node, drawn in skinned.node_meshes.items() if shown[node]},
         node_weights=meshes.node_weights(document),
         skins=skinned.skins,
         info=info,

@@ -18,6 +18,7 @@ import numpy as np
 
 from player.loaders.gltf.accessors import buffer_view_range
 from player.loaders.gltf.container import GltfDocument, JsonObject, decode_data_uri, describe
+from player.loaders.pixels import rgba_pixels
 
 #: Largest encoded image (bufferView, data URI, external file) decoded; checked before decoding
 #: (and before reading or base64-decoding it). Decoded pixels are bounded by Pillow's bomb check.
@@ -168,7 +169,7 @@ def decode_image(document: GltfDocument, index: int) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(io.BytesIO(data), formats=IMAGE_FORMATS) as picture:
-                return np.array(picture.convert("RGBA"), dtype=np.uint8)
+                return np.array(rgba_pixels(picture))
     except (
         OSError,
         ValueError,

@@ -145,10 +145,23 @@ def load_primitive(
     )
     look = material(document, primitive, textures)
     uvs = attribute(document, attributes, f"TEXCOORD_{look.uv_set}", ("VEC2",), QUANTIZED, count)
+    if look.texture is not None and uvs is None:  # the glTF validator's MESH_PRIMITIVE_TOO_FEW_TEXCOORDS
+        raise document.error(
+            attributes.location,
+            f"has no TEXCOORD_{look.uv_set}, which its material's baseColorTexture reads "
+            f"(texCoord {look.uv_set})",
+        )
     joints, influence = vertex_influences(document, attributes, count)
     morph_positions, morph_normals = morph_targets(document, primitive, count)
-    if normals is None:
-        normals = area_weighted_normals(positions, indices)
+    if normals is None:  # glTF 2.0 §3.7.2.1: flat normals, so every triangle gets its own corners
+        corners = indices.reshape(-1).astype(np.int64)
+        normals = np.repeat(face_normals(positions, indices), 3, axis=0)
+        positions, colors, uvs = positions[corners], _take(colors, corners), _take(uvs, corners)
+        joints, influence = _take(joints, corners), _take(influence, corners)
+        if morph_positions is not None:
+            morph_positions = morph_positions[:, corners]
+            morph_normals = None if morph_normals is None else morph_normals[:, corners]
+        indices = np.arange(len(corners), dtype=np.uint32).reshape(-1, 3)
     return MeshData(
         name=name,
         positions=positions.astype(np.float32),
@@ -241,17 +254,17 @@ def fan_triangles(sequence: np.ndarray) -> np.ndarray:
     return np.stack([sequence[i + 1], sequence[i + 2], np.full(len(i), sequence[0] if len(i) else 0)], axis=1)
 
 
-def area_weighted_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Unit vertex normals: the sum of adjacent face normals weighted by face area (0 where none)."""
+def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit normal (F, 3) of each triangle, by its winding (0 for a triangle with no area)."""
     corners = positions[faces.astype(np.int64)]
-    face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    flat = faces.reshape(-1).astype(np.int64)
-    sums = np.stack(
-        [np.bincount(flat, np.repeat(face_normals[:, c], 3), minlength=len(positions)) for c in range(3)],
-        axis=1,
-    )
-    lengths = np.linalg.norm(sums, axis=1, keepdims=True)
-    return np.divide(sums, lengths, out=np.zeros_like(sums), where=lengths > 0)
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, lengths, out=np.zeros_like(normals), where=lengths > 0)
+
+
+def _take(values: np.ndarray | None, rows: np.ndarray) -> np.ndarray | None:
+    """``values[rows]``, or None for an attribute the primitive does not have."""
+    return None if values is None else values[rows]
 
 
 def rgba(colors: np.ndarray) -> np.ndarray:

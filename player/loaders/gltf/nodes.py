@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from player.animation.skeleton import Skeleton
+from player.animation.skeleton import Skeleton, hierarchy_levels
 from player.errors import InvalidArgumentError
 from player.loaders.gltf.container import GltfDocument
 from player.loaders.hierarchy import hierarchy_problem
@@ -120,6 +120,20 @@ def scene_roots(document: GltfDocument, parents: np.ndarray) -> tuple[int, ...]:
                 f"node {node} is not a root (its parent is {int(parents[node])})",
             )
     return tuple(roots)
+
+
+def scene_members(document: GltfDocument, roots: tuple[int, ...], parents: np.ndarray) -> np.ndarray:
+    """Which nodes (bool per node) belong to the default scene: its roots and their descendants.
+
+    A file without scenes is a library of nodes (glTF 2.0 §3.5): then every node counts.
+    """
+    if not document.items("scenes"):
+        return np.ones(len(parents), dtype=bool)
+    member = np.zeros(len(parents), dtype=bool)
+    member[list(roots)] = True
+    for level in hierarchy_levels(parents)[1:]:  # parents before children
+        member[level] = member[parents[level]]
+    return member
 
 
 def load_skeleton(document: GltfDocument, names: list[str]) -> Skeleton:
