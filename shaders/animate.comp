@@ -318,7 +318,6 @@ uniform int u_count;
 uniform int u_node_count;
 uniform int u_joint_count;
 uniform int u_mesh_node;  // -1: world-space joint matrices
-uniform int u_palette_width;
 
 void main() {
     int index = invocation_index();
@@ -333,9 +332,10 @@ void main() {
         matrix = inverse(world_matrix(base + u_mesh_node)) * matrix;
     }
     int texel = (slots[instance] * u_joint_count + j) * 4;
+    int width = imageSize(u_palette).x;  // rows as wide as the texture (gpu_mesh.data_shape)
     for (int column = 0; column < 4; ++column) {
         int at = texel + column;
-        imageStore(u_palette, ivec2(at % u_palette_width, at / u_palette_width), matrix[column]);
+        imageStore(u_palette, ivec2(at % width, at / width), matrix[column]);
     }
 }
 #endif

@@ -1,14 +1,14 @@
 // Morph targets: vertex v's displacement for target t is at texel (v * u_morph_count + t) * 2
 // (position) and the next texel (normal) of u_morph_targets; instance i's weight for target t
 // is texel i * u_morph_count + t of u_morph_weights. Both textures are RGBA32F, rows of
-// u_morph_width texels. glTF applies morph targets before skinning.
+// as many texels as the texture is wide. glTF applies morph targets before skinning.
 uniform int u_morph_count;
-uniform int u_morph_width;
 uniform sampler2D u_morph_targets;
 uniform sampler2D u_morph_weights;
 
 vec4 morph_texel(sampler2D data, int index) {
-    return texelFetch(data, ivec2(index % u_morph_width, index / u_morph_width), 0);
+    int width = textureSize(data, 0).x;
+    return texelFetch(data, ivec2(index % width, index / width), 0);
 }
 
 void apply_morph_targets(inout vec3 position, inout vec3 normal) {

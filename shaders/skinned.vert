@@ -1,7 +1,7 @@
 #version 330
 // Skinned, instanced mesh (linear-blend skinning). Every instance's joint palette sits in one
 // RGBA32F texture: joint j of instance i is the 4 texels (columns) starting at
-// (i * u_joint_count + j) * 4, laid out in rows of u_palette_width texels. The per-instance
+// (i * u_joint_count + j) * 4, laid out in rows as wide as the texture. The per-instance
 // model matrix places the mesh node; the joint matrices are relative to it (glTF).
 in vec3 in_position;
 in vec3 in_normal;
@@ -17,7 +17,6 @@ in vec4 in_tint;
 uniform mat4 u_view_projection;
 uniform sampler2D u_palette;
 uniform int u_joint_count;
-uniform int u_palette_width;
 
 out vec3 v_world;
 out vec3 v_normal;
@@ -33,7 +32,8 @@ mat4 instance_model() {
 }
 
 vec4 palette_texel(int index) {
-    return texelFetch(u_palette, ivec2(index % u_palette_width, index / u_palette_width), 0);
+    int width = textureSize(u_palette, 0).x;
+    return texelFetch(u_palette, ivec2(index % width, index / width), 0);
 }
 
 mat4 joint_matrix(uint joint) {

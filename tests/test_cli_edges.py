@@ -238,7 +238,21 @@ def test_frame_ranges() -> None:
     assert parse_frames("0:120") == range(0, 120)
     assert parse_frames("30") == range(0, 30)
     assert parse_frames(" 3 : 5 ") == range(3, 5)
-    for text in ("10:5", "0", "0:0", "-5:3", "a:b", "1.5:3", ""):
+    huge = f"{2**53 + 1}"
+    for text in (
+        "10:5",
+        "0",
+        "0:0",
+        "-5:3",
+        "a:b",
+        "1.5:3",
+        "",
+        "²",
+        "0:²",
+        "99999999999999999999",
+        huge,
+        "0:100000001",
+    ):
         with pytest.raises(InvalidArgumentError) as caught:
             parse_frames(text)
         assert caught.value.field == "frames"
@@ -247,6 +261,8 @@ def test_frame_ranges() -> None:
 def test_sizes_must_be_positive(capsys: pytest.CaptureFixture) -> None:
     assert "at least 1x1" in fails_cleanly(capsys, "render", "--size", "0x0")
     assert "1280x720" in fails_cleanly(capsys, "render", "--size", "wide")
+    assert "1280x720" in fails_cleanly(capsys, "render", "--size", "²x90")  # before: a ValueError traceback
+    assert "whole frame numbers" in fails_cleanly(capsys, "render", "--frames", "²")
 
 
 def test_errors_name_the_file_and_the_field(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:

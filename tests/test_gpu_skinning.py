@@ -7,16 +7,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from player.animation.skinning import skin_vertices
+from player import Channel, Clip, MeshData, Model, Skeleton, Track
+from player.animation.skinning import Skin, skin_vertices
 from player.apps.render import render_images
+from player.errors import InvalidArgumentError
 from player.rendering import gpu_mesh
 from player.rendering.context import headless_context, shader
 from player.rendering.gpu_mesh import GpuMesh
 from player.rendering.scene_stage import crowd_stage
+from player.rendering.stage import Stage
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples" / "gltf"
 CESIUM = SAMPLES / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
 FOX = SAMPLES / "Fox" / "glTF-Binary" / "Fox.glb"
+RIGGED = SAMPLES / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
 SIZE = (160, 100)
 
 
@@ -137,3 +141,60 @@ def test_skinned_models_as_scene_characters(ctx, tmp_path: Path) -> None:
     assert [len(b.matrices) for b in batches] == [6] and batches[0].palette.shape == (6, 19, 4, 4)
     image = next(render_images(stage, np.array([0.5]), SIZE, ctx=ctx))
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
+
+
+@pytest.mark.parametrize("gpu_animation", [False, True])
+def test_palettes_beyond_the_texture_size_limit(
+    ctx, monkeypatch: pytest.MonkeyPatch, gpu_animation: bool
+) -> None:
+    """A palette needing more rows than GL's largest texture takes wider rows (the shaders read
+    each texture's width); one that no texture can hold is refused. Before, GL refused the
+    texture and the crowd was silently not drawn. The limit is made small here: 30 RiggedSimples
+    (2 joints, no texture) need 30 x 2 x 4 = 240 texels."""
+    stage = crowd_stage(RIGGED, [], 30, seed=1)
+    times = np.array([0.8])
+    reference = next(render_images(stage, times, SIZE, ctx=ctx, gpu_animation=gpu_animation))
+    monkeypatch.setattr(gpu_mesh, "PALETTE_WIDTH", 4)  # 60 rows: more than the limit below
+    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 16)  # rows of 16 instead
+    wide = next(render_images(stage, times, SIZE, ctx=ctx, gpu_animation=gpu_animation))
+    np.testing.assert_array_equal(wide, reference)
+    assert ctx.error == "GL_NO_ERROR"
+    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 8)  # 8 x 8 < 240 texels
+    with pytest.raises(InvalidArgumentError, match=r"joint palettes of mesh .* need 240 texels, more than"):
+        next(render_images(stage, times, SIZE, ctx=ctx, gpu_animation=gpu_animation))
+    assert ctx.error == "GL_NO_ERROR"
+
+
+def test_framing_follows_the_skinned_vertices() -> None:
+    """The camera frames where the skinned mesh is drawn, not its bind pose: here the skeleton's
+    root walks from x = 0 to 10 while the mesh node stays at the origin."""
+    skeleton = Skeleton(["body", "root"], [-1, -1])
+    triangle = np.array([[-0.4, 0, 0], [0.4, 0, 0], [0, 0.8, 0], [3, 0, 0]], dtype=np.float32)
+    mesh = MeshData(
+        "tri",
+        triangle,
+        np.tile(np.array([0, 0, 1], dtype=np.float32), (4, 1)),
+        np.array([[0, 1, 2]], dtype=np.uint32),
+        joints=np.zeros((4, 4), dtype=np.uint16),
+        weights=np.array([[1, 0, 0, 0]] * 3 + [[0, 0, 0, 0]], dtype=np.float32),  # vertex 3: rigid
+        skin=0,
+    )
+    skin = Skin("rig", [1], np.eye(4)[None], mesh_node=0)
+    walk = Clip(
+        "walk",
+        [
+            Track(
+                "root",
+                "translation",
+                Channel([0.0, 1.0], [[0, 0, 0], [10, 0, 0]], rule_in="linear", rule_out="linear"),
+            )
+        ],
+    )
+    model = Model("rig.glb", skeleton, {"walk": walk}, [mesh], {0: [0]}, skins=[skin])
+    stage = Stage()
+    stage.add_character(model, [walk], positions=np.zeros((1, 3)))
+    low, high = stage.bounds(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(low, [-0.4, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(high, [10.4, 0.8, 0.0], atol=1e-6)  # the rigid vertex 3 stays at x = 3
+    low, high = stage.bounds(np.array([0.5]))
+    np.testing.assert_allclose([low[0], high[0]], [3.0, 5.4], atol=1e-6)  # 4.6..5.4 and the rigid 3

@@ -484,3 +484,37 @@ def test_empty_frame_refused(tmp_path: Path) -> None:
         with pytest.raises(InvalidArgumentError, match="shape"):
             sink.write(np.zeros((0, 4, 3), np.uint8))
         sink.write(frames(1)[0])
+
+
+@pytest.mark.parametrize(
+    ("name", "fps", "reason"),
+    [
+        (
+            "slow.gif",
+            0.0015,
+            "a GIF frame lasts at most 655.35 s",
+        ),  # before: Pillow's OverflowError at the end
+        ("slow.mp4", 1e-7, "MP4 frame rates run from 0.001 to 100000 fps"),  # before: six lines of ffmpeg
+        ("fast.mp4", 1e300, "MP4 frame rates run from"),
+    ],
+)
+def test_frame_rates_a_format_cannot_hold_are_refused_up_front(
+    tmp_path: Path, name: str, fps: float, reason: str
+) -> None:
+    with pytest.raises(InvalidArgumentError, match=reason) as caught:
+        open_sink(tmp_path / name, fps, 3)
+    assert caught.value.field == "fps" and not list(tmp_path.iterdir())
+
+
+def test_slow_gifs_are_written_or_refused_whole(tmp_path: Path) -> None:
+    with open_sink(tmp_path / "slow.gif", 0.002, 2) as sink:  # 500 s a frame
+        for value in (0, 255):
+            sink.write(np.full((4, 4, 3), value, dtype=np.uint8))
+    with Image.open(tmp_path / "slow.gif") as gif:
+        assert gif.info["duration"] == 500_000  # in ms
+    # Pillow merges identical frames in a row: two of 500 s make one frame too long to hold.
+    refused = pytest.raises(InvalidArgumentError, match="identical frames in a row last longer")
+    with refused, open_sink(tmp_path / "still.gif", 0.002, 2) as sink:
+        for _ in range(2):
+            sink.write(np.zeros((4, 4, 3), dtype=np.uint8))
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["slow.gif"]  # nothing half-written

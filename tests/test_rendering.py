@@ -9,10 +9,11 @@ import pytest
 
 from player import Channel, Clip, MeshData, Model, Skeleton, Track
 from player.apps.render import render_images
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, PlayerWarning
+from player.maths.transforms import unit_vector
 from player.rendering import gpu_mesh
 from player.rendering.camera import Camera
-from player.rendering.context import headless_context
+from player.rendering.context import RenderError, headless_context
 from player.rendering.renderer import Renderer
 from player.rendering.scene_stage import stage_from_file
 from player.rendering.stage import Environment, Light, MeshBatch, Stage, bone_mesh
@@ -296,6 +297,55 @@ def test_texture_wrap_modes(ctx, filter_min: int) -> None:
     assert red(repeated[0.5]) and red(repeated[1.5]) and green(repeated[1.875]), repeated
     for u in (0.03, 1.97):  # filtered across the seam: red and green mixed
         assert not red(repeated[u]) and not green(repeated[u]), repeated
+
+
+def test_textures_over_the_gl_size_limit_are_scaled_down(ctx, monkeypatch: pytest.MonkeyPatch) -> None:
+    """GL refuses a texture with a side over GL_MAX_TEXTURE_SIZE (the mesh then drew black): it is
+    box-filtered down to fit, with a warning. Here the limit is made 2 for a 4x4 texture."""
+    stage = Stage(environment=PLAIN)
+    model = Model("q.glb", Skeleton(("quad",), [-1]), {}, [striped_quad(REPEAT)], {0: [0]})
+    stage.add_character(model, [], positions=np.zeros((1, 3)))
+    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 2)
+    with pytest.warns(
+        PlayerWarning, match=r"texture of mesh 'quad' is 4x4, more than this GL's 2-texel limit"
+    ):
+        image = draw(ctx, stage, 0.0, samples=0)
+    column, row = project(np.array([-1.5, 0.0, 0.0]))  # u = 0.25: the first texel (two red columns)
+    assert image[row, column][0] > 100 and image[row, column][1] < 10, image[row, column]
+    with pytest.warns(PlayerWarning, match="is 10x3, .* drawn scaled to 5x2"):
+        scaled = gpu_mesh.fit_texture(np.zeros((3, 10, 4), dtype=np.uint8), 5, "m")
+    assert scaled.shape == (2, 5, 4) and scaled.dtype == np.uint8  # aspect kept, within the limit
+
+
+def test_a_gl_error_fails_the_frame_instead_of_passing_it_off(ctx) -> None:
+    """GL flags errors rather than stopping: a frame drawn with one pending could be wrong, so
+    the renderer checks once per frame and raises ``RenderError`` naming it."""
+    limit = gpu_mesh.texture_size_limit(ctx)
+    oversized = ctx.texture((limit + 1, 1), 4)  # GL refuses it: GL_INVALID_VALUE, no exception
+    try:
+        with pytest.raises(RenderError, match="OpenGL reported GL_INVALID_VALUE while drawing the frame"):
+            draw(ctx, single_box_stage(), 0.0)
+    finally:
+        oversized.release()
+    assert ctx.error == "GL_NO_ERROR"  # the check read (and so cleared) it
+    draw(ctx, single_box_stage(), 0.0)  # and the next frame draws
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e-320, 1e300])
+def test_light_directions_of_any_length_light_alike(ctx, scale: float) -> None:
+    """Any non-zero length: norms that under- or overflow float64 gave NaN and a black frame."""
+    np.testing.assert_array_equal(unit_vector([scale, -scale, 0.0]), unit_vector([1.0, -1.0, 0.0]))
+
+    def lit(direction: list[float]) -> np.ndarray:
+        lights = (
+            Light("directional", np.full(3, 0.8), np.array(direction)),
+            Light("ambient", np.full(3, 0.2)),
+        )
+        stage = Stage(environment=Environment(background=BACKGROUND, lights=lights, ground_pattern=None))
+        stage.add_character(box_model(), [], positions=np.zeros((1, 3)))
+        return draw(ctx, stage, 0.0)
+
+    np.testing.assert_array_equal(lit([scale, -scale, 0.0]), lit([1.0, -1.0, 0.0]))
 
 
 def test_every_directional_light_adds_its_light(ctx) -> None:

@@ -475,6 +475,19 @@ ERRORS: list[tuple[str, list[tuple[str, Any]], str, str]] = [
     ("light colour size", [("lights", [{"kind": "ambient", "color": [1, 1, 1, 1]}])], "lights[0].color", "3"),
     ("ground enabled int", [("ground", {"enabled": 1})], "ground.enabled", "true or false"),
     ("ground size zero", [("ground", {"size": 0})], "ground.size", "> 0"),
+    ("ground size huge", [("ground", {"size": 1e8})], "ground.size", "<= 100000"),  # before: no ground
+    (
+        "intensity huge",
+        [("lights", [{"kind": "ambient", "intensity": 1e39}])],
+        "lights[0].intensity",
+        "<= 1e",
+    ),
+    (
+        "range too wide",
+        [(f"{CHARACTER}.time_offset", {"min": -1e308, "max": 1e308, "seed": 1})],
+        f"{CHARACTER}.time_offset.max",
+        "too wide: max - min overflows",
+    ),
     ("ground pattern", [("ground", {"pattern": "dots"})], "ground.pattern", "unknown value 'dots'"),
     ("ground colours count", [("ground", {"colors": [[0, 0, 0]]})], "ground.colors", "2 colours"),
     ("ground colour range", [("ground", {"colors": [[0, 0, 0], [0, -1, 0]]})], "ground.colors[1][1]", ">= 0"),

@@ -22,8 +22,10 @@ from scipy.spatial.transform import Rotation, Slerp
 import player
 from player.animation.binding import PoseBinding
 from player.animation.skinning import Skin, joint_matrices, skin_vertices
+from player.apps.render import render_images
 from player.errors import GltfFormatError, InvalidArgumentError
 from player.loaders.gltf import GltfModel, load_gltf
+from player.rendering.stage import Stage
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
 GLTF = SAMPLES / "gltf"
@@ -453,6 +455,13 @@ def test_several_and_shared_skins(tmp_path: Path) -> None:
     assert [mesh.skin for mesh in model.meshes] == [0, 1, 3, None]
     assert all(mesh.positions is model.meshes[0].positions for mesh in model.meshes)
     assert model.info.skins == 3
+    statue = model.meshes[3]  # drawn rigidly at its node: no joints or weights to skin it by
+    assert statue.joints is None and statue.weights is None and model.meshes[0].joints is not None
+    stage = Stage()
+    stage.add_character(model, list(model.clips.values()), positions=np.zeros((1, 3)))
+    for gpu_animation in (False, True):  # before: "skinned mesh needs one joint palette per instance"
+        image = next(render_images(stage, np.array([0.5]), (48, 32), samples=0, gpu_animation=gpu_animation))
+        assert image.shape == (32, 48, 3)
 
 
 # -- malformed skins -------------------------------------------------------------------------------

@@ -26,10 +26,19 @@ if TYPE_CHECKING:
 FRAMING_SAMPLES = 5
 
 
+#: Most frames one ``--frames`` range selects (over 19 days at 60 fps).
+MAX_FRAMES = 100_000_000
+
+
+def _whole(text: str) -> bool:
+    """True for a whole number written in ASCII digits (``str.isdigit`` also takes '²')."""
+    return text.isascii() and text.isdigit()
+
+
 def parse_size(text: str) -> tuple[int, int]:
     """``WIDTHxHEIGHT`` as two positive integers."""
     width, sep, height = text.lower().partition("x")
-    if not sep or not width.isdigit() or not height.isdigit():
+    if not sep or not _whole(width) or not _whole(height):
         raise InvalidArgumentError(f"size must look like 1280x720, got {text!r}", field="size")
     if int(width) < 1 or int(height) < 1:
         raise InvalidArgumentError(f"size must be at least 1x1, got {text!r}", field="size")
@@ -42,7 +51,7 @@ def parse_frames(text: str) -> range:
     if not sep:
         start, stop = "0", start
     start, stop = start.strip(), stop.strip()
-    if not start.isdigit() or not stop.isdigit():
+    if not _whole(start) or not _whole(stop):
         raise InvalidArgumentError(
             f"frames must look like 0:120 (whole frame numbers A:B, B excluded) or 120, got {text!r}",
             field="frames",
@@ -50,6 +59,14 @@ def parse_frames(text: str) -> range:
     if int(start) >= int(stop):
         raise InvalidArgumentError(
             f"frames {text!r} select no frame: the start must be less than the stop", field="frames"
+        )
+    if int(stop) > 2**53:  # beyond that, frame numbers are not exact as float64 times
+        raise InvalidArgumentError(f"frames {text!r}: frame numbers must be at most 2^53", field="frames")
+    if int(stop) - int(start) > MAX_FRAMES:
+        raise InvalidArgumentError(
+            f"frames {text!r} select {int(stop) - int(start)} frames, more than the {MAX_FRAMES} one "
+            "command renders",
+            field="frames",
         )
     return range(int(start), int(stop))
 

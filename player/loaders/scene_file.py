@@ -84,6 +84,13 @@ DEFAULT_LIGHTS = (
 )
 
 
+#: Widest ground drawn: its far corners set the far clipping plane, and beyond ~1e6 the depth
+#: buffer cannot tell the ground from what stands on it (the ground vanished at 1e8).
+MAX_GROUND_SIZE = 1e5
+#: Brightest light: the shaders' float32 colours overflow near 3.4e38 (1e39 turned scenes black).
+MAX_INTENSITY = 1e6
+
+
 @dataclass(frozen=True)
 class Ground:
     """A square ground plane at y = 0 of side ``size``, drawn as a ``checker`` or a ``grid``."""
@@ -542,7 +549,9 @@ class _Reader:
             raise self.fail(f"{location}.direction", "only directional lights have a direction")
         color = self.color(table["color"], f"{location}.color") if "color" in table else (1.0, 1.0, 1.0)
         intensity = (
-            self.number(table["intensity"], f"{location}.intensity", 0.0) if "intensity" in table else 1.0
+            self.number(table["intensity"], f"{location}.intensity", 0.0, MAX_INTENSITY)
+            if "intensity" in table
+            else 1.0
         )
         return Light(kind, color, intensity, direction)  # type: ignore[arg-type]
 
@@ -552,7 +561,7 @@ class _Reader:
         defaults = Ground()
         enabled = self.boolean(table["enabled"], "ground.enabled") if "enabled" in table else defaults.enabled
         size = (
-            self.number(table["size"], "ground.size", 0.0, open_low=True)
+            self.number(table["size"], "ground.size", 0.0, MAX_GROUND_SIZE, open_low=True)
             if "size" in table
             else defaults.size
         )
@@ -724,6 +733,10 @@ class _Reader:
         high = self.number(table["max"], f"{location}.max")
         if low > high:
             raise self.fail(f"{location}.max", f"must be >= min ({low:g}), got {high:g}")
+        if not math.isfinite(high - low):  # numpy cannot draw from a range wider than float64
+            raise self.fail(
+                f"{location}.max", f"the range {low:g} .. {high:g} is too wide: max - min overflows"
+            )
         return Uniform(low, high, self.seed(table["seed"], f"{location}.seed"))
 
 

@@ -22,6 +22,17 @@ def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) ->
     return matrix44.create_perspective_projection(fov_y_degrees, aspect, near, far, dtype=np.float64).T
 
 
+def unit_vector(vector: object) -> np.ndarray:
+    """``vector`` scaled to length 1, first by its largest component, so that vectors whose
+    length under- or overflows float64 (1e-200, 1e308) keep their direction; zero stays zero."""
+    values = np.asarray(vector, dtype=np.float64)
+    largest = np.abs(values).max()
+    if not largest > 0.0:
+        return np.zeros_like(values)
+    scaled = values / largest
+    return scaled / np.linalg.norm(scaled)
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     """View matrix putting ``eye`` at the origin and ``target`` on the -Z axis, ``up`` towards +Y."""
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))

@@ -20,6 +20,18 @@ class GraphicsUnavailableError(PlayerError, RuntimeError):
     """No usable OpenGL: EGL or an X display is missing; the message says what to install."""
 
 
+class RenderError(PlayerError, RuntimeError):
+    """OpenGL reported an error while drawing a frame, so the frame would be wrong; the message
+    names the GL error. Raised instead of writing or showing that frame."""
+
+
+def check_gl(ctx: moderngl.Context, doing: str) -> None:
+    """Raise ``RenderError`` if GL flagged an error since the last check (reading clears it)."""
+    error = ctx.error
+    if error != "GL_NO_ERROR":
+        raise RenderError(f"OpenGL reported {error} while {doing}: the frame would be wrong")
+
+
 EGL_HINT = "install EGL and Mesa's drivers (Debian: apt-get install libegl1 libgl1-mesa-dri)"
 
 

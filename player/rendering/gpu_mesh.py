@@ -9,12 +9,13 @@ vec4s per instance, and GPU animation writes the tints once.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, PlayerWarning
 from player.loaders.model import MeshData
 from player.maths.transforms import to_gl
 from player.rendering.winding import FRONT
@@ -73,14 +74,62 @@ def texture_filter(ctx: moderngl.Context, modes: tuple[int | None, int | None]) 
     return minify, magnify
 
 
-def _data_texture(ctx: moderngl.Context, texels: np.ndarray) -> moderngl.Texture:
-    """An RGBA32F texture holding ``texels`` (K, 4) in rows of PALETTE_WIDTH (read by texelFetch)."""
-    rows = max(-(-len(texels) // PALETTE_WIDTH), 1)
-    data = np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32)
+def texture_size_limit(ctx: moderngl.Context) -> int:
+    """The largest texture width or height this GL allows (16384 on llvmpipe)."""
+    return int(ctx.info["GL_MAX_TEXTURE_SIZE"])
+
+
+def data_shape(ctx: moderngl.Context, texels: int, what: str) -> tuple[int, int]:
+    """(width, rows) of a data texture for ``texels`` RGBA texels: rows of PALETTE_WIDTH, or as
+    wide as the GL allows when that many rows would pass its texture size limit.
+
+    The shaders read each texture's own width (``textureSize``). More texels than the largest
+    texture holds raise ``InvalidArgumentError`` naming ``what`` (before, GL refused the
+    texture and the mesh was silently not drawn).
+    """
+    limit = texture_size_limit(ctx)
+    width = min(PALETTE_WIDTH, limit)
+    rows = max(-(-int(texels) // width), 1)
+    if rows > limit:
+        width = limit
+        rows = -(-int(texels) // width)
+    if rows > limit:
+        raise InvalidArgumentError(
+            f"{what} need {texels} texels, more than this GL's largest texture ({limit}x{limit}) "
+            "holds: draw fewer instances",
+            field="count",
+        )
+    return width, rows
+
+
+def _data_texture(ctx: moderngl.Context, texels: np.ndarray, what: str) -> moderngl.Texture:
+    """An RGBA32F texture holding ``texels`` (K, 4) row by row (read by texelFetch)."""
+    width, rows = data_shape(ctx, len(texels), what)
+    data = np.zeros((rows * width, 4), dtype=np.float32)
     data[: len(texels)] = texels
-    texture = ctx.texture((PALETTE_WIDTH, rows), 4, data.tobytes(), dtype="f4")
+    texture = ctx.texture((width, rows), 4, data.tobytes(), dtype="f4")
     texture.filter = (ctx.NEAREST, ctx.NEAREST)
     return texture
+
+
+def fit_texture(image: np.ndarray, limit: int, name: str) -> np.ndarray:
+    """``image`` (H, W, 4), scaled down (box filter, aspect kept) when a side is over ``limit``:
+    GL refuses larger textures, and the mesh would draw black. Says so with a ``PlayerWarning``."""
+    height, width = image.shape[:2]
+    if max(height, width) <= limit:
+        return image
+    from PIL import Image
+
+    scale = limit / max(height, width)
+    size = (max(1, min(limit, round(width * scale))), max(1, min(limit, round(height * scale))))
+    warnings.warn(
+        f"the texture of mesh {name!r} is {width}x{height}, more than this GL's {limit}-texel "
+        f"limit: drawn scaled to {size[0]}x{size[1]}",
+        PlayerWarning,
+        stacklevel=2,
+    )
+    scaled = Image.fromarray(image, "RGBA").resize(size, Image.Resampling.BOX)
+    return np.ascontiguousarray(np.asarray(scaled, dtype=np.uint8))
 
 
 def skinned(mesh: MeshData) -> bool:
@@ -172,9 +221,13 @@ class GpuMesh:
             texels = np.zeros((len(mesh.positions), self.morph_count, 2, 4), dtype=np.float32)
             texels[..., 0, :3] = np.swapaxes(targets, 0, 1)
             texels[..., 1, :3] = np.swapaxes(normals, 0, 1)
-            self.morph_targets = _data_texture(ctx, texels.reshape(-1, 4))
+            self.morph_targets = _data_texture(
+                ctx, texels.reshape(-1, 4), f"the morph targets of mesh {mesh.name!r}"
+            )
         if mesh.texture is not None:
-            image = np.ascontiguousarray(mesh.texture, dtype=np.uint8)
+            image = fit_texture(
+                np.ascontiguousarray(mesh.texture, dtype=np.uint8), texture_size_limit(ctx), mesh.name
+            )
             self.texture = ctx.texture((image.shape[1], image.shape[0]), 4, image.tobytes())
             self.texture.build_mipmaps()
             # GL repeats or clamps to the edge; mirrored repeat folds the coordinates into
@@ -197,7 +250,6 @@ class GpuMesh:
         """How many morph targets this mesh has, and its target texture."""
         program = self.program
         program["u_morph_count"].value = self.morph_count
-        program["u_morph_width"].value = PALETTE_WIDTH
         if self.morph_count:
             self.morph_targets.use(2)
             program["u_morph_targets"].value = 2
@@ -207,17 +259,24 @@ class GpuMesh:
 
         The texture is made once and re-made only when more rows are needed than it has.
         """
-        rows = max(-(-len(texels) // PALETTE_WIDTH), 1)
+        texture = self._data_texture_for(name, len(texels))
+        width, rows = texture.size
+        data = np.zeros((rows * width, 4), dtype=np.float32)
+        data[: len(texels)] = texels
+        texture.write(data.tobytes())
+        texture.use(unit)
+
+    def _data_texture_for(self, name: str, texels: int) -> moderngl.Texture:
+        """Data texture attribute ``name``, (re)made only when it cannot hold ``texels`` texels."""
+        what = {"palette": "the joint palettes", "morph_weights": "the morph weights"}[name]
+        width, rows = data_shape(self.ctx, texels, f"{what} of mesh {self.mesh.name!r}")
         texture = getattr(self, name)
-        if texture is None or texture.height < rows:
+        if texture is None or texture.width * texture.height < texels or texture.width != width:
             if texture is not None:
                 texture.release()
-            texture = _data_texture(self.ctx, np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32))
+            texture = _data_texture(self.ctx, np.zeros((width * rows, 4), dtype=np.float32), what)
             setattr(self, name, texture)
-        data = np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32)
-        data[: len(texels)] = texels
-        texture.write(data.tobytes(), viewport=(0, 0, PALETTE_WIDTH, rows))
-        texture.use(unit)
+        return texture
 
     def _upload_morph_weights(self, count: int, weights: np.ndarray | None) -> None:
         """Each instance's morph weights (M, T); the mesh's default weights where none are given."""
@@ -240,7 +299,6 @@ class GpuMesh:
         self.palette.use(1)
         self.program["u_palette"].value = 1
         self.program["u_joint_count"].value = joint_count
-        self.program["u_palette_width"].value = PALETTE_WIDTH
 
     def reserve(self, count: int) -> None:
         """Make the instance buffer hold at least ``count`` rows (the buffer object stays the same)."""
@@ -252,12 +310,7 @@ class GpuMesh:
 
     def reserve_palette(self, matrices: int) -> moderngl.Texture:
         """The palette texture, (re)made to hold at least ``matrices`` joint matrices."""
-        rows = max(-(-int(matrices) * 4 // PALETTE_WIDTH), 1)
-        if self.palette is None or self.palette.height < rows:
-            if self.palette is not None:
-                self.palette.release()
-            self.palette = _data_texture(self.ctx, np.zeros((rows * PALETTE_WIDTH, 4), dtype=np.float32))
-        return self.palette
+        return self._data_texture_for("palette", int(matrices) * 4)
 
     def draw_prepared(
         self, count: int, joint_count: int = 0, morph_weights: np.ndarray | None = None

@@ -56,6 +56,10 @@ MP4_CRF = 18
 MP4_PRESET = "medium"
 MP4_THREADS = 4
 GIF_MIN_DELAY_CS = 2
+#: Longest GIF frame delay in 1/100 s (a 16-bit field).
+GIF_MAX_DELAY_CS = 65535
+#: Frame rates ffmpeg's raw-video input reads as given (it fails or misparses far outside).
+MP4_FPS = (0.001, 100_000.0)
 GIF_MAX_SIZE = 65535
 
 _FIELD_TYPES = ("", "d", "x", "X", "o", "b")
@@ -305,6 +309,11 @@ class Mp4Sink(FrameSink):
             ) from error
         self._write_frames = imageio_ffmpeg.write_frames
         self.target = target
+        if not MP4_FPS[0] <= fps <= MP4_FPS[1]:  # ffmpeg cannot parse rates far outside (and prints)
+            raise InvalidArgumentError(
+                f"{target}: MP4 frame rates run from {MP4_FPS[0]:g} to {MP4_FPS[1]:g} fps, not {fps:g}",
+                field="fps",
+            )
         _check_target(target, force)
         super().__init__(target.parent, fps, frame_count, force)
 
@@ -358,6 +367,12 @@ class GifSink(FrameSink):
 
     def __init__(self, target: Path, fps: float, frame_count: int, force: bool) -> None:
         self.target = target
+        if max(gif_delays(1, fps)) + 1 > GIF_MAX_DELAY_CS:  # a frame's 16-bit delay field
+            raise InvalidArgumentError(
+                f"{target}: a GIF frame lasts at most {GIF_MAX_DELAY_CS / 100:g} s, so its frame rate "
+                f"must be at least {100 / (GIF_MAX_DELAY_CS - 1):.4g} fps, not {fps:g}",
+                field="fps",
+            )
         self._frames: list[Image.Image] = []
         _check_target(target, force)
         super().__init__(target.parent, fps, frame_count, force)
@@ -390,6 +405,12 @@ class GifSink(FrameSink):
                 )
         except OSError as error:
             raise _write_error(self.target, error) from error
+        except OverflowError:  # Pillow merges identical frames in a row, adding up their delays
+            raise InvalidArgumentError(
+                f"{self.target}: identical frames in a row last longer at {self.fps:g} fps than the "
+                f"{GIF_MAX_DELAY_CS / 100:g} s one GIF frame can hold; raise the frame rate or write an MP4",
+                field="fps",
+            ) from None
         self._frames.clear()
         self._publish(self._file, self.target)
 

@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from player.errors import InvalidArgumentError
-from player.maths.transforms import to_gl
+from player.maths.transforms import to_gl, unit_vector
 from player.rendering.blending import back_to_front
 from player.rendering.camera import Camera
-from player.rendering.context import shader
+from player.rendering.context import check_gl, shader
 from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, skinned
 from player.rendering.stage import Environment, MeshBatch, Stage, srgb_to_linear
 from player.rendering.winding import FRONT, VARIES
@@ -246,7 +246,7 @@ class Renderer:
         directions = np.tile([0.0, -1.0, 0.0], (MAX_DIRECTIONAL_LIGHTS, 1))
         colors = np.zeros((MAX_DIRECTIONAL_LIGHTS, 3))
         for slot, light in enumerate(directional):
-            directions[slot] = light.direction / np.linalg.norm(light.direction)
+            directions[slot] = unit_vector(light.direction)
             colors[slot] = light.color
         # As many as the compiled shader kept (a driver may drop array entries it proves unused).
         kept = program["u_light_directions"].array_length
@@ -312,6 +312,7 @@ class Renderer:
         ctx.disable(ctx.CULL_FACE)
         if self.target is not self.resolved:
             ctx.copy_framebuffer(self.resolved, self.target)
+        check_gl(ctx, "drawing the frame")  # never a silently wrong frame
 
     @staticmethod
     def _draw(mesh: GpuMesh, batch: MeshBatch | PreparedBatch) -> None:

@@ -19,6 +19,7 @@ from player.loaders.mesh import load_mesh
 from player.loaders.model import MeshData, Model
 from player.loaders.scene_file import Character as CharacterSpec
 from player.loaders.scene_file import ClipRef, Scene, load_scene
+from player.maths.transforms import unit_vector
 from player.rendering.stage import Environment, Light, Stage, srgb_to_linear
 from player.resources import asset_path
 
@@ -61,9 +62,7 @@ def environment_of(scene: Scene) -> Environment:
         Light(
             light.kind,
             srgb_to_linear(light.color) * light.intensity,
-            None
-            if light.direction is None
-            else np.asarray(light.direction) / np.linalg.norm(light.direction),
+            None if light.direction is None else unit_vector(light.direction),
         )
         for light in scene.lights
     )

@@ -429,16 +429,51 @@ class Stage:
             for i, m in enumerate(self.meshes)
             if len(m.positions)
         }
+        skinned: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
         for t in np.atleast_1d(times):
             for batch in self.batches(float(t)):
                 if batch.mesh not in boxes or not len(batch.matrices):
                     continue
-                lo, hi = boxes[batch.mesh]
-                corners = np.array(
-                    [[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-                )
-                points = (batch.matrices @ corners.T)[:, :3].transpose(0, 2, 1).reshape(-1, 3)
-                low, high = np.minimum(low, points.min(axis=0)), np.maximum(high, points.max(axis=0))
+                parts = [(batch.matrices[:, None], box_corners(*boxes[batch.mesh])[None])]
+                if batch.palette is not None:  # skinned: each joint's box under its matrix instead
+                    if batch.mesh not in skinned:
+                        skinned[batch.mesh] = skinned_corners(self.meshes[batch.mesh], batch.palette.shape[1])
+                    per_joint, rigid = skinned[batch.mesh]
+                    parts = [(batch.matrices[:, None] @ batch.palette, per_joint)]
+                    if rigid is not None:
+                        parts.append((batch.matrices[:, None], rigid[None]))
+                for transforms, corners in parts:  # (M, J, 4, 4) and (J, 8, 4)
+                    points = np.einsum("mjab,jcb->mjca", transforms, corners)[..., :3].reshape(-1, 3)
+                    points = points[~np.isnan(points).any(axis=1)]
+                    if len(points):
+                        low, high = np.minimum(low, points.min(axis=0)), np.maximum(high, points.max(axis=0))
         if not np.all(np.isfinite(low)):
             return np.full(3, -1.0), np.full(3, 1.0)
         return low, high
+
+
+def box_corners(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 4) of the box ``low``..``high``, homogeneous."""
+    return np.array(
+        [[x, y, z, 1.0] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
+    )
+
+
+def skinned_corners(mesh: MeshData, joint_count: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Per joint, the corners (J, 8, 4) of the box of the vertices it moves (weight > 0; NaN for a
+    joint that moves none), and the corners (8, 4) of the vertices no joint moves (they follow the
+    mesh node; None when there are none). A skinned vertex is a weighted mean of its joints'
+    transforms of it, so these boxes under their matrices bound the drawn mesh."""
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    weights = np.asarray(mesh.weights) > 0
+    joints = np.asarray(mesh.joints, dtype=np.int64)
+    moved = np.zeros((len(positions), joint_count), dtype=bool)
+    vertices = np.broadcast_to(np.arange(len(positions))[:, None], joints.shape)
+    used = weights & (joints < joint_count)
+    moved[vertices[used], joints[used]] = True
+    corners = np.full((joint_count, 8, 4), np.nan)
+    for joint in np.flatnonzero(moved.any(axis=0)):  # once per mesh and framing, not per frame
+        chosen = positions[moved[:, joint]]
+        corners[joint] = box_corners(chosen.min(axis=0), chosen.max(axis=0))
+    rigid = positions[~weights.any(axis=1)]
+    return corners, (box_corners(rigid.min(axis=0), rigid.max(axis=0)) if len(rigid) else None)

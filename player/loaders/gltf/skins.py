@@ -244,8 +244,13 @@ def load_skins(document: GltfDocument, loaded: LoadedMeshes, parents: np.ndarray
 def bind(
     document: GltfDocument, loaded: LoadedMeshes, mesh: int, skins: list[Skin], entry: int | None, node: int
 ) -> MeshData:
-    """``loaded.meshes[mesh]`` with ``skin`` set to ``entry``, its joint indices checked against it."""
+    """``loaded.meshes[mesh]`` with ``skin`` set to ``entry``, its joint indices checked against it.
+
+    At a node without a skin (``entry`` None) the mesh is drawn rigidly there, so its joints and
+    weights are dropped: they mean nothing without a skin (glTF 2.0 §3.7.3).
+    """
     data = loaded.meshes[mesh]
-    if entry is not None:
-        check_joint_range(document, loaded.primitives[mesh], data, skins[entry], f"nodes[{node}]")
+    if entry is None:
+        return dataclasses.replace(data, skin=None, joints=None, weights=None)
+    check_joint_range(document, loaded.primitives[mesh], data, skins[entry], f"nodes[{node}]")
     return dataclasses.replace(data, skin=entry)

@@ -36,7 +36,7 @@ from player.rendering.gpu_animation.compute import (
     set_uniforms,
 )
 from player.rendering.gpu_animation.gpu_clip import GpuClip
-from player.rendering.gpu_mesh import INSTANCE_FLOATS, PALETTE_WIDTH, GpuMesh
+from player.rendering.gpu_mesh import INSTANCE_FLOATS, GpuMesh
 
 if TYPE_CHECKING:
     import moderngl
@@ -330,7 +330,6 @@ class GpuCrowd:
             u_node_count=self.clip.node_count,
             u_joint_count=target.joint_count,
             u_mesh_node=target.mesh_node,
-            u_palette_width=PALETTE_WIDTH,
         )
         dispatch(program, self.count * target.joint_count)
 
