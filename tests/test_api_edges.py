@@ -19,7 +19,7 @@ from player.loaders.clip_file import load_clip, save_clip
 from player.loaders.files import load_clips, load_model
 from player.maths import quaternion as quat
 from player.rendering.output import open_sink
-from player.rendering.scene_stage import stage_from_file
+from player.rendering.scene_stage import crowd_stage, stage_from_file
 from player.rendering.stage import Stage
 
 BVH = SAMPLES / "bvh" / "sinusoidal.bvh"
@@ -291,3 +291,17 @@ def test_errors_survive_pickling_and_copying_with_their_details() -> None:
         for again in (pickle.loads(pickle.dumps(error)), copy.copy(error)):
             assert type(again) is type(error) and str(again) == str(error)
             assert vars(again) == vars(error)
+
+
+@pytest.mark.parametrize("name", ["Box/glTF-Binary/Box.glb", "Fox/glTF-Binary/Fox.glb"])
+def test_crowd_members_do_not_overlap_at_rest(name: str) -> None:
+    """The grid spacing covers what a model draws, not only where its nodes are: Box's nodes
+    coincide (spacing was 0.0009 for a 1-unit box) and Fox's bones span less than its body."""
+    stage = crowd_stage(SAMPLES / "gltf" / name, [], 4)
+    positions = stage.characters[0].positions
+    alone = Stage()
+    alone.add_character(load_model(SAMPLES / "gltf" / name), [], positions=np.zeros((1, 3)))
+    low, high = alone.bounds(np.zeros(1))
+    footprint = max(high[0] - low[0], high[2] - low[2])
+    gaps = np.abs(np.diff(np.unique(positions[:, 0])))
+    assert len(gaps) and gaps.min() >= footprint, (gaps, footprint)

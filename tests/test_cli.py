@@ -95,6 +95,30 @@ def test_info_of_a_gltf_model_text_and_json() -> None:
     walk = document["animations"][1]
     assert walk["channels"] == 21 and walk["interpolations"] == ["LINEAR"]
     assert walk["duration"] == pytest.approx(0.708333, abs=1e-5)
+    assert document["skipped_primitives"] == []
+
+
+def test_info_lists_the_primitives_it_skips(tmp_path: Path) -> None:
+    """As the README says: points and lines are skipped, and listed by player info."""
+    box = json.loads((SAMPLES / "gltf" / "Box" / "glTF" / "Box.gltf").read_text())
+    primitive = box["meshes"][0]["primitives"][0]
+    box["meshes"][0]["primitives"] += [{**primitive, "mode": 0}, {**primitive, "mode": 1}]
+    for buffer in box["buffers"]:  # the copy reads the sample's buffer where it lies
+        buffer["uri"] = (
+            "data:application/octet-stream;base64,"
+            + __import__("base64")
+            .b64encode((SAMPLES / "gltf" / "Box" / "glTF" / buffer["uri"]).read_bytes())
+            .decode()
+        )
+    path = tmp_path / "points.gltf"
+    path.write_text(json.dumps(box))
+    document = json.loads(_run("info", str(path), "--json").stdout)
+    assert document["skipped_primitives"] == [
+        "meshes[0].primitives[1] (POINTS)",
+        "meshes[0].primitives[2] (LINES)",
+    ]
+    text = _run("info", str(path)).stdout
+    assert "skipped (not drawn): meshes[0].primitives[1] (POINTS)" in text
 
 
 def test_info_of_bvh_and_clip_files(wave_clip_path: Path) -> None:

@@ -23,6 +23,7 @@ from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.clip_file import save_clip
 from player.loaders.files import load_clips, load_model
 from player.rendering.scene_stage import crowd_stage, stage_from_file
+from player.resources import asset_path
 
 FOX = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 BOX_ANIMATED = SAMPLES / "gltf" / "BoxAnimated" / "glTF-Binary" / "BoxAnimated.glb"
@@ -65,7 +66,9 @@ def test_plots_are_png_files_checked_before_any_work(
 
 def test_a_plot_that_cannot_be_written_leaves_nothing(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
     error = fails_cleanly(capsys, "plot", str(BVH), "--out", str(tmp_path / "missing" / "p.png"))
-    assert "cannot write" in error and "missing" in error
+    assert (
+        "the folder" in error and "missing" in error and "does not exist" in error
+    )  # checked before plotting
     (tmp_path / "folder.png").mkdir()
     assert "is a directory" in fails_cleanly(capsys, "plot", str(BVH), "--out", str(tmp_path / "folder.png"))
     assert [p.name for p in tmp_path.iterdir()] == ["folder.png"]
@@ -458,3 +461,48 @@ def test_motion_too_large_to_fit_names_the_file_and_channel(
     error = fails_cleanly(capsys, "fit", str(huge), "--tol", "0.5", "--angle-tol", "0.5", "--out", str(out))
     assert f"{huge}: hip.translation: values beyond" in error and "cannot be fitted" in error
     assert not out.exists()
+
+
+def test_view_plays_the_models_clips_in_turn() -> None:
+    """Without --clip, one copy plays the first clip (as render and sample do) and N copies take
+    the clips in turn, whatever the seed; before, each copy drew one at random."""
+    for seed in (0, 1):
+        one = crowd_stage(FOX, [], 1, seed=seed, clips_in_turn=True)
+        assert [group.clip.name for group in one.characters[0].groups] == ["Survey"]
+    many = crowd_stage(FOX, [], 6, seed=1, clips_in_turn=True).characters[0]
+    names = list(load_model(FOX).clips)
+    played = {}
+    for group in many.groups:
+        for member in group.members:
+            played[int(member)] = group.clip.name
+    assert [played[i] for i in range(6)] == [names[i % 3] for i in range(6)]
+
+
+def test_every_output_is_checked_before_any_is_written(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    """A --plot in a missing folder (or onto a FIFO) fails before the fitted clip is saved."""
+    out = tmp_path / "fit.clip.json"
+    error = fails_cleanly(
+        capsys, "fit", str(BVH), "--out", str(out), "--plot", str(tmp_path / "nope" / "p.png")
+    )
+    assert f"the folder {tmp_path / 'nope'} does not exist" in error and not out.exists()
+    fifo = tmp_path / "pipe.png"
+    os.mkfifo(fifo)
+    error = fails_cleanly(capsys, "fit", str(BVH), "--out", str(out), "--plot", str(fifo), "--force")
+    assert "not a regular file" in error and not out.exists()
+    error = fails_cleanly(
+        capsys, "bake", str(BVH), "--fps", "30", "--out", str(tmp_path / "f" / "b.clip.json")
+    )
+    assert "does not exist" in error
+
+
+def test_a_scene_clip_that_does_not_fit_its_model_names_the_scene_field(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    fox = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
+    scene = tmp_path / "mixed.scene.toml"
+    robot = asset_path("models/robot.glb")
+    scene.write_text(
+        f'format = "player.scene"\nversion = 1\n[[characters]]\nmodel = "{robot}"\nclips = ["{fox}"]\n'
+    )
+    error = fails_cleanly(capsys, "render", str(scene), "--out", str(tmp_path / "x.png"), *SIZE)
+    assert f"{scene}: characters[0].clips: clip 'Survey' animates nodes the skeleton does not have" in error

@@ -28,6 +28,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
+from player.atomic_write import check_replaceable
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
 from player.loaders.files import choose_clip, load_clips
@@ -222,7 +223,10 @@ def build_parser() -> argparse.ArgumentParser:
         "view", help="view a (skinned) glTF model, one or many, in a window or headless"
     )
     view.add_argument("model", help="a .gltf or .glb file")
-    view.add_argument("--clip", help="clip to play (default: the model's clips, one per instance)")
+    view.add_argument(
+        "--clip",
+        help="clip to play (default: the model's clips in turn, one per instance; one plays the first)",
+    )
     view.add_argument("--count", type=int, default=1, help="number of instances (default 1)")
     view.add_argument("--seed", type=_seed, default=0, help="seed of offsets, speeds and tints")
     view.add_argument("--headless", action="store_true", help="render to --out instead of opening a window")
@@ -319,6 +323,7 @@ def file_summary(path: str) -> dict[str, Any]:
     info = getattr(model, "info", None)  # glTF models carry counts of what the file holds
     if info is not None:
         summary.update({"meshes": info.meshes, "primitives": info.primitives, "skins": info.skins})
+        summary["skipped_primitives"] = list(info.skipped_primitives)  # points and lines: not drawn
     animations = []
     for clip in clips.values():
         entry = {key: value for key, value in clip_summary(clip).items() if key != "tracks"}
@@ -348,6 +353,7 @@ def run_info(arguments: argparse.Namespace) -> int:
             f"{summary[k]} {k}" for k in ("nodes", "meshes", "primitives", "skins") if k in summary
         )
         lines.append(f"  {facts}")
+        lines += [f"  skipped (not drawn): {where}" for where in summary.get("skipped_primitives", ())]
         for clip in summary["animations"]:
             lines.append(
                 f"  animation {clip['name']!r}: {clip['duration']:g} s, {clip['channels']} channels, "
@@ -409,6 +415,14 @@ def _output(text: str, extensions: tuple[str, ...], force: bool, command: str, o
         raise UsageError(f"player {command}: {option} {text!r} must end in {' or '.join(extensions)}")
     if path.is_dir():
         raise UsageError(f"player {command}: {option} {text!r} is a directory")
+    folder = path.parent
+    if not folder.is_dir():  # found now, not after the work (and after other outputs are written)
+        problem = "is not a folder" if folder.exists() else "does not exist"
+        raise UsageError(f"player {command}: {option} {text!r}: the folder {folder} {problem}")
+    try:
+        check_replaceable(path)
+    except OSError as error:
+        raise UsageError(f"player {command}: {option} {text!r}: {error.strerror}") from None
     if os.path.lexists(path) and not force:
         raise UsageError(f"player {command}: {text} exists; pass --force to overwrite it")
     return path
@@ -583,7 +597,13 @@ def run_view(arguments: argparse.Namespace) -> int:
 
     count = _count(arguments.count, "view")
     stage = crowd_stage(
-        arguments.model, [], count, seed=arguments.seed, clip_name=arguments.clip, loop=arguments.loop
+        arguments.model,
+        [],
+        count,
+        seed=arguments.seed,
+        clip_name=arguments.clip,
+        loop=arguments.loop,
+        clips_in_turn=True,  # the first clip for one instance, as render and sample play
     )
     if count == 1:
         stage.characters[0].time_offsets[:] = 0.0

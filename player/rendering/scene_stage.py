@@ -110,16 +110,24 @@ def stage_from_scene(scene: Scene) -> Stage:
         model = _character_model(spec, cache, scene, number)
         clips = [cache.clip(reference) for reference in spec.clips]
         instances = spec.instances()
-        stage.add_character(
-            model,
-            clips,
-            positions=instances.positions,
-            clip_index=instances.clip_index,
-            time_offsets=instances.time_offsets,
-            speeds=instances.speeds,
-            tints=instances.colors,
-            scale=spec.scale,
-        )
+        try:
+            stage.add_character(
+                model,
+                clips,
+                positions=instances.positions,
+                clip_index=instances.clip_index,
+                time_offsets=instances.time_offsets,
+                speeds=instances.speeds,
+                tints=instances.colors,
+                scale=spec.scale,
+            )
+        except InvalidArgumentError as failure:  # clips that do not fit the model: say where
+            where = (
+                f"characters[{number}].clips"
+                if failure.field in ("clip", "clips")
+                else f"characters[{number}]"
+            )
+            raise SceneFormatError(scene.path, where, str(failure)) from None
     return stage
 
 
@@ -180,12 +188,15 @@ def crowd_stage(
     spacing: float | None = None,
     clip_name: str | None = None,
     loop: str | None = None,
+    clips_in_turn: bool = False,
 ) -> Stage:
     """``count`` characters on a grid, each with its own time offset, speed and clip.
 
     Clips come from clip files, else the model's clip ``clip_name``, else all the model's
-    clips; every clip is compiled once and shared by all the instances that play it. ``loop``
-    as for ``stage_from_file``: by default ``repeat`` when the clips are the model's own.
+    clips; every clip is compiled once and shared by all the instances that play it. Each
+    instance draws its clip at random (seeded), or with ``clips_in_turn`` instance i plays clip
+    i mod the clip count (one instance: the first clip). ``loop`` as for ``stage_from_file``: by
+    default ``repeat`` when the clips are the model's own.
     """
     model = load_model(model_path if model_path is not None else asset_path(ROBOT))
     clips: list[Clip] = []
@@ -200,21 +211,26 @@ def crowd_stage(
     if not clips and model_path is None:
         clips = [choose_clip(p, load_clips(p)[1], None) for p in _robot_clips()]
     rng = np.random.default_rng(seed)
-    extent = np.ptp(model.skeleton.rest_world()[:, :3, 3], axis=0).max() if model.skeleton.count > 1 else 1.0
-    spacing = spacing if spacing is not None else max(float(extent), 1e-3) * 0.9
+    spacing = spacing if spacing is not None else crowd_spacing(model)
     columns = int(np.ceil(np.sqrt(count)))
     index = np.arange(count)
     positions = np.zeros((count, 3))
     positions[:, 0] = (index % columns - (columns - 1) / 2.0) * spacing
     positions[:, 2] = (index // columns - (int(np.ceil(count / columns)) - 1) / 2.0) * spacing
     longest = max((c.duration for c in clips), default=1.0) or 1.0
+    if not clips:
+        clip_index = None
+    elif clips_in_turn:
+        clip_index = np.arange(count) % len(clips)
+    else:
+        clip_index = rng.integers(0, len(clips), count)
     stage = Stage(name="crowd")
     try:
         stage.add_character(
             model,
             clips,
             positions=positions,
-            clip_index=rng.integers(0, max(len(clips), 1), count) if clips else None,
+            clip_index=clip_index,
             time_offsets=rng.uniform(0.0, longest, count),
             speeds=rng.uniform(0.85, 1.15, count),
             tints=np.concatenate([rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
@@ -226,6 +242,18 @@ def crowd_stage(
         sources = ", ".join(str(path) for path in clip_paths)
         raise InvalidArgumentError(f"{sources} on {model.path}: {failure}", field="clip") from None
     return _with_loop(stage, loop, MODEL_LOOP if own_clips else "clip")
+
+
+def crowd_spacing(model: Model) -> float:
+    """Grid spacing for a crowd of ``model``: 0.9 of its skeleton's extent (room to move), and
+    at least 1.2 times the footprint of what it draws at rest (x or z), so that models whose
+    nodes sit close together (a box, a fox's bones) do not overlap."""
+    extent = np.ptp(model.skeleton.rest_world()[:, :3, 3], axis=0).max() if model.skeleton.count > 1 else 1.0
+    alone = Stage()
+    alone.add_character(model, [], positions=np.zeros((1, 3)))
+    low, high = alone.bounds(np.zeros(1))
+    footprint = max(float(high[0] - low[0]), float(high[2] - low[2]))
+    return max(float(extent) * 0.9, footprint * 1.2, 1e-3)
 
 
 def _robot_clips() -> list[str]:
