@@ -241,7 +241,7 @@ def test_frame_ranges() -> None:
     assert parse_frames("0:120") == range(0, 120)
     assert parse_frames("30") == range(0, 30)
     assert parse_frames(" 3 : 5 ") == range(3, 5)
-    huge = f"{2**53 + 1}"
+    huge, endless = f"{2**53 + 1}", "9" * 5000  # int() refuses 5000 digits with a ValueError
     for text in (
         "10:5",
         "0",
@@ -255,6 +255,7 @@ def test_frame_ranges() -> None:
         "99999999999999999999",
         huge,
         "0:100000001",
+        f"0:{endless}",
     ):
         with pytest.raises(InvalidArgumentError) as caught:
             parse_frames(text)
@@ -265,6 +266,7 @@ def test_sizes_must_be_positive(capsys: pytest.CaptureFixture) -> None:
     assert "at least 1x1" in fails_cleanly(capsys, "render", "--size", "0x0")
     assert "1280x720" in fails_cleanly(capsys, "render", "--size", "wide")
     assert "1280x720" in fails_cleanly(capsys, "render", "--size", "²x90")  # before: a ValueError traceback
+    assert "1280x720" in fails_cleanly(capsys, "render", "--size", "1x" + "9" * 5000)
     assert "whole frame numbers" in fails_cleanly(capsys, "render", "--frames", "²")
 
 

@@ -494,6 +494,7 @@ def test_empty_frame_refused(tmp_path: Path) -> None:
             0.0015,
             "a GIF frame lasts at most 655.35 s",
         ),  # before: Pillow's OverflowError at the end
+        ("tiny.gif", 5e-324, "a GIF frame lasts at most 655.35 s"),  # 100 / fps is inf
         ("slow.mp4", 1e-7, "MP4 frame rates run from 0.001 to 100000 fps"),  # before: six lines of ffmpeg
         ("fast.mp4", 1e300, "MP4 frame rates run from"),
     ],

@@ -290,7 +290,9 @@ def test_a_clip_may_begin_before_its_keys() -> None:
     assert (clip.start, clip.given_start, clip.duration) == (0.0, 0.0, 2.0)
     assert clip != later and "t=[0, 2]" in repr(clip)
     assert Clip("c", [Track("n", "x", channel)], start=1.5).start == 1.0  # the earliest key is earlier
-    assert Clip("empty", [], start=3.0).start == 3.0 and Clip("empty", []).start == 0.0
+    empty = Clip("empty", [], start=3.0)
+    assert (empty.start, empty.end, empty.duration) == (3.0, 3.0, 0.0)  # not -3 s long
+    assert (Clip("empty", []).start, Clip("empty", []).duration) == (0.0, 0.0)
     baked = bake_clip(clip, 4.0)
     assert baked.given_start == 0.0 and baked.start == 0.0
 

@@ -532,6 +532,16 @@ PROJECTIVE = IDENTITY + np.eye(1, 16, 3)[0]  # column-major entry 3 is row 3, co
             "meshes[0].primitives[0].attributes.JOINTS_0 (accessors[",
             "vertex 1 uses joint 2 (weight 1), but skins[0] of nodes[0] has only 2 joints",
         ),
+        (  # indexed, without normals: split into corners for flat shading, still named by file vertex
+            lambda triangle: (
+                attribute("JOINTS_0", [[0, 0, 0, 0], [1, 0, 0, 0], [2, 0, 0, 0]], USHORT)(triangle),
+                triangle.json["meshes"][0]["primitives"][0].update(
+                    indices=triangle.accessor([2, 0, 1, 1, 0, 2], USHORT, "SCALAR")
+                ),
+            ),
+            "meshes[0].primitives[0].attributes.JOINTS_0 (accessors[",
+            "vertex 2 uses joint 2 (weight 0.25), but skins[0] of nodes[0] has only 2 joints",
+        ),
         (
             attribute("WEIGHTS_0", [[1, 0, 0, 0], [1.5, -0.5, 0, 0], [1, 0, 0, 0]], FLOAT),
             "meshes[0].primitives[0].attributes.WEIGHTS_0 (accessors[",

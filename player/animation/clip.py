@@ -90,8 +90,8 @@ class Clip:
 
     @property
     def end(self) -> float:
-        """Latest key time of any track (0 for an empty clip)."""
-        return max((track.channel.end for track in self.tracks), default=0.0)
+        """Latest key time of any track (an empty clip ends where it starts)."""
+        return max((track.channel.end for track in self.tracks), default=self.start)
 
     @property
     def duration(self) -> float:

@@ -9,6 +9,8 @@ tangents (scaled by the span duration), then normalized.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from player.animation.keyed import KeyedChannel, read_only
@@ -110,13 +112,20 @@ class RotationChannel(KeyedChannel):
         self._rebuild()
 
     def _derive(self) -> None:
-        """Sign-align the keys (except for cubic) so every span turns the short way, then build
-        the evaluation data, which must come out finite (times 1e-310 apart overflow ``1/dt``)."""
+        """Sign-align the keys (except for cubic) so every span turns the short way, and refuse
+        keys whose arithmetic overflows: times so close that ``1/dt`` does (1e-310 apart), or
+        cubic tangents so large that the span coefficients do. The rest of the evaluation data
+        is built when first used (``data``), so editing a long channel stays cheap."""
         cubic = self._interpolation == RotationInterpolation.CUBIC
         self._unit = self._values if cubic else quat.align_hemisphere(self._values)
-        self._data = self._evaluation_data()
-        arrays = [value for value in vars(self._data).values() if isinstance(value, np.ndarray)]
-        if not all(np.all(np.isfinite(array)) for array in arrays):
+        finite = bool(np.all(np.isfinite(1.0 / np.diff(self._times))))
+        if finite and cubic and self.key_count >= 2:
+            fixed = np.full(self.key_count, TangentRule.FIXED, dtype=np.int8)
+            coefficients, _ = span_coefficients(
+                self._times, self._values, self._tangent_in, self._tangent_out, fixed
+            )
+            finite = bool(np.all(np.isfinite(coefficients)))
+        if not finite:
             raise InvalidArgumentError("non-finite rotation evaluation data")  # _rebuild words it
 
     # -- read access ----------------------------------------------------------------------
@@ -145,10 +154,16 @@ class RotationChannel(KeyedChannel):
         """Cubic out tangents (K, 4), per second (zeros for other interpolations)."""
         return read_only(self._tangent_out)
 
-    @property
+    @cached_property
     def data(self) -> RotationData:
-        """Immutable evaluation data of the current keys (rebuilt after edits)."""
-        return self._data
+        """Immutable evaluation data of the current keys (built on first use after each edit)."""
+        data = self._evaluation_data()
+        arrays = [value for value in vars(data).values() if isinstance(value, np.ndarray)]
+        if not all(np.all(np.isfinite(array)) for array in arrays):  # past the checks of _derive
+            raise InvalidArgumentError(
+                "key values or times too large: the rotation arithmetic overflows", field="value"
+            )
+        return data
 
     def _evaluation_data(self) -> RotationData:
         """``data`` of the current keys, modes and interpolation."""

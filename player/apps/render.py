@@ -31,8 +31,9 @@ MAX_FRAMES = 100_000_000
 
 
 def _whole(text: str) -> bool:
-    """True for a whole number written in ASCII digits (``str.isdigit`` also takes '²')."""
-    return text.isascii() and text.isdigit()
+    """True for a whole number written in ASCII digits (``str.isdigit`` also takes '²'), of at
+    most 18 digits: ``int`` refuses over 4300, and no size or frame number comes near 10^18."""
+    return text.isascii() and text.isdigit() and len(text.lstrip("0")) <= 18
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -367,7 +367,7 @@ class GifSink(FrameSink):
 
     def __init__(self, target: Path, fps: float, frame_count: int, force: bool) -> None:
         self.target = target
-        if max(gif_delays(1, fps)) + 1 > GIF_MAX_DELAY_CS:  # a frame's 16-bit delay field
+        if not 100.0 / fps < GIF_MAX_DELAY_CS - 1:  # a frame's 16-bit delay (rounded totals add 1)
             raise InvalidArgumentError(
                 f"{target}: a GIF frame lasts at most {GIF_MAX_DELAY_CS / 100:g} s, so its frame rate "
                 f"must be at least {100 / (GIF_MAX_DELAY_CS - 1):.4g} fps, not {fps:g}",

@@ -54,6 +54,8 @@ class LoadedMeshes:
 
     meshes: list[MeshData] = field(default_factory=list)
     primitives: list[JsonObject] = field(default_factory=list)
+    #: Per drawable primitive, the file's vertex behind each of its vertices (None: the same).
+    vertex_sources: list[np.ndarray | None] = field(default_factory=list)
     per_mesh: list[list[int]] = field(default_factory=list)
     #: Morph targets of each glTF mesh (0 without).
     target_counts: list[int] = field(default_factory=list)
@@ -109,13 +111,14 @@ def load_meshes(document: GltfDocument) -> LoadedMeshes:
         indices = []
         for p, primitive in enumerate(objects):
             name = base if len(primitives) == 1 else f"{base}.{p}"
-            data = load_primitive(document, primitive, name, textures, weights)
+            result = load_primitive(document, primitive, name, textures, weights)
             loaded.primitive_count += 1
-            if data is None:
+            if result is None:
                 loaded.skipped.append(f"{primitive.location} ({SKIPPED_MODES[primitive.integer('mode')]})")
                 continue
             indices.append(len(loaded.meshes))
-            loaded.meshes.append(data)
+            loaded.meshes.append(result[0])
+            loaded.vertex_sources.append(result[1])
             loaded.primitives.append(primitive)
         loaded.per_mesh.append(indices)
     return loaded
@@ -127,8 +130,9 @@ def load_primitive(
     name: str,
     textures: Textures,
     weights: np.ndarray | None = None,
-) -> MeshData | None:
-    """One primitive as ``MeshData``; None for point and line primitives (skipped).
+) -> tuple[MeshData, np.ndarray | None] | None:
+    """One primitive as ``MeshData``, and for each of its vertices the file's vertex it came from
+    (None when they are the file's own); None for point and line primitives (skipped).
 
     ``weights`` are the mesh's default morph weights (see ``morph_weights``), None without targets.
     """
@@ -153,6 +157,7 @@ def load_primitive(
         )
     joints, influence = vertex_influences(document, attributes, count)
     morph_positions, morph_normals = morph_targets(document, primitive, count)
+    corners = None
     if normals is None:  # glTF 2.0 §3.7.2.1: flat normals, so every triangle gets its own corners
         corners = indices.reshape(-1).astype(np.int64)
         normals = np.repeat(face_normals(positions, indices), 3, axis=0)
@@ -162,7 +167,7 @@ def load_primitive(
             morph_positions = morph_positions[:, corners]
             morph_normals = None if morph_normals is None else morph_normals[:, corners]
         indices = np.arange(len(corners), dtype=np.uint32).reshape(-1, 3)
-    return MeshData(
+    mesh = MeshData(
         name=name,
         positions=positions.astype(np.float32),
         normals=normals.astype(np.float32),
@@ -182,6 +187,7 @@ def load_primitive(
         morph_normals=morph_normals,
         morph_weights=None if morph_positions is None else weights,
     )
+    return mesh, corners
 
 
 def attribute(

@@ -181,9 +181,15 @@ def check_hierarchy(
 
 
 def check_joint_range(
-    document: GltfDocument, primitive: JsonObject, mesh: MeshData, skin: Skin, user: str
+    document: GltfDocument,
+    primitive: JsonObject,
+    mesh: MeshData,
+    skin: Skin,
+    user: str,
+    sources: np.ndarray | None = None,
 ) -> None:
-    """Every weighted joint index of ``mesh`` is below the joint count of ``skin``."""
+    """Every weighted joint index of ``mesh`` is below the joint count of ``skin``; a bad one is
+    named by the file's vertex number (``sources``: the file's vertex behind each mesh vertex)."""
     attributes = primitive.object("attributes")
     if mesh.joints is None or mesh.weights is None:
         raise document.error(
@@ -191,10 +197,13 @@ def check_joint_range(
         )
     bad = (mesh.weights > 0) & (mesh.joints >= skin.joint_count)
     if bad.any():
-        vertex, slot = (int(i) for i in np.argwhere(bad)[0])
+        bad_vertices = np.flatnonzero(bad.any(axis=1))
+        file_vertices = bad_vertices if sources is None else sources[bad_vertices]
+        vertex = int(bad_vertices[np.argmin(file_vertices)])  # the first in the file's own order
+        slot = int(np.argmax(bad[vertex]))
         raise document.error(
             f"{attributes.at('JOINTS_0')} (accessors[{attributes.integer('JOINTS_0')}])",
-            f"vertex {vertex} uses joint {int(mesh.joints[vertex, slot])} (weight "
+            f"vertex {int(file_vertices.min())} uses joint {int(mesh.joints[vertex, slot])} (weight "
             f"{float(mesh.weights[vertex, slot]):.6g}), but skins[{skin.source}] of {user} has only "
             f"{skin.joint_count} joints",
         )
@@ -252,5 +261,7 @@ def bind(
     data = loaded.meshes[mesh]
     if entry is None:
         return dataclasses.replace(data, skin=None, joints=None, weights=None)
-    check_joint_range(document, loaded.primitives[mesh], data, skins[entry], f"nodes[{node}]")
+    check_joint_range(
+        document, loaded.primitives[mesh], data, skins[entry], f"nodes[{node}]", loaded.vertex_sources[mesh]
+    )
     return dataclasses.replace(data, skin=entry)
