@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from player.apps.window import FRAME_STEP, PlayerWindow
+from player.apps import window as window_module
+from player.apps.window import FRAME_STEP, SPEED_RANGE, PlayerWindow, frame_step
 from player.rendering.context import GraphicsUnavailableError
 from player.rendering.renderer import gl_object_counts
 from player.rendering.scene_stage import stage_from_file
@@ -372,3 +373,75 @@ def test_a_window_that_fails_to_open_part_way_closes_what_it_opened(
         assert window.ctx.error == "GL_NO_ERROR"
     finally:
         window.close()
+
+
+def test_frame_steps_land_on_exact_frame_times() -> None:
+    """30 steps from 0 are t = 1.0 exactly (adding 1/30 thirty times gives 0.9999999999999999,
+    which showed the clip's end pose instead of frame 30's)."""
+    t = 0.0
+    for _ in range(30):
+        t = frame_step(t, 1)
+    assert t == 1.0 == 30 / 30
+    assert frame_step(0.52, 1) == 16 / 30 and frame_step(0.52, -1) == 15 / 30  # between frames
+    assert frame_step(0.5, -1) == 14 / 30 and frame_step(-0.1, -1) == -4 / 30
+
+
+def test_held_keys_and_limits(window: PlayerWindow, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Only the arrows repeat when held (a held S wrote 23 screenshots); the speed stays within
+    SPEED_RANGE (70 presses of Up ran the time out of range; Down could reach 0 for good); the
+    title keeps the speed while paused; a dangling link's name is not taken for a screenshot."""
+    glfw = window.glfw
+    monkeypatch.chdir(tmp_path)
+    window.step(0.1)
+    for _ in range(5):
+        window._on_key(window.window, glfw.KEY_S, 0, glfw.REPEAT, 0)
+        window._on_key(window.window, glfw.KEY_SPACE, 0, glfw.REPEAT, 0)
+    assert window.screenshots == [] and not window.paused
+    window._on_key(window.window, glfw.KEY_RIGHT, 0, glfw.REPEAT, 0)
+    assert window.paused and window.time == 4 / 30  # from 0.1 = frame 3
+    for _ in range(70):
+        window.handle_key(glfw.KEY_UP)
+    assert window.speed == SPEED_RANGE[1]
+    for _ in range(2000):
+        window.handle_key(glfw.KEY_DOWN)
+    assert window.speed == SPEED_RANGE[0]
+    window.handle_key(glfw.KEY_UP)
+    assert window.speed == 2 * SPEED_RANGE[0]
+    window.step(0.1)
+    assert f"x{window.speed:g} paused" in glfw.get_window_title(window.window)
+    os.symlink(tmp_path / "nowhere.png", tmp_path / "screenshot_001.png")
+    assert window.save_screenshot() == Path("screenshot_002.png")
+
+
+def test_f_frames_the_run_from_now_and_a_resize_refits(
+    window: PlayerWindow, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    framed: list[np.ndarray] = []
+    original = window_module.frame_view
+
+    def recording(stage, times, aspect):
+        framed.append(np.array(times))
+        return original(stage, times, aspect)
+
+    monkeypatch.setattr(window_module, "frame_view", recording)
+    window.stage.loop = "clip"  # walkers may leave: frame from now on
+    window.time = 30.0
+    window.handle_key(window.glfw.KEY_F)
+    assert framed[-1][0] == 30.0 and framed[-1][-1] == 30.0 + window.stage.duration
+    window.stage.loop = "repeat"  # every time wraps into one run
+    window.handle_key(window.glfw.KEY_F)
+    assert framed[-1][0] == 0.0
+    count = len(framed)
+    window.glfw.set_window_size(window.window, 200, 300)
+    deadline = time.monotonic() + 5
+    while window.framebuffer_size() != (200, 300) and time.monotonic() < deadline:
+        window.glfw.wait_events_timeout(0.05)
+    window.step(0.0)
+    assert len(framed) == count + 1  # the new shape was framed again
+    window.camera.zoom(0.5)
+    window._camera_moved = True  # as the mouse sets it: a view the user chose is kept
+    window.glfw.set_window_size(window.window, 300, 200)
+    while window.framebuffer_size() != (300, 200) and time.monotonic() < deadline + 5:
+        window.glfw.wait_events_timeout(0.05)
+    window.step(0.0)
+    assert len(framed) == count + 1

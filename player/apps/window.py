@@ -8,6 +8,7 @@ mode and fps.
 
 from __future__ import annotations
 
+import math
 import os
 import time as clock
 from pathlib import Path
@@ -22,7 +23,12 @@ from player.rendering.renderer import Renderer
 from player.rendering.stage import Stage
 
 #: Frame step of ←/→, in seconds.
-FRAME_STEP = 1.0 / 30.0
+#: ←/→ step to the frames of this rate (t = k / 30, as a headless render at 30 fps has them).
+STEP_RATE = 30
+FRAME_STEP = 1.0 / STEP_RATE
+#: ↑/↓ double and halve the speed within these (beyond, playback would leave the clips' range in
+#: seconds, or stop for good at 0).
+SPEED_RANGE = (1.0 / 1024.0, 1024.0)
 #: How long a minimized window waits for events per step, in seconds (it draws nothing).
 MINIMIZED_WAIT = 0.05
 XVFB_HINT = (
@@ -86,15 +92,17 @@ class PlayerWindow:
                 from player.rendering.gpu_animation import GpuStageAnimator
 
                 self.animator = GpuStageAnimator(self.renderer, stage)
+            self.time = 0.0
+            self.speed = 1.0
+            self.paused = False
             self._frame_camera()
         except BaseException:
             self.close()
             raise
-        self.time = 0.0
-        self.speed = 1.0
-        self.paused = False
         self.frames = 0
         self.fps = 0.0
+        self._framed_size = self.framebuffer_size()
+        self._camera_moved = False  # by the mouse since the last framing: a resize keeps the view
         self.screenshots: list[Path] = []
         self._last = clock.perf_counter()
         self._drag: tuple[int, float, float] | None = None
@@ -117,9 +125,15 @@ class PlayerWindow:
         return width < 1 or height < 1 or bool(glfw.get_window_attrib(self.window, glfw.ICONIFIED))
 
     def _frame_camera(self) -> None:
-        """Frame everything on stage over its clips' duration (the F key)."""
-        times = np.linspace(0.0, max(self.stage.duration, 0.0), 5)
+        """Frame everything on stage (the F key): over one run of the clips when they repeat
+        (every time wraps into it), else over the run from now on (walkers that left their
+        start stay in view)."""
+        duration = max(self.stage.duration, 0.0)
+        start = 0.0 if self.stage.loop in ("repeat", "pingpong") else self.time
+        times = np.linspace(start, start + duration, 5)
         self.camera, self.ground = frame_view(self.stage, times, self.renderer.aspect)
+        self._framed_size = self.framebuffer_size()
+        self._camera_moved = False
 
     @property
     def loop(self) -> str:
@@ -135,11 +149,11 @@ class PlayerWindow:
             self.paused = not self.paused
         elif key in (glfw.KEY_RIGHT, glfw.KEY_LEFT):
             self.paused = True
-            self.time += FRAME_STEP if key == glfw.KEY_RIGHT else -FRAME_STEP
+            self.time = frame_step(self.time, 1 if key == glfw.KEY_RIGHT else -1)
         elif key == glfw.KEY_UP:
-            self.speed *= 2.0
+            self.speed = min(self.speed * 2.0, SPEED_RANGE[1])
         elif key == glfw.KEY_DOWN:
-            self.speed /= 2.0
+            self.speed = max(self.speed / 2.0, SPEED_RANGE[0])
         elif key == glfw.KEY_L:
             self.stage.loop = LOOP_MODES[(LOOP_MODES.index(self.stage.loop) + 1) % len(LOOP_MODES)]
         elif key == glfw.KEY_R:
@@ -150,7 +164,9 @@ class PlayerWindow:
             self.save_screenshot()
 
     def _on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:
-        if action in (self.glfw.PRESS, self.glfw.REPEAT):
+        glfw = self.glfw
+        held = (glfw.KEY_RIGHT, glfw.KEY_LEFT, glfw.KEY_UP, glfw.KEY_DOWN)  # these repeat when held
+        if action == glfw.PRESS or (action == glfw.REPEAT and key in held):
             self.handle_key(key)
 
     def _on_button(self, window, button: int, action: int, mods: int) -> None:
@@ -171,9 +187,11 @@ class PlayerWindow:
         else:
             self.camera.pan(-dx, dy)
         self._drag = (button, x, y)
+        self._camera_moved = True
 
     def _on_scroll(self, window, x_offset: float, y_offset: float) -> None:
         self.camera.zoom(0.9 ** float(y_offset))
+        self._camera_moved = True
 
     # -- frames ---------------------------------------------------------------------------
     def step(self, dt: float | None = None) -> None:
@@ -193,13 +211,17 @@ class PlayerWindow:
             return
         size = self.framebuffer_size()
         self.renderer.resize(size)
+        if size != self._framed_size and not self._camera_moved:  # a new shape: fit it again
+            self._frame_camera()
         batches = self.stage.batches if self.animator is None else self.animator.batches
         self.renderer.render(self.stage, batches(self.time), self.camera, self.ground)
         self.renderer.present(self.ctx.screen, size)
         self.glfw.swap_buffers(self.window)
         self.frames += 1
-        self.fps = 0.9 * self.fps + 0.1 / max(elapsed, 1e-6) if self.frames > 1 else 0.0
-        state = "paused" if self.paused else f"x{self.speed:g}"
+        rate = 1.0 / max(elapsed, 1e-6)
+        # The rate of the second frame starts the average (the first has no interval before it).
+        self.fps = 0.0 if self.frames == 1 else rate if self.frames == 2 else 0.9 * self.fps + 0.1 * rate
+        state = f"x{self.speed:g}" + (" paused" if self.paused else "")
         self.glfw.set_window_title(
             self.window,
             f"{self.base_title} | t {self.time:.2f} s | {state} | loop {self.loop} | {self.fps:.0f} fps",
@@ -224,7 +246,7 @@ class PlayerWindow:
         from player.rendering.output import open_sink
 
         index = 1
-        while Path(f"screenshot_{index:03d}.png").exists():
+        while os.path.lexists(f"screenshot_{index:03d}.png"):  # a dangling link counts as taken
             index += 1
         path = Path(f"screenshot_{index:03d}.png")
         with open_sink(path, 30.0, 1) as sink:
@@ -264,3 +286,15 @@ def play_stage(
     finally:
         window.close()
     return 0
+
+
+def frame_step(time: float, direction: int) -> float:
+    """The next (``direction`` 1) or previous (-1) frame time k / STEP_RATE from ``time``: exact
+    frame times, as a headless render has them, however many steps are taken."""
+    position = time * STEP_RATE
+    nearest = round(position)
+    if abs(position - nearest) < 1e-6:  # on a frame: the one next to it
+        frame = nearest + direction
+    else:  # between frames: the next one that way
+        frame = math.floor(position) + 1 if direction > 0 else math.ceil(position) - 1
+    return frame / STEP_RATE
