@@ -508,3 +508,13 @@ def test_a_scene_clip_that_does_not_fit_its_model_names_the_scene_field(
     )
     error = fails_cleanly(capsys, "render", str(scene), "--out", str(tmp_path / "x.png"), *SIZE)
     assert f"{scene}: characters[0].clips: clip 'Survey' animates nodes the skeleton does not have" in error
+
+
+def test_fitting_an_empty_clip_with_a_plot_fails_before_writing(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    empty = tmp_path / "empty.clip.json"
+    empty.write_text('{"format": "player.clip", "version": 1, "channels": []}')
+    out = tmp_path / "o.clip.json"
+    error = fails_cleanly(capsys, "fit", str(empty), "--out", str(out), "--plot", str(tmp_path / "o.png"))
+    assert "nothing to plot" in error and not out.exists()  # before: a traceback, and o.clip.json written

@@ -366,7 +366,9 @@ def test_gltf_with_missing_buffer_is_a_mesh_format_error(tmp_path: Path) -> None
     document = json.loads(BOX_GLTF.read_text())
     path = tmp_path / "Box.gltf"  # the same document, but without its Box0.bin next to it
     path.write_text(json.dumps(document))
-    with pytest.raises(MeshFormatError, match=r"missing: Box0\.bin"):
+    with pytest.raises(
+        MeshFormatError, match=r"cannot be read: buffers\[0\]\.uri: .*Box0\.bin: no such file"
+    ):
         load_mesh(path)
 
 
@@ -695,3 +697,133 @@ def test_an_ascii_stl_named_in_latin_1_loads(tmp_path: Path) -> None:
     path.write_bytes(("solid Pièce\n" + facet + "endsolid Pièce\n").encode("latin-1"))
     (mesh,) = load_mesh(path)
     assert len(mesh.indices.reshape(-1, 3)) == 1
+
+
+def test_gltf_geometry_is_read_as_the_gltf_loader_reads_it(tmp_path: Path) -> None:
+    """Static glTF geometry comes from player's own glTF reader (trimesh ignored sparse
+    accessors, default morph weights, alpha, sidedness and %-encoded URIs, rounded base colours
+    to 8 bits, and refused a node's zero scale)."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
+    target = np.array([[0, 0, 1]] * 3, dtype="<f4")
+    sparse_index, sparse_value = np.array([1], dtype="<u2"), np.array([[5, 5, 5]], dtype="<f4")
+    data = positions.tobytes() + target.tobytes() + sparse_index.tobytes() + b"\0\0" + sparse_value.tobytes()
+    (tmp_path / "my buf.bin").write_bytes(data)
+    document = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(data), "uri": "my%20buf.bin"}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 72, "byteLength": 2},
+            {"buffer": 0, "byteOffset": 76, "byteLength": 12},
+        ],
+        "accessors": [
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "type": "VEC3",
+                "count": 3,
+                "min": [0, 0, 0],
+                "max": [1, 1, 0],
+            },
+            {"bufferView": 1, "componentType": 5126, "type": "VEC3", "count": 3},
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "type": "VEC3",
+                "count": 3,
+                "sparse": {
+                    "count": 1,
+                    "indices": {"bufferView": 2, "componentType": 5123},
+                    "values": {"bufferView": 3},
+                },
+            },
+        ],
+        "materials": [
+            {
+                "alphaMode": "BLEND",
+                "doubleSided": True,
+                "pbrMetallicRoughness": {"baseColorFactor": [0.3, 0.5, 0.7, 0.4]},
+            }
+        ],
+        "meshes": [
+            {
+                "primitives": [{"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}], "material": 0}],
+                "weights": [1.0],
+            },
+            {"primitives": [{"attributes": {"POSITION": 2}}]},
+        ],
+        "nodes": [{"mesh": 0}, {"mesh": 1, "scale": [1, 1, 0]}],
+        "scenes": [{"nodes": [0, 1]}],
+        "scene": 0,
+    }
+    path = tmp_path / "m.gltf"
+    path.write_text(json.dumps(document))
+    morphed, flattened = load_mesh(path)
+    np.testing.assert_allclose(morphed.positions[:, 2], 1.0)  # the default weight 1 lifts it by 1
+    assert (morphed.alpha_mode, morphed.double_sided) == ("BLEND", True)
+    assert morphed.base_color == pytest.approx((0.3, 0.5, 0.7, 0.4), abs=1e-7)
+    assert morphed.morph_positions is None and morphed.joints is None  # static geometry
+    np.testing.assert_allclose(flattened.positions[1], [5, 5, 0])  # sparse (5, 5, 5), then scale z 0
+    assert np.isfinite(flattened.normals).all()
+
+
+def test_binary_stl_whose_header_starts_with_solid(tmp_path: Path) -> None:
+    """Many exporters write 'solid ...' into a binary STL's header: its length says binary."""
+    import struct
+
+    triangles = np.array([[[0, 0, 0], [1.5, 0, 0], [0, 1.5, 0]], [[0, 0, 1.5], [1.5, 0, 1.5], [0, 1.5, 1.5]]])
+    facets = b"".join(struct.pack("<12fH", 0, 0, 1, *triangle.reshape(-1), 0) for triangle in triangles)
+    path = tmp_path / "cad.stl"
+    path.write_bytes(b"solid exported by CAD".ljust(80, b" ") + struct.pack("<I", 2) + facets)
+    (mesh,) = load_mesh(path)  # before: "no triangle geometry found" (re-encoded as text)
+    np.testing.assert_allclose(
+        np.sort(mesh.positions[mesh.indices].reshape(-1, 3), axis=0),
+        np.sort(triangles.reshape(-1, 3), axis=0),
+    )
+
+
+def test_texture_coordinates_without_a_material_keep_white_and_colours(tmp_path: Path) -> None:
+    """trimesh makes up a grey material (and a 2x2 grey texture) for texture coordinates without
+    one, and keeps vertex colours elsewhere when there are texture coordinates: before, such
+    meshes drew dark grey and lost their colours."""
+    plain = tmp_path / "q.obj"
+    plain.write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n"
+    )
+    (mesh,) = load_mesh(plain)
+    assert mesh.base_color == (1.0, 1.0, 1.0, 1.0) and mesh.texture is None and mesh.uvs is not None
+    coloured = tmp_path / "c.obj"
+    coloured.write_text(
+        "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n"
+    )
+    (mesh,) = load_mesh(coloured)
+    np.testing.assert_allclose(mesh.colors, [[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1]])
+
+
+def test_face_colours_stay_with_their_faces(tmp_path: Path) -> None:
+    """As many faces as vertices: the colours are still per face (they were taken per vertex);
+    face colours trimesh cannot match to its triangles are refused (they crashed the draw)."""
+    header = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+    colours = (
+        "property list uchar int vertex_indices\n"
+        + "".join(f"property uchar {name}\n" for name in ("red", "green", "blue"))
+        + "end_header\n"
+    )
+    tetrahedron = tmp_path / "tet.ply"
+    tetrahedron.write_text(
+        header + "element face 4\n" + colours + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n"
+        "3 0 2 1 255 0 0\n3 0 1 3 0 255 0\n3 0 3 2 0 0 255\n3 1 2 3 255 255 255\n"
+    )
+    (mesh,) = load_mesh(tetrahedron)
+    assert mesh.positions.shape == (12, 3) and mesh.indices.tolist() == [
+        [0, 1, 2],
+        [3, 4, 5],
+        [6, 7, 8],
+        [9, 10, 11],
+    ]
+    np.testing.assert_allclose(mesh.colors[::3], [[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1], [1, 1, 1, 1]])
+    quad = tmp_path / "quad.ply"
+    quad.write_text(header + "element face 1\n" + colours + "0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 255 0 0\n")
+    with pytest.raises(MeshFormatError, match="1 face colours for 2 triangles"):
+        load_mesh(quad)

@@ -81,3 +81,64 @@ def test_cli_plot(tmp_path: Path, wave_clip_path: Path, capsys: pytest.CaptureFi
     assert _read(out).shape[0] > 100
     assert main(["plot", str(wave_clip_path), "--channel", "nope/x", "--out", str(out), "--force"]) == 2
     assert "no channel" in capsys.readouterr().err
+
+
+def _figure_lines(monkeypatch: pytest.MonkeyPatch, draw) -> list:
+    """The matplotlib lines a plot call draws (its figure is kept instead of saved)."""
+    from player.apps import plot
+
+    kept = []
+
+    def keep(plt, figure, out):
+        kept.append(figure)
+        return Path(out)
+
+    monkeypatch.setattr(plot, "_save", keep)
+    draw()
+    lines = [line for axes in kept[0].axes for line in axes.get_lines()]
+    kept[0].clf()
+    return lines
+
+
+def test_rotation_key_markers_sit_on_the_drawn_curve(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """A wheel turning 360 degrees in 60-degree keys, cycling: the curve enters the first key on
+    the opposite sign to the keys aligned on their own (its marker was 2.0 off the curve)."""
+    angles = np.radians(np.arange(0, 361, 60))
+    keys = np.stack(
+        [np.zeros_like(angles), np.zeros_like(angles), np.sin(angles / 2), np.cos(angles / 2)], axis=1
+    )
+    wheel = player.RotationChannel(np.arange(7.0), keys, pre="cycle")
+    lines = _figure_lines(
+        monkeypatch, lambda: plot_tracks([Track("w", "rotation", wheel)], tmp_path / "w.png")
+    )
+    curves = [line for line in lines if line.get_linestyle() == "-" and len(line.get_xdata()) > 100]
+    markers = [line for line in lines if line.get_marker() == "o"]
+    assert len(curves) == len(markers) == 4
+    for curve, marker in zip(curves, markers, strict=True):
+        at = np.searchsorted(curve.get_xdata(), marker.get_xdata())
+        np.testing.assert_allclose(curve.get_ydata()[at], marker.get_ydata(), atol=1e-12)
+
+
+def test_cubic_rotation_handles_follow_the_normalized_curve(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """The drawn curve is the normalized cubic: a handle's slope is the tangent less its part
+    along the key (a raw tangent with a large w part pointed far off the curve)."""
+    keys = np.array([[0, 0, 0, 1], [0, 0, 0.6, 0.8]])
+    tangent = np.array([[0, 0, 0.5, 3.0], [0, 0, 0.5, 3.0]])  # w part: only changes the length
+    cubic = player.RotationChannel(
+        [0.0, 1.0], keys, interpolation="cubic", tangent_in=tangent, tangent_out=tangent
+    )
+    lines = _figure_lines(
+        monkeypatch, lambda: plot_tracks([Track("c", "rotation", cubic)], tmp_path / "c.png")
+    )
+    curve_w = [line for line in lines if line.get_linestyle() == "-" and len(line.get_xdata()) > 100][3]
+    handles = [
+        line for line in lines if len(line.get_xdata()) == 2 and line.get_color() == curve_w.get_color()
+    ]
+    t, w = curve_w.get_xdata(), curve_w.get_ydata()
+    first = np.searchsorted(t, 0.0)
+    curve_slope = (w[first + 1] - w[first]) / (t[first + 1] - t[first])
+    out_handle = next(h for h in handles if h.get_xdata()[0] == 0.0 and h.get_xdata()[1] > 0.0)
+    handle_slope = np.diff(out_handle.get_ydata())[0] / np.diff(out_handle.get_xdata())[0]
+    assert handle_slope == pytest.approx(curve_slope, abs=0.05)

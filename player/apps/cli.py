@@ -438,9 +438,11 @@ def run_fit(arguments: argparse.Namespace) -> int:
     elif arguments.channel is not None:
         raise UsageError("player fit: --channel chooses what --plot draws; give --plot too")
     _, clip = _clip_of(arguments)
-    if arguments.plot is not None:  # a bad --channel fails before anything is written
+    if arguments.plot is not None:  # a bad --channel (or nothing to plot) fails before anything is written
         from player.apps.plot import select_tracks
 
+        if not clip.tracks:
+            raise InvalidArgumentError(f"{arguments.file}: nothing to plot: the clip has no channels")
         select_tracks(clip.tracks, arguments.channel)
     try:
         fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol)

@@ -59,18 +59,29 @@ def _values(channel: Channel | RotationChannel, times: np.ndarray) -> np.ndarray
     return values
 
 
-def _key_values(channel: Channel | RotationChannel) -> np.ndarray:
-    keys = channel.evaluate(channel.times)
-    keys = np.asarray(keys).reshape(channel.key_count, -1)
-    return quat.align_hemisphere(keys) if isinstance(channel, RotationChannel) else keys
+def _key_values(channel: Channel | RotationChannel, times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The drawn curve at the key times (``times`` holds them): exactly the keys, and for
+    rotations on the same sign as the curve (aligned on their own, a cycle's keys could sit on
+    the opposite sign to the curve that enters them)."""
+    return values[np.searchsorted(times, channel.times)]
 
 
-def _tangents(channel: Channel | RotationChannel) -> tuple[np.ndarray, np.ndarray] | None:
-    """Per-key in/out tangents (K, D) to draw as handles, or None where there are none."""
+def _tangents(channel: Channel | RotationChannel, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per-key in/out tangents (K, D) to draw as handles, or None where there are none.
+
+    A cubic rotation's curve is drawn normalized, so its handles are the tangents with their
+    part along the key taken out (the normalized curve's slope there), on the drawn key's sign.
+    """
     if isinstance(channel, RotationChannel):
         if channel.interpolation != "cubic":
             return None
-        return np.asarray(channel.tangent_in), np.asarray(channel.tangent_out)
+        stored = np.asarray(channel.values)
+        sign = np.where(np.sum(stored * keys, axis=1, keepdims=True) < 0.0, -1.0, 1.0)
+
+        def slope(tangent: np.ndarray) -> np.ndarray:
+            return sign * (tangent - stored * np.sum(stored * tangent, axis=1, keepdims=True))
+
+        return slope(np.asarray(channel.tangent_in)), slope(np.asarray(channel.tangent_out))
     shape = (channel.key_count, channel.dimension)
     return np.asarray(channel.tangent_in).reshape(shape), np.asarray(channel.tangent_out).reshape(shape)
 
@@ -80,7 +91,7 @@ def _draw_handles(axes, channel: Channel | RotationChannel, keys: np.ndarray, co
 
     Skipped for dense (mocap) channels of more than 100 keys, where they would hide the curve.
     """
-    tangents = _tangents(channel)
+    tangents = _tangents(channel, keys)
     if tangents is None or not 2 <= channel.key_count <= 100:
         return
     times = np.asarray(channel.times)
@@ -162,7 +173,7 @@ def plot_tracks(tracks: Sequence[Track], out: str | Path, title: str = "", margi
         _shade_extrapolation(axes, channel, window)
         for component, name in enumerate(names):
             axes.plot(times, values[:, component], color=colors[component], linewidth=1.4, label=name)
-        keys = _key_values(channel)
+        keys = _key_values(channel, times, values)
         _draw_handles(axes, channel, keys, colors)
         dense_keys = channel.key_count > 100  # mocap: one key per frame, small dots only
         for component in range(keys.shape[1]):
@@ -198,6 +209,8 @@ def plot_fit(
     ``raw`` holds (label, times, values) per fitted track, in the same order as ``fitted``;
     ``tolerances`` (one per track, in units or degrees) are drawn as dashed lines on the errors.
     """
+    if not raw:
+        raise InvalidArgumentError("nothing to plot: the clip has no channels")
     if len(raw) > MAX_PANELS // 2:
         raise InvalidArgumentError(
             f"at most {MAX_PANELS // 2} fitted channels per picture; choose with --channel"
@@ -227,7 +240,7 @@ def plot_fit(
             color = palette[component % len(palette)]
             curve_axes.plot(times, values[:, component], ".", color=color, markersize=2.5, alpha=0.5)
             curve_axes.plot(dense, fitted_values[:, component], color=color, linewidth=1.2, label=name)
-        keys = _key_values(channel)
+        keys = _key_values(channel, dense, fitted_values)
         for component in range(keys.shape[1]):
             curve_axes.plot(channel.times, keys[:, component], "o", color="k", markersize=3)
         curve_axes.set_title(

@@ -9,10 +9,12 @@ Animated glTF models are read by ``player.loaders.gltf``; this is the static-geo
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import os
 import warnings
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,7 @@ import numpy as np
 
 from player.animation.validation import FLOAT32_MAX
 from player.errors import FileReadError, MeshFormatError, MissingFileWarning
-from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj
+from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj, is_binary_stl
 from player.loaders.model import MeshData
 from player.loaders.pixels import rgba_pixels
 from player.loaders.text_file import decode_text, read_regular_file
@@ -52,6 +54,8 @@ def load_mesh(path: str | os.PathLike[str]) -> list[MeshData]:
     data = read_regular_file(file, limit=MAX_MESH_BYTES)
     if not data:
         raise MeshFormatError(str(file), "", "the file is empty")
+    if file_type in ("gltf", "glb"):
+        return _gltf_meshes(file)
     scene = _read_scene(file, file_type, _checked(file, file_type, data))
     meshes: list[MeshData] = []
     placements = _placements(scene)
@@ -73,6 +77,78 @@ def load_mesh(path: str | os.PathLike[str]) -> list[MeshData]:
     if not meshes:
         raise MeshFormatError(str(file), "", f"no triangle geometry found in this {file_type.upper()} file")
     return meshes
+
+
+def _gltf_meshes(file: Path) -> list[MeshData]:
+    """A glTF file's meshes at rest, each placed by its node's rest world matrix.
+
+    Read by player's own glTF loader, not trimesh: it honours sparse accessors, the
+    ``texCoord`` set, default morph weights, alpha modes, sidedness, exact base colours,
+    percent-encoded URIs and flat normals where NORMAL is missing, and a node's zero scale.
+    """
+    from player.errors import GltfFormatError
+    from player.loaders.gltf import load_gltf
+
+    try:
+        model = load_gltf(file)
+    except GltfFormatError as failure:
+        raise MeshFormatError(failure.path, failure.location, failure.reason) from None
+    except FileReadError as failure:  # a buffer or image it refers to (the file itself was read)
+        reason = str(failure).removeprefix(f"{file}: ")
+        raise MeshFormatError(str(file), "", f"a file it refers to cannot be read: {reason}") from None
+    world = model.skeleton.rest_world()
+    drawn = Counter(index for indices in model.node_meshes.values() for index in indices)
+    meshes = []
+    for node, indices in sorted(model.node_meshes.items()):
+        for index in indices:
+            mesh = model.meshes[index]
+            name = mesh.name if drawn[index] == 1 else f"{mesh.name}@{model.skeleton.names[node]}"
+            meshes.append(_placed(file, name, mesh, world[node]))
+    if not meshes:
+        raise MeshFormatError(str(file), "", "no triangle geometry found in this glTF file")
+    return meshes
+
+
+def _placed(file: Path, name: str, mesh: MeshData, transform: np.ndarray) -> MeshData:
+    """A glTF primitive as static geometry: its default morph weights applied, then ``transform``
+    (normals by the cofactor matrix, which a flattening scale leaves defined; triangles turned
+    where it mirrors). No skin: the mesh stands where its node puts it."""
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    normals = np.asarray(mesh.normals, dtype=np.float64)
+    if mesh.morph_positions is not None and mesh.morph_weights is not None:
+        weights = np.asarray(mesh.morph_weights, dtype=np.float64)
+        positions = positions + np.tensordot(weights, mesh.morph_positions, axes=1)
+        if mesh.morph_normals is not None:
+            normals = normals + np.tensordot(weights, mesh.morph_normals, axes=1)
+    linear = transform[:3, :3]
+    placed = positions @ linear.T + transform[:3, 3]
+    _check_values(file, name, placed, "vertex positions")
+    determinant = np.linalg.det(linear)
+    columns = linear.T
+    cofactor = np.stack(
+        [
+            np.cross(columns[1], columns[2]),
+            np.cross(columns[2], columns[0]),
+            np.cross(columns[0], columns[1]),
+        ],
+        axis=1,
+    )
+    normals = _unit(normals @ (cofactor.T * (-1.0 if determinant < 0 else 1.0)))
+    faces = np.asarray(mesh.indices, dtype=np.int64)
+    if determinant < 0:
+        faces = faces[:, [0, 2, 1]]
+    return dataclasses.replace(
+        mesh,
+        positions=_frozen(placed, np.float32),
+        normals=_frozen(normals, np.float32),
+        indices=_frozen(faces, np.uint32),
+        joints=None,
+        weights=None,
+        skin=None,
+        morph_positions=None,
+        morph_normals=None,
+        morph_weights=None,
+    )
 
 
 def _file_type(file: Path) -> str:
@@ -97,7 +173,8 @@ def _checked(file: Path, file_type: str, data: bytes) -> bytes | None:
         raise MeshFormatError(str(file), "", "not a GLB file (it does not start with 'glTF')")
     elif file_type in CHECKS:
         CHECKS[file_type](file, data)
-        if file_type == "stl" and data.lstrip()[:5].lower() == b"solid" and not _is_utf8(data):
+        ascii_stl = file_type == "stl" and not is_binary_stl(data) and data.lstrip()[:5].lower() == b"solid"
+        if ascii_stl and not _is_utf8(data):
             # An ASCII STL whose solid name is in another encoding: trimesh would guess it with
             # charset_normalizer, an optional package; Latin-1 keeps every byte and the facets.
             return data.decode("latin-1").encode("utf-8")
@@ -252,11 +329,19 @@ def _mesh_data(name: str, mesh: Any, transform: np.ndarray, file: Path) -> MeshD
     if np.linalg.det(linear) < 0:
         faces = faces[:, [0, 2, 1]]  # a mirroring transform would turn the triangles inside out
     normals = _unit(normals @ np.linalg.inv(linear))  # the inverse transpose, applied to rows
-    colors, uvs, texture, base_color = _visuals(mesh, count)
+    colors, per_face, uvs, texture, base_color = _visuals(mesh, count)
     for values, what in ((colors, "vertex colours"), (uvs, "texture coordinates")):
         if values is not None:
             _check_values(file, name, values, what)
-    if colors is not None and colors.shape[0] != count:  # face colours: one vertex copy per corner
+    expected = len(faces) if per_face else count
+    if colors is not None and colors.shape[0] != expected:  # trimesh lost track of which is whose
+        raise MeshFormatError(
+            str(file),
+            name,
+            f"{colors.shape[0]} {'face' if per_face else 'vertex'} colours for {expected} "
+            f"{'triangles' if per_face else 'vertices'}: which colour is whose cannot be told",
+        )
+    if colors is not None and per_face:  # face colours: one vertex copy per corner
         corners = faces.reshape(-1)
         positions, normals = positions[corners], normals[corners]
         uvs = None if uvs is None else uvs[corners]
@@ -313,12 +398,13 @@ def _rgba(values: Any) -> np.ndarray:
 
 def _visuals(
     mesh: Any, count: int
-) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None, tuple[float, float, float, float]]:
-    """(colors per vertex or per face, uvs, texture, base colour) from trimesh's visuals."""
+) -> tuple[np.ndarray | None, bool, np.ndarray | None, np.ndarray | None, tuple[float, float, float, float]]:
+    """(colours, whether they are per face, uvs, texture, base colour) from trimesh's visuals."""
     from trimesh.visual import ColorVisuals, TextureVisuals
 
     visual = mesh.visual
     colors = uvs = texture = None
+    per_face = False
     base_color = (1.0, 1.0, 1.0, 1.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -327,17 +413,37 @@ def _visuals(
                 colors = _rgba(visual.vertex_colors)
             elif visual.kind == "face":
                 colors = _rgba(visual.face_colors)
+                per_face = True
         elif isinstance(visual, TextureVisuals):
             attribute = getattr(visual, "vertex_attributes", {}).get("color")
+            if attribute is None:  # OBJ and PLY colours beside texture coordinates sit on the mesh
+                attribute = getattr(mesh, "vertex_attributes", {}).get("color")
             if attribute is not None and len(attribute) == count:
                 colors = _rgba(attribute)
             if visual.uv is not None and len(visual.uv) == count:
                 uv = np.asarray(visual.uv, dtype=np.float64)[:, :2]
                 uvs = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # trimesh flips v to OBJ's origin
-            texture, base_color = _material(visual.material)
+            if not _placeholder(visual.material):  # trimesh's stand-in where the file has none
+                texture, base_color = _material(visual.material)
     if colors is not None and colors.ndim != 2:
         colors = None
-    return colors, uvs, texture, base_color
+    return colors, per_face, uvs, texture, base_color
+
+
+def _placeholder(material: Any) -> bool:
+    """True for the grey material trimesh makes up for texture coordinates without a material
+    (``empty_material``: 0.4 grey and a 2x2 grey texture): the mesh is then drawn white, as it
+    is without texture coordinates."""
+    from trimesh.visual.material import SimpleMaterial, empty_material
+
+    if not isinstance(material, SimpleMaterial) or material.image is None:
+        return False
+    stand_in = empty_material()
+    return (
+        np.array_equal(np.asarray(material.diffuse), np.asarray(stand_in.diffuse))
+        and material.image.size == stand_in.image.size
+        and np.array_equal(np.asarray(material.image), np.asarray(stand_in.image))
+    )
 
 
 def _material(material: Any) -> tuple[np.ndarray | None, tuple[float, float, float, float]]:

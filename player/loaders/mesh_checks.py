@@ -563,13 +563,19 @@ _FACET = re.compile(rf"facet[ \t]+normal{_XYZ}outer[ \t]+loop\s+(?:vertex{_XYZ})
 _STL_WORDS = ("vertex", "normal", "endfacet", "facet")
 
 
+def is_binary_stl(data: bytes) -> bool:
+    """True for a binary STL: exactly as long as its triangle count says (trimesh decides by the
+    length too), whatever its 80-byte header says (many exporters start it with 'solid')."""
+    return len(data) >= 84 and len(data) == 84 + 50 * int.from_bytes(data[80:84], "little")
+
+
 def check_stl(file: Path, data: bytes) -> None:
     """A binary STL exactly as long as its triangle count says, or an ASCII STL made of
     well-formed facets (three 'vertex x y z' lines each), all inside 'solid' ... 'endsolid'."""
+    if is_binary_stl(data):
+        return
     if len(data) >= 84:
         triangles = int.from_bytes(data[80:84], "little")
-        if len(data) == 84 + 50 * triangles:
-            return  # binary (trimesh decides by the length too)
     # Latin-1 keeps every byte: a solid's name in another encoding is still an ASCII STL.
     text = data.decode("latin-1").lower() if data.lstrip()[:5].lower() == b"solid" else ""
     if not text:
