@@ -552,3 +552,25 @@ def test_values_too_large_to_fit_are_refused_by_name() -> None:
     clip = Clip("big", [Track("a", "x", Channel(x, 1e160 * np.sin(7 * x)))])
     with pytest.raises(InvalidArgumentError, match=r"^a\.x: values beyond"):
         fit_clip(clip, 1.0, 1.0)
+
+
+def test_fitted_rotations_stay_on_course_between_samples() -> None:
+    """The tolerance holds between samples too: at each midpoint the fitted rotation strays from
+    the arc between its two samples by at most the tolerance. The component-wise cubic could
+    pass near zero length there and swing round (before: 42.9° on the left toe at 0.5°)."""
+    walk = next(iter(load_bvh(SAMPLES / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh").clips.values()))
+    toes = Clip("toes", [walk.track(name, "rotation") for name in ("LeftToeBase", "RightToeBase")])
+    fitted, _ = fit_clip(toes, 0.5, 0.5)
+    times = toes.tracks[0].channel.times
+    middle = 0.5 * (times[:-1] + times[1:])
+    raw = Sampler(toes, len(times)).sample(times, mode="random")
+    between = Sampler(fitted, len(middle)).sample(middle, mode="random")
+    for name in ("LeftToeBase", "RightToeBase"):
+        samples, curve = raw.get(name, "rotation"), between.get(name, "rotation")
+        before, after = samples[:-1], samples[1:]
+        detour = (
+            quat.angle_between(curve, before)
+            + quat.angle_between(curve, after)
+            - quat.angle_between(before, after)
+        ) / 2
+        assert np.degrees(detour).max() <= 0.5 + 1e-9, name

@@ -158,24 +158,44 @@ def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarra
     return solution.reshape(2, 4)
 
 
+def detour_angle(span: _Span, m: np.ndarray) -> float:
+    """How far (radians) the normalized curve strays between consecutive samples: at each
+    midpoint, half the detour ``∠(c, s_j) + ∠(c, s_j+1) - ∠(s_j, s_j+1)`` (0 on the arc between
+    them). The component-wise cubic can pass near zero length between two samples it fits and
+    swing round there (47° at a midpoint between two samples within 0.5°); counting the detour
+    in the span's error keeps the tolerance between samples too."""
+    ends = np.concatenate([[0.0], span.u, [1.0]])
+    points = np.concatenate([span.p0[None], span.samples, span.p1[None]])
+    middle = 0.5 * (ends[:-1] + ends[1:])
+    h00, h01, h10, h11 = hermite_basis(middle)
+    curve = h00[:, None] * span.p0 + h01[:, None] * span.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
+    before, after = points[:-1], points[1:]
+    detour = (
+        quaternion_angles(curve, before) + quaternion_angles(curve, after) - quaternion_angles(after, before)
+    )
+    return float(max(detour.max() / 2.0, 0.0))
+
+
 def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float) -> SpanFit:
     """Cubic (component-wise Hermite, normalized) tangents of span [a, b] and its max angle (radians).
 
     ``quaternions`` are unit and hemisphere-aligned. Plain least squares on the 4 components
     seeds a projected least squares (weights 1/|h|², so the error is the normalized one),
-    then Lawson steps as for vectors; the best tangents seen are kept.
+    then Lawson steps as for vectors; the best tangents seen are kept. A span's error is the
+    largest of its angles at the samples and its detour between them (``detour_angle``).
     """
     span = _Span(times, quaternions, a, b)
     if b - a < 2:
         return span.linear()
     if b - a == 2:
         m = span.quadratic()
-        return span.result(m, quaternion_angles(span.curve(m), span.samples).max())
+        error = max(quaternion_angles(span.curve(m), span.samples).max(), detour_angle(span, m))
+        return span.result(m, error)
     count = len(span.samples)
     m = span.least_squares(np.full(count, 1.0 / count))
     curve = span.curve(m)
     errors = quaternion_angles(curve, span.samples)
-    best_m, best_error = m, errors.max()
+    best_m, best_error = m, max(errors.max(), detour_angle(span, m))
     if best_error <= target:
         return span.result(best_m, best_error)
     anchor = m
@@ -185,7 +205,7 @@ def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int
         m = _projected_least_squares(span, lawson / lengths_squared, anchor)
         curve = span.curve(m)
         errors = quaternion_angles(curve, span.samples)
-        worst = errors.max()
+        worst = max(errors.max(), detour_angle(span, m))
         if worst < best_error:
             best_m, best_error = m, worst
         if best_error <= target or worst == 0.0 or (step == 0 and worst > LAWSON_REACH * target):
