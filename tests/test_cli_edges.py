@@ -518,3 +518,16 @@ def test_fitting_an_empty_clip_with_a_plot_fails_before_writing(
     out = tmp_path / "o.clip.json"
     error = fails_cleanly(capsys, "fit", str(empty), "--out", str(out), "--plot", str(tmp_path / "o.png"))
     assert "nothing to plot" in error and not out.exists()  # before: a traceback, and o.clip.json written
+
+
+def test_a_clip_asked_of_a_model_without_clips_is_an_error(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    box = SAMPLES / "gltf" / "Box" / "glTF-Binary" / "Box.glb"
+    error = fails_cleanly(
+        capsys, "render", str(box), "--clip", "nope", "--out", str(tmp_path / "b.png"), *SIZE
+    )
+    assert "has no animation clips (asked for 'nope')" in error  # before: accepted, and ignored
+    assert (
+        main(["render", str(box), "--out", str(tmp_path / "b.png"), *SIZE]) == 0
+    )  # without --clip: it stands

@@ -142,3 +142,10 @@ def test_cubic_rotation_handles_follow_the_normalized_curve(
     out_handle = next(h for h in handles if h.get_xdata()[0] == 0.0 and h.get_xdata()[1] > 0.0)
     handle_slope = np.diff(out_handle.get_ydata())[0] / np.diff(out_handle.get_xdata())[0]
     assert handle_slope == pytest.approx(curve_slope, abs=0.05)
+
+
+def test_a_key_far_out_in_time_still_gets_a_window(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    far = Channel([1e17], [2.0], pre="linear", post="linear")
+    lines = _figure_lines(monkeypatch, lambda: plot_tracks([Track("n", "x", far)], tmp_path / "far.png"))
+    times = lines[0].get_xdata()
+    assert times.max() - times.min() > 0  # before: ±5e-4 s around 1e17 rounded to one time

@@ -47,7 +47,10 @@ def _component_names(dimension: int, scalar: bool) -> list[str]:
 
 def _time_window(channel: Channel | RotationChannel, margin: float) -> tuple[float, float]:
     """From before the first key to after the last, so both extrapolations show."""
-    span = max(channel.end - channel.start, 1e-3)
+    # At least a millisecond, and wide enough to be told apart from the times at all (a single
+    # key at 1e17 s, where float64 steps by 16 s, gave a window that rounded away).
+    magnitude = max(abs(channel.start), abs(channel.end))
+    span = max(channel.end - channel.start, 1e-3, 1024.0 * float(np.spacing(magnitude)))
     return channel.start - margin * span, channel.end + margin * span
 
 

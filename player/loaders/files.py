@@ -51,7 +51,8 @@ def load_clips(path: str | os.PathLike[str]) -> tuple[Model | None, dict[str, Cl
 def choose_clip(path: str | os.PathLike[str], clips: dict[str, Clip], name: str | None) -> Clip:
     """The clip called ``name`` (default: the first one), with an error listing the names."""
     if not clips:
-        raise InvalidArgumentError(f"{path}: has no animation clips", field="clip")
+        asked = "" if name is None else f" (asked for {name!r})"
+        raise InvalidArgumentError(f"{path}: has no animation clips{asked}", field="clip")
     if name is None:
         return next(iter(clips.values()))
     if name not in clips:

@@ -175,7 +175,8 @@ def stage_from_file(
         return _with_loop(stage, loop, "clip")
     model, clips = load_clips(name)
     stage = Stage(name=Path(name).stem)
-    chosen = [choose_clip(name, clips, clip)] if clips else []
+    # A model without clips stands still; one asked for a clip it lacks says so.
+    chosen = [choose_clip(name, clips, clip)] if clips or clip is not None else []
     stage.add_character(model, chosen, positions=np.zeros((1, 3)))
     return _with_loop(stage, loop, MODEL_LOOP)
 
