@@ -827,3 +827,19 @@ def test_face_colours_stay_with_their_faces(tmp_path: Path) -> None:
     quad.write_text(header + "element face 1\n" + colours + "0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 255 0 0\n")
     with pytest.raises(MeshFormatError, match="1 face colours for 2 triangles"):
         load_mesh(quad)
+
+
+def test_off_normals_and_colours_are_read(tmp_path: Path) -> None:
+    """NOFF / COFF rows carry normals and colours after x y z, which trimesh dropped."""
+    noff = tmp_path / "n.off"
+    noff.write_text("NOFF\n3 1 0\n0 0 0 0 0.6 0.8\n1 0 0 0 0 1\n0 1 0 1 0 0\n3 0 1 2\n")
+    (mesh,) = load_mesh(noff)
+    np.testing.assert_allclose(mesh.normals, [[0, 0.6, 0.8], [0, 0, 1], [1, 0, 0]], atol=1e-7)
+    coff = tmp_path / "c.off"
+    coff.write_text("COFF\n3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 51\n3 0 1 2\n")
+    (mesh,) = load_mesh(coff)
+    np.testing.assert_allclose(mesh.colors, [[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 0.2]], atol=1e-7)
+    short = tmp_path / "short.off"
+    short.write_text("NOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(MeshFormatError, match="normals or colours the header announces"):
+        load_mesh(short)

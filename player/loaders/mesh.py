@@ -22,7 +22,14 @@ import numpy as np
 
 from player.animation.validation import FLOAT32_MAX
 from player.errors import FileReadError, MeshFormatError, MissingFileWarning
-from player.loaders.mesh_checks import check_off, check_ply, check_stl, clean_obj, is_binary_stl
+from player.loaders.mesh_checks import (
+    check_off,
+    check_ply,
+    check_stl,
+    clean_obj,
+    is_binary_stl,
+    off_vertex_extras,
+)
 from player.loaders.model import MeshData
 from player.loaders.pixels import rgba_pixels
 from player.loaders.text_file import decode_text, read_regular_file
@@ -76,7 +83,27 @@ def load_mesh(path: str | os.PathLike[str]) -> list[MeshData]:
             raise MeshFormatError(str(file), name, f"cannot read geometry: {_describe(failure)}") from None
     if not meshes:
         raise MeshFormatError(str(file), "", f"no triangle geometry found in this {file_type.upper()} file")
+    if file_type == "off":
+        meshes = [_with_off_extras(file, data, mesh) for mesh in meshes]
     return meshes
+
+
+def _with_off_extras(file: Path, data: bytes, mesh: MeshData) -> MeshData:
+    """``mesh`` with the normals and colours a NOFF / COFF file gives per vertex (trimesh drops
+    them; it keeps the vertices in file order)."""
+    try:
+        normals, colors = off_vertex_extras(data)
+    except ValueError as failure:
+        raise MeshFormatError(str(file), "", str(failure)) from None
+    count = len(mesh.positions)
+    if (normals is not None and len(normals) != count) or (colors is not None and len(colors) != count):
+        return mesh  # not the file's vertices one for one: keep what trimesh gave
+    changes: dict[str, np.ndarray] = {}
+    if normals is not None:
+        changes["normals"] = _frozen(_unit(normals), np.float32)
+    if colors is not None:
+        changes["colors"] = _frozen(colors, np.float32)
+    return dataclasses.replace(mesh, **changes)
 
 
 def _gltf_meshes(file: Path) -> list[MeshData]:

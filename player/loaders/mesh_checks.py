@@ -647,6 +647,45 @@ def check_off(file: Path, data: bytes) -> None:
         raise _error(file, "", "data after the last face its header declares")
 
 
+def off_vertex_extras(data: bytes) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The per-vertex normals (V, 3) and RGBA colours (V, 4) in [0, 1] a checked ``NOFF`` /
+    ``COFF`` / ``CNOFF`` file gives after each vertex's coordinates (trimesh keeps only x y z);
+    None for what the header does not announce. Colours are 3 or 4 values, 0..255 when any is
+    above 1, else 0..1 (Geomview's OFF)."""
+    text = _strip_comments(data.decode("utf-8")).strip()
+    header = _OFF_HEADER.match(text + "\n")
+    prefix = header.group(0)
+    has_normals, has_colors = "N" in prefix, "C" in prefix.removeprefix("ST")
+    if not (has_normals or has_colors):
+        return None, None
+    lines = [line for line in text[header.end() :].splitlines() if line.strip()]
+    count = int(lines[0].split()[0])
+    rows = [line.split() for line in lines[1 : count + 1]]
+    normals = colors = None
+    try:
+        if has_normals:
+            normals = np.array([[float(word) for word in row[3:6]] for row in rows])
+        if has_colors:
+            start = 6 if has_normals else 3
+            width = min(len(row) for row in rows) - start - (2 if prefix.startswith("ST") else 0)
+            width = 4 if width >= 4 else 3
+            values = np.array([[float(word) for word in row[start : start + width]] for row in rows])
+            if values.size and values.max() > 1.0:
+                values = values / 255.0
+            colors = np.concatenate([values, np.ones((len(values), 1))], axis=1) if width == 3 else values
+    except ValueError:  # too few or unreadable values: the header promised what the rows lack
+        raise ValueError("the vertex rows do not hold the normals or colours the header announces") from None
+    for values, widths in ((normals, (3,)), (colors, (3, 4))):
+        if values is not None and (
+            values.ndim != 2
+            or len(values) != count
+            or values.shape[1] not in widths
+            or not np.isfinite(values).all()
+        ):
+            raise ValueError("the vertex rows do not hold the normals or colours the header announces")
+    return normals, None if colors is None else np.clip(colors, 0.0, 1.0)
+
+
 def _strip_comments(text: str) -> str:
     """``text`` without '#' comments (to the end of their line)."""
     return re.sub(r"#[^\n]*", "", text)
