@@ -843,3 +843,13 @@ def test_off_normals_and_colours_are_read(tmp_path: Path) -> None:
     short.write_text("NOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
     with pytest.raises(MeshFormatError, match="normals or colours the header announces"):
         load_mesh(short)
+
+
+def test_off_with_polygons_of_mixed_sizes(tmp_path: Path) -> None:
+    """A pentagon beside a triangle (trimesh failed: "The 'out' kwarg is necessary ..."): the
+    polygons are fanned into triangles first."""
+    path = tmp_path / "mix.off"
+    path.write_text("OFF\n6 2 0\n0 0 0\n1 0 0\n1.5 1 0\n0.5 1.5 0\n-0.5 1 0\n0 -1 0\n5 0 1 2 3 4\n3 0 5 1\n")
+    (mesh,) = load_mesh(path)
+    assert mesh.positions.shape == (6, 3)
+    assert mesh.indices.tolist() == [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 5, 1]]

@@ -28,6 +28,7 @@ from player.loaders.mesh_checks import (
     check_stl,
     clean_obj,
     is_binary_stl,
+    off_triangles,
     off_vertex_extras,
 )
 from player.loaders.model import MeshData
@@ -191,7 +192,8 @@ def _file_type(file: Path) -> str:
 
 def _checked(file: Path, file_type: str, data: bytes) -> bytes | None:
     """What trimesh is to parse once the content passed its format's checks: the OBJ as
-    ``clean_obj`` rewrote it, an ASCII STL re-encoded as UTF-8, or None for the file itself."""
+    ``clean_obj`` rewrote it, an OFF with its polygons fanned into triangles, an ASCII STL
+    re-encoded as UTF-8, or None for the file itself."""
     if file_type == "obj":
         return clean_obj(file, data)
     if file_type == "gltf":
@@ -200,6 +202,8 @@ def _checked(file: Path, file_type: str, data: bytes) -> bytes | None:
         raise MeshFormatError(str(file), "", "not a GLB file (it does not start with 'glTF')")
     elif file_type in CHECKS:
         CHECKS[file_type](file, data)
+        if file_type == "off":
+            return off_triangles(data)
         ascii_stl = file_type == "stl" and not is_binary_stl(data) and data.lstrip()[:5].lower() == b"solid"
         if ascii_stl and not _is_utf8(data):
             # An ASCII STL whose solid name is in another encoding: trimesh would guess it with

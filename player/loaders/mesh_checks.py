@@ -647,6 +647,25 @@ def check_off(file: Path, data: bytes) -> None:
         raise _error(file, "", "data after the last face its header declares")
 
 
+def off_triangles(data: bytes) -> bytes | None:
+    """A checked OFF with every polygon fanned into triangles (trimesh fails on faces of mixed
+    sizes beyond 4), or None when all faces are triangles already. Vertex rows stay as they are;
+    what follows a face's indices (a face colour, which trimesh drops anyway) is left out."""
+    text = _strip_comments(data.decode("utf-8")).strip()
+    header = _OFF_HEADER.match(text + "\n")
+    lines = [line for line in text[header.end() :].splitlines() if line.strip()]
+    vertices, faces = (int(word) for word in lines[0].split()[:2])
+    face_lines = [line.split() for line in lines[vertices + 1 : vertices + faces + 1]]
+    if all(words[0] == "3" for words in face_lines):
+        return None
+    triangles = []
+    for words in face_lines:
+        corners = words[1 : int(words[0]) + 1]
+        triangles += [f"3 {corners[0]} {corners[i]} {corners[i + 1]}" for i in range(1, len(corners) - 1)]
+    body = [header.group(0), f"{vertices} {len(triangles)} 0", *lines[1 : vertices + 1], *triangles]
+    return ("\n".join(body) + "\n").encode("utf-8")
+
+
 def off_vertex_extras(data: bytes) -> tuple[np.ndarray | None, np.ndarray | None]:
     """The per-vertex normals (V, 3) and RGBA colours (V, 4) in [0, 1] a checked ``NOFF`` /
     ``COFF`` / ``CNOFF`` file gives after each vertex's coordinates (trimesh keeps only x y z);
