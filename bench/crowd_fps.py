@@ -361,7 +361,7 @@ def _png(text: str) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line entry: run the searches, print them, write JSON (always exit status 0)."""
-    quick = "CI: 160x90 without MSAA, 3 frames, at most 4 robots, one bisection (other options ignored)"
+    quick = "CI: 160x90 without MSAA, 3 frames, at most 4 robots, one bisection, in place of those options"
     return bench_main(argv, __doc__.splitlines()[0], quick, run, table, arguments=options)
 
 

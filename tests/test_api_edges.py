@@ -35,8 +35,10 @@ def raises(field: str | None, call) -> InvalidArgumentError:
 
 
 def test_booleans_text_and_huge_integers_are_not_numbers() -> None:
-    for times in ([False, True], ["0", "1"], [0, 10**400]):
+    for times in ([False, True], ["0", "1"], [0, 10**400], [False, 1.0]):  # one bool among numbers too
         assert "must be real numbers" in str(raises("time", lambda t=times: Channel(t, [0.0, 1.0])))
+    raises("value", lambda: Channel([0.0, 1.0], [[True, 0, 0], [1, 1, 1]]))
+    raises("t", lambda: Channel([0.0, 1.0], [0.0, 2.0]).evaluate([True, 0.5]))
     channel = Channel([0.0, 1.0], [0.0, 1.0])
     for t in (True, "1.5"):
         raises("t", lambda t=t: channel.evaluate(t))
