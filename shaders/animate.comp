@@ -64,7 +64,8 @@ int find_span(Channel channel, float t) {
 // extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
 // In double precision, operation for operation as on the CPU, so that a clip time of hours or
 // days (float32 resolves 8 ms at one day) still maps to the right local time; what comes out
-// lies in the key range and is float32 from here on; cycle counts and overshoots stay float64.
+// is the time since the channel's first key (as its key times are stored), float32 from here
+// on, so keys far from t = 0 keep float32's resolution; cycle counts and overshoots stay float64.
 Local map_time(double t, Channel channel) {
     double first = channel.ends.x;
     double last = channel.ends.y;
@@ -79,7 +80,7 @@ Local map_time(double t, Channel channel) {
     }
     int mode = local.before ? channel.modes.x : (t > last ? channel.modes.y : -1);
     if (mode == -1 || mode == CONSTANT || mode == LINEAR) {
-        local.time = float(clamp(t, first, last));
+        local.time = float(clamp(t, first, last) - first);
         if (mode == LINEAR) {
             local.overshoot = t - (local.before ? first : last);
         }
@@ -89,7 +90,7 @@ Local map_time(double t, Channel channel) {
     double cycles = floor(rel / period);
     double offset = clamp(rel - cycles * period, 0.0LF, period);
     bool mirrored = mode == BOUNCE && mod(cycles, 2.0LF) != 0.0LF;
-    local.time = float(clamp(mirrored ? last - offset : first + offset, first, last));
+    local.time = float(clamp(mirrored ? last - offset : first + offset, first, last) - first);
     if (mode == CYCLE_OFFSET) {
         local.cycles = cycles;
     }

@@ -21,7 +21,7 @@ const float PI = 3.14159265358979;
 struct Channel {
     ivec4 info;       // kind, first key (KeyTimes index), key count, first KeyData slot
     ivec4 modes;      // pre, post, first bucket (Buckets index), bucket count
-    vec4 range;       // t_first, t_last, t_last - t_first, buckets per second
+    vec4 range;       // 0, t_last - t_first, t_last - t_first, buckets per second (times since the first key)
     dvec2 ends;       // t_first, t_last in float64: clip times are mapped in double precision
     vec4 slope_pre;   // vector: slope before the first key; rotation: body-frame velocity
     vec4 slope_post;  // the same after the last key

@@ -14,7 +14,7 @@ from player.animation.extrapolation import map_time
 from player.animation.skeleton import Skeleton
 from player.animation.skinning import joint_matrices
 from player.apps.render import render_images
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.files import load_clips, load_model
 from player.maths import quaternion as quat
 from player.rendering.context import GraphicsUnavailableError, headless_context
@@ -230,6 +230,52 @@ def test_one_key_channels_are_constant(ctx) -> None:
     crowd = run_gpu(ctx, clip, chain_skeleton(["a", "r0", "r1", "r2", "r3"]), times)
     assert_pose_equal(crowd, clip, times)
     assert np.all(crowd.read_pose().get("a", "v_linear") == np.float32([1.0, -2.0, 3.0]))
+
+
+@pytest.mark.parametrize("base", [100.0, 10_000.0, 100_000.0])
+def test_keys_far_from_time_zero_keep_float32_resolution(ctx, base: float) -> None:
+    """Keys stored relative to each channel's first key, and clip times mapped to that relative
+    time in double: a clip cut from a long timeline is as precise as one keyed from 0 (at
+    10 000 s the absolute float32 times had given 0.264 for 0.25)."""
+    frames = base + np.arange(31) / 30.0
+    rng = np.random.default_rng(3)
+    turns = np.cumsum(rng.uniform(-0.3, 0.3, len(frames)))
+    quaternions = np.stack(
+        [np.zeros_like(turns), np.sin(turns / 2), np.zeros_like(turns), np.cos(turns / 2)], axis=1
+    )
+    clip = Clip(
+        "late",
+        [
+            Track(
+                "a",
+                "translation",
+                Channel(frames, rng.normal(size=(len(frames), 3)), rule_in="linear", rule_out="linear"),
+            ),
+            Track("b", "rotation", RotationChannel(frames, quaternions, pre="cycle", post="cycle")),
+        ],
+    )
+    times = base + np.array([1 / 120, 1 / 60, 1 / 40, 0.37, 0.5001, 0.99])
+    times = np.concatenate([times, times + 3.0])  # and cycled on from there
+    crowd = run_gpu(ctx, clip, chain_skeleton(["a", "b"]), times)
+    assert_pose_equal(crowd, clip, times)
+
+
+def test_times_beyond_float32_where_the_clip_holds(ctx) -> None:
+    """Times are uploaded and mapped in float64: a clip that holds its end keys draws at 1e39 s
+    on the GPU path too (it refused every time over 3.4e38); one that cycles is refused there,
+    as on the CPU path."""
+    held = Clip("held", [Track("a", "translation", Channel([0.0, 1.0], [[0, 0, 0], [1, 2, 3]]))])
+    times = np.array([-1e300, 1e39, 0.5])
+    crowd = run_gpu(ctx, held, chain_skeleton(["a"]), times)
+    assert_pose_equal(crowd, held, times)
+    cycling = Clip(
+        "cycling", [Track("a", "translation", Channel([0.0, 1.0], [[0, 0, 0], [1, 2, 3]], post="cycle"))]
+    )
+    with pytest.raises(TimeRangeError):
+        run_gpu(ctx, cycling, chain_skeleton(["a"]), np.array([1e39]))
+    with pytest.raises(TimeRangeError):
+        Sampler(cycling, 1).sample(1e39)
+    assert ctx.error == "GL_NO_ERROR"
 
 
 def test_an_empty_clip_gives_the_rest_pose(ctx) -> None:

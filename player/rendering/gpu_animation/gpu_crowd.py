@@ -17,7 +17,6 @@ import numpy as np
 from player.animation.clip import ROTATION, SCALE, TRANSLATION
 from player.animation.pose import Pose
 from player.animation.skinning import Skin
-from player.animation.validation import FLOAT32_MAX
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.maths.transforms import to_gl
 from player.rendering.gpu_animation.animate_source import ROWS_FIRST, Outputs
@@ -194,12 +193,8 @@ class GpuCrowd:
         ``read_world`` then animates them again); ``read_pose`` likewise.
         """
         times = _float_array(times, (self.count,), "times")
+        # Uploaded and mapped in float64: only what the float32 values can hold limits the times.
         earliest, latest = (float(times.min()), float(times.max())) if times.size else (0.0, 0.0)
-        if not max(-earliest, latest) <= FLOAT32_MAX:
-            raise InvalidArgumentError(
-                f"times must fit float32 (|t| <= 3.4e38) on the GPU path, got {max(-earliest, latest):g}",
-                field="times",
-            )
         low, high = self.clip.drawable_times
         if not (low <= earliest and latest <= high):
             reason = (

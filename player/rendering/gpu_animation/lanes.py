@@ -96,8 +96,10 @@ def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _key_times(times: np.ndarray, inv_dt: np.ndarray) -> np.ndarray:
-    """(time, 1/dt of the span starting there) per key; 0 for the last key."""
-    return np.stack([times, np.append(inv_dt, 0.0)[: len(times)]], axis=1)
+    """(time since the channel's first key, 1/dt of the span starting there) per key; 0 for the
+    last key. Relative, so float32 resolves a span's ``u`` as finely at 10 000 s as at 0 (the
+    shader maps clip times to the same relative local time in double precision)."""
+    return np.stack([times - times[0], np.append(inv_dt, 0.0)[: len(times)]], axis=1)
 
 
 def _header(kind: int, data: CurveData | RotationData, buckets: np.ndarray, rate: float) -> np.ndarray:
@@ -106,7 +108,7 @@ def _header(kind: int, data: CurveData | RotationData, buckets: np.ndarray, rate
     header["info"] = (kind, 0, len(data.times), 0)
     header["modes"] = (data.pre, data.post, 0, len(buckets))
     first, last = float(data.times[0]), float(data.times[-1])
-    header["range"] = (first, last, last - first, rate)
+    header["range"] = (0.0, last - first, last - first, rate)  # relative to the first key, as the key times
     header["ends"] = (first, last)
     return header
 
@@ -196,6 +198,7 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
         headers["track"][index, 0] = int(
             previous is not None
             and np.array_equal(previous.key_times, lane.key_times)
+            and tuple(previous.header["ends"]) == tuple(lane.header["ends"])  # the same absolute times
             and tuple(previous.header["modes"][:2]) == tuple(lane.header["modes"][:2])
         )
         headers["info"][index, 1] = first
