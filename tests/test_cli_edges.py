@@ -17,6 +17,8 @@ import pytest
 from conftest import SAMPLES
 from PIL import Image
 
+from player import Sampler
+from player.animation.binding import PoseBinding
 from player.apps.cli import EXIT_TERMINATED, main
 from player.apps.render import frame_view, framed_times, parse_frames, render_images
 from player.errors import InvalidArgumentError, SceneFormatError
@@ -386,7 +388,7 @@ def test_huge_times_are_one_line_naming_the_time(capsys: pytest.CaptureFixture, 
     assert "1.7e+308" in error and "overflows" in error
 
 
-def test_instance_rows_and_gpu_times_must_fit_float32() -> None:
+def test_instance_rows_must_fit_float32_and_gpu_times_need_not() -> None:
     from player.rendering.context import headless_context
     from player.rendering.gpu_animation import GpuClip, GpuCrowd
     from player.rendering.gpu_mesh import instance_data
@@ -402,10 +404,10 @@ def test_instance_rows_and_gpu_times_must_fit_float32() -> None:
         clip = next(iter(model.clips.values()))
         gpu_clip = GpuClip(ctx, clip, model.skeleton)
         crowd = GpuCrowd(gpu_clip, 2)
-        with pytest.raises(InvalidArgumentError, match="float32") as caught:
-            crowd.update(np.array([0.0, 1e39]))
-        assert caught.value.field == "times"
-        crowd.update(np.array([0.0, 1e30]))  # large but held by float32: fine
+        times = np.array([0.0, 1e39])  # beyond float32, but uploaded as float64 and held by the clip
+        crowd.update(times)
+        cpu = PoseBinding(model.skeleton, clip.compile()).world_matrices(Sampler(clip, 2).sample(times))
+        np.testing.assert_allclose(crowd.read_world(), cpu, atol=1e-4 * (1 + np.abs(cpu).max()))
         crowd.release()
         gpu_clip.release()
     finally:
