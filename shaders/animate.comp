@@ -46,11 +46,12 @@ uniform int u_node_count;
 
 // The span k with key k <= t < key k+1, or the padding span k = count-1 when t is the last key
 // (it holds that key, so on-key values are exact without a test): the span at the start of
-// t's bucket (an even grid over the key range), then a short walk.
+// t's bucket (an even grid over the key range), then a short walk. ``t`` is the time since the
+// channel's first key, as the key times are.
 int find_span(Channel channel, float t) {
     int first = channel.info.y;
     int last_key = channel.info.z - 1;
-    int bucket = clamp(int((t - channel.range.x) * channel.range.w), 0, channel.modes.w - 1);
+    int bucket = clamp(int(t * channel.range.w), 0, channel.modes.w - 1);
     int span = bucket_spans[channel.modes.z + bucket];
     while (span < last_key && key_times[first + span + 1].x <= t) {
         ++span;
@@ -71,7 +72,7 @@ Local map_time(double t, Channel channel) {
     double last = channel.ends.y;
     double period = last - first;
     Local local;
-    local.time = channel.range.x;
+    local.time = 0.0;  // on the first key (times count from it)
     local.cycles = 0.0LF;
     local.overshoot = 0.0LF;
     local.before = t < first;

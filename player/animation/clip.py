@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from player.animation.channel import Channel
 from player.animation.rotation_channel import RotationChannel
+from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
 
 if TYPE_CHECKING:
@@ -135,13 +133,10 @@ class Clip:
 
 
 def _finite_time(value: object, field: str) -> float:
-    """A real, finite number of seconds as a float; anything else raises ``InvalidArgumentError``."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InvalidArgumentError(f"{field} must be a number of seconds, got {value!r}", field=field)
-    try:
-        seconds = float(value)
-    except OverflowError:  # a whole number too large for a float
-        seconds = math.inf
-    if not math.isfinite(seconds):
-        raise InvalidArgumentError(f"{field} must be finite, got {value!r}", field=field)
-    return seconds
+    """One real, finite number of seconds (``validation.as_float_array``'s rules) as a float."""
+    seconds = as_float_array(value, field)
+    if seconds.shape != ():
+        raise InvalidArgumentError(
+            f"{field} must be one number of seconds, got shape {seconds.shape}", field=field
+        )
+    return float(seconds)

@@ -12,6 +12,8 @@ import numpy as np
 from player.errors import InvalidArgumentError
 
 LOOP_MODES = ("clip", "repeat", "pingpong", "once")
+#: The modes that wrap every playhead into one run of the clip.
+REPEATING_LOOPS = ("repeat", "pingpong")
 
 
 def check_loop_mode(mode: object) -> str:

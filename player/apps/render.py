@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from player.animation.looping import REPEATING_LOOPS
 from player.animation.validation import FLOAT32_MAX, as_float_array
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.rendering.camera import Camera
@@ -77,7 +78,7 @@ def framed_times(stage: Stage, times: np.ndarray) -> np.ndarray:
     of the clips (as the window frames), so stills at any times share one view and show the
     motion (framed on the instant alone, the camera would follow whatever moved). Stills of
     clips that run on (``clip``, ``once``: walkers leave their start) frame their instant."""
-    if len(times) != 1 or not stage.duration > 0.0 or stage.loop not in ("repeat", "pingpong"):
+    if len(times) != 1 or not stage.duration > 0.0 or stage.loop not in REPEATING_LOOPS:
         return times
     return np.linspace(0.0, stage.duration, FRAMING_SAMPLES)
 

@@ -16,7 +16,7 @@ from types import ModuleType
 
 import numpy as np
 
-from player.animation.looping import LOOP_MODES
+from player.animation.looping import LOOP_MODES, REPEATING_LOOPS
 from player.apps.render import frame_view, parse_size
 from player.rendering.context import GraphicsUnavailableError, detach_egl
 from player.rendering.renderer import Renderer
@@ -101,8 +101,6 @@ class PlayerWindow:
             raise
         self.frames = 0
         self.fps = 0.0
-        self._framed_size = self.framebuffer_size()
-        self._camera_moved = False  # by the mouse since the last framing: a resize keeps the view
         self.screenshots: list[Path] = []
         self._last = clock.perf_counter()
         self._drag: tuple[int, float, float] | None = None
@@ -129,11 +127,11 @@ class PlayerWindow:
         (every time wraps into it), else over the run from now on (walkers that left their
         start stay in view)."""
         duration = max(self.stage.duration, 0.0)
-        start = 0.0 if self.stage.loop in ("repeat", "pingpong") else self.time
+        start = 0.0 if self.stage.loop in REPEATING_LOOPS else self.time
         times = np.linspace(start, start + duration, 5)
         self.camera, self.ground = frame_view(self.stage, times, self.renderer.aspect)
         self._framed_size = self.framebuffer_size()
-        self._camera_moved = False
+        self._camera_moved = False  # by the mouse since this framing: a resize keeps that view
 
     @property
     def loop(self) -> str:

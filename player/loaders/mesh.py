@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from player.animation.validation import FLOAT32_MAX
-from player.errors import FileReadError, MeshFormatError, MissingFileWarning
+from player.errors import FileReadError, GltfFormatError, MeshFormatError, MissingFileWarning
 from player.loaders.mesh_checks import (
     check_off,
     check_ply,
@@ -114,7 +114,6 @@ def _gltf_meshes(file: Path) -> list[MeshData]:
     ``texCoord`` set, default morph weights, alpha modes, sidedness, exact base colours,
     percent-encoded URIs and flat normals where NORMAL is missing, and a node's zero scale.
     """
-    from player.errors import GltfFormatError
     from player.loaders.gltf import load_gltf
 
     try:
@@ -138,9 +137,8 @@ def _gltf_meshes(file: Path) -> list[MeshData]:
 
 
 def _placed(file: Path, name: str, mesh: MeshData, transform: np.ndarray) -> MeshData:
-    """A glTF primitive as static geometry: its default morph weights applied, then ``transform``
-    (normals by the cofactor matrix, which a flattening scale leaves defined; triangles turned
-    where it mirrors). No skin: the mesh stands where its node puts it."""
+    """A glTF primitive as static geometry: its default morph weights applied, then placed by
+    ``transform`` (``_place``). No skin: the mesh stands where its node puts it."""
     positions = np.asarray(mesh.positions, dtype=np.float64)
     normals = np.asarray(mesh.normals, dtype=np.float64)
     if mesh.morph_positions is not None and mesh.morph_weights is not None:
@@ -148,23 +146,8 @@ def _placed(file: Path, name: str, mesh: MeshData, transform: np.ndarray) -> Mes
         positions = positions + np.tensordot(weights, mesh.morph_positions, axes=1)
         if mesh.morph_normals is not None:
             normals = normals + np.tensordot(weights, mesh.morph_normals, axes=1)
-    linear = transform[:3, :3]
-    placed = positions @ linear.T + transform[:3, 3]
-    _check_values(file, name, placed, "vertex positions")
-    determinant = np.linalg.det(linear)
-    columns = linear.T
-    cofactor = np.stack(
-        [
-            np.cross(columns[1], columns[2]),
-            np.cross(columns[2], columns[0]),
-            np.cross(columns[0], columns[1]),
-        ],
-        axis=1,
-    )
-    normals = _unit(normals @ (cofactor.T * (-1.0 if determinant < 0 else 1.0)))
     faces = np.asarray(mesh.indices, dtype=np.int64)
-    if determinant < 0:
-        faces = faces[:, [0, 2, 1]]
+    placed, normals, faces = _place(file, name, transform, positions, normals, faces)
     return dataclasses.replace(
         mesh,
         positions=_frozen(placed, np.float32),
@@ -177,6 +160,34 @@ def _placed(file: Path, name: str, mesh: MeshData, transform: np.ndarray) -> Mes
         morph_normals=None,
         morph_weights=None,
     )
+
+
+def _place(
+    file: Path,
+    name: str,
+    transform: np.ndarray,
+    positions: np.ndarray,
+    normals: np.ndarray,
+    faces: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, unit normals and triangles placed by ``transform`` (4, 4): normals by the
+    cofactor matrix (the inverse transpose up to scale, and defined for a flattening scale too),
+    triangles turned where the transform mirrors, so they keep facing outwards."""
+    linear = transform[:3, :3]
+    placed = positions @ linear.T + transform[:3, 3]
+    _check_values(file, name, placed, "vertex positions")
+    mirrors = np.linalg.det(linear) < 0
+    columns = linear.T
+    cofactor = np.stack(
+        [
+            np.cross(columns[1], columns[2]),
+            np.cross(columns[2], columns[0]),
+            np.cross(columns[0], columns[1]),
+        ],
+        axis=1,
+    )
+    normals = _unit(normals @ (cofactor.T * (-1.0 if mirrors else 1.0)))
+    return placed, normals, faces[:, [0, 2, 1]] if mirrors else faces
 
 
 def _file_type(file: Path) -> str:
@@ -354,12 +365,7 @@ def _mesh_data(name: str, mesh: Any, transform: np.ndarray, file: Path) -> MeshD
         raise MeshFormatError(str(file), name, "vertex normals do not match the vertices")
     if not np.isfinite(normals).all():  # the file's own (computed ones are finite)
         raise MeshFormatError(str(file), name, "vertex normals contain NaN or infinity")
-    linear = transform[:3, :3]
-    positions = vertices @ linear.T + transform[:3, 3]
-    _check_values(file, name, positions, "vertex positions")
-    if np.linalg.det(linear) < 0:
-        faces = faces[:, [0, 2, 1]]  # a mirroring transform would turn the triangles inside out
-    normals = _unit(normals @ np.linalg.inv(linear))  # the inverse transpose, applied to rows
+    positions, normals, faces = _place(file, name, transform, vertices, normals, faces)
     colors, per_face, uvs, texture, base_color = _visuals(mesh, count)
     for values, what in ((colors, "vertex colours"), (uvs, "texture coordinates")):
         if values is not None:

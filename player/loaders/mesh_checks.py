@@ -574,13 +574,12 @@ def check_stl(file: Path, data: bytes) -> None:
     well-formed facets (three 'vertex x y z' lines each), all inside 'solid' ... 'endsolid'."""
     if is_binary_stl(data):
         return
-    if len(data) >= 84:
-        triangles = int.from_bytes(data[80:84], "little")
     # Latin-1 keeps every byte: a solid's name in another encoding is still an ASCII STL.
     text = data.decode("latin-1").lower() if data.lstrip()[:5].lower() == b"solid" else ""
     if not text:
         if len(data) < 84:
             raise _error(file, "", "too short for a binary STL and not an ASCII one ('solid ...')")
+        triangles = int.from_bytes(data[80:84], "little")
         expected = 84 + 50 * triangles
         reason = f"a binary STL of {triangles} triangles has {expected} bytes, this file {len(data)}"
         raise _error(file, "", f"not an ASCII STL, and {reason}")
@@ -623,11 +622,9 @@ _OFF_HEADER = re.compile(r"(ST)?C?N?OFF(?=\s)")
 def check_off(file: Path, data: bytes) -> None:
     """An OFF whose header counts match the vertex and face lines that follow (3 or more values
     a vertex, 'n i1 .. in' with n >= 3 a face), and nothing after them."""
-    text = _strip_comments(_utf8(file, data)).strip()
-    header = _OFF_HEADER.match(text + "\n")
+    header, lines = _off_lines(_utf8(file, data))
     if header is None:
         raise _error(file, "", "not an OFF file (it does not start with 'OFF')")
-    lines = [line for line in text[header.end() :].splitlines() if line.strip()]  # as trimesh reads them
     counts = lines[0].split() if lines else []
     if len(counts) < 2 or not all(_is_count(word) for word in counts[:2]):
         raise _error(file, "", "the line after 'OFF' must give the vertex and face counts")
@@ -651,9 +648,7 @@ def off_triangles(data: bytes) -> bytes | None:
     """A checked OFF with every polygon fanned into triangles (trimesh fails on faces of mixed
     sizes beyond 4), or None when all faces are triangles already. Vertex rows stay as they are;
     what follows a face's indices (a face colour, which trimesh drops anyway) is left out."""
-    text = _strip_comments(data.decode("utf-8")).strip()
-    header = _OFF_HEADER.match(text + "\n")
-    lines = [line for line in text[header.end() :].splitlines() if line.strip()]
+    header, lines = _off_lines(data.decode("utf-8"))
     vertices, faces = (int(word) for word in lines[0].split()[:2])
     face_lines = [line.split() for line in lines[vertices + 1 : vertices + faces + 1]]
     if all(words[0] == "3" for words in face_lines):
@@ -671,13 +666,11 @@ def off_vertex_extras(data: bytes) -> tuple[np.ndarray | None, np.ndarray | None
     ``COFF`` / ``CNOFF`` file gives after each vertex's coordinates (trimesh keeps only x y z);
     None for what the header does not announce. Colours are 3 or 4 values, 0..255 when any is
     above 1, else 0..1 (Geomview's OFF)."""
-    text = _strip_comments(data.decode("utf-8")).strip()
-    header = _OFF_HEADER.match(text + "\n")
+    header, lines = _off_lines(data.decode("utf-8"))
     prefix = header.group(0)
     has_normals, has_colors = "N" in prefix, "C" in prefix.removeprefix("ST")
     if not (has_normals or has_colors):
         return None, None
-    lines = [line for line in text[header.end() :].splitlines() if line.strip()]
     count = int(lines[0].split()[0])
     rows = [line.split() for line in lines[1 : count + 1]]
     normals = colors = None
@@ -703,6 +696,16 @@ def off_vertex_extras(data: bytes) -> tuple[np.ndarray | None, np.ndarray | None
         ):
             raise ValueError("the vertex rows do not hold the normals or colours the header announces")
     return normals, None if colors is None else np.clip(colors, 0.0, 1.0)
+
+
+def _off_lines(text: str) -> tuple[re.Match[str] | None, list[str]]:
+    """An OFF text's header match (None: not an OFF) and its non-empty lines after the header,
+    comments left out: as trimesh reads them."""
+    text = _strip_comments(text).strip()
+    header = _OFF_HEADER.match(text + "\n")
+    if header is None:
+        return None, []
+    return header, [line for line in text[header.end() :].splitlines() if line.strip()]
 
 
 def _strip_comments(text: str) -> str:

@@ -260,10 +260,11 @@ class GpuMesh:
         The texture is made once and re-made only when more rows are needed than it has.
         """
         texture = self._data_texture_for(name, len(texels))
-        width, rows = texture.size
+        width = texture.width
+        rows = max(-(-len(texels) // width), 1)  # only the rows in use: the texture may be larger
         data = np.zeros((rows * width, 4), dtype=np.float32)
         data[: len(texels)] = texels
-        texture.write(data.tobytes())
+        texture.write(data.tobytes(), viewport=(0, 0, width, rows))
         texture.use(unit)
 
     def _data_texture_for(self, name: str, texels: int) -> moderngl.Texture:

@@ -434,14 +434,16 @@ class Stage:
             for batch in self.batches(float(t)):
                 if batch.mesh not in boxes or not len(batch.matrices):
                     continue
-                parts = [(batch.matrices[:, None], box_corners(*boxes[batch.mesh])[None])]
-                if batch.palette is not None:  # skinned: each joint's box under its matrix instead
+                placed = batch.matrices[:, None]  # (M, 1, 4, 4)
+                if batch.palette is None:
+                    parts = [(placed, box_corners(*boxes[batch.mesh])[None])]
+                else:  # skinned: each joint's box under its matrix
                     if batch.mesh not in skinned:
                         skinned[batch.mesh] = skinned_corners(self.meshes[batch.mesh], batch.palette.shape[1])
                     per_joint, rigid = skinned[batch.mesh]
-                    parts = [(batch.matrices[:, None] @ batch.palette, per_joint)]
+                    parts = [(placed @ batch.palette, per_joint)]
                     if rigid is not None:
-                        parts.append((batch.matrices[:, None], rigid[None]))
+                        parts.append((placed, rigid[None]))
                 for transforms, corners in parts:  # (M, J, 4, 4) and (J, 8, 4)
                     points = np.einsum("mjab,jcb->mjca", transforms, corners)[..., :3].reshape(-1, 3)
                     points = points[~np.isnan(points).any(axis=1)]
