@@ -129,6 +129,19 @@ def test_obj_with_normals_uvs_material_and_texture(tmp_path: Path) -> None:
     np.testing.assert_allclose(mesh.base_color, [0.5, 0.25, 1.0, 1.0], atol=1 / 255)
 
 
+@pytest.mark.parametrize(("kd_line", "expected"), [("", 1.0), ("Kd 0.4 0.4 0.4\n", 102 / 255)])
+def test_mtl_texture_without_kd_is_not_darkened(tmp_path: Path, kd_line: str, expected: float) -> None:
+    """An MTL giving map_Kd but no Kd draws the texture as it is (trimesh made up 0.4 grey,
+    which darkened it); a Kd the file gives, the same grey included, is kept."""
+    Image.new("RGB", (2, 2), (255, 0, 0)).save(tmp_path / "red.png")
+    (tmp_path / "m.mtl").write_text(f"newmtl m\n{kd_line}map_Kd red.png\n")
+    corners = "vt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n"
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\nusemtl m\n" + _TRIANGLE + corners)
+    (mesh,) = load_mesh(tmp_path / "m.obj")
+    assert mesh.texture[0, 0].tolist() == [255, 0, 0, 255]
+    np.testing.assert_allclose(mesh.base_color, [expected, expected, expected, 1.0], atol=1e-6)
+
+
 def test_ply_vertex_colours_become_float_rgba(tmp_path: Path) -> None:
     path = tmp_path / "coloured.ply"
     path.write_text(
@@ -853,3 +866,15 @@ def test_off_with_polygons_of_mixed_sizes(tmp_path: Path) -> None:
     (mesh,) = load_mesh(path)
     assert mesh.positions.shape == (6, 3)
     assert mesh.indices.tolist() == [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 5, 1]]
+
+
+@pytest.mark.parametrize("corner", ["7", "-1", "x", "3"])
+def test_off_face_index_errors_name_the_face(tmp_path: Path, corner: str) -> None:
+    """A face corner past the vertices, negative or not a number is refused naming the face
+    (trimesh said only "a face index outside the range of its vertices", or int()'s error)."""
+    path = tmp_path / "bad.off"
+    path.write_text(f"OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 {corner}\n")
+    with pytest.raises(
+        MeshFormatError, match=rf"face 1: corner '{corner}' is not a vertex index \(the file has 3,"
+    ):
+        load_mesh(path)

@@ -493,12 +493,23 @@ def _material(material: Any) -> tuple[np.ndarray | None, tuple[float, float, flo
         image, factor = material.baseColorTexture, material.baseColorFactor
     elif isinstance(material, SimpleMaterial):
         image, factor = material.image, material.diffuse
+        if _made_up_diffuse(material):
+            factor = None
     base = (1.0, 1.0, 1.0, 1.0)
     if factor is not None:
         rgba = _rgba(factor).reshape(-1)
         if rgba.size == 4 and np.all(np.isfinite(rgba)):
             base = (float(rgba[0]), float(rgba[1]), float(rgba[2]), float(rgba[3]))
     return _image_rgba(image), base
+
+
+def _made_up_diffuse(material: Any) -> bool:
+    """True when a trimesh material's diffuse is its 0.4 grey default, not a file's value (an
+    MTL with ``map_Kd`` but no ``Kd``): that grey would darken the texture; white is drawn."""
+    from trimesh.visual.material import SimpleMaterial
+
+    given = "kd" in getattr(material, "kwargs", {})
+    return not given and np.array_equal(np.asarray(material.diffuse), np.asarray(SimpleMaterial().diffuse))
 
 
 def _image_rgba(image: Any) -> np.ndarray | None:

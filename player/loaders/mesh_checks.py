@@ -640,6 +640,10 @@ def check_off(file: Path, data: bytes) -> None:
         if corners < 3 or len(words) < corners + 1:
             found = " ".join(words)[:40]
             raise _error(file, f"face {index}", f"expected 'n i1 .. in' with n >= 3, not {found!r}")
+        for word in words[1 : corners + 1]:
+            if not _is_count(word) or int(word) >= vertices:
+                reason = f"corner {word[:20]!r} is not a vertex index (the file has {vertices}, from 0)"
+                raise _error(file, f"face {index}", reason)
     if len(lines) - 1 > vertices + faces:
         raise _error(file, "", "data after the last face its header declares")
 
