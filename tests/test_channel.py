@@ -1136,3 +1136,11 @@ def test_complex_numbers_are_refused_not_truncated() -> None:
         Channel([0.0, 1.0], [0.0, 1.0]).evaluate(np.array(0.5 + 9j))
     with pytest.raises(InvalidArgumentError, match="real numbers, not complex"):
         Sampler(Clip("c", [Track("a", "x", Channel([0.0, 1.0], [0.0, 1.0]))]), 1).sample(np.array([1j]))
+
+
+def test_ragged_values_are_refused_by_field() -> None:
+    """A ragged value list raised numpy's own ValueError from inside numpy (np.ndim ran first)."""
+    with pytest.raises(InvalidArgumentError, match="value must be real numbers") as caught:
+        Channel([0, 1], [[0, 1], [1]])
+    assert caught.value.field == "value"
+    assert Channel([0, 1], [1, 2]).is_scalar and not Channel([0, 1], [[1], [2]]).is_scalar

@@ -605,3 +605,23 @@ def test_error_messages_are_one_line_and_name_the_problem():
     assert "(3, 2)" in message
     with pytest.raises(InvalidArgumentError, match="NaN"):
         hermite(0.5, [0.0, np.nan], 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("call", "field", "kind"),
+    [
+        (lambda: lerp(np.array(0.5 + 2j), 0.0, 10.0), "t", "complex numbers"),
+        (lambda: inv_lerp(np.array(3 + 1j), 2.0, 6.0), "x", "complex numbers"),
+        (lambda: de_casteljau(np.array([0, 1 + 5j, 2]), 0.5), "points", "complex numbers"),
+        (lambda: evaluate_polynomial(np.array([1j, 1]), 2.0), "coefficients", "complex numbers"),
+        (lambda: lerp(True, 0.0, 10.0), "t", "booleans"),
+        (lambda: lerp([0.5, True], 0.0, 10.0), "t", "booleans"),
+        (lambda: lerp("0.5", 0.0, 10.0), "t", "text"),
+        (lambda: bernstein(3, 1, "0.5"), "t", "text"),
+    ],
+)
+def test_curve_maths_refuse_what_is_not_a_real_number(call, field: str, kind: str) -> None:
+    """numpy cast these silently (lerp(0.5+2j, 0, 10) gave 5.0, lerp('0.5', 0, 10) 5.0)."""
+    with pytest.raises(InvalidArgumentError, match=f"{field} must be real numbers, not {kind}") as caught:
+        call()
+    assert caught.value.field == field

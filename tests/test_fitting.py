@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from player import Channel, Clip, InvalidArgumentError, RotationChannel, Sampler, Track, load_clip
@@ -27,6 +27,7 @@ from player.animation.fitting import (
     rdp_decimate_rotation,
     rdp_decimate_vector,
     rotation_errors,
+    spans,
     vector_errors,
 )
 from player.animation.fitting.spans import SpanFit, fit_rotation_span, fit_vector_span
@@ -292,6 +293,7 @@ def test_the_rotation_bound_holds_on_random_smooth_rotations(
 
 @FAST
 @given(seed=st.integers(0, 2**32 - 1), noise=st.floats(0.05, 3.0), tolerance=st.floats(0.1, 1.0))
+@example(seed=1, noise=2.0, tolerance=1.0)  # a span exact at its samples: Lawson divided 0 by 0
 def test_the_rotation_bound_holds_on_noisy_rotations(seed: int, noise: float, tolerance: float) -> None:
     rng = np.random.default_rng(seed)
     times = frame_times(240, 60.0)
@@ -554,23 +556,94 @@ def test_values_too_large_to_fit_are_refused_by_name() -> None:
         fit_clip(clip, 1.0, 1.0)
 
 
+def _distance_to_arcs(curve: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Oracle: degrees from each rotation of ``curve`` (I, P, 4) to the slerp arc from
+    ``before[i]`` to ``after[i]`` (I, 4), the arc sampled at 257 points."""
+    steps = np.linspace(0.0, 1.0, 257)
+    worst = np.empty(curve.shape[:2])
+    for i in range(len(curve)):
+        arc = quat.slerp(before[i][None].repeat(len(steps), 0), after[i][None].repeat(len(steps), 0), steps)
+        worst[i] = quat.angle_between(curve[i][:, None, :], arc[None]).min(axis=1)
+    return np.degrees(worst)
+
+
 def test_fitted_rotations_stay_on_course_between_samples() -> None:
-    """The tolerance holds between samples too: at each midpoint the fitted rotation strays from
-    the arc between its two samples by at most the tolerance. The component-wise cubic could
-    pass near zero length there and swing round (before: 42.9° on the left toe at 0.5°)."""
+    """The tolerance holds between samples too: anywhere between two samples the fitted
+    rotation strays from the arc joining them by at most the tolerance. The component-wise
+    cubic could pass near zero length there and swing round: 42.9° at a midpoint on the left
+    toe at 0.5°, and, with the midpoints checked, still 72.6° on the right toe between two
+    samples (15° at u = 0.9 of an interval whose midpoint was 0.2° off)."""
     walk = next(iter(load_bvh(SAMPLES / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh").clips.values()))
     toes = Clip("toes", [walk.track(name, "rotation") for name in ("LeftToeBase", "RightToeBase")])
     fitted, _ = fit_clip(toes, 0.5, 0.5)
-    times = toes.tracks[0].channel.times
-    middle = 0.5 * (times[:-1] + times[1:])
+    times = np.asarray(toes.tracks[0].channel.times)
+    fractions = np.linspace(0.0, 1.0, 34)[1:-1]
+    inside = (times[:-1, None] + np.diff(times)[:, None] * fractions).reshape(-1)
     raw = Sampler(toes, len(times)).sample(times, mode="random")
-    between = Sampler(fitted, len(middle)).sample(middle, mode="random")
+    between = Sampler(fitted, len(inside)).sample(inside, mode="random")
     for name in ("LeftToeBase", "RightToeBase"):
-        samples, curve = raw.get(name, "rotation"), between.get(name, "rotation")
-        before, after = samples[:-1], samples[1:]
-        detour = (
-            quat.angle_between(curve, before)
-            + quat.angle_between(curve, after)
-            - quat.angle_between(before, after)
-        ) / 2
-        assert np.degrees(detour).max() <= 0.5 + 1e-9, name
+        samples = quat.align_hemisphere(raw.get(name, "rotation"))
+        curve = between.get(name, "rotation").reshape(len(times) - 1, len(fractions), 4)
+        assert _distance_to_arcs(curve, samples[:-1], samples[1:]).max() <= 0.5 + 1e-9, name
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), spread=st.floats(1e-6, 1.5))
+def test_arc_distances_match_a_sampled_arc(seed: int, spread: float) -> None:
+    """``spans.arc_distances`` (closed form: projection onto the arc's plane, clamped to its
+    ends, either sign) against the arc sampled densely; 0 on the arc, at any length (to 1e-6°)."""
+    rng = np.random.default_rng(seed)
+    starts = quat.normalize(rng.normal(size=(20, 4)))
+    ends = quat.normalize(starts + spread * rng.normal(size=(20, 4)))
+    ends = np.where(np.sum(starts * ends, axis=1, keepdims=True) < 0, -ends, ends)
+    points = rng.normal(size=(20, 4)) * rng.uniform(0.1, 3.0, (20, 1))
+    expected = _distance_to_arcs(quat.normalize(points)[:, None], starts, ends)[:, 0]
+    np.testing.assert_allclose(np.degrees(spans.arc_distances(points, starts, ends)), expected, atol=2e-3)
+    on_arc = quat.slerp(starts, ends, rng.uniform(0, 1, 20)) * rng.choice([-2.0, 0.5], (20, 1))
+    assert np.degrees(spans.arc_distances(on_arc, starts, ends)).max() < 1e-6
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        Channel([0, 1, 2], [0.0, 1.0, 0.0], post="linear"),
+        Channel(
+            [0, 1, 2],
+            [0.0, 1.0, 0.0],
+            rule_in=["constant", "smooth", "smooth"],
+            rule_out=["smooth", "smooth", "step"],
+            pre="linear",
+            post="linear",
+        ),
+        Channel([0, 1, 2], [[0.0, 1.0], [1.0, 0.0], [0.0, 3.0]], pre="linear", post="cycle"),
+        Channel([0, 1, 2], [[0.0, 1.0], [1.0, 0.0], [0.0, 3.0]], pre="bounce", post="linear"),
+    ],
+)
+def test_bake_and_fit_keep_linear_extrapolation(source: Channel) -> None:
+    """Baked and fitted channels extrapolate along the source's end tangents (the lecture's
+    "usa tangente en primera y última clave"), not along their own end spans: baking the
+    default smooth channel gave -101.16 at t = 100 where the source gives -98."""
+    clip = Clip("c", [Track("n", "w", source)])
+    baked = bake_clip(clip, 30.0).tracks[0].channel
+    fitted = fit_clip(clip, 1e-3, 0.1, rate=30.0)[0].tracks[0].channel
+    outside = np.array([-100.0, -1.0, 2.5, 10.0, 100.0])
+    inside = np.linspace(0.0, 2.0, 61)
+    linear = np.where(outside < 0, source.pre == "linear", source.post == "linear")
+    for made in (baked, fitted):
+        error = (
+            np.abs(made.evaluate(outside) - source.evaluate(outside)).reshape(len(outside), -1).max(axis=1)
+        )
+        assert np.all(error[linear] <= 1e-9) and np.all(error <= 1e-3)  # exact on the linear side
+        np.testing.assert_allclose(made.evaluate(inside), source.evaluate(inside), rtol=0, atol=1e-3)
+    # the curve inside the range is what it was without the end tangents
+    plain = Channel(baked.times, baked.values, rule_in="linear", rule_out="linear")
+    np.testing.assert_array_equal(baked.evaluate(inside), plain.evaluate(inside))
+
+
+def test_lawson_step_with_all_errors_zero_keeps_the_weights() -> None:
+    """A rotation span exact at its samples but off between them (its detour) has zero sample
+    errors: the step divided 0 by 0 and the fit failed with a RuntimeWarning (seed 1, noise 2,
+    tolerance 1 of the noisy-rotation property)."""
+    weights = np.array([0.25, 0.75])
+    np.testing.assert_array_equal(spans.lawson_weights(weights, np.zeros(2)), weights)
+    np.testing.assert_allclose(spans.lawson_weights(weights, np.array([1.0, 3.0])), [0.1, 0.9])

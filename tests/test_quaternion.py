@@ -584,3 +584,12 @@ def test_other_invalid_inputs_raise() -> None:
     with pytest.raises(InvalidArgumentError):
         quat.normalize(np.array([1j, 0, 0, 1]))
     assert issubclass(InvalidArgumentError, ValueError)
+
+
+def test_quaternion_functions_refuse_text_and_booleans() -> None:
+    """slerp(q0, q1, '0.5') worked: numpy read the text as 0.5."""
+    q0, q1 = [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0]
+    with pytest.raises(InvalidArgumentError, match="t must be real numbers, not text"):
+        quat.slerp(q0, q1, "0.5")
+    with pytest.raises(InvalidArgumentError, match="must be real numbers, not booleans"):
+        quat.normalize([True, 0.0, 0.0, 1.0])

@@ -72,7 +72,28 @@ def bake_channel(
     values = bake_samples(channel, times)
     if isinstance(channel, RotationChannel):
         return RotationChannel(times, values, interpolation="slerp", pre=channel.pre, post=channel.post)
-    return Channel(times, values, rule_in="linear", rule_out="linear", pre=channel.pre, post=channel.post)
+    baked = Channel(times, values, rule_in="linear", rule_out="linear", pre=channel.pre, post=channel.post)
+    return keep_linear_slopes(channel, baked)
+
+
+def keep_linear_slopes(
+    source: Channel | RotationChannel, made: Channel | RotationChannel
+) -> Channel | RotationChannel:
+    """``made`` (a channel rebuilt from ``source``'s samples, over its range) given ``source``'s
+    end tangents where ``linear`` extrapolation follows them: the first key's in tangent and
+    the last key's out tangent, which no span uses, so the curve within the range is unchanged.
+
+    Without this a baked or fitted channel would extrapolate along its own end spans, drifting
+    ever further from the source's line. Rotation channels are returned as they are: their
+    ``linear`` mode follows the end spans (for slerp, the same angular velocity once baked).
+    """
+    if isinstance(made, Channel) and isinstance(source, Channel):
+        last = made.key_count - 1
+        if source.pre == "linear":
+            made.set_tangents(0, tangent_in=source.tangent_in[0])
+        if source.post == "linear":
+            made.set_tangents(last, tangent_out=source.tangent_out[-1])
+    return made
 
 
 def bake_clip(clip: Clip, fps: float) -> Clip:

@@ -78,8 +78,9 @@ class Channel(KeyedChannel):
         post: str | Extrapolation = "constant",
     ) -> None:
         self._times = as_key_times(times)
-        self._scalar = np.ndim(values) == 1
-        self._values = as_key_values(values, len(self._times), "value")
+        given = as_float_array(values, "value")  # np.ndim alone fails inside numpy on ragged lists
+        self._scalar = given.ndim == 1
+        self._values = as_key_values(given, len(self._times), "value")
         count, dimension = self._values.shape
         self._rule_in, self._given_in = side_rules(rule_in, tangent_in, count, dimension, "in")
         self._rule_out, self._given_out = side_rules(rule_out, tangent_out, count, dimension, "out")

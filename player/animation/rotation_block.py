@@ -27,7 +27,7 @@ class Arcs:
     towards the end key (the arc's second axis), and the arc's 4D angle.
 
     With them slerp is ``q0·cos(uθ) + q⊥·sin(uθ)``: no arccos and no division per instance,
-    and exactly q0 at u = 0 (seed: "Interpolación esférica").
+    and exactly q0 at u = 0 (Shoemake 1985's slerp).
     """
 
     def __init__(self, start: np.ndarray, end: np.ndarray) -> None:

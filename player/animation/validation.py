@@ -9,6 +9,7 @@ import numba
 import numpy as np
 
 from player.errors import InvalidArgumentError
+from player.maths.numbers import real_array
 
 #: Largest magnitude a float32 holds: what the GPU path and the renderer's rows can carry.
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -27,38 +28,12 @@ def _all_finite(values):  # pragma: no cover - compiled by numba
     return finite
 
 
-def _holds_bool(data: list | tuple) -> bool:
-    """True when a (nested) list or tuple holds a ``bool`` or a boolean array anywhere."""
-    pending = [data]
-    while pending:
-        for item in pending.pop():
-            if isinstance(item, bool | np.bool_):
-                return True
-            if isinstance(item, list | tuple):
-                pending.append(item)
-            elif isinstance(item, np.ndarray) and item.dtype.kind == "b":
-                return True
-    return False
-
-
 def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndarray:
     """``data`` as a float64 array, refusing what is not numeric or not finite.
 
     With ``allow_nan`` NaN passes (it marks "not given", as for unused tangents); inf never does.
     """
-    try:
-        given = np.asarray(data)
-        kind = given.dtype.kind
-        if kind not in "bcUSV" and isinstance(data, list | tuple) and _holds_bool(data):
-            kind = "b"  # one True among numbers: numpy made it 1.0
-        if kind in "bcUSV":  # numpy would cast booleans and text, and drop imaginary parts
-            kind = {"b": "booleans", "c": "complex numbers"}.get(kind, "text")
-            raise InvalidArgumentError(f"{field} must be real numbers, not {kind}", field=field)
-        array = np.array(given, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError) as error:
-        if isinstance(error, InvalidArgumentError):
-            raise
-        raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None
+    array = real_array(data, field)
     if _all_finite(array.reshape(-1)):  # the common case, tested in one pass
         return array
     invalid = np.isinf(array) if allow_nan else ~np.isfinite(array)

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from player.errors import InvalidArgumentError
+from player.maths.numbers import real_array
 
 __all__ = [
     "cubic",
@@ -36,9 +37,9 @@ FloatArray = NDArray[np.float64]
 def _as_float(value: ArrayLike, name: str, func: str) -> FloatArray:
     """Convert ``value`` to float64, raising InvalidArgumentError if ragged or non-finite."""
     try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(f"{func}: {name} is not a numeric array ({exc})") from None
+        array = real_array(value, name)
+    except InvalidArgumentError as error:
+        raise InvalidArgumentError(f"{func}: {error}", field=name) from None
     if not np.isfinite(array).all():
         raise InvalidArgumentError(f"{func}: {name} contains NaN or infinite values")
     return array

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from player.errors import InvalidArgumentError
+from player.maths.numbers import real_array
 
 __all__ = [
     "IDENTITY",
@@ -57,12 +58,7 @@ _ANTIPODAL_BELOW = 1e-12
 
 def _as_float(value: ArrayLike, name: str) -> FloatArray:
     """Convert ``value`` to a finite float64 array or raise InvalidArgumentError."""
-    if isinstance(value, np.ndarray) and np.iscomplexobj(value):
-        raise InvalidArgumentError(f"{name} must be real, got a complex array")
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(f"{name} must be a real numeric array: {exc}") from None
+    arr = real_array(value, name)
     if not np.all(np.isfinite(arr)):
         raise InvalidArgumentError(f"{name} contains NaN or infinite values")
     return arr

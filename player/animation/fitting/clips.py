@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from player.animation.baking import bake_samples, bake_times
+from player.animation.baking import bake_samples, bake_times, keep_linear_slopes
 from player.animation.channel import Channel
 from player.animation.clip import ROTATION, Clip, Track
 from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
@@ -212,7 +212,7 @@ def fit_clip(
             raise InvalidArgumentError(
                 f"{track.label}: {failure}", field=failure.field, key=failure.key
             ) from None
-        tracks.append(Track(track.target, track.path, fitted.channel))
+        tracks.append(Track(track.target, track.path, keep_linear_slopes(track.channel, fitted.channel)))
         reports.append(
             ChannelFitReport(
                 track.target,

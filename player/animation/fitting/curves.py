@@ -32,7 +32,7 @@ from player.animation.fitting.inputs import (
     sample_values,
     unit_quaternions,
 )
-from player.animation.fitting.spans import SpanFit, fit_rotation_span, fit_vector_span
+from player.animation.fitting.spans import SpanFit, arc_distances, fit_rotation_span, fit_vector_span
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
@@ -223,6 +223,28 @@ def rotation_errors(channel: RotationChannel, times: object, quaternions: object
     return np.degrees(quat.angle_between(channel.evaluate(times), raw))
 
 
+#: Points per interval between samples where a fitted rotation is verified against the arc
+#: joining them (denser than a span fit's own check, ``spans.ARC_CHECKS``).
+VERIFY_CHECKS = 24
+
+
+def rotation_fit_errors(channel: RotationChannel, times: np.ndarray, raw: np.ndarray) -> np.ndarray:
+    """Degrees (S,): each sample's angle to ``channel``, or more where the channel strays further
+    from the arc to the previous or next sample (``VERIFY_CHECKS`` points in each interval), so
+    that a span straying between its samples fails verification and is split there."""
+    errors = rotation_errors(channel, times, raw)
+    if len(times) < 2:
+        return errors
+    fractions = np.arange(1, VERIFY_CHECKS + 1) / (VERIFY_CHECKS + 1)
+    inside = (times[:-1, None] + np.diff(times)[:, None] * fractions).reshape(-1)
+    starts, ends = (np.repeat(ends, VERIFY_CHECKS, axis=0) for ends in (raw[:-1], raw[1:]))
+    detour = np.degrees(arc_distances(channel.evaluate(inside), starts, ends))
+    detour = detour.reshape(len(times) - 1, VERIFY_CHECKS).max(axis=1)
+    errors[:-1] = np.maximum(errors[:-1], detour)
+    errors[1:] = np.maximum(errors[1:], detour)
+    return errors
+
+
 def fit_vector_curve(
     times: object,
     values: object,
@@ -325,7 +347,7 @@ def fit_rotation_curve(
         lambda a, b, target: fit_rotation_span(times, raw, a, b, target),
         ease,
         build,
-        lambda channel: rotation_errors(channel, times, raw),
+        lambda channel: rotation_fit_errors(channel, times, raw),
     )
 
 

@@ -92,10 +92,14 @@ class _Span:
 
 
 def lawson_weights(weights: np.ndarray, errors: np.ndarray) -> np.ndarray:
-    """One Lawson step: weights scaled by the errors (floored so no sample drops out), summing to 1."""
+    """One Lawson step: weights scaled by the errors (floored so no sample drops out), summing to 1.
+
+    Errors all zero (a rotation span exact at its samples, off only between them) leave the
+    weights as they are: there is nothing to reweight by."""
     floor = 1e-3 * errors.max()
     updated = weights * np.maximum(errors, floor)
-    return updated / updated.sum()
+    total = updated.sum()
+    return updated / total if total > 0.0 else weights
 
 
 def fit_vector_span(times: np.ndarray, values: np.ndarray, a: int, b: int, target: float) -> SpanFit:
@@ -158,22 +162,50 @@ def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarra
     return solution.reshape(2, 4)
 
 
+#: Points per interval between consecutive samples where a span's fit measures its distance to
+#: the arc joining them (evenly spaced inside the interval, the midpoint among them).
+ARC_CHECKS = 9
+
+
+def arc_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Angle (radians) of each rotation ``points`` (n, 4; any length, 0 counts as π) from the
+    nearest rotation on the arc from unit ``starts`` to unit ``ends`` (n, 4, sign-aligned).
+
+    The nearest point of a great-circle arc is the projection onto its plane, clamped to the
+    arc's ends; q and -q are the same rotation, so both are tried. Closed form, no sampling.
+    """
+    cos_arc = np.clip(np.sum(starts * ends, axis=1), -1.0, 1.0)
+    normal = ends - cos_arc[:, None] * starts  # the arc's second axis, at right angles to its start
+    normal_length = np.linalg.norm(normal, axis=1)
+    flat = normal_length < 1e-12  # the arc is a point
+    normal = normal / np.where(flat, 1.0, normal_length)[:, None]
+    arc = np.where(flat, 0.0, np.arctan2(normal_length, cos_arc))
+    x = np.sum(points * starts, axis=1)
+    y = np.where(flat, 0.0, np.sum(points * normal, axis=1))
+    nearest = []
+    for sign in (1.0, -1.0):
+        along = np.clip(np.arctan2(sign * y, sign * x), 0.0, arc)
+        nearest.append(
+            quaternion_angles(points, np.cos(along)[:, None] * starts + np.sin(along)[:, None] * normal)
+        )
+    return np.minimum(*nearest)
+
+
 def detour_angle(span: _Span, m: np.ndarray) -> float:
-    """How far (radians) the normalized curve strays between consecutive samples: at each
-    midpoint, half the detour ``∠(c, s_j) + ∠(c, s_j+1) - ∠(s_j, s_j+1)`` (0 on the arc between
-    them). The component-wise cubic can pass near zero length between two samples it fits and
-    swing round there (47° at a midpoint between two samples within 0.5°); counting the detour
-    in the span's error keeps the tolerance between samples too."""
+    """How far (radians) the normalized curve strays from the arcs joining consecutive samples,
+    measured at ``ARC_CHECKS`` points inside each interval. The component-wise cubic can pass
+    near zero length between two samples it fits and swing round there (72° off between two
+    walk samples fitted within 0.5°, 15° at u = 0.9 of another where the midpoint was 0.2°
+    off); counting this in the span's error keeps the tolerance between samples too."""
     ends = np.concatenate([[0.0], span.u, [1.0]])
     points = np.concatenate([span.p0[None], span.samples, span.p1[None]])
-    middle = 0.5 * (ends[:-1] + ends[1:])
-    h00, h01, h10, h11 = hermite_basis(middle)
+    fractions = np.arange(1, ARC_CHECKS + 1) / (ARC_CHECKS + 1)
+    inside = (ends[:-1, None] + np.diff(ends)[:, None] * fractions).reshape(-1)
+    h00, h01, h10, h11 = hermite_basis(inside)
     curve = h00[:, None] * span.p0 + h01[:, None] * span.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
-    before, after = points[:-1], points[1:]
-    detour = (
-        quaternion_angles(curve, before) + quaternion_angles(curve, after) - quaternion_angles(after, before)
-    )
-    return float(max(detour.max() / 2.0, 0.0))
+    starts = np.repeat(points[:-1], ARC_CHECKS, axis=0)
+    finishes = np.repeat(points[1:], ARC_CHECKS, axis=0)
+    return float(arc_distances(curve, starts, finishes).max())
 
 
 def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float) -> SpanFit:

@@ -1,0 +1,44 @@
+"""Real-number arrays: what every maths and animation function accepts as numbers.
+
+numpy casts booleans to 0/1, text such as ``'0.5'`` to its value and complex numbers to their
+real part (with only a warning); none of them is a number here, so ``real_array`` refuses them
+before the cast. Finiteness is checked by the callers, which word it for their own arguments.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from player.errors import InvalidArgumentError
+
+
+def _holds_bool(data: list | tuple) -> bool:
+    """True when a (nested) list or tuple holds a ``bool`` or a boolean array anywhere."""
+    pending = [data]
+    while pending:
+        for item in pending.pop():
+            if isinstance(item, bool | np.bool_):
+                return True
+            if isinstance(item, list | tuple):
+                pending.append(item)
+            elif isinstance(item, np.ndarray) and item.dtype.kind == "b":
+                return True
+    return False
+
+
+def real_array(data: object, field: str) -> np.ndarray:
+    """``data`` as a new float64 array; ``InvalidArgumentError`` (with ``field``) for booleans,
+    complex numbers, text and what is not numeric or is ragged."""
+    try:
+        given = np.asarray(data)
+        kind = given.dtype.kind
+        if kind not in "bcUSV" and isinstance(data, list | tuple) and _holds_bool(data):
+            kind = "b"  # one True among numbers: numpy made it 1.0
+        if kind in "bcUSV":  # numpy would cast booleans and text, and drop imaginary parts
+            kind = {"b": "booleans", "c": "complex numbers"}.get(kind, "text")
+            raise InvalidArgumentError(f"{field} must be real numbers, not {kind}", field=field)
+        return np.array(given, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as error:
+        if isinstance(error, InvalidArgumentError):
+            raise
+        raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None
