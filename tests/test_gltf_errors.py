@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from player.errors import FileReadError, GltfFormatError, PlayerError
@@ -414,7 +415,29 @@ def test_infinite_value(tmp_path: Path) -> None:
 def test_zero_length_rotation_key(tmp_path: Path) -> None:
     path = gltf_copy(tmp_path)
     patch_bin(path, 16, struct.pack("<4f", 0, 0, 0, 0))
-    failure(path, "animations[0] (animation0) channels[0] (node2.rotation) sampler 0 key 1", "zero-length")
+    failure(
+        path,
+        "animations[0] (animation0) channels[0] (node2.rotation) sampler 0 key 1",
+        "length 0 is not a unit",
+    )
+
+
+@pytest.mark.parametrize("length", [2.0, 0.99, 1.008])
+def test_rotation_key_off_unit_length(tmp_path: Path, length: float) -> None:
+    """Keys off unit length beyond the glTF validator's 0.00769 are refused (a key of length 2
+    loaded without a word, and its CUBICSPLINE curve was not the file's)."""
+    path = gltf_copy(tmp_path)
+    patch_bin(path, 16, struct.pack("<4f", 0, 0, 0, length))
+    failure(
+        path, "channels[0] (node2.rotation) sampler 0 key 1", f"length {length:g} is not a unit quaternion"
+    )
+
+
+def test_rotation_key_within_quantization_of_unit_length_loads(tmp_path: Path) -> None:
+    path = gltf_copy(tmp_path)
+    patch_bin(path, 16, struct.pack("<4f", 0, 0, 0, 1.007))
+    clip = next(iter(load_gltf(path).clips.values()))
+    np.testing.assert_allclose(clip.tracks[0].channel.values[1], [0, 0, 0, 1])
 
 
 # -- meshes ------------------------------------------------------------------------------------

@@ -386,7 +386,12 @@ def gltf_cases() -> list[Case]:
     edit("gltf_repeated_times.gltf", lambda d: None, "strictly increasing", times=(1.0, 1.0))
     edit("gltf_inf_value.gltf", lambda d: None, "sampler 0", translations=((0, 0, 0), (math.inf, 0, 0)))
     edit("gltf_nan_rotation.gltf", lambda d: None, "sampler 1", rotations=((0, 0, 0, 1), (0, math.nan, 0, 1)))
-    edit("gltf_zero_quaternion.gltf", lambda d: None, "zero-length", rotations=((0, 0, 0, 1), (0, 0, 0, 0)))
+    edit(
+        "gltf_zero_quaternion.gltf",
+        lambda d: None,
+        "length 0 is not a unit quaternion",
+        rotations=((0, 0, 0, 1), (0, 0, 0, 0)),
+    )
     edit("gltf_sampler_counts.gltf", setter("accessors.1.count", 1), "output has 1 elements, expected 2")
     edit("gltf_sampler_counts_huge.gltf", without_view(0, 30_000_000), "expected 30000000")
     edit(

@@ -10,6 +10,10 @@ keys (``pre``/``post`` ``constant``):
   ``fixed`` tangents (units per second; the channel scales them by the span duration), for
   rotations ``cubic`` interpolation (component-wise Hermite, then normalized).
 
+Rotation keys must be unit quaternions to within the glTF validator's 0.00769; they are then
+normalized, which moves a CUBICSPLINE curve between keys by at most about 0.1° from the spec's
+formula on the stored values.
+
 Morph target ``weights`` become a vector channel (path ``weights``) with one component per
 morph target. Channels without ``target.node`` (extension targets) are skipped, as the spec
 says. Clip names are the animation's name, ``animation{i}`` when unnamed, made unique with
@@ -166,6 +170,8 @@ def load_track(
     kind, formats = OUTPUT_FORMATS[target.path]
     output = read_accessor(document, output_index, sampler.at("output"), (kind,), formats)
     values = key_values(document, output, len(times), interpolation, target, where)
+    if target.path == ROTATION:
+        check_unit_keys(document, values[:, 1] if interpolation == CUBICSPLINE else values, where)
     try:
         # Numbers so large that the span arithmetic overflows are refused, not turned into inf/NaN.
         with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
@@ -217,6 +223,25 @@ def key_values(
     width = expected_rows(document, output.shape[0], keys, interpolation, target, where) or output.shape[1]
     shape = (keys, 3, width) if interpolation == CUBICSPLINE else (keys, width)
     return output.reshape(shape)
+
+
+#: How far from 1 a rotation key's length may be: the glTF validator's limit (just above the
+#: error of signed 8-bit quantization); further off is its error
+#: ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION.
+UNIT_LENGTH_TOLERANCE = 0.00769
+
+
+def check_unit_keys(document: GltfDocument, keys: np.ndarray, where: str) -> None:
+    """Refuse rotation keys (K, 4) whose length is off 1 by more than the validator allows: the
+    spec requires unit quaternions, and a CUBICSPLINE spline over keys of other lengths would
+    not be the file's curve once player normalizes the keys."""
+    off = np.abs(np.linalg.norm(keys, axis=1) - 1.0) > UNIT_LENGTH_TOLERANCE
+    if off.any():
+        key = int(np.argmax(off))
+        length = float(np.linalg.norm(keys[key]))
+        raise document.error(
+            f"{where} key {key}", f"rotation of length {length:.6g} is not a unit quaternion (x, y, z, w)"
+        )
 
 
 def build_channel(
