@@ -686,3 +686,37 @@ def test_mangled_files_raise_only_bvh_format_error(data: st.DataObject) -> None:
             load_bvh(path)
         except BvhFormatError as error:
             assert error.location.startswith("line ") and str(path) in str(error)
+
+
+def _chain_bvh(joints: int, rows: list[str], frame_time: str = "0.033333") -> str:
+    """A chain of ``joints`` joints (a 6-channel root, 3 rotation channels each after) and ``rows``."""
+    lines = [
+        "HIERARCHY",
+        "ROOT j0",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+    ]
+    for index in range(1, joints):
+        lines += [f"JOINT j{index}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * joints
+    return "\n".join([*lines, "MOTION", f"Frames: {len(rows)}", f"Frame Time: {frame_time}", *rows]) + "\n"
+
+
+def test_a_bad_number_in_a_long_row_of_integers_is_refused_at_once() -> None:
+    """A 39-column row of whole numbers ending in 'nan' hung the loader: the row pattern could
+    split each integer several ways and backtracked through all of them (2 s at 22 columns,
+    doubling with each)."""
+    text = _chain_bvh(12, [" ".join(["10"] * 39), " ".join(["10"] * 38 + ["nan"])])
+    with pytest.raises(BvhFormatError, match=r"line \d+: motion row 2: 'nan' is not a finite number"):
+        parse_bvh(text)
+
+
+def test_long_bad_tokens_are_quoted_short_and_a_subnormal_frame_time_is_refused() -> None:
+    token = "1" * 6000 + "x"
+    with pytest.raises(BvhFormatError) as caught:
+        parse_bvh(_chain_bvh(1, [" ".join(["0"] * 5 + [token])]))
+    assert len(str(caught.value)) < 200 and f"got {token[:40]!r}" in str(caught.value)
+    # 1e-310 > 0, but 1 / 1e-310 overflows: it was blamed on the motion of the root joint
+    with pytest.raises(BvhFormatError, match=r"line 13: Frame Time 1e-310 is too small"):
+        parse_bvh(_chain_bvh(1, ["0 0 0 0 0 0", "0 0 0 0 0 0"], frame_time="1e-310"))

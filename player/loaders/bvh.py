@@ -37,7 +37,9 @@ CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation"
 _CHANNEL_LOOKUP = {name.lower(): name for name in CHANNEL_NAMES}
 
 #: A plain decimal number (no nan/inf, no underscores, no hex), as BVH writers produce.
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+# One way to match each number (``\d+\.?\d*`` could split "10" as "1" "0" and made a failing
+# motion row backtrack exponentially: a 42-column row ending in "nan" never finished).
+_NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
 #: Digits an integer field (Frames, a CHANNELS count) may have; longer ones are refused unread.
 _MAX_DIGITS = 18
@@ -151,10 +153,10 @@ def _parse_number(path: str, line: int, token: str, what: str) -> float:
         value = float(token)
         if np.isfinite(value):
             return value
-        raise BvhFormatError(path, f"line {line}", f"{what}: {token!r} overflows (not a finite number)")
+        raise BvhFormatError(path, f"line {line}", f"{what}: {token[:40]!r} overflows (not a finite number)")
     if _NON_FINITE.fullmatch(token):
         raise BvhFormatError(path, f"line {line}", f"{what}: {token!r} is not a finite number")
-    raise BvhFormatError(path, f"line {line}", f"{what}: expected a number, got {token!r}")
+    raise BvhFormatError(path, f"line {line}", f"{what}: expected a number, got {token[:40]!r}")
 
 
 def _whole_number(text: str) -> int | None:
@@ -392,10 +394,14 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
     time_text, time_line = _header_value(path, lines, frames_line, _FRAME_TIME, "Frame Time: seconds")
     frame_time = _parse_number(path, time_line, time_text, "Frame Time")
     if frame_time <= 0.0:
-        raise BvhFormatError(path, f"line {time_line}", f"Frame Time must be > 0 seconds, got {time_text}")
+        raise BvhFormatError(
+            path, f"line {time_line}", f"Frame Time must be > 0 seconds, got {time_text[:40]}"
+        )
+    if frame_time < np.finfo(np.float64).tiny:  # 1 / frame_time, each span's rate, would overflow
+        raise BvhFormatError(path, f"line {time_line}", f"Frame Time {time_text[:40]} is too small")
     if not np.isfinite((frames - 1) * frame_time):
         raise BvhFormatError(
-            path, f"line {time_line}", f"Frame Time {time_text} times {frames} frames overflows"
+            path, f"line {time_line}", f"Frame Time {time_text[:40]} times {frames} frames overflows"
         )
     # Numbers go straight into a float64 array (8 bytes each), never a list of strings; the
     # announced frame count allocates nothing (rows are counted as they come).
@@ -437,7 +443,7 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
         raise BvhFormatError(
             path,
             f"line {row_lines[row_index]}",
-            f"motion row {row_index + 1}: {token!r} overflows (not a finite number)",
+            f"motion row {row_index + 1}: {token[:40]!r} overflows (not a finite number)",
         )
     return frame_time, motion
 
