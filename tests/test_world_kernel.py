@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from player import Clip, InvalidArgumentError, RotationChannel, Sampler, Track
+from player import Channel, Clip, InvalidArgumentError, RotationChannel, Sampler, Track
 from player.animation import world_kernel
 from player.animation.binding import PoseBinding
 from player.animation.skeleton import Skeleton
@@ -172,3 +172,51 @@ def test_serial_and_parallel_kernels_are_cached_apart() -> None:
     assert len(names) == 2
     assert world_kernel._world_parallel.targetoptions.get("parallel")
     assert not world_kernel._world_serial.targetoptions.get("parallel")
+
+
+@pytest.mark.parametrize("count", [1, 3000])  # the serial and the parallel kernel
+def test_bad_local_transforms_raise_the_same_error_at_any_crowd_size(count: int) -> None:
+    """A zero quaternion gave a bare ZeroDivisionError from inside numba for one instance and a
+    silently NaN matrix for 3000; NaN in a float array passed through."""
+    skeleton = Skeleton(["a", "b"], [-1, 0])
+    translation, scale = np.zeros((count, 2, 3)), np.ones((count, 2, 3))
+    rotation = np.tile([0.0, 0.0, 0.0, 1.0], (count, 2, 1))
+    rotation[count - 1, 1] = 0.0
+    with pytest.raises(InvalidArgumentError, match=f"instance {count - 1}: a rotation quaternion has zero"):
+        skeleton.world_from_trs(translation, rotation, scale)
+    rotation[count - 1, 1] = [0.0, 0.0, 0.0, 1.0]
+    translation[count // 2, 0, 2] = np.nan
+    with pytest.raises(InvalidArgumentError, match=f"instance {count // 2}: translation must be finite"):
+        skeleton.gl_world_from_trs(translation, rotation, scale)
+    translation[count // 2, 0, 2] = 1e308  # large but finite values are no error
+    assert skeleton.world_from_trs(translation, rotation, scale)[count // 2, 1, 2, 3] == 1e308
+
+
+def test_world_from_trs_refuses_mismatched_and_bad_inputs_by_field() -> None:
+    skeleton = Skeleton(["a", "b"], [-1, 0])
+    unit = np.tile([0.0, 0.0, 0.0, 1.0], (2, 2, 1))
+    with pytest.raises(InvalidArgumentError, match="same leading shape") as caught:
+        skeleton.world_from_trs(
+            np.zeros((2, 2, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (3, 2, 1)), np.ones((2, 2, 3))
+        )
+    assert caught.value.field == "translation"
+    for base, reason in ((np.full((2, 4, 4), np.nan), "finite"), ("abc", "not text")):
+        with pytest.raises(InvalidArgumentError, match=f"base must be .*{reason}"):
+            skeleton.world_from_trs(np.zeros((2, 2, 3)), unit, np.ones((2, 2, 3)), base=base)
+    empty = skeleton.gl_world_from_trs(np.zeros((0, 2, 3)), np.zeros((0, 2, 4)), np.zeros((0, 2, 3)))
+    assert empty.shape == (0, 2, 3, 4)
+
+
+def test_unbound_tracks_after_the_bound_ones_are_ignored() -> None:
+    """strict=False with an unbound target listed last: the pose's rows were passed through as
+    if in node order and the shapes did not match."""
+    skeleton = Skeleton(["a", "b"], [-1, 0])
+    tracks = [
+        Track(name, "translation", Channel([0.0, 1.0], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]))
+        for name in ("a", "b", "zzz")
+    ]
+    clip = Clip("c", tracks)
+    binding = PoseBinding(skeleton, clip.compile(), strict=False)
+    assert binding.unbound == ["zzz.translation"]
+    world = binding.world_matrices(Sampler(clip, 2).sample(np.array([0.0, 1.0])))
+    np.testing.assert_allclose(world[1, 1, :3, 3], [2.0, 4.0, 6.0])

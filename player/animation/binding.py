@@ -62,7 +62,9 @@ class PoseBinding:
         self._in_order = {
             path
             for path, (rows, nodes) in self.rows.items()
-            if np.array_equal(nodes, identity) and np.array_equal(rows, identity)
+            if np.array_equal(nodes, identity)
+            and np.array_equal(rows, identity)
+            and len(getattr(layout, path)) == skeleton.count  # no unbound rows after them
         }
         if strict and self.unbound:
             raise unbound_error(compiled.name, self.unbound)

@@ -236,13 +236,20 @@ class Skeleton:
         parts = [(translation, 3), (rotation, 4), (scale, 3)]
         leading = [array.shape[:-2] for array, _ in parts]
         if base is not None:
-            base = np.asarray(base, dtype=np.float64)
+            base = as_float_array(base, "base")
             if base.shape[-2:] != (4, 4):
                 raise InvalidArgumentError(
                     f"base matrices must be (..., 4, 4), got {base.shape}", field="base"
                 )
             leading.append(base.shape[:-2])
-        shape = np.broadcast_shapes(*leading)
+        try:
+            shape = np.broadcast_shapes(*leading)
+        except ValueError:
+            raise InvalidArgumentError(
+                f"translation, rotation, scale (and base) must have the same leading shape or 1, got "
+                f"{', '.join(str(lead) for lead in leading)}",
+                field="translation",
+            ) from None
         count = int(np.prod(shape))
 
         def flat(array: np.ndarray, tail: tuple[int, ...]) -> np.ndarray:
@@ -252,7 +259,6 @@ class Skeleton:
                 return array[(0,) * lead].reshape(1, *tail)
             return np.broadcast_to(array, (*shape, *tail)).reshape(count, *tail)
 
-        inputs = [flat(array, (self.count, width)) for array, width in parts]
         rows = 4 if dtype == np.float64 else 3
         result_shape = (*shape, self.count, rows, 4)
         if out is None:
@@ -262,6 +268,9 @@ class Skeleton:
                 f"out must be a C-contiguous {np.dtype(dtype).name} array of shape {result_shape}",
                 field="out",
             )
+        if count == 0:  # no instances: nothing to chain
+            return out
+        inputs = [flat(array, (self.count, width)) for array, width in parts]
         target = out.reshape(count, self.count, rows, 4)
         outputs = {"world": target} if dtype == np.float64 else {"gl": target}
         world_from_trs(

@@ -30,14 +30,18 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
     instances of one chunk (``CHUNK`` of them).
 
     ``arrays`` = (translation, rotation, scale, base, order, parents, fixed, fixed_matrices,
-    projective, world, gl). Per-node inputs are (N, J, ·) or (1, J, ·) (the same for every
+    projective, world, gl, bad). ``bad[chunk]`` is set to 1 + the first instance of the chunk
+    whose inputs are not finite or hold a zero-length quaternion (its matrices are then not
+    finite either; the caller raises). Per-node inputs are (N, J, ·) or (1, J, ·) (the same for every
     instance); ``base`` is (N, 4, 4), (1, 4, 4) or (0, 4, 4) for none; an output with 0 rows
     is not written.
     Nodes run in ``order`` (parents first). Unless ``projective`` (a base or fixed matrix
     whose last row is not 0 0 0 1), every matrix is affine: only its top three rows are
     chained (the same sums, term for term, as full 4x4 products).
     """
-    translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl = arrays
+    translation, rotation, scale, base, order, parents, fixed, fixed_matrices, projective, world, gl, bad = (
+        arrays
+    )
     count, nodes = max(translation.shape[0], rotation.shape[0], scale.shape[0], base.shape[0]), order.shape[0]
     t_all, r_all, s_all = translation.shape[0] > 1, rotation.shape[0] > 1, scale.shape[0] > 1
     has_base, b_all = base.shape[0] > 0, base.shape[0] > 1
@@ -52,6 +56,9 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
         ti, ri, si, bi = i if t_all else 0, i if r_all else 0, i if s_all else 0, i if b_all else 0
         if has_base:
             chain[nodes] = base[bi]
+        # 0 while every input is finite: v * 0 is NaN for v = ±inf or NaN (a zero quaternion
+        # makes s inf), and NaN stays NaN.
+        check = 0.0
         for k in range(nodes):
             node = order[k]
             # The local matrix as scalars (registers, not memory).
@@ -64,7 +71,8 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
             else:
                 x, y = rotation[ri, node, 0], rotation[ri, node, 1]
                 z, w = rotation[ri, node, 2], rotation[ri, node, 3]
-                s = 2.0 / (x * x + y * y + z * z + w * w)
+                length2 = x * x + y * y + z * z + w * w
+                s = 2.0 / length2 if length2 > 0.0 else np.inf
                 xx, yy, zz = x * x * s, y * y * s, z * z * s
                 xy, xz, yz = x * y * s, x * z * s, y * z * s
                 wx, wy, wz = w * x * s, w * y * s, w * z * s
@@ -74,6 +82,7 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
                 l20, l21, l22 = (xz - wy) * sx, (yz + wx) * sy, (1.0 - (xx + yy)) * sz
                 l03, l13, l23 = translation[ti, node, 0], translation[ti, node, 1], translation[ti, node, 2]
                 l30, l31, l32, l33 = 0.0, 0.0, 0.0, 1.0
+                check += (s + sx + sy + sz + l03 + l13 + l23) * 0.0
             above = parents[node] if parents[node] >= 0 else nodes
             for r in range(4 if projective else 3):
                 a0, a1 = chain[above, r, 0], chain[above, r, 1]
@@ -88,6 +97,8 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
                 for r in range(3):
                     for c in range(4):
                         gl[i, node, r, c] = chain[node, r, c]
+        if not np.isfinite(check) and bad[chunk] == 0:
+            bad[chunk] = i + 1
 
 
 # Two kernels with their own names: numba's cache keys a function by name and argument types,
@@ -196,4 +207,19 @@ def world_from_trs(
         np.zeros((0, nodes, 4, 4)) if world is None else world,
         np.zeros((0, nodes, 3, 4), dtype=np.float32) if gl is None else gl,
     )
-    kernel(-(-count // CHUNK), (*arrays, *tree[:4], projective, *outputs))
+    chunks = -(-count // CHUNK)
+    bad = np.zeros(chunks, dtype=np.int64)
+    kernel(chunks, (*arrays, *tree[:4], projective, *outputs, bad))
+    if bad.any():
+        raise _bad_input(int(bad[bad > 0][0]) - 1, arrays[:3], tree.fixed)
+
+
+def _bad_input(instance: int, inputs: list[np.ndarray], fixed: np.ndarray) -> InvalidArgumentError:
+    """The error for an instance whose local transforms the kernel found not finite."""
+    for array, name in zip(inputs, ("translation", "rotation", "scale"), strict=True):
+        rows = array[min(instance, len(array) - 1)][~fixed]
+        if not np.isfinite(rows).all():
+            return InvalidArgumentError(f"instance {instance}: {name} must be finite", field=name)
+    return InvalidArgumentError(
+        f"instance {instance}: a rotation quaternion has zero length", field="rotation"
+    )
