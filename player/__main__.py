@@ -2,6 +2,6 @@
 
 import sys
 
-from player.apps.cli import main
+from player.apps.launch import main
 
 sys.exit(main())

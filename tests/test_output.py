@@ -400,6 +400,29 @@ def test_ctrl_c_during_a_real_render_leaves_no_file(tmp_path: Path) -> None:
     assert listing(tmp_path) == []
 
 
+@pytest.mark.parametrize("delay", [0.2, 0.35, 0.5, 0.8])
+def test_ctrl_c_while_the_command_starts_is_one_line(tmp_path: Path, delay: float) -> None:
+    """Ctrl-C in the first second (numpy, numba and moderngl still importing) printed a Python
+    traceback from inside the imports; now it is "player: interrupted" and 130 at any point."""
+    out = str(tmp_path / "a.mp4")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "player", "render", "--frames", "0:300", "--quiet", "--out", out],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        time.sleep(delay)
+        process.send_signal(signal.SIGINT)
+        _, errors = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    # 130, or killed by SIGINT after the line: what Python does when the interrupt passed through
+    # a C extension's code (a shell reports both as 130)
+    assert process.returncode in (130, -signal.SIGINT) and errors.strip() == "player: interrupted", errors
+    assert listing(tmp_path) == []
+
+
 # Bad arguments -----------------------------------------------------------------------------------
 
 

@@ -28,6 +28,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
+from player.apps import interrupts
 from player.atomic_write import check_replaceable
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
@@ -674,6 +675,7 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
             # A person is watching: compile the loops now, saying so if it takes a while
             # (the first run after installing). Otherwise they compile on first use, silently.
             warm_up(notify=lambda notice: print(f"player: {notice}", file=sys.stderr, flush=True))
+            interrupts.check()
         return arguments.run(arguments)
     except (PlayerError, UsageError) as failure:
         # An existing output: the command line's way out, not the API's.
@@ -689,6 +691,7 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
         print("player: error: out of memory (the input asks for more than this machine has)", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
+        interrupts.clear()
         print("player: interrupted", file=sys.stderr)
         return 130
     except Terminated:

@@ -15,6 +15,7 @@ import numpy as np
 
 from player.animation.looping import REPEATING_LOOPS
 from player.animation.validation import FLOAT32_MAX, as_float_array
+from player.apps import interrupts
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.rendering.camera import Camera
 from player.rendering.renderer import Renderer
@@ -178,6 +179,7 @@ def render_images(
 
             steps = bar = tqdm(times, desc="render", unit="frame", leave=False)
         for t in steps:
+            interrupts.check()  # a Ctrl-C swallowed while numba loaded its code
             try:
                 renderer.render(stage, batches(float(t)), camera, ground)
             except InvalidArgumentError as failure:  # say which frame: e.g. a time out of range

@@ -1,0 +1,64 @@
+"""Ctrl-C that cannot be lost on the way.
+
+numba loads its cached machine code through ctypes callbacks (llvmlite), and a
+``KeyboardInterrupt`` raised inside such a callback is printed as "Exception ignored ..." and
+dropped: a render interrupted while its loops loaded ran on to the end and exited 0. The
+command's handler therefore also records the interrupt, the unraisable-exception hook keeps
+that record silently, and ``check`` raises it again at the next frame.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from types import FrameType
+from typing import Any
+
+
+class _Pending:
+    """Whether a Ctrl-C has come that no ``KeyboardInterrupt`` has reported yet."""
+
+    interrupted = False
+
+
+def _on_sigint(signum: int, frame: FrameType | None) -> None:
+    _Pending.interrupted = True
+    raise KeyboardInterrupt
+
+
+def _unraisable(previous: Any) -> Any:
+    def hook(info: Any) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt):  # swallowed by a callback: kept for check()
+            _Pending.interrupted = True
+            return
+        previous(info)
+
+    return hook
+
+
+def install() -> None:
+    """Use this module's Ctrl-C handling for the process (the ``player`` command does, first
+    thing), where Python's default handler is in place and in the main thread."""
+    if (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    ):
+        signal.signal(signal.SIGINT, _on_sigint)
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
+
+
+def pending() -> bool:
+    """True once a Ctrl-C has come (until ``clear``)."""
+    return _Pending.interrupted
+
+
+def check() -> None:
+    """Raise ``KeyboardInterrupt`` if a Ctrl-C came and was swallowed on its way."""
+    if _Pending.interrupted:
+        raise KeyboardInterrupt
+
+
+def clear() -> None:
+    """Forget a Ctrl-C once it has been reported."""
+    _Pending.interrupted = False
