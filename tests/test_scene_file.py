@@ -511,7 +511,7 @@ ERRORS: list[tuple[str, list[tuple[str, Any]], str, str]] = [
         "zero columns",
         [(f"{CHARACTER}.layout", {"kind": "grid", "columns": 0})],
         f"{CHARACTER}.layout.columns",
-        ">= 1",
+        "between 1 and 100000",
     ),
     ("layout kind", [(f"{CHARACTER}.layout", {"kind": "spiral"})], f"{CHARACTER}.layout.kind", "'spiral'"),
     ("layout no kind", [(f"{CHARACTER}.layout", {"spacing": 2})], f"{CHARACTER}.layout.kind", "required"),
@@ -766,3 +766,19 @@ def test_at_most_four_directional_lights(tmp_path: Path) -> None:
             with pytest.raises(SceneFormatError, match="at most 4 directional") as caught:
                 load_scene(scene)
             assert caught.value.location == "lights"
+
+
+def test_the_total_count_and_grid_columns_are_bounded(folder: Path) -> None:
+    """Twenty entries of 100 000 each were accepted (14 GB and minutes before the first frame),
+    and 2**63 columns gave an OverflowError traceback, 2**63 - 1 four robots on one spot."""
+    document = _base(count=60_000)
+    document["characters"].append({"model": "robot.glb", "count": 40_000})
+    assert sum(c.count for c in load_scene(_write(folder, document)).characters) == 100_000
+    document["characters"].append({"model": "robot.glb"})
+    with pytest.raises(
+        SceneFormatError, match=r"characters\[2\]\.count: the scene's characters add up to more"
+    ):
+        load_scene(_write(folder, document))
+    for columns in (2**63, 2**63 - 1, 100_001):
+        with pytest.raises(SceneFormatError, match=r"characters\[0\]\.layout\.columns"):
+            load_scene(_write(folder, _base(count=4, layout={"kind": "grid", "columns": columns})))

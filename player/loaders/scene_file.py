@@ -498,11 +498,18 @@ class _Reader:
         entries = self.array(top["characters"], "characters")
         if not entries:
             raise self.fail("characters", "must list at least one character")
-        characters = tuple(self.character(item, f"characters[{i}]") for i, item in enumerate(entries))
+        characters = []
+        for i, item in enumerate(entries):
+            characters.append(self.character(item, f"characters[{i}]"))
+            if sum(character.count for character in characters) > MAX_COUNT:
+                raise self.fail(
+                    f"characters[{i}].count",
+                    f"the scene's characters add up to more than {MAX_COUNT} instances",
+                )
         return Scene(
             path=str(self.file.resolve()),
             name=name,
-            characters=characters,
+            characters=tuple(characters),
             background=background,  # type: ignore[arg-type]
             camera=camera,
             lights=lights,
@@ -709,7 +716,9 @@ class _Reader:
                 if "spacing" in table
                 else DEFAULT_SPACING
             )
-            columns = self.integer(table["columns"], at + "columns", 1) if "columns" in table else None
+            columns = (
+                self.integer(table["columns"], at + "columns", 1, MAX_COUNT) if "columns" in table else None
+            )
             return GridLayout(spacing, columns, self.center(table, at))
         if kind == "ring":
             table = self.table(value, location, ("kind", "radius", "center"), ("radius",))
