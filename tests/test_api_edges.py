@@ -307,3 +307,21 @@ def test_crowd_members_do_not_overlap_at_rest(name: str) -> None:
     footprint = max(high[0] - low[0], high[2] - low[2])
     gaps = np.abs(np.diff(np.unique(positions[:, 0])))
     assert len(gaps) and gaps.min() >= footprint, (gaps, footprint)
+
+
+def test_a_crowd_member_keeps_its_draws_whatever_the_count() -> None:
+    """One random stream served clips, offsets, speeds and tints in turn, so adding one
+    instance shifted every instance's offset, speed and tint (instance 0's tint went from
+    (0.82, 0.27, 0.86) to (0.28, 0.75, 0.35) between 4 and 5)."""
+
+    def draws(count: int) -> tuple[np.ndarray, ...]:
+        character = crowd_stage(None, [], count, seed=7).characters[0]
+        clip = np.empty(count, dtype=object)
+        for group in character.groups:
+            clip[group.members] = group.clip.name
+        return character.time_offsets, character.speeds, character.tints, clip
+
+    small, large = draws(4), draws(9)
+    for few, many in zip(small, large, strict=True):
+        assert np.array_equal(few, many[:4])
+    assert len(set(large[3])) == 2  # both robot clips are drawn

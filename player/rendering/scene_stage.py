@@ -191,7 +191,8 @@ def crowd_stage(
     loop: str | None = None,
     clips_in_turn: bool = False,
 ) -> Stage:
-    """``count`` characters on a grid, each with its own time offset, speed and clip.
+    """``count`` characters on a grid, each with its own time offset, speed, clip and tint
+    (seeded by ``seed``; instance i draws the same ones whatever the count).
 
     Clips come from clip files, else the model's clip ``clip_name``, else all the model's
     clips; every clip is compiled once and shared by all the instances that play it. Each
@@ -211,7 +212,11 @@ def crowd_stage(
         clips = list(model.clips.values())
     if not clips and model_path is None:
         clips = [choose_clip(p, load_clips(p)[1], None) for p in _robot_clips()]
-    rng = np.random.default_rng(seed)
+    # One stream per attribute, so that instance i keeps its clip, offset, speed and tint
+    # whatever the count (one shared stream shifted every later attribute with it).
+    clip_rng, offset_rng, speed_rng, tint_rng = (
+        np.random.default_rng(stream) for stream in np.random.SeedSequence(seed).spawn(4)
+    )
     spacing = spacing if spacing is not None else crowd_spacing(model)
     columns = int(np.ceil(np.sqrt(count)))
     index = np.arange(count)
@@ -224,7 +229,7 @@ def crowd_stage(
     elif clips_in_turn:
         clip_index = np.arange(count) % len(clips)
     else:
-        clip_index = rng.integers(0, len(clips), count)
+        clip_index = clip_rng.integers(0, len(clips), count)
     stage = Stage(name="crowd")
     try:
         stage.add_character(
@@ -232,9 +237,9 @@ def crowd_stage(
             clips,
             positions=positions,
             clip_index=clip_index,
-            time_offsets=rng.uniform(0.0, longest, count),
-            speeds=rng.uniform(0.85, 1.15, count),
-            tints=np.concatenate([rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
+            time_offsets=offset_rng.uniform(0.0, longest, count),
+            speeds=speed_rng.uniform(0.85, 1.15, count),
+            tints=np.concatenate([tint_rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
         )
     except InvalidArgumentError as failure:
         if not clip_paths:
