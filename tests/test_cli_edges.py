@@ -3,6 +3,7 @@ outputs are checked before any work, clips loop the same way in windows and rend
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import stat
@@ -24,6 +25,7 @@ from player.apps.render import frame_view, framed_times, parse_frames, render_im
 from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.clip_file import save_clip
 from player.loaders.files import load_clips, load_model
+from player.maths.transforms import perspective
 from player.rendering.scene_stage import crowd_stage, stage_from_file
 from player.resources import asset_path
 
@@ -533,3 +535,24 @@ def test_a_clip_asked_of_a_model_without_clips_is_an_error(
     assert (
         main(["render", str(box), "--out", str(tmp_path / "b.png"), *SIZE]) == 0
     )  # without --clip: it stands
+
+
+def test_a_fixed_camera_frames_the_same_whatever_the_range() -> None:
+    """The default scene fixes its camera, but its far plane came from the characters' reach
+    over the frames rendered (633 for 0..118 s, 355 for 60 s alone): frame 30 of a 60-frame run
+    at 0.5 fps differed in 15 pixels from the same frame rendered alone. The far plane is now
+    infinite for a fixed camera, so the projection no longer depends on the range."""
+    stage = stage_from_file(None)
+    views = [
+        frame_view(stage, framed_times(stage, times), 16 / 9)[0] for times in (np.arange(60) / 0.5, [60.0])
+    ]
+    assert views[0].far == math.inf
+    np.testing.assert_array_equal(views[0].projection(16 / 9), views[1].projection(16 / 9))
+    np.testing.assert_array_equal(views[0].view(), views[1].view())
+
+
+def test_the_infinite_far_projection_is_the_limit_of_finite_ones() -> None:
+    infinite = perspective(50.0, 1.5, 0.1, math.inf)
+    np.testing.assert_allclose(perspective(50.0, 1.5, 0.1, 1e12), infinite, rtol=0, atol=1e-10)
+    point = infinite @ [3.0, 2.0, -1e6, 1.0]
+    assert -1.0 < point[2] / point[3] < 1.0  # however far, in front of the far end of depth

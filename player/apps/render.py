@@ -115,7 +115,10 @@ def frame_view(
     if stage.camera_position is not None:
         target = stage.camera_target if stage.camera_target is not None else center
         camera = Camera.looking(stage.camera_position, target, stage.fov)
-        camera.far = max(camera.distance * 4.0 + extent * 4.0, 100.0)
+        # A fixed camera sees as far as it sees, whatever the frames: no far plane drawn from the
+        # characters' reach over the rendered range, so that a frame rendered alone or within a
+        # longer run is the same image (the reach gave 355 or 633, and 15 pixels differed).
+        camera.far = math.inf
         camera.near = max(camera.distance * 1e-3, 1e-3)
     elif stage.camera_target is not None:
         camera = Camera.framing(low, high, stage.fov, aspect)

@@ -7,6 +7,8 @@ pin both conventions down.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pyrr import matrix44
 
@@ -14,10 +16,24 @@ from player.errors import InvalidArgumentError
 
 
 def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) -> np.ndarray:
-    """OpenGL perspective projection (camera looks down -Z; depth -near..-far maps to -1..1)."""
+    """OpenGL perspective projection (camera looks down -Z; depth -near..-far maps to -1..1).
+
+    ``far`` may be ``math.inf``: the limit of the matrix as far grows (nothing is cut off behind;
+    depth precision barely changes when far/near is large anyway, as it is for any real view).
+    """
     if not (0.0 < fov_y_degrees < 180.0 and aspect > 0.0 and 0.0 < near < far):
         raise InvalidArgumentError(
             f"bad perspective: fov {fov_y_degrees}, aspect {aspect}, near {near}, far {far}"
+        )
+    if math.isinf(far):
+        focal = 1.0 / math.tan(math.radians(fov_y_degrees) / 2.0)
+        return np.array(
+            [
+                [focal / aspect, 0.0, 0.0, 0.0],
+                [0.0, focal, 0.0, 0.0],
+                [0.0, 0.0, -1.0, -2.0 * near],
+                [0.0, 0.0, -1.0, 0.0],
+            ]
         )
     return matrix44.create_perspective_projection(fov_y_degrees, aspect, near, far, dtype=np.float64).T
 
