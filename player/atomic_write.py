@@ -49,8 +49,32 @@ def check_replaceable(target: Path) -> None:
         )
 
 
-def write_atomically(target: Path, data: bytes) -> None:
-    """Write ``data`` to ``target`` through a temporary file, flushed to disk, renamed over it;
+def publish(temporary: Path, target: Path, replace: bool = True) -> None:
+    """Give the complete file ``temporary`` the name ``target``: renamed over whatever is there,
+    or with ``replace=False`` only if nothing is (``FileExistsError`` otherwise, also for a file
+    that appeared while the output was being made). A hard link does that atomically; where
+    the file system has none, the name is checked and then renamed."""
+    check_replaceable(target)
+    if replace:
+        os.replace(temporary, target)
+        return
+    try:
+        os.link(temporary, target)
+    except FileExistsError:
+        raise
+    except OSError as error:  # no hard links here (FAT, some network and FUSE file systems)
+        if error.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
+            raise
+        if os.path.lexists(target):
+            raise FileExistsError(errno.EEXIST, "File exists", str(target)) from None
+        os.replace(temporary, target)
+        return
+    temporary.unlink()
+
+
+def write_atomically(target: Path, data: bytes, replace: bool = True) -> None:
+    """Write ``data`` to ``target`` through a temporary file, flushed to disk, renamed over it
+    (``publish``; with ``replace=False`` an existing ``target`` raises ``FileExistsError``);
     on any failure (``OSError``, or an interrupt) the temporary file is removed and the error
     goes on. A name that is a folder (``""``, ``"."``) raises ``IsADirectoryError``, a device,
     FIFO or socket ``FileExistsError`` (``check_replaceable``)."""
@@ -62,7 +86,7 @@ def write_atomically(target: Path, data: bytes) -> None:
             stream.write(data)
             stream.flush()
             os.fsync(stream.fileno())  # on disk before the rename makes it the file
-        os.replace(temporary, target)
+        publish(temporary, target, replace)
     except BaseException:
         if temporary is not None:
             temporary.unlink(missing_ok=True)

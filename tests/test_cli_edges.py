@@ -556,3 +556,30 @@ def test_the_infinite_far_projection_is_the_limit_of_finite_ones() -> None:
     np.testing.assert_allclose(perspective(50.0, 1.5, 0.1, 1e12), infinite, rtol=0, atol=1e-10)
     point = infinite @ [3.0, 2.0, -1e6, 1.0]
     assert -1.0 < point[2] / point[3] < 1.0  # however far, in front of the far end of depth
+
+
+@pytest.mark.parametrize("command", ["bake", "fit"])
+def test_a_clip_output_that_appears_while_the_command_works_is_kept(
+    capsys: pytest.CaptureFixture, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, command: str
+) -> None:
+    """The existence check ran only before the work: a file created during a 7 s fit was
+    overwritten without --force. The clip is now linked into place only if the name is free."""
+    out = tmp_path / "r.clip.json"
+    real_save = save_clip
+
+    def late_save(clip, path, **options):  # the user's file appears as the work finishes
+        out.write_text('{"precious": true}')
+        real_save(clip, path, **options)
+
+    monkeypatch.setattr("player.apps.cli.save_clip", late_save)
+    extra = ["--fps", "5"] if command == "bake" else []
+    error = fails_cleanly(capsys, command, str(BVH), *extra, "--out", str(out))
+    assert f"{out} exists; pass --force to overwrite" in error
+    assert out.read_text() == '{"precious": true}' and [p.name for p in tmp_path.iterdir()] == [out.name]
+    assert main([command, str(BVH), *extra, "--out", str(out), "--force"]) == 0  # forced: replaced
+    assert out.read_text().startswith('{"format": "player.clip"')
+
+
+def test_bake_errors_name_the_file(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    error = fails_cleanly(capsys, "bake", str(BVH), "--fps", "1e9", "--out", str(tmp_path / "x.clip.json"))
+    assert error.startswith(f"player: error: {BVH}: baking") and "samples" in error

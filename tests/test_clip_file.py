@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -298,5 +299,50 @@ def test_rotation_keys_whose_spans_overflow_are_refused(tmp_path: Path) -> None:
         "version": 1,
         "channels": [{"target": "a", "path": "rotation", "keys": keys}],
     }
-    with pytest.raises(ClipFormatError, match=r"channels\[0\] \(a.rotation\).*curve arithmetic overflows"):
+    with pytest.raises(
+        ClipFormatError, match=r"channels\[0\] \(a.rotation\) keys\[1\]\.time: key times 1e-310 apart"
+    ):
         player.load_clip(_write(tmp_path, document))
+
+
+@pytest.mark.parametrize(
+    ("file", "name"),
+    [
+        ("walk.v2.clip.json", "walk.v2"),
+        (".hidden.clip.json", ".hidden"),
+        ("plain.json", "plain"),
+        ("x.CLIP.JSON", "x"),
+    ],
+)
+def test_a_clip_without_a_name_is_named_after_its_file(tmp_path: Path, file: str, name: str) -> None:
+    """The name was cut at the first dot: walk.v2.clip.json was 'walk', .hidden.clip.json ''."""
+    document = {"format": "player.clip", "version": 1, "channels": []}
+    (tmp_path / file).write_text(json.dumps(document))
+    assert player.load_clip(tmp_path / file).name == name
+
+
+@pytest.mark.parametrize(
+    ("keys", "where", "reason"),
+    [
+        ([{"time": 0, "value": 1}, {"time": 1, "value": [2]}], "keys[1].value", "expected a number"),
+        ([{"time": 0, "value": 1, "tangent_in": [1, 2]}], "keys[0].tangent_in", "expected a number"),
+        (
+            [{"time": 0, "value": 1}, {"time": 1e-320, "value": 2}],
+            "keys[1].time",
+            "apart: 1/(t1 - t0) overflows",
+        ),
+    ],
+)
+def test_errors_give_the_real_reason_and_field(tmp_path: Path, keys: list, where: str, reason: str) -> None:
+    """A list where the scalar channel's first key gave a number said "expected 0 numbers";
+    keys 1e-320 apart were blamed on the values ("too large") with no key named."""
+    document = {
+        "format": "player.clip",
+        "version": 1,
+        "channels": [{"target": "a", "path": "w", "keys": keys}],
+    }
+    (tmp_path / "a.clip.json").write_text(json.dumps(document))
+    with pytest.raises(
+        ClipFormatError, match=rf"channels\[0\] \(a\.w\) {re.escape(where)}: .*{re.escape(reason)}"
+    ):
+        player.load_clip(tmp_path / "a.clip.json")

@@ -781,9 +781,11 @@ def test_one_key_channel_is_constant(interpolation):
     ],
 )
 def test_keys_whose_arithmetic_overflows_are_refused(make) -> None:
-    """As vector channels are, rather than sampling NaN quaternions later."""
-    with pytest.raises(InvalidArgumentError, match="curve arithmetic overflows"):
+    """As vector channels are, rather than sampling NaN quaternions later; keys too close
+    together are named as such (key 1, field time)."""
+    with pytest.raises(InvalidArgumentError, match=r"curve arithmetic overflows|1e-310 apart") as caught:
         make()
+    assert (caught.value.field, caught.value.key) in (("value", None), ("time", 1))
 
 
 def test_an_edit_that_would_overflow_is_undone() -> None:

@@ -51,6 +51,14 @@ class KeyedChannel:
             except InvalidArgumentError:  # the curve maths refused a non-finite intermediate
                 finite = False
             if not finite:
+                with np.errstate(all="ignore"):
+                    close = ~np.isfinite(1.0 / np.diff(self._times))
+                if close.any():  # the keys' spacing, not their values
+                    key = int(np.argmax(close)) + 1
+                    gap = float(self._times[key] - self._times[key - 1])
+                    raise InvalidArgumentError(
+                        f"key times {gap:g} apart: 1/(t1 - t0) overflows", field="time", key=key
+                    )
                 raise InvalidArgumentError(
                     "key values or times too large: the curve arithmetic overflows", field="value"
                 )

@@ -451,7 +451,7 @@ def run_fit(arguments: argparse.Namespace) -> int:
         raise InvalidArgumentError(
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key
         ) from None
-    save_clip(fitted, arguments.out)
+    save_clip(fitted, arguments.out, overwrite=arguments.force)
     if arguments.plot:
         _plot_fit(clip, fitted, arguments)
     if arguments.json:
@@ -480,8 +480,13 @@ def run_bake(arguments: argparse.Namespace) -> int:
 
     _output(arguments.out, CLIP_OUTPUTS, arguments.force, "bake")
     _, clip = _clip_of(arguments)
-    baked = bake_clip(clip, arguments.fps)
-    save_clip(baked, arguments.out)
+    try:
+        baked = bake_clip(clip, arguments.fps)
+    except InvalidArgumentError as failure:  # name the file, as fit does
+        raise InvalidArgumentError(
+            f"{arguments.file}: {failure}", field=failure.field, key=failure.key
+        ) from None
+    save_clip(baked, arguments.out, overwrite=arguments.force)
     keys = sum(track.channel.key_count for track in baked.tracks)
     sys.stdout.write(
         f"baked {clip.name!r} at {arguments.fps:g} fps: {len(baked.tracks)} channels, {keys} keys "

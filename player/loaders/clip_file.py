@@ -19,8 +19,8 @@ from player.animation.clip import ROTATION, VECTOR3_PATHS, Clip, Track
 from player.animation.rotation_channel import RotationChannel
 from player.animation.rules import Extrapolation, RotationInterpolation
 from player.atomic_write import write_atomically
-from player.errors import ClipFormatError, InvalidArgumentError
-from player.loaders.text_file import as_path, read_json
+from player.errors import ClipFormatError, InvalidArgumentError, OutputExistsError
+from player.loaders.text_file import as_path, name_without, read_json
 
 FORMAT = "player.clip"
 VERSION = 1
@@ -76,6 +76,8 @@ class _Reader:
     def vector(self, value: Any, size: int | None, where: str) -> list[float] | float:
         """A number (``size`` None means either) or a list of ``size`` numbers."""
         if isinstance(value, list):
+            if size == 0:  # a scalar channel: its first key gave a number
+                raise self.fail(where, "expected a number, as the first key's value, got a list")
             if size is not None and len(value) != size:
                 raise self.fail(where, f"expected {size} numbers, got {len(value)}")
             if not value:
@@ -258,7 +260,9 @@ def _load_clip(path: str | os.PathLike[str]) -> Clip:
     version = document["version"]
     if isinstance(version, bool) or version != VERSION or not isinstance(version, int):
         raise reader.fail("version", f"unsupported version {version!r} (this player reads version {VERSION})")
-    clip_name = reader.string(document, "name", "") if "name" in document else Path(name).name.split(".")[0]
+    clip_name = name_without(name, (".clip.json", ".json"))
+    if "name" in document:
+        clip_name = reader.string(document, "name", "")
     channels = document["channels"]
     if not isinstance(channels, list):
         raise reader.fail("channels", f"expected a list, got {_kind(channels)}")
@@ -329,8 +333,12 @@ def clip_document(clip: Clip) -> dict[str, Any]:
     return {**document, "channels": channels}
 
 
-def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:
-    """Write ``clip`` as a ``player.clip`` file, one key per line, atomically (temp file + rename)."""
+def save_clip(clip: Clip, path: str | os.PathLike[str], *, overwrite: bool = True) -> None:
+    """Write ``clip`` as a ``player.clip`` file, one key per line, atomically (temp file + rename).
+
+    With ``overwrite=False`` an existing file, one that appeared while the clip was being made
+    included, is kept: ``OutputExistsError``.
+    """
     if not isinstance(clip, Clip):
         raise InvalidArgumentError(f"save_clip needs a Clip, got {type(clip).__name__}", field="clip")
     target = as_path(path)
@@ -345,7 +353,11 @@ def save_clip(clip: Clip, path: str | os.PathLike[str]) -> None:
         lines.append(f"  {head}\n    {body}{tail}")
     text = "\n".join(lines) + "]}\n"
     try:
-        write_atomically(target, text.encode("utf-8"))
+        write_atomically(target, text.encode("utf-8"), replace=overwrite)
+    except FileExistsError as failure:
+        if not overwrite and os.path.lexists(target):
+            raise OutputExistsError(f"{target} exists") from None
+        raise _write_error(target, failure) from None
     except OSError as failure:
         raise _write_error(target, failure) from None
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from player.errors import InvalidArgumentError, SceneFormatError
-from player.loaders.text_file import read_text
+from player.loaders.text_file import name_without, read_text
 
 FORMAT, VERSION = "player.scene", 1
 MAX_COUNT = 100_000
@@ -477,7 +477,9 @@ class _Reader:
         version = top["version"]
         if isinstance(version, bool) or not isinstance(version, int) or version != VERSION:
             raise self.fail("version", f"unsupported version {version!r} (this reader knows {VERSION})")
-        name = self.string(top["name"], "name") if "name" in top else self.file.name.split(".")[0]
+        name = name_without(self.file, (".scene.toml", ".toml"))
+        if "name" in top:
+            name = self.string(top["name"], "name")
         background = (
             self.color(top["background"], "background") if "background" in top else DEFAULT_BACKGROUND
         )

@@ -26,6 +26,16 @@ def as_path(value: object, field: str = "path") -> Path:
     return Path(value)
 
 
+def name_without(file: str | Path, suffixes: tuple[str, ...]) -> str:
+    """A file's name less the first of ``suffixes`` it ends with (any case), else its name: the
+    default name of what it holds (``walk.v2.clip.json`` → ``walk.v2``, never empty)."""
+    name = Path(file).name
+    for suffix in suffixes:
+        if name.lower().endswith(suffix) and len(name) > len(suffix):
+            return name[: -len(suffix)]
+    return name
+
+
 def os_failure(file: Path, failure: OSError, prefix: str = "") -> FileReadError:
     """A one-line ``FileReadError`` for an OS error reading ``file`` (``prefix`` says who asked)."""
     if isinstance(failure, FileNotFoundError):

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from player.atomic_write import check_replaceable, create_temporary
+from player.atomic_write import check_replaceable, create_temporary, publish
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError
 
 SUPPORTED_FORMS = (
@@ -242,11 +242,12 @@ class FrameSink:
 
     def _publish(self, temporary: Path, target: Path) -> None:
         """Rename a complete temporary file onto ``target`` (checking it again without ``force``)."""
-        if not self.force and os.path.lexists(target):
-            raise OutputExistsError(f"{target} appeared while rendering")
         try:
-            check_replaceable(target)  # again: something may have appeared while rendering
-            os.replace(temporary, target)
+            publish(temporary, target, replace=self.force)  # checked again: it may have appeared
+        except FileExistsError as error:
+            if not self.force and os.path.lexists(target):
+                raise OutputExistsError(f"{target} appeared while rendering") from None
+            raise _write_error(target, error) from error
         except OSError as error:
             raise _write_error(target, error) from error
         self._temporaries.discard(temporary)
