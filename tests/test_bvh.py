@@ -13,6 +13,9 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
 import player
+import player.loaders.gltf
+import player.loaders.mesh
+import player.loaders.scene_file
 from player.animation.binding import PoseBinding
 from player.errors import BvhFormatError, FileReadError
 from player.loaders.bvh import bone_segments, load_bvh, parse_bvh
@@ -720,3 +723,22 @@ def test_long_bad_tokens_are_quoted_short_and_a_subnormal_frame_time_is_refused(
     # 1e-310 > 0, but 1 / 1e-310 overflows: it was blamed on the motion of the root joint
     with pytest.raises(BvhFormatError, match=r"line 13: Frame Time 1e-310 is too small"):
         parse_bvh(_chain_bvh(1, ["0 0 0 0 0 0", "0 0 0 0 0 0"], frame_time="1e-310"))
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: load_bvh(None),
+        lambda: load_bvh(5),
+        lambda: player.load_model(None),
+        lambda: parse_bvh(None),
+        lambda: parse_bvh(b"HIERARCHY"),
+        lambda: player.loaders.gltf.load_gltf(None),
+        lambda: player.loaders.mesh.load_mesh(None),
+        lambda: player.loaders.scene_file.load_scene(3.5),
+    ],
+)
+def test_loaders_refuse_what_is_not_a_file_name_or_text(call) -> None:
+    """These raised TypeError or AttributeError from inside pathlib and str methods."""
+    with pytest.raises(player.InvalidArgumentError, match=r"must be a (file name|str)"):
+        call()

@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 import player
 from player.animation.binding import PoseBinding
-from player.animation.skinning import Skin, joint_matrices, skin_vertices
+from player.animation.skinning import Skin, blend_matrices, joint_matrices, skin_vertices
 from player.apps.render import render_images
 from player.errors import GltfFormatError, InvalidArgumentError
 from player.loaders.gltf import GltfModel, load_gltf
@@ -605,3 +605,30 @@ def test_skin_and_skinning_arguments_are_checked() -> None:
         skin_vertices(one, None, [[0, 0, 0]], [[1.0, 0, 0]], palette)
     with pytest.raises(InvalidArgumentError):
         skin_vertices(one, None, [[0, 0, 0, 0]], [[1.0, 0, 0, 0]], palette[:, :3])
+
+
+@pytest.mark.parametrize(
+    ("make", "reason"),
+    [
+        (lambda eye: Skin("s", [0.5, 1.7], eye), "whole node indices"),
+        (lambda eye: Skin("s", [True, False], eye), "not booleans"),
+        (lambda eye: Skin("s", ["0", "1"], eye), "not text"),
+        (lambda eye: Skin("s", [0, 2.0**64], eye), "whole node indices"),
+        (lambda eye: Skin("s", [0, 1], eye, mesh_node=-1), "mesh_node must be None or a node index"),
+        (lambda eye: Skin("s", [0, 1], eye, mesh_node=1.5), "mesh_node must be None or a node index"),
+    ],
+)
+def test_skin_joint_indices_are_checked_not_altered(make, reason: str) -> None:
+    """[0.5, 1.7] became [0, 1], [True, False] [1, 0], mesh_node=-1 used the last node."""
+    with pytest.raises(InvalidArgumentError, match=reason):
+        make(np.tile(np.eye(4), (2, 1, 1)))
+
+
+def test_skinning_functions_refuse_nan_and_text() -> None:
+    eye = np.tile(np.eye(4), (2, 1, 1))
+    with pytest.raises(InvalidArgumentError, match="weights must be finite"):
+        blend_matrices(np.zeros((1, 4), int), np.full((1, 4), np.nan), eye)
+    with pytest.raises(InvalidArgumentError, match="joints' world matrices must be finite"):
+        joint_matrices(Skin("s", [0, 1], eye), np.full((1, 2, 4, 4), np.nan))
+    with pytest.raises(InvalidArgumentError, match="positions must be real numbers, not text"):
+        skin_vertices([["a", "b", "c"]], None, np.zeros((1, 4), int), np.zeros((1, 4)), eye)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError
 
 #: Joint influences per vertex (one glTF JOINTS_0/WEIGHTS_0 set).
@@ -50,13 +51,27 @@ class Skin:
     source: int | None = None
 
     def __post_init__(self) -> None:
-        joints = np.array(self.joints, dtype=np.int64, copy=True).reshape(-1)
-        if joints.size == 0:
+        given = as_float_array(self.joints, "joints").reshape(-1)  # no booleans, text or NaN
+        if given.size == 0:
             raise InvalidArgumentError("a skin needs at least one joint", field="joints")
-        if np.any(joints < 0) or len(np.unique(joints)) != len(joints):
+        if (
+            np.any(given != np.round(given))
+            or np.any(given < 0)
+            or np.any(given >= 2**53)
+            or len(np.unique(given)) != len(given)
+        ):
             raise InvalidArgumentError(
-                "skin joints must be distinct, non-negative node indices", field="joints"
+                "skin joints must be distinct, non-negative whole node indices", field="joints"
             )
+        joints = given.astype(np.int64)
+        for name in ("skeleton", "mesh_node"):
+            node = getattr(self, name)
+            if node is not None and (
+                isinstance(node, bool) or not isinstance(node, int | np.integer) or node < 0
+            ):
+                raise InvalidArgumentError(
+                    f"{name} must be None or a node index >= 0, got {node!r}", field=name
+                )
         inverse_bind = np.array(self.inverse_bind, dtype=np.float64, copy=True)
         if inverse_bind.shape != (len(joints), 4, 4) or not np.all(np.isfinite(inverse_bind)):
             raise InvalidArgumentError(
@@ -81,7 +96,11 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
     to ``world[..., skin.mesh_node]`` (to the identity, i.e. world-space joint matrices, for a
     skin without a mesh node). One batched product: no loop over instances or joints.
     """
-    world = np.asarray(world, dtype=np.float64)
+    world = (
+        world
+        if isinstance(world, np.ndarray) and world.dtype == np.float64
+        else as_float_array(world, "world")
+    )
     if world.ndim < 3 or world.shape[-2:] != (4, 4):
         raise InvalidArgumentError(
             f"world matrices must have shape (..., nodes, 4, 4), got {world.shape}", field="world"
@@ -92,11 +111,15 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
             f"skin {skin.name!r} refers to nodes beyond the {nodes} world matrices", field="world"
         )
     posed = world[..., skin.joints, :, :] @ skin.inverse_bind
+    if not np.isfinite(posed).all():  # the joints' matrices (not the whole array: others may be unused)
+        raise InvalidArgumentError(
+            f"skin {skin.name!r}: its joints' world matrices must be finite", field="world"
+        )
     if mesh_world is None:
         if skin.mesh_node is None:
             return posed
         mesh_world = world[..., skin.mesh_node, :, :]
-    mesh_world = np.asarray(mesh_world, dtype=np.float64)
+    mesh_world = as_float_array(mesh_world, "mesh_world")
     if mesh_world.shape[-2:] != (4, 4):
         raise InvalidArgumentError(
             f"mesh_world must have shape (..., 4, 4), got {mesh_world.shape}", field="mesh_world"
@@ -112,13 +135,13 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
 
 def blend_matrices(joints: np.ndarray, weights: np.ndarray, matrices: np.ndarray) -> np.ndarray:
     """Per-vertex matrices (V, 4, 4): ``sum_k w[k] M[j[k]] + (1 - sum_k w[k]) I`` (module docstring)."""
-    matrices = np.asarray(matrices, dtype=np.float64)
+    matrices = as_float_array(matrices, "matrices")
     if matrices.ndim != 3 or matrices.shape[1:] != (4, 4):
         raise InvalidArgumentError(
             f"joint matrices must have shape (J, 4, 4), got {matrices.shape}", field="matrices"
         )
     joints = np.asarray(joints)
-    weights = np.asarray(weights, dtype=np.float64)
+    weights = as_float_array(weights, "weights")
     if joints.ndim != 2 or joints.shape[1] != INFLUENCES or weights.shape != joints.shape:
         raise InvalidArgumentError(
             f"joints and weights must both have shape (V, {INFLUENCES}), got {joints.shape} and "
@@ -150,7 +173,7 @@ def skin_vertices(
     results are float64, in the mesh node's frame. A normal whose blended matrix is singular
     comes out zero.
     """
-    positions = np.asarray(positions, dtype=np.float64)
+    positions = as_float_array(positions, "positions")
     if positions.ndim != 2 or positions.shape[1] != 3 or len(positions) != len(np.asarray(joints)):
         raise InvalidArgumentError(
             f"positions must have shape (V, 3) with V = {len(np.asarray(joints))}, got {positions.shape}",
@@ -161,7 +184,7 @@ def skin_vertices(
     moved = np.einsum("vij,vj->vi", linear, positions) + blended[:, :3, 3]
     if normals is None:
         return moved, None
-    normals = np.asarray(normals, dtype=np.float64)
+    normals = as_float_array(normals, "normals")
     if normals.shape != positions.shape:
         raise InvalidArgumentError(
             f"normals must have shape {positions.shape}, got {normals.shape}", field="normals"

@@ -27,7 +27,7 @@ from player.animation.skeleton import Skeleton
 from player.errors import BvhFormatError, InvalidArgumentError
 from player.loaders.hierarchy import MAX_DEPTH
 from player.loaders.model import Model
-from player.loaders.text_file import MAX_TEXT_BYTES, decode_text, read_regular_file
+from player.loaders.text_file import MAX_TEXT_BYTES, as_path, decode_text, read_regular_file
 from player.maths import quaternion as quat
 
 __all__ = ["BvhEndSite", "BvhFile", "BvhJoint", "bone_segments", "load_bvh", "parse_bvh"]
@@ -450,6 +450,8 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
 
 def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
     """Parse BVH text; every malformation raises ``BvhFormatError`` naming ``path`` and the line."""
+    if not isinstance(text, str):
+        raise InvalidArgumentError(f"BVH text must be a str, got {type(text).__name__}", field="text")
     if not text.strip():
         raise BvhFormatError(path, "line 1", "the file is empty (expected HIERARCHY)")
     lines = _split_lines(text)
@@ -538,7 +540,7 @@ def load_bvh(path: str | os.PathLike[str]) -> Model:
     Malformed files raise ``BvhFormatError`` (file and line in the message); missing or
     unreadable ones ``FileReadError``.
     """
-    name = str(path)
+    name = str(as_path(path))
     try:
         bvh = parse_bvh(_read_bvh_text(path), name)
         skeleton = _skeleton(bvh)

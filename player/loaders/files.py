@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 from player.animation.clip import Clip
 from player.errors import FileReadError, InvalidArgumentError
 from player.loaders.clip_file import load_clip
 from player.loaders.model import Model
+from player.loaders.text_file import as_path
 
 CLIP_SUFFIXES = (".json",)
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -16,8 +16,9 @@ BVH_SUFFIXES = (".bvh",)
 
 
 def file_kind(path: str | os.PathLike[str]) -> str:
-    """``clip``, ``gltf`` or ``bvh`` from the file name; other names raise ``FileReadError``."""
-    suffix = Path(path).suffix.lower()
+    """``clip``, ``gltf`` or ``bvh`` from the file name; other names raise ``FileReadError``
+    (what is not a file name at all, ``InvalidArgumentError``)."""
+    suffix = as_path(path).suffix.lower()
     for kind, suffixes in (("clip", CLIP_SUFFIXES), ("gltf", GLTF_SUFFIXES), ("bvh", BVH_SUFFIXES)):
         if suffix in suffixes:
             return kind

@@ -33,7 +33,7 @@ from player.loaders.mesh_checks import (
 )
 from player.loaders.model import MeshData
 from player.loaders.pixels import rgba_pixels
-from player.loaders.text_file import decode_text, read_regular_file
+from player.loaders.text_file import as_path, decode_text, read_regular_file
 
 #: File extensions ``load_mesh`` accepts (lower case), mapped to trimesh's file type names.
 MESH_FORMATS: dict[str, str] = {
@@ -57,7 +57,7 @@ def load_mesh(path: str | os.PathLike[str]) -> list[MeshData]:
     unsupported extension, malformed content or a file without triangles raises
     ``MeshFormatError`` with one clear reason.
     """
-    file = Path(path)
+    file = as_path(path)
     file_type = _file_type(file)
     data = read_regular_file(file, limit=MAX_MESH_BYTES)
     if not data:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from player.errors import InvalidArgumentError, SceneFormatError
-from player.loaders.text_file import name_without, read_text
+from player.loaders.text_file import as_path, name_without, read_text
 
 FORMAT, VERSION = "player.scene", 1
 MAX_COUNT = 100_000
@@ -303,7 +303,7 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     ``SceneFormatError`` names the file, the field (``characters[2].layout.spacing``) and the
     reason; a missing or unreadable scene file raises ``FileReadError``.
     """
-    file = Path(path)
+    file = as_path(path)
     try:
         return _Reader(file).scene(_parse(file, read_text(file, SceneFormatError, MAX_SCENE_BYTES)))
     except MemoryError:

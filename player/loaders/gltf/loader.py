@@ -18,6 +18,7 @@ from player.loaders.gltf.meshes import load_meshes
 from player.loaders.gltf.nodes import load_skeleton, node_names, parent_indices, scene_members, scene_roots
 from player.loaders.gltf.skins import load_skins
 from player.loaders.model import Model
+from player.loaders.text_file import as_path
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ def load_gltf(path: str | os.PathLike[str]) -> GltfModel:
     Malformed input raises ``GltfFormatError`` (naming the file and the field), a missing or
     unreadable file ``FileReadError``.
     """
+    path = as_path(path)
     try:
         document = load_document(path)
         return build_model(document)
