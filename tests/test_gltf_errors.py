@@ -603,3 +603,70 @@ def test_random_glb_corruption_raises_only_player_errors(tmp_path: Path, seed: i
             load_gltf(path)
         except PlayerError as error:
             assert path.name in str(error)
+
+
+def _shared_accessor_file(tmp_path: Path, meshes: int, count: int) -> Path:
+    """``meshes`` meshes on their own nodes, all drawing accessor 0: ``count`` vertices with no
+    bufferView (zeros), a few bytes of JSON each."""
+    document = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": list(range(meshes))}],
+        "nodes": [{"mesh": m} for m in range(meshes)],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]} for _ in range(meshes)],
+        "accessors": [
+            {"componentType": 5126, "type": "VEC3", "count": count, "min": [0, 0, 0], "max": [0, 0, 0]}
+        ],
+    }
+    path = tmp_path / "shared.gltf"
+    path.write_text(json.dumps(document))
+    return path
+
+
+def test_an_accessor_used_by_many_meshes_is_decoded_once(tmp_path: Path) -> None:
+    """Each mesh decoded the accessor again (40 meshes on one 3M-vertex accessor: 47 s, 4.5 GB)."""
+    from player.loaders.gltf import accessors, container
+
+    document = container.load_document(_shared_accessor_file(tmp_path, 3, 30))
+    first = accessors.read_accessor(document, 0, "test")
+    assert accessors.read_accessor(document, 0, "test") is first and not first.flags.writeable
+    assert len(load_gltf(_shared_accessor_file(tmp_path, 3, 30)).meshes) == 3
+
+
+@pytest.mark.parametrize(
+    ("module", "limit", "value", "file", "fragments"),
+    [
+        (
+            "meshes",
+            "MAX_DRAWN_VERTICES",
+            50,
+            "shared",
+            ("meshes[1].primitives[0].attributes", "more than 50 vertices"),
+        ),
+        ("accessors", "MAX_SYNTHETIC_BYTES", 1000, "two", ("accessors[1].count", "limit 1000")),
+        ("animation", "MAX_ANIMATION_KEYS", 3, "BoxAnimated", ("sampler", "more than 3 keys")),
+        ("materials", "MAX_IMAGE_PIXELS", 1000, "Duck", ("images[0]", "more than 1000 pixels")),
+        ("container", "MAX_NODES", 2, "BoxAnimated", ("nodes", "more than the 2 a file may have")),
+    ],
+)
+def test_whole_file_budgets(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, module: str, limit: str, value: int, file: str, fragments
+) -> None:
+    """Limits on what a whole file makes, not on one accessor, image or channel at a time: a few
+    kilobytes reusing one accessor, sampler or small PNG made gigabytes."""
+    import importlib
+
+    monkeypatch.setattr(importlib.import_module(f"player.loaders.gltf.{module}"), limit, value)
+    if file == "shared":
+        path = _shared_accessor_file(tmp_path, 2, 30)
+    elif file == "two":
+        path = _shared_accessor_file(tmp_path, 2, 30)
+        document = json.loads(path.read_text())
+        document["accessors"].append(dict(document["accessors"][0]))
+        document["meshes"][1]["primitives"][0]["attributes"]["POSITION"] = 1
+        path.write_text(json.dumps(document))
+    else:
+        path = next((SAMPLES / "gltf" / file / "glTF-Binary").glob("*.glb"))
+    with pytest.raises(GltfFormatError) as caught:
+        load_gltf(path)
+    assert all(fragment in str(caught.value) for fragment in fragments), caught.value

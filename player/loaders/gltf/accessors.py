@@ -168,23 +168,31 @@ def read_accessor(
     accessor = accessor_info(document, index)
     if types is not None:
         check_format(document, accessor, where, types, formats)
+    cached = document.decoded.get(index)
+    if cached is not None:  # decoded once, however many meshes or channels use it
+        return cached
     if accessor.buffer_view is None:
         raw = synthesized(document, accessor)
     else:
         raw = elements(document, accessor, accessor.buffer_view, accessor.byte_offset, accessor.count, True)
     if accessor.sparse is not None:
         raw = apply_sparse(document, accessor, raw)
-    return to_output(accessor, raw)
+    result = to_output(accessor, raw)
+    result.setflags(write=False)  # shared: callers copy before changing anything
+    document.decoded[index] = result
+    return result
 
 
 def synthesized(document: GltfDocument, accessor: Accessor) -> np.ndarray:
-    """The zeros an accessor without a bufferView starts from, refused when absurdly large."""
+    """The zeros an accessor without a bufferView starts from, refused when absurdly large (all
+    such accessors of a file together: each is a few bytes of JSON)."""
     needed = accessor.count * accessor.components * 8
-    if needed > MAX_SYNTHETIC_BYTES:
+    document.synthesized_bytes += needed
+    if document.synthesized_bytes > MAX_SYNTHETIC_BYTES:
         raise document.error(
             f"accessors[{accessor.index}].count",
-            f"{accessor.count} elements without a bufferView would need {needed} bytes "
-            f"(limit {MAX_SYNTHETIC_BYTES})",
+            f"{accessor.count} elements without a bufferView would bring the file's accessors without "
+            f"one to {document.synthesized_bytes} bytes (limit {MAX_SYNTHETIC_BYTES})",
         )
     return np.zeros(element_shape(accessor, accessor.count), dtype=accessor.dtype.newbyteorder("="))
 

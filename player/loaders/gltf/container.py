@@ -20,11 +20,15 @@ from collections.abc import Callable
 from pathlib import Path, PureWindowsPath
 from typing import Any
 
+import numpy as np
+
 from player.errors import GltfFormatError
 from player.loaders.text_file import parse_json, read_json, read_regular_file
 
 #: Largest binary file (``.glb``, external buffer or image) read; bigger ones are refused.
 MAX_BINARY_BYTES = 1 << 30
+#: Nodes a file may have (each costs about a kilobyte once loaded).
+MAX_NODES = 1 << 20
 GLB_MAGIC = b"glTF"
 GLB_VERSION = 2
 GLB_HEADER_BYTES = 12
@@ -166,6 +170,14 @@ class GltfDocument:
         self.root = JsonObject(self, data, "")
         self.binary_chunk = binary_chunk
         self._collections: dict[str, list[JsonObject]] = {}
+        #: Accessors decoded so far (read-only arrays), and the bytes of those without a bufferView.
+        self.decoded: dict[int, np.ndarray] = {}
+        self.synthesized_bytes = 0
+        #: Running totals of what the file makes, against the loaders' limits on a whole file.
+        self.drawn_vertices = self.animation_keys = self.image_pixels = 0
+        nodes = data.get("nodes")
+        if isinstance(nodes, list) and len(nodes) > MAX_NODES:
+            raise self.error("nodes", f"{len(nodes)} nodes, more than the {MAX_NODES} a file may have")
         check_asset(self)
         self.buffers = [load_buffer(self, index, item) for index, item in enumerate(self.items("buffers"))]
 

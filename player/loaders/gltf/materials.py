@@ -23,6 +23,9 @@ from player.loaders.pixels import rgba_pixels
 #: Largest encoded image (bufferView, data URI, external file) decoded; checked before decoding
 #: (and before reading or base64-decoding it). Decoded pixels are bounded by Pillow's bomb check.
 MAX_IMAGE_BYTES = 128 << 20
+#: Pixels all of a file's decoded images may have together (1 GiB as RGBA): Pillow's own limit
+#: is per image, and 25 small PNGs of 9000 × 9000 grey decoded to 8 GiB.
+MAX_IMAGE_PIXELS = 1 << 28
 #: Image formats Pillow may decode (glTF core: PNG and JPEG; WebP through EXT_texture_webp).
 IMAGE_FORMATS = ("PNG", "JPEG", "WEBP")
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
@@ -169,6 +172,11 @@ def decode_image(document: GltfDocument, index: int) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(io.BytesIO(data), formats=IMAGE_FORMATS) as picture:
+                document.image_pixels += picture.width * picture.height  # before decoding
+                if document.image_pixels > MAX_IMAGE_PIXELS:
+                    raise document.error(
+                        where, f"the file's images add up to more than {MAX_IMAGE_PIXELS} pixels"
+                    )
                 return np.array(rgba_pixels(picture))
     except (
         OSError,

@@ -39,6 +39,9 @@ from player.loaders.gltf.skins import vertex_influences
 from player.loaders.model import MeshData
 
 POINTS, LINES, LINE_LOOP, LINE_STRIP, TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN = range(7)
+#: Vertices all of a file's primitives may have together (after flat normals split corners):
+#: about 3 GiB of vertex data.
+MAX_DRAWN_VERTICES = 1 << 25
 SKIPPED_MODES = {POINTS: "POINTS", LINES: "LINES", LINE_LOOP: "LINE_LOOP", LINE_STRIP: "LINE_STRIP"}
 #: Every 1- and 2-byte integer format, normalized or not (KHR_mesh_quantization), and FLOAT.
 QUANTIZED: tuple[Format, ...] = FLOAT_ONLY + tuple(
@@ -144,6 +147,12 @@ def load_primitive(
     count = len(positions)
     indices = triangles(document, primitive, mode, count)
     normals = attribute(document, attributes, "NORMAL", ("VEC3",), FLOAT_ONLY + NORMALIZED_SIGNED, count)
+    document.drawn_vertices += count if normals is not None else indices.size  # flat normals split corners
+    if document.drawn_vertices > MAX_DRAWN_VERTICES:  # a file can reuse one accessor in any number of meshes
+        raise document.error(
+            attributes.location,
+            f"the file's meshes add up to more than {MAX_DRAWN_VERTICES} vertices to draw",
+        )
     colors = attribute(
         document, attributes, "COLOR_0", ("VEC3", "VEC4"), FLOAT_ONLY + NORMALIZED_UNSIGNED, count
     )

@@ -114,7 +114,9 @@ def vertex_influences(
         raise document.error(where, f"vertex {vertex} has a negative weight: {weights[vertex].tolist()}")
     sums = weights.sum(axis=1)
     off = (sums > 0) & (np.abs(sums - 1.0) > WEIGHT_SUM_TOLERANCE * (weights > 0).sum(axis=1))
-    weights[off] /= sums[off, None]
+    weights = np.where(
+        off[:, None], weights / np.where(off, sums, 1.0)[:, None], weights
+    )  # not in place: shared
     joints = np.where(weights > 0, joints, 0).astype(np.uint16)
     return joints, weights.astype(np.float32)
 
