@@ -9,6 +9,10 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
+from player.submodules import importing_getattr
+
+_submodule = importing_getattr("player")
+
 #: Where each public name lives. They are imported on first use (PEP 562), so that
 #: ``import player`` (and the ``player`` command starting up) loads numpy, numba and the rest
 #: only when needed, inside the command line's Ctrl-C handling.
@@ -76,8 +80,8 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
 def __getattr__(name: str) -> Any:
     """Import a public name's module on first use and cache the name here."""
     home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module 'player' has no attribute {name!r}")
+    if home is None:  # a subpackage or module (``player.animation.fitting``), or nothing
+        return _submodule(name)
     value = getattr(import_module(home), name)
     globals()[name] = value
     return value

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import os
 import stat
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -325,3 +327,25 @@ def test_a_crowd_member_keeps_its_draws_whatever_the_count() -> None:
     for few, many in zip(small, large, strict=True):
         assert np.array_equal(few, many[:4])
     assert len(set(large[3])) == 2  # both robot clips are drawn
+
+
+def test_import_player_is_light_and_every_name_still_resolves() -> None:
+    """``import player`` loads no numpy (the command's Ctrl-C handling starts before the heavy
+    imports); the public names and ``player.animation.fitting``-style paths resolve on use."""
+    probe = (
+        "import sys, player\n"
+        "assert 'numpy' not in sys.modules, 'numpy imported'\n"
+        "assert player.Sampler.__name__ == 'Sampler' and player.PlayerError.__name__ == 'PlayerError'\n"
+        "assert player.animation.fitting.fit_clip and player.loaders.gltf.load_gltf\n"
+        "assert 'Sampler' in dir(player)\n"
+        "for name in ('nothing', 'animation.nothing'):\n"
+        "    try:\n"
+        "        eval('player.' + name)\n"
+        "    except AttributeError:\n"
+        "        continue\n"
+        "    raise SystemExit(name + ' resolved')\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert result.returncode == 0, result.stderr

@@ -47,3 +47,7 @@ __all__ = [
     "rotation_errors",
     "vector_errors",
 ]
+
+from player.submodules import importing_getattr
+
+__getattr__ = importing_getattr(__name__)

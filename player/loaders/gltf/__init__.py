@@ -7,3 +7,7 @@
 from player.loaders.gltf.loader import GltfInfo, GltfModel, gltf_summary, load_gltf
 
 __all__ = ["GltfInfo", "GltfModel", "gltf_summary", "load_gltf"]
+
+from player.submodules import importing_getattr
+
+__getattr__ = importing_getattr(__name__)

@@ -30,3 +30,7 @@ from player.rendering.gpu_animation.gpu_crowd import GpuCrowd, MeshTarget
 from player.rendering.gpu_animation.stage_animator import GpuStageAnimator, gpu_ready
 
 __all__ = ["GpuClip", "GpuCrowd", "GpuStageAnimator", "MeshTarget", "gpu_ready", "require_compute"]
+
+from player.submodules import importing_getattr
+
+__getattr__ = importing_getattr(__name__)
