@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -377,26 +378,45 @@ def test_render_command_keeps_existing_files(
     assert listing(tmp_path) == expected
 
 
-def test_ctrl_c_during_a_real_render_leaves_no_file(tmp_path: Path) -> None:
-    out = tmp_path / "clip.mp4"
+def _interrupted(arguments: list[str], wait: Callable[[subprocess.Popen], None]) -> tuple[int, str]:
+    """Run ``python -m player ARGUMENTS``, send Ctrl-C once ``wait`` returns: status and stderr."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "player", "render", str(BVH), "--frames", "0:5000", "--size", "64x48",
-         "--out", str(out), "--quiet"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [sys.executable, "-m", "player", *arguments],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        deadline = time.monotonic() + 60
-        while not list(tmp_path.glob(".clip.mp4.*.tmp")) and time.monotonic() < deadline:
-            time.sleep(0.02)  # the sink's temporary file exists once the render has begun
-        time.sleep(1.0)  # frames are being drawn and encoded
-        assert process.poll() is None, "the render ended before it could be interrupted"
+        wait(process)
         process.send_signal(signal.SIGINT)
         _, errors = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
             process.wait()
-    assert process.returncode == 130 and "interrupted" in errors, errors
+    return process.returncode, errors
+
+
+def test_ctrl_c_during_a_real_render_leaves_no_file(tmp_path: Path) -> None:
+    def rendering(process: subprocess.Popen) -> None:
+        deadline = time.monotonic() + 60
+        while not list(tmp_path.glob(".clip.mp4.*.tmp")) and time.monotonic() < deadline:
+            time.sleep(0.02)  # the sink's temporary file exists once the render has begun
+        time.sleep(1.0)  # frames are being drawn and encoded
+        assert process.poll() is None, "the render ended before it could be interrupted"
+
+    arguments = [
+        "render",
+        str(BVH),
+        "--frames",
+        "0:5000",
+        "--size",
+        "64x48",
+        "--out",
+        str(tmp_path / "clip.mp4"),
+    ]
+    status, errors = _interrupted([*arguments, "--quiet"], rendering)
+    assert status == 130 and "interrupted" in errors, errors
     assert listing(tmp_path) == []
 
 
@@ -404,22 +424,11 @@ def test_ctrl_c_during_a_real_render_leaves_no_file(tmp_path: Path) -> None:
 def test_ctrl_c_while_the_command_starts_is_one_line(tmp_path: Path, delay: float) -> None:
     """Ctrl-C in the first second (numpy, numba and moderngl still importing) printed a Python
     traceback from inside the imports; now it is "player: interrupted" and 130 at any point."""
-    out = str(tmp_path / "a.mp4")
-    process = subprocess.Popen(
-        [sys.executable, "-m", "player", "render", "--frames", "0:300", "--quiet", "--out", out],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        time.sleep(delay)
-        process.send_signal(signal.SIGINT)
-        _, errors = process.communicate(timeout=60)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+    arguments = ["render", "--frames", "0:300", "--quiet", "--out", str(tmp_path / "a.mp4")]
+    status, errors = _interrupted(arguments, lambda _: time.sleep(delay))
     # 130, or killed by SIGINT after the line: what Python does when the interrupt passed through
     # a C extension's code (a shell reports both as 130)
-    assert process.returncode in (130, -signal.SIGINT) and errors.strip() == "player: interrupted", errors
+    assert status in (130, -signal.SIGINT) and errors.strip() == "player: interrupted", errors
     assert listing(tmp_path) == []
 
 
