@@ -26,6 +26,7 @@ from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.clip_file import save_clip
 from player.loaders.files import load_clips, load_model
 from player.maths.transforms import perspective
+from player.rendering.camera import Camera
 from player.rendering.scene_stage import crowd_stage, stage_from_file
 from player.resources import asset_path
 
@@ -583,3 +584,13 @@ def test_a_clip_output_that_appears_while_the_command_works_is_kept(
 def test_bake_errors_name_the_file(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
     error = fails_cleanly(capsys, "bake", str(BVH), "--fps", "1e9", "--out", str(tmp_path / "x.clip.json"))
     assert error.startswith(f"player: error: {BVH}: baking") and "samples" in error
+
+
+def test_a_camera_without_a_far_plane_zooms_out_only_so_far() -> None:
+    """With an infinite far plane the zoom had no limit: far enough out the matrices overflow."""
+    camera = Camera.looking([0.0, 2.0, 10.0], [0.0, 0.0, 0.0])
+    camera.near, camera.far = 0.01, math.inf
+    for _ in range(10_000):
+        camera.zoom(1.25)
+    assert camera.distance == pytest.approx(0.01 * 1e7)
+    assert np.isfinite(camera.view_projection(1.5)).all()

@@ -16,6 +16,10 @@ DEFAULT_VIEW = np.array([0.55, 0.45, 1.0])
 FRAME_FILL = 0.92
 
 
+#: How far out a camera without a far plane zooms, in near distances.
+ZOOM_OUT_NEARS = 1e7
+
+
 @dataclass
 class Camera:
     """Looks at ``target`` from ``distance`` along the ``yaw``/``pitch`` direction (radians)."""
@@ -98,7 +102,10 @@ class Camera:
     def zoom(self, factor: float) -> None:
         """Move towards (factor < 1) or away from the target."""
         closest = min(self.near * 2.0, self.far * 0.5)  # a scene's own near/far may be close
-        self.distance = float(np.clip(self.distance * factor, closest, max(self.far * 0.5, closest)))
+        # Out to half the far plane; with none (a fixed camera's), to 1e7 near distances, where
+        # the depth buffer still tells surfaces apart (and the matrices stay finite).
+        farthest = self.far * 0.5 if math.isfinite(self.far) else self.near * ZOOM_OUT_NEARS
+        self.distance = float(np.clip(self.distance * factor, closest, max(farthest, closest)))
 
     def pan(self, dx: float, dy: float) -> None:
         """Slide target and eye sideways/up by fractions of the distance."""
