@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from conftest import SAMPLES
 
-from player import Channel, Clip, RotationChannel, Sampler, Skeleton
+from player import Channel, Clip, RotationChannel, Sampler, Skeleton, Track
 from player.animation.binding import PoseBinding
 from player.apps.render import render_images
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.clip_file import load_clip, save_clip
 from player.loaders.files import load_clips, load_model
 from player.maths import quaternion as quat
@@ -349,3 +349,147 @@ def test_import_player_is_light_and_every_name_still_resolves() -> None:
         [sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, check=False
     )
     assert result.returncode == 0, result.stderr
+
+
+def _walk() -> Clip:
+    return Clip("walk", [Track("a", "translation", Channel([0.0, 1.0], [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]))])
+
+
+def test_update_refuses_a_dt_that_is_not_one_number_or_overflows_and_keeps_the_state() -> None:
+    """update(1e308) twice left time inf and every later update failing; update([0.1]) raised
+    a bare TypeError from float()."""
+    sampler = Sampler(_walk(), 2)
+    sampler.update(1e308)
+    before = sampler.state.time.copy()
+    with pytest.raises(InvalidArgumentError, match="past float64") as caught:
+        sampler.update(1e308)
+    assert caught.value.field == "dt"
+    np.testing.assert_array_equal(sampler.state.time, before)
+    for dt in ([0.1], np.array([0.1, 0.2])):
+        with pytest.raises(InvalidArgumentError, match="dt must be one number") as caught:
+            sampler.update(dt)
+    sampler.seek(0.0)
+    assert sampler.update(0.5).get("a", "translation")[0, 0] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("index", [True, 1.5, "1", None, np.float64(1.0)])
+def test_key_indices_must_be_whole_numbers(index: object) -> None:
+    """remove_key(True) removed key 1; 1.5 and '1' raised numpy's IndexError and TypeError."""
+    channel = Channel([0.0, 1.0, 2.0], [0.0, 1.0, 0.0])
+    for edit in (channel.remove_key, lambda i: channel.set_value(i, 5.0), lambda i: channel.move_key(i, 0.5)):
+        with pytest.raises(InvalidArgumentError, match="a key index is a whole number") as caught:
+            edit(index)
+        assert caught.value.field == "index"
+    assert channel.key_count == 3
+    channel.remove_key(np.int64(1))  # numpy integers are whole numbers
+    assert channel.key_count == 2
+
+
+def test_errors_name_their_field() -> None:
+    channel = Channel([0.0, 1.0], [0.0, 1.0])
+    cases = [
+        (lambda: Sampler(_walk(), 1).sample(0.0, mode="fast"), "mode"),
+        (lambda: setattr(channel, "pre", "sideways"), "pre"),
+        (lambda: setattr(channel, "post", "sideways"), "post"),
+        (lambda: channel.set_rules(0, rule_out="bogus"), "out"),
+        (lambda: channel.set_rules(0, rule_in="step"), "in"),
+        (lambda: channel.remove_key(5), "index"),
+        (lambda: Channel([0.0], [1.0]).remove_key(0), "index"),
+        (lambda: _walk().track("b", "translation"), "path"),
+        (lambda: Sampler(_walk(), 1).sample(0.0).get("b", "translation"), "path"),
+        (lambda: RotationChannel([0.0, 1.0], [[0, 0, 0, 1]] * 2, interpolation="spline"), "interpolation"),
+    ]
+    for call, field in cases:
+        with pytest.raises(InvalidArgumentError) as caught:
+            call()
+        assert caught.value.field == field, (field, caught.value)
+
+
+def test_pose_binding_takes_a_clip_and_refuses_other_things() -> None:
+    skeleton = Skeleton(["a"], [-1])
+    clip = _walk()
+    binding = PoseBinding(skeleton, clip)  # compiled for it, as Sampler does
+    assert binding.compiled is clip.compile()
+    for bad, field in ((None, "compiled"), ("walk", "compiled")):
+        with pytest.raises(InvalidArgumentError) as caught:
+            PoseBinding(skeleton, bad)
+        assert caught.value.field == field
+    with pytest.raises(InvalidArgumentError) as caught:
+        PoseBinding("skeleton", clip)
+    assert caught.value.field == "skeleton"
+
+
+def test_out_must_be_a_writable_array() -> None:
+    """A read-only out ended in a numba TypingError; a list in an AttributeError."""
+    skeleton = Skeleton(["a"], [-1])
+    clip = _walk()
+    binding, pose = PoseBinding(skeleton, clip), Sampler(clip, 2).sample(0.5)
+    frozen = np.empty((2, 1, 4, 4))
+    frozen.setflags(write=False)
+    for out in (frozen, [[0.0]]):
+        with pytest.raises(InvalidArgumentError, match="out must be a writable") as caught:
+            binding.world_matrices(pose, out=out)
+        assert caught.value.field == "out"
+
+
+def test_clip_name_and_tracks_cannot_be_swapped_under_the_cache() -> None:
+    """Reassigning tracks kept sampling the old, cached channels (same revision numbers)."""
+    clip = _walk()
+    for name, value in (("tracks", ()), ("name", "run"), ("given_start", 0.0)):
+        with pytest.raises(AttributeError):
+            setattr(clip, name, value)
+    assert clip.name == "walk" and len(clip.tracks) == 1
+
+
+def test_compiled_clips_are_read_only_through_and_through() -> None:
+    clip = Clip(
+        "c",
+        [Track("a", "w", Channel([0.0, 1.0], [0.0, 1.0])), Track("b", "w", Channel([0.0, 2.0], [1.0, 0.0]))],
+    )
+    for _, group, _ in clip.compile().solo_groups:
+        for name in ("columns", "widths", "value_start"):
+            assert not getattr(group, name).flags.writeable, name
+
+
+def test_stage_inputs_are_checked_by_field_and_time_errors_name_the_stage_time() -> None:
+    """batches('1') raised numpy's UFuncTypeError, batches(nan) blamed an overflow, a Clip for
+    the clip list a TypeError; a far time was reported as the clip time (4e17 for 1e17 at
+    speed 4)."""
+    model = load_model(SAMPLES / "gltf" / "BoxAnimated" / "glTF-Binary" / "BoxAnimated.glb")
+    clip = next(iter(model.clips.values()))
+    stage = Stage()
+    with pytest.raises(InvalidArgumentError, match="clips must be a list of Clip") as caught:
+        stage.add_character(model, clip, positions=np.zeros((1, 3)))
+    assert caught.value.field == "clips"
+    rotating = Clip(
+        "spin",
+        [
+            Track(
+                "node0", "rotation", RotationChannel([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 1, 0]], post="linear")
+            )
+        ],
+    )
+    stage.add_character(
+        load_model(SAMPLES / "gltf" / "Box" / "glTF-Binary" / "Box.glb"),
+        [rotating],
+        positions=np.zeros((1, 3)),
+        speeds=[4.0],
+    )
+    stage.loop = "clip"
+    for t, reason in (("1", "not text"), (np.nan, "finite"), ([0.0, 1.0], "one number")):
+        with pytest.raises(InvalidArgumentError, match=reason) as caught:
+            stage.batches(t)
+        assert caught.value.field == "time"
+    with pytest.raises(TimeRangeError) as caught:
+        stage.batches(1e17)
+    assert caught.value.time == 1e17
+
+
+def test_a_rotation_key_too_close_is_refused_on_the_edit() -> None:
+    """insert_key(6e-309, ...) was accepted, then evaluate() and compile() failed on it."""
+    channel = RotationChannel([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 1, 0]])
+    before = channel.evaluate(np.linspace(0.0, 1.0, 5))
+    with pytest.raises(InvalidArgumentError, match="6e-309 apart") as caught:
+        channel.insert_key(6e-309, [1, 0, 0, 0])
+    assert (caught.value.field, caught.value.key, channel.key_count) == ("time", 1, 2)
+    np.testing.assert_array_equal(channel.evaluate(np.linspace(0.0, 1.0, 5)), before)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip
 from player.animation.pose import Pose
 from player.animation.skeleton import Skeleton
@@ -41,7 +42,17 @@ class PoseBinding:
     and listed in ``unbound``).
     """
 
-    def __init__(self, skeleton: Skeleton, compiled: CompiledClip, strict: bool = True) -> None:
+    def __init__(self, skeleton: Skeleton, compiled: CompiledClip | Clip, strict: bool = True) -> None:
+        if isinstance(compiled, Clip):  # as Sampler takes either
+            compiled = compiled.compile()
+        if not isinstance(skeleton, Skeleton):
+            raise InvalidArgumentError(
+                f"skeleton must be a Skeleton, got {type(skeleton).__name__}", field="skeleton"
+            )
+        if not isinstance(compiled, CompiledClip):
+            raise InvalidArgumentError(
+                f"the clip must be a Clip or a CompiledClip, got {type(compiled).__name__}", field="compiled"
+            )
         self.skeleton = skeleton
         self.compiled = compiled
         self.unbound: list[str] = []

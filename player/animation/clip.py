@@ -54,16 +54,15 @@ class Clip:
     def __init__(self, name: str, tracks: Iterable[Track], *, start: float | None = None) -> None:
         if not isinstance(name, str):
             raise InvalidArgumentError("clip name must be a string", field="name")
-        self.name = name
-        #: Where playback begins when that is before every key (glTF: 0); None: the earliest key.
-        self.given_start = None if start is None else _finite_time(start, "start")
+        self._name = name
+        self._given_start = None if start is None else _finite_time(start, "start")
         try:
-            self.tracks: tuple[Track, ...] = tuple(tracks)
+            self._tracks: tuple[Track, ...] = tuple(tracks)
         except TypeError:
             message = f"tracks must be a sequence of Track, got {tracks!r}"
             raise InvalidArgumentError(message, field="tracks") from None
         seen: dict[tuple[str, str], int] = {}
-        for index, track in enumerate(self.tracks):
+        for index, track in enumerate(self._tracks):
             if not isinstance(track, Track):
                 raise InvalidArgumentError(f"tracks[{index}] is not a Track", field="channels")
             key = (track.target, track.path)
@@ -76,6 +75,23 @@ class Clip:
             seen[key] = index
         self._compiled: CompiledClip | None = None
         self._compiled_revisions: tuple[int, ...] = ()
+
+    # Read-only: the packed clip is cached by its channels' revisions, so a clip whose name or
+    # tracks were swapped would go on sampling the old ones (make a new Clip instead).
+    @property
+    def name(self) -> str:
+        """The clip's name."""
+        return self._name
+
+    @property
+    def tracks(self) -> tuple[Track, ...]:
+        """The clip's tracks, in order (their channels may be edited; the tuple is fixed)."""
+        return self._tracks
+
+    @property
+    def given_start(self) -> float | None:
+        """Where playback begins when that is before every key (glTF: 0); None: the earliest key."""
+        return self._given_start
 
     @property
     def start(self) -> float:
@@ -101,7 +117,7 @@ class Clip:
         for track in self.tracks:
             if track.target == target and track.path == path:
                 return track
-        raise InvalidArgumentError(f"clip {self.name!r} has no channel for {target}.{path}")
+        raise InvalidArgumentError(f"clip {self.name!r} has no channel for {target}.{path}", field="path")
 
     def compile(self) -> CompiledClip:
         """The packed, immutable form of this clip (the same object until a channel changes)."""

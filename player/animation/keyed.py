@@ -33,8 +33,8 @@ class KeyedChannel:
     _times: np.ndarray
 
     def _init_modes(self, pre: str | Extrapolation, post: str | Extrapolation) -> None:
-        self._pre = Extrapolation.parse(pre, "extrapolation mode (pre)")
-        self._post = Extrapolation.parse(post, "extrapolation mode (post)")
+        self._pre = Extrapolation.parse(pre, "extrapolation mode (pre)", "pre")
+        self._post = Extrapolation.parse(post, "extrapolation mode (post)", "post")
         self.revision = 0
 
     def _rebuild(self) -> None:
@@ -52,7 +52,7 @@ class KeyedChannel:
                 finite = False
             if not finite:
                 with np.errstate(all="ignore"):
-                    close = ~np.isfinite(1.0 / np.diff(self._times))
+                    close = ~np.isfinite(4.0 / np.diff(self._times))  # rotations' bound (RotationChannel)
                 if close.any():  # the keys' spacing, not their values
                     key = int(np.argmax(close)) + 1
                     gap = float(self._times[key] - self._times[key - 1])
@@ -115,7 +115,7 @@ class KeyedChannel:
 
     @pre.setter
     def pre(self, mode: str | Extrapolation) -> None:
-        self._pre = Extrapolation.parse(mode, "extrapolation mode (pre)")
+        self._pre = Extrapolation.parse(mode, "extrapolation mode (pre)", "pre")
         self._rebuild()
 
     @property
@@ -125,15 +125,20 @@ class KeyedChannel:
 
     @post.setter
     def post(self, mode: str | Extrapolation) -> None:
-        self._post = Extrapolation.parse(mode, "extrapolation mode (post)")
+        self._post = Extrapolation.parse(mode, "extrapolation mode (post)", "post")
         self._rebuild()
 
     # -- editing --------------------------------------------------------------------------
     def _check_index(self, index: int) -> int:
-        """``index`` as a key index in range (negative counts from the end)."""
+        """``index`` as a key index in range (negative counts from the end); not a bool, float
+        or text (``remove_key(True)`` removed key 1)."""
+        if isinstance(index, bool) or not isinstance(index, int | np.integer):
+            raise InvalidArgumentError(f"a key index is a whole number, got {index!r}", field="index")
         if not -self.key_count <= index < self.key_count:
-            raise InvalidArgumentError(f"key index {index} out of range ({self.key_count} keys)")
-        return index % self.key_count
+            raise InvalidArgumentError(
+                f"key index {index} out of range ({self.key_count} keys)", field="index", key=int(index)
+            )
+        return int(index) % self.key_count
 
     def _insert_row(self, time: float, row: dict[str, np.ndarray]) -> int:
         """Insert one key's entries (``row`` maps per-key array names to values) in time order."""
@@ -157,7 +162,7 @@ class KeyedChannel:
         """Remove key ``index``; the last remaining key cannot be removed."""
         index = self._check_index(index)
         if self.key_count == 1:
-            raise InvalidArgumentError("cannot remove the only key of a channel")
+            raise InvalidArgumentError("cannot remove the only key of a channel", field="index")
         for name in self._per_key:
             setattr(self, name, np.delete(getattr(self, name), index, axis=0))
         self._rebuild()

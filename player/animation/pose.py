@@ -88,4 +88,4 @@ class Pose:
             if columns.target == target and columns.path == path:
                 block = self.scalars[:, columns.start : columns.stop]
                 return block[:, 0] if columns.is_scalar else block
-        raise InvalidArgumentError(f"the pose has no channel for {target}.{path}")
+        raise InvalidArgumentError(f"the pose has no channel for {target}.{path}", field="path")

@@ -93,7 +93,9 @@ class RotationChannel(KeyedChannel):
         self._times = as_key_times(times)
         count = len(self._times)
         self._values = unit_keys(as_key_values(values, count, "value", 4))
-        self._interpolation = RotationInterpolation.parse(interpolation, "rotation interpolation")
+        self._interpolation = RotationInterpolation.parse(
+            interpolation, "rotation interpolation", "interpolation"
+        )
         cubic = self._interpolation == RotationInterpolation.CUBIC
         tangents = []
         for tangent, side in ((tangent_in, "tangent_in"), (tangent_out, "tangent_out")):
@@ -118,7 +120,9 @@ class RotationChannel(KeyedChannel):
         is built when first used (``data``), so editing a long channel stays cheap."""
         cubic = self._interpolation == RotationInterpolation.CUBIC
         self._unit = self._values if cubic else quat.align_hemisphere(self._values)
-        finite = bool(np.all(np.isfinite(1.0 / np.diff(self._times))))
+        # A span's angular velocity is its log (at most π/2 long) times 1/dt: 4/dt bounds it, so
+        # keys this close are refused on the edit rather than when the data is first built.
+        finite = bool(np.all(np.isfinite(4.0 / np.diff(self._times))))
         if finite and cubic and self.key_count >= 2:
             fixed = np.full(self.key_count, TangentRule.FIXED, dtype=np.int8)
             coefficients, _ = span_coefficients(

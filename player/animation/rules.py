@@ -15,8 +15,9 @@ class _NamedCode(IntEnum):
     """An integer code with a lowercase name, parsed from user input with a clear error."""
 
     @classmethod
-    def parse(cls, name: object, what: str | None = None) -> _NamedCode:
-        """The member spelled ``name`` (a member passes through); raise naming the valid spellings."""
+    def parse(cls, name: object, what: str | None = None, field: str | None = None) -> _NamedCode:
+        """The member spelled ``name`` (a member passes through); raise naming the valid spellings
+        (``InvalidArgumentError`` with ``field``)."""
         if isinstance(name, cls):
             return name
         if isinstance(name, str):
@@ -24,7 +25,9 @@ class _NamedCode(IntEnum):
                 if member.label == name:
                     return member
         valid = ", ".join(member.label for member in cls)
-        raise InvalidArgumentError(f"unknown {what or cls.__name__} {name!r} (expected one of: {valid})")
+        raise InvalidArgumentError(
+            f"unknown {what or cls.__name__} {name!r} (expected one of: {valid})", field=field
+        )
 
     @property
     def label(self) -> str:
@@ -69,7 +72,9 @@ class RotationInterpolation(_NamedCode):
 
 def parse_rule(name: object, side: str) -> TangentRule:
     """Parse a tangent rule for ``side`` ("in" or "out"); step rules are refused on the in side."""
-    rule = TangentRule.parse(name, f"{side} tangent rule")
+    rule = TangentRule.parse(name, f"{side} tangent rule", side)
     if side == "in" and rule in OUT_ONLY_RULES:
-        raise InvalidArgumentError(f"tangent rule {rule.label!r} is only valid on the out side of a key")
+        raise InvalidArgumentError(
+            f"tangent rule {rule.label!r} is only valid on the out side of a key", field="in"
+        )
     return rule

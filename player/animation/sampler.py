@@ -111,7 +111,7 @@ class Sampler:
         """Pose of every instance at its clip time (``times``: a number or an (N,) array)."""
         if mode not in MODES:
             raise InvalidArgumentError(
-                f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})"
+                f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})", field="mode"
             )
         t = self._per_instance(times, "times")[:, None]
         try:
@@ -145,8 +145,20 @@ class Sampler:
         )
 
     def advance(self, dt: float) -> None:
-        """Move every playhead forward by ``speed * dt`` seconds (dt may be negative)."""
-        self.state.time += self.state.speed * float(as_float_array(dt, "dt"))
+        """Move every playhead forward by ``speed * dt`` seconds (dt may be negative); a ``dt``
+        that is not one finite number, or that would take a time past float64, changes nothing
+        and raises ``InvalidArgumentError`` (field ``dt``)."""
+        step = as_float_array(dt, "dt")
+        if step.ndim != 0:
+            raise InvalidArgumentError(
+                f"dt must be one number of seconds, got shape {step.shape}", field="dt"
+            )
+        with np.errstate(over="ignore", invalid="ignore"):
+            moved = self.state.time + self.state.speed * float(step)
+            playheads = self.state.offset + moved
+        if not np.isfinite(playheads).all():
+            raise InvalidArgumentError(f"dt {float(step)!r} takes the playheads past float64", field="dt")
+        self.state.time = moved
 
     def seek(self, time: object) -> None:
         """Set every instance's local time (a number or an (N,) array); offsets stay.

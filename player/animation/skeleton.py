@@ -263,9 +263,15 @@ class Skeleton:
         result_shape = (*shape, self.count, rows, 4)
         if out is None:
             out = np.empty(result_shape, dtype=dtype)
-        elif out.shape != result_shape or out.dtype != dtype or not out.flags.c_contiguous:
+        elif (
+            not isinstance(out, np.ndarray)
+            or out.shape != result_shape
+            or out.dtype != dtype
+            or not out.flags.c_contiguous
+            or not out.flags.writeable
+        ):
             raise InvalidArgumentError(
-                f"out must be a C-contiguous {np.dtype(dtype).name} array of shape {result_shape}",
+                f"out must be a writable C-contiguous {np.dtype(dtype).name} array of shape {result_shape}",
                 field="out",
             )
         if count == 0:  # no instances: nothing to chain

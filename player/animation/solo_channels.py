@@ -42,7 +42,7 @@ class SoloTracks:
     def __init__(self, blocks: Sequence[CurveBlock | RotationBlock], columns: Sequence[int]) -> None:
         self.blocks = tuple(blocks)
         self.channel_count = len(self.blocks)
-        self.columns = np.asarray(columns, dtype=np.int64).reshape(-1)
+        self.columns = _flat([np.asarray(columns, dtype=np.int64)], np.int64)
         self.t_first = _flat([b.t_first for b in self.blocks])
         self.t_last = _flat([b.t_last for b in self.blocks])
         self.pre = _flat([b.pre for b in self.blocks], np.int64)
@@ -78,14 +78,15 @@ class SoloCurves(SoloTracks):
 
     def __init__(self, blocks: Sequence[CurveBlock], columns: Sequence[int]) -> None:
         super().__init__(blocks, columns)
-        self.widths = np.array([b.width for b in self.blocks], dtype=np.int64)
+        self.widths = _flat([np.array([b.width for b in self.blocks], dtype=np.int64)], np.int64)
         self.coefficient_start = _starts([b.coefficients.size for b in self.blocks])
         self.coefficients = _flat([b.coefficients for b in self.blocks])
         fixed = [b for b in self.blocks if b.key_values is not None]
         value_sizes = [b.key_values.size if b.key_values is not None else 0 for b in self.blocks]
-        self.value_start = np.where(
-            [b.key_values is not None for b in self.blocks], _starts(value_sizes)[:-1], -1
-        ).astype(np.int64)
+        self.value_start = _flat(
+            [np.where([b.key_values is not None for b in self.blocks], _starts(value_sizes)[:-1], -1)],
+            np.int64,
+        )
         self.key_values = _flat([b.key_values for b in fixed])
         self.cycle_delta = _flat([b.cycle_delta for b in self.blocks])
         self.slope_pre = _flat([b.slope_pre for b in self.blocks])

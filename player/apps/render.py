@@ -101,8 +101,8 @@ def frame_view(
     )
     try:
         low, high = stage.bounds(framing_times(times))
-    except TimeRangeError as failure:
-        raise TimeRangeError(f"{rendered}: {failure.reason}", failure.time) from None
+    except TimeRangeError as failure:  # named by the times rendered, not those framing samples
+        raise TimeRangeError(f"{rendered}: {failure.reason}").at(times) from None
     if not np.abs(np.concatenate([low, high])).max(initial=0.0) <= FLOAT32_MAX:
         raise InvalidArgumentError(
             f"{rendered} characters are beyond the ±3.4e38 that float32 drawing holds (a time far "

@@ -21,7 +21,7 @@ from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.animation.skinning import Skin, joint_matrices
 from player.animation.validation import as_float_array, per_instance
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.model import MeshData, Model
 from player.rendering.winding import FRONT, mesh_winding, node_signs
 
@@ -324,6 +324,10 @@ class Stage:
         Tints are sRGB RGBA (converted to linear here). ``bones`` draws the skeleton as boxes
         (default: when the model has no meshes, as for BVH).
         """
+        if not isinstance(model, Model):
+            raise InvalidArgumentError(f"model must be a Model, got {type(model).__name__}", field="model")
+        if not isinstance(clips, list | tuple) or not all(isinstance(clip, Clip) for clip in clips):
+            raise InvalidArgumentError("clips must be a list of Clip (one clip: [clip])", field="clips")
         positions = as_float_array(positions, "positions")
         if positions.ndim != 2 or positions.shape[1] != 3 or len(positions) == 0:
             raise InvalidArgumentError(
@@ -418,8 +422,19 @@ class Stage:
         self.meshes.append(bone_mesh())
 
     def batches(self, t: float) -> list[MeshBatch]:
-        """Every instanced draw of the frame at time ``t`` (seconds since the start)."""
-        return [batch for character in self.characters for batch in character.batches(t, self.loop)]
+        """Every instanced draw of the frame at time ``t`` (seconds since the start; one finite
+        number, else ``InvalidArgumentError``). A ``TimeRangeError`` names ``t`` itself, not the
+        clip times it maps to."""
+        given = as_float_array(t, "time")
+        if given.ndim != 0:
+            raise InvalidArgumentError(
+                f"time must be one number of seconds, got shape {given.shape}", field="time"
+            )
+        t = float(given)
+        try:
+            return [batch for character in self.characters for batch in character.batches(t, self.loop)]
+        except TimeRangeError as failure:
+            raise failure.at(t) from None
 
     def bounds(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Box holding every drawn mesh at the given times (for camera framing and the ground)."""
