@@ -386,7 +386,8 @@ def synthetic_mocap(rng: np.random.Generator, frames: int = 180, fps: float = 60
     for name in ("spine", "arm", "leg"):
         rotation = RotationChannel(times, smooth_rotations(rng, times), interpolation="slerp", pre="linear")
         tracks.append(Track(name, "rotation", rotation))
-    tracks.append(Track("face", "blink", Channel(times, np.clip(smooth_curve(rng, times, 1)[:, 0], 0, 1))))
+    blink = np.clip(smooth_curve(rng, times, 1)[:, 0], 0, 1)
+    tracks.append(Track("face", "blink", Channel(times, blink, rule_in="linear", rule_out="linear")))
     return Clip("mocap", tracks)
 
 
@@ -556,14 +557,27 @@ def test_values_too_large_to_fit_are_refused_by_name() -> None:
         fit_clip(clip, 1.0, 1.0)
 
 
-def _distance_to_arcs(curve: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+def _distance_to_arcs(
+    curve: np.ndarray, before: np.ndarray, after: np.ndarray, refine_above: float = 0.0
+) -> np.ndarray:
     """Oracle: degrees from each rotation of ``curve`` (I, P, 4) to the slerp arc from
-    ``before[i]`` to ``after[i]`` (I, 4), the arc sampled at 257 points."""
-    steps = np.linspace(0.0, 1.0, 257)
+    ``before[i]`` to ``after[i]`` (I, 4): the arc sampled at 257 points, then, where that is
+    over ``refine_above`` degrees, again at 257 around the nearest (to 1/65 000 of the arc)."""
+
+    def angles(start: np.ndarray, end: np.ndarray, steps: np.ndarray, points: np.ndarray) -> np.ndarray:
+        arc = quat.slerp(start[None].repeat(len(steps), 0), end[None].repeat(len(steps), 0), steps)
+        return quat.angle_between(points[:, None, :], arc[None])
+
+    coarse = np.linspace(0.0, 1.0, 257)
     worst = np.empty(curve.shape[:2])
     for i in range(len(curve)):
-        arc = quat.slerp(before[i][None].repeat(len(steps), 0), after[i][None].repeat(len(steps), 0), steps)
-        worst[i] = quat.angle_between(curve[i][:, None, :], arc[None]).min(axis=1)
+        distances = angles(before[i], after[i], coarse, curve[i])
+        worst[i] = distances.min(axis=1)
+        # The coarse minimum is never below the true one: refine only where it is not small.
+        for p in np.flatnonzero(worst[i] > np.radians(refine_above)):
+            middle = coarse[distances[p].argmin()]
+            fine = np.clip(np.linspace(middle - 1 / 256, middle + 1 / 256, 257), 0.0, 1.0)
+            worst[i, p] = angles(before[i], after[i], fine, curve[i][p : p + 1]).min()
     return np.degrees(worst)
 
 
@@ -584,7 +598,7 @@ def test_fitted_rotations_stay_on_course_between_samples() -> None:
     for name in ("LeftToeBase", "RightToeBase"):
         samples = quat.align_hemisphere(raw.get(name, "rotation"))
         curve = between.get(name, "rotation").reshape(len(times) - 1, len(fractions), 4)
-        assert _distance_to_arcs(curve, samples[:-1], samples[1:]).max() <= 0.5 + 1e-9, name
+        assert _distance_to_arcs(curve, samples[:-1], samples[1:], refine_above=0.4).max() <= 0.5 + 1e-9, name
 
 
 @settings(max_examples=60, deadline=None)

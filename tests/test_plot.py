@@ -149,3 +149,89 @@ def test_a_key_far_out_in_time_still_gets_a_window(monkeypatch: pytest.MonkeyPat
     lines = _figure_lines(monkeypatch, lambda: plot_tracks([Track("n", "x", far)], tmp_path / "far.png"))
     times = lines[0].get_xdata()
     assert times.max() - times.min() > 0  # before: ±5e-4 s around 1e17 rounded to one time
+
+
+class _Captured:
+    """The figure a plot function saved (its axes, their limits and artists)."""
+
+    figure = None
+
+
+@pytest.fixture
+def captured(monkeypatch: pytest.MonkeyPatch) -> type[_Captured]:
+    from player.apps import plot
+
+    real_save = plot._save
+
+    def keep(plt, figure, out):
+        figure.canvas.draw()  # lay it out as saved
+        _Captured.figure = figure
+        return real_save(plt, figure, out)
+
+    monkeypatch.setattr(plot, "_save", keep)
+    return _Captured
+
+
+def test_every_panel_shows_the_clip_window(tmp_path: Path, captured) -> None:
+    """Each panel had its own range: a track ending at 1.5 s of a 1.9 s clip never showed its
+    last 0.4 s, and a one-key channel spanned a millisecond."""
+    tracks = [
+        Track("a", "x", Channel([0.0, 1.5], [0.0, 1.0])),
+        Track("b", "x", Channel([0.5], [2.0])),
+        Track("c", "x", Channel([0.2, 1.9], [1.0, 0.0])),
+    ]
+    plot_tracks(tracks, tmp_path / "p.png", clip_range=(0.0, 1.9))
+    limits = {tuple(axes.get_xlim()) for axes in captured.figure.axes}
+    assert len(limits) == 1
+    low, high = limits.pop()
+    assert low < 0.0 and high > 1.9
+
+
+def test_the_title_sits_above_the_first_panel(tmp_path: Path, captured, wave_clip_path: Path) -> None:
+    """On tall figures the title was drawn inside the first panel, over its curves."""
+    clip = player.load_clip(wave_clip_path)
+    tracks = [Track(f"n{i}", "x", clip.tracks[0].channel) for i in range(15)]
+    plot_tracks(tracks, tmp_path / "p.png", title="a title")
+    renderer = captured.figure._get_renderer()
+    title = captured.figure._suptitle.get_window_extent(renderer)
+    first = captured.figure.axes[0].get_tightbbox(renderer)
+    assert title.y0 >= first.y1 - 1
+
+
+def test_end_handles_only_where_linear_extrapolation_follows_them(tmp_path: Path, captured) -> None:
+    """The last key's out handle pointed into a flat 'post: constant' (and the first key's in
+    handle into 'pre'): they shape nothing there."""
+
+    def handle_ends(pre: str, post: str) -> list[float]:
+        channel = Channel(
+            [0.0, 1.0], [0.0, 1.0], tangent_in=[3.0, 3.0], tangent_out=[3.0, 3.0], pre=pre, post=post
+        )
+        plot_tracks([Track("n", "x", channel)], tmp_path / "p.png")
+        lines = captured.figure.axes[0].get_lines()
+        return sorted(float(line.get_xdata()[0]) for line in lines if line.get_marker() == "s")
+
+    inside = handle_ends("constant", "constant")
+    assert inside and all(0.0 < t < 1.0 for t in inside)
+    both = handle_ends("linear", "linear")
+    assert min(both) < 0.0 and max(both) > 1.0
+
+
+def test_fit_plot_labels_the_raw_samples(tmp_path: Path, captured) -> None:
+    times = np.linspace(0, 1, 20)
+    fitted = Track("n", "x", Channel([0.0, 1.0], [0.0, 1.0]))
+    plot_fit([("n/x", times, times)], [fitted], tmp_path / "f.png")
+    labels = [text.get_text() for text in captured.figure.axes[0].get_legend().get_texts()]
+    assert labels == ["fit value", "raw samples"]
+
+
+def test_fitting_a_clip_file_follows_its_step_keys(tmp_path: Path, wave_clip_path: Path) -> None:
+    """From its keys alone the blink (0, then 1 from 1.8 s, step keys) became a ramp with
+    tangents ±10.6 that reached 5.01 at 0.95 s, and the report said 1e-15."""
+    from player.animation.fitting import fit_clip
+
+    source = player.load_clip(wave_clip_path)
+    blink = Clip("blink", [source.track("head", "blink")])
+    fitted, report = fit_clip(blink, 0.01, 0.5)
+    times = np.linspace(0.0, 1.9, 3801)
+    error = np.abs(fitted.tracks[0].channel.evaluate(times) - blink.tracks[0].channel.evaluate(times))
+    assert error.max() <= 0.01 and report.channels[0].raw_samples > 3

@@ -220,3 +220,23 @@ def test_unbound_tracks_after_the_bound_ones_are_ignored() -> None:
     assert binding.unbound == ["zzz.translation"]
     world = binding.world_matrices(Sampler(clip, 2).sample(np.array([0.0, 1.0])))
     np.testing.assert_allclose(world[1, 1, :3, 3], [2.0, 4.0, 6.0])
+
+
+@pytest.mark.parametrize("bad", [[np.inf, 0.0, 0.0, 1.0], [1e200, 0.0, 0.0, 1.0]])
+def test_infinite_or_overflowing_quaternions_are_refused_and_huge_translations_are_not(bad: list) -> None:
+    """[inf, 0, 0, 1] and [1e200, 0, 0, 1] gave silently NaN matrices (the squared length
+    overflowed, so the scale was 0); a root at 1e308 was refused as a zero quaternion (the
+    finiteness sum overflowed)."""
+    skeleton = Skeleton(["a", "b"], [-1, 0])
+    translation, scale = np.zeros((1, 2, 3)), np.ones((1, 2, 3))
+    rotation = np.tile([0.0, 0.0, 0.0, 1.0], (1, 2, 1))
+    rotation[0, 1] = bad
+    with pytest.raises(
+        InvalidArgumentError, match=r"instance 0: (rotation must be finite|a rotation quaternion)"
+    ):
+        skeleton.world_from_trs(translation, rotation, scale)
+    rotation[0, 1] = [0.0, 0.0, 0.0, 1.0]
+    translation[0, 0] = [1e308, 1e308, 0.0]
+    np.testing.assert_array_equal(
+        skeleton.world_from_trs(translation, rotation, scale)[0, 0, :3, 3], [1e308, 1e308, 0.0]
+    )

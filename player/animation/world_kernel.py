@@ -56,8 +56,9 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
         ti, ri, si, bi = i if t_all else 0, i if r_all else 0, i if s_all else 0, i if b_all else 0
         if has_base:
             chain[nodes] = base[bi]
-        # 0 while every input is finite: v * 0 is NaN for v = ±inf or NaN (a zero quaternion
-        # makes s inf), and NaN stays NaN.
+        # 0 while every input is finite: v * 0 is NaN for v = ±inf or NaN, term by term (a sum
+        # of large finite values could overflow); a quaternion of zero, NaN or overflowing
+        # length makes s inf.
         check = 0.0
         for k in range(nodes):
             node = order[k]
@@ -72,7 +73,7 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
                 x, y = rotation[ri, node, 0], rotation[ri, node, 1]
                 z, w = rotation[ri, node, 2], rotation[ri, node, 3]
                 length2 = x * x + y * y + z * z + w * w
-                s = 2.0 / length2 if length2 > 0.0 else np.inf
+                s = 2.0 / length2 if 0.0 < length2 < np.inf else np.inf  # zero, NaN or overflowing
                 xx, yy, zz = x * x * s, y * y * s, z * z * s
                 xy, xz, yz = x * y * s, x * z * s, y * z * s
                 wx, wy, wz = w * x * s, w * y * s, w * z * s
@@ -82,7 +83,7 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
                 l20, l21, l22 = (xz - wy) * sx, (yz + wx) * sy, (1.0 - (xx + yy)) * sz
                 l03, l13, l23 = translation[ti, node, 0], translation[ti, node, 1], translation[ti, node, 2]
                 l30, l31, l32, l33 = 0.0, 0.0, 0.0, 1.0
-                check += (s + sx + sy + sz + l03 + l13 + l23) * 0.0
+                check += s * 0.0 + sx * 0.0 + sy * 0.0 + sz * 0.0 + l03 * 0.0 + l13 * 0.0 + l23 * 0.0
             above = parents[node] if parents[node] >= 0 else nodes
             for r in range(4 if projective else 3):
                 a0, a1 = chain[above, r, 0], chain[above, r, 1]
@@ -221,5 +222,6 @@ def _bad_input(instance: int, inputs: list[np.ndarray], fixed: np.ndarray) -> In
         if not np.isfinite(rows).all():
             return InvalidArgumentError(f"instance {instance}: {name} must be finite", field=name)
     return InvalidArgumentError(
-        f"instance {instance}: a rotation quaternion has zero length", field="rotation"
+        f"instance {instance}: a rotation quaternion has zero length (or one too large to square)",
+        field="rotation",
     )

@@ -462,14 +462,15 @@ def run_fit(arguments: argparse.Namespace) -> int:
 
 
 def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace) -> None:
-    """The raw samples (the raw clip at its keys) against the fitted channels."""
+    """The raw samples (those the fit reproduced: ``fitting.raw_samples``) against the fitted channels."""
+    from player.animation.fitting import raw_samples
     from player.apps.plot import MAX_PANELS, plot_fit, select_tracks
 
     chosen = select_tracks(fitted.tracks, arguments.channel)[: MAX_PANELS // 2]
     raw = []
     for track in chosen:
-        source = raw_clip.track(track.target, track.path).channel
-        raw.append((f"{track.target}/{track.path}", np.asarray(source.times), source.evaluate(source.times)))
+        times, values = raw_samples(raw_clip.track(track.target, track.path).channel)
+        raw.append((f"{track.target}/{track.path}", times, values))
     tolerances = [arguments.angle_tol if t.path == "rotation" else arguments.tol for t in chosen]
     plot_fit(raw, chosen, arguments.plot, title=f"{raw_clip.name}: fit", tolerances=tolerances)
 
@@ -503,7 +504,8 @@ def run_plot(arguments: argparse.Namespace) -> int:
     _, clip = _clip_of(arguments)
     tracks = select_tracks(clip.tracks, arguments.channel)
     shown = tracks[:MAX_PANELS]
-    plot_tracks(shown, arguments.out, title=f"{Path(arguments.file).name}: {clip.name}")
+    title = f"{Path(arguments.file).name}: {clip.name}"
+    plot_tracks(shown, arguments.out, title=title, clip_range=(clip.start, clip.end))
     more = (
         ""
         if len(shown) == len(tracks)

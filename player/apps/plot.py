@@ -45,13 +45,14 @@ def _component_names(dimension: int, scalar: bool) -> list[str]:
     return list(COMPONENTS.get(dimension, [f"c{i}" for i in range(dimension)]))
 
 
-def _time_window(channel: Channel | RotationChannel, margin: float) -> tuple[float, float]:
-    """From before the first key to after the last, so both extrapolations show."""
+def _time_window(start: float, end: float, margin: float) -> tuple[float, float]:
+    """From before ``start`` to after ``end`` (a clip's first and last key), so both
+    extrapolations show; every panel of a picture shares it."""
     # At least a millisecond, and wide enough to be told apart from the times at all (a single
     # key at 1e17 s, where float64 steps by 16 s, gave a window that rounded away).
-    magnitude = max(abs(channel.start), abs(channel.end))
-    span = max(channel.end - channel.start, 1e-3, 1024.0 * float(np.spacing(magnitude)))
-    return channel.start - margin * span, channel.end + margin * span
+    magnitude = max(abs(start), abs(end))
+    span = max(end - start, 1e-3, 1024.0 * float(np.spacing(magnitude)))
+    return start - margin * span, end + margin * span
 
 
 def _values(channel: Channel | RotationChannel, times: np.ndarray) -> np.ndarray:
@@ -105,12 +106,15 @@ def _draw_handles(axes, channel: Channel | RotationChannel, keys: np.ndarray, co
     if isinstance(channel, Channel):
         steps = {i for i, rule in enumerate(channel.rule_out) if rule in ("step", "step_next")}
     tangent_in, tangent_out = tangents
+    last = channel.key_count - 1
     for component in range(keys.shape[1]):
         for i, (t, v) in enumerate(zip(times, keys[:, component], strict=True)):
             ends = []
-            if i - 1 not in steps:  # a step span ignores the next key's in tangent
+            # A step span ignores the next key's in tangent; the first key's in tangent and the
+            # last key's out tangent shape nothing unless linear extrapolation follows them.
+            if i - 1 not in steps and (i > 0 or channel.pre == "linear"):
                 ends.append((t - before[i], v - before[i] * tangent_in[i, component]))
-            if i not in steps:
+            if i not in steps and (i < last or channel.post == "linear"):
                 ends.append((t + after[i], v + after[i] * tangent_out[i, component]))
             for end_t, end_v in ends:
                 axes.plot([t, end_t], [v, end_v], color=colors[component], linewidth=0.8, alpha=0.7)
@@ -153,8 +157,18 @@ def select_tracks(tracks: Sequence[Track], channel: str | None) -> list[Track]:
     )
 
 
-def plot_tracks(tracks: Sequence[Track], out: str | Path, title: str = "", margin: float = 0.5) -> Path:
-    """Write a PNG with one panel per track: curve, keys, tangent handles, extrapolation bands."""
+def plot_tracks(
+    tracks: Sequence[Track],
+    out: str | Path,
+    title: str = "",
+    margin: float = 0.5,
+    clip_range: tuple[float, float] | None = None,
+) -> Path:
+    """Write a PNG with one panel per track: curve, keys, tangent handles, extrapolation bands.
+
+    Every panel shows the same times: ``clip_range`` (the clip's start and end; default the
+    tracks' first and last keys) and ``margin`` of its length on either side.
+    """
     if not tracks:
         raise InvalidArgumentError("nothing to plot: the clip has no channels")
     if len(tracks) > MAX_PANELS:
@@ -162,12 +176,16 @@ def plot_tracks(tracks: Sequence[Track], out: str | Path, title: str = "", margi
             f"{len(tracks)} channels are too many for one picture (at most {MAX_PANELS}); "
             "choose one with --channel"
         )
+    if clip_range is None:
+        clip_range = (min(t.channel.start for t in tracks), max(t.channel.end for t in tracks))
+    window = _time_window(*clip_range, margin)
     plt = _pyplot()
-    figure, panels = plt.subplots(len(tracks), 1, figsize=(10, 2.4 * len(tracks)), squeeze=False)
+    figure, panels = plt.subplots(
+        len(tracks), 1, figsize=(10, 2.4 * len(tracks)), squeeze=False, sharex=True, layout="constrained"
+    )
     palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for axes, track in zip(panels[:, 0], tracks, strict=True):
         channel = track.channel
-        window = _time_window(channel, margin)
         times = np.union1d(np.linspace(*window, SAMPLES), channel.times)
         values = _values(channel, times)
         scalar = isinstance(channel, Channel) and channel.is_scalar
@@ -220,7 +238,12 @@ def plot_fit(
         )
     plt = _pyplot()
     figure, panels = plt.subplots(
-        2 * len(raw), 1, figsize=(10, 3.4 * len(raw)), squeeze=False, height_ratios=[3, 1] * len(raw)
+        2 * len(raw),
+        1,
+        figsize=(10, 3.4 * len(raw)),
+        squeeze=False,
+        height_ratios=[3, 1] * len(raw),
+        layout="constrained",
     )
     palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for index, ((label, times, values), track) in enumerate(zip(raw, fitted, strict=True)):
@@ -241,8 +264,20 @@ def plot_fit(
         scalar = isinstance(channel, Channel) and channel.is_scalar
         for component, name in enumerate(_component_names(values.shape[1], scalar)):
             color = palette[component % len(palette)]
-            curve_axes.plot(times, values[:, component], ".", color=color, markersize=2.5, alpha=0.5)
-            curve_axes.plot(dense, fitted_values[:, component], color=color, linewidth=1.2, label=name)
+            curve_axes.plot(
+                dense, fitted_values[:, component], color=color, linewidth=1.2, label=f"fit {name}"
+            )
+            # Raw samples as hollow grey rings over the fit, so both show where they coincide.
+            curve_axes.plot(
+                times,
+                values[:, component],
+                "o",
+                markerfacecolor="none",
+                markeredgecolor="0.35",
+                markeredgewidth=0.7,
+                markersize=3.5,
+                label="raw samples" if component == 0 else None,
+            )
         keys = _key_values(channel, dense, fitted_values)
         for component in range(keys.shape[1]):
             curve_axes.plot(channel.times, keys[:, component], "o", color="k", markersize=3)
@@ -272,7 +307,6 @@ def _save(plt, figure, out: str | Path) -> Path:
     try:
         if path.suffix.lower() != ".png":
             raise InvalidArgumentError(f"plots are PNG files: {str(path)!r} must end in .png", field="out")
-        figure.tight_layout()
         image = io.BytesIO()
         figure.savefig(image, format="png", dpi=100, metadata={"Software": None})
         write_atomically(path, image.getvalue())

@@ -168,12 +168,36 @@ def format_report(report: FitReport) -> str:
     return "\n".join(lines)
 
 
+#: Samples per span, besides its keys, of a channel whose keys alone do not say its curve.
+SPAN_SAMPLES = 8
+
+
 def raw_samples(
     channel: Channel | RotationChannel, rate: float | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Samples a fit must reproduce: the channel at its key times, or on a ``rate`` grid over its range."""
-    times = np.array(channel.times) if rate is None else bake_times(channel.start, channel.end, rate)
+    """Samples a fit must reproduce: on a ``rate`` grid over the channel's range; else at its
+    key times, where straight lines (arcs) between keys are the whole curve (BVH, baked clips),
+    and otherwise at its keys and ``SPAN_SAMPLES`` points inside each span, so that step keys,
+    overshooting tangents and the like are data the fit must follow (from the keys alone a step
+    became a ramp and a fit overshot 5x with "0 error")."""
+    if rate is not None:
+        times = bake_times(channel.start, channel.end, rate)
+    elif _straight_between_keys(channel) or channel.key_count < 2:
+        times = np.array(channel.times)
+    else:
+        keys = np.asarray(channel.times)
+        fractions = np.arange(1, SPAN_SAMPLES + 1) / (SPAN_SAMPLES + 1)
+        inside = (keys[:-1, None] + np.diff(keys)[:, None] * fractions).reshape(-1)
+        times = np.unique(np.concatenate([keys, inside]))
     return times, bake_samples(channel, times)
+
+
+def _straight_between_keys(channel: Channel | RotationChannel) -> bool:
+    """True for a channel that moves in straight lines (vectors) or arcs (rotations) from key
+    to key, so its keys are all of its data."""
+    if isinstance(channel, RotationChannel):
+        return channel.interpolation == "slerp"
+    return all(rule == "linear" for rule in (*channel.rule_in[1:], *channel.rule_out[:-1]))
 
 
 def fit_clip(
