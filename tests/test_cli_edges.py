@@ -594,3 +594,35 @@ def test_a_camera_without_a_far_plane_zooms_out_only_so_far() -> None:
         camera.zoom(1.25)
     assert camera.distance == pytest.approx(0.01 * 1e7)
     assert np.isfinite(camera.view_projection(1.5)).all()
+
+
+def test_a_plot_that_appears_while_fit_works_is_kept(
+    capsys: pytest.CaptureFixture, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """--plot's PNG replaced a file created during the fit, without --force."""
+    out, plot = tmp_path / "r.clip.json", tmp_path / "fit.png"
+    from player.animation import fitting
+
+    real_fit = fitting.fit_clip
+
+    def late_fit(*arguments, **options):
+        plot.write_bytes(b"mine")
+        return real_fit(*arguments, **options)
+
+    monkeypatch.setattr(fitting, "fit_clip", late_fit)
+    error = fails_cleanly(capsys, "fit", str(BVH), "--out", str(out), "--plot", str(plot))
+    assert f"{plot} exists; pass --force" in error and plot.read_bytes() == b"mine"
+
+
+def test_a_ctrl_c_that_numba_swallowed_stops_fit_before_it_writes(
+    capsys: pytest.CaptureFixture, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Only render looked for a Ctrl-C that llvmlite's callbacks had swallowed: fit wrote its
+    output and exited 0."""
+    from player.apps import interrupts
+
+    monkeypatch.setattr(interrupts._Pending, "interrupted", True)
+    out = tmp_path / "r.clip.json"
+    assert main(["fit", str(BVH), "--out", str(out)]) == 130
+    assert not out.exists() and "interrupted" in capsys.readouterr().err
+    assert not interrupts.pending()  # reported, then forgotten

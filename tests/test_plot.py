@@ -83,20 +83,27 @@ def test_cli_plot(tmp_path: Path, wave_clip_path: Path, capsys: pytest.CaptureFi
     assert "no channel" in capsys.readouterr().err
 
 
-def _figure_lines(monkeypatch: pytest.MonkeyPatch, draw) -> list:
-    """The matplotlib lines a plot call draws (its figure is kept instead of saved)."""
+def _figure(monkeypatch: pytest.MonkeyPatch, draw):
+    """The matplotlib figure a plot call makes, laid out as it would be saved (kept instead)."""
     from player.apps import plot
 
     kept = []
 
-    def keep(plt, figure, out):
+    def keep(plt, figure, out, overwrite=True):
+        figure.canvas.draw()
         kept.append(figure)
         return Path(out)
 
     monkeypatch.setattr(plot, "_save", keep)
     draw()
-    lines = [line for axes in kept[0].axes for line in axes.get_lines()]
-    kept[0].clf()
+    return kept[-1]
+
+
+def _figure_lines(monkeypatch: pytest.MonkeyPatch, draw) -> list:
+    """The matplotlib lines a plot call draws."""
+    figure = _figure(monkeypatch, draw)
+    lines = [line for axes in figure.axes for line in axes.get_lines()]
+    figure.clf()
     return lines
 
 
@@ -151,28 +158,7 @@ def test_a_key_far_out_in_time_still_gets_a_window(monkeypatch: pytest.MonkeyPat
     assert times.max() - times.min() > 0  # before: ±5e-4 s around 1e17 rounded to one time
 
 
-class _Captured:
-    """The figure a plot function saved (its axes, their limits and artists)."""
-
-    figure = None
-
-
-@pytest.fixture
-def captured(monkeypatch: pytest.MonkeyPatch) -> type[_Captured]:
-    from player.apps import plot
-
-    real_save = plot._save
-
-    def keep(plt, figure, out):
-        figure.canvas.draw()  # lay it out as saved
-        _Captured.figure = figure
-        return real_save(plt, figure, out)
-
-    monkeypatch.setattr(plot, "_save", keep)
-    return _Captured
-
-
-def test_every_panel_shows_the_clip_window(tmp_path: Path, captured) -> None:
+def test_every_panel_shows_the_clip_window(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Each panel had its own range: a track ending at 1.5 s of a 1.9 s clip never showed its
     last 0.4 s, and a one-key channel spanned a millisecond."""
     tracks = [
@@ -180,25 +166,29 @@ def test_every_panel_shows_the_clip_window(tmp_path: Path, captured) -> None:
         Track("b", "x", Channel([0.5], [2.0])),
         Track("c", "x", Channel([0.2, 1.9], [1.0, 0.0])),
     ]
-    plot_tracks(tracks, tmp_path / "p.png", clip_range=(0.0, 1.9))
-    limits = {tuple(axes.get_xlim()) for axes in captured.figure.axes}
+    figure = _figure(monkeypatch, lambda: plot_tracks(tracks, tmp_path / "p.png", clip_range=(0.0, 1.9)))
+    limits = {tuple(axes.get_xlim()) for axes in figure.axes}
     assert len(limits) == 1
     low, high = limits.pop()
     assert low < 0.0 and high > 1.9
 
 
-def test_the_title_sits_above_the_first_panel(tmp_path: Path, captured, wave_clip_path: Path) -> None:
+def test_the_title_sits_above_the_first_panel(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, wave_clip_path: Path
+) -> None:
     """On tall figures the title was drawn inside the first panel, over its curves."""
     clip = player.load_clip(wave_clip_path)
     tracks = [Track(f"n{i}", "x", clip.tracks[0].channel) for i in range(15)]
-    plot_tracks(tracks, tmp_path / "p.png", title="a title")
-    renderer = captured.figure._get_renderer()
-    title = captured.figure._suptitle.get_window_extent(renderer)
-    first = captured.figure.axes[0].get_tightbbox(renderer)
+    figure = _figure(monkeypatch, lambda: plot_tracks(tracks, tmp_path / "p.png", title="a title"))
+    renderer = figure._get_renderer()
+    title = figure._suptitle.get_window_extent(renderer)
+    first = figure.axes[0].get_tightbbox(renderer)
     assert title.y0 >= first.y1 - 1
 
 
-def test_end_handles_only_where_linear_extrapolation_follows_them(tmp_path: Path, captured) -> None:
+def test_end_handles_only_where_linear_extrapolation_follows_them(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The last key's out handle pointed into a flat 'post: constant' (and the first key's in
     handle into 'pre'): they shape nothing there."""
 
@@ -206,8 +196,9 @@ def test_end_handles_only_where_linear_extrapolation_follows_them(tmp_path: Path
         channel = Channel(
             [0.0, 1.0], [0.0, 1.0], tangent_in=[3.0, 3.0], tangent_out=[3.0, 3.0], pre=pre, post=post
         )
-        plot_tracks([Track("n", "x", channel)], tmp_path / "p.png")
-        lines = captured.figure.axes[0].get_lines()
+        lines = _figure_lines(
+            monkeypatch, lambda: plot_tracks([Track("n", "x", channel)], tmp_path / "p.png")
+        )
         return sorted(float(line.get_xdata()[0]) for line in lines if line.get_marker() == "s")
 
     inside = handle_ends("constant", "constant")
@@ -216,11 +207,11 @@ def test_end_handles_only_where_linear_extrapolation_follows_them(tmp_path: Path
     assert min(both) < 0.0 and max(both) > 1.0
 
 
-def test_fit_plot_labels_the_raw_samples(tmp_path: Path, captured) -> None:
+def test_fit_plot_labels_the_raw_samples(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     times = np.linspace(0, 1, 20)
     fitted = Track("n", "x", Channel([0.0, 1.0], [0.0, 1.0]))
-    plot_fit([("n/x", times, times)], [fitted], tmp_path / "f.png")
-    labels = [text.get_text() for text in captured.figure.axes[0].get_legend().get_texts()]
+    figure = _figure(monkeypatch, lambda: plot_fit([("n/x", times, times)], [fitted], tmp_path / "f.png"))
+    labels = [text.get_text() for text in figure.axes[0].get_legend().get_texts()]
     assert labels == ["fit value", "raw samples"]
 
 

@@ -236,7 +236,13 @@ class Skeleton:
         parts = [(translation, 3), (rotation, 4), (scale, 3)]
         leading = [array.shape[:-2] for array, _ in parts]
         if base is not None:
-            base = as_float_array(base, "base")
+            # A float64 array passes as it is (this is on every frame's path; the kernel flags
+            # non-finite bases itself), anything else is checked here.
+            base = (
+                base
+                if isinstance(base, np.ndarray) and base.dtype == np.float64
+                else as_float_array(base, "base")
+            )
             if base.shape[-2:] != (4, 4):
                 raise InvalidArgumentError(
                     f"base matrices must be (..., 4, 4), got {base.shape}", field="base"

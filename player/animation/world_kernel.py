@@ -31,10 +31,10 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
 
     ``arrays`` = (translation, rotation, scale, base, order, parents, fixed, fixed_matrices,
     projective, world, gl, bad). ``bad[chunk]`` is set to 1 + the first instance of the chunk
-    whose inputs are not finite or hold a zero-length quaternion (its matrices are then not
-    finite either; the caller raises). Per-node inputs are (N, J, ·) or (1, J, ·) (the same for every
-    instance); ``base`` is (N, 4, 4), (1, 4, 4) or (0, 4, 4) for none; an output with 0 rows
-    is not written.
+    whose inputs (its base included) are not finite or hold a zero-length quaternion (its
+    matrices are then not finite either; the caller raises). Per-node inputs are (N, J, ·)
+    or (1, J, ·) (the same for every instance); ``base`` is (N, 4, 4), (1, 4, 4) or (0, 4, 4)
+    for none; an output with 0 rows is not written.
     Nodes run in ``order`` (parents first). Unless ``projective`` (a base or fixed matrix
     whose last row is not 0 0 0 1), every matrix is affine: only its top three rows are
     chained (the same sums, term for term, as full 4x4 products).
@@ -60,6 +60,10 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
         # of large finite values could overflow); a quaternion of zero, NaN or overflowing
         # length makes s inf.
         check = 0.0
+        if has_base:
+            for r in range(4):
+                for c in range(4):
+                    check += base[bi, r, c] * 0.0
         for k in range(nodes):
             node = order[k]
             # The local matrix as scalars (registers, not memory).
@@ -212,12 +216,15 @@ def world_from_trs(
     bad = np.zeros(chunks, dtype=np.int64)
     kernel(chunks, (*arrays, *tree[:4], projective, *outputs, bad))
     if bad.any():
-        raise _bad_input(int(bad[bad > 0][0]) - 1, arrays[:3], tree.fixed)
+        raise _bad_input(int(bad[bad > 0][0]) - 1, arrays, tree.fixed)
 
 
 def _bad_input(instance: int, inputs: list[np.ndarray], fixed: np.ndarray) -> InvalidArgumentError:
-    """The error for an instance whose local transforms the kernel found not finite."""
-    for array, name in zip(inputs, ("translation", "rotation", "scale"), strict=True):
+    """The error for an instance whose inputs the kernel found not finite."""
+    translation, rotation, scale, base = inputs
+    if len(base) and not np.isfinite(base[min(instance, len(base) - 1)]).all():
+        return InvalidArgumentError(f"instance {instance}: base must be finite", field="base")
+    for array, name in ((translation, "translation"), (rotation, "rotation"), (scale, "scale")):
         rows = array[min(instance, len(array) - 1)][~fixed]
         if not np.isfinite(rows).all():
             return InvalidArgumentError(f"instance {instance}: {name} must be finite", field=name)

@@ -451,6 +451,7 @@ def run_fit(arguments: argparse.Namespace) -> int:
         raise InvalidArgumentError(
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key
         ) from None
+    interrupts.check()
     save_clip(fitted, arguments.out, overwrite=arguments.force)
     if arguments.plot:
         _plot_fit(clip, fitted, arguments)
@@ -472,7 +473,15 @@ def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace) -> No
         times, values = raw_samples(raw_clip.track(track.target, track.path).channel)
         raw.append((f"{track.target}/{track.path}", times, values))
     tolerances = [arguments.angle_tol if t.path == "rotation" else arguments.tol for t in chosen]
-    plot_fit(raw, chosen, arguments.plot, title=f"{raw_clip.name}: fit", tolerances=tolerances)
+    interrupts.check()  # a Ctrl-C numba swallowed while fitting: nothing written
+    plot_fit(
+        raw,
+        chosen,
+        arguments.plot,
+        title=f"{raw_clip.name}: fit",
+        tolerances=tolerances,
+        overwrite=arguments.force,
+    )
 
 
 def run_bake(arguments: argparse.Namespace) -> int:
@@ -487,6 +496,7 @@ def run_bake(arguments: argparse.Namespace) -> int:
         raise InvalidArgumentError(
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key
         ) from None
+    interrupts.check()
     save_clip(baked, arguments.out, overwrite=arguments.force)
     keys = sum(track.channel.key_count for track in baked.tracks)
     sys.stdout.write(
@@ -505,7 +515,10 @@ def run_plot(arguments: argparse.Namespace) -> int:
     tracks = select_tracks(clip.tracks, arguments.channel)
     shown = tracks[:MAX_PANELS]
     title = f"{Path(arguments.file).name}: {clip.name}"
-    plot_tracks(shown, arguments.out, title=title, clip_range=(clip.start, clip.end))
+    interrupts.check()
+    plot_tracks(
+        shown, arguments.out, title=title, clip_range=(clip.start, clip.end), overwrite=arguments.force
+    )
     more = (
         ""
         if len(shown) == len(tracks)

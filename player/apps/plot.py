@@ -9,6 +9,7 @@ curve with the error below. matplotlib is an optional extra (``pip install '.[pl
 from __future__ import annotations
 
 import io
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -18,7 +19,7 @@ from player.animation.channel import Channel
 from player.animation.clip import Track
 from player.animation.rotation_channel import RotationChannel
 from player.atomic_write import write_atomically
-from player.errors import InvalidArgumentError
+from player.errors import InvalidArgumentError, OutputExistsError
 from player.maths import quaternion as quat
 
 #: At most this many channels in one picture; pick others with ``--channel``.
@@ -163,6 +164,8 @@ def plot_tracks(
     title: str = "",
     margin: float = 0.5,
     clip_range: tuple[float, float] | None = None,
+    *,
+    overwrite: bool = True,
 ) -> Path:
     """Write a PNG with one panel per track: curve, keys, tangent handles, extrapolation bands.
 
@@ -215,7 +218,7 @@ def plot_tracks(
     panels[-1, 0].set_xlabel("time (s)")
     if title:
         figure.suptitle(title, fontsize=11)
-    return _save(plt, figure, out)
+    return _save(plt, figure, out, overwrite)
 
 
 def plot_fit(
@@ -224,6 +227,8 @@ def plot_fit(
     out: str | Path,
     title: str = "",
     tolerances: Sequence[float] | None = None,
+    *,
+    overwrite: bool = True,
 ) -> Path:
     """Write a PNG comparing raw samples with fitted channels; below each, the error per sample.
 
@@ -294,14 +299,15 @@ def plot_fit(
     panels[-1, 0].set_xlabel("time (s)")
     if title:
         figure.suptitle(title, fontsize=11)
-    return _save(plt, figure, out)
+    return _save(plt, figure, out, overwrite)
 
 
-def _save(plt, figure, out: str | Path) -> Path:
+def _save(plt, figure, out: str | Path, overwrite: bool = True) -> Path:
     """Save as PNG (no timestamp metadata, so the same input gives the same file) and close.
 
     The file is written whole or not at all (``atomic_write``); a name not ending in ``.png``,
-    or a folder that cannot be written, raises ``InvalidArgumentError`` naming it.
+    or a folder that cannot be written, raises ``InvalidArgumentError`` naming it; without
+    ``overwrite`` an existing file (one that appeared meanwhile too) ``OutputExistsError``.
     """
     path = Path(out)
     try:
@@ -309,7 +315,13 @@ def _save(plt, figure, out: str | Path) -> Path:
             raise InvalidArgumentError(f"plots are PNG files: {str(path)!r} must end in .png", field="out")
         image = io.BytesIO()
         figure.savefig(image, format="png", dpi=100, metadata={"Software": None})
-        write_atomically(path, image.getvalue())
+        write_atomically(path, image.getvalue(), replace=overwrite)
+    except FileExistsError as failure:
+        if not overwrite and os.path.lexists(path):
+            raise OutputExistsError(f"{path} exists") from None
+        raise InvalidArgumentError(
+            f"cannot write {path}: {failure.strerror or failure}", field="out"
+        ) from None
     except OSError as failure:
         reason = failure.strerror or failure
         raise InvalidArgumentError(f"cannot write {path}: {reason}", field="out") from None

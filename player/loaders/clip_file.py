@@ -107,7 +107,9 @@ def _value_shape(path: str, first: Any) -> int | None:
         return 3
     if path == ROTATION:
         return 4
-    return len(first) if isinstance(first, list) else 0
+    if isinstance(first, list):
+        return len(first) or None  # [] is refused by the first key's own check, not as "a number"
+    return 0
 
 
 def _read_channel(reader: _Reader, index: int, data: Any) -> Track:

@@ -500,10 +500,11 @@ class _Reader:
         entries = self.array(top["characters"], "characters")
         if not entries:
             raise self.fail("characters", "must list at least one character")
-        characters = []
+        characters, total = [], 0
         for i, item in enumerate(entries):
             characters.append(self.character(item, f"characters[{i}]"))
-            if sum(character.count for character in characters) > MAX_COUNT:
+            total += characters[-1].count
+            if total > MAX_COUNT:
                 raise self.fail(
                     f"characters[{i}].count",
                     f"the scene's characters add up to more than {MAX_COUNT} instances",

@@ -26,9 +26,12 @@ def _holds_bool(data: list | tuple) -> bool:
     return False
 
 
-def real_array(data: object, field: str) -> np.ndarray:
-    """``data`` as a new float64 array; ``InvalidArgumentError`` (with ``field``) for booleans,
-    complex numbers, text and what is not numeric or is ragged."""
+def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
+    """``data`` as a float64 array (a new one, or with ``copy=False`` the array itself when it
+    is float64 already: the maths functions' per-frame path); ``InvalidArgumentError`` (with
+    ``field``) for booleans, complex numbers, text and what is not numeric or is ragged."""
+    if not copy and isinstance(data, np.ndarray) and data.dtype == np.float64:
+        return data
     try:
         given = np.asarray(data)
         kind = given.dtype.kind
@@ -37,7 +40,7 @@ def real_array(data: object, field: str) -> np.ndarray:
         if kind in "bcUSV":  # numpy would cast booleans and text, and drop imaginary parts
             kind = {"b": "booleans", "c": "complex numbers"}.get(kind, "text")
             raise InvalidArgumentError(f"{field} must be real numbers, not {kind}", field=field)
-        return np.array(given, dtype=np.float64)
+        return np.array(given, dtype=np.float64) if copy else np.asarray(given, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as error:
         if isinstance(error, InvalidArgumentError):
             raise

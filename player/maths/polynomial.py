@@ -37,7 +37,7 @@ FloatArray = NDArray[np.float64]
 def _as_float(value: ArrayLike, name: str, func: str) -> FloatArray:
     """Convert ``value`` to float64, raising InvalidArgumentError if ragged or non-finite."""
     try:
-        array = real_array(value, name)
+        array = real_array(value, name, copy=False)
     except InvalidArgumentError as error:
         raise InvalidArgumentError(f"{func}: {error}", field=name) from None
     if not np.isfinite(array).all():

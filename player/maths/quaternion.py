@@ -58,7 +58,7 @@ _ANTIPODAL_BELOW = 1e-12
 
 def _as_float(value: ArrayLike, name: str) -> FloatArray:
     """Convert ``value`` to a finite float64 array or raise InvalidArgumentError."""
-    arr = real_array(value, name)
+    arr = real_array(value, name, copy=False)
     if not np.all(np.isfinite(arr)):
         raise InvalidArgumentError(f"{name} contains NaN or infinite values")
     return arr
