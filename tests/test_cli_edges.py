@@ -3,6 +3,7 @@ outputs are checked before any work, clips loop the same way in windows and rend
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -626,3 +627,32 @@ def test_a_ctrl_c_that_numba_swallowed_stops_fit_before_it_writes(
     assert main(["fit", str(BVH), "--out", str(out)]) == 130
     assert not out.exists() and "interrupted" in capsys.readouterr().err
     assert not interrupts.pending()  # reported, then forgotten
+
+
+def test_negative_times_in_scientific_notation_are_values(capsys: pytest.CaptureFixture) -> None:
+    """--at -1e-3 was read as an unknown option ('expected at least one argument')."""
+    assert main(["sample", str(asset_path("clips/wave.clip.json")), "--at", "-1e-3", "0.5", "-2e-1"]) == 0
+    assert json.loads(capsys.readouterr().out)["times"] == [-0.001, 0.5, -0.2]
+
+
+@pytest.mark.parametrize("target", ["folder", "/dev/null"])
+def test_a_folder_or_device_given_as_input_is_named_so(
+    capsys: pytest.CaptureFixture, tmp_path: Path, target: str
+) -> None:
+    """It said "unsupported file type '(none)'"."""
+    path = tmp_path if target == "folder" else Path(target)
+    error = fails_cleanly(capsys, "info", str(path))
+    assert ("is a directory, not a file" if target == "folder" else "not a regular file") in error
+
+
+def test_a_full_standard_output_is_one_line() -> None:
+    """`player info ... > /dev/full` ended in a traceback (OSError: No space left on device)."""
+    with open("/dev/full", "w") as full:
+        result = subprocess.run(
+            [sys.executable, "-m", "player", "info", str(BVH)],
+            stdout=full, stderr=subprocess.PIPE, text=True, timeout=120, check=False,
+        )  # fmt: skip
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "player: error: cannot write the output: No space left on device"
+    ]

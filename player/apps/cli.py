@@ -10,12 +10,13 @@ import argparse
 import json
 import math
 import os
+import re
 import signal
 import sys
 import threading
 import warnings
 from collections.abc import Callable, Sequence
-from contextlib import closing
+from contextlib import closing, suppress
 from pathlib import Path
 from typing import Any
 
@@ -52,12 +53,35 @@ class Terminated(BaseException):
     """SIGTERM arrived: unwinds like Ctrl-C, so half-written outputs are removed on the way."""
 
 
+#: What argparse reads as a negative number rather than an option (its own misses -1e-3).
+_NEGATIVE_NUMBER = re.compile(r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+
+
+def _drop_stdout() -> None:
+    """Point standard output at /dev/null, so that what is still buffered for a full disk or a
+    closed pipe is not flushed again at exit (a second error, as a traceback)."""
+    with suppress(OSError):
+        sys.stdout.flush()
+    try:
+        descriptor = sys.stdout.fileno()
+    except (OSError, ValueError):  # not a real file (captured, replaced): nothing to redirect
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, descriptor)
+    os.close(devnull)
+
+
 def _terminate(signum: int, frame: object) -> None:
     raise Terminated
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports a bad command line in one line instead of usage plus error."""
+    """argparse that reports a bad command line in one line instead of usage plus error, and
+    takes negative numbers in scientific notation (``--at -1e-3``) as values, as it does -0.5."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise UsageError(f"{self.prog}: {message}")
@@ -706,6 +730,14 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
         )
         message = " ".join(text.split())
         print(f"player: error: {message}" if isinstance(failure, PlayerError) else message, file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as failure:  # standard output full or closed (a real file error is a PlayerError)
+        _drop_stdout()
+        if isinstance(failure, BrokenPipeError):  # `player info ... | head`: the reader is done
+            return 1
+        reason = failure.strerror or str(failure)
+        where = f"{failure.filename}: " if failure.filename else "cannot write the output: "
+        print(f"player: error: {where}{reason}", file=sys.stderr)
         return EXIT_USAGE
     except MemoryError:  # e.g. a command line asking for billions of samples
         print("player: error: out of memory (the input asks for more than this machine has)", file=sys.stderr)

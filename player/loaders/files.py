@@ -8,7 +8,7 @@ from player.animation.clip import Clip
 from player.errors import FileReadError, InvalidArgumentError
 from player.loaders.clip_file import load_clip
 from player.loaders.model import Model
-from player.loaders.text_file import as_path
+from player.loaders.text_file import as_path, refuse_unless_regular
 
 CLIP_SUFFIXES = (".json",)
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -18,7 +18,14 @@ BVH_SUFFIXES = (".bvh",)
 def file_kind(path: str | os.PathLike[str]) -> str:
     """``clip``, ``gltf`` or ``bvh`` from the file name; other names raise ``FileReadError``
     (what is not a file name at all, ``InvalidArgumentError``)."""
-    suffix = as_path(path).suffix.lower()
+    file = as_path(path)
+    try:
+        mode = os.stat(file).st_mode
+    except OSError:
+        mode = None  # missing or unreadable: the loader that reads it reports that
+    if mode is not None:  # a folder or device is said to be one, whatever its name
+        refuse_unless_regular(file, mode, "")
+    suffix = file.suffix.lower()
     for kind, suffixes in (("clip", CLIP_SUFFIXES), ("gltf", GLTF_SUFFIXES), ("bvh", BVH_SUFFIXES)):
         if suffix in suffixes:
             return kind

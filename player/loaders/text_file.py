@@ -99,7 +99,7 @@ def _within(real: Path, folder: Path) -> bool:
         return False
 
 
-def _refuse_unless_regular(file: Path, mode: int, prefix: str) -> None:
+def refuse_unless_regular(file: Path, mode: int, prefix: str) -> None:
     """Raise the clear error for a folder or a special file (``mode`` from a stat of it)."""
     if stat.S_ISDIR(mode):
         raise FileReadError(f"{prefix}{file}: is a directory, not a file")
@@ -131,11 +131,11 @@ def read_regular_file(
             mode = os.stat(file).st_mode
         except OSError:
             mode = stat.S_IFREG
-        _refuse_unless_regular(file, mode, prefix)
+        refuse_unless_regular(file, mode, prefix)
         raise os_failure(file, failure, prefix) from None
     try:
         status = os.fstat(descriptor)
-        _refuse_unless_regular(file, status.st_mode, prefix)
+        refuse_unless_regular(file, status.st_mode, prefix)
         if inside is not None:
             _check_inside(file, descriptor, inside, prefix)
         if limit is not None and status.st_size > limit:
