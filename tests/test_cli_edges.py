@@ -656,3 +656,32 @@ def test_a_full_standard_output_is_one_line() -> None:
     assert result.stderr.strip().splitlines() == [
         "player: error: cannot write the output: No space left on device"
     ]
+
+
+def test_zooming_out_a_fixed_camera_with_a_tiny_near_moves_out() -> None:
+    """With near = 1e-6 the cap (1e7 near distances, 10) sat below the framed distance (10.48):
+    one notch out jumped the camera in to 10 and no further out."""
+    stage = stage_from_file(None)
+    camera, _ = frame_view(stage, framed_times(stage, np.linspace(0.0, 3.0, 5)), 16 / 9)
+    camera.near = 1e-6
+    start = camera.distance
+    camera.zoom(1 / 0.9)
+    assert camera.distance == pytest.approx(start / 0.9)
+    for _ in range(1000):
+        camera.zoom(1.25)
+    assert camera.distance == pytest.approx(start * 1e4) and np.isfinite(camera.view_projection(1.5)).all()
+
+
+def test_what_an_interrupt_breaks_off_is_not_printed(monkeypatch: pytest.MonkeyPatch) -> None:
+    """After a Ctrl-C, llvmlite's half-built objects failing in __del__ printed a traceback after
+    the one line; other unraisable errors still reach the previous hook."""
+    from player.apps import interrupts
+
+    seen = []
+    hook = interrupts._unraisable(seen.append)
+    error = type("Info", (), {"exc_value": AttributeError("_as_parameter_")})()
+    hook(error)
+    assert seen == [error]
+    monkeypatch.setattr(interrupts._Pending, "interrupted", True)
+    hook(error)
+    assert seen == [error]

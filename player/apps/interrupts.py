@@ -32,6 +32,8 @@ def _unraisable(previous: Any) -> Any:
         if isinstance(info.exc_value, KeyboardInterrupt):  # swallowed by a callback: kept for check()
             _Pending.interrupted = True
             return
+        if _Pending.interrupted:  # the wreckage of what the interrupt broke off (llvmlite's
+            return  # half-built objects failing in __del__): the one line says it all
         previous(info)
 
     return hook

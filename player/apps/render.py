@@ -89,6 +89,10 @@ def framing_times(times: np.ndarray) -> np.ndarray:
     return np.unique(np.quantile(times, np.linspace(0.0, 1.0, FRAMING_SAMPLES)))
 
 
+#: How many times its framed distance a fixed camera (with no far plane) zooms out to.
+ZOOM_OUT_DISTANCES = 1e4
+
+
 def frame_view(
     stage: Stage, times: np.ndarray, aspect: float
 ) -> tuple[Camera, tuple[np.ndarray, float, float]]:
@@ -119,6 +123,7 @@ def frame_view(
         # characters' reach over the rendered range, so that a frame rendered alone or within a
         # longer run is the same image (the reach gave 355 or 633, and 15 pixels differed).
         camera.far = math.inf
+        camera.zoom_limit = ZOOM_OUT_DISTANCES * camera.distance  # the window's wheel
         camera.near = max(camera.distance * 1e-3, 1e-3)
     elif stage.camera_target is not None:
         camera = Camera.framing(low, high, stage.fov, aspect)

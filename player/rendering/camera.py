@@ -31,6 +31,9 @@ class Camera:
     fov: float = 40.0
     near: float = 0.05
     far: float = 500.0
+    #: How far out ``zoom`` goes when ``far`` is infinite (None: ``ZOOM_OUT_NEARS`` near
+    #: distances); ``frame_view`` sets it from where it puts the camera.
+    zoom_limit: float | None = None
 
     @classmethod
     def looking(cls, position: np.ndarray, target: np.ndarray, fov: float = 40.0) -> Camera:
@@ -102,9 +105,14 @@ class Camera:
     def zoom(self, factor: float) -> None:
         """Move towards (factor < 1) or away from the target."""
         closest = min(self.near * 2.0, self.far * 0.5)  # a scene's own near/far may be close
-        # Out to half the far plane; with none (a fixed camera's), to 1e7 near distances, where
-        # the depth buffer still tells surfaces apart (and the matrices stay finite).
-        farthest = self.far * 0.5 if math.isfinite(self.far) else self.near * ZOOM_OUT_NEARS
+        # Out to half the far plane; with none (a fixed camera's), to ``zoom_limit`` or 1e7 near
+        # distances, where the depth buffer still tells surfaces apart (and the matrices stay
+        # finite), and never nearer than the camera already is.
+        if math.isfinite(self.far):
+            farthest = self.far * 0.5
+        else:
+            farthest = self.zoom_limit if self.zoom_limit is not None else self.near * ZOOM_OUT_NEARS
+        farthest = max(farthest, self.distance) if factor > 1.0 else farthest
         self.distance = float(np.clip(self.distance * factor, closest, max(farthest, closest)))
 
     def pan(self, dx: float, dy: float) -> None:

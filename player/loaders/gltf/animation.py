@@ -40,9 +40,10 @@ from player.loaders.gltf.accessors import (
 from player.loaders.gltf.container import GltfDocument, JsonObject
 from player.loaders.gltf.nodes import unique_names
 
-#: Keys all of a file's animation channels may have together (each key costs its channel a few
-#: hundred bytes of evaluation data).
-MAX_ANIMATION_KEYS = 1 << 24
+#: Keys all of a file's animation channels may have together: each costs its channel about
+#: 250 bytes of evaluation data, so about 1 GiB (17 000 channels sharing one 1 000-key sampler,
+#: 1.5 MB of JSON, took 4 GB and 74 s at 2**24).
+MAX_ANIMATION_KEYS = 1 << 22
 LINEAR, STEP, CUBICSPLINE = "LINEAR", "STEP", "CUBICSPLINE"
 INTERPOLATIONS = (LINEAR, STEP, CUBICSPLINE)
 WEIGHTS = "weights"
