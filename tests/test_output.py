@@ -378,8 +378,10 @@ def test_render_command_keeps_existing_files(
     assert listing(tmp_path) == expected
 
 
-def _interrupted(arguments: list[str], wait: Callable[[subprocess.Popen], None]) -> tuple[int, str]:
-    """Run ``python -m player ARGUMENTS``, send Ctrl-C once ``wait`` returns: status and stderr."""
+def _interrupted(
+    arguments: list[str], wait: Callable[[subprocess.Popen], None], sent: int = signal.SIGINT
+) -> tuple[int, str]:
+    """Run ``python -m player ARGUMENTS``, send ``sent`` (Ctrl-C) once ``wait`` returns: status and stderr."""
     process = subprocess.Popen(
         [sys.executable, "-m", "player", *arguments],
         stdout=subprocess.PIPE,
@@ -388,7 +390,7 @@ def _interrupted(arguments: list[str], wait: Callable[[subprocess.Popen], None])
     )
     try:
         wait(process)
-        process.send_signal(signal.SIGINT)
+        process.send_signal(sent)
         _, errors = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
@@ -421,14 +423,17 @@ def test_ctrl_c_during_a_real_render_leaves_no_file(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("delay", [0.2, 0.35, 0.5, 0.8])
-def test_ctrl_c_while_the_command_starts_is_one_line(tmp_path: Path, delay: float) -> None:
+@pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_command_starts_is_one_line(tmp_path: Path, delay: float, sent: int) -> None:
     """Ctrl-C in the first second (numpy, numba and moderngl still importing) printed a Python
-    traceback from inside the imports; now it is "player: interrupted" and 130 at any point."""
+    traceback from inside the imports, and SIGTERM killed the process without a word; now it is
+    "player: interrupted" and 130 (terminated, 143) at any point."""
     arguments = ["render", "--frames", "0:300", "--quiet", "--out", str(tmp_path / "a.mp4")]
-    status, errors = _interrupted(arguments, lambda _: time.sleep(delay))
-    # 130, or killed by SIGINT after the line: what Python does when the interrupt passed through
-    # a C extension's code (a shell reports both as 130)
-    assert status in (130, -signal.SIGINT) and errors.strip() == "player: interrupted", errors
+    status, errors = _interrupted(arguments, lambda _: time.sleep(delay), sent)
+    # or killed by the signal after the line: what Python does when a Ctrl-C passed through a C
+    # extension's code (a shell reports that as 130 too)
+    expected = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}[sent]
+    assert status in (expected[0], -sent) and errors.strip() == f"player: {expected[1]}", errors
     assert listing(tmp_path) == []
 
 

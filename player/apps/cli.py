@@ -49,10 +49,6 @@ class UsageError(Exception):
     """A command-line argument is wrong (reported like argparse's own errors)."""
 
 
-class Terminated(BaseException):
-    """SIGTERM arrived: unwinds like Ctrl-C, so half-written outputs are removed on the way."""
-
-
 #: What argparse reads as a negative number rather than an option (its own misses -1e-3).
 _NEGATIVE_NUMBER = re.compile(r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
 
@@ -69,10 +65,6 @@ def _drop_stdout() -> None:
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, descriptor)
     os.close(devnull)
-
-
-def _terminate(signum: int, frame: object) -> None:
-    raise Terminated
 
 
 class _Parser(argparse.ArgumentParser):
@@ -704,7 +696,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
     )
     if handles_sigterm:
-        signal.signal(signal.SIGTERM, _terminate)
+        signal.signal(signal.SIGTERM, interrupts.on_sigterm)
     with warnings.catch_warnings():
         warnings.showwarning = _warning_display(warnings.showwarning)
         warnings.simplefilter("always", PlayerWarning)  # the display prints each text once
@@ -746,7 +738,8 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
         interrupts.clear()
         print("player: interrupted", file=sys.stderr)
         return 130
-    except Terminated:
+    except interrupts.Terminated:
+        interrupts.clear()
         print("player: terminated", file=sys.stderr)
         return EXIT_TERMINATED
     finally:

@@ -16,15 +16,26 @@ from types import FrameType
 from typing import Any
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so half-written outputs are removed on the way."""
+
+
 class _Pending:
-    """Whether a Ctrl-C has come that no ``KeyboardInterrupt`` has reported yet."""
+    """Whether a Ctrl-C (or SIGTERM: ``terminated``) has come that no exception has reported yet."""
 
     interrupted = False
+    terminated = False
 
 
 def _on_sigint(signum: int, frame: FrameType | None) -> None:
     _Pending.interrupted = True
     raise KeyboardInterrupt
+
+
+def on_sigterm(signum: int, frame: FrameType | None) -> None:
+    """The SIGTERM handler: raise ``Terminated`` (and keep it for ``check``, as for Ctrl-C)."""
+    _Pending.interrupted = _Pending.terminated = True
+    raise Terminated
 
 
 def _unraisable(previous: Any) -> Any:
@@ -42,25 +53,34 @@ def _unraisable(previous: Any) -> Any:
 def install() -> None:
     """Use this module's Ctrl-C handling for the process (the ``player`` command does, first
     thing), where Python's default handler is in place and in the main thread."""
-    if (
-        threading.current_thread() is threading.main_thread()
-        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    ):
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _on_sigint)
         sys.unraisablehook = _unraisable(sys.unraisablehook)
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:  # an ignored SIGTERM stays ignored
+        signal.signal(signal.SIGTERM, on_sigterm)
 
 
 def pending() -> bool:
-    """True once a Ctrl-C has come (until ``clear``)."""
+    """True once a Ctrl-C or SIGTERM has come (until ``clear``)."""
     return _Pending.interrupted
 
 
+def terminated() -> bool:
+    """True once a SIGTERM has come (until ``clear``)."""
+    return _Pending.terminated
+
+
 def check() -> None:
-    """Raise ``KeyboardInterrupt`` if a Ctrl-C came and was swallowed on its way."""
+    """Raise ``KeyboardInterrupt`` (``Terminated``) if a Ctrl-C (SIGTERM) came and was
+    swallowed on its way."""
+    if _Pending.terminated:
+        raise Terminated
     if _Pending.interrupted:
         raise KeyboardInterrupt
 
 
 def clear() -> None:
-    """Forget a Ctrl-C once it has been reported."""
-    _Pending.interrupted = False
+    """Forget a Ctrl-C or SIGTERM once it has been reported."""
+    _Pending.interrupted = _Pending.terminated = False
