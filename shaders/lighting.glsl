@@ -1,4 +1,4 @@
-// Shared lighting: sRGB transfer functions and Blinn-Phong with up to MAX_LIGHTS directional
+// Shared lighting: the sRGB encoding of the output and Blinn-Phong with up to MAX_LIGHTS directional
 // lights + ambient (renderer.MAX_DIRECTIONAL_LIGHTS is the same number).
 const int MAX_LIGHTS = 4;
 uniform vec3 u_light_directions[MAX_LIGHTS];  // direction each light travels (unit)
@@ -6,10 +6,6 @@ uniform vec3 u_light_colors[MAX_LIGHTS];      // linear RGB times intensity
 uniform int u_light_count;
 uniform vec3 u_ambient;                       // linear RGB times intensity
 uniform vec3 u_eye;
-
-vec3 srgb_to_linear(vec3 c) {
-    return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(0.04045, c));
-}
 
 vec3 linear_to_srgb(vec3 c) {
     c = clamp(c, 0.0, 1.0);

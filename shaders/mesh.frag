@@ -38,8 +38,7 @@ void main() {
     }
     vec4 albedo = u_base_color * v_color;
     if (u_has_texture) {
-        vec4 texel = texture(u_texture, wrap_uv(v_uv));
-        albedo *= vec4(srgb_to_linear(texel.rgb), texel.a);
+        albedo *= texture(u_texture, wrap_uv(v_uv));  // an sRGB texture: GL decodes to linear
     }
     if (u_alpha_mode == 1 && albedo.a < u_alpha_cutoff) {
         discard;

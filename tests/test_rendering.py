@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -282,11 +283,13 @@ def test_texture_wrap_modes(ctx, filter_min: int) -> None:
             picked[u] = image[row, column].astype(int)
         return picked
 
+    # Texels are filtered in linear light: a pixel a little off a texel centre shows a trace of
+    # its neighbour (a few percent is 16 in the sRGB picture), a seam a mix of both.
     def red(rgb: np.ndarray) -> bool:
-        return rgb[0] > 100 and rgb[1] < 10
+        return rgb[0] > 100 and rgb[1] < 30
 
     def green(rgb: np.ndarray) -> bool:
-        return rgb[1] > 100 and rgb[0] < 10
+        return rgb[1] > 100 and rgb[0] < 30
 
     clamped, mirrored, repeated = (colours(mode) for mode in (CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT))
     assert red(clamped[0.03]) and red(clamped[0.5]), clamped  # no green from the far edge at u = 0
@@ -399,3 +402,27 @@ def test_a_scenes_clipping_distances_are_used(tmp_path: Path) -> None:
         images[name] = next(render_images(stage, np.array([0.5]), (48, 48), 0)).astype(int)
     assert np.abs(images["auto"] - images["near"]).max() <= 2  # the robot is within both ranges
     assert np.abs(images["auto"] - images["cut"]).max() > 40  # a 1.5-unit slab cuts the robot and the ground
+
+
+def test_textures_are_filtered_in_linear_light(ctx) -> None:
+    """A black and white checker of one-texel squares seen from afar (minified through the
+    mipmaps) averages the light: 0.5 linear, 188 in the sRGB picture. Decoded after filtering,
+    as before, it was 128 (the average of the sRGB codes)."""
+    checker = np.zeros((256, 256, 4), dtype=np.uint8)
+    checker[..., 3] = 255
+    checker[(np.add.outer(np.arange(256), np.arange(256)) % 2) == 0, :3] = 255
+    quad = replace(
+        striped_quad(REPEAT, 9987),
+        texture=checker,
+        uvs=np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float32),
+    )
+    ambient_white = Environment(
+        background=(0, 0, 0), lights=(Light("ambient", np.ones(3)),), ground_pattern=None
+    )
+    stage = Stage(environment=ambient_white)
+    stage.add_character(
+        Model("q.glb", Skeleton(("quad",), [-1]), {}, [quad], {0: [0]}), [], positions=np.zeros((1, 3))
+    )
+    image = draw(ctx, stage, 0.0, samples=0)
+    column, row = project(np.zeros(3))
+    assert abs(int(image[row, column, 0]) - 188) <= 3, image[row, column]

@@ -102,6 +102,10 @@ def data_shape(ctx: moderngl.Context, texels: int, what: str) -> tuple[int, int]
     return width, rows
 
 
+#: The texture format whose RGB is sRGB-encoded (decoded by GL when sampled); alpha is linear.
+GL_SRGB8_ALPHA8 = 0x8C43
+
+
 def _data_texture(ctx: moderngl.Context, texels: np.ndarray, what: str) -> moderngl.Texture:
     """An RGBA32F texture holding ``texels`` (K, 4) row by row (read by texelFetch)."""
     width, rows = data_shape(ctx, len(texels), what)
@@ -228,7 +232,12 @@ class GpuMesh:
             image = fit_texture(
                 np.ascontiguousarray(mesh.texture, dtype=np.uint8), texture_size_limit(ctx), mesh.name
             )
-            self.texture = ctx.texture((image.shape[1], image.shape[0]), 4, image.tobytes())
+            # sRGB storage: GL decodes each texel to linear before filtering and mipmapping, as
+            # glTF asks (decoded after filtering, a black/white checker seen from afar was 128
+            # instead of 188, the average of the light).
+            self.texture = ctx.texture(
+                (image.shape[1], image.shape[0]), 4, image.tobytes(), internal_format=GL_SRGB8_ALPHA8
+            )
             self.texture.build_mipmaps()
             # GL repeats or clamps to the edge; mirrored repeat folds the coordinates into
             # [0, 1] in the shader and clamps here, so no filter reaches across the opposite edge.
