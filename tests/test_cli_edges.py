@@ -211,7 +211,7 @@ def test_a_model_hanging_below_the_origin_has_its_ground_under_it() -> None:
     low, _ = stage.bounds(times)
     assert low[1] < -0.1
     _, ground = frame_view(stage, times, 1.0)
-    assert ground[2] == low[1]
+    assert low[1] - 0.05 < ground[2] < low[1]  # just under it (a margin for what sampling misses)
     with_ground = next(render_images(stage, times, (64, 64), 0)).astype(int)
     stage.environment = replace(stage.environment, ground_pattern=None)
     alone = next(render_images(stage, times, (64, 64), 0)).astype(int)
@@ -685,3 +685,20 @@ def test_what_an_interrupt_breaks_off_is_not_printed(monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(interrupts._Pending, "interrupted", True)
     hook(error)
     assert seen == [error]
+
+
+@pytest.mark.parametrize("name", ["BoxAnimated", "AnimatedTriangle"])
+def test_framing_keeps_a_repeating_motion_in_the_picture(name: str) -> None:
+    """Framing looked at 5 times only: BoxAnimated's box left the top of a still (NDC y 1.035),
+    AnimatedTriangle's corner went below the picture (its framing saw 108° of the turn)."""
+    stage = stage_from_file(next((SAMPLES / "gltf" / name / "glTF").glob("*.gltf")))
+    camera, (_, _, ground_height) = frame_view(stage, framed_times(stage, np.array([1.483])), 16 / 9)
+    view_projection = camera.view_projection(16 / 9)
+    for t in np.linspace(0.0, stage.duration, 200):
+        low, high = stage.bounds(np.array([t]))
+        corners = np.array(
+            [[x, y, z, 1.0] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
+        )
+        clip = corners @ view_projection.T
+        assert np.abs(clip[:, :2] / clip[:, 3:]).max() <= 1.0, t  # every corner in the picture
+        assert ground_height <= low[1] + 1e-9, t  # nothing below the floor

@@ -24,8 +24,24 @@ from player.rendering.stage import Stage
 if TYPE_CHECKING:
     import moderngl
 
-#: How many times across a sequence are sampled to frame the camera and size the ground.
-FRAMING_SAMPLES = 5
+#: How many times across a sequence (or one run of repeating clips) are sampled to frame the
+#: camera and size the ground, for a stage of up to ``FRAMING_INSTANCES`` instances: 5 missed
+#: the peaks between them (BoxAnimated's box left the top of the picture, AnimatedTriangle sank
+#: through the floor). Larger crowds take fewer, at least ``FRAMING_SAMPLES_LEAST``: their
+#: instances are at many phases at once already, and each sample costs a whole crowd update.
+FRAMING_SAMPLES = 48
+FRAMING_SAMPLES_LEAST = 5
+FRAMING_INSTANCES = 100
+#: How far (in the framed extent) a ground below y = 0 sits under the lowest point sampled.
+GROUND_MARGIN = 0.02
+
+
+def framing_samples(stage: Stage) -> int:
+    """How many times to frame ``stage`` at (see ``FRAMING_SAMPLES``)."""
+    instances = sum(character.count for character in stage.characters)
+    return max(
+        FRAMING_SAMPLES_LEAST, min(FRAMING_SAMPLES, FRAMING_SAMPLES * FRAMING_INSTANCES // max(instances, 1))
+    )
 
 
 #: Most frames one ``--frames`` range selects (over 19 days at 60 fps).
@@ -81,12 +97,12 @@ def framed_times(stage: Stage, times: np.ndarray) -> np.ndarray:
     clips that run on (``clip``, ``once``: walkers leave their start) frame their instant."""
     if len(times) != 1 or not stage.duration > 0.0 or stage.loop not in REPEATING_LOOPS:
         return times
-    return np.linspace(0.0, stage.duration, FRAMING_SAMPLES)
+    return np.linspace(0.0, stage.duration, framing_samples(stage))
 
 
-def framing_times(times: np.ndarray) -> np.ndarray:
-    """A few times spread over the rendered ones, so moving characters stay in view."""
-    return np.unique(np.quantile(times, np.linspace(0.0, 1.0, FRAMING_SAMPLES)))
+def framing_times(times: np.ndarray, samples: int = FRAMING_SAMPLES) -> np.ndarray:
+    """``samples`` times spread over the rendered ones, so moving characters stay in view."""
+    return np.unique(np.quantile(times, np.linspace(0.0, 1.0, samples)))
 
 
 #: How many times its framed distance a fixed camera (with no far plane) zooms out to.
@@ -104,7 +120,7 @@ def frame_view(
         f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s)"  # as the user gave them
     )
     try:
-        low, high = stage.bounds(framing_times(times))
+        low, high = stage.bounds(framing_times(times, framing_samples(stage)))
     except TimeRangeError as failure:  # named by the times rendered, not those framing samples
         raise TimeRangeError(f"{rendered}: {failure.reason}").at(times) from None
     if not np.abs(np.concatenate([low, high])).max(initial=0.0) <= FLOAT32_MAX:
@@ -135,6 +151,8 @@ def frame_view(
         ground_center, half, height = np.zeros(2), size / 2.0, 0.0
     else:  # otherwise it follows what is framed
         ground_center, half, height = center[[0, 2]], max(extent * 1.5, 1e-3), float(low[1])
+        if height < 0.0:  # a little lower still: the lowest point may fall between the samples
+            height -= GROUND_MARGIN * extent
     offset = float(np.linalg.norm(ground_center - center[[0, 2]]))
     camera.far = max(camera.far, camera.distance + half * 2.0 + offset)
     near, far = stage.camera_near, stage.camera_far  # the scene's own clipping distances win
