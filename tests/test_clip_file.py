@@ -331,6 +331,7 @@ def test_a_clip_without_a_name_is_named_after_its_file(tmp_path: Path, file: str
             "keys[1].time",
             "apart: 1/(t1 - t0) overflows",
         ),
+        ([{"time": 0, "value": []}], "keys[0].value", "expected at least one number, got an empty list"),
     ],
 )
 def test_errors_give_the_real_reason_and_field(tmp_path: Path, keys: list, where: str, reason: str) -> None:
@@ -344,19 +345,5 @@ def test_errors_give_the_real_reason_and_field(tmp_path: Path, keys: list, where
     (tmp_path / "a.clip.json").write_text(json.dumps(document))
     with pytest.raises(
         ClipFormatError, match=rf"channels\[0\] \(a\.w\) {re.escape(where)}: .*{re.escape(reason)}"
-    ):
-        player.load_clip(tmp_path / "a.clip.json")
-
-
-def test_an_empty_first_value_is_called_empty(tmp_path: Path) -> None:
-    keys = [{"time": 0, "value": []}]
-    document = {
-        "format": "player.clip",
-        "version": 1,
-        "channels": [{"target": "a", "path": "w", "keys": keys}],
-    }
-    (tmp_path / "a.clip.json").write_text(json.dumps(document))
-    with pytest.raises(
-        ClipFormatError, match=r"keys\[0\]\.value: expected at least one number, got an empty list"
     ):
         player.load_clip(tmp_path / "a.clip.json")
