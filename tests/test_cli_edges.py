@@ -702,3 +702,15 @@ def test_framing_keeps_a_repeating_motion_in_the_picture(name: str) -> None:
         clip = corners @ view_projection.T
         assert np.abs(clip[:, :2] / clip[:, 3:]).max() <= 1.0, t  # every corner in the picture
         assert ground_height <= low[1] + 1e-9, t  # nothing below the floor
+
+
+def test_zooming_in_from_beyond_the_limit_moves_in_one_notch() -> None:
+    """A scene's far = 15 puts the zoom limit (7.5) inside the framed distance (10.48): one notch
+    in jumped to 7.5 instead of moving by its factor."""
+    camera = Camera.looking([0.0, 2.0, 10.0], [0.0, 0.0, 0.0])
+    camera.near, camera.far = 0.01, 15.0
+    start = camera.distance
+    camera.zoom(1 / 0.9)
+    assert camera.distance == start  # out: held where it is
+    camera.zoom(0.9)
+    assert camera.distance == pytest.approx(start * 0.9)

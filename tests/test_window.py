@@ -416,14 +416,22 @@ def test_held_keys_and_limits(window: PlayerWindow, tmp_path: Path, monkeypatch:
 def test_f_frames_the_run_from_now_and_a_resize_refits(
     window: PlayerWindow, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    """F samples the stage again; a resize of repeating clips only refits the box framed last
+    to the new shape (sampling it again cost 340 ms a step for 100 robots while dragging)."""
     framed: list[np.ndarray] = []
-    original = window_module.frame_view
+    viewed: list[float] = []
+    bounds, view = window_module.framed_bounds, window_module.view_of_bounds
 
-    def recording(stage, times, aspect):
+    def recording_bounds(stage, times):
         framed.append(np.array(times))
-        return original(stage, times, aspect)
+        return bounds(stage, times)
 
-    monkeypatch.setattr(window_module, "frame_view", recording)
+    def recording_view(stage, low, high, aspect):
+        viewed.append(aspect)
+        return view(stage, low, high, aspect)
+
+    monkeypatch.setattr(window_module, "framed_bounds", recording_bounds)
+    monkeypatch.setattr(window_module, "view_of_bounds", recording_view)
     window.stage.loop = "clip"  # walkers may leave: frame from now on
     window.time = 30.0
     window.handle_key(window.glfw.KEY_F)
@@ -431,17 +439,24 @@ def test_f_frames_the_run_from_now_and_a_resize_refits(
     window.stage.loop = "repeat"  # every time wraps into one run
     window.handle_key(window.glfw.KEY_F)
     assert framed[-1][0] == 0.0
-    count = len(framed)
+    samples, views = len(framed), len(viewed)
     window.glfw.set_window_size(window.window, 200, 300)
     deadline = time.monotonic() + 5
     while window.framebuffer_size() != (200, 300) and time.monotonic() < deadline:
         window.glfw.wait_events_timeout(0.05)
     window.step(0.0)
-    assert len(framed) == count + 1  # the new shape was framed again
+    assert (len(framed), len(viewed)) == (samples, views + 1)  # refitted, not sampled again
+    assert viewed[-1] == pytest.approx(200 / 300)
+    window.stage.loop = "clip"  # not repeating: a resize frames from now, as F does
+    window.glfw.set_window_size(window.window, 260, 300)
+    while window.framebuffer_size() != (260, 300) and time.monotonic() < deadline + 5:
+        window.glfw.wait_events_timeout(0.05)
+    window.step(0.0)
+    assert len(framed) == samples + 1 and framed[-1][0] == window.time
     window.camera.zoom(0.5)
     window._camera_moved = True  # as the mouse sets it: a view the user chose is kept
     window.glfw.set_window_size(window.window, 300, 200)
-    while window.framebuffer_size() != (300, 200) and time.monotonic() < deadline + 5:
+    while window.framebuffer_size() != (300, 200) and time.monotonic() < deadline + 10:
         window.glfw.wait_events_timeout(0.05)
     window.step(0.0)
-    assert len(framed) == count + 1
+    assert (len(framed), len(viewed)) == (samples + 1, views + 2)

@@ -116,6 +116,12 @@ def frame_view(
     size and height. A scene's ground is its square on y = 0 centred on the origin; otherwise the
     ground follows what is framed, at y = 0 or under the lowest point shown if that is lower
     (a model hanging below the origin is not cut by an opaque floor)."""
+    return view_of_bounds(stage, *framed_bounds(stage, times), aspect)
+
+
+def framed_bounds(stage: Stage, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The box ``frame_view`` frames: what is on stage over ``times`` (the costly part: a crowd
+    update per sample; the window keeps it for a resize, which changes only the aspect)."""
     rendered = (
         f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s)"  # as the user gave them
     )
@@ -129,6 +135,13 @@ def frame_view(
             "past their clips' extrapolation)",
             field="time",
         )
+    return low, high
+
+
+def view_of_bounds(
+    stage: Stage, low: np.ndarray, high: np.ndarray, aspect: float
+) -> tuple[Camera, tuple[np.ndarray, float, float]]:
+    """``frame_view`` of the box ``low``..``high`` (from ``framed_bounds``)."""
     low = np.minimum(low, [low[0], 0.0, low[2]])  # the ground is part of the picture
     center = (low + high) / 2.0
     extent = float(np.max(high - low))

@@ -17,7 +17,7 @@ from types import ModuleType
 import numpy as np
 
 from player.animation.looping import LOOP_MODES, REPEATING_LOOPS
-from player.apps.render import frame_view, parse_size
+from player.apps.render import framed_bounds, parse_size, view_of_bounds
 from player.rendering.context import GraphicsUnavailableError, detach_egl
 from player.rendering.renderer import Renderer
 from player.rendering.stage import Stage
@@ -129,7 +129,14 @@ class PlayerWindow:
         duration = max(self.stage.duration, 0.0)
         start = 0.0 if self.stage.loop in REPEATING_LOOPS else self.time
         times = np.linspace(start, start + duration, 5)
-        self.camera, self.ground = frame_view(self.stage, times, self.renderer.aspect)
+        self._framed_box = framed_bounds(self.stage, times)
+        self._framed_loop = self.stage.loop
+        self._view_framed_box()
+
+    def _view_framed_box(self) -> None:
+        """The camera and ground of the box last framed, at the window's aspect now: a resize
+        reframes without sampling the stage again (for 100 robots, 340 ms a step while dragging)."""
+        self.camera, self.ground = view_of_bounds(self.stage, *self._framed_box, self.renderer.aspect)
         self._framed_size = self.framebuffer_size()
         self._camera_moved = False  # by the mouse since this framing: a resize keeps that view
 
@@ -210,7 +217,11 @@ class PlayerWindow:
         size = self.framebuffer_size()
         self.renderer.resize(size)
         if size != self._framed_size and not self._camera_moved:  # a new shape: fit it again
-            self._frame_camera()
+            if self.stage.loop == self._framed_loop and self.stage.loop in REPEATING_LOOPS:
+                # the same run as framed (every time wraps into it): only the aspect changed
+                self._view_framed_box()
+            else:  # from now on, as F frames
+                self._frame_camera()
         batches = self.stage.batches if self.animator is None else self.animator.batches
         self.renderer.render(self.stage, batches(self.time), self.camera, self.ground)
         self.renderer.present(self.ctx.screen, size)

@@ -112,7 +112,7 @@ class Camera:
             farthest = self.far * 0.5
         else:
             farthest = self.zoom_limit if self.zoom_limit is not None else self.near * ZOOM_OUT_NEARS
-        farthest = max(farthest, self.distance) if factor > 1.0 else farthest
+        farthest = max(farthest, self.distance)  # never jump in from beyond the limit
         self.distance = float(np.clip(self.distance * factor, closest, max(farthest, closest)))
 
     def pan(self, dx: float, dy: float) -> None:
