@@ -714,3 +714,26 @@ def test_zooming_in_from_beyond_the_limit_moves_in_one_notch() -> None:
     assert camera.distance == start  # out: held where it is
     camera.zoom(0.9)
     assert camera.distance == pytest.approx(start * 0.9)
+
+
+@pytest.mark.parametrize(
+    ("clips", "where", "reason"),
+    [
+        (
+            'clips = ["model:Nope"]',
+            "characters[0].clips[0]",
+            "no clip named 'Nope' (clips: Survey, Walk, Run)",
+        ),
+        ("", "characters[0].clips", "has no animation clips"),
+    ],
+)
+def test_scene_clips_that_are_not_there_are_located(
+    tmp_path: Path, clips: str, where: str, reason: str
+) -> None:
+    """An unknown model:NAME or a clip-less model named the model file only, not the scene."""
+    model = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb" if clips else asset_path("models/robot.glb")
+    scene = tmp_path / "s.scene.toml"
+    scene.write_text(f'format = "player.scene"\nversion = 1\n[[characters]]\nmodel = "{model}"\n{clips}\n')
+    with pytest.raises(SceneFormatError) as caught:
+        stage_from_file(scene)
+    assert caught.value.location == where and reason in str(caught.value)

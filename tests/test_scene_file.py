@@ -782,3 +782,34 @@ def test_the_total_count_and_grid_columns_are_bounded(folder: Path) -> None:
     for columns in (2**63, 2**63 - 1, 100_001):
         with pytest.raises(SceneFormatError, match=r"characters\[0\]\.layout\.columns"):
             load_scene(_write(folder, _base(count=4, layout={"kind": "grid", "columns": columns})))
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "reason"),
+    [
+        ({"scale": 10**400}, "characters[0].scale", "an integer of 401 digits"),
+        ({"scale": 1e7}, "characters[0].scale", "<= 1e+06"),
+    ],
+)
+def test_huge_numbers_are_refused_by_field(folder: Path, change: dict, field: str, reason: str) -> None:
+    """A 400-digit integer literal raised OverflowError from float(); a scale of 1e300 was
+    blamed on the time ("characters are beyond the ±3.4e38 ...")."""
+    with pytest.raises(SceneFormatError, match=rf"{re.escape(field)}: .*{re.escape(reason)}"):
+        load_scene(_write(folder, _base(**change)))
+
+
+@pytest.mark.parametrize(
+    ("camera", "field"),
+    [
+        ({"position": [1e300, 0, 0]}, "camera.position[0]"),
+        ({"target": [0, 1e300, 0]}, "camera.target[1]"),
+        ({"position": [0, 1, 1e-300], "target": [0, 1, 0]}, "camera.target"),
+    ],
+)
+def test_camera_points_are_bounded_and_apart(folder: Path, camera: dict, field: str) -> None:
+    """Accepted, these failed at the render with an unlocated look_at error, an infinite near
+    plane (three stderr lines) or, for the target, a garbage picture and exit 0."""
+    document = _base()
+    document["camera"] = camera
+    with pytest.raises(SceneFormatError, match=rf"{re.escape(field)}: "):
+        load_scene(_write(folder, document))

@@ -87,6 +87,12 @@ DEFAULT_LIGHTS = (
 #: Widest ground drawn: its far corners set the far clipping plane, and beyond ~1e6 the depth
 #: buffer cannot tell the ground from what stands on it (the ground vanished at 1e8).
 MAX_GROUND_SIZE = 1e5
+#: Largest camera coordinate and character scale: well inside what float32 drawing holds (a
+#: camera at 1e300 gave an infinite near plane, a target there a garbage picture).
+MAX_COORDINATE = 1e9
+MAX_SCALE = 1e6
+#: How close (relative to the coordinates, at least 1) camera.position and camera.target may be.
+MIN_CAMERA_GAP = 1e-6
 #: Brightest light: the shaders' float32 colours overflow near 3.4e38 (1e39 turned scenes black).
 MAX_INTENSITY = 1e6
 
@@ -374,7 +380,12 @@ class _Reader:
         """A finite number (int or float, not bool) within the given bounds."""
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(location, f"must be a number, got {_type_name(value)}")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer literal of hundreds of digits
+            raise self.fail(
+                location, f"must be a finite number, got an integer of {len(str(value))} digits"
+            ) from None
         if not math.isfinite(number):
             raise self.fail(location, f"must be a finite number, got {value}")
         if low is not None and (number < low or (open_low and number == low)):
@@ -527,8 +538,11 @@ class _Reader:
             if "fov" in table
             else DEFAULT_FOV
         )
-        position = self.vector(table["position"], "camera.position") if "position" in table else None
-        target = self.vector(table["target"], "camera.target") if "target" in table else None
+        reach = (-MAX_COORDINATE, MAX_COORDINATE)
+        position = (
+            self.vector(table["position"], "camera.position", (3,), *reach) if "position" in table else None
+        )
+        target = self.vector(table["target"], "camera.target", (3,), *reach) if "target" in table else None
         low, high = CLIP_DISTANCES
         near = self.number(table["near"], "camera.near", low, high) if "near" in table else None
         far = self.number(table["far"], "camera.far", low, high) if "far" in table else None
@@ -540,8 +554,12 @@ class _Reader:
                 f"must be at most {MAX_DEPTH_RATIO:g} x camera.near ({near:g}): the depth buffer "
                 f"cannot tell such a range apart, got {far:g}",
             )
-        if position is not None and target is not None and position == target:
-            raise self.fail("camera.target", "must differ from camera.position")
+        if position is not None and target is not None:
+            gap = math.dist(position, target)
+            if gap <= MIN_CAMERA_GAP * max(1.0, *(abs(c) for c in (*position, *target))):
+                raise self.fail(
+                    "camera.target", "must differ from camera.position (by more than a millionth)"
+                )
         return Camera(fov, position, target, near, far)  # type: ignore[arg-type]
 
     def light(self, value: Any, location: str) -> Light:
@@ -649,7 +667,11 @@ class _Reader:
             colors = tuple(
                 _rgba(self.color(item, f"{at}colors[{i}]", (3, 4))) for i, item in enumerate(items)
             )
-        scale = self.number(table["scale"], at + "scale", 0.0, open_low=True) if "scale" in table else 1.0
+        scale = (
+            self.number(table["scale"], at + "scale", 0.0, MAX_SCALE, open_low=True)
+            if "scale" in table
+            else 1.0
+        )
         return Character(
             clips=clips,
             model=model,

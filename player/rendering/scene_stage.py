@@ -108,7 +108,14 @@ def stage_from_scene(scene: Scene) -> Stage:
     stage.camera_near, stage.camera_far = scene.camera.near, scene.camera.far
     for number, spec in enumerate(scene.characters):
         model = _character_model(spec, cache, scene, number)
-        clips = [cache.clip(reference) for reference in spec.clips]
+        clips = []
+        for index, reference in enumerate(spec.clips):
+            try:
+                clips.append(cache.clip(reference))
+            except InvalidArgumentError as failure:  # no such clip in the file or model: say where
+                given = reference.source == "file" or reference.name is not None  # else: clips left out
+                where = f"characters[{number}].clips" + (f"[{index}]" if given else "")
+                raise SceneFormatError(scene.path, where, str(failure)) from None
         instances = spec.instances()
         try:
             stage.add_character(
