@@ -737,3 +737,11 @@ def test_scene_clips_that_are_not_there_are_located(
     with pytest.raises(SceneFormatError) as caught:
         stage_from_file(scene)
     assert caught.value.location == where and reason in str(caught.value)
+
+
+def test_zooming_in_from_nearer_than_the_closest_does_not_move_out() -> None:
+    """A scene with near = 2 and the camera 3 away: one notch in pushed it out to 4 (2 · near)."""
+    camera = Camera.looking([0.0, 1.0, 3.0], [0.0, 1.0, 0.0])
+    camera.near, camera.far = 2.0, 100.0
+    camera.zoom(0.9)
+    assert camera.distance == pytest.approx(3.0)

@@ -42,7 +42,7 @@ def _toml(value: Any) -> str:
             return "inf" if value > 0 else "-inf"
         return repr(value)
     if isinstance(value, int):
-        return str(value)
+        return hex(value) if value.bit_length() > 4000 else str(value)  # past str()'s 4300 digits
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, list):
@@ -787,7 +787,8 @@ def test_the_total_count_and_grid_columns_are_bounded(folder: Path) -> None:
 @pytest.mark.parametrize(
     ("change", "field", "reason"),
     [
-        ({"scale": 10**400}, "characters[0].scale", "an integer of 401 digits"),
+        ({"scale": 10**400}, "characters[0].scale", "an integer of about 401 digits"),
+        ({"count": 16**4000}, "characters[0].count", "an integer of about 4817 digits"),
         ({"scale": 1e7}, "characters[0].scale", "<= 1e+06"),
     ],
 )
@@ -813,3 +814,11 @@ def test_camera_points_are_bounded_and_apart(folder: Path, camera: dict, field: 
     document["camera"] = camera
     with pytest.raises(SceneFormatError, match=rf"{re.escape(field)}: "):
         load_scene(_write(folder, document))
+
+
+def test_integers_past_pythons_digit_limit_are_a_toml_error(folder: Path) -> None:
+    """tomllib's int() of a 5000-digit literal raised a plain ValueError (a traceback)."""
+    path = _write(folder, _base())
+    path.write_text(path.read_text() + "\n[camera]\nfov = 1" + "0" * 5000 + "\n")
+    with pytest.raises(SceneFormatError, match="invalid TOML: Exceeds the limit"):
+        load_scene(path)

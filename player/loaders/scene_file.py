@@ -338,6 +338,15 @@ def _parse(file: Path, text: str) -> dict[str, Any]:
             location = "end of document"
         reason = re.sub(r"\s*\(at [^()]*\)$", "", message)
         raise SceneFormatError(str(file), location, f"invalid TOML: {reason}") from None
+    except ValueError as failure:  # not a TOMLDecodeError: an integer past Python's 4300 digits
+        raise SceneFormatError(str(file), "", f"invalid TOML: {failure}") from None
+
+
+def _shown(value: int | float) -> str:
+    """A number as an error shows it: an integer too long to print whole by its size."""
+    if isinstance(value, int) and abs(value).bit_length() > 64:
+        return f"an integer of about {int(abs(value).bit_length() * 0.30103) + 1} digits"
+    return str(value)
 
 
 class _Reader:
@@ -383,15 +392,13 @@ class _Reader:
         try:
             number = float(value)
         except OverflowError:  # an integer literal of hundreds of digits
-            raise self.fail(
-                location, f"must be a finite number, got an integer of {len(str(value))} digits"
-            ) from None
+            raise self.fail(location, f"must be a finite number, got {_shown(value)}") from None
         if not math.isfinite(number):
             raise self.fail(location, f"must be a finite number, got {value}")
         if low is not None and (number < low or (open_low and number == low)):
-            raise self.fail(location, f"must be {'>' if open_low else '>='} {low:g}, got {value}")
+            raise self.fail(location, f"must be {'>' if open_low else '>='} {low:g}, got {_shown(value)}")
         if high is not None and (number > high or (open_high and number == high)):
-            raise self.fail(location, f"must be {'<' if open_high else '<='} {high:g}, got {value}")
+            raise self.fail(location, f"must be {'<' if open_high else '<='} {high:g}, got {_shown(value)}")
         return number
 
     def integer(self, value: Any, location: str, low: int, high: int | None = None) -> int:
@@ -400,7 +407,7 @@ class _Reader:
             raise self.fail(location, f"must be an integer, got {_type_name(value)}")
         if value < low or (high is not None and value > high):
             bound = f"between {low} and {high}" if high is not None else f">= {low}"
-            raise self.fail(location, f"must be {bound}, got {value}")
+            raise self.fail(location, f"must be {bound}, got {_shown(value)}")
         return value
 
     def seed(self, value: Any, location: str) -> int:

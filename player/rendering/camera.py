@@ -105,6 +105,7 @@ class Camera:
     def zoom(self, factor: float) -> None:
         """Move towards (factor < 1) or away from the target."""
         closest = min(self.near * 2.0, self.far * 0.5)  # a scene's own near/far may be close
+        closest = min(closest, self.distance)  # never pushed out from nearer than that
         # Out to half the far plane; with none (a fixed camera's), to ``zoom_limit`` or 1e7 near
         # distances, where the depth buffer still tells surfaces apart (and the matrices stay
         # finite), and never nearer than the camera already is.
