@@ -13,6 +13,8 @@ import secrets
 import stat
 from pathlib import Path
 
+from player.errors import OutputExistsError
+
 
 def create_temporary(target: Path) -> tuple[int, Path]:
     """A new, empty hidden file beside ``target`` opened for writing: its descriptor and path.
@@ -49,24 +51,37 @@ def check_replaceable(target: Path) -> None:
         )
 
 
+def _check_target(target: Path, replace: bool) -> None:
+    """Raise unless ``target`` may be written: ``check_replaceable``'s ``OSError`` (a folder,
+    a name too long), and without ``replace`` ``OutputExistsError`` for any other existing name
+    (a device or FIFO too)."""
+    try:
+        check_replaceable(target)
+    except FileExistsError:
+        if replace:
+            raise
+        raise OutputExistsError(f"{target} exists") from None
+    if not replace and os.path.lexists(target):
+        raise OutputExistsError(f"{target} exists")
+
+
 def publish(temporary: Path, target: Path, replace: bool = True) -> None:
     """Give the complete file ``temporary`` the name ``target``: renamed over whatever is there,
-    or with ``replace=False`` only if nothing is (``FileExistsError`` otherwise, also for a file
-    that appeared while the output was being made). A hard link does that atomically; where
-    the file system has none, the name is checked and then renamed."""
-    check_replaceable(target)
+    or with ``replace=False`` only if nothing is (``OutputExistsError`` otherwise, also for a
+    file that appeared while the output was being made). A hard link does that atomically;
+    where the file system has none, the name is checked and then renamed."""
+    _check_target(target, replace)
     if replace:
         os.replace(temporary, target)
         return
     try:
         os.link(temporary, target)
     except FileExistsError:
-        raise
+        raise OutputExistsError(f"{target} exists") from None
     except OSError as error:  # no hard links here (FAT, some network and FUSE file systems)
         if error.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
             raise
-        if os.path.lexists(target):
-            raise FileExistsError(errno.EEXIST, "File exists", str(target)) from None
+        _check_target(target, replace)
         os.replace(temporary, target)
         return
     temporary.unlink()
@@ -74,11 +89,11 @@ def publish(temporary: Path, target: Path, replace: bool = True) -> None:
 
 def write_atomically(target: Path, data: bytes, replace: bool = True) -> None:
     """Write ``data`` to ``target`` through a temporary file, flushed to disk, renamed over it
-    (``publish``; with ``replace=False`` an existing ``target`` raises ``FileExistsError``);
+    (``publish``; with ``replace=False`` an existing ``target`` raises ``OutputExistsError``);
     on any failure (``OSError``, or an interrupt) the temporary file is removed and the error
     goes on. A name that is a folder (``""``, ``"."``) raises ``IsADirectoryError``, a device,
     FIFO or socket ``FileExistsError`` (``check_replaceable``)."""
-    check_replaceable(target)
+    _check_target(target, replace)
     temporary = None
     try:
         descriptor, temporary = create_temporary(target)

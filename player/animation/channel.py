@@ -16,7 +16,13 @@ from player.animation.keyed import KeyedChannel, read_only
 from player.animation.packed_curves import PackedCurves
 from player.animation.rules import Extrapolation, TangentRule, parse_rule
 from player.animation.tangents import resolve_tangents, span_coefficients
-from player.animation.validation import as_float_array, as_key_times, as_key_values, per_key_codes
+from player.animation.validation import (
+    as_float_array,
+    as_key_times,
+    as_key_values,
+    per_key_codes,
+    per_key_rows,
+)
 from player.errors import InvalidArgumentError
 
 RuleSpec = str | TangentRule | list[str] | tuple[str, ...] | None
@@ -80,7 +86,7 @@ class Channel(KeyedChannel):
         self._times = as_key_times(times)
         given = as_float_array(values, "value")  # np.ndim alone fails inside numpy on ragged lists
         self._scalar = given.ndim == 1
-        self._values = as_key_values(given, len(self._times), "value")
+        self._values = per_key_rows(given, len(self._times), "value")
         count, dimension = self._values.shape
         self._rule_in, self._given_in = side_rules(rule_in, tangent_in, count, dimension, "in")
         self._rule_out, self._given_out = side_rules(rule_out, tangent_out, count, dimension, "out")

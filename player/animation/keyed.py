@@ -20,6 +20,11 @@ def read_only(array: np.ndarray) -> np.ndarray:
     return view
 
 
+#: What a span's rate 1/dt is multiplied by at most in its evaluation data: a rotation's angular
+#: velocity is its log (at most π/2 long) times 1/dt. Keys closer than this allows are refused.
+SPAN_RATE_BOUND = 4.0
+
+
 class KeyedChannel:
     """Base of ``Channel`` and ``RotationChannel``: SoA keys kept sorted, rebuilt on change.
 
@@ -52,7 +57,7 @@ class KeyedChannel:
                 finite = False
             if not finite:
                 with np.errstate(all="ignore"):
-                    close = ~np.isfinite(4.0 / np.diff(self._times))  # rotations' bound (RotationChannel)
+                    close = ~np.isfinite(SPAN_RATE_BOUND / np.diff(self._times))
                 if close.any():  # the keys' spacing, not their values
                     key = int(np.argmax(close)) + 1
                     gap = float(self._times[key] - self._times[key - 1])

@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from player.animation.keyed import KeyedChannel, read_only
+from player.animation.keyed import SPAN_RATE_BOUND, KeyedChannel, read_only
 from player.animation.packed_rotations import PackedRotations
 from player.animation.rotation_data import RotationData
 from player.animation.rules import Extrapolation, RotationInterpolation, TangentRule
@@ -120,9 +120,9 @@ class RotationChannel(KeyedChannel):
         is built when first used (``data``), so editing a long channel stays cheap."""
         cubic = self._interpolation == RotationInterpolation.CUBIC
         self._unit = self._values if cubic else quat.align_hemisphere(self._values)
-        # A span's angular velocity is its log (at most π/2 long) times 1/dt: 4/dt bounds it, so
-        # keys this close are refused on the edit rather than when the data is first built.
-        finite = bool(np.all(np.isfinite(4.0 / np.diff(self._times))))
+        # Keys too close for the angular velocities are refused on the edit, not when the data
+        # is first built.
+        finite = bool(np.all(np.isfinite(SPAN_RATE_BOUND / np.diff(self._times))))
         if finite and cubic and self.key_count >= 2:
             fixed = np.full(self.key_count, TangentRule.FIXED, dtype=np.int8)
             coefficients, _ = span_coefficients(

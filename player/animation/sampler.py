@@ -16,7 +16,7 @@ from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip, Run
 from player.animation.key_block import KeyBlock
 from player.animation.pose import Pose
-from player.animation.validation import as_float_array, per_instance
+from player.animation.validation import all_finite, as_float_array, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 
 MODES = ("sequential", "random")
@@ -156,7 +156,7 @@ class Sampler:
         with np.errstate(over="ignore", invalid="ignore"):
             moved = self.state.time + self.state.speed * float(step)
             playheads = self.state.offset + moved
-        if not np.isfinite(playheads).all():
+        if not all_finite(playheads):
             raise InvalidArgumentError(f"dt {float(step)!r} takes the playheads past float64", field="dt")
         self.state.time = moved
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.validation import as_float_array
+from player.animation.validation import as_float_array, as_frame_array
 from player.animation.world_kernel import kernel_tree, world_from_trs
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
@@ -184,12 +184,11 @@ class Skeleton:
         return name in self._index
 
     def _trs(self, translation: object, rotation: object, scale: object) -> tuple[np.ndarray, ...]:
-        """Per-node TRS as float arrays (..., N, 3 | 4 | 3), else ``InvalidArgumentError`` (float
-        arrays pass as they are: this is on every frame's path)."""
+        """Per-node TRS as float arrays (..., N, 3 | 4 | 3), else ``InvalidArgumentError`` (float64
+        arrays pass as they are: this is on every frame's path, and the kernel flags non-finite
+        values)."""
         arrays = tuple(
-            np.asarray(value)
-            if isinstance(value, np.ndarray) and value.dtype.kind == "f"
-            else as_float_array(value, name)
+            as_frame_array(value, name)
             for value, name in ((translation, "translation"), (rotation, "rotation"), (scale, "scale"))
         )
         for array, width, name in zip(arrays, (3, 4, 3), ("translation", "rotation", "scale"), strict=True):
@@ -236,13 +235,7 @@ class Skeleton:
         parts = [(translation, 3), (rotation, 4), (scale, 3)]
         leading = [array.shape[:-2] for array, _ in parts]
         if base is not None:
-            # A float64 array passes as it is (this is on every frame's path; the kernel flags
-            # non-finite bases itself), anything else is checked here.
-            base = (
-                base
-                if isinstance(base, np.ndarray) and base.dtype == np.float64
-                else as_float_array(base, "base")
-            )
+            base = as_frame_array(base, "base")  # the kernel flags non-finite bases
             if base.shape[-2:] != (4, 4):
                 raise InvalidArgumentError(
                     f"base matrices must be (..., 4, 4), got {base.shape}", field="base"

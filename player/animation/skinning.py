@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from player.animation.validation import as_float_array
+from player.animation.validation import all_finite, as_float_array, as_frame_array
 from player.errors import InvalidArgumentError
 
 #: Joint influences per vertex (one glTF JOINTS_0/WEIGHTS_0 set).
@@ -96,11 +96,7 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
     to ``world[..., skin.mesh_node]`` (to the identity, i.e. world-space joint matrices, for a
     skin without a mesh node). One batched product: no loop over instances or joints.
     """
-    world = (
-        world
-        if isinstance(world, np.ndarray) and world.dtype == np.float64
-        else as_float_array(world, "world")
-    )
+    world = as_frame_array(world, "world")  # the joints' matrices are checked below
     if world.ndim < 3 or world.shape[-2:] != (4, 4):
         raise InvalidArgumentError(
             f"world matrices must have shape (..., nodes, 4, 4), got {world.shape}", field="world"
@@ -111,7 +107,7 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
             f"skin {skin.name!r} refers to nodes beyond the {nodes} world matrices", field="world"
         )
     posed = world[..., skin.joints, :, :] @ skin.inverse_bind
-    if not np.isfinite(posed).all():  # the joints' matrices (not the whole array: others may be unused)
+    if not all_finite(posed):  # the joints' matrices (not the whole array: others may be unused)
         raise InvalidArgumentError(
             f"skin {skin.name!r}: its joints' world matrices must be finite", field="world"
         )
@@ -119,7 +115,7 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
         if skin.mesh_node is None:
             return posed
         mesh_world = world[..., skin.mesh_node, :, :]
-    mesh_world = as_float_array(mesh_world, "mesh_world")
+    mesh_world = as_float_array(mesh_world, "mesh_world")  # one matrix an instance: cheap to check
     if mesh_world.shape[-2:] != (4, 4):
         raise InvalidArgumentError(
             f"mesh_world must have shape (..., 4, 4), got {mesh_world.shape}", field="mesh_world"

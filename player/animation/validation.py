@@ -28,6 +28,12 @@ def _all_finite(values):  # pragma: no cover - compiled by numba
     return finite
 
 
+def all_finite(values: np.ndarray) -> bool:
+    """True when every value of a float64 array is finite (one compiled pass, no temporary):
+    the checks on per-frame paths."""
+    return bool(_all_finite(np.ravel(values)))
+
+
 def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndarray:
     """``data`` as a float64 array, refusing what is not numeric or not finite.
 
@@ -42,6 +48,14 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
         key = int(bad[0][0]) if array.ndim and len(bad) else None
         raise InvalidArgumentError(f"{field} must be finite (found NaN or inf)", field=field, key=key)
     return array
+
+
+def as_frame_array(data: object, field: str) -> np.ndarray:
+    """A float64 array as it is (a per-frame path: whatever consumes it flags non-finite
+    values), anything else through ``as_float_array``."""
+    if isinstance(data, np.ndarray) and data.dtype == np.float64:
+        return data
+    return as_float_array(data, field)
 
 
 def per_instance(values: object, count: int, field: str) -> np.ndarray:
@@ -88,7 +102,11 @@ def as_key_values(
     values: object, count: int, field: str, dimension: int | None = None, allow_nan: bool = False
 ) -> np.ndarray:
     """Per-key values (K,) or (K, D) as a 2-D (K, D) array, checked against the key count."""
-    array = as_float_array(values, field, allow_nan)
+    return per_key_rows(as_float_array(values, field, allow_nan), count, field, dimension)
+
+
+def per_key_rows(array: np.ndarray, count: int, field: str, dimension: int | None = None) -> np.ndarray:
+    """``as_key_values`` of an array ``as_float_array`` has checked already: (K, D)."""
     if array.ndim == 1:
         array = array[:, None]
     if array.ndim != 2 or array.shape[0] != count or array.shape[1] == 0:

@@ -39,7 +39,7 @@ from player.rendering.stage import Stage
 
 EXIT_USAGE = 2
 #: Exit status after SIGTERM (128 + the signal's number, as shells report it).
-EXIT_TERMINATED = 128 + signal.SIGTERM
+EXIT_TERMINATED = interrupts.TERMINATED
 #: What fit and bake write, and what plots are.
 CLIP_OUTPUTS = (".clip.json", ".json")
 PLOT_OUTPUTS = (".png",)
@@ -734,14 +734,8 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
     except MemoryError:  # e.g. a command line asking for billions of samples
         print("player: error: out of memory (the input asks for more than this machine has)", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        interrupts.clear()
-        print("player: interrupted", file=sys.stderr)
-        return 130
-    except interrupts.Terminated:
-        interrupts.clear()
-        print("player: terminated", file=sys.stderr)
-        return EXIT_TERMINATED
+    except (KeyboardInterrupt, interrupts.Terminated) as stop:
+        return interrupts.stopped(stop)
     finally:
         if handles_sigterm:
             signal.signal(signal.SIGTERM, signal.SIG_DFL)

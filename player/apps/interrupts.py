@@ -15,6 +15,10 @@ import threading
 from types import FrameType
 from typing import Any
 
+#: Exit statuses of a Ctrl-C (128 + SIGINT) and a SIGTERM (128 + SIGTERM).
+INTERRUPTED = 128 + signal.SIGINT
+TERMINATED = 128 + signal.SIGTERM
+
 
 class Terminated(BaseException):
     """SIGTERM arrived: unwinds like Ctrl-C, so half-written outputs are removed on the way."""
@@ -84,3 +88,14 @@ def check() -> None:
 def clear() -> None:
     """Forget a Ctrl-C or SIGTERM once it has been reported."""
     _Pending.interrupted = _Pending.terminated = False
+
+
+def stopped(stop: BaseException) -> int:
+    """Report a Ctrl-C (``KeyboardInterrupt``) or SIGTERM (``Terminated``) in its one line on
+    stderr, forget it, and return the exit status (``INTERRUPTED`` or ``TERMINATED``)."""
+    clear()
+    if isinstance(stop, Terminated):
+        sys.stderr.write("player: terminated\n")
+        return TERMINATED
+    sys.stderr.write("player: interrupted\n")
+    return INTERRUPTED

@@ -8,13 +8,7 @@ SIGINT after that line; a shell reports 130 for that too.)
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
-
-#: Exit status for Ctrl-C (128 + SIGINT), as ``player.apps.cli.main`` returns.
-INTERRUPTED = 130
-#: Exit status for SIGTERM (128 + 15), as ``player.apps.cli.main`` returns.
-TERMINATED = 143
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -31,18 +25,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         # Ctrl-C inside a C extension's import can surface as another error (numpy: "could not
         # import module 'datetime'"): it was the interrupt all the same.
-        return _stopped(interrupts.Terminated() if interrupts.terminated() else KeyboardInterrupt())
+        return interrupts.stopped(interrupts.Terminated() if interrupts.terminated() else KeyboardInterrupt())
     except (KeyboardInterrupt, interrupts.Terminated) as stop:
-        return _stopped(stop)
+        return interrupts.stopped(stop)
     return run(argv)
-
-
-def _stopped(stop: BaseException) -> int:
-    """The one line and exit status of a Ctrl-C (130) or SIGTERM (143) while starting up."""
-    from player.apps import interrupts
-
-    if isinstance(stop, interrupts.Terminated):
-        sys.stderr.write("player: terminated\n")
-        return TERMINATED
-    sys.stderr.write("player: interrupted\n")
-    return INTERRUPTED

@@ -9,7 +9,6 @@ curve with the error below. matplotlib is an optional extra (``pip install '.[pl
 from __future__ import annotations
 
 import io
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from player.animation.channel import Channel
 from player.animation.clip import Track
 from player.animation.rotation_channel import RotationChannel
 from player.atomic_write import write_atomically
-from player.errors import InvalidArgumentError, OutputExistsError
+from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
 #: At most this many channels in one picture; pick others with ``--channel``.
@@ -315,13 +314,7 @@ def _save(plt, figure, out: str | Path, overwrite: bool = True) -> Path:
             raise InvalidArgumentError(f"plots are PNG files: {str(path)!r} must end in .png", field="out")
         image = io.BytesIO()
         figure.savefig(image, format="png", dpi=100, metadata={"Software": None})
-        write_atomically(path, image.getvalue(), replace=overwrite)
-    except FileExistsError as failure:
-        if not overwrite and os.path.lexists(path):
-            raise OutputExistsError(f"{path} exists") from None
-        raise InvalidArgumentError(
-            f"cannot write {path}: {failure.strerror or failure}", field="out"
-        ) from None
+        write_atomically(path, image.getvalue(), replace=overwrite)  # OutputExistsError
     except OSError as failure:
         reason = failure.strerror or failure
         raise InvalidArgumentError(f"cannot write {path}: {reason}", field="out") from None

@@ -19,7 +19,7 @@ from player.animation.clip import ROTATION, VECTOR3_PATHS, Clip, Track
 from player.animation.rotation_channel import RotationChannel
 from player.animation.rules import Extrapolation, RotationInterpolation
 from player.atomic_write import write_atomically
-from player.errors import ClipFormatError, InvalidArgumentError, OutputExistsError
+from player.errors import ClipFormatError, InvalidArgumentError
 from player.loaders.text_file import as_path, name_without, read_json
 
 FORMAT = "player.clip"
@@ -355,11 +355,7 @@ def save_clip(clip: Clip, path: str | os.PathLike[str], *, overwrite: bool = Tru
         lines.append(f"  {head}\n    {body}{tail}")
     text = "\n".join(lines) + "]}\n"
     try:
-        write_atomically(target, text.encode("utf-8"), replace=overwrite)
-    except FileExistsError as failure:
-        if not overwrite and os.path.lexists(target):
-            raise OutputExistsError(f"{target} exists") from None
-        raise _write_error(target, failure) from None
+        write_atomically(target, text.encode("utf-8"), replace=overwrite)  # OutputExistsError
     except OSError as failure:
         raise _write_error(target, failure) from None
 

@@ -244,10 +244,8 @@ class FrameSink:
         """Rename a complete temporary file onto ``target`` (checking it again without ``force``)."""
         try:
             publish(temporary, target, replace=self.force)  # checked again: it may have appeared
-        except FileExistsError as error:
-            if not self.force and os.path.lexists(target):
-                raise OutputExistsError(f"{target} appeared while rendering") from None
-            raise _write_error(target, error) from error
+        except OutputExistsError:
+            raise OutputExistsError(f"{target} appeared while rendering") from None
         except OSError as error:
             raise _write_error(target, error) from error
         self._temporaries.discard(temporary)

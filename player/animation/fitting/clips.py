@@ -12,6 +12,7 @@ from player.animation.channel import Channel
 from player.animation.clip import ROTATION, Clip, Track
 from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
 from player.animation.fitting.inputs import optional_ratio, positive
+from player.animation.fitting.spans import interval_points
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 
@@ -186,9 +187,7 @@ def raw_samples(
         times = np.array(channel.times)
     else:
         keys = np.asarray(channel.times)
-        fractions = np.arange(1, SPAN_SAMPLES + 1) / (SPAN_SAMPLES + 1)
-        inside = (keys[:-1, None] + np.diff(keys)[:, None] * fractions).reshape(-1)
-        times = np.unique(np.concatenate([keys, inside]))
+        times = np.unique(np.concatenate([keys, interval_points(keys, SPAN_SAMPLES)]))
     return times, bake_samples(channel, times)
 
 

@@ -32,7 +32,13 @@ from player.animation.fitting.inputs import (
     sample_values,
     unit_quaternions,
 )
-from player.animation.fitting.spans import SpanFit, arc_distances, fit_rotation_span, fit_vector_span
+from player.animation.fitting.spans import (
+    SpanFit,
+    arc_distances,
+    fit_rotation_span,
+    fit_vector_span,
+    interval_points,
+)
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
@@ -235,8 +241,7 @@ def rotation_fit_errors(channel: RotationChannel, times: np.ndarray, raw: np.nda
     errors = rotation_errors(channel, times, raw)
     if len(times) < 2:
         return errors
-    fractions = np.arange(1, VERIFY_CHECKS + 1) / (VERIFY_CHECKS + 1)
-    inside = (times[:-1, None] + np.diff(times)[:, None] * fractions).reshape(-1)
+    inside = interval_points(times, VERIFY_CHECKS)
     starts, ends = (np.repeat(ends, VERIFY_CHECKS, axis=0) for ends in (raw[:-1], raw[1:]))
     detour = np.degrees(arc_distances(channel.evaluate(inside), starts, ends))
     detour = detour.reshape(len(times) - 1, VERIFY_CHECKS).max(axis=1)

@@ -167,6 +167,13 @@ def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarra
 ARC_CHECKS = 9
 
 
+def interval_points(times: np.ndarray, count: int) -> np.ndarray:
+    """``count`` evenly spaced points inside each interval of the increasing ``times``, in order:
+    ((len(times) - 1) * count,)."""
+    fractions = np.arange(1, count + 1) / (count + 1)
+    return (times[:-1, None] + np.diff(times)[:, None] * fractions).reshape(-1)
+
+
 def arc_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """Angle (radians) of each rotation ``points`` (n, 4; any length, 0 counts as π) from the
     nearest rotation on the arc from unit ``starts`` to unit ``ends`` (n, 4, sign-aligned).
@@ -199,9 +206,7 @@ def detour_angle(span: _Span, m: np.ndarray) -> float:
     off); counting this in the span's error keeps the tolerance between samples too."""
     ends = np.concatenate([[0.0], span.u, [1.0]])
     points = np.concatenate([span.p0[None], span.samples, span.p1[None]])
-    fractions = np.arange(1, ARC_CHECKS + 1) / (ARC_CHECKS + 1)
-    inside = (ends[:-1, None] + np.diff(ends)[:, None] * fractions).reshape(-1)
-    h00, h01, h10, h11 = hermite_basis(inside)
+    h00, h01, h10, h11 = hermite_basis(interval_points(ends, ARC_CHECKS))
     curve = h00[:, None] * span.p0 + h01[:, None] * span.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
     starts = np.repeat(points[:-1], ARC_CHECKS, axis=0)
     finishes = np.repeat(points[1:], ARC_CHECKS, axis=0)
