@@ -8,7 +8,8 @@ the same times (as every channel of a glTF sampler, every joint of a BVH and bak
 playhead moves two spans a frame. It samples the clip for N instances per frame, in
 sequential (playback: each instance's time advances by 1/60 per frame from a random offset;
 timed once playback is under way, as a sampler's first frame searches like random access) and
-random (fresh random times every frame) mode. The baselines run on the same
+random (fresh random times every frame) mode, both writing into one pose kept from frame to
+frame (``Sampler.sample(out=)``, as a player keeps one). The baselines run on the same
 curves and times: ``scipy.interpolate.CubicHermiteSpline`` (built from the channels' keys and
 resolved tangents) plus ``scipy.spatial.transform.Slerp``, one call per channel per frame, and
 a plain-Python ``Channel::Evaluate`` (a loop over keys to find the span, Horner one component
@@ -208,19 +209,20 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
     compiled = clip.compile()
 
     lead_in = sequential[0] - 1.0 / FPS
-    playing: list[Sampler] = []
+    playing: list = []  # the sampler and the pose it samples into, frame after frame
 
     def start() -> None:
         # Playback already under way: a new sampler plays the frame before the first timed
         # one (its cursors then hold spans; a first frame searches, as random access does).
-        playing[:] = [Sampler(compiled, count)]
-        playing[0].sample(lead_in, "sequential")
+        # Both modes then sample into that frame's pose (``out=``), as a player keeps one.
+        sampler = Sampler(compiled, count)
+        playing[:] = [sampler, sampler.sample(lead_in, "sequential")]
 
     def ours(times: np.ndarray, mode: str):
         def run():
-            sampler = playing[0]
+            sampler, pose = playing
             for frame in times:
-                sampler.sample(frame, mode)
+                sampler.sample(frame, mode, out=pose)
 
         return run
 

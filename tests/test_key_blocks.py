@@ -365,3 +365,43 @@ def test_compiled_clips_describe_themselves() -> None:
         ],
     )
     assert repr(clip.compile()) == "CompiledClip('mix', blocks of [2] channels, 1 keyed alone)"
+
+
+@pytest.mark.parametrize("keys", [np.array([0.25, 0.5, 1.0, 2.25]), np.array([0.75])])
+def test_the_compiled_time_mapping_is_map_time_bit_for_bit_in_every_mode_pair(keys: np.ndarray) -> None:
+    """``block_kernels.locate`` maps without a branch per time; it must still be ``map_time``."""
+    from player.animation import extrapolation
+    from player.animation.block_kernels import TIME_TOO_FAR, locate
+    from player.animation.key_block import KeyBlock
+    from player.errors import TimeRangeError
+
+    rng = np.random.default_rng(len(keys))
+    t_first, t_last = float(keys[0]), float(keys[-1])
+    # Ends, their neighbours, and times up to about 1e15 cycles out (the refusal starts at 2**53).
+    hostile = [t_first, t_last, np.nextafter(t_last, 9.0), np.nextafter(t_first, -9.0), 1e15, -1e15, 3e15]
+    times = np.concatenate([rng.uniform(-9.0, 12.0, 500), hostile, rng.uniform(-1e6, 1e6, 50)])
+    bounds, inv_dt = np.append(keys, np.inf), np.append(1.0 / np.diff(keys), 0.0)
+    modes = [int(mode) for mode in extrapolation.Extrapolation]
+    for pre in modes:
+        for post in modes:
+            scratch = KeyBlock.new_scratch(len(times))
+            floats, flags, _ = scratch.kernel_arrays
+            arguments = (t_first, t_last, pre, post, keys, bounds, inv_dt, np.zeros(1, dtype=np.int64), False)
+            status = locate(times, *arguments, *scratch.kernel_arrays)
+            expected = extrapolation.map_time(times, t_first, t_last, pre, post)
+            assert status != TIME_TOO_FAR, (pre, post)
+            names = ("time", "cycles", "overshoot", "before", "mirrored", "held")
+            for row, name in zip([*floats[:3], *flags], names, strict=True):
+                np.testing.assert_array_equal(row, getattr(expected, name), err_msg=f"{name}: {pre}, {post}")
+            # Times too far out to count their cycles are refused wherever the mode repeats, as
+            # map_time refuses them.
+            far = np.array([1e300, -1e300])
+            refused = locate(far, *arguments, *KeyBlock.new_scratch(2).kernel_arrays) == TIME_TOO_FAR
+            repeats = bool({pre, post} - {extrapolation.CONSTANT, extrapolation.LINEAR})
+            assert refused == (len(keys) > 1 and repeats), (pre, post)
+            try:
+                extrapolation.map_time(far, t_first, t_last, pre, post)
+            except TimeRangeError:
+                assert refused, (pre, post)
+            else:
+                assert not refused, (pre, post)

@@ -302,3 +302,67 @@ def test_a_clip_start_must_be_a_finite_number(start: object) -> None:
     with pytest.raises(InvalidArgumentError, match="start must be") as caught:
         Clip("c", [Track("n", "x", Channel([0.0], [1.0]))], start=start)
     assert caught.value.field == "start"
+
+
+def _shared_key_clip(rng: np.random.Generator) -> Clip:
+    """Three translations and two slerp rotations keyed at the same times (one key track)."""
+    times = np.sort(rng.uniform(0.0, 2.0, 9))
+    tracks = [
+        Track(f"t{i}", "translation", Channel(times, rng.normal(size=(9, 3)), pre="cycle", post="bounce"))
+        for i in range(3)
+    ]
+    for i in range(2):
+        keys = quat.normalize(rng.normal(size=(9, 4)))
+        tracks.append(Track(f"r{i}", "rotation", RotationChannel(times, keys, pre="cycle", post="bounce")))
+    return Clip("shared", tracks)
+
+
+@pytest.mark.parametrize("shared_keys", [False, True])
+def test_sampling_into_a_kept_pose_gives_the_same_values_in_the_same_arrays(shared_keys: bool) -> None:
+    """``sample(out=pose)`` writes over that pose's arrays (as ozz fills the caller's buffers)."""
+    rng = np.random.default_rng(31)
+    clip = _shared_key_clip(rng) if shared_keys else random_clip(rng)
+    kept_sampler, fresh_sampler = Sampler(clip, 40), Sampler(clip, 40)
+    pose = kept_sampler.sample(0.0)
+    arrays = [pose.translation, pose.rotation, pose.scale, pose.scalars]
+    for step in range(30):
+        mode = "sequential" if step % 3 else "random"
+        again = kept_sampler.update(0.07, mode, out=pose)
+        assert again is pose
+        now = [pose.translation, pose.rotation, pose.scale, pose.scalars]
+        assert all(new is old for new, old in zip(now, arrays, strict=True))
+        _assert_same_pose(pose, fresh_sampler.update(0.07, mode))
+    # Times read from the kept pose itself are taken (copied) before it is written over.
+    times = pose.translation.reshape(-1)[:40]  # the first rows' values, as one contiguous view
+    expected = Sampler(clip, 40).sample(times.copy(), "random")
+    _assert_same_pose(kept_sampler.sample(times, "random", out=pose), expected)
+
+
+def test_sampling_into_a_pose_refuses_one_that_does_not_fit() -> None:
+    clip = random_clip(np.random.default_rng(32))
+    sampler = Sampler(clip, 5)
+    pose = sampler.sample(0.3)
+    with pytest.raises(InvalidArgumentError, match="out must be a Pose") as caught:
+        sampler.sample(0.3, out=Sampler(random_clip(np.random.default_rng(33)), 5).sample(0.3))
+    assert caught.value.field == "out"
+    with pytest.raises(InvalidArgumentError, match="out must be a Pose"):
+        sampler.sample(0.3, out=pose.rotation)
+    with pytest.raises(InvalidArgumentError, match="for 5 instances"):
+        sampler.sample(0.3, out=Sampler(clip, 6).sample(0.3))
+    read_only = sampler.sample(0.3)
+    sampler.sample(0.4, out=read_only)  # remembered as the pose sampled into ...
+    read_only.rotation.flags.writeable = False  # ... and then made read-only
+    with pytest.raises(InvalidArgumentError, match=r"out\.rotation must be writable"):
+        sampler.sample(0.3, out=read_only)
+
+
+def test_cursors_replaced_by_an_array_of_another_shape_are_refused() -> None:
+    """The compiled loop writes the cursors without bounds checks: a wrong array must not reach it."""
+    clip = _shared_key_clip(np.random.default_rng(34))
+    sampler = Sampler(clip, 8)
+    track = next(name for name in sampler.state.cursors if name.startswith("track"))
+    sampler.state.cursors[track] = np.zeros((3, 1), dtype=np.int64)
+    with pytest.raises(InvalidArgumentError, match=r"state\.cursors\['track.*\(8, 1\)") as caught:
+        sampler.sample(0.5)
+    assert caught.value.field == "cursors"
+    sampler.sample(0.5, "random")  # random access uses no cursors

@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR, MAX_CYCLES, too_far_outside
+from player.animation.lanes4 import blend4, horner4, inner_c_order
 
 _jit = numba.njit(cache=True, nogil=True, boundscheck=False)
 
@@ -88,50 +89,68 @@ def _seek(times, span, t):  # pragma: no cover - compiled by numba
 
 
 @_jit
+def _map_times(t, t_first, t_last, pre, post, floats, flags):  # pragma: no cover - compiled by numba
+    """``extrapolation.map_time`` of clip times (N,) into one range, without a branch per time.
+
+    Every time gets the cycle arithmetic and the results are picked by its case (inside, held
+    by ``constant``/``linear``, cycled), so the loop runs on vectors and a crowd whose times
+    straddle the range's end costs no mispredicted branches. Each case's values come from the
+    same operations as ``map_time``'s, so they are the same bits. Fills the local times,
+    cycles and overshoots (``floats[0:3]``) and the flags; returns ``locate``'s status.
+    """
+    period = t_last - t_first
+    if period <= 0.0:  # one key: every time is held on it
+        for i in range(t.shape[0]):
+            floats[0, i], floats[1, i], floats[2, i] = t_first, 0.0, 0.0
+            flags[0, i], flags[1, i], flags[2, i] = t[i] < t_first, False, True
+        return NO_EXTRAS
+    extras = False
+    too_far = False
+    for i in range(t.shape[0]):
+        time = t[i]
+        early = time < t_first
+        outside = early | (time > t_last)
+        mode = pre if early else post
+        end = t_first if early else t_last
+        hold = (mode == CONSTANT) | (mode == LINEAR)
+        rel = time - t_first
+        count = np.floor(rel / period)
+        far = not abs(count) < MAX_CYCLES  # also inf and NaN: t - t_first overflowed
+        count = 0.0 if far else count
+        offset = min(max(rel - count * period, 0.0), period)
+        mirror = (mode == BOUNCE) & (count - 2.0 * np.floor(count * 0.5) != 0.0)  # an odd cycle
+        mapped = (t_last - offset) if mirror else (t_first + offset)
+        mapped = min(max(mapped, t_first), t_last)  # rounding stays inside the range
+        cycling = outside & (not hold)
+        cycles = count if cycling & (mode == CYCLE_OFFSET) else 0.0
+        overshoot = (time - end) if outside & (mode == LINEAR) else 0.0
+        floats[0, i] = (end if hold else mapped) if outside else time
+        floats[1, i], floats[2, i] = cycles, overshoot
+        flags[0, i], flags[1, i], flags[2, i] = early, cycling & mirror, outside & hold
+        too_far |= cycling & far
+        extras |= (cycles != 0.0) | (overshoot != 0.0)
+    return TIME_TOO_FAR if too_far else (EXTRAS if extras else NO_EXTRAS)
+
+
+@_jit
 def locate(
     t, t_first, t_last, pre, post, times, bounds, inv_dt, cursors, sequential, floats, flags, spans
 ):  # pragma: no cover - compiled by numba
     """Map clip times (N,) into one key track and find each instance's span and ``u``.
 
     Fills ``floats`` (4, N): local time, cycles, overshoot, ``u``; ``flags`` (3, N): before,
-    mirrored, held; and ``spans``. The mapping is ``extrapolation.map_time`` for one range,
-    operation for operation. Sequential access then tries each instance's cursor span and
-    the next two (seed: "Acceso secuencial": most likely the same key or the next), else
-    seeks outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet)
-    searches. It updates the cursors. Random access always searches. Both land on the same
-    span, so their results are identical. Returns ``EXTRAS`` when some instance has cycles or
-    an overshoot to add afterwards, ``TIME_TOO_FAR`` when some time lies ``MAX_CYCLES`` or more
+    mirrored, held; and ``spans``. The mapping is ``extrapolation.map_time`` for one range
+    (``_map_times``). Sequential access then tries each instance's cursor span and the next
+    two (seed: "Acceso secuencial": most likely the same key or the next), else seeks
+    outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet) searches.
+    It updates the cursors. Random access always searches. Both land on the same span, so
+    their results are identical. Returns ``EXTRAS`` when some instance has cycles or an
+    overshoot to add afterwards, ``TIME_TOO_FAR`` when some time lies ``MAX_CYCLES`` or more
     cycles out (its local time would be noise), else ``NO_EXTRAS``.
     """
-    period = t_last - t_first
-    extras = False
-    too_far = False
+    status = _map_times(t, t_first, t_last, pre, post, floats, flags)
     for i in range(t.shape[0]):
-        time = t[i]
-        early, late = time < t_first, time > t_last
-        cycles, overshoot, mirrored, held = 0.0, 0.0, False, False
-        if period <= 0.0:
-            time, held = t_first, True
-        elif early or late:
-            mode, end = (pre, t_first) if early else (post, t_last)
-            if mode in (CONSTANT, LINEAR):
-                held = True
-                if mode == LINEAR:
-                    overshoot = time - end
-                time = end
-            else:
-                rel = time - t_first
-                count = np.floor(rel / period)
-                if not abs(count) < MAX_CYCLES:  # also inf and NaN: t - t_first overflowed
-                    too_far, count = True, 0.0
-                offset = min(max(rel - count * period, 0.0), period)
-                if mode == BOUNCE and count % 2.0 != 0.0:
-                    time, mirrored = t_last - offset, True
-                else:
-                    time = t_first + offset
-                    if mode == CYCLE_OFFSET:
-                        cycles = count
-                time = min(max(time, t_first), t_last)  # rounding stays inside the range
+        time = floats[0, i]
         if sequential:
             span = cursors[i]
             if span < 0:  # no span used yet (a new playback, or after a seek): search
@@ -147,22 +166,29 @@ def locate(
         else:
             span = _search(times, time)
         spans[i] = span
-        floats[0, i], floats[1, i], floats[2, i] = time, cycles, overshoot
         floats[3, i] = (time - times[span]) * inv_dt[span]
-        flags[0, i], flags[1, i], flags[2, i] = early, mirrored, held
-        extras |= (cycles != 0.0) | (overshoot != 0.0)
-    return TIME_TOO_FAR if too_far else (EXTRAS if extras else NO_EXTRAS)
+    return status
 
 
 @_jit
 def curve_values(spans, u, coefficients, out):  # pragma: no cover - compiled by numba
-    """``out[i] = [u³ u² u 1] · C[span]`` for every instance, by Horner (exactly D at u = 0)."""
+    """``out[i] = [u³ u² u 1] · C[span]`` for every instance, by Horner (exactly D at u = 0).
+
+    Four columns at a time as one vector (``lanes4.horner4``), the last ``W % 4`` one by one,
+    with the same roundings either way.
+    """
+    if not (inner_c_order(coefficients) and inner_c_order(out)):
+        raise ValueError("curve_values needs coefficients and out in C order past their first axis")
     width = coefficients.shape[2]
+    whole = width - width % 4
     for i in range(spans.shape[0]):
         c = coefficients[spans[i]]
         w = u[i]
-        for j in range(width):
-            out[i, j] = ((c[0, j] * w + c[1, j]) * w + c[2, j]) * w + c[3, j]
+        row = out[i]
+        for j in range(0, whole, 4):
+            horner4(row, j, c, j, width, w)
+        for j in range(whole, width):
+            row[j] = ((c[0, j] * w + c[1, j]) * w + c[2, j]) * w + c[3, j]
 
 
 #: Taylor coefficients of sin x = x·Σ c_k x^(2k), k = 0..10: on |x| ≤ π/2 the first term left
@@ -195,12 +221,16 @@ def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled
     exactly 1 and 0 at u = 0 (see ``rotation_block.Arcs``). Per chunk of instances the
     angles, then the weights, then the sums are found in three loops: the weights' loop runs
     over chunk × m values in a row, so it vectorizes even when m is 1 or 8 (a loop over one
-    instance's m arcs is too short for the vector path). Multiply-adds may fuse (one rounding
-    fewer); both access modes run this same code, so they still give the same bits.
+    instance's m arcs is too short for the vector path). The sums write each arc's quaternion
+    as one vector (``lanes4.blend4``, one fused multiply-add). Multiply-adds in the weights
+    may fuse too (one rounding fewer); both access modes run this same code, so they still
+    give the same bits.
     """
     members = half_angle.shape[1]
     count = spans.shape[0]
     chunk = max(1, min(SLERP_CHUNK, SLERP_VALUES // max(members, 1), count))
+    if not (inner_c_order(frames) and inner_c_order(out)):
+        raise ValueError("arc_slerp needs frames and out in C order past their first axis")
     angle = np.empty(chunk * members)
     along = np.empty(chunk * members)
     across = np.empty(chunk * members)
@@ -216,15 +246,10 @@ def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled
             along[k] = 1.0 - (squared + squared)
             across[k] = (half + half) * math.sqrt(1.0 - squared)
         for i in range(size):
-            frame = frames[spans[start + i]]
+            frame = frames[spans[start + i]]  # (m, 2, 4): arc j's q0 at element 8j, q⊥ at 8j + 4
             row = out[start + i]
             for j in range(members):
-                a, b = along[i * members + j], across[i * members + j]
-                first, second = frame[j, 0], frame[j, 1]
-                row[4 * j] = a * first[0] + b * second[0]  # written out: one vector per arc
-                row[4 * j + 1] = a * first[1] + b * second[1]
-                row[4 * j + 2] = a * first[2] + b * second[2]
-                row[4 * j + 3] = a * first[3] + b * second[3]
+                blend4(row, 4 * j, along[i * members + j], frame, 8 * j, across[i * members + j], 8 * j + 4)
 
 
 def flat(array: np.ndarray) -> np.ndarray:

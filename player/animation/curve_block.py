@@ -46,18 +46,11 @@ class CurveBlock(KeyBlock):
         """Number of value columns W (the members' dimensions added up)."""
         return self.coefficients.shape[2]
 
-    def evaluate_at(
-        self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Values (N, W) of every member at located times (see ``KeyBlock.locate``); exact on keys.
-
-        ``out`` (N, W), for instance columns of a pose array, receives them in place.
-        """
-        values = self._output(len(u), out)
-        curve_values(spans[:, 0], u[:, 0], self.coefficients, values)
+    def evaluate_rows(self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+        """Values (N, W) of every member at located times, into ``out``; exact on keys."""
+        curve_values(spans, u, self.coefficients, out)
         if self.key_values is not None:
-            on_key = u[:, 0] == 0.0
-            values[on_key] = self.key_values[spans[on_key, 0]]
+            on_key = u == 0.0
+            out[on_key] = self.key_values[spans[on_key]]
         # As (N, 1, W): one block row per instance, like a packed group's (N, C, D).
-        add_vector_extrapolation(values[:, None], local, self.cycle_delta, self.slope_pre, self.slope_post)
-        return values
+        add_vector_extrapolation(out[:, None], local, self.cycle_delta, self.slope_pre, self.slope_post)

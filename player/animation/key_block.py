@@ -34,9 +34,10 @@ class LocateScratch:
         self.flags = np.empty((3, count), dtype=np.bool_)
         self.spans = np.empty((count, 1), dtype=np.int64)
         self.span_row = self.spans[:, 0]
+        self.u_row = self.floats[3]
         #: What the compiled loops fill, as they take it: (floats, flags, spans (count,)).
         self.kernel_arrays = (self.floats, self.flags, self.span_row)
-        self.u = self.floats[3][:, None]
+        self.u = self.u_row[:, None]
         rows = (*(row[:, None] for row in self.floats[:3]), *(row[:, None] for row in self.flags))
         #: The located times as ``LocalTime`` views, without and with extras to add (made once).
         self.local_times = (LocalTime(*rows, False), LocalTime(*rows, True))
@@ -70,6 +71,8 @@ class KeyBlock:
         self.t_last = float(times[-1])
         self.pre = int(pre)
         self.post = int(post)
+        #: The track as ``block_kernels.locate`` takes it, after the clip times.
+        self._track = (self.t_first, self.t_last, self.pre, self.post, self.times, self.bounds, self.inv_dt)
 
     def new_cursors(self, count: int) -> np.ndarray:
         """One cursor per instance (the span it used last), none used yet (``NO_SPAN``)."""
@@ -99,27 +102,42 @@ class KeyBlock:
                 f"scratch and cursors must be for {count} instances, got {scratch.spans.shape[0]} and "
                 f"{None if cursors is None else cursors.shape}"
             )
+        status = self.locate_rows(flat(t), cursors.reshape(-1) if sequential else None, scratch)
+        return scratch.local_times[status], scratch.spans, scratch.u
+
+    def locate_rows(self, t: np.ndarray, cursors: np.ndarray | None, scratch: LocateScratch) -> int:
+        """``locate`` of clip times (N,) into ``scratch``, with cursors (N,) or none, unchecked.
+
+        The sampler's per-frame path, whose arrays are made for its instance count (the
+        compiled loop does not check bounds). Returns the index of the located times in
+        ``scratch.local_times``: 1 when some instance has cycles or an overshoot to add.
+        """
+        sequential = cursors is not None
         status = kernel_locate(
-            flat(t),
-            self.t_first,
-            self.t_last,
-            self.pre,
-            self.post,
-            self.times,
-            self.bounds,
-            self.inv_dt,
-            cursors.reshape(-1) if sequential else _NO_CURSORS,
-            sequential,
-            *scratch.kernel_arrays,
+            t, *self._track, cursors if sequential else _NO_CURSORS, sequential, *scratch.kernel_arrays
         )
         refuse_too_far(status)
-        return scratch.local_times[status], scratch.spans, scratch.u
+        return status
 
     def evaluate_at(
         self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
     ) -> np.ndarray:
-        """The members' values at times already located on this block's key track (into ``out``)."""
+        """The members' values at times already located on this block's key track (into ``out``).
+
+        ``spans`` and ``u`` are (N, 1), as ``locate`` gives them; ``out`` (N, W), for instance
+        columns of a pose array, receives the values in place.
+        """
+        values = self._output(len(u), out)
+        self.evaluate_rows(local, flat(spans), flat(u), values)
+        return self._shaped(values)
+
+    def evaluate_rows(self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+        """``evaluate_at`` of spans and ``u`` (N,) into ``out`` (N, W) with contiguous columns, unchecked."""
         raise NotImplementedError
+
+    def _shaped(self, values: np.ndarray) -> np.ndarray:
+        """The values (N, W) as ``evaluate_at`` returns them."""
+        return values
 
     def _output(self, count: int, out: np.ndarray | None) -> np.ndarray:
         """``out`` checked to be (count, width) float64 with contiguous columns, or a new array."""

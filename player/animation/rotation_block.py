@@ -87,34 +87,32 @@ class RotationBlock(KeyBlock):
         """Number of value columns: four per member."""
         return 4 * self.channel_count
 
-    def evaluate_at(
-        self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Unit quaternions (N, m, 4) of every member at located times; exact on keys.
+    def _shaped(self, values: np.ndarray) -> np.ndarray:
+        """Rows (N, 4m) as the quaternions (N, m, 4) they hold (a view)."""
+        return as_quaternions(values)
 
-        ``out`` (N, 4m), for instance columns of a pose array, receives them in place.
-        """
-        span = spans[:, 0]
+    def evaluate_rows(self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+        """Unit quaternions of every member at located times into rows ``out`` (N, 4m); exact on keys."""
         kind = self._kind
-        rows = self._output(len(span), out)
+        q = as_quaternions(out)
         if kind == SLERP:
-            q = self.arcs.slerp(span, u, rows)
+            arc_slerp(spans, u, self.arcs.frames, self.arcs.half_angle, out)
         else:
-            q = as_quaternions(rows)
+            w = u[:, None]
             if kind == STEP:
-                q[...] = self.keys[span]
+                q[...] = self.keys[spans]
             elif kind == SQUAD:
-                outer = self.arcs.slerp(span, u)
-                inner = self.inner_arcs.slerp(span, u)
-                blend = np.broadcast_to(2.0 * u * (1.0 - u), outer.shape[:-1])
+                outer = self.arcs.slerp(spans, w)
+                inner = self.inner_arcs.slerp(spans, w)
+                blend = np.broadcast_to(2.0 * w * (1.0 - w), outer.shape[:-1])
                 turned = quat.slerp(outer, inner, blend, shortest=False)
-                q[...] = np.where((u == 0.0)[..., None], self.keys[span], turned)
+                q[...] = np.where((w == 0.0)[..., None], self.keys[spans], turned)
             else:
-                c = self.cubic[span]  # (N, 4, m, 4)
-                w = u[..., None]
+                c = self.cubic[spans]  # (N, 4, m, 4)
+                w = w[..., None]
                 cubic = c[:, 3] + w * (c[:, 2] + w * (c[:, 1] + w * c[:, 0]))
                 lengths = np.linalg.norm(cubic, axis=-1, keepdims=True)
                 held = lengths == 0.0  # a cubic passing through zero has no rotation: hold the key
-                cubic = np.where(held, self.keys[span], cubic) / np.where(held, 1.0, lengths)
-                q[...] = np.where((u == 0.0)[..., None], self.keys[span], cubic)
-        return add_rotation_extrapolation(q, local, self.cycle_delta, self.velocity_pre, self.velocity_post)
+                cubic = np.where(held, self.keys[spans], cubic) / np.where(held, 1.0, lengths)
+                q[...] = np.where((w == 0.0), self.keys[spans], cubic)
+        add_rotation_extrapolation(q, local, self.cycle_delta, self.velocity_pre, self.velocity_post)

@@ -51,9 +51,13 @@ class PlaybackState:
         return sum(array.nbytes for array in arrays)
 
 
-def _fills_in_place(block: KeyBlock, runs: tuple[Run, ...]) -> bool:
-    """True when a block's whole output is one column range of one pose array."""
-    return len(runs) == 1 and runs[0].source == slice(0, block.width)
+def _place(block: KeyBlock, runs: tuple[Run, ...], widths: dict[str, int]) -> tuple[str, slice | None] | None:
+    """Where a block writes its values in place: its pose array and columns (``None``: all of
+    them); ``None`` when its output is not one column range of one pose array."""
+    if len(runs) != 1 or runs[0].source != slice(0, block.width):
+        return None
+    run = runs[0]
+    return run.field, None if run.destination == slice(0, widths[run.field]) else run.destination
 
 
 class Sampler:
@@ -81,14 +85,16 @@ class Sampler:
             raise InvalidArgumentError("Sampler needs a Clip or a CompiledClip", field="clip")
         self.count = int(count)
         self._blocks = [
-            (name, block, runs, _fills_in_place(block, runs))
+            (name, block, runs, _place(block, runs, self.compiled.widths))
             for name, block, runs in self.compiled.block_plan()
         ]
         # Reused every frame: what one key track's locate fills (the blocks of a track come one
         # after another), and the values of a block whose columns go to several places.
         self._scratch = KeyBlock.new_scratch(self.count)
-        spread = [block.width for _, block, _, in_place in self._blocks if not in_place]
+        spread = [block.width for _, block, _, in_place in self._blocks if in_place is None]
         self._values = np.empty((self.count, max(spread, default=0)))
+        #: The pose last sampled into (``sample(out=)``), its flattened views and its arrays.
+        self._kept: tuple[Pose, dict[str, np.ndarray], tuple[np.ndarray, ...]] | None = None
         cursors = {name: block.new_cursors(self.count) for name, block, _, _ in self._blocks}
         cursors.update({name: group.new_cursors(self.count) for name, group, _ in self.compiled.solo_groups})
         self.state = PlaybackState(
@@ -107,42 +113,106 @@ class Sampler:
         """A scalar or an (N,) array of finite numbers as an (N,) float64 array."""
         return per_instance(values, self.count, field)
 
-    def sample(self, times: object, mode: str = "sequential") -> Pose:
-        """Pose of every instance at its clip time (``times``: a number or an (N,) array)."""
+    def sample(self, times: object, mode: str = "sequential", out: Pose | None = None) -> Pose:
+        """Pose of every instance at its clip time (``times``: a number or an (N,) array).
+
+        ``out``, a pose this sampler returned before, is written over and returned instead of a
+        new one (as ozz's sampling job fills the caller's buffers): a player that keeps one pose
+        per frame saves allocating it. If sampling raises, ``out`` holds no valid pose.
+        """
         if mode not in MODES:
             raise InvalidArgumentError(
                 f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})", field="mode"
             )
-        t = self._per_instance(times, "times")[:, None]
+        t = self._per_instance(times, "times")[:, None]  # a new array: it never aliases ``out``
+        fields = self._new_fields() if out is None else self._fields_of(out)
         try:
-            return self._sample(t, mode == "sequential")
+            self._sample(t, mode == "sequential", fields)
         except TimeRangeError as failure:  # name the time
             raise failure.at(t) from None
-
-    def _sample(self, t: np.ndarray, sequential: bool) -> Pose:
-        """``sample`` of checked times (N, 1)."""
-        compiled, cursors, count = self.compiled, self.state.cursors, self.count
-        fields = {name: np.empty((count, width)) for name, width in compiled.widths.items()}
-        track, located = None, None
-        for name, block, runs, in_place in self._blocks:
-            if name != track:  # blocks on one key track locate the instances once
-                track = name
-                located = block.locate(t, cursors[name] if sequential else None, self._scratch)
-            if in_place:
-                block.evaluate_at(*located, out=fields[runs[0].field][:, runs[0].destination])
-                continue
-            values = block.evaluate_at(*located, out=self._values[:, : block.width])
-            for run in runs:
-                fields[run.field][:, run.destination] = values[:, run.source]
-        for name, group, target in compiled.solo_groups:  # every channel keyed alone, per array
-            group.sample(t[:, 0], cursors[name], sequential, self._scratch, fields[target])
+        if out is not None:
+            return out
+        count = self.count
         return Pose(
             fields["translation"].reshape(count, -1, 3),
             fields["rotation"].reshape(count, -1, 4),
             fields["scale"].reshape(count, -1, 3),
             fields["scalars"],
-            compiled.layout,
+            self.compiled.layout,
         )
+
+    def _new_fields(self) -> dict[str, np.ndarray]:
+        """Fresh pose arrays, flattened: (N, width) per array."""
+        return {name: np.empty((self.count, width)) for name, width in self.compiled.widths.items()}
+
+    def _fields_of(self, pose: object) -> dict[str, np.ndarray]:
+        """The arrays of a pose to sample into, flattened (views); refuses any other pose.
+
+        The pose sampled into last is remembered with its views: a player passes the same one
+        every frame, and then only the arrays' writable flags are checked again.
+        """
+        kept = self._kept
+        if kept is not None and kept[0] is pose and all(array.flags.writeable for array in kept[2]):
+            return kept[1]
+        if not isinstance(pose, Pose) or pose.layout is not self.compiled.layout:
+            raise InvalidArgumentError("out must be a Pose that this sampler returned", field="out")
+        arrays = {"translation": pose.translation, "rotation": pose.rotation, "scale": pose.scale}
+        arrays["scalars"] = pose.scalars
+        fields = {}
+        for name, width in self.compiled.widths.items():
+            array = arrays[name]
+            if (
+                array.dtype != np.float64
+                or array.size != self.count * width
+                or not array.flags.c_contiguous
+                or not array.flags.writeable
+            ):
+                raise InvalidArgumentError(
+                    f"out.{name} must be writable C-ordered float64 for {self.count} instances, got "
+                    f"{array.dtype} {array.shape}",
+                    field="out",
+                )
+            fields[name] = array.reshape(self.count, width)
+        self._kept = (pose, fields, tuple(arrays.values()))
+        return fields
+
+    def _sample(self, t: np.ndarray, sequential: bool, fields: dict[str, np.ndarray]) -> None:
+        """``sample`` of checked times (N, 1) into the flattened pose arrays ``fields``."""
+        compiled, scratch = self.compiled, self._scratch
+        times = t[:, 0]
+        track, local = None, None
+        for name, block, runs, in_place in self._blocks:
+            if name != track:  # blocks on one key track locate the instances once
+                track = name
+                status = block.locate_rows(times, self._cursor_rows(name, sequential), scratch)
+                local = scratch.local_times[status]
+            if in_place is not None:
+                array, columns = in_place
+                target = fields[array] if columns is None else fields[array][:, columns]
+                block.evaluate_rows(local, scratch.span_row, scratch.u_row, target)
+                continue
+            values = self._values[:, : block.width]
+            block.evaluate_rows(local, scratch.span_row, scratch.u_row, values)
+            for run in runs:
+                fields[run.field][:, run.destination] = values[:, run.source]
+        cursors = self.state.cursors
+        for name, group, target in compiled.solo_groups:  # every channel keyed alone, per array
+            group.sample(times, cursors[name], sequential, scratch, fields[target])
+
+    def _cursor_rows(self, track: str, sequential: bool) -> np.ndarray | None:
+        """One key track's cursors as the (N,) view the compiled loop updates; ``None`` for
+        random access. Refuses cursors replaced by arrays of another shape (the loop does not
+        check bounds)."""
+        if not sequential:
+            return None
+        cursors = self.state.cursors[track]
+        if cursors.shape != (self.count, 1) or cursors.dtype != np.int64:
+            raise InvalidArgumentError(
+                f"state.cursors[{track!r}] must be int64 of shape ({self.count}, 1), got "
+                f"{cursors.dtype} {cursors.shape}",
+                field="cursors",
+            )
+        return cursors.reshape(-1)
 
     def advance(self, dt: float) -> None:
         """Move every playhead forward by ``speed * dt`` seconds (dt may be negative); a ``dt``
@@ -170,7 +240,8 @@ class Sampler:
         for cursors in self.state.cursors.values():
             cursors.fill(NO_SPAN)
 
-    def update(self, dt: float, mode: str = "sequential") -> Pose:
-        """Advance by ``dt`` and sample every instance at its new playhead."""
+    def update(self, dt: float, mode: str = "sequential", out: Pose | None = None) -> Pose:
+        """Advance by ``dt`` and sample every instance at its new playhead (into ``out``, as
+        ``sample`` does)."""
         self.advance(dt)
-        return self.sample(self.state.playhead, mode)
+        return self.sample(self.state.playhead, mode, out)

@@ -30,8 +30,8 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
     """``data`` as a float64 array (a new one, or with ``copy=False`` the array itself when it
     is float64 already: the maths functions' per-frame path); ``InvalidArgumentError`` (with
     ``field``) for booleans, complex numbers, text and what is not numeric or is ragged."""
-    if not copy and isinstance(data, np.ndarray) and data.dtype == np.float64:
-        return data
+    if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
+        return data.copy() if copy else data
     try:
         given = np.asarray(data)
         kind = given.dtype.kind

@@ -1,0 +1,115 @@
+"""Four-lane vector steps of the compiled loops: the same bits as the scalar formulas."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numba
+import numpy as np
+import pytest
+
+from player.animation.block_kernels import arc_slerp, curve_values
+from player.animation.lanes4 import blend4, horner4, inner_c_order
+
+
+@numba.njit(cache=False)
+def _blend_rows(a, source, b, out):  # pragma: no cover - compiled by numba
+    for i in range(out.shape[0]):
+        blend4(out[i], 0, a[i], source[i], 0, b[i], 4)
+
+
+@numba.njit(cache=False)
+def _horner_rows(coefficients, u, out):  # pragma: no cover - compiled by numba
+    for i in range(out.shape[0]):
+        horner4(out[i], 0, coefficients[i], 0, 4, u[i])
+
+
+@numba.njit(cache=False)
+def _inner_c_order(array):  # pragma: no cover - compiled by numba
+    return inner_c_order(array)
+
+
+def _fused(a: float, x: float, product: float) -> float:
+    """fma(a, x, product): the exact a·x + product, rounded once (Fraction → float rounds to nearest)."""
+    return float(Fraction(a) * Fraction(x) + Fraction(product))
+
+
+def test_blend4_is_one_fused_multiply_add_per_lane() -> None:
+    rng = np.random.default_rng(4)
+    count = 400
+    a, b = rng.normal(size=count), rng.normal(size=count)
+    source = rng.normal(size=(count, 8)) * 10.0 ** rng.integers(-8, 8, (count, 8))
+    out = np.full((count, 4), np.nan)
+    _blend_rows(a, source, b, out)
+    expected = np.array(
+        [[_fused(a[i], source[i, d], b[i] * source[i, 4 + d]) for d in range(4)] for i in range(count)]
+    )
+    np.testing.assert_array_equal(out, expected)
+    # Two roundings (a·x rounded, then the sum) differ from one somewhere in this data: the
+    # check above could tell a plain multiply-add from the fused one.
+    assert not np.array_equal(out, a[:, None] * source[:, :4] + b[:, None] * source[:, 4:])
+
+
+def test_horner4_rounds_as_the_scalar_horner_product() -> None:
+    rng = np.random.default_rng(5)
+    count = 400
+    coefficients = rng.normal(size=(count, 4, 4)) * 10.0 ** rng.integers(-6, 6, (count, 4, 1))
+    u = rng.uniform(0.0, 1.0, count)
+    out = np.full((count, 4), np.nan)
+    _horner_rows(coefficients, u, out)
+    c, w = coefficients, u[:, None]
+    expected = ((c[:, 0] * w + c[:, 1]) * w + c[:, 2]) * w + c[:, 3]  # numpy: one rounding per step
+    np.testing.assert_array_equal(out, expected)
+
+
+@pytest.mark.parametrize("width", [1, 3, 4, 5, 7, 8, 36, 39])
+def test_curve_values_match_the_matrix_form_for_every_width(width: int) -> None:
+    """Four columns per vector and the rest one by one give the same bits as numpy's product."""
+    rng = np.random.default_rng(width)
+    coefficients = rng.normal(size=(6, 4, width))
+    spans = rng.integers(0, 6, 50)
+    u = rng.uniform(0.0, 1.0, 50)
+    u[:5] = 0.0
+    out = np.full((50, width), np.nan)
+    curve_values(spans, u, coefficients, out)
+    c, w = coefficients[spans], u[:, None]
+    np.testing.assert_array_equal(out, ((c[:, 0] * w + c[:, 1]) * w + c[:, 2]) * w + c[:, 3])
+    np.testing.assert_array_equal(out[:5], coefficients[spans[:5], 3])  # exactly D at u = 0
+    # Into columns of a wider array (a pose array's columns): the same values, nothing else touched.
+    wide = np.zeros((50, width + 6))
+    curve_values(spans, u, coefficients, wide[:, 2 : 2 + width])
+    np.testing.assert_array_equal(wide[:, 2 : 2 + width], out)
+    assert not wide[:, :2].any() and not wide[:, 2 + width :].any()
+
+
+def test_arc_slerp_writes_each_quaternion_from_its_two_arc_axes() -> None:
+    """Every arc's q0·cos(uθ) + q⊥·sin(uθ), for 1 to 9 arcs, into columns of a wider array."""
+    rng = np.random.default_rng(9)
+    for members in (1, 2, 8, 9):
+        frames = rng.normal(size=(5, members, 2, 4))
+        half_angle = rng.uniform(0.0, np.pi / 4, (5, members))
+        spans = rng.integers(0, 5, 300)
+        u = rng.uniform(0.0, 1.0, 300)
+        wide = np.zeros((300, 4 * members + 4))
+        arc_slerp(spans, u, frames, half_angle, wide[:, 4:])
+        angle = 2.0 * u[:, None] * half_angle[spans]
+        first, across = frames[spans, :, 0], frames[spans, :, 1]
+        expected = np.cos(angle)[..., None] * first + np.sin(angle)[..., None] * across
+        np.testing.assert_allclose(wide[:, 4:].reshape(300, members, 4), expected, rtol=0, atol=2e-15)
+        assert not wide[:, :4].any()
+
+
+def test_the_loops_refuse_arrays_whose_rows_are_not_c_ordered() -> None:
+    """The vector steps read through element offsets: strided rows would read the wrong values."""
+    spans, u = np.zeros(3, dtype=np.int64), np.full(3, 0.5)
+    with pytest.raises(ValueError, match="C order"):
+        curve_values(spans, u, np.zeros((2, 4, 8))[:, :, ::2], np.empty((3, 4)))
+    with pytest.raises(ValueError, match="C order"):
+        curve_values(spans, u, np.zeros((2, 4, 4)), np.empty((3, 8))[:, ::2])
+    with pytest.raises(ValueError, match="C order"):
+        arc_slerp(spans, u, np.zeros((2, 1, 4, 4))[:, :, ::2], np.zeros((2, 1)), np.empty((3, 4)))
+    assert _inner_c_order(np.zeros((3, 4, 5)))
+    assert _inner_c_order(np.zeros((6, 4, 5))[::2])  # the first axis may have any stride
+    assert _inner_c_order(np.zeros((3, 4, 5))[:, 1:2])  # so may an axis of length 1
+    assert not _inner_c_order(np.zeros((3, 4, 5))[:, ::2])
+    assert not _inner_c_order(np.zeros((3, 5, 4)).transpose(0, 2, 1))
