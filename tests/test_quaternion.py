@@ -593,3 +593,14 @@ def test_quaternion_functions_refuse_text_and_booleans() -> None:
         quat.slerp(q0, q1, "0.5")
     with pytest.raises(InvalidArgumentError, match="must be real numbers, not booleans"):
         quat.normalize([True, 0.0, 0.0, 1.0])
+
+
+@pytest.mark.filterwarnings("ignore::PendingDeprecationWarning")  # np.matrix is on its way out
+def test_array_subclasses_are_read_as_plain_arrays() -> None:
+    """``np.matrix`` multiplies as matrices: the formulas must see its values as a plain array."""
+    rng = np.random.default_rng(12)
+    a, b = quat.normalize(rng.normal(size=(1, 4))), quat.normalize(rng.normal(size=(1, 4)))
+    product = quat.multiply(np.matrix(a), np.matrix(b))
+    assert type(product) is np.ndarray
+    np.testing.assert_array_equal(product, quat.multiply(a, b))
+    np.testing.assert_array_equal(quat.normalize(np.matrix(a * 3.0)), quat.normalize(a * 3.0))

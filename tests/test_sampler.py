@@ -366,3 +366,67 @@ def test_cursors_replaced_by_an_array_of_another_shape_are_refused() -> None:
         sampler.sample(0.5)
     assert caught.value.field == "cursors"
     sampler.sample(0.5, "random")  # random access uses no cursors
+
+
+def test_a_kept_pose_whose_arrays_were_swapped_is_checked_again() -> None:
+    """The remembered views serve only while the pose still holds the same, writable arrays."""
+    clip = _shared_key_clip(np.random.default_rng(35))
+    sampler, fresh = Sampler(clip, 6), Sampler(clip, 6)
+    pose = sampler.sample(0.2)
+    swapped = np.zeros_like(pose.translation)
+    object.__setattr__(pose, "translation", swapped)  # behind the frozen dataclass's back
+    sampler.sample(0.9, out=pose)
+    np.testing.assert_array_equal(swapped, fresh.sample(0.9).translation)
+
+
+def test_a_refused_out_leaves_the_playheads_where_they_were() -> None:
+    clip = _shared_key_clip(np.random.default_rng(36))
+    sampler = Sampler(clip, 4)
+    for out, mode in (("not a pose", "sequential"), (None, "sideways")):
+        with pytest.raises(InvalidArgumentError):
+            sampler.update(0.5, mode, out=out)
+        np.testing.assert_array_equal(sampler.state.playhead, np.zeros(4))
+
+
+def test_a_hand_made_pose_with_overlapping_arrays_is_refused() -> None:
+    clip = _shared_key_clip(np.random.default_rng(37))
+    sampler = Sampler(clip, 3)
+    pose = sampler.sample(0.1)
+    shared = np.zeros(3 * 3 * 3 + 3 * 2 * 4)
+    overlapping = player.Pose(
+        shared[:27].reshape(3, 3, 3), shared[3:27].reshape(3, 2, 4), pose.scale, pose.scalars, pose.layout
+    )
+    with pytest.raises(InvalidArgumentError, match="overlaps"):
+        sampler.sample(0.1, out=overlapping)
+
+
+@pytest.mark.parametrize("garbage", [1 << 40, -(1 << 40), -5, 9, 8])
+def test_cursors_holding_no_span_of_the_track_search_instead_of_reading_past_it(garbage: int) -> None:
+    """A cursor outside the track's spans (edited by hand, or from another clip) is no cursor."""
+    clip = _shared_key_clip(np.random.default_rng(38))  # 9 keys: spans 0..8
+    sampler, reference = Sampler(clip, 5), Sampler(clip, 5)
+    times = np.linspace(0.0, 1.9, 5)
+    sampler.sample(times)
+    for cursors in sampler.state.cursors.values():
+        cursors[2] = garbage
+    _assert_same_pose(sampler.sample(times + 0.01), reference.sample(times + 0.01, "random"))
+
+
+def test_read_only_cursors_and_outputs_are_refused_before_the_compiled_loops() -> None:
+    clip = _shared_key_clip(np.random.default_rng(39))
+    sampler = Sampler(clip, 4)
+    track = next(name for name in sampler.state.cursors if name.startswith("track"))
+    sampler.state.cursors[track].flags.writeable = False
+    with pytest.raises(InvalidArgumentError, match="writable") as caught:
+        sampler.sample(0.5)
+    assert caught.value.field == "cursors"
+    plan = clip.compile().block_plan()
+    block = next(block for _, block, _ in plan if block.width == 4 * 2)  # the two rotations
+    located = block.locate(np.full((4, 1), 0.3), None)
+    read_only = np.zeros((4, 8))
+    read_only.flags.writeable = False
+    with pytest.raises(InvalidArgumentError, match="writable") as caught:
+        block.evaluate_at(*located, out=read_only)
+    assert caught.value.field == "out"
+    with pytest.raises(InvalidArgumentError, match="writable"):
+        block.arcs.slerp(located[1][:, 0], located[2], out=np.frombuffer(bytes(256)).reshape(4, 8))

@@ -142,7 +142,8 @@ def locate(
     mirrored, held; and ``spans``. The mapping is ``extrapolation.map_time`` for one range
     (``_map_times``). Sequential access then tries each instance's cursor span and the next
     two (seed: "Acceso secuencial": most likely the same key or the next), else seeks
-    outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet) searches.
+    outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet), or any
+    other that is not a span of the track, searches.
     It updates the cursors. Random access always searches. Both land on the same span, so
     their results are identical. Returns ``EXTRAS`` when some instance has cycles or an
     overshoot to add afterwards, ``TIME_TOO_FAR`` when some time lies ``MAX_CYCLES`` or more
@@ -153,7 +154,7 @@ def locate(
         time = floats[0, i]
         if sequential:
             span = cursors[i]
-            if span < 0:  # no span used yet (a new playback, or after a seek): search
+            if not 0 <= span < times.shape[0]:  # none used yet (a new playback, a seek): search
                 span = _search(times, time)
             else:
                 # On to the next span and the one after, without a branch: a frame moves a

@@ -140,13 +140,19 @@ class KeyBlock:
         return values
 
     def _output(self, count: int, out: np.ndarray | None) -> np.ndarray:
-        """``out`` checked to be (count, width) float64 with contiguous columns, or a new array."""
+        """``out`` checked to be writable (count, width) float64 with contiguous columns, or a new array."""
         if out is None:
             return np.empty((count, self.width))
-        if out.shape != (count, self.width) or out.dtype != np.float64 or out.strides[1] != 8:
+        if (
+            not isinstance(out, np.ndarray)
+            or out.shape != (count, self.width)
+            or out.dtype != np.float64
+            or out.strides[1] != 8
+            or not out.flags.writeable
+        ):
             raise InvalidArgumentError(
-                f"out must be float64 of shape ({count}, {self.width}) with contiguous columns, "
-                f"got {out.dtype} {out.shape}",
+                f"out must be writable float64 of shape ({count}, {self.width}) with contiguous columns, "
+                f"got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}",
                 field="out",
             )
         return out

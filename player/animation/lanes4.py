@@ -3,27 +3,36 @@
 numba leaves LLVM's straight-line (SLP) vectorizer off, so four statements that write one
 quaternion, or four columns of one Horner product, compile to scalar code, and its loop
 vectorizer turns a loop over arcs into gathers. These steps load, compute and store four
-consecutive float64 values as one vector, with the same roundings as the scalar formulas
-they replace: the loops that use them give the same bits, 1.3-1.6x faster.
+consecutive float64 values as one vector, with the same operations and roundings as the
+scalar formulas they replace, so the loops that use them give the same bits (at 1 000
+instances the 8-arc slerp of ``bench/sampling_bench.py`` runs 1.5x faster, its 36-column
+product 1.1x).
 
 Each takes arrays laid out in C order past their first axis and element offsets counted from
 the array's first element; the callers check the strides once per call (``inner_c_order``).
+The steps are inlined into the loops that call them, and numba's disk cache of those loops
+keys on their own source file only: after editing this file, touch ``block_kernels.py`` (or
+clear its ``__pycache__``) so that they are compiled again.
 """
 
 from __future__ import annotations
 
 import numba
 from llvmlite import ir
-from numba.core import cgutils, types
+from numba.core import types
 from numba.extending import intrinsic
 
 _DOUBLE4 = ir.VectorType(ir.DoubleType(), 4)
-_FMA4 = ir.FunctionType(_DOUBLE4, [_DOUBLE4, _DOUBLE4, _DOUBLE4])
+#: What ``fastmath={"contract"}`` lets LLVM do: fuse a multiply and an add where the target has
+#: fused multiply-add instructions (one rounding fewer), and nothing else.
+_CONTRACT = ("contract",)
 
 
-def _is_float_array(value: types.Type) -> bool:
-    """True for a numba float64 array type (any layout, any dimensions)."""
-    return isinstance(value, types.Array) and value.dtype == types.float64
+def _is_float_array(value: types.Type, written: bool = False) -> bool:
+    """True for a numba float64 array type (any layout, any dimensions), and a writable one
+    when it is ``written`` (numba's own stores refuse read-only arrays; these must too)."""
+    is_float = isinstance(value, types.Array) and value.dtype == types.float64
+    return is_float and (value.mutable or not written)
 
 
 def _splat(builder: ir.IRBuilder, value: ir.Value) -> ir.Value:
@@ -43,10 +52,11 @@ def _lanes(context, builder, array_type, array, offset) -> ir.Value:
 def blend4(typingctx, out, at, a, source, first, b, second):  # pragma: no cover - compiled by numba
     """``out[at:at+4] = a·source[first:first+4] + b·source[second:second+4]``.
 
-    The first product and the sum are one fused multiply-add (``fma(a, x, b·y)``), as in the
-    loops compiled with ``fastmath={"contract"}`` that this replaces.
+    Multiplies and adds carry the ``contract`` flag, as the loops compiled with
+    ``fastmath={"contract"}`` that this replaces: where the target has fused multiply-add, LLVM
+    fuses them as it fused the scalar statements (``fma(a, x, b·y)``), elsewhere it does not.
     """
-    if not (_is_float_array(out) and _is_float_array(source)):
+    if not (_is_float_array(out, written=True) and _is_float_array(source)):
         return None
     signature = types.void(out, types.intp, types.float64, source, types.intp, types.float64, types.intp)
 
@@ -54,8 +64,9 @@ def blend4(typingctx, out, at, a, source, first, b, second):  # pragma: no cover
         out_value, at_value, a_value, source_value, first_value, b_value, second_value = args
         x = builder.load(_lanes(context, builder, sig.args[3], source_value, first_value), align=8)
         y = builder.load(_lanes(context, builder, sig.args[3], source_value, second_value), align=8)
-        fma = cgutils.get_or_insert_function(builder.module, _FMA4, "llvm.fma.v4f64")
-        blended = builder.call(fma, [_splat(builder, a_value), x, builder.fmul(_splat(builder, b_value), y)])
+        first_part = builder.fmul(_splat(builder, a_value), x, flags=_CONTRACT)
+        second_part = builder.fmul(_splat(builder, b_value), y, flags=_CONTRACT)
+        blended = builder.fadd(first_part, second_part, flags=_CONTRACT)
         builder.store(blended, _lanes(context, builder, sig.args[0], out_value, at_value), align=8)
         return context.get_dummy_value()
 
@@ -67,7 +78,7 @@ def horner4(typingctx, out, at, coefficients, first, stride, u):  # pragma: no c
     """``out[at:at+4] = ((A·u + B)·u + C)·u + D``, with A, B, C, D the four values at element
     ``first``, ``first + stride``, ``first + 2·stride`` and ``first + 3·stride`` of
     ``coefficients``: the matrix form ``[u³ u² u 1] · C`` of four columns, unfused."""
-    if not (_is_float_array(out) and _is_float_array(coefficients)):
+    if not (_is_float_array(out, written=True) and _is_float_array(coefficients)):
         return None
     signature = types.void(out, types.intp, coefficients, types.intp, types.intp, types.float64)
 

@@ -17,6 +17,7 @@ from player.animation.key_block import KeyBlock
 from player.animation.packed_curves import frozen
 from player.animation.rotation_data import RotationData
 from player.animation.rules import RotationInterpolation
+from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
 STEP, SLERP, SQUAD, CUBIC = (int(kind) for kind in RotationInterpolation)
@@ -46,6 +47,8 @@ class Arcs:
         well conditioned there, and exactly 1 and 0 at u = 0.
         """
         rows = np.empty((len(span), 4 * self.half_angle.shape[1])) if out is None else out
+        if not rows.flags.writeable:  # the compiled loop writes through a pointer: refuse it here
+            raise InvalidArgumentError("out must be writable", field="out")
         arc_slerp(span, flat(u), self.frames, self.half_angle, rows)
         return as_quaternions(rows)
 

@@ -120,10 +120,7 @@ class Sampler:
         new one (as ozz's sampling job fills the caller's buffers): a player that keeps one pose
         per frame saves allocating it. If sampling raises, ``out`` holds no valid pose.
         """
-        if mode not in MODES:
-            raise InvalidArgumentError(
-                f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})", field="mode"
-            )
+        self._check_mode(mode)
         t = self._per_instance(times, "times")[:, None]  # a new array: it never aliases ``out``
         fields = self._new_fields() if out is None else self._fields_of(out)
         try:
@@ -141,6 +138,14 @@ class Sampler:
             self.compiled.layout,
         )
 
+    @staticmethod
+    def _check_mode(mode: object) -> None:
+        """Refuse a sampling mode other than ``MODES``."""
+        if mode not in MODES:
+            raise InvalidArgumentError(
+                f"unknown sampling mode {mode!r} (expected one of: {', '.join(MODES)})", field="mode"
+            )
+
     def _new_fields(self) -> dict[str, np.ndarray]:
         """Fresh pose arrays, flattened: (N, width) per array."""
         return {name: np.empty((self.count, width)) for name, width in self.compiled.widths.items()}
@@ -152,12 +157,18 @@ class Sampler:
         every frame, and then only the arrays' writable flags are checked again.
         """
         kept = self._kept
-        if kept is not None and kept[0] is pose and all(array.flags.writeable for array in kept[2]):
-            return kept[1]
+        if kept is not None and kept[0] is pose:
+            arrays = (pose.translation, pose.rotation, pose.scale, pose.scalars)
+            if all(a is b and a.flags.writeable for a, b in zip(arrays, kept[2], strict=True)):
+                return kept[1]
         if not isinstance(pose, Pose) or pose.layout is not self.compiled.layout:
             raise InvalidArgumentError("out must be a Pose that this sampler returned", field="out")
         arrays = {"translation": pose.translation, "rotation": pose.rotation, "scale": pose.scale}
         arrays["scalars"] = pose.scalars
+        named = list(arrays.items())
+        for at, (name, array) in enumerate(named):
+            if any(np.may_share_memory(array, other) for _, other in named[at + 1 :]):
+                raise InvalidArgumentError(f"out.{name} overlaps another array of the pose", field="out")
         fields = {}
         for name, width in self.compiled.widths.items():
             array = arrays[name]
@@ -206,9 +217,9 @@ class Sampler:
         if not sequential:
             return None
         cursors = self.state.cursors[track]
-        if cursors.shape != (self.count, 1) or cursors.dtype != np.int64:
+        if cursors.shape != (self.count, 1) or cursors.dtype != np.int64 or not cursors.flags.writeable:
             raise InvalidArgumentError(
-                f"state.cursors[{track!r}] must be int64 of shape ({self.count}, 1), got "
+                f"state.cursors[{track!r}] must be writable int64 of shape ({self.count}, 1), got "
                 f"{cursors.dtype} {cursors.shape}",
                 field="cursors",
             )
@@ -242,6 +253,9 @@ class Sampler:
 
     def update(self, dt: float, mode: str = "sequential", out: Pose | None = None) -> Pose:
         """Advance by ``dt`` and sample every instance at its new playhead (into ``out``, as
-        ``sample`` does)."""
+        ``sample`` does). A bad ``mode`` or ``out`` is refused before the playheads move."""
+        self._check_mode(mode)
+        if out is not None:
+            self._fields_of(out)
         self.advance(dt)
         return self.sample(self.state.playhead, mode, out)

@@ -27,11 +27,13 @@ def _holds_bool(data: list | tuple) -> bool:
 
 
 def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
-    """``data`` as a float64 array (a new one, or with ``copy=False`` the array itself when it
-    is float64 already: the maths functions' per-frame path); ``InvalidArgumentError`` (with
-    ``field``) for booleans, complex numbers, text and what is not numeric or is ragged."""
+    """``data`` as a plain float64 ndarray (a new one, or with ``copy=False`` the array itself
+    when it is one already: the maths functions' per-frame path; subclasses such as
+    ``np.matrix`` become plain arrays, whose operators the formulas assume);
+    ``InvalidArgumentError`` (with ``field``) for booleans, complex numbers, text and what is
+    not numeric or is ragged."""
     if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
-        return data.copy() if copy else data
+        return data.copy(order="K") if copy else data
     try:
         given = np.asarray(data)
         kind = given.dtype.kind
