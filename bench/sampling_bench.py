@@ -43,7 +43,7 @@ SIZES, QUICK_SIZES = (1, 100, 1_000, 10_000), (1, 100)
 #: frames per timed run for a given instance count (fewer for big crowds, to stay fast)
 FRAMES = {1: 600, 100: 300, 1_000: 60, 10_000: 20}
 QUICK_FRAMES = {1: 120, 100: 60}
-REPEATS, QUICK_REPEATS = 3, 2
+REPEATS, QUICK_REPEATS = 7, 2
 #: plain-Python channel evaluations timed (then extrapolated per evaluation)
 PYTHON_EVALUATIONS, QUICK_PYTHON_EVALUATIONS = 20_000, 4_000
 TOLERANCE = 1e-9
