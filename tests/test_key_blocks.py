@@ -405,3 +405,29 @@ def test_the_compiled_time_mapping_is_map_time_bit_for_bit_in_every_mode_pair(ke
                 assert refused, (pre, post)
             else:
                 assert not refused, (pre, post)
+
+
+@pytest.mark.filterwarnings("ignore::PendingDeprecationWarning")  # np.matrix is on its way out
+def test_the_checked_block_calls_refuse_what_would_run_past_their_arrays() -> None:
+    """``locate``, ``evaluate_at`` and ``Arcs.slerp`` feed loops that check no bounds."""
+    from player.errors import InvalidArgumentError
+
+    times = np.array([0.0, 0.5, 1.0])
+    keys = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.6, 0.8], [0.0, 0.6, 0.0, 0.8]])
+    block = RotationBlock([RotationChannel(times, keys).data])
+    with pytest.raises(InvalidArgumentError, match=r"t must have shape \(N, 1\)"):
+        block.locate(np.zeros((20, 3)), None, block.new_scratch(20))
+    local, spans, u = block.locate(np.full((4, 1), 0.3), None)
+    with pytest.raises(InvalidArgumentError, match=r"spans 0\.\.2"):
+        block.evaluate_at(local, np.full((4, 1), 7), u)
+    with pytest.raises(InvalidArgumentError, match="spans and u must have shape"):
+        block.evaluate_at(local, spans[:2], u)
+    with pytest.raises(InvalidArgumentError, match="out must be writable float64"):
+        block.evaluate_at(local, spans, u, out=np.matrix(np.zeros((4, 4))))
+    with pytest.raises(InvalidArgumentError, match="out must be writable float64"):
+        block.arcs.slerp(np.zeros(2000, dtype=np.int64), np.full(2000, 0.5), out=np.zeros((1, 4)))
+    with pytest.raises(InvalidArgumentError, match="out must be writable float64"):
+        block.arcs.slerp(spans[:, 0], u, out=[[0.0] * 4] * 4)
+    with pytest.raises(InvalidArgumentError, match="span must be int64 spans"):
+        block.arcs.slerp(np.full(4, 3), u)
+    np.testing.assert_array_equal(block.arcs.slerp(spans[:, 0], u), block.evaluate_at(local, spans, u))

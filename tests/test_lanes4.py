@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+import llvmlite.binding
 import numba
 import numpy as np
 import pytest
@@ -29,25 +30,38 @@ def _inner_c_order(array):  # pragma: no cover - compiled by numba
     return inner_c_order(array)
 
 
+@numba.njit(cache=False, fastmath={"contract"})
+def _contracted_rows(a, source, b, out):  # pragma: no cover - compiled by numba
+    """The scalar statements ``blend4`` replaced, compiled as they were."""
+    for i in range(out.shape[0]):
+        for d in range(4):
+            out[i, d] = a[i] * source[i, d] + b[i] * source[i, 4 + d]
+
+
 def _fused(a: float, x: float, product: float) -> float:
     """fma(a, x, product): the exact a·x + product, rounded once (Fraction → float rounds to nearest)."""
     return float(Fraction(a) * Fraction(x) + Fraction(product))
 
 
-def test_blend4_is_one_fused_multiply_add_per_lane() -> None:
+def test_blend4_contracts_as_the_scalar_statements_it_replaced() -> None:
+    """Fused where the target has fused multiply-add (as here: checked exactly), plain elsewhere."""
     rng = np.random.default_rng(4)
     count = 400
     a, b = rng.normal(size=count), rng.normal(size=count)
     source = rng.normal(size=(count, 8)) * 10.0 ** rng.integers(-8, 8, (count, 8))
-    out = np.full((count, 4), np.nan)
+    out, scalar = np.full((count, 4), np.nan), np.full((count, 4), np.nan)
     _blend_rows(a, source, b, out)
-    expected = np.array(
-        [[_fused(a[i], source[i, d], b[i] * source[i, 4 + d]) for d in range(4)] for i in range(count)]
-    )
-    np.testing.assert_array_equal(out, expected)
-    # Two roundings (a·x rounded, then the sum) differ from one somewhere in this data: the
-    # check above could tell a plain multiply-add from the fused one.
-    assert not np.array_equal(out, a[:, None] * source[:, :4] + b[:, None] * source[:, 4:])
+    _contracted_rows(a, source, b, scalar)
+    np.testing.assert_array_equal(out, scalar)
+    unfused = a[:, None] * source[:, :4] + b[:, None] * source[:, 4:]
+    if llvmlite.binding.get_host_cpu_features().get("fma", False) and not numba.config.CPU_NAME:
+        pairs = [zip(source[i, :4], source[i, 4:], strict=True) for i in range(count)]
+        fused = [[_fused(a[i], x, b[i] * y) for x, y in pairs[i]] for i in range(count)]
+        np.testing.assert_array_equal(out, np.array(fused))
+        # Two roundings differ from one somewhere in this data: the check could tell them apart.
+        assert not np.array_equal(out, unfused)
+    else:  # a target without FMA (or chosen by NUMBA_CPU_NAME): nothing fuses
+        np.testing.assert_array_equal(out, unfused)
 
 
 def test_horner4_rounds_as_the_scalar_horner_product() -> None:

@@ -430,3 +430,17 @@ def test_read_only_cursors_and_outputs_are_refused_before_the_compiled_loops() -
     assert caught.value.field == "out"
     with pytest.raises(InvalidArgumentError, match="writable"):
         block.arcs.slerp(located[1][:, 0], located[2], out=np.frombuffer(bytes(256)).reshape(4, 8))
+
+
+def test_cursors_of_channels_keyed_alone_are_checked_too() -> None:
+    """Their compiled loop runs without bounds checks: a wrong array is refused, not written past."""
+    clip = random_clip(np.random.default_rng(40))
+    sampler = Sampler(clip, 50)
+    name = next(name for name in sampler.state.cursors if name.startswith("alone_"))
+    rows = sampler.state.cursors[name].shape[0]
+    for wrong in (np.zeros((rows, 2), dtype=np.int64), np.zeros((rows, 50)), [[0] * 50] * rows):
+        sampler.state.cursors[name] = wrong
+        for mode in ("sequential", "random"):
+            with pytest.raises(InvalidArgumentError, match=rf"state\.cursors\['{name}'\]") as caught:
+                sampler.sample(0.5, mode)
+            assert caught.value.field == "cursors"

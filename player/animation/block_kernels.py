@@ -223,9 +223,9 @@ def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled
     angles, then the weights, then the sums are found in three loops: the weights' loop runs
     over chunk × m values in a row, so it vectorizes even when m is 1 or 8 (a loop over one
     instance's m arcs is too short for the vector path). The sums write each arc's quaternion
-    as one vector (``lanes4.blend4``, one fused multiply-add). Multiply-adds in the weights
-    may fuse too (one rounding fewer); both access modes run this same code, so they still
-    give the same bits.
+    as one vector (``lanes4.blend4``, contracted as the scalar statements were). Multiply-adds
+    may fuse where the target has fused multiply-add (one rounding fewer); both access modes
+    run this same code, so they still give the same bits.
     """
     members = half_angle.shape[1]
     count = spans.shape[0]

@@ -48,6 +48,13 @@ class LocateScratch:
         return self.floats.nbytes + self.flags.nbytes + self.spans.nbytes
 
 
+def check_spans(spans: np.ndarray, limit: int, field: str = "spans") -> None:
+    """Refuse spans that are not int64 within 0..limit - 1: the compiled loops index with them
+    unchecked."""
+    if spans.dtype != np.int64 or (len(spans) and not (spans.min() >= 0 and spans.max() < limit)):
+        raise InvalidArgumentError(f"{field} must be int64 spans 0..{limit - 1}", field=field)
+
+
 def share_key_track(a_times: np.ndarray, b_times: np.ndarray) -> bool:
     """True when two channels' key times are identical, bit for bit."""
     return a_times.shape == b_times.shape and bool(np.array_equal(a_times, b_times))
@@ -94,6 +101,8 @@ class KeyBlock:
         when given, so they last until its next use.
         """
         count = len(t)
+        if np.shape(t) != (count, 1):  # the compiled loop writes one row per time into ``scratch``
+            raise InvalidArgumentError(f"t must have shape (N, 1), got {np.shape(t)}", field="t")
         scratch = LocateScratch(count) if scratch is None else scratch
         sequential = cursors is not None
         # The compiled loop does not check bounds: every array must hold ``count`` instances.
@@ -127,8 +136,15 @@ class KeyBlock:
         ``spans`` and ``u`` are (N, 1), as ``locate`` gives them; ``out`` (N, W), for instance
         columns of a pose array, receives the values in place.
         """
-        values = self._output(len(u), out)
-        self.evaluate_rows(local, flat(spans), flat(u), values)
+        count = len(u)
+        if np.shape(spans) != (count, 1) or np.shape(u) != (count, 1):
+            raise InvalidArgumentError(
+                f"spans and u must have shape (N, 1), got {np.shape(spans)} and {np.shape(u)}", field="spans"
+            )
+        span_row = flat(spans)
+        check_spans(span_row, self.key_count)
+        values = self._output(count, out)
+        self.evaluate_rows(local, span_row, flat(u), values)
         return self._shaped(values)
 
     def evaluate_rows(self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
@@ -144,7 +160,7 @@ class KeyBlock:
         if out is None:
             return np.empty((count, self.width))
         if (
-            not isinstance(out, np.ndarray)
+            type(out) is not np.ndarray
             or out.shape != (count, self.width)
             or out.dtype != np.float64
             or out.strides[1] != 8

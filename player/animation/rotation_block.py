@@ -13,7 +13,7 @@ import numpy as np
 
 from player.animation.block_kernels import arc_slerp, as_quaternions, flat
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
-from player.animation.key_block import KeyBlock
+from player.animation.key_block import KeyBlock, check_spans
 from player.animation.packed_curves import frozen
 from player.animation.rotation_data import RotationData
 from player.animation.rules import RotationInterpolation
@@ -46,10 +46,24 @@ class Arcs:
         most sin(π/4) on hemisphere-aligned keys: cos = 1 - 2h², sin = 2h·sqrt(1 - h²), both
         well conditioned there, and exactly 1 and 0 at u = 0.
         """
-        rows = np.empty((len(span), 4 * self.half_angle.shape[1])) if out is None else out
-        if not rows.flags.writeable:  # the compiled loop writes through a pointer: refuse it here
-            raise InvalidArgumentError("out must be writable", field="out")
-        arc_slerp(span, flat(u), self.frames, self.half_angle, rows)
+        count, width = len(span), 4 * self.half_angle.shape[1]
+        span, u = flat(np.asarray(span)), flat(np.asarray(u, dtype=np.float64))
+        # The compiled loop checks no bounds and writes through pointers: check it all here.
+        check_spans(span, len(self.half_angle), "span")
+        if u.shape != (count,):
+            raise InvalidArgumentError(f"u must hold one value per span ({count}), got {u.shape}", field="u")
+        rows = np.empty((count, width)) if out is None else out
+        if (
+            type(rows) is not np.ndarray
+            or rows.dtype != np.float64
+            or rows.shape != (count, width)
+            or rows.strides[1] != 8
+            or not rows.flags.writeable
+        ):
+            raise InvalidArgumentError(
+                f"out must be writable float64 of shape ({count}, {width}), contiguous columns", field="out"
+            )
+        arc_slerp(span, u, self.frames, self.half_angle, rows)
         return as_quaternions(rows)
 
     @property

@@ -97,6 +97,8 @@ class Sampler:
         self._kept: tuple[Pose, dict[str, np.ndarray], tuple[np.ndarray, ...]] | None = None
         cursors = {name: block.new_cursors(self.count) for name, block, _, _ in self._blocks}
         cursors.update({name: group.new_cursors(self.count) for name, group, _ in self.compiled.solo_groups})
+        #: Each cursor array's shape, checked before the compiled loops (which do not check bounds).
+        self._cursor_shapes = {name: array.shape for name, array in cursors.items()}
         self.state = PlaybackState(
             np.zeros(self.count),
             self._per_instance(speeds, "speeds").copy(),
@@ -116,9 +118,10 @@ class Sampler:
     def sample(self, times: object, mode: str = "sequential", out: Pose | None = None) -> Pose:
         """Pose of every instance at its clip time (``times``: a number or an (N,) array).
 
-        ``out``, a pose this sampler returned before, is written over and returned instead of a
-        new one (as ozz's sampling job fills the caller's buffers): a player that keeps one pose
-        per frame saves allocating it. If sampling raises, ``out`` holds no valid pose.
+        ``out``, a pose of this clip for as many instances (typically one this sampler returned
+        before), is written over and returned instead of a new one (as ozz's sampling job fills
+        the caller's buffers): a player that keeps one pose per frame saves allocating it. If
+        sampling raises, ``out`` holds no valid pose.
         """
         self._check_mode(mode)
         t = self._per_instance(times, "times")[:, None]  # a new array: it never aliases ``out``
@@ -162,7 +165,7 @@ class Sampler:
             if all(a is b and a.flags.writeable for a, b in zip(arrays, kept[2], strict=True)):
                 return kept[1]
         if not isinstance(pose, Pose) or pose.layout is not self.compiled.layout:
-            raise InvalidArgumentError("out must be a Pose that this sampler returned", field="out")
+            raise InvalidArgumentError("out must be a Pose of this sampler's clip", field="out")
         arrays = {"translation": pose.translation, "rotation": pose.rotation, "scale": pose.scale}
         arrays["scalars"] = pose.scalars
         named = list(arrays.items())
@@ -206,24 +209,31 @@ class Sampler:
             block.evaluate_rows(local, scratch.span_row, scratch.u_row, values)
             for run in runs:
                 fields[run.field][:, run.destination] = values[:, run.source]
-        cursors = self.state.cursors
         for name, group, target in compiled.solo_groups:  # every channel keyed alone, per array
-            group.sample(times, cursors[name], sequential, scratch, fields[target])
+            group.sample(times, self._cursors(name), sequential, scratch, fields[target])
 
     def _cursor_rows(self, track: str, sequential: bool) -> np.ndarray | None:
         """One key track's cursors as the (N,) view the compiled loop updates; ``None`` for
-        random access. Refuses cursors replaced by arrays of another shape (the loop does not
-        check bounds)."""
-        if not sequential:
-            return None
-        cursors = self.state.cursors[track]
-        if cursors.shape != (self.count, 1) or cursors.dtype != np.int64 or not cursors.flags.writeable:
+        random access."""
+        return self._cursors(track).reshape(-1) if sequential else None
+
+    def _cursors(self, name: str) -> np.ndarray:
+        """``state.cursors[name]``, refused unless it is still a writable int64 array of the
+        shape the sampler made (the compiled loops do not check bounds)."""
+        cursors = self.state.cursors.get(name)
+        shape = self._cursor_shapes[name]
+        if (
+            not isinstance(cursors, np.ndarray)
+            or cursors.shape != shape
+            or cursors.dtype != np.int64
+            or not cursors.flags.writeable
+        ):
             raise InvalidArgumentError(
-                f"state.cursors[{track!r}] must be writable int64 of shape ({self.count}, 1), got "
-                f"{cursors.dtype} {cursors.shape}",
+                f"state.cursors[{name!r}] must be writable int64 of shape {shape}, got "
+                f"{getattr(cursors, 'dtype', type(cursors).__name__)} {getattr(cursors, 'shape', '')}",
                 field="cursors",
             )
-        return cursors.reshape(-1)
+        return cursors
 
     def advance(self, dt: float) -> None:
         """Move every playhead forward by ``speed * dt`` seconds (dt may be negative); a ``dt``
