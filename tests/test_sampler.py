@@ -444,3 +444,27 @@ def test_cursors_of_channels_keyed_alone_are_checked_too() -> None:
             with pytest.raises(InvalidArgumentError, match=rf"state\.cursors\['{name}'\]") as caught:
                 sampler.sample(0.5, mode)
             assert caught.value.field == "cursors"
+
+
+def test_frames_with_and_without_extrapolation_extras_alternate_correctly() -> None:
+    """The per-frame locate fills cycles and overshoots only on frames that have some: a frame
+    without must not leave the next one stale values, nor read the previous one's."""
+    rng = np.random.default_rng(41)
+    times = np.sort(rng.uniform(0.0, 2.0, 7))
+    modes = {"pre": "linear", "post": "cycle_offset"}
+    turns = quat.normalize(rng.normal(size=(7, 4)))
+    tracks = [
+        Track("a", "translation", Channel(times, rng.normal(size=(7, 3)), **modes)),
+        Track("a", "rotation", RotationChannel(times, turns, **modes)),
+        Track("b", "translation", Channel(times, rng.normal(size=(7, 3)), pre="cycle_offset", post="linear")),
+    ]
+    clip = Clip("extras", tracks)
+    sampler = Sampler(clip, 30)
+    inside = np.linspace(times[0], times[-1], 30)
+    frames = [inside, inside - 3.0, inside, inside + 5.5, inside + 5.5, inside, inside - 0.2]
+    for frame, at in enumerate(frames):
+        pose = sampler.sample(at, "sequential" if frame % 2 else "random")
+        for track in clip.tracks:
+            expected = track.channel.evaluate(at)
+            got = pose.get(track.target, track.path)
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9, err_msg=f"frame {frame}")
