@@ -430,4 +430,11 @@ def test_the_checked_block_calls_refuse_what_would_run_past_their_arrays() -> No
         block.arcs.slerp(spans[:, 0], u, out=[[0.0] * 4] * 4)
     with pytest.raises(InvalidArgumentError, match="span must be int64 spans"):
         block.arcs.slerp(np.full(4, 3), u)
+    with pytest.raises(InvalidArgumentError, match=r"span must have shape \(N,\)"):
+        block.arcs.slerp(np.zeros((2, 4), dtype=np.int64), np.full((2, 1), 0.5), out=np.zeros((2, 4)))
+    with pytest.raises(InvalidArgumentError, match="t must be real numbers"):
+        block.locate([["a"]], None)
     np.testing.assert_array_equal(block.arcs.slerp(spans[:, 0], u), block.evaluate_at(local, spans, u))
+    listed = block.evaluate_at(local, spans.tolist(), u.tolist())  # plain lists are arrays too
+    np.testing.assert_array_equal(listed, block.evaluate_at(local, spans, u))
+    np.testing.assert_array_equal(block.locate([[0.3]] * 4, None)[2], u)

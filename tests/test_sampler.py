@@ -468,3 +468,10 @@ def test_frames_with_and_without_extrapolation_extras_alternate_correctly() -> N
             expected = track.channel.evaluate(at)
             got = pose.get(track.target, track.path)
             np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9, err_msg=f"frame {frame}")
+
+
+def test_the_compiled_clip_of_a_sampler_cannot_be_swapped() -> None:
+    """Its cursors and working arrays are made for the clip it was built with."""
+    sampler = Sampler(random_clip(np.random.default_rng(42)), 4)
+    with pytest.raises(AttributeError):
+        sampler.compiled = random_clip(np.random.default_rng(43), tracks=12).compile()  # type: ignore[misc]

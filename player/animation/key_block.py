@@ -18,6 +18,7 @@ from player.animation.block_kernels import locate as kernel_locate
 from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
 from player.errors import InvalidArgumentError
+from player.maths.numbers import real_array
 
 _NO_CURSORS = np.zeros(1, dtype=np.int64)
 
@@ -100,6 +101,7 @@ class KeyBlock:
         without, by binary search. Both find the same span. The results live in ``scratch``
         when given, so they last until its next use.
         """
+        t = real_array(t, "t", copy=False)
         count = len(t)
         if np.shape(t) != (count, 1):  # the compiled loop writes one row per time into ``scratch``
             raise InvalidArgumentError(f"t must have shape (N, 1), got {np.shape(t)}", field="t")
@@ -136,6 +138,7 @@ class KeyBlock:
         ``spans`` and ``u`` are (N, 1), as ``locate`` gives them; ``out`` (N, W), for instance
         columns of a pose array, receives the values in place.
         """
+        spans, u = np.asarray(spans), real_array(u, "u", copy=False)
         count = len(u)
         if np.shape(spans) != (count, 1) or np.shape(u) != (count, 1):
             raise InvalidArgumentError(

@@ -19,6 +19,7 @@ from player.animation.rotation_data import RotationData
 from player.animation.rules import RotationInterpolation
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
+from player.maths.numbers import real_array
 
 STEP, SLERP, SQUAD, CUBIC = (int(kind) for kind in RotationInterpolation)
 
@@ -46,10 +47,12 @@ class Arcs:
         most sin(π/4) on hemisphere-aligned keys: cos = 1 - 2h², sin = 2h·sqrt(1 - h²), both
         well conditioned there, and exactly 1 and 0 at u = 0.
         """
+        span, u = np.asarray(span), flat(real_array(u, "u", copy=False))
+        if span.ndim != 1:
+            raise InvalidArgumentError(f"span must have shape (N,), got {span.shape}", field="span")
         count, width = len(span), 4 * self.half_angle.shape[1]
-        span, u = flat(np.asarray(span)), flat(np.asarray(u, dtype=np.float64))
         # The compiled loop checks no bounds and writes through pointers: check it all here.
-        check_spans(span, len(self.half_angle), "span")
+        check_spans(flat(span), len(self.half_angle), "span")
         if u.shape != (count,):
             raise InvalidArgumentError(f"u must hold one value per span ({count}), got {u.shape}", field="u")
         rows = np.empty((count, width)) if out is None else out
@@ -63,7 +66,7 @@ class Arcs:
             raise InvalidArgumentError(
                 f"out must be writable float64 of shape ({count}, {width}), contiguous columns", field="out"
             )
-        arc_slerp(span, u, self.frames, self.half_angle, rows)
+        arc_slerp(flat(span), u, self.frames, self.half_angle, rows)
         return as_quaternions(rows)
 
     @property

@@ -80,8 +80,8 @@ class Sampler:
             raise InvalidArgumentError(
                 f"instance count must be a whole number 1..{MAX_INSTANCES}, got {count!r}", field="count"
             )
-        self.compiled = clip.compile() if isinstance(clip, Clip) else clip
-        if not isinstance(self.compiled, CompiledClip):
+        self._compiled = clip.compile() if isinstance(clip, Clip) else clip
+        if not isinstance(self._compiled, CompiledClip):
             raise InvalidArgumentError("Sampler needs a Clip or a CompiledClip", field="clip")
         self.count = int(count)
         self._blocks = [
@@ -105,6 +105,12 @@ class Sampler:
             self._per_instance(offsets, "offsets").copy(),
             cursors,
         )
+
+    @property
+    def compiled(self) -> CompiledClip:
+        """The compiled clip played (shared, read-only): the sampler's cursors and working
+        arrays are made for it, so it cannot be swapped for another."""
+        return self._compiled
 
     @property
     def scratch_nbytes(self) -> int:
