@@ -88,11 +88,10 @@ def keep_linear_slopes(
     ``linear`` mode follows the end spans (for slerp, the same angular velocity once baked).
     """
     if isinstance(made, Channel) and isinstance(source, Channel):
-        last = made.key_count - 1
         if source.pre == "linear":
             made.set_tangents(0, tangent_in=source.tangent_in[0])
         if source.post == "linear":
-            made.set_tangents(last, tangent_out=source.tangent_out[-1])
+            made.set_tangents(-1, tangent_out=source.tangent_out[-1])
     return made
 
 

@@ -72,10 +72,9 @@ class PoseBinding:
         #: Paths the clip animates for every node, rows in node order: the pose's arrays serve as is.
         self._in_order = {
             path
-            for path, (rows, nodes) in self.rows.items()
+            for path, (_, nodes) in self.rows.items()
             if np.array_equal(nodes, identity)
-            and np.array_equal(rows, identity)
-            and len(getattr(layout, path)) == skeleton.count  # no unbound rows after them
+            and len(getattr(layout, path)) == skeleton.count  # no unbound rows: rows are identity too
         }
         if strict and self.unbound:
             raise unbound_error(compiled.name, self.unbound)

@@ -143,11 +143,11 @@ def locate(
     (``_map_times``). Sequential access then tries each instance's cursor span and the next
     two (seed: "Acceso secuencial": most likely the same key or the next), else seeks
     outwards from the cursor (``_seek``); a cursor of ``NO_SPAN`` (none used yet), or any
-    other that is not a span of the track, searches.
-    It updates the cursors. Random access always searches. Both land on the same span, so
-    their results are identical. Returns ``EXTRAS`` when some instance has cycles or an
-    overshoot to add afterwards, ``TIME_TOO_FAR`` when some time lies ``MAX_CYCLES`` or more
-    cycles out (its local time would be noise), else ``NO_EXTRAS``.
+    other that is not a span of the track, searches. It updates the cursors. Random access
+    always searches. Both land on the same span, so their results are identical. Returns
+    ``EXTRAS`` when some instance has cycles or an overshoot to add afterwards,
+    ``TIME_TOO_FAR`` when some time lies ``MAX_CYCLES`` or more cycles out (its local time
+    would be noise), else ``NO_EXTRAS``.
     """
     status = _map_times(t, t_first, t_last, pre, post, floats, flags)
     for i in range(t.shape[0]):

@@ -56,6 +56,26 @@ def check_spans(spans: np.ndarray, limit: int, field: str = "spans") -> None:
         raise InvalidArgumentError(f"{field} must be int64 spans 0..{limit - 1}", field=field)
 
 
+def output_rows(out: object, count: int, width: int) -> np.ndarray:
+    """``out`` checked to be a writable (count, width) float64 ndarray with contiguous columns,
+    which the compiled loops write through pointers, or a new array when it is ``None``."""
+    if out is None:
+        return np.empty((count, width))
+    if (
+        type(out) is not np.ndarray
+        or out.shape != (count, width)
+        or out.dtype != np.float64
+        or out.strides[1] != 8
+        or not out.flags.writeable
+    ):
+        raise InvalidArgumentError(
+            f"out must be writable float64 of shape ({count}, {width}) with contiguous columns, "
+            f"got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}",
+            field="out",
+        )
+    return out
+
+
 def share_key_track(a_times: np.ndarray, b_times: np.ndarray) -> bool:
     """True when two channels' key times are identical, bit for bit."""
     return a_times.shape == b_times.shape and bool(np.array_equal(a_times, b_times))
@@ -160,21 +180,7 @@ class KeyBlock:
 
     def _output(self, count: int, out: np.ndarray | None) -> np.ndarray:
         """``out`` checked to be writable (count, width) float64 with contiguous columns, or a new array."""
-        if out is None:
-            return np.empty((count, self.width))
-        if (
-            type(out) is not np.ndarray
-            or out.shape != (count, self.width)
-            or out.dtype != np.float64
-            or out.strides[1] != 8
-            or not out.flags.writeable
-        ):
-            raise InvalidArgumentError(
-                f"out must be writable float64 of shape ({count}, {self.width}) with contiguous columns, "
-                f"got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}",
-                field="out",
-            )
-        return out
+        return output_rows(out, count, self.width)
 
     def evaluate(self, t: np.ndarray, cursors: np.ndarray | None = None) -> np.ndarray:
         """The members' values at clip times ``t`` (N, 1): locate, then evaluate there."""

@@ -25,6 +25,13 @@ def read_only(array: np.ndarray) -> np.ndarray:
 SPAN_RATE_BOUND = 4.0
 
 
+def too_close(times: np.ndarray) -> np.ndarray:
+    """Per span of increasing key ``times``: True where the keys are so close that the span
+    arithmetic (up to ``SPAN_RATE_BOUND / dt``) overflows."""
+    with np.errstate(all="ignore"):
+        return ~np.isfinite(SPAN_RATE_BOUND / np.diff(times))
+
+
 class KeyedChannel:
     """Base of ``Channel`` and ``RotationChannel``: SoA keys kept sorted, rebuilt on change.
 
@@ -56,8 +63,7 @@ class KeyedChannel:
             except InvalidArgumentError:  # the curve maths refused a non-finite intermediate
                 finite = False
             if not finite:
-                with np.errstate(all="ignore"):
-                    close = ~np.isfinite(SPAN_RATE_BOUND / np.diff(self._times))
+                close = too_close(self._times)
                 if close.any():  # the keys' spacing, not their values
                     key = int(np.argmax(close)) + 1
                     gap = float(self._times[key] - self._times[key - 1])

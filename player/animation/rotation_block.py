@@ -13,7 +13,7 @@ import numpy as np
 
 from player.animation.block_kernels import arc_slerp, as_quaternions, flat
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
-from player.animation.key_block import KeyBlock, check_spans
+from player.animation.key_block import KeyBlock, check_spans, output_rows
 from player.animation.packed_curves import frozen
 from player.animation.rotation_data import RotationData
 from player.animation.rules import RotationInterpolation
@@ -50,23 +50,17 @@ class Arcs:
         span, u = np.asarray(span), flat(real_array(u, "u", copy=False))
         if span.ndim != 1:
             raise InvalidArgumentError(f"span must have shape (N,), got {span.shape}", field="span")
-        count, width = len(span), 4 * self.half_angle.shape[1]
         # The compiled loop checks no bounds and writes through pointers: check it all here.
-        check_spans(flat(span), len(self.half_angle), "span")
-        if u.shape != (count,):
-            raise InvalidArgumentError(f"u must hold one value per span ({count}), got {u.shape}", field="u")
-        rows = np.empty((count, width)) if out is None else out
-        if (
-            type(rows) is not np.ndarray
-            or rows.dtype != np.float64
-            or rows.shape != (count, width)
-            or rows.strides[1] != 8
-            or not rows.flags.writeable
-        ):
-            raise InvalidArgumentError(
-                f"out must be writable float64 of shape ({count}, {width}), contiguous columns", field="out"
-            )
-        arc_slerp(flat(span), u, self.frames, self.half_angle, rows)
+        span = flat(span)
+        check_spans(span, len(self.half_angle), "span")
+        if u.shape != span.shape:
+            raise InvalidArgumentError(f"u must hold one value per span, got {u.shape}", field="u")
+        return self.rows(span, u, output_rows(out, len(span), 4 * self.half_angle.shape[1]))
+
+    def rows(self, span: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``slerp`` of spans and ``u`` (N,) the caller made fit (the per-frame path), unchecked."""
+        rows = np.empty((len(span), 4 * self.half_angle.shape[1])) if out is None else out
+        arc_slerp(span, u, self.frames, self.half_angle, rows)
         return as_quaternions(rows)
 
     @property
@@ -116,14 +110,14 @@ class RotationBlock(KeyBlock):
         kind = self._kind
         q = as_quaternions(out)
         if kind == SLERP:
-            arc_slerp(spans, u, self.arcs.frames, self.arcs.half_angle, out)
+            self.arcs.rows(spans, u, out)
         else:
             w = u[:, None]
             if kind == STEP:
                 q[...] = self.keys[spans]
             elif kind == SQUAD:
-                outer = self.arcs.slerp(spans, w)
-                inner = self.inner_arcs.slerp(spans, w)
+                outer = self.arcs.rows(spans, u)
+                inner = self.inner_arcs.rows(spans, u)
                 blend = np.broadcast_to(2.0 * w * (1.0 - w), outer.shape[:-1])
                 turned = quat.slerp(outer, inner, blend, shortest=False)
                 q[...] = np.where((w == 0.0)[..., None], self.keys[spans], turned)

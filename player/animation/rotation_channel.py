@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from player.animation.keyed import SPAN_RATE_BOUND, KeyedChannel, read_only
+from player.animation.keyed import KeyedChannel, read_only, too_close
 from player.animation.packed_rotations import PackedRotations
 from player.animation.rotation_data import RotationData
 from player.animation.rules import Extrapolation, RotationInterpolation, TangentRule
@@ -122,7 +122,7 @@ class RotationChannel(KeyedChannel):
         self._unit = self._values if cubic else quat.align_hemisphere(self._values)
         # Keys too close for the angular velocities are refused on the edit, not when the data
         # is first built.
-        finite = bool(np.all(np.isfinite(SPAN_RATE_BOUND / np.diff(self._times))))
+        finite = not too_close(self._times).any()
         if finite and cubic and self.key_count >= 2:
             fixed = np.full(self.key_count, TangentRule.FIXED, dtype=np.int8)
             coefficients, _ = span_coefficients(

@@ -130,8 +130,12 @@ class Sampler:
         sampling raises, ``out`` holds no valid pose.
         """
         self._check_mode(mode)
-        t = self._per_instance(times, "times")[:, None]  # a new array: it never aliases ``out``
-        fields = self._new_fields() if out is None else self._fields_of(out)
+        t = self._per_instance(times, "times")  # a new array: it never aliases ``out``
+        return self._sampled(t, mode, self._new_fields() if out is None else self._fields_of(out), out)
+
+    def _sampled(self, times: np.ndarray, mode: str, fields: dict[str, np.ndarray], out: Pose | None) -> Pose:
+        """``sample`` of checked times (N,) and mode into checked pose arrays ``fields``."""
+        t = times[:, None]
         try:
             self._sample(t, mode == "sequential", fields)
         except TimeRangeError as failure:  # name the time
@@ -271,7 +275,6 @@ class Sampler:
         """Advance by ``dt`` and sample every instance at its new playhead (into ``out``, as
         ``sample`` does). A bad ``mode`` or ``out`` is refused before the playheads move."""
         self._check_mode(mode)
-        if out is not None:
-            self._fields_of(out)
+        fields = self._new_fields() if out is None else self._fields_of(out)
         self.advance(dt)
-        return self.sample(self.state.playhead, mode, out)
+        return self._sampled(self._per_instance(self.state.playhead, "times"), mode, fields, out)

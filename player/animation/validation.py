@@ -40,7 +40,7 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
     With ``allow_nan`` NaN passes (it marks "not given", as for unused tangents); inf never does.
     """
     array = real_array(data, field)
-    if _all_finite(array.reshape(-1)):  # the common case, tested in one pass
+    if all_finite(array):  # the common case, tested in one pass
         return array
     invalid = np.isinf(array) if allow_nan else ~np.isfinite(array)
     if invalid.any():

@@ -54,13 +54,12 @@ def _world_chunk(chunk, arrays):  # pragma: no cover - compiled by numba
         chain[nodes] = np.eye(4)
     for i in range(chunk * CHUNK, min(count, chunk * CHUNK + CHUNK)):
         ti, ri, si, bi = i if t_all else 0, i if r_all else 0, i if s_all else 0, i if b_all else 0
-        if has_base:
-            chain[nodes] = base[bi]
         # 0 while every input is finite: v * 0 is NaN for v = ±inf or NaN, term by term (a sum
         # of large finite values could overflow); a quaternion of zero, NaN or overflowing
         # length makes s inf.
         check = 0.0
         if has_base:
+            chain[nodes] = base[bi]
             for r in range(4):
                 for c in range(4):
                     check += base[bi, r, c] * 0.0

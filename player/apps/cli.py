@@ -13,7 +13,6 @@ import os
 import re
 import signal
 import sys
-import threading
 import warnings
 from collections.abc import Callable, Sequence
 from contextlib import closing, suppress
@@ -689,14 +688,7 @@ def _warning_display(python_display: Callable[..., None]) -> Callable[..., None]
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for bad input, with one stderr line)."""
-    # SIGTERM unwinds like Ctrl-C, where nobody chose otherwise (an ignored SIGTERM stays
-    # ignored) and only in the main thread (the only one signals reach).
-    handles_sigterm = (
-        threading.current_thread() is threading.main_thread()
-        and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
-    )
-    if handles_sigterm:
-        signal.signal(signal.SIGTERM, interrupts.on_sigterm)
+    handles_sigterm = interrupts.handle_sigterm()  # undone at the end, for callers in-process
     with warnings.catch_warnings():
         warnings.showwarning = _warning_display(warnings.showwarning)
         warnings.simplefilter("always", PlayerWarning)  # the display prints each text once

@@ -62,8 +62,19 @@ def install() -> None:
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _on_sigint)
         sys.unraisablehook = _unraisable(sys.unraisablehook)
-    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:  # an ignored SIGTERM stays ignored
-        signal.signal(signal.SIGTERM, on_sigterm)
+    handle_sigterm()
+
+
+def handle_sigterm() -> bool:
+    """Make SIGTERM unwind like Ctrl-C (``on_sigterm``) where nobody chose otherwise (an
+    ignored SIGTERM stays ignored), and only in the main thread (the only one signals reach);
+    True when this call installed the handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    if signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
+        return False
+    signal.signal(signal.SIGTERM, on_sigterm)
+    return True
 
 
 def pending() -> bool:

@@ -100,7 +100,7 @@ def framed_times(stage: Stage, times: np.ndarray) -> np.ndarray:
     return np.linspace(0.0, stage.duration, framing_samples(stage))
 
 
-def framing_times(times: np.ndarray, samples: int = FRAMING_SAMPLES) -> np.ndarray:
+def framing_times(times: np.ndarray, samples: int) -> np.ndarray:
     """``samples`` times spread over the rendered ones, so moving characters stay in view."""
     return np.unique(np.quantile(times, np.linspace(0.0, 1.0, samples)))
 

@@ -34,16 +34,18 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
     not numeric or is ragged."""
     if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
         return data.copy(order="K") if copy else data
+    failures = (TypeError, ValueError, OverflowError)
     try:
         given = np.asarray(data)
         kind = given.dtype.kind
         if kind not in "bcUSV" and isinstance(data, list | tuple) and _holds_bool(data):
             kind = "b"  # one True among numbers: numpy made it 1.0
-        if kind in "bcUSV":  # numpy would cast booleans and text, and drop imaginary parts
-            kind = {"b": "booleans", "c": "complex numbers"}.get(kind, "text")
-            raise InvalidArgumentError(f"{field} must be real numbers, not {kind}", field=field)
+    except failures as error:
+        raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None
+    if kind in "bcUSV":  # numpy would cast booleans and text, and drop imaginary parts
+        kind = {"b": "booleans", "c": "complex numbers"}.get(kind, "text")
+        raise InvalidArgumentError(f"{field} must be real numbers, not {kind}", field=field)
+    try:
         return np.array(given, dtype=np.float64) if copy else np.asarray(given, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError) as error:
-        if isinstance(error, InvalidArgumentError):
-            raise
+    except failures as error:
         raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None

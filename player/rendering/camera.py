@@ -114,7 +114,7 @@ class Camera:
         else:
             farthest = self.zoom_limit if self.zoom_limit is not None else self.near * ZOOM_OUT_NEARS
         farthest = max(farthest, self.distance)  # never jump in from beyond the limit
-        self.distance = float(np.clip(self.distance * factor, closest, max(farthest, closest)))
+        self.distance = float(np.clip(self.distance * factor, closest, farthest))  # closest <= farthest
 
     def pan(self, dx: float, dy: float) -> None:
         """Slide target and eye sideways/up by fractions of the distance."""

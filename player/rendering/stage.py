@@ -8,6 +8,7 @@ instanced draw call). No Python loop runs over instances.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -425,12 +426,13 @@ class Stage:
         """Every instanced draw of the frame at time ``t`` (seconds since the start; one finite
         number, else ``InvalidArgumentError``). A ``TimeRangeError`` names ``t`` itself, not the
         clip times it maps to."""
-        given = as_float_array(t, "time")
-        if given.ndim != 0:
-            raise InvalidArgumentError(
-                f"time must be one number of seconds, got shape {given.shape}", field="time"
-            )
-        t = float(given)
+        if type(t) is not float or not math.isfinite(t):  # the window and render pass floats
+            given = as_float_array(t, "time")
+            if given.ndim != 0:
+                raise InvalidArgumentError(
+                    f"time must be one number of seconds, got shape {given.shape}", field="time"
+                )
+            t = float(given)
         try:
             return [batch for character in self.characters for batch in character.batches(t, self.loop)]
         except TimeRangeError as failure:

@@ -183,7 +183,7 @@ def raw_samples(
     became a ramp and a fit overshot 5x with "0 error")."""
     if rate is not None:
         times = bake_times(channel.start, channel.end, rate)
-    elif _straight_between_keys(channel) or channel.key_count < 2:
+    elif _straight_between_keys(channel):
         times = np.array(channel.times)
     else:
         keys = np.asarray(channel.times)
@@ -209,8 +209,10 @@ def fit_clip(
 ) -> tuple[Clip, FitReport]:
     """Every track of ``clip`` refitted as cubic keys within the tolerances; also the report.
 
-    Raw samples are each channel at its own key times (for BVH or baked clips, one key per
-    sample) or, with ``rate``, on a grid ``start + i / rate`` over its range. Translation,
+    Raw samples are each channel's ``raw_samples``: its key times where it moves in straight
+    lines or arcs between keys (BVH or baked clips, one key per sample), else its keys and
+    ``SPAN_SAMPLES`` points inside each span, or with ``rate`` a grid ``start + i / rate`` over
+    its range. Translation,
     scale and free channels use ``tolerance`` (scale too, as a plain distance between scale
     vectors); rotations ``angle_tolerance`` in degrees. Targets, paths and pre/post modes stay.
     """

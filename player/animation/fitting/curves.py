@@ -34,10 +34,9 @@ from player.animation.fitting.inputs import (
 )
 from player.animation.fitting.spans import (
     SpanFit,
-    arc_distances,
     fit_rotation_span,
     fit_vector_span,
-    interval_points,
+    interval_detours,
 )
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
@@ -241,10 +240,7 @@ def rotation_fit_errors(channel: RotationChannel, times: np.ndarray, raw: np.nda
     errors = rotation_errors(channel, times, raw)
     if len(times) < 2:
         return errors
-    inside = interval_points(times, VERIFY_CHECKS)
-    starts, ends = (np.repeat(ends, VERIFY_CHECKS, axis=0) for ends in (raw[:-1], raw[1:]))
-    detour = np.degrees(arc_distances(channel.evaluate(inside), starts, ends))
-    detour = detour.reshape(len(times) - 1, VERIFY_CHECKS).max(axis=1)
+    detour = np.degrees(interval_detours(channel.evaluate, times, raw, VERIFY_CHECKS))
     errors[:-1] = np.maximum(errors[:-1], detour)
     errors[1:] = np.maximum(errors[1:], detour)
     return errors

@@ -11,6 +11,7 @@ removes the radial part), which makes an 8×8 system; errors are the true angles
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -206,11 +207,23 @@ def detour_angle(span: _Span, m: np.ndarray) -> float:
     off); counting this in the span's error keeps the tolerance between samples too."""
     ends = np.concatenate([[0.0], span.u, [1.0]])
     points = np.concatenate([span.p0[None], span.samples, span.p1[None]])
-    h00, h01, h10, h11 = hermite_basis(interval_points(ends, ARC_CHECKS))
-    curve = h00[:, None] * span.p0 + h01[:, None] * span.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
-    starts = np.repeat(points[:-1], ARC_CHECKS, axis=0)
-    finishes = np.repeat(points[1:], ARC_CHECKS, axis=0)
-    return float(arc_distances(curve, starts, finishes).max())
+
+    def curve(u: np.ndarray) -> np.ndarray:
+        h00, h01, h10, h11 = hermite_basis(u)
+        return h00[:, None] * span.p0 + h01[:, None] * span.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
+
+    return float(interval_detours(curve, ends, points, ARC_CHECKS).max())
+
+
+def interval_detours(
+    curve: Callable[[np.ndarray], np.ndarray], times: np.ndarray, points: np.ndarray, count: int
+) -> np.ndarray:
+    """Radians (len(times) - 1,): per interval between samples ``points`` (at ``times``), how far
+    ``curve`` (rotations at given times) strays from the arc joining them, at ``count`` points."""
+    starts = np.repeat(points[:-1], count, axis=0)
+    finishes = np.repeat(points[1:], count, axis=0)
+    distances = arc_distances(curve(interval_points(times, count)), starts, finishes)
+    return distances.reshape(len(times) - 1, count).max(axis=1)
 
 
 def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float) -> SpanFit:

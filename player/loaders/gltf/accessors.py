@@ -186,14 +186,16 @@ def read_accessor(
 def synthesized(document: GltfDocument, accessor: Accessor) -> np.ndarray:
     """The zeros an accessor without a bufferView starts from, refused when absurdly large (all
     such accessors of a file together: each is a few bytes of JSON)."""
-    needed = accessor.count * accessor.components * 8
-    document.synthesized_bytes += needed
-    if document.synthesized_bytes > MAX_SYNTHETIC_BYTES:
-        raise document.error(
-            f"accessors[{accessor.index}].count",
-            f"{accessor.count} elements without a bufferView would bring the file's accessors without "
-            f"one to {document.synthesized_bytes} bytes (limit {MAX_SYNTHETIC_BYTES})",
-        )
+    document.spend(
+        "synthesized bytes",
+        accessor.count * accessor.components * 8,
+        MAX_SYNTHETIC_BYTES,
+        f"accessors[{accessor.index}].count",
+        lambda total: (
+            f"{accessor.count} elements without a bufferView would bring the file's accessors "
+            f"without one to {total} bytes (limit {MAX_SYNTHETIC_BYTES})"
+        ),
+    )
     return np.zeros(element_shape(accessor, accessor.count), dtype=accessor.dtype.newbyteorder("="))
 
 

@@ -166,11 +166,13 @@ def load_track(
     keys = accessor_info(document, input_index).count
     expected_rows(document, accessor_info(document, output_index).count, keys, interpolation, target, where)
     times = read_accessor(document, input_index, sampler.at("input"), ("SCALAR",), FLOAT_ONLY)[:, 0]
-    document.animation_keys += len(times)  # channels can share one sampler's keys any number of times
-    if document.animation_keys > MAX_ANIMATION_KEYS:
-        raise document.error(
-            where, f"the file's animation channels add up to more than {MAX_ANIMATION_KEYS} keys"
-        )
+    document.spend(  # channels can share one sampler's keys any number of times
+        "animation keys",
+        len(times),
+        MAX_ANIMATION_KEYS,
+        where,
+        f"the file's animation channels add up to more than {MAX_ANIMATION_KEYS} keys",
+    )
     if np.any(times < 0.0):  # glTF 2.0: an animation's time starts at 0 (input[0] >= 0)
         key = int(np.argmax(times < 0.0))
         raise document.error(

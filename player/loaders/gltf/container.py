@@ -172,9 +172,9 @@ class GltfDocument:
         self._collections: dict[str, list[JsonObject]] = {}
         #: Accessors decoded so far (read-only arrays), and the bytes of those without a bufferView.
         self.decoded: dict[int, np.ndarray] = {}
-        self.synthesized_bytes = 0
-        #: Running totals of what the file makes, against the loaders' limits on a whole file.
-        self.drawn_vertices = self.animation_keys = self.image_pixels = 0
+        #: Running totals of what the file makes, against the loaders' limits on a whole file
+        #: (``spend``): a small file can reuse one accessor, sampler or image any number of times.
+        self.spent: dict[str, int] = {}
         nodes = data.get("nodes")
         if isinstance(nodes, list) and len(nodes) > MAX_NODES:
             raise self.error("nodes", f"{len(nodes)} nodes, more than the {MAX_NODES} a file may have")
@@ -184,6 +184,16 @@ class GltfDocument:
     def error(self, location: str, reason: str) -> GltfFormatError:
         """A ``GltfFormatError`` naming this file, ``location`` and ``reason``."""
         return GltfFormatError(self.label, location, reason)
+
+    def spend(
+        self, budget: str, amount: int, limit: int, location: str, reason: str | Callable[[int], str]
+    ) -> None:
+        """Add ``amount`` to the file's running total of ``budget``; past ``limit``, raise the
+        error at ``location`` with ``reason`` (or ``reason(total)``)."""
+        total = self.spent.get(budget, 0) + amount
+        self.spent[budget] = total
+        if total > limit:
+            raise self.error(location, reason(total) if callable(reason) else reason)
 
     def items(self, collection: str) -> list[JsonObject]:
         """The top-level list ``collection`` (``nodes``, ``accessors`` ...), each entry an object."""

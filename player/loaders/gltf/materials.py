@@ -172,11 +172,13 @@ def decode_image(document: GltfDocument, index: int) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(io.BytesIO(data), formats=IMAGE_FORMATS) as picture:
-                document.image_pixels += picture.width * picture.height  # before decoding
-                if document.image_pixels > MAX_IMAGE_PIXELS:
-                    raise document.error(
-                        where, f"the file's images add up to more than {MAX_IMAGE_PIXELS} pixels"
-                    )
+                document.spend(  # before decoding
+                    "image pixels",
+                    picture.width * picture.height,
+                    MAX_IMAGE_PIXELS,
+                    where,
+                    f"the file's images add up to more than {MAX_IMAGE_PIXELS} pixels",
+                )
                 return np.array(rgba_pixels(picture))
     except (
         OSError,

@@ -147,12 +147,13 @@ def load_primitive(
     count = len(positions)
     indices = triangles(document, primitive, mode, count)
     normals = attribute(document, attributes, "NORMAL", ("VEC3",), FLOAT_ONLY + NORMALIZED_SIGNED, count)
-    document.drawn_vertices += count if normals is not None else indices.size  # flat normals split corners
-    if document.drawn_vertices > MAX_DRAWN_VERTICES:  # a file can reuse one accessor in any number of meshes
-        raise document.error(
-            attributes.location,
-            f"the file's meshes add up to more than {MAX_DRAWN_VERTICES} vertices to draw",
-        )
+    document.spend(  # a file can reuse one accessor in any number of meshes
+        "drawn vertices",
+        count if normals is not None else indices.size,  # flat normals split corners
+        MAX_DRAWN_VERTICES,
+        attributes.location,
+        f"the file's meshes add up to more than {MAX_DRAWN_VERTICES} vertices to draw",
+    )
     colors = attribute(
         document, attributes, "COLOR_0", ("VEC3", "VEC4"), FLOAT_ONLY + NORMALIZED_UNSIGNED, count
     )

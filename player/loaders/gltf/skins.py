@@ -114,9 +114,7 @@ def vertex_influences(
         raise document.error(where, f"vertex {vertex} has a negative weight: {weights[vertex].tolist()}")
     sums = weights.sum(axis=1)
     off = (sums > 0) & (np.abs(sums - 1.0) > WEIGHT_SUM_TOLERANCE * (weights > 0).sum(axis=1))
-    weights = np.where(
-        off[:, None], weights / np.where(off, sums, 1.0)[:, None], weights
-    )  # not in place: shared
+    weights = weights / np.where(off, sums, 1.0)[:, None]  # not in place: shared; x / 1.0 is x
     joints = np.where(weights > 0, joints, 0).astype(np.uint16)
     return joints, weights.astype(np.float32)
 
