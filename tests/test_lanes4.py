@@ -1,4 +1,4 @@
-"""Four-lane vector steps of the compiled loops: the same bits as the scalar formulas."""
+"""Vector steps of the compiled loops: the same results as the scalar formulas."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numba
 import numpy as np
 import pytest
 
-from player.animation.block_kernels import arc_slerp, curve_values
-from player.animation.lanes4 import blend4, horner4, inner_c_order
+from player.animation.block_kernels import _search, arc_slerp, curve_values
+from player.animation.lanes4 import blend4, horner4, inner_c_order, step_if_at_or_before
 
 
 @numba.njit(cache=False)
@@ -28,6 +28,18 @@ def _horner_rows(coefficients, u, out):  # pragma: no cover - compiled by numba
 @numba.njit(cache=False)
 def _inner_c_order(array):  # pragma: no cover - compiled by numba
     return inner_c_order(array)
+
+
+@numba.njit(cache=False)
+def _steps(keys, times, steps, out):  # pragma: no cover - compiled by numba
+    for i in range(out.shape[0]):
+        out[i] = step_if_at_or_before(keys[i], times[i], steps[i])
+
+
+@numba.njit(cache=False)
+def _searches(times, queries, out):  # pragma: no cover - compiled by numba
+    for i in range(queries.shape[0]):
+        out[i] = _search(times, queries[i])
 
 
 @numba.njit(cache=False, fastmath={"contract"})
@@ -127,3 +139,30 @@ def test_the_loops_refuse_arrays_whose_rows_are_not_c_ordered() -> None:
     assert _inner_c_order(np.zeros((3, 4, 5))[:, 1:2])  # so may an axis of length 1
     assert not _inner_c_order(np.zeros((3, 4, 5))[:, ::2])
     assert not _inner_c_order(np.zeros((3, 5, 4)).transpose(0, 2, 1))
+
+
+def test_step_if_at_or_before_is_the_step_where_the_key_is_not_after_the_time() -> None:
+    specials = [0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, np.nan, 5e-324, np.nextafter(1.0, 2.0)]
+    pairs = [(a, b) for a in specials for b in specials]
+    keys, times = np.array([a for a, _ in pairs]), np.array([b for _, b in pairs])
+    rng = np.random.default_rng(11)
+    keys = np.concatenate([keys, rng.normal(size=500)])
+    times = np.concatenate([times, rng.normal(size=500)])
+    steps = rng.integers(0, 2**40, keys.size)
+    out = np.full(keys.size, -1, dtype=np.int64)
+    _steps(keys, times, steps, out)
+    np.testing.assert_array_equal(out, np.where(keys <= times, steps, 0))  # NaN compares false: 0
+
+
+def test_the_compiled_span_search_has_no_branch_on_its_key_compares() -> None:
+    """A scalar compare-and-jump per halving (what LLVM's x86 cmov conversion had made of a
+    select) mispredicts half the time on random times; the search must compare into a mask."""
+    times = np.linspace(0.0, 1.0, 30)
+    queries = np.random.default_rng(2).uniform(-0.5, 1.5, 64)
+    out = np.empty(queries.size, dtype=np.int64)
+    _searches(times, queries, out)
+    np.testing.assert_array_equal(out, np.maximum(np.searchsorted(times, queries, side="right") - 1, 0))
+    assembly = next(iter(_searches.inspect_asm().values()))
+    instructions = [line.split()[0] for line in assembly.splitlines() if line.startswith("\t")]
+    assert not [name for name in instructions if name.lstrip("v") in ("ucomisd", "comisd")]
+    assert [name for name in instructions if name.lstrip("v").startswith("cmp") and name.endswith("sd")]

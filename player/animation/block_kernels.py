@@ -15,7 +15,7 @@ import numba
 import numpy as np
 
 from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR, MAX_CYCLES, too_far_outside
-from player.animation.lanes4 import blend4, horner4, inner_c_order
+from player.animation.lanes4 import blend4, horner4, inner_c_order, step_if_at_or_before
 
 _jit = numba.njit(cache=True, nogil=True, boundscheck=False)
 
@@ -40,8 +40,8 @@ def refuse_too_far(status: int) -> None:
 def _search(times, t):  # pragma: no cover - compiled by numba
     """Span of ``t``: the last key at or before it (0 before the first), by binary search.
 
-    The same as ``max(searchsorted(times, t, side="right") - 1, 0)``, written so that each
-    halving is a conditional move rather than a branch the processor must guess.
+    The same as ``max(searchsorted(times, t, side="right") - 1, 0)``, written so that no
+    halving is a branch the processor must guess (``lanes4.step_if_at_or_before``).
     """
     return _search_in(times, t, 0, times.shape[0])
 
@@ -51,7 +51,7 @@ def _search_in(times, t, low, size):  # pragma: no cover - compiled by numba
     """``_search`` within keys ``low .. low + size - 1`` (``low`` when ``t`` is before them all)."""
     while size > 1:
         half = size >> 1
-        low = low + half if times[low + half] <= t else low
+        low += step_if_at_or_before(times[low + half], t, half)
         size -= half
     return low
 

@@ -1,4 +1,4 @@
-"""Four-lane float64 steps for the compiled loops, written as LLVM vector code (numba intrinsics).
+"""Inner steps of the compiled loops written as LLVM vector code (numba intrinsics).
 
 numba leaves LLVM's straight-line (SLP) vectorizer off, so four statements that write one
 quaternion, or four columns of one Horner product, compile to scalar code, and its loop
@@ -6,7 +6,8 @@ vectorizer turns a loop over arcs into gathers. These steps load, compute and st
 consecutive float64 values as one vector, with the same operations and roundings as the
 scalar formulas they replace, so the loops that use them give the same bits (at 1 000
 instances the 8-arc slerp of ``bench/sampling_bench.py`` runs 1.5x faster, its 36-column
-product 1.1x).
+product 1.1x). ``step_if_at_or_before`` is a binary search's halving step done by a vector
+compare, so that it stays free of branches (see there).
 
 Each takes arrays laid out in C order past their first axis and element offsets counted from
 the array's first element; the callers check the strides once per call (``inner_c_order``).
@@ -95,6 +96,38 @@ def horner4(typingctx, out, at, coefficients, first, stride, u):  # pragma: no c
             value = builder.fadd(builder.fmul(value, lanes_u), row)
         builder.store(value, _lanes(context, builder, sig.args[0], out_value, at_value), align=8)
         return context.get_dummy_value()
+
+    return signature, codegen
+
+
+_LANES2 = ir.VectorType(ir.DoubleType(), 2)
+_MASKS2 = ir.VectorType(ir.IntType(64), 2)
+
+
+@intrinsic
+def step_if_at_or_before(typingctx, key, t, step):  # pragma: no cover - compiled by numba
+    """``step if key <= t else 0`` (0 when either is NaN), computed without a branch.
+
+    Written as a select, a binary search's step compiles to a conditional move, which LLVM's
+    x86 back end then turns back into a branch because it lies on the loop's dependency chain
+    (``x86-cmov-conversion``); on keys sought at random times that branch is a coin toss, and
+    its mispredictions made a search of 30 keys cost three times what it needs. Here the
+    compare is a vector compare whose all-ones or all-zeros lane masks the step, which no pass
+    turns into a branch.
+    """
+    if not (key == types.float64 and t == types.float64 and isinstance(step, types.Integer)):
+        return None
+    signature = types.int64(types.float64, types.float64, types.int64)
+
+    def codegen(context, builder, sig, args):
+        key_value, t_value, step_value = args
+        step_value = context.cast(builder, step_value, sig.args[2], types.int64)
+        lane = ir.Constant(ir.IntType(32), 0)
+        keys = builder.insert_element(ir.Constant(_LANES2, ir.Undefined), key_value, lane)
+        times = builder.insert_element(ir.Constant(_LANES2, ir.Undefined), t_value, lane)
+        mask = builder.sext(builder.fcmp_ordered("<=", keys, times), _MASKS2)
+        steps = builder.insert_element(ir.Constant(_MASKS2, ir.Undefined), step_value, lane)
+        return builder.extract_element(builder.and_(mask, steps), lane)
 
     return signature, codegen
 
