@@ -1144,3 +1144,17 @@ def test_ragged_values_are_refused_by_field() -> None:
         Channel([0, 1], [[0, 1], [1]])
     assert caught.value.field == "value"
     assert Channel([0, 1], [1, 2]).is_scalar and not Channel([0, 1], [[1], [2]]).is_scalar
+
+
+def test_masked_arrays_are_read_only_where_nothing_is_masked() -> None:
+    """numpy reads the values under a mask: a masked key or time must be refused, not used."""
+    values = np.ma.masked_array([0.0, 99.0, 2.0], mask=[False, True, False])
+    with pytest.raises(InvalidArgumentError, match="value has masked entries") as caught:
+        Channel([0.0, 1.0, 2.0], values)
+    assert caught.value.field == "value"
+    sampler = Sampler(Clip("c", [Track("a", "x", Channel([0.0, 1.0], [0.0, 1.0]))]), 2)
+    with pytest.raises(InvalidArgumentError, match="times has masked entries"):
+        sampler.sample(np.ma.masked_array([0.5, 7.0], mask=[False, True]))
+    unmasked = np.ma.masked_array([0.0, 10.0, 2.0], mask=False)
+    assert Channel([0.0, 1.0, 2.0], unmasked).evaluate(1.0) == 10.0
+    np.testing.assert_array_equal(sampler.sample(np.ma.masked_array([0.5, 0.25])).scalars[:, 0], [0.5, 0.25])

@@ -302,8 +302,12 @@ def test_compiled_block_loops_refuse_arrays_of_the_wrong_size() -> None:
     t = np.full((4, 1), 0.5)
     with pytest.raises(InvalidArgumentError, match="4 instances"):
         block.locate(t, None, block.new_scratch(3))
-    with pytest.raises(InvalidArgumentError, match="4 instances"):
-        block.locate(t, block.new_cursors(2))
+    bad_cursors = [block.new_cursors(2), block.new_cursors(4).astype(np.int32), np.zeros((4, 1)), [[0]] * 4]
+    frozen = block.new_cursors(4)
+    frozen.flags.writeable = False
+    for cursors in [*bad_cursors, frozen]:  # each would be compiled anew, fail inside, or not update
+        with pytest.raises(InvalidArgumentError, match=r"cursors must be writable int64 of shape \(4, 1\)"):
+            block.locate(t, cursors)
     located = block.locate(t, None)
     with pytest.raises(InvalidArgumentError, match="out must be"):
         block.evaluate_at(*located, out=np.empty((3, 3)))

@@ -17,6 +17,7 @@ from player.animation.block_kernels import NO_SPAN, flat, refuse_too_far
 from player.animation.block_kernels import locate as kernel_locate
 from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
+from player.animation.validation import checked_cursors
 from player.errors import InvalidArgumentError
 from player.maths.numbers import real_array
 
@@ -128,11 +129,12 @@ class KeyBlock:
         scratch = LocateScratch(count) if scratch is None else scratch
         sequential = cursors is not None
         # The compiled loop does not check bounds: every array must hold ``count`` instances.
-        if scratch.spans.shape != (count, 1) or (sequential and cursors.shape != (count, 1)):
+        if scratch.spans.shape != (count, 1):
             raise InvalidArgumentError(
-                f"scratch and cursors must be for {count} instances, got {scratch.spans.shape[0]} and "
-                f"{None if cursors is None else cursors.shape}"
+                f"scratch must be for {count} instances, got {scratch.spans.shape[0]}", field="scratch"
             )
+        if sequential:
+            checked_cursors(cursors, (count, 1), "cursors")
         status = self.locate_rows(flat(t), cursors.reshape(-1) if sequential else None, scratch)
         return scratch.local_times[status], scratch.spans, scratch.u
 

@@ -16,7 +16,7 @@ from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip, Run
 from player.animation.key_block import KeyBlock
 from player.animation.pose import Pose
-from player.animation.validation import all_finite, as_float_array, per_instance
+from player.animation.validation import all_finite, as_float_array, checked_cursors, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 
 MODES = ("sequential", "random")
@@ -231,19 +231,7 @@ class Sampler:
         """``state.cursors[name]``, refused unless it is still a writable int64 array of the
         shape the sampler made (the compiled loops do not check bounds)."""
         cursors = self.state.cursors.get(name)
-        shape = self._cursor_shapes[name]
-        if (
-            not isinstance(cursors, np.ndarray)
-            or cursors.shape != shape
-            or cursors.dtype != np.int64
-            or not cursors.flags.writeable
-        ):
-            raise InvalidArgumentError(
-                f"state.cursors[{name!r}] must be writable int64 of shape {shape}, got "
-                f"{getattr(cursors, 'dtype', type(cursors).__name__)} {getattr(cursors, 'shape', '')}",
-                field="cursors",
-            )
-        return cursors
+        return checked_cursors(cursors, self._cursor_shapes[name], f"state.cursors[{name!r}]")
 
     def advance(self, dt: float) -> None:
         """Move every playhead forward by ``speed * dt`` seconds (dt may be negative); a ``dt``

@@ -28,6 +28,23 @@ def _all_finite(values):  # pragma: no cover - compiled by numba
     return finite
 
 
+def checked_cursors(cursors: object, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``cursors``, refused unless a writable int64 ndarray of ``shape``: the compiled loops
+    update them in place and do not check bounds (another dtype would also compile them anew)."""
+    if (
+        not isinstance(cursors, np.ndarray)
+        or cursors.shape != shape
+        or cursors.dtype != np.int64
+        or not cursors.flags.writeable
+    ):
+        raise InvalidArgumentError(
+            f"{what} must be writable int64 of shape {shape}, got "
+            f"{getattr(cursors, 'dtype', type(cursors).__name__)} {getattr(cursors, 'shape', '')}",
+            field="cursors",
+        )
+    return cursors
+
+
 def all_finite(values: np.ndarray) -> bool:
     """True when every value of a float64 array is finite (one compiled pass, no temporary):
     the checks on per-frame paths."""

@@ -30,10 +30,15 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
     """``data`` as a plain float64 ndarray (a new one, or with ``copy=False`` the array itself
     when it is one already: the maths functions' per-frame path; subclasses such as
     ``np.matrix`` become plain arrays, whose operators the formulas assume);
-    ``InvalidArgumentError`` (with ``field``) for booleans, complex numbers, text and what is
-    not numeric or is ragged."""
+    ``InvalidArgumentError`` (with ``field``) for booleans, complex numbers, text, masked
+    arrays with masked entries (numpy would read the values under the mask) and what is not
+    numeric or is ragged."""
     if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
         return data.copy(order="K") if copy else data
+    if isinstance(data, np.ma.MaskedArray):
+        if np.ma.is_masked(data):
+            raise InvalidArgumentError(f"{field} has masked entries, which are not numbers", field=field)
+        data = data.data
     failures = (TypeError, ValueError, OverflowError)
     try:
         given = np.asarray(data)
