@@ -30,7 +30,7 @@ layout(std140, binding = 3) uniform KeyData { vec4 key_data[KEYS_UNIFORM]; };
 #else
 layout(std430, binding = 3) readonly buffer KeyData { vec4 key_data[]; };    // KEY_STRIDE per key
 #endif
-layout(std430, binding = 13) readonly buffer Buckets { int bucket_spans[]; };  // per channel grid
+layout(std430, binding = 13) readonly buffer Buckets { ivec2 bucket_spans[]; };  // per channel grid: first, last span
 // Every declared block counts against the limit of 8 or more, so a generated main declares
 // only the outputs it writes (and needs no tables: they are its constants).
 #ifndef GENERATED_MAIN
@@ -45,19 +45,22 @@ uniform int u_channel_count;
 uniform int u_node_count;
 
 // The span k with key k <= t < key k+1, or the padding span k = count-1 when t is the last key
-// (it holds that key, so on-key values are exact without a test): the span at the start of
-// t's bucket (an even grid over the key range), then a short walk. ``t`` is the time since the
+// (it holds that key, so on-key values are exact without a test): t's bucket (an even grid
+// over the key range) holds the first and last span t can lie in, and a binary search between
+// them finds it. Every instance of a channel takes the same number of halvings (track.z, the
+// most any bucket needs), each a select rather than a branch: no loop runs longer for some
+// invocations than for others, however unevenly the keys lie. ``t`` is the time since the
 // channel's first key, as the key times are.
 int find_span(Channel channel, float t) {
     int first = channel.info.y;
-    int last_key = channel.info.z - 1;
     int bucket = clamp(int(t * channel.range.w), 0, channel.modes.w - 1);
-    int span = bucket_spans[channel.modes.z + bucket];
-    while (span < last_key && key_times[first + span + 1].x <= t) {
-        ++span;
-    }
-    while (span > 0 && key_times[first + span].x > t) {
-        --span;
+    ivec2 bounds = bucket_spans[channel.modes.z + bucket];
+    int span = bounds.x;
+    int size = bounds.y - bounds.x + 1;
+    for (int halving = 0; halving < channel.track.z; ++halving) {
+        int step = size >> 1;
+        span = key_times[first + span + step].x <= t ? span + step : span;
+        size -= step;
     }
     return span;
 }

@@ -27,7 +27,8 @@ struct Channel {
     vec4 slope_post;  // the same after the last key
     vec4 delta;       // vector: last - first value; rotation: log(q_last q_first^-1)
     ivec4 track;      // x: 1 when keyed at the previous lane's times with its modes;
-                      // y: 1 when a span does not start at its key (step_next)
+                      // y: 1 when a span does not start at its key (step_next);
+                      // z: the halvings of find_span's binary search within a bucket
     // Rotation lanes: delta and the velocities again in float64, so that the angle turned by
     // cycles or an overshoot is found (and reduced modulo 2 pi) in double precision.
     dvec4 delta64;

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -723,3 +724,172 @@ def test_far_times_turn_as_on_the_cpu_and_are_refused_where_the_cpu_refuses(ctx,
             Sampler(clip, 1).sample(too_far)  # the CPU refuses there too
     finally:
         crowd.release()
+
+
+def test_the_bucket_grid_bounds_every_float32_time_the_shader_can_look_up() -> None:
+    """Each bucket holds the first and last span of any float32 time the shader's float32 bucket
+    index sends there, and its halvings cover them, for even, uneven and clustered keys."""
+    from player.rendering.gpu_animation.lanes import span_buckets
+
+    rng = np.random.default_rng(31)
+    layouts = [
+        np.arange(10_000) / 120.0,  # a long capture: float32 bucket indices near the edges
+        np.append(np.linspace(0.0, 1.0, 5000), 1e4),  # nearly every key in the first bucket
+        np.cumsum(rng.exponential(1.0, 3000) ** 4) + 7.0,  # clusters and gaps, far from 0
+        np.array([0.0, 1.0]),
+        np.array([2.0, 2.5, 4.0]),
+    ]
+    for times in layouts:
+        table, rate, halvings = span_buckets(times)
+        keys32 = (times - times[0]).astype(np.float32)
+        t32 = np.concatenate(
+            [rng.uniform(0.0, float(keys32[-1]), 200_000), keys32, np.nextafter(keys32, -np.inf)]
+        ).astype(np.float32)
+        t32 = t32[t32 >= 0]
+        bucket = np.clip((t32 * np.float32(rate)).astype(np.int64), 0, len(table) - 1)
+        span = np.clip(np.searchsorted(keys32, t32, side="right") - 1, 0, len(times) - 1)
+        assert np.all(table[bucket, 0] <= span) and np.all(span <= table[bucket, 1]), len(times)
+        assert np.all(table[:, 1] - table[:, 0] < 2**halvings)
+
+
+def test_long_and_unevenly_keyed_tracks_find_their_spans_in_bounded_steps(ctx) -> None:
+    # Keys: 70 000 in the first second and one 1 000 s later, so the first bucket of the even
+    # grid holds all of them. The shader had walked from the bucket's first span key by key and
+    # llvmpipe stops a loop after 65 535 steps: times past that span came out wrong (-26.8 for a
+    # sine in [-1, 1]) and an update took over a second; a bucket's binary search is bounded.
+    # Then a 10 000-key capture at 120 Hz with a time whose float32 bucket index lands a
+    # bucket past its span: the generated pass's backward walk had given the other instances of
+    # its SIMD group u = 0.
+    rng = np.random.default_rng(32)
+    uneven = np.append(np.linspace(0.0, 1.0, 70_000), 1e6)
+    capture = np.arange(10_000) / 120.0
+    # Times the float32 bucket index sends a bucket past their span: the first key of that
+    # bucket is after them (the even grid's span at each bucket's start, as the old table had).
+    candidates = rng.uniform(0.0, capture[-1], 100_000)
+    rate = np.float32(2 * (len(capture) - 1) / capture[-1])
+    index = (candidates.astype(np.float32) * rate).astype(np.int64)
+    starts = np.searchsorted(capture, index / np.float64(rate), side="right") - 1
+    behind = candidates[capture.astype(np.float32)[starts] > candidates.astype(np.float32)]
+    assert len(behind)
+    for key_times, times in [
+        (uneven, rng.uniform(0.0, 1.0, 512)),
+        (capture, np.concatenate([behind[:1], np.arange(1, 8) + 0.0037])),  # one SIMD group of 8
+    ]:
+        values = np.stack(
+            [np.sin(key_times * 50.0), np.cos(key_times * 5.0), np.zeros(len(key_times))], axis=1
+        )
+        channel = Channel(key_times, values, rule_in="linear", rule_out="linear")
+        clip = Clip("long", [Track("a", "translation", channel)])
+        crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), times)
+        try:
+            assert_pose_equal(crowd, clip, times)
+        finally:
+            crowd.release()
+
+
+def _wave_variant(tmp_path: Path, name: str, change) -> str:
+    """assets/clips/wave.clip.json with ``change(document)`` applied, saved as ``name``."""
+    import json
+
+    document = json.loads(asset_path("clips/wave.clip.json").read_text())
+    document["name"] = name
+    change(document)
+    path = tmp_path / f"{name}.clip.json"
+    path.write_text(json.dumps(document))
+    return str(path)
+
+
+def _blink(document: dict) -> dict:
+    (blink,) = [channel for channel in document["channels"] if channel["path"] == "blink"]
+    return blink
+
+
+def test_free_channels_neither_fail_nor_limit_the_gpu_stage(ctx, tmp_path: Path) -> None:
+    # Nothing draws a free channel (here the wave's head.blink), but the GPU stage had packed it:
+    # a key of 1e39 failed the float32 packing with a ValueError, and a linear extrapolation of
+    # 1e31/s narrowed the drawable times to 1.7e7 s. Both draw as the CPU path draws them.
+    def huge_key(document: dict) -> None:
+        _blink(document)["keys"][1]["value"] = 1e39
+
+    def steep(document: dict) -> None:
+        blink = _blink(document)
+        blink["post"], blink["keys"][1]["out"], blink["keys"][2]["value"] = "linear", "linear", 1e30
+
+    for name, change in (("huge", huge_key), ("steep", steep)):
+        stage = crowd_stage(None, [_wave_variant(tmp_path, name, change)], 3, seed=1)
+        renderer = Renderer(ctx, (64, 48), 0)
+        animator = GpuStageAnimator(renderer, stage)
+        try:
+            (entry,) = animator.characters
+            assert entry.crowds, name  # the GPU path took it
+            character = stage.characters[0]
+            for t in (0.5, 1e9):
+                animator.batches(t)
+                assert ctx.error == "GL_NO_ERROR"
+                world, _, _ = character.pose(t, stage.loop)
+                (crowd,) = entry.crowds
+                assert_matrices_close(character.placement[:, None] @ crowd.read_world(), world)
+        finally:
+            animator.release()
+            renderer.release()
+
+
+def test_drawn_values_beyond_float32_and_bad_frame_times_are_refused_by_field(ctx, tmp_path: Path) -> None:
+    def far(document: dict) -> None:
+        (root,) = [c for c in document["channels"] if c["path"] == "translation"]
+        root["keys"][1]["value"] = [1e39, 0.0, 0.0]
+
+    stage = crowd_stage(None, [_wave_variant(tmp_path, "far", far)], 2, seed=1)
+    renderer = Renderer(ctx, (64, 48), 0)
+    try:
+        with pytest.raises(
+            InvalidArgumentError, match=r"root.translation has keys .* beyond float32"
+        ) as raised:
+            GpuStageAnimator(renderer, stage)  # was a ValueError from writing inf into the shader
+        assert raised.value.field == "clip"
+        animator = GpuStageAnimator(renderer, robot_stage(2))
+        try:
+            for bad in (math.nan, math.inf, np.array([1.0, 2.0]), "1"):
+                with pytest.raises(InvalidArgumentError, match="time"):
+                    animator.batches(bad)
+        finally:
+            animator.release()
+    finally:
+        renderer.release()
+
+
+def test_gpu_stage_time_range_errors_name_the_stage_time(ctx) -> None:
+    """As ``Stage.batches``: the time given, not the clip time (offset and speed applied)."""
+    stage = robot_stage(3)
+    renderer = Renderer(ctx, (64, 48), 0)
+    animator = GpuStageAnimator(renderer, stage)
+    try:
+        t = 2.0**60
+        with pytest.raises(TimeRangeError) as gpu:
+            animator.batches(t)
+        with pytest.raises(TimeRangeError) as cpu:
+            stage.batches(t)
+        assert gpu.value.time == cpu.value.time == t
+    finally:
+        animator.release()
+        renderer.release()
+
+
+@pytest.mark.parametrize("mode", ["cycle", "bounce", "cycle_offset"])
+def test_the_gpu_never_draws_a_time_the_cpu_refuses(ctx, mode: str) -> None:
+    # Cycles count from the first key: the GPU's limit had been a period too far out (at
+    # t = 2**53 over keys [0, 1] the CPU refused and the GPU drew).
+    track = Track(
+        "a", "translation", Channel([0.0, 1.0], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], pre=mode, post=mode)
+    )
+    clip = Clip("c", [track])
+    gpu_clip = GpuClip(ctx, clip, chain_skeleton(["a"]))
+    low, high = gpu_clip.drawable_times
+    sampler = Sampler(clip, 1)
+    for t in (low, high):  # the limits themselves are drawn by both
+        sampler.sample(np.array([t]))
+    for t in (2.0**53, -(2.0**53)):
+        with pytest.raises(TimeRangeError):
+            sampler.sample(np.array([t]))
+        assert not low <= t <= high
+    gpu_clip.release()

@@ -358,6 +358,55 @@ def test_channels_keyed_alone_are_sampled_together_per_pose_array() -> None:
         )
 
 
+@pytest.mark.parametrize("count", [40, 600])
+def test_channels_keyed_alone_on_one_range_share_one_time_mapping(count: int) -> None:
+    """Channels keyed alone are reordered so that those with the same first and last key and
+    extrapolation modes come together and map the times once; each still gets its own spans,
+    extrapolation and columns, the same in both access modes."""
+    rng = np.random.default_rng(23)
+
+    def inner(first: float, last: float, count: int) -> np.ndarray:
+        return np.concatenate([[first], np.sort(rng.uniform(first, last, count - 2)), [last]])
+
+    ranges = [  # (first, last, pre, post), interleaved so that the reordering matters
+        (0.0, 2.0, "cycle", "cycle"),
+        (0.5, 2.0, "cycle", "cycle"),
+        (0.0, 2.0, "cycle", "linear"),
+        (0.0, 2.0, "cycle", "cycle"),
+        (-0.0, 2.0, "cycle", "cycle"),
+        (0.5, 2.0, "cycle", "cycle"),
+        (0.0, 2.0, "cycle_offset", "bounce"),
+        (0.0, 2.0, "cycle", "cycle"),
+    ]
+    tracks = []
+    for i, (first, last, pre, post) in enumerate(ranges):
+        modes = {"pre": pre, "post": post}
+        keys = 6 + i
+        times, values = inner(first, last, keys), rng.normal(size=(keys, 3))  # every channel on its own keys
+        tracks.append(Track(f"t{i}", "translation", Channel(times, values, **modes)))
+        times, values = inner(first, last, keys), rng.normal(size=(keys, 4))
+        tracks.append(Track(f"r{i}", "rotation", RotationChannel(times, values, **modes)))
+    compiled = Clip("ranges", tracks).compile()
+    assert [name for name, _, _ in compiled.solo_groups] == ["alone_translation", "alone_rotation"]
+    for _, group, _ in compiled.solo_groups:
+        # five distinct ranges (-0.0 is kept apart from 0.0): five channels map, three reuse
+        assert group.same_range.tolist().count(False) == 5 and group.channel_count == 8
+    offsets = rng.uniform(-3.0, 5.0, count)
+    sequential = Sampler(compiled, count, offsets=offsets)
+    random = Sampler(compiled, count, offsets=offsets)
+    for frame in range(12):
+        a, b = sequential.update(1 / 30, "sequential"), random.update(1 / 30, "random")
+        np.testing.assert_array_equal(a.translation, b.translation)
+        np.testing.assert_array_equal(a.rotation, b.rotation)
+        t = sequential.state.playhead
+        for track in tracks:
+            expected, sampled = track.channel.evaluate(t), a.get(track.target, track.path)
+            if track.path == "rotation":  # q and -q are one rotation
+                expected = expected * np.sign(np.sum(expected * sampled, axis=-1))[:, None]
+            message = f"{track.target} {frame}"
+            np.testing.assert_allclose(sampled, expected, rtol=0, atol=1e-9, err_msg=message)
+
+
 def test_compiled_clips_describe_themselves() -> None:
     shared = [0.0, 1.0, 2.0]
     clip = Clip(

@@ -150,7 +150,15 @@ def locate(
     would be noise), else ``NO_EXTRAS``.
     """
     status = _map_times(t, t_first, t_last, pre, post, floats, flags)
-    for i in range(t.shape[0]):
+    find_spans(times, bounds, inv_dt, cursors, sequential, floats, spans)
+    return status
+
+
+@_jit
+def find_spans(times, bounds, inv_dt, cursors, sequential, floats, spans):  # pragma: no cover - compiled
+    """``locate``'s second pass: the span and ``u`` (``floats[3]``) of each mapped local time
+    ``floats[0]``, from the cursors (updated) or by binary search; see ``locate``."""
+    for i in range(floats.shape[1]):
         time = floats[0, i]
         if sequential:
             span = cursors[i]
@@ -168,7 +176,6 @@ def locate(
             span = _search(times, time)
         spans[i] = span
         floats[3, i] = (time - times[span]) * inv_dt[span]
-    return status
 
 
 @_jit
@@ -264,32 +271,24 @@ def as_quaternions(rows: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def _locate_channel(c, t, tracks, cursors, sequential, scratch):  # pragma: no cover - compiled by numba
+def _locate_channel(c, t, tracks, status, cursors, sequential, scratch):  # pragma: no cover - compiled
     """``locate`` of channel ``c`` of laid-out key tracks into the shared ``scratch``.
 
-    ``tracks`` = (t_first, t_last, pre, post, key_start, times, bounds, inv_dt): per channel
-    its range and modes; its keys ``times[key_start[c]:key_start[c + 1]]``, its bounds one more
-    (the padding span's end). Returns the channel's first key index and ``locate``'s status.
+    ``tracks`` = (t_first, t_last, pre, post, key_start, times, bounds, inv_dt, same_range):
+    per channel its range and modes; its keys ``times[key_start[c]:key_start[c + 1]]``, its
+    bounds one more (the padding span's end); whether its range and modes are those of channel
+    ``c - 1``. Such a channel's times map as that one's did: the mapping in ``scratch`` and its
+    ``status`` are kept, and only the spans are found. Returns the channel's first key index and
+    ``locate``'s status.
     """
-    t_first, t_last, pre, post, key_start, times, bounds, inv_dt = tracks
+    t_first, t_last, pre, post, key_start, times, bounds, inv_dt, same_range = tracks
     floats, flags, spans = scratch
     first, last = key_start[c], key_start[c + 1]
-    extras = locate(
-        t,
-        t_first[c],
-        t_last[c],
-        pre[c],
-        post[c],
-        times[first:last],
-        bounds[first + c : last + c + 1],
-        inv_dt[first:last],
-        cursors[c],
-        sequential,
-        floats,
-        flags,
-        spans,
-    )
-    return first, extras
+    if c == 0 or not same_range[c]:
+        status = _map_times(t, t_first[c], t_last[c], pre[c], post[c], floats, flags)
+    keys, key_bounds = times[first:last], bounds[first + c : last + c + 1]
+    find_spans(keys, key_bounds, inv_dt[first:last], cursors[c], sequential, floats, spans)
+    return first, status
 
 
 @_jit
@@ -319,8 +318,9 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
     key_start = tracks[4]
     extra = 0
     finite = True
+    status = NO_EXTRAS
     for c in range(widths.shape[0]):
-        _, status = _locate_channel(c, t, tracks, cursors, sequential, scratch)
+        _, status = _locate_channel(c, t, tracks, status, cursors, sequential, scratch)
         if status == TIME_TOO_FAR:
             return TIME_TOO_FAR
         keys, width, column = key_start[c + 1] - key_start[c], widths[c], columns[c]
@@ -359,8 +359,10 @@ def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, o
     step, keys, frames, half_angle, columns = rotations
     floats, _, spans = scratch
     key_start = tracks[4]
+    status = NO_EXTRAS
     for c in range(step.shape[0]):
-        first, extras[c] = _locate_channel(c, t, tracks, cursors, sequential, scratch)
+        first, status = _locate_channel(c, t, tracks, status, cursors, sequential, scratch)
+        extras[c] = status
         last = key_start[c + 1]
         target = out[:, columns[c] : columns[c] + 4]
         if step[c]:

@@ -5,7 +5,10 @@ Each channel keyed alone is its own key track, a one-channel ``CurveBlock`` or
 here their arrays are laid end to end, and one compiled loop over the channels locates every
 instance on each channel's keys and evaluates it straight into that channel's pose columns,
 with the very loops the blocks run (``block_kernels.locate``, ``curve_values``,
-``arc_slerp``). Squad and cubic rotations keyed alone stay blocks of their own.
+``arc_slerp``). Channels whose keys start and end at the same times, with the same
+extrapolation modes, map the clip times into that range once for all of them; only their span
+searches and values are their own. Squad and cubic rotations keyed alone stay blocks of their
+own.
 """
 
 from __future__ import annotations
@@ -36,13 +39,28 @@ def _flat(arrays: Sequence[np.ndarray], dtype: type = np.float64) -> np.ndarray:
     return flat
 
 
+def _range_of(block: CurveBlock | RotationBlock) -> tuple[str, str, int, int]:
+    """What the mapping of clip times into a block's keys depends on: its first and last key
+    times (as their exact bits: -0.0 is not 0.0 here) and its extrapolation modes."""
+    return block.t_first.hex(), block.t_last.hex(), block.pre, block.post
+
+
 class SoloTracks:
     """What channels keyed alone share: their key tracks end to end, one cursor row each."""
 
     def __init__(self, blocks: Sequence[CurveBlock | RotationBlock], columns: Sequence[int]) -> None:
-        self.blocks = tuple(blocks)
+        # Channels of one key range and extrapolation modes come one after another, so that the
+        # compiled loop maps the instances' times once for all of them (a glTF animation's
+        # channels mostly start and end together): ``same_range``.
+        order = sorted(range(len(blocks)), key=lambda c: _range_of(blocks[c]))
+        self.blocks = tuple(blocks[c] for c in order)
         self.channel_count = len(self.blocks)
-        self.columns = _flat([np.asarray(columns, dtype=np.int64)], np.int64)
+        self.columns = _flat([np.asarray([columns[c] for c in order], dtype=np.int64)], np.int64)
+        ranges = [_range_of(block) for block in self.blocks]
+        self.same_range = _flat(
+            [np.array([c > 0 and ranges[c] == ranges[c - 1] for c in range(len(ranges))], dtype=np.bool_)],
+            np.bool_,
+        )
         self.t_first = _flat([b.t_first for b in self.blocks])
         self.t_last = _flat([b.t_last for b in self.blocks])
         self.pre = _flat([b.pre for b in self.blocks], np.int64)
@@ -61,6 +79,7 @@ class SoloTracks:
             self.times,
             self.bounds,
             self.inv_dt,
+            self.same_range,
         )
 
     def new_cursors(self, count: int) -> np.ndarray:

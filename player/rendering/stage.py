@@ -274,6 +274,17 @@ class Character:
         return batches
 
 
+def frame_time(t: object) -> float:
+    """A frame's time: one finite number of seconds, else ``InvalidArgumentError``."""
+    if type(t) is float and math.isfinite(t):  # the window and render pass floats
+        return t
+    given = as_float_array(t, "time")
+    if given.ndim != 0:
+        message = f"time must be one number of seconds, got shape {given.shape}"
+        raise InvalidArgumentError(message, field="time")
+    return float(given)
+
+
 def _indices(values: object, count: int) -> np.ndarray:
     """One whole-number clip index per instance: (count,) int64."""
     array = as_float_array(values, "clip_index")
@@ -426,13 +437,7 @@ class Stage:
         """Every instanced draw of the frame at time ``t`` (seconds since the start; one finite
         number, else ``InvalidArgumentError``). A ``TimeRangeError`` names ``t`` itself, not the
         clip times it maps to."""
-        if type(t) is not float or not math.isfinite(t):  # the window and render pass floats
-            given = as_float_array(t, "time")
-            if given.ndim != 0:
-                raise InvalidArgumentError(
-                    f"time must be one number of seconds, got shape {given.shape}", field="time"
-                )
-            t = float(given)
+        t = frame_time(t)
         try:
             return [batch for character in self.characters for batch in character.batches(t, self.loop)]
         except TimeRangeError as failure:

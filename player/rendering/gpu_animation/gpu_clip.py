@@ -40,6 +40,7 @@ from player.rendering.gpu_animation.lanes import (
     CHANNEL_DTYPE,
     _Lane,
     drawable_times,
+    fits_float32,
     lane_features,
     node_table,
     pack_lanes,
@@ -90,6 +91,12 @@ class GpuClip:
         self.unbound: list[str] = []
         for track in clip.tracks:
             own = track_lanes(track)
+            if not all(fits_float32(lane) for lane in own):
+                raise InvalidArgumentError(
+                    f"clip {clip.name!r}: {track.label} has keys or extrapolation beyond float32's "
+                    "range (±3.4e38), which the GPU path animates in",
+                    field="clip",
+                )
             self.track_lanes.append((track, len(lanes), len(own)))
             if track.path in bound:
                 if skeleton.has(track.target):

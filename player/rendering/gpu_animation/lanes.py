@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,6 +33,9 @@ KEY_STRIDE = 5
 VECTOR_KIND = 0
 #: Span-search buckets per span of a channel (an even grid over its key range).
 BUCKETS_PER_SPAN = 2
+#: Buckets either side of its own whose spans a bucket's search range also covers (the shader's
+#: float32 bucket index of a time can differ from the exact one by this much).
+BUCKET_MARGIN = 2
 
 CHANNEL_DTYPE = np.dtype(
     [
@@ -43,7 +46,7 @@ CHANNEL_DTYPE = np.dtype(
         ("slope_pre", "<f4", 4),
         ("slope_post", "<f4", 4),
         ("delta", "<f4", 4),
-        ("track", "<i4", 4),  # x: shares the previous lane's key track; y: keys need a fix-up
+        ("track", "<i4", 4),  # x: shares the previous lane's key track; y: keys need a fix-up; z: halvings
         # Rotation lanes: delta and the velocities in float64 (angles turned in double precision).
         ("delta64", "<f8", 4),
         ("slope_pre64", "<f8", 4),
@@ -80,19 +83,32 @@ class _Lane:
     buckets: np.ndarray
 
 
-def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float]:
-    """The span at the start of each bucket of an even grid over the keys, and buckets per second.
+def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float, int]:
+    """Per bucket of an even grid over the keys the first and last span a time in it can lie
+    in, (B, 2); buckets per second; and the halvings that find a span within any bucket.
 
-    The shader looks up a time's bucket, then walks to its span (forward or back), so the grid
-    only has to be close: float32 rounding of the bucket index costs a step, never a wrong span.
+    The shader takes a time's bucket and binary-searches that bucket's spans, the same number
+    of halvings for every instance (``find_span``), so a search is bounded however unevenly
+    the keys lie and instances of one channel never diverge. The bounds are the spans of the
+    float32 key times the shader compares with, at ``BUCKET_MARGIN`` buckets either side of
+    the bucket: the shader's float32 bucket index may be off by one or two.
     """
-    spans = len(times) - 1
-    if spans < 2:
-        return np.zeros(1, dtype=np.int64), 0.0
-    count = BUCKETS_PER_SPAN * spans
-    starts = times[0] + (times[-1] - times[0]) * np.arange(count) / count
-    table = np.clip(np.searchsorted(times, starts, side="right") - 1, 0, spans - 1)
-    return table, count / (times[-1] - times[0])
+    keys32 = (times - times[0]).astype(np.float32)
+    last = len(times) - 1  # the last key's padding span
+    count = max(BUCKETS_PER_SPAN * last, 1)
+    rate = count / (times[-1] - times[0]) if last else 0.0
+    if last < 2:
+        table = np.array([[0, last]], dtype=np.int64)
+    else:
+        edges = np.arange(count + 1) / rate  # bucket b's times start at edges[b]
+        before = np.clip(np.arange(count) - BUCKET_MARGIN, 0, count)
+        after = np.clip(np.arange(count) + 1 + BUCKET_MARGIN, 0, count)
+        low = np.searchsorted(keys32, edges[before], side="right") - 1
+        high = np.searchsorted(keys32, edges[after], side="right") - 1
+        high[after == count] = last  # past the grid: up to the last key (the shader clamps the bucket)
+        table = np.stack([np.clip(low, 0, last), np.clip(high, 0, last)], axis=1)
+    halvings = int(np.max(table[:, 1] - table[:, 0])).bit_length()  # ceil(log2(spans in a bucket))
+    return table, rate, halvings
 
 
 def _key_times(times: np.ndarray, inv_dt: np.ndarray) -> np.ndarray:
@@ -102,11 +118,14 @@ def _key_times(times: np.ndarray, inv_dt: np.ndarray) -> np.ndarray:
     return np.stack([times - times[0], np.append(inv_dt, 0.0)[: len(times)]], axis=1)
 
 
-def _header(kind: int, data: CurveData | RotationData, buckets: np.ndarray, rate: float) -> np.ndarray:
+def _header(
+    kind: int, data: CurveData | RotationData, buckets: np.ndarray, rate: float, halvings: int
+) -> np.ndarray:
     """A channel header row (CHANNEL_DTYPE) without key or bucket offsets, nor end extras."""
     header = np.zeros((), dtype=CHANNEL_DTYPE)
     header["info"] = (kind, 0, len(data.times), 0)
     header["modes"] = (data.pre, data.post, 0, len(buckets))
+    header["track"][2] = halvings
     first, last = float(data.times[0]), float(data.times[-1])
     header["range"] = (0.0, last - first, last - first, rate)  # relative to the first key, as the key times
     header["ends"] = (first, last)
@@ -117,10 +136,10 @@ def vector_lanes(data: CurveData) -> list[_Lane]:
     """A vector channel as ceil(D / 4) lanes of 4 components: keys, then per span A, B, C, D."""
     lanes = []
     spans = len(data.times) - 1
-    buckets, rate = span_buckets(data.times)
+    buckets, rate, halvings = span_buckets(data.times)
     for start in range(0, data.dimension, 4):
         part = slice(start, start + 4)
-        header = _header(VECTOR_KIND, data, buckets, rate)
+        header = _header(VECTOR_KIND, data, buckets, rate, halvings)
         header["slope_pre"] = _padded(np.asarray(data.slope_pre)[part], 4)
         header["slope_post"] = _padded(np.asarray(data.slope_post)[part], 4)
         header["delta"] = _padded(data.cycle_delta[part], 4)
@@ -146,8 +165,8 @@ def rotation_lane(data: RotationData) -> _Lane:
     ``rotation_block.Arcs``, the form the CPU sampler evaluates, one vec4 fewer to load each.
     """
     kind = int(data.interpolation)
-    buckets, rate = span_buckets(data.times)
-    header = _header(kind + 1, data, buckets, rate)
+    buckets, rate, halvings = span_buckets(data.times)
+    header = _header(kind + 1, data, buckets, rate, halvings)
     header["slope_pre"] = header["slope_pre64"] = data.velocity_pre
     header["slope_post"] = header["slope_post64"] = data.velocity_post
     header["delta"] = header["delta64"] = _padded(quat.log(data.cycle_delta)[:3], 4)
@@ -175,20 +194,46 @@ def _scaled_arcs(arcs: Arcs) -> np.ndarray:
     return arcs.frames[:, 1] * arcs.half_angle[:, None]
 
 
+def unused_zeroed(lane: _Lane) -> _Lane:
+    """``lane`` with the float32 end extras its modes never read set to 0: a slope without
+    ``linear`` on its side, the per-cycle change without ``cycle_offset``. (They can overflow
+    float32 where the values do not, and the generated pass writes every header as constants.)"""
+    header = lane.header.copy()
+    pre, post = (int(m) for m in header["modes"][:2])
+    if pre != Extrapolation.LINEAR:
+        header["slope_pre"] = 0.0
+    if post != Extrapolation.LINEAR:
+        header["slope_post"] = 0.0
+    if Extrapolation.CYCLE_OFFSET not in (pre, post):
+        header["delta"] = 0.0
+    return replace(lane, header=header)
+
+
+def fits_float32(lane: _Lane) -> bool:
+    """True when everything of ``lane`` the shader reads in float32 is finite there (key times,
+    key data, the range and the end extras its modes use; see ``unused_zeroed``)."""
+    extras = [lane.header[name] for name in ("range", "slope_pre", "slope_post", "delta")]
+    parts = [lane.key_times, lane.key_data, *extras]
+    with np.errstate(over="ignore"):
+        return all(bool(np.isfinite(np.asarray(part, dtype=np.float32)).all()) for part in parts)
+
+
 def track_lanes(track: Track) -> list[_Lane]:
     """The lanes of one track (one for rotations and 3-vectors)."""
-    if track.path == ROTATION:
-        return [rotation_lane(track.channel.data)]
-    return vector_lanes(track.channel.data)
+    data = track.channel.data
+    with np.errstate(over="ignore"):  # float32 header fields: ``fits_float32`` says if they overflowed
+        lanes = [rotation_lane(data)] if track.path == ROTATION else vector_lanes(data)
+    return [unused_zeroed(lane) for lane in lanes]
 
 
 def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Headers (C,), key times (K + 1, 2), key data ((K + 1) * KEY_STRIDE, 4) and buckets, end to end.
+    """Headers (C,), key times (K + 1, 2), key data ((K + 1) * KEY_STRIDE, 4) and buckets (B, 2),
+    end to end.
 
     One padding key at the end keeps every lookup of "the key after this one" in range.
     """
     headers = np.zeros(len(lanes), dtype=CHANNEL_DTYPE)
-    key_times, key_data, buckets = [], [], [np.zeros(0, dtype=np.int64)]
+    key_times, key_data, buckets = [], [], [np.zeros((0, 2), dtype=np.int64)]
     first = first_bucket = 0
     for index, lane in enumerate(lanes):
         headers[index] = lane.header
@@ -213,7 +258,7 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
     key_data.append(np.zeros((1, KEY_STRIDE, 4)))
     times = np.concatenate(key_times).astype(np.float32)
     data = np.concatenate(key_data).reshape(-1, 4).astype(np.float32)
-    table = np.concatenate([*buckets, [0]]).astype(np.int32)
+    table = np.concatenate([*buckets, [[0, 0]]]).astype(np.int32)
     return headers, times, data, table
 
 
@@ -255,37 +300,48 @@ def node_table(skeleton: Skeleton, lanes: dict[str, dict[int, int]]) -> np.ndarr
     return table
 
 
-def _reach(kind: int, mode: int, period: float, rate: np.ndarray) -> float:
-    """How far (seconds) past one end of its keys a lane's extrapolation stays representable.
+#: Cycles (counted from a lane's first key, as ``extrapolation.map_time`` counts them) the GPU
+#: path draws out to: two fewer than the CPU's ``MAX_CYCLES``, so that rounding the time's
+#: division by the period never admits a time the CPU path refuses.
+GPU_CYCLES = MAX_CYCLES - 2.0
 
-    ``rate``: the lane's slope or angular velocity (``linear``) or its per-cycle change
-    (``cycle_offset``); ``cycle``/``bounce`` map in float64 up to ``MAX_CYCLES`` cycles.
+
+def _limit(kind: int, mode: int, first: float, last: float, side: int, rate: np.ndarray) -> float:
+    """The farthest clip time before (``side`` -1) or after (+1) a lane's keys whose
+    extrapolation stays representable there (±inf: no limit).
+
+    ``rate``: the lane's slope or angular velocity (``linear``, which grows from the end key)
+    or its per-cycle change (``cycle_offset``); ``cycle``/``bounce`` map in float64 up to
+    ``GPU_CYCLES`` cycles from the first key.
     """
     if mode == Extrapolation.CONSTANT:
-        return math.inf
+        return side * math.inf
+    period = last - first
     if mode in (Extrapolation.CYCLE, Extrapolation.BOUNCE):
-        return MAX_CYCLES * period
+        return first + side * GPU_CYCLES * period
     if kind == VECTOR_KIND:  # values in float32: keep a margin for the key they add to
         size, limit = float(np.abs(rate).max(initial=0.0)), FLOAT32_MAX / 2.0
     else:  # half-angle vectors, turned in float64 as on the CPU (extrapolation._turn)
         size, limit = float(np.linalg.norm(rate[:3])), MAX_TURN / 2.0
     reach = limit / size if size > 0.0 else math.inf
-    return reach if mode == Extrapolation.LINEAR else min(reach, MAX_CYCLES) * period
+    if mode == Extrapolation.LINEAR:
+        return (last if side > 0 else first) + side * reach
+    return first + side * min(reach, GPU_CYCLES) * period
 
 
 def drawable_times(headers: np.ndarray) -> tuple[float, float]:
     """The clip times whose extrapolation every lane represents on the GPU (float32 values,
     float64 cycle counts and angles): outside them a crowd's update is refused, as the CPU path
-    refuses its own limits (``extrapolation.too_far_outside``)."""
+    refuses its own limits (``extrapolation.too_far_outside``), and never a time the CPU path
+    samples."""
     low, high = -math.inf, math.inf
     for header in headers:
         kind, (pre, post) = int(header["info"][0]), (int(m) for m in header["modes"][:2])
         first, last = (float(v) for v in header["ends"])
-        period = last - first
-        if not period > 0.0:
+        if not last - first > 0.0:
             continue  # one key: constant
-        low = max(low, first - _reach(kind, pre, period, _rate(header, pre, "slope_pre")))
-        high = min(high, last + _reach(kind, post, period, _rate(header, post, "slope_post")))
+        low = max(low, _limit(kind, pre, first, last, -1, _rate(header, pre, "slope_pre")))
+        high = min(high, _limit(kind, post, first, last, 1, _rate(header, post, "slope_post")))
     return low, high
 
 

@@ -10,18 +10,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from player.animation.clip import Clip
+from player.animation.clip import ROTATION, SCALE, TRANSLATION, Clip
 from player.animation.looping import wrap_playhead
 from player.animation.skeleton import Skeleton
+from player.errors import TimeRangeError
 from player.rendering.gpu_animation.compute import draw_barriers, require_compute
 from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_animation.gpu_crowd import GpuCrowd
 from player.rendering.gpu_mesh import PreparedBatch
+from player.rendering.stage import frame_time
 from player.rendering.winding import FRONT
 
 if TYPE_CHECKING:
     from player.rendering.renderer import Renderer
     from player.rendering.stage import Character, MeshBatch, Stage
+
+#: The track paths that move a skeleton's nodes, the only ones the GPU path draws.
+NODE_PATHS = (TRANSLATION, ROTATION, SCALE)
 
 
 def gpu_ready(character: Character) -> bool:
@@ -74,10 +79,17 @@ class GpuStageAnimator:
             raise
 
     def _clip(self, clip: Clip, skeleton: Skeleton) -> GpuClip:
-        """The packed clip for (clip, skeleton), made once and shared by every crowd."""
+        """The packed clip for (clip, skeleton), made once and shared by every crowd.
+
+        Only the tracks the skeleton's nodes draw are packed: free channels (a ``blink``, morph
+        weights of meshes without morph targets) are never drawn, so their values, however large,
+        must neither fail the GPU's float32 packing nor narrow the times it draws.
+        """
         key = (id(clip), id(skeleton))
         if key not in self.clips:
-            self.clips[key] = GpuClip(self.ctx, clip, skeleton)
+            drawn = [track for track in clip.tracks if track.path in NODE_PATHS]
+            packed = clip if len(drawn) == len(clip.tracks) else Clip(clip.name, drawn, start=clip.start)
+            self.clips[key] = GpuClip(self.ctx, packed, skeleton)
         return self.clips[key]
 
     def _build(self, renderer: Renderer, character: Character) -> _GpuCharacter:
@@ -108,7 +120,17 @@ class GpuStageAnimator:
         return _GpuCharacter(character, crowds, batches)
 
     def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
-        """Every draw of the frame at time ``t``: GPU-animated characters dispatched, the rest sampled."""
+        """Every draw of the frame at time ``t``: GPU-animated characters dispatched, the rest
+        sampled. As ``Stage.batches``: ``t`` is one finite number, and a ``TimeRangeError``
+        names ``t`` itself, not the clip times it maps to."""
+        t = frame_time(t)
+        try:
+            return self._batches(t)
+        except TimeRangeError as failure:
+            raise failure.at(t) from None
+
+    def _batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
+        """``batches`` at a checked time."""
         out: list[MeshBatch | PreparedBatch] = []
         animated = False
         for entry in self.characters:
