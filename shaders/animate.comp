@@ -23,7 +23,7 @@ layout(local_size_x = LOCAL_SIZE) in;
 
 #ifdef PASS_ANIMATE
 layout(std430, binding = 0) readonly buffer Times { double times[]; };  // float64: see map_time
-layout(std430, binding = 2) readonly buffer KeyTimes { vec2 key_times[]; };  // (time, 1/dt of the span)
+layout(std430, binding = 2) readonly buffer KeyTimes { KeyTime key_times[]; };
 #ifdef KEYS_UNIFORM
 // The keys in a uniform block, where they fit and llvmpipe reads them faster (GpuClip decides).
 layout(std140, binding = 3) uniform KeyData { vec4 key_data[KEYS_UNIFORM]; };
@@ -59,7 +59,7 @@ int find_span(Channel channel, float t) {
     int size = bounds.y - bounds.x + 1;
     for (int halving = 0; halving < channel.track.z; ++halving) {
         int step = size >> 1;
-        span = key_times[first + span + step].x <= t ? span + step : span;
+        span = key_times[first + span + step].time <= t ? span + step : span;
         size -= step;
     }
     return span;
@@ -68,14 +68,15 @@ int find_span(Channel channel, float t) {
 // extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
 // In double precision, operation for operation as on the CPU, so that a clip time of hours or
 // days (float32 resolves 8 ms at one day) still maps to the right local time; what comes out
-// is the time since the channel's first key (as its key times are stored), float32 from here
-// on, so keys far from t = 0 keep float32's resolution; cycle counts and overshoots stay float64.
+// is the time since the channel's first key (as its key times are stored), in float64 for u
+// (span_u) and in float32 for the span search; cycle counts and overshoots stay float64.
 Local map_time(double t, Channel channel) {
     double first = channel.ends.x;
     double last = channel.ends.y;
     double period = last - first;
     Local local;
-    local.time = 0.0;  // on the first key (times count from it)
+    local.exact = 0.0LF;  // on the first key (times count from it)
+    local.time = 0.0;
     local.cycles = 0.0LF;
     local.overshoot = 0.0LF;
     local.before = t < first;
@@ -84,7 +85,8 @@ Local map_time(double t, Channel channel) {
     }
     int mode = local.before ? channel.modes.x : (t > last ? channel.modes.y : -1);
     if (mode == -1 || mode == CONSTANT || mode == LINEAR) {
-        local.time = float(clamp(t, first, last) - first);
+        local.exact = clamp(t, first, last) - first;
+        local.time = float(local.exact);
         if (mode == LINEAR) {
             local.overshoot = t - (local.before ? first : last);
         }
@@ -94,7 +96,8 @@ Local map_time(double t, Channel channel) {
     double cycles = floor(rel / period);
     double offset = clamp(rel - cycles * period, 0.0LF, period);
     bool mirrored = mode == BOUNCE && mod(cycles, 2.0LF) != 0.0LF;
-    local.time = float(clamp(mirrored ? last - offset : first + offset, first, last) - first);
+    local.exact = clamp(mirrored ? last - offset : first + offset, first, last) - first;
+    local.time = float(local.exact);
     if (mode == CYCLE_OFFSET) {
         local.cycles = cycles;
     }
@@ -170,8 +173,12 @@ vec4 rotation_lane(Channel channel, Local local, int span, float u) {
 // Where the mapped time lies in its span, 0 .. 1 (0 on the span's key). Lanes on one key
 // track share it (the generated pass computes it once per track).
 float span_u(Channel channel, Local local, int span) {
-    vec2 start = key_times[channel.info.y + span];
-    return (local.time - start.x) * start.y;
+    KeyTime start = key_times[channel.info.y + span];
+    // In float64: in float32 the time since the first key resolves only 0.24 ms an hour into
+    // a clip, 3 % of a 120 Hz span. A time within float32 rounding of a key may be searched
+    // into the span on the other side; u then lies a hair outside 0 .. 1, and the span's curve
+    // carries on to the right value (exactly for linear spans, to float32 for the rest).
+    return float((local.exact - start.exact) * double(start.inv_dt));
 }
 
 vec4 evaluate(Channel channel, Local local, int span, float u) {

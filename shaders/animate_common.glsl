@@ -36,6 +36,14 @@ struct Channel {
     dvec4 slope_post64;
 };
 
+// One key's time since its channel's first key, in float32 (compared with float32 local times
+// by the span search) and in float64 (for u), and 1/dt of the span it starts (0: the last key).
+struct KeyTime {
+    float time;
+    float inv_dt;
+    double exact;
+};
+
 // One skeleton node, in topological order (parents first).
 struct Node {
     ivec4 links;      // parent node (-1: root), translation, rotation, scale lane (-1: rest)
@@ -49,7 +57,8 @@ struct Node {
 // A clip time mapped into one channel's key range (extrapolation.LocalTime): the time in the
 // range in float32, the cycle count and overshoot in float64 (they grow with playback).
 struct Local {
-    float time;
+    float time;       // since the channel's first key, as the key times (the span search)
+    double exact;     // the same in float64 (u)
     double cycles;
     double overshoot;
     bool before;

@@ -893,3 +893,27 @@ def test_the_gpu_never_draws_a_time_the_cpu_refuses(ctx, mode: str) -> None:
             sampler.sample(np.array([t]))
         assert not low <= t <= high
     gpu_clip.release()
+
+
+def test_a_long_take_is_as_precise_at_its_end_as_at_its_start(ctx) -> None:
+    # u came from float32 seconds since the first key, which resolve 0.12 ms half an hour in
+    # (1.5 % of a 120 Hz span): values late in a long capture were 3.6e-4 off the CPU's. u is now
+    # formed in float64, and where a time within float32 rounding of a key is searched into the
+    # span past it, that span's curve carries on to the right value.
+    key_times = np.arange(30 * 60 * 120 + 1) / 120.0
+    values = np.stack([np.sin(key_times * 2.0), np.cos(key_times * 3.0), 0.5 * np.sin(key_times)], axis=1)
+    clip = Clip(
+        "take", [Track("a", "translation", Channel(key_times, values, rule_in="linear", rule_out="linear"))]
+    )
+    rng = np.random.default_rng(33)
+    times = np.concatenate(
+        [rng.uniform(0.0, 10.0, 256), rng.uniform(key_times[-1] - 10.0, key_times[-1], 256)]
+    )
+    crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), times)
+    try:
+        gpu = crowd.read_pose().translation[:, 0]
+        cpu = Sampler(clip, len(times)).sample(times).translation[:, 0]
+        error = np.abs(gpu - cpu).max(axis=1)
+        assert error[:256].max() < 5e-6 and error[256:].max() < 2e-5, (error[:256].max(), error[256:].max())
+    finally:
+        crowd.release()

@@ -153,7 +153,7 @@ class _Lanes:
         first, count = int(self.headers[lane]["info"][1]), int(self.headers[lane]["info"][2])
         if count > COMPARED_KEYS:
             return f"find_span(CHANNEL{lane}, local{lane}.time)"
-        keys = self.key_times[first + 1 : first + count, 0]  # key k <= t counts k: the span, padding included
+        keys = self.key_times[first + 1 : first + count]  # key k <= t counts k: the span, padding included
         return " + ".join(f"int(local{lane}.time >= {_float(k)})" for k in keys) or "0"
 
     def need(self, *lanes: int) -> list[str]:
@@ -235,7 +235,7 @@ def animate_main(headers: np.ndarray, key_times: np.ndarray, nodes: np.ndarray, 
     (topological order); every node index, key and lane in them must be in range.
     """
     lines = _declarations(outputs)
-    key_times = np.asarray(key_times, dtype=np.float32)
+    key_times = np.asarray(key_times["time"], dtype=np.float32)
     lines += [f"const Channel CHANNEL{lane} = {_channel(header)};" for lane, header in enumerate(headers)]
     lines += [*_MAIN_START, "    double t = times[instance];"]
     placed = not outputs.world

@@ -53,6 +53,9 @@ CHANNEL_DTYPE = np.dtype(
         ("slope_post64", "<f8", 4),
     ]
 )
+#: A packed key time (the shader's ``KeyTime``): since the channel's first key in float32 (the
+#: span search) and float64 (u), and 1/dt of the span it starts.
+KEY_TIME_DTYPE = np.dtype([("time", "<f4"), ("inv_dt", "<f4"), ("exact", "<f8")])
 NODE_DTYPE = np.dtype(
     [
         ("links", "<i4", 4),
@@ -227,8 +230,8 @@ def track_lanes(track: Track) -> list[_Lane]:
 
 
 def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Headers (C,), key times (K + 1, 2), key data ((K + 1) * KEY_STRIDE, 4) and buckets (B, 2),
-    end to end.
+    """Headers (C,), key times (K + 1,) of ``KEY_TIME_DTYPE``, key data ((K + 1) * KEY_STRIDE, 4)
+    and buckets (B, 2), end to end.
 
     One padding key at the end keeps every lookup of "the key after this one" in range.
     """
@@ -256,7 +259,10 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
         first_bucket += len(lane.buckets)
     key_times.append(np.zeros((1, 2)))
     key_data.append(np.zeros((1, KEY_STRIDE, 4)))
-    times = np.concatenate(key_times).astype(np.float32)
+    stacked = np.concatenate(key_times)
+    times = np.zeros(len(stacked), dtype=KEY_TIME_DTYPE)
+    times["time"] = times["exact"] = stacked[:, 0]
+    times["inv_dt"] = stacked[:, 1]
     data = np.concatenate(key_data).reshape(-1, 4).astype(np.float32)
     table = np.concatenate([*buckets, [[0, 0]]]).astype(np.int32)
     return headers, times, data, table
