@@ -1158,3 +1158,16 @@ def test_masked_arrays_are_read_only_where_nothing_is_masked() -> None:
     unmasked = np.ma.masked_array([0.0, 10.0, 2.0], mask=False)
     assert Channel([0.0, 1.0, 2.0], unmasked).evaluate(1.0) == 10.0
     np.testing.assert_array_equal(sampler.sample(np.ma.masked_array([0.5, 0.25])).scalars[:, 0], [0.5, 0.25])
+
+
+def test_masked_entries_inside_lists_and_per_frame_arrays_are_refused() -> None:
+    from player.animation.skeleton import Skeleton
+
+    row = np.ma.masked_array([7.0, 1.0, 1.0], mask=[True, False, False])
+    with pytest.raises(InvalidArgumentError, match="value has masked entries"):
+        Channel([0.0, 1.0], [np.zeros(3), row])
+    with pytest.raises(InvalidArgumentError, match="value has masked entries"):
+        Channel([0.0, 1.0, 2.0], [0.0, np.ma.masked, 2.0])
+    translation = np.ma.masked_array([[5.0, 0.0, 0.0]], mask=[[True, False, False]])
+    with pytest.raises(InvalidArgumentError, match="translation has masked entries"):
+        Skeleton(["a"], [-1]).local_matrices(translation, np.array([[0.0, 0.0, 0.0, 1.0]]), np.ones((1, 3)))

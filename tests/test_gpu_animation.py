@@ -917,3 +917,38 @@ def test_a_long_take_is_as_precise_at_its_end_as_at_its_start(ctx) -> None:
         assert error[:256].max() < 5e-6 and error[256:].max() < 2e-5, (error[:256].max(), error[256:].max())
     finally:
         crowd.release()
+
+
+def test_free_channels_refuse_on_the_gpu_stage_what_they_refuse_on_the_cpu(ctx, tmp_path: Path) -> None:
+    # The GPU stage does not pack free channels, but a time whose free extrapolation overflows
+    # float64 is refused by the CPU stage, so it must be by the GPU stage too.
+    def overflowing(document: dict) -> None:
+        blink = _blink(document)
+        blink["post"], blink["keys"][1]["out"], blink["keys"][2]["value"] = "linear", "linear", 1e300
+
+    stage = crowd_stage(None, [_wave_variant(tmp_path, "overflowing", overflowing)], 3, seed=1)
+    renderer = Renderer(ctx, (64, 48), 0)
+    animator = GpuStageAnimator(renderer, stage)
+    try:
+        assert animator.characters[0].crowds  # the GPU path took it
+        stage.batches(0.5)
+        animator.batches(0.5)
+        with pytest.raises(TimeRangeError, match="overflow float64") as cpu:
+            stage.batches(1e9)
+        with pytest.raises(TimeRangeError, match="overflow float64") as gpu:
+            animator.batches(1e9)
+        assert cpu.value.time == gpu.value.time == 1e9
+    finally:
+        animator.release()
+        renderer.release()
+
+
+def test_crowd_times_with_masked_entries_are_refused(ctx) -> None:
+    clip = Clip("c", [Track("a", "translation", Channel([0.0, 1.0], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))])
+    crowd = GpuCrowd(GpuClip(ctx, clip, chain_skeleton(["a"])), 2)
+    try:
+        with pytest.raises(InvalidArgumentError, match="times has masked entries"):
+            crowd.update(np.ma.masked_array([0.25, 0.75], mask=[False, True]))  # was read as 0.75
+        crowd.update(np.ma.masked_array([0.25, 0.75]))  # nothing masked: numbers
+    finally:
+        crowd.release()

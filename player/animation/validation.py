@@ -68,9 +68,9 @@ def as_float_array(data: object, field: str, allow_nan: bool = False) -> np.ndar
 
 
 def as_frame_array(data: object, field: str) -> np.ndarray:
-    """A float64 array as it is (a per-frame path: whatever consumes it flags non-finite
-    values), anything else through ``as_float_array``."""
-    if isinstance(data, np.ndarray) and data.dtype == np.float64:
+    """A plain float64 array as it is (a per-frame path: whatever consumes it flags non-finite
+    values), anything else (subclasses such as masked arrays too) through ``as_float_array``."""
+    if type(data) is np.ndarray and data.dtype == np.float64:
         return data
     return as_float_array(data, field)
 

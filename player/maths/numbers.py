@@ -12,18 +12,21 @@ import numpy as np
 from player.errors import InvalidArgumentError
 
 
-def _holds_bool(data: list | tuple) -> bool:
-    """True when a (nested) list or tuple holds a ``bool`` or a boolean array anywhere."""
+def _scan(data: list | tuple) -> str | None:
+    """``"masked"`` when a (nested) list or tuple holds a masked entry, ``"b"`` when it holds a
+    ``bool`` or a boolean array, else None: what ``np.asarray`` would silently turn into numbers."""
     pending = [data]
     while pending:
         for item in pending.pop():
             if isinstance(item, bool | np.bool_):
-                return True
+                return "b"
             if isinstance(item, list | tuple):
                 pending.append(item)
+            elif isinstance(item, np.ma.MaskedArray) and np.ma.is_masked(item):
+                return "masked"
             elif isinstance(item, np.ndarray) and item.dtype.kind == "b":
-                return True
-    return False
+                return "b"
+    return None
 
 
 def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
@@ -35,15 +38,16 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
     numeric or is ragged."""
     if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
         return data.copy(order="K") if copy else data
+    found = _scan(data) if isinstance(data, list | tuple) else None
+    if found == "masked" or (isinstance(data, np.ma.MaskedArray) and np.ma.is_masked(data)):
+        raise InvalidArgumentError(f"{field} has masked entries, which are not numbers", field=field)
     if isinstance(data, np.ma.MaskedArray):
-        if np.ma.is_masked(data):
-            raise InvalidArgumentError(f"{field} has masked entries, which are not numbers", field=field)
         data = data.data
     failures = (TypeError, ValueError, OverflowError)
     try:
         given = np.asarray(data)
         kind = given.dtype.kind
-        if kind not in "bcUSV" and isinstance(data, list | tuple) and _holds_bool(data):
+        if kind not in "bcUSV" and found == "b":
             kind = "b"  # one True among numbers: numpy made it 1.0
     except failures as error:
         raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None

@@ -40,7 +40,7 @@ from player.rendering.gpu_animation.lanes import (
     CHANNEL_DTYPE,
     _Lane,
     drawable_times,
-    fits_float32,
+    float32_overflow,
     lane_features,
     node_table,
     pack_lanes,
@@ -91,12 +91,10 @@ class GpuClip:
         self.unbound: list[str] = []
         for track in clip.tracks:
             own = track_lanes(track)
-            if not all(fits_float32(lane) for lane in own):
-                raise InvalidArgumentError(
-                    f"clip {clip.name!r}: {track.label} has keys or extrapolation beyond float32's "
-                    "range (±3.4e38), which the GPU path animates in",
-                    field="clip",
-                )
+            overflow = next(filter(None, map(float32_overflow, own)), None)
+            if overflow is not None:
+                message = f"clip {clip.name!r}: {track.label} has {overflow}, which the GPU path animates in"
+                raise InvalidArgumentError(message, field="clip")
             self.track_lanes.append((track, len(lanes), len(own)))
             if track.path in bound:
                 if skeleton.has(track.target):

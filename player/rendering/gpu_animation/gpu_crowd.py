@@ -17,6 +17,7 @@ import numpy as np
 from player.animation.clip import ROTATION, SCALE, TRANSLATION
 from player.animation.pose import Pose
 from player.animation.skinning import Skin
+from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.maths.transforms import to_gl
 from player.rendering.gpu_animation.animate_source import ROWS_FIRST, Outputs
@@ -73,15 +74,11 @@ def _int_array(values: object, field: str) -> np.ndarray:
 
 
 def _float_array(values: object, shape: tuple[int, ...], field: str) -> np.ndarray:
-    """A finite float64 array of exactly ``shape``."""
-    try:
-        array = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(f"{field} must be numbers", field=field) from None
+    """A finite float64 array of exactly ``shape`` (``as_float_array``'s checks: real numbers,
+    no masked entries)."""
+    array = as_float_array(values, field)
     if array.shape != shape:
         raise InvalidArgumentError(f"{field} must have shape {shape}, got {array.shape}", field=field)
-    if not np.all(np.isfinite(array)):
-        raise InvalidArgumentError(f"{field} must be finite (no NaN or infinity)", field=field)
     return array
 
 

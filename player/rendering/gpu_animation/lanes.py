@@ -212,19 +212,26 @@ def unused_zeroed(lane: _Lane) -> _Lane:
     return replace(lane, header=header)
 
 
-def fits_float32(lane: _Lane) -> bool:
-    """True when everything of ``lane`` the shader reads in float32 is finite there (key times,
-    key data, the range and the end extras its modes use; see ``unused_zeroed``)."""
-    extras = [lane.header[name] for name in ("range", "slope_pre", "slope_post", "delta")]
-    parts = [lane.key_times, lane.key_data, *extras]
-    with np.errstate(over="ignore"):
-        return all(bool(np.isfinite(np.asarray(part, dtype=np.float32)).all()) for part in parts)
+def float32_overflow(lane: _Lane) -> str | None:
+    """What of ``lane`` the shader reads in float32 overflows there, in words, or None: its key
+    spacing (1/dt of a span, the bucket rate) or its key values and the end extras its modes
+    use (see ``unused_zeroed``)."""
+
+    def finite(*parts: np.ndarray) -> bool:
+        with np.errstate(over="ignore"):
+            return all(bool(np.isfinite(np.asarray(part, dtype=np.float32)).all()) for part in parts)
+
+    if not finite(lane.key_times, lane.header["range"]):
+        return "keys closer together than float32 resolves (1/dt of a span beyond ±3.4e38)"
+    if not finite(lane.key_data, *(lane.header[name] for name in ("slope_pre", "slope_post", "delta"))):
+        return "keys or extrapolation beyond float32's range (±3.4e38)"
+    return None
 
 
 def track_lanes(track: Track) -> list[_Lane]:
     """The lanes of one track (one for rotations and 3-vectors)."""
     data = track.channel.data
-    with np.errstate(over="ignore"):  # float32 header fields: ``fits_float32`` says if they overflowed
+    with np.errstate(over="ignore"):  # float32 header fields: ``float32_overflow`` says if they overflowed
         lanes = [rotation_lane(data)] if track.path == ROTATION else vector_lanes(data)
     return [unused_zeroed(lane) for lane in lanes]
 
@@ -338,8 +345,8 @@ def _limit(kind: int, mode: int, first: float, last: float, side: int, rate: np.
 def drawable_times(headers: np.ndarray) -> tuple[float, float]:
     """The clip times whose extrapolation every lane represents on the GPU (float32 values,
     float64 cycle counts and angles): outside them a crowd's update is refused, as the CPU path
-    refuses its own limits (``extrapolation.too_far_outside``), and never a time the CPU path
-    samples."""
+    refuses its own limits (``extrapolation.too_far_outside``). They lie within the times the CPU
+    path samples: the GPU path never draws a time the CPU path refuses."""
     low, high = -math.inf, math.inf
     for header in headers:
         kind, (pre, post) = int(header["info"][0]), (int(m) for m in header["modes"][:2])

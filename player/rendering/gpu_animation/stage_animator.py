@@ -10,8 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from player.animation.clip import ROTATION, SCALE, TRANSLATION, Clip
 from player.animation.looping import wrap_playhead
+from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.errors import TimeRangeError
 from player.rendering.gpu_animation.compute import draw_barriers, require_compute
@@ -27,6 +30,15 @@ if TYPE_CHECKING:
 
 #: The track paths that move a skeleton's nodes, the only ones the GPU path draws.
 NODE_PATHS = (TRANSLATION, ROTATION, SCALE)
+
+
+def free_limits(clip: Clip) -> Sampler | None:
+    """A CPU sampler of ``clip``'s free channels (those no node draws, which the GPU path does
+    not pack) for two instances, or None without any: sampled at a group's earliest and latest
+    clip time each frame, it refuses the times the CPU path would refuse for them (an
+    extrapolation that overflows, too many cycles), which lie only farther out."""
+    free = [track for track in clip.tracks if track.path not in NODE_PATHS]
+    return Sampler(Clip(clip.name, free, start=clip.start), 2) if free else None
 
 
 def gpu_ready(character: Character) -> bool:
@@ -52,6 +64,8 @@ class _GpuCharacter:
     character: Character
     crowds: list[GpuCrowd]
     batches: list[PreparedBatch]
+    #: Per clip group, its free channels on the CPU for two instances (``free_limits``), or None.
+    free: list[Sampler | None]
 
 
 class GpuStageAnimator:
@@ -117,7 +131,8 @@ class GpuStageAnimator:
             morph = character.morph_weights(nodes)  # static: node-given defaults, if any
             winding = character.mesh_windings.get(mesh, FRONT)
             batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph, winding, center))
-        return _GpuCharacter(character, crowds, batches)
+        free = [free_limits(group.clip) for group in character.groups]
+        return _GpuCharacter(character, crowds, batches, free)
 
     def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
         """Every draw of the frame at time ``t``: GPU-animated characters dispatched, the rest
@@ -138,11 +153,14 @@ class GpuStageAnimator:
                 out += entry.batches(t, self.stage.loop)
                 continue
             character = entry.character
-            for group, crowd in zip(character.groups, entry.crowds, strict=True):
+            for group, crowd, free in zip(character.groups, entry.crowds, entry.free, strict=True):
                 members = group.members
                 playheads = character.playheads(members, t)
                 clip = group.clip
-                crowd.update(wrap_playhead(playheads, clip.start, clip.end, self.stage.loop), barrier=False)
+                times = wrap_playhead(playheads, clip.start, clip.end, self.stage.loop)
+                if free is not None and len(times):  # refuse what the CPU path refuses
+                    free.sample(np.array([times.min(), times.max()]), "random")
+                crowd.update(times, barrier=False)
                 animated = True
             out += entry.batches
         if animated:
