@@ -65,6 +65,20 @@ int find_span(Channel channel, float t) {
     return span;
 }
 
+// The span searched for in float32 (find_span, or the generated pass's comparisons), set right
+// by the float64 times: a time within float32 rounding of a key may have been searched into the
+// span on the other side of it, where a step rule would hold the wrong key. Both neighbours'
+// times are loaded whatever the outcome (no load under a branch for the compiler to reuse).
+int exact_span(Channel channel, Local local, int span) {
+    int first = channel.info.y;
+    int last_key = channel.info.z - 1;
+    double here = key_times[first + span].exact;
+    double next = key_times[first + min(span + 1, last_key)].exact;
+    int back = int(span > 0) * int(local.exact < here);
+    int on = int(span < last_key) * int(local.exact >= next);
+    return span - back + on;
+}
+
 // extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
 // In double precision, operation for operation as on the CPU, so that a clip time of hours or
 // days (float32 resolves 8 ms at one day) still maps to the right local time; what comes out
@@ -174,10 +188,8 @@ vec4 rotation_lane(Channel channel, Local local, int span, float u) {
 // track share it (the generated pass computes it once per track).
 float span_u(Channel channel, Local local, int span) {
     KeyTime start = key_times[channel.info.y + span];
-    // In float64: in float32 the time since the first key resolves only 0.24 ms an hour into
-    // a clip, 3 % of a 120 Hz span. A time within float32 rounding of a key may be searched
-    // into the span on the other side; u then lies a hair outside 0 .. 1, and the span's curve
-    // carries on to the right value (exactly for linear spans, to float32 for the rest).
+    // In float64 (from a span set right by exact_span): in float32 the time since the first
+    // key resolves only 0.24 ms an hour into a clip, 3 % of a 120 Hz span.
     return float((local.exact - start.exact) * double(start.inv_dt));
 }
 
@@ -220,7 +232,7 @@ void main() {
         Channel channel = channels[c];
         if (c == 0 || channel.track.x == 0) {
             local = map_time(t, channel);
-            span = find_span(channel, local.time);
+            span = exact_span(channel, local, find_span(channel, local.time));
         }
         pose[lanes + c] = evaluate(channel, local, span, span_u(channel, local, span));
     }

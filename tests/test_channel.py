@@ -1168,6 +1168,8 @@ def test_masked_entries_inside_lists_and_per_frame_arrays_are_refused() -> None:
         Channel([0.0, 1.0], [np.zeros(3), row])
     with pytest.raises(InvalidArgumentError, match="value has masked entries"):
         Channel([0.0, 1.0, 2.0], [0.0, np.ma.masked, 2.0])
+    with pytest.raises(InvalidArgumentError, match="value has masked entries"):
+        Channel([0.0, 1.0, 2.0], np.array([0.0, np.ma.masked, 2.0], dtype=object))
     translation = np.ma.masked_array([[5.0, 0.0, 0.0]], mask=[[True, False, False]])
     with pytest.raises(InvalidArgumentError, match="translation has masked entries"):
         Skeleton(["a"], [-1]).local_matrices(translation, np.array([[0.0, 0.0, 0.0, 1.0]]), np.ones((1, 3)))

@@ -847,6 +847,10 @@ def test_drawn_values_beyond_float32_and_bad_frame_times_are_refused_by_field(ct
         ) as raised:
             GpuStageAnimator(renderer, stage)  # was a ValueError from writing inf into the shader
         assert raised.value.field == "clip"
+        for times, reason in (([0.0, 1e39], "spread over more time"), ([0.0, 1e-39, 1.0], "closer together")):
+            clip = Clip("keys", [Track("a", "translation", Channel(times, np.zeros((len(times), 3))))])
+            with pytest.raises(InvalidArgumentError, match=f"a.translation has keys {reason} than float32"):
+                GpuClip(ctx, clip, chain_skeleton(["a"]))
         animator = GpuStageAnimator(renderer, robot_stage(2))
         try:
             for bad in (math.nan, math.inf, np.array([1.0, 2.0]), "1"):
@@ -952,3 +956,55 @@ def test_crowd_times_with_masked_entries_are_refused(ctx) -> None:
         crowd.update(np.ma.masked_array([0.25, 0.75]))  # nothing masked: numbers
     finally:
         crowd.release()
+
+
+@pytest.mark.parametrize("rule", ["step", "step_next"])
+def test_step_rules_hold_the_cpus_key_at_times_within_float32_rounding_of_a_key(ctx, rule: str) -> None:
+    # The span is searched in float32: a time a hair before a key had been searched into the
+    # span after it, and a step held the next key (29 of 29 such times, and 12 of 59 frames of
+    # a bounce-mirrored cycle at 60 fps). The float64 times now set the span right.
+    key_times = np.arange(31) / 30.0
+    values = np.stack([np.arange(31.0), np.zeros(31), np.zeros(31)], axis=1)  # the key's index
+    vector = Track("a", "translation", Channel(key_times, values, rule_out=rule, post="bounce"))
+    turns = [quat.from_axis_angle([0.0, 0.0, 1.0], 0.1 * k) for k in range(31)]
+    rotation = Track("a", "rotation", RotationChannel(key_times, turns, interpolation="step", post="cycle"))
+    clip = Clip("steps", [vector, rotation])
+    times = np.concatenate(
+        [
+            np.nextafter(key_times[1:], -np.inf),
+            np.nextafter(key_times[1:], np.inf),
+            1.0 + np.arange(1, 120) / 60.0,
+        ]
+    )
+    crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), times)
+    try:
+        cpu, gpu = Sampler(clip, len(times)).sample(times), crowd.read_pose()
+        np.testing.assert_array_equal(
+            gpu.get("a", "translation"), cpu.get("a", "translation").astype(np.float32)
+        )
+        assert_close(gpu.get("a", "rotation"), cpu.get("a", "rotation"))
+    finally:
+        crowd.release()
+
+
+def test_a_skinned_mesh_whose_node_can_lose_its_scale_stays_on_the_cpu_path(ctx) -> None:
+    # Its world matrix can become singular: the CPU path refuses that frame, the GPU's palette
+    # pass had written NaN joints (the mesh vanished) and raised nothing.
+    model = load_model(CESIUM / "CesiumMan.glb")
+    skinned = {index for index, mesh in enumerate(model.meshes) if mesh.skin is not None}
+    mesh_node = next(node for node, meshes in model.node_meshes.items() if skinned & set(meshes))
+    name = model.skeleton.names[mesh_node]
+    base = next(iter(model.clips.values()))
+    squash = Track(name, "scale", Channel([0.0, 1.0], [[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]]))
+    stage = Stage()
+    stage.add_character(model, [Clip("squash", [*base.tracks, squash])], positions=np.zeros((2, 3)))
+    renderer = Renderer(ctx, (32, 32), 0)
+    animator = GpuStageAnimator(renderer, stage)
+    try:
+        assert animator.characters == stage.characters  # the CPU path draws it
+        animator.batches(0.5)
+        with pytest.raises(InvalidArgumentError, match="world matrix is singular"):
+            animator.batches(1.5)
+    finally:
+        animator.release()
+        renderer.release()

@@ -38,7 +38,12 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
     numeric or is ragged."""
     if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
         return data.copy(order="K") if copy else data
-    found = _scan(data) if isinstance(data, list | tuple) else None
+    if isinstance(data, list | tuple):
+        found = _scan(data)
+    elif isinstance(data, np.ndarray) and data.dtype == object:  # holds Python objects, arrays too
+        found = _scan(data.reshape(-1).tolist())
+    else:
+        found = None
     if found == "masked" or (isinstance(data, np.ma.MaskedArray) and np.ma.is_masked(data)):
         raise InvalidArgumentError(f"{field} has masked entries, which are not numbers", field=field)
     if isinstance(data, np.ma.MaskedArray):

@@ -164,6 +164,9 @@ class Character:
     weighted_nodes: frozenset[int] = frozenset()
     #: Per mesh, how its triangles face on screen (``winding``; meshes not listed: FRONT).
     mesh_windings: dict[int, int] = field(default_factory=dict)
+    #: Per node, the sign of its world matrix's determinant over the clips played
+    #: (``winding.node_signs``: 0 where it can change or reach zero); None until added.
+    node_signs: np.ndarray | None = None
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     bone_width: float = 0.1
@@ -410,6 +413,7 @@ class Stage:
         if bones if bones is not None else not model.meshes:
             self._add_bones(character)
         signs = node_signs(model.skeleton, [group.clip for group in groups])  # the clips played
+        character.node_signs = signs
         placement_sign = int(np.sign(scale))
         character.mesh_windings = {
             mesh: mesh_winding(signs, nodes, mesh_skins.get(mesh), placement_sign)

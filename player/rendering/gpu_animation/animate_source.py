@@ -165,7 +165,8 @@ class _Lanes:
             track = self.tracks[lane]
             if track not in self.mapped:
                 lines.append(f"    Local local{track} = map_time(t, CHANNEL{track});")
-                lines.append(f"    int span{track} = {self._span(track)};")
+                span = f"exact_span(CHANNEL{track}, local{track}, {self._span(track)})"
+                lines.append(f"    int span{track} = {span};")
                 lines.append(f"    float u{track} = span_u(CHANNEL{track}, local{track}, span{track});")
                 self.mapped.add(track)
             value = f"evaluate(CHANNEL{lane}, local{track}, span{track}, u{track})"

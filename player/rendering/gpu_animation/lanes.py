@@ -214,14 +214,16 @@ def unused_zeroed(lane: _Lane) -> _Lane:
 
 def float32_overflow(lane: _Lane) -> str | None:
     """What of ``lane`` the shader reads in float32 overflows there, in words, or None: its key
-    spacing (1/dt of a span, the bucket rate) or its key values and the end extras its modes
-    use (see ``unused_zeroed``)."""
+    times, its key spacing (1/dt of a span, the bucket rate), or its key values and the end
+    extras its modes use (see ``unused_zeroed``)."""
 
     def finite(*parts: np.ndarray) -> bool:
         with np.errstate(over="ignore"):
             return all(bool(np.isfinite(np.asarray(part, dtype=np.float32)).all()) for part in parts)
 
-    if not finite(lane.key_times, lane.header["range"]):
+    if not finite(lane.key_times[:, 0], lane.header["range"][:3]):
+        return "keys spread over more time than float32 holds (±3.4e38 s)"
+    if not finite(lane.key_times[:, 1], lane.header["range"][3]):
         return "keys closer together than float32 resolves (1/dt of a span beyond ±3.4e38)"
     if not finite(lane.key_data, *(lane.header[name] for name in ("slope_pre", "slope_post", "delta"))):
         return "keys or extrapolation beyond float32's range (±3.4e38)"

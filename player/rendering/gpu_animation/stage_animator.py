@@ -22,7 +22,7 @@ from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_animation.gpu_crowd import GpuCrowd
 from player.rendering.gpu_mesh import PreparedBatch
 from player.rendering.stage import frame_time
-from player.rendering.winding import FRONT
+from player.rendering.winding import FRONT, VARIES
 
 if TYPE_CHECKING:
     from player.rendering.renderer import Renderer
@@ -35,8 +35,10 @@ NODE_PATHS = (TRANSLATION, ROTATION, SCALE)
 def free_limits(clip: Clip) -> Sampler | None:
     """A CPU sampler of ``clip``'s free channels (those no node draws, which the GPU path does
     not pack) for two instances, or None without any: sampled at a group's earliest and latest
-    clip time each frame, it refuses the times the CPU path would refuse for them (an
-    extrapolation that overflows, too many cycles), which lie only farther out."""
+    clip time each frame, it refuses the times the CPU path would refuse for them (too many
+    cycles, a linear extrapolation that overflows), which lie only farther out. (A
+    ``cycle_offset`` channel whose values come within a cycle's change of float64's limit can
+    overflow between the two and pass.)"""
     free = [track for track in clip.tracks if track.path not in NODE_PATHS]
     return Sampler(Clip(clip.name, free, start=clip.start), 2) if free else None
 
@@ -44,10 +46,17 @@ def free_limits(clip: Clip) -> Sampler | None:
 def gpu_ready(character: Character) -> bool:
     """True when the GPU path draws ``character`` like the CPU path.
 
-    Not yet: characters without clips, BVH bone boxes, or clips animating morph weights.
+    Not yet: characters without clips, BVH bone boxes, clips animating morph weights, or a
+    skinned mesh whose node's scale can reach zero (``winding.VARIES``): its world matrix would
+    be singular, which the CPU path refuses with ``InvalidArgumentError`` while the GPU's
+    palette pass could only write NaN.
     """
     if not character.groups or character.bone_mesh is not None:
         return False
+    signs = character.node_signs
+    for mesh, nodes in character.mesh_nodes:
+        if mesh in character.mesh_skins and signs is not None and signs[int(nodes[0])] == VARIES:
+            return False
     skeleton = character.skeleton
     for group in character.groups:
         for track in group.clip.tracks:
