@@ -82,14 +82,15 @@ int exact_span(Channel channel, Local local, int span) {
 // extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
 // In double precision, operation for operation as on the CPU, so that a clip time of hours or
 // days (float32 resolves 8 ms at one day) still maps to the right local time; what comes out
-// is the time since the channel's first key (as its key times are stored), in float64 for u
-// (span_u) and in float32 for the span search; cycle counts and overshoots stay float64.
+// is the local time itself in float64 (exact_span and u compare it with the keys' float64
+// times, as the CPU does) and the time since the channel's first key in float32 (the span
+// search, whose key times are stored so); cycle counts and overshoots stay float64.
 Local map_time(double t, Channel channel) {
     double first = channel.ends.x;
     double last = channel.ends.y;
     double period = last - first;
     Local local;
-    local.exact = 0.0LF;  // on the first key (times count from it)
+    local.exact = first;  // on the first key
     local.time = 0.0;
     local.cycles = 0.0LF;
     local.overshoot = 0.0LF;
@@ -99,8 +100,8 @@ Local map_time(double t, Channel channel) {
     }
     int mode = local.before ? channel.modes.x : (t > last ? channel.modes.y : -1);
     if (mode == -1 || mode == CONSTANT || mode == LINEAR) {
-        local.exact = clamp(t, first, last) - first;
-        local.time = float(local.exact);
+        local.exact = clamp(t, first, last);
+        local.time = float(local.exact - first);
         if (mode == LINEAR) {
             local.overshoot = t - (local.before ? first : last);
         }
@@ -110,8 +111,8 @@ Local map_time(double t, Channel channel) {
     double cycles = floor(rel / period);
     double offset = clamp(rel - cycles * period, 0.0LF, period);
     bool mirrored = mode == BOUNCE && mod(cycles, 2.0LF) != 0.0LF;
-    local.exact = clamp(mirrored ? last - offset : first + offset, first, last) - first;
-    local.time = float(local.exact);
+    local.exact = clamp(mirrored ? last - offset : first + offset, first, last);
+    local.time = float(local.exact - first);
     if (mode == CYCLE_OFFSET) {
         local.cycles = cycles;
     }

@@ -36,8 +36,9 @@ struct Channel {
     dvec4 slope_post64;
 };
 
-// One key's time since its channel's first key, in float32 (compared with float32 local times
-// by the span search) and in float64 (for u), and 1/dt of the span it starts (0: the last key).
+// One key's time: since its channel's first key in float32 (compared with float32 local times
+// by the span search) and itself in float64 (exact_span and u); and 1/dt of the span it starts
+// (0: the last key).
 struct KeyTime {
     float time;
     float inv_dt;
@@ -58,7 +59,7 @@ struct Node {
 // range in float32, the cycle count and overshoot in float64 (they grow with playback).
 struct Local {
     float time;       // since the channel's first key, as the key times (the span search)
-    double exact;     // the same in float64 (u)
+    double exact;     // the local time itself in float64 (exact_span and u, as on the CPU)
     double cycles;
     double overshoot;
     bool before;

@@ -1008,3 +1008,20 @@ def test_a_skinned_mesh_whose_node_can_lose_its_scale_stays_on_the_cpu_path(ctx)
     finally:
         animator.release()
         renderer.release()
+
+
+def test_times_a_float64_ulp_either_side_of_every_key_match_the_cpu(ctx) -> None:
+    # The span is searched in float32 and then set right by the keys' own float64 times, the
+    # comparisons the CPU makes: a time one ulp before a key had been searched (and, measured
+    # from the first key, even compared in float64) as on it, so a step rule held the wrong key
+    # (the world matrices of random clips were up to 2.0 off).
+    rng = np.random.default_rng(34)
+    for _ in range(6):
+        clip = random_clip(rng)
+        keys = np.concatenate([track.channel.data.times for track in clip.tracks])
+        times = np.concatenate([np.nextafter(keys, -np.inf), keys, np.nextafter(keys, np.inf)])
+        crowd = run_gpu(ctx, clip, chain_skeleton([f"node{i}" for i in range(6)], seed=3), times)
+        try:
+            assert_pose_equal(crowd, clip, times)
+        finally:
+            crowd.release()

@@ -54,7 +54,7 @@ CHANNEL_DTYPE = np.dtype(
     ]
 )
 #: A packed key time (the shader's ``KeyTime``): since the channel's first key in float32 (the
-#: span search) and float64 (u), and 1/dt of the span it starts.
+#: span search), 1/dt of the span it starts, and the time itself in float64 (u).
 KEY_TIME_DTYPE = np.dtype([("time", "<f4"), ("inv_dt", "<f4"), ("exact", "<f8")])
 NODE_DTYPE = np.dtype(
     [
@@ -115,10 +115,11 @@ def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float, int]:
 
 
 def _key_times(times: np.ndarray, inv_dt: np.ndarray) -> np.ndarray:
-    """(time since the channel's first key, 1/dt of the span starting there) per key; 0 for the
-    last key. Relative, so float32 resolves a span's ``u`` as finely at 10 000 s as at 0 (the
-    shader maps clip times to the same relative local time in double precision)."""
-    return np.stack([times - times[0], np.append(inv_dt, 0.0)[: len(times)]], axis=1)
+    """(time since the channel's first key, 1/dt of the span starting there, the time itself)
+    per key; 1/dt 0 for the last key. The relative time is for the float32 span search (as
+    fine at 10 000 s as at 0); the shader sets the span right and forms ``u`` from the time
+    itself in float64, as the CPU does."""
+    return np.stack([times - times[0], np.append(inv_dt, 0.0)[: len(times)], times], axis=1)
 
 
 def _header(
@@ -266,12 +267,11 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
         buckets.append(lane.buckets)
         first += len(lane.key_times)
         first_bucket += len(lane.buckets)
-    key_times.append(np.zeros((1, 2)))
+    key_times.append(np.zeros((1, 3)))
     key_data.append(np.zeros((1, KEY_STRIDE, 4)))
     stacked = np.concatenate(key_times)
     times = np.zeros(len(stacked), dtype=KEY_TIME_DTYPE)
-    times["time"] = times["exact"] = stacked[:, 0]
-    times["inv_dt"] = stacked[:, 1]
+    times["time"], times["inv_dt"], times["exact"] = stacked.T
     data = np.concatenate(key_data).reshape(-1, 4).astype(np.float32)
     table = np.concatenate([*buckets, [[0, 0]]]).astype(np.int32)
     return headers, times, data, table
