@@ -45,46 +45,32 @@ uniform int u_channel_count;
 uniform int u_node_count;
 
 // The span k with key k <= t < key k+1, or the padding span k = count-1 when t is the last key
-// (it holds that key, so on-key values are exact without a test): t's bucket (an even grid
-// over the key range) holds the first and last span t can lie in, and a binary search between
-// them finds it. Every instance of a channel takes the same number of halvings (track.z, the
-// most any bucket needs), each a select rather than a branch: no loop runs longer for some
-// invocations than for others, however unevenly the keys lie. ``t`` is the time since the
-// channel's first key, as the key times are.
-int find_span(Channel channel, float t) {
+// (it holds that key, so on-key values are exact without a test), by the comparisons the CPU
+// makes: the local time and the keys' times in float64. The time's bucket (an even grid over
+// the key range, indexed in float32) holds the first and last span it can lie in, and a binary
+// search between them finds it. Every instance of a channel takes the same number of halvings
+// (track.z, the most any bucket needs), each a select rather than a branch: no loop runs longer
+// for some invocations than for others, however unevenly the keys lie.
+int find_span(Channel channel, Local local) {
     int first = channel.info.y;
-    int bucket = clamp(int(t * channel.range.w), 0, channel.modes.w - 1);
+    int bucket = clamp(int(local.time * channel.range.w), 0, channel.modes.w - 1);
     ivec2 bounds = bucket_spans[channel.modes.z + bucket];
     int span = bounds.x;
     int size = bounds.y - bounds.x + 1;
     for (int halving = 0; halving < channel.track.z; ++halving) {
         int step = size >> 1;
-        span = key_times[first + span + step].time <= t ? span + step : span;
+        span = key_times[first + span + step].time <= local.exact ? span + step : span;
         size -= step;
     }
     return span;
 }
 
-// The span searched for in float32 (find_span, or the generated pass's comparisons), set right
-// by the float64 times: a time within float32 rounding of a key may have been searched into the
-// span on the other side of it, where a step rule would hold the wrong key. Both neighbours'
-// times are loaded whatever the outcome (no load under a branch for the compiler to reuse).
-int exact_span(Channel channel, Local local, int span) {
-    int first = channel.info.y;
-    int last_key = channel.info.z - 1;
-    double here = key_times[first + span].exact;
-    double next = key_times[first + min(span + 1, last_key)].exact;
-    int back = int(span > 0) * int(local.exact < here);
-    int on = int(span < last_key) * int(local.exact >= next);
-    return span - back + on;
-}
-
 // extrapolation.map_time for one channel: local time in [t_first, t_last] plus its extras.
 // In double precision, operation for operation as on the CPU, so that a clip time of hours or
 // days (float32 resolves 8 ms at one day) still maps to the right local time; what comes out
-// is the local time itself in float64 (exact_span and u compare it with the keys' float64
-// times, as the CPU does) and the time since the channel's first key in float32 (the span
-// search, whose key times are stored so); cycle counts and overshoots stay float64.
+// is the local time itself in float64 (the span search and u compare it with the keys' float64
+// times, as the CPU does) and the time since the channel's first key in float32 (only to pick
+// the search's bucket); cycle counts and overshoots stay float64.
 Local map_time(double t, Channel channel) {
     double first = channel.ends.x;
     double last = channel.ends.y;
@@ -189,9 +175,9 @@ vec4 rotation_lane(Channel channel, Local local, int span, float u) {
 // track share it (the generated pass computes it once per track).
 float span_u(Channel channel, Local local, int span) {
     KeyTime start = key_times[channel.info.y + span];
-    // In float64 (from a span set right by exact_span): in float32 the time since the first
-    // key resolves only 0.24 ms an hour into a clip, 3 % of a 120 Hz span.
-    return float((local.exact - start.exact) * double(start.inv_dt));
+    // In float64, as on the CPU: in float32 the time since the first key resolves only 0.24 ms
+    // an hour into a clip, 3 % of a 120 Hz span.
+    return float((local.exact - start.time) * double(start.inv_dt));
 }
 
 vec4 evaluate(Channel channel, Local local, int span, float u) {
@@ -233,7 +219,7 @@ void main() {
         Channel channel = channels[c];
         if (c == 0 || channel.track.x == 0) {
             local = map_time(t, channel);
-            span = exact_span(channel, local, find_span(channel, local.time));
+            span = find_span(channel, local);
         }
         pose[lanes + c] = evaluate(channel, local, span, span_u(channel, local, span));
     }

@@ -36,13 +36,11 @@ struct Channel {
     dvec4 slope_post64;
 };
 
-// One key's time: since its channel's first key in float32 (compared with float32 local times
-// by the span search) and itself in float64 (exact_span and u); and 1/dt of the span it starts
-// (0: the last key).
+// One key's time in float64 (the span search and u compare the local time with it, as the CPU
+// does) and 1/dt of the span it starts (0: the last key).
 struct KeyTime {
-    float time;
+    double time;
     float inv_dt;
-    double exact;
 };
 
 // One skeleton node, in topological order (parents first).
@@ -58,8 +56,8 @@ struct Node {
 // A clip time mapped into one channel's key range (extrapolation.LocalTime): the time in the
 // range in float32, the cycle count and overshoot in float64 (they grow with playback).
 struct Local {
-    float time;       // since the channel's first key, as the key times (the span search)
-    double exact;     // the local time itself in float64 (exact_span and u, as on the CPU)
+    float time;       // since the channel's first key in float32 (the span search's bucket)
+    double exact;     // the local time itself in float64 (the span search and u, as on the CPU)
     double cycles;
     double overshoot;
     bool before;

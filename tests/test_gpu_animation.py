@@ -726,9 +726,10 @@ def test_far_times_turn_as_on_the_cpu_and_are_refused_where_the_cpu_refuses(ctx,
         crowd.release()
 
 
-def test_the_bucket_grid_bounds_every_float32_time_the_shader_can_look_up() -> None:
-    """Each bucket holds the first and last span of any float32 time the shader's float32 bucket
-    index sends there, and its halvings cover them, for even, uneven and clustered keys."""
+def test_the_bucket_grid_bounds_the_span_of_every_time_the_shader_can_look_up() -> None:
+    """Each bucket holds the first and last span (by float64 comparisons of the times, as the
+    CPU finds it) of any time the shader's float32 bucket index sends there, and its halvings
+    cover them, for even, uneven and clustered keys and keys float32 cannot tell apart."""
     from player.rendering.gpu_animation.lanes import span_buckets
 
     rng = np.random.default_rng(31)
@@ -736,18 +737,20 @@ def test_the_bucket_grid_bounds_every_float32_time_the_shader_can_look_up() -> N
         np.arange(10_000) / 120.0,  # a long capture: float32 bucket indices near the edges
         np.append(np.linspace(0.0, 1.0, 5000), 1e4),  # nearly every key in the first bucket
         np.cumsum(rng.exponential(1.0, 3000) ** 4) + 7.0,  # clusters and gaps, far from 0
+        np.array([0.0, 1000.0, 1000.0 + 1e-6, 1001.0]),  # two keys one float32 value apart from 0
+        np.concatenate([[0.0], 1e6 + np.arange(60) / 60.0]),  # ~4 keys per float32 value
         np.array([0.0, 1.0]),
         np.array([2.0, 2.5, 4.0]),
     ]
     for times in layouts:
         table, rate, halvings = span_buckets(times)
-        keys32 = (times - times[0]).astype(np.float32)
-        t32 = np.concatenate(
-            [rng.uniform(0.0, float(keys32[-1]), 200_000), keys32, np.nextafter(keys32, -np.inf)]
-        ).astype(np.float32)
-        t32 = t32[t32 >= 0]
-        bucket = np.clip((t32 * np.float32(rate)).astype(np.int64), 0, len(table) - 1)
-        span = np.clip(np.searchsorted(keys32, t32, side="right") - 1, 0, len(times) - 1)
+        inside = rng.uniform(times[0], times[-1], 100_000)
+        near = np.concatenate([times, np.nextafter(times, -np.inf), np.nextafter(times, np.inf)])
+        t = np.clip(np.concatenate([inside, near]), times[0], times[-1])  # mapped local times
+        bucket = np.clip(
+            ((t - times[0]).astype(np.float32) * np.float32(rate)).astype(np.int64), 0, len(table) - 1
+        )
+        span = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1)
         assert np.all(table[bucket, 0] <= span) and np.all(span <= table[bucket, 1]), len(times)
         assert np.all(table[:, 1] - table[:, 0] < 2**halvings)
 
@@ -1021,6 +1024,37 @@ def test_times_a_float64_ulp_either_side_of_every_key_match_the_cpu(ctx) -> None
         keys = np.concatenate([track.channel.data.times for track in clip.tracks])
         times = np.concatenate([np.nextafter(keys, -np.inf), keys, np.nextafter(keys, np.inf)])
         crowd = run_gpu(ctx, clip, chain_skeleton([f"node{i}" for i in range(6)], seed=3), times)
+        try:
+            assert_pose_equal(crowd, clip, times)
+        finally:
+            crowd.release()
+
+
+def test_keys_float32_cannot_tell_apart_find_their_spans(ctx) -> None:
+    # Two keys one float32 value apart (from the first key), and keys 1/60 s apart 10⁶ s after
+    # it (about four to a float32 value): the float32 search had counted every key of that
+    # value, several spans past the time's (-119 for a value between 0 and 5; STEP rotations a
+    # key or more off). The search compares float64 times, as the CPU does.
+    rng = np.random.default_rng(35)
+    for key_times in (
+        np.array([0.0, 1000.0, 1000.0 + 1e-6, 1001.0]),
+        np.concatenate([[0.0], 1e6 + np.arange(60) / 60.0]),
+    ):
+        count = len(key_times)
+        vector = Channel(key_times, rng.normal(size=(count, 3)), rule_in="linear", rule_out="linear")
+        turns = [quat.from_axis_angle([0.0, 0.0, 1.0], 0.3 * k) for k in range(count)]
+        clip = Clip(
+            "close",
+            [
+                Track("a", "translation", vector),
+                Track("a", "rotation", RotationChannel(key_times, turns, interpolation="step")),
+            ],
+        )
+        inside = np.concatenate(
+            [key_times[1:] - 3e-5, key_times[1:] - 1e-7, (key_times[1:] + key_times[:-1]) / 2]
+        )
+        times = np.concatenate([inside, key_times])
+        crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), times)
         try:
             assert_pose_equal(crowd, clip, times)
         finally:

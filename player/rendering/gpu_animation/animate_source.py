@@ -149,12 +149,13 @@ class _Lanes:
         self.mapped: set[int] = set()
 
     def _span(self, lane: int) -> str:
-        """The GLSL expression of the span of ``local<lane>.time`` on ``lane``'s keys (``find_span``)."""
+        """The GLSL expression of the span of ``local<lane>`` on ``lane``'s keys (``find_span``):
+        for few keys, comparisons of the float64 local time with the key times as constants."""
         first, count = int(self.headers[lane]["info"][1]), int(self.headers[lane]["info"][2])
         if count > COMPARED_KEYS:
-            return f"find_span(CHANNEL{lane}, local{lane}.time)"
+            return f"find_span(CHANNEL{lane}, local{lane})"
         keys = self.key_times[first + 1 : first + count]  # key k <= t counts k: the span, padding included
-        return " + ".join(f"int(local{lane}.time >= {_float(k)})" for k in keys) or "0"
+        return " + ".join(f"int(local{lane}.exact >= {_double(k)})" for k in keys) or "0"
 
     def need(self, *lanes: int) -> list[str]:
         """The lines that evaluate ``lanes`` (-1: none) not evaluated yet."""
@@ -165,8 +166,7 @@ class _Lanes:
             track = self.tracks[lane]
             if track not in self.mapped:
                 lines.append(f"    Local local{track} = map_time(t, CHANNEL{track});")
-                span = f"exact_span(CHANNEL{track}, local{track}, {self._span(track)})"
-                lines.append(f"    int span{track} = {span};")
+                lines.append(f"    int span{track} = {self._span(track)};")
                 lines.append(f"    float u{track} = span_u(CHANNEL{track}, local{track}, span{track});")
                 self.mapped.add(track)
             value = f"evaluate(CHANNEL{lane}, local{track}, span{track}, u{track})"
@@ -236,7 +236,7 @@ def animate_main(headers: np.ndarray, key_times: np.ndarray, nodes: np.ndarray, 
     (topological order); every node index, key and lane in them must be in range.
     """
     lines = _declarations(outputs)
-    key_times = np.asarray(key_times["time"], dtype=np.float32)
+    key_times = np.asarray(key_times["time"], dtype=np.float64)
     lines += [f"const Channel CHANNEL{lane} = {_channel(header)};" for lane, header in enumerate(headers)]
     lines += [*_MAIN_START, "    double t = times[instance];"]
     placed = not outputs.world

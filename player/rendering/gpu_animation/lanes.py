@@ -53,9 +53,9 @@ CHANNEL_DTYPE = np.dtype(
         ("slope_post64", "<f8", 4),
     ]
 )
-#: A packed key time (the shader's ``KeyTime``): since the channel's first key in float32 (the
-#: span search), 1/dt of the span it starts, and the time itself in float64 (u).
-KEY_TIME_DTYPE = np.dtype([("time", "<f4"), ("inv_dt", "<f4"), ("exact", "<f8")])
+#: A packed key time (the shader's ``KeyTime``, std430: 16 bytes): the time itself in float64
+#: (the span search and u) and 1/dt of the span it starts.
+KEY_TIME_DTYPE = np.dtype([("time", "<f8"), ("inv_dt", "<f4"), ("padding", "<f4")])
 NODE_DTYPE = np.dtype(
     [
         ("links", "<i4", 4),
@@ -90,13 +90,15 @@ def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float, int]:
     """Per bucket of an even grid over the keys the first and last span a time in it can lie
     in, (B, 2); buckets per second; and the halvings that find a span within any bucket.
 
-    The shader takes a time's bucket and binary-searches that bucket's spans, the same number
-    of halvings for every instance (``find_span``), so a search is bounded however unevenly
-    the keys lie and instances of one channel never diverge. The bounds are the spans of the
-    float32 key times the shader compares with, at ``BUCKET_MARGIN`` buckets either side of
-    the bucket: the shader's float32 bucket index may be off by one or two.
+    The shader takes a time's bucket (from the float32 time since the first key) and
+    binary-searches that bucket's spans by float64 comparisons, the same number of halvings for
+    every instance (``find_span``), so a search is bounded however unevenly the keys lie and
+    instances of one channel never diverge. The bounds are the spans, in float64, of the times
+    ``BUCKET_MARGIN`` buckets either side of the bucket (the float32 index may be off by one or
+    two), widened by one span each way (the shader compares absolute times, the grid times
+    since the first key: they may round apart on a key).
     """
-    keys32 = (times - times[0]).astype(np.float32)
+    relative = times - times[0]
     last = len(times) - 1  # the last key's padding span
     count = max(BUCKETS_PER_SPAN * last, 1)
     rate = count / (times[-1] - times[0]) if last else 0.0
@@ -106,8 +108,8 @@ def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float, int]:
         edges = np.arange(count + 1) / rate  # bucket b's times start at edges[b]
         before = np.clip(np.arange(count) - BUCKET_MARGIN, 0, count)
         after = np.clip(np.arange(count) + 1 + BUCKET_MARGIN, 0, count)
-        low = np.searchsorted(keys32, edges[before], side="right") - 1
-        high = np.searchsorted(keys32, edges[after], side="right") - 1
+        low = np.searchsorted(relative, edges[before], side="right") - 2
+        high = np.searchsorted(relative, edges[after], side="right")
         high[after == count] = last  # past the grid: up to the last key (the shader clamps the bucket)
         table = np.stack([np.clip(low, 0, last), np.clip(high, 0, last)], axis=1)
     halvings = int(np.max(table[:, 1] - table[:, 0])).bit_length()  # ceil(log2(spans in a bucket))
@@ -116,9 +118,9 @@ def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float, int]:
 
 def _key_times(times: np.ndarray, inv_dt: np.ndarray) -> np.ndarray:
     """(time since the channel's first key, 1/dt of the span starting there, the time itself)
-    per key; 1/dt 0 for the last key. The relative time is for the float32 span search (as
-    fine at 10 000 s as at 0); the shader sets the span right and forms ``u`` from the time
-    itself in float64, as the CPU does."""
+    per key; 1/dt 0 for the last key. The shader searches and forms ``u`` with the time itself
+    in float64, as the CPU does; the relative time is what its float32 bucket index and the
+    float32 checks (``float32_overflow``) see."""
     return np.stack([times - times[0], np.append(inv_dt, 0.0)[: len(times)], times], axis=1)
 
 
@@ -271,7 +273,7 @@ def pack_lanes(lanes: Sequence[_Lane]) -> tuple[np.ndarray, np.ndarray, np.ndarr
     key_data.append(np.zeros((1, KEY_STRIDE, 4)))
     stacked = np.concatenate(key_times)
     times = np.zeros(len(stacked), dtype=KEY_TIME_DTYPE)
-    times["time"], times["inv_dt"], times["exact"] = stacked.T
+    times["time"], times["inv_dt"] = stacked[:, 2], stacked[:, 1]
     data = np.concatenate(key_data).reshape(-1, 4).astype(np.float32)
     table = np.concatenate([*buckets, [[0, 0]]]).astype(np.int32)
     return headers, times, data, table
