@@ -78,7 +78,7 @@ def _padded(vectors: np.ndarray, width: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Lane:
-    """One packed channel lane: header row, key times (K, 2), key data (K, KEY_STRIDE, 4), buckets."""
+    """One packed channel lane: header row, key times (K, 3), key data (K, KEY_STRIDE, 4), buckets."""
 
     header: np.ndarray
     key_times: np.ndarray
@@ -119,8 +119,8 @@ def span_buckets(times: np.ndarray) -> tuple[np.ndarray, float, int]:
 def _key_times(times: np.ndarray, inv_dt: np.ndarray) -> np.ndarray:
     """(time since the channel's first key, 1/dt of the span starting there, the time itself)
     per key; 1/dt 0 for the last key. The shader searches and forms ``u`` with the time itself
-    in float64, as the CPU does; the relative time is what its float32 bucket index and the
-    float32 checks (``float32_overflow``) see."""
+    in float64, as the CPU does (``pack_lanes`` packs those two columns); the relative time is
+    what the bucket grid and the float32 checks (``float32_overflow``) use."""
     return np.stack([times - times[0], np.append(inv_dt, 0.0)[: len(times)], times], axis=1)
 
 
