@@ -52,15 +52,14 @@ class SoloTracks:
         # Channels of one key range and extrapolation modes come one after another, so that the
         # compiled loop maps the instances' times once for all of them (a glTF animation's
         # channels mostly start and end together): ``same_range``.
-        order = sorted(range(len(blocks)), key=lambda c: _range_of(blocks[c]))
+        ranges = [_range_of(block) for block in blocks]
+        order = sorted(range(len(blocks)), key=ranges.__getitem__)
         self.blocks = tuple(blocks[c] for c in order)
         self.channel_count = len(self.blocks)
         self.columns = _flat([np.asarray([columns[c] for c in order], dtype=np.int64)], np.int64)
-        ranges = [_range_of(block) for block in self.blocks]
-        self.same_range = _flat(
-            [np.array([c > 0 and ranges[c] == ranges[c - 1] for c in range(len(ranges))], dtype=np.bool_)],
-            np.bool_,
-        )
+        sorted_ranges = [ranges[c] for c in order]
+        same = [c > 0 and sorted_ranges[c] == sorted_ranges[c - 1] for c in range(len(order))]
+        self.same_range = _flat([np.array(same, dtype=np.bool_)], np.bool_)
         self.t_first = _flat([b.t_first for b in self.blocks])
         self.t_last = _flat([b.t_last for b in self.blocks])
         self.pre = _flat([b.pre for b in self.blocks], np.int64)

@@ -13,8 +13,9 @@ from player.errors import InvalidArgumentError
 
 
 def _scan(data: list | tuple) -> str | None:
-    """``"masked"`` when a (nested) list or tuple holds a masked entry, ``"b"`` when it holds a
-    ``bool`` or a boolean array, else None: what ``np.asarray`` would silently turn into numbers."""
+    """``"masked"`` when ``data`` (nested lists and tuples) holds a masked array with masked
+    entries, ``"b"`` when it holds a ``bool`` or a boolean array, else None: what
+    ``np.asarray`` would silently turn into numbers."""
     pending = [data]
     while pending:
         for item in pending.pop():
@@ -38,13 +39,9 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
     numeric or is ragged."""
     if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
         return data.copy(order="K") if copy else data
-    if isinstance(data, list | tuple):
-        found = _scan(data)
-    elif isinstance(data, np.ndarray) and data.dtype == object:  # holds Python objects, arrays too
-        found = _scan(data.reshape(-1).tolist())
-    else:
-        found = None
-    if found == "masked" or (isinstance(data, np.ma.MaskedArray) and np.ma.is_masked(data)):
+    objects = isinstance(data, np.ndarray) and data.dtype == object  # Python objects, arrays too
+    found = _scan(data.reshape(-1).tolist() if objects else [data])
+    if found == "masked":
         raise InvalidArgumentError(f"{field} has masked entries, which are not numbers", field=field)
     if isinstance(data, np.ma.MaskedArray):
         data = data.data

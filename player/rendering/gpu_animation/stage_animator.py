@@ -32,15 +32,14 @@ if TYPE_CHECKING:
 NODE_PATHS = (TRANSLATION, ROTATION, SCALE)
 
 
-def free_limits(clip: Clip) -> Sampler | None:
-    """A CPU sampler of ``clip``'s free channels (those no node draws, which the GPU path does
-    not pack) for two instances, or None without any: sampled at a group's earliest and latest
-    clip time each frame, it refuses the times the CPU path would refuse for them (too many
-    cycles, a linear extrapolation that overflows), which lie only farther out. (A
-    ``cycle_offset`` channel whose values come within a cycle's change of float64's limit can
-    overflow between the two and pass.)"""
+def split_free(clip: Clip) -> tuple[Clip, Clip | None]:
+    """``clip``'s tracks that move nodes (``clip`` itself when they are all there is) and its
+    free channels (None without any), each as a clip over ``clip``'s time range."""
     free = [track for track in clip.tracks if track.path not in NODE_PATHS]
-    return Sampler(Clip(clip.name, free, start=clip.start), 2) if free else None
+    if not free:
+        return clip, None
+    drawn = [track for track in clip.tracks if track.path in NODE_PATHS]
+    return Clip(clip.name, drawn, start=clip.start), Clip(clip.name, free, start=clip.start)
 
 
 def gpu_ready(character: Character) -> bool:
@@ -73,7 +72,8 @@ class _GpuCharacter:
     character: Character
     crowds: list[GpuCrowd]
     batches: list[PreparedBatch]
-    #: Per clip group, its free channels on the CPU for two instances (``free_limits``), or None.
+    #: Per clip group, its free channels on the CPU for two instances (``GpuStageAnimator._parts``),
+    #: or None.
     free: list[Sampler | None]
 
 
@@ -89,6 +89,7 @@ class GpuStageAnimator:
         require_compute(self.ctx)
         self.stage = stage
         self.clips: dict[tuple[int, int], GpuClip] = {}
+        self._split: dict[int, tuple[Clip, Sampler | None]] = {}  # per clip (``_parts``)
         self.characters: list[_GpuCharacter | Character] = []
         self._building: list[GpuCrowd] = []  # crowds of the character being built
         try:  # a failure part way (a clip the GPU path refuses) frees what was made
@@ -110,10 +111,20 @@ class GpuStageAnimator:
         """
         key = (id(clip), id(skeleton))
         if key not in self.clips:
-            drawn = [track for track in clip.tracks if track.path in NODE_PATHS]
-            packed = clip if len(drawn) == len(clip.tracks) else Clip(clip.name, drawn, start=clip.start)
-            self.clips[key] = GpuClip(self.ctx, packed, skeleton)
+            self.clips[key] = GpuClip(self.ctx, self._parts(clip)[0], skeleton)
         return self.clips[key]
+
+    def _parts(self, clip: Clip) -> tuple[Clip, Sampler | None]:
+        """``clip``'s tracks that move nodes, and a CPU sampler of its free channels for two
+        instances (None without any), made once per clip: sampled at a group's earliest and
+        latest clip time each frame, it refuses the times the CPU path would refuse for them (too
+        many cycles, a linear extrapolation that overflows), which lie only farther out. (A
+        ``cycle_offset`` channel whose values come within a cycle's change of float64's limit
+        can overflow between the two and pass.)"""
+        if id(clip) not in self._split:
+            drawn, free = split_free(clip)
+            self._split[id(clip)] = (drawn, None if free is None else Sampler(free, 2))
+        return self._split[id(clip)]
 
     def _build(self, renderer: Renderer, character: Character) -> _GpuCharacter:
         """One crowd per clip group, each writing its members' rows of every mesh."""
@@ -140,7 +151,7 @@ class GpuStageAnimator:
             morph = character.morph_weights(nodes)  # static: node-given defaults, if any
             winding = character.mesh_windings.get(mesh, FRONT)
             batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph, winding, center))
-        free = [free_limits(group.clip) for group in character.groups]
+        free = [self._parts(group.clip)[1] for group in character.groups]
         return _GpuCharacter(character, crowds, batches, free)
 
     def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
