@@ -13,6 +13,7 @@ import secrets
 import stat
 from pathlib import Path
 
+from player import interrupts
 from player.errors import OutputExistsError
 
 
@@ -94,15 +95,19 @@ def write_atomically(target: Path, data: bytes, replace: bool = True) -> None:
     goes on. A name that is a folder (``""``, ``"."``) raises ``IsADirectoryError``, a device,
     FIFO or socket ``FileExistsError`` (``check_replaceable``)."""
     _check_target(target, replace)
-    temporary = None
+    temporary = stream = None
     try:
-        descriptor, temporary = create_temporary(target)
-        with os.fdopen(descriptor, "wb") as stream:
+        with interrupts.held():  # an interrupt waits until the file is known here, to be removed
+            descriptor, temporary = create_temporary(target)
+            stream = os.fdopen(descriptor, "wb")
+        with stream:
             stream.write(data)
             stream.flush()
             os.fsync(stream.fileno())  # on disk before the rename makes it the file
         publish(temporary, target, replace)
     except BaseException:
+        if stream is not None:
+            stream.close()
         if temporary is not None:
             temporary.unlink(missing_ok=True)
         raise

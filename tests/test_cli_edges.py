@@ -620,7 +620,7 @@ def test_a_ctrl_c_that_numba_swallowed_stops_fit_before_it_writes(
 ) -> None:
     """Only render looked for a Ctrl-C that llvmlite's callbacks had swallowed: fit wrote its
     output and exited 0."""
-    from player.apps import interrupts
+    from player import interrupts
 
     monkeypatch.setattr(interrupts._Pending, "interrupted", True)
     out = tmp_path / "r.clip.json"
@@ -675,7 +675,7 @@ def test_zooming_out_a_fixed_camera_with_a_tiny_near_moves_out() -> None:
 def test_what_an_interrupt_breaks_off_is_not_printed(monkeypatch: pytest.MonkeyPatch) -> None:
     """After a Ctrl-C, llvmlite's half-built objects failing in __del__ printed a traceback after
     the one line; other unraisable errors still reach the previous hook."""
-    from player.apps import interrupts
+    from player import interrupts
 
     seen = []
     hook = interrupts._unraisable(seen.append)
@@ -685,6 +685,38 @@ def test_what_an_interrupt_breaks_off_is_not_printed(monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(interrupts._Pending, "interrupted", True)
     hook(error)
     assert seen == [error]
+
+
+@pytest.mark.parametrize(
+    ("handler", "raised"),
+    [("_on_sigint", KeyboardInterrupt), ("on_sigterm", "Terminated")],
+)
+def test_a_held_step_runs_whole_and_then_the_signal_is_raised(
+    monkeypatch: pytest.MonkeyPatch, handler: str, raised: type[BaseException] | str
+) -> None:
+    """What the handlers do when a signal comes inside ``held`` (starting ffmpeg): the step
+    finishes, then the signal is raised; outside a step it is raised at once."""
+    from player import interrupts
+
+    raised = getattr(interrupts, raised) if isinstance(raised, str) else raised
+    for name in ("interrupted", "terminated", "holding"):
+        monkeypatch.setattr(interrupts._Pending, name, getattr(interrupts._Pending, name))
+    handle = getattr(interrupts, handler)
+    steps = []
+    with pytest.raises(raised), interrupts.held():
+        with interrupts.held():  # nested: only the outer step's end raises
+            handle(0, sys._getframe())
+            steps.append("inner done")
+        steps.append("outer done")
+    assert steps == ["inner done", "outer done"] and interrupts._Pending.holding == 0
+    interrupts.clear()
+    with pytest.raises(raised):
+        handle(0, sys._getframe())
+    interrupts.clear()
+    with pytest.raises(ZeroDivisionError), interrupts.held():  # the step's own failure goes on
+        handle(0, sys._getframe())
+        _ = 1 / 0
+    interrupts.clear()
 
 
 @pytest.mark.parametrize("name", ["BoxAnimated", "AnimatedTriangle"])

@@ -21,14 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from player import __version__
+from player import __version__, interrupts
 from player.animation.binding import PoseBinding
 from player.animation.clip import Clip
 from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
-from player.apps import interrupts
 from player.atomic_write import check_replaceable
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip

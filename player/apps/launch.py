@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``player.apps.cli.main``, importing it first."""
-    from player.apps import interrupts
+    from player import interrupts
 
     interrupts.install()
     try:

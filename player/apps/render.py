@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from player import interrupts
 from player.animation.looping import REPEATING_LOOPS
 from player.animation.validation import FLOAT32_MAX, as_float_array
-from player.apps import interrupts
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.rendering.camera import Camera
 from player.rendering.renderer import Renderer
@@ -223,7 +223,9 @@ def render_images(
                 renderer.render(stage, batches(float(t)), camera, ground)
             except InvalidArgumentError as failure:  # say which frame: e.g. a time out of range
                 raise InvalidArgumentError(f"at time {t:g}: {failure}", field=failure.field) from None
-            yield renderer.read()
+            image = renderer.read()
+            interrupts.check()  # one kept while moderngl drew the frame: the frame is not used
+            yield image
     finally:
         if bar is not None:
             bar.close()

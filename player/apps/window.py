@@ -16,6 +16,7 @@ from types import ModuleType
 
 import numpy as np
 
+from player import interrupts
 from player.animation.looping import LOOP_MODES, REPEATING_LOOPS
 from player.apps.render import framed_bounds, parse_size, view_of_bounds
 from player.rendering.context import GraphicsUnavailableError, detach_egl
@@ -271,7 +272,9 @@ class PlayerWindow:
     def run(self, max_frames: int | None = None) -> None:
         """Play until closed (or for ``max_frames`` frames)."""
         while not self.should_close and (max_frames is None or self.frames < max_frames):
+            interrupts.check()  # a Ctrl-C kept while moderngl or numba called back into Python
             self.step()
+        interrupts.check()
 
     def close(self) -> None:
         """Free GL objects and close the window (also of a window whose opening failed part way)."""

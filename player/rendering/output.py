@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import logging
 import math
 import os
 import re
@@ -44,6 +45,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from player import interrupts
 from player.atomic_write import check_replaceable, create_temporary, publish
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError
 
@@ -235,9 +237,17 @@ class FrameSink:
         """Stop any work in progress before the temporaries are removed."""
 
     def _temporary(self, target: Path) -> tuple[int, Path]:
-        """Create an empty hidden file beside ``target`` (normal permissions) and track it."""
-        handle, path = _create_temporary(target)
-        self._temporaries.add(path)
+        """Create an empty hidden file beside ``target`` (normal permissions) and track it; an
+        interrupt waits until it is tracked (``interrupts.held``), so ``abort`` removes it."""
+        handle = None
+        try:
+            with interrupts.held():
+                handle, path = _create_temporary(target)
+                self._temporaries.add(path)
+        except BaseException:
+            if handle is not None:  # the interrupt, raised once the file was tracked
+                os.close(handle)
+            raise
         return handle, path
 
     def _publish(self, temporary: Path, target: Path) -> None:
@@ -325,25 +335,32 @@ class Mp4Sink(FrameSink):
         if height % 2 or width % 2:  # yuv420p needs even sizes: repeat the last row / column
             frame = np.pad(frame, ((0, height % 2), (0, width % 2), (0, 0)), mode="edge")
         if self._encoder is None:
-            self._encoder = self._write_frames(
-                str(self._file),
-                (frame.shape[1], frame.shape[0]),
-                pix_fmt_in="rgb24",
-                pix_fmt_out="yuv420p",
-                fps=self.fps,
-                quality=None,
-                codec="libx264",
-                macro_block_size=1,
-                ffmpeg_log_level="error",
-                output_params=_mp4_parameters(),
-            )
-            self._encoder.send(None)
+            with interrupts.held():
+                self._start(frame.shape[1], frame.shape[0])
         try:
             self._encoder.send(frame.tobytes())
         except OSError as error:
             raise PlayerError(
                 f"{self.target}: ffmpeg stopped while encoding frame {index}: {error}"
             ) from error
+
+    def _start(self, width: int, height: int) -> None:
+        """Start ffmpeg for frames of this size. Held whole (``interrupts.held``): a Ctrl-C inside
+        ``subprocess.Popen`` left ffmpeg running unwatched, and it wrote the temporary file anew
+        after the sink had removed it."""
+        self._encoder = self._write_frames(
+            str(self._file),
+            (width, height),
+            pix_fmt_in="rgb24",
+            pix_fmt_out="yuv420p",
+            fps=self.fps,
+            quality=None,
+            codec="libx264",
+            macro_block_size=1,
+            ffmpeg_log_level="error",
+            output_params=_mp4_parameters(),
+        )
+        self._encoder.send(None)
 
     def _finish(self) -> None:
         encoder, self._encoder = self._encoder, None
@@ -357,8 +374,15 @@ class Mp4Sink(FrameSink):
         if encoder is not None:
             # Let ffmpeg finish the few frames it holds (a second or two) and exit; killing it
             # instead would leave the process unreaped. The file is deleted afterwards.
-            with contextlib.suppress(Exception):
-                encoder.close()
+            # Interrupted before its first frame, imageio-ffmpeg would warn that the video is
+            # invalid: it is being deleted, and the command says why in its one line.
+            imageio_ffmpeg = logging.getLogger("imageio_ffmpeg")
+            was_disabled, imageio_ffmpeg.disabled = imageio_ffmpeg.disabled, True
+            try:
+                with contextlib.suppress(Exception):
+                    encoder.close()
+            finally:
+                imageio_ffmpeg.disabled = was_disabled
 
 
 class GifSink(FrameSink):

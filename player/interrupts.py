@@ -1,10 +1,18 @@
-"""Ctrl-C that cannot be lost on the way.
+"""Ctrl-C and SIGTERM that are never lost and never break a step in half.
 
 numba loads its cached machine code through ctypes callbacks (llvmlite), and a
 ``KeyboardInterrupt`` raised inside such a callback is printed as "Exception ignored ..." and
 dropped: a render interrupted while its loops loaded ran on to the end and exited 0. The
 command's handler therefore also records the interrupt, the unraisable-exception hook keeps
 that record silently, and ``check`` raises it again at the next frame.
+
+moderngl's C code calls back into Python while it builds a program (``_moderngl.make_uniform``
+and the like) and stores what the callback returns without checking it: an exception raised
+there by the handler is a NULL pointer and a segfault (moderngl 5.13). While such a callback
+runs, the handlers only record the signal, and ``check`` raises it once moderngl has returned.
+Steps that must not be cut in half (starting ffmpeg: an interrupt inside ``subprocess.Popen``
+left it running unwatched, and it wrote the temporary MP4 again after the sink had removed it)
+run under ``held``, which raises a signal that came during the step once the step is done.
 """
 
 from __future__ import annotations
@@ -12,6 +20,8 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from types import FrameType
 from typing import Any
 
@@ -25,21 +35,43 @@ class Terminated(BaseException):
 
 
 class _Pending:
-    """Whether a Ctrl-C (or SIGTERM: ``terminated``) has come that no exception has reported yet."""
+    """Whether a Ctrl-C (or SIGTERM: ``terminated``) has come that no exception has reported yet,
+    and how many ``held`` steps are running."""
 
     interrupted = False
     terminated = False
+    holding = 0
+
+
+#: Packages whose C code calls back into Python without checking for an exception: moderngl
+#: (its wrappers are on the stack below every callback: ``_moderngl``'s helpers, glcontext's
+#: loader, whatever they call). An interrupt that comes under one of their frames is only recorded.
+CALLED_FROM_C = ("moderngl", "_moderngl", "glcontext")
+
+
+def _raise_now(frame: FrameType | None) -> bool:
+    """False inside a ``held`` step or under a ``CALLED_FROM_C`` module's frame (from ``frame`` down)."""
+    if _Pending.holding:
+        return False
+    while frame is not None:
+        if str(frame.f_globals.get("__name__", "")).partition(".")[0] in CALLED_FROM_C:
+            return False
+        frame = frame.f_back
+    return True
 
 
 def _on_sigint(signum: int, frame: FrameType | None) -> None:
     _Pending.interrupted = True
-    raise KeyboardInterrupt
+    if _raise_now(frame):
+        raise KeyboardInterrupt
 
 
 def on_sigterm(signum: int, frame: FrameType | None) -> None:
-    """The SIGTERM handler: raise ``Terminated`` (and keep it for ``check``, as for Ctrl-C)."""
+    """The SIGTERM handler: raise ``Terminated`` (and keep it for ``check``, as for Ctrl-C),
+    or only keep it for later (``_raise_now``)."""
     _Pending.interrupted = _Pending.terminated = True
-    raise Terminated
+    if _raise_now(frame):
+        raise Terminated
 
 
 def _unraisable(previous: Any) -> Any:
@@ -94,6 +126,23 @@ def check() -> None:
         raise Terminated
     if _Pending.interrupted:
         raise KeyboardInterrupt
+
+
+@contextmanager
+def held() -> Iterator[None]:
+    """Run the block whole: a Ctrl-C or SIGTERM that comes inside it is raised when it ends
+    (when it ends normally; an exception from the block goes on as it is). Signals reach only
+    the main thread, so elsewhere this holds nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _Pending.holding += 1
+    try:
+        yield
+    finally:
+        _Pending.holding -= 1
+    if not _Pending.holding:
+        check()
 
 
 def clear() -> None:
