@@ -17,6 +17,7 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 from PIL import Image
+from signals import IN_MODERNGL, STOPPED, WHILE_FFMPEG_STARTS, assert_stopped, run_signalled
 
 from player.apps import cli
 from player.apps import render as render_module
@@ -432,33 +433,9 @@ def test_a_signal_while_the_command_starts_is_one_line(tmp_path: Path, delay: fl
     status, errors = _interrupted(arguments, lambda _: time.sleep(delay), sent)
     # or killed by the signal after the line: what Python does when a Ctrl-C passed through a C
     # extension's code (a shell reports that as 130 too)
-    expected = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}[sent]
-    assert status in (expected[0], -sent) and errors.strip() == f"player: {expected[1]}", errors
+    expected, line = STOPPED[sent]
+    assert status in (expected, -sent) and errors.strip() == line, errors
     assert listing(tmp_path) == []
-
-
-#: ``python -c``: the command line with ``SENT`` arriving in moderngl's code (the first call of
-#: ``MODULE.PATH``, replaced by a function of that module), the way a real signal lands there.
-_SIGNAL_IN_MODERNGL = """
-import importlib, os, sys
-from player.apps.launch import main
-module = importlib.import_module(MODULE)
-*owners, attribute = PATH.split(".")
-owner = module
-for name in owners:
-    owner = getattr(owner, name)
-scope = {**vars(module), "original": getattr(owner, attribute), "fired": [], "os": os}
-exec(
-    "def replaced(*args, **kwargs):\\n"
-    "    if not fired:\\n"
-    "        fired.append(True)\\n"
-    "        os.kill(os.getpid(), SENT)  # the handler runs at the next line\\n"
-    "    return original(*args, **kwargs)\\n",
-    scope,
-)
-setattr(owner, attribute, scope["replaced"])
-sys.exit(main(ARGUMENTS))
-"""
 
 
 @pytest.mark.parametrize(
@@ -470,6 +447,8 @@ sys.exit(main(ARGUMENTS))
         ("_moderngl", "make_storage_block", ["--time", "0", "--gpu-animation", "--out", "a.png"]),
         # the one frame's read: the signal is kept until moderngl returns, then nothing is written
         ("moderngl", "Framebuffer.read", ["--time", "0", "--out", "a.png"]),
+        # the context's release after the last frame: the finished MP4 is not published
+        ("moderngl", "Context.release", ["--frames", "0:3", "--out", "a.mp4"]),
     ],
 )
 @pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
@@ -479,47 +458,8 @@ def test_a_signal_inside_moderngl_is_one_line(
     """moderngl stores what its Python callbacks return without checking: a Ctrl-C raised in one
     (0.8 s into a render, while the shaders compiled) was a segfault with nothing on stderr."""
     arguments = ["render", "--quiet", *extra[:-1], str(tmp_path / extra[-1])]
-    script = (
-        _SIGNAL_IN_MODERNGL.replace("MODULE", repr(module))
-        .replace("PATH", repr(path))
-        .replace("SENT", str(int(sent)))
-        .replace("ARGUMENTS", repr(arguments))
-    )
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    expected = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}[sent]
-    assert done.returncode == expected[0] and done.stderr.strip() == f"player: {expected[1]}", (
-        done.returncode,
-        done.stderr,
-    )
+    assert_stopped(run_signalled(IN_MODERNGL, sent, arguments, module=module, path=path), sent)
     assert listing(tmp_path) == []
-
-
-#: ``python -c``: the command line with ``SENT`` arriving while ``subprocess.Popen`` waits for
-#: ffmpeg's exec (the MP4 sink starting its encoder); at exit, whether a child process is left.
-_SIGNAL_WHILE_FFMPEG_STARTS = """
-import atexit, os, subprocess, sys, types
-from player.apps.launch import main
-proxy = types.ModuleType("os")
-proxy.__dict__.update(vars(os))
-def read(descriptor, size):
-    names, frame = set(), sys._getframe(1)
-    while frame is not None:
-        names.add(frame.f_code.co_name)
-        frame = frame.f_back
-    if {"_execute_child", "write_frames"} <= names and not proxy.fired:
-        proxy.fired = True
-        os.kill(os.getpid(), SENT)
-    return os.read(descriptor, size)
-proxy.read, proxy.fired = read, False
-subprocess.os = proxy
-def children():
-    try:
-        print("a child is left:", os.waitpid(-1, os.WNOHANG))
-    except ChildProcessError:
-        print("no child is left")
-atexit.register(children)
-sys.exit(main(ARGUMENTS))
-"""
 
 
 @pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
@@ -527,13 +467,8 @@ def test_a_signal_while_ffmpeg_starts_leaves_no_file_and_no_ffmpeg(tmp_path: Pat
     """A Ctrl-C inside ``subprocess.Popen`` (1.5 s into a render) left ffmpeg running unwatched,
     and it wrote the temporary MP4 again after the sink had removed it (a 225-byte hidden file)."""
     arguments = ["render", "--frames", "0:30", "--quiet", "--out", str(tmp_path / "a.mp4")]
-    script = _SIGNAL_WHILE_FFMPEG_STARTS.replace("SENT", str(int(sent))).replace("ARGUMENTS", repr(arguments))
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
-    expected = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}[sent]
-    assert done.returncode == expected[0] and done.stderr.strip() == f"player: {expected[1]}", (
-        done.returncode,
-        done.stderr,
-    )
+    done = run_signalled(WHILE_FFMPEG_STARTS, sent, arguments)
+    assert_stopped(done, sent)
     assert done.stdout.strip() == "no child is left"  # ffmpeg was waited for before the file went
     time.sleep(0.5)  # an ffmpeg left running would write its file by now
     assert listing(tmp_path) == []

@@ -8,6 +8,7 @@ from __future__ import annotations
 import ctypes
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from signals import IN_MODERNGL, assert_stopped, run_signalled
 
 from player.apps import window as window_module
 from player.apps.window import FRAME_STEP, SPEED_RANGE, PlayerWindow, frame_step
@@ -170,6 +172,24 @@ def test_play_command_runs_and_closes(display: str) -> None:
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
+
+
+@pytest.mark.parametrize(
+    ("module", "path", "frames"),
+    [
+        # while the window's programs are built: kept, then it stops the endless play loop
+        ("_moderngl", "make_uniform", []),
+        # while the window closes after its frames: reported at the end, not lost
+        ("moderngl", "Context.release", ["--frames", "5"]),
+    ],
+)
+@pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_inside_moderngl_stops_the_window(
+    display: str, module: str, path: str, frames: list[str], sent: int
+) -> None:
+    """A Ctrl-C in moderngl's callbacks segfaulted; one kept for later must still stop the window."""
+    arguments = ["play", str(BVH), "--size", "200x150", *frames]
+    assert_stopped(run_signalled(IN_MODERNGL, sent, arguments, module=module, path=path), sent)
 
 
 def test_no_display_gives_an_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:

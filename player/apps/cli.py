@@ -557,6 +557,7 @@ def _write_frames(
         with closing(frames):  # a failed write releases the GL objects now, not at garbage collection
             for image in frames:
                 sink.write(image)
+        interrupts.check()  # one kept while the GL objects were released: nothing is published
     sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}\n")
 
 
@@ -703,7 +704,9 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
             # (the first run after installing). Otherwise they compile on first use, silently.
             warm_up(notify=lambda notice: print(f"player: {notice}", file=sys.stderr, flush=True))
             interrupts.check()
-        return arguments.run(arguments)
+        status = arguments.run(arguments)
+        interrupts.check()  # one kept while moderngl ran its last calls is reported, not lost
+        return status
     except (PlayerError, UsageError) as failure:
         # An existing output: the command line's way out, not the API's.
         text = (
