@@ -13,6 +13,7 @@ uniform ivec2 u_wrap;            // per axis: 0 repeat, 1 clamp to edge, 2 mirro
 uniform int u_alpha_mode;        // 0 opaque, 1 mask, 2 blend
 uniform float u_alpha_cutoff;
 uniform bool u_cull_back;        // single-sided, instances mirrored or not: cull here, not in GL
+uniform bool u_flat_shading;     // flat normals on a mesh that deforms: each pixel's own face normal
 
 out vec4 f_color;
 
@@ -45,5 +46,13 @@ void main() {
     }
     float alpha = u_alpha_mode == 2 ? albedo.a : 1.0;
     vec3 normal = front ? v_normal : -v_normal;
+    if (u_flat_shading) {
+        // The triangle's normal where it is now (morphed, skinned), from how its surface runs
+        // across the screen: toward the viewer, as the visible side's normal is.
+        vec3 face = cross(dFdx(v_world), dFdy(v_world));
+        if (dot(face, face) > 0.0) {
+            normal = face;
+        }
+    }
     f_color = vec4(linear_to_srgb(shade(albedo.rgb, normal, v_world, 48.0, 0.25)), alpha);
 }

@@ -116,3 +116,88 @@ def test_node_weights_replace_the_mesh_weights_on_both_paths(ctx) -> None:
         np.testing.assert_array_equal(images["node", gpu], images["mesh", gpu])
         assert np.abs(images["node", gpu].astype(int) - images["plain", gpu].astype(int)).mean() > 1.0
     assert np.abs(images["node", True].astype(int) - images["node", False].astype(int)).mean() < 1.0
+
+
+def flat_quad(targets: np.ndarray | None = None) -> MeshData:
+    """A quad without normals as the glTF loader makes it: one corner per triangle and vertex,
+    flat normals; with ``targets`` (T, 4, 3) it morphs by them (weights 1)."""
+    from player.loaders.gltf.meshes import face_normals
+
+    positions = np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0]], dtype=np.float64)
+    indices = np.array([[0, 1, 2], [0, 2, 3]])
+    corners = indices.reshape(-1)
+    normals = np.repeat(face_normals(positions, indices), 3, axis=0).astype(np.float32)
+    morph = {}
+    if targets is not None:
+        morph = {
+            "morph_positions": targets[:, corners].astype(np.float32),
+            "morph_weights": np.ones(len(targets)),
+        }
+    return MeshData(
+        "quad", positions[corners].astype(np.float32), normals, np.arange(6, dtype=np.uint32).reshape(2, 3),
+        double_sided=True, flat_normals=True, **morph,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+@pytest.mark.parametrize("deformer", ["morph", "skin"])
+def test_a_deforming_mesh_without_normals_is_shaded_by_its_deformed_faces(
+    ctx, deformer: str, side: float
+) -> None:
+    """Flat normals are made from the rest positions: a morph (or a skin) that tilted the faces
+    kept them lit as at rest (mean difference 13 levels). Now each pixel takes its face's normal
+    as deformed, on both paths: the quad draws exactly as a quad built in the deformed place."""
+    from dataclasses import replace
+
+    from player.animation.skinning import Skin
+    from player.apps.render import render_images
+    from player.loaders.gltf.meshes import face_normals
+
+    forward = np.zeros((4, 3))
+    forward[1:3, 2] = 0.8  # the right edge comes forward: both triangles tilt, differently
+    skeleton = Skeleton(("quad", "edge"), [-1, -1])
+    keep = Channel([0.0, 1.0], [[0, 0, 0], [0, 0, 0]])
+    clip = Clip("still", [Track("quad", "translation", keep), Track("edge", "translation", keep)])
+    skins = []
+    if deformer == "morph":
+        deformed = flat_quad(forward[None])
+    else:  # the right edge's corners follow joint "edge", which the clip holds 0.8 forward
+        clip = Clip(
+            "still",
+            [
+                Track("quad", "translation", keep),
+                Track("edge", "translation", Channel([0.0, 1.0], [forward[1], forward[1]])),
+            ],
+        )
+        follows = np.array([0, 1, 1, 0, 1, 0])  # corners 0 1 2 0 2 3: does it follow the edge?
+        joints = np.zeros((6, 4), dtype=np.uint16)
+        joints[:, 0] = follows
+        weights = np.zeros((6, 4), dtype=np.float32)
+        weights[:, 0] = 1.0
+        deformed = replace(flat_quad(), joints=joints, weights=weights, skin=0)
+        skins = [Skin("rig", [0, 1], np.stack([np.eye(4)] * 2), mesh_node=0)]
+    moved = flat_quad().positions + forward[[0, 1, 2, 0, 2, 3]].astype(np.float32)
+    normals = np.repeat(face_normals(moved.astype(np.float64), np.arange(6).reshape(2, 3)), 3, axis=0)
+    built = replace(flat_quad(), positions=moved, normals=normals.astype(np.float32))
+    models = {
+        "deformed": Model("deformed.glb", skeleton, {}, [deformed], {0: [0]}, skins=skins),
+        "built": Model("built.glb", skeleton, {}, [built], {0: [0]}),
+        "rest normals": Model(
+            "rest.glb", skeleton, {}, [replace(deformed, flat_normals=False)], {0: [0]}, skins=skins
+        ),
+    }
+    images = {}
+    for name, model in models.items():
+        stage = Stage()
+        stage.environment = replace(stage.environment, ground_pattern=None)  # framed alike: no ground
+        stage.camera_position, stage.camera_target = np.array([0.3, 0.4, 2.5 * side]), np.zeros(3)
+        stage.add_character(model, [clip], positions=np.zeros((1, 3)))
+        for gpu in (False, True):
+            images[name, gpu] = next(
+                render_images(stage, np.array([0.0]), (96, 64), 0, ctx=ctx, gpu_animation=gpu)
+            ).astype(int)
+    assert ctx.error == "GL_NO_ERROR"
+    for gpu in (False, True):
+        np.testing.assert_array_equal(images["deformed", gpu], images["built", gpu])
+        assert np.abs(images["rest normals", gpu] - images["built", gpu]).max() >= 4  # what it was
+    assert (images["built", False] != images["built", False][0, 0]).sum() > 1000  # the quad is in view

@@ -30,7 +30,9 @@ class MeshData:
     leaves it to the renderer. Morph targets: ``morph_positions`` and ``morph_normals`` (T, V, 3)
     float32 displacements added as ``sum_t weight_t * target_t`` (normals None when no target has
     them; zeros for a target without), ``morph_weights`` (T,) float64 default weights; all None
-    without targets.
+    without targets. ``flat_normals``: the loader made ``normals`` flat, one per triangle (the
+    file had none); where such a mesh deforms (morph targets, a skin) the renderer shades each
+    pixel with its triangle's normal as deformed, which stored normals cannot follow.
     """
 
     name: str
@@ -52,6 +54,7 @@ class MeshData:
     morph_positions: np.ndarray | None = None
     morph_normals: np.ndarray | None = None
     morph_weights: np.ndarray | None = None
+    flat_normals: bool = False
 
 
 @dataclass(eq=False)

@@ -253,6 +253,10 @@ class GpuMesh:
         program["u_alpha_cutoff"].value = float(getattr(mesh, "alpha_cutoff", 0.5))
         wrap = getattr(mesh, "texture_wrap", (REPEAT, REPEAT))
         program["u_wrap"].value = tuple(WRAP_MODES.get(int(mode), 0) for mode in wrap)
+        # Flat normals made at rest cannot follow a deforming mesh: the shader takes each
+        # pixel's face normal instead (``MeshData.flat_normals``).
+        deforms = self.morph_count > 0 or self.skinned
+        program["u_flat_shading"].value = bool(getattr(mesh, "flat_normals", False) and deforms)
         self._morph_uniforms()
 
     def _morph_uniforms(self) -> None:

@@ -196,6 +196,7 @@ def load_primitive(
         morph_positions=morph_positions,
         morph_normals=morph_normals,
         morph_weights=None if morph_positions is None else weights,
+        flat_normals=corners is not None,
     )
     return mesh, corners
 
