@@ -8,11 +8,14 @@ that record silently, and ``check`` raises it again at the next frame.
 
 moderngl's C code calls back into Python while it builds a program (``_moderngl.make_uniform``
 and the like) and stores what the callback returns without checking it: an exception raised
-there by the handler is a NULL pointer and a segfault (moderngl 5.13). While such a callback
-runs, the handlers only record the signal, and ``check`` raises it once moderngl has returned.
-Steps that must not be cut in half (starting ffmpeg: an interrupt inside ``subprocess.Popen``
-left it running unwatched, and it wrote the temporary MP4 again after the sink had removed it)
-run under ``held``, which raises a signal that came during the step once the step is done.
+there by the handler is a NULL pointer and a segfault (moderngl 5.13). While any moderngl frame
+is on the stack, the handlers only record the signal, and ``check`` raises it later (every
+frame, and before the command publishes or returns). Steps that must not be cut in half run
+under ``held``, which raises a signal that came during the step once the step is done (a second
+one at once): starting ffmpeg (an interrupt inside ``subprocess.Popen`` left it running
+unwatched, and it wrote the temporary MP4 again after the sink had removed it), creating a
+temporary file and recording it, and moderngl's contexts and programs
+(``player.rendering.context.built``), also for callers of the library without these handlers.
 """
 
 from __future__ import annotations
@@ -49,28 +52,28 @@ class _Pending:
 CALLED_FROM_C = ("moderngl", "_moderngl", "glcontext")
 
 
-def _raise_now(frame: FrameType | None) -> bool:
-    """False inside a ``held`` step or under a ``CALLED_FROM_C`` module's frame (from ``frame`` down)."""
-    if _Pending.holding:
-        return False
+def _raise_now(frame: FrameType | None, again: bool) -> bool:
+    """Whether a signal that came at ``frame`` is raised there: not under a ``CALLED_FROM_C``
+    module's frame (from ``frame`` down); inside a ``held`` step only when it comes ``again``
+    (a second signal: the way out of a step that hangs)."""
     while frame is not None:
         if str(frame.f_globals.get("__name__", "")).partition(".")[0] in CALLED_FROM_C:
             return False
         frame = frame.f_back
-    return True
+    return again or not _Pending.holding
 
 
 def _on_sigint(signum: int, frame: FrameType | None) -> None:
-    _Pending.interrupted = True
-    if _raise_now(frame):
+    again, _Pending.interrupted = _Pending.interrupted, True
+    if _raise_now(frame, again):
         raise KeyboardInterrupt
 
 
 def on_sigterm(signum: int, frame: FrameType | None) -> None:
     """The SIGTERM handler: raise ``Terminated`` (and keep it for ``check``, as for Ctrl-C),
     or only keep it for later (``_raise_now``)."""
-    _Pending.interrupted = _Pending.terminated = True
-    if _raise_now(frame):
+    again, _Pending.interrupted, _Pending.terminated = _Pending.interrupted, True, True
+    if _raise_now(frame, again):
         raise Terminated
 
 
@@ -87,26 +90,48 @@ def _unraisable(previous: Any) -> Any:
 
 
 def install() -> None:
-    """Use this module's Ctrl-C handling for the process (the ``player`` command does, first
-    thing), where Python's default handler is in place and in the main thread."""
-    if threading.current_thread() is not threading.main_thread():
-        return
-    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    """Use this module's handling for the process (the ``player`` command does, first thing):
+    SIGINT and SIGTERM where Python's defaults are in place (an ignored SIGTERM stays ignored),
+    and the unraisable-exception hook; only in the main thread, the only one signals reach."""
+    if threading.current_thread() is threading.main_thread():
+        _take_over()
+
+
+def _take_over() -> tuple[bool, bool, Any]:
+    """Install the handlers where the defaults are in place: whether SIGINT's and SIGTERM's were
+    replaced, and the unraisable hook that was in place (to restore)."""
+    hook = sys.unraisablehook
+    sigint = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if sigint:
         signal.signal(signal.SIGINT, _on_sigint)
-        sys.unraisablehook = _unraisable(sys.unraisablehook)
-    handle_sigterm()
+        sys.unraisablehook = _unraisable(hook)
+    sigterm = signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    if sigterm:
+        signal.signal(signal.SIGTERM, on_sigterm)
+    return sigint, sigterm, hook
 
 
-def handle_sigterm() -> bool:
-    """Make SIGTERM unwind like Ctrl-C (``on_sigterm``) where nobody chose otherwise (an
-    ignored SIGTERM stays ignored), and only in the main thread (the only one signals reach);
-    True when this call installed the handler."""
+def _give_back(sigint: bool, sigterm: bool, hook: Any) -> None:
+    """Undo ``_take_over``."""
+    if sigint:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        sys.unraisablehook = hook
+    if sigterm:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@contextmanager
+def handling() -> Iterator[None]:
+    """``install`` for the block only (the defaults come back after it): the command line run
+    in-process (``player.apps.cli.main``)."""
     if threading.current_thread() is not threading.main_thread():
-        return False
-    if signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
-        return False
-    signal.signal(signal.SIGTERM, on_sigterm)
-    return True
+        yield
+        return
+    taken = _take_over()
+    try:
+        yield
+    finally:
+        _give_back(*taken)
 
 
 def pending() -> bool:
@@ -128,19 +153,37 @@ def check() -> None:
         raise KeyboardInterrupt
 
 
+def kept() -> BaseException | None:
+    """The exception a Ctrl-C or SIGTERM that came and is not reported yet stands for, or None."""
+    if _Pending.terminated:
+        return Terminated()
+    return KeyboardInterrupt() if _Pending.interrupted else None
+
+
 @contextmanager
 def held() -> Iterator[None]:
-    """Run the block whole: a Ctrl-C or SIGTERM that comes inside it is raised when it ends
-    (when it ends normally; an exception from the block goes on as it is). Signals reach only
+    """Run the block whole: a Ctrl-C or SIGTERM that comes inside it is raised when it ends (a
+    second one at once). Where nobody handles Ctrl-C (Python's default handler: the API used
+    directly), this module's handler is put in for the block, and the Ctrl-C it kept is raised
+    and forgotten at the end, also in place of an exception from the block. Signals reach only
     the main thread, so elsewhere this holds nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    own = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if own:
+        signal.signal(signal.SIGINT, _on_sigint)
     _Pending.holding += 1
     try:
         yield
     finally:
         _Pending.holding -= 1
+        if own:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            stop = kept()
+            if stop is not None:  # nobody else will report it
+                clear()
+                raise stop
     if not _Pending.holding:
         check()
 

@@ -14,7 +14,6 @@ STOPPED = {signal.SIGINT: (130, "player: interrupted"), signal.SIGTERM: (143, "p
 #: a function of that module (``_moderngl``'s are the callbacks moderngl's C code makes).
 IN_MODERNGL = """
 import importlib, os, sys
-from player.apps.launch import main
 module = importlib.import_module(__MODULE__)
 *owners, attribute = __PATH__.split(".")
 owner = module
@@ -30,14 +29,12 @@ exec(
     scope,
 )
 setattr(owner, attribute, scope["replaced"])
-sys.exit(main(__ARGUMENTS__))
 """
 
 #: The signal comes while ``subprocess.Popen`` waits for ffmpeg's exec (the MP4 sink starting
 #: its encoder); at exit the child prints whether a child process of its own is left.
 WHILE_FFMPEG_STARTS = """
 import atexit, os, subprocess, sys, types
-from player.apps.launch import main
 proxy = types.ModuleType("os")
 proxy.__dict__.update(vars(os))
 def read(descriptor, size):
@@ -57,15 +54,51 @@ def children():
     except ChildProcessError:
         print("no child is left")
 atexit.register(children)
+"""
+
+#: The signal comes twice from ffmpeg's child process before its exec, which then never comes
+#: (it exits): ``subprocess.Popen`` waits for it forever, as when a fork hangs (imageio-ffmpeg #58).
+TWICE_WHILE_FFMPEG_HANGS = """
+import os, sys, time, imageio_ffmpeg._utils
+def hang():
+    os.close(2)  # the test's stderr pipe: it ends when the command does
+    os.kill(os.getppid(), __SENT__)
+    time.sleep(0.5)
+    os.kill(os.getppid(), __SENT__)
+    time.sleep(30)
+    os._exit(1)
+imageio_ffmpeg._utils.os = type(sys)("os")
+imageio_ffmpeg._utils.os.__dict__.update({**vars(os), "setpgrp": hang})
+"""
+
+#: The library used directly (Python's own Ctrl-C handler in place): three frames of the
+#: built-in scene rendered into the MP4 ``__OUT__``; a ``KeyboardInterrupt`` is printed.
+LIBRARY_RENDER = """
+import numpy as np
+from player.apps.render import render_images
+from player.rendering.output import open_sink
+from player.rendering.scene_stage import stage_from_file
+try:
+    with open_sink(__OUT__, 30.0, 3) as sink:
+        for image in render_images(stage_from_file(None), np.arange(3) / 30.0, (64, 48), 0):
+            sink.write(image)
+except KeyboardInterrupt:
+    print("KeyboardInterrupt")
+"""
+
+#: How the child runs the command line after its preparations.
+COMMAND_LINE = """
+from player.apps.launch import main
 sys.exit(main(__ARGUMENTS__))
 """
 
 
 def run_signalled(
-    script: str, sent: int, arguments: list[str], **names: str
+    script: str, sent: int, arguments: list[str], then: str = COMMAND_LINE, **names: str
 ) -> subprocess.CompletedProcess[str]:
-    """Run ``script`` (``IN_MODERNGL`` with ``module=`` and ``path=``, or ``WHILE_FFMPEG_STARTS``)
-    for the command line ``arguments`` with signal ``sent``."""
+    """Run ``script`` (``IN_MODERNGL`` with ``module=`` and ``path=``, or another above) and
+    ``then`` (the command line ``arguments``, or code of its own) with signal ``sent``."""
+    script += then
     names = {"SENT": str(int(sent)), "ARGUMENTS": repr(arguments)} | {
         name.upper(): repr(value) for name, value in names.items()
     }

@@ -687,6 +687,29 @@ def test_what_an_interrupt_breaks_off_is_not_printed(monkeypatch: pytest.MonkeyP
     assert seen == [error]
 
 
+def test_a_signal_kept_before_a_failure_is_what_is_reported_and_then_forgotten(
+    capsys: pytest.CaptureFixture, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A SIGTERM kept while ffmpeg started, then that start failed: the command said "error"
+    (exit 2) and kept the signal, so the next command in the process, with no signal at all,
+    printed "player: terminated" and returned 143."""
+    from player import interrupts
+    from player.rendering import output
+
+    def failing_start(self: output.Mp4Sink, width: int, height: int) -> None:
+        interrupts.on_sigterm(signal.SIGTERM, sys._getframe())  # inside the held start: kept
+        raise InvalidArgumentError("ffmpeg could not start", field="out")
+
+    monkeypatch.setattr(output.Mp4Sink, "_start", failing_start)
+    out = tmp_path / "a.mp4"
+    assert (
+        main(["render", str(BVH), "--frames", "0:2", "--size", "32x24", "--quiet", "--out", str(out)]) == 143
+    )
+    assert capsys.readouterr().err.strip() == "player: terminated" and not out.exists()
+    assert not interrupts.pending()
+    assert main(["info", str(BVH)]) == 0
+
+
 @pytest.mark.parametrize(
     ("handler", "raised"),
     [("_on_sigint", KeyboardInterrupt), ("on_sigterm", "Terminated")],
@@ -695,7 +718,7 @@ def test_a_held_step_runs_whole_and_then_the_signal_is_raised(
     monkeypatch: pytest.MonkeyPatch, handler: str, raised: type[BaseException] | str
 ) -> None:
     """What the handlers do when a signal comes inside ``held`` (starting ffmpeg): the step
-    finishes, then the signal is raised; outside a step it is raised at once."""
+    finishes, then the signal is raised; outside a step, or a second time, it is raised at once."""
     from player import interrupts
 
     raised = getattr(interrupts, raised) if isinstance(raised, str) else raised
@@ -703,20 +726,33 @@ def test_a_held_step_runs_whole_and_then_the_signal_is_raised(
         monkeypatch.setattr(interrupts._Pending, name, getattr(interrupts._Pending, name))
     handle = getattr(interrupts, handler)
     steps = []
-    with pytest.raises(raised), interrupts.held():
-        with interrupts.held():  # nested: only the outer step's end raises
+    with interrupts.handling():  # the command's handlers, which report what is raised
+        with pytest.raises(raised), interrupts.held():
+            with interrupts.held():  # nested: only the outer step's end raises
+                handle(0, sys._getframe())
+                steps.append("inner done")
+            steps.append("outer done")
+        assert steps == ["inner done", "outer done"] and interrupts._Pending.holding == 0
+        interrupts.clear()
+        with pytest.raises(raised):
             handle(0, sys._getframe())
-            steps.append("inner done")
-        steps.append("outer done")
-    assert steps == ["inner done", "outer done"] and interrupts._Pending.holding == 0
-    interrupts.clear()
-    with pytest.raises(raised):
-        handle(0, sys._getframe())
-    interrupts.clear()
-    with pytest.raises(ZeroDivisionError), interrupts.held():  # the step's own failure goes on
-        handle(0, sys._getframe())
+        interrupts.clear()
+        with pytest.raises(raised), interrupts.held():
+            handle(0, sys._getframe())
+            handle(0, sys._getframe())  # a second one: at once
+            steps.append("not reached")
+        assert "not reached" not in steps
+        interrupts.clear()
+        with pytest.raises(ZeroDivisionError), interrupts.held():  # the step's own failure goes on
+            handle(0, sys._getframe())
+            _ = 1 / 0
+        assert interrupts.pending()  # for the command to report
+        interrupts.clear()
+    # Without them (the library used directly) a step reports the Ctrl-C it kept and forgets it.
+    with pytest.raises(KeyboardInterrupt) as caught, interrupts.held():
+        interrupts._on_sigint(0, sys._getframe())
         _ = 1 / 0
-    interrupts.clear()
+    assert isinstance(caught.value.__context__, ZeroDivisionError) and not interrupts.pending()
 
 
 @pytest.mark.parametrize("name", ["BoxAnimated", "AnimatedTriangle"])

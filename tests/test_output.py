@@ -17,7 +17,15 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 from PIL import Image
-from signals import IN_MODERNGL, STOPPED, WHILE_FFMPEG_STARTS, assert_stopped, run_signalled
+from signals import (
+    IN_MODERNGL,
+    LIBRARY_RENDER,
+    STOPPED,
+    TWICE_WHILE_FFMPEG_HANGS,
+    WHILE_FFMPEG_STARTS,
+    assert_stopped,
+    run_signalled,
+)
 
 from player.apps import cli
 from player.apps import render as render_module
@@ -445,8 +453,9 @@ def test_a_signal_while_the_command_starts_is_one_line(tmp_path: Path, delay: fl
         ("_moderngl", "resolve_includes", ["--frames", "0:30", "--out", "a.mp4"]),
         ("_moderngl", "make_uniform", ["--frames", "0:30", "--out", "a.mp4"]),
         ("_moderngl", "make_storage_block", ["--time", "0", "--gpu-animation", "--out", "a.png"]),
-        # the one frame's read: the signal is kept until moderngl returns, then nothing is written
-        ("moderngl", "Framebuffer.read", ["--time", "0", "--out", "a.png"]),
+        # the first frame's read: the signal is kept until moderngl returns, then that frame
+        # is not written (a PNG sequence keeps the frames written before the signal)
+        ("moderngl", "Framebuffer.read", ["--frames", "0:3", "--out", "f_{:04d}.png"]),
         # the context's release after the last frame: the finished MP4 is not published
         ("moderngl", "Context.release", ["--frames", "0:3", "--out", "a.mp4"]),
     ],
@@ -470,6 +479,36 @@ def test_a_signal_while_ffmpeg_starts_leaves_no_file_and_no_ffmpeg(tmp_path: Pat
     done = run_signalled(WHILE_FFMPEG_STARTS, sent, arguments)
     assert_stopped(done, sent)
     assert done.stdout.strip() == "no child is left"  # ffmpeg was waited for before the file went
+    time.sleep(0.5)  # an ffmpeg left running would write its file by now
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
+def test_a_second_signal_breaks_a_start_of_ffmpeg_that_hangs(tmp_path: Path, sent: int) -> None:
+    """ffmpeg starts whole (a signal waits for its start), so while a start hung only SIGKILL
+    ended the command; the second signal now ends it at once."""
+    arguments = ["render", "--frames", "0:30", "--quiet", "--out", str(tmp_path / "a.mp4")]
+    started = time.monotonic()
+    done = run_signalled(TWICE_WHILE_FFMPEG_HANGS, sent, arguments)
+    assert_stopped(done, sent)
+    assert time.monotonic() - started < 25  # not after the 30 s the start hangs
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("injected", ["moderngl's callback", "ffmpeg's start"])
+def test_the_library_used_directly_is_interrupted_cleanly_too(tmp_path: Path, injected: str) -> None:
+    """Without the command's handlers (Python's own Ctrl-C handler), a Ctrl-C in moderngl's
+    callbacks still segfaulted and one inside ffmpeg's start still left its file behind."""
+    out = str(tmp_path / "a.mp4")
+    if injected == "moderngl's callback":
+        done = run_signalled(
+            IN_MODERNGL, signal.SIGINT, [], LIBRARY_RENDER, module="_moderngl", path="make_uniform", out=out
+        )
+    else:
+        done = run_signalled(WHILE_FFMPEG_STARTS, signal.SIGINT, [], LIBRARY_RENDER, out=out)
+    printed = done.stdout.splitlines()
+    assert done.returncode == 0 and printed[0] == "KeyboardInterrupt", (done.returncode, done.stderr)
+    assert printed[1:] in ([], ["no child is left"]), printed  # ffmpeg was waited for
     time.sleep(0.5)  # an ffmpeg left running would write its file by now
     assert listing(tmp_path) == []
 

@@ -11,7 +11,6 @@ import json
 import math
 import os
 import re
-import signal
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -688,15 +687,15 @@ def _warning_display(python_display: Callable[..., None]) -> Callable[..., None]
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for bad input, with one stderr line)."""
-    handles_sigterm = interrupts.handle_sigterm()  # undone at the end, for callers in-process
-    with warnings.catch_warnings():
+    with interrupts.handling(), warnings.catch_warnings():  # both undone at the end, for callers in-process
         warnings.showwarning = _warning_display(warnings.showwarning)
         warnings.simplefilter("always", PlayerWarning)  # the display prints each text once
-        return _run(argv, handles_sigterm)
+        return _run(argv)
 
 
-def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
-    """``main`` inside its warning display: run the command, turn failures into exit statuses."""
+def _run(argv: Sequence[str] | None) -> int:
+    """``main`` inside its signal handling and warning display: run the command, turn failures
+    into exit statuses."""
     try:
         arguments = build_parser().parse_args(argv)
         if arguments.command in ANIMATING and sys.stderr.isatty():
@@ -707,7 +706,18 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
         status = arguments.run(arguments)
         interrupts.check()  # one kept while moderngl ran its last calls is reported, not lost
         return status
-    except (PlayerError, UsageError) as failure:
+    except BaseException as failure:
+        signalled = isinstance(failure, (KeyboardInterrupt, interrupts.Terminated))
+        stop = failure if signalled else interrupts.kept()
+        if stop is not None:  # a signal came: what failed after it (often its wreckage) is not the news
+            return interrupts.stopped(stop)
+        return _failure_status(failure)
+
+
+def _failure_status(failure: BaseException) -> int:
+    """Report a failure in its one line and return the exit status; raise what is not an input
+    or output failure (a bug shows its traceback)."""
+    if isinstance(failure, (PlayerError, UsageError)):
         # An existing output: the command line's way out, not the API's.
         text = (
             f"{failure.situation}; pass --force to overwrite"
@@ -717,7 +727,7 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
         message = " ".join(text.split())
         print(f"player: error: {message}" if isinstance(failure, PlayerError) else message, file=sys.stderr)
         return EXIT_USAGE
-    except OSError as failure:  # standard output full or closed (a real file error is a PlayerError)
+    if isinstance(failure, OSError):  # standard output full or closed (a real file error is a PlayerError)
         _drop_stdout()
         if isinstance(failure, BrokenPipeError):  # `player info ... | head`: the reader is done
             return 1
@@ -725,14 +735,10 @@ def _run(argv: Sequence[str] | None, handles_sigterm: bool) -> int:
         where = f"{failure.filename}: " if failure.filename else "cannot write the output: "
         print(f"player: error: {where}{reason}", file=sys.stderr)
         return EXIT_USAGE
-    except MemoryError:  # e.g. a command line asking for billions of samples
+    if isinstance(failure, MemoryError):  # e.g. a command line asking for billions of samples
         print("player: error: out of memory (the input asks for more than this machine has)", file=sys.stderr)
         return EXIT_USAGE
-    except (KeyboardInterrupt, interrupts.Terminated) as stop:
-        return interrupts.stopped(stop)
-    finally:
-        if handles_sigterm:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    raise failure
 
 
 if __name__ == "__main__":

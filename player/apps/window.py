@@ -19,7 +19,7 @@ import numpy as np
 from player import interrupts
 from player.animation.looping import LOOP_MODES, REPEATING_LOOPS
 from player.apps.render import framed_bounds, parse_size, view_of_bounds
-from player.rendering.context import GraphicsUnavailableError, detach_egl
+from player.rendering.context import GraphicsUnavailableError, built, detach_egl
 from player.rendering.renderer import Renderer
 from player.rendering.stage import Stage
 
@@ -85,7 +85,7 @@ class PlayerWindow:
         try:  # a failure from here on (a context, a clip the GPU path refuses) closes what is open
             glfw.make_context_current(self.window)
             glfw.swap_interval(1)
-            self.ctx = moderngl.create_context(require=100 * major + 10 * minor)
+            self.ctx = built(moderngl.create_context, require=100 * major + 10 * minor)
             self.stage = stage
             self.base_title = title
             self.renderer = Renderer(self.ctx, self.framebuffer_size(), samples)

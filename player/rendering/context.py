@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import ctypes
 import re
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, TypeVar
 
+from player import interrupts
 from player.errors import PlayerError
 from player.resources import shader_source
+
+T = TypeVar("T")
 
 if TYPE_CHECKING:
     import moderngl
@@ -44,7 +48,7 @@ def headless_context() -> moderngl.Context:
             f"moderngl is not installed ({failure}); pip install moderngl"
         ) from None
     try:
-        ctx = moderngl.create_standalone_context(backend="egl", require=GL_VERSION)
+        ctx = built(moderngl.create_standalone_context, backend="egl", require=GL_VERSION)
     except Exception as failure:  # moderngl raises plain Exceptions for missing libraries
         reason = " ".join(str(failure).split()) or type(failure).__name__
         raise GraphicsUnavailableError(
@@ -68,6 +72,14 @@ def detach_egl() -> None:
     display = egl.eglGetCurrentDisplay()
     if display:
         egl.eglMakeCurrent(display, None, None, None)
+
+
+def built(make: Callable[..., T], *args: object, **kwargs: object) -> T:
+    """``make(*args, **kwargs)`` run whole (``interrupts.held``), for moderngl's contexts,
+    programs and compute shaders: moderngl makes them through Python callbacks whose results
+    its C code does not check, and a Ctrl-C raised in one was a segfault."""
+    with interrupts.held():
+        return make(*args, **kwargs)
 
 
 def shader(name: str) -> str:

@@ -17,7 +17,7 @@ from player.errors import InvalidArgumentError
 from player.maths.transforms import to_gl, unit_vector
 from player.rendering.blending import back_to_front
 from player.rendering.camera import Camera
-from player.rendering.context import check_gl, shader
+from player.rendering.context import built, check_gl, shader
 from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, skinned
 from player.rendering.stage import Environment, MeshBatch, Stage, srgb_to_linear
 from player.rendering.winding import FRONT, VARIES
@@ -156,14 +156,14 @@ class Renderer:
         self.mesh_program = self.skinned_program = self.ground_program = None
         self.ground_vertices = self.ground_vao = None
         try:  # a failure part way (a bad size, a shader the driver refuses) frees what was made
-            self.mesh_program = ctx.program(
-                vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag")
+            self.mesh_program = built(
+                ctx.program, vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag")
             )
-            self.skinned_program = ctx.program(
-                vertex_shader=shader("skinned.vert"), fragment_shader=shader("mesh.frag")
+            self.skinned_program = built(
+                ctx.program, vertex_shader=shader("skinned.vert"), fragment_shader=shader("mesh.frag")
             )
-            self.ground_program = ctx.program(
-                vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
+            self.ground_program = built(
+                ctx.program, vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
             )
             square = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], dtype=np.float32)
             self.ground_vertices = ctx.buffer(square.tobytes())

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from player.rendering.context import GraphicsUnavailableError, shader
+from player.rendering.context import GraphicsUnavailableError, built, shader
 
 if TYPE_CHECKING:
     import moderngl
@@ -67,7 +67,7 @@ def compute_program(
     if uniform_keys:
         values["KEYS_UNIFORM"] = int(uniform_keys)
     defines = "".join(f"#define {name} {value}\n" for name, value in values.items())
-    return ctx.compute_shader(f"{version}\n{defines}{body}{main}")
+    return built(ctx.compute_shader, f"{version}\n{defines}{body}{main}")
 
 
 def uniform_block_bytes(ctx: moderngl.Context) -> int:
