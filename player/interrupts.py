@@ -134,6 +134,17 @@ def handling() -> Iterator[None]:
         _give_back(*taken)
 
 
+def ignore_from_now() -> None:
+    """Ignore SIGINT and SIGTERM from now on where this module handles them (the command, done
+    and reported, is exiting); only in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGINT) is _on_sigint:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if signal.getsignal(signal.SIGTERM) is on_sigterm:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 def pending() -> bool:
     """True once a Ctrl-C or SIGTERM has come (until ``clear``)."""
     return _Pending.interrupted

@@ -10,9 +10,9 @@ import sys
 #: Exit status and the one stderr line for each signal.
 STOPPED = {signal.SIGINT: (130, "player: interrupted"), signal.SIGTERM: (143, "player: terminated")}
 
-#: The signal comes in moderngl's code: the first call of ``__MODULE__.__PATH__``, replaced by
-#: a function of that module (``_moderngl``'s are the callbacks moderngl's C code makes).
-IN_MODERNGL = """
+#: The signal comes in the first call of ``__MODULE__.__PATH__``, replaced by a function of that
+#: module (``_moderngl``'s are the callbacks moderngl's C code makes).
+AT_FIRST_CALL = """
 import importlib, os, sys
 module = importlib.import_module(__MODULE__)
 *owners, attribute = __PATH__.split(".")
@@ -86,6 +86,16 @@ except KeyboardInterrupt:
     print("KeyboardInterrupt")
 """
 
+#: The command line run to its end, then the signal, while the process exits.
+AFTER_THE_COMMAND = """
+import os, time
+from player.apps.launch import main
+status = main(__ARGUMENTS__)
+os.kill(os.getpid(), __SENT__)
+time.sleep(0.2)
+sys.exit(status)
+"""
+
 #: How the child runs the command line after its preparations.
 COMMAND_LINE = """
 from player.apps.launch import main
@@ -96,7 +106,7 @@ sys.exit(main(__ARGUMENTS__))
 def run_signalled(
     script: str, sent: int, arguments: list[str], then: str = COMMAND_LINE, **names: str
 ) -> subprocess.CompletedProcess[str]:
-    """Run ``script`` (``IN_MODERNGL`` with ``module=`` and ``path=``, or another above) and
+    """Run ``script`` (``AT_FIRST_CALL`` with ``module=`` and ``path=``, or another above) and
     ``then`` (the command line ``arguments``, or code of its own) with signal ``sent``."""
     script += then
     names = {"SENT": str(int(sent)), "ARGUMENTS": repr(arguments)} | {

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from PIL import Image
 from signals import (
-    IN_MODERNGL,
+    AFTER_THE_COMMAND,
+    AT_FIRST_CALL,
     LIBRARY_RENDER,
     STOPPED,
     TWICE_WHILE_FFMPEG_HANGS,
@@ -467,7 +468,7 @@ def test_a_signal_inside_moderngl_is_one_line(
     """moderngl stores what its Python callbacks return without checking: a Ctrl-C raised in one
     (0.8 s into a render, while the shaders compiled) was a segfault with nothing on stderr."""
     arguments = ["render", "--quiet", *extra[:-1], str(tmp_path / extra[-1])]
-    assert_stopped(run_signalled(IN_MODERNGL, sent, arguments, module=module, path=path), sent)
+    assert_stopped(run_signalled(AT_FIRST_CALL, sent, arguments, module=module, path=path), sent)
     assert listing(tmp_path) == []
 
 
@@ -502,7 +503,7 @@ def test_the_library_used_directly_is_interrupted_cleanly_too(tmp_path: Path, in
     out = str(tmp_path / "a.mp4")
     if injected == "moderngl's callback":
         done = run_signalled(
-            IN_MODERNGL, signal.SIGINT, [], LIBRARY_RENDER, module="_moderngl", path="make_uniform", out=out
+            AT_FIRST_CALL, signal.SIGINT, [], LIBRARY_RENDER, module="_moderngl", path="make_uniform", out=out
         )
     else:
         done = run_signalled(WHILE_FFMPEG_STARTS, signal.SIGINT, [], LIBRARY_RENDER, out=out)
@@ -511,6 +512,28 @@ def test_the_library_used_directly_is_interrupted_cleanly_too(tmp_path: Path, in
     assert printed[1:] in ([], ["no child is left"]), printed  # ffmpeg was waited for
     time.sleep(0.5)  # an ffmpeg left running would write its file by now
     assert listing(tmp_path) == []
+
+
+def test_a_signal_while_fit_plots_leaves_neither_file(tmp_path: Path) -> None:
+    """fit wrote its clip before making the plot (1.3 s of a 3.7 s run): a Ctrl-C during the
+    plot left the clip behind. Now the plot comes first and the clip follows it whole."""
+    clip, plot = tmp_path / "f.clip.json", tmp_path / "f.png"
+    arguments = ["fit", str(BVH), "--out", str(clip), "--plot", str(plot)]
+    done = run_signalled(
+        AT_FIRST_CALL, signal.SIGINT, arguments, module="matplotlib.figure", path="Figure.savefig"
+    )
+    assert_stopped(done, signal.SIGINT)
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_after_the_command_finished_changes_nothing(tmp_path: Path, sent: int) -> None:
+    """Python puts the default handlers back while it exits: a signal then killed a finished
+    command (exit -2 or -15 with nothing said, its output complete)."""
+    out = tmp_path / "b.clip.json"
+    arguments = ["bake", str(BVH), "--fps", "30", "--out", str(out)]
+    done = run_signalled("import sys\n", sent, arguments, AFTER_THE_COMMAND)
+    assert (done.returncode, done.stderr) == (0, "") and out.stat().st_size > 100
 
 
 # Bad arguments -----------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from signals import IN_MODERNGL, assert_stopped, run_signalled
+from signals import AT_FIRST_CALL, assert_stopped, run_signalled
 
 from player.apps import window as window_module
 from player.apps.window import FRAME_STEP, SPEED_RANGE, PlayerWindow, frame_step
@@ -189,7 +189,7 @@ def test_a_signal_inside_moderngl_stops_the_window(
 ) -> None:
     """A Ctrl-C in moderngl's callbacks segfaulted; one kept for later must still stop the window."""
     arguments = ["play", str(BVH), "--size", "200x150", *frames]
-    assert_stopped(run_signalled(IN_MODERNGL, sent, arguments, module=module, path=path), sent)
+    assert_stopped(run_signalled(AT_FIRST_CALL, sent, arguments, module=module, path=path), sent)
 
 
 def test_no_display_gives_an_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:

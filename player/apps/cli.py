@@ -465,9 +465,10 @@ def run_fit(arguments: argparse.Namespace) -> int:
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key
         ) from None
     interrupts.check()
-    save_clip(fitted, arguments.out, overwrite=arguments.force)
-    if arguments.plot:
+    if arguments.plot:  # the slow part first: an interrupt while the plot is made leaves no file
         _plot_fit(clip, fitted, arguments)
+    with interrupts.held():  # the plot is out: the clip follows it whole
+        save_clip(fitted, arguments.out, overwrite=arguments.force)
     if arguments.json:
         _emit(report.to_dict())
     else:
@@ -486,7 +487,7 @@ def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace) -> No
         times, values = raw_samples(raw_clip.track(track.target, track.path).channel)
         raw.append((f"{track.target}/{track.path}", times, values))
     tolerances = [arguments.angle_tol if t.path == "rotation" else arguments.tol for t in chosen]
-    interrupts.check()  # a Ctrl-C numba swallowed while fitting: nothing written
+    interrupts.check()  # a Ctrl-C numba swallowed while fitting: nothing written yet
     plot_fit(
         raw,
         chosen,

@@ -12,7 +12,21 @@ from collections.abc import Sequence
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``player.apps.cli.main``, importing it first."""
+    """Run ``player.apps.cli.main``, importing it first; then ignore SIGINT and SIGTERM.
+
+    The command has finished and said so: a signal from then on must not change that. Python
+    puts the default handlers back while it exits (a few tenths of a second), and one arriving
+    then killed a finished command (exit -2 with its output complete). Ignored, it stays ignored.
+    """
+    from player import interrupts
+
+    status = _run(argv)
+    interrupts.ignore_from_now()
+    return status
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    """``main`` until the command's exit status."""
     from player import interrupts
 
     interrupts.install()
