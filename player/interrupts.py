@@ -199,6 +199,18 @@ def held() -> Iterator[None]:
         check()
 
 
+@contextmanager
+def final() -> Iterator[None]:
+    """The command's last output step, run whole (``held``). Once it has succeeded the command's
+    work is done and in place, so a signal that came during it, or comes later, stops nothing:
+    it is dropped, and further ones are ignored (``ignore_from_now``). Should the step fail,
+    this is ``held``."""
+    with held():
+        yield
+        ignore_from_now()
+        clear()
+
+
 def clear() -> None:
     """Forget a Ctrl-C or SIGTERM once it has been reported."""
     _Pending.interrupted = _Pending.terminated = False

@@ -11,7 +11,8 @@ import sys
 STOPPED = {signal.SIGINT: (130, "player: interrupted"), signal.SIGTERM: (143, "player: terminated")}
 
 #: The signal comes in the first call of ``__MODULE__.__PATH__``, replaced by a function of that
-#: module (``_moderngl``'s are the callbacks moderngl's C code makes).
+#: module (``_moderngl``'s are the callbacks moderngl's C code makes): as it begins, or with
+#: ``after=True`` as it returns.
 AT_FIRST_CALL = """
 import importlib, os, sys
 module = importlib.import_module(__MODULE__)
@@ -22,10 +23,14 @@ for name in owners:
 scope = {**vars(module), "original": getattr(owner, attribute), "fired": [], "os": os}
 exec(
     "def replaced(*args, **kwargs):\\n"
+    "    if fired or __AFTER__:\\n"
+    "        result = original(*args, **kwargs)\\n"
     "    if not fired:\\n"
     "        fired.append(True)\\n"
     "        os.kill(os.getpid(), __SENT__)  # the handler runs at the next line\\n"
-    "    return original(*args, **kwargs)\\n",
+    "        if not __AFTER__:\\n"
+    "            result = original(*args, **kwargs)\\n"
+    "    return result\\n",
     scope,
 )
 setattr(owner, attribute, scope["replaced"])
@@ -109,7 +114,7 @@ def run_signalled(
     """Run ``script`` (``AT_FIRST_CALL`` with ``module=`` and ``path=``, or another above) and
     ``then`` (the command line ``arguments``, or code of its own) with signal ``sent``."""
     script += then
-    names = {"SENT": str(int(sent)), "ARGUMENTS": repr(arguments)} | {
+    names = {"SENT": str(int(sent)), "ARGUMENTS": repr(arguments), "AFTER": "False"} | {
         name.upper(): repr(value) for name, value in names.items()
     }
     for name, value in names.items():

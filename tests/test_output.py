@@ -536,6 +536,31 @@ def test_a_signal_after_the_command_finished_changes_nothing(tmp_path: Path, sen
     assert (done.returncode, done.stderr) == (0, "") and out.stat().st_size > 100
 
 
+@pytest.mark.parametrize(
+    ("command", "module", "outputs"),
+    [
+        (["bake", "--fps", "30", "--out", "b.clip.json"], "player.atomic_write", ["b.clip.json"]),
+        (["fit", "--out", "f.clip.json", "--plot", "f.png"], "player.atomic_write", ["f.clip.json", "f.png"]),
+        (
+            ["render", "--frames", "0:3", "--size", "32x24", "--quiet", "--out", "r.mp4"],
+            "player.rendering.output",
+            ["r.mp4"],
+        ),
+    ],
+)
+@pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_as_the_last_output_is_published_finishes_the_command(
+    tmp_path: Path, command: list[str], module: str, outputs: list[str], sent: int
+) -> None:
+    """A signal right after an output's rename was reported (130/143) with the output left
+    in place (fit: its plot not written). Once the last output is in, the command is done."""
+    arguments = [command[0], str(BVH), *command[1:]]
+    arguments = [str(tmp_path / a) if a in outputs else a for a in arguments]
+    done = run_signalled(AT_FIRST_CALL, sent, arguments, module=module, path="publish", after=True)
+    assert (done.returncode, done.stderr) == (0, ""), done.stderr
+    assert listing(tmp_path) == sorted(outputs)
+
+
 # Bad arguments -----------------------------------------------------------------------------------
 
 

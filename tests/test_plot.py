@@ -89,7 +89,7 @@ def _figure(monkeypatch: pytest.MonkeyPatch, draw):
 
     kept = []
 
-    def keep(plt, figure, out, overwrite=True):
+    def keep(plt, figure, out, overwrite=True, write=None):
         figure.canvas.draw()
         kept.append(figure)
         return Path(out)

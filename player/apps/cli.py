@@ -16,7 +16,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from contextlib import closing, suppress
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,6 +33,9 @@ from player.loaders.clip_file import save_clip
 from player.loaders.files import choose_clip, load_clips
 from player.loaders.model import Model
 from player.rendering.stage import Stage
+
+if TYPE_CHECKING:
+    from player.apps.plot import PngWriter
 
 EXIT_USAGE = 2
 #: Exit status after SIGTERM (128 + the signal's number, as shells report it).
@@ -465,10 +468,15 @@ def run_fit(arguments: argparse.Namespace) -> int:
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key
         ) from None
     interrupts.check()
-    if arguments.plot:  # the slow part first: an interrupt while the plot is made leaves no file
-        _plot_fit(clip, fitted, arguments)
-    with interrupts.held():  # the plot is out: the clip follows it whole
+    plot: list[tuple[Path, bytes, bool]] = []
+    if arguments.plot:  # made first and kept: an interrupt while it is made leaves no file
+        _plot_fit(clip, fitted, arguments, write=lambda *png: plot.append(png))
+    with interrupts.final():  # both files together, and then all is done
         save_clip(fitted, arguments.out, overwrite=arguments.force)
+        if plot:
+            from player.apps.plot import write_png
+
+            write_png(*plot[0])
     if arguments.json:
         _emit(report.to_dict())
     else:
@@ -476,8 +484,9 @@ def run_fit(arguments: argparse.Namespace) -> int:
     return 0
 
 
-def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace) -> None:
-    """The raw samples (those the fit reproduced: ``fitting.raw_samples``) against the fitted channels."""
+def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace, write: PngWriter) -> None:
+    """The raw samples (those the fit reproduced: ``fitting.raw_samples``) against the fitted
+    channels, its PNG given to ``write``."""
     from player.animation.fitting import raw_samples
     from player.apps.plot import MAX_PANELS, plot_fit, select_tracks
 
@@ -495,6 +504,7 @@ def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace) -> No
         title=f"{raw_clip.name}: fit",
         tolerances=tolerances,
         overwrite=arguments.force,
+        write=write,
     )
 
 
@@ -511,7 +521,8 @@ def run_bake(arguments: argparse.Namespace) -> int:
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key
         ) from None
     interrupts.check()
-    save_clip(baked, arguments.out, overwrite=arguments.force)
+    with interrupts.final():  # written is done: a signal from now on is too late to stop anything
+        save_clip(baked, arguments.out, overwrite=arguments.force)
     keys = sum(track.channel.key_count for track in baked.tracks)
     sys.stdout.write(
         f"baked {clip.name!r} at {arguments.fps:g} fps: {len(baked.tracks)} channels, {keys} keys "
@@ -558,6 +569,7 @@ def _write_frames(
             for image in frames:
                 sink.write(image)
         interrupts.check()  # one kept while the GL objects were released: nothing is published
+        sink.close(commit=interrupts.final)  # once the file is in place, all is done
     sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}\n")
 
 

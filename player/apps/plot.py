@@ -9,7 +9,7 @@ curve with the error below. matplotlib is an optional extra (``pip install '.[pl
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,8 @@ from player.maths import quaternion as quat
 MAX_PANELS = 16
 SAMPLES = 800
 COMPONENTS = {3: "xyz", 4: "xyzw"}
+#: What puts a plot's PNG bytes at a path: ``write(path, data, overwrite)``.
+PngWriter = Callable[[Path, bytes, bool], None]
 
 
 def _pyplot():
@@ -228,11 +230,14 @@ def plot_fit(
     tolerances: Sequence[float] | None = None,
     *,
     overwrite: bool = True,
+    write: PngWriter | None = None,
 ) -> Path:
     """Write a PNG comparing raw samples with fitted channels; below each, the error per sample.
 
     ``raw`` holds (label, times, values) per fitted track, in the same order as ``fitted``;
     ``tolerances`` (one per track, in units or degrees) are drawn as dashed lines on the errors.
+    ``write(path, data, overwrite)`` puts the PNG in place (default ``write_png``; the command
+    line keeps it, to write it with the fitted clip).
     """
     if not raw:
         raise InvalidArgumentError("nothing to plot: the clip has no channels")
@@ -298,26 +303,35 @@ def plot_fit(
     panels[-1, 0].set_xlabel("time (s)")
     if title:
         figure.suptitle(title, fontsize=11)
-    return _save(plt, figure, out, overwrite)
+    return _save(plt, figure, out, overwrite, write)
 
 
-def _save(plt, figure, out: str | Path, overwrite: bool = True) -> Path:
-    """Save as PNG (no timestamp metadata, so the same input gives the same file) and close.
-
-    The file is written whole or not at all (``atomic_write``); a name not ending in ``.png``,
-    or a folder that cannot be written, raises ``InvalidArgumentError`` naming it; without
-    ``overwrite`` an existing file (one that appeared meanwhile too) ``OutputExistsError``.
-    """
+def _save(plt, figure, out: str | Path, overwrite: bool = True, write: PngWriter | None = None) -> Path:
+    """Save as PNG (no timestamp metadata, so the same input gives the same file) and close;
+    ``write`` (default ``write_png``) puts the bytes at ``out``."""
     path = Path(out)
     try:
-        if path.suffix.lower() != ".png":
-            raise InvalidArgumentError(f"plots are PNG files: {str(path)!r} must end in .png", field="out")
+        _check_png_name(path)
         image = io.BytesIO()
         figure.savefig(image, format="png", dpi=100, metadata={"Software": None})
-        write_atomically(path, image.getvalue(), replace=overwrite)  # OutputExistsError
+    finally:
+        plt.close(figure)
+    (write or write_png)(path, image.getvalue(), overwrite)
+    return path
+
+
+def _check_png_name(path: Path) -> None:
+    if path.suffix.lower() != ".png":
+        raise InvalidArgumentError(f"plots are PNG files: {str(path)!r} must end in .png", field="out")
+
+
+def write_png(path: Path, data: bytes, overwrite: bool = True) -> None:
+    """Write a plot's PNG bytes whole or not at all (``atomic_write``). A name not ending in
+    ``.png``, or a folder that cannot be written, raises ``InvalidArgumentError`` naming it;
+    without ``overwrite`` an existing file (one that appeared meanwhile too) ``OutputExistsError``."""
+    try:
+        _check_png_name(path)
+        write_atomically(path, data, replace=overwrite)  # OutputExistsError
     except OSError as failure:
         reason = failure.strerror or failure
         raise InvalidArgumentError(f"cannot write {path}: {reason}", field="out") from None
-    finally:
-        plt.close(figure)
-    return path

@@ -37,6 +37,7 @@ import re
 import string
 import time
 from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager
 from numbers import Real
 from pathlib import Path
 from types import TracebackType
@@ -171,15 +172,17 @@ class FrameSink:
         self._shape = frame.shape
         self._written += 1
 
-    def close(self) -> None:
-        """Finish the output (rename MP4/GIF into place); on failure clean up and raise."""
+    def close(self, commit: Callable[[], AbstractContextManager[None]] = interrupts.held) -> None:
+        """Finish the output (rename MP4/GIF into place); on failure clean up and raise. The
+        rename runs inside ``commit()``: by default ``interrupts.held``, so a signal waits until
+        the file is in place (the command line gives ``interrupts.final``: then it is done)."""
         if self._closed:
             return
         if self._written == 0:
             self.abort()
             raise InvalidArgumentError("no frames were written; nothing to save", field="frame")
         try:
-            self._finish()
+            self._finish(commit)
         except BaseException:
             self.abort()
             raise
@@ -230,8 +233,8 @@ class FrameSink:
     def _write(self, frame: np.ndarray, index: int) -> None:
         raise NotImplementedError
 
-    def _finish(self) -> None:
-        """Complete the output once every frame is in."""
+    def _finish(self, commit: Callable[[], AbstractContextManager[None]]) -> None:
+        """Complete the output once every frame is in (its rename inside ``commit()``)."""
 
     def _discard(self) -> None:
         """Stop any work in progress before the temporaries are removed."""
@@ -362,12 +365,13 @@ class Mp4Sink(FrameSink):
         )
         self._encoder.send(None)
 
-    def _finish(self) -> None:
+    def _finish(self, commit: Callable[[], AbstractContextManager[None]]) -> None:
         encoder, self._encoder = self._encoder, None
         encoder.close()  # waits for ffmpeg to write the rest
         if self._file.stat().st_size == 0:
             raise PlayerError(f"{self.target}: ffmpeg wrote nothing")
-        self._publish(self._file, self.target)
+        with commit():
+            self._publish(self._file, self.target)
 
     def _discard(self) -> None:
         encoder, self._encoder = self._encoder, None
@@ -414,7 +418,7 @@ class GifSink(FrameSink):
         image = Image.fromarray(frame).quantize(colors=256, method=Image.Quantize.MEDIANCUT)
         self._frames.append(image)
 
-    def _finish(self) -> None:
+    def _finish(self, commit: Callable[[], AbstractContextManager[None]]) -> None:
         first, *rest = self._frames
         try:
             with open(self._file, "wb") as stream:
@@ -435,7 +439,8 @@ class GifSink(FrameSink):
                 field="fps",
             ) from None
         self._frames.clear()
-        self._publish(self._file, self.target)
+        with commit():
+            self._publish(self._file, self.target)
 
     def _discard(self) -> None:
         self._frames.clear()
