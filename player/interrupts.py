@@ -89,11 +89,16 @@ def _unraisable(previous: Any) -> Any:
     return hook
 
 
+def _in_main_thread() -> bool:
+    """Signals reach only the main thread: elsewhere there is nothing to handle or hold."""
+    return threading.current_thread() is threading.main_thread()
+
+
 def install() -> None:
     """Use this module's handling for the process (the ``player`` command does, first thing):
     SIGINT and SIGTERM where Python's defaults are in place (an ignored SIGTERM stays ignored),
     and the unraisable-exception hook; only in the main thread, the only one signals reach."""
-    if threading.current_thread() is threading.main_thread():
+    if _in_main_thread():
         _take_over()
 
 
@@ -124,7 +129,7 @@ def _give_back(sigint: bool, sigterm: bool, hook: Any) -> None:
 def handling() -> Iterator[None]:
     """``install`` for the block only (the defaults come back after it): the command line run
     in-process (``player.apps.cli.main``)."""
-    if threading.current_thread() is not threading.main_thread():
+    if not _in_main_thread():
         yield
         return
     taken = _take_over()
@@ -137,7 +142,7 @@ def handling() -> Iterator[None]:
 def ignore_from_now() -> None:
     """Ignore SIGINT and SIGTERM from now on where this module handles them (the command, done
     and reported, is exiting); only in the main thread."""
-    if threading.current_thread() is not threading.main_thread():
+    if not _in_main_thread():
         return
     if signal.getsignal(signal.SIGINT) is _on_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -150,25 +155,27 @@ def pending() -> bool:
     return _Pending.interrupted
 
 
-def terminated() -> bool:
-    """True once a SIGTERM has come (until ``clear``)."""
-    return _Pending.terminated
-
-
-def check() -> None:
-    """Raise ``KeyboardInterrupt`` (``Terminated``) if a Ctrl-C (SIGTERM) came and was
-    swallowed on its way."""
-    if _Pending.terminated:
-        raise Terminated
-    if _Pending.interrupted:
-        raise KeyboardInterrupt
-
-
 def kept() -> BaseException | None:
     """The exception a Ctrl-C or SIGTERM that came and is not reported yet stands for, or None."""
     if _Pending.terminated:
         return Terminated()
     return KeyboardInterrupt() if _Pending.interrupted else None
+
+
+def check() -> None:
+    """Raise ``KeyboardInterrupt`` (``Terminated``) if a Ctrl-C (SIGTERM) came and was kept or
+    swallowed on its way."""
+    stop = kept()
+    if stop is not None:
+        raise stop
+
+
+def stop_for(failure: BaseException) -> BaseException | None:
+    """What a command that ended in ``failure`` reports instead of it: ``failure`` itself when it
+    is a Ctrl-C or SIGTERM, one kept before it (the failure is often its wreckage), else None."""
+    if isinstance(failure, KeyboardInterrupt | Terminated):
+        return failure
+    return kept()
 
 
 @contextmanager
@@ -178,7 +185,7 @@ def held() -> Iterator[None]:
     directly), this module's handler is put in for the block, and the Ctrl-C it kept is raised
     and forgotten at the end, also in place of an exception from the block. Signals reach only
     the main thread, so elsewhere this holds nothing."""
-    if threading.current_thread() is not threading.main_thread():
+    if not _in_main_thread():
         yield
         return
     own = signal.getsignal(signal.SIGINT) is signal.default_int_handler

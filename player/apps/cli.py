@@ -720,11 +720,8 @@ def _run(argv: Sequence[str] | None) -> int:
         interrupts.check()  # one kept while moderngl ran its last calls is reported, not lost
         return status
     except BaseException as failure:
-        signalled = isinstance(failure, (KeyboardInterrupt, interrupts.Terminated))
-        stop = failure if signalled else interrupts.kept()
-        if stop is not None:  # a signal came: what failed after it (often its wreckage) is not the news
-            return interrupts.stopped(stop)
-        return _failure_status(failure)
+        stop = interrupts.stop_for(failure)
+        return _failure_status(failure) if stop is None else interrupts.stopped(stop)
 
 
 def _failure_status(failure: BaseException) -> int:

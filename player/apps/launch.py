@@ -34,12 +34,11 @@ def _run(argv: Sequence[str] | None) -> int:
         from player.apps.cli import main as run
 
         interrupts.check()
-    except Exception:
-        if not interrupts.pending():  # a real failure to import: show it
-            raise
+    except BaseException as failure:
         # Ctrl-C inside a C extension's import can surface as another error (numpy: "could not
         # import module 'datetime'"): it was the interrupt all the same.
-        return interrupts.stopped(interrupts.Terminated() if interrupts.terminated() else KeyboardInterrupt())
-    except (KeyboardInterrupt, interrupts.Terminated) as stop:
+        stop = interrupts.stop_for(failure)
+        if stop is None:  # a real failure to import: show it
+            raise
         return interrupts.stopped(stop)
     return run(argv)

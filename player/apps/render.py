@@ -218,14 +218,12 @@ def render_images(
 
             steps = bar = tqdm(times, desc="render", unit="frame", leave=False)
         for t in steps:
-            interrupts.check()  # a Ctrl-C swallowed while numba loaded its code
+            interrupts.check()  # one swallowed while numba loaded, or kept under moderngl
             try:
                 renderer.render(stage, batches(float(t)), camera, ground)
             except InvalidArgumentError as failure:  # say which frame: e.g. a time out of range
                 raise InvalidArgumentError(f"at time {t:g}: {failure}", field=failure.field) from None
-            image = renderer.read()
-            interrupts.check()  # one kept while moderngl drew the frame: the frame is not used
-            yield image
+            yield renderer.read()
     finally:
         if bar is not None:
             bar.close()

@@ -274,7 +274,6 @@ class PlayerWindow:
         while not self.should_close and (max_frames is None or self.frames < max_frames):
             interrupts.check()  # a Ctrl-C kept while moderngl or numba called back into Python
             self.step()
-        interrupts.check()
 
     def close(self) -> None:
         """Free GL objects and close the window (also of a window whose opening failed part way)."""

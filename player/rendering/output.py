@@ -338,8 +338,7 @@ class Mp4Sink(FrameSink):
         if height % 2 or width % 2:  # yuv420p needs even sizes: repeat the last row / column
             frame = np.pad(frame, ((0, height % 2), (0, width % 2), (0, 0)), mode="edge")
         if self._encoder is None:
-            with interrupts.held():
-                self._start(frame.shape[1], frame.shape[0])
+            self._start(frame.shape[1], frame.shape[0])
         try:
             self._encoder.send(frame.tobytes())
         except OSError as error:
@@ -351,19 +350,20 @@ class Mp4Sink(FrameSink):
         """Start ffmpeg for frames of this size. Held whole (``interrupts.held``): a Ctrl-C inside
         ``subprocess.Popen`` left ffmpeg running unwatched, and it wrote the temporary file anew
         after the sink had removed it."""
-        self._encoder = self._write_frames(
-            str(self._file),
-            (width, height),
-            pix_fmt_in="rgb24",
-            pix_fmt_out="yuv420p",
-            fps=self.fps,
-            quality=None,
-            codec="libx264",
-            macro_block_size=1,
-            ffmpeg_log_level="error",
-            output_params=_mp4_parameters(),
-        )
-        self._encoder.send(None)
+        with interrupts.held():
+            self._encoder = self._write_frames(
+                str(self._file),
+                (width, height),
+                pix_fmt_in="rgb24",
+                pix_fmt_out="yuv420p",
+                fps=self.fps,
+                quality=None,
+                codec="libx264",
+                macro_block_size=1,
+                ffmpeg_log_level="error",
+                output_params=_mp4_parameters(),
+            )
+            self._encoder.send(None)
 
     def _finish(self, commit: Callable[[], AbstractContextManager[None]]) -> None:
         encoder, self._encoder = self._encoder, None
