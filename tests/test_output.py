@@ -541,6 +541,7 @@ def test_a_signal_after_the_command_finished_changes_nothing(tmp_path: Path, sen
     [
         (["bake", "--fps", "30", "--out", "b.clip.json"], "player.atomic_write", ["b.clip.json"]),
         (["fit", "--out", "f.clip.json", "--plot", "f.png"], "player.atomic_write", ["f.clip.json", "f.png"]),
+        (["plot", "--out", "p.png"], "player.atomic_write", ["p.png"]),
         (
             ["render", "--frames", "0:3", "--size", "32x24", "--quiet", "--out", "r.mp4"],
             "player.rendering.output",

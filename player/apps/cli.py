@@ -533,7 +533,7 @@ def run_bake(arguments: argparse.Namespace) -> int:
 
 def run_plot(arguments: argparse.Namespace) -> int:
     """``player plot``: a PNG of the chosen curves (without ``--channel``, the first panels' worth)."""
-    from player.apps.plot import MAX_PANELS, plot_tracks, select_tracks
+    from player.apps.plot import MAX_PANELS, plot_tracks, select_tracks, write_png
 
     _output(arguments.out, PLOT_OUTPUTS, arguments.force, "plot")
     _, clip = _clip_of(arguments)
@@ -541,9 +541,17 @@ def run_plot(arguments: argparse.Namespace) -> int:
     shown = tracks[:MAX_PANELS]
     title = f"{Path(arguments.file).name}: {clip.name}"
     interrupts.check()
+    plot: list[tuple[Path, bytes, bool]] = []  # made first and kept, then written as fit does
     plot_tracks(
-        shown, arguments.out, title=title, clip_range=(clip.start, clip.end), overwrite=arguments.force
+        shown,
+        arguments.out,
+        title=title,
+        clip_range=(clip.start, clip.end),
+        overwrite=arguments.force,
+        write=lambda *png: plot.append(png),
     )
+    with interrupts.final():  # written is done: a signal from now on is too late to stop anything
+        write_png(*plot[0])
     more = (
         ""
         if len(shown) == len(tracks)

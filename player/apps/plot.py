@@ -167,11 +167,13 @@ def plot_tracks(
     clip_range: tuple[float, float] | None = None,
     *,
     overwrite: bool = True,
+    write: PngWriter | None = None,
 ) -> Path:
     """Write a PNG with one panel per track: curve, keys, tangent handles, extrapolation bands.
 
     Every panel shows the same times: ``clip_range`` (the clip's start and end; default the
-    tracks' first and last keys) and ``margin`` of its length on either side.
+    tracks' first and last keys) and ``margin`` of its length on either side. ``write`` (default
+    ``write_png``) is given the path, the PNG's bytes and ``overwrite``, as in ``plot_fit``.
     """
     if not tracks:
         raise InvalidArgumentError("nothing to plot: the clip has no channels")
@@ -219,7 +221,7 @@ def plot_tracks(
     panels[-1, 0].set_xlabel("time (s)")
     if title:
         figure.suptitle(title, fontsize=11)
-    return _save(plt, figure, out, overwrite)
+    return _save(plt, figure, out, overwrite, write)
 
 
 def plot_fit(
