@@ -82,6 +82,7 @@ def test_errors_are_one_line_on_stderr_with_status_2(
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
 FOX = SAMPLES / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 SINUSOIDAL = SAMPLES / "bvh" / "sinusoidal.bvh"
+RIGGED = SAMPLES / "gltf" / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
 
 
 def test_info_of_a_gltf_model_text_and_json() -> None:
@@ -139,8 +140,10 @@ def _trs(translation: list, rotation: list, scale: list) -> np.ndarray:
     return matrix
 
 
-@pytest.mark.parametrize("path", [FOX, SINUSOIDAL])
+@pytest.mark.parametrize("path", [FOX, SINUSOIDAL, RIGGED])
 def test_sample_model_nodes_and_world_matrices(path: Path) -> None:
+    """RiggedSimple's nodes carry matrices: their TRS is the matrix's decomposition (it was
+    printed as identity)."""
     times = ["0", "0.31", "0.5", "5.0"]
     result = _run("sample", str(path), "--at", *times, "--world")
     assert result.returncode == 0, result.stderr

@@ -8,8 +8,9 @@ import pytest
 from player import Channel, Clip, InvalidArgumentError, RotationChannel, Sampler, Track
 from player.animation import world_kernel
 from player.animation.binding import PoseBinding
-from player.animation.skeleton import Skeleton
+from player.animation.skeleton import Skeleton, compose_matrices
 from player.maths import quaternion as quat
+from player.maths.transforms import decompose
 
 
 def random_tree(rng: np.random.Generator, count: int, fixed: int = 0) -> Skeleton:
@@ -240,3 +241,38 @@ def test_infinite_or_overflowing_quaternions_are_refused_and_huge_translations_a
     np.testing.assert_array_equal(
         skeleton.world_from_trs(translation, rotation, scale)[0, 0, :3, 3], [1e308, 1e308, 0.0]
     )
+
+
+def test_decompose_inverts_compose_and_matrix_nodes_report_their_trs() -> None:
+    """``transforms.decompose`` gives back T, R, S that compose to the same matrix (negative and
+    zero scales too; a sheared matrix gets the nearest rotation), and a skeleton's matrix nodes
+    report that decomposition as their rest TRS, without touching the caller's arrays."""
+    rng = np.random.default_rng(7)
+    translation = rng.normal(size=(40, 3))
+    rotation = quat.normalize(rng.normal(size=(40, 4)))
+    scale = rng.uniform(0.2, 3.0, size=(40, 3))
+    scale[:8, 1] *= -1.0  # mirrored
+    scale[8:10] = (0.0, 1.5, 2.0)  # flattened
+    matrices = compose_matrices(translation, rotation, scale)
+    t, r, s = decompose(matrices)
+    np.testing.assert_allclose(compose_matrices(t, r, s), matrices, atol=1e-13)
+    np.testing.assert_allclose(t, translation, atol=0.0)
+    plain = slice(10, None)  # positive scales: the decomposition is the one composed
+    np.testing.assert_allclose(s[plain], scale[plain], rtol=1e-13)
+    np.testing.assert_allclose(np.abs(np.sum(r[plain] * rotation[plain], axis=-1)), 1.0, atol=1e-13)
+    sheared = np.eye(4)
+    sheared[0, 1] = 0.3
+    t, r, s = decompose(sheared)
+    nearest = quat.to_matrix3(r)
+    np.testing.assert_allclose(nearest @ nearest.T, np.eye(3), atol=1e-14)
+    u, _, vt = np.linalg.svd(sheared[:3, :3])
+    np.testing.assert_allclose(nearest, u @ vt, atol=1e-14)
+
+    given = np.zeros((2, 3))
+    skeleton = Skeleton(["root", "fixed"], [-1, 0], translation=given, matrices={1: matrices[3]})
+    np.testing.assert_allclose(skeleton.translation[1], translation[3], atol=0.0)
+    np.testing.assert_allclose(
+        compose_matrices(skeleton.translation, skeleton.rotation, skeleton.scale)[1], matrices[3], atol=1e-13
+    )
+    assert not given.any()
+    np.testing.assert_array_equal(skeleton.rest_world()[1], matrices[3])

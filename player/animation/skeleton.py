@@ -16,6 +16,7 @@ from player.animation.validation import as_float_array, as_frame_array
 from player.animation.world_kernel import kernel_tree, world_from_trs
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
+from player.maths.transforms import decompose
 
 
 def compose_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -85,7 +86,9 @@ class Skeleton:
     """Nodes with unique names, parent indices (-1 for roots) and rest TRS.
 
     A node may instead carry a fixed local ``matrix`` (glTF allows it for nodes that are not
-    animated); ``matrix_nodes`` marks them and their TRS is then ignored.
+    animated); ``matrix_nodes`` marks them. The hierarchy uses the matrix itself; their rest
+    TRS (what a pose reports for them) is its decomposition (``transforms.decompose``), whatever
+    TRS was given.
     """
 
     def __init__(
@@ -136,6 +139,12 @@ class Skeleton:
                 )
             self.local_rest[node] = local
             self.matrix_nodes[node] = True
+        if self.matrix_nodes.any():
+            rest = decompose(self.local_rest[self.matrix_nodes])
+            for name, part in zip(("translation", "rotation", "scale"), rest, strict=True):
+                array = getattr(self, name).copy()  # never the caller's array
+                array[self.matrix_nodes] = part
+                setattr(self, name, array)
         self._index = {name: i for i, name in enumerate(self.names)}
         # The tree as the compiled kernel takes it (private copies, made once).
         self._kernel_tree = kernel_tree(self.order, self.parents, self.matrix_nodes, self.local_rest)

@@ -69,3 +69,23 @@ def translation(offsets: np.ndarray) -> np.ndarray:
 def to_gl(matrices: np.ndarray) -> np.ndarray:
     """float32 column-major data (what GLSL ``mat4`` expects) of (..., 4, 4) matrices."""
     return np.ascontiguousarray(np.swapaxes(matrices, -1, -2), dtype=np.float32)
+
+
+def decompose(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Translation (..., 3), rotation (..., 4) x, y, z, w and scale (..., 3) of affine matrices
+    (..., 4, 4) with ``M = T · R · S``: exact for such matrices (a negative determinant gives a
+    negative x scale); for a sheared one, the nearest rotation (polar decomposition) and the
+    scales along it. A zero scale leaves its axis's rotation to the other two."""
+    from player.maths import quaternion as quat
+
+    matrices = np.asarray(matrices, dtype=np.float64)
+    linear = matrices[..., :3, :3].copy()
+    mirrored = np.linalg.det(linear) < 0.0
+    linear[..., :, 0] = np.where(mirrored[..., None], -linear[..., :, 0], linear[..., :, 0])
+    left, _, right = np.linalg.svd(linear)
+    improper = np.linalg.det(left @ right) < 0.0  # only with a zero scale: choose the proper one
+    left[..., :, 2] = np.where(improper[..., None], -left[..., :, 2], left[..., :, 2])
+    rotation = left @ right
+    scale = np.einsum("...ji,...ji->...i", rotation, linear)  # the diagonal of Rᵀ · linear
+    scale[..., 0] = np.where(mirrored, -scale[..., 0], scale[..., 0])
+    return matrices[..., :3, 3].copy(), quat.from_matrix3(rotation), scale
