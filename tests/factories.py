@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from player import Channel, Clip, RotationChannel, Track
+from player.maths import quaternion as quat
 
 
 def random_clip(rng: np.random.Generator, tracks: int = 6) -> Clip:
@@ -38,7 +39,7 @@ def random_clip(rng: np.random.Generator, tracks: int = 6) -> Clip:
                 "rotation",
                 RotationChannel(
                     times * 1.3,
-                    rng.normal(size=(count, 4)),
+                    quat.normalize(rng.normal(size=(count, 4))),  # cubic keys must be unit
                     interpolation=kind,
                     pre=str(rng.choice(modes)),
                     post=str(rng.choice(modes)),

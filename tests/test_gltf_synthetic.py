@@ -411,6 +411,36 @@ def test_normalized_short_rotations(tmp_path: Path) -> None:
     np.testing.assert_allclose(half, [0, 0, np.sin(angle / 2), np.cos(angle / 2)], atol=1e-9)
 
 
+def test_cubic_rotations_interpolate_the_stored_keys(tmp_path: Path) -> None:
+    """Appendix C: CUBICSPLINE rotations are the Hermite over the keys as stored, normalized
+    after; keys 0.76 % off unit length (the validator allows 0.769 %) had been normalized first,
+    which put this 90° span's middle 0.36° off."""
+    builder = Builder()
+    triangle_model(builder)
+    half = np.radians(90.0) / 2.0
+    keys = np.array([[0, 0, 0, 1.0076], [0, 0, np.sin(half) * 0.9924, np.cos(half) * 0.9924]])
+    output = np.zeros((6, 4))  # (in-tangent, value, out-tangent) per key, zero tangents
+    output[[1, 4]] = keys
+    builder.json["animations"] = [
+        {
+            "samplers": [
+                {
+                    "input": builder.accessor([0.0, 1.0], FLOAT, "SCALAR"),
+                    "output": builder.accessor(output, FLOAT, "VEC4"),
+                    "interpolation": "CUBICSPLINE",
+                }
+            ],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "rotation"}}],
+        }
+    ]
+    model = load_gltf(builder.write(tmp_path / "t.gltf"))
+    stored = keys.astype(np.float32).astype(np.float64)  # the accessor holds float32
+    spec = (stored[0] + stored[1]) / 2.0  # h00 = h01 = 1/2 at u = 1/2
+    np.testing.assert_allclose(
+        sample(model, "rotation", np.array([0.5]))[0], spec / np.linalg.norm(spec), atol=1e-12
+    )
+
+
 # -- names and scenes ----------------------------------------------------------------------------------
 def translation_model(builder: Builder, times: list[float], xs: list[float]) -> None:
     """The triangle node with one LINEAR translation channel keyed at ``times``."""

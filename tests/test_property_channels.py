@@ -67,7 +67,8 @@ def rotation_channels(draw: st.DrawFn, **modes: str) -> RotationChannel:
     quaternions[np.linalg.norm(quaternions, axis=1) < 1e-3] = [0.0, 0.0, 0.0, 1.0]
     kind = draw(st.sampled_from(KINDS))
     extra = {}
-    if kind == "cubic":
+    if kind == "cubic":  # its keys are used as given: unit length, to within the glTF tolerance
+        quaternions /= np.linalg.norm(quaternions, axis=1, keepdims=True)
         tangents = draw(st.lists(st.floats(-2.0, 2.0), min_size=8 * count, max_size=8 * count))
         extra = {
             "tangent_in": np.reshape(tangents[: 4 * count], (count, 4)),

@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from player.animation.rotation_channel import RotationChannel
+from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationChannel
 from player.errors import InvalidArgumentError
 
 MODES = ("constant", "linear", "cycle", "cycle_offset", "bounce")
@@ -177,7 +177,8 @@ def test_property_output_is_always_unit_length(seed, count, interpolation, pre, 
     times = random_times(rng, count)
     values = rng.normal(size=(count, 4)) * rng.uniform(0.1, 10.0, (count, 1))
     kwargs = {}
-    if interpolation == "cubic":
+    if interpolation == "cubic":  # keys as given, so near unit length
+        values = unit(values) * rng.uniform(1 - UNIT_LENGTH_TOLERANCE, 1 + UNIT_LENGTH_TOLERANCE, (count, 1))
         kwargs = {"tangent_in": rng.normal(size=(count, 4)), "tangent_out": rng.normal(size=(count, 4))}
     channel = RotationChannel(times, values, interpolation=interpolation, pre=pre, post=post, **kwargs)
     span = max(channel.end - channel.start, 1.0)
@@ -247,14 +248,38 @@ def test_keys_are_returned_exactly_up_to_sign_random_keys(interpolation):
 
 @pytest.mark.parametrize("interpolation", INTERPOLATIONS)
 def test_keys_match_normalized_input_up_to_sign(interpolation):
+    """Keys of any length are normalized; cubic keys, which the spline runs over as given (as
+    glTF's formula does), must be unit to within the glTF validator's tolerance."""
     rng = np.random.default_rng(3)
     channel = make_channel(rng, interpolation, count=6)
-    values = channel.values * np.array([[2.0], [0.5], [3.0], [1.0], [7.0], [0.25]])
-    kwargs = {}
+    lengths = np.array([[2.0], [0.5], [3.0], [1.0], [7.0], [0.25]])
     if interpolation == "cubic":
         kwargs = {"tangent_in": channel.tangent_in, "tangent_out": channel.tangent_out}
+        with pytest.raises(
+            InvalidArgumentError, match="key 0: a cubic rotation key must be a unit"
+        ) as caught:
+            RotationChannel(channel.times, channel.values * lengths, interpolation="cubic", **kwargs)
+        assert (caught.value.field, caught.value.key) == ("value", 0)
+        lengths = 1.0 + UNIT_LENGTH_TOLERANCE * np.array([[0.9], [-0.9], [0.5], [0.0], [-0.2], [0.7]])
+    else:
+        kwargs = {}
+    values = channel.values * lengths
     scaled = RotationChannel(channel.times, values, interpolation=interpolation, **kwargs)
     assert_same_rotation(scaled.evaluate(scaled.times), unit(values), atol=1e-15)
+
+
+def test_a_cubic_spline_runs_over_its_keys_as_given() -> None:
+    """glTF's CUBICSPLINE normalizes after the Hermite over the stored keys: normalizing the
+    keys first (as player did) turned a 90° span 0.36° off at its middle, for keys as far off
+    unit length as the validator allows."""
+    half = np.radians(90.0) / 2.0
+    keys = np.array([[0, 0, 0, 1.0076], [0, 0, np.sin(half) * 0.9924, np.cos(half) * 0.9924]])
+    zero = np.zeros((2, 4))
+    channel = RotationChannel([0.0, 1.0], keys, interpolation="cubic", tangent_in=zero, tangent_out=zero)
+    np.testing.assert_array_equal(channel.values, keys)
+    spec = 0.5 * keys[0] + 0.5 * keys[1]  # h00 = h01 = 1/2 at u = 1/2, zero tangents
+    np.testing.assert_allclose(channel.evaluate(0.5), spec / np.linalg.norm(spec), atol=1e-15)
+    assert_same_rotation(channel.evaluate(channel.times), unit(keys), atol=1e-15)
 
 
 # ---------------------------------------------------------------------------- slerp
@@ -757,11 +782,13 @@ def test_remove_move_set_value_match_fresh_channel(interpolation):
 @pytest.mark.parametrize("interpolation", INTERPOLATIONS)
 def test_one_key_channel_is_constant(interpolation):
     kwargs = {}
+    length = 2.0
     if interpolation == "cubic":
         kwargs = {"tangent_in": np.ones((1, 4)), "tangent_out": np.ones((1, 4))}
+        length = 1.005  # cubic keys are used as given: near unit length
     for mode in MODES:
         channel = RotationChannel(
-            [1.0], [[0.0, 0.0, 0.0, 2.0]], interpolation=interpolation, pre=mode, post=mode, **kwargs
+            [1.0], [[0.0, 0.0, 0.0, length]], interpolation=interpolation, pre=mode, post=mode, **kwargs
         )
         out = channel.evaluate([-10.0, 0.5, 1.0, 1.5, 20.0])
         np.testing.assert_array_equal(out, np.tile([0.0, 0.0, 0.0, 1.0], (5, 1)))

@@ -1,10 +1,11 @@
 """A rotation channel: unit-quaternion keys with step, slerp, squad or cubic interpolation.
 
-Keys are stored as given and normalized for evaluation. For ``step``/``slerp``/``squad`` they
-are sign-aligned (q and -q are the same rotation) so every span turns the short way. Squad's
-inner control points are weighted by the key spacing, so the curve is C1 in time even with
-uneven keys. ``cubic`` is glTF's CUBICSPLINE: component-wise Hermite on explicit 4-vector
-tangents (scaled by the span duration), then normalized.
+For ``step``/``slerp``/``squad`` keys are normalized and sign-aligned (q and -q are the same
+rotation) so every span turns the short way. Squad's inner control points are weighted by the
+key spacing, so the curve is C1 in time even with uneven keys. ``cubic`` is glTF's CUBICSPLINE:
+component-wise Hermite on the keys as given and explicit 4-vector tangents (scaled by the span
+duration), then normalized, as the glTF spec evaluates it (normalizing the keys first moved the
+curve by up to 0.8° for keys as far off unit length as glTF allows).
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ from player.maths import quaternion as quat
 
 #: Keys whose length is within this of 1 are kept as they are, so normalizing is idempotent.
 UNIT_EPSILON = 1e-14
+#: How far a rotation key's length may stray from 1 (the glTF validator's tolerance, which
+#: signed 8-bit quantization needs): the files refuse keys further off, and so do ``cubic``
+#: channels, whose spline runs over the keys as given.
+UNIT_LENGTH_TOLERANCE = 0.00769
 
 
 def unit_keys(values: np.ndarray, field: str = "value") -> np.ndarray:
@@ -92,11 +97,11 @@ class RotationChannel(KeyedChannel):
     ) -> None:
         self._times = as_key_times(times)
         count = len(self._times)
-        self._values = unit_keys(as_key_values(values, count, "value", 4))
         self._interpolation = RotationInterpolation.parse(
             interpolation, "rotation interpolation", "interpolation"
         )
         cubic = self._interpolation == RotationInterpolation.CUBIC
+        self._values = self._stored(as_key_values(values, count, "value", 4))
         tangents = []
         for tangent, side in ((tangent_in, "tangent_in"), (tangent_out, "tangent_out")):
             if cubic and tangent is None:
@@ -119,7 +124,7 @@ class RotationChannel(KeyedChannel):
         cubic tangents so large that the span coefficients do. The rest of the evaluation data
         is built when first used (``data``), so editing a long channel stays cheap."""
         cubic = self._interpolation == RotationInterpolation.CUBIC
-        self._unit = self._values if cubic else quat.align_hemisphere(self._values)
+        self._unit = unit_keys(self._values) if cubic else quat.align_hemisphere(self._values)
         # Keys too close for the angular velocities are refused on the edit, not when the data
         # is first built.
         finite = not too_close(self._times).any()
@@ -140,12 +145,14 @@ class RotationChannel(KeyedChannel):
 
     @property
     def values(self) -> np.ndarray:
-        """Key quaternions (K, 4), unit length (keys given with another length are normalized)."""
+        """Key quaternions (K, 4): unit length (keys given with another length are normalized),
+        except for ``cubic``, whose spline runs over the keys as given."""
         return read_only(self._values)
 
     @property
     def aligned_values(self) -> np.ndarray:
-        """Key quaternions as evaluated: sign-aligned so consecutive dots are >= 0 (not for cubic)."""
+        """Unit key quaternions as evaluated at the keys: sign-aligned so consecutive dots are
+        >= 0 (not for cubic)."""
         return read_only(self._unit)
 
     @property
@@ -182,9 +189,11 @@ class RotationChannel(KeyedChannel):
             fixed = np.full(count, TangentRule.FIXED, dtype=np.int8)
             cubic, inv_dt = span_coefficients(times, self._values, self._tangent_in, self._tangent_out, fixed)
             # The end spans leave the first key along its out tangent and reach the last key
-            # along its in tangent: linear extrapolation continues those angular velocities.
-            velocity_pre = quat.multiply(quat.conjugate(keys[0]), self._tangent_out[0])
-            velocity_post = quat.multiply(quat.conjugate(keys[-1]), self._tangent_in[-1])
+            # along its in tangent: linear extrapolation continues those angular velocities
+            # (of the normalized curve: q̂⁻¹ q' / |q| at a key q of any length).
+            lengths = quat.norm(self._values[[0, -1]])
+            velocity_pre = quat.multiply(quat.conjugate(keys[0]), self._tangent_out[0]) / lengths[0]
+            velocity_post = quat.multiply(quat.conjugate(keys[-1]), self._tangent_in[-1]) / lengths[1]
             velocity_pre[3] = velocity_post[3] = 0.0
         elif count >= 2:
             if kind == RotationInterpolation.SQUAD:
@@ -216,6 +225,24 @@ class RotationChannel(KeyedChannel):
         return self._evaluate_with(self._pack.evaluate, t, (4,))
 
     # -- editing --------------------------------------------------------------------------
+    def _stored(self, values: np.ndarray) -> np.ndarray:
+        """Keys (K, 4) as kept: normalized, or for ``cubic`` as given, within
+        ``UNIT_LENGTH_TOLERANCE`` of unit length (``unit_keys`` refuses a zero-length key)."""
+        unit = unit_keys(values)
+        if self._interpolation != RotationInterpolation.CUBIC:
+            return unit
+        off = np.abs(quat.norm(values) - 1.0) > UNIT_LENGTH_TOLERANCE
+        if off.any():
+            key = int(np.argmax(off))
+            raise InvalidArgumentError(
+                f"key {key}: a cubic rotation key must be a unit quaternion (within "
+                f"{UNIT_LENGTH_TOLERANCE}: the spline runs over the keys as given), length is "
+                f"{float(quat.norm(values[key])):.6g}",
+                field="value",
+                key=key,
+            )
+        return values.copy()
+
     def _quaternion(self, value: object, field: str) -> np.ndarray:
         """One 4-component entry, finite."""
         array = as_float_array(value, field)
@@ -229,7 +256,7 @@ class RotationChannel(KeyedChannel):
         self, time: float, value: object, *, tangent_in: object = None, tangent_out: object = None
     ) -> int:
         """Insert a key in time order and return its index (cubic channels need both tangents)."""
-        row = {"_values": unit_keys(self._quaternion(value, "value")[None])[0]}
+        row = {"_values": self._stored(self._quaternion(value, "value")[None])[0]}
         for tangent, side in ((tangent_in, "tangent_in"), (tangent_out, "tangent_out")):
             if (tangent is None) == (self.interpolation == "cubic"):
                 raise InvalidArgumentError(f"{side} must be given exactly for cubic channels", field=side)
@@ -238,7 +265,7 @@ class RotationChannel(KeyedChannel):
 
     def set_value(self, index: int, value: object) -> None:
         """Change key ``index``'s quaternion."""
-        value = unit_keys(self._quaternion(value, "value")[None])[0]
+        value = self._stored(self._quaternion(value, "value")[None])[0]
         self._set_entry("_values", self._check_index(index), value)
         self._rebuild()
 

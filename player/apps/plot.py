@@ -81,11 +81,13 @@ def _tangents(channel: Channel | RotationChannel, keys: np.ndarray) -> tuple[np.
     if isinstance(channel, RotationChannel):
         if channel.interpolation != "cubic":
             return None
-        stored = np.asarray(channel.values)
-        sign = np.where(np.sum(stored * keys, axis=1, keepdims=True) < 0.0, -1.0, 1.0)
+        stored = np.asarray(channel.values)  # as given: unit to within the glTF tolerance
+        length = np.linalg.norm(stored, axis=1, keepdims=True)
+        unit = stored / length
+        sign = np.where(np.sum(unit * keys, axis=1, keepdims=True) < 0.0, -1.0, 1.0)
 
-        def slope(tangent: np.ndarray) -> np.ndarray:
-            return sign * (tangent - stored * np.sum(stored * tangent, axis=1, keepdims=True))
+        def slope(tangent: np.ndarray) -> np.ndarray:  # of q / |q|: (q' - q̂ (q̂ · q')) / |q|
+            return sign * (tangent - unit * np.sum(unit * tangent, axis=1, keepdims=True)) / length
 
         return slope(np.asarray(channel.tangent_in)), slope(np.asarray(channel.tangent_out))
     shape = (channel.key_count, channel.dimension)

@@ -16,7 +16,7 @@ import numpy as np
 
 from player.animation.channel import Channel
 from player.animation.clip import ROTATION, VECTOR3_PATHS, Clip, Track
-from player.animation.rotation_channel import RotationChannel
+from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationChannel
 from player.animation.rules import Extrapolation, RotationInterpolation
 from player.atomic_write import write_atomically
 from player.errors import ClipFormatError, InvalidArgumentError
@@ -28,8 +28,6 @@ CLIP_FIELDS = {"format", "version", "name", "start", "channels"}
 CHANNEL_FIELDS = {"target", "path", "pre", "post", "interpolation", "keys"}
 KEY_FIELDS = {"time", "value", "in", "out", "tangent_in", "tangent_out"}
 ROTATION_KEY_FIELDS = {"time", "value", "tangent_in", "tangent_out"}
-#: How far a rotation key's length may stray from 1 before it is refused as not a rotation.
-UNIT_TOLERANCE = 1e-3
 
 
 class _Reader:
@@ -164,7 +162,7 @@ def _read_channel(reader: _Reader, index: int, data: Any) -> Track:
                 given[name].append(k)
         if rotation:
             length = math.sqrt(sum(c * c for c in columns["value"][-1]))
-            if abs(length - 1.0) > UNIT_TOLERANCE:
+            if abs(length - 1.0) > UNIT_LENGTH_TOLERANCE:
                 raise reader.fail(
                     f"{at}.value", f"rotation must be a unit quaternion (x, y, z, w), length is {length:g}"
                 )

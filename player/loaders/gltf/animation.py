@@ -10,9 +10,9 @@ keys (``pre``/``post`` ``constant``):
   ``fixed`` tangents (units per second; the channel scales them by the span duration), for
   rotations ``cubic`` interpolation (component-wise Hermite, then normalized).
 
-Rotation keys must be unit quaternions to within the glTF validator's 0.00769; they are then
-normalized, which moves a CUBICSPLINE curve between keys by at most about 0.1° from the spec's
-formula on the stored values.
+Rotation keys must be unit quaternions to within the glTF validator's 0.00769; ``slerp`` and
+``step`` channels normalize them, and a CUBICSPLINE spline runs over them as stored, as the
+spec's formula does (normalizing them first moved the curve by up to 0.8°).
 
 Morph target ``weights`` become a vector channel (path ``weights``) with one component per
 morph target. Channels without ``target.node`` (extension targets) are skipped, as the spec
@@ -28,7 +28,7 @@ import numpy as np
 
 from player.animation.channel import Channel
 from player.animation.clip import ROTATION, Clip, Track
-from player.animation.rotation_channel import RotationChannel
+from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationChannel
 from player.errors import InvalidArgumentError
 from player.loaders.gltf.accessors import (
     FLOAT_ONLY,
@@ -236,16 +236,11 @@ def key_values(
     return output.reshape(shape)
 
 
-#: How far from 1 a rotation key's length may be: the glTF validator's limit (just above the
-#: error of signed 8-bit quantization); further off is its error
-#: ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION.
-UNIT_LENGTH_TOLERANCE = 0.00769
-
-
 def check_unit_keys(document: GltfDocument, keys: np.ndarray, where: str) -> None:
-    """Refuse rotation keys (K, 4) whose length is off 1 by more than the validator allows: the
-    spec requires unit quaternions, and a CUBICSPLINE spline over keys of other lengths would
-    not be the file's curve once player normalizes the keys."""
+    """Refuse rotation keys (K, 4) whose length is off 1 by more than the validator allows
+    (``UNIT_LENGTH_TOLERANCE``; further off is its error
+    ACCESSOR_ANIMATION_SAMPLER_OUTPUT_NON_NORMALIZED_QUATERNION): the spec requires unit
+    quaternions."""
     off = np.abs(np.linalg.norm(keys, axis=1) - 1.0) > UNIT_LENGTH_TOLERANCE
     if off.any():
         key = int(np.argmax(off))
