@@ -33,6 +33,8 @@ def random_clip(rng: np.random.Generator, tracks: int = 6) -> Clip:
         extra = {}
         if kind == "cubic":
             extra = {"tangent_in": rng.normal(size=(count, 4)), "tangent_out": rng.normal(size=(count, 4))}
+        if i % 3:  # given end angular velocities (for linear extrapolation)
+            extra[("velocity_pre", "velocity_post")[i % 3 - 1]] = [0.3 * i, -0.2, 0.5]
         built.append(
             Track(
                 f"node{i}",

@@ -76,6 +76,20 @@ def test_round_trip_of_the_example_and_random_clips(tmp_path: Path) -> None:
             np.testing.assert_array_equal(track.channel.evaluate(times), other.channel.evaluate(times))
 
 
+def test_end_velocities_round_trip(tmp_path: Path) -> None:
+    """A rotation channel's given end angular velocities are saved and loaded (a fitted clip's
+    linear extrapolation turned at its own end spans' once saved)."""
+    document = _doc(channels=[{**ROTATION_CHANNEL, "post": "linear", "velocity_post": [0.5, 0, -2]}])
+    clip = player.load_clip(_write(tmp_path, document))
+    channel = clip.track("arm", "rotation").channel
+    np.testing.assert_array_equal(channel.velocity_post, [0.5, 0.0, -2.0])
+    assert channel.velocity_pre is None
+    clip.save(tmp_path / "again.clip.json")
+    saved = json.loads((tmp_path / "again.clip.json").read_text())["channels"][0]
+    assert saved["velocity_post"] == [0.5, 0.0, -2.0] and "velocity_pre" not in saved
+    assert player.load_clip(tmp_path / "again.clip.json") == clip
+
+
 def test_saving_is_atomic_and_leaves_no_temporary_files(tmp_path: Path) -> None:
     clip = random_clip(np.random.default_rng(9))
     clip.save(tmp_path / "a.clip.json")
@@ -120,6 +134,7 @@ BAD_DOCUMENTS = [
     (_doc(channels=[{"path": "x", "keys": []}]), "channels[0].target", "missing"),
     (_doc(channels=[_channel(target="")]), "(.translation).target", "empty"),
     (_doc(channels=[_channel(interpolation="slerp")]), f"{TR}.interpolation", "only rotation"),
+    (_doc(channels=[_channel(velocity_post=[0, 0, 1])]), f"{TR}.velocity_post", "only rotation"),
     (_doc(channels=[_channel(pre="loop")]), f"{TR}.pre", "unknown"),
     (_doc(channels=[_channel(keys=[])]), f"{TR}.keys", "non-empty"),
     (_doc(channels=[_key(1, weight=1)]), f"{TR} keys[1].weight", "unknown field"),
@@ -145,6 +160,9 @@ BAD_DOCUMENTS = [
 ROTATION_CHANNEL = EXAMPLE["channels"][1]
 BAD_ROTATIONS = [
     ({"interpolation": "nlerp"}, f"{ROT}.interpolation", "unknown"),
+    ({"velocity_pre": [0, 1]}, f"{ROT}.velocity_pre", "3 numbers"),
+    ({"velocity_post": 2.0}, f"{ROT}.velocity_post", "list of 3"),
+    ({"velocity_post": [0, "a", 1]}, f"{ROT}.velocity_post[1]", "number"),
     ({"keys": [{"time": 0, "value": [0, 0, 0, 2]}]}, f"{ROT} keys[0].value", "unit quaternion"),
     ({"keys": [{"time": 0, "value": [0, 0, 0, 0]}]}, f"{ROT} keys[0].value", "unit quaternion"),
     ({"keys": [{"time": 0, "value": [0, 0, 1]}]}, f"{ROT} keys[0].value", "4 numbers"),

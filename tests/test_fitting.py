@@ -661,3 +661,38 @@ def test_lawson_step_with_all_errors_zero_keeps_the_weights() -> None:
     weights = np.array([0.25, 0.75])
     np.testing.assert_array_equal(spans.lawson_weights(weights, np.zeros(2)), weights)
     np.testing.assert_allclose(spans.lawson_weights(weights, np.array([1.0, 3.0])), [0.1, 0.9])
+
+
+def _turning(angles: list[float], **options: object) -> RotationChannel:
+    """Turns about z by ``angles`` (degrees) at keys 0, 1, 2, ..."""
+    keys = quat.from_axis_angle([[0.0, 0.0, 1.0]] * len(angles), np.radians(angles))
+    return RotationChannel(np.arange(len(angles), dtype=np.float64), keys, **options)
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        _turning([0, 10, 25, 60], pre="linear", post="linear"),  # 35°/s at the end: fit gave 110° at t = 4
+        _turning([0, 10, 25, 60], interpolation="squad", pre="linear", post="cycle"),
+        RotationChannel(  # the last baked span crossed the key at 0.95: 99.5° instead of 160° at 1.1
+            [0, 0.95, 0.99], quat.from_axis_angle([[0, 0, 1]] * 3, np.radians([0, 10, 50])), post="linear"
+        ),
+        RotationChannel([0, 1], [[0, 0, 0, 1], [0, 0, 1, 0]], interpolation="step", post="linear"),  # holds
+    ],
+)
+def test_bake_and_fit_keep_a_rotations_linear_extrapolation(source: RotationChannel) -> None:
+    """A baked or fitted rotation keeps turning at its source's end angular velocity: they
+    turned at their own end spans' (ten seconds out, 148° off)."""
+    clip = Clip("c", [Track("n", "rotation", source)])
+    baked = bake_clip(clip, 10.0).tracks[0].channel
+    fitted = fit_clip(clip, 1e-3, 0.01, rate=30.0)[0].tracks[0].channel
+    outside = source.start + np.array([-100.0, -1.0]), source.end + np.array([0.11, 1.0, 10.0, 100.0])
+    linear = np.concatenate([np.full(2, source.pre == "linear"), np.full(4, source.post == "linear")])
+    outside = np.concatenate(outside)
+    for made in (baked, fitted):
+        assert made.pre == source.pre and made.post == source.post
+        angle = np.degrees(quat.angle_between(made.evaluate(outside), source.evaluate(outside)))
+        assert np.all(angle[linear] < 1e-6), angle
+        for side in ("pre", "post"):  # given only where linear extrapolation needs them
+            given = getattr(made, f"velocity_{side}")
+            assert (given is not None) == (getattr(source, side) == "linear")

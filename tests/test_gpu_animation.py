@@ -168,7 +168,7 @@ def rotation_clip(rng: np.random.Generator, names: list[str]) -> Clip:
         extra = {}
         if kind == "cubic":
             extra = {"tangent_in": rng.normal(size=(count, 4)), "tangent_out": rng.normal(size=(count, 4))}
-        keys = rng.normal(size=(count, 4))
+        keys = quat.normalize(rng.normal(size=(count, 4)))  # cubic keys must be unit
         tracks.append(
             Track(
                 name,
@@ -223,7 +223,7 @@ def test_one_key_channels_are_constant(ctx) -> None:
     for index, kind in enumerate(INTERPOLATIONS):
         extra = {"tangent_in": [[0.3, 0, 0, 0]], "tangent_out": [[0, 0.2, 0, 0]]} if kind == "cubic" else {}
         channel = RotationChannel(
-            [0.1 * index], [[0.1, 0.2, 0.3, 0.9]], interpolation=kind, post="linear", **extra
+            [0.1 * index], quat.normalize([[0.1, 0.2, 0.3, 0.9]]), interpolation=kind, post="linear", **extra
         )
         tracks.append(Track(f"r{index}", "rotation", channel))
     clip = Clip("one key", tracks)
@@ -591,7 +591,8 @@ def test_each_rotation_kind_alone_compiles_only_its_code_and_matches_the_cpu(ctx
         else {}
     )
     skeleton = Skeleton(["a", "b"], [-1, 0], translation=[[0, 0, 0], [0, 1, 0]])
-    channel = RotationChannel(times, rng.normal(size=(4, 4)), interpolation=kind, post="cycle", **extra)
+    keys = quat.normalize(rng.normal(size=(4, 4)))
+    channel = RotationChannel(times, keys, interpolation=kind, post="cycle", **extra)
     clip = Clip(kind, [Track("b", "rotation", channel)])
     headers = pack_lanes([lane for track in clip.tracks for lane in track_lanes(track)])[0]
     assert lane_features(headers) == {kind.upper()}

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from player import Channel, Clip, RotationChannel, Sampler, Track
 from player.animation.curve_block import CurveBlock
 from player.animation.rotation_block import RotationBlock
+from player.maths import quaternion as quat
 
 MODES = ["constant", "linear", "cycle", "cycle_offset", "bounce"]
 RULES = ["constant", "linear", "smooth", "clamped", "step", "step_next"]
@@ -47,7 +48,12 @@ def shared_clip(rng: np.random.Generator, keys: int = 7, pre: str = "cycle", pos
                     f"r{i}{j}",
                     "rotation",
                     RotationChannel(
-                        times, rng.normal(size=(keys, 4)), interpolation=kind, pre=pre, post=post, **extra
+                        times,
+                        quat.normalize(rng.normal(size=(keys, 4))),
+                        interpolation=kind,
+                        pre=pre,
+                        post=post,
+                        **extra,
                     ),
                 )
             )
@@ -182,7 +188,6 @@ def test_slerp_blocks_give_each_instance_the_same_bits_whatever_the_crowd_size(m
     # inside a chunk and scalar code for what is left over: an instance's rotation must not
     # depend on how many are sampled with it, nor on where the chunks fall.
     from player.animation.block_kernels import SLERP_CHUNK
-    from player.maths import quaternion as quat
 
     rng = np.random.default_rng(members)
     times = np.cumsum(rng.uniform(0.1, 0.5, 9))
@@ -331,7 +336,10 @@ def test_channels_keyed_alone_are_sampled_together_per_pose_array() -> None:
             f"r{index}",
             "rotation",
             RotationChannel(
-                times(4), rng.normal(size=(4, 4)), interpolation=kind, **(tangents if kind == "cubic" else {})
+                times(4),
+                quat.normalize(rng.normal(size=(4, 4))),
+                interpolation=kind,
+                **(tangents if kind == "cubic" else {}),
             ),
         )
         for index, kind in enumerate(("step", "slerp", "squad", "cubic", "slerp"))

@@ -822,3 +822,32 @@ def test_an_edit_that_would_overflow_is_undone() -> None:
         channel.move_key(1, 1e-310)
     np.testing.assert_array_equal(channel.times, [0.0, 1.0, 2.0])
     np.testing.assert_array_equal(channel.evaluate(np.linspace(0, 2, 9)), before)
+
+
+def test_given_end_velocities_drive_linear_extrapolation() -> None:
+    """``velocity_pre``/``velocity_post`` (radians per second in the end key's frame) replace the
+    end spans' angular velocities for ``linear`` extrapolation only, and take part in equality."""
+    rotations = Rotation.from_rotvec([[0.4, 0.0, 0.0], [0.0, 1.1, 0.0]])
+    keys = rotations.as_quat()
+    plain = RotationChannel([0.0, 2.0], keys, pre="linear", post="linear")
+    omega_pre, omega_post = np.array([0.0, 0.0, 3.0]), np.array([1.0, -2.0, 0.5])
+    given = RotationChannel(
+        [0.0, 2.0], keys, pre="linear", post="linear", velocity_pre=omega_pre, velocity_post=omega_post
+    )
+    inside = np.linspace(0.0, 2.0, 9)
+    np.testing.assert_array_equal(given.evaluate(inside), plain.evaluate(inside))
+    for t, key, omega, end in ((-1.5, 0, omega_pre, 0.0), (3.25, 1, omega_post, 2.0)):
+        expected = rotations[key] * Rotation.from_rotvec(omega * (t - end))  # turning in the key's frame
+        assert_same_rotation(given.evaluate(t), expected.as_quat(), atol=1e-12)
+    np.testing.assert_allclose(given.end_velocities[1], omega_post, atol=0.0)
+    span = (rotations[0].inv() * rotations[1]).as_rotvec() / 2.0  # the last span's, by default
+    np.testing.assert_allclose(plain.end_velocities[1], span, atol=1e-12)
+    assert given != plain and plain.velocity_post is None
+    plain.velocity_pre, plain.velocity_post = omega_pre, omega_post
+    assert given == plain and np.array_equal(plain.velocity_post, omega_post)
+    held = RotationChannel([0.0, 2.0], keys, velocity_post=omega_post)  # constant: the key is held
+    np.testing.assert_array_equal(held.evaluate([5.0, 50.0]), np.tile(held.evaluate(2.0), (2, 1)))
+    for bad, match in (([1.0, 2.0], "3 numbers"), ([0.0, np.nan, 0.0], "finite"), ("fast", "not text")):
+        with pytest.raises(InvalidArgumentError, match=match) as caught:
+            RotationChannel([0.0, 2.0], keys, velocity_post=bad)
+        assert caught.value.field == "velocity_post"

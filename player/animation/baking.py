@@ -16,6 +16,7 @@ from player.animation.clip import Clip, Track
 from player.animation.rotation_channel import RotationChannel
 from player.animation.validation import as_key_times
 from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
 
 #: Refuse grids larger than this many samples per channel (a typo in fps, not a real bake).
 MAX_SAMPLES = 10_000_000
@@ -70,9 +71,11 @@ def bake_channel(
     """``channel`` sampled over its own key range on the grid ``origin + i / fps`` as linear/slerp keys."""
     times = bake_times(channel.start, channel.end, fps, origin)
     values = bake_samples(channel, times)
+    modes = {"pre": channel.pre, "post": channel.post}
     if isinstance(channel, RotationChannel):
-        return RotationChannel(times, values, interpolation="slerp", pre=channel.pre, post=channel.post)
-    baked = Channel(times, values, rule_in="linear", rule_out="linear", pre=channel.pre, post=channel.post)
+        baked = RotationChannel(times, values, interpolation="slerp", **modes)
+    else:
+        baked = Channel(times, values, rule_in="linear", rule_out="linear", **modes)
     return keep_linear_slopes(channel, baked)
 
 
@@ -80,19 +83,34 @@ def keep_linear_slopes(
     source: Channel | RotationChannel, made: Channel | RotationChannel
 ) -> Channel | RotationChannel:
     """``made`` (a channel rebuilt from ``source``'s samples, over its range) given ``source``'s
-    end tangents where ``linear`` extrapolation follows them: the first key's in tangent and
-    the last key's out tangent, which no span uses, so the curve within the range is unchanged.
+    end slopes where ``linear`` extrapolation follows them: for vector channels the first key's
+    in tangent and the last key's out tangent, which no span uses; for rotations the end
+    angular velocities (``velocity_pre``/``velocity_post``). The curve within the range is
+    unchanged.
 
     Without this a baked or fitted channel would extrapolate along its own end spans, drifting
-    ever further from the source's line. Rotation channels are returned as they are: their
-    ``linear`` mode follows the end spans (for slerp, the same angular velocity once baked).
+    ever further from the source's line (a rotation whose last baked span crossed a key of the
+    source turned 60° a second too slowly from then on).
     """
     if isinstance(made, Channel) and isinstance(source, Channel):
         if source.pre == "linear":
             made.set_tangents(0, tangent_in=source.tangent_in[0])
         if source.post == "linear":
             made.set_tangents(-1, tangent_out=source.tangent_out[-1])
+    elif isinstance(made, RotationChannel) and isinstance(source, RotationChannel):
+        pre, post = source.end_velocities
+        if source.pre == "linear":
+            made.velocity_pre = _same_frame(pre, source.aligned_values[0], made.aligned_values[0])
+        if source.post == "linear":
+            made.velocity_post = _same_frame(post, source.aligned_values[-1], made.aligned_values[-1])
     return made
+
+
+def _same_frame(velocity: np.ndarray, source_key: np.ndarray, made_key: np.ndarray) -> np.ndarray:
+    """``velocity`` (in the frame of ``source_key``) in the frame of ``made_key``, the same
+    orientation to within the bake's or fit's rounding: exactly the source's motion from there."""
+    turn = quat.multiply(quat.conjugate(made_key), source_key)
+    return quat.rotate(turn, velocity)
 
 
 def bake_clip(clip: Clip, fps: float) -> Clip:

@@ -74,12 +74,29 @@ def squad_inner_points(times: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray,
     return inner_a, inner_b
 
 
+def _angular_velocity(velocity: object, field: str) -> np.ndarray | None:
+    """A given end angular velocity: 3 finite numbers (radians per second), or ``None``."""
+    if velocity is None:
+        return None
+    array = as_float_array(velocity, field)
+    if array.shape != (3,):
+        raise InvalidArgumentError(
+            f"{field} must be an angular velocity of 3 numbers (x, y, z, radians per second), "
+            f"got shape {array.shape}",
+            field=field,
+        )
+    return array.copy()
+
+
 class RotationChannel(KeyedChannel):
     """Orientation keyframe channel; evaluation always returns unit quaternions (x, y, z, w).
 
     Extrapolation modes are those of ``Channel``: ``cycle_offset`` composes the per-cycle
     delta q_last · q_first⁻¹ on the left, ``linear`` keeps turning at the end span's angular
-    velocity (0 for ``step``).
+    velocity (0 for ``step``), or at ``velocity_pre``/``velocity_post`` where they are given:
+    angular velocities (x, y, z, radians per second) in the end key's frame, so that
+    ``q(t) = q_end · exp(ω (t - t_end) / 2)``. Baked and fitted channels carry their source's
+    there, as vector channels carry its end tangents.
     """
 
     _per_key = ("_times", "_values", "_tangent_in", "_tangent_out")
@@ -94,7 +111,11 @@ class RotationChannel(KeyedChannel):
         tangent_out: object = None,
         pre: str | Extrapolation = "constant",
         post: str | Extrapolation = "constant",
+        velocity_pre: object = None,
+        velocity_post: object = None,
     ) -> None:
+        self._velocity_pre = _angular_velocity(velocity_pre, "velocity_pre")
+        self._velocity_post = _angular_velocity(velocity_post, "velocity_post")
         self._times = as_key_times(times)
         count = len(self._times)
         self._interpolation = RotationInterpolation.parse(
@@ -165,6 +186,35 @@ class RotationChannel(KeyedChannel):
         """Cubic out tangents (K, 4), per second (zeros for other interpolations)."""
         return read_only(self._tangent_out)
 
+    @property
+    def velocity_pre(self) -> np.ndarray | None:
+        """The angular velocity (3,) ``linear`` extrapolation turns at before the first key, in
+        radians per second in that key's frame; ``None``: the first span's (``end_velocities``)."""
+        return None if self._velocity_pre is None else read_only(self._velocity_pre)
+
+    @velocity_pre.setter
+    def velocity_pre(self, velocity: object) -> None:
+        self._velocity_pre = _angular_velocity(velocity, "velocity_pre")
+        self._rebuild()
+
+    @property
+    def velocity_post(self) -> np.ndarray | None:
+        """As ``velocity_pre``, after the last key (``None``: the last span's)."""
+        return None if self._velocity_post is None else read_only(self._velocity_post)
+
+    @velocity_post.setter
+    def velocity_post(self, velocity: object) -> None:
+        self._velocity_post = _angular_velocity(velocity, "velocity_post")
+        self._rebuild()
+
+    @property
+    def end_velocities(self) -> tuple[np.ndarray, np.ndarray]:
+        """The angular velocities (3,) that ``linear`` extrapolation turns at before the first
+        and after the last key (given or from the end spans), radians per second in the end
+        keys' frames."""
+        data = self.data
+        return 2.0 * data.velocity_pre[:3], 2.0 * data.velocity_post[:3]
+
     @cached_property
     def data(self) -> RotationData:
         """Immutable evaluation data of the current keys (built on first use after each edit)."""
@@ -201,6 +251,10 @@ class RotationChannel(KeyedChannel):
             if kind != RotationInterpolation.STEP:
                 logs = span_logs(keys)
                 velocity_pre, velocity_post = logs[0] * inv_dt[0], logs[-1] * inv_dt[-1]
+        if self._velocity_pre is not None:  # given: ω / 2 as a pure quaternion
+            velocity_pre = np.append(self._velocity_pre / 2.0, 0.0)
+        if self._velocity_post is not None:
+            velocity_post = np.append(self._velocity_post / 2.0, 0.0)
         delta = quat.multiply(keys[-1], quat.conjugate(keys[0]))
         return RotationData(
             times.copy(),
@@ -273,7 +327,18 @@ class RotationChannel(KeyedChannel):
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, RotationChannel):
             return NotImplemented
-        return self._interpolation == other._interpolation and self._same_keys(other)
+        return (
+            self._interpolation == other._interpolation
+            and self._same_keys(other)
+            and all(
+                (mine is None and theirs is None)
+                or (mine is not None and theirs is not None and np.array_equal(mine, theirs))
+                for mine, theirs in (
+                    (self._velocity_pre, other._velocity_pre),
+                    (self._velocity_post, other._velocity_post),
+                )
+            )
+        )
 
     def __repr__(self) -> str:
         return (

@@ -25,7 +25,9 @@ from player.loaders.text_file import as_path, name_without, read_json
 FORMAT = "player.clip"
 VERSION = 1
 CLIP_FIELDS = {"format", "version", "name", "start", "channels"}
-CHANNEL_FIELDS = {"target", "path", "pre", "post", "interpolation", "keys"}
+CHANNEL_FIELDS = {"target", "path", "pre", "post", "interpolation", "velocity_pre", "velocity_post", "keys"}
+#: Channel fields only rotation channels have.
+ROTATION_CHANNEL_FIELDS = ("interpolation", "velocity_pre", "velocity_post")
 KEY_FIELDS = {"time", "value", "in", "out", "tangent_in", "tangent_out"}
 ROTATION_KEY_FIELDS = {"time", "value", "tangent_in", "tangent_out"}
 
@@ -127,6 +129,16 @@ def _read_channel(reader: _Reader, index: int, data: Any) -> Track:
             _join(where, "interpolation"),
             "only rotation channels have an interpolation; other channels use the per-key 'in'/'out' rules",
         )
+    velocities: dict[str, Any] = {}
+    for name in ROTATION_CHANNEL_FIELDS[1:]:
+        if name in data:
+            if not rotation:
+                raise reader.fail(
+                    _join(where, name),
+                    "only rotation channels have end angular velocities; other channels extrapolate "
+                    "along the first key's tangent_in and the last key's tangent_out",
+                )
+            velocities[name] = reader.vector(data[name], 3, _join(where, name))
     options = {}
     for name, kind in (
         ("pre", Extrapolation),
@@ -169,7 +181,7 @@ def _read_channel(reader: _Reader, index: int, data: Any) -> Track:
     try:
         # Numbers so large that the span arithmetic overflows are refused, not turned into inf/NaN.
         with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
-            channel = _build_channel(rotation, columns, given, len(keys), size, options)
+            channel = _build_channel(rotation, columns, given, len(keys), size, options, velocities)
     except InvalidArgumentError as failure:
         at = where if failure.key is None else f"{where} keys[{failure.key}]"
         raise reader.fail(_join(at, failure.field) if failure.field else at, str(failure)) from None
@@ -187,6 +199,7 @@ def _build_channel(
     count: int,
     size: int | None,
     options: dict[str, str],
+    velocities: dict[str, Any],
 ) -> Channel | RotationChannel:
     """Construct the channel from per-key columns; tangents a key omits count as absent."""
     if rotation:
@@ -211,6 +224,7 @@ def _build_channel(
             pre=options.get("pre", "constant"),
             post=options.get("post", "constant"),
             **tangents,
+            **velocities,
         )
     missing = math.nan if size == 0 else [math.nan] * size
     arguments: dict[str, Any] = {}
@@ -302,6 +316,9 @@ def clip_document(clip: Clip) -> dict[str, Any]:
         keys = []
         if isinstance(channel, RotationChannel):
             entry["interpolation"] = channel.interpolation
+            for name in ROTATION_CHANNEL_FIELDS[1:]:
+                if getattr(channel, name) is not None:
+                    entry[name] = _number_or_list(getattr(channel, name), False)
             cubic = channel.interpolation == "cubic"
             for k in range(channel.key_count):
                 key: dict[str, Any] = {
