@@ -751,6 +751,24 @@ def test_derivative_matches_finite_differences_when_extrapolated(mode):
         np.testing.assert_array_equal(channel.evaluate_derivative(channel.end + 1.0), channel.tangent_out[-1])
 
 
+@pytest.mark.parametrize("mode", ["cycle", "cycle_offset", "bounce"])
+def test_derivative_on_a_repeated_key_is_its_out_side_in_clip_time(mode: str) -> None:
+    """On a key the out side counts, in clip time: where ``bounce`` runs the keys backwards that
+    is the end of the span before the key (it gave the in side, +1 instead of -1 at t = 3)."""
+    rng = np.random.default_rng(7)
+    channel = Channel(
+        [0.0, 1.0, 2.5, 3.0], rng.normal(size=4), rule_in="linear", rule_out="linear", pre=mode, post=mode
+    )
+    period = 3.0
+    for key in (1.0, 2.5):
+        for n in (-2, -1, 1, 2, 3):
+            image = key + n * period
+            if mode == "bounce" and n % 2:
+                image = (n + 1) * period - key  # mirrored: clip time runs the keys backwards
+            after = (channel.evaluate([image + 1e-6]) - channel.evaluate([image]))[0] / 1e-6
+            np.testing.assert_allclose(channel.evaluate_derivative([image])[0], after, rtol=1e-4, atol=1e-6)
+
+
 def test_derivative_of_scalar_hand_example():
     # span [1, 3] from 2 to 1 with tangents 1/3: derivative of the Hermite at its middle
     channel = Channel(HAND_T, HAND_V)

@@ -89,10 +89,15 @@ class PackedCurves(PackedGroup):
         """Rate of change (N, C, D) per unit of clip time at ``t``.
 
         On a key the span starting there is used (the out side), except at the last key.
-        Constant extrapolation gives 0 outside the keys, linear its slope.
+        Constant extrapolation gives 0 outside the keys, linear its slope. Where a cycle runs
+        mirrored (``bounce``), clip time runs backwards through the keys: the out side of a key
+        there is the end of the span before it.
         """
         local, spans = self.locate(t)
-        u = ((local.time - self.index.times[spans]) * self.inv_dt[spans])[..., None]
+        key = self.index.times[spans]
+        backwards = local.mirrored & (local.time == key) & (local.time > self.t_first)
+        spans = np.where(backwards, spans - 1, spans)  # the same channel's span: not its first key
+        u = np.where(backwards, 1.0, (local.time - self.index.times[spans]) * self.inv_dt[spans])[..., None]
         coefficients = self.coefficients[spans]
         per_u = coefficients[..., 2, :] + u * (
             2.0 * coefficients[..., 1, :] + u * 3.0 * coefficients[..., 0, :]

@@ -275,7 +275,8 @@ class RotationChannel(KeyedChannel):
         return PackedRotations([self.data])
 
     def evaluate(self, t: object) -> np.ndarray:
-        """Unit quaternion(s) at time(s) ``t``, shape ``t.shape + (4,)``; exact on keys."""
+        """Unit quaternion(s) at time(s) ``t``, shape ``t.shape + (4,)``; exact on keys (the
+        sign-aligned key, ``aligned_values``: the same rotation, possibly negated)."""
         return self._evaluate_with(self._pack.evaluate, t, (4,))
 
     # -- editing --------------------------------------------------------------------------
