@@ -878,3 +878,25 @@ def test_off_face_index_errors_name_the_face(tmp_path: Path, corner: str) -> Non
         MeshFormatError, match=rf"face 1: corner '{corner}' is not a vertex index \(the file has 3,"
     ):
         load_mesh(path)
+
+
+def test_trimesh_logs_nothing_on_stderr_without_scipy(tmp_path: Path) -> None:
+    """The documented install (``pip install .``) has no scipy: trimesh then logged a whole
+    traceback ("unable to use sparse matrix, falling back!") on stderr while a mesh loaded."""
+    import subprocess
+    import sys
+
+    import trimesh
+
+    trimesh.creation.box().export(tmp_path / "box.obj")
+    script = (
+        "import sys\n"
+        "sys.modules['scipy'] = None  # as if it were not installed\n"
+        "from player.loaders.mesh import load_mesh\n"
+        f"print(len(load_mesh({str(tmp_path / 'box.obj')!r})[0].positions))\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, cwd=root, timeout=120, check=False
+    )
+    assert (done.returncode, done.stderr, done.stdout) == (0, "", "8\n")

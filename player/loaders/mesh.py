@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import logging
 import os
 import warnings
 from collections import Counter
@@ -34,6 +35,12 @@ from player.loaders.mesh_checks import (
 from player.loaders.model import MeshData
 from player.loaders.pixels import rgba_pixels
 from player.loaders.text_file import as_path, decode_text, read_regular_file
+
+#: trimesh logs through the "trimesh" logger without a handler of its own, so Python's last
+#: resort printed its warnings (a whole traceback where scipy is missing: "unable to use sparse
+#: matrix, falling back!") on stderr. A library's null handler keeps them to the application's
+#: own logging configuration.
+logging.getLogger("trimesh").addHandler(logging.NullHandler())
 
 #: File extensions ``load_mesh`` accepts (lower case), mapped to trimesh's file type names.
 MESH_FORMATS: dict[str, str] = {
