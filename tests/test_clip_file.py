@@ -90,6 +90,26 @@ def test_end_velocities_round_trip(tmp_path: Path) -> None:
     assert player.load_clip(tmp_path / "again.clip.json") == clip
 
 
+def test_saving_replaces_a_file_unless_told_to_keep_it(tmp_path: Path) -> None:
+    """``save_clip`` and ``clip.save`` replace a file by default (as writing one in Python does);
+    with ``overwrite=False`` they keep it (``OutputExistsError``), as the README's errors say."""
+    from player.errors import OutputExistsError
+
+    first, second = random_clip(np.random.default_rng(1)), random_clip(np.random.default_rng(2))
+    path = tmp_path / "a.clip.json"
+    first.save(path)
+    kept = path.read_bytes()
+    for save in (
+        lambda: second.save(path, overwrite=False),
+        lambda: player.save_clip(second, path, overwrite=False),
+    ):
+        with pytest.raises(OutputExistsError):
+            save()
+        assert path.read_bytes() == kept
+    second.save(path)
+    assert player.load_clip(path) == second
+
+
 def test_saving_is_atomic_and_leaves_no_temporary_files(tmp_path: Path) -> None:
     clip = random_clip(np.random.default_rng(9))
     clip.save(tmp_path / "a.clip.json")

@@ -129,11 +129,12 @@ class Clip:
             self._compiled_revisions = revisions
         return self._compiled
 
-    def save(self, path: str) -> None:
-        """Write the clip as a ``player.clip`` JSON file (see README)."""
+    def save(self, path: str, *, overwrite: bool = True) -> None:
+        """Write the clip as a ``player.clip`` JSON file (see README); with ``overwrite=False``
+        an existing file is kept (``OutputExistsError``), as ``save_clip`` does."""
         from player.loaders.clip_file import save_clip
 
-        save_clip(self, path)
+        save_clip(self, path, overwrite=overwrite)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Clip):
