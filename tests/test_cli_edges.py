@@ -242,6 +242,15 @@ def test_crowd_and_view_render_sequences(capsys: pytest.CaptureFixture, tmp_path
     assert "player view:" in fails_cleanly(capsys, "view", str(FOX), "--count", "0")
     assert "frames '0' select no frame" in fails_cleanly(capsys, "play", "--frames", "0")
 
+    # Headless-only options for a window were ignored: a window played, nothing was written, exit 0.
+    for arguments, given in (
+        (["crowd", "--count", "4", "--frames", "5", "--out", str(tmp_path / "w.png")], "--out needs"),
+        (["view", str(FOX), "--time", "3"], "--time needs"),
+        (["crowd", "--force", "--quiet"], "--force and --quiet need"),
+    ):
+        assert f"player {arguments[0]}: {given} --headless" in fails_cleanly(capsys, *arguments)
+    assert not (tmp_path / "w.png").exists()
+
 
 def test_frame_ranges() -> None:
     assert parse_frames("0:120") == range(0, 120)

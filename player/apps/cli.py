@@ -616,6 +616,23 @@ def _count(value: int, command: str) -> int:
     return value
 
 
+#: Options that only a headless run uses: without ``--headless`` a window opens and writes nothing.
+HEADLESS_ONLY = ("out", "time", "force", "quiet")
+
+
+def _check_headless_options(arguments: argparse.Namespace, command: str) -> None:
+    """Refuse headless-only options for a window (before anything loads): they were ignored,
+    so ``player crowd --out c.png`` played a window, wrote nothing and exited 0."""
+    if arguments.headless:
+        return
+    given = [f"--{name}" for name in HEADLESS_ONLY if getattr(arguments, name) not in (None, False)]
+    if given:
+        raise UsageError(
+            f"player {command}: {' and '.join(given)} {'needs' if len(given) == 1 else 'need'} "
+            "--headless (without it a window opens and writes nothing)"
+        )
+
+
 def _headless_or_window(stage: Stage, arguments: argparse.Namespace, command: str, title: str) -> int:
     """Render ``--frames`` (or the still at ``--time``, default ``still``) to ``--out`` with
     ``--headless``; else open a window that closes after ``--frames``' count, if given."""
@@ -644,6 +661,7 @@ def run_crowd(arguments: argparse.Namespace) -> int:
     """``player crowd``: N characters on a grid, in a window or rendered headless."""
     from player.rendering.scene_stage import crowd_stage
 
+    _check_headless_options(arguments, "crowd")
     count = _count(arguments.count, "crowd")
     stage = crowd_stage(arguments.model, arguments.clip, count, seed=arguments.seed, loop=arguments.loop)
     return _headless_or_window(stage, arguments, "crowd", "player crowd")
@@ -653,6 +671,7 @@ def run_view(arguments: argparse.Namespace) -> int:
     """``player view``: one model, or ``--count`` copies at different times, shown or rendered."""
     from player.rendering.scene_stage import crowd_stage
 
+    _check_headless_options(arguments, "view")
     count = _count(arguments.count, "view")
     stage = crowd_stage(
         arguments.model,
