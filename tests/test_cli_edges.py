@@ -377,6 +377,44 @@ def test_framing_fits_the_box_tightly(aspect: float, low: tuple, high: tuple) ->
     assert extent.max() == pytest.approx(FRAME_FILL, abs=1e-9) and np.all(extent <= FRAME_FILL + 1e-9)
 
 
+@pytest.mark.parametrize("target", [(6.0, 0.0, 0.0), (0.0, 5.0, -3.0), (30.0, 0.0, 30.0)])
+def test_framing_around_a_given_target_keeps_the_whole_box(tmp_path: Path, target: tuple) -> None:
+    """A scene camera with a target and no position: the eye was placed for the box's centre and
+    then slid to look at the target, so 6 of 9 robots crowded into a corner or left the picture.
+    It is now placed looking at the target, far enough back for the whole box."""
+    from player.rendering.camera import FRAME_FILL, Camera
+
+    low, high = np.array([-1.0, 0.0, -1.0]), np.array([13.0, 1.8, 13.0])
+    camera = Camera.framing(low, high, 40.0, 1.5, target=np.array(target))
+    np.testing.assert_allclose(camera.target, target, atol=1e-12)
+    corners = np.array(
+        [[x, y, z, 1.0] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
+    )
+    clip = corners @ camera.view_projection(1.5).T
+    assert np.all(clip[:, 3] > 0)
+    ndc = clip[:, :3] / clip[:, 3:]
+    assert np.all(np.abs(ndc) <= [FRAME_FILL + 1e-9, FRAME_FILL + 1e-9, 1.0])
+    assert np.abs(ndc[:, :2]).max() == pytest.approx(FRAME_FILL, abs=1e-9)  # as close as it can
+    # Through a scene file: every robot of a 3 x 3 grid lands in the picture.
+    scene = tmp_path / "grid.scene.toml"
+    assets = Path(__file__).resolve().parents[1] / "assets"
+    scene.write_text(
+        'format = "player.scene"\nversion = 1\n'
+        f'[[characters]]\nmodel = "{(assets / "models" / "robot.glb").as_posix()}"\n'
+        f'clips = ["{(assets / "clips" / "robot_wave.clip.json").as_posix()}"]\n'
+        'count = 9\nlayout = { kind = "grid", spacing = 6.0 }\n[camera]\ntarget = [6.0, 0.0, 0.0]\n'
+    )
+    from player.apps.render import framed_bounds, view_of_bounds
+    from player.rendering.scene_stage import stage_from_file
+
+    stage = stage_from_file(str(scene))
+    low, high = framed_bounds(stage, np.array([0.5]))
+    camera, _ = view_of_bounds(stage, low, high, 1.5)
+    origins = np.concatenate([c.positions for c in stage.characters])
+    points = np.concatenate([origins, np.ones((len(origins), 1))], axis=1) @ camera.view_projection(1.5).T
+    assert len(origins) == 9 and np.all(np.abs(points[:, :2] / points[:, 3:]) < FRAME_FILL)
+
+
 def test_a_bad_plot_channel_leaves_no_fitted_clip(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
     out, plot = tmp_path / "f.clip.json", tmp_path / "p.png"
     error = fails_cleanly(

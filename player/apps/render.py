@@ -154,11 +154,8 @@ def view_of_bounds(
         camera.far = math.inf
         camera.zoom_limit = ZOOM_OUT_DISTANCES * camera.distance  # the window's wheel
         camera.near = max(camera.distance * 1e-3, 1e-3)
-    elif stage.camera_target is not None:
-        camera = Camera.framing(low, high, stage.fov, aspect)
-        camera.target = np.asarray(stage.camera_target, dtype=np.float64)
-    else:
-        camera = Camera.framing(low, high, stage.fov, aspect)
+    else:  # looking at the scene's target, from where the whole box is in the picture
+        camera = Camera.framing(low, high, stage.fov, aspect, target=stage.camera_target)
     size = stage.environment.ground_size
     if size is not None:  # a scene's ground: a fixed square centred on the origin (scene-format.md)
         ground_center, half, height = np.zeros(2), size / 2.0, 0.0

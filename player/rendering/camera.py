@@ -45,13 +45,20 @@ class Camera:
         return cls(np.array(target, dtype=np.float64), distance, yaw, pitch, fov)
 
     @classmethod
-    def framing(cls, low: np.ndarray, high: np.ndarray, fov: float = 40.0, aspect: float = 16 / 9) -> Camera:
+    def framing(
+        cls,
+        low: np.ndarray,
+        high: np.ndarray,
+        fov: float = 40.0,
+        aspect: float = 16 / 9,
+        target: np.ndarray | None = None,
+    ) -> Camera:
         """A camera from ``DEFAULT_VIEW`` that sees the whole box ``low``..``high``, as close as
         it can: each of the box's corners projects inside ``FRAME_FILL`` of the picture's half
-        width and height (a bounding sphere would leave a wide, flat crowd small in the frame)."""
+        width and height (a bounding sphere would leave a wide, flat crowd small in the frame).
+        It looks at ``target`` (default the box's centre), from as far as that needs."""
         low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
-        center = (low + high) / 2.0
-        radius = max(float(np.linalg.norm(high - low)) / 2.0, 1e-3)
+        center = (low + high) / 2.0 if target is None else np.asarray(target, dtype=np.float64)
         direction = DEFAULT_VIEW / np.linalg.norm(DEFAULT_VIEW)
         right = np.cross(-direction, UP)
         right /= np.linalg.norm(right)
@@ -60,6 +67,7 @@ class Camera:
             [[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
         )
         offsets = corners - center
+        radius = max(float(np.linalg.norm(offsets, axis=1).max()), 1e-3)  # the box's, seen from center
         across, upward, towards = offsets @ right, offsets @ up, offsets @ direction
         half = math.radians(fov) / 2.0
         tan_y = math.tan(half) * FRAME_FILL
