@@ -675,9 +675,26 @@ def test_slow_gifs_are_written_or_refused_whole(tmp_path: Path) -> None:
             sink.write(np.full((4, 4, 3), value, dtype=np.uint8))
     with Image.open(tmp_path / "slow.gif") as gif:
         assert gif.info["duration"] == 500_000  # in ms
-    # Pillow merges identical frames in a row: two of 500 s make one frame too long to hold.
-    refused = pytest.raises(InvalidArgumentError, match="identical frames in a row last longer")
-    with refused, open_sink(tmp_path / "still.gif", 0.002, 2) as sink:
-        for _ in range(2):
+    # Pillow merges identical frames in a row: two of 500 s make one frame too long to hold,
+    # refused as the second is written (it was refused once all were rendered).
+    refused = pytest.raises(
+        InvalidArgumentError, match=r"identical frames in a row \(up to frame 1\) last longer"
+    )
+    written = []
+    with refused, open_sink(tmp_path / "still.gif", 0.002, 3) as sink:
+        for index in range(3):
             sink.write(np.zeros((4, 4, 3), dtype=np.uint8))
+            written.append(index)
+    assert written == [0]
     assert sorted(path.name for path in tmp_path.iterdir()) == ["slow.gif"]  # nothing half-written
+
+
+def test_a_gif_counts_the_frames_it_holds(tmp_path: Path) -> None:
+    """Pillow stores identical frames in a row as one longer frame: ``gif_frames`` says how
+    many the file holds (the command reported 30 frames for a GIF of 1)."""
+    images = frames(3)
+    sequence = [images[0], images[0], images[1], images[1], images[1], images[2], images[0]]
+    sink = render(tmp_path / "runs.gif", sequence, fps=10)
+    pixels, durations, _ = read_gif(tmp_path / "runs.gif")
+    assert sink.gif_frames == len(pixels) == 4
+    assert durations == [200, 300, 100, 100]

@@ -61,6 +61,19 @@ def test_still_video_and_gif(tmp_path: Path) -> None:
     )
     with Image.open(gif) as animation:
         assert animation.n_frames >= 2
+    # A model that does not move: its 5 frames are one GIF frame, and the command says so.
+    box = FOX.parents[2] / "Box" / "glTF" / "Box.gltf"
+    still_gif = tmp_path / "box.gif"
+    result = _player(
+        "render", str(box), "--frames", "0:5", "--size", "32x24", "--quiet", "--out", str(still_gif)
+    )
+    assert result.returncode == 0, result.stderr
+    assert (
+        result.stdout
+        == f"wrote 5 frames -> {still_gif} (as 1 GIF frame: identical frames in a row are one)\n"
+    )
+    with Image.open(still_gif) as animation:
+        assert animation.n_frames == 1
 
 
 def test_existing_output_needs_force(tmp_path: Path) -> None:

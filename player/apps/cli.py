@@ -578,7 +578,11 @@ def _write_frames(
                 sink.write(image)
         interrupts.check()  # one kept while the GL objects were released: nothing is published
         sink.close(commit=interrupts.final)  # once the file is in place, all is done
-    sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}\n")
+    merged = ""
+    stored = getattr(sink, "gif_frames", len(times))
+    if stored < len(times):
+        merged = f" (as {stored} GIF frame{'s' if stored != 1 else ''}: identical frames in a row are one)"
+    sys.stdout.write(f"wrote {len(times)} frame{'s' if len(times) != 1 else ''} -> {arguments.out}{merged}\n")
 
 
 def _frames_of(arguments: argparse.Namespace, command: str) -> range | None:

@@ -29,7 +29,6 @@ frame, an MP4 or GIF at ``close``), so an interrupted render leaves no half-writ
 from __future__ import annotations
 
 import contextlib
-import itertools
 import logging
 import math
 import os
@@ -390,7 +389,13 @@ class Mp4Sink(FrameSink):
 
 
 class GifSink(FrameSink):
-    """An animated GIF through Pillow, looping forever; frames are quantized as they arrive."""
+    """An animated GIF through Pillow, looping forever; frames are quantized as they arrive.
+
+    Pillow stores identical frames in a row as one frame lasting as long as they do together
+    (the picture is the same); ``gif_frames`` counts the frames the file holds, and a run of
+    identical frames longer than one GIF frame can last (655.35 s) is refused as soon as it is
+    rendered, not after the whole sequence.
+    """
 
     def __init__(self, target: Path, fps: float, frame_count: int, force: bool) -> None:
         self.target = target
@@ -401,6 +406,9 @@ class GifSink(FrameSink):
                 field="fps",
             )
         self._frames: list[Image.Image] = []
+        #: Frames the GIF holds so far (identical frames in a row are one).
+        self.gif_frames = 0
+        self._run_delay = 0  # the current run of identical frames, in 1/100 s
         _check_target(target, force)
         super().__init__(target.parent, fps, frame_count, force)
 
@@ -416,6 +424,19 @@ class GifSink(FrameSink):
 
     def _write(self, frame: np.ndarray, index: int) -> None:
         image = Image.fromarray(frame).quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+        delay = gif_delay(index, self.fps)
+        if self._frames and _same_gif_picture(self._frames[-1], image):
+            self._run_delay += delay
+            if self._run_delay > GIF_MAX_DELAY_CS:
+                raise InvalidArgumentError(
+                    f"{self.target}: identical frames in a row (up to frame {index}) last longer at "
+                    f"{self.fps:g} fps than the {GIF_MAX_DELAY_CS / 100:g} s one GIF frame can hold; "
+                    "raise the frame rate or write an MP4",
+                    field="fps",
+                )
+        else:
+            self.gif_frames += 1
+            self._run_delay = delay
         self._frames.append(image)
 
     def _finish(self, commit: Callable[[], AbstractContextManager[None]]) -> None:
@@ -432,12 +453,6 @@ class GifSink(FrameSink):
                 )
         except OSError as error:
             raise _write_error(self.target, error) from error
-        except OverflowError:  # Pillow merges identical frames in a row, adding up their delays
-            raise InvalidArgumentError(
-                f"{self.target}: identical frames in a row last longer at {self.fps:g} fps than the "
-                f"{GIF_MAX_DELAY_CS / 100:g} s one GIF frame can hold; raise the frame rate or write an MP4",
-                field="fps",
-            ) from None
         self._frames.clear()
         with commit():
             self._publish(self._file, self.target)
@@ -446,10 +461,22 @@ class GifSink(FrameSink):
         self._frames.clear()
 
 
+def _same_gif_picture(previous: Image.Image, image: Image.Image) -> bool:
+    """True where Pillow's GIF writer merges ``image`` into the frame before: the same palette
+    and pixels, or other palettes giving the same colours."""
+    if bytes(previous.getpalette() or b"") == bytes(image.getpalette() or b""):
+        return previous.tobytes() == image.tobytes()
+    return previous.convert("RGBA").tobytes() == image.convert("RGBA").tobytes()
+
+
 def gif_delays(count: int, fps: float) -> list[int]:
     """Per-frame GIF delays in 1/100 s whose running total follows ``fps`` (each at least 2)."""
-    ends = [round(100 * i / fps) for i in range(count + 1)]
-    return [max(GIF_MIN_DELAY_CS, b - a) for a, b in itertools.pairwise(ends)]
+    return [gif_delay(index, fps) for index in range(count)]
+
+
+def gif_delay(index: int, fps: float) -> int:
+    """Frame ``index``'s GIF delay in 1/100 s (see ``gif_delays``)."""
+    return max(GIF_MIN_DELAY_CS, round(100 * (index + 1) / fps) - round(100 * index / fps))
 
 
 def _mp4_parameters() -> list[str]:
