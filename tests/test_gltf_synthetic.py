@@ -246,6 +246,25 @@ def test_strips_fans_and_skipped_points(tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.parametrize("mode", [5, 6])
+@pytest.mark.parametrize("indexed", [False, True])
+def test_strips_and_fans_of_fewer_than_three_vertices_are_refused(
+    tmp_path: Path, mode: int, indexed: bool
+) -> None:
+    """They make no triangle: the empty index buffer failed in moderngl with a traceback."""
+    builder = Builder()
+    primitive: dict[str, Any] = {
+        "attributes": {"POSITION": builder.accessor([[0, 0, 0], [1, 0, 0]], FLOAT, "VEC3")}
+    }
+    primitive["mode"] = mode
+    if indexed:
+        primitive["indices"] = builder.accessor([0, 1], USHORT, "SCALAR")
+    builder.json["meshes"] = [{"primitives": [primitive]}]
+    builder.json["nodes"] = [{"mesh": 0}]
+    with pytest.raises(GltfFormatError, match=r"meshes\[0\]\.primitives\[0\].*count 2 makes no triangle"):
+        load_gltf(builder.write(tmp_path / "t.gltf"))
+
+
 def png(width: int, height: int) -> bytes:
     pixels = np.arange(width * height * 3, dtype=np.uint8).reshape(height, width, 3)
     stream = io.BytesIO()

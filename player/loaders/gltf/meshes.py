@@ -244,6 +244,12 @@ def triangles(document: GltfDocument, primitive: JsonObject, mode: int, vertices
                 f"{primitive.at('indices')} (accessors[{index}])",
                 f"index {bad} is {int(sequence[bad])}, not below the vertex count {vertices}",
             )
+    if mode in (TRIANGLE_STRIP, TRIANGLE_FAN) and len(sequence) < 3:
+        what = "index" if index is not None else "vertex"
+        name = "TRIANGLE_STRIP" if mode == TRIANGLE_STRIP else "TRIANGLE_FAN"
+        raise document.error(
+            primitive.location, f"{what} count {len(sequence)} makes no triangle ({name} needs at least 3)"
+        )
     if mode == TRIANGLE_STRIP:
         faces = strip_triangles(sequence)
     elif mode == TRIANGLE_FAN:
