@@ -7,6 +7,7 @@ import os
 import stat
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +17,11 @@ from conftest import SAMPLES
 from player import Channel, Clip, RotationChannel, Sampler, Skeleton, Track
 from player.animation.binding import PoseBinding
 from player.apps.render import render_images
-from player.errors import InvalidArgumentError, TimeRangeError
+from player.errors import FileReadError, InvalidArgumentError, TimeRangeError
 from player.loaders.clip_file import load_clip, save_clip
 from player.loaders.files import load_clips, load_model
+from player.loaders.mesh import load_mesh
+from player.loaders.scene_file import load_scene
 from player.maths import quaternion as quat
 from player.rendering.output import open_sink
 from player.rendering.scene_stage import crowd_stage, stage_from_file
@@ -141,6 +144,19 @@ def test_skeleton_parents_are_whole_indices() -> None:
     raises("parents", lambda: Skeleton(["a", "b"], [-1, 2**70]))
     raises("parents", lambda: Skeleton(["a"], ["x"]))
     assert Skeleton(["a", "b"], [-1, 0]).parents.tolist() == [-1, 0]
+
+
+@pytest.mark.parametrize(
+    "load",
+    [load_clip, load_model, load_clips, stage_from_file, load_scene, load_mesh],
+    ids=["clip", "model", "clips", "stage", "scene", "mesh"],
+)
+def test_a_file_name_holding_a_nul_is_a_file_read_error(load: Callable[[str], object]) -> None:
+    """os calls raise a bare ValueError ("embedded null byte") for such names; only load_clip
+    said what was wrong."""
+    for name in ("a\0b.glb", "a\0b.bvh", "a\0b.scene.toml", "a\0b.obj", "a\0b.clip.json"):
+        with pytest.raises(FileReadError, match="not a valid file name"):
+            load(name)
 
 
 def test_flags_names_and_clips_are_checked() -> None:

@@ -23,7 +23,10 @@ def as_path(value: object, field: str = "path") -> Path:
     """A file name given as ``str`` or ``os.PathLike`` (not bytes, None or a number) as a Path."""
     if isinstance(value, bytes) or not isinstance(value, str | os.PathLike):
         raise InvalidArgumentError(f"{field} must be a file name (str or Path), got {value!r}", field=field)
-    return Path(value)
+    path = Path(value)
+    if "\0" in str(path):  # os calls would raise a bare ValueError
+        raise FileReadError(f"{str(path)[:200]!r}: not a valid file name (it holds a NUL character)")
+    return path
 
 
 def name_without(file: str | Path, suffixes: tuple[str, ...]) -> str:
