@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -688,6 +689,16 @@ def test_validation_errors_name_the_field(
     assert error.location == location, str(error)
     assert re.search(reason, error.reason), str(error)
     assert str(error) == f"{path}: {location}: {error.reason}"
+
+
+def test_a_fifo_or_device_is_not_reported_missing(folder: Path) -> None:
+    """Such a path exists but is no file to read: it was reported as "file not found"."""
+    os.mkfifo(folder / "f.glb")
+    (folder / "null.glb").symlink_to("/dev/null")
+    for name in ("f.glb", "null.glb"):
+        with pytest.raises(SceneFormatError, match="not a regular file") as caught:
+            load_scene(_write(folder, _base(model=name)))
+        assert caught.value.location == "characters[0].model"
 
 
 def test_errors_in_a_later_character_name_its_index(folder: Path) -> None:

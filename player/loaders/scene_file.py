@@ -477,7 +477,9 @@ class _Reader:
         if directory:
             raise self.fail(location, f"{shown} is a directory, not a file ({resolved})")
         if not regular:
-            raise self.fail(location, f"file not found: {shown} ({resolved})")
+            exists = resolved.exists()  # a FIFO, device or socket is there, but is no file to read
+            what = "not a regular file (a FIFO, device or socket)" if exists else "file not found"
+            raise self.fail(location, f"{what}: {shown} ({resolved})")
         return str(resolved)
 
     # -- the format --
