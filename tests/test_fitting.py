@@ -696,3 +696,21 @@ def test_bake_and_fit_keep_a_rotations_linear_extrapolation(source: RotationChan
         for side in ("pre", "post"):  # given only where linear extrapolation needs them
             given = getattr(made, f"velocity_{side}")
             assert (given is not None) == (getattr(source, side) == "linear")
+
+
+def test_a_bake_is_refused_whole_before_any_channel_is_baked(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The sample limit was checked channel by channel, as each was baked: ``bake --fps 8e6`` of
+    the wave clip filled 5.4 GB before the one channel over the limit was refused."""
+    from player.animation import baking
+
+    monkeypatch.setattr(baking, "MAX_SAMPLES", 1000)
+    baked: list[float] = []
+    real_bake = baking.bake_channel
+    monkeypatch.setattr(baking, "bake_channel", lambda *a: baked.append(a[1]) or real_bake(*a))
+    clip = Clip("five", [Track(f"n{i}", "w", Channel([0.0, 1.0], [0.0, 1.0])) for i in range(5)])
+    with pytest.raises(
+        InvalidArgumentError, match=r"baking 'five' \(5 channels\) at 300 fps makes more than 1000"
+    ) as caught:
+        bake_clip(clip, 300.0)  # 302 samples a channel, 1510 in all
+    assert caught.value.field == "fps" and baked == []
+    assert len(bake_clip(clip, 150.0).tracks) == 5 and baked == [150.0] * 5

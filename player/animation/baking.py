@@ -18,7 +18,8 @@ from player.animation.validation import as_key_times
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
-#: Refuse grids larger than this many samples per channel (a typo in fps, not a real bake).
+#: Refuse grids larger than this many samples, per channel and for a whole clip in all (a typo
+#: in fps, not a real bake: an hour of 120 fps capture of 20 joints is 8.6 million).
 MAX_SAMPLES = 10_000_000
 #: A grid time closer than this fraction of a frame to the range's end is the end itself.
 END_SNAP = 1e-6
@@ -123,6 +124,14 @@ def bake_clip(clip: Clip, fps: float) -> Clip:
     if not isinstance(clip, Clip):
         raise InvalidArgumentError("bake_clip needs a Clip", field="clip")
     fps = _rate(fps)
+    with np.errstate(over="ignore"):  # checked as a whole first: channel by channel it filled gigabytes
+        total = sum((track.channel.end - track.channel.start) * fps + 2.0 for track in clip.tracks)
+    if not total <= MAX_SAMPLES:
+        raise InvalidArgumentError(
+            f"baking {clip.name!r} ({len(clip.tracks)} channels) at {fps:g} fps makes more than "
+            f"{MAX_SAMPLES} samples",
+            field="fps",
+        )
     tracks = [
         Track(track.target, track.path, bake_channel(track.channel, fps, clip.start)) for track in clip.tracks
     ]
