@@ -27,7 +27,8 @@ class InvalidArgumentError(PlayerError, ValueError):
 
 
 class OutputExistsError(InvalidArgumentError):
-    """An output file exists and overwriting was not asked for (``force=True``; ``--force``).
+    """An output file exists and replacing it was not asked for (``force=True`` for the frame
+    sinks, ``overwrite=True`` for ``save_clip``; ``--force`` on the command line).
 
     ``situation`` says what exists (``out.png exists``), so the command line can word the way
     out in its own terms.
@@ -35,7 +36,9 @@ class OutputExistsError(InvalidArgumentError):
 
     def __init__(self, situation: str) -> None:
         self.situation = situation
-        super().__init__(f"{situation}; pass force=True to overwrite", field="out")
+        super().__init__(
+            f"{situation} and is kept (force=True, or overwrite=True for save_clip, replaces it)", field="out"
+        )
 
     def __reduce__(self) -> tuple:
         return (type(self), (self.situation,))
