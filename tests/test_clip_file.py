@@ -181,6 +181,22 @@ ROTATION_CHANNEL = EXAMPLE["channels"][1]
 BAD_ROTATIONS = [
     ({"interpolation": "nlerp"}, f"{ROT}.interpolation", "unknown"),
     ({"velocity_pre": [0, 1]}, f"{ROT}.velocity_pre", "3 numbers"),
+    (  # finite, but the normalization of the cubic overflows: it evaluated to [0, 0, 0, 0]
+        {
+            "interpolation": "cubic",
+            "keys": [
+                {
+                    "time": 0,
+                    "value": [0, 0, 0, 1],
+                    "tangent_in": [0, 0, 0, 0],
+                    "tangent_out": [0, 0, 1e200, 1e200],
+                },
+                {"time": 1, "value": [0, 0, 0, 1], "tangent_in": [0, 0, 0, 0], "tangent_out": [0, 0, 0, 0]},
+            ],
+        },
+        f"{ROT} keys[0].tangent_out",
+        "too large",
+    ),
     ({"velocity_post": 2.0}, f"{ROT}.velocity_post", "list of 3"),
     ({"velocity_post": [0, "a", 1]}, f"{ROT}.velocity_post[1]", "number"),
     ({"keys": [{"time": 0, "value": [0, 0, 0, 2]}]}, f"{ROT} keys[0].value", "unit quaternion"),

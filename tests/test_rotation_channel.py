@@ -851,3 +851,18 @@ def test_given_end_velocities_drive_linear_extrapolation() -> None:
         with pytest.raises(InvalidArgumentError, match=match) as caught:
             RotationChannel([0.0, 2.0], keys, velocity_post=bad)
         assert caught.value.field == "velocity_post"
+
+
+@pytest.mark.parametrize(("side", "key"), [("tangent_out", 0), ("tangent_in", 2)])
+def test_cubic_tangents_too_large_to_normalize_are_refused(side: str, key: int) -> None:
+    """Finite tangents of 1e200 made a cubic whose squared length overflows: it evaluated to
+    [0, 0, 0, 0]. They are refused naming the tangent; 1e140 still evaluates to unit length."""
+    tangents = {"tangent_in": np.zeros((3, 4)), "tangent_out": np.zeros((3, 4))}
+    tangents[side][key] = [0.0, 0.0, 1e200, 1e200]
+    keys = [[0, 0, 0, 1.0]] * 3
+    with pytest.raises(InvalidArgumentError, match=f"key {key}: {side} is too large") as caught:
+        RotationChannel([0.0, 1.0, 2.0], keys, interpolation="cubic", **tangents)
+    assert (caught.value.field, caught.value.key) == (side, key)
+    tangents[side][key] = [0.0, 0.0, 1e140, 1e140]
+    channel = RotationChannel([0.0, 1.0, 2.0], keys, interpolation="cubic", **tangents)
+    np.testing.assert_allclose(np.linalg.norm(channel.evaluate(np.linspace(0, 2, 9)), axis=-1), 1.0)

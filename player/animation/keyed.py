@@ -13,6 +13,11 @@ from player.animation.validation import as_key_times, as_time
 from player.errors import InvalidArgumentError, TimeRangeError
 
 
+class WordedRefusal(InvalidArgumentError):
+    """A refusal that a channel's ``_derive`` words itself, naming the field and key at fault:
+    ``KeyedChannel._rebuild`` passes it on as it is instead of its general overflow message."""
+
+
 def read_only(array: np.ndarray) -> np.ndarray:
     """A read-only view, so callers cannot edit a channel's keys behind its back."""
     view = array.view()
@@ -60,7 +65,9 @@ class KeyedChannel:
                 with np.errstate(all="ignore"):
                     self._derive()
                 finite = all(np.all(np.isfinite(getattr(self, name))) for name in self._derived)
-            except InvalidArgumentError:  # the curve maths refused a non-finite intermediate
+            except InvalidArgumentError as failure:  # the curve maths refused a non-finite intermediate
+                if isinstance(failure, WordedRefusal):  # the channel said what is wrong itself
+                    raise
                 finite = False
             if not finite:
                 close = too_close(self._times)

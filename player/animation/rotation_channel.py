@@ -14,7 +14,7 @@ from functools import cached_property
 
 import numpy as np
 
-from player.animation.keyed import KeyedChannel, read_only, too_close
+from player.animation.keyed import KeyedChannel, WordedRefusal, read_only, too_close
 from player.animation.packed_rotations import PackedRotations
 from player.animation.rotation_data import RotationData
 from player.animation.rules import Extrapolation, RotationInterpolation, TangentRule
@@ -29,6 +29,9 @@ UNIT_EPSILON = 1e-14
 #: signed 8-bit quantization needs): the files refuse keys further off, and so do ``cubic``
 #: channels, whose spline runs over the keys as given.
 UNIT_LENGTH_TOLERANCE = 0.00769
+#: Largest cubic coefficient (x, y, z or w per second powers) a span may have: its value's
+#: squared length stays finite (4 terms of up to 4 x 1e150 squared).
+CUBIC_LIMIT = 1e150
 
 
 def unit_keys(values: np.ndarray, field: str = "value") -> np.ndarray:
@@ -155,6 +158,19 @@ class RotationChannel(KeyedChannel):
                 self._times, self._values, self._tangent_in, self._tangent_out, fixed
             )
             finite = bool(np.all(np.isfinite(coefficients)))
+            # The spline is normalized: its squared length must not overflow either (tangents of
+            # 1e200 evaluated to zero quaternions). The keys are unit, so the tangents are at fault.
+            large = np.abs(coefficients).max(axis=(1, 2)) > CUBIC_LIMIT if finite else ()
+            if np.any(large):
+                span = int(np.argmax(large))
+                scale = np.abs(self._tangent_out[span]).max() >= np.abs(self._tangent_in[span + 1]).max()
+                side, key = ("tangent_out", span) if scale else ("tangent_in", span + 1)
+                raise WordedRefusal(
+                    f"key {key}: {side} is too large (the cubic reaches beyond {CUBIC_LIMIT:g}, "
+                    "where its length cannot be normalized)",
+                    field=side,
+                    key=key,
+                )
         if not finite:
             raise InvalidArgumentError("non-finite rotation evaluation data")  # _rebuild words it
 
