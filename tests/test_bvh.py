@@ -622,6 +622,14 @@ BAD_FILES = [
     ("offset_long", edit(8, "\t\tOFFSET 0 -4 0 1"), 8, "more than 3 numbers"),
     ("offset_nan", edit(8, "\t\tOFFSET 0 nan 0"), 8, "not a finite number"),
     ("offset_text", edit(4, "\tOFFSET 0 zero 0"), 4, "expected a number, got 'zero'"),
+    (  # each finite, but chained they overflow: the world was inf and NaN, sampled and drawn
+        "offsets_overflow_chained",
+        BASE.replace("\tOFFSET 0 0 0", "\tOFFSET 0 1e308 0", 1).replace(
+            "\t\tOFFSET 0 -4 0", "\t\tOFFSET 0 1e308 0", 1
+        ),
+        6,
+        "OFFSET: node 1 ('knee'): its rest transform chained with its parents' overflows",
+    ),
     ("channels_in_end_site", edit(12, insert="\t\t\tCHANNELS 0"), 12, "cannot have CHANNELS"),
     ("joint_in_end_site", edit(12, insert="\t\t\tJOINT toe"), 12, "JOINT inside the End Site"),
     ("nested_root", edit(6, "\tROOT knee"), 6, "ROOT inside ROOT 'hips'"),

@@ -166,6 +166,24 @@ def test_sample_model_nodes_and_world_matrices(path: Path) -> None:
             np.testing.assert_allclose(node["world"][k], expected, atol=1e-9)
 
 
+def test_sample_refuses_world_transforms_that_overflow(tmp_path: Path) -> None:
+    """A root moved to 5e307 with a child 1.5e308 further: the world printed Infinity and NaN,
+    which is not JSON, with exit 0."""
+    bvh = tmp_path / "far.bvh"
+    bvh.write_text(
+        "HIERARCHY\nROOT hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n"
+        " JOINT knee\n {\n  OFFSET 0 1.5e308 0\n  CHANNELS 1 Xrotation\n  End Site\n  {\n   OFFSET 0 1 0\n  }\n"
+        " }\n}\nMOTION\nFrames: 2\nFrame Time: 0.5\n0 5e307 0 0\n0 5e307 0 0\n"
+    )
+    assert _run("sample", str(bvh), "--at", "0").returncode == 0  # the local transforms are fine
+    result = _run("sample", str(bvh), "--at", "0", "0.25", "--world")
+    assert result.returncode == 2 and result.stdout == ""
+    assert (
+        result.stderr
+        == f"player: error: {bvh}: at t = 0 the world transform of node 1 ('knee') overflows float64\n"
+    )
+
+
 def test_model_errors() -> None:
     missing_clip = _run("sample", str(FOX), "--clip", "Dance", "--at", "0")
     assert missing_clip.returncode == 2 and "Survey, Walk, Run" in missing_clip.stderr

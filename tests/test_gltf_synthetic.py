@@ -460,6 +460,15 @@ def test_cubic_rotations_interpolate_the_stored_keys(tmp_path: Path) -> None:
     )
 
 
+def test_rest_translations_whose_chain_overflows_are_refused(tmp_path: Path) -> None:
+    """Each finite, but the child's world translation overflows float64: sample --world printed
+    Infinity and NaN (not JSON) and exited 0."""
+    builder = Builder()
+    builder.json["nodes"] = [{"translation": [1e308, 0, 0], "children": [1]}, {"translation": [1e308, 0, 0]}]
+    with pytest.raises(GltfFormatError, match=r"nodes\[1\].*node 1 \('node1'\).*overflows float64"):
+        load_gltf(builder.write(tmp_path / "t.gltf"))
+
+
 # -- names and scenes ----------------------------------------------------------------------------------
 def translation_model(builder: Builder, times: list[float], xs: list[float]) -> None:
     """The triangle node with one LINEAR translation channel keyed at ``times``."""

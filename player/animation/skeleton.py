@@ -148,6 +148,7 @@ class Skeleton:
         self._index = {name: i for i, name in enumerate(self.names)}
         # The tree as the compiled kernel takes it (private copies, made once).
         self._kernel_tree = kernel_tree(self.order, self.parents, self.matrix_nodes, self.local_rest)
+        self._check_rest_world()
         for array in (
             self.order,
             self.parents,
@@ -332,6 +333,22 @@ class Skeleton:
     def rest_world(self) -> np.ndarray:
         """World matrices (N, 4, 4) of the rest pose."""
         return self.world_matrices(self.local_rest)
+
+    def _check_rest_world(self) -> None:
+        """Refuse rest transforms that are finite alone but whose chain overflows float64 (two
+        offsets of 1e308 gave a world of inf and NaN, sampled and drawn as if nothing were
+        wrong): the first such node in hierarchy order is named."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            world = self.rest_world()
+        bad = ~np.isfinite(world).all(axis=(1, 2))
+        if bad.any():
+            node = int(next(n for n in self.order if bad[n]))
+            raise InvalidArgumentError(
+                f"node {node} ({self.names[node]!r}): its rest transform chained with its parents' "
+                "overflows float64 (the offsets or scales are too large)",
+                field="translation",
+                key=node,
+            )
 
     def __repr__(self) -> str:
         return f"Skeleton({self.count} nodes, {len(self.levels)} levels)"

@@ -397,9 +397,18 @@ def sample_document(
     skeleton = model.skeleton
     matrices = None
     if world:
-        matrices = skeleton.world_matrices(
-            skeleton.local_matrices(local.translation, local.rotation, local.scale)
-        )
+        with np.errstate(over="ignore", invalid="ignore"):
+            matrices = skeleton.world_matrices(
+                skeleton.local_matrices(local.translation, local.rotation, local.scale)
+            )
+        bad = ~np.isfinite(matrices).all(axis=(2, 3))  # JSON has no inf or NaN
+        if bad.any():
+            at, node = (int(i) for i in np.argwhere(bad)[0])
+            raise InvalidArgumentError(
+                f"{model.path}: at t = {times[at]:g} the world transform of node {node} "
+                f"({skeleton.names[node]!r}) overflows float64",
+                field="at",
+            )
     nodes = []
     for index, name in enumerate(skeleton.names):
         entry: dict[str, Any] = {

@@ -478,7 +478,11 @@ def _skeleton(bvh: BvhFile) -> Skeleton:
         taken.add(name)
         names.append(name)
     parents = [node.parent for node in bvh.nodes]
-    return Skeleton(names, parents, translation=np.array([node.offset for node in bvh.nodes]))
+    try:
+        return Skeleton(names, parents, translation=np.array([node.offset for node in bvh.nodes]))
+    except InvalidArgumentError as failure:  # offsets that overflow once chained: name the line
+        line = bvh.nodes[failure.key].line if failure.key is not None else 1
+        raise BvhFormatError(bvh.path, f"line {line}", f"OFFSET: {failure}") from None
 
 
 def _clip(bvh: BvhFile, name: str) -> Clip:
