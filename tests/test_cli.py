@@ -172,7 +172,8 @@ def test_sample_refuses_world_transforms_that_overflow(tmp_path: Path) -> None:
     bvh = tmp_path / "far.bvh"
     bvh.write_text(
         "HIERARCHY\nROOT hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n"
-        " JOINT knee\n {\n  OFFSET 0 1.5e308 0\n  CHANNELS 1 Xrotation\n  End Site\n  {\n   OFFSET 0 1 0\n  }\n"
+        " JOINT knee\n {\n  OFFSET 0 1.5e308 0\n  CHANNELS 1 Xrotation\n"
+        "  End Site\n  {\n   OFFSET 0 1 0\n  }\n"
         " }\n}\nMOTION\nFrames: 2\nFrame Time: 0.5\n0 5e307 0 0\n0 5e307 0 0\n"
     )
     assert _run("sample", str(bvh), "--at", "0").returncode == 0  # the local transforms are fine

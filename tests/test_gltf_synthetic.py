@@ -395,6 +395,28 @@ def test_cubic_weights(tmp_path: Path) -> None:
     np.testing.assert_allclose(sample(model, "weights", t), expected, atol=1e-12)
 
 
+@pytest.mark.parametrize("where", ["mesh", "node", "animation"])
+def test_morph_weights_that_move_vertices_beyond_float32_are_refused(tmp_path: Path, where: str) -> None:
+    """The GPU morphs in float32: weights of 1e308 (or keyed at 3e38) made the mesh vanish, exit 0."""
+    builder = Builder()
+    weights_model(builder, "LINEAR", [0.0, 2.0], [0.0, 1.0, 3e38 if where == "animation" else 1.0, 0.0])
+    if where == "mesh":
+        builder.json["meshes"][0]["weights"] = [1e308, 0.0]
+    elif where == "node":
+        builder.json["nodes"][0]["weights"] = [0.0, 1e308]
+    location = {
+        "mesh": r"meshes\[0\]\.weights",
+        "node": r"nodes\[0\]\.weights",
+        "animation": r"weights of nodes\[0\]",
+    }
+    with pytest.raises(GltfFormatError, match=location[where] + ".*beyond the .* float32 drawing holds"):
+        load_gltf(builder.write(tmp_path / "t.gltf"))
+    builder.json.get("meshes")[0].pop("weights", None)
+    builder.json["nodes"][0].pop("weights", None)
+    if where != "animation":  # the same file with ordinary weights loads
+        assert load_gltf(builder.write(tmp_path / "ok.gltf")).meshes
+
+
 def test_weights_need_morph_targets(tmp_path: Path) -> None:
     builder = Builder()
     weights_model(builder, "LINEAR", [0.0, 2.0], [0.0, 1.0, 1.0])

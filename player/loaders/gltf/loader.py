@@ -11,6 +11,8 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from player.errors import GltfFormatError, InvalidArgumentError
 from player.loaders.gltf.animation import load_animations
 from player.loaders.gltf.container import GltfDocument, load_document
@@ -63,6 +65,14 @@ def build_model(document: GltfDocument) -> GltfModel:
     shown = scene_members(document, roots, skeleton.parents)  # nodes of other scenes are not drawn
     animations = load_animations(document, names)
     meshes = load_meshes(document)
+    for loaded in animations:  # animated morph weights, at their largest key
+        for track in loaded.clip.tracks:
+            node = names.index(track.target) if track.path == "weights" else None
+            mesh = None if node is None else document.items("nodes")[node].reference("mesh", "meshes", None)
+            if mesh is not None:
+                largest = np.abs(track.channel.values).reshape(track.channel.key_count, -1).max(axis=0)
+                where = f"animations ({loaded.clip.name!r}) weights of nodes[{node}]"
+                meshes.check_morph_reach(document, mesh, largest, where)
     skinned = load_skins(document, meshes, skeleton.parents)
     info = GltfInfo(
         nodes=document.count("nodes"),

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from player.animation.validation import FLOAT32_MAX
 from player.loaders.gltf.accessors import (
     BYTE,
     FLOAT_ONLY,
@@ -74,6 +75,24 @@ class LoadedMeshes:
                 result[index] = list(self.per_mesh[mesh])
         return result
 
+    def check_morph_reach(self, document: GltfDocument, mesh: int, weights: np.ndarray, where: str) -> None:
+        """Refuse morph weights (T,) under which mesh ``mesh``'s vertices leave float32's range,
+        which the GPU morphs in (weights of 1e308 made the mesh vanish without a word)."""
+        for index in self.per_mesh[mesh]:
+            targets = self.meshes[index].morph_positions
+            if targets is None or not targets.size:
+                continue
+            with np.errstate(over="ignore", invalid="ignore"):
+                reach = np.abs(self.meshes[index].positions).max() + np.abs(weights) @ np.abs(targets).max(
+                    axis=(1, 2)
+                )
+            if not reach <= FLOAT32_MAX:
+                raise document.error(
+                    where,
+                    f"morph weights up to {float(np.abs(weights).max()):g} move meshes[{mesh}]'s "
+                    f"vertices beyond the ±{FLOAT32_MAX:.3g} that float32 drawing holds",
+                )
+
     def node_weights(self, document: GltfDocument) -> dict[int, np.ndarray]:
         """Node index → the morph weights (T,) a node's ``weights`` give its mesh in place of the
         mesh's own (glTF 2.0: as many as the mesh has targets; a node with weights has a mesh)."""
@@ -96,6 +115,7 @@ class LoadedMeshes:
                     f"has {len(weights)} entries, meshes[{mesh}] has {targets} morph targets",
                 )
             result[index] = np.array(node.numbers("weights", targets), dtype=np.float64)
+            self.check_morph_reach(document, mesh, result[index], node.at("weights"))
         return result
 
 
@@ -124,6 +144,8 @@ def load_meshes(document: GltfDocument) -> LoadedMeshes:
             loaded.vertex_sources.append(result[1])
             loaded.primitives.append(primitive)
         loaded.per_mesh.append(indices)
+        if weights is not None:
+            loaded.check_morph_reach(document, m, weights, mesh.at("weights"))
     return loaded
 
 
