@@ -226,3 +226,26 @@ def test_fitting_a_clip_file_follows_its_step_keys(tmp_path: Path, wave_clip_pat
     times = np.linspace(0.0, 1.9, 3801)
     error = np.abs(fitted.tracks[0].channel.evaluate(times) - blink.tracks[0].channel.evaluate(times))
     assert error.max() <= 0.01 and report.channels[0].raw_samples > 3
+
+
+def test_a_channel_of_many_components_draws_its_first_ones(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """Every component was drawn: a 1 MB clip of 100 000-component keys filled 10 GB. The first
+    MAX_COMPONENTS are drawn, as the same curves as in the whole channel, and the title says so."""
+    from player.apps.plot import MAX_COMPONENTS
+
+    rng = np.random.default_rng(3)
+    wide = Channel([0.0, 1.0, 2.5], rng.normal(size=(3, 40)), rule_out=["smooth", "clamped", "linear"])
+    figure = _figure(monkeypatch, lambda: plot_tracks([Track("face", "weights", wide)], tmp_path / "w.png"))
+    axes = figure.axes[0]
+    assert axes.get_title(loc="left").endswith(f"(3 keys, the first {MAX_COMPONENTS} of 40 components)")
+    curves = [
+        line for line in axes.get_lines() if line.get_linestyle() == "-" and len(line.get_xdata()) > 100
+    ]
+    assert len(curves) == MAX_COMPONENTS
+    for component, curve in enumerate(curves):
+        np.testing.assert_allclose(
+            curve.get_ydata(), wide.evaluate(curve.get_xdata())[:, component], rtol=0, atol=1e-12
+        )
+    figure.clf()

@@ -24,6 +24,9 @@ from player.maths import quaternion as quat
 #: At most this many channels in one picture; pick others with ``--channel``.
 MAX_PANELS = 16
 SAMPLES = 800
+#: Curves drawn per panel: a channel of more components (morph weights of many targets) shows
+#: its first ones, and its title says so (drawing 100 000 filled 10 GB).
+MAX_COMPONENTS = 16
 COMPONENTS = {3: "xyz", 4: "xyzw"}
 #: What puts a plot's PNG bytes at a path: ``write(path, data, overwrite)``.
 PngWriter = Callable[[Path, bytes, bool], None]
@@ -55,6 +58,32 @@ def _time_window(start: float, end: float, margin: float) -> tuple[float, float]
     magnitude = max(abs(start), abs(end))
     span = max(end - start, 1e-3, 1024.0 * float(np.spacing(magnitude)))
     return start - margin * span, end + margin * span
+
+
+def _drawn(channel: Channel | RotationChannel) -> Channel | RotationChannel:
+    """The channel as drawn: at most its first ``MAX_COMPONENTS`` components (each component's
+    curve depends on that component's keys alone, so it is the same curve)."""
+    if not isinstance(channel, Channel) or channel.dimension <= MAX_COMPONENTS:
+        return channel
+    given_in, given_out = channel.given_tangents()
+    part = slice(0, MAX_COMPONENTS)
+    return Channel(
+        channel.times,
+        np.asarray(channel.values).reshape(channel.key_count, -1)[:, part],
+        rule_in=list(channel.rule_in),
+        rule_out=list(channel.rule_out),
+        tangent_in=given_in[:, part],
+        tangent_out=given_out[:, part],
+        pre=channel.pre,
+        post=channel.post,
+    )
+
+
+def _shown(channel: Channel | RotationChannel) -> str:
+    """What a panel's title adds for a channel drawn in part (see ``_drawn``)."""
+    if isinstance(channel, Channel) and channel.dimension > MAX_COMPONENTS:
+        return f", the first {MAX_COMPONENTS} of {channel.dimension} components"
+    return ""
 
 
 def _values(channel: Channel | RotationChannel, times: np.ndarray) -> np.ndarray:
@@ -193,7 +222,7 @@ def plot_tracks(
     )
     palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for axes, track in zip(panels[:, 0], tracks, strict=True):
-        channel = track.channel
+        channel = _drawn(track.channel)
         times = np.union1d(np.linspace(*window, SAMPLES), channel.times)
         values = _values(channel, times)
         scalar = isinstance(channel, Channel) and channel.is_scalar
@@ -216,10 +245,16 @@ def plot_tracks(
                 markeredgewidth=0.0 if dense_keys else 0.5,
             )
         kind = channel.interpolation if isinstance(channel, RotationChannel) else "keys"
-        axes.set_title(f"{track.target}/{track.path}  ({channel.key_count} {kind})", fontsize=9, loc="left")
+        shown = _shown(track.channel)
+        axes.set_title(
+            f"{track.target}/{track.path}  ({channel.key_count} {kind}{shown})", fontsize=9, loc="left"
+        )
         axes.set_xlim(*window)
         axes.grid(alpha=0.3)
-        axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
+        columns = -(-len(names) // 6)  # six entries a column fit the panel's height
+        axes.legend(
+            fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0, ncols=columns
+        )
     panels[-1, 0].set_xlabel("time (s)")
     if title:
         figure.suptitle(title, fontsize=11)
@@ -265,7 +300,7 @@ def plot_fit(
         rotation = isinstance(channel, RotationChannel)
         values = np.asarray(values).reshape(len(times), -1)
         dense = np.union1d(np.linspace(times[0], times[-1], SAMPLES), channel.times)
-        fitted_values = _values(channel, dense)
+        fitted_values = _values(_drawn(channel), dense)
         at_samples = np.asarray(channel.evaluate(times)).reshape(len(times), -1)
         if rotation:
             values = quat.align_hemisphere(values)
@@ -274,6 +309,7 @@ def plot_fit(
         else:
             error = np.linalg.norm(at_samples - values, axis=1)
             unit = "units"
+        values = values[:, :MAX_COMPONENTS]  # the error counts every component; the curves, the first
         scalar = isinstance(channel, Channel) and channel.is_scalar
         for component, name in enumerate(_component_names(values.shape[1], scalar)):
             color = palette[component % len(palette)]
@@ -295,7 +331,9 @@ def plot_fit(
         for component in range(keys.shape[1]):
             curve_axes.plot(channel.times, keys[:, component], "o", color="k", markersize=3)
         curve_axes.set_title(
-            f"{label}: {len(times)} samples -> {channel.key_count} keys", fontsize=9, loc="left"
+            f"{label}: {len(times)} samples -> {channel.key_count} keys{_shown(channel)}",
+            fontsize=9,
+            loc="left",
         )
         curve_axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
         curve_axes.grid(alpha=0.3)
