@@ -249,3 +249,26 @@ def test_a_channel_of_many_components_draws_its_first_ones(
             curve.get_ydata(), wide.evaluate(curve.get_xdata())[:, component], rtol=0, atol=1e-12
         )
     figure.clf()
+
+
+def test_plot_errors_name_the_file_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """An empty clip, a time range the axes cannot hold (numpy and matplotlib warnings came first)
+    and an unknown --channel: one line naming the file."""
+    import json
+
+    empty = tmp_path / "empty.clip.json"
+    empty.write_text(json.dumps({"format": "player.clip", "version": 1, "channels": []}))
+    far = tmp_path / "far.clip.json"
+    channel = {"target": "a", "path": "x", "keys": [{"time": 0, "value": 1}, {"time": 1, "value": 2}]}
+    far.write_text(
+        json.dumps({"format": "player.clip", "version": 1, "start": -1e308, "channels": [channel]})
+    )
+    for path, extra, reason in (
+        (empty, [], "nothing to plot: the clip has no channels"),
+        (far, [], "the time range [-1e+308, 1] is too large to plot"),
+        (far, ["--channel", "b/x"], "no channel 'b/x' (channels: a/x)"),
+    ):
+        assert main(["plot", str(path), *extra, "--out", str(tmp_path / "p.png")]) == 2
+        error = capsys.readouterr().err
+        assert error.startswith(f"player: error: {path}: {reason}") and error.count("\n") == 1, error
+    assert not (tmp_path / "p.png").exists()

@@ -546,19 +546,24 @@ def run_plot(arguments: argparse.Namespace) -> int:
 
     _output(arguments.out, PLOT_OUTPUTS, arguments.force, "plot")
     _, clip = _clip_of(arguments)
-    tracks = select_tracks(clip.tracks, arguments.channel)
-    shown = tracks[:MAX_PANELS]
     title = f"{Path(arguments.file).name}: {clip.name}"
     interrupts.check()
     plot: list[tuple[Path, bytes, bool]] = []  # made first and kept, then written as fit does
-    plot_tracks(
-        shown,
-        arguments.out,
-        title=title,
-        clip_range=(clip.start, clip.end),
-        overwrite=arguments.force,
-        write=lambda *png: plot.append(png),
-    )
+    try:  # what is wrong with the clip names the file
+        tracks = select_tracks(clip.tracks, arguments.channel)
+        shown = tracks[:MAX_PANELS]
+        plot_tracks(
+            shown,
+            arguments.out,
+            title=title,
+            clip_range=(clip.start, clip.end),
+            overwrite=arguments.force,
+            write=lambda *png: plot.append(png),
+        )
+    except InvalidArgumentError as failure:
+        if failure.field == "out":  # about the output, which names itself
+            raise
+        raise InvalidArgumentError(f"{arguments.file}: {failure}", field=failure.field) from None
     with interrupts.final():  # written is done: a signal from now on is too late to stop anything
         write_png(*plot[0])
     more = (

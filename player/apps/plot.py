@@ -24,6 +24,9 @@ from player.maths import quaternion as quat
 #: At most this many channels in one picture; pick others with ``--channel``.
 MAX_PANELS = 16
 SAMPLES = 800
+#: Latest time (either side of 0) a plot's window may reach: numpy's sample spacing and
+#: matplotlib's transforms overflow near float64's limit (a BVH frame time of 1e306 s).
+MAX_PLOT_TIME = 1e250
 #: Curves drawn per panel: a channel of more components (morph weights of many targets) shows
 #: its first ones, and its title says so (drawing 100 000 filled 10 GB).
 MAX_COMPONENTS = 16
@@ -57,7 +60,14 @@ def _time_window(start: float, end: float, margin: float) -> tuple[float, float]
     # key at 1e17 s, where float64 steps by 16 s, gave a window that rounded away).
     magnitude = max(abs(start), abs(end))
     span = max(end - start, 1e-3, 1024.0 * float(np.spacing(magnitude)))
-    return start - margin * span, end + margin * span
+    window = start - margin * span, end + margin * span
+    if not all(abs(t) <= MAX_PLOT_TIME for t in window):  # NaN too: the axes' arithmetic overflows
+        raise InvalidArgumentError(
+            f"the time range [{start:g}, {end:g}] is too large to plot (beyond ±{MAX_PLOT_TIME:g} s "
+            "with its margins, the axes' arithmetic overflows)",
+            field="time",
+        )
+    return window
 
 
 def _drawn(channel: Channel | RotationChannel) -> Channel | RotationChannel:
