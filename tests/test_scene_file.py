@@ -486,8 +486,34 @@ ERRORS: list[tuple[str, list[tuple[str, Any]], str, str]] = [
     (
         "range too wide",
         [(f"{CHARACTER}.time_offset", {"min": -1e308, "max": 1e308, "seed": 1})],
-        f"{CHARACTER}.time_offset.max",
-        "too wide: max - min overflows",
+        f"{CHARACTER}.time_offset.min",
+        ">= -1e",
+    ),
+    # Accepted, these left the render to blame the time, naming neither file nor field:
+    ("time offset huge", [(f"{CHARACTER}.time_offset", 1e308)], f"{CHARACTER}.time_offset", "<= 1e"),
+    (
+        "speed huge",
+        [(f"{CHARACTER}.speed", {"min": 0, "max": 1e300, "seed": 1})],
+        f"{CHARACTER}.speed.max",
+        "<= 1e",
+    ),
+    (
+        "spacing huge",
+        [(f"{CHARACTER}.layout", {"kind": "grid", "spacing": 1e200})],
+        f"{CHARACTER}.layout.spacing",
+        "<= 1e",
+    ),
+    (
+        "radius huge",
+        [(f"{CHARACTER}.layout", {"kind": "ring", "radius": 1e39})],
+        f"{CHARACTER}.layout.radius",
+        "<= 1e",
+    ),
+    (
+        "center huge",
+        [(f"{CHARACTER}.layout", {"kind": "grid", "center": [1e39, 0, 0]})],
+        f"{CHARACTER}.layout.center[0]",
+        "<= 1e",
     ),
     ("ground pattern", [("ground", {"pattern": "dots"})], "ground.pattern", "unknown value 'dots'"),
     ("ground colours count", [("ground", {"colors": [[0, 0, 0]]})], "ground.colors", "2 colours"),

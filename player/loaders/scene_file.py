@@ -91,6 +91,10 @@ MAX_GROUND_SIZE = 1e5
 #: camera at 1e300 gave an infinite near plane, a target there a garbage picture).
 MAX_COORDINATE = 1e9
 MAX_SCALE = 1e6
+#: Largest time offset (either side of 0, seconds: 30 years) and speed (either way) a character
+#: may have: 1e308 left the render to blame "the times rendered (from 0 to 0 s)", naming no field.
+MAX_TIME_OFFSET = 1e9
+MAX_SPEED = 1e6
 #: How close (relative to the coordinates, at least 1) camera.position and camera.target may be.
 MIN_CAMERA_GAP = 1e-6
 #: Brightest light: the shaders' float32 colours overflow near 3.4e38 (1e39 turned scenes black).
@@ -662,8 +666,12 @@ class _Reader:
             clip_choice, clip_seed = self.clip_choice(table["clip_choice"], at + "clip_choice")
         count = self.integer(table["count"], at + "count", 1, MAX_COUNT) if "count" in table else 1
         layout: Layout = self.layout(table["layout"], at + "layout") if "layout" in table else GridLayout()
-        time_offset = self.spread(table["time_offset"], at + "time_offset") if "time_offset" in table else 0.0
-        speed = self.spread(table["speed"], at + "speed") if "speed" in table else 1.0
+        time_offset = (
+            self.spread(table["time_offset"], at + "time_offset", MAX_TIME_OFFSET)
+            if "time_offset" in table
+            else 0.0
+        )
+        speed = self.spread(table["speed"], at + "speed", MAX_SPEED) if "speed" in table else 1.0
         if "color" in table and "colors" in table:
             raise self.fail(at + "colors", "give either color or colors, not both")
         colors: tuple[Rgba, ...] = (WHITE,)
@@ -746,7 +754,7 @@ class _Reader:
         if kind == "grid":
             table = self.table(value, location, ("kind", "spacing", "columns", "center"))
             spacing = (
-                self.number(table["spacing"], at + "spacing", 0.0, open_low=True)
+                self.number(table["spacing"], at + "spacing", 0.0, MAX_COORDINATE, open_low=True)
                 if "spacing" in table
                 else DEFAULT_SPACING
             )
@@ -757,29 +765,28 @@ class _Reader:
         if kind == "ring":
             table = self.table(value, location, ("kind", "radius", "center"), ("radius",))
             return RingLayout(
-                self.number(table["radius"], at + "radius", 0.0, open_low=True), self.center(table, at)
+                self.number(table["radius"], at + "radius", 0.0, MAX_COORDINATE, open_low=True),
+                self.center(table, at),
             )
         table = self.table(value, location, ("kind", "radius", "seed", "center"), ("radius", "seed"))
-        radius = self.number(table["radius"], at + "radius", 0.0, open_low=True)
+        radius = self.number(table["radius"], at + "radius", 0.0, MAX_COORDINATE, open_low=True)
         return RandomLayout(radius, self.seed(table["seed"], at + "seed"), self.center(table, at))
 
     def center(self, table: dict[str, Any], at: str) -> Vec3:
         """A layout's optional ``center`` (default the origin)."""
-        return self.vector(table["center"], at + "center") if "center" in table else (0.0, 0.0, 0.0)  # type: ignore[return-value]
+        if "center" not in table:
+            return (0.0, 0.0, 0.0)
+        return self.vector(table["center"], at + "center", (3,), -MAX_COORDINATE, MAX_COORDINATE)  # type: ignore[return-value]
 
-    def spread(self, value: Any, location: str) -> float | Uniform:
-        """A number, or ``{ min, max, seed }`` for a uniform per-instance draw."""
+    def spread(self, value: Any, location: str, reach: float) -> float | Uniform:
+        """A number, or ``{ min, max, seed }`` for a uniform per-instance draw, within ±``reach``."""
         if not isinstance(value, dict):
-            return self.number(value, location)
+            return self.number(value, location, -reach, reach)
         table = self.table(value, location, ("min", "max", "seed"), ("min", "max", "seed"))
-        low = self.number(table["min"], f"{location}.min")
-        high = self.number(table["max"], f"{location}.max")
+        low = self.number(table["min"], f"{location}.min", -reach, reach)
+        high = self.number(table["max"], f"{location}.max", -reach, reach)
         if low > high:
             raise self.fail(f"{location}.max", f"must be >= min ({low:g}), got {high:g}")
-        if not math.isfinite(high - low):  # numpy cannot draw from a range wider than float64
-            raise self.fail(
-                f"{location}.max", f"the range {low:g} .. {high:g} is too wide: max - min overflows"
-            )
         return Uniform(low, high, self.seed(table["seed"], f"{location}.seed"))
 
 
