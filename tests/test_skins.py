@@ -632,3 +632,37 @@ def test_skinning_functions_refuse_nan_and_text() -> None:
         joint_matrices(Skin("s", [0, 1], eye), np.full((1, 2, 4, 4), np.nan))
     with pytest.raises(InvalidArgumentError, match="positions must be real numbers, not text"):
         skin_vertices([["a", "b", "c"]], None, np.zeros((1, 4), int), np.zeros((1, 4)), eye)
+
+
+def test_a_skinned_mesh_node_of_zero_scale_names_the_model(tmp_path: Path) -> None:
+    """The CPU path cannot invert the mesh node's world matrix: the error named no file."""
+    import subprocess
+    import sys
+
+    source = (
+        Path(__file__).resolve().parents[2] / "shared" / "samples" / "gltf" / "RiggedSimple" / "glTF-Embedded"
+    )
+    document = json.loads((source / "RiggedSimple.gltf").read_text())
+    document["nodes"][2]["scale"] = [0.0, 0.0, 0.0]  # Cylinder: the skinned mesh's node
+    model = tmp_path / "flat.gltf"
+    model.write_text(json.dumps(document))
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "player",
+            "render",
+            str(model),
+            "--size",
+            "32x24",
+            "--out",
+            str(tmp_path / "f.png"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=Path(__file__).resolve().parents[1],
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert done.stderr.startswith(f"player: error: {model}: ") and "singular" in done.stderr

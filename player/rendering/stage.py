@@ -170,6 +170,8 @@ class Character:
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     bone_width: float = 0.1
+    #: The file the model came from (named in errors found while drawing it).
+    source: str = ""
 
     @property
     def count(self) -> int:
@@ -264,7 +266,12 @@ class Character:
             skin = self.mesh_skins.get(mesh)
             palette = None
             if skin is not None:  # one node per skinned mesh: joints relative to that node
-                palette = joint_matrices(skin, world, world[:, nodes[0]])
+                try:
+                    palette = joint_matrices(skin, world, world[:, nodes[0]])
+                except InvalidArgumentError as failure:  # a mesh node of zero scale, say: which model
+                    raise InvalidArgumentError(
+                        f"{self.source or self.name}: {failure}", field=failure.field
+                    ) from None
             morph = self.morph_weights(nodes, weights)
             winding = self.mesh_windings.get(mesh, FRONT)
             batches.append(MeshBatch(mesh, matrices, tints, palette, morph, winding))
@@ -398,6 +405,7 @@ class Stage:
             groups,
             mesh_nodes,
             mesh_skins,
+            source=str(model.path),
         )
         node_weights = model.node_weights
         for node, mesh_indices in model.node_meshes.items():  # default weights of morphed nodes
