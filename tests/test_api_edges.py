@@ -317,32 +317,59 @@ def test_errors_survive_pickling_and_copying_with_their_details() -> None:
 def test_crowd_members_do_not_overlap_at_rest(name: str) -> None:
     """The grid spacing covers what a model draws, not only where its nodes are: Box's nodes
     coincide (spacing was 0.0009 for a 1-unit box) and Fox's bones span less than its body."""
-    stage = crowd_stage(SAMPLES / "gltf" / name, [], 4)
-    positions = stage.characters[0].positions
+    from player.rendering.scene_stage import crowd_spacing
+
+    model = load_model(SAMPLES / "gltf" / name)
     alone = Stage()
-    alone.add_character(load_model(SAMPLES / "gltf" / name), [], positions=np.zeros((1, 3)))
+    alone.add_character(model, [], positions=np.zeros((1, 3)))
     low, high = alone.bounds(np.zeros(1))
     footprint = max(high[0] - low[0], high[2] - low[2])
-    gaps = np.abs(np.diff(np.unique(positions[:, 0])))
-    assert len(gaps) and gaps.min() >= footprint, (gaps, footprint)
+    spacing = crowd_spacing(model)
+    assert spacing >= footprint, (spacing, footprint)
+    positions = crowd_stage(SAMPLES / "gltf" / name, [], 4).characters[0].positions
+    corner = positions[1] - positions[0]  # the first row's two spots (its clip's root motion aside)
+    assert abs(corner[0]) == pytest.approx(spacing, rel=1e-3)
 
 
 def test_a_crowd_member_keeps_its_draws_whatever_the_count() -> None:
     """One random stream served clips, offsets, speeds and tints in turn, so adding one
     instance shifted every instance's offset, speed and tint (instance 0's tint went from
-    (0.82, 0.27, 0.86) to (0.28, 0.75, 0.35) between 4 and 5)."""
+    (0.82, 0.27, 0.86) to (0.28, 0.75, 0.35) between 4 and 5). Offsets and tints are drawn per
+    character, clips and speeds per lane (column): each keeps its draws whatever the count."""
 
     def draws(count: int) -> tuple[np.ndarray, ...]:
         character = crowd_stage(None, [], count, seed=7).characters[0]
         clip = np.empty(count, dtype=object)
         for group in character.groups:
             clip[group.members] = group.clip.name
-        return character.time_offsets, character.speeds, character.tints, clip
+        columns = int(np.ceil(np.sqrt(count)))
+        lanes = [np.flatnonzero(np.arange(count) % columns == lane) for lane in range(columns)]
+        assert all(len(set(clip[lane])) == 1 and len(set(character.speeds[lane])) == 1 for lane in lanes)
+        first = [lane[0] for lane in lanes]
+        return character.time_offsets, character.tints, clip[first], character.speeds[first]
 
-    small, large = draws(4), draws(9)
+    small, large = draws(4), draws(16)
     for few, many in zip(small, large, strict=True):
-        assert np.array_equal(few, many[:4])
-    assert len(set(large[3])) == 2  # both robot clips are drawn
+        assert np.array_equal(few, many[: len(few)])
+    assert len(set(large[2])) == 2  # both robot clips are drawn
+
+
+def test_crowd_walkers_start_on_their_spots_and_keep_their_distance() -> None:
+    """Random offsets (up to 3 s of a 1.1 units/s walk) and speeds per character put walkers up
+    to 3.3 units ahead of their spots and into each other: of 100 robots the closest two were
+    1.6 mm apart. Now each starts on its grid spot and a lane walks at one speed."""
+    count = 100
+    stage = crowd_stage(None, [], count, seed=0)
+    character = stage.characters[0]
+    spacing = abs(float(np.diff(np.unique(np.round(character.positions[:, 0], 6)))[0]))
+    closest = np.inf
+    for t in np.linspace(0.0, 8.0, 41):
+        world = character.pose(t, stage.loop)[0]
+        ground = world[:, :, [0, 2], 3].mean(axis=1)  # each robot's nodes, averaged
+        gaps = np.linalg.norm(ground[:, None] - ground[None], axis=-1)
+        np.fill_diagonal(gaps, np.inf)
+        closest = min(closest, float(gaps.min()))
+    assert closest > 0.9 * spacing, (closest, spacing)
 
 
 def test_import_player_is_light_and_every_name_still_resolves() -> None:

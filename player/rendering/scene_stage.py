@@ -13,6 +13,7 @@ import numpy as np
 
 from player.animation.clip import Clip
 from player.animation.looping import check_loop_mode
+from player.animation.root_motion import ground_displacement
 from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.files import choose_clip, file_kind, load_clips, load_model
 from player.loaders.mesh import load_mesh
@@ -198,14 +199,19 @@ def crowd_stage(
     loop: str | None = None,
     clips_in_turn: bool = False,
 ) -> Stage:
-    """``count`` characters on a grid, each with its own time offset, speed, clip and tint
-    (seeded by ``seed``; instance i draws the same ones whatever the count).
+    """``count`` characters on a grid, each with its own time offset and tint, and each lane
+    of the grid (the columns, or the rows where the clips walk along x) its own clip and speed
+    (seeded by ``seed``; instance i and lane k draw the same ones whatever the count).
 
     Clips come from clip files, else the model's clip ``clip_name``, else all the model's
-    clips; every clip is compiled once and shared by all the instances that play it. Each
-    instance draws its clip at random (seeded), or with ``clips_in_turn`` instance i plays clip
-    i mod the clip count (one instance: the first clip). ``loop`` as for ``stage_from_file``: by
-    default ``repeat`` when the clips are the model's own.
+    clips; every clip is compiled once and shared by all the instances that play it. Each lane
+    draws its clip at random (seeded), or with ``clips_in_turn`` instance i plays clip i mod the
+    clip count (one instance: the first clip) at its own speed. Every character starts on its
+    grid spot whatever its time offset (the ground its clip had carried it to by then is taken
+    off, ``root_motion``), so walkers in a lane, at one speed, keep their distance; random
+    offsets and speeds per character had walkers start up to 3 units ahead and walk into each
+    other. ``loop`` as for ``stage_from_file``: by default ``repeat`` when the clips are the
+    model's own.
     """
     model = load_model(model_path if model_path is not None else asset_path(ROBOT))
     clips: list[Clip] = []
@@ -225,27 +231,19 @@ def crowd_stage(
         np.random.default_rng(stream) for stream in np.random.SeedSequence(seed).spawn(4)
     )
     spacing = spacing if spacing is not None else crowd_spacing(model)
-    columns = int(np.ceil(np.sqrt(count)))
-    index = np.arange(count)
-    positions = np.zeros((count, 3))
-    positions[:, 0] = (index % columns - (columns - 1) / 2.0) * spacing
-    positions[:, 2] = (index // columns - (int(np.ceil(count / columns)) - 1) / 2.0) * spacing
-    longest = max((c.duration for c in clips), default=1.0) or 1.0
-    if not clips:
-        clip_index = None
-    elif clips_in_turn:
-        clip_index = np.arange(count) % len(clips)
-    else:
-        clip_index = clip_rng.integers(0, len(clips), count)
+    mode = check_loop_mode(loop if loop is not None else MODEL_LOOP if own_clips else "clip")
     stage = Stage(name="crowd")
     try:
+        positions, clip_index, offsets, speeds = _crowd_layout(
+            model, clips, count, spacing, mode, (clip_rng, offset_rng, speed_rng), clips_in_turn
+        )
         stage.add_character(
             model,
             clips,
             positions=positions,
             clip_index=clip_index,
-            time_offsets=offset_rng.uniform(0.0, longest, count),
-            speeds=speed_rng.uniform(0.85, 1.15, count),
+            time_offsets=offsets,
+            speeds=speeds,
             tints=np.concatenate([tint_rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
         )
     except InvalidArgumentError as failure:
@@ -255,6 +253,45 @@ def crowd_stage(
         sources = ", ".join(str(path) for path in clip_paths)
         raise InvalidArgumentError(f"{sources} on {model.path}: {failure}", field="clip") from None
     return _with_loop(stage, loop, MODEL_LOOP if own_clips else "clip")
+
+
+def _crowd_layout(
+    model: Model,
+    clips: list[Clip],
+    count: int,
+    spacing: float,
+    mode: str,
+    streams: tuple[np.random.Generator, np.random.Generator, np.random.Generator],
+    clips_in_turn: bool,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+    """Positions, clip indices, time offsets and speeds of a crowd (see ``crowd_stage``)."""
+    clip_rng, offset_rng, speed_rng = streams
+    columns = int(np.ceil(np.sqrt(count)))
+    index = np.arange(count)
+    positions = np.zeros((count, 3))
+    positions[:, 0] = (index % columns - (columns - 1) / 2.0) * spacing
+    positions[:, 2] = (index // columns - (int(np.ceil(count / columns)) - 1) / 2.0) * spacing
+    # Lanes run the way the clips walk: the columns (along z), or the rows for walks along x.
+    strides = [ground_displacement(model.skeleton, clip, np.array([clip.end]), mode)[0] for clip in clips]
+    widest = max(strides, key=lambda stride: float(np.abs(stride).max()), default=np.zeros(2))
+    lanes = index % columns if abs(widest[1]) >= abs(widest[0]) else index // columns
+    lane_count = int(lanes.max()) + 1
+    if not clips:
+        clip_index = None
+    elif clips_in_turn:
+        clip_index = index % len(clips)
+    else:
+        clip_index = clip_rng.integers(0, len(clips), lane_count)[lanes]
+    longest = max((c.duration for c in clips), default=1.0) or 1.0
+    offsets = offset_rng.uniform(0.0, longest, count)
+    speeds = speed_rng.uniform(0.85, 1.15, count if clips_in_turn else lane_count)
+    speeds = speeds if clips_in_turn else speeds[lanes]
+    for number, clip in enumerate(clips):  # everyone on their spot at t = 0
+        members = np.flatnonzero(clip_index == number)
+        positions[np.ix_(members, [0, 2])] -= ground_displacement(
+            model.skeleton, clip, offsets[members], mode
+        )
+    return positions, clip_index, offsets, speeds
 
 
 def crowd_spacing(model: Model) -> float:
