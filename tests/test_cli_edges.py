@@ -246,6 +246,7 @@ def test_crowd_and_view_render_sequences(capsys: pytest.CaptureFixture, tmp_path
     for arguments, given in (
         (["crowd", "--count", "4", "--frames", "5", "--out", str(tmp_path / "w.png")], "--out needs"),
         (["view", str(FOX), "--time", "3"], "--time needs"),
+        (["crowd", "--count", "1", "--time", "0"], "--time needs"),  # 0.0 == False slipped through
         (["crowd", "--force", "--quiet"], "--force and --quiet need"),
     ):
         assert f"player {arguments[0]}: {given} --headless" in fails_cleanly(capsys, *arguments)

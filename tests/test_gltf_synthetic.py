@@ -508,6 +508,25 @@ def translation_model(builder: Builder, times: list[float], xs: list[float]) -> 
     ]
 
 
+@pytest.mark.parametrize("loop", [None, "repeat", "clip"])
+def test_a_crowd_walking_along_x_has_its_lanes_in_rows(tmp_path: Path, loop: str | None) -> None:
+    """Lanes follow the clip's walk: along x they are the rows. Under repeat (a model's own
+    clips' default) the stride was measured at the end, which wraps to the start: 0, so the
+    columns were chosen and a row's walkers went at different speeds."""
+    from player.rendering.scene_stage import crowd_stage
+
+    builder = Builder()
+    translation_model(builder, [0.0, 2.0], [0.0, 3.0])
+    character = crowd_stage(builder.write(tmp_path / "w.gltf"), [], 9, seed=0, loop=loop).characters[0]
+    rows = character.speeds.reshape(3, 3)
+    assert np.all(rows == rows[:, :1]) and len(set(rows[:, 0])) == 3
+    view = crowd_stage(builder.write(tmp_path / "w.gltf"), [], 1, seed=0, loop=loop, clips_in_turn=True)
+    alone = view.characters[0]  # one model viewed: from its start, untinted, on the origin
+    assert (alone.time_offsets.tolist(), alone.speeds.tolist()) == ([0.0], [1.0])
+    np.testing.assert_array_equal(alone.positions, np.zeros((1, 3)))
+    np.testing.assert_array_equal(alone.tints, np.ones((1, 4)))
+
+
 def test_animation_time_starts_at_zero(tmp_path: Path) -> None:
     """Key times count from the animation's start: keys at 1 and 2 s make a 2 s clip that holds
     its first key until 1 s, and loops over [0, 2]."""

@@ -643,7 +643,11 @@ def _check_headless_options(arguments: argparse.Namespace, command: str) -> None
     so ``player crowd --out c.png`` played a window, wrote nothing and exited 0."""
     if arguments.headless:
         return
-    given = [f"--{name}" for name in HEADLESS_ONLY if getattr(arguments, name) not in (None, False)]
+    given = [  # ``--time 0`` is given too (0.0 == False)
+        f"--{name}"
+        for name in HEADLESS_ONLY
+        if (value := getattr(arguments, name)) is not None and value is not False
+    ]
     if given:
         raise UsageError(
             f"player {command}: {' and '.join(given)} {'needs' if len(given) == 1 else 'need'} "
@@ -700,10 +704,6 @@ def run_view(arguments: argparse.Namespace) -> int:
         loop=arguments.loop,
         clips_in_turn=True,  # the first clip for one instance, as render and sample play
     )
-    if count == 1:
-        stage.characters[0].time_offsets[:] = 0.0
-        stage.characters[0].speeds[:] = 1.0
-        stage.characters[0].tints[:] = 1.0
     return _headless_or_window(stage, arguments, "view", f"player view - {Path(arguments.model).name}")
 
 

@@ -206,12 +206,12 @@ def crowd_stage(
     Clips come from clip files, else the model's clip ``clip_name``, else all the model's
     clips; every clip is compiled once and shared by all the instances that play it. Each lane
     draws its clip at random (seeded), or with ``clips_in_turn`` instance i plays clip i mod the
-    clip count (one instance: the first clip) at its own speed. Every character starts on its
-    grid spot whatever its time offset (the ground its clip had carried it to by then is taken
-    off, ``root_motion``), so walkers in a lane, at one speed, keep their distance; random
-    offsets and speeds per character had walkers start up to 3 units ahead and walk into each
-    other. ``loop`` as for ``stage_from_file``: by default ``repeat`` when the clips are the
-    model's own.
+    clip count at its own speed (one instance: the first clip from its start, untinted). Every
+    character starts on its grid spot whatever its time offset (the ground its clip had carried
+    it to by then is taken off, ``root_motion``), so walkers in a lane, at one speed, keep their
+    distance; random offsets and speeds per character had walkers start up to 3 units ahead and
+    walk into each other. ``loop`` as for ``stage_from_file``: by default ``repeat`` when the
+    clips are the model's own.
     """
     model = load_model(model_path if model_path is not None else asset_path(ROBOT))
     clips: list[Clip] = []
@@ -244,7 +244,9 @@ def crowd_stage(
             clip_index=clip_index,
             time_offsets=offsets,
             speeds=speeds,
-            tints=np.concatenate([tint_rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
+            tints=np.ones((1, 4))
+            if clips_in_turn and count == 1
+            else np.concatenate([tint_rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
         )
     except InvalidArgumentError as failure:
         if not clip_paths:
@@ -272,7 +274,8 @@ def _crowd_layout(
     positions[:, 0] = (index % columns - (columns - 1) / 2.0) * spacing
     positions[:, 2] = (index // columns - (int(np.ceil(count / columns)) - 1) / 2.0) * spacing
     # Lanes run the way the clips walk: the columns (along z), or the rows for walks along x.
-    strides = [ground_displacement(model.skeleton, clip, np.array([clip.end]), mode)[0] for clip in clips]
+    # A clip's stride is its own pass from start to end (repeat would wrap the end to the start).
+    strides = [ground_displacement(model.skeleton, clip, np.array([clip.end]), "clip")[0] for clip in clips]
     widest = max(strides, key=lambda stride: float(np.abs(stride).max()), default=np.zeros(2))
     lanes = index % columns if abs(widest[1]) >= abs(widest[0]) else index // columns
     lane_count = int(lanes.max()) + 1
@@ -286,6 +289,8 @@ def _crowd_layout(
     offsets = offset_rng.uniform(0.0, longest, count)
     speeds = speed_rng.uniform(0.85, 1.15, count if clips_in_turn else lane_count)
     speeds = speeds if clips_in_turn else speeds[lanes]
+    if clips_in_turn and count == 1:  # one model viewed: its first clip from the start, as render plays it
+        offsets, speeds = np.zeros(1), np.ones(1)
     for number, clip in enumerate(clips):  # everyone on their spot at t = 0
         members = np.flatnonzero(clip_index == number)
         positions[np.ix_(members, [0, 2])] -= ground_displacement(
