@@ -417,6 +417,22 @@ def test_morph_weights_that_move_vertices_beyond_float32_are_refused(tmp_path: P
         assert load_gltf(builder.write(tmp_path / "ok.gltf")).meshes
 
 
+def test_clip_weights_that_move_vertices_beyond_float32_are_refused_on_stage(tmp_path: Path) -> None:
+    """Weights from another clip (a clip file in a scene) were not checked: the mesh vanished."""
+    builder = Builder()
+    weights_model(builder, "LINEAR", [0.0, 2.0], [0.0, 1.0, 1.0, 0.0])
+    model = load_gltf(builder.write(tmp_path / "t.gltf"))
+    wide = player.Clip(
+        "w", [player.Track("node0", "weights", player.Channel([0.0, 1.0], [[1e300, 0.0], [0.0, 0.0]]))]
+    )
+    with pytest.raises(player.InvalidArgumentError, match="clip 'w': node0/weights keys up to 1e\\+300 move"):
+        Stage().add_character(model, [wide], positions=np.zeros((1, 3)))
+    fine = player.Clip(
+        "f", [player.Track("node0", "weights", player.Channel([0.0, 1.0], [[0.5, 0.0], [0.0, 1.0]]))]
+    )
+    Stage().add_character(model, [fine], positions=np.zeros((1, 3)))
+
+
 def test_weights_need_morph_targets(tmp_path: Path) -> None:
     builder = Builder()
     weights_model(builder, "LINEAR", [0.0, 2.0], [0.0, 1.0, 1.0])

@@ -56,6 +56,19 @@ class MeshData:
     morph_weights: np.ndarray | None = None
     flat_normals: bool = False
 
+    def morph_reach(self, weights: np.ndarray) -> float:
+        """The largest coordinate the vertices can reach under morph weights (T,) of up to these
+        sizes (inf where that overflows; the positions' own without targets): the GPU morphs in
+        float32, where beyond ±3.4e38 a mesh vanishes."""
+        rest = float(np.abs(self.positions).max(initial=0.0))
+        if self.morph_positions is None or not self.morph_positions.size:
+            return rest
+        with np.errstate(over="ignore", invalid="ignore"):
+            moved = np.abs(np.asarray(weights, dtype=np.float64)) @ np.abs(self.morph_positions).max(
+                axis=(1, 2)
+            )
+            return float(rest + moved)
+
 
 @dataclass(eq=False)
 class Model:

@@ -21,7 +21,7 @@ from player.animation.looping import wrap_playhead
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.animation.skinning import Skin, joint_matrices
-from player.animation.validation import as_float_array, per_instance
+from player.animation.validation import FLOAT32_MAX, as_float_array, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.model import MeshData, Model
 from player.rendering.winding import FRONT, mesh_winding, node_signs
@@ -139,6 +139,28 @@ class ClipGroup:
     members: np.ndarray
     sampler: Sampler
     binding: PoseBinding
+
+
+def _check_morph_reach(model: Model, clips: list[Clip]) -> None:
+    """Refuse clips whose morph weight keys move a mesh's vertices beyond float32 (weights of
+    1e300 from a clip file made the mesh vanish, exit 0); the file loaders check their own."""
+    for clip in clips:
+        for track in clip.tracks:
+            if track.path != "weights" or not model.skeleton.has(track.target):
+                continue
+            channel = track.channel
+            largest = np.abs(np.asarray(channel.values)).reshape(channel.key_count, -1).max(axis=0)
+            node = model.skeleton.index(track.target)
+            for mesh in model.node_meshes.get(node, []):
+                data = model.meshes[mesh]
+                targets = 0 if data.morph_positions is None else len(data.morph_positions)
+                if targets == len(largest) and not data.morph_reach(largest) <= FLOAT32_MAX:
+                    raise InvalidArgumentError(
+                        f"clip {clip.name!r}: {track.target}/weights keys up to {float(largest.max()):g} "
+                        f"move the vertices of mesh {data.name!r} beyond the ±3.4e38 that float32 "
+                        "drawing holds",
+                        field="weights",
+                    )
 
 
 @dataclass(eq=False)
@@ -418,6 +440,7 @@ class Stage:
         character.weighted_nodes = frozenset(
             node for node in node_weights if node in character.morph_defaults
         )
+        _check_morph_reach(model, clips)
         if bones if bones is not None else not model.meshes:
             self._add_bones(character)
         signs = node_signs(model.skeleton, [group.clip for group in groups])  # the clips played

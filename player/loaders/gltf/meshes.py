@@ -79,14 +79,7 @@ class LoadedMeshes:
         """Refuse morph weights (T,) under which mesh ``mesh``'s vertices leave float32's range,
         which the GPU morphs in (weights of 1e308 made the mesh vanish without a word)."""
         for index in self.per_mesh[mesh]:
-            targets = self.meshes[index].morph_positions
-            if targets is None or not targets.size:
-                continue
-            with np.errstate(over="ignore", invalid="ignore"):
-                reach = np.abs(self.meshes[index].positions).max() + np.abs(weights) @ np.abs(targets).max(
-                    axis=(1, 2)
-                )
-            if not reach <= FLOAT32_MAX:
+            if not self.meshes[index].morph_reach(weights) <= FLOAT32_MAX:
                 raise document.error(
                     where,
                     f"morph weights up to {float(np.abs(weights).max()):g} move meshes[{mesh}]'s "
