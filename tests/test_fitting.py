@@ -700,17 +700,26 @@ def test_bake_and_fit_keep_a_rotations_linear_extrapolation(source: RotationChan
 
 def test_a_bake_is_refused_whole_before_any_channel_is_baked(monkeypatch: pytest.MonkeyPatch) -> None:
     """The sample limit was checked channel by channel, as each was baked: ``bake --fps 8e6`` of
-    the wave clip filled 5.4 GB before the one channel over the limit was refused."""
+    the wave clip filled 5.4 GB before the one channel over the limit was refused. Every channel
+    and the clip's total are checked first."""
     from player.animation import baking
 
     monkeypatch.setattr(baking, "MAX_SAMPLES", 1000)
+    monkeypatch.setattr(baking, "MAX_CLIP_SAMPLES", 4000)
     baked: list[float] = []
     real_bake = baking.bake_channel
     monkeypatch.setattr(baking, "bake_channel", lambda *a: baked.append(a[1]) or real_bake(*a))
-    clip = Clip("five", [Track(f"n{i}", "w", Channel([0.0, 1.0], [0.0, 1.0])) for i in range(5)])
-    with pytest.raises(
-        InvalidArgumentError, match=r"baking 'five' \(5 channels\) at 300 fps makes more than 1000"
-    ) as caught:
-        bake_clip(clip, 300.0)  # 302 samples a channel, 1510 in all
+    short = [Track(f"n{i}", "w", Channel([0.0, 1.0], [0.0, 1.0])) for i in range(5)]
+    clip = Clip("five", [*short, Track("long", "w", Channel([0.0, 4.0], [0.0, 1.0]))])
+    refused = pytest.raises(
+        InvalidArgumentError, match=r"long/w: baking \[0, 4\] at 300 fps makes more than 1000"
+    )
+    with refused as caught:
+        bake_clip(clip, 300.0)  # 302 samples a short channel, 1202 the long one (the last)
     assert caught.value.field == "fps" and baked == []
-    assert len(bake_clip(clip, 150.0).tracks) == 5 and baked == [150.0] * 5
+    with pytest.raises(
+        InvalidArgumentError, match=r"baking 'five' \(5 channels\) at 900 fps makes more than 4000"
+    ):
+        bake_clip(Clip("five", short), 900.0)  # 902 a channel, 4510 in all
+    assert baked == []
+    assert len(bake_clip(Clip("five", short), 150.0).tracks) == 5 and baked == [150.0] * 5

@@ -18,9 +18,12 @@ from player.animation.validation import as_key_times
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
-#: Refuse grids larger than this many samples, per channel and for a whole clip in all (a typo
-#: in fps, not a real bake: an hour of 120 fps capture of 20 joints is 8.6 million).
+#: Refuse grids larger than this many samples per channel (a typo in fps, not a real bake: an
+#: hour of 120 fps capture is 432 000 a channel) ...
 MAX_SAMPLES = 10_000_000
+#: ... and a whole clip of more than this many (an hour of 120 fps capture of 32 joints is 14
+#: million). Both are checked before any channel is baked.
+MAX_CLIP_SAMPLES = 100_000_000
 #: A grid time closer than this fraction of a frame to the range's end is the end itself.
 END_SNAP = 1e-6
 
@@ -124,12 +127,20 @@ def bake_clip(clip: Clip, fps: float) -> Clip:
     if not isinstance(clip, Clip):
         raise InvalidArgumentError("bake_clip needs a Clip", field="clip")
     fps = _rate(fps)
-    with np.errstate(over="ignore"):  # checked as a whole first: channel by channel it filled gigabytes
-        total = sum((track.channel.end - track.channel.start) * fps + 2.0 for track in clip.tracks)
-    if not total <= MAX_SAMPLES:
+    with np.errstate(over="ignore"):  # all checked first: channel by channel it filled gigabytes
+        counts = [(track.channel.end - track.channel.start) * fps + 2.0 for track in clip.tracks]
+    for track, count in zip(clip.tracks, counts, strict=True):
+        if not count <= MAX_SAMPLES:
+            channel = track.channel
+            raise InvalidArgumentError(
+                f"{track.target}/{track.path}: baking [{channel.start:g}, {channel.end:g}] at {fps:g} fps "
+                f"makes more than {MAX_SAMPLES} samples",
+                field="fps",
+            )
+    if not sum(counts) <= MAX_CLIP_SAMPLES:
         raise InvalidArgumentError(
             f"baking {clip.name!r} ({len(clip.tracks)} channels) at {fps:g} fps makes more than "
-            f"{MAX_SAMPLES} samples",
+            f"{MAX_CLIP_SAMPLES} samples",
             field="fps",
         )
     tracks = [
