@@ -14,7 +14,23 @@ import stat
 from pathlib import Path
 
 from player import interrupts
-from player.errors import OutputExistsError
+from player.errors import InvalidArgumentError, OutputExistsError
+
+
+def output_path(value: object, field: str = "out") -> Path:
+    """An output file name given as ``str`` or ``os.PathLike`` as a Path; anything else, or a
+    name holding a NUL (which os calls refuse with a bare ValueError), ``InvalidArgumentError``."""
+    try:
+        text = os.fspath(value)  # type: ignore[arg-type]
+    except TypeError:
+        text = None
+    if not isinstance(text, str):
+        raise InvalidArgumentError(f"the output name must be a str or Path, not {value!r}", field=field)
+    if "\0" in text:
+        raise InvalidArgumentError(
+            f"{text[:200]!r} is not a valid file name (it holds a NUL character)", field=field
+        )
+    return Path(text)
 
 
 def create_temporary(target: Path) -> tuple[int, Path]:

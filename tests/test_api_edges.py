@@ -159,6 +159,22 @@ def test_a_file_name_holding_a_nul_is_a_file_read_error(load: Callable[[str], ob
             load(name)
 
 
+def test_an_output_name_holding_a_nul_is_refused_by_field(tmp_path: Path) -> None:
+    """open_sink raised a bare ValueError from os; save_clip called it a read error."""
+    from player.apps.plot import plot_tracks
+
+    clip = next(iter(load_clips(BVH)[1].values()))
+    for field, write in (
+        ("out", lambda: open_sink("x\0.png", 30, 1)),
+        ("path", lambda: save_clip(clip, "a\0b.clip.json")),
+        ("path", lambda: clip.save("a\0b.clip.json")),
+        ("out", lambda: plot_tracks(clip.tracks[:1], "a\0.png")),
+    ):
+        with pytest.raises(InvalidArgumentError, match="not a valid file name") as caught:
+            write()
+        assert caught.value.field == field and not isinstance(caught.value, FileReadError)
+
+
 def test_flags_names_and_clips_are_checked() -> None:
     raises("tracks", lambda: Clip("c", None))
     for path in (5, b"x.clip.json", None):

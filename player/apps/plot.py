@@ -17,7 +17,7 @@ import numpy as np
 from player.animation.channel import Channel
 from player.animation.clip import Track
 from player.animation.rotation_channel import RotationChannel
-from player.atomic_write import write_atomically
+from player.atomic_write import output_path, write_atomically
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
@@ -361,7 +361,7 @@ def plot_fit(
 def _save(plt, figure, out: str | Path, overwrite: bool = True, write: PngWriter | None = None) -> Path:
     """Save as PNG (no timestamp metadata, so the same input gives the same file) and close;
     ``write`` (default ``write_png``) puts the bytes at ``out``."""
-    path = Path(out)
+    path = output_path(out)
     try:
         _check_png_name(path)
         image = io.BytesIO()

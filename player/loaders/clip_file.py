@@ -18,9 +18,9 @@ from player.animation.channel import Channel
 from player.animation.clip import ROTATION, VECTOR3_PATHS, Clip, Track
 from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationChannel
 from player.animation.rules import Extrapolation, RotationInterpolation
-from player.atomic_write import write_atomically
+from player.atomic_write import output_path, write_atomically
 from player.errors import ClipFormatError, InvalidArgumentError
-from player.loaders.text_file import as_path, name_without, read_json
+from player.loaders.text_file import name_without, read_json
 
 FORMAT = "player.clip"
 VERSION = 1
@@ -358,7 +358,7 @@ def save_clip(clip: Clip, path: str | os.PathLike[str], *, overwrite: bool = Tru
     """
     if not isinstance(clip, Clip):
         raise InvalidArgumentError(f"save_clip needs a Clip, got {type(clip).__name__}", field="clip")
-    target = as_path(path)
+    target = output_path(path, "path")
     document = clip_document(clip)
     channels = document.pop("channels")
     lines = [json.dumps(document)[:-1] + ', "channels": [']

@@ -46,7 +46,7 @@ import numpy as np
 from PIL import Image
 
 from player import interrupts
-from player.atomic_write import check_replaceable, create_temporary, publish
+from player.atomic_write import check_replaceable, create_temporary, output_path, publish
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError
 
 SUPPORTED_FORMS = (
@@ -76,12 +76,7 @@ def open_sink(
     Checks the name, the folder and existing files now, so a render fails before it starts. A PNG
     pattern numbers its files from ``first_frame`` (the number of the first frame rendered).
     """
-    try:
-        text = os.fspath(out)
-    except TypeError:
-        text = None
-    if not isinstance(text, str):
-        raise InvalidArgumentError(f"the output name must be a str or Path, not {out!r}", field="out")
+    text = os.fspath(output_path(out))
     fps = _check_fps(fps)
     frame_count = _check_frame_count(frame_count)
     if not isinstance(force, bool):
