@@ -79,6 +79,27 @@ vec4 qexp(vec3 v) {
     return vec4(v * sinc(n), cos(n));
 }
 
+// n (>= 0, below 2^53) modulo 2 pi in double, as exactly as the CPU's sin and cos reduce it:
+// k 2 pi is formed exactly (Dekker's product: k and the double nearest 2 pi split in halves
+// of 26 bits; fma does not fuse doubles on every driver, llvmpipe's among them), then the
+// rest of 2 pi (2.4e-16) is taken off k times. One double 2 pi was off by 2.4e-16 a turn,
+// 3.5 degrees after 4e15 radians. ``precise`` keeps the compiler from reassociating it.
+double reduce_two_pi(double n) {
+    const double HI = 6.283185307179586LF;
+    const double HI_H = 6.283185362815857LF;
+    const double HI_L = -5.563627070159782e-08LF;
+    const double LO = 2.4492935982947064e-16LF;
+    precise double k = floor(n / HI);
+    precise double c = 134217729.0LF * k;
+    precise double kh = c - (c - k);
+    precise double kl = k - kh;
+    precise double p = k * HI;
+    precise double e = ((kh * HI_H - p) + kh * HI_L + kl * HI_H) + kl * HI_L;
+    precise double r = (n - p) - e;
+    precise double reduced = r - k * LO;
+    return reduced;
+}
+
 // qexp of a turn given in float64 (cycles or overshoot times a rate): its length reduced
 // modulo 2 pi in double first (exp repeats with that period), so the float32 rotation is as
 // precise after a week of turning as after a second.
@@ -87,8 +108,7 @@ vec4 qexp_turn(dvec3 v) {
     if (n < 1.0LF) {
         return qexp(vec3(v));
     }
-    const double TWO_PI = 6.283185307179586LF;
-    float reduced = float(n - TWO_PI * floor(n / TWO_PI));
+    float reduced = float(reduce_two_pi(n));
     return vec4(vec3(v / n) * sin(reduced), cos(reduced));
 }
 

@@ -713,13 +713,14 @@ def test_far_times_turn_as_on_the_cpu_and_are_refused_where_the_cpu_refuses(ctx,
     moves = Channel([0.0, 1.0], [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], pre=mode, post=mode)
     clip = Clip(mode, [Track("a", "rotation", channel), Track("a", "translation", moves)])
     week = 7 * 86400.0
-    times = np.array([0.25, 3600.3, 86400.6, week + 0.7, -week - 0.2, 1e12 + 0.4])
+    # Up to 4e15 s (4e15 radians): one double 2 pi was 2.4e-16 off a turn, 3.5 degrees by then.
+    times = np.array([0.25, 3600.3, 86400.6, week + 0.7, -week - 0.2, 1e12 + 0.4, 1e14 + 0.3, 4e15])
     crowd = run_gpu(ctx, clip, skeleton, times)
     try:
         assert_pose_equal(crowd, clip, times)
         too_far = 1e16  # 2**52 radians are 4.5e15 s here, 2**53 cycles 9e15 s
         with pytest.raises(TimeRangeError, match="extrapolation holds from") as caught:
-            crowd.update(np.array([0.25, 1.0, 2.0, 3.0, 4.0, too_far]))
+            crowd.update(np.array([0.25, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, too_far]))
         assert caught.value.time == too_far and caught.value.field == "times"
         with pytest.raises(TimeRangeError):
             Sampler(clip, 1).sample(too_far)  # the CPU refuses there too
