@@ -1061,3 +1061,36 @@ def test_keys_float32_cannot_tell_apart_find_their_spans(ctx) -> None:
             assert_pose_equal(crowd, clip, times)
         finally:
             crowd.release()
+
+
+def test_the_cpu_samples_every_edge_of_the_drawable_times() -> None:
+    """The GPU path never draws a time the CPU refuses: at the edges of ``drawable_times`` the
+    CPU refused 453 of 3000 random rotation channels (the cycles before the first key are one
+    more than reached, and a rounded time turned one ulp past 2**52 radians)."""
+    from player.errors import TimeRangeError
+    from player.rendering.gpu_animation.lanes import drawable_times, pack_lanes, track_lanes
+
+    rng = np.random.default_rng(0)
+    refused = []
+    for trial in range(600):
+        mode = ["linear", "cycle_offset"][trial % 2]
+        times = np.unique(np.sort(rng.uniform(-10, 10, int(rng.integers(2, 5)))) * 10 ** rng.uniform(-3, 3))
+        if len(times) < 2:
+            continue
+        extra = {}
+        if mode == "linear" and trial % 4 == 0:
+            scale = 10 ** rng.uniform(-5, 5)
+            extra = {"velocity_pre": rng.normal(size=3) * scale, "velocity_post": rng.normal(size=3) * scale}
+        kind = str(rng.choice(["slerp", "squad", "step"]))
+        keys = quat.normalize(rng.normal(size=(len(times), 4)))
+        channel = RotationChannel(times, keys, pre=mode, post=mode, interpolation=kind, **extra)
+        clip = Clip("c", [Track("a", "rotation", channel)])
+        headers = pack_lanes([lane for track in clip.tracks for lane in track_lanes(track)])[0]
+        sampler = Sampler(clip, 1)
+        for edge in drawable_times(headers):
+            if np.isfinite(edge):
+                try:
+                    sampler.sample(np.array([edge]), mode="random")
+                except TimeRangeError:
+                    refused.append((trial, mode, edge))
+    assert refused == []

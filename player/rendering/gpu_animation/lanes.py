@@ -323,6 +323,10 @@ def node_table(skeleton: Skeleton, lanes: dict[str, dict[int, int]]) -> np.ndarr
 GPU_CYCLES = MAX_CYCLES - 2.0
 
 
+#: Relative margin kept inside a ``linear`` lane's reach (``_limit``).
+LIMIT_MARGIN = 1e-9
+
+
 def _limit(kind: int, mode: int, first: float, last: float, side: int, rate: np.ndarray) -> float:
     """The farthest clip time before (``side`` -1) or after (+1) a lane's keys whose
     extrapolation stays representable there (±inf: no limit).
@@ -341,9 +345,14 @@ def _limit(kind: int, mode: int, first: float, last: float, side: int, rate: np.
     else:  # half-angle vectors, turned in float64 as on the CPU (extrapolation._turn)
         size, limit = float(np.linalg.norm(rate[:3])), MAX_TURN / 2.0
     reach = limit / size if size > 0.0 else math.inf
+    # A margin on each, so that rounding never puts the CPU's own count past its limit there: it
+    # turns ``rate * overshoot`` of a rounded time, and counts floor((t - first) / period)
+    # cycles, one more than the cycles reached before the first key (the CPU refused 453 of
+    # 3000 random channels' edges).
     if mode == Extrapolation.LINEAR:
-        return (last if side > 0 else first) + side * reach
-    return first + side * min(reach, GPU_CYCLES) * period
+        return (last if side > 0 else first) + side * reach * (1.0 - LIMIT_MARGIN)
+    cycles = min(reach, GPU_CYCLES)
+    return first + side * (max(math.floor(cycles) - 2, 0) if math.isfinite(cycles) else cycles) * period
 
 
 def drawable_times(headers: np.ndarray) -> tuple[float, float]:
