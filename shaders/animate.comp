@@ -112,8 +112,10 @@ vec4 vector_lane(Channel channel, Local local, int span, float u) {
     int d = channel.info.w + span * KEY_STRIDE;
     vec4 value = key_data[d + 4] + u * (key_data[d + 3] + u * (key_data[d + 2] + u * key_data[d + 1]));
 #if HAS_KEY_FIX
-    if (channel.track.y != 0 && u == 0.0) {
-        value = key_data[d];  // a step_next span holds the next key, but on its own key: the key
+    // A step_next span holds the next key, but on its own key: the key. "On the key" is told in
+    // float64, as on the CPU: a time a denormal past a key at 0 has u = 0 in float32.
+    if (channel.track.y != 0 && local.exact == key_times[channel.info.y + span].time) {
+        value = key_data[d];
     }
 #endif
 #if HAS_CYCLE_OFFSET

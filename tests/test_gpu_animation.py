@@ -979,6 +979,7 @@ def test_step_rules_hold_the_cpus_key_at_times_within_float32_rounding_of_a_key(
             np.nextafter(key_times[1:], -np.inf),
             np.nextafter(key_times[1:], np.inf),
             1.0 + np.arange(1, 120) / 60.0,
+            [5e-324, 1e-310, 1e-46],  # u rounds to float32 0 just after the key at 0: step_next held it
         ]
     )
     crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), times)
