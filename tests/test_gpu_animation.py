@@ -354,6 +354,37 @@ def test_robot_rows_equal_the_cpu_batches(ctx) -> None:
         renderer.release()
 
 
+def test_a_clip_the_gpu_cannot_pack_keeps_its_character_on_the_cpu_path(ctx) -> None:
+    """Keys 1e-39 s apart, which float32 cannot resolve: the CPU path draws them, and
+    ``--gpu-animation`` refused the whole render instead of leaving that character to it."""
+    from player.rendering.renderer import gl_object_counts
+
+    close = Channel([0.0, 1e-39, 1.0], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    robot = load_model(asset_path("models/robot.glb"))
+    walk = load_clips(asset_path("clips/robot_walk.clip.json"))[1]
+    stage = Stage()
+    stage.add_character(robot, list(walk.values()), positions=np.zeros((2, 3)))
+    stage.add_character(
+        robot, [Clip("close", [Track("hips", "translation", close)])], positions=np.ones((1, 3))
+    )
+    renderer = Renderer(ctx, (64, 48), 0)
+    for index in range(len(stage.meshes)):
+        renderer.gpu_mesh(stage, index)
+    meshes_only = gl_object_counts(ctx)
+    animator = GpuStageAnimator(renderer, stage)
+    try:
+        walkers, fallback = animator.characters
+        assert fallback is stage.characters[1] and walkers is not stage.characters[0]  # GPU, CPU
+        drawn = animator.batches(0.5)
+        cpu = stage.characters[1].batches(0.5, stage.loop)
+        for gpu_batch, cpu_batch in zip(drawn[-len(cpu) :], cpu, strict=True):
+            np.testing.assert_array_equal(gpu_batch.matrices, cpu_batch.matrices)
+    finally:
+        animator.release()
+    assert gl_object_counts(ctx) == meshes_only  # nothing left of the refused packing either
+    renderer.release()
+
+
 @pytest.mark.parametrize("direct", [0, 1, 100])
 def test_rows_written_by_the_animate_pass_or_a_rows_pass_equal_the_cpu_batches(ctx, direct: int) -> None:
     # The generated pass writes the first ``direct_rows`` meshes' rows itself (as many as the

@@ -16,7 +16,7 @@ from player.animation.clip import ROTATION, SCALE, TRANSLATION, Clip
 from player.animation.looping import wrap_playhead
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
-from player.errors import TimeRangeError
+from player.errors import InvalidArgumentError, TimeRangeError
 from player.rendering.gpu_animation.compute import draw_barriers, require_compute
 from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_animation.gpu_crowd import GpuCrowd
@@ -65,6 +65,10 @@ def gpu_ready(character: Character) -> bool:
     return True
 
 
+class _Unpackable(InvalidArgumentError):
+    """A clip the GPU path cannot pack (float32 limits): its character keeps the CPU path."""
+
+
 @dataclass(eq=False)
 class _GpuCharacter:
     """A character's crowds (one per clip group) and its meshes' prepared batches."""
@@ -92,12 +96,17 @@ class GpuStageAnimator:
         self._split: dict[int, tuple[Clip, Sampler | None]] = {}  # per clip (``_parts``)
         self.characters: list[_GpuCharacter | Character] = []
         self._building: list[GpuCrowd] = []  # crowds of the character being built
-        try:  # a failure part way (a clip the GPU path refuses) frees what was made
+        try:  # a failure part way frees what was made
             for character in stage.characters:
+                entry: _GpuCharacter | Character = character
                 if gpu_ready(character):
-                    self.characters.append(self._build(renderer, character))
-                else:
-                    self.characters.append(character)
+                    try:
+                        entry = self._build(renderer, character)
+                    except _Unpackable:  # keys float32 cannot hold: the CPU path draws it
+                        for crowd in self._building:
+                            crowd.release()
+                        self._building = []
+                self.characters.append(entry)
         except BaseException:
             self.release()
             raise
@@ -111,7 +120,10 @@ class GpuStageAnimator:
         """
         key = (id(clip), id(skeleton))
         if key not in self.clips:
-            self.clips[key] = GpuClip(self.ctx, self._parts(clip)[0], skeleton)
+            try:
+                self.clips[key] = GpuClip(self.ctx, self._parts(clip)[0], skeleton)
+            except InvalidArgumentError as failure:  # its keys or extrapolation leave float32
+                raise _Unpackable(str(failure), field=failure.field) from None
         return self.clips[key]
 
     def _parts(self, clip: Clip) -> tuple[Clip, Sampler | None]:
