@@ -750,3 +750,24 @@ def test_loaders_refuse_what_is_not_a_file_name_or_text(call) -> None:
     """These raised TypeError or AttributeError from inside pathlib and str methods."""
     with pytest.raises(player.InvalidArgumentError, match=r"must be a (file name|str)"):
         call()
+
+
+def test_joints_at_offset_zero_moved_by_position_channels_get_bones(tmp_path: Path) -> None:
+    """Position channels replace a joint's OFFSET, so a joint at offset 0 that they move has a
+    bone: only rest offsets counted, so Hips -> Chest (20 units of a 30-unit figure) was never
+    drawn, and a capture whose offsets are all 0 drew nothing at all (bone width 1e-4)."""
+    from player.rendering.stage import Stage
+
+    six = "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+    text = (
+        "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n"
+        f" JOINT Chest\n {{\n  OFFSET 0 0 0\n  {six}\n"
+        f"  JOINT Head\n  {{\n   OFFSET 0 0 0\n   {six}\n"
+        "   End Site\n   {\n    OFFSET 0 0 0\n   }\n  }\n }\n}\n"
+        "MOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0 0 20 0 0 0 0 0 10 0 0 0 0\n"
+    )
+    model = load_bvh(write(tmp_path, text, "zero.bvh"))
+    character = Stage().add_character(model, [model.clip()], positions=np.zeros((1, 3)))
+    names = [tuple(model.skeleton.names[i] for i in pair) for pair in character.bone_pairs]
+    assert names == [("Hips", "Chest"), ("Chest", "Head")]  # not the End Site: nothing moves it
+    assert character.bone_width == pytest.approx(30 * 0.035)  # from the first pose's 30 units

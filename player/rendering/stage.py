@@ -457,13 +457,28 @@ class Stage:
         return character
 
     def _add_bones(self, character: Character) -> None:
-        """Draw the skeleton: a box per parent→child segment, sized from the rest pose."""
+        """Draw the skeleton: a box per parent→child segment, sized from the rest pose and each
+        clip's first pose. A child its clips translate gets a bone whatever its rest offset:
+        BVH position channels replace the OFFSET, so a joint at offset 0 moved by them (every
+        joint, in some captures) had no bone, and such a skeleton drew nothing."""
         skeleton = character.skeleton
         children = np.flatnonzero(skeleton.parents >= 0)
         pairs = np.stack([skeleton.parents[children], children], axis=1)
         lengths = np.linalg.norm(skeleton.translation[children], axis=1)
-        extent = np.ptp(skeleton.rest_world()[:, :3, 3], axis=0).max() if skeleton.count > 1 else 1.0
-        character.bone_pairs = pairs[lengths > extent * 1e-4]
+        poses = [skeleton.rest_world()]
+        moved: set[int] = set()
+        for group in character.groups:
+            first = Sampler(group.clip, 1).sample(np.array([group.clip.start]))
+            poses.append(group.binding.world_matrices(first)[0])
+            moved |= {
+                skeleton.index(t.target)
+                for t in group.clip.tracks
+                if t.path == "translation" and skeleton.has(t.target)
+            }
+        extent = (
+            max(float(np.ptp(pose[:, :3, 3], axis=0).max()) for pose in poses) if skeleton.count > 1 else 1.0
+        )
+        character.bone_pairs = pairs[(lengths > extent * 1e-4) | np.isin(children, sorted(moved))]
         character.bone_width = max(float(extent) * 0.035, 1e-4)
         character.bone_mesh = len(self.meshes)
         self.meshes.append(bone_mesh())
