@@ -632,7 +632,7 @@ def test_a_clip_output_that_appears_while_the_command_works_is_kept(
 
 def test_bake_errors_name_the_file(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
     error = fails_cleanly(capsys, "bake", str(BVH), "--fps", "1e9", "--out", str(tmp_path / "x.clip.json"))
-    assert error.startswith(f"player: error: {BVH}: baking") and "samples" in error
+    assert error.startswith(f"player: error: {BVH}: ") and "at 1e+09 fps makes more than" in error
 
 
 def test_a_camera_without_a_far_plane_zooms_out_only_so_far() -> None:

@@ -881,8 +881,13 @@ def test_drawn_values_beyond_float32_and_bad_frame_times_are_refused_by_field(ct
         with pytest.raises(
             InvalidArgumentError, match=r"root.translation has keys .* beyond float32"
         ) as raised:
-            GpuStageAnimator(renderer, stage)  # was a ValueError from writing inf into the shader
+            GpuClip(ctx, stage.characters[0].groups[0].clip, stage.characters[0].skeleton)  # was a ValueError
         assert raised.value.field == "clip"
+        fallback = GpuStageAnimator(renderer, stage)  # the stage leaves that character to the CPU path
+        try:
+            assert fallback.characters == [stage.characters[0]]
+        finally:
+            fallback.release()
         for times, reason in (([0.0, 1e39], "spread over more time"), ([0.0, 1e-39, 1.0], "closer together")):
             clip = Clip("keys", [Track("a", "translation", Channel(times, np.zeros((len(times), 3))))])
             with pytest.raises(InvalidArgumentError, match=f"a.translation has keys {reason} than float32"):
