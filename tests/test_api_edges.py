@@ -173,6 +173,9 @@ def test_an_output_name_holding_a_nul_is_refused_by_field(tmp_path: Path) -> Non
         with pytest.raises(InvalidArgumentError, match="not a valid file name") as caught:
             write()
         assert caught.value.field == field and not isinstance(caught.value, FileReadError)
+    import matplotlib.pyplot as plt
+
+    assert plt.get_fignums() == []  # the plot's figure was closed (it was left open)
 
 
 def test_flags_names_and_clips_are_checked() -> None:

@@ -431,6 +431,18 @@ def test_clip_weights_that_move_vertices_beyond_float32_are_refused_on_stage(tmp
         "f", [player.Track("node0", "weights", player.Channel([0.0, 1.0], [[0.5, 0.0], [0.0, 1.0]]))]
     )
     Stage().add_character(model, [fine], positions=np.zeros((1, 3)))
+    # Past the keys (linear extrapolation) the weights outgrow them: refused at the frame.
+    growing = player.Channel([0.0, 1.0], [[0.0, 0.0], [1e38, 0.0]], post="linear")
+    longer = player.Channel([0.0, 5.0], np.zeros((2, 3)))
+    clip = player.Clip(
+        "g", [player.Track("node0", "weights", growing), player.Track("node0", "translation", longer)]
+    )
+    character = Stage().add_character(model, [clip], positions=np.zeros((1, 3)))
+    assert character.batches(0.5, "clip")[0].morph_weights is not None
+    with pytest.raises(
+        player.InvalidArgumentError, match=r"at t = 4 s the morph weights of mesh .* \(up to 4e\+38\)"
+    ):
+        character.batches(4.0, "clip")
 
 
 def test_weights_need_morph_targets(tmp_path: Path) -> None:

@@ -1100,6 +1100,25 @@ def test_keys_float32_cannot_tell_apart_find_their_spans(ctx) -> None:
             crowd.release()
 
 
+def test_a_cycle_offset_lane_draws_its_keys_however_large_its_delta(ctx) -> None:
+    """Less than 3 cycles' reach (a delta near float32's limit) made the margin 0 cycles: the
+    drawable times shrank to the first key and a time between the keys was refused."""
+    channel = Channel(
+        [0.0, 1.0], [[0.0, 0.0, 0.0], [1e38, 0.0, 0.0]], pre="cycle_offset", post="cycle_offset"
+    )
+    clip = Clip("c", [Track("a", "translation", channel)])
+    gpu_clip = GpuClip(ctx, clip, chain_skeleton(["a"]))
+    low, high = gpu_clip.drawable_times
+    gpu_clip.release()
+    assert low <= 0.0 and high >= 1.0
+    times = np.array([0.0, 0.5, 1.0])
+    crowd = run_gpu(ctx, clip, chain_skeleton(["a"]), times)
+    try:
+        assert_pose_equal(crowd, clip, times)
+    finally:
+        crowd.release()
+
+
 def test_the_cpu_samples_every_edge_of_the_drawable_times() -> None:
     """The GPU path never draws a time the CPU refuses: at the edges of ``drawable_times`` the
     CPU refused 453 of 3000 random rotation channels (the cycles before the first key are one
@@ -1112,6 +1131,8 @@ def test_the_cpu_samples_every_edge_of_the_drawable_times() -> None:
     for trial in range(600):
         mode = ["linear", "cycle_offset"][trial % 2]
         times = np.unique(np.sort(rng.uniform(-10, 10, int(rng.integers(2, 5)))) * 10 ** rng.uniform(-3, 3))
+        if trial % 3 == 0:  # keyed far from 0: the time's own rounding (a margin of the reach fell short)
+            times = times + 10 ** rng.uniform(3, 12)
         if len(times) < 2:
             continue
         extra = {}

@@ -22,8 +22,9 @@ from player.maths import quaternion as quat
 #: hour of 120 fps capture is 432 000 a channel) ...
 MAX_SAMPLES = 10_000_000
 #: ... and a whole clip of more than this many (an hour of 120 fps capture of 32 joints is 14
-#: million). Both are checked before any channel is baked.
-MAX_CLIP_SAMPLES = 100_000_000
+#: million; a baked sample keeps up to ~230 bytes, so this is at most ~4.6 GB). Both are
+#: checked before any channel is baked.
+MAX_CLIP_SAMPLES = 20_000_000
 #: A grid time closer than this fraction of a frame to the range's end is the end itself.
 END_SNAP = 1e-6
 

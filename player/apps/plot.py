@@ -361,8 +361,8 @@ def plot_fit(
 def _save(plt, figure, out: str | Path, overwrite: bool = True, write: PngWriter | None = None) -> Path:
     """Save as PNG (no timestamp metadata, so the same input gives the same file) and close;
     ``write`` (default ``write_png``) puts the bytes at ``out``."""
-    path = output_path(out)
-    try:
+    try:  # the figure is closed whatever is wrong with the name
+        path = output_path(out)
         _check_png_name(path)
         image = io.BytesIO()
         figure.savefig(image, format="png", dpi=100, metadata={"Software": None})

@@ -194,6 +194,9 @@ class Character:
     bone_width: float = 0.1
     #: The file the model came from (named in errors found while drawing it).
     source: str = ""
+    #: The morph-target meshes it draws (index into the stage's list → data), whose morphed
+    #: vertices each frame must stay within float32 (``batches``).
+    morph_meshes: dict[int, MeshData] = field(default_factory=dict)
 
     @property
     def count(self) -> int:
@@ -278,6 +281,19 @@ class Character:
         ]
         return np.stack(per_node, axis=1).reshape(self.count * len(nodes), per_node[0].shape[-1])
 
+    def _check_morph_weights(self, mesh: MeshData, weights: np.ndarray, t: float) -> None:
+        """Refuse a frame whose morph weights (M, T) move ``mesh``'s vertices beyond float32:
+        between keys (tangents) or past them (extrapolation) the weights can outgrow the keys,
+        and the GPU's float32 morph drew nothing there."""
+        largest = np.abs(weights).max(axis=0)
+        if not mesh.morph_reach(largest) <= FLOAT32_MAX:
+            raise InvalidArgumentError(
+                f"{self.source or self.name}: at t = {t:g} s the morph weights of mesh {mesh.name!r} "
+                f"(up to {float(largest.max()):g}) move its vertices beyond the ±3.4e38 that float32 "
+                "drawing holds",
+                field="time",
+            )
+
     def batches(self, t: float, loop: str) -> list[MeshBatch]:
         """One batch per mesh of this character at time ``t``."""
         world, translation, weights = self.pose(t, loop)
@@ -295,6 +311,8 @@ class Character:
                         f"{self.source or self.name}: {failure}", field=failure.field
                     ) from None
             morph = self.morph_weights(nodes, weights)
+            if morph is not None and mesh in self.morph_meshes:
+                self._check_morph_weights(self.morph_meshes[mesh], morph, t)
             winding = self.mesh_windings.get(mesh, FRONT)
             batches.append(MeshBatch(mesh, matrices, tints, palette, morph, winding))
         if self.bone_mesh is not None and len(self.bone_pairs):
@@ -428,6 +446,11 @@ class Stage:
             mesh_nodes,
             mesh_skins,
             source=str(model.path),
+            morph_meshes={
+                first + i: mesh
+                for i, mesh in enumerate(model.meshes)
+                if getattr(mesh, "morph_positions", None) is not None
+            },
         )
         node_weights = model.node_weights
         for node, mesh_indices in model.node_meshes.items():  # default weights of morphed nodes

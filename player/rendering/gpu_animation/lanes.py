@@ -349,10 +349,17 @@ def _limit(kind: int, mode: int, first: float, last: float, side: int, rate: np.
     # turns ``rate * overshoot`` of a rounded time, and counts floor((t - first) / period)
     # cycles, one more than the cycles reached before the first key (the CPU refused 453 of
     # 3000 random channels' edges).
+    # (Never inside the keys, which need no extrapolation.)
     if mode == Extrapolation.LINEAR:
-        return (last if side > 0 else first) + side * reach * (1.0 - LIMIT_MARGIN)
+        end = last if side > 0 else first
+        edge = end + side * reach * (1.0 - LIMIT_MARGIN)
+        if math.isfinite(edge):
+            edge -= side * 4.0 * float(np.spacing(abs(edge)))  # the time's own rounding there too
+        return edge
     cycles = min(reach, GPU_CYCLES)
-    return first + side * (max(math.floor(cycles) - 2, 0) if math.isfinite(cycles) else cycles) * period
+    if math.isfinite(cycles):
+        cycles = max(math.floor(cycles) - 2, 1 if side > 0 else 0)
+    return first + side * cycles * period
 
 
 def drawable_times(headers: np.ndarray) -> tuple[float, float]:
