@@ -861,3 +861,35 @@ def test_zooming_in_from_nearer_than_the_closest_does_not_move_out() -> None:
     camera.near, camera.far = 2.0, 100.0
     camera.zoom(0.9)
     assert camera.distance == pytest.approx(3.0)
+
+
+def test_characters_too_far_out_for_float32_to_draw_are_refused(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """A robot moved 1e10 from the origin (far inside float32's range) drew as background only,
+    exit 0: float32 resolves 1024-unit steps there. Refused now; at 1e6 (steps of 1/16) it draws."""
+    import json
+
+    for offset, refused in ((1e10, True), (1e6, False)):
+        keys = [{"time": t, "value": [offset, 0.0, 0.0]} for t in (0, 1)]
+        clip = {
+            "format": "player.clip",
+            "version": 1,
+            "channels": [{"target": "root", "path": "translation", "keys": keys}],
+        }
+        path = tmp_path / f"far{offset:g}.clip.json"
+        path.write_text(json.dumps(clip))
+        arguments = [
+            "render",
+            str(path),
+            "--size",
+            "32x24",
+            "--quiet",
+            "--out",
+            str(tmp_path / f"{offset:g}.png"),
+        ]
+        if refused:
+            error = fails_cleanly(capsys, *arguments)
+            assert "stand 1e+10 from the origin, where float32 drawing resolves steps of 1024" in error
+        else:
+            assert main(arguments) == 0 and (tmp_path / f"{offset:g}.png").exists()

@@ -44,6 +44,11 @@ def framing_samples(stage: Stage) -> int:
     )
 
 
+#: Fewest float32 steps (at their distance from the origin) the framed characters must span:
+#: a robot 1e10 from the origin drew as background only, exit 0 (vertices are drawn in float32
+#: world coordinates; camera-relative drawing would lift this).
+FLOAT32_STEPS = 16
+
 #: Most frames one ``--frames`` range selects (over 19 days at 60 fps).
 MAX_FRAMES = 100_000_000
 
@@ -129,10 +134,19 @@ def framed_bounds(stage: Stage, times: np.ndarray) -> tuple[np.ndarray, np.ndarr
         low, high = stage.bounds(framing_times(times, framing_samples(stage)))
     except TimeRangeError as failure:  # named by the times rendered, not those framing samples
         raise TimeRangeError(f"{rendered}: {failure.reason}").at(times) from None
-    if not np.abs(np.concatenate([low, high])).max(initial=0.0) <= FLOAT32_MAX:
+    magnitude = float(np.abs(np.concatenate([low, high])).max(initial=0.0))
+    if not magnitude <= FLOAT32_MAX:
         raise InvalidArgumentError(
             f"{rendered} characters are beyond the ±3.4e38 that float32 drawing holds (a time far "
             "past their clips' extrapolation)",
+            field="time",
+        )
+    step = float(np.spacing(np.float32(magnitude)))  # float32's resolution out there
+    extent = float(np.max(high - low))
+    if extent < FLOAT32_STEPS * step:
+        raise InvalidArgumentError(
+            f"{rendered} the characters stand {magnitude:g} from the origin, where float32 drawing "
+            f"resolves steps of {step:g}: too coarse for their size ({extent:g}) to be drawn",
             field="time",
         )
     return low, high
