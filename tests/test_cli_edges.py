@@ -156,7 +156,11 @@ def test_times_beyond_float32_are_refused_on_both_paths(
     stage.add_character(robot, [Clip("drift", [Track(root, "translation", drift)])], positions=[[0, 0, 0]])
     with pytest.raises(InvalidArgumentError, match=r"from 1e\+39 to 1e\+39 s.*float32 drawing holds"):
         frame_view(stage, [1e39], 1.0)
-    frame_view(stage, [1e30], 1.0)  # far, but drawable
+    with pytest.raises(
+        InvalidArgumentError, match=r"stand 1e\+30 from the origin, where float32 drawing resolves"
+    ):
+        frame_view(stage, [1e30], 1.0)  # in float32's range, but its steps there are far larger than a robot
+    frame_view(stage, [1e5], 1.0)  # far, but drawable
 
 
 def test_model_clips_repeat_by_default_and_hold_with_loop_clip(
