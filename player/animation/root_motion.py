@@ -21,16 +21,21 @@ from player.animation.skeleton import Skeleton
 MOTION_SAMPLES = 256
 
 
+def translated_nodes(skeleton: Skeleton, clip: Clip) -> list[int]:
+    """The skeleton's nodes that ``clip`` has a translation track for."""
+    return [
+        skeleton.index(track.target)
+        for track in clip.tracks
+        if track.path == "translation" and skeleton.has(track.target)
+    ]
+
+
 def body_node(skeleton: Skeleton, clip: Clip) -> int | None:
     """The shallowest node ``clip`` translates (ties: the lowest index); None when it moves none."""
     depth = np.empty(skeleton.count, dtype=np.int64)
     for level, nodes in enumerate(skeleton.levels):
         depth[nodes] = level
-    moved = [
-        skeleton.index(track.target)
-        for track in clip.tracks
-        if track.path == "translation" and skeleton.has(track.target)
-    ]
+    moved = translated_nodes(skeleton, clip)
     return min(moved, key=lambda node: (depth[node], node)) if moved else None
 
 

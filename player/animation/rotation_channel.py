@@ -91,6 +91,11 @@ def _angular_velocity(velocity: object, field: str) -> np.ndarray | None:
     return array.copy()
 
 
+def _same_velocity(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    """Both end velocities not given, or both given and equal."""
+    return a is b or (a is not None and b is not None and np.array_equal(a, b))
+
+
 class RotationChannel(KeyedChannel):
     """Orientation keyframe channel; evaluation always returns unit quaternions (x, y, z, w).
 
@@ -347,14 +352,8 @@ class RotationChannel(KeyedChannel):
         return (
             self._interpolation == other._interpolation
             and self._same_keys(other)
-            and all(
-                (mine is None and theirs is None)
-                or (mine is not None and theirs is not None and np.array_equal(mine, theirs))
-                for mine, theirs in (
-                    (self._velocity_pre, other._velocity_pre),
-                    (self._velocity_post, other._velocity_post),
-                )
-            )
+            and _same_velocity(self._velocity_pre, other._velocity_pre)
+            and _same_velocity(self._velocity_post, other._velocity_post)
         )
 
     def __repr__(self) -> str:

@@ -26,8 +26,8 @@ FORMAT = "player.clip"
 VERSION = 1
 CLIP_FIELDS = {"format", "version", "name", "start", "channels"}
 CHANNEL_FIELDS = {"target", "path", "pre", "post", "interpolation", "velocity_pre", "velocity_post", "keys"}
-#: Channel fields only rotation channels have.
-ROTATION_CHANNEL_FIELDS = ("interpolation", "velocity_pre", "velocity_post")
+#: A rotation channel's end angular velocities (for ``linear`` extrapolation).
+VELOCITY_FIELDS = ("velocity_pre", "velocity_post")
 KEY_FIELDS = {"time", "value", "in", "out", "tangent_in", "tangent_out"}
 ROTATION_KEY_FIELDS = {"time", "value", "tangent_in", "tangent_out"}
 
@@ -130,7 +130,7 @@ def _read_channel(reader: _Reader, index: int, data: Any) -> Track:
             "only rotation channels have an interpolation; other channels use the per-key 'in'/'out' rules",
         )
     velocities: dict[str, Any] = {}
-    for name in ROTATION_CHANNEL_FIELDS[1:]:
+    for name in VELOCITY_FIELDS:
         if name in data:
             if not rotation:
                 raise reader.fail(
@@ -316,7 +316,7 @@ def clip_document(clip: Clip) -> dict[str, Any]:
         keys = []
         if isinstance(channel, RotationChannel):
             entry["interpolation"] = channel.interpolation
-            for name in ROTATION_CHANNEL_FIELDS[1:]:
+            for name in VELOCITY_FIELDS:
                 if getattr(channel, name) is not None:
                     entry[name] = _number_or_list(getattr(channel, name), False)
             cubic = channel.interpolation == "cubic"

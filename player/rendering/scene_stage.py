@@ -234,8 +234,8 @@ def crowd_stage(
     mode = check_loop_mode(loop if loop is not None else MODEL_LOOP if own_clips else "clip")
     stage = Stage(name="crowd")
     try:
-        positions, clip_index, offsets, speeds = _crowd_layout(
-            model, clips, count, spacing, mode, (clip_rng, offset_rng, speed_rng), clips_in_turn
+        positions, clip_index, offsets, speeds, tints = _crowd_layout(
+            model, clips, count, spacing, mode, (clip_rng, offset_rng, speed_rng, tint_rng), clips_in_turn
         )
         stage.add_character(
             model,
@@ -244,9 +244,7 @@ def crowd_stage(
             clip_index=clip_index,
             time_offsets=offsets,
             speeds=speeds,
-            tints=np.ones((1, 4))
-            if clips_in_turn and count == 1
-            else np.concatenate([tint_rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1),
+            tints=tints,
         )
     except InvalidArgumentError as failure:
         if not clip_paths:
@@ -254,7 +252,8 @@ def crowd_stage(
         # Clip files made for another model: say which files, on which model.
         sources = ", ".join(str(path) for path in clip_paths)
         raise InvalidArgumentError(f"{sources} on {model.path}: {failure}", field="clip") from None
-    return _with_loop(stage, loop, MODEL_LOOP if own_clips else "clip")
+    stage.loop = mode
+    return stage
 
 
 def _crowd_layout(
@@ -263,11 +262,11 @@ def _crowd_layout(
     count: int,
     spacing: float,
     mode: str,
-    streams: tuple[np.random.Generator, np.random.Generator, np.random.Generator],
+    streams: tuple[np.random.Generator, ...],
     clips_in_turn: bool,
-) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
-    """Positions, clip indices, time offsets and speeds of a crowd (see ``crowd_stage``)."""
-    clip_rng, offset_rng, speed_rng = streams
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, clip indices, time offsets, speeds and tints of a crowd (see ``crowd_stage``)."""
+    clip_rng, offset_rng, speed_rng, tint_rng = streams
     columns = int(np.ceil(np.sqrt(count)))
     index = np.arange(count)
     positions = np.zeros((count, 3))
@@ -278,25 +277,27 @@ def _crowd_layout(
     strides = [ground_displacement(model.skeleton, clip, np.array([clip.end]), "clip")[0] for clip in clips]
     widest = max(strides, key=lambda stride: float(np.abs(stride).max()), default=np.zeros(2))
     lanes = index % columns if abs(widest[1]) >= abs(widest[0]) else index // columns
-    lane_count = int(lanes.max()) + 1
+    drawn = index if clips_in_turn else lanes  # who draws a speed: each character, or each lane
     if not clips:
         clip_index = None
     elif clips_in_turn:
         clip_index = index % len(clips)
     else:
-        clip_index = clip_rng.integers(0, len(clips), lane_count)[lanes]
+        clip_index = clip_rng.integers(0, len(clips), int(lanes.max()) + 1)[lanes]
     longest = max((c.duration for c in clips), default=1.0) or 1.0
     offsets = offset_rng.uniform(0.0, longest, count)
-    speeds = speed_rng.uniform(0.85, 1.15, count if clips_in_turn else lane_count)
-    speeds = speeds if clips_in_turn else speeds[lanes]
-    if clips_in_turn and count == 1:  # one model viewed: its first clip from the start, as render plays it
-        offsets, speeds = np.zeros(1), np.ones(1)
+    speeds = speed_rng.uniform(0.85, 1.15, int(drawn.max()) + 1)[drawn]
+    tints = np.concatenate([tint_rng.uniform(0.55, 1.0, (count, 3)), np.ones((count, 1))], axis=1)
+    if (
+        clips_in_turn and count == 1
+    ):  # one model viewed: its first clip from the start, untinted, as render plays it
+        offsets, speeds, tints = np.zeros(1), np.ones(1), np.ones((1, 4))
     for number, clip in enumerate(clips):  # everyone on their spot at t = 0
         members = np.flatnonzero(clip_index == number)
         positions[np.ix_(members, [0, 2])] -= ground_displacement(
             model.skeleton, clip, offsets[members], mode
         )
-    return positions, clip_index, offsets, speeds
+    return positions, clip_index, offsets, speeds, tints
 
 
 def crowd_spacing(model: Model) -> float:

@@ -18,6 +18,7 @@ import numpy as np
 from player.animation.binding import PoseBinding
 from player.animation.clip import Clip
 from player.animation.looping import wrap_playhead
+from player.animation.root_motion import translated_nodes
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.animation.skinning import Skin, joint_matrices
@@ -493,11 +494,7 @@ class Stage:
         for group in character.groups:
             first = Sampler(group.clip, 1).sample(np.array([group.clip.start]))
             poses.append(group.binding.world_matrices(first)[0])
-            moved |= {
-                skeleton.index(t.target)
-                for t in group.clip.tracks
-                if t.path == "translation" and skeleton.has(t.target)
-            }
+            moved.update(translated_nodes(skeleton, group.clip))
         extent = (
             max(float(np.ptp(pose[:, :3, 3], axis=0).max()) for pose in poses) if skeleton.count > 1 else 1.0
         )
