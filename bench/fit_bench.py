@@ -94,13 +94,23 @@ def run(path: Path, tolerance: float, angle_tolerance: float, frames: int | None
     fitted, report = fit_clip(clip, tolerance, angle_tolerance)
     fit_seconds = time.perf_counter() - started
     started = time.perf_counter()
+    smoothed, smooth_report = fit_clip(clip, tolerance, angle_tolerance, smooth=True)
+    smooth_seconds = time.perf_counter() - started
+    started = time.perf_counter()
     decimated = rdp_clip(clip, tolerance, angle_tolerance)
     rdp_seconds = time.perf_counter() - started
 
     ours_errors, rdp_errors = sampled_errors(clip, fitted), sampled_errors(clip, decimated)
+    smooth_errors = sampled_errors(clip, smoothed)
     channels = []
-    for track, ours, rdp, entry in zip(
-        clip.tracks, fitted.tracks, decimated.tracks, report.channels, strict=True
+    for track, ours, smooth, rdp, entry, smooth_entry in zip(
+        clip.tracks,
+        fitted.tracks,
+        smoothed.tracks,
+        decimated.tracks,
+        report.channels,
+        smooth_report.channels,
+        strict=True,
     ):
         limit = angle_tolerance if track.path == "rotation" else tolerance
         channels.append(
@@ -110,19 +120,25 @@ def run(path: Path, tolerance: float, angle_tolerance: float, frames: int | None
                 "tolerance": limit,
                 "raw": entry.raw_samples,
                 "ours": ours.channel.key_count,
+                "smooth": smooth.channel.key_count,
                 "rdp": rdp.channel.key_count,
                 "ours_max_error": ours_errors[track.label],
+                "smooth_max_error": smooth_errors[track.label],
                 "rdp_max_error": rdp_errors[track.label],
                 "ours_rms_error": entry.rms_error,
                 "cuts": entry.cuts,
+                "ours_corners": entry.corners,
+                "smooth_corners": smooth_entry.corners,
                 "dimension": 4 if track.path == "rotation" else ours.channel.dimension,
             }
         )
     raw = sum(c["raw"] for c in channels)
     ours_keys = sum(c["ours"] for c in channels)
     rdp_keys = sum(c["rdp"] for c in channels)
+    smooth_keys = sum(c["smooth"] for c in channels)
     within = all(
-        c["ours_max_error"] <= c["tolerance"] and c["rdp_max_error"] <= c["tolerance"] for c in channels
+        max(c["ours_max_error"], c["smooth_max_error"], c["rdp_max_error"]) <= c["tolerance"]
+        for c in channels
     )
     kept, ratio = ours_keys / raw, rdp_keys / ours_keys
     return {
@@ -142,6 +158,17 @@ def run(path: Path, tolerance: float, angle_tolerance: float, frames: int | None
             "rms_error_units": report.rms_error("units"),
             "rms_error_deg": report.rms_error("deg"),
             "seconds": fit_seconds,
+            "corners": sum(c["ours_corners"] for c in channels),
+        },
+        # one tangent per key (C1): corners only where a rotation span had to take its chord
+        "smooth": {
+            "keys": smooth_keys,
+            "kept_fraction": smooth_keys / raw,
+            "floats": sum(3 * c["smooth"] * c["dimension"] for c in channels),
+            "max_error_units": smooth_report.max_error("units"),
+            "max_error_deg": smooth_report.max_error("deg"),
+            "seconds": smooth_seconds,
+            "corners": sum(c["smooth_corners"] for c in channels),
         },
         "rdp": {
             "keys": rdp_keys,
@@ -167,7 +194,21 @@ def run(path: Path, tolerance: float, angle_tolerance: float, frames: int | None
 
 def table(result: dict[str, object]) -> str:
     """The result as a text table: one row per channel, then the totals, times and targets."""
-    header = ("channel", "unit", "raw", "ours", "ours %", "rdp", "rdp %", "rdp/ours", "ours max", "rdp max")
+    header = (
+        "channel",
+        "unit",
+        "raw",
+        "ours",
+        "ours %",
+        "smooth",
+        "smooth %",
+        "rdp",
+        "rdp %",
+        "rdp/ours",
+        "ours max",
+        "smooth max",
+        "rdp max",
+    )
     rows = []
     for c in result["channels"]:
         rows.append(
@@ -177,14 +218,17 @@ def table(result: dict[str, object]) -> str:
                 str(c["raw"]),
                 str(c["ours"]),
                 f"{100 * c['ours'] / c['raw']:.1f}",
+                str(c["smooth"]),
+                f"{100 * c['smooth'] / c['raw']:.1f}",
                 str(c["rdp"]),
                 f"{100 * c['rdp'] / c['raw']:.1f}",
                 f"{c['rdp'] / c['ours']:.2f}",
                 f"{c['ours_max_error']:.5f}",
+                f"{c['smooth_max_error']:.5f}",
                 f"{c['rdp_max_error']:.5f}",
             )
         )
-    ours, rdp = result["ours"], result["rdp"]
+    ours, smooth, rdp = result["ours"], result["smooth"], result["rdp"]
     rows.append(
         (
             "total",
@@ -192,9 +236,12 @@ def table(result: dict[str, object]) -> str:
             str(result["raw_keys"]),
             str(ours["keys"]),
             f"{100 * ours['kept_fraction']:.1f}",
+            str(smooth["keys"]),
+            f"{100 * smooth['kept_fraction']:.1f}",
             str(rdp["keys"]),
             f"{100 * rdp['kept_fraction']:.1f}",
             f"{result['ratio_rdp_over_ours']:.2f}",
+            "",
             "",
             "",
         )
@@ -203,7 +250,8 @@ def table(result: dict[str, object]) -> str:
     targets = result["targets"]
     scope = "" if result["frames"] is None else f"; first {result['frames']} frames only"
     seconds = (
-        f"load {result['load_seconds']:.2f} s   fit {ours['seconds']:.2f} s   rdp {rdp['seconds']:.2f} s"
+        f"load {result['load_seconds']:.2f} s   fit {ours['seconds']:.2f} s   smooth fit"
+        f" {smooth['seconds']:.2f} s   rdp {rdp['seconds']:.2f} s"
     )
     lines += [
         "",
@@ -212,6 +260,9 @@ def table(result: dict[str, object]) -> str:
         f"   rdp: {rdp['max_error_units']:.6f} units, {rdp['max_error_deg']:.6f} deg"
         f"   (within tolerance: {'yes' if result['within_tolerance'] else 'NO'})",
         f"rms error  ours: {ours['rms_error_units']:.5f} units, {ours['rms_error_deg']:.5f} deg",
+        f"smooth (one tangent per key): max error {smooth['max_error_units']:.6f} units,"
+        f" {smooth['max_error_deg']:.6f} deg; keys with a velocity jump: ours {ours['corners']},"
+        f" smooth {smooth['corners']}",
         f"floats stored (value + tangents)  ours: {ours['floats']}   rdp: {rdp['floats']}",
         f"time  {seconds}",
         f"target kept <= {100 * targets['kept_at_most']:g}%: {'met' if targets['kept_met'] else 'NOT met'}"

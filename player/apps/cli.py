@@ -156,6 +156,11 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument(
         "--angle-tol", type=_positive, default=0.5, help="rotation tolerance in degrees (default 0.5)"
     )
+    fit.add_argument(
+        "--smooth",
+        action="store_true",
+        help="one tangent per key for both sides: curves without velocity jumps at keys (more keys)",
+    )
     fit.add_argument("--out", required=True, help="output .clip.json")
     fit.add_argument("--json", action="store_true", help="print the statistics as JSON")
     fit.add_argument(
@@ -471,7 +476,7 @@ def run_fit(arguments: argparse.Namespace) -> int:
             raise InvalidArgumentError(f"{arguments.file}: nothing to plot: the clip has no channels")
         select_tracks(clip.tracks, arguments.channel)
     try:
-        fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol)
+        fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol, smooth=arguments.smooth)
     except InvalidArgumentError as failure:  # the file's data cannot be fitted: name the file
         raise InvalidArgumentError(
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key

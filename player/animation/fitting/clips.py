@@ -11,7 +11,7 @@ from player.animation.baking import bake_samples, bake_times, keep_linear_slopes
 from player.animation.channel import Channel
 from player.animation.clip import ROTATION, Clip, Track
 from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
-from player.animation.fitting.inputs import optional_ratio, positive
+from player.animation.fitting.inputs import flag, optional_ratio, positive
 from player.animation.fitting.spans import interval_points
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
@@ -31,6 +31,7 @@ class ChannelFitReport:
     rms_error: float
     unit: str
     cuts: int = 0
+    corners: int = 0
 
     @property
     def label(self) -> str:
@@ -54,6 +55,7 @@ class ChannelFitReport:
             "max_error": self.max_error,
             "rms_error": self.rms_error,
             "cuts": self.cuts,
+            "corners": self.corners,
         }
 
 
@@ -127,6 +129,7 @@ def format_report(report: FitReport) -> str:
             f"{c.max_error:.4g}",
             f"{c.rms_error:.4g}",
             str(c.cuts),
+            str(c.corners),
         )
         for c in report.channels
     ]
@@ -144,6 +147,7 @@ def format_report(report: FitReport) -> str:
                     f"{report.max_error(unit):.4g}",
                     f"{report.rms_error(unit):.4g}",
                     str(sum(c.cuts for c in chosen)),
+                    str(sum(c.corners for c in chosen)),
                 )
             )
     rows.append(
@@ -156,9 +160,10 @@ def format_report(report: FitReport) -> str:
             "",
             "",
             str(sum(c.cuts for c in report.channels)),
+            str(sum(c.corners for c in report.channels)),
         )
     )
-    header = ("channel", "unit", "raw", "keys", "kept", "max err", "rms err", "cuts")
+    header = ("channel", "unit", "raw", "keys", "kept", "max err", "rms err", "cuts", "corners")
     widths = [max(len(row[i]) for row in [header, *rows]) for i in range(len(header))]
     lines = []
     for index, row in enumerate([header, *rows]):
@@ -206,6 +211,7 @@ def fit_clip(
     rate: float | None = None,
     *,
     cut_ratio: float | None = CUT_RATIO,
+    smooth: bool = False,
 ) -> tuple[Clip, FitReport]:
     """Every track of ``clip`` refitted as cubic keys within the tolerances; also the report.
 
@@ -215,6 +221,7 @@ def fit_clip(
     its range. Translation,
     scale and free channels use ``tolerance`` (scale too, as a plain distance between scale
     vectors); rotations ``angle_tolerance`` in degrees. Targets, paths and pre/post modes stay.
+    ``smooth=True`` gives every key one tangent for both sides (C1 curves, more keys).
     """
     if not isinstance(clip, Clip):
         raise InvalidArgumentError("fit_clip needs a Clip", field="clip")
@@ -222,10 +229,16 @@ def fit_clip(
     angle_tolerance = positive(angle_tolerance, "angle_tolerance")
     rate = None if rate is None else positive(rate, "rate")
     cut_ratio = optional_ratio(cut_ratio)
+    smooth = flag(smooth, "smooth")
     tracks, reports = [], []
     for track in clip.tracks:
         times, values = raw_samples(track.channel, rate)
-        modes = {"pre": track.channel.pre, "post": track.channel.post, "cut_ratio": cut_ratio}
+        modes = {
+            "pre": track.channel.pre,
+            "post": track.channel.post,
+            "cut_ratio": cut_ratio,
+            "smooth": smooth,
+        }
         try:
             if track.path == ROTATION:
                 fitted = fit_rotation_curve(times, values, angle_tolerance, **modes)
@@ -248,6 +261,7 @@ def fit_clip(
                 float(np.sqrt(np.mean(fitted.errors**2))),
                 unit,
                 fitted.cuts,
+                fitted.corners,
             )
         )
     report = FitReport(tuple(reports), tolerance, angle_tolerance)

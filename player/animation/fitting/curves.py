@@ -11,7 +11,11 @@ Algorithm (offline, per channel):
    stays within the tolerance at every raw sample inside it (exponential then binary search
    over the span end). Tangents come from the closed-form least squares of ``spans`` plus
    Lawson steps towards minimax; key values are the raw samples, in and out tangents are
-   independent, so the curve is C0 at keys (smooth where the data is).
+   independent, so the curve is C0 at keys (smooth where the data is). With ``smooth`` every
+   key has one tangent for both sides, the data's own velocity there (``velocities``), so the
+   curve is C1: spans have nothing left to fit and only the keys' places are chosen, which
+   takes more keys for the same tolerance. A rotation span of two adjacent samples that strays
+   from their arc takes the chord instead (a corner, counted), so the fit still ends.
 3. Verification: the finished ``Channel``/``RotationChannel`` is evaluated at every raw sample
    time; a span with a sample over the tolerance is split at its worst sample and both halves
    refitted, until none is (a span of two adjacent samples is exact, so this ends).
@@ -19,6 +23,7 @@ Algorithm (offline, per channel):
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,6 +31,7 @@ import numpy as np
 
 from player.animation.channel import Channel
 from player.animation.fitting.inputs import (
+    flag,
     optional_ratio,
     positive,
     sample_times,
@@ -36,8 +42,11 @@ from player.animation.fitting.spans import (
     SpanFit,
     fit_rotation_span,
     fit_vector_span,
+    fixed_rotation_span,
+    fixed_vector_span,
     interval_detours,
 )
+from player.animation.fitting.velocities import data_velocities
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
@@ -68,11 +77,23 @@ class Span:
 
 @dataclass(frozen=True)
 class FittedCurve:
-    """A fitted channel with its error at every raw sample and the number of cuts kept sharp."""
+    """A fitted channel with its error at every raw sample, the number of cuts kept sharp, and
+    of corners: inner keys (not at a cut) whose in and out tangents differ."""
 
     channel: Channel | RotationChannel
     errors: np.ndarray
     cuts: int
+    corners: int = 0
+
+
+def count_corners(spans: list[Span]) -> int:
+    """Keys between two spans, neither a cut, where the first span's in tangent is not the
+    second's out tangent (where the curve's velocity jumps)."""
+    return sum(
+        1
+        for before, after in itertools.pairwise(spans)
+        if not (before.cut or after.cut) and not np.array_equal(before.fit.tangent_in, after.fit.tangent_out)
+    )
 
 
 def detect_cuts(
@@ -191,25 +212,22 @@ def key_arrays(spans: list[Span], dimension: int) -> tuple[np.ndarray, np.ndarra
 
 def fit_loop(
     count: int,
-    steps: np.ndarray,
-    durations: np.ndarray,
+    cuts: np.ndarray,
     tolerance: float,
     target: float,
-    cut_ratio: float | None,
     fit: SpanFitter,
     cut_fit: Callable[[int], SpanFit],
     build: Callable[[list[Span]], Channel | RotationChannel],
     measure: Callable[[Channel | RotationChannel], np.ndarray],
 ) -> FittedCurve:
     """Plan spans, build the channel, verify every raw sample and split failing spans until none fails."""
-    cuts = detect_cuts(steps, tolerance, cut_ratio, durations)
     spans = plan_spans(fit, cut_fit, count, cuts, target)
     while True:
         channel = build(spans)
         errors = measure(channel)
         refined = refine(spans, errors, tolerance, fit, target)
         if refined is None:
-            return FittedCurve(channel, errors, len(cuts))
+            return FittedCurve(channel, errors, len(cuts), count_corners(spans))
         spans = refined
 
 
@@ -254,13 +272,25 @@ def fit_vector_curve(
     cut_ratio: float | None = CUT_RATIO,
     pre: str = "constant",
     post: str = "constant",
+    smooth: bool = False,
 ) -> FittedCurve:
-    """``fit_vector`` with the error at every raw sample and the number of cuts."""
+    """``fit_vector`` with the error at every raw sample and the numbers of cuts and corners."""
     times = sample_times(times)
     raw, scalar = sample_values(values, len(times))
     tolerance = positive(tolerance, "tolerance")
     cut_ratio = optional_ratio(cut_ratio)
+    smooth = flag(smooth, "smooth")
     count, dimension = raw.shape
+    cuts = detect_cuts(np.linalg.norm(np.diff(raw, axis=0), axis=1), tolerance, cut_ratio, np.diff(times))
+    if smooth:
+        velocities = data_velocities(times, raw, cuts)
+
+        def fit(a: int, b: int, target: float) -> SpanFit:
+            return fixed_vector_span(times, raw, velocities, a, b)
+    else:
+
+        def fit(a: int, b: int, target: float) -> SpanFit:
+            return fit_vector_span(times, raw, a, b, target)
 
     def build(spans: list[Span]) -> Channel:
         if not spans:
@@ -290,12 +320,10 @@ def fit_vector_curve(
 
     return fit_loop(
         count,
-        np.linalg.norm(np.diff(raw, axis=0), axis=1),
-        np.diff(times),
+        cuts,
         tolerance,
         tolerance * TARGET_MARGIN,
-        cut_ratio,
-        lambda a, b, target: fit_vector_span(times, raw, a, b, target),
+        fit,
         hold,
         build,
         lambda channel: vector_errors(channel, times, raw),
@@ -310,13 +338,27 @@ def fit_rotation_curve(
     cut_ratio: float | None = CUT_RATIO,
     pre: str = "constant",
     post: str = "constant",
+    smooth: bool = False,
 ) -> FittedCurve:
-    """``fit_rotation`` with the angle (degrees) at every raw sample and the number of cuts."""
+    """``fit_rotation`` with the angle (degrees) at every raw sample and the numbers of cuts
+    and corners."""
     times = sample_times(times)
     raw = quat.align_hemisphere(unit_quaternions(quaternions, len(times)))
     tolerance = positive(angle_tolerance_degrees, "angle_tolerance")
     cut_ratio = optional_ratio(cut_ratio)
+    smooth = flag(smooth, "smooth")
     count = len(times)
+    steps = np.degrees(quat.angle_between(raw[:-1], raw[1:]))
+    cuts = detect_cuts(steps, tolerance, cut_ratio, np.diff(times))
+    if smooth:
+        velocities = data_velocities(times, raw, cuts)
+
+        def fit(a: int, b: int, target: float) -> SpanFit:
+            return fixed_rotation_span(times, raw, velocities, a, b, target, VERIFY_CHECKS)
+    else:
+
+        def fit(a: int, b: int, target: float) -> SpanFit:
+            return fit_rotation_span(times, raw, a, b, target)
 
     def build(spans: list[Span]) -> RotationChannel:
         if not spans:
@@ -340,12 +382,10 @@ def fit_rotation_curve(
 
     return fit_loop(
         count,
-        np.degrees(quat.angle_between(raw[:-1], raw[1:])),
-        np.diff(times),
+        cuts,
         tolerance,
         np.radians(tolerance) * TARGET_MARGIN,
-        cut_ratio,
-        lambda a, b, target: fit_rotation_span(times, raw, a, b, target),
+        fit,
         ease,
         build,
         lambda channel: rotation_fit_errors(channel, times, raw),
@@ -360,14 +400,17 @@ def fit_vector(
     cut_ratio: float | None = CUT_RATIO,
     pre: str = "constant",
     post: str = "constant",
+    smooth: bool = False,
 ) -> Channel:
     """A ``Channel`` of cubic Hermite keys within ``tolerance`` (Euclidean) of every raw sample.
 
     ``values`` (S,) gives a scalar channel, (S, D) a vector one; keys are a subset of the
     sample times (the first and last always) with ``fixed`` in/out tangents. ``cut_ratio=None``
-    turns cut detection off.
+    turns cut detection off; ``smooth=True`` gives each key one tangent (C1 but at cuts).
     """
-    return fit_vector_curve(times, values, tolerance, cut_ratio=cut_ratio, pre=pre, post=post).channel
+    return fit_vector_curve(
+        times, values, tolerance, cut_ratio=cut_ratio, pre=pre, post=post, smooth=smooth
+    ).channel
 
 
 def fit_rotation(
@@ -378,12 +421,14 @@ def fit_rotation(
     cut_ratio: float | None = CUT_RATIO,
     pre: str = "constant",
     post: str = "constant",
+    smooth: bool = False,
 ) -> RotationChannel:
     """A ``cubic`` ``RotationChannel`` within ``angle_tolerance_degrees`` of every raw rotation.
 
     ``quaternions`` (S, 4), x, y, z, w, are normalized and hemisphere-aligned first; the bound
-    is the true angle between the normalized fitted and the raw rotation.
+    is the true angle between the normalized fitted and the raw rotation. ``smooth=True`` gives
+    each key one tangent (C1 but at cuts and the corners ``FittedCurve.corners`` counts).
     """
     return fit_rotation_curve(
-        times, quaternions, angle_tolerance_degrees, cut_ratio=cut_ratio, pre=pre, post=post
+        times, quaternions, angle_tolerance_degrees, cut_ratio=cut_ratio, pre=pre, post=post, smooth=smooth
     ).channel

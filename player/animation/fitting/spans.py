@@ -12,7 +12,7 @@ removes the radial part), which makes an 8×8 system; errors are the true angles
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -199,9 +199,9 @@ def arc_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> n
     return np.minimum(*nearest)
 
 
-def detour_angle(span: _Span, m: np.ndarray) -> float:
+def detour_angle(span: _Span, m: np.ndarray, checks: int = ARC_CHECKS) -> float:
     """How far (radians) the normalized curve strays from the arcs joining consecutive samples,
-    measured at ``ARC_CHECKS`` points inside each interval. The component-wise cubic can pass
+    measured at ``checks`` points inside each interval. The component-wise cubic can pass
     near zero length between two samples it fits and swing round there (72° off between two
     walk samples fitted within 0.5°, 15° at u = 0.9 of another where the midpoint was 0.2°
     off); counting this in the span's error keeps the tolerance between samples too."""
@@ -212,7 +212,7 @@ def detour_angle(span: _Span, m: np.ndarray) -> float:
         h00, h01, h10, h11 = hermite_basis(u)
         return h00[:, None] * span.p0 + h01[:, None] * span.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
 
-    return float(interval_detours(curve, ends, points, ARC_CHECKS).max())
+    return float(interval_detours(curve, ends, points, checks).max())
 
 
 def interval_detours(
@@ -262,3 +262,43 @@ def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int
             break
         lawson = lawson_weights(lawson, errors)
     return span.result(best_m, best_error)
+
+
+def fixed_vector_span(
+    times: np.ndarray, values: np.ndarray, velocities: np.ndarray, a: int, b: int
+) -> SpanFit:
+    """Span [a, b] with the given tangents (``velocities`` at its keys, value per second) and
+    its max Euclidean error at the samples inside: a smooth fit's span, where nothing is free."""
+    span = _Span(times, values, a, b)
+    fit = SpanFit(velocities[a], velocities[b], 0.0)
+    if b - a < 2:
+        return fit
+    m = np.stack([velocities[a], velocities[b]]) * span.duration
+    return replace(fit, max_error=float(np.linalg.norm(span.curve(m) - span.samples, axis=1).max()))
+
+
+def fixed_rotation_span(
+    times: np.ndarray,
+    quaternions: np.ndarray,
+    velocities: np.ndarray,
+    a: int,
+    b: int,
+    target: float,
+    adjacent_checks: int,
+) -> SpanFit:
+    """Span [a, b] of a smooth rotation fit with the given component tangents, and its max angle.
+
+    The error counts the detour between samples, as ``fit_rotation_span``'s does. A span of two
+    adjacent samples whose detour is over ``target`` (measured at ``adjacent_checks`` points,
+    those of the final verification) gives up the shared tangents for the chord, which follows
+    the arc exactly: the one place a smooth fit keeps a corner, so that every fit ends.
+    """
+    span = _Span(times, quaternions, a, b)
+    m = np.stack([velocities[a], velocities[b]]) * span.duration
+    if b - a < 2:
+        error = detour_angle(span, m, adjacent_checks)
+        if error > target:
+            return span.linear()
+    else:
+        error = max(quaternion_angles(span.curve(m), span.samples).max(), detour_angle(span, m))
+    return SpanFit(velocities[a], velocities[b], error)  # as given: m / duration would round
