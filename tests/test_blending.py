@@ -61,16 +61,27 @@ def glass() -> MeshData:
     return MeshData("glass", positions, normals, indices, base_color=(1.0, 1.0, 1.0, 0.5), alpha_mode="BLEND")
 
 
-def picture(
-    ctx, panes: list[tuple[float, float]], tints: list[tuple[float, float, float, float]]
-) -> np.ndarray:
-    """Overlapping glass quads at (x, z) ``panes`` with ``tints``, seen from the front."""
+def glass_stage(
+    panes: list[tuple[float, float]], tints: list[tuple[float, float, float, float]], eye: np.ndarray = EYE
+) -> Stage:
+    """Glass quads at (x, z) ``panes`` with ``tints`` (one character), seen from ``eye``."""
     still = Clip("still", [Track("pane", "translation", Channel([0.0, 1.0], [[0, 0, 0], [0, 0, 0]]))])
     model = Model("glass.glb", Skeleton(["pane"], [-1]), {}, [glass()], {0: [0]})
-    stage = Stage(camera_position=EYE, camera_target=TARGET)
+    stage = Stage(camera_position=eye, camera_target=TARGET)
     positions = np.array([[x, 0.0, z] for x, z in panes])
     stage.add_character(model, [still], positions=positions, tints=np.array(tints))
-    return next(render_images(stage, np.array([0.0]), (80, 60), 0, ctx=ctx))
+    return stage
+
+
+def picture(
+    ctx,
+    panes: list[tuple[float, float]],
+    tints: list[tuple[float, float, float, float]],
+    gpu_animation: bool = False,
+) -> np.ndarray:
+    """Overlapping glass quads at (x, z) ``panes`` with ``tints``, seen from the front."""
+    stage = glass_stage(panes, tints)
+    return next(render_images(stage, np.array([0.0]), (80, 60), 0, ctx=ctx, gpu_animation=gpu_animation))
 
 
 def test_a_blended_crowd_looks_the_same_whatever_the_instance_order(
@@ -90,6 +101,45 @@ def test_a_blended_crowd_looks_the_same_whatever_the_instance_order(
     unsorted = picture(ctx, [near, far], [red, blue])
     assert np.abs(unsorted.astype(int) - near_first.astype(int)).max() > 20
     assert unsorted[25, 40, 2] > unsorted[25, 40, 0]  # blue over red
+
+
+def test_the_gpu_path_draws_a_blended_crowd_farthest_first_too(ctx) -> None:
+    """The GPU writes the instances' rows, so the CPU cannot reorder them after: the animator
+    gives each instance its row farthest first (before, the near pane added first was drawn
+    first and the far one blended over it: 44 levels off the CPU's picture)."""
+    red, blue = (1.0, 0.1, 0.1, 1.0), (0.1, 0.2, 1.0, 1.0)
+    near, far = (0.0, 0.0), (0.3, -1.0)
+    cpu = picture(ctx, [near, far], [red, blue])
+    for panes, tints in (([near, far], [red, blue]), ([far, near], [blue, red])):
+        np.testing.assert_array_equal(picture(ctx, panes, tints, gpu_animation=True), cpu)
+    assert ctx.error == "GL_NO_ERROR"
+
+
+def test_gpu_rows_follow_the_camera_round(ctx) -> None:
+    """Seen from behind, the other pane is the far one: its row comes first, with its tint."""
+    from player.rendering.camera import Camera
+    from player.rendering.gpu_animation import GpuStageAnimator
+    from player.rendering.renderer import Renderer
+
+    red, blue = (1.0, 0.1, 0.1, 1.0), (0.1, 0.2, 1.0, 1.0)
+    stage = glass_stage([(0.0, 0.0), (0.3, -1.0)], [red, blue])
+    renderer = Renderer(ctx, (32, 24), 0)
+    animator = None
+    try:
+        animator = GpuStageAnimator(renderer, stage)
+        mesh = renderer.gpu_mesh(stage, 0)
+        behind = np.array([0.0, 0.6, -5.0])
+        for eye, first_z, first_red in ((EYE, -1.0, False), (behind, 0.0, True), (EYE, -1.0, False)):
+            animator.batches(0.0, Camera.looking(eye, TARGET))
+            ctx.finish()
+            rows = np.frombuffer(mesh.instances.read(), dtype=np.float32)[: 2 * 12].reshape(2, 3, 4)
+            tints = np.frombuffer(mesh.tints.read(), dtype=np.float32)[:8].reshape(2, 4)
+            assert rows[0, 2, 3] == first_z  # the first row drawn stands farthest
+            assert (tints[0, 0] > tints[0, 2]) == first_red  # and keeps its own tint
+    finally:
+        if animator is not None:
+            animator.release()
+        renderer.release()
 
 
 def test_a_failing_blended_draw_leaves_depth_writes_on(ctx, monkeypatch: pytest.MonkeyPatch) -> None:

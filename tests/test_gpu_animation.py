@@ -474,6 +474,16 @@ def test_rows_are_placement_times_world_and_tints_survive_a_grown_buffer(ctx) ->
         matrices, row_tints = crowd.read_rows(target)
         assert_matrices_close(matrices, expected.reshape(-1, 4, 4))
         assert_close(row_tints, np.repeat(tints[np.argsort(slots)], len(nodes), axis=0), 1e-6)
+    slots = slots[::-1].copy()  # a new draw order (blending): rows and their tints move with it
+    crowd.set_slots(slots)
+    expected[slots] = placement[:, None] @ world[:, nodes]
+    crowd.update(t)
+    matrices, row_tints = crowd.read_rows(target)
+    assert_matrices_close(matrices, expected.reshape(-1, 4, 4))
+    assert_close(row_tints, np.repeat(tints[np.argsort(slots)], len(nodes), axis=0), 1e-6)
+    for bad in ([0] * count, np.arange(count + 1), np.arange(count) + 1):
+        with pytest.raises(InvalidArgumentError, match="slots"):
+            crowd.set_slots(bad)
     for obj in (crowd, crowd.clip, mesh, program):
         obj.release()
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -221,8 +222,8 @@ def render_images(
             from player.rendering.gpu_animation import GpuStageAnimator
 
             animator = GpuStageAnimator(renderer, stage)
-        batches = stage.batches if animator is None else animator.batches
         camera, ground = frame_view(stage, framed_times(stage, times), renderer.aspect)
+        batches = stage.batches if animator is None else partial(animator.batches, camera=camera)
         steps = times
         if progress and len(times) > 1:
             from tqdm import tqdm

@@ -223,8 +223,11 @@ class PlayerWindow:
                 self._view_framed_box()
             else:  # from now on, as F frames
                 self._frame_camera()
-        batches = self.stage.batches if self.animator is None else self.animator.batches
-        self.renderer.render(self.stage, batches(self.time), self.camera, self.ground)
+        if self.animator is None:
+            batches = self.stage.batches(self.time)
+        else:  # the camera: blended instances drawn farthest first from where it is now
+            batches = self.animator.batches(self.time, self.camera)
+        self.renderer.render(self.stage, batches, self.camera, self.ground)
         self.renderer.present(self.ctx.screen, size)
         self.glfw.swap_buffers(self.window)
         self.frames += 1

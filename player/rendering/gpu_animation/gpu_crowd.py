@@ -117,12 +117,8 @@ class GpuCrowd:
                 field="placement",
             )
         tints = _float_array(tints, (self.count, 4), "tints")
-        slots = np.arange(self.count) if slots is None else _int_array(slots, "slots")
         self.slot_count = self.count if slot_count is None else int(slot_count)
-        if len(slots) != self.count or len(np.unique(slots)) != self.count:
-            raise InvalidArgumentError(f"slots must be {self.count} distinct integers", field="slots")
-        if slots.min() < 0 or slots.max() >= self.slot_count:
-            raise InvalidArgumentError(f"slots must lie in 0 .. {self.slot_count - 1}", field="slots")
+        slots = self._checked_slots(np.arange(self.count) if slots is None else slots)
         ctx = self.ctx
         self.targets: list[MeshTarget] = []
         self._written = {"pose": True, "world": True}  # which buffers hold the last update's values
@@ -138,6 +134,23 @@ class GpuCrowd:
         except BaseException:
             self.release()
             raise
+
+    def _checked_slots(self, slots: object) -> np.ndarray:
+        """``slots`` as N distinct integers in 0 .. slot_count - 1, else ``InvalidArgumentError``."""
+        slots = _int_array(slots, "slots")
+        if len(slots) != self.count or len(np.unique(slots)) != self.count:
+            raise InvalidArgumentError(f"slots must be {self.count} distinct integers", field="slots")
+        if slots.min() < 0 or slots.max() >= self.slot_count:
+            raise InvalidArgumentError(f"slots must lie in 0 .. {self.slot_count - 1}", field="slots")
+        return slots
+
+    def set_slots(self, slots: object) -> None:
+        """Draw instance i as row ``slots[i]`` from the next update on (a new draw order, e.g.
+        farthest first for blending): the slots are written, and the rows' tints again then."""
+        slots = self._checked_slots(slots)
+        self.slots.write(slots.astype(np.int32).tobytes())
+        for target in self.targets:
+            target.tinted = -1  # stale: the next update writes them at the new slots
 
     def add_mesh(
         self, mesh: GpuMesh, nodes: Sequence[int] | np.ndarray, skin: Skin | None = None

@@ -17,6 +17,7 @@ from player.animation.looping import wrap_playhead
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.errors import InvalidArgumentError, TimeRangeError
+from player.rendering.blending import farthest_first
 from player.rendering.gpu_animation.compute import draw_barriers, require_compute
 from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_animation.gpu_crowd import GpuCrowd
@@ -25,6 +26,7 @@ from player.rendering.stage import frame_time
 from player.rendering.winding import FRONT, VARIES
 
 if TYPE_CHECKING:
+    from player.rendering.camera import Camera
     from player.rendering.renderer import Renderer
     from player.rendering.stage import Character, MeshBatch, Stage
 
@@ -79,6 +81,23 @@ class _GpuCharacter:
     #: Per clip group, its free channels on the CPU for two instances (``GpuStageAnimator._parts``),
     #: or None.
     free: list[Sampler | None]
+    #: Whether any of its meshes blends (its instances' rows then go farthest first).
+    blended: bool = False
+    #: The row each instance was last drawn as (``slots``): its rank, farthest first; None: as added.
+    ranks: np.ndarray | None = None
+
+    def order_for(self, camera: Camera) -> None:
+        """Write a blended character's instances farthest first from ``camera`` (by where each
+        stands), as the CPU path orders its blended instances; only when the order changed."""
+        ranks = np.empty(self.character.count, dtype=np.int64)
+        ranks[farthest_first(self.character.positions, camera.position, camera.target)] = np.arange(
+            self.character.count
+        )
+        if self.ranks is not None and np.array_equal(ranks, self.ranks):
+            return
+        for group, crowd in zip(self.character.groups, self.crowds, strict=True):
+            crowd.set_slots(ranks[group.members])
+        self.ranks = ranks
 
 
 class GpuStageAnimator:
@@ -164,19 +183,24 @@ class GpuStageAnimator:
             winding = character.mesh_windings.get(mesh, FRONT)
             batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph, winding, center))
         free = [self._parts(group.clip)[1] for group in character.groups]
-        return _GpuCharacter(character, crowds, batches, free)
+        blended = any(
+            getattr(renderer.gpu_mesh(self.stage, mesh).mesh, "alpha_mode", "OPAQUE") == "BLEND"
+            for mesh, _ in character.mesh_nodes
+        )
+        return _GpuCharacter(character, crowds, batches, free, blended)
 
-    def batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
+    def batches(self, t: float, camera: Camera | None = None) -> list[MeshBatch | PreparedBatch]:
         """Every draw of the frame at time ``t``: GPU-animated characters dispatched, the rest
         sampled. As ``Stage.batches``: ``t`` is one finite number, and a ``TimeRangeError``
-        names ``t`` itself, not the clip times it maps to."""
+        names ``t`` itself, not the clip times it maps to. With the frame's ``camera``, blended
+        characters' instances are drawn farthest first (without, in the order last drawn)."""
         t = frame_time(t)
         try:
-            return self._batches(t)
+            return self._batches(t, camera)
         except TimeRangeError as failure:
             raise failure.at(t) from None
 
-    def _batches(self, t: float) -> list[MeshBatch | PreparedBatch]:
+    def _batches(self, t: float, camera: Camera | None) -> list[MeshBatch | PreparedBatch]:
         """``batches`` at a checked time."""
         out: list[MeshBatch | PreparedBatch] = []
         animated = False
@@ -184,6 +208,8 @@ class GpuStageAnimator:
             if not isinstance(entry, _GpuCharacter):
                 out += entry.batches(t, self.stage.loop)
                 continue
+            if entry.blended and camera is not None:
+                entry.order_for(camera)
             character = entry.character
             for group, crowd, free in zip(character.groups, entry.crowds, entry.free, strict=True):
                 members = group.members
