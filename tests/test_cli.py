@@ -131,6 +131,81 @@ def test_info_of_bvh_and_clip_files(wave_clip_path: Path) -> None:
     assert {t["path"] for t in clip["tracks"]} == {"translation", "rotation", "blink", "scale"}
 
 
+CUBE = SAMPLES / "gltf" / "AnimatedCube" / "glTF" / "AnimatedCube.gltf"  # external PNG textures
+DUCK = SAMPLES / "gltf" / "Duck" / "glTF-Binary" / "Duck.glb"  # a PNG in a bufferView
+
+
+def _refuse_decoding(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make decoding any image's pixels fail the test (Pillow decodes in ``load``; opening
+    reads only the header)."""
+    from PIL import Image, ImageFile
+
+    def refuse(*_: object) -> None:
+        raise AssertionError("player info decoded an image's pixels")
+
+    monkeypatch.setattr(Image.Image, "load", refuse)
+    monkeypatch.setattr(ImageFile.ImageFile, "load", refuse)
+
+
+@pytest.mark.parametrize(
+    ("path", "expected"),
+    [
+        (
+            CUBE,
+            f"{CUBE} (gltf)\n  1 nodes, 1 meshes, 1 primitives, 0 skins\n"
+            "  animation 'animation_AnimatedCube': 2 s, 1 channels, LINEAR\n",
+        ),
+        (DUCK, f"{DUCK} (glb)\n  3 nodes, 1 meshes, 1 primitives, 0 skins\n"),
+    ],
+    ids=["external PNG", "PNG in the GLB"],
+)
+def test_info_decodes_no_texture_pixels(
+    path: Path, expected: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """info reports structure, but it decoded every texture (an 8192 x 8192 PNG: 3 s, 1.2 GB);
+    it prints the same without decoding any."""
+    _refuse_decoding(monkeypatch)
+    assert main(["info", str(path)]) == 0
+    assert capsys.readouterr().out == expected
+    assert main(["info", str(DUCK), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {
+        "file": str(DUCK),
+        "kind": "glb",
+        "nodes": 3,
+        "meshes": 1,
+        "primitives": 1,
+        "skins": 0,
+        "skipped_primitives": [],
+        "animations": [],
+    }
+
+
+def test_info_still_checks_images_and_textures(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """Without decoding, info refuses what loading refuses from an image's header (the pixel
+    budget) and a texture its primitive has no UVs for."""
+    from player.loaders.gltf import materials
+
+    _refuse_decoding(monkeypatch)
+    monkeypatch.setattr(materials, "MAX_IMAGE_PIXELS", 1000)
+    assert main(["info", str(DUCK)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and error.startswith(f"player: error: {DUCK}: images[0]: ")
+    assert error.endswith("the file's images add up to more than 1000 pixels\n")
+    monkeypatch.undo()
+    _refuse_decoding(monkeypatch)
+    for name in ("AnimatedCube.bin", "AnimatedCube_BaseColor.png", "AnimatedCube_MetallicRoughness.png"):
+        (tmp_path / name).write_bytes((CUBE.parent / name).read_bytes())
+    document = json.loads(CUBE.read_text())
+    del document["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]
+    path = tmp_path / "no_uvs.gltf"
+    path.write_text(json.dumps(document))
+    assert main(["info", str(path)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and str(path) in error and "has no TEXCOORD_0" in error
+
+
 def _trs(translation: list, rotation: list, scale: list) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 

@@ -261,6 +261,26 @@ def test_texture_without_its_coordinates_is_refused(tmp_path: Path, texcoord: in
         load(tmp_path, doc)
 
 
+def test_images_undecoded_keep_their_shape(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``decode_images=False`` (``player info``): each texture is a read-only all-zero view of the
+    image's shape, and Pillow reads only the header."""
+    from PIL import ImageFile
+
+    doc = Doc()
+    textured(doc, {}, None, Image.new("RGB", (5, 3), (200, 100, 50)))
+    path = doc.write(tmp_path / "m.gltf")
+    decoded = load_gltf(path).meshes[0].texture
+    assert decoded.shape == (3, 5, 4) and (decoded[..., 0] == 200).all()
+
+    def refuse(*_: object) -> None:
+        raise AssertionError("decoded")
+
+    monkeypatch.setattr(ImageFile.ImageFile, "load", refuse)
+    stand_in = load_gltf(path, decode_images=False).meshes[0].texture
+    assert stand_in.shape == (3, 5, 4) and stand_in.dtype == np.uint8
+    assert not stand_in.any() and not stand_in.flags.writeable and stand_in.strides[:2] == (0, 0)
+
+
 def test_sixteen_bit_grey_texture_keeps_its_levels(tmp_path: Path) -> None:
     # Pillow opens 16-bit grey PNGs as I;16; convert("RGBA") would clip every level above 255 to white.
     levels = np.array([[0, 32768], [65535, 1000]], dtype=np.uint16)

@@ -30,7 +30,7 @@ from player.animation.warm_up import warm_up
 from player.atomic_write import check_replaceable
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
-from player.loaders.files import choose_clip, load_clips
+from player.loaders.files import choose_clip, file_kind, load_clips
 from player.loaders.model import Model
 from player.rendering.stage import Stage
 
@@ -331,8 +331,15 @@ def clip_summary(clip: Clip) -> dict[str, Any]:
 
 
 def file_summary(path: str) -> dict[str, Any]:
-    """What ``player info`` reports for any supported file."""
-    model, clips = load_clips(path)
+    """What ``player info`` reports for any supported file (a glTF file's images are checked
+    from their headers, not decoded: nothing here reports pixels)."""
+    if file_kind(path) == "gltf":
+        from player.loaders.gltf import load_gltf
+
+        model: Model | None = load_gltf(path, decode_images=False)
+        clips = dict(model.clips)
+    else:
+        model, clips = load_clips(path)
     if model is None:
         clip = next(iter(clips.values()))
         return {"file": path, "kind": "clip", **clip_summary(clip)}

@@ -43,28 +43,30 @@ class GltfModel(Model):
     info: GltfInfo = field(default_factory=GltfInfo)
 
 
-def load_gltf(path: str | os.PathLike[str]) -> GltfModel:
+def load_gltf(path: str | os.PathLike[str], *, decode_images: bool = True) -> GltfModel:
     """Load a glTF 2.0 file: skeleton of every node, one clip per animation, mesh primitives, skins.
 
     Malformed input raises ``GltfFormatError`` (naming the file and the field), a missing or
-    unreadable file ``FileReadError``.
+    unreadable file ``FileReadError``. With ``decode_images=False`` (summaries: ``player info``)
+    each image's header is read and checked but not its pixels: every texture is a read-only
+    all-zero array of the image's shape.
     """
     path = as_path(path)
     try:
         document = load_document(path)
-        return build_model(document)
+        return build_model(document, decode_images)
     except MemoryError:
         raise GltfFormatError(str(path), "", "the file needs more memory than is available") from None
 
 
-def build_model(document: GltfDocument) -> GltfModel:
-    """The model of a parsed document."""
+def build_model(document: GltfDocument, decode_images: bool = True) -> GltfModel:
+    """The model of a parsed document (``decode_images``: see ``load_gltf``)."""
     names = node_names(document)
     skeleton = load_skeleton(document, names)
     roots = scene_roots(document, parent_indices(document))
     shown = scene_members(document, roots, skeleton.parents)  # nodes of other scenes are not drawn
     animations = load_animations(document, names)
-    meshes = load_meshes(document)
+    meshes = load_meshes(document, decode_images)
     for loaded in animations:  # animated morph weights, at their largest key
         for track in loaded.clip.tracks:
             node = names.index(track.target) if track.path == "weights" else None

@@ -4,7 +4,8 @@ Absent fields take the glTF 2.0 defaults (§5.19): alphaMode ``OPAQUE``, alphaCu
 doubleSided false, base colour factor (1, 1, 1, 1). The sampler is the one of the
 ``baseColorTexture``'s texture: wrapS/wrapT default to REPEAT (10497), an undefined
 magFilter/minFilter stays None (the renderer picks). Unknown enum values raise, naming the field
-(``samplers[0].wrapS``). Images are decoded once each with Pillow to RGBA uint8, rows top first.
+(``samplers[0].wrapS``). Images are decoded once each with Pillow to RGBA uint8, rows top first;
+``Textures(document, decode=False)`` reads only their headers (for summaries).
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ from __future__ import annotations
 import io
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -41,6 +44,7 @@ MIN_FILTERS = {
     LINEAR_MIPMAP_LINEAR: "LINEAR_MIPMAP_LINEAR",
 }
 WRAP_MODES = {CLAMP_TO_EDGE: "CLAMP_TO_EDGE", MIRRORED_REPEAT: "MIRRORED_REPEAT", REPEAT: "REPEAT"}
+T = TypeVar("T")
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,16 +62,27 @@ class Material:
 
 
 class Textures:
-    """Decodes each image once (Pillow), shared by every primitive whose material uses it."""
+    """Decodes each image once (Pillow), shared by every primitive whose material uses it.
 
-    def __init__(self, document: GltfDocument) -> None:
+    With ``decode=False`` each image is only opened (its bytes fetched, its header read and
+    checked as for decoding: format, size, the pixel limits) and stands in as a read-only
+    all-zero (H, W, 4) view without memory behind it: ``player info`` reports structure, and
+    decoding a large texture took seconds and gigabytes.
+    """
+
+    def __init__(self, document: GltfDocument, decode: bool = True) -> None:
         self.document = document
+        self.decode = decode
         self.decoded: dict[int, np.ndarray] = {}
 
     def image(self, index: int) -> np.ndarray:
-        """Image ``index`` as (H, W, 4) uint8 RGBA."""
+        """Image ``index`` as (H, W, 4) uint8 RGBA (all zeros, read-only, when not decoding)."""
         if index not in self.decoded:
-            self.decoded[index] = decode_image(self.document, index)
+            if self.decode:
+                self.decoded[index] = decode_image(self.document, index)
+            else:
+                height, width = open_image(self.document, index, lambda picture: picture.size[::-1])
+                self.decoded[index] = np.broadcast_to(np.zeros(4, dtype=np.uint8), (height, width, 4))
         return self.decoded[index]
 
 
@@ -162,6 +177,13 @@ def image_bytes(document: GltfDocument, index: int) -> bytes:
 
 def decode_image(document: GltfDocument, index: int) -> np.ndarray:
     """Image ``index`` decoded with Pillow to (H, W, 4) uint8 RGBA; undecodable data raises."""
+    return open_image(document, index, lambda picture: np.array(rgba_pixels(picture)))
+
+
+def open_image(document: GltfDocument, index: int, use: Callable[[Any], T]) -> T:
+    """``use`` applied to image ``index`` opened with Pillow (lazily: only its header is read
+    until ``use`` asks for pixels), after the checks every image gets (bytes, format, size,
+    the file's pixel budget); what Pillow cannot read, in the header or in ``use``, raises."""
     where = f"images[{index}]"
     data = image_bytes(document, index)
     try:
@@ -179,7 +201,7 @@ def decode_image(document: GltfDocument, index: int) -> np.ndarray:
                     where,
                     f"the file's images add up to more than {MAX_IMAGE_PIXELS} pixels",
                 )
-                return np.array(rgba_pixels(picture))
+                return use(picture)
     except (
         OSError,
         ValueError,

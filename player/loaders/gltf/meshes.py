@@ -112,10 +112,10 @@ class LoadedMeshes:
         return result
 
 
-def load_meshes(document: GltfDocument) -> LoadedMeshes:
-    """Every mesh's primitives, in file order."""
+def load_meshes(document: GltfDocument, decode_images: bool = True) -> LoadedMeshes:
+    """Every mesh's primitives, in file order (``decode_images``: see ``Textures``)."""
     loaded = LoadedMeshes()
-    textures = Textures(document)
+    textures = Textures(document, decode=decode_images)
     for m, mesh in enumerate(document.items("meshes")):
         primitives = mesh.list("primitives", min_items=1)
         base = mesh.string("name", "") or f"mesh{m}"
