@@ -163,6 +163,44 @@ def test_times_beyond_float32_are_refused_on_both_paths(
     frame_view(stage, [1e5], 1.0)  # far, but drawable
 
 
+def _moving_clip(path: Path, start: list[float], end: list[float]) -> Path:
+    """A clip file moving the robot's root from ``start`` to ``end`` over 1 s, then on (linear)."""
+    keys = [{"time": 0, "value": start}, {"time": 1, "value": end}]
+    channel = {"target": "root", "path": "translation", "keys": keys, "post": "linear"}
+    path.write_text(json.dumps({"format": "player.clip", "version": 1, "channels": [channel]}))
+    return path
+
+
+def test_characters_beyond_float32_name_where_they_come_from(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """Characters "beyond the ±3.4e38 that float32 drawing holds" were refused naming no file;
+    now the clip file on its model (render, crowd) or the scene and which of its characters."""
+    robot = asset_path("models/robot.glb")
+    drift = _moving_clip(tmp_path / "drift.clip.json", [0, 0, 0], [1, 0, 0])
+    still = _moving_clip(tmp_path / "still.clip.json", [0, 0, 0], [0, 0, 0])
+    out = str(tmp_path / "out.png")
+    beyond = "at the times rendered (from 1e+39 to 1e+39 s) characters are beyond the ±3.4e38"
+    error = fails_cleanly(capsys, "render", str(drift), "--time", "1e39", *SIZE, "--out", out)
+    assert error.startswith(f"player: error: {drift} on {robot}: {beyond}"), error
+    crowd = ["crowd", "--headless", "--count", "2", "--clip", str(drift), "--time", "1e39"]
+    error = fails_cleanly(capsys, *crowd, *SIZE, "--out", out)
+    assert error.startswith(f"player: error: {drift} on {robot}: {beyond}"), error
+    scene = tmp_path / "two.scene.toml"
+    scene.write_text(
+        'format = "player.scene"\nversion = 1\n'
+        f'[[characters]]\nmodel = "{robot}"\nclips = ["{still.name}"]\ncount = 1\n'
+        f'[[characters]]\nmodel = "{robot}"\nclips = ["{drift.name}"]\ncount = 2\n'
+    )
+    error = fails_cleanly(capsys, "render", str(scene), "--time", "1e39", *SIZE, "--out", out)
+    assert error.startswith(f"player: error: {scene}: characters[1]: {beyond}"), error  # not [0]
+    far = _moving_clip(tmp_path / "far.clip.json", [1e10, 0, 0], [1e10, 0, 0])  # the sibling check
+    error = fails_cleanly(capsys, "render", str(far), "--time", "0", *SIZE, "--out", out)
+    assert error.startswith(f"player: error: {far} on {robot}: at the times rendered"), error
+    assert "stand 1e+10 from the origin" in error
+    assert not list(tmp_path.glob("*.png"))
+
+
 def test_model_clips_repeat_by_default_and_hold_with_loop_clip(
     capsys: pytest.CaptureFixture, tmp_path: Path
 ) -> None:

@@ -20,7 +20,7 @@ from player.animation.validation import FLOAT32_MAX, as_float_array
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.rendering.camera import Camera
 from player.rendering.renderer import Renderer
-from player.rendering.stage import Stage
+from player.rendering.stage import Character, Stage
 
 if TYPE_CHECKING:
     import moderngl
@@ -131,26 +131,49 @@ def framed_bounds(stage: Stage, times: np.ndarray) -> tuple[np.ndarray, np.ndarr
     rendered = (
         f"at the times rendered (from {np.min(times):g} to {np.max(times):g} s)"  # as the user gave them
     )
+    samples = framing_times(times, framing_samples(stage))
     try:
-        low, high = stage.bounds(framing_times(times, framing_samples(stage)))
+        low, high = stage.bounds(samples)
     except TimeRangeError as failure:  # named by the times rendered, not those framing samples
         raise TimeRangeError(f"{rendered}: {failure.reason}").at(times) from None
-    magnitude = float(np.abs(np.concatenate([low, high])).max(initial=0.0))
+    magnitude = _reach(low, high)
     if not magnitude <= FLOAT32_MAX:
+        far = [c for c in stage.characters if not _reach(*stage.bounds(samples, [c])) <= FLOAT32_MAX]
         raise InvalidArgumentError(
-            f"{rendered} characters are beyond the ±3.4e38 that float32 drawing holds (a time far "
-            "past their clips' extrapolation)",
+            f"{_sources(far)}{rendered} characters are beyond the ±3.4e38 that float32 drawing holds "
+            "(a time far past their clips' extrapolation)",
             field="time",
         )
     step = float(np.spacing(np.float32(magnitude)))  # float32's resolution out there
     extent = float(np.max(high - low))
-    if extent < FLOAT32_STEPS * step:
+    if extent < FLOAT32_STEPS * step:  # all of them are out there: the box is smaller than a step
         raise InvalidArgumentError(
-            f"{rendered} the characters stand {magnitude:g} from the origin, where float32 drawing "
-            f"resolves steps of {step:g}: too coarse for their size ({extent:g}) to be drawn",
+            f"{_sources(stage.characters)}{rendered} the characters stand {magnitude:g} from the "
+            f"origin, where float32 drawing resolves steps of {step:g}: too coarse for their size "
+            f"({extent:g}) to be drawn",
             field="time",
         )
     return low, high
+
+
+def _reach(low: np.ndarray, high: np.ndarray) -> float:
+    """The largest coordinate of the box ``low``..``high``, in magnitude."""
+    return float(np.abs(np.concatenate([low, high])).max(initial=0.0))
+
+
+#: How many characters' sources an error names before counting the rest.
+NAMED_SOURCES = 3
+
+
+def _sources(characters: list[Character]) -> str:
+    """``"A, B: "``: where ``characters`` came from (``Character.source``, each once), as an
+    error's prefix; empty for none."""
+    sources = list(dict.fromkeys(c.source or c.name for c in characters))
+    if not sources:
+        return ""
+    more = len(sources) - NAMED_SOURCES
+    named = ", ".join(sources[:NAMED_SOURCES]) + (f" and {more} more" if more > 0 else "")
+    return f"{named}: "
 
 
 def view_of_bounds(

@@ -128,6 +128,7 @@ def stage_from_scene(scene: Scene) -> Stage:
                 speeds=instances.speeds,
                 tints=instances.colors,
                 scale=spec.scale,
+                source=f"{scene.path}: characters[{number}]",
             )
         except InvalidArgumentError as failure:  # clips that do not fit the model: say where
             where = (
@@ -179,7 +180,8 @@ def stage_from_file(
         _, clips = load_clips(name)
         model = load_model(asset_path(ROBOT))
         stage = Stage(name=Path(name).stem)
-        stage.add_character(model, [choose_clip(name, clips, clip)], positions=np.zeros((1, 3)))
+        chosen = [choose_clip(name, clips, clip)]
+        stage.add_character(model, chosen, positions=np.zeros((1, 3)), source=f"{name} on {model.path}")
         return _with_loop(stage, loop, "clip")
     model, clips = load_clips(name)
     stage = Stage(name=Path(name).stem)
@@ -233,6 +235,7 @@ def crowd_stage(
     spacing = spacing if spacing is not None else crowd_spacing(model)
     mode = check_loop_mode(loop if loop is not None else MODEL_LOOP if own_clips else "clip")
     stage = Stage(name="crowd")
+    sources = ", ".join(str(path) for path in clip_paths)  # clip files on another model: both named
     try:
         positions, clip_index, offsets, speeds, tints = _crowd_layout(
             model, clips, count, spacing, mode, (clip_rng, offset_rng, speed_rng, tint_rng), clips_in_turn
@@ -245,12 +248,12 @@ def crowd_stage(
             time_offsets=offsets,
             speeds=speeds,
             tints=tints,
+            source=f"{sources} on {model.path}" if clip_paths else None,
         )
     except InvalidArgumentError as failure:
         if not clip_paths:
             raise
         # Clip files made for another model: say which files, on which model.
-        sources = ", ".join(str(path) for path in clip_paths)
         raise InvalidArgumentError(f"{sources} on {model.path}: {failure}", field="clip") from None
     stage.loop = mode
     return stage

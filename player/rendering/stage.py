@@ -193,7 +193,8 @@ class Character:
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     bone_width: float = 0.1
-    #: The file the model came from (named in errors found while drawing it).
+    #: Where the character came from, named in errors found while drawing it: its model's file,
+    #: or what its builder says (``CLIP on MODEL``, ``SCENE: characters[i]``).
     source: str = ""
     #: The morph-target meshes it draws (index into the stage's list → data), whose morphed
     #: vertices each frame must stay within float32 (``batches``).
@@ -381,11 +382,13 @@ class Stage:
         tints: np.ndarray | None = None,
         scale: float = 1.0,
         bones: bool | None = None,
+        source: str | None = None,
     ) -> Character:
         """Put ``len(positions)`` instances of ``model`` on stage; instance i plays ``clips[clip_index[i]]``.
 
         Tints are sRGB RGBA (converted to linear here). ``bones`` draws the skeleton as boxes
-        (default: when the model has no meshes, as for BVH).
+        (default: when the model has no meshes, as for BVH). ``source`` is what errors found while
+        drawing the character name (default: the model's file).
         """
         if not isinstance(model, Model):
             raise InvalidArgumentError(f"model must be a Model, got {type(model).__name__}", field="model")
@@ -446,7 +449,7 @@ class Stage:
             groups,
             mesh_nodes,
             mesh_skins,
-            source=str(model.path),
+            source=str(model.path) if source is None else source,
             morph_meshes={
                 first + i: mesh
                 for i, mesh in enumerate(model.meshes)
@@ -503,18 +506,22 @@ class Stage:
         character.bone_mesh = len(self.meshes)
         self.meshes.append(bone_mesh())
 
-    def batches(self, t: float) -> list[MeshBatch]:
+    def batches(self, t: float, characters: list[Character] | None = None) -> list[MeshBatch]:
         """Every instanced draw of the frame at time ``t`` (seconds since the start; one finite
-        number, else ``InvalidArgumentError``). A ``TimeRangeError`` names ``t`` itself, not the
-        clip times it maps to."""
+        number, else ``InvalidArgumentError``), of ``characters`` (default: all). A
+        ``TimeRangeError`` names ``t`` itself, not the clip times it maps to."""
         t = frame_time(t)
+        chosen = self.characters if characters is None else characters
         try:
-            return [batch for character in self.characters for batch in character.batches(t, self.loop)]
+            return [batch for character in chosen for batch in character.batches(t, self.loop)]
         except TimeRangeError as failure:
             raise failure.at(t) from None
 
-    def bounds(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Box holding every drawn mesh at the given times (for camera framing and the ground)."""
+    def bounds(
+        self, times: np.ndarray, characters: list[Character] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Box holding every drawn mesh (of ``characters``, default all) at the given times (for
+        camera framing and the ground, and to find which characters are out of range)."""
         low, high = np.full(3, np.inf), np.full(3, -np.inf)
         boxes = {
             i: (m.positions.min(axis=0), m.positions.max(axis=0))
@@ -523,7 +530,7 @@ class Stage:
         }
         skinned: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
         for t in np.atleast_1d(times):
-            for batch in self.batches(float(t)):
+            for batch in self.batches(float(t), characters):
                 if batch.mesh not in boxes or not len(batch.matrices):
                     continue
                 placed = batch.matrices[:, None]  # (M, 1, 4, 4)
