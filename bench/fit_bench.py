@@ -263,7 +263,8 @@ def table(result: dict[str, object]) -> str:
         f"smooth (one tangent per key): max error {smooth['max_error_units']:.6f} units,"
         f" {smooth['max_error_deg']:.6f} deg; keys with a velocity jump: ours {ours['corners']},"
         f" smooth {smooth['corners']}",
-        f"floats stored (value + tangents)  ours: {ours['floats']}   rdp: {rdp['floats']}",
+        f"floats stored (value + tangents)  ours: {ours['floats']}   smooth: {smooth['floats']}"
+        f"   rdp: {rdp['floats']}",
         f"time  {seconds}",
         f"target kept <= {100 * targets['kept_at_most']:g}%: {'met' if targets['kept_met'] else 'NOT met'}"
         f" ({100 * ours['kept_fraction']:.2f}%)",

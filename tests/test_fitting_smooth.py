@@ -23,7 +23,7 @@ from test_fitting import (
 )
 
 import player
-from player import InvalidArgumentError
+from player import Channel, Clip, InvalidArgumentError, Track
 from player.animation.fitting import (
     fit_clip,
     fit_rotation,
@@ -36,6 +36,7 @@ from player.animation.fitting import (
     vector_errors,
 )
 from player.animation.fitting.curves import rotation_fit_errors
+from player.animation.fitting.spans import interval_detours
 from player.animation.fitting.velocities import data_velocities
 from player.maths import quaternion as quat
 
@@ -54,12 +55,32 @@ def one_sided_slopes(channel: object, times: np.ndarray, step: float) -> tuple[n
 @FAST
 @given(seed=st.integers(0, 2**32 - 1), count=st.integers(3, 60))
 def test_the_velocity_of_a_quadratic_is_exact_at_any_spacing(seed: int, count: int) -> None:
+    """Intervals from 1e-9 to 1 side by side (normal equations of the parabola had been
+    singular there: a LinAlgError, or velocities of the wrong sign)."""
     rng = np.random.default_rng(seed)
-    times = np.cumsum(rng.uniform(0.001, 2.0, count)) - 5.0
+    times = np.cumsum(10.0 ** rng.uniform(-9.0, 0.0, count)) - 5.0
     a, b, c = rng.normal(size=(3, 2))
     values = a * times[:, None] ** 2 + b * times[:, None] + c
     expected = 2 * a * times[:, None] + b
-    np.testing.assert_allclose(data_velocities(times, values, np.zeros(0, np.int64)), expected, atol=1e-8)
+    # what rounding the values leaves in a difference quotient over the shortest interval
+    rounding = 10 * np.finfo(float).eps * np.abs(values).max() / np.diff(times).min()
+    got = data_velocities(times, values, np.zeros(0, np.int64))
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=rounding + 1e-9)
+
+
+def test_keys_a_nanosecond_apart_fit_smoothly() -> None:
+    """Linear keys with an "instant" change 1e-9 s long, as exporters write them."""
+    times = np.array([0.0, 1.0, 1.0 + 1e-9, 2.0, 3.0])
+    values = np.outer([0.0, 1.0, 1.2, 2.0, 2.5], [1.0, 0.0, 0.0])
+    clip = Clip(
+        "near_step",
+        [Track("root", "translation", Channel(times, values, rule_in="linear", rule_out="linear"))],
+    )
+    fitted, report = fit_clip(clip, 0.5, 0.5, smooth=True)
+    channel = fitted.tracks[0].channel
+    assert report.max_error("units") <= 0.5
+    assert vector_errors(channel, times, values).max() <= 0.5
+    assert np.all(np.isfinite(channel.tangent_out))
 
 
 def test_velocities_never_reach_across_a_cut() -> None:
@@ -185,6 +206,22 @@ def test_a_smooth_rotation_turns_without_an_angular_velocity_jump() -> None:
     assert jumps[False] > 0.05
 
 
+@pytest.mark.parametrize("smooth", [False, True])
+def test_rotations_stay_within_the_tolerance_between_the_verified_points(smooth: bool) -> None:
+    """The verification's 24 points per interval can miss the largest detour between them
+    (0.500009° on this capture's RightToeBase, where they saw 0.4992°): intervals near the
+    tolerance are measured again densely, and a smooth span there takes the chord."""
+    clip = player.load_model(SAMPLES / "bvh" / "test_freebvh.bvh").clip()
+    fitted, _ = fit_clip(clip, 0.5, 0.5, smooth=smooth)
+    for track in clip.tracks:
+        if track.path != "rotation":
+            continue
+        times, values = raw_samples(track.channel)
+        channel = fitted.track(track.target, track.path).channel
+        raw = quat.align_hemisphere(quat.normalize(values))
+        assert np.degrees(interval_detours(channel.evaluate, times, raw, 400)).max() <= 0.5, track.label
+
+
 def test_a_rotation_span_that_strays_from_its_arc_takes_the_chord_and_counts_a_corner() -> None:
     """Rotations jumping far from sample to sample: the shared tangents would swing a span of
     two adjacent samples off the arc between them, so it takes the chord (a counted corner)."""
@@ -249,6 +286,8 @@ def test_player_fit_smooth_writes_a_clip_with_one_tangent_per_key(tmp_path: Path
         outer = np.reshape(channel.tangent_out, (channel.key_count, -1))[1:-1]
         corners += int(np.any(inner != outer, axis=1).sum())
     assert corners == sum(channel["corners"] for channel in report["channels"])
+    assert report["totals"]["corners"] == corners and report["smooth"] is True
+    assert report["totals"]["cuts"] == sum(channel["cuts"] for channel in report["channels"])
     assert report["totals"]["keys"] == sum(t.channel.key_count for t in fitted.tracks)
     raw = player.load_model(sinusoidal).clip()
     default, _ = fit_clip(raw, 0.5, 0.5)

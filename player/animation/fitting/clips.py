@@ -66,6 +66,8 @@ class FitReport:
     channels: tuple[ChannelFitReport, ...]
     tolerance: float
     angle_tolerance: float
+    #: Whether the fit was smooth (one tangent per key).
+    smooth: bool = False
 
     @property
     def raw_samples(self) -> int:
@@ -106,12 +108,15 @@ class FitReport:
             "raw_samples": self.raw_samples,
             "keys": self.keys,
             "kept_fraction": self.kept_fraction,
+            "cuts": sum(channel.cuts for channel in self.channels),
+            "corners": sum(channel.corners for channel in self.channels),
         }
         for unit in (UNITS, DEGREES):
             totals[unit] = {"max_error": self.max_error(unit), "rms_error": self.rms_error(unit)}
         return {
             "tolerance": self.tolerance,
             "angle_tolerance": self.angle_tolerance,
+            "smooth": self.smooth,
             "channels": [channel.to_dict() for channel in self.channels],
             "totals": totals,
         }
@@ -264,5 +269,5 @@ def fit_clip(
                 fitted.corners,
             )
         )
-    report = FitReport(tuple(reports), tolerance, angle_tolerance)
+    report = FitReport(tuple(reports), tolerance, angle_tolerance, smooth)
     return Clip(clip.name, tracks, start=clip.given_start), report

@@ -249,16 +249,30 @@ def rotation_errors(channel: RotationChannel, times: object, quaternions: object
 #: Points per interval between samples where a fitted rotation is verified against the arc
 #: joining them (denser than a span fit's own check, ``spans.ARC_CHECKS``).
 VERIFY_CHECKS = 24
+#: An interval whose detour at those points comes within this fraction of the tolerance is
+#: measured again at ``DENSE_CHECKS`` points: between 24 points the true largest detour can lie
+#: 0.1 % higher (0.500009° where 24 points saw 0.4992°), and 240 leave a hundredth of that.
+DENSE_FROM = 0.98
+DENSE_CHECKS = 240
+#: The point counts at which a rotation's detour is measured, near the tolerance.
+DETOUR_CHECKS = (VERIFY_CHECKS, DENSE_CHECKS)
 
 
-def rotation_fit_errors(channel: RotationChannel, times: np.ndarray, raw: np.ndarray) -> np.ndarray:
+def rotation_fit_errors(
+    channel: RotationChannel, times: np.ndarray, raw: np.ndarray, tolerance: float = np.inf
+) -> np.ndarray:
     """Degrees (S,): each sample's angle to ``channel``, or more where the channel strays further
-    from the arc to the previous or next sample (``VERIFY_CHECKS`` points in each interval), so
-    that a span straying between its samples fails verification and is split there."""
+    from the arc to the previous or next sample (``VERIFY_CHECKS`` points in each interval, and
+    ``DENSE_CHECKS`` more where that comes near ``tolerance``), so that a span straying between
+    its samples fails verification and is split there."""
     errors = rotation_errors(channel, times, raw)
     if len(times) < 2:
         return errors
     detour = np.degrees(interval_detours(channel.evaluate, times, raw, VERIFY_CHECKS))
+    near = np.flatnonzero(detour >= DENSE_FROM * tolerance)
+    if len(near):
+        dense = np.degrees(interval_detours(channel.evaluate, times, raw, DENSE_CHECKS, near))
+        detour[near] = np.maximum(detour[near], dense)
     errors[:-1] = np.maximum(errors[:-1], detour)
     errors[1:] = np.maximum(errors[1:], detour)
     return errors
@@ -354,7 +368,7 @@ def fit_rotation_curve(
         velocities = data_velocities(times, raw, cuts)
 
         def fit(a: int, b: int, target: float) -> SpanFit:
-            return fixed_rotation_span(times, raw, velocities, a, b, target, VERIFY_CHECKS)
+            return fixed_rotation_span(times, raw, velocities, a, b, target, DETOUR_CHECKS)
     else:
 
         def fit(a: int, b: int, target: float) -> SpanFit:
@@ -388,7 +402,7 @@ def fit_rotation_curve(
         fit,
         ease,
         build,
-        lambda channel: rotation_fit_errors(channel, times, raw),
+        lambda channel: rotation_fit_errors(channel, times, raw, tolerance),
     )
 
 

@@ -216,14 +216,21 @@ def detour_angle(span: _Span, m: np.ndarray, checks: int = ARC_CHECKS) -> float:
 
 
 def interval_detours(
-    curve: Callable[[np.ndarray], np.ndarray], times: np.ndarray, points: np.ndarray, count: int
+    curve: Callable[[np.ndarray], np.ndarray],
+    times: np.ndarray,
+    points: np.ndarray,
+    count: int,
+    intervals: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Radians (len(times) - 1,): per interval between samples ``points`` (at ``times``), how far
-    ``curve`` (rotations at given times) strays from the arc joining them, at ``count`` points."""
-    starts = np.repeat(points[:-1], count, axis=0)
-    finishes = np.repeat(points[1:], count, axis=0)
-    distances = arc_distances(curve(interval_points(times, count)), starts, finishes)
-    return distances.reshape(len(times) - 1, count).max(axis=1)
+    """Radians, per interval between samples ``points`` (at ``times``; only ``intervals``, the
+    indices of their first samples, when given): how far ``curve`` (rotations at given times)
+    strays from the arc joining them, at ``count`` points (``interval_points``'s)."""
+    first = np.arange(len(times) - 1) if intervals is None else np.asarray(intervals, dtype=np.int64)
+    fractions = np.arange(1, count + 1) / (count + 1)
+    at = (times[first, None] + (times[first + 1] - times[first])[:, None] * fractions).reshape(-1)
+    starts = np.repeat(points[first], count, axis=0)
+    finishes = np.repeat(points[first + 1], count, axis=0)
+    return arc_distances(curve(at), starts, finishes).reshape(len(first), count).max(axis=1)
 
 
 def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float) -> SpanFit:
@@ -284,19 +291,20 @@ def fixed_rotation_span(
     a: int,
     b: int,
     target: float,
-    adjacent_checks: int,
+    adjacent_checks: tuple[int, ...],
 ) -> SpanFit:
     """Span [a, b] of a smooth rotation fit with the given component tangents, and its max angle.
 
     The error counts the detour between samples, as ``fit_rotation_span``'s does. A span of two
-    adjacent samples whose detour is over ``target`` (measured at ``adjacent_checks`` points,
-    those of the final verification) gives up the shared tangents for the chord, which follows
-    the arc exactly: the one place a smooth fit keeps a corner, so that every fit ends.
+    adjacent samples whose detour is over ``target`` (its largest at each of the
+    ``adjacent_checks`` point counts, those of the final verification) gives up the shared
+    tangents for the chord, which follows the arc exactly: the one place a smooth fit keeps a
+    corner, so that every fit ends.
     """
     span = _Span(times, quaternions, a, b)
     m = np.stack([velocities[a], velocities[b]]) * span.duration
     if b - a < 2:
-        error = detour_angle(span, m, adjacent_checks)
+        error = max(detour_angle(span, m, checks) for checks in adjacent_checks)
         if error > target:
             return span.linear()
     else:

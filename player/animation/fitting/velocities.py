@@ -1,11 +1,14 @@
 """The data's own velocity at every raw sample: the shared key tangents of a smooth (C1) fit.
 
 A smooth fit gives each key one tangent, used on both sides, so the curve's velocity does not
-jump there. That tangent is the lecture's *smooth* rule applied to the raw samples rather than
-to the keys (as Schneider's digitized-curve fitter estimates its end tangents from the data):
-the slope at the sample of the least-squares parabola through the samples within
-``VELOCITY_REACH`` on each side, one-sided at the ends of a run and never across a cut, so the
-keys' tangents do not depend on which samples became keys.
+jump there. That tangent is the slope at the sample of the parabola through it and its two
+neighbours (through the first or last three at a run's ends, never across a cut), as
+Schneider's digitized-curve fitter estimates its end tangents from the data, so the keys'
+tangents do not depend on which samples became keys. On evenly spaced samples it is the
+lecture's Catmull-Rom ``smooth`` rule; on uneven ones it stays exact for quadratics, which the
+central difference is not. (Least-squares parabolas through two or three samples on each side
+kept more keys: on the walk BVH at 0.5 units and 0.5°, 2 424 and 2 557 against 2 336, as they
+smooth the velocity away from the data's, which the spans must then follow.)
 """
 
 from __future__ import annotations
@@ -14,19 +17,12 @@ import itertools
 
 import numpy as np
 
-#: Samples on each side of a sample whose parabola gives its velocity. One (the three-point
-#: parabola) keeps the fewest keys: on the walk BVH at 0.5 units and 0.5°, 2 336 keys against
-#: 2 424 with two on each side and 2 557 with three (wider windows smooth the velocity away
-#: from the data's, which the spans must then follow).
-VELOCITY_REACH = 1
-
 
 def data_velocities(times: np.ndarray, values: np.ndarray, cuts: np.ndarray) -> np.ndarray:
     """Velocity (S, D), value per second, at each of the increasing ``times`` of ``values`` (S, D).
 
-    Runs between cuts (a cut at i separates samples i and i + 1) are treated apart: a window
-    is shifted inwards at a run's ends instead of reaching over them. A run of two samples gets
-    its chord's slope, a run of one sample zero velocity.
+    Runs between cuts (a cut at i separates samples i and i + 1) are treated apart. A run of
+    two samples gets its chord's slope, a run of one sample zero velocity.
     """
     count, dimension = values.shape
     velocities = np.zeros((count, dimension))
@@ -37,23 +33,20 @@ def data_velocities(times: np.ndarray, values: np.ndarray, cuts: np.ndarray) -> 
 
 
 def _run_velocities(times: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """``data_velocities`` of one run without cuts, every sample's window solved at once."""
+    """``data_velocities`` of one run without cuts, in closed form: with intervals ``h`` and chord
+    slopes ``d``, the parabola's slope is ``(h1 d0 + h0 d1) / (h0 + h1)`` inside and
+    ``d0 + (d0 - d1) h0 / (h0 + h1)`` at the start (mirrored at the end). No system is solved,
+    so an interval 1e-9 of its neighbour's is as well handled as an even grid."""
     count = len(times)
     if count == 1:
         return np.zeros_like(values)
+    steps = np.diff(times)[:, None]
+    slopes = np.diff(values, axis=0) / steps
     if count == 2:
-        slope = (values[1] - values[0]) / (times[1] - times[0])
-        return np.stack([slope, slope])
-    width = min(2 * VELOCITY_REACH + 1, count)
-    centers = np.arange(count)
-    starts = np.clip(centers - VELOCITY_REACH, 0, count - width)
-    window = starts[:, None] + np.arange(width)  # (S, W) sample indices
-    # Offsets from the sample, in units of the window's own length, keep the 3×3 systems well
-    # conditioned whatever the time scale.
-    scale = times[window[:, -1]] - times[window[:, 0]]
-    offsets = (times[window] - times[:, None]) / scale[:, None]
-    design = np.stack([np.ones_like(offsets), offsets, offsets * offsets], axis=2)  # (S, W, 3)
-    normal = np.einsum("swi,swj->sij", design, design)
-    rhs = np.einsum("swi,swd->sid", design, values[window])
-    coefficients = np.linalg.solve(normal, rhs)  # (S, 3, D): value, slope, curvature at the sample
-    return coefficients[:, 1, :] / scale[:, None]
+        return np.concatenate([slopes, slopes])
+    before, after = steps[:-1], steps[1:]
+    spans = before + after
+    inner = (after * slopes[:-1] + before * slopes[1:]) / spans
+    first = slopes[0] + (slopes[0] - slopes[1]) * steps[0] / spans[0]
+    last = slopes[-1] + (slopes[-1] - slopes[-2]) * steps[-1] / spans[-1]
+    return np.concatenate([first[None], inner, last[None]])
