@@ -49,22 +49,31 @@ class TimeRangeError(InvalidArgumentError):
     (values that overflow, more cycles than it counts, a rotation turned beyond 2**52 radians).
 
     ``time`` is the given time farthest from zero, when the caller that raises knows the times
-    (``Sampler.sample``, ``Channel.evaluate``), else None; ``field`` is ``times``.
+    (``Sampler.sample``, ``Channel.evaluate``), else None; ``field`` is ``times``. ``source``
+    says where the character it was raised for comes from, when raised while drawing one
+    (``Character.source``: a model file, ``CLIP on MODEL``, ``SCENE: characters[i]``), else None;
+    the message starts with it.
     """
 
-    def __init__(self, reason: str, time: float | None = None) -> None:
+    def __init__(self, reason: str, time: float | None = None, source: str | None = None) -> None:
         self.reason = reason
         self.time = time
+        self.source = source
         where = "" if time is None else f" (the times reach {time:g} s)"
-        super().__init__(reason + where, field="times")
+        super().__init__(("" if source is None else f"{source}: ") + reason + where, field="times")
 
     def __reduce__(self) -> tuple:
-        return (type(self), (self.reason, self.time))
+        return (type(self), (self.reason, self.time, self.source))
 
     def at(self, times: object) -> TimeRangeError:
         """This error naming the time farthest from zero among ``times``."""
         values = np.asarray(times, dtype=np.float64).reshape(-1)
-        return TimeRangeError(self.reason, float(values[np.argmax(np.abs(values))]))
+        return TimeRangeError(self.reason, float(values[np.argmax(np.abs(values))]), self.source)
+
+    def of(self, source: str) -> TimeRangeError:
+        """This error naming ``source`` as where it comes from, unless it names one already (the
+        innermost caller knows best)."""
+        return self if self.source is not None else TimeRangeError(self.reason, self.time, source)
 
 
 class FileReadError(PlayerError, OSError):

@@ -323,6 +323,7 @@ def test_errors_survive_pickling_and_copying_with_their_details() -> None:
         InvalidArgumentError("bad", field="times", key=3),
         OutputExistsError("out.png exists"),
         TimeRangeError("times too far", 1e9),
+        TimeRangeError("times too far", 1e9, "a.clip.json on robot.glb"),
         FormatError("a.json", "channels[0]", "bad"),
         GltfFormatError("a.gltf", "nodes[2]", "cycle"),
     ]

@@ -23,7 +23,7 @@ from player import Sampler
 from player.animation.binding import PoseBinding
 from player.apps.cli import EXIT_TERMINATED, main
 from player.apps.render import frame_view, framed_times, parse_frames, render_images
-from player.errors import InvalidArgumentError, SceneFormatError
+from player.errors import InvalidArgumentError, SceneFormatError, TimeRangeError
 from player.loaders.clip_file import save_clip
 from player.loaders.files import load_clips, load_model
 from player.maths.transforms import perspective
@@ -199,6 +199,50 @@ def test_characters_beyond_float32_name_where_they_come_from(
     assert error.startswith(f"player: error: {far} on {robot}: at the times rendered"), error
     assert "stand 1e+10 from the origin" in error
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_times_too_far_outside_the_keys_name_where_the_character_comes_from(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """ "times too far outside the keys" found while rendering named no file: framing 1e300 s of
+    a cycling clip (2**53 or more cycles) on either path, or a GPU crowd update past its float32
+    extrapolation (2e38 s of drift, within what the CPU path draws). Now the character's source
+    comes first, the time still named."""
+    robot = asset_path("models/robot.glb")
+    cycling = tmp_path / "cycling.clip.json"
+    keys = [{"time": 0, "value": [0, 0, 0]}, {"time": 1, "value": [1, 0, 0]}]
+    channel = {"target": "root", "path": "translation", "keys": keys, "post": "cycle"}
+    cycling.write_text(json.dumps({"format": "player.clip", "version": 1, "channels": [channel]}))
+    out = str(tmp_path / "out.png")
+    for path in ([], ["--gpu-animation"]):
+        error = fails_cleanly(capsys, "render", str(cycling), "--time", "1e300", *SIZE, *path, "--out", out)
+        assert error == (
+            f"player: error: {cycling} on {robot}: at the times rendered (from 1e+300 to 1e+300 s): "
+            "times too far outside the keys: a time lies 2**53 or more cycles outside the keys, more "
+            "than float64 counts (the times reach 1e+300 s)\n"
+        ), error
+    still = _moving_clip(tmp_path / "still.clip.json", [0, 0, 0], [0, 0, 0])
+    drift = _moving_clip(tmp_path / "drift.clip.json", [0, 0, 0], [1, 0, 0])
+    scene = tmp_path / "two.scene.toml"
+    scene.write_text(
+        'format = "player.scene"\nversion = 1\n'
+        f'[[characters]]\nmodel = "{robot}"\nclips = ["{still.name}"]\ncount = 1\n'
+        f'[[characters]]\nmodel = "{robot}"\nclips = ["{drift.name}"]\ncount = 1\n'
+    )
+    error = fails_cleanly(
+        capsys, "render", str(scene), "--time", "2e38", *SIZE, "--gpu-animation", "--out", out
+    )
+    assert error.startswith(
+        f"player: error: {scene}: characters[1]: at time 2e+38: times too far outside the keys for the GPU "
+        "path: its float32 extrapolation holds from -inf to 1.70141e+38 s"
+    ), error  # characters[1] drifts; [0] stands still
+    assert error.endswith("(the times reach 2e+38 s)\n"), error
+    assert not list(tmp_path.glob("*.png"))
+    stage = stage_from_file(str(cycling))
+    with pytest.raises(TimeRangeError) as caught:  # the API: Stage.batches says so too
+        stage.batches(1e300)
+    assert (caught.value.source, caught.value.time) == (f"{cycling} on {robot}", 1e300)
+    assert str(caught.value).startswith(f"{cycling} on {robot}: times too far outside the keys")
 
 
 def test_model_clips_repeat_by_default_and_hold_with_loop_clip(

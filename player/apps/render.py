@@ -135,7 +135,7 @@ def framed_bounds(stage: Stage, times: np.ndarray) -> tuple[np.ndarray, np.ndarr
     try:
         low, high = stage.bounds(samples)
     except TimeRangeError as failure:  # named by the times rendered, not those framing samples
-        raise TimeRangeError(f"{rendered}: {failure.reason}").at(times) from None
+        raise TimeRangeError(f"{rendered}: {failure.reason}", source=failure.source).at(times) from None
     magnitude = _reach(low, high)
     if not magnitude <= FLOAT32_MAX:
         far = [c for c in stage.characters if not _reach(*stage.bounds(samples, [c])) <= FLOAT32_MAX]
@@ -256,6 +256,9 @@ def render_images(
             interrupts.check()  # one swallowed while numba loaded, or kept under moderngl
             try:
                 renderer.render(stage, batches(float(t)), camera, ground)
+            except TimeRangeError as failure:  # which frame, after the character's source
+                reason = f"at time {t:g}: {failure.reason}"
+                raise TimeRangeError(reason, failure.time, failure.source) from None
             except InvalidArgumentError as failure:  # say which frame: e.g. a time out of range
                 raise InvalidArgumentError(f"at time {t:g}: {failure}", field=failure.field) from None
             yield renderer.read()

@@ -297,8 +297,12 @@ class Character:
             )
 
     def batches(self, t: float, loop: str) -> list[MeshBatch]:
-        """One batch per mesh of this character at time ``t``."""
-        world, translation, weights = self.pose(t, loop)
+        """One batch per mesh of this character at time ``t``; a ``TimeRangeError`` names the
+        character's source (``TimeRangeError.of``), as its other errors found while drawing do."""
+        try:
+            world, translation, weights = self.pose(t, loop)
+        except TimeRangeError as failure:
+            raise failure.of(self.source or self.name) from None
         batches = []
         for mesh, nodes in self.mesh_nodes:
             matrices = world[:, nodes].reshape(-1, 4, 4)
@@ -509,7 +513,8 @@ class Stage:
     def batches(self, t: float, characters: list[Character] | None = None) -> list[MeshBatch]:
         """Every instanced draw of the frame at time ``t`` (seconds since the start; one finite
         number, else ``InvalidArgumentError``), of ``characters`` (default: all). A
-        ``TimeRangeError`` names ``t`` itself, not the clip times it maps to."""
+        ``TimeRangeError`` names ``t`` itself, not the clip times it maps to, and the source of
+        the character it was raised for."""
         t = frame_time(t)
         chosen = self.characters if characters is None else characters
         try:

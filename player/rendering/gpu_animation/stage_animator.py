@@ -192,8 +192,9 @@ class GpuStageAnimator:
     def batches(self, t: float, camera: Camera | None = None) -> list[MeshBatch | PreparedBatch]:
         """Every draw of the frame at time ``t``: GPU-animated characters dispatched, the rest
         sampled. As ``Stage.batches``: ``t`` is one finite number, and a ``TimeRangeError``
-        names ``t`` itself, not the clip times it maps to. With the frame's ``camera``, blended
-        characters' instances are drawn farthest first (without, in the order last drawn)."""
+        names ``t`` itself, not the clip times it maps to, and the character's source. With the
+        frame's ``camera``, blended characters' instances are drawn farthest first (without, in
+        the order last drawn)."""
         t = frame_time(t)
         try:
             return self._batches(t, camera)
@@ -211,15 +212,18 @@ class GpuStageAnimator:
             if entry.blended and camera is not None:
                 entry.order_for(camera)
             character = entry.character
-            for group, crowd, free in zip(character.groups, entry.crowds, entry.free, strict=True):
-                members = group.members
-                playheads = character.playheads(members, t)
-                clip = group.clip
-                times = wrap_playhead(playheads, clip.start, clip.end, self.stage.loop)
-                if free is not None and len(times):  # refuse what the CPU path refuses
-                    free.sample(np.array([times.min(), times.max()]), "random")
-                crowd.update(times, barrier=False)
-                animated = True
+            try:
+                for group, crowd, free in zip(character.groups, entry.crowds, entry.free, strict=True):
+                    members = group.members
+                    playheads = character.playheads(members, t)
+                    clip = group.clip
+                    times = wrap_playhead(playheads, clip.start, clip.end, self.stage.loop)
+                    if free is not None and len(times):  # refuse what the CPU path refuses
+                        free.sample(np.array([times.min(), times.max()]), "random")
+                    crowd.update(times, barrier=False)
+                    animated = True
+            except TimeRangeError as failure:  # which character, as the CPU path says
+                raise failure.of(character.source or character.name) from None
             out += entry.batches
         if animated:
             self.ctx.memory_barrier(draw_barriers(self.ctx))
