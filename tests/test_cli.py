@@ -191,8 +191,8 @@ def test_info_still_checks_images_and_textures(
     monkeypatch.setattr(materials, "MAX_IMAGE_PIXELS", 1000)
     assert main(["info", str(DUCK)]) == 2
     error = capsys.readouterr().err
-    assert error.count("\n") == 1 and error.startswith(f"player: error: {DUCK}: images[0]: ")
-    assert error.endswith("the file's images add up to more than 1000 pixels\n")
+    # The file and image once: the budget's error had been wrapped as "cannot decode the image".
+    assert error == f"player: error: {DUCK}: images[0]: the file's images add up to more than 1000 pixels\n"
     monkeypatch.undo()
     _refuse_decoding(monkeypatch)
     for name in ("AnimatedCube.bin", "AnimatedCube_BaseColor.png", "AnimatedCube_MetallicRoughness.png"):

@@ -281,6 +281,46 @@ def test_images_undecoded_keep_their_shape(tmp_path: Path, monkeypatch: pytest.M
     assert not stand_in.any() and not stand_in.flags.writeable and stand_in.strides[:2] == (0, 0)
 
 
+def test_image_refusals_name_the_file_and_image_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pixel budget's GltfFormatError was wrapped again as "cannot decode the image", so the
+    file and image came twice (``m.gltf: images[0]: cannot decode the image: m.gltf: images[0]:
+    ...``); an image Pillow cannot identify named its in-memory copy (``<_io.BytesIO object at
+    0x...>``). Each now says the file and image once, loaded with or without decoding."""
+    from player.loaders.gltf import materials
+
+    doc = Doc()
+    textured(doc, {}, None)  # a 2x2 PNG: 4 pixels
+    path = doc.write(tmp_path / "m.gltf")
+    monkeypatch.setattr(materials, "MAX_IMAGE_PIXELS", 3)
+    for decode in (True, False):
+        with pytest.raises(GltfFormatError) as caught:
+            load_gltf(path, decode_images=decode)
+        reason = "the file's images add up to more than 3 pixels"
+        assert str(caught.value) == f"{path}: images[0]: {reason}"
+        assert (caught.value.path, caught.value.location, caught.value.reason) == (
+            str(path),
+            "images[0]",
+            reason,
+        )
+    monkeypatch.undo()
+    doc.json["images"] = [{"bufferView": doc.view(b"not an image"), "mimeType": "image/png"}]
+    path = doc.write(tmp_path / "junk.gltf")
+    for decode in (True, False):
+        with pytest.raises(GltfFormatError) as caught:
+            load_gltf(path, decode_images=decode)
+        assert (
+            str(caught.value)
+            == f"{path}: images[0]: cannot decode the image: not recognised as PNG, JPEG or WEBP"
+        )
+    png = io.BytesIO()
+    Image.new("RGB", (64, 64), (1, 2, 3)).save(png, "PNG")
+    doc.json["images"] = [{"bufferView": doc.view(png.getvalue()[:60]), "mimeType": "image/png"}]
+    path = doc.write(tmp_path / "cut.gltf")  # the header whole, the pixels cut short
+    with pytest.raises(GltfFormatError) as caught:
+        load_gltf(path)
+    assert str(caught.value) == f"{path}: images[0]: cannot decode the image: image file is truncated"
+
+
 def test_sixteen_bit_grey_texture_keeps_its_levels(tmp_path: Path) -> None:
     # Pillow opens 16-bit grey PNGs as I;16; convert("RGBA") would clip every level above 255 to white.
     levels = np.array([[0, 32768], [65535, 1000]], dtype=np.uint16)

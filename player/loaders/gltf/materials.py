@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from player.errors import GltfFormatError
 from player.loaders.gltf.accessors import buffer_view_range
 from player.loaders.gltf.container import GltfDocument, JsonObject, decode_data_uri, describe
 from player.loaders.pixels import rgba_pixels
@@ -183,7 +184,8 @@ def decode_image(document: GltfDocument, index: int) -> np.ndarray:
 def open_image(document: GltfDocument, index: int, use: Callable[[Any], T]) -> T:
     """``use`` applied to image ``index`` opened with Pillow (lazily: only its header is read
     until ``use`` asks for pixels), after the checks every image gets (bytes, format, size,
-    the file's pixel budget); what Pillow cannot read, in the header or in ``use``, raises."""
+    the file's pixel budget); what Pillow cannot read, in the header or in ``use``, raises a
+    ``GltfFormatError`` naming the file and image once."""
     where = f"images[{index}]"
     data = image_bytes(document, index)
     try:
@@ -202,6 +204,11 @@ def open_image(document: GltfDocument, index: int, use: Callable[[Any], T]) -> T
                     f"the file's images add up to more than {MAX_IMAGE_PIXELS} pixels",
                 )
                 return use(picture)
+    except GltfFormatError:  # the pixel budget's, naming the file and image already: not twice
+        raise
+    except Image.UnidentifiedImageError:  # its message names the in-memory copy, not the image
+        formats = f"{', '.join(IMAGE_FORMATS[:-1])} or {IMAGE_FORMATS[-1]}"
+        raise document.error(where, f"cannot decode the image: not recognised as {formats}") from None
     except (
         OSError,
         ValueError,
