@@ -229,15 +229,37 @@ def test_times_too_far_outside_the_keys_name_where_the_character_comes_from(
         f'[[characters]]\nmodel = "{robot}"\nclips = ["{still.name}"]\ncount = 1\n'
         f'[[characters]]\nmodel = "{robot}"\nclips = ["{drift.name}"]\ncount = 1\n'
     )
-    error = fails_cleanly(
-        capsys, "render", str(scene), "--time", "2e38", *SIZE, "--gpu-animation", "--out", out
-    )
-    assert error.startswith(
-        f"player: error: {scene}: characters[1]: at time 2e+38: times too far outside the keys for the GPU "
-        "path: its float32 extrapolation holds from -inf to 1.70141e+38 s"
-    ), error  # characters[1] drifts; [0] stands still
-    assert error.endswith("(the times reach 2e+38 s)\n"), error
+    # The GPU update refuses 2e38 s of drift (the CPU path would draw it, were it framed).
+    from player.rendering.context import headless_context
+    from player.rendering.gpu_animation import GpuStageAnimator
+    from player.rendering.renderer import Renderer
+
+    ctx = headless_context()
+    renderer = Renderer(ctx, (16, 16), 0)
+    animator = GpuStageAnimator(renderer, stage_from_file(str(scene)))
+    try:
+        with pytest.raises(TimeRangeError) as caught:
+            animator.batches(2e38)
+        assert str(caught.value).startswith(
+            f"{scene}: characters[1]: times too far outside the keys for the GPU path: its float32 "
+            "extrapolation holds from -inf to 1.70141e+38 s"
+        ), caught.value  # characters[1] drifts; [0] stands still
+        assert caught.value.time == 2e38
+    finally:
+        animator.release()
+        renderer.release()
+        ctx.release()
+    # Framed together with the one standing at the origin, the drifting one (within float32
+    # itself) puts the camera beyond it (a frame of ground only, an overflow warning, exit 0).
+    for path in ([], ["--gpu-animation"]):
+        error = fails_cleanly(capsys, "render", str(scene), "--time", "3e38", *SIZE, *path, "--out", out)
+        assert error == (
+            f"player: error: {scene}: characters[0], {scene}: characters[1]: the characters framed "
+            "together span 3e+38: the camera that frames them, and the ground under them, lie beyond the "
+            "±3.4e38 that float32 drawing holds (a time far past their clips' extrapolation)\n"
+        ), error
     assert not list(tmp_path.glob("*.png"))
+    assert main(["render", str(scene), "--time", "1e30", *SIZE, "--out", out]) == 0  # within float32
     stage = stage_from_file(str(cycling))
     with pytest.raises(TimeRangeError) as caught:  # the API: Stage.batches says so too
         stage.batches(1e300)

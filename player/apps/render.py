@@ -210,7 +210,30 @@ def view_of_bounds(
     elif far is not None:
         camera.far = far
         camera.near = min(camera.near, far / 2.0)
+    _check_float32_view(stage, camera, aspect, (ground_center, half, height), extent)
     return camera, (ground_center, half, height)
+
+
+def _check_float32_view(
+    stage: Stage, camera: Camera, aspect: float, ground: tuple[np.ndarray, float, float], extent: float
+) -> None:
+    """Refuse a view float32 drawing cannot hold: characters so far apart that the camera
+    framing them, its matrices or the ground reach past ±3.4e38 (one robot at the origin and
+    one 2e38 out drew a frame of ground only, with an overflow warning, and exit 0)."""
+    ground_center, half, height = ground
+    reach = max(
+        float(np.abs(camera.position).max()),
+        float(np.abs(ground_center).max()) + half,
+        abs(height),
+        float(np.abs(camera.view_projection(aspect)).max()),
+    )
+    if not reach <= FLOAT32_MAX:
+        raise InvalidArgumentError(
+            f"{_sources(stage.characters)}the characters framed together span {extent:g}: the "
+            "camera that frames them, and the ground under them, lie beyond the ±3.4e38 that "
+            "float32 drawing holds (a time far past their clips' extrapolation)",
+            field="time",
+        )
 
 
 def render_images(
