@@ -237,11 +237,11 @@ def test_images_stopped_early_or_failing_release_everything(ctx, monkeypatch: py
     real = stage.batches
     calls = []
 
-    def failing(t: float):
+    def failing(t: float, characters: list | None = None):
         calls.append(t)
         if len(calls) > 8:  # after the framing samples and two frames
             raise RuntimeError("boom")
-        return real(t)
+        return real(t, characters)
 
     monkeypatch.setattr(stage, "batches", failing)
     with pytest.raises(RuntimeError, match="boom"):
