@@ -207,6 +207,24 @@ def test_end_handles_only_where_linear_extrapolation_follows_them(
     assert min(both) < 0.0 and max(both) > 1.0
 
 
+def test_a_dense_capture_leaves_the_fitted_curves_visible(tmp_path: Path) -> None:
+    """1 000 raw samples drawn as rings merged into a black band over the fit (the walk's
+    fitted rotation showed no colour): dense ones are a grey band under it, and many keys get
+    smaller dots."""
+    times = np.linspace(0.0, 8.0, 1000)
+    raw = np.stack([np.sin(times * 3), np.cos(times * 2)], axis=1) * 0.2
+    raw += np.random.default_rng(4).normal(0.0, 0.004, raw.shape)  # capture noise: many keys
+    fitted = player.animation.fitting.fit_vector(times, raw, 0.004)
+    assert fitted.key_count > 100
+    image = _read(plot_fit([("n/xy", times, raw)], [Track("n", "xy", fitted)], tmp_path / "fit.png"))
+    panel = image[: int(image.shape[0] * 0.7)]  # the curves' panel, above the error's
+    for color in ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05)):  # tab:blue and tab:orange: x and y
+        shown = np.all(np.abs(panel - np.array(color)) < 0.1, axis=-1)
+        assert shown.sum() > 400, color  # rings over it: 54 and 5 pixels
+    grey = np.all(np.abs(panel - 0.6 * 0.6 - 0.4) < 0.04, axis=-1)  # the band: 0.6 grey at alpha 0.6
+    assert grey.sum() > 2500
+
+
 def test_fit_plot_labels_the_raw_samples(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     times = np.linspace(0, 1, 20)
     fitted = Track("n", "x", Channel([0.0, 1.0], [0.0, 1.0]))

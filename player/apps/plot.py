@@ -271,6 +271,11 @@ def plot_tracks(
     return _save(plt, figure, out, overwrite, write)
 
 
+#: Raw samples per panel up to which ``plot_fit`` draws each as a ring; more are a grey band
+#: under the fit (a 1 064-frame capture's rings hid its fitted curves).
+RING_SAMPLES = 200
+
+
 def plot_fit(
     raw: Sequence[tuple[str, np.ndarray, np.ndarray]],
     fitted: Sequence[Track],
@@ -323,23 +328,36 @@ def plot_fit(
         scalar = isinstance(channel, Channel) and channel.is_scalar
         for component, name in enumerate(_component_names(values.shape[1], scalar)):
             color = palette[component % len(palette)]
+            raw_label = "raw samples" if component == 0 else None
             curve_axes.plot(
                 dense, fitted_values[:, component], color=color, linewidth=1.2, label=f"fit {name}"
             )
-            # Raw samples as hollow grey rings over the fit, so both show where they coincide.
-            curve_axes.plot(
-                times,
-                values[:, component],
-                "o",
-                markerfacecolor="none",
-                markeredgecolor="0.35",
-                markeredgewidth=0.7,
-                markersize=3.5,
-                label="raw samples" if component == 0 else None,
-            )
+            if len(times) > RING_SAMPLES:  # rings this dense merge into a black band hiding the fit
+                curve_axes.plot(
+                    times,
+                    values[:, component],
+                    color="0.6",
+                    linewidth=3.5,
+                    alpha=0.6,
+                    zorder=1.5,  # under the fit's line
+                    label=raw_label,
+                )
+            else:
+                # Raw samples as hollow grey rings over the fit, so both show where they coincide.
+                curve_axes.plot(
+                    times,
+                    values[:, component],
+                    "o",
+                    markerfacecolor="none",
+                    markeredgecolor="0.35",
+                    markeredgewidth=0.7,
+                    markersize=3.5,
+                    label=raw_label,
+                )
         keys = _key_values(channel, dense, fitted_values)
+        key_size = 3.0 if channel.key_count <= RING_SAMPLES // 2 else 1.6  # dense keys: smaller dots
         for component in range(keys.shape[1]):
-            curve_axes.plot(channel.times, keys[:, component], "o", color="k", markersize=3)
+            curve_axes.plot(channel.times, keys[:, component], "o", color="k", markersize=key_size)
         curve_axes.set_title(
             f"{label}: {len(times)} samples -> {channel.key_count} keys{_shown(channel)}",
             fontsize=9,
