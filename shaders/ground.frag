@@ -1,5 +1,5 @@
 #version 330
-// Checker or grid ground, lit like the meshes, fading into the background towards its edge.
+// Checker or grid ground, lit like the meshes, fading into the background towards its edges.
 in vec3 v_world;
 uniform vec3 u_color_a;          // linear RGB
 uniform vec3 u_color_b;          // linear RGB
@@ -24,6 +24,9 @@ void main() {
         albedo = mix(u_color_a, u_color_b, line);
     }
     vec3 lit = shade(albedo, vec3(0.0, 1.0, 0.0), v_world, 16.0, 0.05);
-    float fade = smoothstep(0.6, 1.0, length(v_world.xz - u_center) / u_half_size);
+    // A square: the fade follows the nearer edge (by radius the corners and the middle of the
+    // edges were background, a disc of the square's width showing).
+    vec2 offset = abs(v_world.xz - u_center);
+    float fade = smoothstep(0.6, 1.0, max(offset.x, offset.y) / u_half_size);
     f_color = vec4(linear_to_srgb(mix(lit, u_background, fade)), 1.0);
 }

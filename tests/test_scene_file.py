@@ -156,8 +156,8 @@ def test_table_syntax_and_paths_in_subfolders(tmp_path: Path) -> None:
         )
     )
     (character,) = scene.characters
-    assert character.model == str((tmp_path / "scenes" / "models" / "a.GLB").resolve())
-    assert character.clips == (ClipRef("file", str((tmp_path / "shared" / "walk.clip.json").resolve())),)
+    assert character.model == os.path.normpath(tmp_path / "scenes" / "models" / "a.GLB")
+    assert character.clips == (ClipRef("file", os.path.normpath(tmp_path / "shared" / "walk.clip.json")),)
     assert character.layout == RingLayout(3.0)
 
 
@@ -859,3 +859,48 @@ def test_integers_past_pythons_digit_limit_are_a_toml_error(folder: Path) -> Non
     path.write_text(path.read_text() + "\n[camera]\nfov = 1" + "0" * 5000 + "\n")
     with pytest.raises(SceneFormatError, match="invalid TOML: Exceeds the limit"):
         load_scene(path)
+
+
+def test_only_keys_count_as_long_dotted_keys(tmp_path: Path) -> None:
+    """A comment or a string of 70 dotted words had been refused as a 70-part dotted key."""
+    _placeholders(tmp_path, "robot.glb")
+    parts = ".".join(["v"] * 70)
+    head = 'format = "player.scene"\nversion = 1\n'
+    body = '[[characters]]\nmodel = "robot.glb"\n'
+    for extra in (
+        f"# {parts}\n",
+        f'name = "{parts}"\n',
+        'name = "' + "word. " * 70 + '"\n',
+        f"name = '{parts}'\n",
+    ):
+        assert load_scene(_write(tmp_path, head + extra + body)).characters[0].count == 1, extra
+    for key in (f"{parts} = 1\n", '"a".' * 70 + '"b" = 1\n'):
+        with pytest.raises(SceneFormatError, match=r"line 3: a dotted key with more than 64 parts"):
+            load_scene(_write(tmp_path, head + key + body))
+
+
+def test_links_keep_their_names_and_a_linked_scene_its_folder(tmp_path: Path) -> None:
+    """A model linked as robot.glb to a file named without extension is read by its link's name
+    (resolving it had failed at the render: "unsupported file type '(none)'", naming no field),
+    and a linked scene file's paths start from the link's folder, as the format says."""
+    from player.rendering.scene_stage import stage_from_scene
+    from player.resources import asset_path
+
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / "blob_robot").write_bytes(Path(asset_path("models/robot.glb")).read_bytes())
+    (store / "blob_wave").write_bytes(Path(asset_path("clips/robot_wave.clip.json")).read_bytes())
+    here = tmp_path / "here"
+    (here / "models").mkdir(parents=True)
+    (here / "models" / "alias.glb").symlink_to(store / "blob_robot")
+    (here / "alias.clip.json").symlink_to(store / "blob_wave")
+    text = 'format = "player.scene"\nversion = 1\n[[characters]]\nmodel = "models/alias.glb"\n'
+    text += 'clips = ["alias.clip.json"]\n'
+    (store / "real.scene.toml").write_text(text, encoding="utf-8")
+    (here / "linked.scene.toml").symlink_to(store / "real.scene.toml")
+    scene = load_scene(here / "linked.scene.toml")
+    assert scene.characters[0].model == str(here / "models" / "alias.glb")
+    stage = stage_from_scene(scene)
+    assert stage.characters[0].count == 1
+    with pytest.raises(SceneFormatError, match=r"characters\[0\]\.model: file not found"):
+        load_scene(store / "real.scene.toml")  # from its own folder there is no models/alias.glb

@@ -180,7 +180,8 @@ def view_of_bounds(
     stage: Stage, low: np.ndarray, high: np.ndarray, aspect: float
 ) -> tuple[Camera, tuple[np.ndarray, float, float]]:
     """``frame_view`` of the box ``low``..``high`` (from ``framed_bounds``)."""
-    low = np.minimum(low, [low[0], 0.0, low[2]])  # the ground is part of the picture
+    if stage.environment.ground_pattern is not None:  # a drawn ground is part of the picture
+        low = np.minimum(low, [low[0], 0.0, low[2]])
     center = (low + high) / 2.0
     extent = float(np.max(high - low))
     if stage.camera_position is not None:
@@ -191,7 +192,7 @@ def view_of_bounds(
         # longer run is the same image (the reach gave 355 or 633, and 15 pixels differed).
         camera.far = math.inf
         camera.zoom_limit = ZOOM_OUT_DISTANCES * camera.distance  # the window's wheel
-        camera.near = max(camera.distance * 1e-3, 1e-3)
+        camera.near = fixed_camera_near(stage, camera)
     else:  # looking at the scene's target, from where the whole box is in the picture
         camera = Camera.framing(low, high, stage.fov, aspect, target=stage.camera_target)
     size = stage.environment.ground_size
@@ -212,6 +213,28 @@ def view_of_bounds(
         camera.near = min(camera.near, far / 2.0)
     _check_float32_view(stage, camera, aspect, (ground_center, half, height), extent)
     return camera, (ground_center, half, height)
+
+
+#: A fixed camera's near plane lies at most this fraction of the way to the nearest
+#: character's spot (or down to the ground under them): their bodies reach towards the eye.
+NEAR_OF_NEAREST = 0.25
+
+
+def fixed_camera_near(stage: Stage, camera: Camera) -> float:
+    """The near plane of a camera the scene places: a thousandth of the way to its target, but
+    never past a quarter of the way to the nearest character's spot or to the ground plane
+    under them (at least 0.001). From the spots, not the framed poses, so that a frame
+    rendered alone or within a longer run is the same image; a target far past the characters
+    (10 000 units out) had put the plane at 10, past a robot 4 units from the eye."""
+    eye = np.asarray(camera.position, dtype=np.float64)
+    limits = [camera.distance * 1e-3]
+    spots = [character.positions for character in stage.characters if len(character.positions)]
+    if spots:
+        positions = np.concatenate(spots)
+        limits.append(NEAR_OF_NEAREST * float(np.linalg.norm(positions - eye, axis=1).min()))
+        if stage.environment.ground_pattern is not None:
+            limits.append(NEAR_OF_NEAREST * abs(float(eye[1]) - min(float(positions[:, 1].min()), 0.0)))
+    return max(min(limits), 1e-3)
 
 
 def _check_float32_view(

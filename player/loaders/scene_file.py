@@ -320,9 +320,28 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
         raise SceneFormatError(str(file), "", "the file needs more memory than is available") from None
 
 
+#: What a dotted key cannot be part of: comments, and string values (multi-line ones first);
+#: blanked out before the search for long dotted keys, which had refused a comment or a
+#: string of 64 dotted words. A quoted key part is kept, as ``x``s of its length.
+_NOT_KEYS = re.compile(r'"""[\s\S]*?"""|\'\'\'[\s\S]*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*')
+
+
+def _keys_only(text: str) -> str:
+    """``text`` with comments and strings blanked (newlines kept, so lines still count): a
+    string or comment becomes spaces, a quoted string ``x``s (it may be a key part)."""
+
+    def blank(match: re.Match[str]) -> str:
+        token = match[0]
+        if token.startswith(("#", '"""', "'''")):
+            return re.sub(r"[^\n]", " ", token)
+        return "x" * len(token)
+
+    return _NOT_KEYS.sub(blank, text)
+
+
 def _parse(file: Path, text: str) -> dict[str, Any]:
     """The TOML document of ``text``; syntax errors name the line and column."""
-    long_key = _LONG_DOTTED_KEY.search(text)
+    long_key = _LONG_DOTTED_KEY.search(_keys_only(text))
     if long_key is not None:
         line = text.count("\n", 0, long_key.start()) + 1
         raise SceneFormatError(
@@ -358,7 +377,9 @@ class _Reader:
 
     def __init__(self, file: Path) -> None:
         self.file = file
-        self.folder = file.resolve().parent
+        # The folder holding the scene file as named: a linked scene's paths are relative to the
+        # link's folder, and linked files keep the names they are given (their extensions).
+        self.folder = Path(os.path.abspath(file)).parent
 
     def fail(self, location: str, reason: str) -> SceneFormatError:
         """The error to raise for ``location`` (raised by the caller so flow stays visible)."""
@@ -473,7 +494,9 @@ class _Reader:
         if "\0" in text:
             raise self.fail(location, f"{shown} is not a valid file name (it holds a NUL character)")
         try:
-            resolved = (self.folder / text).resolve()
+            # Not resolved: a link named robot.glb to a file without extension is still loaded as
+            # the .glb its name says (resolving it had failed at the render, naming no field).
+            resolved = Path(os.path.normpath(self.folder / text))  # ".." taken off, as written
             directory, regular = resolved.is_dir(), resolved.is_file()
         except (OSError, RuntimeError) as failure:
             reason = getattr(failure, "strerror", None) or failure
@@ -534,7 +557,7 @@ class _Reader:
                     f"the scene's characters add up to more than {MAX_COUNT} instances",
                 )
         return Scene(
-            path=str(self.file.resolve()),
+            path=os.path.abspath(self.file),
             name=name,
             characters=tuple(characters),
             background=background,  # type: ignore[arg-type]
