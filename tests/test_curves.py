@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from player.errors import InvalidArgumentError
+from player.maths import quaternion
 from player.maths.bezier import (
     B_BEZ,
     bernstein,
@@ -625,3 +626,26 @@ def test_curve_maths_refuse_what_is_not_a_real_number(call, field: str, kind: st
     with pytest.raises(InvalidArgumentError, match=f"{field} must be real numbers, not {kind}") as caught:
         call()
     assert caught.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("call", "field"),
+    [
+        (lambda: lerp(np.nan, 0, 1), "t"),
+        (lambda: hermite(0.5, 0, 1, np.inf, 0), "v0"),
+        (lambda: de_casteljau([[0], [np.nan]], 0.5), "points"),
+        (lambda: quaternion.slerp([0, 0, 0, 1], [0, 0, 0, np.nan], 0.5), "q1"),
+        (lambda: quaternion.slerp([0, 0, 0, 1], [0, 0, 1], 0.5), "q1"),
+        (lambda: quaternion.from_euler([0.0, 0.0, 0.0], "XXY"), "order"),
+        (lambda: quaternion.from_matrix3(np.eye(4)), "m"),
+        (lambda: inv_lerp(0.5, 1.0, 1.0), "t1"),
+        (lambda: bernstein(3, 4, 0.5), "i"),
+        (lambda: polynomial_derivative([1.0, 2.0], -1), "order"),
+    ],
+)
+def test_maths_errors_say_which_argument(call, field: str) -> None:
+    """NaN, shape and value errors of the curve and quaternion maths name their argument in
+    ``.field`` (they had left it None, though type errors set it)."""
+    with pytest.raises(InvalidArgumentError) as caught:
+        call()
+    assert caught.value.field == field, caught.value

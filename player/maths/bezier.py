@@ -72,9 +72,9 @@ def de_casteljau(points: ArrayLike, t: ArrayLike) -> FloatArray:
 def _check_degree_index(n: int, i: int | None, func: str) -> None:
     """Check ``n`` is a non-negative integer and, when given, ``0 <= i <= n``."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-        raise InvalidArgumentError(f"{func}: degree n must be a non-negative integer, got {n!r}")
+        raise InvalidArgumentError(f"{func}: degree n must be a non-negative integer, got {n!r}", field="n")
     if i is not None and (isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i <= n):
-        raise InvalidArgumentError(f"{func}: index i must be an integer in [0, {n}], got {i!r}")
+        raise InvalidArgumentError(f"{func}: index i must be an integer in [0, {n}], got {i!r}", field="i")
 
 
 def bernstein(n: int, i: int, t: ArrayLike) -> FloatArray:

@@ -118,13 +118,15 @@ def hermite_coefficients(
             w1 = w1 * span
         except ValueError:
             raise InvalidArgumentError(
-                f"{func}: duration shape {span.shape} does not broadcast with v0{w0.shape}, v1{w1.shape}"
+                f"{func}: duration shape {span.shape} does not broadcast with v0{w0.shape}, v1{w1.shape}",
+                field="duration",
             ) from None
     try:
         shape = np.broadcast_shapes(a0.shape, a1.shape, w0.shape, w1.shape)
     except ValueError:
         raise InvalidArgumentError(
-            f"{func}: shapes p0{a0.shape}, p1{a1.shape}, v0{w0.shape}, v1{w1.shape} do not broadcast"
+            f"{func}: shapes p0{a0.shape}, p1{a1.shape}, v0{w0.shape}, v1{w1.shape} do not broadcast",
+            field="p0",
         ) from None
     out = np.empty((4, *shape), dtype=np.float64)
     out[0] = 2.0 * a0 - 2.0 * a1 + w0 + w1

@@ -41,7 +41,7 @@ def _as_float(value: ArrayLike, name: str, func: str) -> FloatArray:
     except InvalidArgumentError as error:
         raise InvalidArgumentError(f"{func}: {error}", field=name) from None
     if not np.isfinite(array).all():
-        raise InvalidArgumentError(f"{func}: {name} contains NaN or infinite values")
+        raise InvalidArgumentError(f"{func}: {name} contains NaN or infinite values", field=name)
     return array
 
 
@@ -50,21 +50,25 @@ def _as_control_array(value: ArrayLike, name: str, func: str, count: int | None 
     array = _as_float(value, name, func)
     if array.ndim == 0:
         raise InvalidArgumentError(
-            f"{func}: {name} must have shape (k, *point_shape) stacked on axis 0, got a scalar"
+            f"{func}: {name} must have shape (k, *point_shape) stacked on axis 0, got a scalar",
+            field=name,
         )
     if count is not None and array.shape[0] != count:
         raise InvalidArgumentError(
-            f"{func}: {name} must have exactly {count} entries along axis 0, got shape {array.shape}"
+            f"{func}: {name} must have exactly {count} entries along axis 0, got shape {array.shape}",
+            field=name,
         )
     if array.shape[0] == 0:
-        raise InvalidArgumentError(f"{func}: {name} must have at least one entry along axis 0")
+        raise InvalidArgumentError(f"{func}: {name} must have at least one entry along axis 0", field=name)
     return array
 
 
 def _check_order(order: int, func: str) -> int:
     """Return ``order`` as an int after checking it is a non-negative integer (not a bool)."""
     if isinstance(order, bool) or not isinstance(order, numbers.Integral) or order < 0:
-        raise InvalidArgumentError(f"{func}: derivative order must be a non-negative integer, got {order!r}")
+        raise InvalidArgumentError(
+            f"{func}: derivative order must be a non-negative integer, got {order!r}", field="order"
+        )
     return int(order)
 
 
@@ -117,7 +121,7 @@ def lerp(t: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
         return np.asarray(_lerp(tt, aa, bb), dtype=np.float64)
     except ValueError:
         raise InvalidArgumentError(
-            f"lerp: shapes t{tt.shape}, a{aa.shape}, b{bb.shape} do not broadcast"
+            f"lerp: shapes t{tt.shape}, a{aa.shape}, b{bb.shape} do not broadcast", field="t"
         ) from None
 
 
@@ -135,10 +139,10 @@ def inv_lerp(x: ArrayLike, t0: ArrayLike, t1: ArrayLike) -> FloatArray:
         np.broadcast_shapes(numerator.shape, span.shape)
     except ValueError:
         raise InvalidArgumentError(
-            f"inv_lerp: shapes x{xx.shape}, t0{a.shape}, t1{b.shape} do not broadcast"
+            f"inv_lerp: shapes x{xx.shape}, t0{a.shape}, t1{b.shape} do not broadcast", field="x"
         ) from None
     if np.any(span == 0.0):
-        raise InvalidArgumentError("inv_lerp: t0 == t1 (zero-length interval), cannot divide")
+        raise InvalidArgumentError("inv_lerp: t0 == t1 (zero-length interval), cannot divide", field="t1")
     return np.asarray(numerator / span, dtype=np.float64)
 
 
@@ -170,7 +174,9 @@ def _stacked(func: str, names: str, *values: ArrayLike) -> FloatArray:
         return np.stack(np.broadcast_arrays(*arrays))
     except ValueError:
         shapes = ", ".join(f"{n}{a.shape}" for n, a in zip(names.split(), arrays, strict=True))
-        raise InvalidArgumentError(f"{func}: coefficient shapes {shapes} do not broadcast") from None
+        raise InvalidArgumentError(
+            f"{func}: coefficient shapes {shapes} do not broadcast", field=names.split()[0]
+        ) from None
 
 
 def linear(t: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
@@ -228,7 +234,7 @@ def cubic_matrix_form(basis: ArrayLike, geometry: ArrayLike, t: ArrayLike, order
     func = "cubic_matrix_form"
     m = _as_float(basis, "basis", func)
     if m.shape != (4, 4):
-        raise InvalidArgumentError(f"{func}: basis must be a 4x4 matrix, got shape {m.shape}")
+        raise InvalidArgumentError(f"{func}: basis must be a 4x4 matrix, got shape {m.shape}", field="basis")
     g = _as_control_array(geometry, "geometry", func, count=4)
     row = _power_row(_as_float(t, "t", func), _check_order(order, func))
     coefficients = np.tensordot(m, g, axes=(1, 0))  # C = B · G, shape (4, *point_shape)

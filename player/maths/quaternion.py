@@ -60,7 +60,7 @@ def _as_float(value: ArrayLike, name: str) -> FloatArray:
     """Convert ``value`` to a finite float64 array or raise InvalidArgumentError."""
     arr = real_array(value, name, copy=False)
     if not np.all(np.isfinite(arr)):
-        raise InvalidArgumentError(f"{name} contains NaN or infinite values")
+        raise InvalidArgumentError(f"{name} contains NaN or infinite values", field=name)
     return arr
 
 
@@ -68,7 +68,7 @@ def _as_vectors(value: ArrayLike, name: str, size: int) -> FloatArray:
     """Convert ``value`` to a finite float64 array of shape (..., size) or raise."""
     arr = _as_float(value, name)
     if arr.ndim == 0 or arr.shape[-1] != size:
-        raise InvalidArgumentError(f"{name} must have shape (..., {size}), got shape {arr.shape}")
+        raise InvalidArgumentError(f"{name} must have shape (..., {size}), got shape {arr.shape}", field=name)
     return arr
 
 
@@ -83,7 +83,7 @@ def _check_broadcast(*named: tuple[str, tuple[int, ...]]) -> tuple[int, ...]:
         return np.broadcast_shapes(*(shape for _, shape in named))
     except ValueError:
         desc = ", ".join(f"{name} {shape}" for name, shape in named)
-        raise InvalidArgumentError(f"shapes do not broadcast: {desc}") from None
+        raise InvalidArgumentError(f"shapes do not broadcast: {desc}", field=named[-1][0]) from None
 
 
 #: Below this length (or where the squares overflowed) a norm is taken on the quaternion scaled
@@ -208,7 +208,7 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
     _check_broadcast(("axis", axis.shape[:-1]), ("angle", angle.shape))
     length = np.sqrt(np.sum(axis * axis, axis=-1))
     if np.any(length == 0.0):
-        raise InvalidArgumentError("axis contains a zero-length vector; cannot normalize it")
+        raise InvalidArgumentError("axis contains a zero-length vector; cannot normalize it", field="axis")
     half = 0.5 * angle
     vec = axis / length[..., None] * np.sin(half)[..., None]
     w = np.broadcast_to(np.cos(half), vec.shape[:-1])
@@ -242,15 +242,18 @@ def _validate_euler_order(order: object) -> str:
     """Return ``order`` if it is a valid 3-axis Euler sequence, else raise."""
     if not isinstance(order, str) or len(order) != 3:
         raise InvalidArgumentError(
-            f"Euler order must be a 3-letter string like 'XYZ' or 'xyz', got {order!r}"
+            f"Euler order must be a 3-letter string like 'XYZ' or 'xyz', got {order!r}", field="order"
         )
     if not (set(order) <= set("xyz") or set(order) <= set("XYZ")):
         raise InvalidArgumentError(
             "Euler order must use only x/y/z, all uppercase (intrinsic) or all lowercase"
-            f" (extrinsic), got {order!r}"
+            f" (extrinsic), got {order!r}",
+            field="order",
         )
     if order[0] == order[1] or order[1] == order[2]:
-        raise InvalidArgumentError(f"Euler order must not repeat an axis consecutively, got {order!r}")
+        raise InvalidArgumentError(
+            f"Euler order must not repeat an axis consecutively, got {order!r}", field="order"
+        )
     return order
 
 
@@ -313,7 +316,7 @@ def from_matrix3(m: ArrayLike) -> FloatArray:
     """
     m = _as_float(m, "m")
     if m.ndim < 2 or m.shape[-2:] != (3, 3):
-        raise InvalidArgumentError(f"m must have shape (..., 3, 3), got shape {m.shape}")
+        raise InvalidArgumentError(f"m must have shape (..., 3, 3), got shape {m.shape}", field="m")
     m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
     m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
@@ -332,7 +335,7 @@ def from_matrix3(m: ArrayLike) -> FloatArray:
     q = np.take_along_axis(candidates, branch[..., None, None], axis=-2)[..., 0, :]
     n = np.sqrt(np.sum(q * q, axis=-1))
     if np.any(n == 0.0):
-        raise InvalidArgumentError("m contains a matrix that is not a rotation (zero quaternion)")
+        raise InvalidArgumentError("m contains a matrix that is not a rotation (zero quaternion)", field="m")
     q = q / n[..., None]
     return np.where(q[..., 3:4] < 0.0, -q, q)
 
@@ -443,7 +446,9 @@ def nlerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike, shortest: bool = True) -> 
     out = (1.0 - t)[..., None] * q0 + t[..., None] * q1
     n = np.sqrt(np.sum(out * out, axis=-1))
     if np.any(n == 0.0):
-        raise InvalidArgumentError("nlerp of antipodal keys passes through zero; use shortest=True")
+        raise InvalidArgumentError(
+            "nlerp of antipodal keys passes through zero; use shortest=True", field="q1"
+        )
     return out / n[..., None]
 
 
@@ -494,13 +499,16 @@ def align_hemisphere(qs: ArrayLike, axis: int = 0) -> FloatArray:
     """
     qs = _as_quat(qs, "qs")
     if qs.ndim < 2:
-        raise InvalidArgumentError(f"qs must have shape (..., n, 4) with a sequence axis, got {qs.shape}")
+        raise InvalidArgumentError(
+            f"qs must have shape (..., n, 4) with a sequence axis, got {qs.shape}", field="qs"
+        )
     if not isinstance(axis, (int, np.integer)) or isinstance(axis, bool):
-        raise InvalidArgumentError(f"axis must be an integer, got {axis!r}")
+        raise InvalidArgumentError(f"axis must be an integer, got {axis!r}", field="axis")
     ax = int(axis) + qs.ndim if axis < 0 else int(axis)
     if not 0 <= ax < qs.ndim - 1:
         raise InvalidArgumentError(
-            f"axis {axis} is out of range for qs of shape {qs.shape} (the last axis holds the components)"
+            f"axis {axis} is out of range for qs of shape {qs.shape} (the last axis holds the components)",
+            field="axis",
         )
     seq = np.moveaxis(qs, ax, 0)
     dots = np.sum(seq[1:] * seq[:-1], axis=-1)

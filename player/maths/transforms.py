@@ -54,7 +54,9 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
     forward = target - eye
     if np.linalg.norm(forward) == 0.0 or np.linalg.norm(np.cross(forward, up)) == 0.0:
-        raise InvalidArgumentError("look_at needs a target away from the eye and an up not along the view")
+        raise InvalidArgumentError(
+            "look_at needs a target away from the eye and an up not along the view", field="target"
+        )
     return matrix44.create_look_at(eye, target, up, dtype=np.float64).T
 
 
