@@ -356,9 +356,60 @@ def test_crowd_and_view_render_sequences(capsys: pytest.CaptureFixture, tmp_path
         (["view", str(FOX), "--time", "3"], "--time needs"),
         (["crowd", "--count", "1", "--time", "0"], "--time needs"),  # 0.0 == False slipped through
         (["crowd", "--force", "--quiet"], "--force and --quiet need"),
+        (["crowd", "--fps", "5", "--frames", "3"], "--fps needs"),  # ignored in a window
+        (["view", str(FOX), "--fps", "5"], "--fps needs"),
     ):
         assert f"player {arguments[0]}: {given} --headless" in fails_cleanly(capsys, *arguments)
     assert not (tmp_path / "w.png").exists()
+
+
+def test_outputs_are_checked_before_the_input_loads(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    """An existing --out was found only after the input had loaded (render, crowd, view); now
+    first, as fit, bake and plot do. A folder made for an output is gone again when the input fails."""
+    taken = tmp_path / "taken.png"
+    taken.write_bytes(b"x")
+    missing = str(tmp_path / "missing.glb")
+    for arguments in (
+        ["render", missing, "--out", str(taken)],
+        ["view", missing, "--headless", "--out", str(taken)],
+        ["crowd", "--model", missing, "--headless", "--out", str(taken)],
+    ):
+        error = fails_cleanly(capsys, *arguments)
+        assert error == f"player: error: {taken} exists; pass --force to overwrite\n", error
+    error = fails_cleanly(
+        capsys, "render", missing, "--frames", "0:3", "--out", str(tmp_path / "new" / "a.mp4")
+    )
+    assert "missing.glb" in error and not (tmp_path / "new").exists()
+
+
+def test_frame_numbers_in_messages_are_the_command_lines(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """A GIF's too-long run of identical frames named its frame counting from the run's start
+    (frame 1 of --frames 100:103); and a pattern giving two frames one name (frames 1 and 10
+    of {:0<2}) overwrote one with the other: refused before anything is rendered."""
+    error = fails_cleanly(
+        capsys,
+        "render",
+        "--loop",
+        "once",
+        "--fps",
+        "0.002",
+        "--frames",
+        "100:103",
+        *SIZE,
+        "--out",
+        str(tmp_path / "g.gif"),
+    )
+    assert "identical frames in a row (up to frame 101)" in error, error
+    error = fails_cleanly(
+        capsys, "render", "--frames", "0:12", *SIZE, "--out", str(tmp_path / "col" / "f_{:0<2}.png")
+    )
+    assert error == (
+        f"player: error: {tmp_path / 'col' / 'f_10.png'}: the pattern gives frames 1 and 10 of the run "
+        "the same name; use a zero-padded field such as {:04d}\n"
+    ), error
+    assert not (tmp_path / "col").exists() and not (tmp_path / "g.gif").exists()
 
 
 def test_frame_ranges() -> None:

@@ -433,6 +433,22 @@ def test_held_keys_and_limits(window: PlayerWindow, tmp_path: Path, monkeypatch:
     assert window.save_screenshot() == Path("screenshot_002.png")
 
 
+def test_a_screenshot_that_cannot_be_written_leaves_the_window_playing(
+    window: PlayerWindow, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """S in a folder no file can be made in (/proc) had ended the whole session with exit 2:
+    now one line says so and the window plays on."""
+    monkeypatch.chdir("/proc")
+    window.step(0.1)
+    window.handle_key(window.glfw.KEY_S)
+    error = capsys.readouterr().err
+    assert error.startswith("player: the screenshot was not saved: ") and error.count("\n") == 1, error
+    assert window.screenshots == [] and not window.should_close
+    before = window.time
+    window.step(0.1)
+    assert window.time > before
+
+
 def test_f_frames_the_run_from_now_and_a_resize_refits(
     window: PlayerWindow, monkeypatch: pytest.MonkeyPatch
 ) -> None:

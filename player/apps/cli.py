@@ -229,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     crowd.add_argument("--headless", action="store_true", help="render to --out instead of opening a window")
     crowd.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT (default 1280x720)")
     crowd.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
-    crowd.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
+    crowd.add_argument("--fps", type=_positive, help="headless: frames per second (default 30)")
     crowd.add_argument("--time", type=_finite, help="time of a headless still (default 1)")
     crowd.add_argument(
         "--frames", help="headless: frame numbers A:B, B excluded, or N for 0:N; window: close after as many"
@@ -254,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--headless", action="store_true", help="render to --out instead of opening a window")
     view.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT (default 1280x720)")
     view.add_argument("--msaa", type=int, default=4, choices=(0, 2, 4), help="multisampling (default 4)")
-    view.add_argument("--fps", type=_positive, default=30.0, help="frames per second (default 30)")
+    view.add_argument("--fps", type=_positive, help="headless: frames per second (default 30)")
     view.add_argument("--time", type=_finite, help="time of a headless still")
     view.add_argument(
         "--frames", help="headless: frame numbers A:B, B excluded, or N for 0:N; window: close after as many"
@@ -588,14 +588,21 @@ def run_plot(arguments: argparse.Namespace) -> int:
 
 
 def _write_frames(
-    stage: Stage, times: np.ndarray, arguments: argparse.Namespace, fps: float, first_frame: int = 0
+    make_stage: Callable[[], Stage],
+    times: np.ndarray,
+    arguments: argparse.Namespace,
+    fps: float,
+    first_frame: int = 0,
 ) -> None:
-    """Render ``times`` headless and write them to ``--out``."""
+    """Render ``times`` headless and write them to ``--out``. The output is opened (its name,
+    folder and existing files checked) before ``make_stage`` loads anything, as every command
+    checks its outputs first (an existing --out had been found only after the input loaded)."""
     from player.apps.render import parse_size, render_images
     from player.rendering.output import open_sink
 
     size = parse_size(arguments.size)
     with open_sink(arguments.out, fps, len(times), force=arguments.force, first_frame=first_frame) as sink:
+        stage = make_stage()
         progress = not getattr(arguments, "quiet", False)
         gpu = getattr(arguments, "gpu_animation", False)
         frames = render_images(stage, times, size, arguments.msaa, progress=progress, gpu_animation=gpu)
@@ -635,8 +642,9 @@ def run_render(arguments: argparse.Namespace) -> int:
                 "player render: --out is required for a sequence (e.g. --out frames/frame_{:04d}.png)"
             )
         arguments.out = "render.png"
-    stage = stage_from_file(arguments.scene, arguments.clip, arguments.loop)
-    _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
+    first = 0 if frames is None else frames.start
+    scene = lambda: stage_from_file(arguments.scene, arguments.clip, arguments.loop)  # noqa: E731
+    _write_frames(scene, times, arguments, arguments.fps, first)
     return 0
 
 
@@ -647,7 +655,9 @@ def _count(value: int, command: str) -> int:
 
 
 #: Options that only a headless run uses: without ``--headless`` a window opens and writes nothing.
-HEADLESS_ONLY = ("out", "time", "force", "quiet")
+HEADLESS_ONLY = ("out", "time", "fps", "force", "quiet")
+#: Frames per second of a headless crowd or view run without ``--fps``.
+DEFAULT_FPS = 30.0
 
 
 def _check_headless_options(arguments: argparse.Namespace, command: str) -> None:
@@ -667,7 +677,9 @@ def _check_headless_options(arguments: argparse.Namespace, command: str) -> None
         )
 
 
-def _headless_or_window(stage: Stage, arguments: argparse.Namespace, command: str, title: str) -> int:
+def _headless_or_window(
+    make_stage: Callable[[], Stage], arguments: argparse.Namespace, command: str, title: str
+) -> int:
     """Render ``--frames`` (or the still at ``--time``, default ``still``) to ``--out`` with
     ``--headless``; else open a window that closes after ``--frames``' count, if given."""
     from player.apps.render import sequence_times
@@ -678,12 +690,13 @@ def _headless_or_window(stage: Stage, arguments: argparse.Namespace, command: st
 
         limit = None if frames is None else len(frames)
         gpu = getattr(arguments, "gpu_animation", False)
-        return play_stage(stage, arguments.size, arguments.msaa, limit, title=title, gpu_animation=gpu)
+        return play_stage(make_stage(), arguments.size, arguments.msaa, limit, title=title, gpu_animation=gpu)
     if not arguments.out:
         raise UsageError(f"player {command}: --headless needs --out")
+    fps = DEFAULT_FPS if arguments.fps is None else arguments.fps
     still = arguments.time if arguments.time is not None else STILL_TIME[command]
-    times = sequence_times(frames, None if frames is not None else still, arguments.fps)
-    _write_frames(stage, times, arguments, arguments.fps, 0 if frames is None else frames.start)
+    times = sequence_times(frames, None if frames is not None else still, fps)
+    _write_frames(make_stage, times, arguments, fps, 0 if frames is None else frames.start)
     return 0
 
 
@@ -697,8 +710,12 @@ def run_crowd(arguments: argparse.Namespace) -> int:
 
     _check_headless_options(arguments, "crowd")
     count = _count(arguments.count, "crowd")
-    stage = crowd_stage(arguments.model, arguments.clip, count, seed=arguments.seed, loop=arguments.loop)
-    return _headless_or_window(stage, arguments, "crowd", "player crowd")
+    return _headless_or_window(
+        lambda: crowd_stage(arguments.model, arguments.clip, count, seed=arguments.seed, loop=arguments.loop),
+        arguments,
+        "crowd",
+        "player crowd",
+    )
 
 
 def run_view(arguments: argparse.Namespace) -> int:
@@ -707,16 +724,19 @@ def run_view(arguments: argparse.Namespace) -> int:
 
     _check_headless_options(arguments, "view")
     count = _count(arguments.count, "view")
-    stage = crowd_stage(
-        arguments.model,
-        [],
-        count,
-        seed=arguments.seed,
-        clip_name=arguments.clip,
-        loop=arguments.loop,
-        clips_in_turn=True,  # the first clip for one instance, as render and sample play
-    )
-    return _headless_or_window(stage, arguments, "view", f"player view - {Path(arguments.model).name}")
+
+    def make_stage() -> Stage:
+        return crowd_stage(
+            arguments.model,
+            [],
+            count,
+            seed=arguments.seed,
+            clip_name=arguments.clip,
+            loop=arguments.loop,
+            clips_in_turn=True,  # the first clip for one instance, as render and sample play
+        )
+
+    return _headless_or_window(make_stage, arguments, "view", f"player view - {Path(arguments.model).name}")
 
 
 def run_play(arguments: argparse.Namespace) -> int:

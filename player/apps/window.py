@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time as clock
 from pathlib import Path
 from types import ModuleType
@@ -19,6 +20,7 @@ import numpy as np
 from player import interrupts
 from player.animation.looping import LOOP_MODES, REPEATING_LOOPS
 from player.apps.render import framed_bounds, parse_size, view_of_bounds
+from player.errors import PlayerError
 from player.rendering.context import GraphicsUnavailableError, built, detach_egl
 from player.rendering.renderer import Renderer
 from player.rendering.stage import Stage
@@ -254,16 +256,24 @@ class PlayerWindow:
             raise RuntimeError(f"OpenGL error before reading the screen: {pending}")
         return np.frombuffer(data, dtype=np.uint8).reshape(height, width, 3)[::-1].copy()
 
-    def save_screenshot(self) -> Path:
-        """Write the last frame to ``screenshot_NNN.png`` in the current folder (never overwriting)."""
+    def save_screenshot(self) -> Path | None:
+        """Write the last frame to ``screenshot_NNN.png`` in the current folder (never overwriting).
+
+        A screenshot that cannot be written (a read-only folder, a full disk) is said in one line
+        on stderr and returns None: the window plays on (it had ended the whole session, exit 2).
+        """
         from player.rendering.output import open_sink
 
         index = 1
         while os.path.lexists(f"screenshot_{index:03d}.png"):  # a dangling link counts as taken
             index += 1
         path = Path(f"screenshot_{index:03d}.png")
-        with open_sink(path, 30.0, 1) as sink:
-            sink.write(self.renderer.read())
+        try:
+            with open_sink(path, 30.0, 1) as sink:
+                sink.write(self.renderer.read())
+        except PlayerError as failure:
+            sys.stderr.write(f"player: the screenshot was not saved: {failure}\n")
+            return None
         self.screenshots.append(path)
         return path
 

@@ -105,10 +105,10 @@ def open_sink(
                 field="out",
             )
         return PngSink(lambda i: Path(text), fps, frame_count, force)
-    if extension == ".mp4":
-        return Mp4Sink(Path(text), fps, frame_count, force)
-    if extension == ".gif":
-        return GifSink(Path(text), fps, frame_count, force)
+    if extension in (".mp4", ".gif"):
+        sink = (Mp4Sink if extension == ".mp4" else GifSink)(Path(text), fps, frame_count, force)
+        sink.first_frame = first_frame
+        return sink
     raise InvalidArgumentError(f"{text}: unsupported output; give {SUPPORTED_FORMS}", field="out")
 
 
@@ -120,6 +120,9 @@ class FrameSink:
     """
 
     _closed = True  # until every check has passed there is nothing to clean up
+    #: The number of the first frame written (``open_sink``'s ``first_frame``): messages about
+    #: a frame name it as the command line numbers it.
+    first_frame = 0
 
     def __init__(self, folder: Path, fps: float, frame_count: int, force: bool) -> None:
         self.fps = fps
@@ -266,9 +269,16 @@ class PngSink(FrameSink):
         self.name_of = name_of
         first = name_of(0)
         existing = 0
+        numbered: dict[Path, int] = {}
         for index in range(frame_count):  # every name up front: fail before rendering anything
             target = first if index == 0 else name_of(index)
             _check_name(target)
+            if numbered.setdefault(target, index) != index:  # e.g. {:0<2}: frames 1 and 10 give 10
+                raise InvalidArgumentError(
+                    f"{target}: the pattern gives frames {numbered[target]} and {index} of the run the "
+                    "same name; use a zero-padded field such as {:04d}",
+                    field="out",
+                )
             if not force and os.path.lexists(target):
                 if not existing:
                     first_existing = target
@@ -337,7 +347,7 @@ class Mp4Sink(FrameSink):
             self._encoder.send(frame.tobytes())
         except OSError as error:
             raise PlayerError(
-                f"{self.target}: ffmpeg stopped while encoding frame {index}: {error}"
+                f"{self.target}: ffmpeg stopped while encoding frame {self.first_frame + index}: {error}"
             ) from error
 
     def _start(self, width: int, height: int) -> None:
@@ -424,7 +434,8 @@ class GifSink(FrameSink):
             self._run_delay += delay
             if self._run_delay > GIF_MAX_DELAY_CS:
                 raise InvalidArgumentError(
-                    f"{self.target}: identical frames in a row (up to frame {index}) last longer at "
+                    f"{self.target}: identical frames in a row (up to frame {self.first_frame + index}) "
+                    "last longer at "
                     f"{self.fps:g} fps than the {GIF_MAX_DELAY_CS / 100:g} s one GIF frame can hold; "
                     "raise the frame rate or write an MP4",
                     field="fps",
