@@ -229,6 +229,25 @@ BAD_ROTATIONS = [
         f"{ROT} keys[1].tangent_in",
         "cubic",
     ),
+    (  # no key gives one: key 0 is named, as when only some do (not the channel, in API words)
+        {
+            "interpolation": "cubic",
+            "keys": [{"time": 0, "value": [0, 0, 0, 1]}, {"time": 1, "value": [0, 0, 0, 1]}],
+        },
+        f"{ROT} keys[0].tangent_in",
+        "every key of a cubic channel needs tangent_in",
+    ),
+    (
+        {
+            "interpolation": "cubic",
+            "keys": [
+                {"time": 0, "value": [0, 0, 0, 1], "tangent_in": [0, 0, 0, 0]},
+                {"time": 1, "value": [0, 0, 0, 1], "tangent_in": [0, 0, 0, 0]},
+            ],
+        },
+        f"{ROT} keys[0].tangent_out",
+        "every key of a cubic channel needs tangent_out",
+    ),
 ]
 
 

@@ -211,7 +211,7 @@ def _build_channel(
                 raise InvalidArgumentError(
                     f"{name} is only used by cubic interpolation", field=name, key=keys[0]
                 )
-            if keys and len(keys) != count:
+            if interpolation == "cubic" and len(keys) != count:  # none given: key 0 lacks it
                 missing = next(k for k in range(count) if k not in keys)
                 raise InvalidArgumentError(
                     f"every key of a cubic channel needs {name}", field=name, key=missing
