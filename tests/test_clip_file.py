@@ -299,6 +299,126 @@ def test_malformed_json(tmp_path: Path, text: str, reason: str) -> None:
     assert str(path) in str(caught.value)
 
 
+def _json_with(document: dict, old: str, new: str) -> str:
+    """``document`` as JSON text with ``old`` (once) replaced by ``new``: literals and repeated
+    fields that ``json.dumps`` does not write."""
+    text = json.dumps(document)
+    assert text.count(old) == 1, old
+    return text.replace(old, new)
+
+
+_AT = '"@"'  # a placeholder value, replaced by a NaN or Infinity literal
+_ROTATION = {**ROTATION_CHANNEL, "post": "linear", "velocity_post": [0, 0, 1]}
+
+
+@pytest.mark.parametrize(
+    ("text", "location", "reason"),
+    [
+        (_json_with(_doc(channels=[_key(1, time="@")]), _AT, "NaN"), f"{TR} keys[1].time", "NaN"),
+        (
+            _json_with(_doc(channels=[_key(2, value=[1, 0, "@"])]), _AT, "-Infinity"),
+            f"{TR} keys[2].value[2]",
+            "-Infinity",
+        ),
+        (
+            _json_with(_doc(channels=[_key(1, tangent_in=["@", 2, 0])]), _AT, "Infinity"),
+            f"{TR} keys[1].tangent_in[0]",
+            "Infinity",
+        ),
+        (
+            _json_with(_doc(channels=[{**_ROTATION, "velocity_post": [0, "@", 1]}]), _AT, "NaN"),
+            f"{ROT}.velocity_post[1]",
+            "NaN",
+        ),
+        (_json_with(_doc(start="@"), _AT, "Infinity"), "start", "Infinity"),
+        (_json_with(_doc(version="@"), _AT, "NaN"), "version", "NaN"),
+        (_json_with(_doc(name="@"), _AT, "NaN"), "name", "NaN"),
+        (
+            _json_with(
+                _doc(channels=[{"target": "m", "path": "blink", "keys": [{"time": 0, "value": "@"}]}]),
+                _AT,
+                "NaN",
+            ),
+            "channels[0] (m.blink) keys[0].value",
+            "NaN",
+        ),
+    ],
+    ids=[
+        "key_time",
+        "value_item",
+        "tangent_item",
+        "velocity_item",
+        "start",
+        "version",
+        "name",
+        "scalar_value",
+    ],
+)
+def test_nan_and_infinity_literals_are_refused_at_their_field(
+    tmp_path: Path, text: str, location: str, reason: str
+) -> None:
+    """A NaN/Infinity literal names the channel, key and field it stands in, as the README
+    says (the JSON parser's hook had raised with no location: "invalid JSON: NaN ...")."""
+    path = _write(tmp_path, text)
+    with pytest.raises(ClipFormatError) as caught:
+        player.load_clip(path)
+    assert caught.value.location == location, str(caught.value)
+    assert caught.value.reason == f"{reason} is not a valid JSON number"
+    assert str(caught.value) == f"{path}: {location}: {reason} is not a valid JSON number"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "location", "field"),
+    [
+        ('"time": 0.5', '"time": 0.5, "time": 0.75', f"{TR} keys[1].time", "time"),
+        ('"out": "step"', '"out": "step", "out": "step"', f"{TR} keys[2].out", "out"),
+        ('"pre": "linear"', '"pre": "linear", "pre": "cycle"', f"{TR}.pre", "pre"),
+        ('"version": 1', '"version": 1, "version": 1', "version", "version"),
+        ('"name": "wave"', '"name": "wave", "name": "wave"', "name", "name"),
+    ],
+    ids=["key_time", "key_out", "channel_pre", "top_version", "top_name"],
+)
+def test_a_field_given_twice_is_refused_at_its_object(
+    tmp_path: Path, old: str, new: str, location: str, field: str
+) -> None:
+    """A repeated field names where it is, top level, channel or key (the parser's hook had
+    raised with no location)."""
+    path = _write(tmp_path, _json_with(EXAMPLE, old, new))
+    with pytest.raises(ClipFormatError) as caught:
+        player.load_clip(path)
+    assert caught.value.location == location, str(caught.value)
+    assert caught.value.reason == f"field {field!r} appears twice in one object"
+
+
+@pytest.mark.parametrize(
+    ("text", "location", "reason"),
+    [
+        (
+            _json_with(EXAMPLE, '"value": [0, 1, 0]', '"value": {"a": 1, "a": 2}'),
+            f"{TR} keys[1].value",
+            "got an object",
+        ),
+        (
+            _json_with(_doc(channels=[_channel()]), '"keys": [', '"keys": [NaN, '),
+            f"{TR} keys[0]",
+            "NaN is not a valid JSON number",
+        ),
+        (_json_with(EXAMPLE, '"channels": [', '"channels": [Infinity, '), "channels[0]", "Infinity is not"),
+        (_json_with(_doc(speed=["@"]), _AT, "NaN"), "speed", "unknown field"),
+    ],
+    ids=["object_as_value", "key_as_nan", "channel_as_infinity", "in_unknown_field"],
+)
+def test_literals_and_repeats_where_no_number_or_field_belongs_are_refused(
+    tmp_path: Path, text: str, location: str, reason: str
+) -> None:
+    """A NaN or a repeated field that no number or field check meets still fails the load."""
+    path = _write(tmp_path, text)
+    with pytest.raises(ClipFormatError) as caught:
+        player.load_clip(path)
+    assert caught.value.location == location, str(caught.value)
+    assert reason in caught.value.reason
+
+
 def test_invalid_utf8_missing_file_and_directory(tmp_path: Path) -> None:
     path = tmp_path / "bad.json"
     path.write_bytes(b'{"name": "\xff\xfe"}')

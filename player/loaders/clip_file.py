@@ -20,7 +20,7 @@ from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationCha
 from player.animation.rules import Extrapolation, RotationInterpolation
 from player.atomic_write import output_path, write_atomically
 from player.errors import ClipFormatError, InvalidArgumentError
-from player.loaders.text_file import name_without, read_json
+from player.loaders.text_file import JsonConstant, name_without, read_json
 
 FORMAT = "player.clip"
 VERSION = 1
@@ -41,10 +41,20 @@ class _Reader:
     def fail(self, where: str, reason: str) -> ClipFormatError:
         return ClipFormatError(self.path, where, reason)
 
+    def constant(self, value: Any, where: str) -> None:
+        """Refuse a NaN/Infinity literal (which the JSON parser left for us to place) at ``where``."""
+        if isinstance(value, JsonConstant):
+            raise self.fail(where, value.reason)
+
     def fields(self, obj: Any, allowed: set[str], required: tuple[str, ...], where: str) -> dict[str, Any]:
-        """``obj`` as a JSON object with only ``allowed`` fields and all ``required`` ones."""
+        """``obj`` as a JSON object given each field once, with only ``allowed`` fields and all
+        ``required`` ones."""
+        self.constant(obj, where)
         if not isinstance(obj, dict):
             raise self.fail(where, f"expected an object, got {_kind(obj)}")
+        repeated = getattr(obj, "repeated", ())  # a JsonObject's fields given more than once
+        if repeated:
+            raise self.fail(_join(where, repeated[0]), f"field {repeated[0]!r} appears twice in one object")
         unknown = sorted(set(obj) - allowed)
         if unknown:
             raise self.fail(
@@ -57,12 +67,14 @@ class _Reader:
 
     def string(self, obj: dict[str, Any], name: str, where: str) -> str:
         value = obj[name]
+        self.constant(value, _join(where, name))
         if not isinstance(value, str):
             raise self.fail(_join(where, name), f"expected a string, got {_kind(value)}")
         return value
 
     def number(self, value: Any, where: str) -> float:
         """A finite JSON number (booleans are not numbers)."""
+        self.constant(value, where)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(where, f"expected a number, got {_kind(value)}")
         try:
@@ -75,6 +87,7 @@ class _Reader:
 
     def vector(self, value: Any, size: int | None, where: str) -> list[float] | float:
         """A number (``size`` None means either) or a list of ``size`` numbers."""
+        self.constant(value, where)
         if isinstance(value, list):
             if size == 0:  # a scalar channel: its first key gave a number
                 raise self.fail(where, "expected a number, as the first key's value, got a list")
@@ -94,7 +107,12 @@ def _kind(value: Any) -> str:
         return "a boolean"
     if value is None:
         return "null"
-    return {dict: "an object", list: "a list", str: "a string"}.get(type(value), "a number")
+    if isinstance(value, JsonConstant):
+        return repr(value)
+    for kind, name in ((dict, "an object"), (list, "a list"), (str, "a string")):
+        if isinstance(value, kind):
+            return name
+    return "a number"
 
 
 def _join(where: str, name: str) -> str:
@@ -152,6 +170,7 @@ def _read_channel(reader: _Reader, index: int, data: Any) -> Track:
             except InvalidArgumentError as failure:
                 raise reader.fail(_join(where, name), str(failure)) from None
     keys = data["keys"]
+    reader.constant(keys, _join(where, "keys"))
     if not isinstance(keys, list) or not keys:
         raise reader.fail(_join(where, "keys"), "expected a non-empty list of keys")
     key_fields = ROTATION_KEY_FIELDS if rotation else KEY_FIELDS
@@ -266,9 +285,11 @@ def load_clip(path: str | os.PathLike[str]) -> Clip:
 
 def _load_clip(path: str | os.PathLike[str]) -> Clip:
     name = str(path)
-    document = read_json(path, ClipFormatError)
+    document = read_json(path, ClipFormatError, marked=True)  # NaN, repeats: refused where they stand
     reader = _Reader(name)
     reader.fields(document, CLIP_FIELDS, ("format", "version", "channels"), "")
+    for field in ("format", "version", "channels"):
+        reader.constant(document[field], field)
     if document["format"] != FORMAT:
         raise reader.fail("format", f"expected {FORMAT!r}, got {document['format']!r}")
     version = document["version"]

@@ -199,14 +199,69 @@ def _refuse_constant(name: str) -> float:
     raise ValueError(f"{name} is not a valid JSON number")
 
 
-def parse_json(text: str, path: str, error: type[FormatError] = FormatError, location: str = "") -> Any:
+class JsonConstant:
+    """A ``NaN``, ``Infinity`` or ``-Infinity`` literal read with ``parse_json(marked=True)``: not
+    a number (it is no ``int``/``float``), so a reader that checks its numbers refuses it where
+    it stands."""
+
+    __slots__ = ("name",)
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __repr__(self) -> str:
+        return self.name
+
+    @property
+    def reason(self) -> str:
+        return f"{self.name} is not a valid JSON number"
+
+
+class JsonObject(dict[str, Any]):
+    """A JSON object read with ``parse_json(marked=True)``: ``repeated`` lists the fields it gave
+    more than once (in order; the first value is kept), for the reader to refuse at its place."""
+
+    repeated: tuple[str, ...] = ()
+
+
+def _mark_duplicates(pairs: list[tuple[str, Any]]) -> JsonObject:
+    """JSON object hook (``marked``): a field given twice is recorded, not silently overridden."""
+    result = JsonObject()
+    repeated: list[str] = []
+    for key, value in pairs:
+        if key in result:
+            if key not in repeated:
+                repeated.append(key)
+            continue
+        result[key] = value
+    if repeated:
+        result.repeated = tuple(repeated)
+    return result
+
+
+def parse_json(
+    text: str,
+    path: str,
+    error: type[FormatError] = FormatError,
+    location: str = "",
+    *,
+    marked: bool = False,
+) -> Any:
     """Parse JSON text strictly (no NaN/Infinity, no duplicate fields); errors name the line.
 
     ``location`` prefixes the place in the error (e.g. the GLB chunk the text came from).
+    With ``marked`` NaN/Infinity and repeated fields do not raise here: they come back as
+    ``JsonConstant`` values and ``JsonObject.repeated``, which the caller must refuse (at the
+    field they stand in, which only it can name); every object is then a ``JsonObject``.
     """
     prefix = f"{location} " if location else ""
+    hooks: dict[str, Any] = (
+        {"object_pairs_hook": _mark_duplicates, "parse_constant": JsonConstant}
+        if marked
+        else {"object_pairs_hook": _no_duplicates, "parse_constant": _refuse_constant}
+    )
     try:
-        return json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_refuse_constant)
+        return json.loads(text, **hooks)
     except json.JSONDecodeError as failure:
         where = f"{prefix}line {failure.lineno} column {failure.colno}"
         raise error(str(path), where, f"invalid JSON: {failure.msg}") from None
@@ -219,6 +274,9 @@ def parse_json(text: str, path: str, error: type[FormatError] = FormatError, loc
         raise error(str(path), location, "invalid JSON: nested too deeply") from None
 
 
-def read_json(path: str | os.PathLike[str], error: type[FormatError] = FormatError) -> Any:
-    """Parse a JSON file strictly (see ``parse_json``); missing or non-UTF-8 files raise too."""
-    return parse_json(read_text(path, error), str(path), error)
+def read_json(
+    path: str | os.PathLike[str], error: type[FormatError] = FormatError, *, marked: bool = False
+) -> Any:
+    """Parse a JSON file strictly (see ``parse_json``, ``marked`` too); missing or non-UTF-8
+    files raise too."""
+    return parse_json(read_text(path, error), str(path), error, marked=marked)
