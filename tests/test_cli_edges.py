@@ -403,11 +403,11 @@ def test_frame_numbers_in_messages_are_the_command_lines(
     )
     assert "identical frames in a row (up to frame 101)" in error, error
     error = fails_cleanly(
-        capsys, "render", "--frames", "0:12", *SIZE, "--out", str(tmp_path / "col" / "f_{:0<2}.png")
+        capsys, "render", "--frames", "1:12", *SIZE, "--out", str(tmp_path / "col" / "f_{:0<2}.png")
     )
     assert error == (
-        f"player: error: {tmp_path / 'col' / 'f_10.png'}: the pattern gives frames 1 and 10 of the run "
-        "the same name; use a zero-padded field such as {:04d}\n"
+        f"player: error: {tmp_path / 'col' / 'f_10.png'}: the pattern gives frames 1 and 10 the same "
+        "name; use a zero-padded field such as {:04d}\n"
     ), error
     assert not (tmp_path / "col").exists() and not (tmp_path / "g.gif").exists()
 

@@ -641,6 +641,10 @@ def test_curve_maths_refuse_what_is_not_a_real_number(call, field: str, kind: st
         (lambda: inv_lerp(0.5, 1.0, 1.0), "t1"),
         (lambda: bernstein(3, 4, 0.5), "i"),
         (lambda: polynomial_derivative([1.0, 2.0], -1), "order"),
+        (lambda: lerp(0.5, [0, 0], [0, 0, 0]), "b"),  # the one that does not broadcast
+        (lambda: hermite(0.5, [0, 0], [0, 0], [0, 0], [0, 0, 0]), "v1"),
+        (lambda: quaternion.slerp([[0, 0, 0, 1]] * 2, [[0, 0, 0, 1]] * 3, 0.5), "q1"),
+        (lambda: linear(0.5, [0, 0], [0, 0, 0]), "b"),
     ],
 )
 def test_maths_errors_say_which_argument(call, field: str) -> None:

@@ -180,7 +180,9 @@ def test_smooth_rotation_fits_keep_the_bound_between_samples_too(
     quaternions = smooth_rotations(rng, times, amplitude)
     fitted = fit_rotation_curve(times, quaternions, tolerance, smooth=True)
     channel = fitted.channel
-    assert rotation_fit_errors(channel, times, quat.align_hemisphere(quaternions)).max() <= tolerance
+    assert (
+        rotation_fit_errors(channel, times, quat.align_hemisphere(quaternions), tolerance).max() <= tolerance
+    )
     assert_keys_are_samples(channel, times, quaternions)
     differing = np.any(channel.tangent_in[1:-1] != channel.tangent_out[1:-1], axis=1)
     assert int(differing.sum()) == fitted.corners
@@ -231,7 +233,7 @@ def test_a_rotation_span_that_strays_from_its_arc_takes_the_chord_and_counts_a_c
     fitted = fit_rotation_curve(times, quaternions, 0.5, smooth=True, cut_ratio=None)
     channel = fitted.channel
     assert fitted.corners > 0
-    assert rotation_fit_errors(channel, times, quaternions).max() <= 0.5
+    assert rotation_fit_errors(channel, times, quaternions, 0.5).max() <= 0.5
     differing = np.any(channel.tangent_in != channel.tangent_out, axis=1)
     assert int(differing.sum()) == fitted.corners and not differing[[0, -1]].any()
 
@@ -302,7 +304,7 @@ def test_rotation_cuts_stay_in_smooth_fits() -> None:
     raw = rotation_cuts(smooth, [60, 130], degrees)
     fitted = fit_rotation_curve(times, raw, 0.2, smooth=True)
     assert fitted.cuts == 2 and fitted.corners == 0
-    assert rotation_fit_errors(fitted.channel, times, quat.align_hemisphere(raw)).max() <= 0.2
+    assert rotation_fit_errors(fitted.channel, times, quat.align_hemisphere(raw), 0.2).max() <= 0.2
     channel = fitted.channel
     for cut in (60, 130):  # both keys of the cut are there, with the ease between them
         k = int(np.searchsorted(channel.times, times[cut]))

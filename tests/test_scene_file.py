@@ -156,8 +156,8 @@ def test_table_syntax_and_paths_in_subfolders(tmp_path: Path) -> None:
         )
     )
     (character,) = scene.characters
-    assert character.model == os.path.normpath(tmp_path / "scenes" / "models" / "a.GLB")
-    assert character.clips == (ClipRef("file", os.path.normpath(tmp_path / "shared" / "walk.clip.json")),)
+    assert character.model == str((tmp_path / "scenes" / "models" / "a.GLB").resolve())
+    assert character.clips == (ClipRef("file", str((tmp_path / "shared" / "walk.clip.json").resolve())),)
     assert character.layout == RingLayout(3.0)
 
 
@@ -872,6 +872,7 @@ def test_only_keys_count_as_long_dotted_keys(tmp_path: Path) -> None:
         f'name = "{parts}"\n',
         'name = "' + "word. " * 70 + '"\n',
         f"name = '{parts}'\n",
+        'name = """a\\"""' + parts + '"""\n',  # an escaped quote does not end a multi-line string
     ):
         assert load_scene(_write(tmp_path, head + extra + body)).characters[0].count == 1, extra
     for key in (f"{parts} = 1\n", '"a".' * 70 + '"b" = 1\n'):
@@ -879,28 +880,33 @@ def test_only_keys_count_as_long_dotted_keys(tmp_path: Path) -> None:
             load_scene(_write(tmp_path, head + key + body))
 
 
-def test_links_keep_their_names_and_a_linked_scene_its_folder(tmp_path: Path) -> None:
-    """A model linked as robot.glb to a file named without extension is read by its link's name
-    (resolving it had failed at the render: "unsupported file type '(none)'", naming no field),
-    and a linked scene file's paths start from the link's folder, as the format says."""
+def test_links_are_read_as_the_files_they_link_to(tmp_path: Path) -> None:
+    """A model linked as robot.glb to a file named without extension had passed the scene's
+    extension check and failed at the render ("unsupported file type '(none)'", naming no
+    field): files are read by their own names, so it is refused at the field. A linked scene
+    file's paths start from the folder of the file it links to (its assets travel with it)."""
     from player.rendering.scene_stage import stage_from_scene
     from player.resources import asset_path
 
     store = tmp_path / "store"
-    store.mkdir()
+    (store / "models").mkdir(parents=True)
     (store / "blob_robot").write_bytes(Path(asset_path("models/robot.glb")).read_bytes())
-    (store / "blob_wave").write_bytes(Path(asset_path("clips/robot_wave.clip.json")).read_bytes())
-    here = tmp_path / "here"
-    (here / "models").mkdir(parents=True)
-    (here / "models" / "alias.glb").symlink_to(store / "blob_robot")
-    (here / "alias.clip.json").symlink_to(store / "blob_wave")
-    text = 'format = "player.scene"\nversion = 1\n[[characters]]\nmodel = "models/alias.glb"\n'
-    text += 'clips = ["alias.clip.json"]\n'
-    (store / "real.scene.toml").write_text(text, encoding="utf-8")
-    (here / "linked.scene.toml").symlink_to(store / "real.scene.toml")
-    scene = load_scene(here / "linked.scene.toml")
-    assert scene.characters[0].model == str(here / "models" / "alias.glb")
-    stage = stage_from_scene(scene)
-    assert stage.characters[0].count == 1
-    with pytest.raises(SceneFormatError, match=r"characters\[0\]\.model: file not found"):
-        load_scene(store / "real.scene.toml")  # from its own folder there is no models/alias.glb
+    (store / "models" / "robot.glb").write_bytes(Path(asset_path("models/robot.glb")).read_bytes())
+    (store / "models" / "alias.glb").symlink_to(store / "blob_robot")
+    head = 'format = "player.scene"\nversion = 1\n[[characters]]\n'
+    (store / "alias.scene.toml").write_text(head + 'model = "models/alias.glb"\n', encoding="utf-8")
+    with pytest.raises(SceneFormatError) as caught:
+        load_scene(store / "alias.scene.toml")
+    assert caught.value.location == "characters[0].model"
+    assert f"links to {store / 'blob_robot'}, whose name is not a .gltf / .glb / .bvh file" in str(
+        caught.value
+    )
+    (store / "wave.clip.json").write_bytes(Path(asset_path("clips/robot_wave.clip.json")).read_bytes())
+    real = head + 'model = "models/robot.glb"\nclips = ["wave.clip.json"]\n'
+    (store / "real.scene.toml").write_text(real, encoding="utf-8")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "linked.scene.toml").symlink_to(store / "real.scene.toml")
+    scene = load_scene(elsewhere / "linked.scene.toml")
+    assert scene.characters[0].model == str(store / "models" / "robot.glb")
+    assert stage_from_scene(scene).characters[0].count == 1

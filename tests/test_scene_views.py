@@ -61,6 +61,19 @@ def test_a_target_far_past_the_characters_does_not_clip_them(ctx, tmp_path: Path
     assert fixed_camera_near(near, placed) == pytest.approx(0.014)  # a thousandth of the way
 
 
+def test_a_stage_without_characters_keeps_its_ground_in_front_of_the_near_plane(ctx) -> None:
+    """A camera half a unit above the ground looking at a point 10 000 units out: the ground
+    limit had applied only with characters on stage (near 10, no ground drawn)."""
+    from player.rendering.stage import Stage
+
+    stage = Stage(camera_position=np.array([0.0, 0.5, 4.0]), camera_target=np.array([0.0, 0.5, -10000.0]))
+    camera, _ = frame_view(stage, np.array([0.0]), 4 / 3)
+    assert camera.near == pytest.approx(0.125)  # a quarter of the way down to the ground
+    image = next(render_images(stage, np.array([0.0]), (80, 60), 0, ctx=ctx))
+    background = image[0, 0].astype(int)
+    assert (np.abs(image.astype(int) - background).sum(axis=-1) > 6).any(axis=1).sum() > 10  # ground rows
+
+
 def test_a_hidden_ground_does_not_pull_the_framing_down(ctx, tmp_path: Path) -> None:
     """A robot standing at y = 30 with the ground hidden: the framing had still reached down
     to y = 0, leaving it a few pixels at the top of an empty picture."""

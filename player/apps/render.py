@@ -229,11 +229,13 @@ def fixed_camera_near(stage: Stage, camera: Camera) -> float:
     eye = np.asarray(camera.position, dtype=np.float64)
     limits = [camera.distance * 1e-3]
     spots = [character.positions for character in stage.characters if len(character.positions)]
+    ground = 0.0  # the ground plane: at y = 0, or lower under characters standing lower
     if spots:
         positions = np.concatenate(spots)
         limits.append(NEAR_OF_NEAREST * float(np.linalg.norm(positions - eye, axis=1).min()))
-        if stage.environment.ground_pattern is not None:
-            limits.append(NEAR_OF_NEAREST * abs(float(eye[1]) - min(float(positions[:, 1].min()), 0.0)))
+        ground = min(float(positions[:, 1].min()), 0.0)
+    if stage.environment.ground_pattern is not None:
+        limits.append(NEAR_OF_NEAREST * abs(float(eye[1]) - ground))
     return max(min(limits), 1e-3)
 
 

@@ -323,7 +323,13 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
 #: What a dotted key cannot be part of: comments, and string values (multi-line ones first);
 #: blanked out before the search for long dotted keys, which had refused a comment or a
 #: string of 64 dotted words. A quoted key part is kept, as ``x``s of its length.
-_NOT_KEYS = re.compile(r'"""[\s\S]*?"""|\'\'\'[\s\S]*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*')
+_NOT_KEYS = re.compile(
+    r'"""(?:[^\\]|\\[\s\S])*?"""'  # a multi-line basic string, escapes too (\""" goes on)
+    r"|'''[\s\S]*?'''"  # a multi-line literal string
+    r'|"(?:[^"\\\n]|\\.)*"'  # a basic string
+    r"|'[^'\n]*'"  # a literal string
+    r"|#[^\n]*"  # a comment
+)
 
 
 def _keys_only(text: str) -> str:
@@ -377,9 +383,7 @@ class _Reader:
 
     def __init__(self, file: Path) -> None:
         self.file = file
-        # The folder holding the scene file as named: a linked scene's paths are relative to the
-        # link's folder, and linked files keep the names they are given (their extensions).
-        self.folder = Path(os.path.abspath(file)).parent
+        self.folder = file.resolve().parent
 
     def fail(self, location: str, reason: str) -> SceneFormatError:
         """The error to raise for ``location`` (raised by the caller so flow stays visible)."""
@@ -494,9 +498,7 @@ class _Reader:
         if "\0" in text:
             raise self.fail(location, f"{shown} is not a valid file name (it holds a NUL character)")
         try:
-            # Not resolved: a link named robot.glb to a file without extension is still loaded as
-            # the .glb its name says (resolving it had failed at the render, naming no field).
-            resolved = Path(os.path.normpath(self.folder / text))  # ".." taken off, as written
+            resolved = (self.folder / text).resolve()
             directory, regular = resolved.is_dir(), resolved.is_file()
         except (OSError, RuntimeError) as failure:
             reason = getattr(failure, "strerror", None) or failure
@@ -507,6 +509,14 @@ class _Reader:
             exists = resolved.exists()  # a FIFO, device or socket is there, but is no file to read
             what = "not a regular file (a FIFO, device or socket)" if exists else "file not found"
             raise self.fail(location, f"{what}: {shown} ({resolved})")
+        if extensions is not None and not resolved.name.lower().endswith(extensions):
+            # Loaders go by the name of the file read: a link named robot.glb to a file without
+            # extension had failed at the render ("unsupported file type"), naming no field.
+            raise self.fail(
+                location,
+                f"{shown} links to {resolved}, whose name is not a {' / '.join(extensions)} file "
+                "(files are read by their own names)",
+            )
         return str(resolved)
 
     # -- the format --
@@ -557,7 +567,7 @@ class _Reader:
                     f"the scene's characters add up to more than {MAX_COUNT} instances",
                 )
         return Scene(
-            path=os.path.abspath(self.file),
+            path=str(self.file.resolve()),
             name=name,
             characters=tuple(characters),
             background=background,  # type: ignore[arg-type]

@@ -21,6 +21,7 @@ from player.maths.polynomial import (
     _check_order,
     _derivative_coefficients,
     _horner,
+    _not_broadcasting,
     cubic_matrix_form,
     cubic_power_basis,
 )
@@ -126,7 +127,7 @@ def hermite_coefficients(
     except ValueError:
         raise InvalidArgumentError(
             f"{func}: shapes p0{a0.shape}, p1{a1.shape}, v0{w0.shape}, v1{w1.shape} do not broadcast",
-            field="p0",
+            field=_not_broadcasting(("p0", a0.shape), ("p1", a1.shape), ("v0", w0.shape), ("v1", w1.shape)),
         ) from None
     out = np.empty((4, *shape), dtype=np.float64)
     out[0] = 2.0 * a0 - 2.0 * a1 + w0 + w1

@@ -63,6 +63,18 @@ def _as_control_array(value: ArrayLike, name: str, func: str, count: int | None 
     return array
 
 
+def _not_broadcasting(*named: tuple[str, tuple[int, ...]]) -> str:
+    """The name of the first (name, shape) that does not broadcast with those before it (the
+    argument a broadcast error is about); the last one's when each pair alone would."""
+    shape: tuple[int, ...] = ()
+    for name, own in named:
+        try:
+            shape = np.broadcast_shapes(shape, own)
+        except ValueError:
+            return name
+    return named[-1][0]
+
+
 def _check_order(order: int, func: str) -> int:
     """Return ``order`` as an int after checking it is a non-negative integer (not a bool)."""
     if isinstance(order, bool) or not isinstance(order, numbers.Integral) or order < 0:
@@ -121,7 +133,8 @@ def lerp(t: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
         return np.asarray(_lerp(tt, aa, bb), dtype=np.float64)
     except ValueError:
         raise InvalidArgumentError(
-            f"lerp: shapes t{tt.shape}, a{aa.shape}, b{bb.shape} do not broadcast", field="t"
+            f"lerp: shapes t{tt.shape}, a{aa.shape}, b{bb.shape} do not broadcast",
+            field=_not_broadcasting(("t", tt.shape), ("a", aa.shape), ("b", bb.shape)),
         ) from None
 
 
@@ -139,7 +152,8 @@ def inv_lerp(x: ArrayLike, t0: ArrayLike, t1: ArrayLike) -> FloatArray:
         np.broadcast_shapes(numerator.shape, span.shape)
     except ValueError:
         raise InvalidArgumentError(
-            f"inv_lerp: shapes x{xx.shape}, t0{a.shape}, t1{b.shape} do not broadcast", field="x"
+            f"inv_lerp: shapes x{xx.shape}, t0{a.shape}, t1{b.shape} do not broadcast",
+            field=_not_broadcasting(("x", xx.shape), ("t0", a.shape), ("t1", b.shape)),
         ) from None
     if np.any(span == 0.0):
         raise InvalidArgumentError("inv_lerp: t0 == t1 (zero-length interval), cannot divide", field="t1")
@@ -175,7 +189,8 @@ def _stacked(func: str, names: str, *values: ArrayLike) -> FloatArray:
     except ValueError:
         shapes = ", ".join(f"{n}{a.shape}" for n, a in zip(names.split(), arrays, strict=True))
         raise InvalidArgumentError(
-            f"{func}: coefficient shapes {shapes} do not broadcast", field=names.split()[0]
+            f"{func}: coefficient shapes {shapes} do not broadcast",
+            field=_not_broadcasting(*((n, a.shape) for n, a in zip(names.split(), arrays, strict=True))),
         ) from None
 
 

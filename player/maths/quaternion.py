@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from player.errors import InvalidArgumentError
 from player.maths.numbers import real_array
+from player.maths.polynomial import _not_broadcasting
 
 __all__ = [
     "IDENTITY",
@@ -83,7 +84,8 @@ def _check_broadcast(*named: tuple[str, tuple[int, ...]]) -> tuple[int, ...]:
         return np.broadcast_shapes(*(shape for _, shape in named))
     except ValueError:
         desc = ", ".join(f"{name} {shape}" for name, shape in named)
-        raise InvalidArgumentError(f"shapes do not broadcast: {desc}", field=named[-1][0]) from None
+        field = _not_broadcasting(*named)
+        raise InvalidArgumentError(f"shapes do not broadcast: {desc}", field=field) from None
 
 
 #: Below this length (or where the squares overflowed) a norm is taken on the quaternion scaled

@@ -95,6 +95,7 @@ def open_sink(
             fps,
             frame_count,
             force,
+            first_frame,
         )
     extension = Path(text).suffix.lower()
     if extension == ".png":
@@ -265,8 +266,11 @@ class FrameSink:
 class PngSink(FrameSink):
     """A PNG per frame (a sequence from a pattern, or one still), each renamed into place when written."""
 
-    def __init__(self, name_of: Callable[[int], Path], fps: float, frame_count: int, force: bool) -> None:
+    def __init__(
+        self, name_of: Callable[[int], Path], fps: float, frame_count: int, force: bool, first_frame: int = 0
+    ) -> None:
         self.name_of = name_of
+        self.first_frame = first_frame
         first = name_of(0)
         existing = 0
         numbered: dict[Path, int] = {}
@@ -275,8 +279,8 @@ class PngSink(FrameSink):
             _check_name(target)
             if numbered.setdefault(target, index) != index:  # e.g. {:0<2}: frames 1 and 10 give 10
                 raise InvalidArgumentError(
-                    f"{target}: the pattern gives frames {numbered[target]} and {index} of the run the "
-                    "same name; use a zero-padded field such as {:04d}",
+                    f"{target}: the pattern gives frames {first_frame + numbered[target]} and "
+                    f"{first_frame + index} the same name; use a zero-padded field such as {{:04d}}",
                     field="out",
                 )
             if not force and os.path.lexists(target):
