@@ -559,7 +559,25 @@ PROJECTIVE = IDENTITY + np.eye(1, 16, 3)[0]  # column-major entry 3 is row 3, co
         ),
         (attribute("JOINTS_0", [[0, 0, 0, 0]] * 3, FLOAT), "attributes.JOINTS_0", "got FLOAT VEC4"),
         (attribute("JOINTS_0", [[0, 0, 0, 0]] * 2, USHORT), "attributes.JOINTS_0", "has 2 elements"),
-        (attribute("JOINTS_1", [[0, 0, 0, 0]] * 3, USHORT), "attributes.JOINTS_1", "not supported"),
+        (
+            attribute("JOINTS_1", [[0, 0, 0, 0]] * 3, USHORT),
+            "attributes.WEIGHTS_1",
+            "JOINTS_1 needs WEIGHTS_1",
+        ),
+        (
+            attribute("WEIGHTS_2", [[0, 0, 0, 0]] * 3, FLOAT),
+            "attributes.JOINTS_1",
+            "the sets must run 0 to 2",
+        ),
+        (
+            lambda triangle: (
+                attribute("WEIGHTS_0", [[0.2] * 4, [1, 0, 0, 0], [1, 0, 0, 0]], FLOAT)(triangle),
+                attribute("JOINTS_1", [[1, 0, 0, 0]] * 3, USHORT)(triangle),
+                attribute("WEIGHTS_1", [[0.2, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]], FLOAT)(triangle),
+            ),
+            "attributes.WEIGHTS_0",
+            "vertex 0 has 5 joint influences; at most 4 per vertex are supported",
+        ),
         (drop_attribute("WEIGHTS_0"), "attributes.WEIGHTS_0", "JOINTS_0 needs WEIGHTS_0"),
         (drop_attribute("JOINTS_0"), "attributes.JOINTS_0", "WEIGHTS_0 needs JOINTS_0"),
     ],
@@ -575,6 +593,25 @@ def test_bad_skins(
     message = str(caught.value)
     assert message.startswith(f"{path}: ") and location in caught.value.location, message
     assert fragment in message, message
+
+
+def test_further_influence_sets_are_gathered_into_four(tmp_path: Path) -> None:
+    """JOINTS_1/WEIGHTS_1 had been refused by name, even all zeros; now each vertex's non-zero
+    weights, from any set, fill its four slots (a set of zeros changes nothing)."""
+    plain = load_gltf(SkinnedTriangle().write(tmp_path / "plain.gltf")).meshes[0]
+    zeros = SkinnedTriangle()
+    attribute("JOINTS_1", [[1, 1, 1, 1]] * 3, USHORT)(zeros)
+    attribute("WEIGHTS_1", [[0, 0, 0, 0]] * 3, FLOAT)(zeros)
+    padded = load_gltf(zeros.write(tmp_path / "zeros.gltf")).meshes[0]
+    np.testing.assert_array_equal(padded.joints, plain.joints)
+    np.testing.assert_array_equal(padded.weights, plain.weights)
+    split = SkinnedTriangle(weights=((1, 0, 0, 0), (1, 0, 0, 0), (0.25, 0, 0, 0)))  # the 0.75 moves on
+    attribute("JOINTS_1", [[0, 0, 0, 0], [0, 0, 0, 0], [0, 1, 0, 0]], USHORT)(split)
+    attribute("WEIGHTS_1", [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0.75, 0, 0]], FLOAT)(split)
+    moved = load_gltf(split.write(tmp_path / "split.gltf")).meshes[0]
+    np.testing.assert_array_equal(moved.joints[2], [0, 1, 0, 0])
+    np.testing.assert_allclose(moved.weights[2], [0.25, 0.75, 0, 0])
+    np.testing.assert_array_equal(moved.weights[:2], plain.weights[:2])
 
 
 def test_skinned_node_needs_joint_attributes(tmp_path: Path) -> None:

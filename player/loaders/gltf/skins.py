@@ -24,8 +24,9 @@ Rules (glTF 2.0 §3.7.3), each violation a ``GltfFormatError`` naming the field:
   blending rule of ``player.animation.skinning`` gives it the identity matrix).
 - Several joints repeated in one vertex are simply added (the spec forbids it, but linear
   blending gives the same result as one merged weight).
-- More than four influences (JOINTS_1/WEIGHTS_1 and up) are refused: this reader and the
-  renderer support one set of four.
+- JOINTS_1/WEIGHTS_1 and further sets are read; each vertex's non-zero weights go into four
+  slots (in set order), and a vertex with more than four non-zero weights is refused: the
+  renderer blends four. Sets must run from 0 without a gap, each JOINTS_n with its WEIGHTS_n.
 
 Shared skins: glTF lets several nodes use one skin, and the joint matrices depend on the mesh
 node, so ``Model.skins`` holds one ``Skin`` per (skin, node) pair: first every skin of the
@@ -80,31 +81,59 @@ class SkinnedMeshes:
 def vertex_influences(
     document: GltfDocument, attributes: JsonObject, count: int
 ) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """A primitive's JOINTS_0 (V, 4) uint16 and WEIGHTS_0 (V, 4) float32, checked (module rules).
-
-    (None, None) when the primitive has neither; zero-weight joint indices are set to 0.
-    """
-    for key in sorted(attributes.data):
-        extra = _EXTRA_SET.match(key)
-        if extra and extra.group(2) != "0":
-            raise document.error(
-                attributes.at(key),
-                f"more than {INFLUENCES} joint influences per vertex (JOINTS_1/WEIGHTS_1 and up) "
-                "are not supported",
-            )
-    joints_index = attributes.integer("JOINTS_0", None)
-    weights_index = attributes.integer("WEIGHTS_0", None)
-    if joints_index is None and weights_index is None:
+    """A primitive's influences as (V, 4) uint16 joints and (V, 4) float32 weights, checked
+    (module rules); (None, None) when it has none. JOINTS_n/WEIGHTS_n sets past the first are
+    read too, and each vertex's non-zero weights gathered into four slots (more is refused
+    naming the vertex); zero-weight joint indices are set to 0."""
+    sets = sorted({int(match.group(2)) for key in attributes.data if (match := _EXTRA_SET.match(key))})
+    if not sets:
         return None, None
+    if sets != list(range(len(sets))):  # the spec's set indices start at 0 and run on
+        missing = next(n for n in range(len(sets) + 1) if n not in sets)
+        raise document.error(
+            attributes.at(f"JOINTS_{missing}"), f"missing: the sets must run 0 to {sets[-1]}"
+        )
+    parts = [_influence_set(document, attributes, count, n) for n in sets]
+    joints = np.concatenate([joint for joint, _ in parts], axis=1)
+    weights = np.concatenate([weight for _, weight in parts], axis=1)
+    where = f"{attributes.at('WEIGHTS_0')}"
+    if weights.shape[1] > INFLUENCES:  # the non-zero weights first, in their order, four kept
+        order = np.argsort(weights == 0.0, axis=1, kind="stable")
+        joints = np.take_along_axis(joints, order, axis=1)
+        weights = np.take_along_axis(weights, order, axis=1)
+        over = weights[:, INFLUENCES:].any(axis=1)
+        if over.any():
+            vertex = int(np.argmax(over))
+            raise document.error(
+                where,
+                f"vertex {vertex} has {int((weights[vertex] > 0).sum())} joint influences; at most "
+                f"{INFLUENCES} per vertex are supported",
+            )
+        joints, weights = joints[:, :INFLUENCES], weights[:, :INFLUENCES]
+    sums = weights.sum(axis=1)
+    off = (sums > 0) & (np.abs(sums - 1.0) > WEIGHT_SUM_TOLERANCE * (weights > 0).sum(axis=1))
+    weights = weights / np.where(off, sums, 1.0)[:, None]  # not in place: shared; x / 1.0 is x
+    joints = np.where(weights > 0, joints, 0).astype(np.uint16)
+    return joints, weights.astype(np.float32)
+
+
+def _influence_set(
+    document: GltfDocument, attributes: JsonObject, count: int, number: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """JOINTS_n and WEIGHTS_n (V, 4) as read, both given, one per vertex, weights finite and
+    not negative."""
+    joints_key, weights_key = f"JOINTS_{number}", f"WEIGHTS_{number}"
+    joints_index = attributes.integer(joints_key, None)
+    weights_index = attributes.integer(weights_key, None)
     if joints_index is None or weights_index is None:
-        present, missing = ("JOINTS_0", "WEIGHTS_0") if weights_index is None else ("WEIGHTS_0", "JOINTS_0")
+        present, missing = (joints_key, weights_key) if weights_index is None else (weights_key, joints_key)
         raise document.error(attributes.at(missing), f"missing: {present} needs {missing} with it")
-    joints = read_accessor(document, joints_index, attributes.at("JOINTS_0"), ("VEC4",), JOINT_FORMATS)
-    weights = read_accessor(document, weights_index, attributes.at("WEIGHTS_0"), ("VEC4",), WEIGHT_FORMATS)
-    for key, values in (("JOINTS_0", joints), ("WEIGHTS_0", weights)):
+    joints = read_accessor(document, joints_index, attributes.at(joints_key), ("VEC4",), JOINT_FORMATS)
+    weights = read_accessor(document, weights_index, attributes.at(weights_key), ("VEC4",), WEIGHT_FORMATS)
+    for key, values in ((joints_key, joints), (weights_key, weights)):
         if len(values) != count:
             raise document.error(attributes.at(key), f"has {len(values)} elements, POSITION has {count}")
-    where = f"{attributes.at('WEIGHTS_0')} (accessors[{weights_index}])"
+    where = f"{attributes.at(weights_key)} (accessors[{weights_index}])"
     bad = ~np.isfinite(weights).all(axis=1)
     if bad.any():
         raise document.error(where, f"vertex {int(np.argmax(bad))} has a NaN or infinite weight")
@@ -112,11 +141,7 @@ def vertex_influences(
     if negative.any():
         vertex = int(np.argmax(negative))
         raise document.error(where, f"vertex {vertex} has a negative weight: {weights[vertex].tolist()}")
-    sums = weights.sum(axis=1)
-    off = (sums > 0) & (np.abs(sums - 1.0) > WEIGHT_SUM_TOLERANCE * (weights > 0).sum(axis=1))
-    weights = weights / np.where(off, sums, 1.0)[:, None]  # not in place: shared; x / 1.0 is x
-    joints = np.where(weights > 0, joints, 0).astype(np.uint16)
-    return joints, weights.astype(np.float32)
+    return joints, weights
 
 
 def load_skin(document: GltfDocument, index: int, parents: np.ndarray) -> Skin:
