@@ -301,6 +301,7 @@ layout(std430, binding = 11) writeonly buffer Rows { vec4 rows[]; };     // the 
 
 uniform int u_node_count;
 uniform int u_mesh_node_count;
+uniform int u_placement_only;  // 1: a skinned mesh's rows, the placement alone (its palette moves it)
 
 void main() {
     int index = invocation_index();
@@ -310,7 +311,10 @@ void main() {
     int instance = index / u_mesh_node_count;
     int j = index - instance * u_mesh_node_count;
     int row = (slots[instance] * u_mesh_node_count + j) * 3;
-    mat4 model = placement[instance] * world_matrix(instance * u_node_count + mesh_nodes[j]);
+    mat4 model = placement[instance];
+    if (u_placement_only == 0) {
+        model = model * world_matrix(instance * u_node_count + mesh_nodes[j]);
+    }
     rows[row] = vec4(model[0].x, model[1].x, model[2].x, model[3].x);
     rows[row + 1] = vec4(model[0].y, model[1].y, model[2].y, model[3].y);
     rows[row + 2] = vec4(model[0].z, model[1].z, model[2].z, model[3].z);
@@ -329,8 +333,8 @@ layout(rgba32f, binding = 0) writeonly uniform image2D u_palette;
 
 uniform int u_count;
 uniform int u_node_count;
-uniform int u_joint_count;
-uniform int u_mesh_node;  // -1: world-space joint matrices
+uniform int u_joint_count;  // the skin's joints and, last, the mesh node (its unmoved vertices)
+uniform int u_mesh_node;
 
 void main() {
     int index = invocation_index();
@@ -340,10 +344,11 @@ void main() {
     int instance = index / u_joint_count;
     int j = index - instance * u_joint_count;
     int base = instance * u_node_count;
-    mat4 matrix = world_matrix(base + joints[j].node.x) * joints[j].inverse_bind;
-    if (u_mesh_node >= 0) {
-        matrix = inverse(world_matrix(base + u_mesh_node)) * matrix;
-    }
+    // In the skeleton's frame: the rows hold the placement alone (glTF ignores the mesh node's
+    // own transform, so nothing inverts it).
+    mat4 matrix = j == u_joint_count - 1
+        ? world_matrix(base + u_mesh_node)
+        : world_matrix(base + joints[j].node.x) * joints[j].inverse_bind;
     int texel = (slots[instance] * u_joint_count + j) * 4;
     int width = imageSize(u_palette).x;  // rows as wide as the texture (gpu_mesh.data_shape)
     for (int column = 0; column < 4; ++column) {

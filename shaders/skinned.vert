@@ -1,8 +1,10 @@
 #version 330
 // Skinned, instanced mesh (linear-blend skinning). Every instance's joint palette sits in one
-// RGBA32F texture: joint j of instance i is the 4 texels (columns) starting at
+// RGBA32F texture: matrix j of instance i is the 4 texels (columns) starting at
 // (i * u_joint_count + j) * 4, laid out in rows as wide as the texture. The per-instance
-// model matrix places the mesh node; the joint matrices are relative to it (glTF).
+// model matrix is the instance's placement (glTF ignores the mesh node's own transform); the
+// palette holds the joints' matrices in that frame and, last, the mesh node's, which vertices
+// no joint moves follow.
 in vec3 in_position;
 in vec3 in_normal;
 in vec4 in_color;
@@ -44,7 +46,7 @@ mat4 joint_matrix(uint joint) {
 void main() {
     mat4 skin = in_weights.x * joint_matrix(in_joints.x) + in_weights.y * joint_matrix(in_joints.y)
               + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w)
-              + (1.0 - dot(in_weights, vec4(1.0))) * mat4(1.0);  // all-zero weights: follow the mesh node
+              + (1.0 - dot(in_weights, vec4(1.0))) * joint_matrix(uint(u_joint_count - 1));  // the mesh node
     mat4 model = instance_model() * skin;
     vec3 position = in_position;
     vec3 normal = in_normal;

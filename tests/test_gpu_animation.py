@@ -13,7 +13,7 @@ from player import Channel, Clip, RotationChannel, Sampler, Track
 from player.animation.binding import PoseBinding
 from player.animation.extrapolation import map_time
 from player.animation.skeleton import Skeleton
-from player.animation.skinning import joint_matrices
+from player.animation.skinning import draw_palette
 from player.apps.render import render_images
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.files import load_clips, load_model
@@ -512,8 +512,8 @@ def test_skinned_palettes_equal_the_cpu_joint_matrices(ctx) -> None:
         for mesh, nodes in character.mesh_nodes:
             skin = character.mesh_skins.get(mesh)
             target = next(target for target in crowd.targets if target.mesh is renderer.meshes[mesh])
-            if skin is not None:
-                cpu = joint_matrices(skin, world, world[:, nodes[0]])
+            if skin is not None:  # the GPU's in the skeleton's frame: the CPU's under the placement
+                cpu = draw_palette(skin, world, character.placement, int(nodes[0]))
                 assert_matrices_close(crowd.read_palette(target), cpu)
     finally:
         animator.release()
@@ -1039,9 +1039,10 @@ def test_step_rules_hold_the_cpus_key_at_times_within_float32_rounding_of_a_key(
         crowd.release()
 
 
-def test_a_skinned_mesh_whose_node_can_lose_its_scale_stays_on_the_cpu_path(ctx) -> None:
-    # Its world matrix can become singular: the CPU path refuses that frame, the GPU's palette
-    # pass had written NaN joints (the mesh vanished) and raised nothing.
+def test_a_skinned_mesh_whose_node_loses_its_scale_still_draws(ctx) -> None:
+    """glTF ignores a skinned mesh's own node transform: squashed to zero scale, the mesh still
+    draws as its joints move it, on both paths (the CPU path had refused the singular matrix,
+    the GPU path had drawn NaN joints, and then such characters stayed on the CPU)."""
     model = load_model(CESIUM / "CesiumMan.glb")
     skinned = {index for index, mesh in enumerate(model.meshes) if mesh.skin is not None}
     mesh_node = next(node for node, meshes in model.node_meshes.items() if skinned & set(meshes))
@@ -1050,16 +1051,22 @@ def test_a_skinned_mesh_whose_node_can_lose_its_scale_stays_on_the_cpu_path(ctx)
     squash = Track(name, "scale", Channel([0.0, 1.0], [[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]]))
     stage = Stage()
     stage.add_character(model, [Clip("squash", [*base.tracks, squash])], positions=np.zeros((2, 3)))
+    plain = Stage()
+    plain.add_character(model, [base], positions=np.zeros((2, 3)))
     renderer = Renderer(ctx, (32, 32), 0)
     animator = GpuStageAnimator(renderer, stage)
     try:
-        assert animator.characters == stage.characters  # the CPU path draws it
-        animator.batches(0.5)
-        with pytest.raises(InvalidArgumentError, match="world matrix is singular"):
-            animator.batches(1.5)
+        assert animator.characters != stage.characters  # the GPU path draws it
     finally:
         animator.release()
         renderer.release()
+    times = np.array([0.5, 1.5])
+    squashed = list(render_images(stage, times, (96, 72), 0, ctx=ctx, gpu_animation=True))
+    cpu = list(render_images(stage, times, (96, 72), 0, ctx=ctx))
+    reference = list(render_images(plain, times, (96, 72), 0, ctx=ctx))
+    for gpu_frame, cpu_frame, plain_frame in zip(squashed, cpu, reference, strict=True):
+        assert np.abs(gpu_frame.astype(int) - cpu_frame.astype(int)).max() <= 8
+        np.testing.assert_array_equal(cpu_frame, plain_frame)  # the mesh node's scale changes nothing
 
 
 def test_times_a_float64_ulp_either_side_of_every_key_match_the_cpu(ctx) -> None:

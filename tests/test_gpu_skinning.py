@@ -104,7 +104,7 @@ def test_crowd_of_200_skinned_characters_one_draw_call_per_primitive(
     primitives = len(stage.meshes)
     assert len(skinned) == primitives and all(len(b.matrices) == 200 for b in skinned)
     palette = skinned[0].palette
-    assert palette.shape[:2] == (200, 19)
+    assert palette.shape[:2] == (200, 20)  # 19 joints and the mesh node
     assert not np.allclose(palette[0], palette[1])  # different offsets: different poses
     calls: list[int] = []
     original = GpuMesh.draw
@@ -138,7 +138,7 @@ def test_skinned_models_as_scene_characters(ctx, tmp_path: Path) -> None:
     )
     stage = stage_from_scene(load_scene(scene))
     batches = stage.batches(0.5)
-    assert [len(b.matrices) for b in batches] == [6] and batches[0].palette.shape == (6, 19, 4, 4)
+    assert [len(b.matrices) for b in batches] == [6] and batches[0].palette.shape == (6, 20, 4, 4)
     image = next(render_images(stage, np.array([0.5]), SIZE, ctx=ctx))
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
 
@@ -150,17 +150,17 @@ def test_palettes_beyond_the_texture_size_limit(
     """A palette needing more rows than GL's largest texture takes wider rows (the shaders read
     each texture's width); one that no texture can hold is refused. Before, GL refused the
     texture and the crowd was silently not drawn. The limit is made small here: 30 RiggedSimples
-    (2 joints, no texture) need 30 x 2 x 4 = 240 texels."""
+    (2 joints and the mesh node, no texture) need 30 x 3 x 4 = 360 texels."""
     stage = crowd_stage(RIGGED, [], 30, seed=1)
     times = np.array([0.8])
     reference = next(render_images(stage, times, SIZE, ctx=ctx, gpu_animation=gpu_animation))
-    monkeypatch.setattr(gpu_mesh, "PALETTE_WIDTH", 4)  # 60 rows: more than the limit below
-    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 16)  # rows of 16 instead
+    monkeypatch.setattr(gpu_mesh, "PALETTE_WIDTH", 4)  # 90 rows: more than the limit below
+    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 32)  # rows of 32 instead
     wide = next(render_images(stage, times, SIZE, ctx=ctx, gpu_animation=gpu_animation))
     np.testing.assert_array_equal(wide, reference)
     assert ctx.error == "GL_NO_ERROR"
-    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 8)  # 8 x 8 < 240 texels
-    with pytest.raises(InvalidArgumentError, match=r"joint palettes of mesh .* need 240 texels, more than"):
+    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 16)  # 16 x 16 < 360 texels
+    with pytest.raises(InvalidArgumentError, match=r"joint palettes of mesh .* need 360 texels, more than"):
         next(render_images(stage, times, SIZE, ctx=ctx, gpu_animation=gpu_animation))
     assert ctx.error == "GL_NO_ERROR"
 

@@ -25,6 +25,7 @@ from player.animation.skinning import Skin, blend_matrices, joint_matrices, skin
 from player.apps.render import render_images
 from player.errors import GltfFormatError, InvalidArgumentError
 from player.loaders.gltf import GltfModel, load_gltf
+from player.rendering.scene_stage import crowd_stage
 from player.rendering.stage import Stage
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
@@ -671,35 +672,25 @@ def test_skinning_functions_refuse_nan_and_text() -> None:
         skin_vertices([["a", "b", "c"]], None, np.zeros((1, 4), int), np.zeros((1, 4)), eye)
 
 
-def test_a_skinned_mesh_node_of_zero_scale_names_the_model(tmp_path: Path) -> None:
-    """The CPU path cannot invert the mesh node's world matrix: the error named no file."""
-    import subprocess
-    import sys
-
+@pytest.mark.parametrize(
+    "change", [{"scale": [0.0, 0.0, 0.0]}, {"scale": [1e-20] * 3}, {"translation": [1e7] * 3}]
+)
+@pytest.mark.parametrize("gpu", [False, True])
+def test_a_skinned_mesh_node_s_own_transform_is_ignored(tmp_path: Path, change: dict, gpu: bool) -> None:
+    """glTF: only the joints move a skinned mesh; its node's transform does not apply. The
+    mesh had been drawn under that node with joints relative to it: scale 0 was refused
+    (singular), scale 1e-20 drew nothing on the GPU (float32 inverse), and 1e7 out the mesh
+    shifted by float32 cancellation."""
     source = (
         Path(__file__).resolve().parents[2] / "shared" / "samples" / "gltf" / "RiggedSimple" / "glTF-Embedded"
     )
     document = json.loads((source / "RiggedSimple.gltf").read_text())
-    document["nodes"][2]["scale"] = [0.0, 0.0, 0.0]  # Cylinder: the skinned mesh's node
-    model = tmp_path / "flat.gltf"
-    model.write_text(json.dumps(document))
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "player",
-            "render",
-            str(model),
-            "--size",
-            "32x24",
-            "--out",
-            str(tmp_path / "f.png"),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=Path(__file__).resolve().parents[1],
-        timeout=300,
-        check=False,
-    )
-    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
-    assert done.stderr.startswith(f"player: error: {model}: ") and "singular" in done.stderr
+    (tmp_path / "plain.gltf").write_text(json.dumps(document))
+    document["nodes"][2].update(change)  # Cylinder: the skinned mesh's node
+    (tmp_path / "moved.gltf").write_text(json.dumps(document))
+    frames = {}
+    for name in ("plain", "moved"):
+        stage = crowd_stage(str(tmp_path / f"{name}.gltf"), [], 1, seed=0)
+        frames[name] = next(render_images(stage, np.array([1.0]), (96, 72), 0, gpu_animation=gpu))
+    difference = np.abs(frames["plain"].astype(int) - frames["moved"].astype(int))
+    assert (difference.sum(axis=-1) > 30).sum() == 0

@@ -8,15 +8,20 @@ Joint matrices are relative to the mesh node, as glTF 2.0 §3.7.3 defines them::
 
     joint_matrix[j] = inverse(world[mesh_node]) @ world[joints[j]] @ inverse_bind[j]
 
-so a renderer that draws the skinned mesh with its node's world matrix (as it draws rigid
-meshes) ends up with ``world[joints[j]] @ inverse_bind[j]``: the mesh node's own transform
-cancels, as the spec requires ("the transform of the skinned mesh node MUST be ignored").
+so a mesh drawn with its node's world matrix ends up with ``world[joints[j]] @
+inverse_bind[j]``: the mesh node's own transform cancels, as the spec requires ("the transform
+of the skinned mesh node MUST be ignored"). That is the frame of the reference skinner
+(``skin_vertices``). The renderer does not cancel it in float32, which fails for a singular or
+far mesh node: it draws under the instance's placement with ``draw_palette``, the joints'
+matrices in the instance's frame and, last, the mesh node's (for unmoved vertices).
 
 Blending (the contract the GPU shader follows too): a vertex with joints ``j`` and weights
-``w`` (4 each) is moved by ``B = sum_k w[k] * M[j[k]] + (1 - sum_k w[k]) * I``. Loaded weights
-sum to 1 (to float32 rounding), which makes this plain linear blend skinning; a vertex whose
-weights are all zero gets ``B = I``: it is not skinned and follows the mesh node. Normals use
-the inverse-transpose of B's 3×3 part and are renormalized.
+``w`` (4 each) is moved by ``B = sum_k w[k] * M[j[k]] + (1 - sum_k w[k]) * R``, ``R`` the
+mesh node's matrix (the identity in the mesh node's frame, ``skin_vertices``; the palette's
+last entry when drawn). Loaded weights sum to 1 (to float32 rounding), which makes this plain
+linear blend skinning; a vertex whose weights are all zero gets ``B = R``: it is not skinned
+and follows the mesh node. Normals use the inverse-transpose of B's 3×3 part and are
+renormalized.
 """
 
 from __future__ import annotations
@@ -127,6 +132,23 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
             "the mesh node's world matrix is singular (zero scale?)", field="mesh_world"
         ) from None
     return inverse[..., None, :, :] @ posed
+
+
+def draw_palette(skin: Skin, world: np.ndarray, placement: np.ndarray, mesh_node: int) -> np.ndarray:
+    """What a skinned mesh is drawn with (under each instance's ``placement`` (N, 4, 4) as its
+    model matrix): its joint matrices in the instance's own frame, ``inverse(placement) @
+    world[joints] @ inverse_bind`` (N, J, 4, 4), and after them ``inverse(placement) @
+    world[mesh_node]``, the matrix of vertices no joint moves: (N, J + 1, 4, 4).
+
+    glTF ignores a skinned mesh's own node transform (only the joints move its vertices), so
+    nothing here inverts it: a mesh node of zero scale draws, and one far out costs no float32
+    precision (drawn under that node and joints relative to it, it was refused, and shifted
+    by cancellation 1e6 out)."""
+    placement = as_float_array(placement, "placement")
+    joints = joint_matrices(skin, world, mesh_world=np.eye(4))  # checks the joints' matrices
+    local = np.linalg.inv(placement)[:, None]  # placement: a scale and a move, never singular
+    rigid = world[:, mesh_node, None]
+    return local @ np.concatenate([joints, rigid], axis=1)
 
 
 def blend_matrices(joints: np.ndarray, weights: np.ndarray, matrices: np.ndarray) -> np.ndarray:

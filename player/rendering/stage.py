@@ -21,7 +21,7 @@ from player.animation.looping import wrap_playhead
 from player.animation.root_motion import translated_nodes
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
-from player.animation.skinning import Skin, joint_matrices
+from player.animation.skinning import Skin, draw_palette
 from player.animation.validation import FLOAT32_MAX, as_float_array, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.model import MeshData, Model
@@ -309,10 +309,11 @@ class Character:
             tints = np.repeat(self.tints, len(nodes), axis=0)
             skin = self.mesh_skins.get(mesh)
             palette = None
-            if skin is not None:  # one node per skinned mesh: joints relative to that node
+            if skin is not None:  # one node per skinned mesh, drawn under the placement only
+                matrices = self.placement
                 try:
-                    palette = joint_matrices(skin, world, world[:, nodes[0]])
-                except InvalidArgumentError as failure:  # a mesh node of zero scale, say: which model
+                    palette = draw_palette(skin, world, self.placement, int(nodes[0]))
+                except InvalidArgumentError as failure:  # joints' matrices not finite: which model
                     raise InvalidArgumentError(
                         f"{self.source or self.name}: {failure}", field=failure.field
                     ) from None
@@ -542,12 +543,13 @@ class Stage:
                 if batch.palette is None:
                     parts = [(placed, box_corners(*boxes[batch.mesh])[None])]
                 else:  # skinned: each joint's box under its matrix
+                    joint_count = batch.palette.shape[1] - 1  # the last: vertices no joint moves
                     if batch.mesh not in skinned:
-                        skinned[batch.mesh] = skinned_corners(self.meshes[batch.mesh], batch.palette.shape[1])
+                        skinned[batch.mesh] = skinned_corners(self.meshes[batch.mesh], joint_count)
                     per_joint, rigid = skinned[batch.mesh]
-                    parts = [(placed @ batch.palette, per_joint)]
+                    parts = [(placed @ batch.palette[:, :joint_count], per_joint)]
                     if rigid is not None:
-                        parts.append((placed, rigid[None]))
+                        parts.append((placed @ batch.palette[:, joint_count:], rigid[None]))
                 for transforms, corners in parts:  # (M, J, 4, 4) and (J, 8, 4)
                     points = np.einsum("mjab,jcb->mjca", transforms, corners)[..., :3].reshape(-1, 3)
                     points = points[~np.isnan(points).any(axis=1)]

@@ -58,6 +58,9 @@ class MeshTarget:
     joint_buffer: moderngl.Buffer | None = None
     #: The mesh's ``rows_version`` when this crowd last wrote its rows' tints (-1: never).
     tinted: int = -1
+    #: A skinned mesh's rows are the placements alone (glTF ignores its node's transform; its
+    #: palette moves it): the ``rows_version`` when they were last written (-1: never).
+    placed: int = -1
 
 
 def _drawn_at(targets: list[MeshTarget]) -> tuple[tuple[int, ...], ...]:
@@ -150,7 +153,7 @@ class GpuCrowd:
         slots = self._checked_slots(slots)
         self.slots.write(slots.astype(np.int32).tobytes())
         for target in self.targets:
-            target.tinted = -1  # stale: the next update writes them at the new slots
+            target.tinted = target.placed = -1  # stale: the next update writes them at the new slots
 
     def add_mesh(
         self, mesh: GpuMesh, nodes: Sequence[int] | np.ndarray, skin: Skin | None = None
@@ -188,10 +191,10 @@ class GpuCrowd:
         joints = np.zeros(skin.joint_count, dtype=JOINT_DTYPE)
         joints["node"][:, 0] = skin.joints
         joints["inverse_bind"] = to_gl(skin.inverse_bind).reshape(-1, 16)
-        target.joint_count = skin.joint_count
+        target.joint_count = skin.joint_count + 1  # the palette's last matrix: the mesh node's
         target.mesh_node = int(target.nodes[0])
         target.joint_buffer = self.ctx.buffer(joints.tobytes())
-        target.mesh.reserve_palette(rows * skin.joint_count)
+        target.mesh.reserve_palette(rows * target.joint_count)
 
     def update(self, times: object, barrier: bool = True) -> None:
         """Animate every instance at its clip time (``times`` (N,), already wrapped) on the GPU.
@@ -217,6 +220,8 @@ class GpuCrowd:
         for target in self.targets:
             if target.tinted != target.mesh.rows_version:
                 self._write_tints(target)
+            if target.joint_count and target.placed != target.mesh.rows_version:
+                self._write_placements(target)
         if direct:
             self.placement.bind_to_storage_buffer(PLACEMENT)
             self.slots.bind_to_storage_buffer(SLOTS)
@@ -248,14 +253,16 @@ class GpuCrowd:
             self.clip.pass_program("TINTS")
         if skinned:
             self.clip.pass_program("PALETTE")
+            self.clip.pass_program("ROWS")  # the placements as rows
 
     def _plan(self) -> tuple[list[MeshTarget], list[MeshTarget], bool, Outputs]:
         """Which meshes the ANIMATE pass writes, which a rows pass, whether any is skinned, and the
         pass's outputs; worked out again only when meshes are added or the limit changes."""
         key = (len(self.targets), self.clip.direct_rows)
         if self._planned is None or self._planned[0] != key:
-            direct = self.targets[: self.clip.direct_rows]
-            later = self.targets[len(direct) :]
+            animated = [t for t in self.targets if not t.joint_count]  # skinned rows: placements
+            direct = animated[: self.clip.direct_rows]
+            later = animated[len(direct) :]
             skinned = any(t.joint_count for t in self.targets)
             world = not self.clip.generated or not self.targets or bool(later) or skinned
             rows = _drawn_at(direct)
@@ -310,8 +317,27 @@ class GpuCrowd:
             u_count=self.count,
             u_node_count=self.clip.node_count,
             u_mesh_node_count=len(target.nodes),
+            u_placement_only=0,
         )
         dispatch(program, self.count * len(target.nodes))
+
+    def _write_placements(self, target: MeshTarget) -> None:
+        """Dispatch the loop rows pass writing the placements alone as a skinned mesh's rows
+        (they change only with the slots or a new buffer)."""
+        self.placement.bind_to_storage_buffer(PLACEMENT)
+        self.slots.bind_to_storage_buffer(SLOTS)
+        target.node_buffer.bind_to_storage_buffer(MESH_NODES)
+        target.mesh.instances.bind_to_storage_buffer(ROWS)
+        program = self.clip.pass_program("ROWS")
+        set_uniforms(
+            program,
+            u_count=self.count,
+            u_node_count=self.clip.node_count,
+            u_mesh_node_count=len(target.nodes),
+            u_placement_only=1,
+        )
+        dispatch(program, self.count * len(target.nodes))
+        target.placed = target.mesh.rows_version
 
     def _write_tints(self, target: MeshTarget) -> None:
         """Dispatch the TINTS pass: the tints of the mesh's rows (they do not change)."""

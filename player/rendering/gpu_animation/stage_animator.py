@@ -23,7 +23,7 @@ from player.rendering.gpu_animation.gpu_clip import GpuClip
 from player.rendering.gpu_animation.gpu_crowd import GpuCrowd
 from player.rendering.gpu_mesh import PreparedBatch
 from player.rendering.stage import frame_time
-from player.rendering.winding import FRONT, VARIES
+from player.rendering.winding import FRONT
 
 if TYPE_CHECKING:
     from player.rendering.camera import Camera
@@ -47,17 +47,10 @@ def split_free(clip: Clip) -> tuple[Clip, Clip | None]:
 def gpu_ready(character: Character) -> bool:
     """True when the GPU path draws ``character`` like the CPU path.
 
-    Not yet: characters without clips, BVH bone boxes, clips animating morph weights, or a
-    skinned mesh whose node's scale can reach zero (``winding.VARIES``): its world matrix would
-    be singular, which the CPU path refuses with ``InvalidArgumentError`` while the GPU's
-    palette pass could only write NaN.
+    Not yet: characters without clips, BVH bone boxes, or clips animating morph weights.
     """
     if not character.groups or character.bone_mesh is not None:
         return False
-    signs = character.node_signs
-    for mesh, nodes in character.mesh_nodes:
-        if mesh in character.mesh_skins and signs is not None and signs[int(nodes[0])] == VARIES:
-            return False
     skeleton = character.skeleton
     for group in character.groups:
         for track in group.clip.tracks:
@@ -178,7 +171,7 @@ class GpuStageAnimator:
         center = tuple(float(x) for x in character.positions.mean(axis=0))  # for blended draw order
         for mesh, nodes in character.mesh_nodes:
             skin = character.mesh_skins.get(mesh)
-            joints = skin.joint_count if skin is not None else 0
+            joints = skin.joint_count + 1 if skin is not None else 0  # and the mesh node's matrix
             morph = character.morph_weights(nodes)  # static: node-given defaults, if any
             winding = character.mesh_windings.get(mesh, FRONT)
             batches.append(PreparedBatch(mesh, character.count * len(nodes), joints, morph, winding, center))
