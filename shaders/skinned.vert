@@ -44,9 +44,13 @@ mat4 joint_matrix(uint joint) {
 }
 
 void main() {
-    mat4 skin = in_weights.x * joint_matrix(in_joints.x) + in_weights.y * joint_matrix(in_joints.y)
-              + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w)
-              + (1.0 - dot(in_weights, vec4(1.0))) * joint_matrix(uint(u_joint_count - 1));  // the mesh node
+    // Weights divided by their sum: its float32 rounding (1e-7 off on a hundred of CesiumMan's
+    // vertices) must not carry a share of the mesh node's matrix, which can stand far out.
+    float total = dot(in_weights, vec4(1.0));
+    mat4 skin = total > 0.0
+        ? (in_weights.x * joint_matrix(in_joints.x) + in_weights.y * joint_matrix(in_joints.y)
+           + in_weights.z * joint_matrix(in_joints.z) + in_weights.w * joint_matrix(in_joints.w)) / total
+        : joint_matrix(uint(u_joint_count - 1));  // no joint moves it: it follows the mesh node
     mat4 model = instance_model() * skin;
     vec3 position = in_position;
     vec3 normal = in_normal;

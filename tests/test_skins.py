@@ -673,18 +673,25 @@ def test_skinning_functions_refuse_nan_and_text() -> None:
 
 
 @pytest.mark.parametrize(
-    "change", [{"scale": [0.0, 0.0, 0.0]}, {"scale": [1e-20] * 3}, {"translation": [1e7] * 3}]
+    ("sample", "change"),
+    [
+        ("RiggedSimple", {"scale": [0.0, 0.0, 0.0]}),
+        ("RiggedSimple", {"scale": [1e-20] * 3}),
+        ("RiggedSimple", {"translation": [1e7] * 3}),
+        ("CesiumMan", {"translation": [1e7, 1e7, -1e7]}),  # its weights are 1e-7 off 1 in float32
+    ],
 )
 @pytest.mark.parametrize("gpu", [False, True])
-def test_a_skinned_mesh_node_s_own_transform_is_ignored(tmp_path: Path, change: dict, gpu: bool) -> None:
+def test_a_skinned_mesh_node_s_own_transform_is_ignored(
+    tmp_path: Path, sample: str, change: dict, gpu: bool
+) -> None:
     """glTF: only the joints move a skinned mesh; its node's transform does not apply. The
     mesh had been drawn under that node with joints relative to it: scale 0 was refused
     (singular), scale 1e-20 drew nothing on the GPU (float32 inverse), and 1e7 out the mesh
-    shifted by float32 cancellation."""
-    source = (
-        Path(__file__).resolve().parents[2] / "shared" / "samples" / "gltf" / "RiggedSimple" / "glTF-Embedded"
-    )
-    document = json.loads((source / "RiggedSimple.gltf").read_text())
+    shifted by float32 cancellation; CesiumMan's weights, 1e-7 off 1, then carried that share
+    of the far node into 100 of its vertices, a unit off. (Node 2 is each file's mesh node.)"""
+    source = SAMPLES / "gltf" / sample / "glTF-Embedded"
+    document = json.loads((source / f"{sample}.gltf").read_text())
     (tmp_path / "plain.gltf").write_text(json.dumps(document))
     document["nodes"][2].update(change)  # Cylinder: the skinned mesh's node
     (tmp_path / "moved.gltf").write_text(json.dumps(document))

@@ -20,7 +20,9 @@ Blending (the contract the GPU shader follows too): a vertex with joints ``j`` a
 mesh node's matrix (the identity in the mesh node's frame, ``skin_vertices``; the palette's
 last entry when drawn). Loaded weights sum to 1 (to float32 rounding), which makes this plain
 linear blend skinning; a vertex whose weights are all zero gets ``B = R``: it is not skinned
-and follows the mesh node. Normals use the inverse-transpose of B's 3×3 part and are
+and follows the mesh node. (The shader divides the weighted sum by the weights' sum instead of
+adding the rest of ``R``: drawn, ``R`` holds the mesh node's place, and 1e-7 of a node 1e7 out
+moved vertices by a unit.) Normals use the inverse-transpose of B's 3×3 part and are
 renormalized.
 """
 
