@@ -307,23 +307,17 @@ class GpuCrowd:
             dispatch(program, self.count)
             return
         (target,) = batch
-        self.placement.bind_to_storage_buffer(PLACEMENT)
-        self.slots.bind_to_storage_buffer(SLOTS)
-        target.node_buffer.bind_to_storage_buffer(MESH_NODES)
-        target.mesh.instances.bind_to_storage_buffer(ROWS)
-        program = self.clip.pass_program("ROWS")
-        set_uniforms(
-            program,
-            u_count=self.count,
-            u_node_count=self.clip.node_count,
-            u_mesh_node_count=len(target.nodes),
-            u_placement_only=0,
-        )
-        dispatch(program, self.count * len(target.nodes))
+        self._loop_rows(target, placement_only=False)
 
     def _write_placements(self, target: MeshTarget) -> None:
-        """Dispatch the loop rows pass writing the placements alone as a skinned mesh's rows
-        (they change only with the slots or a new buffer)."""
+        """The placements alone as a skinned mesh's rows (they change only with the slots or a
+        new buffer)."""
+        self._loop_rows(target, placement_only=True)
+        target.placed = target.mesh.rows_version
+
+    def _loop_rows(self, target: MeshTarget, placement_only: bool) -> None:
+        """Dispatch the loop rows pass into ``target``'s instance buffer: placement × world of
+        its nodes, or the placement alone."""
         self.placement.bind_to_storage_buffer(PLACEMENT)
         self.slots.bind_to_storage_buffer(SLOTS)
         target.node_buffer.bind_to_storage_buffer(MESH_NODES)
@@ -334,10 +328,9 @@ class GpuCrowd:
             u_count=self.count,
             u_node_count=self.clip.node_count,
             u_mesh_node_count=len(target.nodes),
-            u_placement_only=1,
+            u_placement_only=int(placement_only),
         )
         dispatch(program, self.count * len(target.nodes))
-        target.placed = target.mesh.rows_version
 
     def _write_tints(self, target: MeshTarget) -> None:
         """Dispatch the TINTS pass: the tints of the mesh's rows (they do not change)."""
