@@ -513,7 +513,7 @@ def test_skinned_palettes_equal_the_cpu_joint_matrices(ctx) -> None:
             skin = character.mesh_skins.get(mesh)
             target = next(target for target in crowd.targets if target.mesh is renderer.meshes[mesh])
             if skin is not None:  # the GPU's in the skeleton's frame: the CPU's under the placement
-                cpu = draw_palette(skin, world, character.placement, int(nodes[0]))
+                cpu = draw_palette(skin, world, character.inverse_placement, int(nodes[0]))
                 assert_matrices_close(crowd.read_palette(target), cpu)
     finally:
         animator.release()

@@ -96,13 +96,9 @@ class Skin:
         return len(self.joints)
 
 
-def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None = None) -> np.ndarray:
-    """Joint matrices (..., J, 4, 4) of every instance from node world matrices (..., nodes, 4, 4).
-
-    ``inverse(mesh_world) @ world[joints] @ inverse_bind``; ``mesh_world`` (..., 4, 4) defaults
-    to ``world[..., skin.mesh_node]`` (to the identity, i.e. world-space joint matrices, for a
-    skin without a mesh node). One batched product: no loop over instances or joints.
-    """
+def _posed(skin: Skin, world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``world`` (..., nodes, 4, 4) checked, and ``world[joints] @ inverse_bind`` (..., J, 4, 4),
+    whose matrices must be finite (not the whole array: other nodes may be unused)."""
     world = as_frame_array(world, "world")  # the joints' matrices are checked below
     if world.ndim < 3 or world.shape[-2:] != (4, 4):
         raise InvalidArgumentError(
@@ -114,10 +110,21 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
             f"skin {skin.name!r} refers to nodes beyond the {nodes} world matrices", field="world"
         )
     posed = world[..., skin.joints, :, :] @ skin.inverse_bind
-    if not all_finite(posed):  # the joints' matrices (not the whole array: others may be unused)
+    if not all_finite(posed):
         raise InvalidArgumentError(
             f"skin {skin.name!r}: its joints' world matrices must be finite", field="world"
         )
+    return world, posed
+
+
+def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None = None) -> np.ndarray:
+    """Joint matrices (..., J, 4, 4) of every instance from node world matrices (..., nodes, 4, 4).
+
+    ``inverse(mesh_world) @ world[joints] @ inverse_bind``; ``mesh_world`` (..., 4, 4) defaults
+    to ``world[..., skin.mesh_node]`` (to the identity, i.e. world-space joint matrices, for a
+    skin without a mesh node). One batched product: no loop over instances or joints.
+    """
+    world, posed = _posed(skin, world)
     if mesh_world is None:
         if skin.mesh_node is None:
             return posed
@@ -136,21 +143,20 @@ def joint_matrices(skin: Skin, world: np.ndarray, mesh_world: np.ndarray | None 
     return inverse[..., None, :, :] @ posed
 
 
-def draw_palette(skin: Skin, world: np.ndarray, placement: np.ndarray, mesh_node: int) -> np.ndarray:
-    """What a skinned mesh is drawn with (under each instance's ``placement`` (N, 4, 4) as its
-    model matrix): its joint matrices in the instance's own frame, ``inverse(placement) @
-    world[joints] @ inverse_bind`` (N, J, 4, 4), and after them ``inverse(placement) @
-    world[mesh_node]``, the matrix of vertices no joint moves: (N, J + 1, 4, 4).
+def draw_palette(skin: Skin, world: np.ndarray, inverse_placement: np.ndarray, mesh_node: int) -> np.ndarray:
+    """What a skinned mesh is drawn with (under each instance's placement as its model matrix,
+    given inverted, (N, 4, 4)): its joint matrices in the instance's own frame,
+    ``inverse(placement) @ world[joints] @ inverse_bind`` (N, J, 4, 4), and after them
+    ``inverse(placement) @ world[mesh_node]``, the matrix of vertices no joint moves:
+    (N, J + 1, 4, 4).
 
     glTF ignores a skinned mesh's own node transform (only the joints move its vertices), so
     nothing here inverts it: a mesh node of zero scale draws, and one far out costs no float32
     precision (drawn under that node and joints relative to it, it was refused, and shifted
     by cancellation 1e6 out)."""
-    placement = as_float_array(placement, "placement")
-    joints = joint_matrices(skin, world, mesh_world=np.eye(4))  # checks the joints' matrices
-    local = np.linalg.inv(placement)[:, None]  # placement: a scale and a move, never singular
-    rigid = world[:, mesh_node, None]
-    return local @ np.concatenate([joints, rigid], axis=1)
+    world, joints = _posed(skin, world)
+    inverse_placement = as_float_array(inverse_placement, "inverse_placement")
+    return inverse_placement[:, None] @ np.concatenate([joints, world[:, mesh_node, None]], axis=1)
 
 
 def blend_matrices(joints: np.ndarray, weights: np.ndarray, matrices: np.ndarray) -> np.ndarray:

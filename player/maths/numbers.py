@@ -60,3 +60,11 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
         return np.array(given, dtype=np.float64) if copy else np.asarray(given, dtype=np.float64)
     except failures as error:
         raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None
+
+
+def flag(value: object, field: str) -> bool:
+    """``value`` as a ``bool`` (numpy's too), else ``InvalidArgumentError`` naming ``field``: an
+    option is on or off, not a truthy number, string or array."""
+    if not isinstance(value, bool | np.bool_):
+        raise InvalidArgumentError(f"{field} must be True or False, got {value!r}", field=field)
+    return bool(value)

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from player.errors import InvalidArgumentError
-from player.maths.numbers import real_array
+from player.maths.numbers import flag, real_array
 from player.maths.polynomial import _not_broadcasting
 
 __all__ = [
@@ -109,12 +109,6 @@ def _norm(q: FloatArray) -> FloatArray:
             scaled = q / np.where(scale > 0.0, scale, 1.0)[..., None]
             n = np.where(odd, scale * np.sqrt(np.sum(scaled * scaled, axis=-1)), n)
     return n
-
-
-def _flag(value: object, name: str) -> None:
-    """Raise unless ``value`` is True or False (an array or a string would be read as one)."""
-    if not isinstance(value, bool | np.bool_):
-        raise InvalidArgumentError(f"{name} must be True or False, got {value!r}", field=name)
 
 
 def _nonzero_norm(q: FloatArray, name: str, what: str) -> FloatArray:
@@ -265,7 +259,7 @@ def from_euler(angles: ArrayLike, order: str = "XYZ", degrees: bool = False) -> 
     Uppercase order is intrinsic (q = q0 * q1 * q2, the BVH convention), lowercase extrinsic,
     as in scipy's Rotation.from_euler; Tait-Bryan and proper Euler orders are accepted.
     """
-    _flag(degrees, "degrees")
+    flag(degrees, "degrees")
     order = _validate_euler_order(order)
     angles = _as_vectors(angles, "angles", 3)
     if degrees:
@@ -405,7 +399,7 @@ def _interp_inputs(
     q0: ArrayLike, q1: ArrayLike, t: ArrayLike, shortest: bool
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Normalize the keys, sign-align q1 when ``shortest``, and validate/broadcast t."""
-    _flag(shortest, "shortest")
+    flag(shortest, "shortest")
     q0 = normalize(_as_quat(q0, "q0"))
     q1 = normalize(_as_quat(q1, "q1"))
     t = _as_float(t, "t")

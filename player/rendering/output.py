@@ -106,10 +106,10 @@ def open_sink(
                 field="out",
             )
         return PngSink(lambda i: Path(text), fps, frame_count, force)
-    if extension in (".mp4", ".gif"):
-        sink = (Mp4Sink if extension == ".mp4" else GifSink)(Path(text), fps, frame_count, force)
-        sink.first_frame = first_frame
-        return sink
+    if extension == ".mp4":
+        return Mp4Sink(Path(text), fps, frame_count, force, first_frame)
+    if extension == ".gif":
+        return GifSink(Path(text), fps, frame_count, force, first_frame)
     raise InvalidArgumentError(f"{text}: unsupported output; give {SUPPORTED_FORMS}", field="out")
 
 
@@ -121,11 +121,11 @@ class FrameSink:
     """
 
     _closed = True  # until every check has passed there is nothing to clean up
-    #: The number of the first frame written (``open_sink``'s ``first_frame``): messages about
-    #: a frame name it as the command line numbers it.
-    first_frame = 0
 
-    def __init__(self, folder: Path, fps: float, frame_count: int, force: bool) -> None:
+    def __init__(self, folder: Path, fps: float, frame_count: int, force: bool, first_frame: int = 0) -> None:
+        #: The number of the first frame written (``open_sink``'s ``first_frame``): messages
+        #: about a frame name it as the command line numbers it.
+        self.first_frame = first_frame
         self.fps = fps
         self.frame_count = frame_count
         self.force = force
@@ -270,7 +270,6 @@ class PngSink(FrameSink):
         self, name_of: Callable[[int], Path], fps: float, frame_count: int, force: bool, first_frame: int = 0
     ) -> None:
         self.name_of = name_of
-        self.first_frame = first_frame
         first = name_of(0)
         existing = 0
         numbered: dict[Path, int] = {}
@@ -291,7 +290,7 @@ class PngSink(FrameSink):
             more = f" (and {existing - 1} more of the {frame_count} frames)" if existing > 1 else ""
             raise OutputExistsError(f"{first_existing} exists{more}")
         self._first = first
-        super().__init__(first.parent, fps, frame_count, force)
+        super().__init__(first.parent, fps, frame_count, force, first_frame)
 
     def _open(self) -> None:
         handle, probe = self._temporary(self._first)  # fail now if the folder is not writable
@@ -315,7 +314,7 @@ class PngSink(FrameSink):
 class Mp4Sink(FrameSink):
     """An H.264 MP4 through imageio-ffmpeg, encoded while frames arrive, renamed into place at close."""
 
-    def __init__(self, target: Path, fps: float, frame_count: int, force: bool) -> None:
+    def __init__(self, target: Path, fps: float, frame_count: int, force: bool, first_frame: int = 0) -> None:
         self._encoder: Any = None
         try:
             import imageio_ffmpeg
@@ -335,7 +334,7 @@ class Mp4Sink(FrameSink):
                 field="fps",
             )
         _check_target(target, force)
-        super().__init__(target.parent, fps, frame_count, force)
+        super().__init__(target.parent, fps, frame_count, force, first_frame)
 
     def _open(self) -> None:
         handle, self._file = self._temporary(self.target)
@@ -406,7 +405,7 @@ class GifSink(FrameSink):
     rendered, not after the whole sequence.
     """
 
-    def __init__(self, target: Path, fps: float, frame_count: int, force: bool) -> None:
+    def __init__(self, target: Path, fps: float, frame_count: int, force: bool, first_frame: int = 0) -> None:
         self.target = target
         if not 100.0 / fps < GIF_MAX_DELAY_CS - 1:  # a frame's 16-bit delay (rounded totals add 1)
             raise InvalidArgumentError(
@@ -419,7 +418,7 @@ class GifSink(FrameSink):
         self.gif_frames = 0
         self._run_delay = 0  # the current run of identical frames, in 1/100 s
         _check_target(target, force)
-        super().__init__(target.parent, fps, frame_count, force)
+        super().__init__(target.parent, fps, frame_count, force, first_frame)
 
     def _open(self) -> None:
         handle, self._file = self._temporary(self.target)

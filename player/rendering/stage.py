@@ -215,6 +215,12 @@ class Character:
         return matrices
 
     @cached_property
+    def inverse_placement(self) -> np.ndarray:
+        """The placements inverted (N, 4, 4; a scale and a move, never singular; made once):
+        skinned meshes' joint matrices are drawn in each instance's frame."""
+        return np.linalg.inv(self.placement)
+
+    @cached_property
     def rest_world(self) -> np.ndarray:
         """World matrices (N, nodes, 4, 4) of every instance standing in the rest pose (made once)."""
         return self.placement[:, None] @ self.skeleton.rest_world()
@@ -305,14 +311,15 @@ class Character:
             raise failure.of(self.source or self.name) from None
         batches = []
         for mesh, nodes in self.mesh_nodes:
-            matrices = world[:, nodes].reshape(-1, 4, 4)
             tints = np.repeat(self.tints, len(nodes), axis=0)
             skin = self.mesh_skins.get(mesh)
             palette = None
-            if skin is not None:  # one node per skinned mesh, drawn under the placement only
+            if skin is None:
+                matrices = world[:, nodes].reshape(-1, 4, 4)
+            else:  # one node per skinned mesh, drawn under the placement only
                 matrices = self.placement
                 try:
-                    palette = draw_palette(skin, world, self.placement, int(nodes[0]))
+                    palette = draw_palette(skin, world, self.inverse_placement, int(nodes[0]))
                 except InvalidArgumentError as failure:  # joints' matrices not finite: which model
                     raise InvalidArgumentError(
                         f"{self.source or self.name}: {failure}", field=failure.field

@@ -11,10 +11,11 @@ from player.animation.baking import bake_samples, bake_times, keep_linear_slopes
 from player.animation.channel import Channel
 from player.animation.clip import ROTATION, Clip, Track
 from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
-from player.animation.fitting.inputs import flag, optional_ratio, positive
+from player.animation.fitting.inputs import optional_ratio, positive
 from player.animation.fitting.spans import interval_points
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
+from player.maths.numbers import flag
 
 UNITS, DEGREES = "units", "deg"
 

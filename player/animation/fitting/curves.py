@@ -31,7 +31,6 @@ import numpy as np
 
 from player.animation.channel import Channel
 from player.animation.fitting.inputs import (
-    flag,
     optional_ratio,
     positive,
     sample_times,
@@ -50,6 +49,7 @@ from player.animation.fitting.velocities import data_velocities
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
+from player.maths.numbers import flag
 
 #: A step this many times faster than the median of the neighbouring steps is a cut.
 CUT_RATIO = 8.0

@@ -74,10 +74,3 @@ def optional_ratio(value: object, field: str = "cut_ratio") -> float | None:
     if number <= 1.0:
         raise InvalidArgumentError(f"{field} must be > 1 (or None), got {value!r}", field=field)
     return number
-
-
-def flag(value: object, field: str) -> bool:
-    """A ``bool`` (numpy's too): an option that is on or off, not a truthy number or string."""
-    if not isinstance(value, bool | np.bool_):
-        raise InvalidArgumentError(f"{field} must be True or False, got {value!r}", field=field)
-    return bool(value)
