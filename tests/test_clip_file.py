@@ -368,6 +368,27 @@ def test_nan_and_infinity_literals_are_refused_at_their_field(
 
 
 @pytest.mark.parametrize(
+    ("digits", "location", "shown"),
+    [
+        (401, f"{TR} keys[1].value[1]", "1000000000...0000 (401 digits)"),  # a float's overflow
+        (5001, f"{TR} keys[1].value[1]", "1000000000...0000 (5001 digits)"),  # past int()'s 4300
+        (5001, "version", "1000000000...0000 (5001 digits)"),
+    ],
+)
+def test_integers_too_long_for_a_float_are_refused_at_their_field(
+    tmp_path: Path, digits: int, location: str, shown: str
+) -> None:
+    """An integer of more than the 4300 digits Python converts failed the whole file with no
+    place ("invalid JSON: an integer has more digits ..."); a 400-digit one was printed whole."""
+    field = location.rpartition(" ")[2] if " " in location else location
+    document = _doc(version="@") if field == "version" else _doc(channels=[_key(1, value=[0, "@", 0])])
+    path = _write(tmp_path, _json_with(document, _AT, "1" + "0" * (digits - 1)))
+    with pytest.raises(ClipFormatError) as caught:
+        player.load_clip(path)
+    assert str(caught.value) == f"{path}: {location}: number {shown} is not finite"
+
+
+@pytest.mark.parametrize(
     ("old", "new", "location", "field"),
     [
         ('"time": 0.5', '"time": 0.5, "time": 0.75', f"{TR} keys[1].time", "time"),

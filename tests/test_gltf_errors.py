@@ -139,6 +139,31 @@ def test_glb_bin_chunk_shorter_than_the_buffer(tmp_path: Path) -> None:
 
 
 # -- JSON and asset ----------------------------------------------------------------------------
+def test_an_integer_past_pythons_digit_limit_is_located(tmp_path: Path) -> None:
+    """The parser's int() of a 5000-digit literal gives no place: the reader finds its line and
+    column (in a GLB, in the JSON chunk), ignoring digits inside strings."""
+    path = tmp_path / "huge.gltf"
+    path.write_text(
+        '{"asset": {"version": "2.0", "generator": "' + "7" * 5000 + '"},\n "scene": 1' + "0" * 5000 + "}"
+    )
+    message = failure(
+        path, "line 2 column 11", "an integer of 5001 digits is more than the 4300 Python converts"
+    )
+    assert len(message) < 300, message
+
+    def change(data: bytearray) -> bytes:
+        (json_length,) = struct.unpack_from("<I", data, 12)
+        text = bytes(data[20 : 20 + json_length]).replace(
+            b'"asset"', b'"extras": ' + b"9" * 4301 + b', "asset"', 1
+        )
+        text += b" " * (-len(text) % 4)
+        return with_length(
+            data[:12] + struct.pack("<II", len(text), 0x4E4F534A) + text + data[20 + json_length :]
+        )
+
+    failure(glb_copy(tmp_path, change), "chunks[0] (JSON) line 1 column 12", "an integer of 4301 digits")
+
+
 def test_invalid_json_and_utf8(tmp_path: Path) -> None:
     path = tmp_path / "broken.gltf"
     path.write_text('{"asset": {"version": "2.0"},\n "nodes": [}')

@@ -853,12 +853,29 @@ def test_camera_points_are_bounded_and_apart(folder: Path, camera: dict, field: 
         load_scene(_write(folder, document))
 
 
-def test_integers_past_pythons_digit_limit_are_a_toml_error(folder: Path) -> None:
-    """tomllib's int() of a 5000-digit literal raised a plain ValueError (a traceback)."""
+def test_integers_past_pythons_digit_limit_are_a_located_toml_error(folder: Path) -> None:
+    """tomllib's int() of a 5000-digit literal raised a plain ValueError (a traceback), then an
+    error with no place that told the user to call ``sys.set_int_max_str_digits()``. Digits in
+    a comment, a string or a key are not the integer."""
     path = _write(folder, _base())
-    path.write_text(path.read_text() + "\n[camera]\nfov = 1" + "0" * 5000 + "\n")
-    with pytest.raises(SceneFormatError, match="invalid TOML: Exceeds the limit"):
+    text = (
+        path.read_text()
+        + "\n# "
+        + "1" * 5000
+        + '\n[camera]\n"'
+        + "2" * 5000
+        + '" = 1\nfov = [1,\n 1_'
+        + "0" * 5000
+        + "]\n"
+    )
+    path.write_text(text)
+    line = text.count("\n")
+    with pytest.raises(SceneFormatError) as caught:
         load_scene(path)
+    assert caught.value.location == f"line {line} column 2"
+    assert (
+        caught.value.reason == "invalid TOML: an integer of 5001 digits is more than the 4300 Python converts"
+    )
 
 
 def test_only_keys_count_as_long_dotted_keys(tmp_path: Path) -> None:

@@ -20,7 +20,7 @@ from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationCha
 from player.animation.rules import Extrapolation, RotationInterpolation
 from player.atomic_write import output_path, write_atomically
 from player.errors import ClipFormatError, InvalidArgumentError
-from player.loaders.text_file import JsonConstant, name_without, read_json
+from player.loaders.text_file import JsonConstant, name_without, read_json, shown_literal
 
 FORMAT = "player.clip"
 VERSION = 1
@@ -82,7 +82,7 @@ class _Reader:
         except OverflowError:
             number = math.inf
         if not math.isfinite(number):
-            raise self.fail(where, f"number {value!r} is not finite")
+            raise self.fail(where, f"number {shown_literal(repr(value))} is not finite")
         return number
 
     def vector(self, value: Any, size: int | None, where: str) -> list[float] | float:

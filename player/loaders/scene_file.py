@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from player.errors import InvalidArgumentError, SceneFormatError
-from player.loaders.text_file import as_path, name_without, read_text
+from player.loaders.text_file import as_path, line_and_column, name_without, read_text, too_many_digits
 
 FORMAT, VERSION = "player.scene", 1
 MAX_COUNT = 100_000
@@ -368,7 +369,17 @@ def _parse(file: Path, text: str) -> dict[str, Any]:
         reason = re.sub(r"\s*\(at [^()]*\)$", "", message)
         raise SceneFormatError(str(file), location, f"invalid TOML: {reason}") from None
     except ValueError as failure:  # not a TOMLDecodeError: an integer past Python's 4300 digits
-        raise SceneFormatError(str(file), "", f"invalid TOML: {failure}") from None
+        raise SceneFormatError(str(file), *_huge_integer(text, failure)) from None
+
+
+def _huge_integer(text: str, failure: ValueError) -> tuple[str, str]:
+    """Where and why for an integer value of more digits than Python converts: tomllib says
+    neither where nor, usefully, why (it suggested ``sys.set_int_max_str_digits()``)."""
+    for match in re.finditer(r"(?:=|\[|,)\s*([+-]?\d[\d_]*)", _keys_only(text)):
+        digits = sum(c.isdigit() for c in match[1])
+        if digits > sys.get_int_max_str_digits():
+            return line_and_column(text, match.start(1)), f"invalid TOML: {too_many_digits(digits)}"
+    return "", f"invalid TOML: {failure}"
 
 
 def _shown(value: int | float) -> str:

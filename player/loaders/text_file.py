@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import stat
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -217,6 +219,34 @@ class JsonConstant:
         return f"{self.name} is not a valid JSON number"
 
 
+class JsonHugeInteger(JsonConstant):
+    """An integer literal of more digits than Python converts (``sys.get_int_max_str_digits``),
+    read with ``parse_json(marked=True)``: far past float64's range, refused where it stands."""
+
+    __slots__ = ()
+
+    @property
+    def reason(self) -> str:
+        return f"number {self.name} is not finite"
+
+
+def shown_literal(text: str) -> str:
+    """A number's literal as an error message shows it: a long one cut to its ends, with its
+    digit count (a 400-digit number filled the line)."""
+    if len(text) <= 24:
+        return text
+    return f"{text[:10]}...{text[-4:]} ({sum(c.isdigit() for c in text)} digits)"
+
+
+def _mark_huge_integer(text: str) -> int | JsonHugeInteger:
+    """JSON integer hook (``marked``): an integer Python will not convert is marked, to be
+    refused at its field, instead of failing the whole document with no place."""
+    limit = sys.get_int_max_str_digits()
+    if limit and len(text.lstrip("-")) > limit:
+        return JsonHugeInteger(shown_literal(text))
+    return int(text)
+
+
 class JsonObject(dict[str, Any]):
     """A JSON object read with ``parse_json(marked=True)``: ``repeated`` lists the fields it gave
     more than once (in order; the first value is kept), for the reader to refuse at its place."""
@@ -251,12 +281,17 @@ def parse_json(
 
     ``location`` prefixes the place in the error (e.g. the GLB chunk the text came from).
     With ``marked`` NaN/Infinity and repeated fields do not raise here: they come back as
-    ``JsonConstant`` values and ``JsonObject.repeated``, which the caller must refuse (at the
-    field they stand in, which only it can name); every object is then a ``JsonObject``.
+    ``JsonConstant`` values (``JsonHugeInteger`` for an integer of more digits than Python
+    converts) and ``JsonObject.repeated``, which the caller must refuse (at the field they stand
+    in, which only it can name); every object is then a ``JsonObject``.
     """
     prefix = f"{location} " if location else ""
     hooks: dict[str, Any] = (
-        {"object_pairs_hook": _mark_duplicates, "parse_constant": JsonConstant}
+        {
+            "object_pairs_hook": _mark_duplicates,
+            "parse_constant": JsonConstant,
+            "parse_int": _mark_huge_integer,
+        }
         if marked
         else {"object_pairs_hook": _no_duplicates, "parse_constant": _refuse_constant}
     )
@@ -266,12 +301,33 @@ def parse_json(
         where = f"{prefix}line {failure.lineno} column {failure.colno}"
         raise error(str(path), where, f"invalid JSON: {failure.msg}") from None
     except ValueError as failure:
-        reason = str(failure)
+        where, reason = location, str(failure)
         if "integer string conversion" in reason:
-            reason = "an integer has more digits than the 4300 Python converts"
-        raise error(str(path), location, f"invalid JSON: {reason}") from None
+            where, reason = _huge_integer(text, prefix)
+        raise error(str(path), where, f"invalid JSON: {reason}") from None
     except RecursionError:
         raise error(str(path), location, "invalid JSON: nested too deeply") from None
+
+
+def line_and_column(text: str, offset: int) -> str:
+    """``line L column C`` of character ``offset`` of ``text`` (both counted from 1)."""
+    line = text.count("\n", 0, offset) + 1
+    return f"line {line} column {offset - text.rfind(chr(10), 0, offset)}"
+
+
+def too_many_digits(digits: int) -> str:
+    """Why an integer literal is refused: Python converts at most ``sys.get_int_max_str_digits``."""
+    return f"an integer of {digits} digits is more than the {sys.get_int_max_str_digits()} Python converts"
+
+
+def _huge_integer(text: str, prefix: str) -> tuple[str, str]:
+    """Where and why for an integer of more digits than Python converts (the parser says
+    neither where nor, usefully, why): the first such run of digits outside the strings."""
+    outside_strings = re.sub(r'"(?:[^"\\]|\\.)*"', lambda match: "x" * len(match[0]), text)
+    long_integer = re.search(rf"\d{{{sys.get_int_max_str_digits() + 1},}}", outside_strings)
+    if long_integer is None:
+        return prefix.strip(), "an integer has more digits than Python converts"
+    return prefix + line_and_column(text, long_integer.start()), too_many_digits(len(long_integer[0]))
 
 
 def read_json(

@@ -309,7 +309,9 @@ def gltf_cases() -> list[Case]:
         "NaN",
     )
     add(
-        "gltf_huge_integer.gltf", whole.replace(b'"count": 2', b'"count": 1' + b"0" * 5000, 1), "invalid JSON"
+        "gltf_huge_integer.gltf",
+        whole.replace(b'"count": 2', b'"count": 1' + b"0" * 5000, 1),
+        "column",  # where it stands: the parser gives no place for it
     )
     add("gltf_duplicate_field.gltf", whole.replace(b'"scene": 0', b'"scene": 0, "scene": 0'), "twice")
     edit("gltf_no_asset.gltf", setter("asset", ...), "asset")
@@ -789,7 +791,7 @@ def clip_cases() -> list[Case]:
     )
     text("clip_infinity_literal.clip.json", b'"time": 1,', b'"time": Infinity,', "Infinity")
     text("clip_overflow_number.clip.json", b'"time": 1,', b'"time": 1e400,', "keys[1].time")
-    text("clip_huge_integer.clip.json", b'"time": 1,', b'"time": 1' + b"0" * 5000 + b",", "invalid JSON")
+    text("clip_huge_integer.clip.json", b'"time": 1,', b'"time": 1' + b"0" * 5000 + b",", "keys[1].time")
     text("clip_big_integer.clip.json", b'"time": 1,', b'"time": 1' + b"0" * 400 + b",", "keys[1].time")
     text("clip_duplicate_field.clip.json", b'"version": 1', b'"version": 1, "version": 1', "twice")
     edit("clip_format.clip.json", "format", "player.clips", "format")
@@ -907,6 +909,11 @@ def scene_cases() -> list[Case]:
             "scene_huge_integer.scene.toml",
             swap("count = 4", "count = 99999999999999999999999"),
             "characters[0].count",
+        ),
+        (
+            "scene_huger_integer.scene.toml",  # past the 4300 digits Python converts
+            swap("count = 4", "count = 1" + "0" * 5000),
+            "column",
         ),
         ("scene_count_zero.scene.toml", swap("count = 4", "count = 0"), "characters[0].count"),
         ("scene_count_2_31.scene.toml", swap("count = 4", f"count = {HUGE_COUNT}"), "characters[0].count"),
