@@ -22,6 +22,10 @@ settings.register_profile("dev", print_blob=True)
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.load_profile(os.environ.get("PLAYER_HYPOTHESIS_PROFILE", "dev"))
 
+# The command lines the tests run in child processes print where they were if they crash
+# (SIGSEGV and the like): a rare crash in CI then says where it happened.
+os.environ.setdefault("PYTHONFAULTHANDLER", "1")
+
 REPO = Path(__file__).resolve().parents[1]
 ASSETS = REPO / "assets"
 SAMPLES = REPO.parent / "shared" / "samples"
