@@ -447,6 +447,15 @@ def test_a_signal_while_the_command_starts_is_one_line(tmp_path: Path, delay: fl
     assert listing(tmp_path) == []
 
 
+def test_a_ctrl_c_before_the_handlers_are_in_is_one_line(tmp_path: Path) -> None:
+    """A Ctrl-C while the entry point imported ``player.interrupts`` (its first
+    ``contextmanager``), before its handlers were in place, printed a traceback."""
+    arguments = ["render", "--frames", "0:3", "--out", str(tmp_path / "a.mp4")]
+    done = run_signalled(AT_FIRST_CALL, signal.SIGINT, arguments, module="contextlib", path="contextmanager")
+    assert_stopped(done, signal.SIGINT)
+    assert listing(tmp_path) == []
+
+
 @pytest.mark.parametrize(
     ("module", "path", "extra"),
     [

@@ -8,6 +8,8 @@ SIGINT after that line; a shell reports 130 for that too.)
 
 from __future__ import annotations
 
+import signal
+import sys
 from collections.abc import Sequence
 
 
@@ -18,7 +20,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     puts the default handlers back while it exits (a few tenths of a second), and one arriving
     then killed a finished command (exit -2 with its output complete). Ignored, it stays ignored.
     """
-    from player import interrupts
+    try:
+        from player import interrupts
+    except KeyboardInterrupt:  # a Ctrl-C before the handlers are in place: the same one line
+        sys.stderr.write("player: interrupted\n")
+        return 128 + signal.SIGINT
 
     status = _run(argv)
     interrupts.ignore_from_now()
