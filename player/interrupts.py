@@ -4,7 +4,10 @@ numba loads its cached machine code through ctypes callbacks (llvmlite), and a
 ``KeyboardInterrupt`` raised inside such a callback is printed as "Exception ignored ..." and
 dropped: a render interrupted while its loops loaded ran on to the end and exited 0. The
 command's handler therefore also records the interrupt, the unraisable-exception hook keeps
-that record silently, and ``check`` raises it again at the next frame.
+that record silently, and ``check`` raises it again at the next frame. Worse, the dropped
+callback leaves numba's library without its machine code, and numba then writes through the
+null address of a symbol it never got (``set_env``): a segfault. So while numba or llvmlite
+is compiling or loading (one of their frames on the stack), signals are only recorded too.
 
 moderngl's C code calls back into Python while it builds a program (``_moderngl.make_uniform``
 and the like) and stores what the callback returns without checking it: an exception raised
@@ -48,8 +51,11 @@ class _Pending:
 
 #: Packages whose C code calls back into Python without checking for an exception: moderngl
 #: (its wrappers are on the stack below every callback: ``_moderngl``'s helpers, glcontext's
-#: loader, whatever they call). An interrupt that comes under one of their frames is only recorded.
-CALLED_FROM_C = ("moderngl", "_moderngl", "glcontext")
+#: loader, whatever they call), and numba and llvmlite (LLVM's object cache calls back through
+#: ctypes, which drops an exception there and returns no code). An interrupt that comes under
+#: one of their frames is only recorded. Compiled numba loops run with no numba frame on the
+#: stack, so a long computation stays as interruptible as before.
+CALLED_FROM_C = ("moderngl", "_moderngl", "glcontext", "numba", "llvmlite")
 
 
 def _raise_now(frame: FrameType | None, again: bool) -> bool:

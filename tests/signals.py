@@ -10,9 +10,9 @@ import sys
 #: Exit status and the one stderr line for each signal.
 STOPPED = {signal.SIGINT: (130, "player: interrupted"), signal.SIGTERM: (143, "player: terminated")}
 
-#: The signal comes in the first call of ``__MODULE__.__PATH__``, replaced by a function of that
-#: module (``_moderngl``'s are the callbacks moderngl's C code makes): as it begins, or with
-#: ``after=True`` as it returns.
+#: The signal comes in the first call (with ``nth=``, the nth) of ``__MODULE__.__PATH__``,
+#: replaced by a function of that module (``_moderngl``'s are the callbacks moderngl's C code
+#: makes): as it begins, or with ``after=True`` as it returns.
 AT_FIRST_CALL = """
 import importlib, os, sys
 module = importlib.import_module(__MODULE__)
@@ -20,12 +20,13 @@ module = importlib.import_module(__MODULE__)
 owner = module
 for name in owners:
     owner = getattr(owner, name)
-scope = {**vars(module), "original": getattr(owner, attribute), "fired": [], "os": os}
+scope = {**vars(module), "original": getattr(owner, attribute), "fired": [], "os": os, "calls": []}
 exec(
     "def replaced(*args, **kwargs):\\n"
-    "    if fired or __AFTER__:\\n"
+    "    calls.append(True)\\n"
+    "    if fired or __AFTER__ or len(calls) < __NTH__:\\n"
     "        result = original(*args, **kwargs)\\n"
-    "    if not fired:\\n"
+    "    if not fired and len(calls) >= __NTH__:\\n"
     "        fired.append(True)\\n"
     "        os.kill(os.getpid(), __SENT__)  # the handler runs at the next line\\n"
     "        if not __AFTER__:\\n"
@@ -114,7 +115,7 @@ def run_signalled(
     """Run ``script`` (``AT_FIRST_CALL`` with ``module=`` and ``path=``, or another above) and
     ``then`` (the command line ``arguments``, or code of its own) with signal ``sent``."""
     script += then
-    names = {"SENT": str(int(sent)), "ARGUMENTS": repr(arguments), "AFTER": "False"} | {
+    names = {"SENT": str(int(sent)), "ARGUMENTS": repr(arguments), "AFTER": "False", "NTH": "1"} | {
         name.upper(): repr(value) for name, value in names.items()
     }
     for name, value in names.items():

@@ -481,6 +481,31 @@ def test_a_signal_inside_moderngl_is_one_line(
     assert listing(tmp_path) == []
 
 
+@pytest.mark.parametrize("nth", [4, 8])
+@pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_numba_loads_its_cache_is_one_line(tmp_path: Path, sent: int, nth: int) -> None:
+    """A Ctrl-C raised in LLVM's object-cache callback (the nth library numba loads from its
+    cache) was dropped by ctypes, which returned no machine code, and numba then wrote
+    through a null symbol address: a segfault (seen 1 in 400 runs with the signal at random)."""
+    command = [
+        sys.executable,
+        "-m",
+        "player",
+        "render",
+        "--frames",
+        "0:1",
+        "--out",
+        str(tmp_path / "warm.png"),
+    ]
+    warm = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert warm.returncode == 0, warm.stderr  # the cache is there to load
+    arguments = ["render", "--quiet", "--frames", "0:3", "--out", str(tmp_path / "a.mp4")]
+    path = "CPUCodeLibrary._object_getbuffer_hook"
+    done = run_signalled(AT_FIRST_CALL, sent, arguments, module="numba.core.codegen", path=path, nth=nth)
+    assert_stopped(done, sent)
+    assert listing(tmp_path) == ["warm.png"]
+
+
 @pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_ffmpeg_starts_leaves_no_file_and_no_ffmpeg(tmp_path: Path, sent: int) -> None:
     """A Ctrl-C inside ``subprocess.Popen`` (1.5 s into a render) left ffmpeg running unwatched,
