@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from player.errors import FileReadError, GltfFormatError, PlayerError
+from player.errors import FileReadError, GltfFormatError, MeshFormatError, PlayerError
 from player.loaders.gltf import load_gltf
+from player.loaders.mesh import load_mesh
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
 BOX_ANIMATED = SAMPLES / "gltf" / "BoxAnimated"
@@ -139,6 +140,19 @@ def test_glb_bin_chunk_shorter_than_the_buffer(tmp_path: Path) -> None:
 
 
 # -- JSON and asset ----------------------------------------------------------------------------
+def test_nesting_too_deep_for_the_json_reader_is_located(tmp_path: Path) -> None:
+    """The RecursionError had no place: now the line and column of the deepest bracket (not
+    one inside a string), as a model and as a mesh."""
+    path = tmp_path / "deep.gltf"
+    path.write_text(
+        '{"asset": {"version": "2.0", "generator": "[[[["},\n "extras": ' + "[" * 100000 + "]" * 100000 + "}"
+    )
+    failure(path, "deep.gltf: line 2 column 100011: invalid JSON: nested too deeply")
+    with pytest.raises(MeshFormatError) as caught:
+        load_mesh(path)
+    assert str(caught.value) == f"{path}: line 2 column 100011: invalid JSON: nested too deeply"
+
+
 def test_an_integer_past_pythons_digit_limit_is_located(tmp_path: Path) -> None:
     """The parser's int() of a 5000-digit literal gives no place: the reader finds its line and
     column (in a GLB, in the JSON chunk), ignoring digits inside strings."""

@@ -414,8 +414,8 @@ ERRORS: list[tuple[str, list[tuple[str, Any]], str, str]] = [
     ("missing format", [("format", DELETE)], "format", "required"),
     ("wrong format", [("format", "player.clip")], "format", "player.scene"),
     ("version 2", [("version", 2)], "version", "unsupported version"),
-    ("version string", [("version", "1")], "version", "unsupported version"),
-    ("version float", [("version", 1.0)], "version", "unsupported version"),
+    ("version string", [("version", "1")], "version", "expected the integer 1, got '1'"),
+    ("version float", [("version", 1.0)], "version", "expected the integer 1, got 1.0"),
     ("missing characters", [("characters", DELETE)], "characters", "required"),
     ("empty characters", [("characters", [])], "characters", "at least one"),
     ("characters not array", [("characters", "robot.glb")], "characters", "must be an array"),
@@ -876,6 +876,18 @@ def test_integers_past_pythons_digit_limit_are_a_located_toml_error(folder: Path
     assert (
         caught.value.reason == "invalid TOML: an integer of 5001 digits is more than the 4300 Python converts"
     )
+
+
+def test_nesting_too_deep_for_the_toml_reader_is_located(folder: Path) -> None:
+    """The RecursionError had no place: now the line and column of the deepest bracket, with
+    brackets in comments and strings not counted."""
+    path = _write(folder, _base())
+    text = path.read_text() + '# [[[[\nname = "[[[["\nx = [' + "[" * 2000 + "]" * 2001 + "\n"
+    path.write_text(text)
+    with pytest.raises(SceneFormatError) as caught:
+        load_scene(path)
+    assert caught.value.location == f"line {text.count(chr(10))} column {2005}"
+    assert caught.value.reason == "invalid TOML: arrays or tables nested too deeply"
 
 
 def test_only_keys_count_as_long_dotted_keys(tmp_path: Path) -> None:

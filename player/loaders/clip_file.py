@@ -293,7 +293,10 @@ def _load_clip(path: str | os.PathLike[str]) -> Clip:
     if document["format"] != FORMAT:
         raise reader.fail("format", f"expected {FORMAT!r}, got {document['format']!r}")
     version = document["version"]
-    if isinstance(version, bool) or version != VERSION or not isinstance(version, int):
+    if isinstance(version, bool) or not isinstance(version, int):
+        given = repr(version) if isinstance(version, float) else _kind(version)
+        raise reader.fail("version", f"expected the integer {VERSION}, got {given}")
+    if version != VERSION:
         raise reader.fail("version", f"unsupported version {version!r} (this player reads version {VERSION})")
     clip_name = name_without(name, (".clip.json", ".json"))
     if "name" in document:

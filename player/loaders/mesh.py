@@ -34,7 +34,13 @@ from player.loaders.mesh_checks import (
 )
 from player.loaders.model import MeshData
 from player.loaders.pixels import rgba_pixels
-from player.loaders.text_file import as_path, decode_text, read_regular_file
+from player.loaders.text_file import (
+    as_path,
+    decode_text,
+    json_outside_strings,
+    nested_too_deeply,
+    read_regular_file,
+)
 
 #: trimesh logs through the "trimesh" logger without a handler of its own, so Python's last
 #: resort printed its warnings (a whole traceback where scipy is missing: "unable to use sparse
@@ -248,7 +254,8 @@ def _check_json(file: Path, data: bytes) -> None:
             str(file), f"line {failure.lineno} column {failure.colno}", f"invalid JSON: {failure.msg}"
         ) from None
     except RecursionError:
-        raise MeshFormatError(str(file), "", "invalid JSON: nested too deeply") from None
+        where, reason = nested_too_deeply(json_outside_strings(text), "", "invalid JSON")
+        raise MeshFormatError(str(file), where, reason) from None
     if not isinstance(document, dict):
         raise MeshFormatError(str(file), "", "a glTF file must hold a JSON object")
 

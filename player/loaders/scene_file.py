@@ -20,7 +20,14 @@ from typing import Any
 import numpy as np
 
 from player.errors import InvalidArgumentError, SceneFormatError
-from player.loaders.text_file import as_path, line_and_column, name_without, read_text, too_many_digits
+from player.loaders.text_file import (
+    as_path,
+    line_and_column,
+    name_without,
+    nested_too_deeply,
+    read_text,
+    too_many_digits,
+)
 
 FORMAT, VERSION = "player.scene", 1
 MAX_COUNT = 100_000
@@ -359,7 +366,10 @@ def _parse(file: Path, text: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except RecursionError:
-        raise SceneFormatError(str(file), "", "invalid TOML: arrays or tables nested too deeply") from None
+        where, reason = nested_too_deeply(_keys_only(text), "", "invalid TOML")
+        raise SceneFormatError(
+            str(file), where, reason.replace("nested", "arrays or tables nested")
+        ) from None
     except tomllib.TOMLDecodeError as failure:
         message = str(failure)
         where = re.search(r"\(at line (\d+), column (\d+)\)$", message)
@@ -543,7 +553,9 @@ class _Reader:
         if top["format"] != FORMAT:
             raise self.fail("format", f"must be {FORMAT!r}, got {top['format']!r}")
         version = top["version"]
-        if isinstance(version, bool) or not isinstance(version, int) or version != VERSION:
+        if isinstance(version, bool) or not isinstance(version, int):
+            raise self.fail("version", f"expected the integer {VERSION}, got {version!r}")
+        if version != VERSION:
             raise self.fail("version", f"unsupported version {version!r} (this reader knows {VERSION})")
         name = name_without(self.file, (".scene.toml", ".toml"))
         if "name" in top:

@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from player.errors import FileReadError, FormatError, InvalidArgumentError
 
 try:
@@ -306,7 +308,30 @@ def parse_json(
             where, reason = _huge_integer(text, prefix)
         raise error(str(path), where, f"invalid JSON: {reason}") from None
     except RecursionError:
-        raise error(str(path), location, "invalid JSON: nested too deeply") from None
+        raise error(
+            str(path), *nested_too_deeply(json_outside_strings(text), prefix, "invalid JSON")
+        ) from None
+
+
+def json_outside_strings(text: str) -> str:
+    """JSON ``text`` with each string replaced by as many ``x``s: what is left is structure."""
+    return re.sub(r'"(?:[^"\\]|\\.)*"', lambda match: "x" * len(match[0]), text)
+
+
+def nested_too_deeply(structure: str, prefix: str, kind: str) -> tuple[str, str]:
+    """Where and why for a document nested deeper than its parser recurses: the line and
+    column of the deepest opening bracket of ``structure`` (the text with its strings blanked,
+    offsets unchanged), after ``prefix``."""
+    codes = np.frombuffer(structure.encode("utf-32-le"), dtype="<u4")
+    steps = np.isin(codes, _OPENING).astype(np.int32) - np.isin(codes, _CLOSING)
+    reason = f"{kind}: nested too deeply"
+    if not steps.any():
+        return prefix.strip(), reason
+    return prefix + line_and_column(structure, int(np.argmax(np.cumsum(steps)))), reason
+
+
+_OPENING = np.array([ord("["), ord("{")], dtype="<u4")
+_CLOSING = np.array([ord("]"), ord("}")], dtype="<u4")
 
 
 def line_and_column(text: str, offset: int) -> str:
@@ -323,8 +348,7 @@ def too_many_digits(digits: int) -> str:
 def _huge_integer(text: str, prefix: str) -> tuple[str, str]:
     """Where and why for an integer of more digits than Python converts (the parser says
     neither where nor, usefully, why): the first such run of digits outside the strings."""
-    outside_strings = re.sub(r'"(?:[^"\\]|\\.)*"', lambda match: "x" * len(match[0]), text)
-    long_integer = re.search(rf"\d{{{sys.get_int_max_str_digits() + 1},}}", outside_strings)
+    long_integer = re.search(rf"\d{{{sys.get_int_max_str_digits() + 1},}}", json_outside_strings(text))
     if long_integer is None:
         return prefix.strip(), "an integer has more digits than Python converts"
     return prefix + line_and_column(text, long_integer.start()), too_many_digits(len(long_integer[0]))
