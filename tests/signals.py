@@ -62,6 +62,33 @@ def children():
 atexit.register(children)
 """
 
+#: The signal comes halfway through the second frame written to ffmpeg's stdin (by
+#: imageio-ffmpeg), as it lands while a big frame goes through the pipe.
+HALFWAY_THROUGH_A_FRAME = """
+import os, subprocess, sys, types, imageio_ffmpeg._io
+class Halves:
+    def __init__(self, stream):
+        self.stream, self.writes = stream, 0
+    def write(self, data):
+        self.writes += 1
+        if self.writes != 2:
+            return self.stream.write(data)
+        self.stream.write(data[: len(data) // 2])
+        self.stream.flush()
+        os.kill(os.getpid(), __SENT__)  # the handler runs at the next line
+        return self.stream.write(data[len(data) // 2 :])
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+def popen(*args, **kwargs):
+    process = subprocess.Popen(*args, **kwargs)
+    process.stdin = Halves(process.stdin)
+    return process
+proxy = types.ModuleType("subprocess")
+proxy.__dict__.update(vars(subprocess))
+proxy.Popen = popen
+imageio_ffmpeg._io.subprocess = proxy
+"""
+
 #: The signal comes twice from ffmpeg's child process before its exec, which then never comes
 #: (it exits): ``subprocess.Popen`` waits for it forever, as when a fork hangs (imageio-ffmpeg #58).
 TWICE_WHILE_FFMPEG_HANGS = """

@@ -20,6 +20,7 @@ from PIL import Image
 from signals import (
     AFTER_THE_COMMAND,
     AT_FIRST_CALL,
+    HALFWAY_THROUGH_A_FRAME,
     LIBRARY_RENDER,
     STOPPED,
     TWICE_WHILE_FFMPEG_HANGS,
@@ -515,6 +516,25 @@ def test_a_signal_while_ffmpeg_starts_leaves_no_file_and_no_ffmpeg(tmp_path: Pat
     assert_stopped(done, sent)
     assert done.stdout.strip() == "no child is left"  # ffmpeg was waited for before the file went
     time.sleep(0.5)  # an ffmpeg left running would write its file by now
+    assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_halfway_through_a_frame_is_one_line(tmp_path: Path, sent: int) -> None:
+    """A SIGTERM while a frame went through ffmpeg's pipe left ffmpeg half a frame, and ffmpeg
+    printed "Invalid buffer size, packet size 131072 < expected frame_size 2764800" and a second
+    line before "player: terminated" (seen in random-signal runs); frames now go whole."""
+    arguments = [
+        "render",
+        "--frames",
+        "0:30",
+        "--size",
+        "640x360",
+        "--quiet",
+        "--out",
+        str(tmp_path / "a.mp4"),
+    ]
+    assert_stopped(run_signalled(HALFWAY_THROUGH_A_FRAME, sent, arguments), sent)
     assert listing(tmp_path) == []
 
 

@@ -347,7 +347,10 @@ class Mp4Sink(FrameSink):
         if self._encoder is None:
             self._start(frame.shape[1], frame.shape[0])
         try:
-            self._encoder.send(frame.tobytes())
+            # Sent whole (``interrupts.held``): a SIGTERM halfway through a frame left ffmpeg
+            # with part of one, and it printed two lines of complaint beside the command's one.
+            with interrupts.held():
+                self._encoder.send(frame.tobytes())
         except OSError as error:
             raise PlayerError(
                 f"{self.target}: ffmpeg stopped while encoding frame {self.first_frame + index}: {error}"
