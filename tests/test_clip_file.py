@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import player
-from player import ClipFormatError, FileReadError
+from player import ClipFormatError, FileReadError, InvalidArgumentError
 
 from factories import random_clip
 
@@ -108,6 +108,22 @@ def test_saving_replaces_a_file_unless_told_to_keep_it(tmp_path: Path) -> None:
         assert path.read_bytes() == kept
     second.save(path)
     assert player.load_clip(path) == second
+
+
+@pytest.mark.parametrize("overwrite", ["False", "no", 0, 1, None, np.array(False)])
+def test_saving_refuses_an_overwrite_that_is_not_a_bool(tmp_path: Path, overwrite: object) -> None:
+    """``overwrite`` is True or False: the string "False" is truthy and had replaced the file."""
+    clip = random_clip(np.random.default_rng(3))
+    path = tmp_path / "a.clip.json"
+    path.write_bytes(b"precious")
+    for save in (
+        lambda: clip.save(path, overwrite=overwrite),
+        lambda: player.save_clip(clip, path, overwrite=overwrite),
+    ):
+        with pytest.raises(InvalidArgumentError) as caught:
+            save()
+        assert caught.value.field == "overwrite"
+        assert path.read_bytes() == b"precious"
 
 
 def test_saving_is_atomic_and_leaves_no_temporary_files(tmp_path: Path) -> None:

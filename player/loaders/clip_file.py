@@ -21,6 +21,7 @@ from player.animation.rules import Extrapolation, RotationInterpolation
 from player.atomic_write import output_path, write_atomically
 from player.errors import ClipFormatError, InvalidArgumentError
 from player.loaders.text_file import JsonConstant, name_without, read_json, shown_literal
+from player.maths.numbers import flag
 
 FORMAT = "player.clip"
 VERSION = 1
@@ -382,6 +383,7 @@ def save_clip(clip: Clip, path: str | os.PathLike[str], *, overwrite: bool = Tru
     """
     if not isinstance(clip, Clip):
         raise InvalidArgumentError(f"save_clip needs a Clip, got {type(clip).__name__}", field="clip")
+    overwrite = flag(overwrite, "overwrite")  # "False" is truthy: it would replace the file
     target = output_path(path, "path")
     document = clip_document(clip)
     channels = document.pop("channels")
