@@ -514,6 +514,22 @@ def test_align_hemisphere() -> None:
         quat.align_hemisphere(q[0])
 
 
+@pytest.mark.parametrize("length", [1e-200, 1e-160, 1e160, 1e200, 1e300])
+def test_inverse_of_a_tiny_or_huge_quaternion(length: float) -> None:
+    """conj(q) / |q|^2: the square under- or overflowed (1e-200 gave [-inf, nan, nan, nan],
+    1e200 gave zeros, 1e-160 a subnormal square 1e-5 off), though the inverse is representable."""
+    q = random_quats(20, 31) * length
+    inverse = quat.inverse(q)
+    np.testing.assert_allclose(inverse * length, quat.conjugate(q) / length, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(quat.multiply(inverse, q), np.broadcast_to(quat.IDENTITY, q.shape), atol=1e-14)
+
+
+def test_inverse_that_float64_cannot_hold_is_refused() -> None:
+    with pytest.raises(InvalidArgumentError, match="overflows") as caught:
+        quat.inverse([1e-310, 0.0, 0.0, 0.0])
+    assert caught.value.field == "q"
+
+
 # --------------------------------------------------------------------------- validation
 
 

@@ -191,7 +191,19 @@ def inverse(q: ArrayLike) -> FloatArray:
     """Multiplicative inverse conj(q) / |q|^2 (valid for non-unit quaternions too)."""
     q = _as_quat(q)
     n = _nonzero_norm(q, "q", "invert")
-    return conjugate(q) / (n * n)[..., None]
+    with np.errstate(all="ignore"):
+        squared = n * n
+        # |q|^2 under- or overflows (|q| beyond ~1e-154 .. 1e154) though conj(q) / |q|^2 may
+        # not: divide by |q| twice there (the same bits as ever for ordinary quaternions).
+        odd = ~(np.isfinite(squared) & (squared >= np.finfo(np.float64).tiny))
+        if not np.any(odd):
+            return conjugate(q) / squared[..., None]
+        inverse = np.where(
+            odd[..., None], conjugate(q) / n[..., None] / n[..., None], conjugate(q) / squared[..., None]
+        )
+    if not np.all(np.isfinite(inverse)):
+        raise InvalidArgumentError("q is so short that its inverse overflows float64", field="q")
+    return inverse
 
 
 # --------------------------------------------------------------------------- conversions
