@@ -530,6 +530,27 @@ def test_inverse_that_float64_cannot_hold_is_refused() -> None:
     assert caught.value.field == "q"
 
 
+@pytest.mark.parametrize("length", [1e155, 1e200, 1e300])
+def test_exp_and_power_of_a_long_vector_part(length: float) -> None:
+    """|v| came from squares that overflowed past ~1e154: exp and power gave NaN quaternions."""
+    axis = np.array([0.0, 0.0, 1.0])  # |v| is exactly length: sin there is sensitive to its last bit
+    np.testing.assert_allclose(
+        quat.exp(np.append(axis * length, 0.0)),
+        np.append(axis * np.sin(length), np.cos(length)),
+        rtol=1e-15,
+        atol=1e-15,
+    )
+    turned = quat.power(quat.from_axis_angle([0.6, 0.0, 0.8], 1.0), length)
+    assert np.all(np.isfinite(turned))
+    np.testing.assert_allclose(quat.norm(turned), 1.0, atol=1e-15)
+
+
+def test_exp_that_float64_cannot_hold_is_refused() -> None:
+    with pytest.raises(InvalidArgumentError, match="overflows") as caught:
+        quat.exp([0.0, 0.0, 0.0, 1000.0])
+    assert caught.value.field == "p"
+
+
 # --------------------------------------------------------------------------- validation
 
 

@@ -375,11 +375,15 @@ def exp(p: ArrayLike) -> FloatArray:
     """Quaternion exponential e^w (sin|v| v/|v|, cos|v|) of p = (v, w), accurate near |v| = 0."""
     p = _as_quat(p, "p")
     vec = p[..., :3]
-    vn = np.sqrt(np.sum(vec * vec, axis=-1))
-    scale = np.exp(p[..., 3])
-    out_vec = vec * (_sinc(vn) * scale)[..., None]
-    out_w = np.cos(vn) * scale
-    return np.concatenate([out_vec, out_w[..., None]], axis=-1)
+    vn = _norm(vec)  # |v| past ~1e154 (power(q, 1e300)): its squares overflowed, giving NaN
+    with np.errstate(all="ignore"):  # an overflow is refused below
+        scale = np.exp(p[..., 3])
+        out_vec = vec * (_sinc(vn) * scale)[..., None]
+        out_w = np.cos(vn) * scale
+    result = np.concatenate([out_vec, out_w[..., None]], axis=-1)
+    if not np.all(np.isfinite(result)):
+        raise InvalidArgumentError("p is so large that its exponential overflows float64", field="p")
+    return result
 
 
 def power(q: ArrayLike, s: ArrayLike) -> FloatArray:
