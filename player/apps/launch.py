@@ -8,7 +8,6 @@ SIGINT after that line; a shell reports 130 for that too.)
 
 from __future__ import annotations
 
-import signal
 import sys
 from collections.abc import Sequence
 
@@ -24,7 +23,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from player import interrupts
     except KeyboardInterrupt:  # a Ctrl-C before the handlers are in place: the same one line
         sys.stderr.write("player: interrupted\n")
-        return 128 + signal.SIGINT
+        return 130  # interrupts.INTERRUPTED (importing signal here would widen the window)
 
     status = _run(argv)
     interrupts.ignore_from_now()
