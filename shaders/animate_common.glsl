@@ -104,7 +104,11 @@ double reduce_two_pi(double n) {
 // modulo 2 pi in double first (exp repeats with that period), so the float32 rotation is as
 // precise after a week of turning as after a second.
 vec4 qexp_turn(dvec3 v) {
-    double n = length(v);
+    // |v| summed in the CPU's order (quaternion.exp: x^2 + y^2, then + z^2): a dvec3 length()
+    // or dot() may associate the sum otherwise (llvmpipe adds y^2 + z^2 first), and one ulp of
+    // the angle, which is all float64 holds of a turn of 1e14 radians, is 0.03 there.
+    precise double squares = v.x * v.x + v.y * v.y;
+    precise double n = sqrt(squares + v.z * v.z);
     if (n < 1.0LF) {
         return qexp(vec3(v));
     }

@@ -769,6 +769,24 @@ def test_far_times_turn_as_on_the_cpu_and_are_refused_where_the_cpu_refuses(ctx,
         crowd.release()
 
 
+def test_far_turns_about_an_oblique_axis_equal_the_cpus(ctx) -> None:
+    # The angle turned is |v| of the float64 turn vector, summed in the CPU's order: a dvec3
+    # length() adds y^2 + z^2 first on llvmpipe, one ulp off in 1 of 8 turns, and one ulp is
+    # all float64 holds of 1e14 radians: 0.005 off at -1e14 s, 0.057 at 1e15 s. (About one axis,
+    # as above, the sum has one term and every order agrees.)
+    axis = np.array([0.48, 0.6, 0.64])
+    keys = [[0.0, 0.0, 0.0, 1.0], [*(axis * np.sin(0.5)), np.cos(0.5)]]  # 1 radian a second
+    channel = RotationChannel([0.0, 1.0], keys, pre="cycle_offset", post="linear", velocity_post=axis)
+    clip = Clip("oblique", [Track("a", "rotation", channel)])
+    far = np.array([1e9, 1e11, 1e12, 1e13, 1e14, 1e15]) + 0.3
+    times = np.concatenate([far, -far])
+    crowd = run_gpu(ctx, clip, Skeleton(["a"], [-1]), times)
+    try:
+        assert_pose_equal(crowd, clip, times)
+    finally:
+        crowd.release()
+
+
 def test_the_bucket_grid_bounds_the_span_of_every_time_the_shader_can_look_up() -> None:
     """Each bucket holds the first and last span (by float64 comparisons of the times, as the
     CPU finds it) of any time the shader's float32 bucket index sends there, and its halvings
