@@ -556,3 +556,23 @@ def test_a_rotation_key_too_close_is_refused_on_the_edit() -> None:
         channel.insert_key(6e-309, [1, 0, 0, 0])
     assert (caught.value.field, caught.value.key, channel.key_count) == ("time", 1, 2)
     np.testing.assert_array_equal(channel.evaluate(np.linspace(0.0, 1.0, 5)), before)
+
+
+def test_crowd_stage_checks_its_arguments_by_field() -> None:
+    """count 0 divided by zero, -1 and 1.5 and a bad seed raised numpy's errors, a string of
+    clip paths was read a character at a time; batches(characters=[1]) an AttributeError."""
+    for field, arguments in (
+        ("count", {"count": 0}),
+        ("count", {"count": -1}),
+        ("count", {"count": 1.5}),
+        ("count", {"count": True}),
+        ("seed", {"count": 2, "seed": -1}),
+        ("seed", {"count": 2, "seed": 1.5}),
+        ("spacing", {"count": 2, "spacing": "x"}),
+        ("spacing", {"count": 2, "spacing": 0.0}),
+        ("clips_in_turn", {"count": 2, "clips_in_turn": "no"}),
+    ):
+        raises(field, lambda a=arguments: crowd_stage(None, [], **a))
+    raises("clip_paths", lambda: crowd_stage(None, "walk.clip.json", 2))
+    raises("characters", lambda: Stage().batches(0.0, characters=[1]))
+    assert len(crowd_stage(None, (), np.int64(2), seed=np.int64(3)).characters[0].positions) == 2

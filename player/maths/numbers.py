@@ -62,6 +62,21 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
         raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None
 
 
+def whole_number(value: object, field: str, low: int, high: int | None = None) -> int:
+    """``value`` as an ``int`` in ``low .. high`` (no upper end when None), else
+    ``InvalidArgumentError`` naming ``field``: a count or seed is a whole number, not a bool,
+    a float such as ``1.5`` or text."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | np.integer)
+        or value < low
+        or (high is not None and value > high)
+    ):
+        bounds = f"{low}..{high}" if high is not None else f">= {low}"
+        raise InvalidArgumentError(f"{field} must be a whole number {bounds}, got {value!r}", field=field)
+    return int(value)
+
+
 def flag(value: object, field: str) -> bool:
     """``value`` as a ``bool`` (numpy's too), else ``InvalidArgumentError`` naming ``field``: an
     option is on or off, not a truthy number, string or array."""

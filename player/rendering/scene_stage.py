@@ -14,12 +14,14 @@ import numpy as np
 from player.animation.clip import Clip
 from player.animation.looping import check_loop_mode
 from player.animation.root_motion import ground_displacement
+from player.animation.validation import as_float_array
 from player.errors import InvalidArgumentError, SceneFormatError
 from player.loaders.files import choose_clip, file_kind, load_clips, load_model
 from player.loaders.mesh import load_mesh
 from player.loaders.model import MeshData, Model
+from player.loaders.scene_file import MAX_COUNT, ClipRef, Scene, load_scene
 from player.loaders.scene_file import Character as CharacterSpec
-from player.loaders.scene_file import ClipRef, Scene, load_scene
+from player.maths.numbers import flag, whole_number
 from player.maths.transforms import unit_vector
 from player.rendering.stage import Environment, Light, Stage, srgb_to_linear
 from player.resources import asset_path
@@ -213,8 +215,11 @@ def crowd_stage(
     it to by then is taken off, ``root_motion``), so walkers in a lane, at one speed, keep their
     distance; random offsets and speeds per character had walkers start up to 3 units ahead and
     walk into each other. ``loop`` as for ``stage_from_file``: by default ``repeat`` when the
-    clips are the model's own.
+    clips are the model's own. ``count`` is 1 .. ``MAX_COUNT`` (as in a scene file), ``seed``
+    a whole number >= 0, ``clip_paths`` a list of file names, ``spacing`` a positive number.
     """
+    count, seed, clip_paths, spacing = _crowd_arguments(count, seed, clip_paths, spacing)
+    clips_in_turn = flag(clips_in_turn, "clips_in_turn")
     model = load_model(model_path if model_path is not None else asset_path(ROBOT))
     clips: list[Clip] = []
     for path in clip_paths:
@@ -257,6 +262,31 @@ def crowd_stage(
         raise InvalidArgumentError(f"{sources} on {model.path}: {failure}", field="clip") from None
     stage.loop = mode
     return stage
+
+
+def _crowd_arguments(
+    count: object, seed: object, clip_paths: object, spacing: object
+) -> tuple[int, int, list, float | None]:
+    """``crowd_stage``'s count, seed, clip file list and spacing, checked before anything loads
+    (a count of 0 divided by zero, a string of clip paths was read a character at a time)."""
+    if not isinstance(clip_paths, list | tuple):  # a str would be read as one path per character
+        raise InvalidArgumentError(
+            f"clip_paths must be a list of clip file names, got {type(clip_paths).__name__}",
+            field="clip_paths",
+        )
+    if spacing is not None:
+        given = as_float_array(spacing, "spacing")
+        if given.shape != () or given <= 0.0:
+            raise InvalidArgumentError(
+                f"spacing must be one positive number, got {spacing!r}", field="spacing"
+            )
+        spacing = float(given)
+    return (
+        whole_number(count, "count", 1, MAX_COUNT),
+        whole_number(seed, "seed", 0),
+        list(clip_paths),
+        spacing,
+    )
 
 
 def _crowd_layout(

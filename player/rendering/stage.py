@@ -525,6 +525,10 @@ class Stage:
         the character it was raised for."""
         t = frame_time(t)
         chosen = self.characters if characters is None else characters
+        if not isinstance(chosen, list | tuple) or not all(isinstance(c, Character) for c in chosen):
+            raise InvalidArgumentError(
+                f"characters must be a list of Character, got {characters!r:.60}", field="characters"
+            )
         try:
             return [batch for character in chosen for batch in character.batches(t, self.loop)]
         except TimeRangeError as failure:
