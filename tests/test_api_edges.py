@@ -53,6 +53,25 @@ def test_booleans_text_and_huge_integers_are_not_numbers() -> None:
     raises("times", lambda: sampler.sample([True, False]))
 
 
+def test_text_in_object_arrays_dates_and_none_are_not_numbers() -> None:
+    """Object arrays of strings were cast to their values, datetime64 and timedelta64 to tick
+    counts, and None to NaN (blamed as "must be finite")."""
+    words = np.array(["0", "1"], dtype=object)
+    for times, kind in (
+        (words, "not text"),
+        (np.array([0, 1], dtype="M8[s]"), "not dates or times"),
+        (np.array([0, 1], dtype="m8[s]"), "not dates or times"),
+        (np.zeros(2, dtype="V8"), "must be real numbers"),
+        ([0.0, None], "not None"),
+    ):
+        assert kind in str(raises("time", lambda t=times: Channel(t, [0.0, 1.0])))
+    channel = Channel([0.0, 1.0], [0.0, 1.0])
+    for t in (np.array(["0.5"], dtype=object), None, [np.datetime64(1, "s")]):
+        assert "must be real numbers, not" in str(raises("t", lambda t=t: channel.evaluate(t)))
+    raises("times", lambda: Sampler(_walk(), 2).sample(words))
+    np.testing.assert_allclose(channel.evaluate(np.array([0.5, 1], dtype=object)), [0.5, 1.0])
+
+
 def test_key_times_whose_span_overflows_are_refused() -> None:
     for make in (
         lambda: Channel([-1e308, 1e308], [0.0, 1.0]),

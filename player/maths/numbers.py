@@ -1,8 +1,9 @@
 """Real-number arrays: what every maths and animation function accepts as numbers.
 
-numpy casts booleans to 0/1, text such as ``'0.5'`` to its value and complex numbers to their
-real part (with only a warning); none of them is a number here, so ``real_array`` refuses them
-before the cast. Finiteness is checked by the callers, which word it for their own arguments.
+numpy casts booleans to 0/1, text such as ``'0.5'`` to its value (in an object array too),
+dates and times to their tick counts, None to NaN and complex numbers to their real part (with
+only a warning); none of them is a number here, so ``real_array`` refuses them before the
+cast. Finiteness is checked by the callers, which word it for their own arguments.
 """
 
 from __future__ import annotations
@@ -11,22 +12,42 @@ import numpy as np
 
 from player.errors import InvalidArgumentError
 
+#: What each refused dtype kind is called in the errors: numpy casts all of them to float64.
+_NOT_NUMBERS = {
+    "b": "booleans",
+    "c": "complex numbers",
+    "U": "text",
+    "S": "text",
+    "V": "raw records",
+    "M": "dates or times",
+    "m": "dates or times",
+}
+
 
 def _scan(data: list | tuple) -> str | None:
-    """``"masked"`` when ``data`` (nested lists and tuples) holds a masked array with masked
-    entries, ``"b"`` when it holds a ``bool`` or a boolean array, else None: what
-    ``np.asarray`` would silently turn into numbers."""
+    """What in ``data`` (nested lists and tuples, or an object array's items) ``np.asarray``
+    and the float64 cast would silently turn into numbers: ``"masked"`` for a masked array with
+    masked entries, a dtype kind of ``_NOT_NUMBERS`` for a bool, text, a date or time (a
+    scalar or an array of them), ``"None"`` for None (cast to NaN); else None."""
     pending = [data]
     while pending:
         for item in pending.pop():
             if isinstance(item, bool | np.bool_):
                 return "b"
+            if isinstance(item, str | bytes):
+                return "U"
+            if item is None:
+                return "None"
+            if isinstance(item, np.datetime64 | np.timedelta64):
+                return "M"
             if isinstance(item, list | tuple):
                 pending.append(item)
             elif isinstance(item, np.ma.MaskedArray) and np.ma.is_masked(item):
                 return "masked"
-            elif isinstance(item, np.ndarray) and item.dtype.kind == "b":
-                return "b"
+            elif isinstance(item, np.ndarray) and item.dtype.kind in _NOT_NUMBERS:
+                return item.dtype.kind
+            elif isinstance(item, np.ndarray) and item.dtype == object:
+                pending.append(item.reshape(-1).tolist())
     return None
 
 
@@ -34,28 +55,29 @@ def real_array(data: object, field: str, copy: bool = True) -> np.ndarray:
     """``data`` as a plain float64 ndarray (a new one, or with ``copy=False`` the array itself
     when it is one already: the maths functions' per-frame path; subclasses such as
     ``np.matrix`` become plain arrays, whose operators the formulas assume);
-    ``InvalidArgumentError`` (with ``field``) for booleans, complex numbers, text, masked
-    arrays with masked entries (numpy would read the values under the mask) and what is not
-    numeric or is ragged."""
+    ``InvalidArgumentError`` (with ``field``) for booleans, complex numbers, text, dates and
+    times, None, masked arrays with masked entries (numpy would read the values under the mask)
+    and what is not numeric or is ragged."""
     if type(data) is np.ndarray and data.dtype == np.float64:  # the per-frame case
         return data.copy(order="K") if copy else data
     objects = isinstance(data, np.ndarray) and data.dtype == object  # Python objects, arrays too
     found = _scan(data.reshape(-1).tolist() if objects else [data])
     if found == "masked":
         raise InvalidArgumentError(f"{field} has masked entries, which are not numbers", field=field)
+    if found == "None":
+        raise InvalidArgumentError(f"{field} must be real numbers, not None", field=field)
     if isinstance(data, np.ma.MaskedArray):
         data = data.data
     failures = (TypeError, ValueError, OverflowError)
     try:
         given = np.asarray(data)
         kind = given.dtype.kind
-        if kind not in "bcUSV" and found == "b":
-            kind = "b"  # one True among numbers: numpy made it 1.0
+        if kind not in _NOT_NUMBERS and found is not None:
+            kind = found  # one True among numbers (numpy made it 1.0), text in an object array
     except failures as error:
         raise InvalidArgumentError(f"{field} must be real numbers: {error}", field=field) from None
-    if kind in "bcUSV":  # numpy would cast booleans and text, and drop imaginary parts
-        kind = {"b": "booleans", "c": "complex numbers"}.get(kind, "text")
-        raise InvalidArgumentError(f"{field} must be real numbers, not {kind}", field=field)
+    if kind in _NOT_NUMBERS:  # numpy would cast booleans, text and dates, and drop imaginary parts
+        raise InvalidArgumentError(f"{field} must be real numbers, not {_NOT_NUMBERS[kind]}", field=field)
     try:
         return np.array(given, dtype=np.float64) if copy else np.asarray(given, dtype=np.float64)
     except failures as error:
