@@ -13,6 +13,7 @@ from player.errors import InvalidArgumentError
 from player.maths import quaternion
 from player.maths.bezier import (
     B_BEZ,
+    MAX_BERNSTEIN_DEGREE,
     bernstein,
     bernstein_basis,
     bezier_bernstein,
@@ -170,6 +171,22 @@ def test_bernstein_partition_of_unity_and_non_negative(n):
     for i in range(n + 1):
         np.testing.assert_allclose(bernstein(n, i, t), basis[:, i], atol=1e-15)
         np.testing.assert_allclose(bernstein(n, i, t), comb(n, i) * (1 - t) ** (n - i) * t**i)
+
+
+def test_bernstein_forms_refuse_degrees_past_their_limit_before_any_work():
+    """Degree 1100 raised a bare OverflowError from the binomials; 10**9 ran a Python loop."""
+    basis = bernstein_basis(MAX_BERNSTEIN_DEGREE, np.linspace(0.0, 1.0, 9))
+    np.testing.assert_allclose(basis.sum(axis=-1), 1.0)
+    for call, field in (
+        (lambda: bernstein(1100, 550, 0.5), "n"),
+        (lambda: bernstein_basis(1100, 0.5), "n"),
+        (lambda: bernstein_basis(10**9, 0.5), "n"),
+        (lambda: bezier_bernstein([[0.0]] * 1100, 0.5), "points"),
+    ):
+        with pytest.raises(InvalidArgumentError, match="at most") as caught:
+            call()
+        assert caught.value.field == field
+    assert de_casteljau([[0.0]] * 1100, 0.5).shape == (1,)
 
 
 @settings(max_examples=200, deadline=None)

@@ -1,7 +1,7 @@
 """Bézier curves in the four formulations of the lecture, plus derivatives.
 
 * de Casteljau: recursive lerps (any degree),
-* Bernstein: ``v(t) = sum_i B_i^n(t) p_i`` (any degree),
+* Bernstein: ``v(t) = sum_i B_i^n(t) p_i`` (degree up to ``MAX_BERNSTEIN_DEGREE``),
 * cubic equation: ``v = a t^3 + b t^2 + c t + d`` with ``[a, b, c, d] = B_BEZ · G_bez``,
 * matrix form: ``v = [t^3 t^2 t 1] · B_BEZ · G_bez``.
 
@@ -28,6 +28,7 @@ from player.maths.polynomial import (
 
 __all__ = [
     "B_BEZ",
+    "MAX_BERNSTEIN_DEGREE",
     "bernstein",
     "bernstein_basis",
     "bezier_bernstein",
@@ -38,6 +39,10 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+#: Highest degree the Bernstein forms take: C(n, n // 2) overflows float64 past degree 1029,
+#: and ``bernstein_basis`` builds n + 1 binomials in a Python loop (de Casteljau takes any).
+MAX_BERNSTEIN_DEGREE = 1000
 
 #: Cubic Bézier basis matrix: ``[a, b, c, d] = B_BEZ · [p0, p1, p2, p3]`` (read-only).
 B_BEZ: FloatArray = np.array(
@@ -70,9 +75,15 @@ def de_casteljau(points: ArrayLike, t: ArrayLike) -> FloatArray:
 
 
 def _check_degree_index(n: int, i: int | None, func: str) -> None:
-    """Check ``n`` is a non-negative integer and, when given, ``0 <= i <= n``."""
+    """Check ``n`` is an integer in ``0 .. MAX_BERNSTEIN_DEGREE`` and, when given, ``0 <= i <= n``
+    (before any work: a huge degree overflowed the binomials or ran a loop for hours)."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
         raise InvalidArgumentError(f"{func}: degree n must be a non-negative integer, got {n!r}", field="n")
+    if n > MAX_BERNSTEIN_DEGREE:
+        raise InvalidArgumentError(
+            f"{func}: degree n must be at most {MAX_BERNSTEIN_DEGREE}, got {n} (de_casteljau takes any)",
+            field="n",
+        )
     if i is not None and (isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i <= n):
         raise InvalidArgumentError(f"{func}: index i must be an integer in [0, {n}], got {i!r}", field="i")
 
@@ -95,11 +106,17 @@ def bernstein_basis(n: int, t: ArrayLike) -> FloatArray:
 
 
 def bezier_bernstein(points: ArrayLike, t: ArrayLike) -> FloatArray:
-    """Bézier curve of any degree as ``sum_i B_i^n(t) p_i`` (Bernstein form).
+    """Bézier curve of degree up to ``MAX_BERNSTEIN_DEGREE`` as ``sum_i B_i^n(t) p_i`` (Bernstein form).
 
     Result shape ``t.shape + point_shape``.
     """
     p = _as_control_array(points, "points", "bezier_bernstein")
+    if p.shape[0] - 1 > MAX_BERNSTEIN_DEGREE:
+        raise InvalidArgumentError(
+            f"bezier_bernstein: at most {MAX_BERNSTEIN_DEGREE + 1} points (degree {MAX_BERNSTEIN_DEGREE}), "
+            f"got {p.shape[0]} (de_casteljau takes any degree)",
+            field="points",
+        )
     basis = bernstein_basis(p.shape[0] - 1, _as_float(t, "t", "bezier_bernstein"))
     return np.tensordot(basis, p, axes=(-1, 0))
 
