@@ -861,6 +861,25 @@ def test_insert_key_on_existing_time_raises():
     assert channel.key_count == 5 and channel.revision == revision
 
 
+def test_a_key_time_is_one_number_named_time():
+    """insert_key([0.5], ...) and move_key(1, array([0.5])) raised a bare TypeError from
+    float(); a NaN time was blamed on ``t``, not the argument ``time``."""
+    for channel in (editable(3), RotationChannel([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 1, 0]])):
+        times = channel.times.copy()
+        for edit in (
+            lambda c=channel: c.insert_key([0.5], c.values[0]),
+            lambda c=channel: c.move_key(1, np.array([0.5])),
+        ):
+            with pytest.raises(InvalidArgumentError, match="one number of seconds") as caught:
+                edit()
+            assert caught.value.field == "time"
+        for bad in (np.nan, np.inf):
+            with pytest.raises(InvalidArgumentError, match="finite") as caught:
+                channel.insert_key(bad, channel.values[0])
+            assert caught.value.field == "time"
+        np.testing.assert_array_equal(channel.times, times)
+
+
 @pytest.mark.parametrize("index", [0, 2, 4, -1])
 def test_remove_key_matches_fresh_channel(index):
     channel = editable(4, 3)

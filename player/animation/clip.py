@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 from player.animation.channel import Channel
 from player.animation.rotation_channel import RotationChannel
-from player.animation.validation import as_float_array
+from player.animation.validation import one_time
 from player.errors import InvalidArgumentError
 
 if TYPE_CHECKING:
@@ -55,7 +55,7 @@ class Clip:
         if not isinstance(name, str):
             raise InvalidArgumentError("clip name must be a string", field="name")
         self._name = name
-        self._given_start = None if start is None else _finite_time(start, "start")
+        self._given_start = None if start is None else one_time(start, "start")
         try:
             self._tracks: tuple[Track, ...] = tuple(tracks)
         except TypeError:
@@ -147,13 +147,3 @@ class Clip:
 
     def __repr__(self) -> str:
         return f"Clip({self.name!r}, {len(self.tracks)} tracks, t=[{self.start:g}, {self.end:g}])"
-
-
-def _finite_time(value: object, field: str) -> float:
-    """One real, finite number of seconds (``validation.as_float_array``'s rules) as a float."""
-    seconds = as_float_array(value, field)
-    if seconds.shape != ():
-        raise InvalidArgumentError(
-            f"{field} must be one number of seconds, got shape {seconds.shape}", field=field
-        )
-    return float(seconds)

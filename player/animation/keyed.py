@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from player.animation.rules import Extrapolation
-from player.animation.validation import as_key_times, as_time
+from player.animation.validation import as_key_times, as_time, one_time
 from player.errors import InvalidArgumentError, TimeRangeError
 
 
@@ -160,7 +160,7 @@ class KeyedChannel:
 
     def _insert_row(self, time: float, row: dict[str, np.ndarray]) -> int:
         """Insert one key's entries (``row`` maps per-key array names to values) in time order."""
-        when = float(as_time(time))
+        when = one_time(time)
         if np.any(self._times == when):
             raise InvalidArgumentError(f"a key already exists at t={when!r}", field="time")
         index = int(np.searchsorted(self._times, when))
@@ -189,7 +189,7 @@ class KeyedChannel:
         """Move key ``index`` to ``time``; it may not reach or pass a neighbouring key."""
         index = self._check_index(index)
         times = self._times.copy()
-        times[index] = float(as_time(time))
+        times[index] = one_time(time)
         self._times = as_key_times(times)
         self._rebuild()
 

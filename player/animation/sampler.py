@@ -16,7 +16,7 @@ from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip, Run
 from player.animation.key_block import KeyBlock
 from player.animation.pose import Pose
-from player.animation.validation import all_finite, as_float_array, checked_cursors, per_instance
+from player.animation.validation import all_finite, checked_cursors, one_time, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 
 MODES = ("sequential", "random")
@@ -237,16 +237,12 @@ class Sampler:
         """Move every playhead forward by ``speed * dt`` seconds (dt may be negative); a ``dt``
         that is not one finite number, or that would take a time past float64, changes nothing
         and raises ``InvalidArgumentError`` (field ``dt``)."""
-        step = as_float_array(dt, "dt")
-        if step.ndim != 0:
-            raise InvalidArgumentError(
-                f"dt must be one number of seconds, got shape {step.shape}", field="dt"
-            )
+        step = one_time(dt, "dt")
         with np.errstate(over="ignore", invalid="ignore"):
-            moved = self.state.time + self.state.speed * float(step)
+            moved = self.state.time + self.state.speed * step
             playheads = self.state.offset + moved
         if not all_finite(playheads):
-            raise InvalidArgumentError(f"dt {float(step)!r} takes the playheads past float64", field="dt")
+            raise InvalidArgumentError(f"dt {step!r} takes the playheads past float64", field="dt")
         self.state.time = moved
 
     def seek(self, time: object) -> None:

@@ -156,6 +156,17 @@ def per_key_codes(names: object, count: int, parse: Callable[[object], int], fie
     return codes
 
 
+def one_time(value: object, field: str = "time") -> float:
+    """One real, finite number of seconds (``as_float_array``'s rules) as a float: a key's time,
+    a frame's, a step; an array of one (``[0.5]``) too is refused, by ``field``."""
+    seconds = as_float_array(value, field)
+    if seconds.shape != ():
+        raise InvalidArgumentError(
+            f"{field} must be one number of seconds, got shape {seconds.shape}", field=field
+        )
+    return float(seconds)
+
+
 def as_time(t: object) -> np.ndarray:
     """Evaluation times as a float64 array of any shape; NaN and inf are refused."""
     return as_float_array(t, "t")

@@ -22,7 +22,7 @@ from player.animation.root_motion import translated_nodes
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 from player.animation.skinning import Skin, draw_palette
-from player.animation.validation import FLOAT32_MAX, as_float_array, per_instance
+from player.animation.validation import FLOAT32_MAX, as_float_array, one_time, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.model import MeshData, Model
 from player.rendering.winding import FRONT, mesh_winding, node_signs
@@ -342,11 +342,7 @@ def frame_time(t: object) -> float:
     """A frame's time: one finite number of seconds, else ``InvalidArgumentError``."""
     if type(t) is float and math.isfinite(t):  # the window and render pass floats
         return t
-    given = as_float_array(t, "time")
-    if given.ndim != 0:
-        message = f"time must be one number of seconds, got shape {given.shape}"
-        raise InvalidArgumentError(message, field="time")
-    return float(given)
+    return one_time(t)
 
 
 def _indices(values: object, count: int) -> np.ndarray:
