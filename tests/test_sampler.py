@@ -368,6 +368,27 @@ def test_cursors_replaced_by_an_array_of_another_shape_are_refused() -> None:
     sampler.sample(0.5, "random")  # random access uses no cursors
 
 
+def test_playback_state_fields_assigned_badly_are_refused_by_name() -> None:
+    """state.speed of shape (2,) for 4 instances, or text, raised numpy's errors on update; a
+    NaN in state.time was blamed on dt."""
+    clip = _shared_key_clip(np.random.default_rng(35))
+    for name, value, reason in (
+        ("speed", np.array([1.0, 2.0]), "shape"),
+        ("speed", "fast", "not text"),
+        ("time", np.array([0.0, np.nan, 0.0, 0.0]), "finite"),
+        ("offset", None, "not None"),
+    ):
+        sampler = Sampler(clip, 4)
+        setattr(sampler.state, name, value)
+        with pytest.raises(InvalidArgumentError, match=reason) as caught:
+            sampler.update(0.1)
+        assert caught.value.field == name and f"state.{name}" in str(caught.value)
+    sampler = Sampler(clip, 4)
+    sampler.state.speed = 2.0  # one number for all, as Sampler(speeds=) takes
+    sampler.update(0.25)
+    np.testing.assert_array_equal(sampler.state.time, np.full(4, 0.5))
+
+
 def test_a_kept_pose_whose_arrays_were_swapped_is_checked_again() -> None:
     """The remembered views serve only while the pose still holds the same, writable arrays."""
     clip = _shared_key_clip(np.random.default_rng(35))

@@ -238,12 +238,26 @@ class Sampler:
         that is not one finite number, or that would take a time past float64, changes nothing
         and raises ``InvalidArgumentError`` (field ``dt``)."""
         step = one_time(dt, "dt")
+        time, speed, offset = (self._state_array(name) for name in ("time", "speed", "offset"))
         with np.errstate(over="ignore", invalid="ignore"):
-            moved = self.state.time + self.state.speed * step
-            playheads = self.state.offset + moved
+            moved = time + speed * step
+            playheads = offset + moved
         if not all_finite(playheads):
             raise InvalidArgumentError(f"dt {step!r} takes the playheads past float64", field="dt")
         self.state.time = moved
+
+    def _state_array(self, name: str) -> np.ndarray:
+        """``state.<name>`` (time, speed or offset) as N finite numbers, else
+        ``InvalidArgumentError`` naming it: the fields are public, and a wrong shape, text or a
+        NaN assigned there raised numpy's errors or was blamed on ``dt``."""
+        value = getattr(self.state, name)
+        plain = type(value) is np.ndarray and value.shape == (self.count,) and value.dtype == np.float64
+        if plain and all_finite(value):  # the per-frame case
+            return value
+        try:
+            return per_instance(value, self.count, f"state.{name}")
+        except InvalidArgumentError as failure:
+            raise InvalidArgumentError(str(failure), field=name) from None
 
     def seek(self, time: object) -> None:
         """Set every instance's local time (a number or an (N,) array); offsets stay.
