@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -555,6 +556,21 @@ def test_values_too_large_to_fit_are_refused_by_name() -> None:
     clip = Clip("big", [Track("a", "x", Channel(x, 1e160 * np.sin(7 * x)))])
     with pytest.raises(InvalidArgumentError, match=r"^a\.x: values beyond"):
         fit_clip(clip, 1.0, 1.0)
+
+
+def test_samples_too_close_and_tiny_quaternions_are_judged_as_channels_judge_them() -> None:
+    """Samples 1.7e-312 apart gave ~90 RuntimeWarnings and blamed the internal tangent_in;
+    quaternions 1e-200 long were called zero-length (a plain norm's squares underflow)."""
+    t = np.linspace(0.0, 2.0, 121)
+    turning = quat.from_axis_angle([0, 0, 1], 3 * t)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for fit, values, tolerance in ((fit_vector, np.sin(3 * t), 1e-3), (fit_rotation, turning, 0.1)):
+            with pytest.raises(InvalidArgumentError, match=r"1\.66667e-312 apart") as caught:
+                fit(t * 1e-310, values, tolerance)
+            assert (caught.value.field, caught.value.key) == ("times", 1)
+    tiny = fit_rotation(t, turning * 1e-200, 0.1)
+    np.testing.assert_allclose(tiny.values, fit_rotation(t, turning, 0.1).values, atol=1e-12)
 
 
 def _distance_to_arcs(

@@ -37,6 +37,17 @@ def too_close(times: np.ndarray) -> np.ndarray:
         return ~np.isfinite(SPAN_RATE_BOUND / np.diff(times))
 
 
+def refuse_too_close(times: np.ndarray, field: str = "time", noun: str = "key") -> None:
+    """``InvalidArgumentError`` (``field``, at the later key) where increasing ``times`` are
+    ``too_close``: the keys a channel is given, the samples a fitter is (whose spans would
+    overflow into NaN tangents)."""
+    close = too_close(times)
+    if close.any():
+        key = int(np.argmax(close)) + 1
+        gap = float(times[key] - times[key - 1])
+        raise InvalidArgumentError(f"{noun} times {gap:g} apart: 1/(t1 - t0) overflows", field=field, key=key)
+
+
 class KeyedChannel:
     """Base of ``Channel`` and ``RotationChannel``: SoA keys kept sorted, rebuilt on change.
 
@@ -70,13 +81,7 @@ class KeyedChannel:
                     raise
                 finite = False
             if not finite:
-                close = too_close(self._times)
-                if close.any():  # the keys' spacing, not their values
-                    key = int(np.argmax(close)) + 1
-                    gap = float(self._times[key] - self._times[key - 1])
-                    raise InvalidArgumentError(
-                        f"key times {gap:g} apart: 1/(t1 - t0) overflows", field="time", key=key
-                    )
+                refuse_too_close(self._times)  # the keys' spacing, not their values
                 raise InvalidArgumentError(
                     "key values or times too large: the curve arithmetic overflows", field="value"
                 )

@@ -6,13 +6,18 @@ import math
 
 import numpy as np
 
+from player.animation.keyed import refuse_too_close
 from player.animation.validation import as_float_array, as_key_times
 from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
 
 
 def sample_times(times: object) -> np.ndarray:
-    """Raw sample times as a 1-D float64 array: at least one, finite, strictly increasing."""
-    return as_key_times(times, "times", "sample")
+    """Raw sample times as a 1-D float64 array: at least one, finite, strictly increasing, and
+    not so close that a span's 1/dt overflows (the fit went NaN and blamed its tangents)."""
+    array = as_key_times(times, "times", "sample")
+    refuse_too_close(array, "times", "sample")
+    return array
 
 
 #: Largest raw sample magnitude fitted: the least-squares sums square values and times, and
@@ -49,11 +54,11 @@ def unit_quaternions(quaternions: object, count: int) -> np.ndarray:
         raise InvalidArgumentError(
             f"quaternions must have shape ({count}, 4), got {np.shape(quaternions)}", field="quaternions"
         )
-    lengths = np.linalg.norm(array, axis=1)
-    if np.any(lengths == 0.0):
-        key = int(np.argmax(lengths == 0.0))
+    zero = ~array.any(axis=1)
+    if np.any(zero):
+        key = int(np.argmax(zero))
         raise InvalidArgumentError(f"quaternion {key} has zero length", field="quaternions", key=key)
-    return array / lengths[:, None]
+    return quat.normalize(array)  # scaled where a plain norm's squares underflow (1e-200 long)
 
 
 def positive(value: object, field: str) -> float:
