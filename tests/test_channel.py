@@ -1052,6 +1052,26 @@ def test_keys_are_read_only():
             array[0] = 1.0
 
 
+def test_key_views_cannot_be_made_writable():
+    """The views' base was the channel's own writable array: values.setflags(write=True) then
+    values[1] = 100 left evaluate and the coefficients disagreeing with the keys."""
+    import copy
+    import pickle
+
+    vector = Channel([0.0, 1.0, 2.0], [[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]])
+    rotation = RotationChannel([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 1, 0]], velocity_pre=[0.0, 0.0, 1.0])
+    for channel in (editable(5), vector, pickle.loads(pickle.dumps(vector)), copy.deepcopy(vector), rotation):
+        names = ("times", "values", "tangent_in", "tangent_out", "coefficients", "inv_dt", "aligned_values")
+        for name in (*names, "velocity_pre"):
+            view = getattr(channel, name, None)
+            if view is None:
+                continue
+            with pytest.raises(ValueError, match="WRITEABLE"):
+                view.setflags(write=True)
+    vector.set_value(1, [5.0, 5.0])  # edits replace the arrays, as ever
+    assert vector.evaluate(1.0).tolist() == [5.0, 5.0]
+
+
 # ---------------------------------------------------------------------------- validation
 
 

@@ -18,9 +18,22 @@ class WordedRefusal(InvalidArgumentError):
     ``KeyedChannel._rebuild`` passes it on as it is instead of its general overflow message."""
 
 
+def frozen(array: np.ndarray) -> np.ndarray:
+    """``array`` made read-only with the array that owns its memory: a channel replaces its
+    arrays and never edits them in place, and a view of a writable owner could be made
+    writable again (``setflags(write=True)``)."""
+    owner = array
+    while isinstance(owner.base, np.ndarray):
+        owner = owner.base
+    owner.setflags(write=False)
+    array.setflags(write=False)
+    return array
+
+
 def read_only(array: np.ndarray) -> np.ndarray:
-    """A read-only view, so callers cannot edit a channel's keys behind its back."""
-    view = array.view()
+    """A read-only view of a channel's (frozen) array, so callers cannot edit its keys behind
+    its back, not even by making the view writable."""
+    view = frozen(array).view()
     view.setflags(write=False)
     return view
 
@@ -94,6 +107,8 @@ class KeyedChannel:
                     self._derive()
             raise
         # Per-key arrays are replaced, never edited in place: keeping references is a snapshot.
+        for name in (*self._per_key, *self._derived):
+            frozen(getattr(self, name))
         self._last_good = {name: getattr(self, name) for name in (*self._per_key, "_pre", "_post")}
         self.revision += 1
         self.__dict__.pop("data", None)
