@@ -767,6 +767,23 @@ def test_the_infinite_far_projection_is_the_limit_of_finite_ones() -> None:
     assert -1.0 < point[2] / point[3] < 1.0  # however far, in front of the far end of depth
 
 
+def test_perspective_refuses_bad_arguments_by_field() -> None:
+    """Its errors had no field, "60" raised a bare TypeError and True was taken as 1 degree."""
+    for arguments, field in (
+        ((0.0, 1.0, 0.1, 10.0), "fov_y_degrees"),
+        (("60", 1.0, 0.1, 10.0), "fov_y_degrees"),
+        ((True, 1.0, 0.1, 10.0), "fov_y_degrees"),
+        ((60.0, [1.0, 2.0], 0.1, 10.0), "aspect"),
+        ((60.0, 1.0, 0.0, 10.0), "near"),
+        ((60.0, 1.0, 0.1, 0.05), "far"),
+        ((60.0, 1.0, 0.1, math.nan), "far"),
+    ):
+        with pytest.raises(InvalidArgumentError) as caught:
+            perspective(*arguments)
+        assert caught.value.field == field, arguments
+    assert perspective(np.float32(60.0), 1, 0.1, 10)[1, 1] == pytest.approx(3.0**0.5)
+
+
 @pytest.mark.parametrize("command", ["bake", "fit"])
 def test_a_clip_output_that_appears_while_the_command_works_is_kept(
     capsys: pytest.CaptureFixture, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, command: str
