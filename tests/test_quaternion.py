@@ -450,6 +450,17 @@ def test_squad_endpoints_unit_and_reduces_to_slerp() -> None:
     np.testing.assert_allclose(quat.squad(q0, q1, q0, q1, t), quat.slerp(q0, q1, t), atol=1e-15)
 
 
+def test_squad_refuses_t_beyond_its_limit_by_name() -> None:
+    """t = 1e300 was reported as "t contains NaN or infinite values": 2t(1-t) overflowed."""
+    q0, q1 = [0, 0, 0, 1], [0, 0, 1, 0]
+    for t in (1e300, [0.5, -1e8]):
+        with pytest.raises(InvalidArgumentError, match="within") as caught:
+            quat.squad(q0, q1, q0, q1, t)
+        assert caught.value.field == "t"
+    edge = quat.squad(q0, q1, q0, q1, [-quat.SQUAD_T_LIMIT, quat.SQUAD_T_LIMIT])
+    np.testing.assert_allclose(quat.norm(edge), 1.0)
+
+
 def test_squad_control_point_on_uniform_motion_is_the_key() -> None:
     # Keys at a constant angular velocity: the tangent terms cancel, so a == q.
     axis = np.array([0.2, 1.0, -0.4])

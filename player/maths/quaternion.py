@@ -19,6 +19,7 @@ from player.maths.polynomial import _not_broadcasting
 
 __all__ = [
     "IDENTITY",
+    "SQUAD_T_LIMIT",
     "align_hemisphere",
     "angle_between",
     "conjugate",
@@ -52,6 +53,9 @@ IDENTITY.flags.writeable = False
 _SINC_SERIES_BELOW = 1e-4
 # Unit quaternions closer than this to antipodal (|q0 + q1|) have no defined great arc.
 _ANTIPODAL_BELOW = 1e-12
+#: Farthest ``squad`` extrapolates (``|t|``): its outer weight 2t(1-t) grows as t², and the
+#: slerp it feeds cancels to NaN from ~1e7 on (the weight itself overflows past ~1e154).
+SQUAD_T_LIMIT = 1e6
 
 
 # --------------------------------------------------------------------------- validation
@@ -468,8 +472,15 @@ def squad(q0: ArrayLike, q1: ArrayLike, a0: ArrayLike, a1: ArrayLike, t: ArrayLi
     """Shoemake's squad: slerp(slerp(q0, q1, t), slerp(a0, a1, t), 2t(1-t)), no sign flips.
 
     Requires hemisphere-aligned inputs (see align_hemisphere); a0, a1 from squad_control_point.
+    ``|t|`` beyond ``SQUAD_T_LIMIT`` is refused (field ``t``).
     """
     t = _as_float(t, "t")
+    if np.any(np.abs(t) > SQUAD_T_LIMIT):
+        far = float(t.flat[np.argmax(np.abs(t))])
+        raise InvalidArgumentError(
+            f"squad: t must be within ±{SQUAD_T_LIMIT:g} (its weight 2t(1-t) grows as t²), got {far:g}",
+            field="t",
+        )
     outer = slerp(q0, q1, t, shortest=False)
     inner = slerp(a0, a1, t, shortest=False)
     return slerp(outer, inner, 2.0 * t * (1.0 - t), shortest=False)
