@@ -439,6 +439,16 @@ def test_unknown_names_raise_in_setters():
         channel.insert_key(0.5, 0.0, rule_out="jump")
 
 
+def test_an_empty_rule_name_is_unknown_in_set_rules():
+    """set_rules(0, rule_in="") was ignored: the empty string was taken for "not given"."""
+    channel = Channel([0.0, 1.0], [0.0, 1.0])
+    for side in ("in", "out"):
+        with pytest.raises(InvalidArgumentError, match="unknown") as caught:
+            channel.set_rules(0, **{f"rule_{side}": ""})
+        assert caught.value.field == side
+    assert channel.rule_in == channel.rule_out == ("smooth", "smooth")
+
+
 # ---------------------------------------------------------------------------- evaluation cases
 
 

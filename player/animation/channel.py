@@ -231,7 +231,9 @@ class Channel(KeyedChannel):
         """Change key ``index``'s tangent rules (``fixed`` uses the tangent last given)."""
         index = self._check_index(index)
         changes = {
-            side: parse_rule(rule, side) for rule, side in ((rule_in, "in"), (rule_out, "out")) if rule
+            side: parse_rule(rule, side)
+            for rule, side in ((rule_in, "in"), (rule_out, "out"))
+            if rule is not None
         }
         for side, code in changes.items():
             codes = getattr(self, f"_rule_{side}").copy()
