@@ -435,6 +435,24 @@ def test_nlerp_unit_and_on_the_great_arc() -> None:
 # --------------------------------------------------------------------------- squad
 
 
+def test_slerp_far_outside_the_keys() -> None:
+    """Past |t| = 2**53, (1 - t) + t lost the 1: equal keys gave NaN (slerp(q, q, -2e16)).
+    Far out slerp turns q0 within the keys' plane: q0 itself for equal keys, the angle t times
+    the keys' for others, and the same as inside where the two ways meet (|t| = 2)."""
+    q = quat.normalize([0.1, -0.2, 0.3, 0.9])
+    for t in (-2e16, 5.0, 1e300):
+        np.testing.assert_array_equal(quat.slerp(q, q, t), q)
+    identity, turn = np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, np.sin(0.15), np.cos(0.15)])
+    for t in (1e10 + 0.5, -3.5, 2.5e7):
+        far = quat.slerp(identity, turn, t)
+        expected = np.array([0.0, 0.0, np.sin(0.15 * t), np.cos(0.15 * t)])
+        assert np.abs(far - expected).max() < 1e-15 * max(1.0, abs(t)), (t, far, expected)
+    q1 = quat.normalize([-0.3, 0.5, 0.1, 0.7])
+    inside = quat.slerp(q, q1, np.array([2.0, -2.0]))
+    outside = quat.slerp(q, q1, np.array([np.nextafter(2.0, 3.0), np.nextafter(-2.0, -3.0)]))
+    np.testing.assert_allclose(outside, inside, atol=1e-14)
+
+
 def test_squad_endpoints_unit_and_reduces_to_slerp() -> None:
     keys = quat.align_hemisphere(random_quats(6, 42) * 0.2 + np.array([0, 0, 0, 1.0]))
     keys = quat.normalize(keys)

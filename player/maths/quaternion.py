@@ -446,6 +446,16 @@ def slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike, shortest: bool = True) -> 
     a = (1.0 - t) * _sinc((1.0 - t) * theta) / sinc_theta
     b = t * _sinc(t * theta) / sinc_theta
     out = a[..., None] * q0 + b[..., None] * q1
+    far = np.abs(t) > 2.0
+    if np.any(far):
+        # Far outside the keys a and b grow as t and cancel: (1 - t) + t lost the 1 past 2**53,
+        # so equal keys gave 0/0 = NaN and nearly equal ones the wrong axis. There, turn q0
+        # towards the unit quaternion perpendicular to it in the keys' plane instead.
+        perp = q1 - np.cos(theta)[..., None] * q0
+        length = np.sqrt(np.sum(perp * perp, axis=-1))[..., None]
+        perp = np.divide(perp, length, out=np.zeros_like(perp), where=length > 0.0)
+        turn = (t * theta)[..., None]
+        out = np.where(far[..., None], np.cos(turn) * q0 + np.sin(turn) * perp, out)
     if np.any(antipodal):
         # q1 = -q0 (only possible with shortest=False): take the arc through a perpendicular key.
         x, y, z, w = q0[..., 0], q0[..., 1], q0[..., 2], q0[..., 3]
