@@ -571,6 +571,13 @@ def test_samples_too_close_and_tiny_quaternions_are_judged_as_channels_judge_the
             assert (caught.value.field, caught.value.key) == ("times", 1)
     tiny = fit_rotation(t, turning * 1e-200, 0.1)
     np.testing.assert_allclose(tiny.values, fit_rotation(t, turning, 0.1).values, atol=1e-12)
+    # Just far enough apart (6e-308 apart, 1/(t1 - t0) finite): fitted, with no warning
+    # (the cut detection's speeds overflowed); the fit is the one of the same samples in seconds.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for fit, values, tolerance in ((fit_vector, np.sin(3 * t), 1e-3), (fit_rotation, turning, 0.1)):
+            near = fit(t * 3.6e-306, values, tolerance)
+            np.testing.assert_allclose(near.values, fit(t, values, tolerance).values, atol=1e-12)
 
 
 def _distance_to_arcs(

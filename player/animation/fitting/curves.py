@@ -109,11 +109,14 @@ def detect_cuts(
     count = len(steps)
     if ratio is None or count < 2:
         return np.zeros(0, dtype=np.int64)
-    speeds = steps if durations is None else steps / durations
-    padded = np.concatenate([np.full(CUT_WINDOW, np.nan), speeds, np.full(CUT_WINDOW, np.nan)])
-    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * CUT_WINDOW + 1)
-    typical = np.nanmedian(np.delete(windows, CUT_WINDOW, axis=1), axis=1)
-    cuts = (steps > CUT_MIN_TOLERANCES * tolerance) & (speeds > ratio * typical)
+    # Samples 1e-307 apart have speeds near float64's limit: an overflow there is infinity,
+    # which compares as it should (and was a RuntimeWarning on stderr).
+    with np.errstate(over="ignore"):
+        speeds = steps if durations is None else steps / durations
+        padded = np.concatenate([np.full(CUT_WINDOW, np.nan), speeds, np.full(CUT_WINDOW, np.nan)])
+        windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * CUT_WINDOW + 1)
+        typical = np.nanmedian(np.delete(windows, CUT_WINDOW, axis=1), axis=1)
+        cuts = (steps > CUT_MIN_TOLERANCES * tolerance) & (speeds > ratio * typical)
     return np.flatnonzero(cuts)
 
 
