@@ -6,8 +6,9 @@ dropped: a render interrupted while its loops loaded ran on to the end and exite
 command's handler therefore also records the interrupt, the unraisable-exception hook keeps
 that record silently, and ``check`` raises it again at the next frame. Worse, the dropped
 callback leaves numba's library without its machine code, and numba then writes through the
-null address of a symbol it never got (``set_env``): a segfault. So while numba or llvmlite
-is compiling or loading (one of their frames on the stack), signals are only recorded too.
+null address of a symbol it never got (``set_env``): a segfault. So while llvmlite's
+execution engine runs (where LLVM calls those callbacks), signals are only recorded too; the
+rest of numba's compiling stays interruptible (a first run compiles for about 10 s).
 
 moderngl's C code calls back into Python while it builds a program (``_moderngl.make_uniform``
 and the like) and stores what the callback returns without checking it: an exception raised
@@ -49,13 +50,12 @@ class _Pending:
     holding = 0
 
 
-#: Packages whose C code calls back into Python without checking for an exception: moderngl
-#: (its wrappers are on the stack below every callback: ``_moderngl``'s helpers, glcontext's
-#: loader, whatever they call), and numba and llvmlite (LLVM's object cache calls back through
-#: ctypes, which drops an exception there and returns no code). An interrupt that comes under
-#: one of their frames is only recorded. Compiled numba loops run with no numba frame on the
-#: stack, so a long computation stays as interruptible as before.
-CALLED_FROM_C = ("moderngl", "_moderngl", "glcontext", "numba", "llvmlite")
+#: Modules (and packages) whose C code calls back into Python without checking for an
+#: exception: moderngl (its wrappers are on the stack below every callback: ``_moderngl``'s
+#: helpers, glcontext's loader, whatever they call), and llvmlite's execution engine (LLVM's
+#: object cache calls numba back through ctypes, which drops an exception there and returns no
+#: machine code). An interrupt that comes under one of their frames is only recorded.
+CALLED_FROM_C = ("moderngl", "_moderngl", "glcontext", "llvmlite.binding.executionengine")
 
 
 def _raise_now(frame: FrameType | None, again: bool) -> bool:
@@ -63,7 +63,8 @@ def _raise_now(frame: FrameType | None, again: bool) -> bool:
     module's frame (from ``frame`` down); inside a ``held`` step only when it comes ``again``
     (a second signal: the way out of a step that hangs)."""
     while frame is not None:
-        if str(frame.f_globals.get("__name__", "")).partition(".")[0] in CALLED_FROM_C:
+        module = str(frame.f_globals.get("__name__", ""))
+        if any(module == name or module.startswith(name + ".") for name in CALLED_FROM_C):
             return False
         frame = frame.f_back
     return again or not _Pending.holding

@@ -507,6 +507,24 @@ def test_a_signal_while_numba_loads_its_cache_is_one_line(tmp_path: Path, sent: 
     assert listing(tmp_path) == ["warm.png"]
 
 
+def test_a_signal_while_numba_compiles_stops_the_compiling(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Only llvmlite's execution engine keeps a signal for later: one in numba's type inference
+    (a first run after installing compiles for about 10 s) stops the command there, and no loop
+    gets compiled and cached after it (keeping it for the next frame compiled them all first)."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))  # nothing cached: every loop compiles
+    arguments = ["render", "--quiet", "--frames", "0:3", "--out", str(tmp_path / "a.mp4")]
+    path = "NopythonTypeInference.run_pass"
+    done = run_signalled(AT_FIRST_CALL, signal.SIGINT, arguments, module="numba.core.typed_passes", path=path)
+    assert done.returncode in (130, -signal.SIGINT) and done.stderr.strip() == "player: interrupted", (
+        done.stderr
+    )
+    assert list(cache.rglob("*.nbi")) == []
+    assert [name for name in listing(tmp_path) if not name.startswith("cache")] == []
+
+
 @pytest.mark.parametrize("sent", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_ffmpeg_starts_leaves_no_file_and_no_ffmpeg(tmp_path: Path, sent: int) -> None:
     """A Ctrl-C inside ``subprocess.Popen`` (1.5 s into a render) left ffmpeg running unwatched,
