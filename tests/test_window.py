@@ -496,3 +496,44 @@ def test_f_frames_the_run_from_now_and_a_resize_refits(
         window.glfw.wait_events_timeout(0.05)
     window.step(0.0)
     assert (len(framed), len(viewed)) == (samples + 1, views + 2)
+
+
+def test_framing_a_stage_that_cannot_be_framed_leaves_the_window_playing(
+    display: str, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """A robot that walked a million units out (where float32 drawing cannot resolve it) cannot
+    be framed: F, and a resize, which frame from now on, raised that refusal out of the key
+    callback and step and ended the whole session (exit 2). Now one line says so, the view
+    stays, and the window plays on."""
+    assets = Path(__file__).resolve().parents[1] / "assets"
+    scene = tmp_path / "far.scene.toml"
+    scene.write_text(
+        'format = "player.scene"\nversion = 1\nname = "far"\n\n[[characters]]\n'
+        f'model = "{(assets / "models" / "robot.glb").as_posix()}"\n'
+        f'clips = ["{(assets / "clips" / "robot_walk.clip.json").as_posix()}"]\n'
+        "count = 1\ntime_offset = 953240.0\n"  # 12 units short of 2^20 from the origin at t = 0
+    )
+    window = PlayerWindow(stage_from_file(scene), (320, 240), 0, title=f"player-far-{os.getpid()}")
+    try:
+        window.step(0.1)
+        capsys.readouterr()
+        window.paused, window.time = True, 20.0  # the robot stands past 2^20 now
+        camera = window.camera
+        _pointer(window, "key", "--window", "WID", "f")  # F through the X server, as a user's
+        error = capsys.readouterr().err
+        assert error.startswith("player: the view was not framed again: ") and error.count("\n") == 1, error
+        assert "too coarse" in error and window.camera is camera and not window.should_close
+        window.glfw.set_window_size(window.window, 200, 150)  # a resize frames again too
+        _settle(window, lambda: window.framebuffer_size() == (200, 150))
+        frames = window.frames
+        window.step(0.0)
+        window.step(0.0)  # the same size: said once, not every frame
+        error = capsys.readouterr().err
+        assert error.startswith("player: the view was not framed again: ") and error.count("\n") == 1, error
+        assert window.frames == frames + 2 and window.camera is camera
+        window.paused = False
+        window.step(0.1)
+        assert window.time == pytest.approx(20.1)
+        assert window.ctx.error == "GL_NO_ERROR"
+    finally:
+        window.close()

@@ -136,6 +136,18 @@ class PlayerWindow:
         self._framed_loop = self.stage.loop
         self._view_framed_box()
 
+    def _reframe(self, refit: bool = False) -> None:
+        """Frame again (F, a resize): ``_view_framed_box`` with ``refit``, else ``_frame_camera``.
+        Where the stage cannot be framed now (characters walked past what float32 drawing
+        resolves, a time past their clips' extrapolation) one line on stderr says so and the view
+        stays: the refusal had come out of the key callback and ended the whole session (exit 2)."""
+        try:
+            self._view_framed_box() if refit else self._frame_camera()
+        except PlayerError as failure:
+            self._framed_size = self.framebuffer_size()  # said once for this size, not every frame
+            message = " ".join(str(failure).split())
+            sys.stderr.write(f"player: the view was not framed again: {message}\n")
+
     def _view_framed_box(self) -> None:
         """The camera and ground of the box last framed, at the window's aspect now: a resize
         reframes without sampling the stage again (for 100 robots, 340 ms a step while dragging)."""
@@ -167,7 +179,7 @@ class PlayerWindow:
         elif key == glfw.KEY_R:
             self.time = 0.0
         elif key == glfw.KEY_F:
-            self._frame_camera()
+            self._reframe()
         elif key == glfw.KEY_S:
             self.save_screenshot()
 
@@ -222,9 +234,9 @@ class PlayerWindow:
         if size != self._framed_size and not self._camera_moved:  # a new shape: fit it again
             if self.stage.loop == self._framed_loop and self.stage.loop in REPEATING_LOOPS:
                 # the same run as framed (every time wraps into it): only the aspect changed
-                self._view_framed_box()
+                self._reframe(refit=True)
             else:  # from now on, as F frames
-                self._frame_camera()
+                self._reframe()
         if self.animator is None:
             batches = self.stage.batches(self.time)
         else:  # the camera: blended instances drawn farthest first from where it is now
