@@ -22,7 +22,7 @@ from signals import AT_FIRST_CALL, assert_stopped, run_signalled
 from player.apps import window as window_module
 from player.apps.window import FRAME_STEP, SPEED_RANGE, PlayerWindow, frame_step
 from player.rendering.context import GraphicsUnavailableError
-from player.rendering.renderer import gl_object_counts
+from player.rendering.renderer import MAX_SIZE, gl_object_counts
 from player.rendering.scene_stage import stage_from_file
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
@@ -496,6 +496,31 @@ def test_f_frames_the_run_from_now_and_a_resize_refits(
         window.glfw.wait_events_timeout(0.05)
     window.step(0.0)
     assert (len(framed), len(viewed)) == (samples + 1, views + 2)
+
+
+def test_a_window_larger_than_the_renderer_draws_its_lower_left(
+    display: str, capsys: pytest.CaptureFixture
+) -> None:
+    """A window resized past 8192 pixels a side (across several screens) ended the session:
+    the renderer refused the size (exit 2). Now 8192 of it is drawn, said once."""
+    window = PlayerWindow(stage_from_file(None), (320, 240), 0, title=f"player-large-{os.getpid()}")
+    try:
+        window.step(0.0)
+        window.glfw.set_window_size(window.window, MAX_SIZE + 8, 64)
+        _settle(window, lambda: window.glfw.get_framebuffer_size(window.window)[0] == MAX_SIZE + 8)
+        capsys.readouterr()
+        frames = window.frames
+        window.step(0.0)
+        window.step(0.0)
+        error = capsys.readouterr().err
+        said = f"the window is {MAX_SIZE + 8}x64 pixels, more than the {MAX_SIZE} a side drawn"
+        assert error == f"player: {said}: {MAX_SIZE}x64 of it is drawn\n"
+        assert window.frames == frames + 2 and window.renderer.size == (MAX_SIZE, 64)
+        picture = window.read_screen()
+        assert picture.shape == (64, MAX_SIZE, 3) and picture.std() > 0  # drawn, not blank
+        assert window.ctx.error == "GL_NO_ERROR" and not window.should_close
+    finally:
+        window.close()
 
 
 def test_framing_a_stage_that_cannot_be_framed_leaves_the_window_playing(

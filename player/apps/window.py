@@ -22,7 +22,7 @@ from player.animation.looping import LOOP_MODES, REPEATING_LOOPS
 from player.apps.render import framed_bounds, parse_size, view_of_bounds
 from player.errors import PlayerError
 from player.rendering.context import GraphicsUnavailableError, built, detach_egl
-from player.rendering.renderer import Renderer
+from player.rendering.renderer import MAX_SIZE, Renderer
 from player.rendering.stage import Stage
 
 #: Frame step of ←/→, in seconds.
@@ -84,6 +84,7 @@ class PlayerWindow:
                 f"cannot open an OpenGL {major}.{minor} window{needs} ({XVFB_HINT})"
             )
         self.ctx = self.renderer = self.animator = None
+        self._said_too_large: tuple[int, int] | None = None  # the window size said to be too large
         try:  # a failure from here on (a context, a clip the GPU path refuses) closes what is open
             glfw.make_context_current(self.window)
             glfw.swap_interval(1)
@@ -114,9 +115,20 @@ class PlayerWindow:
 
     # -- state ----------------------------------------------------------------------------
     def framebuffer_size(self) -> tuple[int, int]:
-        """The window's drawable size in pixels (at least 1×1, also when minimized)."""
-        width, height = self.glfw.get_framebuffer_size(self.window)
-        return max(int(width), 1), max(int(height), 1)
+        """The size drawn in the window, in pixels: its drawable size, at least 1×1 (also when
+        minimized) and at most ``MAX_SIZE`` a side. A window resized past that (across several
+        screens) had ended the session (exit 2); its lower left is drawn, and a line says so
+        once for that size."""
+        width, height = (max(int(side), 1) for side in self.glfw.get_framebuffer_size(self.window))
+        drawn = min(width, MAX_SIZE), min(height, MAX_SIZE)
+        if drawn != (width, height) and self._said_too_large != (width, height):
+            self._said_too_large = (width, height)
+            print(
+                f"player: the window is {width}x{height} pixels, more than the {MAX_SIZE} a side "
+                f"drawn: {drawn[0]}x{drawn[1]} of it is drawn",
+                file=sys.stderr,
+            )
+        return drawn
 
     @property
     def minimized(self) -> bool:
