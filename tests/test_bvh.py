@@ -595,6 +595,11 @@ BAD_FILES = [
     ("row_underscore", edit(19, "0 1 2 3 4 5 6 7 1_0"), 19, "expected a number, got '1_0'"),
     ("row_huge_jump", edit(19, "1e308 1 2 3 4 5 6 7 8").replace("\n1 2", "\n-1e308 2"), 2, "cannot be keyed"),
     ("row_comma", edit(19, "0 1 2 3 4 5 6 7 8,0"), 19, "expected a number"),
+    # plain characters only (the whole block is then checked by float() alone): still refused
+    ("row_bare_exponent", edit(20, "1 2 3 4 1e 6 7 8 9"), 20, "motion row 2: expected a number, got '1e'"),
+    ("row_two_points", edit(19, "0 1 2 3 4 5 1.2.3 7 8"), 19, "motion row 1: expected a number, got '1.2.3'"),
+    ("row_two_signs", edit(19, "0 --1 2 3 4 5 6 7 8"), 19, "expected a number, got '--1'"),
+    ("row_lone_point", edit(20, "1 2 3 4 5 6 7 . 9"), 20, "expected a number, got '.'"),
     ("missing_close_brace", edit(14), 15, "unbalanced braces: MOTION inside the block of ROOT 'hips'"),
     ("extra_close_brace", edit(16, insert="}"), 16, "unbalanced braces: '}' without a matching '{'"),
     ("extra_open_brace", edit(8, insert="\t{"), 8, "unbalanced braces: unexpected '{'"),

@@ -148,9 +148,15 @@ def per_key_codes(names: object, count: int, parse: Callable[[object], int], fie
             f"{field} must be one rule or one per key ({count} keys), got {len(names)}", field=field
         )
     codes = np.empty(count, dtype=np.int8)
+    parsed: dict[tuple[type, object], int] = {}  # each name parsed once (10^5 keys took 0.7 s)
     for key, name in enumerate(names):
         try:
-            codes[key] = parse(name)
+            try:
+                codes[key] = parsed[type(name), name]
+            except KeyError:
+                codes[key] = parsed[type(name), name] = parse(name)
+            except TypeError:  # unhashable: parse refuses it
+                codes[key] = parse(name)
         except InvalidArgumentError as error:
             raise InvalidArgumentError(str(error), field=field, key=key) from None
     return codes

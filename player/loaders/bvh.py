@@ -49,6 +49,8 @@ _FRAMES = re.compile(r"frames\s*:\s*(\S*)", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"frame\s+time\s*:\s*(\S*)", re.IGNORECASE)
 #: A whole motion row of such numbers (checked per line; a failing line is then read token by token).
 _ROW = re.compile(rf"\s*(?:{_NUMBER.pattern}(?:\s+{_NUMBER.pattern})*)?\s*")
+#: A character no plain ASCII number or space has: without one, float() is the whole check.
+_NOT_PLAIN_NUMBERS = re.compile(r"[^0-9eE+\-.\s]")
 
 
 @dataclass
@@ -407,6 +409,10 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
     # announced frame count allocates nothing (rows are counted as they come).
     values = array("d")
     row_lines: list[int] = []
+    # Rows of ASCII digits, signs, points, exponents and spaces alone are numbers exactly where
+    # float() takes them: one scan of the block then serves every row (checking each row by
+    # ``_ROW`` took 1.1 s of a 10-minute capture's 72 000 rows).
+    plain = _NOT_PLAIN_NUMBERS.search("\n".join(lines[time_line:])) is None
     for index in range(time_line, len(lines)):
         row = lines[index].split()
         if not row:
@@ -424,9 +430,17 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
                 f"line {index + 1}",
                 f"motion row {len(row_lines)} has {len(row)} values, but the CHANNELS add up to {columns}",
             )
-        if _ROW.fullmatch(lines[index]) is None:
-            for token in row:
-                _parse_number(path, index + 1, token, f"motion row {len(row_lines)}")
+        if plain:
+            try:
+                values.extend(map(float, row))
+                continue
+            except ValueError:  # a malformed number such as "1e" or "1.2.3": say which
+                pass
+        elif _ROW.fullmatch(lines[index]) is not None:
+            values.extend(map(float, row))
+            continue
+        for token in row:
+            _parse_number(path, index + 1, token, f"motion row {len(row_lines)}")
         values.extend(map(float, row))
     if len(row_lines) < frames:
         raise BvhFormatError(
