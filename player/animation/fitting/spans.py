@@ -114,12 +114,12 @@ def fit_vector_span(times: np.ndarray, values: np.ndarray, a: int, b: int, targe
         return span.linear()
     if b - a == 2:
         m = span.quadratic()
-        return span.result(m, np.linalg.norm(span.curve(m) - span.samples, axis=1).max())
+        return span.result(m, row_lengths(span.curve(m) - span.samples).max())
     weights = np.full(len(span.samples), 1.0 / len(span.samples))
     best_m, best_error = None, np.inf
     for step in range(LAWSON_STEPS + 1):
         m = span.least_squares(weights)
-        errors = np.linalg.norm(span.curve(m) - span.samples, axis=1)
+        errors = row_lengths(span.curve(m) - span.samples)
         worst = errors.max()
         if worst < best_error:
             best_m, best_error = m, worst
@@ -131,12 +131,18 @@ def fit_vector_span(times: np.ndarray, values: np.ndarray, a: int, b: int, targe
     return span.result(best_m, best_error)
 
 
+def row_lengths(vectors: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """Euclidean length of each row: ``np.linalg.norm(vectors, axis=1)`` to the bit, without
+    its Python overhead (called a million times in a long capture's fit, that was 15 %)."""
+    return np.sqrt(np.add.reduce(vectors * vectors, axis=1, keepdims=keepdims))
+
+
 def quaternion_angles(curve: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """Angle (radians) between normalized curve points (n, 4) and unit samples; π where |curve| = 0."""
-    lengths = np.linalg.norm(curve, axis=1, keepdims=True)
+    lengths = row_lengths(curve, keepdims=True)
     unit = curve / np.where(lengths == 0.0, 1.0, lengths)
-    diff = np.linalg.norm(unit - samples, axis=1)
-    summ = np.linalg.norm(unit + samples, axis=1)
+    diff = row_lengths(unit - samples)
+    summ = row_lengths(unit + samples)
     angles = 4.0 * np.arctan2(np.minimum(diff, summ), np.maximum(diff, summ))
     return np.where(lengths[:, 0] == 0.0, np.pi, angles)
 
@@ -150,7 +156,7 @@ def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarra
     """
     h10, h11 = span.basis[:, 0], span.basis[:, 1]
     q = span.samples
-    projected_fixed = span.fixed - q * np.sum(q * span.fixed, axis=1, keepdims=True)
+    projected_fixed = span.fixed - q * np.add.reduce(q * span.fixed, axis=1, keepdims=True)
     normal = np.empty((8, 8))
     identity = np.eye(4)
     for row, left in enumerate((h10, h11)):
@@ -182,21 +188,19 @@ def arc_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> n
     The nearest point of a great-circle arc is the projection onto its plane, clamped to the
     arc's ends; q and -q are the same rotation, so both are tried. Closed form, no sampling.
     """
-    cos_arc = np.clip(np.sum(starts * ends, axis=1), -1.0, 1.0)
+    cos_arc = np.clip(np.add.reduce(starts * ends, axis=1), -1.0, 1.0)
     normal = ends - cos_arc[:, None] * starts  # the arc's second axis, at right angles to its start
-    normal_length = np.linalg.norm(normal, axis=1)
+    normal_length = row_lengths(normal)
     flat = normal_length < 1e-12  # the arc is a point
     normal = normal / np.where(flat, 1.0, normal_length)[:, None]
     arc = np.where(flat, 0.0, np.arctan2(normal_length, cos_arc))
-    x = np.sum(points * starts, axis=1)
-    y = np.where(flat, 0.0, np.sum(points * normal, axis=1))
-    nearest = []
-    for sign in (1.0, -1.0):
-        along = np.clip(np.arctan2(sign * y, sign * x), 0.0, arc)
-        nearest.append(
-            quaternion_angles(points, np.cos(along)[:, None] * starts + np.sin(along)[:, None] * normal)
-        )
-    return np.minimum(*nearest)
+    x = np.add.reduce(points * starts, axis=1)
+    y = np.where(flat, 0.0, np.add.reduce(points * normal, axis=1))
+    # q and -q at once (one call of half the overhead: this runs 10^5 times in a long fit)
+    along = np.clip(np.arctan2(np.stack([y, -y]), np.stack([x, -x])), 0.0, arc)
+    nearest = np.cos(along)[..., None] * starts + np.sin(along)[..., None] * normal
+    angles = quaternion_angles(np.concatenate([points, points]), nearest.reshape(-1, 4))
+    return np.minimum(angles[: len(points)], angles[len(points) :])
 
 
 def detour_angle(span: _Span, m: np.ndarray, checks: int = ARC_CHECKS) -> float:
@@ -258,7 +262,7 @@ def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int
     anchor = m
     lawson = np.full(count, 1.0 / count)
     for step in range(LAWSON_STEPS + 1):
-        lengths_squared = np.maximum(np.sum(curve * curve, axis=1), 1e-12)
+        lengths_squared = np.maximum(np.add.reduce(curve * curve, axis=1), 1e-12)
         m = _projected_least_squares(span, lawson / lengths_squared, anchor)
         curve = span.curve(m)
         errors = quaternion_angles(curve, span.samples)
@@ -281,7 +285,7 @@ def fixed_vector_span(
     if b - a < 2:
         return fit
     m = np.stack([velocities[a], velocities[b]]) * span.duration
-    return replace(fit, max_error=float(np.linalg.norm(span.curve(m) - span.samples, axis=1).max()))
+    return replace(fit, max_error=float(row_lengths(span.curve(m) - span.samples).max()))
 
 
 def fixed_rotation_span(
