@@ -746,3 +746,34 @@ def test_a_bake_is_refused_whole_before_any_channel_is_baked(monkeypatch: pytest
         bake_clip(Clip("five", short), 900.0)  # 902 a channel, 4510 in all
     assert baked == []
     assert len(bake_clip(Clip("five", short), 150.0).tracks) == 5 and baked == [150.0] * 5
+
+
+def test_sparse_straight_keys_are_followed_between_keys_too() -> None:
+    """Straight keys 1 to 1.5 s apart (glTF LINEAR) are an authored curve: fitted from the keys
+    alone, the cubic left the line between them (Animation_Node_00: 50 times the tolerance,
+    Animation_Node_01: 22° off at 0.05°) while the report said 0. Dense ones (BVH) stay samples."""
+    keys = [0.0, 1.0, 2.5]
+    turning = quat.from_axis_angle([0, 1, 0], [0.0, np.pi / 2, 0.3])
+    source = Clip(
+        "authored",
+        [
+            Track(
+                "a",
+                "translation",
+                Channel(keys, [[0, 0, 0], [0, 0, 0], [1, 2, 0]], rule_in="linear", rule_out="linear"),
+            ),
+            Track("a", "rotation", RotationChannel(keys, turning)),
+        ],
+    )
+    fitted, report = fit_clip(source, 0.001, 0.05)
+    assert report.raw_samples == 2 * (3 + 2 * 8)  # the keys and 8 points inside each span
+    t = np.linspace(-0.2, 2.7, 5001)
+    (moved, turned), (moved_fit, turned_fit) = (
+        [track.channel.evaluate(t) for track in clip.tracks] for clip in (source, fitted)
+    )
+    assert np.abs(moved - moved_fit).max() <= 0.001
+    assert np.degrees(quat.angle_between(turned, turned_fit)).max() <= 0.05
+    frames = np.arange(200) / 120.0  # a capture's rate: its keys are all of its data
+    walked = Channel(frames, np.sin(frames)[:, None] * [1, 0, 0], rule_in="linear", rule_out="linear")
+    capture = Clip("capture", [Track("a", "translation", walked)])
+    assert fit_clip(capture, 0.001, 0.05)[1].raw_samples == 200

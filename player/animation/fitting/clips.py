@@ -182,19 +182,21 @@ def format_report(report: FitReport) -> str:
 
 #: Samples per span, besides its keys, of a channel whose keys alone do not say its curve.
 SPAN_SAMPLES = 8
+#: The longest step (s) between straight keys that makes them captured samples (24 fps).
+CAPTURE_STEP = 1.0 / 24.0
 
 
 def raw_samples(
     channel: Channel | RotationChannel, rate: float | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Samples a fit must reproduce: on a ``rate`` grid over the channel's range; else at its
-    key times, where straight lines (arcs) between keys are the whole curve (BVH, baked clips),
-    and otherwise at its keys and ``SPAN_SAMPLES`` points inside each span, so that step keys,
-    overshooting tangents and the like are data the fit must follow (from the keys alone a step
-    became a ramp and a fit overshot 5x with "0 error")."""
+    key times where they are a capture's samples (``keys_are_samples``: BVH, baked clips), and
+    otherwise at its keys and ``SPAN_SAMPLES`` points inside each span, so that step keys,
+    overshooting tangents, sparse straight keys and the like are data the fit must follow (from
+    the keys alone a step became a ramp and a fit overshot 5x with "0 error")."""
     if rate is not None:
         times = bake_times(channel.start, channel.end, rate)
-    elif _straight_between_keys(channel):
+    elif keys_are_samples(channel):
         times = np.array(channel.times)
     else:
         keys = np.asarray(channel.times)
@@ -202,12 +204,18 @@ def raw_samples(
     return times, bake_samples(channel, times)
 
 
-def _straight_between_keys(channel: Channel | RotationChannel) -> bool:
-    """True for a channel that moves in straight lines (vectors) or arcs (rotations) from key
-    to key, so its keys are all of its data."""
+def keys_are_samples(channel: Channel | RotationChannel) -> bool:
+    """True for a channel whose keys are all of its data: straight lines (vectors) or arcs
+    (rotations) from key to key at a capture's rate, no step longer than ``CAPTURE_STEP`` (BVH,
+    baked clips). Sparse straight keys are an authored curve (glTF LINEAR): fitted from the keys
+    alone, a cubic left the line between them (50 times the tolerance, 22° off a 0.05° one,
+    on a Fox 5 units) while the report said 0."""
     if isinstance(channel, RotationChannel):
-        return channel.interpolation == "slerp"
-    return all(rule == "linear" for rule in (*channel.rule_in[1:], *channel.rule_out[:-1]))
+        straight = channel.interpolation == "slerp"
+    else:
+        straight = all(rule == "linear" for rule in (*channel.rule_in[1:], *channel.rule_out[:-1]))
+    steps = np.diff(np.asarray(channel.times))
+    return straight and (len(steps) == 0 or float(steps.max()) <= CAPTURE_STEP)
 
 
 def fit_clip(
@@ -221,8 +229,9 @@ def fit_clip(
 ) -> tuple[Clip, FitReport]:
     """Every track of ``clip`` refitted as cubic keys within the tolerances; also the report.
 
-    Raw samples are each channel's ``raw_samples``: its key times where it moves in straight
-    lines or arcs between keys (BVH or baked clips, one key per sample), else its keys and
+    Raw samples are each channel's ``raw_samples``: its key times where they are a capture's
+    samples (straight lines or arcs between keys at least 24 a second: BVH or baked clips, one
+    key per sample), else its keys and
     ``SPAN_SAMPLES`` points inside each span, or with ``rate`` a grid ``start + i / rate`` over
     its range. Translation,
     scale and free channels use ``tolerance`` (scale too, as a plain distance between scale
