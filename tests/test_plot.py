@@ -290,3 +290,28 @@ def test_plot_errors_name_the_file_in_one_line(tmp_path: Path, capsys: pytest.Ca
         error = capsys.readouterr().err
         assert error.startswith(f"player: error: {path}: {reason}") and error.count("\n") == 1, error
     assert not (tmp_path / "p.png").exists()
+
+
+def test_cubic_rotation_end_handles_are_not_drawn_into_linear_extrapolation(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A rotation's linear extrapolation turns at the end span's angular velocity (or at
+    velocity_pre/velocity_post), never along the first key's in tangent or the last key's out
+    tangent: drawn there, those handles pointed away from the extrapolated curve beside them
+    (tangent_in [0, 0, 2, 0] at the first key drew z falling to -0.67 at -1/3 s while the
+    curve drawn there falls to -0.17)."""
+    keys = np.array([[0, 0, 0, 1], [0, 0, 0.7071068, 0.7071068]])
+    cubic = player.RotationChannel(
+        [0.0, 1.0],
+        keys,
+        interpolation="cubic",
+        tangent_in=[[0, 0, 2, 0], [0, 0, 0.5, 0]],
+        tangent_out=[[0, 0, 0.5, 0], [0, 0, -1, 0]],
+        pre="linear",
+        post="linear",
+    )
+    lines = _figure_lines(
+        monkeypatch, lambda: plot_tracks([Track("a", "rotation", cubic)], tmp_path / "r.png")
+    )
+    ends = [float(line.get_xdata()[0]) for line in lines if line.get_marker() == "s"]
+    assert ends and all(0.0 < t < 1.0 for t in ends)

@@ -150,14 +150,19 @@ def _draw_handles(axes, channel: Channel | RotationChannel, keys: np.ndarray, co
         steps = {i for i, rule in enumerate(channel.rule_out) if rule in ("step", "step_next")}
     tangent_in, tangent_out = tangents
     last = channel.key_count - 1
+    # A step span ignores the next key's in tangent; the first key's in tangent and the last
+    # key's out tangent shape nothing unless linear extrapolation follows them, which only a
+    # vector channel's does (a rotation's turns at its end span's angular velocity, or at
+    # velocity_pre/velocity_post: a handle there pointed away from the extrapolated curve).
+    vector = isinstance(channel, Channel)
+    pre_handle = vector and channel.pre == "linear"
+    post_handle = vector and channel.post == "linear"
     for component in range(keys.shape[1]):
         for i, (t, v) in enumerate(zip(times, keys[:, component], strict=True)):
             ends = []
-            # A step span ignores the next key's in tangent; the first key's in tangent and the
-            # last key's out tangent shape nothing unless linear extrapolation follows them.
-            if i - 1 not in steps and (i > 0 or channel.pre == "linear"):
+            if i - 1 not in steps and (i > 0 or pre_handle):
                 ends.append((t - before[i], v - before[i] * tangent_in[i, component]))
-            if i not in steps and (i < last or channel.post == "linear"):
+            if i not in steps and (i < last or post_handle):
                 ends.append((t + after[i], v + after[i] * tangent_out[i, component]))
             for end_t, end_v in ends:
                 axes.plot([t, end_t], [v, end_v], color=colors[component], linewidth=0.8, alpha=0.7)
