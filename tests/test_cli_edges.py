@@ -580,8 +580,24 @@ def test_a_bad_plot_channel_leaves_no_fitted_clip(capsys: pytest.CaptureFixture,
     error = fails_cleanly(
         capsys, "fit", str(BVH), "--out", str(out), "--plot", str(plot), "--channel", "nope/x"
     )
-    assert "no channel" in error and not list(tmp_path.iterdir())
+    assert "no channel" in error and str(BVH) in error and not list(tmp_path.iterdir())  # which file
     assert ".png" in fails_cleanly(capsys, "plot", str(BVH), "--out", str(tmp_path / ".png"))
+
+
+def test_fit_says_when_its_plot_shows_only_the_first_channels(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """fit --plot of a clip of 24 channels drew the first 8 and said nothing (plot says so)."""
+    walk = SAMPLES / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh"
+    out, plot = tmp_path / "f.clip.json", tmp_path / "p.png"
+    assert (
+        main(["fit", str(walk), "--tol", "5", "--angle-tol", "5", "--out", str(out), "--plot", str(plot)])
+        == 0
+    )
+    said = capsys.readouterr().out.splitlines()[-1]
+    assert said == f"plotted the first 8 of 24 channels in {plot}; pick one with --channel"
+    assert main(["fit", str(BVH), "--out", str(out), "--plot", str(plot), "--force"]) == 0
+    assert "plotted the first" not in capsys.readouterr().out  # five channels: all drawn
 
 
 def test_saving_a_clip_to_a_folder_name_is_a_clean_error(tmp_path: Path) -> None:

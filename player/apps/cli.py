@@ -481,7 +481,10 @@ def run_fit(arguments: argparse.Namespace) -> int:
 
         if not clip.tracks:
             raise InvalidArgumentError(f"{arguments.file}: nothing to plot: the clip has no channels")
-        select_tracks(clip.tracks, arguments.channel)
+        try:
+            select_tracks(clip.tracks, arguments.channel)
+        except InvalidArgumentError as failure:  # which file has no such channel, as plot says
+            raise InvalidArgumentError(f"{arguments.file}: {failure}", field=failure.field) from None
     try:
         fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol, smooth=arguments.smooth)
     except InvalidArgumentError as failure:  # the file's data cannot be fitted: name the file
@@ -502,16 +505,23 @@ def run_fit(arguments: argparse.Namespace) -> int:
         _emit(report.to_dict())
     else:
         sys.stdout.write(format_report(report) + "\n")
+        from player.apps.plot import FIT_PANELS
+
+        if arguments.plot and arguments.channel is None and len(fitted.tracks) > FIT_PANELS:
+            sys.stdout.write(
+                f"plotted the first {FIT_PANELS} of {len(fitted.tracks)} channels in {arguments.plot}; "
+                "pick one with --channel\n"
+            )
     return 0
 
 
 def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace, write: PngWriter) -> None:
     """The raw samples (those the fit reproduced: ``fitting.raw_samples``) against the fitted
-    channels, its PNG given to ``write``."""
+    channels (the first ``FIT_PANELS``), its PNG given to ``write``."""
     from player.animation.fitting import raw_samples
-    from player.apps.plot import MAX_PANELS, plot_fit, select_tracks
+    from player.apps.plot import FIT_PANELS, plot_fit, select_tracks
 
-    chosen = select_tracks(fitted.tracks, arguments.channel)[: MAX_PANELS // 2]
+    chosen = select_tracks(fitted.tracks, arguments.channel)[:FIT_PANELS]
     raw = []
     for track in chosen:
         times, values = raw_samples(raw_clip.track(track.target, track.path).channel)

@@ -23,6 +23,8 @@ from player.maths import quaternion as quat
 
 #: At most this many channels in one picture; pick others with ``--channel``.
 MAX_PANELS = 16
+#: Fitted channels one ``fit`` picture shows: two panels each (the curves, the errors).
+FIT_PANELS = MAX_PANELS // 2
 SAMPLES = 800
 #: Latest time (either side of 0) a plot's window may reach: numpy's sample spacing and
 #: matplotlib's transforms overflow near float64's limit (a BVH frame time of 1e306 s).
@@ -300,10 +302,8 @@ def plot_fit(
     """
     if not raw:
         raise InvalidArgumentError("nothing to plot: the clip has no channels")
-    if len(raw) > MAX_PANELS // 2:
-        raise InvalidArgumentError(
-            f"at most {MAX_PANELS // 2} fitted channels per picture; choose with --channel"
-        )
+    if len(raw) > FIT_PANELS:
+        raise InvalidArgumentError(f"at most {FIT_PANELS} fitted channels per picture; choose with --channel")
     plt = _pyplot()
     figure, panels = plt.subplots(
         2 * len(raw),
