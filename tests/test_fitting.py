@@ -409,7 +409,10 @@ def test_fit_clip_on_a_bvh_keeps_the_bound_and_reports_consistent_totals() -> No
             assert entry.unit == "units" and error.max() <= 0.01
         assert entry.raw_samples == len(times) == 120
         assert entry.keys == new.channel.key_count
-        assert entry.max_error == pytest.approx(error.max(), abs=1e-9)
+        if track.path == "rotation":  # the report counts the instants between samples too
+            assert error.max() - 1e-12 <= entry.max_error <= 0.05
+        else:
+            assert entry.max_error == pytest.approx(error.max(), abs=1e-9)
         assert (new.channel.pre, new.channel.post) == (track.channel.pre, track.channel.post)
     assert report.raw_samples == 600 and report.keys == sum(c.keys for c in report.channels)
     assert report.keys <= 0.05 * report.raw_samples
@@ -622,22 +625,45 @@ def test_fitted_rotations_stay_on_course_between_samples() -> None:
         samples = quat.align_hemisphere(raw.get(name, "rotation"))
         curve = between.get(name, "rotation").reshape(len(times) - 1, len(fractions), 4)
         assert _distance_to_arcs(curve, samples[:-1], samples[1:], refine_above=0.4).max() <= 0.5 + 1e-9, name
+        # and at the same instant as the slerp between the samples: it led or lagged by 2.26°
+        start, end = (np.repeat(side, len(fractions), axis=0) for side in (samples[:-1], samples[1:]))
+        timed = quat.slerp(start, end, np.tile(fractions, len(times) - 1))
+        assert np.degrees(quat.angle_between(curve.reshape(-1, 4), timed)).max() <= 0.5 + 1e-6, name
 
 
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), spread=st.floats(1e-6, 1.5))
-def test_arc_distances_match_a_sampled_arc(seed: int, spread: float) -> None:
-    """``spans.arc_distances`` (closed form: projection onto the arc's plane, clamped to its
-    ends, either sign) against the arc sampled densely; 0 on the arc, at any length (to 1e-6°)."""
+def test_slerp_distances_are_angles_to_the_slerp_at_that_instant(seed: int, spread: float) -> None:
+    """``spans.slerp_distances`` (closed form) against ``quaternion.slerp`` at the same
+    fractions; 0 on the slerp, at any length and either sign (to 1e-6°)."""
     rng = np.random.default_rng(seed)
     starts = quat.normalize(rng.normal(size=(20, 4)))
     ends = quat.normalize(starts + spread * rng.normal(size=(20, 4)))
     ends = np.where(np.sum(starts * ends, axis=1, keepdims=True) < 0, -ends, ends)
+    fractions = rng.uniform(0.0, 1.0, 20)
     points = rng.normal(size=(20, 4)) * rng.uniform(0.1, 3.0, (20, 1))
-    expected = _distance_to_arcs(quat.normalize(points)[:, None], starts, ends)[:, 0]
-    np.testing.assert_allclose(np.degrees(spans.arc_distances(points, starts, ends)), expected, atol=2e-3)
-    on_arc = quat.slerp(starts, ends, rng.uniform(0, 1, 20)) * rng.choice([-2.0, 0.5], (20, 1))
-    assert np.degrees(spans.arc_distances(on_arc, starts, ends)).max() < 1e-6
+    expected = quat.angle_between(quat.normalize(points), quat.slerp(starts, ends, fractions))
+    np.testing.assert_allclose(spans.slerp_distances(points, starts, ends, fractions), expected, atol=1e-9)
+    on_slerp = quat.slerp(starts, ends, fractions) * rng.choice([-2.0, 0.5], (20, 1))
+    assert np.degrees(spans.slerp_distances(on_slerp, starts, ends, fractions)).max() < 1e-6
+
+
+@pytest.mark.parametrize("degrees", [5.0, 60.0, 90.0, 170.0])
+def test_a_span_of_two_samples_keeps_time_with_their_slerp(degrees: float) -> None:
+    """The chord's tangents (the normalized straight line) led and lagged the slerp between two
+    samples by 0.27° over 60° and 0.92° over 90°; the slerp's own end tangents keep to it."""
+    keys = quat.from_axis_angle([[0.0, 0.6, 0.8]] * 2, np.radians([10.0, 10.0 + degrees]))
+    fit = spans.fit_rotation_span(np.array([0.0, 0.5]), keys, 0, 1, 0.0)
+    channel = RotationChannel(
+        [0.0, 0.5],
+        keys,
+        interpolation="cubic",
+        tangent_in=[fit.tangent_in] * 2,
+        tangent_out=[fit.tangent_out] * 2,
+    )
+    u = np.linspace(0.0, 1.0, 101)
+    off = np.degrees(quat.angle_between(channel.evaluate(0.5 * u), quat.slerp(keys[0], keys[1], u)))
+    assert off.max() <= {5.0: 1e-5, 60.0: 2e-3, 90.0: 0.011, 170.0: 0.24}[degrees]
 
 
 @pytest.mark.parametrize(

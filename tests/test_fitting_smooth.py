@@ -224,9 +224,10 @@ def test_rotations_stay_within_the_tolerance_between_the_verified_points(smooth:
         assert np.degrees(interval_detours(channel.evaluate, times, raw, 400)).max() <= 0.5, track.label
 
 
-def test_a_rotation_span_that_strays_from_its_arc_takes_the_chord_and_counts_a_corner() -> None:
+def test_a_rotation_span_that_strays_from_its_slerp_takes_the_slerps_tangents_and_counts_a_corner() -> None:
     """Rotations jumping far from sample to sample: the shared tangents would swing a span of
-    two adjacent samples off the arc between them, so it takes the chord (a counted corner)."""
+    two adjacent samples off the slerp between them, so it takes the slerp's own tangents (a
+    counted corner)."""
     rng = np.random.default_rng(11)
     times = frame_times(60, 10.0)
     quaternions = quat.align_hemisphere(quat.normalize(rng.normal(size=(60, 4))))
@@ -246,7 +247,7 @@ def test_a_smooth_fit_of_the_walk_keeps_the_bound_and_reports_its_corners() -> N
     assert report.max_error("units") <= 0.5 and report.max_error("deg") <= 0.5
     assert default_report.keys < report.keys < 0.15 * report.raw_samples  # more keys, still few
     corners = sum(channel.corners for channel in report.channels)
-    assert corners < 0.01 * report.keys < sum(channel.corners for channel in default_report.channels)
+    assert corners < 0.02 * report.keys < sum(channel.corners for channel in default_report.channels)
     for track in clip.tracks:  # re-measured through the runtime sampler's channels
         times, values = raw_samples(track.channel)
         channel = fitted.track(track.target, track.path).channel
@@ -304,7 +305,11 @@ def test_rotation_cuts_stay_in_smooth_fits() -> None:
     raw = rotation_cuts(smooth, [60, 130], degrees)
     fitted = fit_rotation_curve(times, raw, 0.2, smooth=True)
     assert fitted.cuts == 2 and fitted.corners == 0
-    assert rotation_fit_errors(fitted.channel, times, quat.align_hemisphere(raw), 0.2).max() <= 0.2
+    cut_intervals = np.array([60, 130])  # eased across on purpose: not measured against the slerp
+    assert (
+        rotation_fit_errors(fitted.channel, times, quat.align_hemisphere(raw), 0.2, cut_intervals).max()
+        <= 0.2
+    )
     channel = fitted.channel
     for cut in (60, 130):  # both keys of the cut are there, with the ease between them
         k = int(np.searchsorted(channel.times, times[cut]))

@@ -15,10 +15,13 @@ Algorithm (offline, per channel):
    key has one tangent for both sides, the data's own velocity there (``velocities``), so the
    curve is C1: spans have nothing left to fit and only the keys' places are chosen, which
    takes more keys for the same tolerance. A rotation span of two adjacent samples that strays
-   from their arc takes the chord instead (a corner, counted), so the fit still ends.
+   from their slerp takes the slerp's own tangents instead (a corner, counted), so the fit
+   still ends.
 3. Verification: the finished ``Channel``/``RotationChannel`` is evaluated at every raw sample
-   time; a span with a sample over the tolerance is split at its worst sample and both halves
-   refitted, until none is (a span of two adjacent samples is exact, so this ends).
+   time (a rotation also between samples, against the slerp joining them at the same instants,
+   but not across a cut); a span with a sample over the tolerance is split at its worst sample
+   and both halves refitted, until none is (a span of two adjacent samples is exact, or keeps
+   time with the slerp, so this ends).
 """
 
 from __future__ import annotations
@@ -262,16 +265,23 @@ DETOUR_CHECKS = (VERIFY_CHECKS, DENSE_CHECKS)
 
 
 def rotation_fit_errors(
-    channel: RotationChannel, times: np.ndarray, raw: np.ndarray, tolerance: float = np.inf
+    channel: RotationChannel,
+    times: np.ndarray,
+    raw: np.ndarray,
+    tolerance: float = np.inf,
+    cuts: np.ndarray | None = None,
 ) -> np.ndarray:
     """Degrees (S,): each sample's angle to ``channel``, or more where the channel strays further
-    from the arc to the previous or next sample (``VERIFY_CHECKS`` points in each interval, and
-    ``DENSE_CHECKS`` more where that comes near ``tolerance``), so that a span straying between
-    its samples fails verification and is split there."""
+    from the slerp to the previous or next sample at the same instants (``VERIFY_CHECKS`` points
+    in each interval, and ``DENSE_CHECKS`` more where that comes near ``tolerance``), so that a
+    span straying between its samples fails verification and is split there. The intervals of
+    ``cuts`` are not measured: a cut eases across its interval on purpose."""
     errors = rotation_errors(channel, times, raw)
     if len(times) < 2:
         return errors
     detour = np.degrees(interval_detours(channel.evaluate, times, raw, VERIFY_CHECKS))
+    if cuts is not None and len(cuts):
+        detour[np.asarray(cuts, dtype=np.int64)] = 0.0
     near = np.flatnonzero(detour >= DENSE_FROM * tolerance)
     if len(near):
         dense = np.degrees(interval_detours(channel.evaluate, times, raw, DENSE_CHECKS, near))
@@ -405,7 +415,7 @@ def fit_rotation_curve(
         fit,
         ease,
         build,
-        lambda channel: rotation_fit_errors(channel, times, raw, tolerance),
+        lambda channel: rotation_fit_errors(channel, times, raw, tolerance, cuts),
     )
 
 

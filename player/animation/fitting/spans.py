@@ -170,7 +170,7 @@ def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarra
 
 
 #: Points per interval between consecutive samples where a span's fit measures its distance to
-#: the arc joining them (evenly spaced inside the interval, the midpoint among them).
+#: the slerp joining them (evenly spaced inside the interval, the midpoint among them).
 ARC_CHECKS = 9
 
 
@@ -181,34 +181,37 @@ def interval_points(times: np.ndarray, count: int) -> np.ndarray:
     return (times[:-1, None] + np.diff(times)[:, None] * fractions).reshape(-1)
 
 
-def arc_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+def slerp_distances(
+    points: np.ndarray, starts: np.ndarray, ends: np.ndarray, fractions: np.ndarray
+) -> np.ndarray:
     """Angle (radians) of each rotation ``points`` (n, 4; any length, 0 counts as π) from the
-    nearest rotation on the arc from unit ``starts`` to unit ``ends`` (n, 4, sign-aligned).
+    slerp from unit ``starts`` to unit ``ends`` (n, 4, sign-aligned) at ``fractions`` (n,) of
+    the way: where a channel playing straight from one sample to the next is at that instant.
 
-    The nearest point of a great-circle arc is the projection onto its plane, clamped to the
-    arc's ends; q and -q are the same rotation, so both are tried. Closed form, no sampling.
-    """
-    cos_arc = np.clip(np.add.reduce(starts * ends, axis=1), -1.0, 1.0)
-    normal = ends - cos_arc[:, None] * starts  # the arc's second axis, at right angles to its start
-    normal_length = row_lengths(normal)
-    flat = normal_length < 1e-12  # the arc is a point
-    normal = normal / np.where(flat, 1.0, normal_length)[:, None]
-    arc = np.where(flat, 0.0, np.arctan2(normal_length, cos_arc))
-    x = np.add.reduce(points * starts, axis=1)
-    y = np.where(flat, 0.0, np.add.reduce(points * normal, axis=1))
-    # q and -q at once (one call of half the overhead: this runs 10^5 times in a long fit)
-    along = np.clip(np.arctan2(np.stack([y, -y]), np.stack([x, -x])), 0.0, arc)
-    nearest = np.cos(along)[..., None] * starts + np.sin(along)[..., None] * normal
-    angles = quaternion_angles(np.concatenate([points, points]), nearest.reshape(-1, 4))
-    return np.minimum(angles[: len(points)], angles[len(points) :])
+    The slerp turns ``starts`` towards the unit quaternion at right angles to it in the keys'
+    plane; q and -q are the same rotation (``quaternion_angles``). Closed form."""
+    normal, arc = _arc_axes(starts, ends)
+    along = fractions * arc
+    return quaternion_angles(points, np.cos(along)[:, None] * starts + np.sin(along)[:, None] * normal)
+
+
+def _arc_axes(starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unit quaternion at right angles to each unit ``starts`` in its plane with ``ends``
+    (sign-aligned), and the angle between them (0, with a zero axis, where they are one)."""
+    cos_arc = np.clip(np.add.reduce(starts * ends, axis=-1), -1.0, 1.0)
+    normal = ends - cos_arc[..., None] * starts
+    normal_length = row_lengths(normal.reshape(-1, 4)).reshape(cos_arc.shape)
+    flat = normal_length < 1e-12  # the samples are one rotation
+    normal = normal / np.where(flat, 1.0, normal_length)[..., None]
+    return np.where(flat[..., None], 0.0, normal), np.where(flat, 0.0, np.arctan2(normal_length, cos_arc))
 
 
 def detour_angle(span: _Span, m: np.ndarray, checks: int = ARC_CHECKS) -> float:
-    """How far (radians) the normalized curve strays from the arcs joining consecutive samples,
-    measured at ``checks`` points inside each interval. The component-wise cubic can pass
-    near zero length between two samples it fits and swing round there (72° off between two
-    walk samples fitted within 0.5°, 15° at u = 0.9 of another where the midpoint was 0.2°
-    off); counting this in the span's error keeps the tolerance between samples too."""
+    """How far (radians) the normalized curve strays from the slerps joining consecutive
+    samples, at the same instants (``checks`` points inside each interval). The component-wise
+    cubic can pass near zero length between two samples it fits and swing round there (72° off
+    between two walk samples fitted within 0.5°), or keep to the arc but lead or lag along it
+    (2.26° at 0.5°); counting this in the span's error keeps the tolerance between samples too."""
     ends = np.concatenate([[0.0], span.u, [1.0]])
     points = np.concatenate([span.p0[None], span.samples, span.p1[None]])
 
@@ -228,13 +231,25 @@ def interval_detours(
 ) -> np.ndarray:
     """Radians, per interval between samples ``points`` (at ``times``; only ``intervals``, the
     indices of their first samples, when given): how far ``curve`` (rotations at given times)
-    strays from the arc joining them, at ``count`` points (``interval_points``'s)."""
+    strays from the slerp joining them at the same instants, at ``count`` points
+    (``interval_points``'s)."""
     first = np.arange(len(times) - 1) if intervals is None else np.asarray(intervals, dtype=np.int64)
     fractions = np.arange(1, count + 1) / (count + 1)
     at = (times[first, None] + (times[first + 1] - times[first])[:, None] * fractions).reshape(-1)
     starts = np.repeat(points[first], count, axis=0)
     finishes = np.repeat(points[first + 1], count, axis=0)
-    return arc_distances(curve(at), starts, finishes).reshape(len(first), count).max(axis=1)
+    distances = slerp_distances(curve(at), starts, finishes, np.tile(fractions, len(first)))
+    return distances.reshape(len(first), count).max(axis=1)
+
+
+def slerp_span(span: _Span) -> SpanFit:
+    """A span of two samples as the cubic whose end tangents are the slerp's: it keeps time
+    with the slerp between them (within 0.0013° over 60°, 0.01° over 90°) where the chord's
+    (the normalized straight line) led and lagged (0.27°, 0.92°)."""
+    normal, arc = _arc_axes(span.p0, span.p1)
+    start = arc * normal
+    end = arc * (np.cos(arc) * normal - np.sin(arc) * span.p0)
+    return span.result(np.stack([start, end]), 0.0)
 
 
 def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float) -> SpanFit:
@@ -247,7 +262,7 @@ def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int
     """
     span = _Span(times, quaternions, a, b)
     if b - a < 2:
-        return span.linear()
+        return slerp_span(span)
     if b - a == 2:
         m = span.quadratic()
         error = max(quaternion_angles(span.curve(m), span.samples).max(), detour_angle(span, m))
@@ -302,15 +317,15 @@ def fixed_rotation_span(
     The error counts the detour between samples, as ``fit_rotation_span``'s does. A span of two
     adjacent samples whose detour is over ``target`` (its largest at each of the
     ``adjacent_checks`` point counts, those of the final verification) gives up the shared
-    tangents for the chord, which follows the arc exactly: the one place a smooth fit keeps a
-    corner, so that every fit ends.
+    tangents for the slerp's (``slerp_span``), which keep time with it: the one place a smooth
+    fit keeps a corner, so that every fit ends.
     """
     span = _Span(times, quaternions, a, b)
     m = np.stack([velocities[a], velocities[b]]) * span.duration
     if b - a < 2:
         error = max(detour_angle(span, m, checks) for checks in adjacent_checks)
         if error > target:
-            return span.linear()
+            return slerp_span(span)
     else:
         error = max(quaternion_angles(span.curve(m), span.samples).max(), detour_angle(span, m))
     return SpanFit(velocities[a], velocities[b], error)  # as given: m / duration would round
