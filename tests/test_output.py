@@ -171,6 +171,51 @@ def test_mp4_is_byte_identical(tmp_path: Path) -> None:
     assert digest(tmp_path / "a.mp4") == digest(tmp_path / "b.mp4")
 
 
+def ffmpeg_limited_to(monkeypatch: pytest.MonkeyPatch, limit: int) -> None:
+    """Start the sinks' ffmpeg with a file size limit of ``limit`` bytes: it dies (SIGXFSZ) part
+    way through the file, as it stops on a full disk, with a truncated file left behind."""
+    import resource
+
+    real = imageio_ffmpeg.write_frames
+
+    def limited(*args: object, **kwargs: object):  # type: ignore[no-untyped-def]
+        encoder = real(*args, **kwargs)
+        soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, hard))  # inherited by ffmpeg only
+        try:
+            encoder.send(None)  # ffmpeg starts here
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        try:
+            yield
+            while True:
+                encoder.send((yield))
+        finally:
+            encoder.close()
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", limited)
+
+
+def test_mp4_that_ffmpeg_could_not_finish_is_an_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """ffmpeg stopped by a full disk (here a file size limit) left a truncated MP4 without its
+    index; the sink published it and the command said it wrote every frame, exit 0."""
+    ffmpeg_limited_to(monkeypatch, 4096)
+    noisy = [np.random.default_rng(i).integers(0, 256, (240, 320, 3), np.uint8) for i in range(10)]
+    with pytest.raises(PlayerError, match=r"cannot write .*clip\.mp4: ffmpeg did not finish the file"):
+        render(tmp_path / "clip.mp4", noisy)
+    assert listing(tmp_path) == []  # neither the file nor its temporary
+
+
+def test_mp4_frame_count_reads_the_index(tmp_path: Path) -> None:
+    render(tmp_path / "clip.mp4", frames(7))
+    assert output.mp4_frame_count(tmp_path / "clip.mp4") == 7
+    data = (tmp_path / "clip.mp4").read_bytes()
+    (tmp_path / "cut.mp4").write_bytes(data[: len(data) - 10])
+    assert output.mp4_frame_count(tmp_path / "cut.mp4") is None
+    (tmp_path / "none.mp4").write_bytes(b"")
+    assert output.mp4_frame_count(tmp_path / "none.mp4") is None
+
+
 # GIF ---------------------------------------------------------------------------------------------
 
 

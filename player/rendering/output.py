@@ -380,6 +380,16 @@ class Mp4Sink(FrameSink):
         encoder.close()  # waits for ffmpeg to write the rest
         if self._file.stat().st_size == 0:
             raise PlayerError(f"{self.target}: ffmpeg wrote nothing")
+        # imageio-ffmpeg does not report how ffmpeg exited: one that failed (a full disk, a
+        # file size limit) left a truncated file without its index, which was published with
+        # exit 0. The file must hold every frame sent, in boxes that fill it exactly.
+        stored = mp4_frame_count(self._file)
+        if stored != self._written:
+            held = "no readable video" if stored is None else f"{stored} of the {self._written} frames"
+            raise PlayerError(
+                f"cannot write {self.target}: ffmpeg did not finish the file (it holds {held}; "
+                "is the disk full?)"
+            )
         with commit():
             self._publish(self._file, self.target)
 
@@ -489,6 +499,61 @@ def gif_delays(count: int, fps: float) -> list[int]:
 def gif_delay(index: int, fps: float) -> int:
     """Frame ``index``'s GIF delay in 1/100 s (see ``gif_delays``)."""
     return max(GIF_MIN_DELAY_CS, round(100 * (index + 1) / fps) - round(100 * index / fps))
+
+
+#: MP4 boxes that hold other boxes, on the way from ``moov`` to the sample sizes (``stsz``).
+_MP4_CONTAINERS = (b"moov", b"trak", b"mdia", b"minf", b"stbl")
+
+
+def mp4_frame_count(path: Path) -> int | None:
+    """The number of video samples in the MP4 at ``path`` (one track), or None where the file is
+    not a complete MP4: its top-level boxes must fill it exactly and ``moov`` must index the
+    samples. Reads only the box headers and ``moov``, not the video data."""
+    try:
+        with open(path, "rb") as stream:
+            size = os.fstat(stream.fileno()).st_size
+            offset, moov = 0, None
+            while offset < size:
+                stream.seek(offset)
+                header = stream.read(16)
+                if len(header) < 8:
+                    return None
+                length, kind = int.from_bytes(header[:4], "big"), header[4:8]
+                start = 8
+                if length == 1:
+                    if len(header) < 16:
+                        return None
+                    length, start = int.from_bytes(header[8:16], "big"), 16
+                if length < start or offset + length > size:
+                    return None
+                if kind == b"moov":
+                    stream.seek(offset + start)
+                    moov = stream.read(length - start)
+                offset += length
+    except OSError:
+        return None
+    if moov is None:
+        return None
+    return _mp4_samples(moov)
+
+
+def _mp4_samples(data: bytes) -> int | None:
+    """The sample count of the first ``stsz`` box among the boxes ``data`` holds (searching the
+    boxes on the way to it, ``_MP4_CONTAINERS``), or None."""
+    offset = 0
+    while offset + 8 <= len(data):
+        length, kind = int.from_bytes(data[offset : offset + 4], "big"), data[offset + 4 : offset + 8]
+        if length < 8 or offset + length > len(data):
+            return None
+        body = data[offset + 8 : offset + length]
+        if kind == b"stsz" and len(body) >= 12:
+            return int.from_bytes(body[8:12], "big")
+        if kind in _MP4_CONTAINERS:
+            found = _mp4_samples(body)
+            if found is not None:
+                return found
+        offset += length
+    return None
 
 
 def _mp4_parameters() -> list[str]:
