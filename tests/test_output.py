@@ -171,6 +171,14 @@ def test_mp4_is_byte_identical(tmp_path: Path) -> None:
     assert digest(tmp_path / "a.mp4") == digest(tmp_path / "b.mp4")
 
 
+def collect_ffmpeg_pipes() -> None:
+    """imageio-ffmpeg leaves its pipe to an ffmpeg that exited first open; collect it here, not
+    as an unraisable ResourceWarning in a later test."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ResourceWarning)
+        gc.collect()
+
+
 def ffmpeg_limited_to(monkeypatch: pytest.MonkeyPatch, limit: int) -> None:
     """Start the sinks' ffmpeg with a file size limit of ``limit`` bytes: it dies (SIGXFSZ) part
     way through the file, as it stops on a full disk, with a truncated file left behind."""
@@ -196,14 +204,42 @@ def ffmpeg_limited_to(monkeypatch: pytest.MonkeyPatch, limit: int) -> None:
     monkeypatch.setattr(imageio_ffmpeg, "write_frames", limited)
 
 
-def test_mp4_that_ffmpeg_could_not_finish_is_an_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.filterwarnings("ignore::ResourceWarning")  # imageio-ffmpeg's pipe to an exited ffmpeg
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_mp4_that_ffmpeg_could_not_finish_is_an_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """ffmpeg stopped by a full disk (here a file size limit) left a truncated MP4 without its
     index; the sink published it and the command said it wrote every frame, exit 0."""
     ffmpeg_limited_to(monkeypatch, 4096)
     noisy = [np.random.default_rng(i).integers(0, 256, (240, 320, 3), np.uint8) for i in range(10)]
-    with pytest.raises(PlayerError, match=r"cannot write .*clip\.mp4: ffmpeg did not finish the file"):
+    with pytest.raises(PlayerError, match=r"clip\.mp4: ffmpeg (did not finish the file|stopped while encoding)"):
         render(tmp_path / "clip.mp4", noisy)
+    collect_ffmpeg_pipes()
     assert listing(tmp_path) == []  # neither the file nor its temporary
+
+
+@pytest.mark.filterwarnings("ignore::ResourceWarning")  # imageio-ffmpeg's pipe to an exited ffmpeg
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_mp4_on_a_full_disk_says_why_in_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """ffmpeg's own complaints on a full disk (seven lines, "Error muxing a packet" and the
+    like) went to standard error beside the command's one line; its reason is in that line."""
+    real = imageio_ffmpeg.write_frames
+
+    def full_disk(path: str, *args: object, **kwargs: object):  # type: ignore[no-untyped-def]
+        return real("/dev/full", *args, **kwargs)  # every write: No space left on device
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", full_disk)
+    noisy = [np.random.default_rng(i).integers(0, 256, (240, 320, 3), np.uint8) for i in range(10)]
+    with pytest.raises(PlayerError, match=r"cannot write .*clip\.mp4: .*No space left on device") as failure:
+        render(tmp_path / "clip.mp4", noisy)
+    assert "\n" not in str(failure.value)
+    del failure
+    collect_ffmpeg_pipes()
+    assert capfd.readouterr().err == ""
+    assert listing(tmp_path) == []
 
 
 def test_mp4_frame_count_reads_the_index(tmp_path: Path) -> None:

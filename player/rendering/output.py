@@ -34,6 +34,7 @@ import math
 import os
 import re
 import string
+import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager
@@ -63,6 +64,8 @@ GIF_MAX_DELAY_CS = 65535
 #: Frame rates ffmpeg's raw-video input reads as given (it fails or misparses far outside).
 MP4_FPS = (0.001, 100_000.0)
 GIF_MAX_SIZE = 65535
+#: The environment variable that sends ffmpeg's log to a file (``Mp4Sink._ffmpeg_report``).
+FFREPORT = "FFREPORT"
 
 _FIELD_TYPES = ("", "d", "x", "X", "o", "b")
 _FIELD_TEXT = re.compile(r"[0-9A-Za-z_+\-,]+")
@@ -316,6 +319,7 @@ class Mp4Sink(FrameSink):
 
     def __init__(self, target: Path, fps: float, frame_count: int, force: bool, first_frame: int = 0) -> None:
         self._encoder: Any = None
+        self._log: Path | None = None  # ffmpeg's errors, read for the reason it failed
         try:
             import imageio_ffmpeg
         except ImportError as error:
@@ -352,15 +356,19 @@ class Mp4Sink(FrameSink):
             with interrupts.held():
                 self._encoder.send(frame.tobytes())
         except OSError as error:
+            # imageio-ffmpeg's error holds the whole ffmpeg command over many lines: the reason
+            # is ffmpeg's own first complaint (a full disk), else the pipe's
+            reason = self._ffmpeg_said() or error.strerror or "it exited"
             raise PlayerError(
-                f"{self.target}: ffmpeg stopped while encoding frame {self.first_frame + index}: {error}"
+                f"cannot write {self.target}: ffmpeg stopped while encoding frame "
+                f"{self.first_frame + index} ({reason})"
             ) from error
 
     def _start(self, width: int, height: int) -> None:
         """Start ffmpeg for frames of this size. Held whole (``interrupts.held``): a Ctrl-C inside
         ``subprocess.Popen`` left ffmpeg running unwatched, and it wrote the temporary file anew
         after the sink had removed it."""
-        with interrupts.held():
+        with interrupts.held(), self._ffmpeg_report() as log_level:
             self._encoder = self._write_frames(
                 str(self._file),
                 (width, height),
@@ -370,26 +378,75 @@ class Mp4Sink(FrameSink):
                 quality=None,
                 codec="libx264",
                 macro_block_size=1,
-                ffmpeg_log_level="error",
+                ffmpeg_log_level=log_level,
                 output_params=_mp4_parameters(),
             )
             self._encoder.send(None)
+
+    @contextlib.contextmanager
+    def _ffmpeg_report(self) -> Iterator[str]:
+        """While ffmpeg starts, have it write its errors to a temporary file instead of standard
+        error (yields the log level for ``-v``): its complaints (seven lines on a full disk) went
+        to the terminal beside the command's one line; the reason is read from that file. ffmpeg
+        takes the file from ``FFREPORT`` in its environment (imageio-ffmpeg gives it no other
+        way in); where no temporary file can be made, it keeps writing to standard error."""
+        try:
+            handle, name = tempfile.mkstemp(prefix="player-ffmpeg-", suffix=".log")
+        except OSError:
+            yield "error"
+            return
+        os.close(handle)
+        self._log = Path(name)
+        escaped = name.replace("\\", "\\\\").replace(":", "\\:").replace("'", "\\'").replace("%", "%%")
+        before = os.environ.get(FFREPORT)
+        os.environ[FFREPORT] = f"file={escaped}:level=16"  # AV_LOG_ERROR
+        try:
+            yield "quiet"
+        finally:
+            if before is None:
+                os.environ.pop(FFREPORT, None)
+            else:
+                os.environ[FFREPORT] = before
+
+    def _ffmpeg_said(self) -> str:
+        """ffmpeg's first complaint (the cause; the rest follow from it), without its
+        ``[muxer @ 0x...]`` prefix; "" if it said nothing. The report begins with its command."""
+        if self._log is None:
+            return ""
+        try:
+            with open(self._log, "rb") as stream:
+                lines = stream.read(16384).decode("utf-8", "replace").splitlines()
+        except OSError:
+            return ""
+        if lines and lines[0].startswith("Command line:"):
+            lines = lines[2:]
+        said = next((line.strip() for line in lines if line.strip()), "")
+        return re.sub(r"^(\[[^\]]*\]\s*)+", "", said)
+
+    def _close_log(self) -> None:
+        log, self._log = self._log, None
+        if log is not None:
+            with contextlib.suppress(OSError):
+                log.unlink()
 
     def _finish(self, commit: Callable[[], AbstractContextManager[None]]) -> None:
         encoder, self._encoder = self._encoder, None
         encoder.close()  # waits for ffmpeg to write the rest
         if self._file.stat().st_size == 0:
-            raise PlayerError(f"{self.target}: ffmpeg wrote nothing")
+            said = self._ffmpeg_said()
+            reason = f" ({said})" if said else ""
+            raise PlayerError(f"cannot write {self.target}: ffmpeg wrote nothing{reason}")
         # imageio-ffmpeg does not report how ffmpeg exited: one that failed (a full disk, a
         # file size limit) left a truncated file without its index, which was published with
         # exit 0. The file must hold every frame sent, in boxes that fill it exactly.
         stored = mp4_frame_count(self._file)
         if stored != self._written:
             held = "no readable video" if stored is None else f"{stored} of the {self._written} frames"
+            reason = self._ffmpeg_said() or "is the disk full?"
             raise PlayerError(
-                f"cannot write {self.target}: ffmpeg did not finish the file (it holds {held}; "
-                "is the disk full?)"
+                f"cannot write {self.target}: ffmpeg did not finish the file (it holds {held}; {reason})"
             )
+        self._close_log()
         with commit():
             self._publish(self._file, self.target)
 
@@ -407,6 +464,7 @@ class Mp4Sink(FrameSink):
                     encoder.close()
             finally:
                 imageio_ffmpeg.disabled = was_disabled
+        self._close_log()
 
 
 class GifSink(FrameSink):
