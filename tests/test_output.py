@@ -213,7 +213,8 @@ def test_mp4_that_ffmpeg_could_not_finish_is_an_error(
     index; the sink published it and the command said it wrote every frame, exit 0."""
     ffmpeg_limited_to(monkeypatch, 4096)
     noisy = [np.random.default_rng(i).integers(0, 256, (240, 320, 3), np.uint8) for i in range(10)]
-    with pytest.raises(PlayerError, match=r"clip\.mp4: ffmpeg (did not finish the file|stopped while encoding)"):
+    stopped = r"clip\.mp4: ffmpeg (did not finish the file|stopped while encoding)"
+    with pytest.raises(PlayerError, match=stopped):
         render(tmp_path / "clip.mp4", noisy)
     collect_ffmpeg_pipes()
     assert listing(tmp_path) == []  # neither the file nor its temporary
