@@ -436,6 +436,23 @@ def render_command(out: Path, *extra: str) -> int:
     return cli.main(["render", str(BVH), *frames, "--size", "32x24", "--out", str(out), "--quiet", *extra])
 
 
+@pytest.mark.parametrize("name", ["clip.mp4", "anim.gif", "still.png"])
+def test_an_output_that_is_a_symbolic_link_is_replaced_not_written_through(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
+) -> None:
+    """As the README says: a link counts as existing (a dangling one too), and --force puts the
+    new file in the link's place, never writing through it to its target."""
+    target, link, dangling = tmp_path / "target.txt", tmp_path / name, tmp_path / ("gone" + name)
+    target.write_bytes(b"keep me")
+    link.symlink_to(target)
+    dangling.symlink_to(tmp_path / "nowhere")
+    for out in (link, dangling):
+        assert render_command(out) == 2
+        assert "--force" in capsys.readouterr().err and out.is_symlink()
+    assert render_command(link, "--force") == 0
+    assert not link.is_symlink() and link.stat().st_size > 0 and target.read_bytes() == b"keep me"
+
+
 @pytest.mark.parametrize("name", ["clip.mp4", "anim.gif", "still.png", "f_{:02d}.png"])
 @pytest.mark.parametrize("error", [Boom, KeyboardInterrupt])
 def test_interrupted_render_command_leaves_no_partial_file(
