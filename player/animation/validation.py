@@ -9,7 +9,7 @@ import numba
 import numpy as np
 
 from player.errors import InvalidArgumentError
-from player.maths.numbers import real_array
+from player.maths.numbers import one_number, real_array
 
 #: Largest magnitude a float32 holds: what the GPU path and the renderer's rows can carry.
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -165,12 +165,7 @@ def per_key_codes(names: object, count: int, parse: Callable[[object], int], fie
 def one_time(value: object, field: str = "time") -> float:
     """One real, finite number of seconds (``as_float_array``'s rules) as a float: a key's time,
     a frame's, a step; an array of one (``[0.5]``) too is refused, by ``field``."""
-    seconds = as_float_array(value, field)
-    if seconds.shape != ():
-        raise InvalidArgumentError(
-            f"{field} must be one number of seconds, got shape {seconds.shape}", field=field
-        )
-    return float(seconds)
+    return one_number(as_float_array(value, field), field, "one number of seconds")
 
 
 def as_time(t: object) -> np.ndarray:

@@ -430,15 +430,12 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
                 f"line {index + 1}",
                 f"motion row {len(row_lines)} has {len(row)} values, but the CHANNELS add up to {columns}",
             )
-        if plain:
+        if plain or _ROW.fullmatch(lines[index]) is not None:
             try:
                 values.extend(map(float, row))
                 continue
-            except ValueError:  # a malformed number such as "1e" or "1.2.3": say which
+            except ValueError:  # a malformed plain number such as "1e" or "1.2.3": say which
                 pass
-        elif _ROW.fullmatch(lines[index]) is not None:
-            values.extend(map(float, row))
-            continue
         for token in row:
             _parse_number(path, index + 1, token, f"motion row {len(row_lines)}")
         values.extend(map(float, row))

@@ -105,3 +105,13 @@ def flag(value: object, field: str) -> bool:
     if not isinstance(value, bool | np.bool_):
         raise InvalidArgumentError(f"{field} must be True or False, got {value!r}", field=field)
     return bool(value)
+
+
+def one_number(value: object, field: str, what: str = "one number") -> float:
+    """One real number (``real_array``'s rules: not a bool or text) as a float, else
+    ``InvalidArgumentError`` naming ``field``; an array of one (``[0.5]``) is refused too, as
+    not ``what`` it must be. Its range is the caller's to check."""
+    number = real_array(value, field)
+    if number.shape != ():
+        raise InvalidArgumentError(f"{field} must be {what}, got shape {number.shape}", field=field)
+    return float(number)

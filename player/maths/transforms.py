@@ -13,7 +13,7 @@ import numpy as np
 from pyrr import matrix44
 
 from player.errors import InvalidArgumentError
-from player.maths.numbers import real_array
+from player.maths.numbers import one_number
 
 
 def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) -> np.ndarray:
@@ -22,8 +22,8 @@ def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) ->
     ``far`` may be ``math.inf``: the limit of the matrix as far grows (nothing is cut off behind;
     depth precision barely changes when far/near is large anyway, as it is for any real view).
     """
-    fov_y_degrees = _one_number(fov_y_degrees, "fov_y_degrees")
-    aspect, near, far = _one_number(aspect, "aspect"), _one_number(near, "near"), _one_number(far, "far")
+    fov_y_degrees = one_number(fov_y_degrees, "fov_y_degrees")
+    aspect, near, far = one_number(aspect, "aspect"), one_number(near, "near"), one_number(far, "far")
     for good, field, value, rule in (
         (0.0 < fov_y_degrees < 180.0, "fov_y_degrees", fov_y_degrees, "between 0 and 180 degrees"),
         (0.0 < aspect < math.inf, "aspect", aspect, "finite and > 0"),
@@ -43,15 +43,6 @@ def perspective(fov_y_degrees: float, aspect: float, near: float, far: float) ->
             ]
         )
     return matrix44.create_perspective_projection(fov_y_degrees, aspect, near, far, dtype=np.float64).T
-
-
-def _one_number(value: object, field: str) -> float:
-    """One real number (``numbers.real_array``'s rules: not a bool or text), else
-    ``InvalidArgumentError`` naming ``field``; its range is the caller's to check."""
-    number = real_array(value, field)
-    if number.shape != ():
-        raise InvalidArgumentError(f"{field} must be one number, got shape {number.shape}", field=field)
-    return float(number)
 
 
 def unit_vector(vector: object) -> np.ndarray:

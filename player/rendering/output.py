@@ -573,17 +573,10 @@ def mp4_frame_count(path: Path) -> int | None:
             offset, moov = 0, None
             while offset < size:
                 stream.seek(offset)
-                header = stream.read(16)
-                if len(header) < 8:
+                box = _mp4_box(stream.read(16), size - offset)
+                if box is None:
                     return None
-                length, kind = int.from_bytes(header[:4], "big"), header[4:8]
-                start = 8
-                if length == 1:
-                    if len(header) < 16:
-                        return None
-                    length, start = int.from_bytes(header[8:16], "big"), 16
-                if length < start or offset + length > size:
-                    return None
+                length, kind, start = box
                 if kind == b"moov":
                     stream.seek(offset + start)
                     moov = stream.read(length - start)
@@ -595,15 +588,32 @@ def mp4_frame_count(path: Path) -> int | None:
     return _mp4_samples(moov)
 
 
+def _mp4_box(header: bytes, room: int) -> tuple[int, bytes, int] | None:
+    """Length, kind and header size of the MP4 box whose first (up to 16) bytes are ``header``
+    (a 64-bit length where the 32-bit one is 1), or None where it is cut short or its length
+    does not fit in the ``room`` bytes left."""
+    if len(header) < 8:
+        return None
+    length, kind, start = int.from_bytes(header[:4], "big"), header[4:8], 8
+    if length == 1:
+        if len(header) < 16:
+            return None
+        length, start = int.from_bytes(header[8:16], "big"), 16
+    if length < start or length > room:
+        return None
+    return length, kind, start
+
+
 def _mp4_samples(data: bytes) -> int | None:
     """The sample count of the first ``stsz`` box among the boxes ``data`` holds (searching the
     boxes on the way to it, ``_MP4_CONTAINERS``), or None."""
     offset = 0
-    while offset + 8 <= len(data):
-        length, kind = int.from_bytes(data[offset : offset + 4], "big"), data[offset + 4 : offset + 8]
-        if length < 8 or offset + length > len(data):
+    while offset < len(data):
+        box = _mp4_box(data[offset : offset + 16], len(data) - offset)
+        if box is None:
             return None
-        body = data[offset + 8 : offset + length]
+        length, kind, start = box
+        body = data[offset + start : offset + length]
         if kind == b"stsz" and len(body) >= 12:
             return int.from_bytes(body[8:12], "big")
         if kind in _MP4_CONTAINERS:
