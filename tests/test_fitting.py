@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from player import Channel, Clip, InvalidArgumentError, RotationChannel, Sampler, Track, load_clip
 from player.animation.baking import bake_clip, bake_samples, bake_times
 from player.animation.fitting import (
+    between,
     curves,
     detect_cuts,
     fit_clip,
@@ -247,14 +248,14 @@ def test_one_and_two_samples_and_scalars() -> None:
 def test_the_final_verification_splits_spans_until_the_bound_holds(monkeypatch: pytest.MonkeyPatch) -> None:
     """A span fitter that claims every fit is exact: only the check on the finished channel is left."""
 
-    def optimistic(times: np.ndarray, values: np.ndarray, a: int, b: int, target: float) -> SpanFit:
-        fit = fit_vector_span(times, values, a, b, target)
+    def optimistic(times: np.ndarray, values: np.ndarray, a: int, b: int, target: float, between) -> SpanFit:
+        fit = fit_vector_span(times, values, a, b, target, between)
         return SpanFit(fit.tangent_out, fit.tangent_in, 0.0)
 
     def optimistic_rotation(
-        times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float
+        times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float, between
     ) -> SpanFit:
-        fit = fit_rotation_span(times, quaternions, a, b, target)
+        fit = fit_rotation_span(times, quaternions, a, b, target, between)
         return SpanFit(fit.tangent_out, fit.tangent_in, 0.0)
 
     monkeypatch.setattr(curves, "fit_vector_span", optimistic)
@@ -634,7 +635,7 @@ def test_fitted_rotations_stay_on_course_between_samples() -> None:
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), spread=st.floats(1e-6, 1.5))
 def test_slerp_distances_are_angles_to_the_slerp_at_that_instant(seed: int, spread: float) -> None:
-    """``spans.slerp_distances`` (closed form) against ``quaternion.slerp`` at the same
+    """``between.slerp_distances`` (closed form) against ``quaternion.slerp`` at the same
     fractions; 0 on the slerp, at any length and either sign (to 1e-6°)."""
     rng = np.random.default_rng(seed)
     starts = quat.normalize(rng.normal(size=(20, 4)))
@@ -643,9 +644,9 @@ def test_slerp_distances_are_angles_to_the_slerp_at_that_instant(seed: int, spre
     fractions = rng.uniform(0.0, 1.0, 20)
     points = rng.normal(size=(20, 4)) * rng.uniform(0.1, 3.0, (20, 1))
     expected = quat.angle_between(quat.normalize(points), quat.slerp(starts, ends, fractions))
-    np.testing.assert_allclose(spans.slerp_distances(points, starts, ends, fractions), expected, atol=1e-9)
+    np.testing.assert_allclose(between.slerp_distances(points, starts, ends, fractions), expected, atol=1e-9)
     on_slerp = quat.slerp(starts, ends, fractions) * rng.choice([-2.0, 0.5], (20, 1))
-    assert np.degrees(spans.slerp_distances(on_slerp, starts, ends, fractions)).max() < 1e-6
+    assert np.degrees(between.slerp_distances(on_slerp, starts, ends, fractions)).max() < 1e-6
 
 
 @pytest.mark.parametrize("degrees", [5.0, 60.0, 90.0, 170.0])

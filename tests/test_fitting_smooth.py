@@ -35,8 +35,8 @@ from player.animation.fitting import (
     rotation_errors,
     vector_errors,
 )
+from player.animation.fitting.between import Between
 from player.animation.fitting.curves import rotation_fit_errors
-from player.animation.fitting.spans import interval_detours
 from player.animation.fitting.velocities import data_velocities
 from player.maths import quaternion as quat
 
@@ -221,7 +221,9 @@ def test_rotations_stay_within_the_tolerance_between_the_verified_points(smooth:
         times, values = raw_samples(track.channel)
         channel = fitted.track(track.target, track.path).channel
         raw = quat.align_hemisphere(quat.normalize(values))
-        assert np.degrees(interval_detours(channel.evaluate, times, raw, 400)).max() <= 0.5, track.label
+        assert np.degrees(Between(times, raw, rotation=True).detours(channel.evaluate, 400)).max() <= 0.5, (
+            track.label
+        )
 
 
 def test_a_rotation_span_that_strays_from_its_slerp_takes_the_slerps_tangents_and_counts_a_corner() -> None:

@@ -10,9 +10,9 @@ import numpy as np
 from player.animation.baking import bake_samples, bake_times, keep_linear_slopes
 from player.animation.channel import Channel
 from player.animation.clip import ROTATION, Clip, Track
+from player.animation.fitting.between import interval_points
 from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
 from player.animation.fitting.inputs import optional_ratio, positive
-from player.animation.fitting.spans import interval_points
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 from player.maths.numbers import flag
@@ -103,6 +103,12 @@ class FitReport:
             return 0.0
         return math.sqrt(sum(channel.raw_samples * channel.rms_error**2 for channel in chosen) / samples)
 
+    def over_tolerance(self) -> tuple[ChannelFitReport, ...]:
+        """Channels whose error is over their tolerance: only ever between two samples, where
+        one span cannot follow the source (a rotation stepping by less than a cut)."""
+        limits = {UNITS: self.tolerance, DEGREES: self.angle_tolerance}
+        return tuple(channel for channel in self.channels if channel.max_error > limits[channel.unit])
+
     def to_dict(self) -> dict[str, object]:
         """Plain-JSON form: tolerances, channels and totals."""
         totals: dict[str, object] = {
@@ -111,6 +117,7 @@ class FitReport:
             "kept_fraction": self.kept_fraction,
             "cuts": sum(channel.cuts for channel in self.channels),
             "corners": sum(channel.corners for channel in self.channels),
+            "over_tolerance": [channel.label for channel in self.over_tolerance()],
         }
         for unit in (UNITS, DEGREES):
             totals[unit] = {"max_error": self.max_error(unit), "rms_error": self.rms_error(unit)}
@@ -177,6 +184,12 @@ def format_report(report: FitReport) -> str:
         lines.append("  ".join(cells).rstrip())
         if index == 0 or index == len(report.channels):
             lines.append("  ".join("-" * width for width in widths))
+    over = report.over_tolerance()
+    if over:
+        named = ", ".join(f"{channel.label} {channel.max_error:.4g} {channel.unit}" for channel in over)
+        lines.append(
+            f"over the tolerance between two samples, where one span cannot follow the data: {named}"
+        )
     return "\n".join(lines)
 
 
@@ -253,6 +266,8 @@ def fit_clip(
             "post": track.channel.post,
             "cut_ratio": cut_ratio,
             "smooth": smooth,
+            # Between samples the fit follows the source, unless the samples are all of it.
+            "source": None if rate is None and keys_are_samples(track.channel) else track.channel.evaluate,
         }
         try:
             if track.path == ROTATION:

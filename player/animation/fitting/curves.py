@@ -18,10 +18,14 @@ Algorithm (offline, per channel):
    from their slerp takes the slerp's own tangents instead (a corner, counted), so the fit
    still ends.
 3. Verification: the finished ``Channel``/``RotationChannel`` is evaluated at every raw sample
-   time (a rotation also between samples, against the slerp joining them at the same instants,
-   but not across a cut); a span with a sample over the tolerance is split at its worst sample
-   and both halves refitted, until none is (a span of two adjacent samples is exact, or keeps
-   time with the slerp, so this ends).
+   time and between samples, against the data there at the same instants (``between``: the
+   source channel, or the samples played straight; not across a cut); a span over the
+   tolerance is split at its worst sample and both halves refitted, until none is. A span of
+   two adjacent samples is not split: it is exact for samples played straight (the line; the
+   slerp's own tangents keep time with the slerp), and follows a source as closely as one span
+   can (a cubic fitted to the source inside, or a hold for a step), so this ends. Where even
+   that misses the tolerance (a rotation source stepping between two samples, too small a
+   step to be a cut), the error reported is the true one.
 """
 
 from __future__ import annotations
@@ -33,8 +37,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from player.animation.channel import Channel
+from player.animation.fitting.between import DENSE_CHECKS, DENSE_FROM, VERIFY_CHECKS, Between, Source
 from player.animation.fitting.inputs import (
     optional_ratio,
+    optional_source,
     positive,
     sample_times,
     sample_values,
@@ -44,9 +50,7 @@ from player.animation.fitting.spans import (
     SpanFit,
     fit_rotation_span,
     fit_vector_span,
-    fixed_rotation_span,
-    fixed_vector_span,
-    interval_detours,
+    fixed_span,
 )
 from player.animation.fitting.velocities import data_velocities
 from player.animation.rotation_channel import RotationChannel
@@ -77,11 +81,17 @@ class Span:
     fit: SpanFit
     cut: bool = False
 
+    @property
+    def sharp(self) -> bool:
+        """A discontinuity kept sharp: a cut in the data, or a step's hold."""
+        return self.cut or self.fit.step
+
 
 @dataclass(frozen=True)
 class FittedCurve:
-    """A fitted channel with its error at every raw sample, the number of cuts kept sharp, and
-    of corners: inner keys (not at a cut) whose in and out tangents differ."""
+    """A fitted channel with its error at every raw sample (counting the intervals beside it),
+    the number of cuts kept sharp (holds of a step included), and of corners: inner keys (not
+    at a cut) whose in and out tangents differ."""
 
     channel: Channel | RotationChannel
     errors: np.ndarray
@@ -95,7 +105,8 @@ def count_corners(spans: list[Span]) -> int:
     return sum(
         1
         for before, after in itertools.pairwise(spans)
-        if not (before.cut or after.cut) and not np.array_equal(before.fit.tangent_in, after.fit.tangent_out)
+        if not (before.sharp or after.sharp)
+        and not np.array_equal(before.fit.tangent_in, after.fit.tangent_out)
     )
 
 
@@ -167,14 +178,25 @@ def plan_spans(
     return spans
 
 
+def merged_errors(at_samples: np.ndarray, between: np.ndarray) -> np.ndarray:
+    """Each sample's error (S,) with the largest of the intervals beside it (S - 1,)."""
+    errors = at_samples.copy()
+    errors[:-1] = np.maximum(errors[:-1], between)
+    errors[1:] = np.maximum(errors[1:], between)
+    return errors
+
+
 def refine(
     spans: list[Span],
-    errors: np.ndarray,
+    at_samples: np.ndarray,
+    between: np.ndarray,
     tolerance: float,
     fit: SpanFitter,
     target: float,
 ) -> list[Span] | None:
-    """``spans`` with each one over ``tolerance`` split at its worst sample; None when none is over."""
+    """``spans`` with each one over ``tolerance`` (at a sample inside or in an interval between
+    its samples) split at its worst sample; None when none that can be split is over."""
+    errors = merged_errors(at_samples, between)
     refined: list[Span] = []
     changed = False
     for span in spans:
@@ -189,7 +211,7 @@ def refine(
         ]
         changed = True
     if not changed:
-        if np.any(errors > tolerance):
+        if np.any(at_samples > tolerance):
             raise InvalidArgumentError(
                 f"tolerance {tolerance!r} is below what float64 evaluation can hold at the keys",
                 field="tolerance",
@@ -224,16 +246,20 @@ def fit_loop(
     fit: SpanFitter,
     cut_fit: Callable[[int], SpanFit],
     build: Callable[[list[Span]], Channel | RotationChannel],
-    measure: Callable[[Channel | RotationChannel], np.ndarray],
+    measure: Callable[[Channel | RotationChannel], tuple[np.ndarray, np.ndarray]],
 ) -> FittedCurve:
-    """Plan spans, build the channel, verify every raw sample and split failing spans until none fails."""
+    """Plan spans, build the channel, verify every raw sample and the intervals between them
+    (``measure``: errors at the samples and per interval) and split failing spans until none fails."""
     spans = plan_spans(fit, cut_fit, count, cuts, target)
     while True:
         channel = build(spans)
-        errors = measure(channel)
-        refined = refine(spans, errors, tolerance, fit, target)
+        at_samples, between = measure(channel)
+        refined = refine(spans, at_samples, between, tolerance, fit, target)
         if refined is None:
-            return FittedCurve(channel, errors, len(cuts), count_corners(spans))
+            holds = sum(1 for span in spans if span.fit.step and not span.cut)
+            return FittedCurve(
+                channel, merged_errors(at_samples, between), len(cuts) + holds, count_corners(spans)
+            )
         spans = refined
 
 
@@ -252,16 +278,29 @@ def rotation_errors(channel: RotationChannel, times: object, quaternions: object
     return np.degrees(quat.angle_between(channel.evaluate(times), raw))
 
 
-#: Points per interval between samples where a fitted rotation is verified against the arc
-#: joining them (denser than a span fit's own check, ``spans.ARC_CHECKS``).
-VERIFY_CHECKS = 24
-#: An interval whose detour at those points comes within this fraction of the tolerance is
-#: measured again at ``DENSE_CHECKS`` points: between 24 points the true largest detour can lie
-#: 0.1 % higher (0.500009° where 24 points saw 0.4992°), and 240 leave a hundredth of that.
-DENSE_FROM = 0.98
-DENSE_CHECKS = 240
-#: The point counts at which a rotation's detour is measured, near the tolerance.
-DETOUR_CHECKS = (VERIFY_CHECKS, DENSE_CHECKS)
+def fit_errors(
+    channel: Channel | RotationChannel,
+    between: Between,
+    tolerance: float = np.inf,
+    cuts: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``channel``'s distance (units or radians: ``between``'s) from the raw samples (S,), and
+    per interval (S - 1,) the largest from the data between them at the same instants
+    (``VERIFY_CHECKS`` points in each, and ``DENSE_CHECKS`` more where that comes near
+    ``tolerance``), so that a span straying between its samples fails verification and is split
+    there. The intervals of ``cuts`` are not measured (0): a cut steps or eases across on purpose."""
+    times = between.times
+    fitted = np.asarray(channel.evaluate(times), dtype=np.float64).reshape(len(times), -1)
+    at_samples = between.sample_distances(fitted, between.values)
+    if len(times) < 2:
+        return at_samples, np.zeros(0)
+    detour = between.detours(channel.evaluate, VERIFY_CHECKS)
+    if cuts is not None and len(cuts):
+        detour[np.asarray(cuts, dtype=np.int64)] = 0.0
+    near = np.flatnonzero(detour >= DENSE_FROM * tolerance)
+    if len(near):
+        detour[near] = np.maximum(detour[near], between.detours(channel.evaluate, DENSE_CHECKS, near))
+    return at_samples, detour
 
 
 def rotation_fit_errors(
@@ -272,23 +311,10 @@ def rotation_fit_errors(
     cuts: np.ndarray | None = None,
 ) -> np.ndarray:
     """Degrees (S,): each sample's angle to ``channel``, or more where the channel strays further
-    from the slerp to the previous or next sample at the same instants (``VERIFY_CHECKS`` points
-    in each interval, and ``DENSE_CHECKS`` more where that comes near ``tolerance``), so that a
-    span straying between its samples fails verification and is split there. The intervals of
-    ``cuts`` are not measured: a cut eases across its interval on purpose."""
-    errors = rotation_errors(channel, times, raw)
-    if len(times) < 2:
-        return errors
-    detour = np.degrees(interval_detours(channel.evaluate, times, raw, VERIFY_CHECKS))
-    if cuts is not None and len(cuts):
-        detour[np.asarray(cuts, dtype=np.int64)] = 0.0
-    near = np.flatnonzero(detour >= DENSE_FROM * tolerance)
-    if len(near):
-        dense = np.degrees(interval_detours(channel.evaluate, times, raw, DENSE_CHECKS, near))
-        detour[near] = np.maximum(detour[near], dense)
-    errors[:-1] = np.maximum(errors[:-1], detour)
-    errors[1:] = np.maximum(errors[1:], detour)
-    return errors
+    from the slerp to the previous or next sample at the same instants (``fit_errors``, with
+    ``tolerance`` in degrees; ``cuts``' intervals are not measured)."""
+    at_samples, between = fit_errors(channel, Between(times, raw, rotation=True), np.radians(tolerance), cuts)
+    return np.degrees(merged_errors(at_samples, between))
 
 
 def fit_vector_curve(
@@ -300,6 +326,7 @@ def fit_vector_curve(
     pre: str = "constant",
     post: str = "constant",
     smooth: bool = False,
+    source: Source | None = None,
 ) -> FittedCurve:
     """``fit_vector`` with the error at every raw sample and the numbers of cuts and corners."""
     times = sample_times(times)
@@ -307,17 +334,19 @@ def fit_vector_curve(
     tolerance = positive(tolerance, "tolerance")
     cut_ratio = optional_ratio(cut_ratio)
     smooth = flag(smooth, "smooth")
+    source = optional_source(source)
     count, dimension = raw.shape
     cuts = detect_cuts(np.linalg.norm(np.diff(raw, axis=0), axis=1), tolerance, cut_ratio, np.diff(times))
+    between = Between(times, raw, rotation=False, source=source, cuts=cuts)
     if smooth:
         velocities = data_velocities(times, raw, cuts)
 
         def fit(a: int, b: int, target: float) -> SpanFit:
-            return fixed_vector_span(times, raw, velocities, a, b)
+            return fixed_span(times, raw, velocities, a, b, target, between)
     else:
 
         def fit(a: int, b: int, target: float) -> SpanFit:
-            return fit_vector_span(times, raw, a, b, target)
+            return fit_vector_span(times, raw, a, b, target, between)
 
     def build(spans: list[Span]) -> Channel:
         if not spans:
@@ -327,7 +356,7 @@ def fit_vector_curve(
         indices, tangent_in, tangent_out = key_arrays(spans, dimension)
         rule_out = ["fixed"] * len(indices)
         for k, span in enumerate(spans):
-            if span.cut:
+            if span.sharp:
                 rule_out[k] = "step"
         keys = raw[indices]
         return Channel(
@@ -353,7 +382,7 @@ def fit_vector_curve(
         fit,
         hold,
         build,
-        lambda channel: vector_errors(channel, times, raw),
+        lambda channel: fit_errors(channel, between, tolerance, cuts),
     )
 
 
@@ -366,6 +395,7 @@ def fit_rotation_curve(
     pre: str = "constant",
     post: str = "constant",
     smooth: bool = False,
+    source: Source | None = None,
 ) -> FittedCurve:
     """``fit_rotation`` with the angle (degrees) at every raw sample and the numbers of cuts
     and corners."""
@@ -374,18 +404,20 @@ def fit_rotation_curve(
     tolerance = positive(angle_tolerance_degrees, "angle_tolerance")
     cut_ratio = optional_ratio(cut_ratio)
     smooth = flag(smooth, "smooth")
+    source = optional_source(source)
     count = len(times)
+    between = Between(times, raw, rotation=True, source=source)
     steps = np.degrees(quat.angle_between(raw[:-1], raw[1:]))
     cuts = detect_cuts(steps, tolerance, cut_ratio, np.diff(times))
     if smooth:
         velocities = data_velocities(times, raw, cuts)
 
         def fit(a: int, b: int, target: float) -> SpanFit:
-            return fixed_rotation_span(times, raw, velocities, a, b, target, DETOUR_CHECKS)
+            return fixed_span(times, raw, velocities, a, b, target, between)
     else:
 
         def fit(a: int, b: int, target: float) -> SpanFit:
-            return fit_rotation_span(times, raw, a, b, target)
+            return fit_rotation_span(times, raw, a, b, target, between)
 
     def build(spans: list[Span]) -> RotationChannel:
         if not spans:
@@ -415,7 +447,9 @@ def fit_rotation_curve(
         fit,
         ease,
         build,
-        lambda channel: rotation_fit_errors(channel, times, raw, tolerance, cuts),
+        lambda channel: tuple(
+            np.degrees(part) for part in fit_errors(channel, between, np.radians(tolerance), cuts)
+        ),
     )
 
 
@@ -428,15 +462,18 @@ def fit_vector(
     pre: str = "constant",
     post: str = "constant",
     smooth: bool = False,
+    source: Source | None = None,
 ) -> Channel:
     """A ``Channel`` of cubic Hermite keys within ``tolerance`` (Euclidean) of every raw sample.
 
     ``values`` (S,) gives a scalar channel, (S, D) a vector one; keys are a subset of the
     sample times (the first and last always) with ``fixed`` in/out tangents. ``cut_ratio=None``
     turns cut detection off; ``smooth=True`` gives each key one tangent (C1 but at cuts).
+    Between samples the curve follows ``source`` (times → values: the channel the samples came
+    from), or by default the straight line joining them.
     """
     return fit_vector_curve(
-        times, values, tolerance, cut_ratio=cut_ratio, pre=pre, post=post, smooth=smooth
+        times, values, tolerance, cut_ratio=cut_ratio, pre=pre, post=post, smooth=smooth, source=source
     ).channel
 
 
@@ -449,13 +486,23 @@ def fit_rotation(
     pre: str = "constant",
     post: str = "constant",
     smooth: bool = False,
+    source: Source | None = None,
 ) -> RotationChannel:
     """A ``cubic`` ``RotationChannel`` within ``angle_tolerance_degrees`` of every raw rotation.
 
     ``quaternions`` (S, 4), x, y, z, w, are normalized and hemisphere-aligned first; the bound
     is the true angle between the normalized fitted and the raw rotation. ``smooth=True`` gives
     each key one tangent (C1 but at cuts and the corners ``FittedCurve.corners`` counts).
+    Between samples the curve follows ``source`` (times → unit quaternions: the channel the
+    samples came from), or by default the slerp joining them.
     """
     return fit_rotation_curve(
-        times, quaternions, angle_tolerance_degrees, cut_ratio=cut_ratio, pre=pre, post=post, smooth=smooth
+        times,
+        quaternions,
+        angle_tolerance_degrees,
+        cut_ratio=cut_ratio,
+        pre=pre,
+        post=post,
+        smooth=smooth,
+        source=source,
     ).channel

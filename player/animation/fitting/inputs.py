@@ -79,3 +79,12 @@ def optional_ratio(value: object, field: str = "cut_ratio") -> float | None:
     if number <= 1.0:
         raise InvalidArgumentError(f"{field} must be > 1 (or None), got {value!r}", field=field)
     return number
+
+
+def optional_source(value: object, field: str = "source") -> object:
+    """``None`` (the samples played straight between them) or a callable: times → values."""
+    if value is not None and not callable(value):
+        raise InvalidArgumentError(
+            f"{field} must be a function of times (a channel's evaluate) or None, got {value!r}", field=field
+        )
+    return value

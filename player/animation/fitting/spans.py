@@ -6,7 +6,8 @@ linear in the tangents ``m0, m1``: a 2×2 normal system shared by every componen
 reweighting steps (weights grow with the error) then move the least-squares answer towards the
 minimax one, which is what a max-error bound rewards. Rotations are fitted on the 4 quaternion
 components, but only the part of the residual across the unit sphere counts (normalization
-removes the radial part), which makes an 8×8 system; errors are the true angles.
+removes the radial part), which makes an 8×8 system; errors are the true angles. A span's
+error also counts how far it strays from the data between its samples (``between``).
 """
 
 from __future__ import annotations
@@ -16,12 +17,23 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from player.animation.fitting.between import (
+    ADJACENT_CHECKS,
+    ARC_CHECKS,
+    Between,
+    arc_axes,
+    hermite_basis,
+    quaternion_angles,
+    row_lengths,
+)
 from player.errors import InvalidArgumentError
 
 #: Lawson reweighting steps after the least-squares solution (each one is a weighted solve).
 LAWSON_STEPS = 8
 #: A least-squares max error above this multiple of the target is not worth reweighting.
 LAWSON_REACH = 2.0
+#: Tangents and error of span [a, b] of ``times``/``values`` within a target: (times, values, a, b, target).
+SpanFitter = Callable[[np.ndarray, np.ndarray, int, int, float], "SpanFit"]
 #: Relative Tikhonov weight pulling the tangents towards the chord, used only when the 2×2
 #: system is (nearly) singular (interior samples bunched at one end).
 RIDGE = 1e-10
@@ -29,24 +41,21 @@ RIDGE = 1e-10
 
 @dataclass(frozen=True)
 class SpanFit:
-    """Tangents of one fitted span in value per second, and its max error at the raw samples."""
+    """Tangents of one fitted span in value per second, its max error at the raw samples and
+    between them, and whether it holds its first value until its last sample (``step``: where
+    the data between two samples is a step's hold)."""
 
     tangent_out: np.ndarray
     tangent_in: np.ndarray
     max_error: float
-
-
-def hermite_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The Hermite basis ``h00, h01, h10, h11`` at ``u`` (weights of p0, p1, m0, m1)."""
-    u2 = u * u
-    u3 = u2 * u
-    return 2.0 * u3 - 3.0 * u2 + 1.0, 3.0 * u2 - 2.0 * u3, u3 - 2.0 * u2 + u, u3 - u2
+    step: bool = False
 
 
 class _Span:
     """The interior samples of span [a, b] with the parts of the curve that do not depend on m."""
 
     def __init__(self, times: np.ndarray, values: np.ndarray, a: int, b: int) -> None:
+        self.a, self.b, self.start = a, b, times[a]
         self.duration = times[b] - times[a]
         self.p0, self.p1 = values[a], values[b]
         self.chord = self.p1 - self.p0
@@ -60,6 +69,15 @@ class _Span:
         """The span's values at the interior samples for u-space tangents ``m`` (2, D)."""
         return self.fixed + self.basis @ m
 
+    def at_times(self, m: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """The span's curve for u-space tangents ``m`` (2, D) as a function of time."""
+
+        def curve(at: np.ndarray) -> np.ndarray:
+            h00, h01, h10, h11 = hermite_basis((at - self.start) / self.duration)
+            return h00[:, None] * self.p0 + h01[:, None] * self.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
+
+        return curve
+
     def least_squares(self, weights: np.ndarray) -> np.ndarray:
         """Tangents (2, D) minimizing the weighted squared distance to the samples."""
         weighted = self.basis * weights[:, None]
@@ -70,6 +88,10 @@ class _Span:
             return np.linalg.solve(normal, rhs)
         ridge = RIDGE * trace
         return np.linalg.solve(normal + ridge * np.eye(2), rhs + ridge * self.chord)
+
+    def u_tangents(self, fit: SpanFit) -> np.ndarray:
+        """``fit``'s tangents in u space (2, D), as ``curve`` takes them."""
+        return np.stack([fit.tangent_out, fit.tangent_in]) * self.duration
 
     def result(self, m: np.ndarray, error: float) -> SpanFit:
         """``SpanFit`` of u-space tangents ``m``: scaled to value per second."""
@@ -103,48 +125,104 @@ def lawson_weights(weights: np.ndarray, errors: np.ndarray) -> np.ndarray:
     return updated / total if total > 0.0 else weights
 
 
-def fit_vector_span(times: np.ndarray, values: np.ndarray, a: int, b: int, target: float) -> SpanFit:
-    """Tangents of span [a, b] of (S, D) ``values`` and its max Euclidean error.
+def fit_vector_span(
+    times: np.ndarray, values: np.ndarray, a: int, b: int, target: float, between: Between | None = None
+) -> SpanFit:
+    """Tangents of span [a, b] of (S, D) ``values`` and its max Euclidean error, at the samples
+    inside and between all of its samples (``span_detour``; ``between`` default: the samples
+    played straight).
 
     Least squares first; Lawson steps follow while the error is above ``target`` but within
-    reach of it, keeping the best tangents seen.
+    reach of it, keeping the best tangents seen (three samples: ``short_span``; two:
+    ``adjacent_vector_span``). Following a source, a hold of the first value until the last
+    sample (``SpanFit.step``) is taken where no curve meets ``target`` and it is closer: a
+    stepped source holds.
     """
+    between = Between(times, values, rotation=False) if between is None else between
     span = _Span(times, values, a, b)
     if b - a < 2:
-        return span.linear()
-    if b - a == 2:
-        m = span.quadratic()
-        return span.result(m, row_lengths(span.curve(m) - span.samples).max())
+        fit = adjacent_vector_span(span, between, target)
+    elif b - a == 2:
+        fit = short_span(span, fit_vector_span, between, target)
+    else:
+        fit = least_squares_vector_span(span, between, target)
+    if between.source is None or fit.max_error <= target:
+        return fit
+    held = held_span(span, between)
+    return held if held.max_error < fit.max_error else fit
+
+
+def least_squares_vector_span(span: _Span, between: Between, target: float) -> SpanFit:
+    """``fit_vector_span``'s least squares and Lawson steps for a span with two or more samples inside."""
     weights = np.full(len(span.samples), 1.0 / len(span.samples))
     best_m, best_error = None, np.inf
     for step in range(LAWSON_STEPS + 1):
         m = span.least_squares(weights)
         errors = row_lengths(span.curve(m) - span.samples)
-        worst = errors.max()
+        worst = max(errors.max(), span_detour(span, m, between))
         if worst < best_error:
             best_m, best_error = m, worst
         if best_error <= target or (step == 0 and worst > LAWSON_REACH * target) or worst == 0.0:
             break
         weights = lawson_weights(weights, errors)
     if best_m is None:  # every error was NaN: arithmetic gone wrong, never a fit to return
-        raise InvalidArgumentError(f"samples {a}..{b} cannot be fitted: the fit's errors are not finite")
+        raise InvalidArgumentError(
+            f"samples {span.a}..{span.b} cannot be fitted: the fit's errors are not finite"
+        )
     return span.result(best_m, best_error)
 
 
-def row_lengths(vectors: np.ndarray, keepdims: bool = False) -> np.ndarray:
-    """Euclidean length of each row: ``np.linalg.norm(vectors, axis=1)`` to the bit, without
-    its Python overhead (called a million times in a long capture's fit, that was 15 %)."""
-    return np.sqrt(np.add.reduce(vectors * vectors, axis=1, keepdims=keepdims))
+def held_span(span: _Span, between: Between) -> SpanFit:
+    """The span holding its first value until its last sample (a ``step`` out rule), with its
+    largest distance from the samples inside and the data between them."""
+    data = np.concatenate([span.samples, between.checks[span.a : span.b].reshape(-1, span.p0.shape[0])])
+    zero = np.zeros_like(span.chord)
+    return SpanFit(zero, zero.copy(), float(row_lengths(data - span.p0).max()), step=True)
 
 
-def quaternion_angles(curve: np.ndarray, samples: np.ndarray) -> np.ndarray:
-    """Angle (radians) between normalized curve points (n, 4) and unit samples; π where |curve| = 0."""
-    lengths = row_lengths(curve, keepdims=True)
-    unit = curve / np.where(lengths == 0.0, 1.0, lengths)
-    diff = row_lengths(unit - samples)
-    summ = row_lengths(unit + samples)
-    angles = 4.0 * np.arctan2(np.minimum(diff, summ), np.maximum(diff, summ))
-    return np.where(lengths[:, 0] == 0.0, np.pi, angles)
+def adjacent_vector_span(span: _Span, between: Between, target: float) -> SpanFit:
+    """The two-sample ``span`` closest to the data between its samples: the straight line
+    (exact for samples played straight), or, following a source, the closer of the line and a
+    cubic fitted to the data inside (an authored curve bends between its samples)."""
+    line = span.linear()
+    if between.source is None:
+        return line
+    return closest(span, (line, dense_fit(fit_vector_span, between, span.a, span.b, target)), between)
+
+
+def span_error(span: _Span, m: np.ndarray, between: Between) -> float:
+    """The span's largest error for u-space tangents ``m``: at its samples inside and between
+    all of its samples (``span_detour``; a span of two samples, which the verification cannot
+    split, at each of ``ADJACENT_CHECKS``' point counts)."""
+    if not len(span.samples):
+        return max(span_detour(span, m, between, count) for count in ADJACENT_CHECKS)
+    inside = between.sample_distances(span.curve(m), span.samples).max() if len(span.samples) else 0.0
+    return max(float(inside), span_detour(span, m, between))
+
+
+def closest(span: _Span, fits: tuple[SpanFit, ...], between: Between, *others: SpanFit) -> SpanFit:
+    """Of ``fits`` (tangents for ``span``, each measured here: ``span_error``) and ``others``
+    (measured already), the one with the smallest error."""
+    measured = [replace(fit, max_error=span_error(span, span.u_tangents(fit), between)) for fit in fits]
+    return min([*measured, *others], key=lambda fit: fit.max_error)
+
+
+def dense_fit(fitter: SpanFitter, between: Between, a: int, b: int, target: float) -> SpanFit:
+    """``fitter``'s tangents for span [a, b] fitted to its samples and the data between them
+    (``Between.span_samples``): where a short span's few samples do not say how a source bends."""
+    times, values = between.span_samples(a, b)
+    return fitter(times, values, 0, len(times) - 1, target)
+
+
+def short_span(span: _Span, fitter: SpanFitter, between: Between, target: float) -> SpanFit:
+    """A span of three samples: the parabola through them (``_Span.quadratic``), or, following a
+    source, the closer of it and ``dense_fit``'s (a cubic source is a cubic between any two of
+    its samples, which the parabola is not: the fit stopped at two-sample spans)."""
+    m = span.quadratic()
+    parabola = span.result(m, span_error(span, m, between))
+    if between.source is None:
+        return parabola
+    return closest(span, (dense_fit(fitter, between, span.a, span.b, target),), between, parabola)
 
 
 def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarray) -> np.ndarray:
@@ -169,109 +247,59 @@ def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarra
     return solution.reshape(2, 4)
 
 
-#: Points per interval between consecutive samples where a span's fit measures its distance to
-#: the slerp joining them (evenly spaced inside the interval, the midpoint among them).
-ARC_CHECKS = 9
-
-
-def interval_points(times: np.ndarray, count: int) -> np.ndarray:
-    """``count`` evenly spaced points inside each interval of the increasing ``times``, in order:
-    ((len(times) - 1) * count,)."""
-    fractions = np.arange(1, count + 1) / (count + 1)
-    return (times[:-1, None] + np.diff(times)[:, None] * fractions).reshape(-1)
-
-
-def slerp_distances(
-    points: np.ndarray, starts: np.ndarray, ends: np.ndarray, fractions: np.ndarray
-) -> np.ndarray:
-    """Angle (radians) of each rotation ``points`` (n, 4; any length, 0 counts as π) from the
-    slerp from unit ``starts`` to unit ``ends`` (n, 4, sign-aligned) at ``fractions`` (n,) of
-    the way: where a channel playing straight from one sample to the next is at that instant.
-
-    The slerp turns ``starts`` towards the unit quaternion at right angles to it in the keys'
-    plane; q and -q are the same rotation (``quaternion_angles``). Closed form."""
-    normal, arc = _arc_axes(starts, ends)
-    along = fractions * arc
-    return quaternion_angles(points, np.cos(along)[:, None] * starts + np.sin(along)[:, None] * normal)
-
-
-def _arc_axes(starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The unit quaternion at right angles to each unit ``starts`` in its plane with ``ends``
-    (sign-aligned), and the angle between them (0, with a zero axis, where they are one)."""
-    cos_arc = np.clip(np.add.reduce(starts * ends, axis=-1), -1.0, 1.0)
-    normal = ends - cos_arc[..., None] * starts
-    normal_length = row_lengths(normal.reshape(-1, 4)).reshape(cos_arc.shape)
-    flat = normal_length < 1e-12  # the samples are one rotation
-    normal = normal / np.where(flat, 1.0, normal_length)[..., None]
-    return np.where(flat[..., None], 0.0, normal), np.where(flat, 0.0, np.arctan2(normal_length, cos_arc))
-
-
-def detour_angle(span: _Span, m: np.ndarray, checks: int = ARC_CHECKS) -> float:
-    """How far (radians) the normalized curve strays from the slerps joining consecutive
-    samples, at the same instants (``checks`` points inside each interval). The component-wise
-    cubic can pass near zero length between two samples it fits and swing round there (72° off
-    between two walk samples fitted within 0.5°), or keep to the arc but lead or lag along it
-    (2.26° at 0.5°); counting this in the span's error keeps the tolerance between samples too."""
-    ends = np.concatenate([[0.0], span.u, [1.0]])
-    points = np.concatenate([span.p0[None], span.samples, span.p1[None]])
-
-    def curve(u: np.ndarray) -> np.ndarray:
-        h00, h01, h10, h11 = hermite_basis(u)
-        return h00[:, None] * span.p0 + h01[:, None] * span.p1 + h10[:, None] * m[0] + h11[:, None] * m[1]
-
-    return float(interval_detours(curve, ends, points, checks).max())
-
-
-def interval_detours(
-    curve: Callable[[np.ndarray], np.ndarray],
-    times: np.ndarray,
-    points: np.ndarray,
-    count: int,
-    intervals: np.ndarray | None = None,
-) -> np.ndarray:
-    """Radians, per interval between samples ``points`` (at ``times``; only ``intervals``, the
-    indices of their first samples, when given): how far ``curve`` (rotations at given times)
-    strays from the slerp joining them at the same instants, at ``count`` points
-    (``interval_points``'s)."""
-    first = np.arange(len(times) - 1) if intervals is None else np.asarray(intervals, dtype=np.int64)
-    fractions = np.arange(1, count + 1) / (count + 1)
-    at = (times[first, None] + (times[first + 1] - times[first])[:, None] * fractions).reshape(-1)
-    starts = np.repeat(points[first], count, axis=0)
-    finishes = np.repeat(points[first + 1], count, axis=0)
-    distances = slerp_distances(curve(at), starts, finishes, np.tile(fractions, len(first)))
-    return distances.reshape(len(first), count).max(axis=1)
+def span_detour(span: _Span, m: np.ndarray, between: Between, count: int = ARC_CHECKS) -> float:
+    """How far the span's curve (u-space tangents ``m``) strays from the data between its
+    samples (``between``, at ``count`` points inside each interval, at the same instants). A
+    vector cubic can bulge between samples it fits (three times the tolerance on a 30 fps
+    capture's hips); the component-wise rotation cubic can pass near zero length between two
+    samples and swing round there (72° off between two walk samples fitted within 0.5°), or keep
+    to the arc but lead or lag along it (2.26° at 0.5°): counting this in the span's error keeps
+    the tolerance between samples too."""
+    return float(between.detours(span.at_times(m), count, np.arange(span.a, span.b)).max())
 
 
 def slerp_span(span: _Span) -> SpanFit:
     """A span of two samples as the cubic whose end tangents are the slerp's: it keeps time
     with the slerp between them (within 0.0013° over 60°, 0.01° over 90°) where the chord's
     (the normalized straight line) led and lagged (0.27°, 0.92°)."""
-    normal, arc = _arc_axes(span.p0, span.p1)
+    normal, arc = arc_axes(span.p0, span.p1)
     start = arc * normal
     end = arc * (np.cos(arc) * normal - np.sin(arc) * span.p0)
     return span.result(np.stack([start, end]), 0.0)
 
 
-def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float) -> SpanFit:
+def adjacent_rotation_span(span: _Span, between: Between, target: float) -> SpanFit:
+    """The two-sample ``span`` closest to the data between its samples: the slerp's own
+    tangents (``slerp_span``: the samples played straight), or, following a source, the closer
+    of those and a cubic fitted to the source inside the interval."""
+    slerp = slerp_span(span)
+    if between.source is None:
+        return slerp
+    return closest(span, (slerp, dense_fit(fit_rotation_span, between, span.a, span.b, target)), between)
+
+
+def fit_rotation_span(
+    times: np.ndarray, quaternions: np.ndarray, a: int, b: int, target: float, between: Between | None = None
+) -> SpanFit:
     """Cubic (component-wise Hermite, normalized) tangents of span [a, b] and its max angle (radians).
 
     ``quaternions`` are unit and hemisphere-aligned. Plain least squares on the 4 components
     seeds a projected least squares (weights 1/|h|², so the error is the normalized one),
     then Lawson steps as for vectors; the best tangents seen are kept. A span's error is the
-    largest of its angles at the samples and its detour between them (``detour_angle``).
+    largest of its angles at the samples and its detour from the data between them
+    (``span_detour``; ``between`` default: the slerps joining the samples).
     """
+    between = Between(times, quaternions, rotation=True) if between is None else between
     span = _Span(times, quaternions, a, b)
     if b - a < 2:
-        return slerp_span(span)
+        return adjacent_rotation_span(span, between, target)
     if b - a == 2:
-        m = span.quadratic()
-        error = max(quaternion_angles(span.curve(m), span.samples).max(), detour_angle(span, m))
-        return span.result(m, error)
+        return short_span(span, fit_rotation_span, between, target)
     count = len(span.samples)
     m = span.least_squares(np.full(count, 1.0 / count))
     curve = span.curve(m)
     errors = quaternion_angles(curve, span.samples)
-    best_m, best_error = m, max(errors.max(), detour_angle(span, m))
+    best_m, best_error = m, max(errors.max(), span_detour(span, m, between))
     if best_error <= target:
         return span.result(best_m, best_error)
     anchor = m
@@ -281,7 +309,7 @@ def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int
         m = _projected_least_squares(span, lawson / lengths_squared, anchor)
         curve = span.curve(m)
         errors = quaternion_angles(curve, span.samples)
-        worst = max(errors.max(), detour_angle(span, m))
+        worst = max(errors.max(), span_detour(span, m, between))
         if worst < best_error:
             best_m, best_error = m, worst
         if best_error <= target or worst == 0.0 or (step == 0 and worst > LAWSON_REACH * target):
@@ -290,42 +318,28 @@ def fit_rotation_span(times: np.ndarray, quaternions: np.ndarray, a: int, b: int
     return span.result(best_m, best_error)
 
 
-def fixed_vector_span(
-    times: np.ndarray, values: np.ndarray, velocities: np.ndarray, a: int, b: int
-) -> SpanFit:
-    """Span [a, b] with the given tangents (``velocities`` at its keys, value per second) and
-    its max Euclidean error at the samples inside: a smooth fit's span, where nothing is free."""
-    span = _Span(times, values, a, b)
-    fit = SpanFit(velocities[a], velocities[b], 0.0)
-    if b - a < 2:
-        return fit
-    m = np.stack([velocities[a], velocities[b]]) * span.duration
-    return replace(fit, max_error=float(row_lengths(span.curve(m) - span.samples).max()))
-
-
-def fixed_rotation_span(
+def fixed_span(
     times: np.ndarray,
-    quaternions: np.ndarray,
+    values: np.ndarray,
     velocities: np.ndarray,
     a: int,
     b: int,
     target: float,
-    adjacent_checks: tuple[int, ...],
+    between: Between,
 ) -> SpanFit:
-    """Span [a, b] of a smooth rotation fit with the given component tangents, and its max angle.
+    """Span [a, b] of a smooth fit with the given tangents (``velocities`` at its keys, value per
+    second; rotations: per component) and its max error, at the samples inside and between all
+    of its samples (distances and data: ``between``'s): nothing is free.
 
-    The error counts the detour between samples, as ``fit_rotation_span``'s does. A span of two
-    adjacent samples whose detour is over ``target`` (its largest at each of the
-    ``adjacent_checks`` point counts, those of the final verification) gives up the shared
-    tangents for the slerp's (``slerp_span``), which keep time with it: the one place a smooth
-    fit keeps a corner, so that every fit ends.
+    A span of two adjacent samples whose detour is over ``target`` (``span_error``) gives up the shared
+    tangents for the default fit's two-sample span (``fit_vector_span``, ``fit_rotation_span``),
+    which follows the data there: the one place a smooth fit keeps
+    a corner, so that every fit ends.
     """
-    span = _Span(times, quaternions, a, b)
+    span = _Span(times, values, a, b)
     m = np.stack([velocities[a], velocities[b]]) * span.duration
-    if b - a < 2:
-        error = max(detour_angle(span, m, checks) for checks in adjacent_checks)
-        if error > target:
-            return slerp_span(span)
-    else:
-        error = max(quaternion_angles(span.curve(m), span.samples).max(), detour_angle(span, m))
-    return SpanFit(velocities[a], velocities[b], error)  # as given: m / duration would round
+    error = span_error(span, m, between)
+    if b - a < 2 and error > target:
+        fitter = fit_rotation_span if between.rotation else fit_vector_span
+        return fitter(times, values, a, b, target, between)
+    return SpanFit(velocities[a], velocities[b], float(error))  # as given: m / duration would round

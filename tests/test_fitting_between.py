@@ -1,0 +1,212 @@
+"""Fitting between samples: a fitted curve follows the data between its raw samples too (the
+source channel of an authored curve, the band between a capture played straight and played
+smoothly, the slerp for rotations), and the report says how far it is off there."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import player
+from player import Channel, Clip, InvalidArgumentError, RotationChannel, Track
+from player.animation.fitting import fit_clip, fit_rotation, fit_vector, format_report, raw_samples
+from player.animation.fitting.velocities import data_velocities
+from player.maths import quaternion as quat
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+NODES = SAMPLES / "asset-generator" / "Animation_Node"
+
+
+def dense_errors(source: Clip, fitted: Clip, count: int = 20001) -> dict[str, float]:
+    """Each track's largest distance (units or degrees) between source and fit over its range."""
+    errors = {}
+    for track in source.tracks:
+        channel = track.channel
+        t = np.linspace(channel.start, channel.end, count)
+        fit = fitted.track(track.target, track.path).channel
+        want, got = (np.asarray(c.evaluate(t)).reshape(count, -1) for c in (channel, fit))
+        if track.path == "rotation":
+            errors[track.label] = float(np.degrees(quat.angle_between(want, got)).max())
+        else:
+            errors[track.label] = float(np.linalg.norm(want - got, axis=1).max())
+    return errors
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+@pytest.mark.parametrize("tolerance", [0.5, 0.05, 0.005])
+@pytest.mark.parametrize("number", range(6))
+def test_authored_curves_are_followed_between_their_samples_and_reported_truly(
+    number: int, tolerance: float, smooth: bool
+) -> None:
+    """The glTF Asset Generator's node animations (linear, step, cubic spline; translation,
+    rotation, scale), fitted at each tolerance: the fit stays within it of the source anywhere
+    in its range, and the report's error is the true one. Between the 8 points sampled inside
+    each source span, a cubic rotation source had been 0.68° off a 0.05° fit that reported
+    0.0001°, and a stepped translation 0.099 off a 0.05 fit that reported 0.045."""
+    model = player.load_model(NODES / f"Animation_Node_0{number}.gltf")
+    source = model.clip()
+    fitted, report = fit_clip(source, tolerance, tolerance, smooth=smooth)
+    truth = dense_errors(source, fitted)
+    for channel in report.channels:
+        assert truth[channel.label] <= tolerance * 1.001, channel.label
+        assert channel.max_error >= 0.98 * truth[channel.label] - 1e-9, channel.label  # not flattering
+    assert report.over_tolerance() == () and report.to_dict()["totals"]["over_tolerance"] == []
+
+
+def test_a_cubic_rotation_source_is_fitted_with_its_own_keys() -> None:
+    """Animation_Node_05 (a CUBICSPLINE rotation with 5 keys): between any two of its samples
+    the source is a cubic, which a short span fitted to the source there follows. Held to the
+    slerps between its samples instead, the fit took 35 keys and was 0.68° off the source."""
+    source = player.load_model(NODES / "Animation_Node_05.gltf").clip()
+    fitted, _ = fit_clip(source, 0.05, 0.05)
+    assert fitted.tracks[0].channel.key_count == source.tracks[0].channel.key_count == 5
+    assert dense_errors(source, fitted)[source.tracks[0].label] < 0.001
+
+
+def test_a_stepped_source_is_fitted_as_holds() -> None:
+    """Animation_Node_03 (a STEP translation, jumps too small at 0.05 to be cuts): each span
+    holds its value until the next key (``step`` out rule) exactly, as the source does; a
+    ramp across the last interval before each jump had missed the hold by the whole jump."""
+    source = player.load_model(NODES / "Animation_Node_03.gltf").clip()
+    fitted, report = fit_clip(source, 0.05, 0.05)
+    channel = fitted.tracks[0].channel
+    assert channel.key_count == source.tracks[0].channel.key_count == 5
+    assert list(channel.rule_out[:-1]) == ["step"] * 4
+    assert report.channels[0].cuts == 4  # the holds are discontinuities kept sharp
+    assert dense_errors(source, fitted)[source.tracks[0].label] == 0.0
+
+
+def segment_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Oracle: distance from each point to the segment from ``starts`` to ``ends`` (by projection)."""
+    out = np.empty(len(points))
+    for i, (p, a, b) in enumerate(zip(points, starts, ends, strict=True)):
+        d = b - a
+        s = 0.0 if not d.any() else float(np.clip(np.dot(p - a, d) / np.dot(d, d), 0.0, 1.0))
+        out[i] = np.linalg.norm(p - (a + s * d))
+    return out
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_a_captures_positions_stay_within_the_tolerance_between_samples(smooth: bool) -> None:
+    """test_freebvh's hips at 30 fps and 0.05 units: between two samples the fit stays within the
+    tolerance of the band between the samples played straight (as the capture plays) and
+    played smoothly (the cubic through them with the data's velocities). It had bulged 0.104
+    beyond both (0.15 off the straight line) while the report said 0.0496."""
+    clip = player.load_model(SAMPLES / "bvh" / "test_freebvh.bvh").clip()
+    hips = next(track for track in clip.tracks if track.path == "translation")
+    times, values = raw_samples(hips.channel)
+    fitted, report = fit_clip(Clip("hips", [hips]), 0.05, 0.5, smooth=smooth)
+    fractions = np.linspace(0.0, 1.0, 52)[1:-1]
+    inside = (times[:-1, None] + np.diff(times)[:, None] * fractions).reshape(-1)
+    straight = np.stack([np.interp(inside, times, values[:, axis]) for axis in range(3)], axis=1)
+    velocities = data_velocities(times, values, np.zeros(0, dtype=np.int64))
+    smoothly = Channel(
+        times, values, rule_in="fixed", rule_out="fixed", tangent_in=velocities, tangent_out=velocities
+    )
+    band = segment_distances(
+        np.asarray(fitted.tracks[0].channel.evaluate(inside)), straight, np.asarray(smoothly.evaluate(inside))
+    )
+    assert band.max() <= 0.05 + 1e-9
+    assert report.channels[0].max_error <= 0.05
+
+
+def test_a_sampled_cubic_is_not_held_to_the_lines_between_its_samples() -> None:
+    """400 samples of a cubic at 1e-6: the cubic itself is within the band (it is the smooth
+    reading), so two keys still do; held to the straight lines alone it took all 400."""
+    times = np.linspace(-1.0, 2.0, 400)
+    values = 0.7 * times**3 - 2.0 * times**2 + 1.5 * times + 0.3
+    channel = fit_vector(times, values, 1e-6)
+    assert channel.key_count == 2
+
+
+def test_a_rotation_step_too_small_for_a_cut_is_reported_over_the_tolerance() -> None:
+    """A STEP rotation turning 1° at a time (a cut needs 4 tolerances): a cubic rotation
+    channel has no hold, so between the sample before each jump and the jump the fit cannot
+    follow. The samples themselves stay within the tolerance, and the report says where the
+    fit is off and by how much (it had said every rotation was within it)."""
+    angles = np.radians([0.0, 1.0, 2.0, 3.0, 1.5])
+    keys = quat.from_axis_angle([0.0, 1.0, 0.0], angles)
+    source = Clip(
+        "steps", [Track("a", "rotation", RotationChannel(np.arange(5.0), keys, interpolation="step"))]
+    )
+    fitted, report = fit_clip(source, 0.05, 0.5)
+    truth = dense_errors(source, fitted, 40001)["a.rotation"]
+    assert truth > 0.5 and report.over_tolerance() == report.channels
+    assert 0.95 * truth <= report.channels[0].max_error <= truth + 1e-9
+    assert "over the tolerance between two samples" in format_report(report)
+    assert report.to_dict()["totals"]["over_tolerance"] == ["a.rotation"]
+    times, values = raw_samples(source.tracks[0].channel)
+    at_samples = quat.angle_between(fitted.tracks[0].channel.evaluate(times), values)
+    assert np.degrees(at_samples).max() <= 0.5
+
+
+def test_fit_vector_and_fit_rotation_follow_a_given_source() -> None:
+    """``source=``: between the samples the fit follows it (here a sine sampled at 5 points,
+    the line between them 0.2 off it), not the samples' own readings."""
+    times = np.linspace(0.0, np.pi, 5)
+    channel = fit_vector(times, np.sin(times), 0.001, source=np.sin)
+    t = np.linspace(0.0, np.pi, 10001)
+    assert np.abs(channel.evaluate(t) - np.sin(t)).max() <= 0.001 * 1.001
+    unguided = fit_vector(times, np.sin(times), 0.001)
+    assert np.abs(unguided.evaluate(t) - np.sin(t)).max() > 0.001  # the samples alone say less
+
+    def turning(at: np.ndarray) -> np.ndarray:
+        return quat.from_axis_angle([0.0, 0.0, 1.0], 2.0 * np.sin(at))
+
+    rotation = fit_rotation(times, turning(times), 0.01, source=turning)
+    assert np.degrees(quat.angle_between(rotation.evaluate(t), turning(t))).max() <= 0.01 * 1.001
+
+
+@pytest.mark.parametrize(
+    ("source", "says"),
+    [
+        (3.0, "must be a function"),
+        (lambda at: np.zeros((len(at), 2)), "must give"),
+        (lambda at: np.full(len(at), np.nan), "not finite"),
+        (lambda at: "text", "no numbers"),
+    ],
+)
+def test_a_bad_source_is_refused_by_name(source: object, says: str) -> None:
+    with pytest.raises(InvalidArgumentError, match=says) as raised:
+        fit_vector([0.0, 1.0, 2.0], [0.0, 1.0, 0.0], 0.1, source=source)
+    assert raised.value.field == "source"
+
+
+def test_a_rotation_source_of_zero_quaternions_is_refused_by_name() -> None:
+    with pytest.raises(InvalidArgumentError, match="zero length") as raised:
+        fit_rotation([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 0, 1]], 0.1, source=lambda at: np.zeros((len(at), 4)))
+    assert raised.value.field == "source"
+
+
+def test_the_cli_reports_channels_over_the_tolerance(tmp_path: Path) -> None:
+    """``player fit --json`` lists them (``totals.over_tolerance``), and its table says so."""
+    angles = np.radians([0.0, 1.0, 2.0, 3.0, 1.5])
+    keys = quat.from_axis_angle([0.0, 1.0, 0.0], angles)
+    clip = Clip(
+        "steps", [Track("a", "rotation", RotationChannel(np.arange(5.0), keys, interpolation="step"))]
+    )
+    path = tmp_path / "steps.clip.json"
+    player.save_clip(clip, path)
+    out = tmp_path / "fit.clip.json"
+    table = subprocess.run(
+        [sys.executable, "-m", "player", "fit", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert (
+        "over the tolerance between two samples, where one span cannot follow the data: a.rotation"
+        in table.stdout
+    )
+    listed = subprocess.run(
+        [sys.executable, "-m", "player", "fit", str(path), "--out", str(out), "--json", "--force"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert json.loads(listed.stdout)["totals"]["over_tolerance"] == ["a.rotation"]
