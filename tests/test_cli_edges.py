@@ -292,6 +292,8 @@ def test_model_clips_repeat_by_default_and_hold_with_loop_clip(
     assert stage_from_file(None).loop == "clip"  # the robots' authored cycle_offset walk
     assert crowd_stage(FOX, [], 2).loop == "repeat"
     assert crowd_stage(None, [], 2).loop == "clip"
+    still = SAMPLES / "gltf" / "Box" / "glTF-Binary" / "Box.glb"  # no animation: play and view agree
+    assert stage_from_file(still).loop == crowd_stage(still, [], 1, clips_in_turn=True).loop == "repeat"
     with pytest.raises(InvalidArgumentError):
         stage_from_file(BVH, loop="sideways")
 

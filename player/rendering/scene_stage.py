@@ -215,7 +215,7 @@ def crowd_stage(
     it to by then is taken off, ``root_motion``), so walkers in a lane, at one speed, keep their
     distance; random offsets and speeds per character had walkers start up to 3 units ahead and
     walk into each other. ``loop`` as for ``stage_from_file``: by default ``repeat`` when the
-    clips are the model's own. ``count`` is 1 .. ``MAX_COUNT`` (as in a scene file), ``seed``
+    clips are the model's own (or it has none, as ``stage_from_file`` has it). ``count`` is 1 .. ``MAX_COUNT`` (as in a scene file), ``seed``
     a whole number >= 0, ``clip_paths`` a list of file names, ``spacing`` a positive number.
     """
     count, seed, clip_paths, spacing = _crowd_arguments(count, seed, clip_paths, spacing)
@@ -225,7 +225,9 @@ def crowd_stage(
     for path in clip_paths:
         _, found = load_clips(path)
         clips.append(choose_clip(path, found, None))
-    own_clips = not clips and bool(model.clips)
+    # A model's own clips repeat, as in stage_from_file; so does a model with none (the window
+    # said "loop clip" in view and "loop repeat" in play for the same still model).
+    own_clips = not clips and model_path is not None
     if not clips and clip_name is not None:
         clips = [choose_clip(model.path, model.clips, clip_name)]
     if not clips:
