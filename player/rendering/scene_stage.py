@@ -215,8 +215,9 @@ def crowd_stage(
     it to by then is taken off, ``root_motion``), so walkers in a lane, at one speed, keep their
     distance; random offsets and speeds per character had walkers start up to 3 units ahead and
     walk into each other. ``loop`` as for ``stage_from_file``: by default ``repeat`` when the
-    clips are the model's own (or it has none, as ``stage_from_file`` has it). ``count`` is 1 .. ``MAX_COUNT`` (as in a scene file), ``seed``
-    a whole number >= 0, ``clip_paths`` a list of file names, ``spacing`` a positive number.
+    clips are the model's own (or it has none, as ``stage_from_file`` has it). ``count`` is
+    1 .. ``MAX_COUNT`` (as in a scene file), ``seed`` a whole number >= 0, ``clip_paths`` a list
+    of file names, ``spacing`` a positive number.
     """
     count, seed, clip_paths, spacing = _crowd_arguments(count, seed, clip_paths, spacing)
     clips_in_turn = flag(clips_in_turn, "clips_in_turn")
