@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import player
+from player.animation.fitting import raw_samples
 from player.apps.cli import main
 
 
@@ -309,6 +310,11 @@ def test_fit_text_report_and_bake(tmp_path: Path) -> None:
     result = _run("fit", str(WALK), "--out", str(fitted))
     assert result.returncode == 0, result.stderr
     assert "total" in result.stdout and "Hips.rotation" in result.stdout
+    # The walk's fit takes seconds: a progress bar in raw samples on stderr (none with --quiet).
+    raw = sum(len(raw_samples(track.channel)[0]) for track in player.load_model(WALK).clip().tracks)
+    assert f"/{raw} [" in result.stderr and result.stderr.lstrip().startswith("fit:"), result.stderr[:200]
+    quiet = _run("fit", str(WALK), "--out", str(fitted), "--force", "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == result.stdout
     baked = tmp_path / "baked.clip.json"
     result = _run("bake", str(fitted), "--fps", "30", "--out", str(baked))
     assert result.returncode == 0, result.stderr

@@ -210,3 +210,15 @@ def test_the_cli_reports_channels_over_the_tolerance(tmp_path: Path) -> None:
         check=True,
     )
     assert json.loads(listed.stdout)["totals"]["over_tolerance"] == ["a.rotation"]
+
+
+def test_fit_clip_reports_its_progress_in_raw_samples() -> None:
+    """``progress(done, total)``: before the first channel, then after each, up to the total."""
+    clip = player.load_model(SAMPLES / "bvh" / "test_freebvh.bvh").clip()
+    calls: list[tuple[int, int]] = []
+    _, report = fit_clip(clip, 0.5, 0.5, progress=lambda done, total: calls.append((done, total)))
+    sizes = [channel.raw_samples for channel in report.channels]
+    assert calls == [(int(sum(sizes[:k])), sum(sizes)) for k in range(len(sizes) + 1)]
+    with pytest.raises(InvalidArgumentError) as raised:
+        fit_clip(clip, 0.5, 0.5, progress="yes")
+    assert raised.value.field == "progress"

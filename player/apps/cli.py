@@ -13,8 +13,8 @@ import os
 import re
 import sys
 import warnings
-from collections.abc import Callable, Sequence
-from contextlib import closing, suppress
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import closing, contextmanager, suppress
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -168,6 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fit.add_argument("--channel", help="TARGET/PATH to plot (with --plot)")
     fit.add_argument("--force", action="store_true", help="overwrite existing output files")
+    fit.add_argument("--quiet", action="store_true", help="no progress bar")
     fit.set_defaults(run=run_fit)
 
     bake = commands.add_parser("bake", help="sample a clip at a fixed rate into linear keys")
@@ -486,7 +487,10 @@ def run_fit(arguments: argparse.Namespace) -> int:
         except InvalidArgumentError as failure:  # which file has no such channel, as plot says
             raise InvalidArgumentError(f"{arguments.file}: {failure}", field=failure.field) from None
     try:
-        fitted, report = fit_clip(clip, arguments.tol, arguments.angle_tol, smooth=arguments.smooth)
+        with _fit_progress(arguments.quiet) as progress:
+            fitted, report = fit_clip(
+                clip, arguments.tol, arguments.angle_tol, smooth=arguments.smooth, progress=progress
+            )
     except InvalidArgumentError as failure:  # the file's data cannot be fitted: name the file
         raise InvalidArgumentError(
             f"{arguments.file}: {failure}", field=failure.field, key=failure.key
@@ -513,6 +517,34 @@ def run_fit(arguments: argparse.Namespace) -> int:
                 "pick one with --channel\n"
             )
     return 0
+
+
+#: Seconds a fit runs before its progress bar shows (most fits take less and print none).
+FIT_PROGRESS_DELAY = 0.5
+
+
+@contextmanager
+def _fit_progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
+    """A ``fit_clip`` progress callback drawing a bar in raw samples on stderr (None if ``quiet``),
+    shown once the fit has run ``FIT_PROGRESS_DELAY`` seconds and cleared when it ends."""
+    if quiet:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar = None
+
+    def advance(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, desc="fit", unit="sample", leave=False, delay=FIT_PROGRESS_DELAY)
+        bar.update(done - bar.n)
+
+    try:
+        yield advance
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _plot_fit(raw_clip: Clip, fitted: Clip, arguments: argparse.Namespace, write: PngWriter) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -239,6 +240,7 @@ def fit_clip(
     *,
     cut_ratio: float | None = CUT_RATIO,
     smooth: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Clip, FitReport]:
     """Every track of ``clip`` refitted as cubic keys within the tolerances; also the report.
 
@@ -250,6 +252,8 @@ def fit_clip(
     scale and free channels use ``tolerance`` (scale too, as a plain distance between scale
     vectors); rotations ``angle_tolerance`` in degrees. Targets, paths and pre/post modes stay.
     ``smooth=True`` gives every key one tangent for both sides (C1 curves, more keys).
+    ``progress(done, total)`` is called before the first channel and after each, in raw samples
+    (a long capture takes a while: a minute of 120 fps BVH, about 40 s).
     """
     if not isinstance(clip, Clip):
         raise InvalidArgumentError("fit_clip needs a Clip", field="clip")
@@ -258,9 +262,14 @@ def fit_clip(
     rate = None if rate is None else positive(rate, "rate")
     cut_ratio = optional_ratio(cut_ratio)
     smooth = flag(smooth, "smooth")
+    if progress is not None and not callable(progress):
+        raise InvalidArgumentError(f"progress must be a function or None, got {progress!r}", field="progress")
+    samples = [raw_samples(track.channel, rate) for track in clip.tracks]
+    total, done = sum(len(times) for times, _ in samples), 0
+    if progress is not None:
+        progress(done, total)
     tracks, reports = [], []
-    for track in clip.tracks:
-        times, values = raw_samples(track.channel, rate)
+    for track, (times, values) in zip(clip.tracks, samples, strict=True):
         modes = {
             "pre": track.channel.pre,
             "post": track.channel.post,
@@ -294,5 +303,8 @@ def fit_clip(
                 fitted.corners,
             )
         )
+        done += len(times)
+        if progress is not None:
+            progress(done, total)
     report = FitReport(tuple(reports), tolerance, angle_tolerance, smooth)
     return Clip(clip.name, tracks, start=clip.given_start), report
