@@ -11,11 +11,13 @@ timed once playback is under way, as a sampler's first frame searches like rando
 random (fresh random times every frame) mode, both writing into one pose kept from frame to
 frame (``Sampler.sample(out=)``, as a player keeps one). The baselines run on the same
 curves and times: ``scipy.interpolate.CubicHermiteSpline`` (built from the channels' keys and
-resolved tangents) plus ``scipy.spatial.transform.Slerp``, one call per channel per frame, and
+resolved tangents; one spline for all translations where they share key times) plus
+``scipy.spatial.transform.Slerp``, one call each per frame, also compared kind by kind (our
+translations alone against the splines, our rotations alone against the Slerps), and
 a plain-Python ``Channel::Evaluate`` (a loop over keys to find the span, Horner one component
 at a time; slerp per quaternion), timed on a subset and extrapolated per evaluation. Every
-figure is a ratio against baselines measured in the same run. Exit status 1 only when our
-translation values disagree with scipy's (beyond 1e-9); timings are never asserted.
+figure is a ratio against baselines measured in the same run. Exit status 1 only when the
+values our timed runs wrote disagree with scipy's (beyond 1e-9); timings are never asserted.
 
     python bench/sampling_bench.py [--quick] [--json out.json]
 """
@@ -116,22 +118,45 @@ def best_of(repeats: int, run, setup=None) -> float:
 
 
 class ScipyBaseline:
-    """One CubicHermiteSpline per translation channel and one Slerp per rotation channel."""
+    """The translations as CubicHermiteSplines and one Slerp per rotation channel, each built once.
+
+    Translation channels keyed at the same times share one spline of all their components
+    (``CubicHermiteSpline`` takes (K, ...) values), as a scipy user would build it: one span
+    search per frame for all of them, as our sampler makes. Slerp takes one rotation sequence.
+    """
 
     def __init__(self, clip: Clip) -> None:
-        self.splines, self.slerps = [], []
+        self.slerps = []
+        channels = [track.channel for track in clip.tracks if track.path == "translation"]
+        for channel in channels:
+            assert np.array_equal(channel.tangent_in, channel.tangent_out)  # smooth: in == out
+        self.shared = all(np.array_equal(c.times, channels[0].times) for c in channels)
+        if self.shared:  # one spline of (K, channels, 3) values
+            values = np.stack([c.values for c in channels], axis=1)
+            tangents = np.stack([c.tangent_out for c in channels], axis=1)
+            self.splines = [CubicHermiteSpline(channels[0].times, values, tangents)]
+        else:
+            self.splines = [CubicHermiteSpline(c.times, c.values, c.tangent_out) for c in channels]
         for track in clip.tracks:
-            channel = track.channel
-            if track.path == "translation":
-                assert np.array_equal(channel.tangent_in, channel.tangent_out)  # smooth: in == out
-                self.splines.append(CubicHermiteSpline(channel.times, channel.values, channel.tangent_out))
-            else:
+            if track.path == "rotation":
+                channel = track.channel
                 self.slerps.append(Slerp(channel.times, Rotation.from_quat(channel.values)))
+
+    def translations(self, times: np.ndarray) -> list[np.ndarray]:
+        """Every translation channel's (N, 3) values at ``times`` (wrapped to the cycle)."""
+        wrapped = np.mod(times, DURATION)
+        if self.shared:
+            return list(np.moveaxis(self.splines[0](wrapped), 1, 0))
+        return [s(wrapped) for s in self.splines]
+
+    def rotations(self, times: np.ndarray) -> list[np.ndarray]:
+        """Every rotation channel's (N, 4) quaternions at ``times`` (wrapped to the cycle)."""
+        wrapped = np.mod(times, DURATION)
+        return [s(wrapped).as_quat() for s in self.slerps]
 
     def evaluate(self, times: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """Translations (N, 3) and rotations (N, 4) of every channel at ``times`` (wrapped to the cycle)."""
-        wrapped = np.mod(times, DURATION)
-        return [s(wrapped) for s in self.splines], [s(wrapped).as_quat() for s in self.slerps]
+        return self.translations(times), self.rotations(times)
 
 
 class PythonBaseline:
@@ -202,41 +227,61 @@ def random_search_seconds(compiled, times: np.ndarray, repeats: int) -> float | 
     return best_of(repeats, run)
 
 
-def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluations: int) -> dict[str, object]:
-    """Throughputs (channel evaluations per second) of ours and the baselines for ``count`` instances."""
-    sequential, random = frame_times(count, frames, seed=count)
-    evaluations = count * CHANNELS * frames
-    compiled = clip.compile()
-
-    lead_in = sequential[0] - 1.0 / FPS
+def playback(compiled, count: int, lead_in: np.ndarray):
+    """``(setup, run_of)``: ``setup()`` starts a sampler with playback under way and
+    ``run_of(times, mode)`` a run that samples every frame of ``times`` into its pose."""
     playing: list = []  # the sampler and the pose it samples into, frame after frame
 
-    def start() -> None:
+    def setup() -> None:
         # Playback already under way: a new sampler plays the frame before the first timed
         # one (its cursors then hold spans; a first frame searches, as random access does).
         # Both modes then sample into that frame's pose (``out=``), as a player keeps one.
         sampler = Sampler(compiled, count)
         playing[:] = [sampler, sampler.sample(lead_in, "sequential")]
 
-    def ours(times: np.ndarray, mode: str):
+    def run_of(times: np.ndarray, mode: str):
         def run():
             sampler, pose = playing
             for frame in times:
                 sampler.sample(frame, mode, out=pose)
+            return pose
 
         return run
 
+    return setup, run_of
+
+
+def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluations: int) -> dict[str, object]:
+    """Throughputs (channel evaluations per second) of ours and the baselines for ``count`` instances."""
+    sequential, random = frame_times(count, frames, seed=count)
+    evaluations = count * CHANNELS * frames
+    compiled = clip.compile()
+    lead_in = sequential[0] - 1.0 / FPS
+
+    start, ours = playback(compiled, count, lead_in)
     seq_seconds = best_of(repeats, ours(sequential, "sequential"), start)
     random_seconds = best_of(repeats, ours(random, "random"), start)
     search_seconds = random_search_seconds(compiled, random, repeats)
+    # Per kind, for the per-kind baselines: the translations alone and the rotations alone
+    # (each a clip of its own, so each pays its own span search where the full clip shares one).
+    kind_seconds = {}
+    for kind in ("translation", "rotation"):
+        part = Clip(kind, [track for track in clip.tracks if track.path == kind]).compile()
+        part_start, part_run = playback(part, count, lead_in)
+        kind_seconds[kind] = best_of(repeats, part_run(sequential, "sequential"), part_start)
 
     scipy_baseline = ScipyBaseline(clip)
 
-    def scipy_run():
+    def spline_run():
         for frame in sequential:
-            scipy_baseline.evaluate(frame)
+            scipy_baseline.translations(frame)
 
-    scipy_seconds = best_of(repeats, scipy_run)
+    def slerp_run():
+        for frame in sequential:
+            scipy_baseline.rotations(frame)
+
+    spline_seconds, slerp_seconds = best_of(repeats, spline_run), best_of(repeats, slerp_run)
+    scipy_seconds = spline_seconds + slerp_seconds
 
     python_baseline = PythonBaseline(clip)
     subset = [float(t) for t in np.resize(sequential.reshape(-1), max(1, python_evaluations // CHANNELS))]
@@ -249,32 +294,37 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
     python_seconds_subset = best_of(repeats, python_run)
     python_per_eval = python_seconds_subset / (len(subset) * CHANNELS)
 
-    # Agreement: last sequential frame and last random frame, ours vs scipy vs plain Python.
+    # Agreement, on the poses the timed runs write: the last sequential frame after playing
+    # every frame before it (cursors under way) and the last random frame, ours vs scipy vs
+    # plain Python.
     translation_error, rotation_error, python_error = 0.0, 0.0, 0.0
-    for times, mode in ((sequential[-1], "sequential"), (random[-1], "random")):
-        sampler = Sampler(compiled, count)
-        pose = sampler.sample(times, mode)
-        splines, slerps = scipy_baseline.evaluate(times)
+    for times, mode in ((sequential, "sequential"), (random, "random")):
+        start()
+        pose = ours(times, mode)()
+        last = times[-1]
+        splines, slerps = scipy_baseline.evaluate(last)
         for i, expected in enumerate(splines):
             got = pose.get(f"t{i}", "translation")
             translation_error = max(translation_error, float(np.abs(got - expected).max()))
         for i, expected in enumerate(slerps):
             got = pose.get(f"r{i}", "rotation")
-            same_sign = np.abs(np.sum(got * expected, axis=-1))  # q and -q are the same rotation
-            rotation_error = max(rotation_error, float(np.abs(1.0 - same_sign).max()))
+            sign = np.where(np.sum(got * expected, axis=-1) < 0.0, -1.0, 1.0)[:, None]  # q ~ -q
+            rotation_error = max(rotation_error, float(np.abs(got - sign * expected).max()))
         for n in range(min(count, 20)):
             for i in range(TRANSLATIONS):
                 got = pose.get(f"t{i}", "translation")[n]
                 python_error = max(
-                    python_error, float(np.abs(got - python_baseline.evaluate(i, float(times[n]))).max())
+                    python_error, float(np.abs(got - python_baseline.evaluate(i, float(last[n]))).max())
                 )
             for i in range(ROTATIONS):
                 got = pose.get(f"r{i}", "rotation")[n]
-                expected = np.array(python_baseline.evaluate(TRANSLATIONS + i, float(times[n])))
+                expected = np.array(python_baseline.evaluate(TRANSLATIONS + i, float(last[n])))
                 python_error = max(python_error, float(1.0 - abs(np.dot(got, expected))))
 
     ours_seq, ours_random = evaluations / seq_seconds, evaluations / random_seconds
     scipy_rate, python_rate = evaluations / scipy_seconds, 1.0 / python_per_eval
+    translation_evaluations = count * TRANSLATIONS * frames
+    rotation_evaluations = count * ROTATIONS * frames
     return {
         "instances": count,
         "frames": frames,
@@ -288,6 +338,16 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
         "seq_over_scipy": ours_seq / scipy_rate,
         "seq_over_python": ours_seq / python_rate,
         "seq_over_random": ours_seq / ours_random,
+        # Per kind: our translations alone against CubicHermiteSpline, our rotations alone
+        # against Slerp (the combined scipy figure is mostly Slerp's time).
+        "ours_translation_sequential": translation_evaluations / kind_seconds["translation"],
+        "ours_rotation_sequential": rotation_evaluations / kind_seconds["rotation"],
+        "scipy_spline": translation_evaluations / spline_seconds,
+        "scipy_slerp": rotation_evaluations / slerp_seconds,
+        "scipy_spline_shared": scipy_baseline.shared,
+        "translation_seq_over_spline": spline_seconds / kind_seconds["translation"],
+        "rotation_seq_over_slerp": slerp_seconds / kind_seconds["rotation"],
+        "scipy_slerp_share": slerp_seconds / scipy_seconds,
         # The share of a random-access frame spent searching, and the seq/random ratio if the
         # sequential search cost nothing: what sequential access can gain at most.
         "random_search_share": None if search_seconds is None else search_seconds / random_seconds,
@@ -295,7 +355,7 @@ def measure(clip: Clip, count: int, frames: int, repeats: int, python_evaluation
         if search_seconds is None
         else random_seconds / max(random_seconds - search_seconds, 1e-12),
         "max_translation_difference_vs_scipy": translation_error,
-        "max_rotation_dot_defect_vs_scipy": rotation_error,
+        "max_rotation_difference_vs_scipy": rotation_error,
         "max_difference_vs_python": python_error,
     }
 
@@ -311,7 +371,10 @@ def run(quick: bool) -> dict[str, object]:
         clip = build_clip(layout=layout)
         for n in sizes:
             rows.append({"layout": layout, **measure(clip, n, frames[n], repeats, python_evaluations)})
-    agree = all(r["max_translation_difference_vs_scipy"] <= TOLERANCE for r in rows)
+    agree = all(
+        max(r["max_translation_difference_vs_scipy"], r["max_rotation_difference_vs_scipy"]) <= TOLERANCE
+        for r in rows
+    )
 
     def met(layout: str, key: str, target: float) -> bool | None:
         # None: not measured (no row with enough instances, e.g. --quick)
@@ -340,6 +403,7 @@ def run(quick: bool) -> dict[str, object]:
                 for layout in LAYOUTS
                 for name, key, target in (
                     ("scipy", "seq_over_scipy", TARGET_SCIPY),
+                    ("spline", "translation_seq_over_spline", TARGET_SCIPY),
                     ("python", "seq_over_python", TARGET_PYTHON),
                     ("seq_random", "seq_over_random", TARGET_SEQ_RANDOM),
                 )
@@ -368,6 +432,8 @@ def table(result: dict[str, object]) -> str:
         "scipy/s",
         "python/s",
         "seq/scipy",
+        "tr/spline",
+        "rot/slerp",
         "seq/python",
         "seq/rand",
         "search %",
@@ -383,6 +449,8 @@ def table(result: dict[str, object]) -> str:
             rate(r["scipy"]),
             rate(r["python"]),
             f"{r['seq_over_scipy']:.2f}",
+            f"{r['translation_seq_over_spline']:.2f}",
+            f"{r['rotation_seq_over_slerp']:.2f}",
             f"{r['seq_over_python']:.1f}",
             f"{r['seq_over_random']:.2f}",
             "-" if r["random_search_share"] is None else f"{100 * r['random_search_share']:.0f}",
@@ -393,7 +461,8 @@ def table(result: dict[str, object]) -> str:
     lines = text_table(header, rows)
     targets = result["targets"]
     worst = max(r["max_translation_difference_vs_scipy"] for r in result["rows"])
-    worst_rot = max(r["max_rotation_dot_defect_vs_scipy"] for r in result["rows"])
+    worst_rot = max(r["max_rotation_difference_vs_scipy"] for r in result["rows"])
+    slerp_share = [r["scipy_slerp_share"] for r in result["rows"]]
     worst_py = max(r["max_difference_vs_python"] for r in result["rows"])
     c = result["channels"]
     lines += [
@@ -401,7 +470,11 @@ def table(result: dict[str, object]) -> str:
         f"clip: {c['translation']} smooth translation + {c['rotation']} slerp rotation channels, "
         f"{c['keys']} keys (mocap: {round(c['duration'] * c['capture_rate']) + 1}) over {c['duration']:g} s, "
         "cycling; rates are channel evaluations per second (instances x 20 channels x frames / s)",
-        "scipy: CubicHermiteSpline + Slerp, one call per channel per frame on the sequential times",
+        "scipy: CubicHermiteSpline (one for all translations where they share key times, else one per "
+        "channel) + one Slerp per rotation channel, one call each per frame on the sequential times; "
+        f"Slerp takes {100 * min(slerp_share):.0f}-{100 * max(slerp_share):.0f} % of scipy's time",
+        "tr/spline: our translations alone (a clip of them) against the CubicHermiteSplines; rot/slerp: "
+        "our rotations alone against the Slerps (each part pays its own span search)",
         "python: plain-Python Channel::Evaluate timed on a subset "
         f"({result['rows'][0]['python_evaluations_timed']} evaluations per row) "
         "and extrapolated per evaluation",
@@ -409,14 +482,16 @@ def table(result: dict[str, object]) -> str:
         "about the seq/rand ratio if sequential searching cost nothing, random frame / (random frame - "
         "searches) ('-': channels keyed alone share one compiled pass, not timed apart)",
         f"agree: {'yes' if result['agree'] else 'no'} (max |ours - scipy| on translations {worst:.2e}, "
-        f"tolerance {result['tolerance']:g}; rotations 1-|dot| {worst_rot:.1e}; vs python {worst_py:.1e})",
+        f"rotations {worst_rot:.2e} (q ~ -q), tolerance {result['tolerance']:g}; vs python {worst_py:.1e}); "
+        "checked on the poses the timed runs wrote",
         "keys: shared = every channel keyed at the same times (one block per kind); "
         f"own = each channel at its own times; mocap = shared, {result['channels']['capture_rate']} keys "
         "per second (a 60 fps playhead moves two spans a frame)",
         f"targets, judged on the rows with >= {targets['seq_over_scipy_min_instances']} instances:",
         *(
             f"  {layout:>6} keys: seq >= {targets['seq_over_scipy_at_least']:g}x scipy: "
-            f"{verdict(targets[f'{layout}_scipy_met'])}; "
+            f"{verdict(targets[f'{layout}_scipy_met'])} "
+            f"(translations alone vs CubicHermiteSpline: {verdict(targets[f'{layout}_spline_met'])}); "
             f">= {targets['seq_over_python_at_least']:g}x plain python: "
             f"{verdict(targets[f'{layout}_python_met'])}; "
             f">= {targets['seq_over_random_at_least']:g}x random: "
