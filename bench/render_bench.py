@@ -3,17 +3,21 @@
 A real crowd: N robots (the built-in ``models/robot.glb``, 40 meshes each) playing the built-in
 walk clip on a grid (``crowd_stage``), framed as ``player render`` frames a stage and drawn by
 the project's ``Renderer`` into its offscreen multisampled framebuffer at 320x180. The same
-batches are drawn two ways: (a) instanced, what ``Renderer.render`` does (one ``GpuMesh.draw``
+batches are drawn three ways: (a) instanced, what ``Renderer.render`` does (one ``GpuMesh.draw``
 per mesh with every instance), (b) one draw per instance, as a naive loop would
 (``GpuMesh.draw(matrices[i:i+1], tints[i:i+1])`` for each instance: one instance-buffer write and
-one draw call each). Everything else in the frame (clear, ground, uniforms, MSAA resolve) is the
-renderer's own and the same for both. The batches (animation) are computed before the timed
-part and reported apart. Per frame: the CPU submit time (wall time of ``Renderer.render``, every
-GL call issued, before ``ctx.finish()``) and the full frame time (``render`` + ``ctx.finish()``),
-best of a few repeats after a warm-up, for N = 100 and 1 000; the figures are ratios
-per-instance / instanced measured in the same run. Timings are never asserted. Both ways must
-leave ``GL_NO_ERROR`` and give the same image (``Renderer.read()`` compared pixel by pixel); exit
-status 1 only if they do not (a correctness failure).
+one draw call each, the rows converted and the material uniforms set again every call), (c) one
+draw per instance as a renderer without instancing would issue them (the material set once per
+mesh, the rows converted once, then one row write and one draw call per instance: the cost of
+the draw calls themselves, without (b)'s Python work per call). Everything else in the frame
+(clear, ground, uniforms, MSAA resolve) is the renderer's own and the same for all three. The
+batches (animation) are computed before the timed part and reported apart. Per frame: the CPU
+submit time (wall time of ``Renderer.render``, every GL call issued, before ``ctx.finish()``)
+and the full frame time (``render`` + ``ctx.finish()``), best of a few repeats after a warm-up,
+for N = 100 and 1 000; the figures are ratios per-instance / instanced and per-draw / instanced
+measured in the same run. Timings are never asserted. Every way must leave ``GL_NO_ERROR`` and
+give the instanced image (``Renderer.read()`` compared pixel by pixel); exit status 1 only if
+one does not (a correctness failure).
 
     python bench/render_bench.py [--quick] [--json out.json]
 """
@@ -29,7 +33,7 @@ from common import bench_main, text_table  # also puts the checkout on sys.path 
 
 from player.apps.render import frame_view
 from player.rendering.context import headless_context
-from player.rendering.gpu_mesh import GpuMesh
+from player.rendering.gpu_mesh import GpuMesh, instance_data
 from player.rendering.renderer import Renderer
 from player.rendering.scene_stage import ROBOT, crowd_stage
 from player.rendering.stage import Stage
@@ -44,18 +48,24 @@ FRAMES, QUICK_FRAMES = 3, 2
 REPEATS, QUICK_REPEATS = 3, 2
 #: Images "agree" when at most this fraction of pixels differ by more than TOLERANCE (0..255).
 TOLERANCE, BAD_FRACTION = 8, 1e-3
-WAYS = ("instanced", "per_instance")
+WAYS = ("instanced", "per_instance", "per_draw")
 #: GL_RENDERER substrings of CPU rasterizers (the table says what that means for the figures).
 SOFTWARE = ("llvmpipe", "softpipe", "swrast", "lavapipe")
 
 
 class CountingMesh:
-    """Stands in for a ``GpuMesh`` in ``Renderer.render``: counts draws, optionally one per instance."""
+    """Stands in for a ``GpuMesh`` in ``Renderer.render``: counts draws, optionally one per instance.
 
-    def __init__(self, gpu: GpuMesh, per_instance: bool) -> None:
+    ``way`` is one of ``WAYS``: ``instanced`` (one call), ``per_instance`` (``GpuMesh.draw`` of
+    one instance at a time) or ``per_draw`` (what a renderer without instancing does: the
+    material set once per mesh and the rows converted once, then per instance one row write and
+    one draw call; skinned or morphed meshes fall back to ``per_instance``).
+    """
+
+    def __init__(self, gpu: GpuMesh, way: str) -> None:
         self.gpu = gpu
         self.mesh = gpu.mesh  # what the renderer reads (alpha mode, sidedness)
-        self.per_instance = per_instance
+        self.way = way
         self.draws = 0
 
     def draw(
@@ -66,9 +76,25 @@ class CountingMesh:
         morph_weights: np.ndarray | None = None,
     ) -> None:
         """All instances in one call, or a loop of single-instance calls."""
-        if not self.per_instance:
+        if self.way == "instanced":
             self.draws += len(matrices) > 0
             self.gpu.draw(matrices, tints, palette, morph_weights)
+            return
+        gpu = self.gpu
+        if self.way == "per_draw" and palette is None and not gpu.morph_count and len(matrices):
+            rows, row_tints = instance_data(matrices, tints)
+            gpu.reserve(1)
+            gpu._material_uniforms()
+            gpu.program["u_has_texture"].value = gpu.texture is not None
+            if gpu.texture is not None:
+                gpu.texture.use(0)
+                gpu.program["u_texture"].value = 0
+            for i in range(len(rows)):
+                gpu.instances.write(rows[i].tobytes())
+                gpu.tints.write(row_tints[i].tobytes())
+                gpu.vao.render(instances=1)
+            gpu.rows_version += 1
+            self.draws += len(matrices)
             return
         for i in range(len(matrices)):
             self.gpu.draw(
@@ -83,17 +109,17 @@ class CountingMesh:
 class BenchRenderer(Renderer):
     """The project's renderer, its meshes wrapped to count draws and, if asked, draw per instance."""
 
-    per_instance = False
+    way = "instanced"
     wrapped: list[CountingMesh]
 
     def _gpu_mesh(self, stage: Stage, index: int) -> CountingMesh:
-        wrapper = CountingMesh(super()._gpu_mesh(stage, index), self.per_instance)
+        wrapper = CountingMesh(super()._gpu_mesh(stage, index), self.way)
         self.wrapped.append(wrapper)
         return wrapper
 
-    def draw_frame(self, stage, batches, camera, ground, per_instance: bool) -> int:
+    def draw_frame(self, stage, batches, camera, ground, way: str) -> int:
         """``render`` one frame the chosen way; the number of draw calls it issued (ground included)."""
-        self.per_instance = per_instance
+        self.way = way
         self.wrapped = []
         self.render(stage, batches, camera, ground)
         drawn_ground = stage.environment.ground_pattern is not None and ground is not None
@@ -134,7 +160,7 @@ def measure(ctx, count: int, frames: int, repeats: int) -> dict[str, object]:
                 for batches in frame_batches:
                     ctx.finish()  # start idle: nothing of the previous frame is still pending
                     t0 = time.perf_counter()
-                    draws[way] = renderer.draw_frame(stage, batches, camera, ground, way == "per_instance")
+                    draws[way] = renderer.draw_frame(stage, batches, camera, ground, way)
                     t1 = time.perf_counter()
                     ctx.finish()
                     t2 = time.perf_counter()
@@ -163,14 +189,20 @@ def measure(ctx, count: int, frames: int, repeats: int) -> dict[str, object]:
                 "frame_ms": 1e3 * best[way]["frame"],
                 "gl_error": errors[way],
             }
-        row["ratio"] = {
-            figure: row["per_instance"][f"{figure}_ms"] / row["instanced"][f"{figure}_ms"]
-            for figure in ("submit", "frame")
-        }
+        for key, way in (("ratio", "per_instance"), ("ratio_per_draw", "per_draw")):
+            row[key] = {
+                figure: row[way][f"{figure}_ms"] / row["instanced"][f"{figure}_ms"]
+                for figure in ("submit", "frame")
+            }
         extra_draws = draws["per_instance"] - draws["instanced"]
-        extra_ms = row["per_instance"]["submit_ms"] - row["instanced"]["submit_ms"]
-        row["extra_submit_us_per_draw"] = 1e3 * extra_ms / extra_draws if extra_draws else None
+        for key, way in (
+            ("extra_submit_us_per_draw", "per_instance"),
+            ("extra_submit_us_per_lean_draw", "per_draw"),
+        ):
+            extra_ms = row[way]["submit_ms"] - row["instanced"]["submit_ms"]
+            row[key] = 1e3 * extra_ms / extra_draws if extra_draws else None
         row["image"] = compare(images["instanced"], images["per_instance"])
+        row["image_per_draw"] = compare(images["instanced"], images["per_draw"])
         # pixels the crowd covers (so the agreement is about something drawn)
         row["image"]["crowd_pixels"] = int(np.count_nonzero((images["instanced"] != empty).any(axis=2)))
         row["image"]["pixels"] = int(empty.shape[0] * empty.shape[1])
@@ -192,6 +224,7 @@ def run(quick: bool) -> dict[str, object]:
         ctx.release()
     ok = all(
         r["image"]["agree"]
+        and r["image_per_draw"]["agree"]
         and r["image"]["crowd_pixels"] > 0
         and all(r[way]["gl_error"] == "GL_NO_ERROR" for way in WAYS)
         for r in rows
@@ -224,6 +257,9 @@ def table(result: dict[str, object]) -> str:
         "frame per-inst ms",
         "frame ratio",
         "extra us/draw",
+        "frame per-draw ms",
+        "per-draw ratio",
+        "extra us/lean draw",
         "animate ms",
     )
     rows = [
@@ -238,6 +274,11 @@ def table(result: dict[str, object]) -> str:
             f"{r['per_instance']['frame_ms']:.2f}",
             f"{r['ratio']['frame']:.1f}x",
             "-" if r["extra_submit_us_per_draw"] is None else f"{r['extra_submit_us_per_draw']:.1f}",
+            f"{r['per_draw']['frame_ms']:.2f}",
+            f"{r['ratio_per_draw']['frame']:.2f}x",
+            "-"
+            if r["extra_submit_us_per_lean_draw"] is None
+            else f"{r['extra_submit_us_per_lean_draw']:.1f}",
             f"{r['animate_ms']:.2f}",
         )
         for r in result["rows"]
@@ -252,6 +293,9 @@ def table(result: dict[str, object]) -> str:
         "submit: wall time of Renderer.render (all GL calls issued); frame: render + ctx.finish(); "
         "ratio: per-instance / instanced; extra us/draw: (submit per-inst - inst) / extra draw calls; "
         "animate: Stage.batches per frame, outside the timed draw",
+        "per-inst: GpuMesh.draw of one instance at a time (rows converted and the material set again per "
+        "call); per-draw: as a renderer without instancing draws, the material set once per mesh and the "
+        "rows converted once, then a row write and a draw call per instance (the draw-call cost itself)",
     ]
     if any(name in result["gl_renderer"].lower() for name in SOFTWARE):
         lines.append(
@@ -261,9 +305,12 @@ def table(result: dict[str, object]) -> str:
     for r in result["rows"]:
         image = r["image"]
         verdict = "identical" if image["identical"] else ("agree" if image["agree"] else "DIFFER")
+        lean = r["image_per_draw"]
+        verdict_lean = "identical" if lean["identical"] else ("agree" if lean["agree"] else "DIFFER")
         errors = ", ".join(f"{way} {r[way]['gl_error']}" for way in WAYS)
         lines.append(
-            f"N = {r['instances']}: images {verdict} (max diff {image['max_diff']}, "
+            f"N = {r['instances']}: images {verdict} (per-draw {verdict_lean}; "
+            f"max diff {image['max_diff']}, "
             f"{image['differing_pixels']} pixels differ, {image['pixels_over_tolerance']} by more "
             f"than {TOLERANCE}; the crowd covers {image['crowd_pixels']} of {image['pixels']}); "
             f"GL errors: {errors}"

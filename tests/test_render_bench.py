@@ -10,7 +10,7 @@ import json
 import pytest
 from conftest import bench_script
 
-WAYS = ("instanced", "per_instance")
+WAYS = ("instanced", "per_instance", "per_draw")
 
 
 @pytest.fixture(scope="module")
@@ -36,10 +36,12 @@ def test_quick_run_writes_json_and_images_agree(render_bench, tmp_path, capsys):
         # one draw per mesh against one per mesh and instance, plus the ground each way
         assert row["instanced"]["draw_calls"] == meshes + 1
         assert row["per_instance"]["draw_calls"] == meshes * count + 1
+        assert row["per_draw"]["draw_calls"] == meshes * count + 1
         for way in WAYS:
             assert row[way]["gl_error"] == "GL_NO_ERROR"
             assert row[way]["submit_ms"] > 0 and row[way]["frame_ms"] >= row[way]["submit_ms"]
-        assert set(row["ratio"]) == {"submit", "frame"}
+        assert set(row["ratio"]) == set(row["ratio_per_draw"]) == {"submit", "frame"}
+        assert row["image_per_draw"]["agree"] and row["image_per_draw"]["pixels_over_tolerance"] == 0
         image = row["image"]
         assert image["agree"] and image["pixels_over_tolerance"] == 0
         assert image["crowd_pixels"] > 0.01 * image["pixels"]  # the crowd is in the picture
