@@ -7,7 +7,8 @@ world matrices), ``batches`` (the rest of ``Stage.batches``: per-mesh instance m
 palettes), ``submit`` (``Renderer.render``: instance data to float32, buffer writes, draw calls),
 ``gpu`` (``ctx.finish()``: the rasterizer finishing the frame) and ``read`` (``Renderer.read``).
 The best of a few frames after a warm-up is printed per stage, with its share of the frame,
-and the top functions by own time from ``cProfile`` over the CPU part. Timings are never
+and the top functions by own time from ``cProfile`` over the CPU part of the same frames drawn
+again (the timed frames run without the profiler, whose hooks slow Python code). Timings are never
 asserted. Run against an older checkout (``PYTHONPATH=that/checkout``) for before/after figures.
 
     python bench/frame_profile.py [--quick] [--json out.json]
@@ -97,24 +98,22 @@ def measure(ctx, count: int, frames: int) -> dict[str, object]:
     camera, ground = frame_view(stage, [0.5], renderer.aspect)
     best = {name: math.inf for name in STAGES}
     best_total = math.inf
-    profile = cProfile.Profile()
     try:
+        # Timed frames, the first a warm-up (first uploads); cProfile is off here: its per-call
+        # hooks slowed the Python-heavy stages by 15-40 %, and older checkouts more.
         for frame in range(frames + 1):
             t = 0.5 + frame / FPS
             with clocked() as clock:
-                profile.enable()
                 started = time.perf_counter()
                 batches = stage.batches(t)
                 animated = time.perf_counter()
                 renderer.render(stage, batches, camera, ground)
                 submitted = time.perf_counter()
-                profile.disable()
             ctx.finish()
             finished = time.perf_counter()
             renderer.read()
             read = time.perf_counter()
             if frame == 0:
-                profile = cProfile.Profile()  # the warm-up (first uploads) is not profiled
                 continue
             inner = clock.seconds["sample"] + clock.seconds["hierarchy"]
             parts = {
@@ -128,12 +127,25 @@ def measure(ctx, count: int, frames: int) -> dict[str, object]:
             for name, seconds in parts.items():
                 best[name] = min(best[name], seconds)
             best_total = min(best_total, read - started)
+        # The same frames again under cProfile, for the top functions of the CPU part.
+        profile = cProfile.Profile()
+        for frame in range(1, frames + 1):
+            t = 0.5 + frame / FPS
+            profile.enable()
+            renderer.render(stage, stage.batches(t), camera, ground)
+            profile.disable()
+            ctx.finish()
         error = ctx.error
     finally:
         renderer.release()
     text = io.StringIO()
     pstats.Stats(profile, stream=text).sort_stats("tottime").print_stats(8)
-    top = [line.strip() for line in text.getvalue().splitlines() if line.strip()[:1].isdigit()]
+    # the rows of the table (they start with the call count), not its "N function calls" header
+    top = [
+        line.strip()
+        for line in text.getvalue().splitlines()
+        if line.strip()[:1].isdigit() and "function calls" not in line
+    ]
     return {
         "robots": count,
         "meshes": len(stage.meshes),
