@@ -90,7 +90,7 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
     program = ctx.program(vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag"))
     mesh = GpuMesh(ctx, program, bone_mesh())
     with_rows = GpuCrowd(gpu_clip, count)
-    with_rows.add_mesh(mesh, np.arange(skeleton.count))
+    target = with_rows.add_mesh(mesh, np.arange(skeleton.count))
 
     def gpu_step(frame: np.ndarray) -> None:
         crowd.update(frame)
@@ -107,6 +107,11 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
     crowd.update(times[-1])
     cpu_world = binding.world_matrices(Sampler(compiled, count).sample(times[-1]))
     error = float(np.abs(crowd.read_world() - cpu_world).max())
+    # The rows the speedup's GPU side writes, against the CPU side's rows (both float32).
+    with_rows.update(times[-1])
+    gpu_rows = with_rows.read_rows(target)[0].reshape(count, skeleton.count, 4, 4)[..., :3, :]
+    cpu_rows = binding.gl_matrices(Sampler(compiled, count).sample(times[-1]))
+    rows_error = float(np.abs(gpu_rows - cpu_rows).max())
     gl_error = ctx.error
     for obj in (upload, with_rows, mesh, program, crowd, gpu_clip):
         obj.release()
@@ -123,6 +128,7 @@ def measure(ctx, clip, skeleton, count: int, frames: int, repeats: int) -> dict[
         "speedup": upload_seconds / rows_seconds,
         "world_speedup": cpu_seconds / gpu_seconds,
         "max_abs_difference": error,
+        "max_rows_difference": rows_error,
         "gl_error": gl_error,
         "upload_bytes_per_frame": {"cpu": count * skeleton.count * 48, "gpu": count * 8},  # float64 times
     }
@@ -179,6 +185,7 @@ def table(result: dict[str, object]) -> str:
         "cpu us/inst",
         "gpu us/inst",
         "max |diff|",
+        "rows |diff|",
     )
     rows = [
         (
@@ -191,6 +198,7 @@ def table(result: dict[str, object]) -> str:
             f"{r['cpu_us_per_instance']:.2f}",
             f"{r['gpu_us_per_instance']:.2f}",
             f"{r['max_abs_difference']:.1e}",
+            f"{r['max_rows_difference']:.1e}",
         )
         for r in result["rows"]
     ]
@@ -211,6 +219,8 @@ def table(result: dict[str, object]) -> str:
         "gpu: write N times -> compute dispatch (world matrices) -> ctx.finish(); +rows: the instance rows "
         "of a mesh at every joint instead, written into its GL buffer by the same pass",
         "speedup and us/inst: cpu+upload against gpu+rows (both leave the rows a draw reads in a GL buffer)",
+        "max |diff|: world matrices, gpu against cpu; rows |diff|: the instance rows gpu+rows wrote against "
+        "the cpu rows",
         f"GPU path >= {result['target_speedup']:g}x the CPU path at {result['target_instances']} "
         f"characters: {verdict}",
     ]
