@@ -34,6 +34,13 @@ SIZES, QUICK_SIZES = (100, 1_000, 10_000), (100, 1_000)
 FRAMES, QUICK_FRAMES = 10, 4
 REPEATS, QUICK_REPEATS = 3, 2
 BUDGET_MS, BUDGET_COUNT = 33.0, 10_000
+#: What one more character adds to the memory a frame's update uses (the clip is stored once).
+PER_INSTANCE = (
+    "state_bytes_per_extra_instance",
+    "scratch_bytes_per_extra_instance",
+    "pose_bytes_per_extra_instance",
+    "rows_bytes_per_instance",
+)
 
 #: (name, parent name) of the 20 joints, parents first.
 JOINTS = (
@@ -134,6 +141,12 @@ def measure(
     def per_extra(big: int, small: int) -> float:
         return (big - small) / (count - 1) if count > 1 else float(small)
 
+    def pose_nbytes(pose) -> int:
+        return sum(a.nbytes for a in (pose.translation, pose.rotation, pose.scale, pose.scalars))
+
+    # the pose a frame samples into and the rows it uploads are per instance too
+    pose_many, pose_one = pose_nbytes(many.sample(times[0])), pose_nbytes(one.sample(times[0][:1]))
+
     return {
         "instances": count,
         "frames": frames,
@@ -146,6 +159,8 @@ def measure(
         "scratch_bytes_per_extra_instance": per_extra(
             getattr(many, "scratch_nbytes", 0), getattr(one, "scratch_nbytes", 0)
         ),
+        "pose_bytes_per_extra_instance": per_extra(pose_many, pose_one),
+        "rows_bytes_per_instance": data.nbytes / count,
         "upload_bytes_per_frame": data.nbytes,
     }
 
@@ -196,6 +211,7 @@ def table(result: dict[str, object]) -> str:
         "upload ms",
         "state B/inst",
         "scratch B/inst",
+        "pose B/inst",
         "upload B/frame",
     )
     rows = [
@@ -208,6 +224,7 @@ def table(result: dict[str, object]) -> str:
             f"{r['stage_ms']['upload']:.2f}" if "upload" in r["stage_ms"] else "-",
             f"{r['state_bytes_per_extra_instance']:.1f}",
             f"{r['scratch_bytes_per_extra_instance']:.1f}",
+            f"{r['pose_bytes_per_extra_instance']:.1f}",
             str(r["upload_bytes_per_frame"]),
         )
         for r in result["rows"]
@@ -238,7 +255,10 @@ def table(result: dict[str, object]) -> str:
         "playback state per extra instance: "
         f"{result['rows'][-1]['state_bytes_per_extra_instance']:.1f} bytes, plus "
         f"{result['rows'][-1]['scratch_bytes_per_extra_instance']:.1f} bytes of per-frame working "
-        "arrays the sampler reuses",
+        "arrays the sampler reuses; with the pose it samples into "
+        f"({result['rows'][-1]['pose_bytes_per_extra_instance']:.0f} bytes) and the float32 rows "
+        f"({result['rows'][-1]['rows_bytes_per_instance']:.0f} bytes), "
+        f"{sum(result['rows'][-1][k] for k in PER_INSTANCE):.0f} bytes per extra instance in all",
         f"{result['budget_instances']} characters within {result['budget_ms']:g} ms "
         f"on this machine: {budget}",
     ]
