@@ -100,7 +100,7 @@ def measure(ctx, count: int, frames: int) -> dict[str, object]:
     best_total = math.inf
     try:
         # Timed frames, the first a warm-up (first uploads); cProfile is off here: its per-call
-        # hooks slowed the Python-heavy stages by 15-40 %, and older checkouts more.
+        # hooks slowed the animation stages by 15-40 %.
         for frame in range(frames + 1):
             t = 0.5 + frame / FPS
             with clocked() as clock:
