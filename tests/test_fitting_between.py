@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -222,3 +223,103 @@ def test_fit_clip_reports_its_progress_in_raw_samples() -> None:
     with pytest.raises(InvalidArgumentError) as raised:
         fit_clip(clip, 0.5, 0.5, progress="yes")
     assert raised.value.field == "progress"
+
+
+def within_or_reported(source: Clip, fitted: Clip, report: object, share: float = 0.98) -> None:
+    """Every channel is within its tolerance of the source everywhere in its range or listed
+    over it, and its reported error is the true one (at least ``share`` of it)."""
+    truth = dense_errors(source, fitted, 40001)
+    listed = {channel.label for channel in report.over_tolerance()}
+    limits = {"units": report.tolerance, "deg": report.angle_tolerance}
+    for channel in report.channels:
+        assert truth[channel.label] <= 1.001 * limits[channel.unit] or channel.label in listed, channel.label
+        assert channel.max_error >= share * truth[channel.label] - 1e-12, channel.label
+
+
+def test_a_sources_corners_between_the_samples_of_a_rate_grid_are_measured() -> None:
+    """``fit_clip(rate=)``: a linear source's corners (its keys) fall between the grid's samples,
+    where evenly spaced points step over them: the report said 0.0382 where the fit was 0.0464
+    off, and a Khronos sample's rotation was 0.0517° off at 0.05° while listed as within it."""
+    times = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+    values = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    keys = quat.from_axis_angle([0.0, 0.0, 1.0], np.radians([0.0, 40.0, 0.0, 40.0, 0.0]))
+    source = Clip(
+        "corners",
+        [
+            Track("a", "translation", Channel(times, values, rule_in="linear", rule_out="linear")),
+            Track("a", "rotation", RotationChannel(times, keys, interpolation="slerp")),
+        ],
+    )
+    for rate in (2.5, 7.0):
+        fitted, report = fit_clip(source, 0.05, 0.5, rate=rate)
+        within_or_reported(source, fitted, report)
+
+
+def test_a_cut_is_measured_where_a_source_says_what_its_interval_does() -> None:
+    """A ``step_next`` source jumps just after its key, and a fast authored move between two
+    samples of a ``rate`` grid is taken for a cut: its interval had not been measured, so the
+    fit was 1.0 and 0.74 off while the report said 0 and listed nothing. Following a source, a
+    cut takes the closest of its hold and the two-sample fits, and is measured like any span."""
+    times = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+    values = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    stepped = Clip("next", [Track("a", "translation", Channel(times, values, rule_out="step_next"))])
+    fitted, report = fit_clip(stepped, 0.05, 0.5)
+    within_or_reported(stepped, fitted, report, share=0.95)  # a jump: the largest gap is just after it
+    assert report.over_tolerance() == report.channels
+    move = Channel([0.0, 1.0, 1.05, 2.0], [[0.0] * 3, [0.0] * 3, [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    fast = Clip("fast", [Track("a", "translation", move)])
+    for smooth in (False, True):
+        fitted, report = fit_clip(fast, 0.01, 0.5, rate=30.0, smooth=smooth)
+        within_or_reported(fast, fitted, report)
+        assert report.over_tolerance() == ()
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_samples_one_float_step_apart_with_a_source(smooth: bool) -> None:
+    """Two samples a float64 step apart: the source's points inside their interval round onto
+    the samples' times, which had made a singular system (a raw LinAlgError) and a warning."""
+    times = np.array([1.0, np.nextafter(1.0, 2.0), 2.0, 3.0])
+    values = np.array([0.0, 0.0001, 1.0, 2.0])
+
+    def source(at: np.ndarray) -> np.ndarray:
+        return np.interp(at, times, values)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        channel = fit_vector(times, values, 0.01, smooth=smooth, source=source)
+        angles = quat.from_axis_angle([0.0, 0.0, 1.0], values)
+        turning = lambda at: quat.from_axis_angle([0.0, 0.0, 1.0], source(at))  # noqa: E731
+        rotation = fit_rotation(times, angles, 0.01, smooth=smooth, source=turning)
+    assert np.abs(channel.evaluate(times) - values).max() <= 0.01
+    assert np.degrees(quat.angle_between(rotation.evaluate(times), angles)).max() <= 0.01
+
+
+@pytest.mark.parametrize(
+    ("source", "says"),
+    [
+        (lambda at: np.sin(at) + 1j, "complex"),
+        (lambda at: at > 0.5, "booleans"),
+        (lambda at: np.full(len(at), 1e200), "beyond"),
+    ],
+)
+def test_a_source_gives_real_numbers_of_a_fittable_size(source: object, says: str) -> None:
+    """As for the samples: no complex numbers (numpy dropped the imaginary part with a
+    ComplexWarning), no booleans, nothing beyond ±1e100 (an overflow warning)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InvalidArgumentError, match=says) as raised:
+            fit_vector([0.0, 1.0, 2.0], [0.0, 1.0, 0.0], 0.1, source=source)
+    assert raised.value.field == "source"
+
+
+def test_a_tiny_source_quaternion_is_scaled_not_refused() -> None:
+    """1e-170 long: its squares underflow, but it is a rotation (raw samples that short are
+    scaled too); it had been refused as of zero length."""
+    times = np.linspace(0.0, 1.0, 5)
+
+    def source(at: np.ndarray) -> np.ndarray:
+        return 1e-170 * quat.from_axis_angle([0.0, 0.0, 1.0], at)
+
+    rotation = fit_rotation(times, source(times) * 1e170, 0.01, source=source)
+    t = np.linspace(0.0, 1.0, 1001)
+    assert np.degrees(quat.angle_between(rotation.evaluate(t), source(t) * 1e170)).max() <= 0.01 * 1.001

@@ -19,6 +19,11 @@ import numpy as np
 
 from player.animation.fitting.velocities import data_velocities
 from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
+from player.maths.numbers import real_array
+
+#: Largest source value taken (as for raw samples: beyond it the fit's squares overflow).
+MAX_SOURCE_MAGNITUDE = 1e100
 
 #: Points per interval between consecutive samples where a span's fit measures its distance
 #: to the data (evenly spaced inside the interval, the midpoint among them).
@@ -110,6 +115,19 @@ def slerp_distances(
     return quaternion_angles(points, slerp_points(starts, ends, fractions))
 
 
+def within(intervals: np.ndarray, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Of points in the non-decreasing ``intervals`` (the interval of each), those in the
+    increasing ``chosen``: their indices, and the row in ``chosen`` of each one's interval."""
+    if not len(intervals) or not len(chosen):
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    low = np.searchsorted(intervals, chosen[0], side="left")
+    high = np.searchsorted(intervals, chosen[-1], side="right")
+    picked = np.arange(low, high)
+    rows = np.minimum(np.searchsorted(chosen, intervals[picked]), len(chosen) - 1)
+    found = chosen[rows] == intervals[picked]
+    return picked[found], rows[found]
+
+
 class Between:
     """The data between consecutive samples (``values`` (S, D) at increasing ``times``) of one
     channel, with the distance that measures a curve against it: Euclidean for vectors, the
@@ -117,7 +135,11 @@ class Between:
     (times → values) is the channel the samples came from; without one the samples are played
     straight (rotations) or between straight and smooth (vectors: a band, never smooth across
     ``cuts``). The data at ``ARC_CHECKS`` points in every interval is made once (``checks``;
-    a band's rows are its straight then its smooth point)."""
+    a band's rows are its straight then its smooth point). ``knots`` are times where the source
+    may bend or jump (an authored channel's key times): an interval with knots inside is
+    measured at them and at the same number of points inside each piece between them, as
+    evenly spaced points alone step over a corner (a linear source's corner between two samples
+    of a ``rate`` grid was 13 % further off than they saw, a slerp's piece 6 %)."""
 
     def __init__(
         self,
@@ -126,6 +148,7 @@ class Between:
         rotation: bool,
         source: Source | None = None,
         cuts: np.ndarray | None = None,
+        knots: np.ndarray | None = None,
     ) -> None:
         self.times = times
         self.values = values
@@ -137,6 +160,19 @@ class Between:
         self.intervals = np.arange(len(times) - 1)
         width = values.shape[1] * (2 if self.band else 1)
         self.checks = self.data(self.intervals, ARC_CHECKS).reshape(len(self.intervals), ARC_CHECKS, width)
+        self.knot_times = np.zeros(0)
+        self.knot_intervals = np.zeros(0, dtype=np.int64)
+        if source is not None and knots is not None and len(times) > 1:
+            knots = np.unique(np.asarray(knots, dtype=np.float64))
+            first = np.searchsorted(times, knots, side="right") - 1
+            inside = (first >= 0) & (first < len(times) - 1)
+            inside[inside] &= knots[inside] > times[first[inside]]
+            self.knot_times, self.knot_intervals = knots[inside], first[inside]
+        # The knots and the ARC_CHECKS points of each piece between them, made once, by interval.
+        times, self.piece_intervals = self.piece_points(self.intervals, ARC_CHECKS)
+        order = np.argsort(self.piece_intervals, kind="stable")
+        self.piece_times, self.piece_intervals = times[order], self.piece_intervals[order]
+        self.piece_data = self.source_values(self.piece_times) if len(times) else None
 
     def instants(self, intervals: np.ndarray, count: int) -> np.ndarray:
         """Times of the ``count`` points inside each of ``intervals`` (indices of their first
@@ -172,8 +208,8 @@ class Between:
         """The source at times ``at``, checked: (len(at), D) finite numbers (rotations: not 0)."""
         dimension = self.values.shape[1]
         try:
-            values = np.asarray(self.source(at), dtype=np.float64)
-        except (TypeError, ValueError) as failure:
+            values = real_array(self.source(at), "source", copy=False)
+        except (TypeError, ValueError, InvalidArgumentError) as failure:
             raise InvalidArgumentError(f"source gave no numbers: {failure}", field="source") from None
         if values.shape not in ((len(at), dimension), (len(at),) * (dimension == 1)):
             raise InvalidArgumentError(
@@ -183,11 +219,15 @@ class Between:
         values = values.reshape(len(at), dimension)
         if not np.isfinite(values).all():
             raise InvalidArgumentError("source gave values that are not finite", field="source")
+        if values.size and np.abs(values).max() > MAX_SOURCE_MAGNITUDE:
+            raise InvalidArgumentError(
+                f"source gave values beyond ±{MAX_SOURCE_MAGNITUDE:g}: the fit's squares would overflow",
+                field="source",
+            )
         if self.rotation:
-            lengths = row_lengths(values, keepdims=True)
-            if not lengths.all():
+            if not values.any(axis=1).all():
                 raise InvalidArgumentError("source gave a quaternion of zero length", field="source")
-            values = values / lengths
+            values = quat.normalize(values)  # scaled where a plain norm's squares underflow
         return values
 
     def sample_distances(self, points: np.ndarray, samples: np.ndarray) -> np.ndarray:
@@ -207,25 +247,65 @@ class Between:
     def detours(
         self, curve: Source, count: int = ARC_CHECKS, intervals: np.ndarray | None = None
     ) -> np.ndarray:
-        """Per interval (all, or ``intervals``): the largest distance of ``curve`` (times → values)
-        from the data at its ``count`` points (``ARC_CHECKS``' are made once)."""
+        """Per interval (all, or the increasing ``intervals``): the largest distance of ``curve``
+        (times → values) from the data at its ``count`` points (``ARC_CHECKS``' are made once)
+        and at the ``knots`` inside it."""
         chosen = self.intervals if intervals is None else np.asarray(intervals, dtype=np.int64)
         at = self.instants(chosen, count)
         data = self.checks[chosen].reshape(len(at), -1) if count == ARC_CHECKS else self.data(chosen, count)
         points = np.asarray(curve(at), dtype=np.float64).reshape(len(at), -1)
-        return self.distances(points, data).reshape(len(chosen), count).max(axis=1)
+        detours = self.distances(points, data).reshape(len(chosen), count).max(axis=1)
+        if not len(self.knot_times):
+            return detours
+        if count == ARC_CHECKS:
+            picked, rows = within(self.piece_intervals, chosen)
+            at, data = self.piece_times[picked], self.piece_data[picked]
+        else:
+            at, rows = self.piece_points(chosen, count)
+            data = self.source_values(at)
+        if len(at):
+            points = np.asarray(curve(at), dtype=np.float64).reshape(len(at), -1)
+            np.maximum.at(detours, rows, self.distances(points, data))
+        return detours
+
+    def piece_points(self, chosen: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Times of the knots inside the increasing intervals ``chosen`` and of ``count`` evenly
+        spaced points inside each piece between them (and the interval's ends), with the row in
+        ``chosen`` of each one's interval."""
+        knots, rows = within(self.knot_intervals, chosen)
+        if not len(knots):
+            return np.zeros(0), np.zeros(0, dtype=np.int64)
+        at, where = self.knot_times[knots], self.knot_intervals[knots]
+        first = np.concatenate([[True], where[1:] != where[:-1]])
+        last = np.concatenate([where[1:] != where[:-1], [True]])
+        starts = np.concatenate([np.where(first, self.times[where], np.roll(at, 1)), at[last]])
+        ends = np.concatenate([at, self.times[where[last] + 1]])
+        inside = (starts[:, None] + (ends - starts)[:, None] * check_fractions(count)).reshape(-1)
+        piece_rows = np.repeat(np.concatenate([rows, rows[last]]), count)
+        return np.concatenate([at, inside]), np.concatenate([rows, piece_rows])
 
     def span_samples(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
         """Times and values of samples ``a`` … ``b`` with the ``ARC_CHECKS`` data points of each
-        interval between them, in order: samples a span's tangents can be fitted to where the
-        data bends between its samples (rotations: each data point on its interval's first
-        sample's side)."""
+        interval between them and its ``knots``, in order: samples a span's tangents can be
+        fitted to where the data bends between its samples (rotations: each data point on its
+        interval's first sample's side). Points that round onto a sample's time or another
+        point's (an interval a few float64 steps long) are left out: a span's times must
+        increase."""
         intervals = np.arange(a, b)
-        inside = self.checks[intervals]
+        times = self.instants(intervals, ARC_CHECKS)
+        inside = self.checks[intervals].reshape(len(times), -1)
+        firsts = np.repeat(intervals, ARC_CHECKS)
+        if len(self.knot_times):
+            picked, _ = within(self.piece_intervals, intervals)
+            times = np.concatenate([times, self.piece_times[picked]])
+            inside = np.concatenate([inside, self.piece_data[picked]])
+            firsts = np.concatenate([firsts, self.piece_intervals[picked]])
         if self.rotation:
-            sides = np.add.reduce(inside * self.values[intervals][:, None], axis=-1)
-            inside = np.where(sides[..., None] < 0.0, -inside, inside)
-        times = self.instants(intervals, ARC_CHECKS).reshape(len(intervals), ARC_CHECKS)
-        times = np.concatenate([self.times[intervals, None], times], axis=1).reshape(-1)
-        values = np.concatenate([self.values[intervals, None], inside], axis=1).reshape(len(times), -1)
-        return np.append(times, self.times[b]), np.concatenate([values, self.values[b : b + 1]])
+            sides = np.add.reduce(inside * self.values[firsts], axis=-1)
+            inside = np.where(sides[:, None] < 0.0, -inside, inside)
+        times = np.concatenate([self.times[a : b + 1], times])
+        values = np.concatenate([self.values[a : b + 1], inside])
+        order = np.argsort(times, kind="stable")  # the samples first where times tie
+        times, values = times[order], values[order]
+        keep = np.concatenate([[True], np.diff(times) > 0.0])
+        return times[keep], values[keep]

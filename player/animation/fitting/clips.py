@@ -106,7 +106,8 @@ class FitReport:
 
     def over_tolerance(self) -> tuple[ChannelFitReport, ...]:
         """Channels whose error is over their tolerance: only ever between two samples, where
-        one span cannot follow the source (a rotation stepping by less than a cut)."""
+        one span cannot follow the source (a rotation stepping by less than a cut, a
+        ``step_next`` jump, a source bending several times between two samples of a grid)."""
         limits = {UNITS: self.tolerance, DEGREES: self.angle_tolerance}
         return tuple(channel for channel in self.channels if channel.max_error > limits[channel.unit])
 
@@ -270,13 +271,16 @@ def fit_clip(
         progress(done, total)
     tracks, reports = [], []
     for track, (times, values) in zip(clip.tracks, samples, strict=True):
+        # Between samples the fit follows the source, unless the samples are all of it; its keys
+        # are where it may bend or jump (on a ``rate`` grid, between samples).
+        follow = rate is not None or not keys_are_samples(track.channel)
         modes = {
             "pre": track.channel.pre,
             "post": track.channel.post,
             "cut_ratio": cut_ratio,
             "smooth": smooth,
-            # Between samples the fit follows the source, unless the samples are all of it.
-            "source": None if rate is None and keys_are_samples(track.channel) else track.channel.evaluate,
+            "source": track.channel.evaluate if follow else None,
+            "knots": np.asarray(track.channel.times) if follow else None,
         }
         try:
             if track.path == ROTATION:

@@ -19,7 +19,8 @@ Algorithm (offline, per channel):
    still ends.
 3. Verification: the finished ``Channel``/``RotationChannel`` is evaluated at every raw sample
    time and between samples, against the data there at the same instants (``between``: the
-   source channel, or the samples played straight; not across a cut); a span over the
+   source channel, or the samples played straight and, for vectors, smoothly; across a cut
+   only following a source, as it says what the cut's interval does); a span over the
    tolerance is split at its worst sample and both halves refitted, until none is. A span of
    two adjacent samples is not split: it is exact for samples played straight (the line; the
    slerp's own tangents keep time with the slerp), and follows a source as closely as one span
@@ -39,6 +40,7 @@ import numpy as np
 from player.animation.channel import Channel
 from player.animation.fitting.between import DENSE_CHECKS, DENSE_FROM, VERIFY_CHECKS, Between, Source
 from player.animation.fitting.inputs import (
+    optional_knots,
     optional_ratio,
     optional_source,
     positive,
@@ -48,6 +50,7 @@ from player.animation.fitting.inputs import (
 )
 from player.animation.fitting.spans import (
     SpanFit,
+    cut_rotation_span,
     fit_rotation_span,
     fit_vector_span,
     fixed_span,
@@ -288,14 +291,15 @@ def fit_errors(
     per interval (S - 1,) the largest from the data between them at the same instants
     (``VERIFY_CHECKS`` points in each, and ``DENSE_CHECKS`` more where that comes near
     ``tolerance``), so that a span straying between its samples fails verification and is split
-    there. The intervals of ``cuts`` are not measured (0): a cut steps or eases across on purpose."""
+    there. The intervals of ``cuts`` are not measured (0): a cut steps or eases across on purpose,
+    unless ``between`` follows a source, which says what the data does there."""
     times = between.times
     fitted = np.asarray(channel.evaluate(times), dtype=np.float64).reshape(len(times), -1)
     at_samples = between.sample_distances(fitted, between.values)
     if len(times) < 2:
         return at_samples, np.zeros(0)
     detour = between.detours(channel.evaluate, VERIFY_CHECKS)
-    if cuts is not None and len(cuts):
+    if cuts is not None and len(cuts) and between.source is None:
         detour[np.asarray(cuts, dtype=np.int64)] = 0.0
     near = np.flatnonzero(detour >= DENSE_FROM * tolerance)
     if len(near):
@@ -327,6 +331,7 @@ def fit_vector_curve(
     post: str = "constant",
     smooth: bool = False,
     source: Source | None = None,
+    knots: object = None,
 ) -> FittedCurve:
     """``fit_vector`` with the error at every raw sample and the numbers of cuts and corners."""
     times = sample_times(times)
@@ -337,7 +342,7 @@ def fit_vector_curve(
     source = optional_source(source)
     count, dimension = raw.shape
     cuts = detect_cuts(np.linalg.norm(np.diff(raw, axis=0), axis=1), tolerance, cut_ratio, np.diff(times))
-    between = Between(times, raw, rotation=False, source=source, cuts=cuts)
+    between = Between(times, raw, rotation=False, source=source, cuts=cuts, knots=optional_knots(knots))
     if smooth:
         velocities = data_velocities(times, raw, cuts)
 
@@ -356,7 +361,7 @@ def fit_vector_curve(
         indices, tangent_in, tangent_out = key_arrays(spans, dimension)
         rule_out = ["fixed"] * len(indices)
         for k, span in enumerate(spans):
-            if span.sharp:
+            if span.fit.step:
                 rule_out[k] = "step"
         keys = raw[indices]
         return Channel(
@@ -371,8 +376,10 @@ def fit_vector_curve(
         )
 
     def hold(i: int) -> SpanFit:
+        if source is not None:  # the closest of the hold and the other two-sample fits
+            return fit_vector_span(times, raw, i, i + 1, tolerance * TARGET_MARGIN, between)
         zero = np.zeros(dimension)
-        return SpanFit(zero, zero.copy(), 0.0)
+        return SpanFit(zero, zero.copy(), 0.0, step=True)
 
     return fit_loop(
         count,
@@ -396,6 +403,7 @@ def fit_rotation_curve(
     post: str = "constant",
     smooth: bool = False,
     source: Source | None = None,
+    knots: object = None,
 ) -> FittedCurve:
     """``fit_rotation`` with the angle (degrees) at every raw sample and the numbers of cuts
     and corners."""
@@ -406,7 +414,7 @@ def fit_rotation_curve(
     smooth = flag(smooth, "smooth")
     source = optional_source(source)
     count = len(times)
-    between = Between(times, raw, rotation=True, source=source)
+    between = Between(times, raw, rotation=True, source=source, knots=optional_knots(knots))
     steps = np.degrees(quat.angle_between(raw[:-1], raw[1:]))
     cuts = detect_cuts(steps, tolerance, cut_ratio, np.diff(times))
     if smooth:
@@ -437,6 +445,8 @@ def fit_rotation_curve(
         )
 
     def ease(i: int) -> SpanFit:
+        if source is not None:  # the closest of the ease and the other two-sample fits
+            return cut_rotation_span(times, raw, i, np.radians(tolerance) * TARGET_MARGIN, between)
         return SpanFit(np.zeros(4), np.zeros(4), 0.0)
 
     return fit_loop(
@@ -463,6 +473,7 @@ def fit_vector(
     post: str = "constant",
     smooth: bool = False,
     source: Source | None = None,
+    knots: object = None,
 ) -> Channel:
     """A ``Channel`` of cubic Hermite keys within ``tolerance`` (Euclidean) of every raw sample.
 
@@ -470,10 +481,19 @@ def fit_vector(
     sample times (the first and last always) with ``fixed`` in/out tangents. ``cut_ratio=None``
     turns cut detection off; ``smooth=True`` gives each key one tangent (C1 but at cuts).
     Between samples the curve follows ``source`` (times → values: the channel the samples came
-    from), or by default the straight line joining them.
+    from, measured there at ``knots`` too, the times where it may bend or jump: its keys), or
+    by default the band between the samples played straight and played smoothly.
     """
     return fit_vector_curve(
-        times, values, tolerance, cut_ratio=cut_ratio, pre=pre, post=post, smooth=smooth, source=source
+        times,
+        values,
+        tolerance,
+        cut_ratio=cut_ratio,
+        pre=pre,
+        post=post,
+        smooth=smooth,
+        source=source,
+        knots=knots,
     ).channel
 
 
@@ -487,6 +507,7 @@ def fit_rotation(
     post: str = "constant",
     smooth: bool = False,
     source: Source | None = None,
+    knots: object = None,
 ) -> RotationChannel:
     """A ``cubic`` ``RotationChannel`` within ``angle_tolerance_degrees`` of every raw rotation.
 
@@ -494,7 +515,8 @@ def fit_rotation(
     is the true angle between the normalized fitted and the raw rotation. ``smooth=True`` gives
     each key one tangent (C1 but at cuts and the corners ``FittedCurve.corners`` counts).
     Between samples the curve follows ``source`` (times → unit quaternions: the channel the
-    samples came from), or by default the slerp joining them.
+    samples came from, measured there at ``knots`` too, as for ``fit_vector``), or by default
+    the slerp joining them.
     """
     return fit_rotation_curve(
         times,
@@ -505,4 +527,5 @@ def fit_rotation(
         post=post,
         smooth=smooth,
         source=source,
+        knots=knots,
     ).channel

@@ -88,3 +88,13 @@ def optional_source(value: object, field: str = "source") -> object:
             f"{field} must be a function of times (a channel's evaluate) or None, got {value!r}", field=field
         )
     return value
+
+
+def optional_knots(value: object, field: str = "knots") -> np.ndarray | None:
+    """``None`` or the times (finite numbers, any order) where a source may bend or jump."""
+    if value is None:
+        return None
+    array = as_float_array(value, field)
+    if array.ndim != 1:
+        raise InvalidArgumentError(f"{field} must be a list of times, got shape {array.shape}", field=field)
+    return array

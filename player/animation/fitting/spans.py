@@ -129,8 +129,8 @@ def fit_vector_span(
     times: np.ndarray, values: np.ndarray, a: int, b: int, target: float, between: Between | None = None
 ) -> SpanFit:
     """Tangents of span [a, b] of (S, D) ``values`` and its max Euclidean error, at the samples
-    inside and between all of its samples (``span_detour``; ``between`` default: the samples
-    played straight).
+    inside and between all of its samples (``span_detour``; ``between`` default: the band
+    between the samples played straight and played smoothly).
 
     Least squares first; Lawson steps follow while the error is above ``target`` but within
     reach of it, keeping the best tangents seen (three samples: ``short_span``; two:
@@ -316,6 +316,17 @@ def fit_rotation_span(
             break
         lawson = lawson_weights(lawson, errors)
     return span.result(best_m, best_error)
+
+
+def cut_rotation_span(
+    times: np.ndarray, quaternions: np.ndarray, a: int, target: float, between: Between
+) -> SpanFit:
+    """A cut's span [a, a + 1] following a source: the closer to it of the cut's ease (zero
+    tangents) and ``fit_rotation_span``'s (the slerp's tangents, a cubic fitted to the source):
+    fast authored motion taken for a cut is followed, a step eases."""
+    span = _Span(times, quaternions, a, a + 1)
+    ease = SpanFit(np.zeros(4), np.zeros(4), 0.0)
+    return closest(span, (ease,), between, fit_rotation_span(times, quaternions, a, a + 1, target, between))
 
 
 def fixed_span(
