@@ -37,8 +37,9 @@ DENSE_FROM = 0.98
 DENSE_CHECKS = 240
 #: The point counts at which a span of two samples, which verification cannot split, is
 #: measured: a span's own and the verification's (a cubic fitted to a step's 9 points rose
-#: between them, 0.097 off where they saw 0.044).
-ADJACENT_CHECKS = (ARC_CHECKS, VERIFY_CHECKS, DENSE_CHECKS)
+#: between them, 0.097 off where they saw 0.044); ``DENSE_CHECKS`` too where those come within
+#: ``DENSE_FROM`` of its target, as the verification does.
+ADJACENT_CHECKS = (ARC_CHECKS, VERIFY_CHECKS)
 
 Source = Callable[[np.ndarray], np.ndarray]
 
@@ -155,6 +156,7 @@ class Between:
         self.rotation = rotation
         self.source = source
         self.band = source is None and not rotation
+        self._remembered: dict[int, dict[int, np.ndarray]] = {}
         if self.band:
             self.velocities = data_velocities(times, values, np.zeros(0) if cuts is None else cuts)
         self.intervals = np.arange(len(times) - 1)
@@ -185,7 +187,7 @@ class Between:
         """The data at the ``count`` points inside each of ``intervals``: (len(intervals) * count, D),
         or for a band (…, 2D), its straight and its smooth point side by side."""
         if self.source is not None:
-            return self.source_values(self.instants(intervals, count))
+            return self.remembered_source(np.asarray(intervals, dtype=np.int64), count)
         fractions = np.tile(check_fractions(count), len(intervals))
         starts = np.repeat(self.values[intervals], count, axis=0)
         ends = np.repeat(self.values[intervals + 1], count, axis=0)
@@ -203,6 +205,19 @@ class Between:
             )
         )
         return np.concatenate([starts + fractions[:, None] * (ends - starts), smooth], axis=1)
+
+    def remembered_source(self, intervals: np.ndarray, count: int) -> np.ndarray:
+        """``data`` of a source, each interval's points evaluated once per ``count``: a span of
+        two samples is measured at the verification's counts each time the search tries it,
+        and evaluating the source anew each time was three quarters of a glTF clip's fit."""
+        known = self._remembered.setdefault(count, {})
+        missing = [interval for interval in dict.fromkeys(intervals.tolist()) if interval not in known]
+        if missing:
+            values = self.source_values(self.instants(np.array(missing, dtype=np.int64), count))
+            known.update(zip(missing, values.reshape(len(missing), count, -1), strict=True))
+        if not len(intervals):
+            return np.zeros((0, self.values.shape[1]))
+        return np.concatenate([known[interval] for interval in intervals.tolist()])
 
     def source_values(self, at: np.ndarray) -> np.ndarray:
         """The source at times ``at``, checked: (len(at), D) finite numbers (rotations: not 0)."""

@@ -20,6 +20,8 @@ import numpy as np
 from player.animation.fitting.between import (
     ADJACENT_CHECKS,
     ARC_CHECKS,
+    DENSE_CHECKS,
+    DENSE_FROM,
     Between,
     arc_axes,
     hermite_basis,
@@ -187,23 +189,31 @@ def adjacent_vector_span(span: _Span, between: Between, target: float) -> SpanFi
     line = span.linear()
     if between.source is None:
         return line
-    return closest(span, (line, dense_fit(fit_vector_span, between, span.a, span.b, target)), between)
+    return closest(span, (line, dense_fit(fit_vector_span, between, span.a, span.b, target)), between, target)
 
 
-def span_error(span: _Span, m: np.ndarray, between: Between) -> float:
+def span_error(span: _Span, m: np.ndarray, between: Between, target: float) -> float:
     """The span's largest error for u-space tangents ``m``: at its samples inside and between
     all of its samples (``span_detour``; a span of two samples, which the verification cannot
-    split, at each of ``ADJACENT_CHECKS``' point counts)."""
+    split, at each of ``ADJACENT_CHECKS``' point counts, and at ``DENSE_CHECKS`` where those
+    come within ``DENSE_FROM`` of ``target``)."""
     if not len(span.samples):
-        return max(span_detour(span, m, between, count) for count in ADJACENT_CHECKS)
-    inside = between.sample_distances(span.curve(m), span.samples).max() if len(span.samples) else 0.0
+        error = max(span_detour(span, m, between, count) for count in ADJACENT_CHECKS)
+        if error >= DENSE_FROM * target:
+            error = max(error, span_detour(span, m, between, DENSE_CHECKS))
+        return error
+    inside = between.sample_distances(span.curve(m), span.samples).max()
     return max(float(inside), span_detour(span, m, between))
 
 
-def closest(span: _Span, fits: tuple[SpanFit, ...], between: Between, *others: SpanFit) -> SpanFit:
+def closest(
+    span: _Span, fits: tuple[SpanFit, ...], between: Between, target: float, *others: SpanFit
+) -> SpanFit:
     """Of ``fits`` (tangents for ``span``, each measured here: ``span_error``) and ``others``
     (measured already), the one with the smallest error."""
-    measured = [replace(fit, max_error=span_error(span, span.u_tangents(fit), between)) for fit in fits]
+    measured = [
+        replace(fit, max_error=span_error(span, span.u_tangents(fit), between, target)) for fit in fits
+    ]
     return min([*measured, *others], key=lambda fit: fit.max_error)
 
 
@@ -219,10 +229,10 @@ def short_span(span: _Span, fitter: SpanFitter, between: Between, target: float)
     source, the closer of it and ``dense_fit``'s (a cubic source is a cubic between any two of
     its samples, which the parabola is not: the fit stopped at two-sample spans)."""
     m = span.quadratic()
-    parabola = span.result(m, span_error(span, m, between))
+    parabola = span.result(m, span_error(span, m, between, target))
     if between.source is None:
         return parabola
-    return closest(span, (dense_fit(fitter, between, span.a, span.b, target),), between, parabola)
+    return closest(span, (dense_fit(fitter, between, span.a, span.b, target),), between, target, parabola)
 
 
 def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarray) -> np.ndarray:
@@ -275,7 +285,9 @@ def adjacent_rotation_span(span: _Span, between: Between, target: float) -> Span
     slerp = slerp_span(span)
     if between.source is None:
         return slerp
-    return closest(span, (slerp, dense_fit(fit_rotation_span, between, span.a, span.b, target)), between)
+    return closest(
+        span, (slerp, dense_fit(fit_rotation_span, between, span.a, span.b, target)), between, target
+    )
 
 
 def fit_rotation_span(
@@ -326,7 +338,9 @@ def cut_rotation_span(
     fast authored motion taken for a cut is followed, a step eases."""
     span = _Span(times, quaternions, a, a + 1)
     ease = SpanFit(np.zeros(4), np.zeros(4), 0.0)
-    return closest(span, (ease,), between, fit_rotation_span(times, quaternions, a, a + 1, target, between))
+    return closest(
+        span, (ease,), between, target, fit_rotation_span(times, quaternions, a, a + 1, target, between)
+    )
 
 
 def fixed_span(
@@ -349,7 +363,7 @@ def fixed_span(
     """
     span = _Span(times, values, a, b)
     m = np.stack([velocities[a], velocities[b]]) * span.duration
-    error = span_error(span, m, between)
+    error = span_error(span, m, between, target)
     if b - a < 2 and error > target:
         fitter = fit_rotation_span if between.rotation else fit_vector_span
         return fitter(times, values, a, b, target, between)
