@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -11,10 +12,11 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-try:
-    import player  # noqa: F401
-except ImportError:  # run from a checkout without installing: use the repository's package
-    sys.path.insert(0, str(REPO))
+# This checkout's package, ahead of any installed copy (which had been benchmarked instead
+# wherever one was installed) but behind PYTHONPATH, which names an older checkout for
+# before/after figures: sys.path is the script's folder, then PYTHONPATH, then site-packages.
+_GIVEN = [entry for entry in os.environ.get("PYTHONPATH", "").split(os.pathsep) if entry]
+sys.path.insert(1 + len(_GIVEN), str(REPO))
 
 
 def key_times(rng: np.random.Generator, keys: int, duration: float) -> np.ndarray:

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import moderngl
 import numpy as np
-from common import bench_main, text_table  # also puts the checkout on sys.path if needed
+from common import bench_main, text_table  # also puts this checkout ahead of an installed copy
 from tqdm import tqdm
 
 from player.apps.render import frame_view

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import REPO, text_table  # also puts the checkout on sys.path if needed
+from common import REPO, text_table  # also puts this checkout ahead of an installed copy
 
 from player import Channel, Clip, RotationChannel, Sampler, Track
 from player.animation.fitting import (

@@ -24,7 +24,7 @@ import sys
 import time
 from contextlib import contextmanager
 
-from common import bench_main  # also puts the checkout on sys.path if needed
+from common import bench_main  # also puts this checkout ahead of an installed copy
 
 from player.animation.binding import PoseBinding
 from player.animation.sampler import Sampler

@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from common import bench_main, text_table  # also puts the checkout on sys.path if needed
+from common import bench_main, text_table  # also puts this checkout ahead of an installed copy
 from crowd_bench import build_clip, build_skeleton
 
 from player import Sampler

@@ -29,7 +29,7 @@ import sys
 import time
 
 import numpy as np
-from common import bench_main, text_table  # also puts the checkout on sys.path if needed
+from common import bench_main, text_table  # also puts this checkout ahead of an installed copy
 
 from player.apps.render import frame_view
 from player.rendering.context import headless_context

@@ -29,7 +29,7 @@ import sys
 import time
 
 import numpy as np
-from common import bench_main, key_times, text_table  # also puts the checkout on sys.path if needed
+from common import bench_main, key_times, text_table  # also puts this checkout ahead of an installed copy
 from scipy.interpolate import CubicHermiteSpline
 from scipy.spatial.transform import Rotation, Slerp
 

@@ -49,7 +49,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from common import REPO, bench_main, text_table  # also puts the checkout on sys.path if needed
+from common import REPO, bench_main, text_table  # also puts this checkout ahead of an installed copy
 
 from player.apps.render import render_images
 from player.errors import PlayerError
