@@ -98,7 +98,7 @@ def hang():
     os.kill(os.getppid(), __SENT__)
     time.sleep(0.5)
     os.kill(os.getppid(), __SENT__)
-    time.sleep(30)
+    time.sleep(200)  # longer than run_signalled's timeout: only breaking the hang ends the run
     os._exit(1)
 imageio_ffmpeg._utils.os = type(sys)("os")
 imageio_ffmpeg._utils.os.__dict__.update({**vars(os), "setpgrp": hang})

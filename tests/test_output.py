@@ -660,10 +660,10 @@ def test_a_second_signal_breaks_a_start_of_ffmpeg_that_hangs(tmp_path: Path, sen
     """ffmpeg starts whole (a signal waits for its start), so while a start hung only SIGKILL
     ended the command; the second signal now ends it at once."""
     arguments = ["render", "--frames", "0:30", "--quiet", "--out", str(tmp_path / "a.mp4")]
-    started = time.monotonic()
+    # The start hangs for 200 s, past run_signalled's 120 s timeout, so the run ends in time
+    # only if the second signal breaks it (a 25 s bound on a 30 s hang failed a loaded machine).
     done = run_signalled(TWICE_WHILE_FFMPEG_HANGS, sent, arguments)
     assert_stopped(done, sent)
-    assert time.monotonic() - started < 25  # not after the 30 s the start hangs
     assert listing(tmp_path) == []
 
 
