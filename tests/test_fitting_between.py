@@ -178,6 +178,17 @@ def test_a_bad_source_is_refused_by_name(source: object, says: str) -> None:
     assert raised.value.field == "source"
 
 
+def test_a_source_giving_one_number_for_many_components_is_refused_by_name() -> None:
+    """A scalar where (times, D) values are due: for D > 1 its shape () had passed the check and
+    a raw ValueError (cannot reshape) came out of the fit."""
+    with pytest.raises(InvalidArgumentError, match="must give") as raised:
+        fit_vector([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]], 0.1, source=lambda at: 0.0)
+    assert raised.value.field == "source"
+    with pytest.raises(InvalidArgumentError, match="must give") as raised:
+        fit_rotation([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 0, 1]], 0.1, source=lambda at: 1.0)
+    assert raised.value.field == "source"
+
+
 def test_a_rotation_source_of_zero_quaternions_is_refused_by_name() -> None:
     with pytest.raises(InvalidArgumentError, match="zero length") as raised:
         fit_rotation([0.0, 1.0], [[0, 0, 0, 1], [0, 0, 0, 1]], 0.1, source=lambda at: np.zeros((len(at), 4)))

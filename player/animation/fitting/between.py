@@ -226,7 +226,8 @@ class Between:
             values = real_array(self.source(at), "source", copy=False)
         except (TypeError, ValueError, InvalidArgumentError) as failure:
             raise InvalidArgumentError(f"source gave no numbers: {failure}", field="source") from None
-        if values.shape not in ((len(at), dimension), (len(at),) * (dimension == 1)):
+        shapes = [(len(at), dimension)] + [(len(at),)] * (dimension == 1)  # (S,) only for scalars
+        if values.shape not in shapes:
             raise InvalidArgumentError(
                 f"source must give ({len(at)}, {dimension}) values for {len(at)} times, got {values.shape}",
                 field="source",
