@@ -236,6 +236,23 @@ def test_fit_clip_reports_its_progress_in_raw_samples() -> None:
     assert raised.value.field == "progress"
 
 
+def test_fit_clip_checks_every_channels_samples_before_fitting_any() -> None:
+    """A bad last channel is refused, by name, before the first is fitted (and before a
+    progress callback hears of any work): behind a long capture it had been refused only once
+    the rest was fitted, after the CLI's progress bar had drawn."""
+    times = np.arange(5.0) / 30.0  # a capture's rate: the keys are the samples
+    good = Channel(times, np.zeros((5, 3)), rule_in="linear", rule_out="linear")
+    bad = Channel(
+        times, np.array([[0.0, 0.0, 0.0]] * 4 + [[1e200, 0.0, 0.0]]), rule_in="linear", rule_out="linear"
+    )
+    clip = Clip("late", [Track("a", "translation", good), Track("b", "translation", bad)])
+    calls: list[tuple[int, int]] = []
+    with pytest.raises(InvalidArgumentError, match=r"^b\.translation: values beyond") as raised:
+        fit_clip(clip, 0.5, 0.5, progress=lambda done, total: calls.append((done, total)))
+    assert raised.value.field == "values" and raised.value.key == 4
+    assert calls == []
+
+
 def within_or_reported(source: Clip, fitted: Clip, report: object, share: float = 0.98) -> None:
     """Every channel is within its tolerance of the source everywhere in its range or listed
     over it, and its reported error is the true one (at least ``share`` of it)."""

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,7 +14,13 @@ from player.animation.channel import Channel
 from player.animation.clip import ROTATION, Clip, Track
 from player.animation.fitting.between import interval_points
 from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
-from player.animation.fitting.inputs import optional_ratio, positive
+from player.animation.fitting.inputs import (
+    optional_ratio,
+    positive,
+    sample_times,
+    sample_values,
+    unit_quaternions,
+)
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 from player.maths.numbers import flag
@@ -233,6 +240,17 @@ def keys_are_samples(channel: Channel | RotationChannel) -> bool:
     return straight and (len(steps) == 0 or float(steps.max()) <= CAPTURE_STEP)
 
 
+@contextmanager
+def _naming(track: Track) -> Iterator[None]:
+    """An ``InvalidArgumentError`` raised in the block says which of the clip's channels it is about."""
+    try:
+        yield
+    except InvalidArgumentError as failure:
+        raise InvalidArgumentError(
+            f"{track.label}: {failure}", field=failure.field, key=failure.key
+        ) from None
+
+
 def fit_clip(
     clip: Clip,
     tolerance: float,
@@ -266,6 +284,16 @@ def fit_clip(
     if progress is not None and not callable(progress):
         raise InvalidArgumentError(f"progress must be a function or None, got {progress!r}", field="progress")
     samples = [raw_samples(track.channel, rate) for track in clip.tracks]
+    for track, (times, values) in zip(clip.tracks, samples, strict=True):
+        # Every channel's samples are checked before any is fitted: a bad last channel of a
+        # long capture had been refused only after the others were fitted (40 s), its one
+        # line after a progress bar.
+        with _naming(track):
+            sample_times(times)
+            if track.path == ROTATION:
+                unit_quaternions(values, len(times))
+            else:
+                sample_values(values, len(times))
     total, done = sum(len(times) for times, _ in samples), 0
     if progress is not None:
         progress(done, total)
@@ -282,17 +310,13 @@ def fit_clip(
             "source": track.channel.evaluate if follow else None,
             "knots": np.asarray(track.channel.times) if follow else None,
         }
-        try:
+        with _naming(track):
             if track.path == ROTATION:
                 fitted = fit_rotation_curve(times, values, angle_tolerance, **modes)
                 unit = DEGREES
             else:
                 fitted = fit_vector_curve(times, values, tolerance, **modes)
                 unit = UNITS
-        except InvalidArgumentError as failure:  # say which channel
-            raise InvalidArgumentError(
-                f"{track.label}: {failure}", field=failure.field, key=failure.key
-            ) from None
         tracks.append(Track(track.target, track.path, keep_linear_slopes(track.channel, fitted.channel)))
         reports.append(
             ChannelFitReport(
