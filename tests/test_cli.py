@@ -305,6 +305,33 @@ def test_fit_writes_a_clip_within_tolerance_and_prints_statistics(tmp_path: Path
     assert picture.stat().st_size > 10_000
 
 
+class ClosedStream:
+    """stderr of a command started with it closed (``2>&-``): every write fails."""
+
+    def write(self, text: str) -> int:
+        raise OSError(9, "Bad file descriptor")
+
+    def flush(self) -> None:
+        raise OSError(9, "Bad file descriptor")
+
+
+@pytest.mark.parametrize("stderr", [ClosedStream(), None])
+def test_fit_with_a_stderr_that_takes_no_bar_still_fits(
+    stderr: object,
+    wave_clip_path: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture,
+) -> None:
+    """Started with stderr closed, a fit that ran past the bar's delay had failed on the bar's
+    first write (exit status 1, nothing written); without a stderr (None) likewise."""
+    monkeypatch.setattr("player.apps.cli.FIT_PROGRESS_DELAY", 0.0)  # the bar at once
+    monkeypatch.setattr(sys, "stderr", stderr)
+    out = tmp_path / "fitted.clip.json"
+    assert main(["fit", str(wave_clip_path), "--out", str(out), "--json"]) == 0
+    assert out.exists() and json.loads(capsys.readouterr().out)["totals"]["keys"] > 0
+
+
 def test_fit_text_report_and_bake(tmp_path: Path) -> None:
     fitted = tmp_path / "walk.clip.json"
     result = _run("fit", str(WALK), "--out", str(fitted))

@@ -523,11 +523,39 @@ def run_fit(arguments: argparse.Namespace) -> int:
 FIT_PROGRESS_DELAY = 0.5
 
 
+class _BarStream:
+    """stderr as a progress bar writes to it: a write or flush that fails (stderr closed, ``2>&-``,
+    or a pipe whose reader has gone) ends the bar's output, not the command, which had exited 1
+    with nothing written; anything else (``fileno``, ``encoding``) is stderr's."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream = stream
+        self.lost = False
+
+    def write(self, text: str) -> None:
+        self._attempt(self.stream.write, text)
+
+    def flush(self) -> None:
+        self._attempt(self.stream.flush)
+
+    def _attempt(self, call: Callable[..., object], *arguments: object) -> None:
+        if self.lost:
+            return
+        try:
+            call(*arguments)
+        except OSError:
+            self.lost = True
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
 @contextmanager
 def _fit_progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
-    """A ``fit_clip`` progress callback drawing a bar in raw samples on stderr (None if ``quiet``),
-    shown once the fit has run ``FIT_PROGRESS_DELAY`` seconds and cleared when it ends."""
-    if quiet:
+    """A ``fit_clip`` progress callback drawing a bar in raw samples on stderr (None if ``quiet``
+    or there is no stderr), shown once the fit has run ``FIT_PROGRESS_DELAY`` seconds and cleared
+    when it ends; a stderr that refuses it stops the bar alone (``_BarStream``)."""
+    if quiet or sys.stderr is None:
         yield None
         return
     from tqdm import tqdm
@@ -537,7 +565,15 @@ def _fit_progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
     def advance(done: int, total: int) -> None:
         nonlocal bar
         if bar is None:
-            bar = tqdm(total=total, desc="fit", unit="sample", leave=False, delay=FIT_PROGRESS_DELAY)
+            bar = tqdm(
+                total=total,
+                desc="fit",
+                unit="sample",
+                leave=False,
+                delay=FIT_PROGRESS_DELAY,
+                file=_BarStream(sys.stderr),
+                dynamic_ncols=True,  # the terminal's width: tqdm measures only sys.stderr itself
+            )
         bar.update(done - bar.n)
 
     try:
