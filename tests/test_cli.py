@@ -332,6 +332,18 @@ def test_fit_with_a_stderr_that_takes_no_bar_still_fits(
     assert out.exists() and json.loads(capsys.readouterr().out)["totals"]["keys"] > 0
 
 
+@pytest.mark.parametrize("stderr", [ClosedStream(), None])
+def test_render_with_a_stderr_that_takes_no_bar_still_renders(
+    stderr: object, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """``player render --frames 0:3 ... 2>&-`` had exited 1 with nothing written: the frames'
+    bar failed on its first write, as fit's did (one ``progress.progress_bar`` serves both)."""
+    monkeypatch.setattr(sys, "stderr", stderr)
+    out = tmp_path / "three.gif"
+    assert main(["render", "--frames", "0:3", "--size", "64x48", "--out", str(out)]) == 0
+    assert out.stat().st_size > 0 and "wrote 3 frames" in capsys.readouterr().out
+
+
 def test_fit_text_report_and_bake(tmp_path: Path) -> None:
     fitted = tmp_path / "walk.clip.json"
     result = _run("fit", str(WALK), "--out", str(fitted))

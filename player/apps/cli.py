@@ -27,6 +27,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
+from player.apps.progress import progress_bar
 from player.atomic_write import check_replaceable
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
@@ -523,57 +524,20 @@ def run_fit(arguments: argparse.Namespace) -> int:
 FIT_PROGRESS_DELAY = 0.5
 
 
-class _BarStream:
-    """stderr as a progress bar writes to it: a write or flush that fails (stderr closed, ``2>&-``,
-    or a pipe whose reader has gone) ends the bar's output, not the command, which had exited 1
-    with nothing written; anything else (``fileno``, ``encoding``) is stderr's."""
-
-    def __init__(self, stream: Any) -> None:
-        self.stream = stream
-        self.lost = False
-
-    def write(self, text: str) -> None:
-        self._attempt(self.stream.write, text)
-
-    def flush(self) -> None:
-        self._attempt(self.stream.flush)
-
-    def _attempt(self, call: Callable[..., object], *arguments: object) -> None:
-        if self.lost:
-            return
-        try:
-            call(*arguments)
-        except OSError:
-            self.lost = True
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.stream, name)
-
-
 @contextmanager
 def _fit_progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
     """A ``fit_clip`` progress callback drawing a bar in raw samples on stderr (None if ``quiet``
     or there is no stderr), shown once the fit has run ``FIT_PROGRESS_DELAY`` seconds and cleared
-    when it ends; a stderr that refuses it stops the bar alone (``_BarStream``)."""
+    when it ends; a stderr that refuses it stops the bar alone (``progress.BarStream``)."""
     if quiet or sys.stderr is None:
         yield None
         return
-    from tqdm import tqdm
-
     bar = None
 
     def advance(done: int, total: int) -> None:
         nonlocal bar
         if bar is None:
-            bar = tqdm(
-                total=total,
-                desc="fit",
-                unit="sample",
-                leave=False,
-                delay=FIT_PROGRESS_DELAY,
-                file=_BarStream(sys.stderr),
-                dynamic_ncols=True,  # the terminal's width: tqdm measures only sys.stderr itself
-            )
+            bar = progress_bar(total=total, desc="fit", unit="sample", delay=FIT_PROGRESS_DELAY)
         bar.update(done - bar.n)
 
     try:
@@ -861,12 +825,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(argv)
 
 
+def _is_terminal(stream: Any) -> bool:
+    """Whether ``stream`` is a terminal; False for none (stderr closed at start-up is None), or
+    one that cannot say (it had ended ``render ... 2>&-`` with exit status 1)."""
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
 def _run(argv: Sequence[str] | None) -> int:
     """``main`` inside its signal handling and warning display: run the command, turn failures
     into exit statuses."""
     try:
         arguments = build_parser().parse_args(argv)
-        if arguments.command in ANIMATING and sys.stderr.isatty():
+        if arguments.command in ANIMATING and _is_terminal(sys.stderr):
             # A person is watching: compile the loops now, saying so if it takes a while
             # (the first run after installing). Otherwise they compile on first use, silently.
             warm_up(notify=lambda notice: print(f"player: {notice}", file=sys.stderr, flush=True))

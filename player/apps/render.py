@@ -297,9 +297,10 @@ def render_images(
         batches = stage.batches if animator is None else partial(animator.batches, camera=camera)
         steps = times
         if progress and len(times) > 1:
-            from tqdm import tqdm
+            from player.apps.progress import progress_bar
 
-            steps = bar = tqdm(times, desc="render", unit="frame", leave=False)
+            bar = progress_bar(times, desc="render", unit="frame")
+            steps = times if bar is None else bar
         for t in steps:
             interrupts.check()  # one swallowed while numba loaded, or kept under moderngl
             try:

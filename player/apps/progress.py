@@ -1,0 +1,51 @@
+"""Progress bars on stderr for long commands (render, fit): tqdm, written so that a stderr that
+refuses the bar (closed, ``2>&-``, or a pipe whose reader has gone) stops the bar, not the work."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any
+
+
+class BarStream:
+    """stderr as a progress bar writes to it: a write or flush that fails ends the bar's output,
+    not the command, which had exited 1 with nothing written; anything else (``fileno``,
+    ``encoding``) is stderr's."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream = stream
+        self.lost = False
+
+    def write(self, text: str) -> None:
+        self._attempt(self.stream.write, text)
+
+    def flush(self) -> None:
+        self._attempt(self.stream.flush)
+
+    def _attempt(self, call: Callable[..., object], *arguments: object) -> None:
+        if self.lost:
+            return
+        try:
+            call(*arguments)
+        except OSError:
+            self.lost = True
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
+def progress_bar(iterable: Iterable[Any] | None = None, **options: Any) -> Any:
+    """A tqdm bar on stderr (``options`` as tqdm takes them; it is cleared when it closes), or
+    None where there is no stderr at all."""
+    if sys.stderr is None:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        iterable,
+        leave=False,
+        file=BarStream(sys.stderr),
+        dynamic_ncols=True,  # the terminal's width: tqdm measures only sys.stderr itself
+        **options,
+    )
