@@ -634,9 +634,10 @@ def test_fitted_rotations_stay_on_course_between_samples() -> None:
 
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), spread=st.floats(1e-6, 1.5))
-def test_slerp_distances_are_angles_to_the_slerp_at_that_instant(seed: int, spread: float) -> None:
-    """``between.slerp_distances`` (closed form) against ``quaternion.slerp`` at the same
-    fractions; 0 on the slerp, at any length and either sign (to 1e-6°)."""
+def test_slerp_points_are_the_slerp_at_that_instant(seed: int, spread: float) -> None:
+    """``between.slerp_points`` (closed form), measured by ``between.quaternion_angles``, against
+    ``quaternion.slerp`` at the same fractions; 0 on the slerp, at any length and either sign
+    (to 1e-6°)."""
     rng = np.random.default_rng(seed)
     starts = quat.normalize(rng.normal(size=(20, 4)))
     ends = quat.normalize(starts + spread * rng.normal(size=(20, 4)))
@@ -644,9 +645,10 @@ def test_slerp_distances_are_angles_to_the_slerp_at_that_instant(seed: int, spre
     fractions = rng.uniform(0.0, 1.0, 20)
     points = rng.normal(size=(20, 4)) * rng.uniform(0.1, 3.0, (20, 1))
     expected = quat.angle_between(quat.normalize(points), quat.slerp(starts, ends, fractions))
-    np.testing.assert_allclose(between.slerp_distances(points, starts, ends, fractions), expected, atol=1e-9)
+    timed = between.slerp_points(starts, ends, fractions)
+    np.testing.assert_allclose(between.quaternion_angles(points, timed), expected, atol=1e-9)
     on_slerp = quat.slerp(starts, ends, fractions) * rng.choice([-2.0, 0.5], (20, 1))
-    assert np.degrees(between.slerp_distances(on_slerp, starts, ends, fractions)).max() < 1e-6
+    assert np.degrees(between.quaternion_angles(on_slerp, timed)).max() < 1e-6
 
 
 @pytest.mark.parametrize("degrees", [5.0, 60.0, 90.0, 170.0])

@@ -56,10 +56,16 @@ def check_fractions(count: int) -> np.ndarray:
     return np.arange(1, count + 1) / (count + 1)
 
 
+def points_inside(starts: np.ndarray, ends: np.ndarray, count: int) -> np.ndarray:
+    """``count`` evenly spaced points strictly inside each interval from ``starts`` to ``ends``,
+    interval by interval: (len(starts) * count,)."""
+    return (starts[:, None] + (ends - starts)[:, None] * check_fractions(count)).reshape(-1)
+
+
 def interval_points(times: np.ndarray, count: int) -> np.ndarray:
     """``count`` evenly spaced points inside each interval of the increasing ``times``, in order:
     ((len(times) - 1) * count,)."""
-    return (times[:-1, None] + np.diff(times)[:, None] * check_fractions(count)).reshape(-1)
+    return points_inside(times[:-1], times[1:], count)
 
 
 def row_lengths(vectors: np.ndarray, keepdims: bool = False) -> np.ndarray:
@@ -104,16 +110,6 @@ def slerp_points(starts: np.ndarray, ends: np.ndarray, fractions: np.ndarray) ->
     normal, arc = arc_axes(starts, ends)
     along = fractions * arc
     return np.cos(along)[:, None] * starts + np.sin(along)[:, None] * normal
-
-
-def slerp_distances(
-    points: np.ndarray, starts: np.ndarray, ends: np.ndarray, fractions: np.ndarray
-) -> np.ndarray:
-    """Angle (radians) of each rotation ``points`` (n, 4; any length, 0 counts as π) from the
-    slerp from unit ``starts`` to unit ``ends`` (n, 4, sign-aligned) at ``fractions`` (n,) of
-    the way: where a channel playing straight from one sample to the next is at that instant
-    (q and -q are the same rotation: ``quaternion_angles``)."""
-    return quaternion_angles(points, slerp_points(starts, ends, fractions))
 
 
 def within(intervals: np.ndarray, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -179,9 +175,7 @@ class Between:
     def instants(self, intervals: np.ndarray, count: int) -> np.ndarray:
         """Times of the ``count`` points inside each of ``intervals`` (indices of their first
         samples), interval by interval: (len(intervals) * count,)."""
-        start = self.times[intervals]
-        durations = self.times[intervals + 1] - start
-        return (start[:, None] + durations[:, None] * check_fractions(count)).reshape(-1)
+        return points_inside(self.times[intervals], self.times[intervals + 1], count)
 
     def data(self, intervals: np.ndarray, count: int) -> np.ndarray:
         """The data at the ``count`` points inside each of ``intervals``: (len(intervals) * count, D),
@@ -296,7 +290,7 @@ class Between:
         last = np.concatenate([where[1:] != where[:-1], [True]])
         starts = np.concatenate([np.where(first, self.times[where], np.roll(at, 1)), at[last]])
         ends = np.concatenate([at, self.times[where[last] + 1]])
-        inside = (starts[:, None] + (ends - starts)[:, None] * check_fractions(count)).reshape(-1)
+        inside = points_inside(starts, ends, count)
         piece_rows = np.repeat(np.concatenate([rows, rows[last]]), count)
         return np.concatenate([at, inside]), np.concatenate([rows, piece_rows])
 
