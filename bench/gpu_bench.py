@@ -11,8 +11,9 @@ the world matrices.
 The speedup compares the two complete updates, CPU+upload against GPU+rows: both end with the
 rows a draw reads in a GL buffer. Prints ms per frame, µs per instance, the speedup, the
 largest difference between the two paths' world matrices and whether the GPU path is at least
-2x faster at 10 000 characters. On a machine without a GPU the GL is Mesa's llvmpipe (on the
-CPU cores). Timings are never asserted.
+2x faster at 10 000 characters; the exit status is 1 when the world matrices or the rows differ
+by more than float32 rounding (``AGREEMENT``). On a machine without a GPU the GL is Mesa's
+llvmpipe (on the CPU cores). Timings are never asserted.
 
     python bench/gpu_bench.py [--quick] [--json out.json]
 """
@@ -227,9 +228,28 @@ def table(result: dict[str, object]) -> str:
     return "\n".join(line.rstrip() for line in lines)
 
 
+#: The largest difference between the GPU's and the CPU's world matrices or rows that counts as
+#: agreement: float32 rounding of values a few units large (seen: 3.6e-7 to 4.8e-7).
+AGREEMENT = 1e-4
+
+
+def agreement_status(result: dict) -> int:
+    """0 when every size's world matrices and rows agree within ``AGREEMENT``, else 1."""
+    differences = [max(r["max_abs_difference"], r["max_rows_difference"]) for r in result["rows"]]
+    return 0 if all(difference <= AGREEMENT for difference in differences) else 1  # NaN disagrees
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Command line entry: run, print the table, write JSON (always exit status 0)."""
-    return bench_main(argv, __doc__.splitlines()[0], "only N = 100 and 1000, fewer frames (CI)", run, table)
+    """Command line entry: run, print the table, write JSON; 1 when the GPU's results disagree
+    with the CPU's (timings never change the status)."""
+    return bench_main(
+        argv,
+        __doc__.splitlines()[0],
+        "only N = 100 and 1000, fewer frames (CI)",
+        run,
+        table,
+        agreement_status,
+    )
 
 
 if __name__ == "__main__":
