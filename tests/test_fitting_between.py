@@ -351,3 +351,19 @@ def test_a_tiny_source_quaternion_is_scaled_not_refused() -> None:
     rotation = fit_rotation(times, source(times) * 1e170, 0.01, source=source)
     t = np.linspace(0.0, 1.0, 1001)
     assert np.degrees(quat.angle_between(rotation.evaluate(t), source(t) * 1e170)).max() <= 0.01 * 1.001
+
+
+def test_a_hold_is_measured_as_the_curves_it_competes_with_are() -> None:
+    """Two samples of a source that holds, with a narrow spike between the 9 points a span is
+    measured at but on one of the verification's 24: the hold had been measured at the 9 alone
+    and claimed 0 while the curves beside it were measured at the 24 and 240 too."""
+    from player.animation.fitting.between import Between
+    from player.animation.fitting.spans import fit_vector_span
+
+    def source(at: np.ndarray) -> np.ndarray:
+        spike = 0.3 * (np.abs(at - 0.52) < 0.005)
+        return np.where(at < 1.0, spike, 1.0)[:, None]
+
+    times, values = np.array([0.0, 1.0, 2.0]), np.array([[0.0], [1.0], [1.0]])
+    fit = fit_vector_span(times, values, 0, 1, 0.05, Between(times, values, rotation=False, source=source))
+    assert fit.step and fit.max_error >= 0.29

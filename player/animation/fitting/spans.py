@@ -150,7 +150,7 @@ def fit_vector_span(
         fit = least_squares_vector_span(span, between, target)
     if between.source is None or fit.max_error <= target:
         return fit
-    held = held_span(span, between)
+    held = held_span(span, between, target)
     return held if held.max_error < fit.max_error else fit
 
 
@@ -174,12 +174,17 @@ def least_squares_vector_span(span: _Span, between: Between, target: float) -> S
     return span.result(best_m, best_error)
 
 
-def held_span(span: _Span, between: Between) -> SpanFit:
+def held_span(span: _Span, between: Between, target: float) -> SpanFit:
     """The span holding its first value until its last sample (a ``step`` out rule), with its
-    largest distance from the samples inside and the data between them."""
-    data = np.concatenate([span.samples, between.checks[span.a : span.b].reshape(-1, span.p0.shape[0])])
+    error measured as a curve's is (``curve_error``: it had been measured at fewer points than
+    the curve it competes with, and could win where it was further off)."""
+
+    def hold(at: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(span.p0, (len(at), len(span.p0)))
+
+    inside = float(row_lengths(span.samples - span.p0).max()) if len(span.samples) else 0.0
     zero = np.zeros_like(span.chord)
-    return SpanFit(zero, zero.copy(), float(row_lengths(data - span.p0).max()), step=True)
+    return SpanFit(zero, zero.copy(), curve_error(span, hold, inside, between, target), step=True)
 
 
 def adjacent_vector_span(span: _Span, between: Between, target: float) -> SpanFit:
@@ -193,17 +198,25 @@ def adjacent_vector_span(span: _Span, between: Between, target: float) -> SpanFi
 
 
 def span_error(span: _Span, m: np.ndarray, between: Between, target: float) -> float:
-    """The span's largest error for u-space tangents ``m``: at its samples inside and between
-    all of its samples (``span_detour``; a span of two samples, which the verification cannot
-    split, at each of ``ADJACENT_CHECKS``' point counts, and at ``DENSE_CHECKS`` where those
-    come within ``DENSE_FROM`` of ``target``)."""
-    if not len(span.samples):
-        error = max(span_detour(span, m, between, count) for count in ADJACENT_CHECKS)
-        if error >= DENSE_FROM * target:
-            error = max(error, span_detour(span, m, between, DENSE_CHECKS))
-        return error
-    inside = between.sample_distances(span.curve(m), span.samples).max()
-    return max(float(inside), span_detour(span, m, between))
+    """The span's largest error for u-space tangents ``m`` (``curve_error``)."""
+    inside = between.sample_distances(span.curve(m), span.samples).max() if len(span.samples) else 0.0
+    return curve_error(span, span.at_times(m), float(inside), between, target)
+
+
+def curve_error(
+    span: _Span, curve: Callable[[np.ndarray], np.ndarray], inside: float, between: Between, target: float
+) -> float:
+    """The largest error of ``curve`` (times → values) over ``span``: ``inside``, its error at
+    the samples inside, and its distance from the data between all of its samples (a span of
+    two samples, which the verification cannot split, at each of ``ADJACENT_CHECKS``' point
+    counts, and at ``DENSE_CHECKS`` where those come within ``DENSE_FROM`` of ``target``)."""
+    intervals = np.arange(span.a, span.b)
+    if len(span.samples):
+        return max(inside, float(between.detours(curve, ARC_CHECKS, intervals).max()))
+    error = max(float(between.detours(curve, count, intervals).max()) for count in ADJACENT_CHECKS)
+    if error >= DENSE_FROM * target:
+        error = max(error, float(between.detours(curve, DENSE_CHECKS, intervals).max()))
+    return error
 
 
 def closest(
