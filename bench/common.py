@@ -15,8 +15,9 @@ REPO = Path(__file__).resolve().parents[1]
 # This checkout's package, ahead of any installed copy (which had been benchmarked instead
 # wherever one was installed) but behind PYTHONPATH, which names an older checkout for
 # before/after figures: sys.path is the script's folder, then PYTHONPATH, then site-packages.
-_GIVEN = [entry for entry in os.environ.get("PYTHONPATH", "").split(os.pathsep) if entry]
-sys.path.insert(1 + len(_GIVEN), str(REPO))
+# Every PYTHONPATH entry is one on sys.path, an empty one too (it stands for the current folder).
+_GIVEN = os.environ.get("PYTHONPATH", "")
+sys.path.insert(1 + (len(_GIVEN.split(os.pathsep)) if _GIVEN else 0), str(REPO))
 
 
 def key_times(rng: np.random.Generator, keys: int, duration: float) -> np.ndarray:

@@ -14,8 +14,8 @@ REPO = Path(__file__).resolve().parents[1]
 #: package ``import player`` found.
 PROBE = """
 import os, sys
-given = [entry for entry in os.environ.get("PYTHONPATH", "").split(os.pathsep) if entry]
-sys.path.insert(1 + len(given), sys.argv[1])
+given = os.environ.get("PYTHONPATH", "")
+sys.path.insert(1 + (len(given.split(os.pathsep)) if given else 0), sys.argv[1])
 sys.path[0] = sys.argv[2]  # as when a script in bench/ runs: its folder first
 import common, player
 print(player.__file__)
@@ -29,7 +29,7 @@ def stand_in(folder: Path) -> Path:
     return folder
 
 
-def probe(installed: Path, pythonpath: Path | None) -> Path:
+def probe(installed: Path, pythonpath: Path | str | None, folder: Path | None = None) -> Path:
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     if pythonpath is not None:
         env["PYTHONPATH"] = str(pythonpath)
@@ -38,6 +38,7 @@ def probe(installed: Path, pythonpath: Path | None) -> Path:
         capture_output=True,
         text=True,
         env=env,
+        cwd=folder,
         check=True,
         timeout=60,
     )
@@ -54,3 +55,13 @@ def test_pythonpath_still_chooses_an_older_checkout(tmp_path: Path) -> None:
     """``PYTHONPATH=older/checkout python bench/frame_profile.py`` gives the before figures."""
     installed, older = stand_in(tmp_path / "site"), stand_in(tmp_path / "older")
     assert probe(installed, older) == (older / "player" / "__init__.py").resolve()
+
+
+def test_an_empty_pythonpath_entry_still_counts(tmp_path: Path) -> None:
+    """``PYTHONPATH=:older`` puts the current folder, then older, on sys.path: run from outside
+    the checkout, the checkout had gone in between them, ahead of the older one."""
+    installed, older = stand_in(tmp_path / "site"), stand_in(tmp_path / "older")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    found = probe(installed, f"{os.pathsep}{older}", elsewhere)
+    assert found == (older / "player" / "__init__.py").resolve()
