@@ -84,11 +84,7 @@ class CountingMesh:
         if self.way == "per_draw" and palette is None and not gpu.morph_count and len(matrices):
             rows, row_tints = instance_data(matrices, tints)
             gpu.reserve(1)
-            gpu._material_uniforms()
-            gpu.program["u_has_texture"].value = gpu.texture is not None
-            if gpu.texture is not None:
-                gpu.texture.use(0)
-                gpu.program["u_texture"].value = 0
+            gpu.bind_material()
             for i in range(len(rows)):
                 gpu.instances.write(rows[i].tobytes())
                 gpu.tints.write(row_tints[i].tobytes())

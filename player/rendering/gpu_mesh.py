@@ -369,15 +369,20 @@ class GpuMesh:
         self.rows_version += 1
         self._render(count, morph_weights)
 
-    def _render(self, count: int, morph_weights: np.ndarray | None) -> None:
-        """Set the material and morph uniforms and draw ``count`` instances from the buffers."""
+    def bind_material(self) -> None:
+        """Set this mesh's material uniforms and bind its texture: what every draw of it needs
+        first (a renderer drawing it once per instance sets them once, as ``render_bench`` does)."""
         self._material_uniforms()
-        if self.morph_count:
-            self._upload_morph_weights(count, morph_weights)
         self.program["u_has_texture"].value = self.texture is not None
         if self.texture is not None:
             self.texture.use(0)
             self.program["u_texture"].value = 0
+
+    def _render(self, count: int, morph_weights: np.ndarray | None) -> None:
+        """Set the material and morph uniforms and draw ``count`` instances from the buffers."""
+        self.bind_material()
+        if self.morph_count:
+            self._upload_morph_weights(count, morph_weights)
         self.vao.render(instances=count)
 
     def release(self) -> None:

@@ -14,6 +14,7 @@ at points inside each interval, so the tolerance holds between samples too, not 
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import cached_property
 
 import numpy as np
 
@@ -152,12 +153,16 @@ class Between:
         self.rotation = rotation
         self.source = source
         self.band = source is None and not rotation
+        self.cuts = np.zeros(0, dtype=np.int64) if cuts is None else cuts
         self._remembered: dict[int, dict[int, np.ndarray]] = {}
-        if self.band:
-            self.velocities = data_velocities(times, values, np.zeros(0) if cuts is None else cuts)
         self.intervals = np.arange(len(times) - 1)
         width = values.shape[1] * (2 if self.band else 1)
-        self.checks = self.data(self.intervals, ARC_CHECKS).reshape(len(self.intervals), ARC_CHECKS, width)
+        checks = (
+            self.data(self.intervals, ARC_CHECKS)
+            if source is None
+            else self.source_values(self.instants(self.intervals, ARC_CHECKS))  # not remembered twice
+        )
+        self.checks = checks.reshape(len(self.intervals), ARC_CHECKS, width)
         self.knot_times = np.zeros(0)
         self.knot_intervals = np.zeros(0, dtype=np.int64)
         if source is not None and knots is not None and len(times) > 1:
@@ -171,6 +176,12 @@ class Between:
         order = np.argsort(self.piece_intervals, kind="stable")
         self.piece_times, self.piece_intervals = times[order], self.piece_intervals[order]
         self.piece_data = self.source_values(self.piece_times) if len(times) else None
+
+    @cached_property
+    def velocities(self) -> np.ndarray:
+        """The data's own velocity at each sample (``velocities.data_velocities``, never across
+        ``cuts``): the band's smooth reading, and a smooth fit's key tangents."""
+        return data_velocities(self.times, self.values, self.cuts)
 
     def instants(self, intervals: np.ndarray, count: int) -> np.ndarray:
         """Times of the ``count`` points inside each of ``intervals`` (indices of their first

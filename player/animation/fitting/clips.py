@@ -15,6 +15,7 @@ from player.animation.clip import ROTATION, Clip, Track
 from player.animation.fitting.between import interval_points
 from player.animation.fitting.curves import CUT_RATIO, fit_rotation_curve, fit_vector_curve
 from player.animation.fitting.inputs import (
+    optional_function,
     optional_ratio,
     positive,
     sample_times,
@@ -281,8 +282,7 @@ def fit_clip(
     rate = None if rate is None else positive(rate, "rate")
     cut_ratio = optional_ratio(cut_ratio)
     smooth = flag(smooth, "smooth")
-    if progress is not None and not callable(progress):
-        raise InvalidArgumentError(f"progress must be a function or None, got {progress!r}", field="progress")
+    progress = optional_function(progress, "progress", "a function")
     samples = [raw_samples(track.channel, rate) for track in clip.tracks]
     for track, (times, values) in zip(clip.tracks, samples, strict=True):
         # Every channel's samples are checked before any is fitted: a bad last channel of a

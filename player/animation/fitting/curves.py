@@ -55,7 +55,6 @@ from player.animation.fitting.spans import (
     fit_vector_span,
     fixed_span,
 )
-from player.animation.fitting.velocities import data_velocities
 from player.animation.rotation_channel import RotationChannel
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
@@ -344,10 +343,9 @@ def fit_vector_curve(
     cuts = detect_cuts(np.linalg.norm(np.diff(raw, axis=0), axis=1), tolerance, cut_ratio, np.diff(times))
     between = Between(times, raw, rotation=False, source=source, cuts=cuts, knots=optional_knots(knots))
     if smooth:
-        velocities = data_velocities(times, raw, cuts)
 
         def fit(a: int, b: int, target: float) -> SpanFit:
-            return fixed_span(times, raw, velocities, a, b, target, between)
+            return fixed_span(times, raw, between.velocities, a, b, target, between)
     else:
 
         def fit(a: int, b: int, target: float) -> SpanFit:
@@ -414,14 +412,13 @@ def fit_rotation_curve(
     smooth = flag(smooth, "smooth")
     source = optional_source(source)
     count = len(times)
-    between = Between(times, raw, rotation=True, source=source, knots=optional_knots(knots))
     steps = np.degrees(quat.angle_between(raw[:-1], raw[1:]))
     cuts = detect_cuts(steps, tolerance, cut_ratio, np.diff(times))
+    between = Between(times, raw, rotation=True, source=source, cuts=cuts, knots=optional_knots(knots))
     if smooth:
-        velocities = data_velocities(times, raw, cuts)
 
         def fit(a: int, b: int, target: float) -> SpanFit:
-            return fixed_span(times, raw, velocities, a, b, target, between)
+            return fixed_span(times, raw, between.velocities, a, b, target, between)
     else:
 
         def fit(a: int, b: int, target: float) -> SpanFit:

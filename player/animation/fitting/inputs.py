@@ -81,13 +81,16 @@ def optional_ratio(value: object, field: str = "cut_ratio") -> float | None:
     return number
 
 
+def optional_function(value: object, field: str, what: str) -> object:
+    """``None`` or a callable (``what`` it must be, for the message)."""
+    if value is not None and not callable(value):
+        raise InvalidArgumentError(f"{field} must be {what} or None, got {value!r}", field=field)
+    return value
+
+
 def optional_source(value: object, field: str = "source") -> object:
     """``None`` (the samples played straight between them) or a callable: times → values."""
-    if value is not None and not callable(value):
-        raise InvalidArgumentError(
-            f"{field} must be a function of times (a channel's evaluate) or None, got {value!r}", field=field
-        )
-    return value
+    return optional_function(value, field, "a function of times (a channel's evaluate)")
 
 
 def optional_knots(value: object, field: str = "knots") -> np.ndarray | None:

@@ -369,10 +369,10 @@ def fixed_span(
     second; rotations: per component) and its max error, at the samples inside and between all
     of its samples (distances and data: ``between``'s): nothing is free.
 
-    A span of two adjacent samples whose detour is over ``target`` (``span_error``) gives up the shared
-    tangents for the default fit's two-sample span (``fit_vector_span``, ``fit_rotation_span``),
-    which follows the data there: the one place a smooth fit keeps
-    a corner, so that every fit ends.
+    A span of two adjacent samples whose detour is over ``target`` (``span_error``) gives up
+    the shared tangents for the default fit's two-sample span (``fit_vector_span``,
+    ``fit_rotation_span``), which follows the data there: the one place a smooth fit keeps a
+    corner, so that every fit ends.
     """
     span = _Span(times, values, a, b)
     m = np.stack([velocities[a], velocities[b]]) * span.duration
