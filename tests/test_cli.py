@@ -22,6 +22,37 @@ def _run(*arguments: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+def _run_on_a_terminal(*arguments: str) -> tuple[int, str, str]:
+    """``_run`` with stderr on a pseudo-terminal, as in a shell: exit status, stdout and what the
+    terminal received (progress bars are drawn only there)."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    master, terminal = pty.openpty()
+    # 24 rows of 100 columns: a new pseudo-terminal is 0 wide, where tqdm draws an empty bar.
+    fcntl.ioctl(terminal, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    with subprocess.Popen(
+        [sys.executable, "-m", "player", *arguments], stdout=subprocess.PIPE, stderr=terminal, text=True
+    ) as child:
+        os.close(terminal)
+        received = bytearray()
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # EIO: the child closed its end
+                break
+            if not chunk:
+                break
+            received += chunk
+        os.close(master)
+        stdout = child.stdout.read()
+        status = child.wait(timeout=60)
+    return status, stdout, received.decode(errors="replace")
+
+
 def test_sample_prints_every_channel_at_every_time(wave_clip_path: Path) -> None:
     result = _run("sample", str(wave_clip_path), "--at", "0", "0.25", "1.5")
     assert result.returncode == 0, result.stderr
@@ -306,7 +337,10 @@ def test_fit_writes_a_clip_within_tolerance_and_prints_statistics(tmp_path: Path
 
 
 class ClosedStream:
-    """stderr of a command started with it closed (``2>&-``): every write fails."""
+    """stderr on a terminal that has gone (its window closed): every write fails."""
+
+    def isatty(self) -> bool:
+        return True
 
     def write(self, text: str) -> int:
         raise OSError(9, "Bad file descriptor")
@@ -323,8 +357,8 @@ def test_fit_with_a_stderr_that_takes_no_bar_still_fits(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture,
 ) -> None:
-    """Started with stderr closed, a fit that ran past the bar's delay had failed on the bar's
-    first write (exit status 1, nothing written); without a stderr (None) likewise."""
+    """On a terminal that had gone, a fit that ran past the bar's delay had failed on the bar's
+    first write (exit status 1, nothing written); without a stderr (None, ``2>&-``) likewise."""
     monkeypatch.setattr("player.apps.cli.FIT_PROGRESS_DELAY", 0.0)  # the bar at once
     monkeypatch.setattr(sys, "stderr", stderr)
     out = tmp_path / "fitted.clip.json"
@@ -336,12 +370,26 @@ def test_fit_with_a_stderr_that_takes_no_bar_still_fits(
 def test_render_with_a_stderr_that_takes_no_bar_still_renders(
     stderr: object, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
-    """``player render --frames 0:3 ... 2>&-`` had exited 1 with nothing written: the frames'
-    bar failed on its first write, as fit's did (one ``progress.progress_bar`` serves both)."""
+    """``player render --frames 0:3 ... 2>&-`` had exited 1 with nothing written, and so had a
+    render whose terminal had gone: the frames' bar failed on its first write, as fit's did (one
+    ``progress.progress_bar`` serves both)."""
     monkeypatch.setattr(sys, "stderr", stderr)
     out = tmp_path / "three.gif"
     assert main(["render", "--frames", "0:3", "--size", "64x48", "--out", str(out)]) == 0
     assert out.stat().st_size > 0 and "wrote 3 frames" in capsys.readouterr().out
+
+
+def test_render_draws_its_bar_on_a_terminal_only(tmp_path: Path) -> None:
+    """A sequence's progress bar goes to a terminal; in a pipe or a log, where its redraws had
+    come out as lines of their own, stderr stays empty, as with ``--quiet``."""
+    out = tmp_path / "three.gif"
+    command = ["render", "--frames", "0:3", "--size", "64x48", "--out", str(out)]
+    status, stdout, terminal = _run_on_a_terminal(*command)
+    assert status == 0 and "wrote 3 frames" in stdout
+    assert "render:" in terminal and "/3 [" in terminal, terminal[-300:]
+    piped = _run(*command, "--force")
+    assert piped.returncode == 0 and piped.stderr == "" and "wrote 3 frames" in piped.stdout
+    assert _run_on_a_terminal(*command, "--force", "--quiet")[::2] == (0, "")
 
 
 def test_fit_text_report_and_bake(tmp_path: Path) -> None:
@@ -349,11 +397,15 @@ def test_fit_text_report_and_bake(tmp_path: Path) -> None:
     result = _run("fit", str(WALK), "--out", str(fitted))
     assert result.returncode == 0, result.stderr
     assert "total" in result.stdout and "Hips.rotation" in result.stdout
-    # The walk's fit takes seconds: a progress bar in raw samples on stderr (none with --quiet).
+    # The walk's fit takes seconds: a progress bar in raw samples on a terminal's stderr; none
+    # in a pipe (its redraws would come out as lines), none with --quiet.
+    assert result.stderr == ""
     raw = sum(len(raw_samples(track.channel)[0]) for track in player.load_model(WALK).clip().tracks)
-    assert f"/{raw} [" in result.stderr and result.stderr.lstrip().startswith("fit:"), result.stderr[:200]
-    quiet = _run("fit", str(WALK), "--out", str(fitted), "--force", "--quiet")
-    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == result.stdout
+    status, stdout, terminal = _run_on_a_terminal("fit", str(WALK), "--out", str(fitted), "--force")
+    assert status == 0 and stdout == result.stdout
+    assert f"/{raw} [" in terminal and terminal.lstrip().startswith("fit:"), terminal[:200]
+    quiet = _run_on_a_terminal("fit", str(WALK), "--out", str(fitted), "--force", "--quiet")
+    assert quiet == (0, result.stdout, "")
     baked = tmp_path / "baked.clip.json"
     result = _run("bake", str(fitted), "--fps", "30", "--out", str(baked))
     assert result.returncode == 0, result.stderr

@@ -27,7 +27,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
-from player.apps.progress import progress_bar
+from player.apps.progress import is_terminal, progress_bar
 from player.atomic_write import check_replaceable
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
@@ -527,9 +527,9 @@ FIT_PROGRESS_DELAY = 0.5
 @contextmanager
 def _fit_progress(quiet: bool) -> Iterator[Callable[[int, int], None] | None]:
     """A ``fit_clip`` progress callback drawing a bar in raw samples on stderr (None if ``quiet``
-    or there is no stderr), shown once the fit has run ``FIT_PROGRESS_DELAY`` seconds and cleared
-    when it ends; a stderr that refuses it stops the bar alone (``progress.BarStream``)."""
-    if quiet or sys.stderr is None:
+    or stderr is not a terminal), shown once the fit has run ``FIT_PROGRESS_DELAY`` seconds and
+    cleared when it ends; a terminal that refuses it stops the bar alone (``progress.BarStream``)."""
+    if quiet or not is_terminal(sys.stderr):
         yield None
         return
     bar = None
@@ -825,21 +825,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(argv)
 
 
-def _is_terminal(stream: Any) -> bool:
-    """Whether ``stream`` is a terminal; False for none (stderr closed at start-up is None), or
-    one that cannot say (it had ended ``render ... 2>&-`` with exit status 1)."""
-    try:
-        return bool(stream.isatty())
-    except (AttributeError, OSError, ValueError):
-        return False
-
-
 def _run(argv: Sequence[str] | None) -> int:
     """``main`` inside its signal handling and warning display: run the command, turn failures
     into exit statuses."""
     try:
         arguments = build_parser().parse_args(argv)
-        if arguments.command in ANIMATING and _is_terminal(sys.stderr):
+        if arguments.command in ANIMATING and is_terminal(sys.stderr):
             # A person is watching: compile the loops now, saying so if it takes a while
             # (the first run after installing). Otherwise they compile on first use, silently.
             warm_up(notify=lambda notice: print(f"player: {notice}", file=sys.stderr, flush=True))

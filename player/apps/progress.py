@@ -1,5 +1,6 @@
-"""Progress bars on stderr for long commands (render, fit): tqdm, written so that a stderr that
-refuses the bar (closed, ``2>&-``, or a pipe whose reader has gone) stops the bar, not the work."""
+"""Progress bars on stderr for long commands (render, fit): tqdm, drawn only on a terminal (a
+log or a pipe would collect every redraw), written so that a terminal that refuses the bar
+(closed, or gone) stops the bar, not the work."""
 
 from __future__ import annotations
 
@@ -35,10 +36,20 @@ class BarStream:
         return getattr(self.stream, name)
 
 
+def is_terminal(stream: Any) -> bool:
+    """Whether ``stream`` is a terminal; False for none (stderr closed at start-up is None), or
+    one that cannot say (it had ended ``render ... 2>&-`` with exit status 1)."""
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
 def progress_bar(iterable: Iterable[Any] | None = None, **options: Any) -> Any:
     """A tqdm bar on stderr (``options`` as tqdm takes them; it is cleared when it closes), or
-    None where there is no stderr at all."""
-    if sys.stderr is None:
+    None where stderr is not a terminal: in a log file or a pipe the bar's redraws, ``\r`` after
+    ``\r``, had come out as lines ahead of a failure's one line."""
+    if not is_terminal(sys.stderr):
         return None
     from tqdm import tqdm
 
