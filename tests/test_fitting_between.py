@@ -287,19 +287,42 @@ def test_a_cut_is_measured_where_a_source_says_what_its_interval_does() -> None:
     """A ``step_next`` source jumps just after its key, and a fast authored move between two
     samples of a ``rate`` grid is taken for a cut: its interval had not been measured, so the
     fit was 1.0 and 0.74 off while the report said 0 and listed nothing. Following a source, a
-    cut takes the closest of its hold and the two-sample fits, and is measured like any span."""
+    cut takes the closest of its holds and the two-sample fits, and is measured like any span:
+    the ``step_next`` source, which neither a hold of the first value nor a curve could follow
+    (1.0 off, reported), is fitted with its own jumps."""
     times = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
     values = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
     stepped = Clip("next", [Track("a", "translation", Channel(times, values, rule_out="step_next"))])
     fitted, report = fit_clip(stepped, 0.05, 0.5)
-    within_or_reported(stepped, fitted, report, share=0.95)  # a jump: the largest gap is just after it
-    assert report.over_tolerance() == report.channels
+    within_or_reported(stepped, fitted, report)
+    assert report.over_tolerance() == ()
+    channel = fitted.track("a", "translation").channel
+    kept = {float(t): rule for t, rule in zip(channel.times, channel.rule_out, strict=True)}
+    assert [kept.get(float(t)) for t in times[:-1]] == ["step_next"] * 4
+    dense = np.linspace(0.0, 2.0, 2001)
+    assert np.abs(channel.evaluate(dense) - stepped.tracks[0].channel.evaluate(dense)).max() == 0.0
     move = Channel([0.0, 1.0, 1.05, 2.0], [[0.0] * 3, [0.0] * 3, [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     fast = Clip("fast", [Track("a", "translation", move)])
     for smooth in (False, True):
         fitted, report = fit_clip(fast, 0.01, 0.5, rate=30.0, smooth=smooth)
         within_or_reported(fast, fitted, report)
         assert report.over_tolerance() == ()
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_a_source_that_jumps_after_some_keys_and_holds_at_others(smooth: bool) -> None:
+    """Holds of either kind in one channel, beside smooth spans: each span takes the rule that
+    follows its source (``step`` where it holds the key, ``step_next`` where it jumps to the
+    next one at once), and the fit is exact between the samples, not only at them."""
+    times = np.arange(7.0)
+    values = np.array([0.0, 2.0, 2.5, 3.0, -1.0, 4.0, 4.0])
+    rules = ["step_next", "linear", "linear", "step", "step_next", "linear", "linear"]
+    source = Channel(times, values, rule_in="linear", rule_out=rules)
+    channel = fit_vector(times, values, 0.01, smooth=smooth, source=source.evaluate, knots=times)
+    dense = np.linspace(0.0, 6.0, 6001)
+    assert np.abs(channel.evaluate(dense) - source.evaluate(dense)).max() <= 0.01
+    kept = {float(t): rule for t, rule in zip(channel.times, channel.rule_out, strict=True)}
+    assert kept[0.0] == "step_next" and kept[3.0] == "step" and kept[4.0] == "step_next"
 
 
 @pytest.mark.parametrize("smooth", [False, True])

@@ -24,7 +24,8 @@ Algorithm (offline, per channel):
    tolerance is split at its worst sample and both halves refitted, until none is. A span of
    two adjacent samples is not split: it is exact for samples played straight (the line; the
    slerp's own tangents keep time with the slerp), and follows a source as closely as one span
-   can (a cubic fitted to the source inside, or a hold for a step), so this ends. Where even
+   can (a cubic fitted to the source inside, or a hold for a step, the later value's for a
+   ``step_next`` jump), so this ends. Where even
    that misses the tolerance (a rotation source stepping between two samples, too small a
    step to be a cut), the error reported is the true one.
 """
@@ -357,10 +358,7 @@ def fit_vector_curve(
             value = raw[:, 0] if scalar else raw
             return Channel(times, value, tangent_in=zero, tangent_out=zero, pre=pre, post=post)
         indices, tangent_in, tangent_out = key_arrays(spans, dimension)
-        rule_out = ["fixed"] * len(indices)
-        for k, span in enumerate(spans):
-            if span.fit.step:
-                rule_out[k] = "step"
+        rule_out = [span.fit.rule_out for span in spans] + ["fixed"]
         keys = raw[indices]
         return Channel(
             times[indices],

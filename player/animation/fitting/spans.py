@@ -44,13 +44,20 @@ RIDGE = 1e-10
 @dataclass(frozen=True)
 class SpanFit:
     """Tangents of one fitted span in value per second, its max error at the raw samples and
-    between them, and whether it holds its first value until its last sample (``step``: where
-    the data between two samples is a step's hold)."""
+    between them, and whether it holds one value: its first until its last sample (``step``:
+    where the data between two samples is a step's hold), or, with ``step_next`` too, its last
+    from just after its first sample (a ``step_next`` key's jump)."""
 
     tangent_out: np.ndarray
     tangent_in: np.ndarray
     max_error: float
     step: bool = False
+    step_next: bool = False
+
+    @property
+    def rule_out(self) -> str:
+        """The out tangent rule of the span's first key: ``fixed``, or its hold's."""
+        return ("step_next" if self.step_next else "step") if self.step else "fixed"
 
 
 class _Span:
@@ -136,9 +143,9 @@ def fit_vector_span(
 
     Least squares first; Lawson steps follow while the error is above ``target`` but within
     reach of it, keeping the best tangents seen (three samples: ``short_span``; two:
-    ``adjacent_vector_span``). Following a source, a hold of the first value until the last
-    sample (``SpanFit.step``) is taken where no curve meets ``target`` and it is closer: a
-    stepped source holds.
+    ``adjacent_vector_span``). Following a source, a hold (``SpanFit.step``: of the first value
+    until the last sample, or of the last from just after the first) is taken where no curve
+    meets ``target`` and it is closer: a stepped source holds, a ``step_next`` one jumps first.
     """
     between = Between(times, values, rotation=False) if between is None else between
     span = _Span(times, values, a, b)
@@ -150,8 +157,12 @@ def fit_vector_span(
         fit = least_squares_vector_span(span, between, target)
     if between.source is None or fit.max_error <= target:
         return fit
-    held = held_span(span, between, target)
-    return held if held.max_error < fit.max_error else fit
+    return min((fit, *(held_span(span, between, target, last) for last in (False, True))), key=_error)
+
+
+def _error(fit: SpanFit) -> float:
+    """A fit's max error, what candidates are compared by (the first of equals wins)."""
+    return fit.max_error
 
 
 def least_squares_vector_span(span: _Span, between: Between, target: float) -> SpanFit:
@@ -174,17 +185,21 @@ def least_squares_vector_span(span: _Span, between: Between, target: float) -> S
     return span.result(best_m, best_error)
 
 
-def held_span(span: _Span, between: Between, target: float) -> SpanFit:
-    """The span holding its first value until its last sample (a ``step`` out rule), with its
-    error measured as a curve's is (``curve_error``: it had been measured at fewer points than
-    the curve it competes with, and could win where it was further off)."""
+def held_span(span: _Span, between: Between, target: float, last: bool = False) -> SpanFit:
+    """The span holding its first value until its last sample (a ``step`` out rule), or with
+    ``last`` its last value from just after its first sample (``step_next``: a source keyed so
+    had been fitted by neither, 1.0 off its jump), with its error measured as a curve's is
+    (``curve_error``: it had been measured at fewer points than the curve it competes with, and
+    could win where it was further off)."""
+    value = span.p1 if last else span.p0
 
-    def hold(at: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(span.p0, (len(at), len(span.p0)))
+    def hold(at: np.ndarray) -> np.ndarray:  # points strictly inside the span's intervals
+        return np.broadcast_to(value, (len(at), len(value)))
 
-    inside = float(row_lengths(span.samples - span.p0).max()) if len(span.samples) else 0.0
+    inside = float(row_lengths(span.samples - value).max()) if len(span.samples) else 0.0
     zero = np.zeros_like(span.chord)
-    return SpanFit(zero, zero.copy(), curve_error(span, hold, inside, between, target), step=True)
+    error = curve_error(span, hold, inside, between, target)
+    return SpanFit(zero, zero.copy(), error, step=True, step_next=last)
 
 
 def adjacent_vector_span(span: _Span, between: Between, target: float) -> SpanFit:
