@@ -134,6 +134,25 @@ def lawson_weights(weights: np.ndarray, errors: np.ndarray) -> np.ndarray:
     return updated / total if total > 0.0 else weights
 
 
+def lawson_worst(
+    span: _Span,
+    m: np.ndarray,
+    between: Between,
+    at_samples: float,
+    best_error: float,
+    step: int,
+    target: float,
+) -> float:
+    """A Lawson step's error for u-space tangents ``m``: the largest of ``at_samples`` and the
+    span's detour (``span_detour``), which is measured only where it can matter. A step whose
+    samples alone are no better than the best seen is never kept, and at the first step past
+    reach (``LAWSON_REACH``) it stops the search either way, so its detour, most of a step's
+    work, would change nothing."""
+    if at_samples >= best_error and (step > 0 or at_samples > LAWSON_REACH * target):
+        return float(at_samples)
+    return max(float(at_samples), span_detour(span, m, between))
+
+
 def fit_vector_span(
     times: np.ndarray, values: np.ndarray, a: int, b: int, target: float, between: Between | None = None
 ) -> SpanFit:
@@ -172,7 +191,7 @@ def least_squares_vector_span(span: _Span, between: Between, target: float) -> S
     for step in range(LAWSON_STEPS + 1):
         m = span.least_squares(weights)
         errors = row_lengths(span.curve(m) - span.samples)
-        worst = max(errors.max(), span_detour(span, m, between))
+        worst = lawson_worst(span, m, between, errors.max(), best_error, step, target)
         if worst < best_error:
             best_m, best_error = m, worst
         if best_error <= target or (step == 0 and worst > LAWSON_REACH * target) or worst == 0.0:
@@ -349,7 +368,7 @@ def fit_rotation_span(
         m = _projected_least_squares(span, lawson / lengths_squared, anchor)
         curve = span.curve(m)
         errors = quaternion_angles(curve, span.samples)
-        worst = max(errors.max(), span_detour(span, m, between))
+        worst = lawson_worst(span, m, between, errors.max(), best_error, step, target)
         if worst < best_error:
             best_m, best_error = m, worst
         if best_error <= target or worst == 0.0 or (step == 0 and worst > LAWSON_REACH * target):
