@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import json
 import logging
 import os
@@ -779,6 +780,44 @@ def test_gltf_geometry_is_read_as_the_gltf_loader_reads_it(tmp_path: Path) -> No
     assert morphed.morph_positions is None and morphed.joints is None  # static geometry
     np.testing.assert_allclose(flattened.positions[1], [5, 5, 0])  # sparse (5, 5, 5), then scale z 0
     assert np.isfinite(flattened.normals).all()
+
+
+def test_gltf_node_weights_override_the_mesh_weights(tmp_path: Path) -> None:
+    """glTF 2.0: a node's ``weights`` replace its mesh's default morph weights (the static path
+    used the mesh's at every node: z 0.5 where the node asks for 2)."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
+    target = np.array([[0, 0, 2]] * 3, dtype="<f4")
+    data = positions.tobytes() + target.tobytes()
+    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
+    document = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(data), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 36},
+        ],
+        "accessors": [
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "type": "VEC3",
+                "count": 3,
+                "min": [0, 0, 0],
+                "max": [1, 1, 0],
+            },
+            {"bufferView": 1, "componentType": 5126, "type": "VEC3", "count": 3},
+        ],
+        "meshes": [
+            {"primitives": [{"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}]}], "weights": [0.25]}
+        ],
+        "nodes": [{"mesh": 0}, {"mesh": 0, "weights": [1.0]}],
+        "scenes": [{"nodes": [0, 1]}],
+    }
+    path = tmp_path / "weights.gltf"
+    path.write_text(json.dumps(document))
+    own, overridden = load_mesh(path)
+    np.testing.assert_allclose(own.positions[:, 2], 0.5)  # the mesh's weight 0.25 of 2
+    np.testing.assert_allclose(overridden.positions[:, 2], 2.0)  # the node's weight 1 of 2
 
 
 def test_binary_stl_whose_header_starts_with_solid(tmp_path: Path) -> None:

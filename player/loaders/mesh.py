@@ -143,19 +143,23 @@ def _gltf_meshes(file: Path) -> list[MeshData]:
         for index in indices:
             mesh = model.meshes[index]
             name = mesh.name if drawn[index] == 1 else f"{mesh.name}@{model.skeleton.names[node]}"
-            meshes.append(_placed(file, name, mesh, world[node]))
+            weights = model.node_weights.get(node, mesh.morph_weights)  # a node's own override the mesh's
+            meshes.append(_placed(file, name, mesh, world[node], weights))
     if not meshes:
         raise MeshFormatError(str(file), "", "no triangle geometry found in this glTF file")
     return meshes
 
 
-def _placed(file: Path, name: str, mesh: MeshData, transform: np.ndarray) -> MeshData:
-    """A glTF primitive as static geometry: its default morph weights applied, then placed by
-    ``transform`` (``_place``). No skin: the mesh stands where its node puts it."""
+def _placed(
+    file: Path, name: str, mesh: MeshData, transform: np.ndarray, weights: np.ndarray | None
+) -> MeshData:
+    """A glTF primitive as static geometry: its node's default morph ``weights`` (glTF
+    ``nodes[i].weights``, else the mesh's) applied, then placed by ``transform`` (``_place``).
+    No skin: the mesh stands where its node puts it."""
     positions = np.asarray(mesh.positions, dtype=np.float64)
     normals = np.asarray(mesh.normals, dtype=np.float64)
-    if mesh.morph_positions is not None and mesh.morph_weights is not None:
-        weights = np.asarray(mesh.morph_weights, dtype=np.float64)
+    if mesh.morph_positions is not None and weights is not None:
+        weights = np.asarray(weights, dtype=np.float64)
         positions = positions + np.tensordot(weights, mesh.morph_positions, axes=1)
         if mesh.morph_normals is not None:
             normals = normals + np.tensordot(weights, mesh.morph_normals, axes=1)
