@@ -25,6 +25,7 @@ SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
 BOX_GLB = SAMPLES / "gltf" / "Box" / "glTF-Binary" / "Box.glb"
 BOX_GLTF = SAMPLES / "gltf" / "Box" / "glTF" / "Box.gltf"
 DUCK_GLB = SAMPLES / "gltf" / "Duck" / "glTF-Binary" / "Duck.glb"
+RIGGED_GLB = SAMPLES / "gltf" / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
 
 CUBE_VERTICES = np.array(
     [[x, y, z] for z in (-1.0, 1.0) for y in (-1.0, 1.0) for x in (-1.0, 1.0)], dtype=np.float64
@@ -818,6 +819,115 @@ def test_gltf_node_weights_override_the_mesh_weights(tmp_path: Path) -> None:
     own, overridden = load_mesh(path)
     np.testing.assert_allclose(own.positions[:, 2], 0.5)  # the mesh's weight 0.25 of 2
     np.testing.assert_allclose(overridden.positions[:, 2], 2.0)  # the node's weight 1 of 2
+
+
+@pytest.mark.parametrize("mirror", [1.0, -1.0], ids=["joint", "mirroring joint"])
+def test_gltf_skinned_mesh_stands_where_its_joints_put_it(tmp_path: Path, mirror: float) -> None:
+    """glTF 2.0 §3.7.3: a skinned mesh at rest is posed by world[joint] @ inverse_bind; its own
+    node's transform is ignored (the static path placed it by its node: 10 out on x, not 1 up);
+    a vertex no joint weighs follows the mesh node; a mirroring joint turns its triangles."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1]], dtype="<f4")
+    joints = np.zeros((6, 4), dtype="<u1")
+    weights = np.array([[1, 0, 0, 0]] * 3 + [[0, 0, 0, 0]] * 3, dtype="<f4")
+    inverse_bind = np.eye(4, dtype="<f4")
+    inverse_bind[1, 3] = -1.0  # bound 1 up: the joint 2 up moves the vertices 1 up
+    parts = [positions.tobytes(), joints.tobytes(), weights.tobytes(), inverse_bind.T.tobytes()]
+    data = b"".join(parts)
+    offsets = np.cumsum([0] + [len(part) for part in parts])
+    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
+    document = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(data), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": int(offset), "byteLength": len(part)}
+            for offset, part in zip(offsets, parts, strict=False)
+        ],
+        "accessors": [
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "type": "VEC3",
+                "count": 6,
+                "min": [0, 0, 0],
+                "max": [1, 1, 1],
+            },
+            {"bufferView": 1, "componentType": 5121, "type": "VEC4", "count": 6},
+            {"bufferView": 2, "componentType": 5126, "type": "VEC4", "count": 6},
+            {"bufferView": 3, "componentType": 5126, "type": "MAT4", "count": 1},
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2}}]}],
+        "skins": [{"joints": [1], "inverseBindMatrices": 3}],
+        "nodes": [
+            {"mesh": 0, "skin": 0, "translation": [10, 0, 0]},
+            {"translation": [0, 2, 0], "scale": [mirror, 1, 1]},
+        ],
+        "scenes": [{"nodes": [0, 1]}],
+    }
+    path = tmp_path / "skinned.gltf"
+    path.write_text(json.dumps(document))
+    (mesh,) = load_mesh(path)
+    _check_arrays(mesh)
+    np.testing.assert_allclose(mesh.positions[:3], positions[:3] * [mirror, 1, 1] + np.array([0, 1, 0]))
+    np.testing.assert_allclose(mesh.positions[3:], positions[3:] + np.array([10, 0, 0]))
+    np.testing.assert_allclose(_triangle_normals(mesh), [[0, 0, 1], [0, 0, 1]], atol=1e-6)  # facing out
+    np.testing.assert_allclose(mesh.normals, [[0, 0, 1]] * 6, atol=1e-6)
+    assert mesh.joints is None and mesh.skin is None  # static geometry
+
+
+def test_gltf_skinned_mesh_whose_joint_matrices_overflow_is_refused(tmp_path: Path) -> None:
+    """world[joint] @ inverse_bind beyond float64 (1e300 · 1e300) is a MeshFormatError naming
+    the mesh, not an overflow warning and an InvalidArgumentError from the skinning code."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
+    joints = np.zeros((3, 4), dtype="<u1")
+    weights = np.array([[1, 0, 0, 0]] * 3, dtype="<f4")
+    inverse_bind = np.diag([3e38, 1, 1, 1]).astype("<f4")
+    parts = [positions.tobytes(), joints.tobytes(), weights.tobytes(), inverse_bind.T.tobytes()]
+    data = b"".join(parts)
+    offsets = np.cumsum([0] + [len(part) for part in parts])
+    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
+    document = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(data), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": int(offset), "byteLength": len(part)}
+            for offset, part in zip(offsets, parts, strict=False)
+        ],
+        "accessors": [
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "type": "VEC3",
+                "count": 3,
+                "min": [0, 0, 0],
+                "max": [1, 1, 0],
+            },
+            {"bufferView": 1, "componentType": 5121, "type": "VEC4", "count": 3},
+            {"bufferView": 2, "componentType": 5126, "type": "VEC4", "count": 3},
+            {"bufferView": 3, "componentType": 5126, "type": "MAT4", "count": 1},
+        ],
+        "meshes": [
+            {"name": "body", "primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2}}]}
+        ],
+        "skins": [{"joints": [1], "inverseBindMatrices": 3}],
+        "nodes": [{"mesh": 0, "skin": 0}, {"scale": [1e300, 1, 1]}],
+    }
+    path = tmp_path / "overflow.gltf"
+    path.write_text(json.dumps(document))
+    with pytest.raises(
+        MeshFormatError, match=r"overflow\.gltf: body: the skin's joint matrices at rest overflow"
+    ):
+        load_mesh(path)
+
+
+def test_khronos_rigged_simple_is_posed_by_its_joints() -> None:
+    """RiggedSimple's joints at rest undo their inverse-bind matrices up to the root's Z-up turn;
+    placed by its mesh node instead, the cylinder was turned a further 90° about its axis (the
+    node 'Armature'), its vertices up to 1.41 off."""
+    document, binary = _glb_parts(RIGGED_GLB)
+    positions = _accessor(document, binary, document["meshes"][0]["primitives"][0]["attributes"]["POSITION"])
+    z_up = np.array(document["nodes"][0]["matrix"]).reshape(4, 4).T
+    (mesh,) = load_mesh(RIGGED_GLB)
+    np.testing.assert_allclose(mesh.positions, positions @ z_up[:3, :3].T + z_up[:3, 3], atol=2e-5)
 
 
 def test_binary_stl_whose_header_starts_with_solid(tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from player.animation.skinning import Skin, blend_matrices, skin_vertices
 from player.animation.validation import FLOAT32_MAX
 from player.errors import FileReadError, GltfFormatError, MeshFormatError, MissingFileWarning
 from player.loaders.mesh_checks import (
@@ -121,7 +122,8 @@ def _with_off_extras(file: Path, data: bytes, mesh: MeshData) -> MeshData:
 
 
 def _gltf_meshes(file: Path) -> list[MeshData]:
-    """A glTF file's meshes at rest, each placed by its node's rest world matrix.
+    """A glTF file's meshes at rest, each placed by its node's rest world matrix, or a skinned
+    one by its joints' (``_skinned_rest``: glTF ignores a skinned mesh node's own transform).
 
     Read by player's own glTF loader, not trimesh: it honours sparse accessors, the
     ``texCoord`` set, default morph weights, alpha modes, sidedness, exact base colours,
@@ -144,18 +146,26 @@ def _gltf_meshes(file: Path) -> list[MeshData]:
             mesh = model.meshes[index]
             name = mesh.name if drawn[index] == 1 else f"{mesh.name}@{model.skeleton.names[node]}"
             weights = model.node_weights.get(node, mesh.morph_weights)  # a node's own override the mesh's
-            meshes.append(_placed(file, name, mesh, world[node], weights))
+            skin = None if mesh.skin is None else model.skins[mesh.skin]
+            meshes.append(_placed(file, name, mesh, world, node, weights, skin))
     if not meshes:
         raise MeshFormatError(str(file), "", "no triangle geometry found in this glTF file")
     return meshes
 
 
 def _placed(
-    file: Path, name: str, mesh: MeshData, transform: np.ndarray, weights: np.ndarray | None
+    file: Path,
+    name: str,
+    mesh: MeshData,
+    world: np.ndarray,
+    node: int,
+    weights: np.ndarray | None,
+    skin: Skin | None,
 ) -> MeshData:
-    """A glTF primitive as static geometry: its node's default morph ``weights`` (glTF
-    ``nodes[i].weights``, else the mesh's) applied, then placed by ``transform`` (``_place``).
-    No skin: the mesh stands where its node puts it."""
+    """A glTF primitive drawn at ``node`` as static geometry: its node's default morph
+    ``weights`` (glTF ``nodes[i].weights``, else the mesh's) applied, then placed by the node's
+    rest world matrix (``world`` (nodes, 4, 4); ``_place``), or with a ``skin`` posed by its
+    joints at rest (``_skinned_rest``)."""
     positions = np.asarray(mesh.positions, dtype=np.float64)
     normals = np.asarray(mesh.normals, dtype=np.float64)
     if mesh.morph_positions is not None and weights is not None:
@@ -164,6 +174,12 @@ def _placed(
         if mesh.morph_normals is not None:
             normals = normals + np.tensordot(weights, mesh.morph_normals, axes=1)
     faces = np.asarray(mesh.indices, dtype=np.int64)
+    transform = world[node]
+    if skin is not None and mesh.joints is not None and mesh.weights is not None:
+        positions, normals, faces = _skinned_rest(
+            file, name, mesh, skin, world, node, positions, normals, faces
+        )
+        transform = np.eye(4)  # already in world space
     placed, normals, faces = _place(file, name, transform, positions, normals, faces)
     return dataclasses.replace(
         mesh,
@@ -177,6 +193,41 @@ def _placed(
         morph_normals=None,
         morph_weights=None,
     )
+
+
+def _skinned_rest(
+    file: Path,
+    name: str,
+    mesh: MeshData,
+    skin: Skin,
+    world: np.ndarray,
+    node: int,
+    positions: np.ndarray,
+    normals: np.ndarray,
+    faces: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A skinned primitive's positions, normals and triangles in world space at rest, as glTF
+    2.0 §3.7.3 poses it: each vertex moved by its weighted ``world[joint] @ inverse_bind``
+    (weights divided by their sum, as the shader does), one that no joint weighs by the mesh
+    node's ``world[node]``; a triangle whose corners' matrices mirror is turned to face out.
+    Joint matrices that overflow raise ``MeshFormatError``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        palette = np.concatenate([world[skin.joints] @ skin.inverse_bind, world[node][None]])
+    if not np.isfinite(palette).all():  # world @ inverse_bind overflowed float64
+        raise MeshFormatError(str(file), name, "the skin's joint matrices at rest overflow (not finite)")
+    weights = np.asarray(mesh.weights, dtype=np.float64)
+    joints = np.asarray(mesh.joints, dtype=np.int64)
+    sums = weights.sum(axis=1)
+    weighted = (sums > 0)[:, None]
+    first = np.arange(weights.shape[1]) == 0  # an unweighted vertex: all of it to the mesh node
+    weights = np.where(weighted, weights / np.where(weighted, sums[:, None], 1.0), first * 1.0)
+    joints = np.where(weighted, joints, np.where(first, skin.joint_count, 0))
+    moved, turned = skin_vertices(positions, normals, joints, weights, palette)
+    mirrored = np.linalg.det(blend_matrices(joints, weights, palette)[:, :3, :3]) < 0
+    flip = mirrored[faces].sum(axis=1) >= 2
+    faces = np.where(flip[:, None], faces[:, [0, 2, 1]], faces)
+    assert turned is not None  # normals were given
+    return moved, turned, faces
 
 
 def _place(
