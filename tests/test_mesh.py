@@ -930,6 +930,44 @@ def test_khronos_rigged_simple_is_posed_by_its_joints() -> None:
     np.testing.assert_allclose(mesh.positions, positions @ z_up[:3, :3].T + z_up[:3, 3], atol=2e-5)
 
 
+def test_gltf_flat_normals_follow_the_morphed_triangles(tmp_path: Path) -> None:
+    """A glTF mesh without NORMAL gets flat normals (glTF 2.0 §3.7.2.1), of the triangles as
+    its default morph weights shape them: the static path kept the unmorphed (0, 0, 1), 45° off
+    a triangle the target tilts."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
+    target = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 1]], dtype="<f4")
+    data = positions.tobytes() + target.tobytes()
+    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
+    document = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(data), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 36},
+        ],
+        "accessors": [
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "type": "VEC3",
+                "count": 3,
+                "min": [0, 0, 0],
+                "max": [1, 1, 0],
+            },
+            {"bufferView": 1, "componentType": 5126, "type": "VEC3", "count": 3},
+        ],
+        "meshes": [
+            {"primitives": [{"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}]}], "weights": [1.0]}
+        ],
+        "nodes": [{"mesh": 0}],
+    }
+    path = tmp_path / "tilted.gltf"
+    path.write_text(json.dumps(document))
+    (mesh,) = load_mesh(path)
+    np.testing.assert_allclose(mesh.positions[mesh.indices[0]], positions + target)
+    np.testing.assert_allclose(mesh.normals, [[0, -(0.5**0.5), 0.5**0.5]] * 3, atol=1e-6)
+
+
 def test_binary_stl_whose_header_starts_with_solid(tmp_path: Path) -> None:
     """Many exporters write 'solid ...' into a binary STL's header: its length says binary."""
     import struct

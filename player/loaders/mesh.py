@@ -165,7 +165,8 @@ def _placed(
     """A glTF primitive drawn at ``node`` as static geometry: its node's default morph
     ``weights`` (glTF ``nodes[i].weights``, else the mesh's) applied, then placed by the node's
     rest world matrix (``world`` (nodes, 4, 4); ``_place``), or with a ``skin`` posed by its
-    joints at rest (``_skinned_rest``)."""
+    joints at rest (``_skinned_rest``). Flat normals (``MeshData.flat_normals``) are made again
+    from the triangles as they end up: the loader's are those of the unmorphed triangles."""
     positions = np.asarray(mesh.positions, dtype=np.float64)
     normals = np.asarray(mesh.normals, dtype=np.float64)
     if mesh.morph_positions is not None and weights is not None:
@@ -181,6 +182,11 @@ def _placed(
         )
         transform = np.eye(4)  # already in world space
     placed, normals, faces = _place(file, name, transform, positions, normals, faces)
+    if mesh.flat_normals:  # the file had none: flat normals of the triangles as morphed and posed
+        corners = placed[faces]
+        face = _unit(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+        normals = np.zeros_like(placed)
+        normals[faces.reshape(-1)] = np.repeat(face, 3, axis=0)
     return dataclasses.replace(
         mesh,
         positions=_frozen(placed, np.float32),
