@@ -16,6 +16,7 @@ import pytest
 import player
 from player import Channel, Clip, InvalidArgumentError, RotationChannel, Track
 from player.animation.fitting import fit_clip, fit_rotation, fit_vector, format_report, raw_samples
+from player.animation.fitting.curves import fit_vector_curve
 from player.animation.fitting.velocities import data_velocities
 from player.maths import quaternion as quat
 
@@ -297,8 +298,8 @@ def test_a_cut_is_measured_where_a_source_says_what_its_interval_does() -> None:
     within_or_reported(stepped, fitted, report)
     assert report.over_tolerance() == ()
     channel = fitted.track("a", "translation").channel
-    kept = {float(t): rule for t, rule in zip(channel.times, channel.rule_out, strict=True)}
-    assert [kept.get(float(t)) for t in times[:-1]] == ["step_next"] * 4
+    np.testing.assert_array_equal(channel.times, times)  # its own keys: each jump is one key
+    assert list(channel.rule_out[:-1]) == ["step_next"] * 4
     dense = np.linspace(0.0, 2.0, 2001)
     assert np.abs(channel.evaluate(dense) - stepped.tracks[0].channel.evaluate(dense)).max() == 0.0
     move = Channel([0.0, 1.0, 1.05, 2.0], [[0.0] * 3, [0.0] * 3, [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
@@ -307,6 +308,36 @@ def test_a_cut_is_measured_where_a_source_says_what_its_interval_does() -> None:
         fitted, report = fit_clip(fast, 0.01, 0.5, rate=30.0, smooth=smooth)
         within_or_reported(fast, fitted, report)
         assert report.over_tolerance() == ()
+
+
+@pytest.mark.parametrize("rule", ["step", "step_next"])
+def test_a_source_that_steps_keeps_its_own_keys(rule: str) -> None:
+    """Sampled at a rate, each jump of a stepped source is taken for a cut, whose own span had
+    cost a key more than the source has (a hold, then the cut's interval): neighbouring spans
+    that hold one value are joined, the same curve in fewer keys."""
+    times = np.array([0.0, 0.5, 1.0, 2.0])
+    values = np.array([[0.0, 1.0, 0.0], [2.0, 1.0, 0.0], [2.0, -3.0, 0.0], [5.0, 5.0, 1.0]])
+    source = Clip("s", [Track("a", "translation", Channel(times, values, rule_out=rule))])
+    fitted, report = fit_clip(source, 0.001, 0.5, rate=30.0)
+    channel = fitted.track("a", "translation").channel
+    np.testing.assert_array_equal(channel.times, times)
+    assert list(channel.rule_out[:-1]) == [rule] * 3 and report.over_tolerance() == ()
+    dense = np.linspace(-0.5, 2.5, 3001)
+    assert np.abs(channel.evaluate(dense) - source.tracks[0].channel.evaluate(dense)).max() == 0.0
+
+
+def test_a_captured_jump_between_holds_takes_one_key_at_the_jump() -> None:
+    """A capture that holds, jumps between two samples and holds again: the hold up to the cut
+    and the cut's own span had been two spans (keys at 0, 9, 10 and 19); joined, the one hold
+    jumps at sample 10, exactly as the samples played straight do."""
+    times = np.arange(20) / 30.0
+    values = np.where(np.arange(20) < 10, 0.0, 1.0)[:, None] * np.array([1.0, -2.0, 0.5])
+    fitted = fit_vector_curve(times, values, 0.01)
+    np.testing.assert_array_equal(fitted.channel.times, times[[0, 10, 19]])
+    assert fitted.channel.rule_out[0] == "step" and fitted.cuts == 1
+    dense = np.linspace(0.0, times[-1], 1901)
+    expected = np.where(dense < times[10], 0.0, 1.0)[:, None] * np.array([1.0, -2.0, 0.5])
+    assert np.abs(fitted.channel.evaluate(dense) - expected).max() == 0.0
 
 
 @pytest.mark.parametrize("smooth", [False, True])

@@ -241,6 +241,48 @@ def key_arrays(spans: list[Span], dimension: int) -> tuple[np.ndarray, np.ndarra
     return indices, tangent_in, tangent_out
 
 
+def held_value(span: Span, values: np.ndarray) -> np.ndarray | None:
+    """The one value a vector span takes strictly between its keys (``values``: the raw samples),
+    or None where it moves: a hold's, or a flat span's (zero tangents, equal ends)."""
+    fit = span.fit
+    if fit.step:
+        return values[span.b] if fit.step_next else values[span.a]
+    flat = not (fit.tangent_out.any() or fit.tangent_in.any())
+    return values[span.a] if flat and np.array_equal(values[span.a], values[span.b]) else None
+
+
+def merged_holds(spans: list[Span], values: np.ndarray) -> list[Span]:
+    """Vector ``spans`` with each run of neighbours that hold one value (``held_value``, also on
+    the key between them) joined into one span with the same curve: flat, or holding from its
+    first key (``step``), or from just after it (``step_next``). A jump that the cut detection
+    took apart (a hold, then the cut's own span) had kept a key more than its source had."""
+    joined: list[Span] = []
+    for span in spans:
+        hold = _joined_hold(joined[-1], span, values) if joined else None
+        if hold is not None:
+            joined[-1] = hold
+        else:
+            joined.append(span)
+    return joined
+
+
+def _joined_hold(before: Span, after: Span, values: np.ndarray) -> Span | None:
+    """``before`` and ``after`` as one span with the same curve (``merged_holds``), or None."""
+    value = held_value(before, values)
+    if value is None or not np.array_equal(values[before.b], value):
+        return None
+    later = held_value(after, values)
+    if later is None or not np.array_equal(later, value):
+        return None
+    first, last = (np.array_equal(values[key], value) for key in (before.a, after.b))
+    if not (first or last):  # a jump just after the first key and another at the last
+        return None
+    zero = np.zeros_like(before.fit.tangent_out)
+    error = max(before.fit.max_error, after.fit.max_error)
+    fit = SpanFit(zero, zero.copy(), error, step=not (first and last), step_next=not first)
+    return Span(before.a, after.b, fit, cut=before.cut or after.cut)
+
+
 def fit_loop(
     count: int,
     cuts: np.ndarray,
@@ -250,14 +292,20 @@ def fit_loop(
     cut_fit: Callable[[int], SpanFit],
     build: Callable[[list[Span]], Channel | RotationChannel],
     measure: Callable[[Channel | RotationChannel], tuple[np.ndarray, np.ndarray]],
+    merge: Callable[[list[Span]], list[Span]] | None = None,
 ) -> FittedCurve:
     """Plan spans, build the channel, verify every raw sample and the intervals between them
-    (``measure``: errors at the samples and per interval) and split failing spans until none fails."""
+    (``measure``: errors at the samples and per interval) and split failing spans until none
+    fails; then ``merge`` the spans that join into one with the same curve (``merged_holds``),
+    measured again."""
     spans = plan_spans(fit, cut_fit, count, cuts, target)
     while True:
         channel = build(spans)
         at_samples, between = measure(channel)
         refined = refine(spans, at_samples, between, tolerance, fit, target)
+        if refined is None and merge is not None and len(joined := merge(spans)) < len(spans):
+            spans, merge = joined, None  # the same curve: measured once more, never split again
+            continue
         if refined is None:
             holds = sum(1 for span in spans if span.fit.step and not span.cut)
             return FittedCurve(
@@ -386,6 +434,7 @@ def fit_vector_curve(
         hold,
         build,
         lambda channel: fit_errors(channel, between, tolerance, cuts),
+        lambda spans: merged_holds(spans, raw),
     )
 
 

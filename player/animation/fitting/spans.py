@@ -162,12 +162,17 @@ def fit_vector_span(
 
     Least squares first; Lawson steps follow while the error is above ``target`` but within
     reach of it, keeping the best tangents seen (three samples: ``short_span``; two:
-    ``adjacent_vector_span``). Following a source, a hold (``SpanFit.step``: of the first value
+    ``adjacent_vector_span``; samples that all hold one value: that value, flat, where it meets
+    ``target``). Following a source, a hold (``SpanFit.step``: of the first value
     until the last sample, or of the last from just after the first) is taken where no curve
     meets ``target`` and it is closer: a stepped source holds, a ``step_next`` one jumps first.
     """
     between = Between(times, values, rotation=False) if between is None else between
     span = _Span(times, values, a, b)
+    if b - a > 2 and (span.samples == span.p0).all() and (span.p1 == span.p0).all():
+        flat = replace(held_span(span, between, target), step=False)
+        if flat.max_error <= target:  # samples that hold: flat, exactly (least squares rounds)
+            return flat
     if b - a < 2:
         fit = adjacent_vector_span(span, between, target)
     elif b - a == 2:
