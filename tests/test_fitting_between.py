@@ -308,6 +308,11 @@ def test_a_cut_is_measured_where_a_source_says_what_its_interval_does() -> None:
         fitted, report = fit_clip(fast, 0.01, 0.5, rate=30.0, smooth=smooth)
         within_or_reported(fast, fitted, report)
         assert report.over_tolerance() == ()
+        # Followed by a curve, the move is no cut kept sharp: it had been counted as two.
+        assert (
+            report.channels[0].cuts == 0
+            and fitted.track("a", "translation").channel.rule_out.count("step") == 0
+        )
 
 
 @pytest.mark.parametrize("rule", ["step", "step_next"])

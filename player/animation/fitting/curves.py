@@ -86,8 +86,9 @@ class Span:
 
     @property
     def sharp(self) -> bool:
-        """A discontinuity kept sharp: a cut in the data, or a step's hold."""
-        return self.cut or self.fit.step
+        """A discontinuity kept sharp: a hold (a cut's or a step's), or a rotation cut's ease;
+        not a cut that a curve follows (a fast authored move taken for one)."""
+        return self.fit.step or self.fit.ease
 
 
 @dataclass(frozen=True)
@@ -307,10 +308,8 @@ def fit_loop(
             spans, merge = joined, None  # the same curve: measured once more, never split again
             continue
         if refined is None:
-            holds = sum(1 for span in spans if span.fit.step and not span.cut)
-            return FittedCurve(
-                channel, merged_errors(at_samples, between), len(cuts) + holds, count_corners(spans)
-            )
+            sharp = sum(1 for span in spans if span.sharp)
+            return FittedCurve(channel, merged_errors(at_samples, between), sharp, count_corners(spans))
         spans = refined
 
 
@@ -491,7 +490,7 @@ def fit_rotation_curve(
     def ease(i: int) -> SpanFit:
         if source is not None:  # the closest of the ease and the other two-sample fits
             return cut_rotation_span(times, raw, i, np.radians(tolerance) * TARGET_MARGIN, between)
-        return SpanFit(np.zeros(4), np.zeros(4), 0.0)
+        return SpanFit(np.zeros(4), np.zeros(4), 0.0, ease=True)
 
     return fit_loop(
         count,

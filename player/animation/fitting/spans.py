@@ -53,6 +53,8 @@ class SpanFit:
     max_error: float
     step: bool = False
     step_next: bool = False
+    #: The zero-tangent ease across a rotation cut (a rotation channel cannot hold).
+    ease: bool = False
 
     @property
     def rule_out(self) -> str:
@@ -389,7 +391,7 @@ def cut_rotation_span(
     tangents) and ``fit_rotation_span``'s (the slerp's tangents, a cubic fitted to the source):
     fast authored motion taken for a cut is followed, a step eases."""
     span = _Span(times, quaternions, a, a + 1)
-    ease = SpanFit(np.zeros(4), np.zeros(4), 0.0)
+    ease = SpanFit(np.zeros(4), np.zeros(4), 0.0, ease=True)
     return closest(
         span, (ease,), between, target, fit_rotation_span(times, quaternions, a, a + 1, target, between)
     )
