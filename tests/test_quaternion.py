@@ -574,6 +574,17 @@ def test_exp_and_power_of_a_long_vector_part(length: float) -> None:
     np.testing.assert_allclose(quat.norm(turned), 1.0, atol=1e-15)
 
 
+@pytest.mark.parametrize("length", [1e-200, 1e-160, 1e160, 1e200, 1e300])
+def test_log_and_power_of_a_tiny_or_huge_quaternion(length: float) -> None:
+    """log(s q) = log(q) + (0, 0, 0, log s): |v| came from squares that under- or overflowed,
+    so 1e-200 q lost its axis (log gave a vector part of 0) and 1e200 q too (|v| = inf)."""
+    q = random_quats(20, 32)
+    expected = quat.log(q) + np.array([0.0, 0.0, 0.0, np.log(length)])
+    np.testing.assert_allclose(quat.log(q * length), expected, rtol=1e-13, atol=1e-13)
+    half = quat.power(q * length, 0.5)  # sqrt(s) times the unit root: the same rotation
+    np.testing.assert_allclose(half / np.sqrt(length), quat.power(q, 0.5), rtol=1e-12, atol=1e-12)
+
+
 def test_exp_that_float64_cannot_hold_is_refused() -> None:
     with pytest.raises(InvalidArgumentError, match="overflows") as caught:
         quat.exp([0.0, 0.0, 0.0, 1000.0])

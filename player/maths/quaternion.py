@@ -364,7 +364,7 @@ def log(q: ArrayLike) -> FloatArray:
     n = _nonzero_norm(q, "q", "take its logarithm")
     vec = q[..., :3]
     w = q[..., 3]
-    vn = np.sqrt(np.sum(vec * vec, axis=-1))
+    vn = _norm(vec)  # |v| from plain squares was 0 below ~1e-154 (no axis) and inf above ~1e154
     half_angle = np.arctan2(vn, w)
     zero = vn == 0.0
     # atan2 and |v| are both relatively accurate, so their ratio is too for any |v| > 0.
