@@ -585,6 +585,18 @@ def test_log_and_power_of_a_tiny_or_huge_quaternion(length: float) -> None:
     np.testing.assert_allclose(half / np.sqrt(length), quat.power(q, 0.5), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("length", [1e-200, 1e-160, 1e160, 1e200, 1e300])
+def test_rotation_matrix_of_a_tiny_or_huge_quaternion(length: float) -> None:
+    """to_matrix3 takes any length, but s = 2 / |q|^2 under- or overflowed: 1e-200 q and
+    1e200 q gave NaN matrices (0 * inf), 1e-160 q a subnormal square."""
+    q = random_quats(20, 33)
+    expected = Rotation.from_quat(q).as_matrix()
+    np.testing.assert_allclose(quat.to_matrix3(q * length), expected, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(quat.to_matrix4(q * length)[:, :3, :3], expected, rtol=0, atol=1e-14)
+    longest = quat.to_matrix3([1e308, 1e308, 1e308, 1e308])  # |q| = 2e308 itself overflows
+    np.testing.assert_allclose(longest, quat.to_matrix3([0.5, 0.5, 0.5, 0.5]), rtol=0, atol=1e-15)
+
+
 def test_exp_that_float64_cannot_hold_is_refused() -> None:
     with pytest.raises(InvalidArgumentError, match="overflows") as caught:
         quat.exp([0.0, 0.0, 0.0, 1000.0])

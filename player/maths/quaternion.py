@@ -297,7 +297,16 @@ def to_matrix3(q: ArrayLike) -> FloatArray:
     """Rotation matrices (..., 3, 3), column-vector convention (v' = M @ v); q need not be unit."""
     q = _as_quat(q)
     n = _nonzero_norm(q, "q", "build a rotation matrix")
-    s = 2.0 / (n * n)
+    with np.errstate(over="ignore", under="ignore"):
+        squared = n * n
+    # |q|^2 under- or overflows (|q| beyond ~1e-154 .. 1e154; s = 2 / |q|^2 then made 0 * inf):
+    # those quaternions are normalized first (the same bits as ever for ordinary ones).
+    odd = ~(np.isfinite(squared) & (squared >= np.finfo(np.float64).tiny))
+    if np.any(odd):
+        q = q.copy()
+        q[odd] = normalize(q[odd])  # |q| itself may be inf ([1e308] * 4 gave the identity)
+        squared = np.where(odd, 1.0, squared)
+    s = 2.0 / squared
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     xx, yy, zz = x * x * s, y * y * s, z * z * s
     xy, xz, yz = x * y * s, x * z * s, y * z * s
