@@ -597,6 +597,16 @@ def test_rotation_matrix_of_a_tiny_or_huge_quaternion(length: float) -> None:
     np.testing.assert_allclose(longest, quat.to_matrix3([0.5, 0.5, 0.5, 0.5]), rtol=0, atol=1e-15)
 
 
+@pytest.mark.parametrize("length", [1e-200, 1e-160, 1e160, 1e200, 1e308])
+def test_axis_angle_with_a_tiny_or_huge_axis(length: float) -> None:
+    """The axis is normalized internally, but by squares that under- or overflowed: a 1e-200
+    axis was refused as zero-length and a 1e200 one gave (0, 0, 0, cos(angle / 2)), not unit."""
+    axis = np.array([[0.6, 0.0, 0.8], [-0.48, 0.6, 0.64]])
+    angle = np.array([1.0, -2.5])
+    expected = quat.from_axis_angle(axis, angle)
+    np.testing.assert_allclose(quat.from_axis_angle(axis * length, angle), expected, rtol=0, atol=1e-15)
+
+
 def test_exp_that_float64_cannot_hold_is_refused() -> None:
     with pytest.raises(InvalidArgumentError, match="overflows") as caught:
         quat.exp([0.0, 0.0, 0.0, 1000.0])

@@ -182,11 +182,16 @@ def dot(a: ArrayLike, b: ArrayLike) -> FloatArray:
 def normalize(q: ArrayLike) -> FloatArray:
     """Scale quaternions to unit length; raises InvalidArgumentError on zero-length input."""
     q = _as_quat(q)
-    n = _nonzero_norm(q, "q", "normalize")
-    unit = q / n[..., None]
+    return _unit(q, _nonzero_norm(q, "q", "normalize"))
+
+
+def _unit(v: FloatArray, n: FloatArray) -> FloatArray:
+    """``v / n`` over the last axis for ``n = _norm(v)`` (nonzero): unit vectors or quaternions;
+    huge or tiny ones are divided by their largest component first (``n`` may be inf)."""
+    unit = v / n[..., None]
     odd = _unscaled(n)
-    if np.any(odd):  # huge or tiny: divide by the largest component first (|q| may be inf)
-        big = q[odd] / np.max(np.abs(q[odd]), axis=-1)[..., None]
+    if np.any(odd):
+        big = v[odd] / np.max(np.abs(v[odd]), axis=-1)[..., None]
         unit[odd] = big / np.sqrt(np.sum(big * big, axis=-1))[..., None]
     return unit
 
@@ -218,11 +223,11 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
     axis = _as_vectors(axis, "axis", 3)
     angle = _as_float(angle, "angle")
     _check_broadcast(("axis", axis.shape[:-1]), ("angle", angle.shape))
-    length = np.sqrt(np.sum(axis * axis, axis=-1))
+    length = _norm(axis)  # plain squares made a 1e-200 axis zero-length and a 1e200 one inf
     if np.any(length == 0.0):
         raise InvalidArgumentError("axis contains a zero-length vector; cannot normalize it", field="axis")
     half = 0.5 * angle
-    vec = axis / length[..., None] * np.sin(half)[..., None]
+    vec = _unit(axis, length) * np.sin(half)[..., None]
     w = np.broadcast_to(np.cos(half), vec.shape[:-1])
     return np.concatenate([vec, w[..., None]], axis=-1)
 
