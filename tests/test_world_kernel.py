@@ -243,6 +243,36 @@ def test_infinite_or_overflowing_quaternions_are_refused_and_huge_translations_a
     )
 
 
+@pytest.mark.parametrize(
+    ("field", "row", "bad"),
+    [
+        ("translation", 0, [np.nan, 0.0, 0.0]),
+        ("rotation", 1, [np.inf, 0.0, 0.0, 1.0]),
+        ("rotation", 1, [0.0, 0.0, 0.0, 0.0]),
+        ("rotation", 1, [1e200, 0.0, 0.0, 1.0]),
+        ("rotation", 1, [1e-200, 0.0, 0.0, 0.0]),
+        ("scale", 2, [1.0, np.nan, 1.0]),
+    ],
+)
+def test_local_matrices_refuse_what_world_from_trs_refuses_by_field(field: str, row: int, bad: list) -> None:
+    """world_from_trs is documented as base @ world_matrices(local_matrices(...)), but
+    local_matrices returned NaN matrices for NaN or inf TRS and for a 1e200 quaternion, and
+    refused a zero one with no field; a fixed-matrix node's TRS is not used by either."""
+    skeleton = Skeleton(["a", "b", "c"], [-1, 0, 0], matrices={2: 2.0 * np.eye(4)})
+    trs = [np.zeros((1, 3, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (1, 3, 1)), np.ones((1, 3, 3))]
+    index = ("translation", "rotation", "scale").index(field)
+    trs[index][0, 1] = bad
+    for run in (skeleton.local_matrices, skeleton.world_from_trs):
+        with pytest.raises(InvalidArgumentError) as caught:
+            run(*trs)
+        assert caught.value.field == field
+    trs[index][0, 1] = trs[index][0, 0]
+    trs[index][0, 2] = bad  # node c has a fixed matrix: its TRS is ignored
+    local = skeleton.local_matrices(*trs)
+    np.testing.assert_array_equal(local[0, 2], 2.0 * np.eye(4))
+    np.testing.assert_array_equal(skeleton.world_matrices(local), skeleton.world_from_trs(*trs))
+
+
 def test_decompose_inverts_compose_and_matrix_nodes_report_their_trs() -> None:
     """``transforms.decompose`` gives back T, R, S that compose to the same matrix (negative and
     zero scales too; a sheared matrix gets the nearest rotation), and a skeleton's matrix nodes

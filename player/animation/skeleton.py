@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.validation import as_float_array, as_frame_array
+from player.animation.validation import all_finite, as_float_array, as_frame_array
 from player.animation.world_kernel import kernel_tree, world_from_trs
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
@@ -27,10 +27,13 @@ def compose_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.nd
     """
     shape = np.broadcast_shapes(translation.shape[:-1], rotation.shape[:-1], scale.shape[:-1])
     x, y, z, w = (rotation[..., i] for i in range(4))
-    norm = np.sqrt(np.sum(rotation * rotation, axis=-1))
-    if np.any(norm == 0.0):
-        raise InvalidArgumentError("a rotation is a zero-length quaternion; cannot build a matrix")
-    s = 2.0 / (norm * norm)
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        norm = np.sqrt(np.sum(rotation * rotation, axis=-1))
+        s = 2.0 / (norm * norm)
+    if not (np.isfinite(s) & (s > 0.0)).all():  # refused as by the world kernel (1e200 gave NaN)
+        raise InvalidArgumentError(
+            "a rotation quaternion has zero length (or one too large to square)", field="rotation"
+        )
     xx, yy, zz = x * x * s, y * y * s, z * z * s
     xy, xz, yz = x * y * s, x * z * s, y * z * s
     wx, wy, wz = w * x * s, w * y * s, w * z * s
@@ -213,9 +216,23 @@ class Skeleton:
     def local_matrices(self, translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
         """Local matrices (..., N, 4, 4) from per-node TRS; matrix nodes keep their fixed matrix."""
         translation, rotation, scale = self._trs(translation, rotation, scale)
+        fixed = self.matrix_nodes
+        if fixed.any():  # their fixed matrices replace whatever TRS they were given
+            translation, rotation, scale = (
+                np.where(fixed[:, None], rest, given)
+                for rest, given in (
+                    (self.translation, translation),
+                    (self.rotation, rotation),
+                    (self.scale, scale),
+                )
+            )
+        # Checked here as the world kernel checks them: NaN rows made NaN matrices silently.
+        for array, name in ((translation, "translation"), (rotation, "rotation"), (scale, "scale")):
+            if not all_finite(array):
+                raise InvalidArgumentError(f"{name} must be finite (found NaN or inf)", field=name)
         local = compose_matrices(translation, rotation, scale)
-        if self.matrix_nodes.any():
-            local[..., self.matrix_nodes, :, :] = self.local_rest[self.matrix_nodes]
+        if fixed.any():
+            local[..., fixed, :, :] = self.local_rest[fixed]
         return local
 
     def world_matrices(self, local: np.ndarray) -> np.ndarray:
