@@ -35,7 +35,8 @@ def wrap_playhead(times: np.ndarray, start: float, end: float, mode: str) -> np.
     if mode == "once":
         return np.clip(times, start, end)
     offset = times - start
-    if mode == "repeat":
-        return start + np.mod(offset, period)
+    if mode == "repeat":  # np.mod rounds up to the period just below a multiple of it: start
+        wrapped = start + np.mod(offset, period)
+        return np.where(wrapped < end, wrapped, start)
     phase = np.mod(offset, 2.0 * period)
     return start + np.where(phase <= period, phase, 2.0 * period - phase)
