@@ -15,8 +15,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
+from player import Clip, Sampler, Track
 from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationChannel
 from player.errors import InvalidArgumentError
+from player.maths import quaternion as quat
 
 MODES = ("constant", "linear", "cycle", "cycle_offset", "bounce")
 INTERPOLATIONS = ("step", "slerp", "squad", "cubic")
@@ -866,3 +868,17 @@ def test_cubic_tangents_too_large_to_normalize_are_refused(side: str, key: int) 
     tangents[side][key] = [0.0, 0.0, 1e140, 1e140]
     channel = RotationChannel([0.0, 1.0, 2.0], keys, interpolation="cubic", **tangents)
     np.testing.assert_allclose(np.linalg.norm(channel.evaluate(np.linspace(0, 2, 9)), axis=-1), 1.0)
+
+
+@pytest.mark.parametrize("mode", ["linear", "cycle", "cycle_offset", "bounce", "constant"])
+def test_a_one_key_rotation_channel_holds_its_key_in_every_mode(mode: str) -> None:
+    """A one-key channel has no span to continue, so given end velocities do not turn it (as a
+    one-key vector channel ignores its tangents): the same on the channel and in the sampler."""
+    key = quat.from_axis_angle([1.0, 2.0, 0.5], 0.7)
+    channel = RotationChannel(
+        [0.25], [key], pre=mode, post=mode, velocity_pre=[1.0, 0, 0], velocity_post=[0, 0, 3.0]
+    )
+    times = np.array([-10.0, 0.0, 0.25, 1.0, 1e6])
+    np.testing.assert_array_equal(channel.evaluate(times), np.broadcast_to(key, (5, 4)))
+    pose = Sampler(Clip("one", [Track("a", "rotation", channel)]), 5).sample(times)
+    assert np.degrees(quat.angle_between(pose.rotation[:, 0], key)).max() < 1e-6

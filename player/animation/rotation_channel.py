@@ -104,7 +104,8 @@ class RotationChannel(KeyedChannel):
     velocity (0 for ``step``), or at ``velocity_pre``/``velocity_post`` where they are given:
     angular velocities (x, y, z, radians per second) in the end key's frame, so that
     ``q(t) = q_end · exp(ω (t - t_end) / 2)``. Baked and fitted channels carry their source's
-    there, as vector channels carry its end tangents.
+    there, as vector channels carry its end tangents. A one-key channel holds its key in every
+    mode, given velocities included (as a one-key ``Channel`` is constant).
     """
 
     _per_key = ("_times", "_values", "_tangent_in", "_tangent_out")
