@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -377,6 +378,29 @@ def test_render_with_a_stderr_that_takes_no_bar_still_renders(
     out = tmp_path / "three.gif"
     assert main(["render", "--frames", "0:3", "--size", "64x48", "--out", str(out)]) == 0
     assert out.stat().st_size > 0 and "wrote 3 frames" in capsys.readouterr().out
+
+
+def test_the_warm_up_notice_on_a_terminal_that_has_gone_stops_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """On a terminal, a first run says that it compiles, from a timer thread; a terminal that
+    had gone made that write raise there (a thread's traceback; CI's fresh install showed it)."""
+    import threading
+
+    said = []
+
+    def warm_up(notify: Callable[[str], None] | None = None) -> None:
+        assert notify is not None  # stderr is a terminal: the notice is asked for
+        thread = threading.Thread(target=notify, args=("compiling the loops",))
+        thread.start()
+        thread.join()
+        said.append(True)
+
+    monkeypatch.setattr("player.apps.cli.warm_up", warm_up)
+    monkeypatch.setattr(sys, "stderr", ClosedStream())
+    out = tmp_path / "one.png"
+    assert main(["render", "--size", "32x24", "--out", str(out)]) == 0
+    assert said and out.stat().st_size > 0 and "wrote 1 frame" in capsys.readouterr().out
 
 
 def test_render_draws_its_bar_on_a_terminal_only(tmp_path: Path) -> None:

@@ -27,7 +27,7 @@ from player.animation.looping import LOOP_MODES
 from player.animation.rotation_channel import RotationChannel
 from player.animation.sampler import Sampler
 from player.animation.warm_up import warm_up
-from player.apps.progress import is_terminal, progress_bar
+from player.apps.progress import is_terminal, progress_bar, say
 from player.atomic_write import check_replaceable
 from player.errors import InvalidArgumentError, OutputExistsError, PlayerError, PlayerWarning
 from player.loaders.clip_file import save_clip
@@ -833,7 +833,7 @@ def _run(argv: Sequence[str] | None) -> int:
         if arguments.command in ANIMATING and is_terminal(sys.stderr):
             # A person is watching: compile the loops now, saying so if it takes a while
             # (the first run after installing). Otherwise they compile on first use, silently.
-            warm_up(notify=lambda notice: print(f"player: {notice}", file=sys.stderr, flush=True))
+            warm_up(notify=lambda notice: say(f"player: {notice}"))
             interrupts.check()
         status = arguments.run(arguments)
         interrupts.check()  # one kept while moderngl ran its last calls is reported, not lost

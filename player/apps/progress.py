@@ -36,6 +36,20 @@ class BarStream:
         return getattr(self.stream, name)
 
 
+def say(text: str) -> None:
+    """``text`` as one line on stderr, for a person watching (a notice, not a result): a stderr
+    that refuses it (closed, or a terminal that has gone) drops the line, not the command (the
+    warm-up notice, written from a timer thread, had ended in that thread's traceback)."""
+    stream = sys.stderr
+    if stream is None:
+        return
+    try:
+        stream.write(text + "\n")
+        stream.flush()
+    except (OSError, ValueError):  # ValueError: a closed file object
+        pass
+
+
 def is_terminal(stream: Any) -> bool:
     """Whether ``stream`` is a terminal; False for none (stderr closed at start-up is None), or
     one that cannot say (it had ended ``render ... 2>&-`` with exit status 1)."""
