@@ -54,6 +54,12 @@ def _run_on_a_terminal(*arguments: str) -> tuple[int, str, str]:
     return status, stdout, received.decode(errors="replace")
 
 
+def _drawn(terminal: str) -> str:
+    """What a command drew on its terminal, less the notice that a first run compiles its loops
+    (shown there after a second: whether it shows depends on numba's cache, not on the command)."""
+    return "".join(line for line in terminal.splitlines(True) if not line.startswith("player: compiling"))
+
+
 def test_sample_prints_every_channel_at_every_time(wave_clip_path: Path) -> None:
     result = _run("sample", str(wave_clip_path), "--at", "0", "0.25", "1.5")
     assert result.returncode == 0, result.stderr
@@ -413,7 +419,8 @@ def test_render_draws_its_bar_on_a_terminal_only(tmp_path: Path) -> None:
     assert "render:" in terminal and "/3 [" in terminal, terminal[-300:]
     piped = _run(*command, "--force")
     assert piped.returncode == 0 and piped.stderr == "" and "wrote 3 frames" in piped.stdout
-    assert _run_on_a_terminal(*command, "--force", "--quiet")[::2] == (0, "")
+    status, _, terminal = _run_on_a_terminal(*command, "--force", "--quiet")
+    assert (status, _drawn(terminal)) == (0, "")
 
 
 def test_fit_text_report_and_bake(tmp_path: Path) -> None:
@@ -427,9 +434,11 @@ def test_fit_text_report_and_bake(tmp_path: Path) -> None:
     raw = sum(len(raw_samples(track.channel)[0]) for track in player.load_model(WALK).clip().tracks)
     status, stdout, terminal = _run_on_a_terminal("fit", str(WALK), "--out", str(fitted), "--force")
     assert status == 0 and stdout == result.stdout
-    assert f"/{raw} [" in terminal and terminal.lstrip().startswith("fit:"), terminal[:200]
-    quiet = _run_on_a_terminal("fit", str(WALK), "--out", str(fitted), "--force", "--quiet")
-    assert quiet == (0, result.stdout, "")
+    drawn = _drawn(terminal)
+    assert f"/{raw} [" in drawn and drawn.lstrip().startswith("fit:"), terminal[:200]
+    quiet = ("fit", str(WALK), "--out", str(fitted), "--force", "--quiet")
+    status, stdout, terminal = _run_on_a_terminal(*quiet)
+    assert (status, stdout, _drawn(terminal)) == (0, result.stdout, "")
     baked = tmp_path / "baked.clip.json"
     result = _run("bake", str(fitted), "--fps", "30", "--out", str(baked))
     assert result.returncode == 0, result.stderr
