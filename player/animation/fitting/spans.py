@@ -75,6 +75,22 @@ class _Span:
         h00, h01, h10, h11 = hermite_basis(u)
         self.fixed = h00[:, None] * self.p0 + h01[:, None] * self.p1
         self.basis = np.stack([h10, h11], axis=1)
+        #: ``check_curve``'s parts that do not depend on m, made on first use.
+        self._checks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def check_curve(self, between: Between) -> tuple[Callable[[np.ndarray], np.ndarray], np.ndarray]:
+        """The span's curve at the ``ARC_CHECKS`` points inside each of its intervals (u-space
+        tangents → (n, D) points, as ``at_times(m)`` gives them there, bit for bit) and the data
+        at those points (``between.checks``): the times and the basis there are found once for
+        the span, not at each of a fit's trials of tangents."""
+        if self._checks is None:
+            intervals = np.arange(self.a, self.b)
+            at = between.instants(intervals, ARC_CHECKS)
+            h00, h01, h10, h11 = hermite_basis((at - self.start) / self.duration)
+            fixed = h00[:, None] * self.p0 + h01[:, None] * self.p1
+            self._checks = (fixed, h10[:, None], h11[:, None], between.checks[intervals].reshape(len(at), -1))
+        fixed, h10, h11, data = self._checks
+        return (lambda m: fixed + h10 * m[0] + h11 * m[1]), data
 
     def curve(self, m: np.ndarray) -> np.ndarray:
         """The span's values at the interior samples for u-space tangents ``m`` (2, D)."""
@@ -319,6 +335,9 @@ def span_detour(span: _Span, m: np.ndarray, between: Between, count: int = ARC_C
     samples and swing round there (72° off between two walk samples fitted within 0.5°), or keep
     to the arc but lead or lag along it (2.26° at 0.5°): counting this in the span's error keeps
     the tolerance between samples too."""
+    if count == ARC_CHECKS and not len(between.knot_times):  # the points made once per span
+        curve, data = span.check_curve(between)
+        return float(between.distances(curve(m), data).max())
     return float(between.detours(span.at_times(m), count, np.arange(span.a, span.b)).max())
 
 
