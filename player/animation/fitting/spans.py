@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -77,6 +78,13 @@ class _Span:
         self.basis = np.stack([h10, h11], axis=1)
         #: ``check_curve``'s parts that do not depend on m, made on first use.
         self._checks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @cached_property
+    def projected_fixed(self) -> np.ndarray:
+        """The fixed part of the curve at the interior samples with each sample's own direction
+        taken out (``_projected_least_squares``; the same at every Lawson step)."""
+        q = self.samples
+        return self.fixed - q * np.add.reduce(q * self.fixed, axis=1, keepdims=True)
 
     def check_curve(self, between: Between) -> tuple[Callable[[np.ndarray], np.ndarray], np.ndarray]:
         """The span's curve at the ``ARC_CHECKS`` points inside each of its intervals (u-space
@@ -314,17 +322,25 @@ def _projected_least_squares(span: _Span, weights: np.ndarray, anchor: np.ndarra
     """
     h10, h11 = span.basis[:, 0], span.basis[:, 1]
     q = span.samples
-    projected_fixed = span.fixed - q * np.add.reduce(q * span.fixed, axis=1, keepdims=True)
+    projected_fixed = span.projected_fixed
     normal = np.empty((8, 8))
-    identity = np.eye(4)
+    rhs = np.empty(8)
     for row, left in enumerate((h10, h11)):
+        weighted = weights * left
         for col, right in enumerate((h10, h11)):
-            c = weights * left * right
-            normal[4 * row : 4 * row + 4, 4 * col : 4 * col + 4] = c.sum() * identity - (q * c[:, None]).T @ q
-    rhs = -np.concatenate([(weights * h10) @ projected_fixed, (weights * h11) @ projected_fixed])
+            c = weighted * right
+            block = c.sum() * _IDENTITY4 - (q * c[:, None]).T @ q
+            normal[4 * row : 4 * row + 4, 4 * col : 4 * col + 4] = block
+        rhs[4 * row : 4 * row + 4] = -(weighted @ projected_fixed)
     ridge = 1e-6 * np.trace(normal) / 8.0
-    solution = np.linalg.solve(normal + ridge * np.eye(8), rhs + ridge * anchor.reshape(8))
+    solution = np.linalg.solve(normal + ridge * _IDENTITY8, rhs + ridge * anchor.reshape(8))
     return solution.reshape(2, 4)
+
+
+_IDENTITY4 = np.eye(4)
+_IDENTITY8 = np.eye(8)
+for _identity in (_IDENTITY4, _IDENTITY8):
+    _identity.setflags(write=False)
 
 
 def span_detour(span: _Span, m: np.ndarray, between: Between, count: int = ARC_CHECKS) -> float:
