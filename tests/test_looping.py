@@ -33,3 +33,13 @@ def test_each_mode_stays_in_its_range(times: list[float], start: float, period: 
         assert ((wrapped >= start) & (wrapped <= end)).all(), (mode, wrapped, start, end)
     inside = (playheads >= start) & (playheads < end)
     np.testing.assert_array_equal(repeat[inside], playheads[inside])  # a playhead inside stays
+    pingpong = wrap_playhead(playheads, start, end, "pingpong")
+    np.testing.assert_array_equal(pingpong[inside], playheads[inside])
+
+
+def test_a_playhead_inside_the_clip_is_never_rounded() -> None:
+    """Wrapping computed ``start + mod(t - start, period)`` for every playhead: one just inside
+    the end (-4.8e-146 in a clip from -1 to 0) rounded to the period and came back as the start."""
+    times = np.array([-4.774794212831241e-146, -0.5, -1.0])
+    np.testing.assert_array_equal(wrap_playhead(times, -1.0, 0.0, "repeat"), times)
+    np.testing.assert_array_equal(wrap_playhead(times, -1.0, 0.0, "pingpong"), times)

@@ -37,6 +37,10 @@ def wrap_playhead(times: np.ndarray, start: float, end: float, mode: str) -> np.
     offset = times - start
     if mode == "repeat":  # np.mod rounds up to the period just below a multiple of it: start
         wrapped = start + np.mod(offset, period)
-        return np.where(wrapped < end, wrapped, start)
-    phase = np.mod(offset, 2.0 * period)
-    return start + np.where(phase <= period, phase, 2.0 * period - phase)
+        wrapped = np.where(wrapped < end, wrapped, start)
+        inside = (times >= start) & (times < end)
+    else:
+        phase = np.mod(offset, 2.0 * period)
+        wrapped = start + np.where(phase <= period, phase, 2.0 * period - phase)
+        inside = (times >= start) & (times <= end)
+    return np.where(inside, times, wrapped)  # a playhead inside the clip plays as it is, unrounded
