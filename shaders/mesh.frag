@@ -20,7 +20,9 @@ out vec4 f_color;
 #include "lighting.glsl"
 
 // glTF's wrap modes: the texture repeats or clamps to its edge texels itself (gpu_mesh sets
-// it per axis); mirrored repeat is folded into [0, 1] here and then clamped by the texture.
+// it per axis); mirrored repeat is folded into [0, 1] here and then clamped by the texture. The
+// texture is sampled with the derivatives of the unfolded coordinates: those of the folded ones
+// nearly stand still where they turn back, and the finest mipmap drew lines along the folds.
 float wrap(float coordinate, int mode) {
     if (mode == 2) {
         return 1.0 - abs(mod(coordinate, 2.0) - 1.0);
@@ -33,13 +35,15 @@ vec2 wrap_uv(vec2 uv) {
 }
 
 void main() {
+    vec2 uv_dx = dFdx(v_uv);  // before any discard: derivatives need the whole pixel quad
+    vec2 uv_dy = dFdy(v_uv);
     bool front = gl_FrontFacing == (v_facing > 0.0);  // the geometric front, mirrored or not
     if (u_cull_back && !front) {
         discard;
     }
     vec4 albedo = u_base_color * v_color;
     if (u_has_texture) {
-        albedo *= texture(u_texture, wrap_uv(v_uv));  // an sRGB texture: GL decodes to linear
+        albedo *= textureGrad(u_texture, wrap_uv(v_uv), uv_dx, uv_dy);  // sRGB: GL decodes to linear
     }
     if (u_alpha_mode == 1 && albedo.a < u_alpha_cutoff) {
         discard;

@@ -426,3 +426,32 @@ def test_textures_are_filtered_in_linear_light(ctx) -> None:
     image = draw(ctx, stage, 0.0, samples=0)
     column, row = project(np.zeros(3))
     assert abs(int(image[row, column, 0]) - 188) <= 3, image[row, column]
+
+
+def test_mirrored_repeat_is_minified_like_repeat_at_its_folds(ctx) -> None:
+    """A texture of 16-texel black and white stripes mirrored 20 times across the quad: seen from
+    afar it averages the light, 188 in the sRGB picture, everywhere. Sampled with the derivatives
+    of the folded coordinates, which nearly stand still where they turn back, the folds picked
+    the finest mipmap and drew white lines two pixels wide (255) through the grey."""
+    stripes = np.zeros((256, 256, 4), dtype=np.uint8)
+    stripes[..., 3] = 255
+    stripes[:, (np.arange(256) // 16) % 2 == 0, :3] = 255
+    ambient_white = Environment(
+        background=(0, 0, 0), lights=(Light("ambient", np.ones(3)),), ground_pattern=None
+    )
+    rows = {}
+    for wrap in (REPEAT, MIRRORED_REPEAT):
+        quad = replace(
+            striped_quad(wrap, 9987),
+            positions=np.array([[-4, -1, 0], [4, -1, 0], [4, 1, 0], [-4, 1, 0]], dtype=np.float32),
+            texture=stripes,
+            uvs=np.array([[0, 0], [40, 0], [40, 1], [0, 1]], dtype=np.float32),
+        )
+        stage = Stage(environment=ambient_white)
+        stage.add_character(
+            Model("q.glb", Skeleton(("quad",), [-1]), {}, [quad], {0: [0]}), [], positions=np.zeros((1, 3))
+        )
+        (left, row), (right, _) = project(np.array([-3.5, 0.0, 0.0])), project(np.array([3.5, 0.0, 0.0]))
+        rows[wrap] = draw(ctx, stage, 0.0, samples=0)[row, left:right, 0].astype(int)
+    for wrap, row in rows.items():
+        assert np.all(np.abs(row - 188) <= 3), f"{wrap}: {row.tolist()}"
