@@ -27,6 +27,7 @@ out vec2 v_uv;
 flat out float v_facing;  // 1, or -1 where the model matrix mirrors (its front faces turn clockwise)
 
 #include "morph.glsl"
+#include "normals.glsl"
 
 // The instance's model matrix from its three stored rows.
 mat4 instance_model() {
@@ -57,7 +58,7 @@ void main() {
     apply_morph_targets(position, normal);
     vec4 world = model * vec4(position, 1.0);
     v_world = world.xyz;
-    v_normal = transpose(inverse(mat3(model))) * normal;
+    v_normal = world_normal(mat3(model), normal);
     v_color = in_color * in_tint;
     v_uv = in_uv;
     v_facing = determinant(mat3(model)) < 0.0 ? -1.0 : 1.0;

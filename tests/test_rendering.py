@@ -455,3 +455,38 @@ def test_mirrored_repeat_is_minified_like_repeat_at_its_folds(ctx) -> None:
         rows[wrap] = draw(ctx, stage, 0.0, samples=0)[row, left:right, 0].astype(int)
     for wrap, row in rows.items():
         assert np.all(np.abs(row - 188) <= 3), f"{wrap}: {row.tolist()}"
+
+
+@pytest.mark.parametrize("depth_scale", [0.0, 1e-20])
+@pytest.mark.parametrize("skinned", [False, True])
+def test_a_flat_mesh_flattened_along_its_normal_stays_lit(ctx, skinned: bool, depth_scale: float) -> None:
+    """A quad facing the camera under a matrix that scales its normal's axis to 0 (or to 1e-20,
+    whose inverse float32 cannot hold) is the same quad, lit as under the identity. The normals
+    went through the inverse of that singular matrix: not finite, they left only the ambient
+    light (89 of 217)."""
+    lights = (
+        Light("directional", np.full(3, 0.5), np.array([0.0, 0.0, -1.0])),
+        Light("ambient", np.full(3, 0.1)),
+    )
+    stage = Stage(environment=Environment(background=(0, 0, 0), lights=lights, ground_pattern=None))
+    quad = replace(striped_quad(REPEAT), texture=None, uvs=None, base_color=(1.0, 1.0, 1.0, 1.0))
+    if skinned:
+        influences = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (4, 1))
+        quad = replace(quad, joints=np.zeros((4, 4), dtype=np.uint16), weights=influences, skin=0)
+    stage.meshes.append(quad)
+    flattened = np.diag([1.0, 1.0, depth_scale, 1.0])
+
+    def lit(matrix: np.ndarray) -> np.ndarray:
+        if skinned:  # the joint flattens it, under an identity placement
+            palette = np.stack([matrix, np.eye(4)])[None]
+            batch = MeshBatch(0, np.eye(4)[None], np.ones((1, 4)), palette=palette)
+        else:
+            batch = MeshBatch(0, matrix[None], np.ones((1, 4)))
+        column, row = project(np.zeros(3))
+        return draw(ctx, stage, 0.0, samples=0, batches=[batch])[row, column].astype(int)
+
+    halfway = unit_vector(np.array([0.0, 0.0, 1.0]) + unit_vector(camera().position))  # Blinn-Phong
+    linear = 0.1 + 0.5 + 0.5 * 0.25 * halfway[2] ** 48  # ambient, diffuse, highlight (white)
+    expected = 255 * (1.055 * linear ** (1 / 2.4) - 0.055)
+    assert np.all(np.abs(lit(np.eye(4)) - expected) <= 2)
+    np.testing.assert_array_equal(lit(flattened), lit(np.eye(4)))
