@@ -490,3 +490,27 @@ def test_a_flat_mesh_flattened_along_its_normal_stays_lit(ctx, skinned: bool, de
     expected = 255 * (1.055 * linear ** (1 / 2.4) - 0.055)
     assert np.all(np.abs(lit(np.eye(4)) - expected) <= 2)
     np.testing.assert_array_equal(lit(flattened), lit(np.eye(4)))
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "says"),
+    [
+        ("colors", np.ones((4, 3), dtype=np.float32), r"colors must be \(V, 4\) RGBA .* shape \(4, 3\)"),
+        ("colors", np.ones((3, 4), dtype=np.float32), r"colors .* for its 4 vertices, got shape \(3, 4\)"),
+        ("uvs", np.zeros((4, 3), dtype=np.float32), r"uvs must be \(V, 2\)"),
+        ("normals", np.zeros((2, 3), dtype=np.float32), r"normals must be \(V, 3\) for its 4 vertices"),
+        ("indices", np.array([[0, 1, 2], [0, 2, 4]], dtype=np.uint32), r"indices must be .* 0\.\.3"),
+        ("texture", np.full((2, 2, 3), 255, dtype=np.uint8), r"texture must be \(H, W, 4\) uint8"),
+        ("texture", np.ones((2, 2, 4), dtype=np.float32), r"texture .* uint8 RGBA, got float32"),
+    ],
+)
+def test_mesh_data_the_buffers_cannot_take_is_refused(ctx, field: str, value: np.ndarray, says: str) -> None:
+    """A MeshData built through the API with RGB colours drew black, an index past the vertices
+    made GL read beyond the buffer, an RGB texture failed inside moderngl and a float one drew
+    black: each is refused naming the mesh and the field, before any GL object is made."""
+    stage = Stage(environment=PLAIN)
+    stage.meshes.append(replace(striped_quad(REPEAT), **{field: value}))
+    batch = MeshBatch(0, np.eye(4)[None], np.ones((1, 4)))
+    with pytest.raises(InvalidArgumentError, match=f"mesh 'quad': {says}") as raised:
+        draw(ctx, stage, 0.0, samples=0, batches=[batch])
+    assert raised.value.field == field

@@ -141,6 +141,47 @@ def skinned(mesh: MeshData) -> bool:
     return getattr(mesh, "joints", None) is not None and getattr(mesh, "weights", None) is not None
 
 
+def _shaped(mesh: MeshData, name: str, shape: str, rows: int | None, columns: tuple[int, ...]) -> None:
+    """Refuse ``mesh.<name>`` unless it is ``rows`` (any when None) rows of ``columns`` numbers."""
+    array = getattr(mesh, name, None)
+    if array is None and name not in ("positions", "normals", "indices"):
+        return
+    array = np.asarray(array)
+    if array.ndim != 2 or array.shape[1] not in columns or (rows is not None and len(array) != rows):
+        raise InvalidArgumentError(
+            f"mesh {mesh.name!r}: {name} must be {shape}, got shape {array.shape}", field=name
+        )
+
+
+def check_mesh(mesh: MeshData) -> None:
+    """Refuse a ``MeshData`` the vertex buffers cannot take as it is (``InvalidArgumentError``
+    naming the mesh and the field): built through the API with RGB colours (V, 3) it drew black,
+    with an index past its vertices GL read beyond the buffer, and an RGB or float texture
+    failed in moderngl or drew black."""
+    _shaped(mesh, "positions", "(V, 3)", None, (3,))
+    count = len(mesh.positions)
+    _shaped(mesh, "normals", f"(V, 3) for its {count} vertices", count, (3,))
+    _shaped(mesh, "colors", f"(V, 4) RGBA for its {count} vertices", count, (4,))
+    _shaped(mesh, "uvs", f"(V, 2) for its {count} vertices", count, (2,))
+    _shaped(mesh, "indices", "(F, 3) triangles", None, (3,))
+    indices = np.asarray(mesh.indices)
+    if indices.size and (indices.dtype.kind not in "iu" or indices.min() < 0 or indices.max() >= count):
+        raise InvalidArgumentError(
+            f"mesh {mesh.name!r}: indices must be whole numbers 0..{count - 1} (its vertices), "
+            f"got {indices.dtype} from {indices.min()} to {indices.max()}",
+            field="indices",
+        )
+    texture = mesh.texture
+    if texture is not None and (
+        np.asarray(texture).dtype != np.uint8 or np.ndim(texture) != 3 or np.shape(texture)[2] != 4
+    ):
+        raise InvalidArgumentError(
+            f"mesh {mesh.name!r}: texture must be (H, W, 4) uint8 RGBA, got "
+            f"{np.asarray(texture).dtype} of shape {np.shape(texture)}",
+            field="texture",
+        )
+
+
 def interleave(mesh: MeshData) -> np.ndarray:
     """Vertex data (V, 12) float32: position, normal, colour (RGBA, white if none), uv (0 if none)."""
     count = len(mesh.positions)
@@ -194,6 +235,7 @@ class GpuMesh:
         #: Counts replacements of the instance buffers' contents (growing them, CPU rows), so
         #: GPU animation, which writes the tints once, knows when to write them again.
         self.rows_version = 0
+        check_mesh(mesh)
         try:  # a failure part way (e.g. a texture too large for the driver) frees what was made
             self._upload(ctx, program, mesh)
         except BaseException:
