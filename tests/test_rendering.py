@@ -514,3 +514,19 @@ def test_mesh_data_the_buffers_cannot_take_is_refused(ctx, field: str, value: np
     with pytest.raises(InvalidArgumentError, match=f"mesh 'quad': {says}") as raised:
         draw(ctx, stage, 0.0, samples=0, batches=[batch])
     assert raised.value.field == field
+
+
+def test_textures_scaled_down_to_the_gl_limit_are_averaged_in_linear_light() -> None:
+    """An opaque black and white checker of one-texel squares halved to fit the limit: each
+    texel the average of the light, 0.5, which is 188 in sRGB (as GL's mipmaps of it average);
+    averaged as sRGB codes it was 128. Alpha is linear: a 0/255 checker of it averages to 128."""
+    squares = (np.add.outer(np.arange(4), np.arange(4)) % 2) == 0
+    checker = np.full((4, 4, 4), 255, dtype=np.uint8)
+    checker[squares, :3] = 0
+    transparent = np.full((4, 4, 4), 255, dtype=np.uint8)
+    transparent[squares, 3] = 0
+    with pytest.warns(PlayerWarning, match="drawn scaled to 2x2"):
+        scaled, faded = (gpu_mesh.fit_texture(image, 2, "m") for image in (checker, transparent))
+    half = round(255 * (1.055 * 0.5 ** (1 / 2.4) - 0.055))  # 188
+    np.testing.assert_array_equal(scaled, np.tile([half, half, half, 255], (2, 2, 1)))
+    np.testing.assert_array_equal(faded, np.tile([255, 255, 255, 128], (2, 2, 1)))

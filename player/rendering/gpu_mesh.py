@@ -18,6 +18,7 @@ import numpy as np
 from player.errors import InvalidArgumentError, PlayerWarning
 from player.loaders.model import MeshData
 from player.maths.transforms import to_gl
+from player.rendering.stage import linear_to_srgb, srgb_to_linear
 from player.rendering.winding import FRONT
 
 if TYPE_CHECKING:
@@ -132,8 +133,17 @@ def fit_texture(image: np.ndarray, limit: int, name: str) -> np.ndarray:
         PlayerWarning,
         stacklevel=2,
     )
-    scaled = Image.fromarray(image, "RGBA").resize(size, Image.Resampling.BOX)
-    return np.ascontiguousarray(np.asarray(scaled, dtype=np.uint8))
+    # Averaged in linear light, as GL averages the mipmaps of the sRGB texture (averaged as
+    # sRGB codes, a black and white checker of one-texel squares became 128 instead of 188);
+    # a channel at a time, so that only one float plane of the large image exists at once.
+    decode = (srgb_to_linear(np.arange(256) / 255.0), np.arange(256) / 255.0)  # colour, alpha
+    scaled = np.empty((size[1], size[0], 4))
+    for channel in range(4):
+        plane = decode[channel == 3].astype(np.float32)[image[..., channel]]
+        scaled[..., channel] = Image.fromarray(plane, "F").resize(size, Image.Resampling.BOX)
+        del plane
+    scaled[..., :3] = linear_to_srgb(scaled[..., :3])
+    return np.round(np.clip(scaled, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
 def skinned(mesh: MeshData) -> bool:

@@ -79,6 +79,12 @@ def srgb_to_linear(color: np.ndarray) -> np.ndarray:
     return np.where(color <= 0.04045, color / 12.92, ((color + 0.055) / 1.055) ** 2.4)
 
 
+def linear_to_srgb(color: np.ndarray) -> np.ndarray:
+    """Linear light in [0, 1] to sRGB-encoded values (what the shaders write, in numpy)."""
+    color = np.clip(np.asarray(color, dtype=np.float64), 0.0, 1.0)
+    return np.where(color <= 0.0031308, color * 12.92, 1.055 * color ** (1.0 / 2.4) - 0.055)
+
+
 def bone_mesh() -> MeshData:
     """A unit box from y=0 to y=1 (x, z in ±0.5): scaled along each parent→child bone."""
     corners = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (0.0, 1.0) for z in (-0.5, 0.5)])
