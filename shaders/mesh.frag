@@ -12,7 +12,8 @@ uniform sampler2D u_texture;     // sRGB-encoded RGBA8
 uniform ivec2 u_wrap;            // per axis: 0 repeat, 1 clamp to edge, 2 mirrored repeat
 uniform int u_alpha_mode;        // 0 opaque, 1 mask, 2 blend
 uniform float u_alpha_cutoff;
-uniform bool u_cull_back;        // single-sided, instances mirrored or not: cull here, not in GL
+uniform int u_cull;              // 0 none, 1 back faces, 2 front faces: where instances differ
+                                 // in winding (mirrored or not), culled here, not in GL
 uniform bool u_flat_shading;     // flat normals on a mesh that deforms: each pixel's own face normal
 
 out vec4 f_color;
@@ -38,7 +39,7 @@ void main() {
     vec2 uv_dx = dFdx(v_uv);  // before any discard: derivatives need the whole pixel quad
     vec2 uv_dy = dFdy(v_uv);
     bool front = gl_FrontFacing == (v_facing > 0.0);  // the geometric front, mirrored or not
-    if (u_cull_back && !front) {
+    if ((u_cull == 1 && !front) || (u_cull == 2 && front)) {
         discard;
     }
     vec4 albedo = u_base_color * v_color;

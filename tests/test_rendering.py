@@ -18,6 +18,7 @@ from player.rendering.context import RenderError, headless_context
 from player.rendering.renderer import Renderer
 from player.rendering.scene_stage import stage_from_file
 from player.rendering.stage import Environment, Light, MeshBatch, Stage, bone_mesh
+from player.rendering.winding import FRONT, MIRRORED, VARIES
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
 SIZE = (160, 120)
@@ -530,3 +531,34 @@ def test_textures_scaled_down_to_the_gl_limit_are_averaged_in_linear_light() -> 
     half = round(255 * (1.055 * 0.5 ** (1 / 2.4) - 0.055))  # 188
     np.testing.assert_array_equal(scaled, np.tile([half, half, half, 255], (2, 2, 1)))
     np.testing.assert_array_equal(faded, np.tile([255, 255, 255, 128], (2, 2, 1)))
+
+
+@pytest.mark.parametrize(
+    ("mirror", "winding"), [(1.0, FRONT), (-1.0, MIRRORED), (-1.0, VARIES), (1.0, VARIES)]
+)
+def test_double_sided_blended_meshes_draw_their_back_faces_first(ctx, mirror: float, winding: int) -> None:
+    """A closed double-sided BLEND surface: the faces turned away lie behind those turned to the
+    camera, so they blend first (back faces, then front faces). Here a red quad faces the camera
+    in front of a green one turned away, listed after it: drawn in index order the far green
+    blended over the near red, (64, 128, 0) instead of (128, 64, 0). Mirrored by x = -x (the
+    same quads, each turning the other way on screen), culled in GL or in the shader: the same."""
+    near = [[-1, -1, 0.5], [1, -1, 0.5], [1, 1, 0.5], [-1, 1, 0.5]]  # counter-clockwise from +z
+    far = [[-1, -1, -0.5], [-1, 1, -0.5], [1, 1, -0.5], [1, -1, -0.5]]  # counter-clockwise from -z
+    positions = np.array([*near, *far], dtype=np.float32)
+    normals = np.repeat(np.array([[0, 0, 1], [0, 0, -1]], dtype=np.float32), 4, axis=0)
+    colors = np.repeat(np.array([[1, 0, 0, 1], [0, 1, 0, 1]], dtype=np.float32), 4, axis=0)
+    indices = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]], dtype=np.uint32)
+    quads = MeshData(
+        "quads", positions, normals, indices, colors=colors, base_color=(1.0, 1.0, 1.0, 0.5),
+        alpha_mode="BLEND", double_sided=True,
+    )  # fmt: skip
+    ambient_white = Environment(
+        background=(0, 0, 0), lights=(Light("ambient", np.ones(3)),), ground_pattern=None
+    )
+    stage = Stage(environment=ambient_white)
+    stage.meshes.append(quads)
+    batch = MeshBatch(0, np.diag([mirror, 1.0, 1.0, 1.0])[None], np.ones((1, 4)), winding=winding)
+    column, row = project(np.zeros(3))
+    pixel = draw(ctx, stage, 0.0, samples=0, batches=[batch])[row, column].astype(int)
+    far_then_near = 0.5 * np.array([255, 0, 0]) + 0.5 * (0.5 * np.array([0, 255, 0]))  # sRGB blending
+    assert np.all(np.abs(pixel - far_then_near) <= 1), pixel

@@ -304,8 +304,17 @@ class Renderer:
             self.target.depth_mask = False  # moderngl keeps the depth mask on the framebuffer
             try:
                 for mesh, batch in back_to_front(blended, camera.position, camera.target):
-                    self._cull(mesh, batch.winding)
-                    self._draw(mesh, batch)
+                    if getattr(mesh.mesh, "double_sided", True):
+                        # Back faces first: on a closed surface they lie behind the front faces,
+                        # which then blend over them (in index order the far side could cover
+                        # the near one); the second pass draws the rows the first one wrote.
+                        self._cull(mesh, batch.winding, "back")
+                        self._draw(mesh, batch)
+                        self._cull(mesh, batch.winding, "front")
+                        self._draw(mesh, batch, again=True)
+                    else:
+                        self._cull(mesh, batch.winding)
+                        self._draw(mesh, batch)
             finally:  # a failing draw must not leave later frames' clears without depth
                 self.target.depth_mask = True
                 ctx.disable(ctx.BLEND)
@@ -315,26 +324,33 @@ class Renderer:
         check_gl(ctx, "drawing the frame")  # never a silently wrong frame
 
     @staticmethod
-    def _draw(mesh: GpuMesh, batch: MeshBatch | PreparedBatch) -> None:
-        """One instanced draw: prepared rows as they are, CPU batches uploaded first."""
+    def _draw(mesh: GpuMesh, batch: MeshBatch | PreparedBatch, again: bool = False) -> None:
+        """One instanced draw: prepared rows as they are, CPU batches uploaded first (``again``:
+        drawn a second time from the rows and palettes their first draw uploaded)."""
         if isinstance(batch, PreparedBatch):
             mesh.draw_prepared(batch.count, batch.joint_count, batch.morph_weights)
+        elif again:
+            joints = 0 if batch.palette is None else batch.palette.shape[1]
+            mesh.draw_prepared(len(batch.matrices), joints, batch.morph_weights)
         else:
             mesh.draw(batch.matrices, batch.tints, batch.palette, batch.morph_weights)
 
-    def _cull(self, mesh: GpuMesh, winding: int = FRONT) -> None:
-        """Cull back faces of single-sided materials; double-sided ones show both sides.
+    def _cull(self, mesh: GpuMesh, winding: int = FRONT, shown: str | None = None) -> None:
+        """Show the faces ``shown``: ``front`` or ``back`` faces only, else the material's own
+        (single-sided materials cull back faces; double-sided ones show both sides).
 
-        Mirrored draws (``winding``) show their front faces clockwise, so GL culls the
-        counter-clockwise ones instead; where instances differ, the fragment shader culls.
+        Mirrored draws (``winding``) show their front faces clockwise, so GL culls the other
+        winding; where instances differ, the fragment shader culls (``u_cull``).
         """
-        single_sided = not getattr(mesh.mesh, "double_sided", True)
+        if shown is None:
+            shown = "both" if getattr(mesh.mesh, "double_sided", True) else "front"
+        culled = {"both": 0, "front": 1, "back": 2}[shown]  # the shader's: none, back, front faces
         for program in (self.mesh_program, self.skinned_program):  # the programs meshes draw with
-            if "u_cull_back" in program:
-                program["u_cull_back"].value = single_sided and winding == VARIES
-        if single_sided and winding != VARIES:
+            if "u_cull" in program:
+                program["u_cull"].value = culled if winding == VARIES else 0
+        if shown != "both" and winding != VARIES:
             self.ctx.front_face = "ccw"
-            self.ctx.cull_face = "back" if winding == FRONT else "front"
+            self.ctx.cull_face = "back" if (shown == "front") == (winding == FRONT) else "front"
             self.ctx.enable(self.ctx.CULL_FACE)
         else:
             self.ctx.disable(self.ctx.CULL_FACE)
