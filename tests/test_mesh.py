@@ -788,26 +788,9 @@ def test_gltf_node_weights_override_the_mesh_weights(tmp_path: Path) -> None:
     used the mesh's at every node: z 0.5 where the node asks for 2)."""
     positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
     target = np.array([[0, 0, 2]] * 3, dtype="<f4")
-    data = positions.tobytes() + target.tobytes()
-    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
     document = {
         "asset": {"version": "2.0"},
-        "buffers": [{"byteLength": len(data), "uri": uri}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": 0, "byteLength": 36},
-            {"buffer": 0, "byteOffset": 36, "byteLength": 36},
-        ],
-        "accessors": [
-            {
-                "bufferView": 0,
-                "componentType": 5126,
-                "type": "VEC3",
-                "count": 3,
-                "min": [0, 0, 0],
-                "max": [1, 1, 0],
-            },
-            {"bufferView": 1, "componentType": 5126, "type": "VEC3", "count": 3},
-        ],
+        **_embedded((positions, "VEC3"), (target, "VEC3")),
         "meshes": [
             {"primitives": [{"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}]}], "weights": [0.25]}
         ],
@@ -821,51 +804,63 @@ def test_gltf_node_weights_override_the_mesh_weights(tmp_path: Path) -> None:
     np.testing.assert_allclose(overridden.positions[:, 2], 2.0)  # the node's weight 1 of 2
 
 
+def _embedded(*arrays: tuple[np.ndarray, str]) -> dict:
+    """glTF ``buffers``, ``bufferViews`` and ``accessors`` holding ``arrays`` (little-endian
+    float32 or uint8, each with its accessor type), one view and accessor each, in one embedded
+    buffer; float VEC3 accessors carry the min and max that POSITION needs."""
+    parts = [array.tobytes() for array, _ in arrays]
+    data = b"".join(parts)
+    offsets = np.cumsum([0] + [len(part) for part in parts])
+    accessors = []
+    for view, (array, kind) in enumerate(arrays):
+        accessor = {"bufferView": view, "componentType": {"f": 5126, "u": 5121}[array.dtype.kind]}
+        accessor |= {"type": kind, "count": len(array)}
+        if kind == "VEC3" and array.dtype.kind == "f":
+            accessor |= {"min": array.min(axis=0).tolist(), "max": array.max(axis=0).tolist()}
+        accessors.append(accessor)
+    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
+    return {
+        "buffers": [{"byteLength": len(data), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": int(offset), "byteLength": len(part)}
+            for offset, part in zip(offsets, parts, strict=False)
+        ],
+        "accessors": accessors,
+    }
+
+
+def _skinned_gltf(
+    path: Path, positions: np.ndarray, weights: np.ndarray, inverse_bind: np.ndarray, nodes: list[dict]
+) -> Path:
+    """A glTF file at ``path`` of one triangle-list mesh (named "body") skinned to node 1 by
+    ``weights`` on joint 0 with ``inverse_bind``, drawn at node 0, ``nodes`` as given."""
+    joints = np.zeros((len(positions), 4), dtype="<u1")
+    document = {
+        "asset": {"version": "2.0"},
+        **_embedded((positions, "VEC3"), (joints, "VEC4"), (weights, "VEC4"), (inverse_bind.T[None], "MAT4")),
+        "meshes": [
+            {"name": "body", "primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2}}]}
+        ],
+        "skins": [{"joints": [1], "inverseBindMatrices": 3}],
+        "nodes": nodes,
+        "scenes": [{"nodes": [0, 1]}],
+    }
+    path.write_text(json.dumps(document))
+    return path
+
+
 @pytest.mark.parametrize("mirror", [1.0, -1.0], ids=["joint", "mirroring joint"])
 def test_gltf_skinned_mesh_stands_where_its_joints_put_it(tmp_path: Path, mirror: float) -> None:
     """glTF 2.0 §3.7.3: a skinned mesh at rest is posed by world[joint] @ inverse_bind; its own
     node's transform is ignored (the static path placed it by its node: 10 out on x, not 1 up);
     a vertex no joint weighs follows the mesh node; a mirroring joint turns its triangles."""
     positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1]], dtype="<f4")
-    joints = np.zeros((6, 4), dtype="<u1")
     weights = np.array([[1, 0, 0, 0]] * 3 + [[0, 0, 0, 0]] * 3, dtype="<f4")
     inverse_bind = np.eye(4, dtype="<f4")
     inverse_bind[1, 3] = -1.0  # bound 1 up: the joint 2 up moves the vertices 1 up
-    parts = [positions.tobytes(), joints.tobytes(), weights.tobytes(), inverse_bind.T.tobytes()]
-    data = b"".join(parts)
-    offsets = np.cumsum([0] + [len(part) for part in parts])
-    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
-    document = {
-        "asset": {"version": "2.0"},
-        "buffers": [{"byteLength": len(data), "uri": uri}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": int(offset), "byteLength": len(part)}
-            for offset, part in zip(offsets, parts, strict=False)
-        ],
-        "accessors": [
-            {
-                "bufferView": 0,
-                "componentType": 5126,
-                "type": "VEC3",
-                "count": 6,
-                "min": [0, 0, 0],
-                "max": [1, 1, 1],
-            },
-            {"bufferView": 1, "componentType": 5121, "type": "VEC4", "count": 6},
-            {"bufferView": 2, "componentType": 5126, "type": "VEC4", "count": 6},
-            {"bufferView": 3, "componentType": 5126, "type": "MAT4", "count": 1},
-        ],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2}}]}],
-        "skins": [{"joints": [1], "inverseBindMatrices": 3}],
-        "nodes": [
-            {"mesh": 0, "skin": 0, "translation": [10, 0, 0]},
-            {"translation": [0, 2, 0], "scale": [mirror, 1, 1]},
-        ],
-        "scenes": [{"nodes": [0, 1]}],
-    }
-    path = tmp_path / "skinned.gltf"
-    path.write_text(json.dumps(document))
-    (mesh,) = load_mesh(path)
+    joint = {"translation": [0, 2, 0], "scale": [mirror, 1, 1]}
+    nodes = [{"mesh": 0, "skin": 0, "translation": [10, 0, 0]}, joint]
+    (mesh,) = load_mesh(_skinned_gltf(tmp_path / "skinned.gltf", positions, weights, inverse_bind, nodes))
     _check_arrays(mesh)
     np.testing.assert_allclose(mesh.positions[:3], positions[:3] * [mirror, 1, 1] + np.array([0, 1, 0]))
     np.testing.assert_allclose(mesh.positions[3:], positions[3:] + np.array([10, 0, 0]))
@@ -878,41 +873,10 @@ def test_gltf_skinned_mesh_whose_joint_matrices_overflow_is_refused(tmp_path: Pa
     """world[joint] @ inverse_bind beyond float64 (1e300 · 1e300) is a MeshFormatError naming
     the mesh, not an overflow warning and an InvalidArgumentError from the skinning code."""
     positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
-    joints = np.zeros((3, 4), dtype="<u1")
     weights = np.array([[1, 0, 0, 0]] * 3, dtype="<f4")
     inverse_bind = np.diag([3e38, 1, 1, 1]).astype("<f4")
-    parts = [positions.tobytes(), joints.tobytes(), weights.tobytes(), inverse_bind.T.tobytes()]
-    data = b"".join(parts)
-    offsets = np.cumsum([0] + [len(part) for part in parts])
-    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
-    document = {
-        "asset": {"version": "2.0"},
-        "buffers": [{"byteLength": len(data), "uri": uri}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": int(offset), "byteLength": len(part)}
-            for offset, part in zip(offsets, parts, strict=False)
-        ],
-        "accessors": [
-            {
-                "bufferView": 0,
-                "componentType": 5126,
-                "type": "VEC3",
-                "count": 3,
-                "min": [0, 0, 0],
-                "max": [1, 1, 0],
-            },
-            {"bufferView": 1, "componentType": 5121, "type": "VEC4", "count": 3},
-            {"bufferView": 2, "componentType": 5126, "type": "VEC4", "count": 3},
-            {"bufferView": 3, "componentType": 5126, "type": "MAT4", "count": 1},
-        ],
-        "meshes": [
-            {"name": "body", "primitives": [{"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2}}]}
-        ],
-        "skins": [{"joints": [1], "inverseBindMatrices": 3}],
-        "nodes": [{"mesh": 0, "skin": 0}, {"scale": [1e300, 1, 1]}],
-    }
-    path = tmp_path / "overflow.gltf"
-    path.write_text(json.dumps(document))
+    nodes = [{"mesh": 0, "skin": 0}, {"scale": [1e300, 1, 1]}]
+    path = _skinned_gltf(tmp_path / "overflow.gltf", positions, weights, inverse_bind, nodes)
     with pytest.raises(
         MeshFormatError, match=r"overflow\.gltf: body: the skin's joint matrices at rest overflow"
     ):
@@ -936,26 +900,9 @@ def test_gltf_flat_normals_follow_the_morphed_triangles(tmp_path: Path) -> None:
     a triangle the target tilts."""
     positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
     target = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 1]], dtype="<f4")
-    data = positions.tobytes() + target.tobytes()
-    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
     document = {
         "asset": {"version": "2.0"},
-        "buffers": [{"byteLength": len(data), "uri": uri}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": 0, "byteLength": 36},
-            {"buffer": 0, "byteOffset": 36, "byteLength": 36},
-        ],
-        "accessors": [
-            {
-                "bufferView": 0,
-                "componentType": 5126,
-                "type": "VEC3",
-                "count": 3,
-                "min": [0, 0, 0],
-                "max": [1, 1, 0],
-            },
-            {"bufferView": 1, "componentType": 5126, "type": "VEC3", "count": 3},
-        ],
+        **_embedded((positions, "VEC3"), (target, "VEC3")),
         "meshes": [
             {"primitives": [{"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}]}], "weights": [1.0]}
         ],
