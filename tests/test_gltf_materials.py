@@ -426,3 +426,110 @@ def test_box_defaults(relative: str) -> None:
         assert (mesh.alpha_mode, mesh.alpha_cutoff, mesh.double_sided) == ("OPAQUE", 0.5, False)
         assert mesh.texture is None and mesh.texture_wrap == (REPEAT, REPEAT)
         assert mesh.texture_filter == (None, None) and mesh.morph_positions is None
+
+
+# -- KHR_texture_transform -----------------------------------------------------------------------
+def spec_uv_transform(offset: list[float], rotation: float, scale: list[float]) -> np.ndarray:
+    """The extension's GLSL, word for word: GLSL's mat3(...) fills columns, then
+    ``translation * rotation * scale``; returns the 3 × 3 matrix that maps (u, v, 1)."""
+
+    def mat3(*entries: float) -> np.ndarray:
+        return np.array(entries, dtype=np.float64).reshape(3, 3).T  # column-major
+
+    c, s = np.cos(rotation), np.sin(rotation)
+    translation = mat3(1, 0, 0, 0, 1, 0, offset[0], offset[1], 1)
+    turn = mat3(c, -s, 0, s, c, 0, 0, 0, 1)
+    scaling = mat3(scale[0], 0, 0, 0, scale[1], 0, 0, 0, 1)
+    return translation @ turn @ scaling
+
+
+@pytest.mark.parametrize(
+    "extension",
+    [
+        {"offset": [0.25, -0.5]},
+        {"scale": [2.0, -1.0]},
+        {"rotation": 0.7},
+        {"offset": [0, 1], "rotation": 1.57079632679, "scale": [0.5, 0.5]},  # the spec's example
+        {"offset": [3, 4], "rotation": -2.5, "scale": [0.25, 8.0]},
+    ],
+)
+def test_khr_texture_transform_maps_the_uvs_as_the_extension_says(tmp_path: Path, extension: dict) -> None:
+    """The base colour texture's KHR_texture_transform had been ignored: the UVs are now the
+    extension's (translation · rotation · scale) · (u, v, 1), as its GLSL computes them."""
+    doc = Doc()
+    textured(doc, {}, None)
+    info = doc.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
+    info["extensions"] = {"KHR_texture_transform": extension}
+    doc.json["extensionsUsed"] = ["KHR_texture_transform"]
+    mesh = load(tmp_path, doc).meshes[0]
+    matrix = spec_uv_transform(
+        extension.get("offset", [0, 0]), extension.get("rotation", 0.0), extension.get("scale", [1, 1])
+    )
+    uvs = np.array([[0, 0, 1], [1, 0, 1], [0, 1, 1]], dtype=np.float64) @ matrix.T
+    np.testing.assert_allclose(mesh.uvs, uvs[:, :2], atol=1e-6)
+
+
+def test_khr_texture_transform_names_the_set_it_reads_and_may_be_required(tmp_path: Path) -> None:
+    """Its ``texCoord`` replaces the textureInfo's; listed in extensionsRequired the file loads
+    (it had been refused as unsupported)."""
+    doc = Doc()
+    textured(doc, {}, None)
+    primitive = doc.json["meshes"][0]["primitives"][0]
+    primitive["attributes"]["TEXCOORD_1"] = doc.accessor([[0.5, 0.5], [0.75, 0.5], [0.5, 0.75]], kind="VEC2")
+    info = doc.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
+    info["extensions"] = {"KHR_texture_transform": {"texCoord": 1, "scale": [2, 2]}}
+    doc.json["extensionsUsed"] = doc.json["extensionsRequired"] = ["KHR_texture_transform"]
+    mesh = load(tmp_path, doc).meshes[0]
+    np.testing.assert_allclose(mesh.uvs, [[1.0, 1.0], [1.5, 1.0], [1.0, 1.5]])
+
+
+@pytest.mark.parametrize(
+    ("extension", "where", "says"),
+    [
+        ({"offset": [1]}, "KHR_texture_transform.offset", "expected 2 numbers"),
+        ({"rotation": "half"}, "KHR_texture_transform.rotation", "expected a finite number"),
+        ({"scale": [1, True]}, "KHR_texture_transform.scale[1]", "expected a finite number"),
+        ({"texCoord": -1}, "KHR_texture_transform.texCoord", "at least 0"),
+        ({"scale": [1e300, 1e300], "offset": [1e300, 0]}, "KHR_texture_transform", "beyond float32"),
+    ],
+)
+def test_bad_khr_texture_transform_is_refused(tmp_path: Path, extension: dict, where: str, says: str) -> None:
+    doc = Doc()
+    textured(doc, {}, None)
+    doc.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] = {
+        "KHR_texture_transform": extension
+    }
+    with pytest.raises(GltfFormatError, match=r"m\.gltf") as failure:
+        load(tmp_path, doc)
+    assert where in str(failure.value) and says in str(failure.value), str(failure.value)
+
+
+def test_khr_texture_transform_is_drawn(tmp_path: Path) -> None:
+    """Rendered for real: a triangle over the red, green and blue texels of a 2 × 2 texture
+    (NEAREST) shows the three; with the spec's example transform (the lower left quadrant,
+    turned) it is blue all over, as a viewer that honours the extension draws it."""
+    from player.apps.cli import main
+
+    counts = {}
+    for transform in (None, {"offset": [0, 1], "rotation": 1.57079632679, "scale": [0.5, 0.5]}):
+        doc = Doc()
+        picture = Image.new("RGBA", (2, 2))
+        picture.putdata([(255, 0, 0, 255), (0, 255, 0, 255), (0, 0, 255, 255), (0, 0, 0, 255)])
+        textured(doc, {"doubleSided": True}, {"magFilter": NEAREST, "minFilter": NEAREST}, picture)
+        if transform is not None:
+            info = doc.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
+            info["extensions"] = {"KHR_texture_transform": transform}
+        doc.json["nodes"] = [{"mesh": 0}]
+        png = tmp_path / f"{transform is None}.png"
+        assert (
+            main(["render", str(doc.write(tmp_path / "t.gltf")), "--size", "160x120", "--out", str(png)]) == 0
+        )
+        image = np.asarray(Image.open(png).convert("RGB")).astype(int)
+        counts[transform is None] = [
+            int(((image[..., k] > 2 * np.delete(image, k, axis=2).max(axis=2)) & (image[..., k] > 60)).sum())
+            for k in range(3)
+        ]
+    red, green, blue = counts[True]
+    assert min(red, green, blue) > 300, counts  # untransformed: the three texels
+    red, green, blue = counts[False]
+    assert green == 0 and red < 0.02 * blue and blue > 2000, counts  # a few red pixels on the edge

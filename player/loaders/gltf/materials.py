@@ -5,7 +5,8 @@ doubleSided false, base colour factor (1, 1, 1, 1). The sampler is the one of th
 ``baseColorTexture``'s texture: wrapS/wrapT default to REPEAT (10497), an undefined
 magFilter/minFilter stays None (the renderer picks). Unknown enum values raise, naming the field
 (``samplers[0].wrapS``). Images are decoded once each with Pillow to RGBA uint8, rows top first;
-``Textures(document, decode=False)`` reads only their headers (for summaries).
+``Textures(document, decode=False)`` reads only their headers (for summaries). The base colour
+texture's ``KHR_texture_transform`` becomes an affine map of its UVs (``texture_transform``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from player.animation.validation import FLOAT32_MAX
 from player.errors import GltfFormatError
 from player.loaders.gltf.accessors import buffer_view_range
 from player.loaders.gltf.container import GltfDocument, JsonObject, decode_data_uri, describe
@@ -60,6 +62,10 @@ class Material:
     double_sided: bool = False
     texture_wrap: tuple[int, int] = (REPEAT, REPEAT)
     texture_filter: tuple[int | None, int | None] = (None, None)
+    #: The base colour texture's KHR_texture_transform as a 2 × 3 affine map of the UVs (rows:
+    #: u', v'), and where it was given; None without one (or for the identity).
+    uv_transform: np.ndarray | None = None
+    uv_transform_at: str = ""
 
 
 class Textures:
@@ -112,13 +118,56 @@ def material(document: GltfDocument, primitive: JsonObject, textures: Textures) 
     texture = document.item("textures", reference.reference("index", "textures"))
     source = texture.reference("source", "images", None)
     wrap, filters = sampler(document, texture.reference("sampler", "samplers", None))
+    transform, transform_set, where = texture_transform(reference)
     return Material(
         **common,
         texture=None if source is None else textures.image(source),
-        uv_set=uv_set,
+        uv_set=uv_set if transform_set is None else transform_set,
         texture_wrap=wrap,
         texture_filter=filters,
+        uv_transform=transform,
+        uv_transform_at=where,
     )
+
+
+def texture_transform(reference: JsonObject) -> tuple[np.ndarray | None, int | None, str]:
+    """A textureInfo's ``KHR_texture_transform``: the 2 × 3 affine map of the UVs it stands for
+    (None when absent or the identity), the ``texCoord`` set it names instead (or None), and its
+    location. The map is the extension's ``translation · rotation · scale``: scale first, then
+    a rotation of the UVs by ``rotation`` radians counter-clockwise (which turns the image
+    clockwise), then the offset."""
+    extensions = reference.object("extensions", None)
+    if extensions is None or not extensions.has("KHR_texture_transform"):
+        return None, None, ""
+    item = extensions.object("KHR_texture_transform")
+    offset_u, offset_v = item.numbers("offset", 2, (0.0, 0.0))
+    scale_u, scale_v = item.numbers("scale", 2, (1.0, 1.0))
+    rotation = finite_number(item, "rotation", 0.0)
+    uv_set = item.integer("texCoord", None)
+    cos, sin = math.cos(rotation), math.sin(rotation)
+    matrix = np.array([[cos * scale_u, sin * scale_v, offset_u], [-sin * scale_u, cos * scale_v, offset_v]])
+    identity = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    return (None if np.array_equal(matrix, identity) else matrix), uv_set, item.location
+
+
+def transformed_uvs(document: GltfDocument, look: Material, uvs: np.ndarray) -> np.ndarray:
+    """``uvs`` (V, 2) as ``look``'s texture reads them: through its ``uv_transform`` when it has
+    one; UVs the transform takes beyond float32 raise, naming the extension."""
+    if look.uv_transform is None:
+        return uvs
+    with np.errstate(over="ignore", invalid="ignore"):
+        moved = np.asarray(uvs, dtype=np.float64) @ look.uv_transform[:, :2].T + look.uv_transform[:, 2]
+    if not (np.isfinite(moved).all() and np.abs(moved).max(initial=0.0) <= FLOAT32_MAX):
+        raise document.error(look.uv_transform_at, "takes the texture coordinates beyond float32 (±3.4e38)")
+    return moved
+
+
+def finite_number(item: JsonObject, key: str, default: float) -> float:
+    """A number field that must be finite (``default`` when absent)."""
+    value = item.data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise item.document.error(item.at(key), f"expected a finite number, got {describe(value)}")
+    return float(value)
 
 
 def cutoff(item: JsonObject) -> float:

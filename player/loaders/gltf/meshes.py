@@ -35,7 +35,7 @@ from player.loaders.gltf.accessors import (
     read_accessor,
 )
 from player.loaders.gltf.container import GltfDocument, JsonObject
-from player.loaders.gltf.materials import Textures, material
+from player.loaders.gltf.materials import Textures, material, transformed_uvs
 from player.loaders.gltf.skins import vertex_influences
 from player.loaders.model import MeshData
 
@@ -180,6 +180,8 @@ def load_primitive(
             f"has no TEXCOORD_{look.uv_set}, which its material's baseColorTexture reads "
             f"(texCoord {look.uv_set})",
         )
+    if uvs is not None:
+        uvs = transformed_uvs(document, look, uvs)
     joints, influence = vertex_influences(document, attributes, count)
     morph_positions, morph_normals = morph_targets(document, primitive, count)
     corners = None
