@@ -161,6 +161,34 @@ def test_ply_vertex_colours_become_float_rgba(tmp_path: Path) -> None:
     np.testing.assert_allclose(mesh.normals, [[0, 0, 1]] * 3, atol=1e-6)
 
 
+@pytest.mark.parametrize("kind", ["ply", "off"])
+def test_mesh_file_colours_are_srgb_and_become_linear(tmp_path: Path, kind: str) -> None:
+    """Colour bytes of a PLY or OFF file are sRGB-encoded (Blender and MeshLab show a byte of 128
+    as 128): they become linear light, as glTF's COLOR_0 is, since the shaders light in linear
+    and encode once. Taken as linear, 128 had drawn as 188. Alpha stays as it is."""
+    rows = [(128, 64, 255, 200), (10, 0, 255, 255), (255, 200, 3, 51)]
+    corners = [(0, 0), (1, 0), (0, 1)]
+    body = "".join(f"{x} {y} 0 {r} {g} {b} {a}\n" for (x, y), (r, g, b, a) in zip(corners, rows, strict=True))
+    if kind == "ply":
+        header = (
+            "ply\nformat ascii 1.0\nelement vertex 3\n"
+            "property float x\nproperty float y\nproperty float z\n"
+            "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n"
+            "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        )
+    else:
+        header = "COFF\n3 1 0\n"
+    path = tmp_path / f"coloured.{kind}"
+    path.write_text(header + body + "3 0 1 2\n")
+    (mesh,) = load_mesh(path)
+    encoded = np.array(rows, dtype=np.float64) / 255.0
+    linear = np.where(
+        encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4
+    )  # IEC 61966-2-1
+    np.testing.assert_allclose(mesh.colors[:, :3], linear[:, :3], atol=1e-6)
+    np.testing.assert_allclose(mesh.colors[:, 3], encoded[:, 3], atol=1e-6)
+
+
 def test_ply_face_colours_give_one_vertex_per_corner(tmp_path: Path) -> None:
     path = tmp_path / "faces.ply"
     path.write_text(

@@ -562,3 +562,30 @@ def test_double_sided_blended_meshes_draw_their_back_faces_first(ctx, mirror: fl
     pixel = draw(ctx, stage, 0.0, samples=0, batches=[batch])[row, column].astype(int)
     far_then_near = 0.5 * np.array([255, 0, 0]) + 0.5 * (0.5 * np.array([0, 255, 0]))  # sRGB blending
     assert np.all(np.abs(pixel - far_then_near) <= 1), pixel
+
+
+def test_a_ply_colour_byte_draws_as_that_byte_in_white_light(ctx, tmp_path: Path) -> None:
+    """A PLY triangle of colour bytes (128, 64, 200) under white ambient light draws as those
+    bytes, as Blender and MeshLab show it: read as linear light, 128 had come out as 188."""
+    from player.loaders.mesh import load_mesh
+
+    path = tmp_path / "grey.ply"
+    path.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        "-2 -2 0 128 64 200\n2 -2 0 128 64 200\n0 2 0 128 64 200\n3 0 1 2\n"
+    )
+    (triangle,) = load_mesh(path)
+    ambient_white = Environment(
+        background=(0, 0, 0), lights=(Light("ambient", np.ones(3)),), ground_pattern=None
+    )
+    stage = Stage(environment=ambient_white)
+    stage.add_character(
+        Model("grey.ply", Skeleton(("mesh",), [-1]), {}, [replace(triangle, double_sided=True)], {0: [0]}),
+        [],
+        positions=np.zeros((1, 3)),
+    )
+    column, row = project(np.zeros(3))
+    assert np.abs(draw(ctx, stage, 0.0, samples=0)[row, column, :3].astype(int) - [128, 64, 200]).max() <= 1

@@ -42,6 +42,7 @@ from player.loaders.text_file import (
     nested_too_deeply,
     read_regular_file,
 )
+from player.maths.colour import srgb_to_linear
 
 #: trimesh logs through the "trimesh" logger without a handler of its own, so Python's last
 #: resort printed its warnings (a whole traceback where scipy is missing: "unable to use sparse
@@ -117,7 +118,7 @@ def _with_off_extras(file: Path, data: bytes, mesh: MeshData) -> MeshData:
     if normals is not None:
         changes["normals"] = _frozen(_unit(normals), np.float32)
     if colors is not None:
-        changes["colors"] = _frozen(colors, np.float32)
+        changes["colors"] = _frozen(_decoded(colors), np.float32)
     return dataclasses.replace(mesh, **changes)
 
 
@@ -493,8 +494,16 @@ def _frozen(array: np.ndarray, dtype: type) -> np.ndarray:
     return result
 
 
+def _decoded(rgba: np.ndarray) -> np.ndarray:
+    """RGBA colours of a mesh file (sRGB-encoded, as Blender and MeshLab read PLY, OBJ and OFF
+    colours) in linear light, as glTF's COLOR_0 and the shaders take them; alpha is linear.
+    Read as linear, a byte of 128 had drawn as 188, lighter than in every other viewer."""
+    return np.concatenate([srgb_to_linear(rgba[..., :3]), rgba[..., 3:]], axis=-1)
+
+
 def _rgba(values: Any) -> np.ndarray:
-    """trimesh colours (uint8 0..255, normalized uint16, or floats 0..1) as float RGBA in [0, 1]."""
+    """trimesh colours (uint8 0..255, normalized uint16, or floats 0..1) as float RGBA in [0, 1],
+    sRGB-encoded (``_decoded`` makes them linear)."""
     array = np.asarray(values)
     if array.dtype == np.uint16:
         result = array.astype(np.float64) / 65535.0
@@ -539,7 +548,7 @@ def _visuals(
                 texture, base_color = _material(visual.material)
     if colors is not None and colors.ndim != 2:
         colors = None
-    return colors, per_face, uvs, texture, base_color
+    return None if colors is None else _decoded(colors), per_face, uvs, texture, base_color
 
 
 def _placeholder(material: Any) -> bool:

@@ -17,8 +17,8 @@ import numpy as np
 
 from player.errors import InvalidArgumentError, PlayerWarning
 from player.loaders.model import MeshData
+from player.maths.colour import linear_to_srgb, srgb_to_linear
 from player.maths.transforms import to_gl
-from player.rendering.stage import linear_to_srgb, srgb_to_linear
 from player.rendering.winding import FRONT
 
 if TYPE_CHECKING:

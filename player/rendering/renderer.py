@@ -14,12 +14,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from player.errors import InvalidArgumentError
+from player.maths.colour import srgb_to_linear
 from player.maths.transforms import to_gl, unit_vector
 from player.rendering.blending import back_to_front
 from player.rendering.camera import Camera
 from player.rendering.context import built, check_gl, shader
 from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, skinned
-from player.rendering.stage import Environment, MeshBatch, Stage, srgb_to_linear
+from player.rendering.stage import Environment, MeshBatch, Stage
 from player.rendering.winding import FRONT, VARIES
 
 if TYPE_CHECKING:

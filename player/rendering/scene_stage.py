@@ -21,9 +21,10 @@ from player.loaders.mesh import load_mesh
 from player.loaders.model import MeshData, Model
 from player.loaders.scene_file import MAX_COUNT, ClipRef, Scene, load_scene
 from player.loaders.scene_file import Character as CharacterSpec
+from player.maths.colour import srgb_to_linear
 from player.maths.numbers import flag, whole_number
 from player.maths.transforms import unit_vector
-from player.rendering.stage import Environment, Light, Stage, srgb_to_linear
+from player.rendering.stage import Environment, Light, Stage
 from player.resources import asset_path
 
 DEFAULT_SCENE = "scenes/default.scene.toml"

@@ -25,6 +25,7 @@ from player.animation.skinning import Skin, draw_palette
 from player.animation.validation import FLOAT32_MAX, as_float_array, one_time, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 from player.loaders.model import MeshData, Model
+from player.maths.colour import srgb_to_linear
 from player.rendering.winding import FRONT, mesh_winding, node_signs
 
 WHITE = np.ones(4)
@@ -71,18 +72,6 @@ class Environment:
     ground_pattern: str | None = "checker"
     ground_colors: tuple[tuple[float, ...], tuple[float, ...]] = ((0.30, 0.31, 0.33), (0.24, 0.25, 0.27))
     ground_size: float | None = None
-
-
-def srgb_to_linear(color: np.ndarray) -> np.ndarray:
-    """sRGB-encoded values in [0, 1] to linear light (the shaders light in linear)."""
-    color = np.clip(np.asarray(color, dtype=np.float64), 0.0, 1.0)
-    return np.where(color <= 0.04045, color / 12.92, ((color + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(color: np.ndarray) -> np.ndarray:
-    """Linear light in [0, 1] to sRGB-encoded values (what the shaders write, in numpy)."""
-    color = np.clip(np.asarray(color, dtype=np.float64), 0.0, 1.0)
-    return np.where(color <= 0.0031308, color * 12.92, 1.055 * color ** (1.0 / 2.4) - 0.055)
 
 
 def bone_mesh() -> MeshData:
