@@ -38,6 +38,7 @@ vec2 wrap_uv(vec2 uv) {
 void main() {
     vec2 uv_dx = dFdx(v_uv);  // before any discard: derivatives need the whole pixel quad
     vec2 uv_dy = dFdy(v_uv);
+    vec3 face = cross(dFdx(v_world), dFdy(v_world));  // (GLSL leaves them undefined after one)
     bool front = gl_FrontFacing == (v_facing > 0.0);  // the geometric front, mirrored or not
     if ((u_cull == 1 && !front) || (u_cull == 2 && front)) {
         discard;
@@ -53,8 +54,7 @@ void main() {
     vec3 normal = front ? v_normal : -v_normal;
     if (u_flat_shading) {
         // The triangle's normal where it is now (morphed, skinned), from how its surface runs
-        // across the screen: toward the viewer, as the visible side's normal is.
-        vec3 face = cross(dFdx(v_world), dFdy(v_world));
+        // across the screen (``face``): toward the viewer, as the visible side's normal is.
         if (dot(face, face) > 0.0) {
             normal = face;
         }
