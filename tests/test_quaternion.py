@@ -703,3 +703,13 @@ def test_array_subclasses_are_read_as_plain_arrays() -> None:
     assert type(product) is np.ndarray
     np.testing.assert_array_equal(product, quat.multiply(a, b))
     np.testing.assert_array_equal(quat.normalize(np.matrix(a * 3.0)), quat.normalize(a * 3.0))
+
+
+@pytest.mark.parametrize("scale", [1e154, 1e200, 1e308])
+def test_from_matrix3_refuses_entries_too_large_for_a_rotation(scale: float) -> None:
+    """A matrix with entries of 1e154 or more is no rotation, and its quaternion's squares
+    overflow: it had come back as (0, 0, 0, 0), although the result is documented as normalized."""
+    with pytest.raises(InvalidArgumentError, match="not a rotation") as failure:
+        quat.from_matrix3(np.eye(3) * scale)
+    assert failure.value.field == "m"
+    np.testing.assert_allclose(quat.from_matrix3(np.eye(3) * 1.0), [0, 0, 0, 1])  # a rotation still is

@@ -346,22 +346,25 @@ def from_matrix3(m: ArrayLike) -> FloatArray:
     m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
     m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
-    trace = m00 + m11 + m22
-    # Each candidate is 4 * c * q where c is the component that branch solves from the diagonal.
-    candidates = np.stack(
-        [
-            np.stack([1.0 + m00 - m11 - m22, m01 + m10, m02 + m20, m21 - m12], axis=-1),
-            np.stack([m01 + m10, 1.0 - m00 + m11 - m22, m12 + m21, m02 - m20], axis=-1),
-            np.stack([m02 + m20, m12 + m21, 1.0 - m00 - m11 + m22, m10 - m01], axis=-1),
-            np.stack([m21 - m12, m02 - m20, m10 - m01, 1.0 + trace], axis=-1),
-        ],
-        axis=-2,
-    )
-    branch = np.argmax(np.stack([m00, m11, m22, trace], axis=-1), axis=-1)
-    q = np.take_along_axis(candidates, branch[..., None, None], axis=-2)[..., 0, :]
-    n = np.sqrt(np.sum(q * q, axis=-1))
+    with np.errstate(over="ignore", invalid="ignore"):  # entries near float64's limit: refused below
+        trace = m00 + m11 + m22
+        # Each candidate is 4 * c * q where c is the component that branch solves from the diagonal.
+        candidates = np.stack(
+            [
+                np.stack([1.0 + m00 - m11 - m22, m01 + m10, m02 + m20, m21 - m12], axis=-1),
+                np.stack([m01 + m10, 1.0 - m00 + m11 - m22, m12 + m21, m02 - m20], axis=-1),
+                np.stack([m02 + m20, m12 + m21, 1.0 - m00 - m11 + m22, m10 - m01], axis=-1),
+                np.stack([m21 - m12, m02 - m20, m10 - m01, 1.0 + trace], axis=-1),
+            ],
+            axis=-2,
+        )
+        branch = np.argmax(np.stack([m00, m11, m22, trace], axis=-1), axis=-1)
+        q = np.take_along_axis(candidates, branch[..., None, None], axis=-2)[..., 0, :]
+        n = np.sqrt(np.sum(q * q, axis=-1))
     if np.any(n == 0.0):
         raise InvalidArgumentError("m contains a matrix that is not a rotation (zero quaternion)", field="m")
+    if not np.isfinite(n).all():  # entries of 1e154 or more: far from a rotation's, and q·q overflows
+        raise InvalidArgumentError("m contains a matrix that is not a rotation (too large)", field="m")
     q = q / n[..., None]
     return np.where(q[..., 3:4] < 0.0, -q, q)
 
