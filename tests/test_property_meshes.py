@@ -280,7 +280,9 @@ def test_random_triangle_soups_load_as_written(
     np.testing.assert_array_equal(triangles_of(meshes), triangles.astype(np.float32))
     if kind in ("ply-little", "ply-big"):
         (mesh,) = meshes
-        colour = np.tile([200 / 255, 100 / 255, 50 / 255, 1.0], (len(mesh.positions), 1))
+        encoded = np.array([200, 100, 50]) / 255  # the file's sRGB bytes, in linear light (IEC 61966-2-1)
+        linear = np.where(encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4)
+        colour = np.tile([*linear, 1.0], (len(mesh.positions), 1))
         np.testing.assert_allclose(mesh.colors, colour, atol=1e-6)
 
 
