@@ -16,9 +16,8 @@ from player.animation.looping import wrap_playhead
 from player.animation.sampler import Sampler
 from player.animation.skeleton import Skeleton
 
-#: Playheads sampled across the range asked for; the displacement between them is interpolated
-#: (smooth root motion: at 256 samples over seconds, well under a millimetre off).
-MOTION_SAMPLES = 256
+#: Playheads posed at once: bounds the scratch (a pose and every node's world matrix for each).
+CHUNK = 2048
 
 
 def translated_nodes(skeleton: Skeleton, clip: Clip) -> list[int]:
@@ -47,9 +46,17 @@ def ground_displacement(skeleton: Skeleton, clip: Clip, playheads: np.ndarray, l
     if node is None or not len(playheads):
         return np.zeros((len(playheads), 2))
     times = wrap_playhead(playheads, clip.start, clip.end, loop)
-    grid = np.union1d(np.linspace(times.min(), times.max(), MOTION_SAMPLES), [clip.start])
-    sampler = Sampler(clip, len(grid))
-    world = PoseBinding(skeleton, sampler.compiled).world_matrices(sampler.sample(grid, mode="random"))
-    ground = world[:, node, :, 3][:, [0, 2]]
-    ground -= ground[np.searchsorted(grid, clip.start)]
-    return np.stack([np.interp(times, grid, ground[:, axis]) for axis in (0, 1)], axis=1)
+    # Posed at each distinct playhead itself: interpolating between 256 samples across the range
+    # cut a one-minute take's once-a-second sway to samples 0.23 s apart (1.2 of 10 units off).
+    unique, where = np.unique(np.concatenate([[clip.start], times]), return_inverse=True)
+    size = min(len(unique), CHUNK)
+    sampler = Sampler(clip, size)
+    binding = PoseBinding(skeleton, sampler.compiled)
+    ground = np.empty((len(unique), 2))
+    for begin in range(0, len(unique), size):  # a loop over chunks of playheads
+        chunk = unique[begin : begin + size]
+        padded = np.pad(chunk, (0, size - len(chunk)), mode="edge")
+        world = binding.world_matrices(sampler.sample(padded, mode="random"))
+        ground[begin : begin + len(chunk)] = world[: len(chunk), node][:, [0, 2], 3]
+    ground = ground[where.reshape(-1)]
+    return ground[1:] - ground[0]
