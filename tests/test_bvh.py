@@ -728,6 +728,23 @@ def test_a_bad_number_in_a_long_row_of_integers_is_refused_at_once() -> None:
         parse_bvh(text)
 
 
+def test_a_motion_line_with_more_on_it_is_refused_without_tokenizing_the_motion() -> None:
+    """``MOTION 1`` (no line MOTION alone) made the hierarchy reader split the whole file into
+    (line, token) pairs before it refused the line: 880 MB held for a 41 MB capture."""
+    import tracemalloc
+
+    rows = [" ".join(["0.5"] * 42)] * 4000  # 168 000 numbers, 0.7 MB of text
+    text = _chain_bvh(13, rows).replace("\nMOTION\n", "\nMOTION 1\n")
+    tracemalloc.start()
+    try:
+        with pytest.raises(BvhFormatError, match=r"line 71: MOTION must be alone on its line"):
+            parse_bvh(text)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 * len(text), f"{peak / len(text):.1f} bytes held per byte of text"
+
+
 def test_long_bad_tokens_are_quoted_short_and_a_subnormal_frame_time_is_refused() -> None:
     token = "1" * 6000 + "x"
     with pytest.raises(BvhFormatError) as caught:

@@ -118,13 +118,18 @@ class BvhFile:
 
 
 class _Tokens:
-    """The hierarchy's tokens with their line numbers: braces are tokens of their own."""
+    """The hierarchy's tokens with their line numbers: braces are tokens of their own.
+
+    Lines are split into tokens only as the parser reaches them, so it stops at MOTION: the
+    whole file tokenized up front (when no line is MOTION alone, as in ``MOTION 1``) held some
+    twenty times the motion block in memory (880 MB for a 41 MB capture) only to refuse it.
+    """
 
     def __init__(self, path: str, lines: list[str]) -> None:
         self.path = path
-        self.items = [
-            (number, token) for number, line in enumerate(lines, start=1) for token in _TOKEN.findall(line)
-        ]
+        self.lines = lines
+        self.items: list[tuple[int, str]] = []
+        self.read = 0  # lines tokenized so far
         self.position = 0
         self.last_line = _last_line(lines)
 
@@ -134,6 +139,9 @@ class _Tokens:
 
     def peek(self) -> tuple[int, str] | None:
         """The next token and its line, without consuming it (None at the end)."""
+        while self.position >= len(self.items) and self.read < len(self.lines):
+            self.read += 1
+            self.items += ((self.read, token) for token in _TOKEN.findall(self.lines[self.read - 1]))
         return self.items[self.position] if self.position < len(self.items) else None
 
     def next(self, expected: str) -> tuple[int, str]:
@@ -466,9 +474,7 @@ def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
     if not text.strip():
         raise BvhFormatError(path, "line 1", "the file is empty (expected HIERARCHY)")
     lines = _split_lines(text)
-    # Tokenize only up to the MOTION line: the motion block is read row by row.
-    end = next((i + 1 for i, line in enumerate(lines) if line.strip().upper() == "MOTION"), len(lines))
-    nodes, motion_line = _HierarchyParser(_Tokens(path, lines[:end])).parse()
+    nodes, motion_line = _HierarchyParser(_Tokens(path, lines)).parse()
     columns = sum(len(node.channels or ()) for node in nodes if isinstance(node, BvhJoint))
     frame_time, motion = _parse_motion(path, lines, motion_line, columns)
     return BvhFile(path, nodes, frame_time, motion)
