@@ -774,6 +774,29 @@ def test_loaders_refuse_what_is_not_a_file_name_or_text(call) -> None:
         call()
 
 
+def test_a_skeleton_whose_first_pose_overflows_is_refused_not_drawn_empty(tmp_path: Path) -> None:
+    """A root moved to 5e307 with a joint 1.5e308 further (the rest pose is fine): the first
+    pose's extent was inf, no bone was long enough to draw, and a render wrote an empty frame
+    with exit 0."""
+    from player.rendering.stage import Stage
+
+    path = write(
+        tmp_path,
+        "HIERARCHY\nROOT hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n"
+        " JOINT knee\n {\n  OFFSET 0 1.5e308 0\n  CHANNELS 1 Xrotation\n"
+        "  End Site\n  {\n   OFFSET 0 1 0\n  }\n }\n}\n"
+        "MOTION\nFrames: 2\nFrame Time: 0.5\n0 5e307 0 0\n0 5e307 0 0\n",
+        "far.bvh",
+    )
+    model = load_bvh(path)
+    with pytest.raises(player.InvalidArgumentError) as caught:
+        Stage().add_character(model, [model.clip()], positions=np.zeros((1, 3)))
+    assert str(caught.value) == (
+        f"{path}: at t = 0 (the start of clip 'far') the world transform of node 1 ('knee') overflows float64"
+    )
+    assert caught.value.field == "clip"
+
+
 def test_joints_at_offset_zero_moved_by_position_channels_get_bones(tmp_path: Path) -> None:
     """Position channels replace a joint's OFFSET, so a joint at offset 0 that they move has a
     bone: only rest offsets counted, so Hips -> Chest (20 units of a 30-unit figure) was never

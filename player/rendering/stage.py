@@ -490,17 +490,29 @@ class Stage:
         """Draw the skeleton: a box per parent→child segment, sized from the rest pose and each
         clip's first pose. A child its clips translate gets a bone whatever its rest offset:
         BVH position channels replace the OFFSET, so a joint at offset 0 moved by them (every
-        joint, in some captures) had no bone, and such a skeleton drew nothing."""
+        joint, in some captures) had no bone, and such a skeleton drew nothing. A first pose
+        that overflows float64 raises: its extent of inf left no bone long enough to draw (a
+        root at 5e307 with a joint 1.5e308 further rendered an empty frame, exit 0)."""
         skeleton = character.skeleton
-        children = np.flatnonzero(skeleton.parents >= 0)
-        pairs = np.stack([skeleton.parents[children], children], axis=1)
-        lengths = np.linalg.norm(skeleton.translation[children], axis=1)
         poses = [skeleton.rest_world()]
         moved: set[int] = set()
         for group in character.groups:
             first = Sampler(group.clip, 1).sample(np.array([group.clip.start]))
-            poses.append(group.binding.world_matrices(first)[0])
+            pose = group.binding.world_matrices(first)[0]
+            bad = ~np.isfinite(pose).all(axis=(1, 2))
+            if bad.any():
+                node = int(np.argmax(bad))
+                raise InvalidArgumentError(
+                    f"{character.source or character.name}: at t = {group.clip.start:g} (the start of "
+                    f"clip {group.clip.name!r}) the world transform of node {node} "
+                    f"({skeleton.names[node]!r}) overflows float64",
+                    field="clip",
+                )
+            poses.append(pose)
             moved.update(translated_nodes(skeleton, group.clip))
+        children = np.flatnonzero(skeleton.parents >= 0)
+        pairs = np.stack([skeleton.parents[children], children], axis=1)
+        lengths = np.linalg.norm(skeleton.translation[children], axis=1)
         extent = (
             max(float(np.ptp(pose[:, :3, 3], axis=0).max()) for pose in poses) if skeleton.count > 1 else 1.0
         )
