@@ -17,7 +17,7 @@ from player.rendering.camera import Camera
 from player.rendering.context import RenderError, headless_context
 from player.rendering.renderer import Renderer
 from player.rendering.scene_stage import stage_from_file
-from player.rendering.stage import Environment, Light, MeshBatch, Stage, bone_mesh
+from player.rendering.stage import Environment, Light, MeshBatch, Stage, bone_matrices, bone_mesh
 from player.rendering.winding import FRONT, MIRRORED, VARIES
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
@@ -589,3 +589,16 @@ def test_a_ply_colour_byte_draws_as_that_byte_in_white_light(ctx, tmp_path: Path
     )
     column, row = project(np.zeros(3))
     assert np.abs(draw(ctx, stage, 0.0, samples=0)[row, column, :3].astype(int) - [128, 64, 200]).max() <= 1
+
+
+def test_a_bone_of_no_length_draws_nothing() -> None:
+    """A child animated exactly onto its parent leaves a bone of no length: it had been drawn as
+    a flat square of the bone's width at the joint; it collapses to a point (no area to draw),
+    while its neighbour keeps its box."""
+    world = np.tile(np.eye(4), (1, 3, 1, 1))
+    children = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, 2.0]]])
+    boxes = bone_matrices(world, children, np.array([0, 0]), 0.1)
+    np.testing.assert_array_equal(boxes[0, 0, :3, :3], np.zeros((3, 3)))
+    # the other box: its +Y axis turned onto +Z and stretched to 2, 0.1 wide across
+    corners = boxes[0, 1] @ np.array([[0.5, 1.0, 0.5, 1.0], [-0.5, 0.0, -0.5, 1.0]]).T
+    np.testing.assert_allclose(corners[:3].T, [[0.05, -0.05, 2.0], [-0.05, 0.05, 0.0]], atol=1e-12)

@@ -105,8 +105,11 @@ def bone_matrices(
 
     ``child_translation`` (N, B, 3) is each child's local translation (the bone in the parent's
     frame); the box's +Y axis is turned onto it (shortest rotation) and stretched to its length.
+    A bone of no length (a child animated onto its parent) collapses to a point, drawing nothing:
+    it had drawn as a flat square of the bone's width.
     """
     length = np.linalg.norm(child_translation, axis=-1)
+    width = np.where(length > 1e-12, width, 0.0)
     direction = child_translation / np.maximum(length, 1e-12)[..., None]
     y = np.array([0.0, 1.0, 0.0])
     axis = np.cross(y, direction)
@@ -119,10 +122,7 @@ def bone_matrices(
     rotation = np.eye(3) + k + (k @ k) / np.where(flipped, 1.0, 1.0 + cos)[..., None, None]
     rotation[flipped] = np.diag([1.0, -1.0, -1.0])
     local = np.zeros((*child_translation.shape[:-1], 4, 4))
-    local[..., :3, :3] = (
-        rotation
-        * np.stack([np.full_like(length, width), length, np.full_like(length, width)], -1)[..., None, :]
-    )
+    local[..., :3, :3] = rotation * np.stack([width, length, width], -1)[..., None, :]
     local[..., 3, 3] = 1.0
     return world[:, parents] @ local
 
