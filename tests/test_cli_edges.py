@@ -1087,3 +1087,22 @@ def test_characters_too_far_out_for_float32_to_draw_are_refused(
             assert "stand 1e+10 from the origin, where float32 drawing resolves steps of 1024" in error
         else:
             assert main(arguments) == 0 and (tmp_path / f"{offset:g}.png").exists()
+
+
+def test_characters_beyond_float32_from_the_start_are_not_blamed_on_the_time(
+    capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    """A BVH whose OFFSET of 1e39 puts a joint beyond float32 (within float64) at every time: the
+    refusal had said "a time far past their clips' extrapolation" at t = 0, inside the clip."""
+    bvh = tmp_path / "far.bvh"
+    bvh.write_text(
+        "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        "  JOINT Far\n  {\n    OFFSET 1e39 0 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        "    End Site\n    {\n      OFFSET 0 1 0\n    }\n  }\n}\n"
+        "MOTION\nFrames: 2\nFrame Time: 0.5\n0 0 0 0 0 0\n0 10 0 0 0 0\n"
+    )
+    out = str(tmp_path / "far.png")
+    error = fails_cleanly(capsys, "render", str(bvh), "--time", "0.25", *SIZE, "--out", out)
+    assert "beyond the ±3.4e38 that float32 drawing holds" in error, error
+    assert "already at t = 0: their spots, keys or offsets are that large" in error, error
+    assert "far past" not in error, error

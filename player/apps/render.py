@@ -141,7 +141,7 @@ def framed_bounds(stage: Stage, times: np.ndarray) -> tuple[np.ndarray, np.ndarr
         far = [c for c in stage.characters if not _reach(*stage.bounds(samples, [c])) <= FLOAT32_MAX]
         raise InvalidArgumentError(
             f"{_sources(far)}{rendered} characters are beyond the ±3.4e38 that float32 drawing holds "
-            "(a time far past their clips' extrapolation)",
+            f"{_why_beyond(stage, far)}",
             field="time",
         )
     step = float(np.spacing(np.float32(magnitude)))  # float32's resolution out there
@@ -159,6 +159,19 @@ def framed_bounds(stage: Stage, times: np.ndarray) -> tuple[np.ndarray, np.ndarr
 def _reach(low: np.ndarray, high: np.ndarray) -> float:
     """The largest coordinate of the box ``low``..``high``, in magnitude."""
     return float(np.abs(np.concatenate([low, high])).max(initial=0.0))
+
+
+def _why_beyond(stage: Stage, characters: list[Character]) -> str:
+    """Why ``characters`` lie beyond float32, for an error: they already do at t = 0 (their
+    spots, keys or offsets are that large: a BVH OFFSET of 1e39 had been blamed on the time), or
+    a time far past their clips' extrapolation took them there."""
+    try:
+        at_start = _reach(*stage.bounds(np.zeros(1), characters))
+    except (TimeRangeError, InvalidArgumentError):
+        at_start = np.inf
+    if not at_start <= FLOAT32_MAX:
+        return "(already at t = 0: their spots, keys or offsets are that large)"
+    return "(a time far past their clips' extrapolation)"
 
 
 #: How many characters' sources an error names before counting the rest.
@@ -256,7 +269,7 @@ def _check_float32_view(
         raise InvalidArgumentError(
             f"{_sources(stage.characters)}the characters framed together span {extent:g}: the "
             "camera that frames them, and the ground under them, lie beyond the ±3.4e38 that "
-            "float32 drawing holds (a time far past their clips' extrapolation)",
+            f"float32 drawing holds {_why_beyond(stage, stage.characters)}",
             field="time",
         )
 
