@@ -235,6 +235,15 @@ class Skeleton:
             local[..., fixed, :, :] = self.local_rest[fixed]
         return local
 
+    def overflow(self, world: np.ndarray) -> tuple[int, str] | None:
+        """Of world matrices (M, nodes, 4, 4), the first of the M whose matrix of some node is
+        not finite, with the reason naming that node; None when all are finite."""
+        bad = ~np.isfinite(world).all(axis=(2, 3))
+        if not bad.any():
+            return None
+        at, node = (int(i) for i in np.argwhere(bad)[0])
+        return at, f"the world transform of node {node} ({self.names[node]!r}) overflows float64"
+
     def world_matrices(self, local: np.ndarray) -> np.ndarray:
         """World matrices (..., N, 4, 4): each node's parent world times its local matrix."""
         local = as_float_array(local, "local")

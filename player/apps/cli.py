@@ -415,14 +415,10 @@ def sample_document(
             matrices = skeleton.world_matrices(
                 skeleton.local_matrices(local.translation, local.rotation, local.scale)
             )
-        bad = ~np.isfinite(matrices).all(axis=(2, 3))  # JSON has no inf or NaN
-        if bad.any():
-            at, node = (int(i) for i in np.argwhere(bad)[0])
-            raise InvalidArgumentError(
-                f"{model.path}: at t = {times[at]:g} the world transform of node {node} "
-                f"({skeleton.names[node]!r}) overflows float64",
-                field="at",
-            )
+        overflow = skeleton.overflow(matrices)  # JSON has no inf or NaN
+        if overflow is not None:
+            at, reason = overflow
+            raise InvalidArgumentError(f"{model.path}: at t = {times[at]:g} {reason}", field="at")
     nodes = []
     for index, name in enumerate(skeleton.names):
         entry: dict[str, Any] = {

@@ -21,9 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from player.animation.skinning import Skin, blend_matrices, skin_vertices
+from player.animation.skinning import Skin, blend_matrices, draw_palette, skin_vertices
 from player.animation.validation import FLOAT32_MAX
-from player.errors import FileReadError, GltfFormatError, MeshFormatError, MissingFileWarning
+from player.errors import (
+    FileReadError,
+    GltfFormatError,
+    InvalidArgumentError,
+    MeshFormatError,
+    MissingFileWarning,
+)
 from player.loaders.mesh_checks import (
     check_off,
     check_ply,
@@ -184,10 +190,10 @@ def _placed(
         transform = np.eye(4)  # already in world space
     placed, normals, faces = _place(file, name, transform, positions, normals, faces)
     if mesh.flat_normals:  # the file had none: flat normals of the triangles as morphed and posed
-        corners = placed[faces]
-        face = _unit(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+        from player.loaders.gltf.meshes import face_normals
+
         normals = np.zeros_like(placed)
-        normals[faces.reshape(-1)] = np.repeat(face, 3, axis=0)
+        normals[faces.reshape(-1)] = np.repeat(face_normals(placed, faces), 3, axis=0)
     return dataclasses.replace(
         mesh,
         positions=_frozen(placed, np.float32),
@@ -218,10 +224,13 @@ def _skinned_rest(
     (weights divided by their sum, as the shader does), one that no joint weighs by the mesh
     node's ``world[node]``; a triangle whose corners' matrices mirror is turned to face out.
     Joint matrices that overflow raise ``MeshFormatError``."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        palette = np.concatenate([world[skin.joints] @ skin.inverse_bind, world[node][None]])
-    if not np.isfinite(palette).all():  # world @ inverse_bind overflowed float64
-        raise MeshFormatError(str(file), name, "the skin's joint matrices at rest overflow (not finite)")
+    try:  # the drawn palette, at rest, in world space: the joints', then the mesh node's
+        with np.errstate(over="ignore", invalid="ignore"):
+            palette = draw_palette(skin, world[None], np.eye(4)[None], node)[0]
+    except InvalidArgumentError:  # world @ inverse_bind overflowed float64
+        raise MeshFormatError(
+            str(file), name, "the skin's joint matrices at rest overflow (not finite)"
+        ) from None
     weights = np.asarray(mesh.weights, dtype=np.float64)
     joints = np.asarray(mesh.joints, dtype=np.int64)
     sums = weights.sum(axis=1)

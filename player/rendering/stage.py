@@ -498,17 +498,15 @@ class Stage:
         moved: set[int] = set()
         for group in character.groups:
             first = Sampler(group.clip, 1).sample(np.array([group.clip.start]))
-            pose = group.binding.world_matrices(first)[0]
-            bad = ~np.isfinite(pose).all(axis=(1, 2))
-            if bad.any():
-                node = int(np.argmax(bad))
+            pose = group.binding.world_matrices(first)
+            overflow = skeleton.overflow(pose)
+            if overflow is not None:
                 raise InvalidArgumentError(
                     f"{character.source or character.name}: at t = {group.clip.start:g} (the start of "
-                    f"clip {group.clip.name!r}) the world transform of node {node} "
-                    f"({skeleton.names[node]!r}) overflows float64",
+                    f"clip {group.clip.name!r}) {overflow[1]}",
                     field="clip",
                 )
-            poses.append(pose)
+            poses.append(pose[0])
             moved.update(translated_nodes(skeleton, group.clip))
         children = np.flatnonzero(skeleton.parents >= 0)
         pairs = np.stack([skeleton.parents[children], children], axis=1)

@@ -527,17 +527,7 @@ def fit_vector(
     from, measured there at ``knots`` too, the times where it may bend or jump: its keys), or
     by default the band between the samples played straight and played smoothly.
     """
-    return fit_vector_curve(
-        times,
-        values,
-        tolerance,
-        cut_ratio=cut_ratio,
-        pre=pre,
-        post=post,
-        smooth=smooth,
-        source=source,
-        knots=knots,
-    ).channel
+    return fit_vector_curve(**locals()).channel  # its parameters are fit_vector_curve's, by name
 
 
 def fit_rotation(
@@ -561,14 +551,4 @@ def fit_rotation(
     samples came from, measured there at ``knots`` too, as for ``fit_vector``), or by default
     the slerp joining them.
     """
-    return fit_rotation_curve(
-        times,
-        quaternions,
-        angle_tolerance_degrees,
-        cut_ratio=cut_ratio,
-        pre=pre,
-        post=post,
-        smooth=smooth,
-        source=source,
-        knots=knots,
-    ).channel
+    return fit_rotation_curve(**locals()).channel  # its parameters are fit_rotation_curve's, by name
