@@ -292,26 +292,43 @@ def test_plot_errors_name_the_file_in_one_line(tmp_path: Path, capsys: pytest.Ca
     assert not (tmp_path / "p.png").exists()
 
 
-def test_cubic_rotation_end_handles_are_not_drawn_into_linear_extrapolation(
+def test_cubic_rotation_end_handles_follow_linear_extrapolation(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A rotation's linear extrapolation turns at the end span's angular velocity (or at
-    velocity_pre/velocity_post), never along the first key's in tangent or the last key's out
-    tangent: drawn there, those handles pointed away from the extrapolated curve beside them
-    (tangent_in [0, 0, 2, 0] at the first key drew z falling to -0.67 at -1/3 s while the
-    curve drawn there falls to -0.17)."""
+    """A cubic rotation's linear extrapolation follows the first key's in tangent and the last
+    key's out tangent, as a vector channel's does: their handles are drawn into it, along the
+    curve drawn there; where velocity_pre/velocity_post is given instead, none is drawn there
+    (it would point away from the extrapolated curve)."""
     keys = np.array([[0, 0, 0, 1], [0, 0, 0.7071068, 0.7071068]])
-    cubic = player.RotationChannel(
-        [0.0, 1.0],
-        keys,
-        interpolation="cubic",
-        tangent_in=[[0, 0, 2, 0], [0, 0, 0.5, 0]],
-        tangent_out=[[0, 0, 0.5, 0], [0, 0, -1, 0]],
-        pre="linear",
-        post="linear",
-    )
-    lines = _figure_lines(
-        monkeypatch, lambda: plot_tracks([Track("a", "rotation", cubic)], tmp_path / "r.png")
-    )
-    ends = [float(line.get_xdata()[0]) for line in lines if line.get_marker() == "s"]
-    assert ends and all(0.0 < t < 1.0 for t in ends)
+
+    def cubic(**velocities: object) -> player.RotationChannel:
+        return player.RotationChannel(
+            [0.0, 1.0],
+            keys,
+            interpolation="cubic",
+            tangent_in=[[0, 0, 2, 0], [0, 0, 0.5, 0]],
+            tangent_out=[[0, 0, 0.5, 0], [0, 0, -1, 0]],
+            pre="linear",
+            post="linear",
+            **velocities,
+        )
+
+    def handles(channel: player.RotationChannel) -> list:
+        """The handles' strokes: two points, from a key to a third of a span off it."""
+        lines = _figure_lines(
+            monkeypatch, lambda: plot_tracks([Track("a", "rotation", channel)], tmp_path / "r.png")
+        )
+        return [line for line in lines if len(line.get_xdata()) == 2 and line.get_xdata()[0] in (0.0, 1.0)]
+
+    drawn = handles(cubic())
+    outside = [line for line in drawn if not 0.0 <= float(line.get_xdata()[1]) <= 1.0]
+    assert len(outside) == 8  # both ends, four components each
+    channel = cubic()
+    for key_time, h in ((0.0, -1e-6), (1.0, 1e-6)):
+        ends = [line for line in outside if line.get_xdata()[0] == key_time]
+        drawn_slopes = [np.diff(line.get_ydata())[0] / np.diff(line.get_xdata())[0] for line in ends]
+        curve_slopes = (channel.evaluate(key_time + h) - channel.evaluate(key_time)) / h
+        np.testing.assert_allclose(sorted(drawn_slopes), sorted(curve_slopes), atol=1e-4)
+        assert np.ptp(curve_slopes) > 0.1
+    given = handles(cubic(velocity_pre=[0, 0, 1], velocity_post=[0, 0, 1]))
+    assert given and all(0.0 <= float(line.get_xdata()[1]) <= 1.0 for line in given)

@@ -599,13 +599,41 @@ def test_slerp_linear_extrapolation_is_the_continued_slerp():
 
 
 @pytest.mark.parametrize("side", ["pre", "post"])
-def test_cubic_linear_extrapolation_continues_end_span_angular_velocity(side):
-    # spec: "linear continues the end span's angular velocity": the first span leaves key 0
-    # along its out tangent b_0 and the last span reaches the last key along its in tangent a_K
+def test_cubic_linear_extrapolation_follows_the_unused_end_tangents(side):
+    # spec: as vector channels (Maya, Blender), linear extrapolation follows the tangent no span
+    # uses: the first key's in tangent, the last key's out tangent. The oracle is the same
+    # channel with the span's tangent there set to it, whose curve leaves the key at that rate.
     rng = np.random.default_rng(140)
     channel = cubic_channel(rng, 5, **{side: "linear"})
-    t = channel.start if side == "pre" else channel.end
-    before, after = body_rates(channel, t)
+    tangent_in, tangent_out = channel.tangent_in.copy(), channel.tangent_out.copy()
+    if side == "pre":
+        tangent_out[0] = tangent_in[0]
+    else:
+        tangent_in[-1] = tangent_out[-1]
+    oracle = RotationChannel(
+        channel.times, channel.values, interpolation="cubic", tangent_in=tangent_in, tangent_out=tangent_out
+    )
+    if side == "pre":
+        extrapolated, expected = body_rates(channel, channel.start)[0], body_rates(oracle, channel.start)[1]
+    else:
+        extrapolated, expected = body_rates(channel, channel.end)[1], body_rates(oracle, channel.end)[0]
+    np.testing.assert_allclose(extrapolated, expected, atol=1e-5)
+    assert np.linalg.norm(extrapolated) > 0.1
+
+
+@pytest.mark.parametrize("side", ["pre", "post"])
+def test_cubic_linear_extrapolation_of_smooth_end_keys_is_c1(side):
+    rng = np.random.default_rng(141)
+    tangents = rng.normal(size=(5, 4)) * 0.5
+    channel = RotationChannel(
+        random_times(rng, 5),
+        smooth_keys(rng, 5),
+        interpolation="cubic",
+        tangent_in=tangents,
+        tangent_out=tangents,
+        **{side: "linear"},
+    )
+    before, after = body_rates(channel, channel.start if side == "pre" else channel.end)
     np.testing.assert_allclose(before, after, atol=1e-5)
 
 

@@ -101,7 +101,9 @@ class RotationChannel(KeyedChannel):
 
     Extrapolation modes are those of ``Channel``: ``cycle_offset`` composes the per-cycle
     delta q_last · q_first⁻¹ on the left, ``linear`` keeps turning at the end span's angular
-    velocity (0 for ``step``), or at ``velocity_pre``/``velocity_post`` where they are given:
+    velocity (0 for ``step``; for ``cubic``, as for a vector ``Channel``, the one of the tangent
+    no span uses: the first key's in tangent, the last key's out tangent), or at
+    ``velocity_pre``/``velocity_post`` where they are given:
     angular velocities (x, y, z, radians per second) in the end key's frame, so that
     ``q(t) = q_end · exp(ω (t - t_end) / 2)``. Baked and fitted channels carry their source's
     there, as vector channels carry its end tangents. A one-key channel holds its key in every
@@ -211,7 +213,8 @@ class RotationChannel(KeyedChannel):
     @property
     def velocity_pre(self) -> np.ndarray | None:
         """The angular velocity (3,) ``linear`` extrapolation turns at before the first key, in
-        radians per second in that key's frame; ``None``: the first span's (``end_velocities``)."""
+        radians per second in that key's frame; ``None``: the first span's, or the first key's in
+        tangent's for ``cubic`` (``end_velocities``)."""
         return None if self._velocity_pre is None else read_only(self._velocity_pre)
 
     @velocity_pre.setter
@@ -221,7 +224,8 @@ class RotationChannel(KeyedChannel):
 
     @property
     def velocity_post(self) -> np.ndarray | None:
-        """As ``velocity_pre``, after the last key (``None``: the last span's)."""
+        """As ``velocity_pre``, after the last key (``None``: the last span's, or the last key's out
+        tangent's for ``cubic``)."""
         return None if self._velocity_post is None else read_only(self._velocity_post)
 
     @velocity_post.setter
@@ -260,12 +264,13 @@ class RotationChannel(KeyedChannel):
         if count >= 2 and kind == RotationInterpolation.CUBIC:
             fixed = np.full(count, TangentRule.FIXED, dtype=np.int8)
             cubic, inv_dt = span_coefficients(times, self._values, self._tangent_in, self._tangent_out, fixed)
-            # The end spans leave the first key along its out tangent and reach the last key
-            # along its in tangent: linear extrapolation continues those angular velocities
-            # (of the normalized curve: q̂⁻¹ q' / |q| at a key q of any length).
+            # As for vector channels (and Maya's and Blender's curves), linear extrapolation
+            # follows the tangents no span uses, the first key's in tangent and the last key's
+            # out tangent, as angular velocities of the normalized curve (q̂⁻¹ q' / |q| at a
+            # key q of any length); a smooth key's two tangents agree.
             lengths = quat.norm(self._values[[0, -1]])
-            velocity_pre = quat.multiply(quat.conjugate(keys[0]), self._tangent_out[0]) / lengths[0]
-            velocity_post = quat.multiply(quat.conjugate(keys[-1]), self._tangent_in[-1]) / lengths[1]
+            velocity_pre = quat.multiply(quat.conjugate(keys[0]), self._tangent_in[0]) / lengths[0]
+            velocity_post = quat.multiply(quat.conjugate(keys[-1]), self._tangent_out[-1]) / lengths[1]
             velocity_pre[3] = velocity_post[3] = 0.0
         elif count >= 2:
             if kind == RotationInterpolation.SQUAD:

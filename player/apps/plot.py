@@ -153,12 +153,12 @@ def _draw_handles(axes, channel: Channel | RotationChannel, keys: np.ndarray, co
     tangent_in, tangent_out = tangents
     last = channel.key_count - 1
     # A step span ignores the next key's in tangent; the first key's in tangent and the last
-    # key's out tangent shape nothing unless linear extrapolation follows them, which only a
-    # vector channel's does (a rotation's turns at its end span's angular velocity, or at
-    # velocity_pre/velocity_post: a handle there pointed away from the extrapolated curve).
-    vector = isinstance(channel, Channel)
-    pre_handle = vector and channel.pre == "linear"
-    post_handle = vector and channel.post == "linear"
+    # key's out tangent shape nothing unless linear extrapolation follows them: not where a
+    # rotation's velocity_pre/velocity_post is given instead (a handle there pointed away from
+    # the extrapolated curve).
+    rotation = isinstance(channel, RotationChannel)
+    pre_handle = channel.pre == "linear" and not (rotation and channel.velocity_pre is not None)
+    post_handle = channel.post == "linear" and not (rotation and channel.velocity_post is not None)
     for component in range(keys.shape[1]):
         for i, (t, v) in enumerate(zip(times, keys[:, component], strict=True)):
             ends = []
