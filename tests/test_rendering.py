@@ -602,3 +602,22 @@ def test_a_bone_of_no_length_draws_nothing() -> None:
     # the other box: its +Y axis turned onto +Z and stretched to 2, 0.1 wide across
     corners = boxes[0, 1] @ np.array([[0.5, 1.0, 0.5, 1.0], [-0.5, 0.0, -0.5, 1.0]]).T
     np.testing.assert_allclose(corners[:3].T, [[0.05, -0.05, 2.0], [-0.05, 0.05, 0.0]], atol=1e-12)
+
+
+def test_bones_are_sized_by_their_own_tree() -> None:
+    """A second root far away (a prop, a second figure: BVH files may have several ROOTs) made
+    every bone 3.5 % of the whole extent, 35 units thick on a 2-unit figure 1 000 units from a
+    prop; each bone is now sized by its own tree's joints, here as if the prop were not there."""
+    names = ("hips", "head", "prop", "tip")
+    translation = np.array([[0.0, 0.0, 0.0], [0.0, 2.0, 0.0], [1000.0, 0.0, 0.0], [0.0, 0.5, 0.0]])
+    skeleton = Skeleton(names, [-1, 0, -1, 2], translation=translation)
+    np.testing.assert_array_equal(skeleton.roots, [0, 0, 2, 2])
+    alone = Skeleton(names[:2], [-1, 0], translation=translation[:2])
+    model = Model("two.glb", skeleton, {}, [cube()], {})
+    character = Stage().add_character(model, [], positions=np.zeros((1, 3)), bones=True)
+    reference = Stage().add_character(
+        Model("one.glb", alone, {}, [cube()], {}), [], positions=np.zeros((1, 3)), bones=True
+    )
+    np.testing.assert_array_equal(character.bone_pairs, [[0, 1], [2, 3]])
+    np.testing.assert_allclose(character.bone_width, [2.0 * 0.035, 0.5 * 0.035])
+    np.testing.assert_allclose(reference.bone_width, [2.0 * 0.035])

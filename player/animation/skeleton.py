@@ -9,6 +9,7 @@ the last column.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cached_property
 
 import numpy as np
 
@@ -243,6 +244,15 @@ class Skeleton:
             return None
         at, node = (int(i) for i in np.argwhere(bad)[0])
         return at, f"the world transform of node {node} ({self.names[node]!r}) overflows float64"
+
+    @cached_property
+    def roots(self) -> np.ndarray:
+        """Each node's root (N,): which tree of the hierarchy it belongs to."""
+        roots = np.arange(self.count)
+        for level in self.levels[1:]:
+            roots[level] = roots[self.parents[level]]
+        roots.setflags(write=False)
+        return roots
 
     def world_matrices(self, local: np.ndarray) -> np.ndarray:
         """World matrices (..., N, 4, 4): each node's parent world times its local matrix."""

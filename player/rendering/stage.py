@@ -98,8 +98,22 @@ def bone_mesh() -> MeshData:
     )
 
 
+def tree_extents(roots: np.ndarray, poses: list[np.ndarray]) -> np.ndarray:
+    """Per node (N,), the largest side of its tree's joints' bounding box over ``poses`` (each
+    (N, 4, 4) world matrices): bones are sized by their own figure, so a prop or a second
+    figure far away (a second BVH root) no longer makes every bone thick."""
+    order = np.argsort(roots, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(roots[order]) != 0])
+    extents = np.zeros(len(starts))
+    for pose in poses:
+        positions = pose[order, :3, 3]
+        sides = np.maximum.reduceat(positions, starts) - np.minimum.reduceat(positions, starts)
+        extents = np.maximum(extents, sides.max(axis=1))
+    return extents[np.searchsorted(roots[order][starts], roots)]
+
+
 def bone_matrices(
-    world: np.ndarray, child_translation: np.ndarray, parents: np.ndarray, width: float
+    world: np.ndarray, child_translation: np.ndarray, parents: np.ndarray, width: float | np.ndarray
 ) -> np.ndarray:
     """Matrices (N, B, 4, 4) placing the unit bone box from each parent joint to its child.
 
@@ -187,7 +201,8 @@ class Character:
     node_signs: np.ndarray | None = None
     bone_mesh: int | None = None
     bone_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
-    bone_width: float = 0.1
+    #: Each bone's width (B,): 3.5 % of its tree's extent (``tree_extents``).
+    bone_width: float | np.ndarray = 0.1
     #: Where the character came from, named in errors found while drawing it: its model's file,
     #: or what its builder says (``CLIP on MODEL``, ``SCENE: characters[i]``).
     source: str = ""
@@ -511,11 +526,10 @@ class Stage:
         children = np.flatnonzero(skeleton.parents >= 0)
         pairs = np.stack([skeleton.parents[children], children], axis=1)
         lengths = np.linalg.norm(skeleton.translation[children], axis=1)
-        extent = (
-            max(float(np.ptp(pose[:, :3, 3], axis=0).max()) for pose in poses) if skeleton.count > 1 else 1.0
-        )
-        character.bone_pairs = pairs[(lengths > extent * 1e-4) | np.isin(children, sorted(moved))]
-        character.bone_width = max(float(extent) * 0.035, 1e-4)
+        extent = tree_extents(skeleton.roots, poses)[children]
+        kept = (lengths > extent * 1e-4) | np.isin(children, sorted(moved))
+        character.bone_pairs = pairs[kept]
+        character.bone_width = np.maximum(extent[kept] * 0.035, 1e-4)
         character.bone_mesh = len(self.meshes)
         self.meshes.append(bone_mesh())
 
