@@ -426,3 +426,30 @@ def test_a_hold_is_measured_as_the_curves_it_competes_with_are() -> None:
     times, values = np.array([0.0, 1.0, 2.0]), np.array([[0.0], [1.0], [1.0]])
     fit = fit_vector_span(times, values, 0, 1, 0.05, Between(times, values, rotation=False, source=source))
     assert fit.step and fit.max_error >= 0.29
+
+
+def test_quaternion_angles_are_numpy_s_to_the_bit() -> None:
+    """The compiled angle measure gives the numpy formula's bits (so fits keep their keys):
+    random points of any length, near and opposite the samples, zero-length and NaN rows, and
+    one sample broadcast against many points."""
+    from player.animation.fitting.between import quaternion_angles
+
+    def numpy_angles(curve: np.ndarray, samples: np.ndarray) -> np.ndarray:
+        lengths = np.linalg.norm(curve, axis=1, keepdims=True)
+        unit = curve / np.where(lengths == 0.0, 1.0, lengths)
+        diff = np.linalg.norm(unit - samples, axis=1)
+        summ = np.linalg.norm(unit + samples, axis=1)
+        angles = 4.0 * np.arctan2(np.minimum(diff, summ), np.maximum(diff, summ))
+        return np.where(lengths[:, 0] == 0.0, np.pi, angles)
+
+    rng = np.random.default_rng(7)
+    samples = quat.normalize(rng.normal(size=(20_000, 4)))
+    near = samples + rng.normal(size=samples.shape) * 1e-9
+    for curve in (rng.normal(size=samples.shape) * 1e-3, rng.normal(size=samples.shape) * 1e3, near, -near):
+        np.testing.assert_array_equal(quaternion_angles(curve, samples), numpy_angles(curve, samples))
+    odd = np.array(
+        [[0.0, 0.0, 0.0, 0.0], [np.nan, 0.0, 0.0, 1.0], [1e-200, 0.0, 0.0, 0.0], [0.0, 0.6, 0.0, 0.8]]
+    )
+    one = samples[0]
+    np.testing.assert_array_equal(quaternion_angles(odd, one), numpy_angles(odd, one))
+    assert quaternion_angles(odd, one)[0] == np.pi

@@ -13,9 +13,11 @@ at points inside each interval, so the tolerance holds between samples too, not 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import cached_property
 
+import numba
 import numpy as np
 
 from player.animation.fitting.velocities import data_velocities
@@ -77,12 +79,40 @@ def row_lengths(vectors: np.ndarray, keepdims: bool = False) -> np.ndarray:
 
 def quaternion_angles(curve: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """Angle (radians) between normalized curve points (n, 4) and unit samples; π where |curve| = 0."""
-    lengths = row_lengths(curve, keepdims=True)
-    unit = curve / np.where(lengths == 0.0, 1.0, lengths)
-    diff = row_lengths(unit - samples)
-    summ = row_lengths(unit + samples)
-    angles = 4.0 * np.arctan2(np.minimum(diff, summ), np.maximum(diff, summ))
-    return np.where(lengths[:, 0] == 0.0, np.pi, angles)
+    curve = np.ascontiguousarray(curve, dtype=np.float64)
+    if samples.shape != curve.shape:
+        samples = np.broadcast_to(samples, curve.shape)
+    chords = np.empty((2, len(curve)))
+    _half_chords(curve, np.ascontiguousarray(samples, dtype=np.float64), chords)
+    # numpy's arctan2, not libm's in the loop: they differ in the last bit for 5 % of inputs.
+    angles = np.arctan2(chords[0], chords[1])
+    angles *= 4.0
+    np.copyto(angles, np.pi, where=chords[0] < 0.0)
+    return angles
+
+
+@numba.njit(cache=True, nogil=True)
+def _half_chords(curve: np.ndarray, samples: np.ndarray, out: np.ndarray) -> None:
+    """Per row the shorter and the longer of |ĉ - s| and |ĉ + s| (ĉ the curve point normalized;
+    -1 where it has no length), as numpy's operations give them, bit for bit: the fit measured
+    them 300 000 times on a long capture in numpy, a quarter of its time in call overhead."""
+    for i in range(curve.shape[0]):
+        squared = curve[i, 0] * curve[i, 0]
+        for k in range(1, 4):
+            squared += curve[i, k] * curve[i, k]
+        length = math.sqrt(squared)
+        if length == 0.0:
+            out[0, i] = out[1, i] = -1.0
+            continue
+        unit = curve[i, 0] / length
+        diff = (unit - samples[i, 0]) * (unit - samples[i, 0])
+        summ = (unit + samples[i, 0]) * (unit + samples[i, 0])
+        for k in range(1, 4):
+            unit = curve[i, k] / length
+            diff += (unit - samples[i, k]) * (unit - samples[i, k])
+            summ += (unit + samples[i, k]) * (unit + samples[i, k])
+        diff, summ = math.sqrt(diff), math.sqrt(summ)
+        out[0, i], out[1, i] = min(diff, summ), max(diff, summ)
 
 
 def arc_axes(starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
