@@ -9,7 +9,14 @@ import numba
 import numpy as np
 import pytest
 
-from player.animation.block_kernels import _search, arc_slerp, curve_values
+from player.animation.block_kernels import (
+    SLERP_CHUNK,
+    _search,
+    arc_slerp,
+    arc_slerp_into,
+    curve_values,
+    slerp_chunk,
+)
 from player.animation.lanes4 import blend4, horner4, inner_c_order, step_if_at_or_before
 
 
@@ -123,6 +130,28 @@ def test_arc_slerp_writes_each_quaternion_from_its_two_arc_axes() -> None:
         expected = np.cos(angle)[..., None] * first + np.sin(angle)[..., None] * across
         np.testing.assert_allclose(wide[:, 4:].reshape(300, members, 4), expected, rtol=0, atol=2e-15)
         assert not wide[:, :4].any()
+
+
+def test_arc_slerp_into_the_callers_working_rows_gives_arc_slerps_bits() -> None:
+    """The loops keyed alone slerp into the sampler's working rows (nothing allocated): the same
+    values, bit for bit, as with rows of its own, across chunk boundaries; rows too short for a
+    chunk are refused, not written past."""
+    rng = np.random.default_rng(4)
+    for members, count in ((1, 1), (1, 2 * SLERP_CHUNK + 5), (8, 300), (300, 3)):
+        frames = rng.normal(size=(5, members, 2, 4))
+        half_angle = rng.uniform(0.0, np.pi / 4, (5, members))
+        spans, u = rng.integers(0, 5, count), rng.uniform(0.0, 1.0, count)
+        own, into = np.empty((count, 4 * members)), np.empty((count, 4 * members))
+        arc_slerp(spans, u, frames, half_angle, own)
+        work = np.full((3, slerp_chunk(members, count) * members + 3), np.nan)
+        arc_slerp_into(spans, u, frames, half_angle, into, work)
+        assert own.tobytes() == into.tobytes()
+        with pytest.raises(ValueError, match="working rows"):
+            arc_slerp_into(
+                spans, u, frames, half_angle, into, work[:, : slerp_chunk(members, count) * members - 1]
+            )
+        with pytest.raises(ValueError, match="working rows"):
+            arc_slerp_into(spans, u, frames, half_angle, into, work[:2])
 
 
 def test_the_loops_refuse_arrays_whose_rows_are_not_c_ordered() -> None:

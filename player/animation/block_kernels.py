@@ -17,7 +17,12 @@ import numpy as np
 from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR, MAX_CYCLES, too_far_outside
 from player.animation.lanes4 import blend4, horner4, inner_c_order, step_if_at_or_before
 
-_jit = numba.njit(cache=True, nogil=True, boundscheck=False)
+#: Compiled without numba's reference counting (``_nrt=False``): none of these loops allocates.
+#: With it, every array taken from Python got a meminfo made and freed per call, and every view
+#: made inside the loops an atomic increment and decrement (a quarter of a frame at 1 instance
+#: of 20 channels keyed alone: the 12 translations' ``solo_curves`` took 7.0 µs a call instead
+#: of 2.0). A loop that allocates cannot compile in this mode (``arc_slerp`` keeps it).
+_jit = numba.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
 
 #: A cursor that holds no span yet: the next sequential locate searches instead of seeking.
 NO_SPAN = -1
@@ -221,8 +226,22 @@ SLERP_CHUNK = 128
 SLERP_VALUES = 2048
 
 
-@numba.njit(cache=True, nogil=True, boundscheck=False, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def slerp_chunk(members, count):  # pragma: no cover - compiled by numba
+    """Instances per pass of ``arc_slerp`` for ``members`` arcs (its working rows hold
+    ``slerp_chunk * members`` values each)."""
+    return max(1, min(SLERP_CHUNK, SLERP_VALUES // max(members, 1), count))
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
 def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled by numba
+    """``arc_slerp_into`` with working rows of its own (allocated per call)."""
+    work = np.empty((3, slerp_chunk(half_angle.shape[1], spans.shape[0]) * half_angle.shape[1]))
+    arc_slerp_into(spans, u, frames, half_angle, out, work)
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False, fastmath={"contract"}, _nrt=False)
+def arc_slerp_into(spans, u, frames, half_angle, out, work):  # pragma: no cover - compiled by numba
     """Slerp ``q0·cos(uθ) + q⊥·sin(uθ)`` of every instance's m arcs into ``out`` (N, 4m).
 
     cos(uθ) and sin(uθ) come from h = sin(uθ/2) (uθ/2 ≤ π/2): 1 - 2h² and 2h·sqrt(1 - h²),
@@ -232,16 +251,19 @@ def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled
     instance's m arcs is too short for the vector path). The sums write each arc's quaternion
     as one vector (``lanes4.blend4``, contracted as the scalar statements were). Multiply-adds
     may fuse where the target has fused multiply-add (one rounding fewer); both access modes
-    run this same code, so they still give the same bits.
+    run this same code, so they still give the same bits. ``work`` (3, ≥ chunk × m) holds the
+    angles and the two weights (``slerp_chunk``): the caller's, so that nothing is allocated.
     """
     members = half_angle.shape[1]
     count = spans.shape[0]
-    chunk = max(1, min(SLERP_CHUNK, SLERP_VALUES // max(members, 1), count))
+    chunk = slerp_chunk(members, count)
     if not (inner_c_order(frames) and inner_c_order(out)):
         raise ValueError("arc_slerp needs frames and out in C order past their first axis")
-    angle = np.empty(chunk * members)
-    along = np.empty(chunk * members)
-    across = np.empty(chunk * members)
+    if work.shape[0] < 3 or work.shape[1] < chunk * members:
+        raise ValueError("arc_slerp needs working rows (3, chunk * arcs)")
+    angle = work[0]
+    along = work[1]
+    across = work[2]
     for start in range(0, count, chunk):
         size = min(chunk, count - start)
         for i in range(size):
@@ -348,13 +370,14 @@ def solo_curves(t, tracks, cursors, sequential, scratch, curves, out):  # pragma
 
 
 @_jit
-def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, out):  # pragma: no cover
+def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, work, out):  # pragma: no cover
     """Every step or slerp rotation channel keyed alone, one after another, into ``out``.
 
     ``rotations`` = (step, keys, frames, half_angle, columns), laid out as in ``solo_curves``;
     ``step[c]`` picks the held key over the arc. Sets ``extras[c]`` to channel c's ``locate``
     status: ``EXTRAS`` where it still needs its cycles or overshoot applied (in numpy,
-    ``extrapolation.add_rotation_extrapolation``), ``TIME_TOO_FAR`` where a time cannot be mapped.
+    ``extrapolation.add_rotation_extrapolation``), ``TIME_TOO_FAR`` where a time cannot be mapped;
+    ``work`` is the slerp's working rows (``arc_slerp_into``, one arc).
     """
     step, keys, frames, half_angle, columns = rotations
     floats, _, spans = scratch
@@ -370,4 +393,4 @@ def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, o
                 for d in range(4):
                     target[i, d] = keys[first + spans[i], d]
         else:
-            arc_slerp(spans, floats[3], frames[first:last], half_angle[first:last], target)
+            arc_slerp_into(spans, floats[3], frames[first:last], half_angle[first:last], target, work)

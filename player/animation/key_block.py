@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from player.animation.block_kernels import NO_SPAN, flat, refuse_too_far
+from player.animation.block_kernels import NO_SPAN, SLERP_CHUNK, flat, refuse_too_far
 from player.animation.block_kernels import locate as kernel_locate
 from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
@@ -40,6 +40,9 @@ class LocateScratch:
         #: What the compiled loops fill, as they take it: (floats, flags, spans (count,)).
         self.kernel_arrays = (self.floats, self.flags, self.span_row)
         self.u = self.u_row[:, None]
+        #: The slerp's working rows for one arc (``block_kernels.arc_slerp_into``), for the
+        #: rotations keyed alone: the compiled loops allocate nothing.
+        self.slerp_work = np.empty((3, SLERP_CHUNK))
         rows = (*(row[:, None] for row in self.floats[:3]), *(row[:, None] for row in self.flags))
         #: The located times as ``LocalTime`` views, without and with extras to add (made once).
         self.local_times = (LocalTime(*rows, False), LocalTime(*rows, True))
@@ -47,7 +50,7 @@ class LocateScratch:
     @property
     def nbytes(self) -> int:
         """Bytes held."""
-        return self.floats.nbytes + self.flags.nbytes + self.spans.nbytes
+        return self.floats.nbytes + self.flags.nbytes + self.spans.nbytes + self.slerp_work.nbytes
 
 
 def check_spans(spans: np.ndarray, limit: int, field: str = "spans") -> None:

@@ -152,7 +152,15 @@ class SoloRotations(SoloTracks):
         """
         extras = self._extras
         solo_rotations(
-            t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._rotations, extras, out
+            t,
+            self.tracks,
+            cursors,
+            sequential,
+            scratch.kernel_arrays,
+            self._rotations,
+            extras,
+            scratch.slerp_work,
+            out,
         )
         refuse_too_far(int(extras.max(initial=0)))  # the statuses rise with their severity
         for c in np.flatnonzero(extras == EXTRAS):
