@@ -377,15 +377,18 @@ def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, w
     ``step[c]`` picks the held key over the arc. Sets ``extras[c]`` to channel c's ``locate``
     status: ``EXTRAS`` where it still needs its cycles or overshoot applied (in numpy,
     ``extrapolation.add_rotation_extrapolation``), ``TIME_TOO_FAR`` where a time cannot be mapped;
-    ``work`` is the slerp's working rows (``arc_slerp_into``, one arc).
+    ``work`` is the slerp's working rows (``arc_slerp_into``, one arc). Returns the highest
+    status (they rise with their severity).
     """
     step, keys, frames, half_angle, columns = rotations
     floats, _, spans = scratch
     key_start = tracks[4]
     status = NO_EXTRAS
+    highest = NO_EXTRAS
     for c in range(step.shape[0]):
         first, status = _locate_channel(c, t, tracks, status, cursors, sequential, scratch)
         extras[c] = status
+        highest = max(highest, status)
         last = key_start[c + 1]
         target = out[:, columns[c] : columns[c] + 4]
         if step[c]:
@@ -394,3 +397,4 @@ def solo_rotations(t, tracks, cursors, sequential, scratch, rotations, extras, w
                     target[i, d] = keys[first + spans[i], d]
         else:
             arc_slerp_into(spans, floats[3], frames[first:last], half_angle[first:last], target, work)
+    return highest

@@ -151,7 +151,7 @@ class SoloRotations(SoloTracks):
         as their block would (located again, with no cursors: the same spans).
         """
         extras = self._extras
-        solo_rotations(
+        highest = solo_rotations(
             t,
             self.tracks,
             cursors,
@@ -162,7 +162,9 @@ class SoloRotations(SoloTracks):
             scratch.slerp_work,
             out,
         )
-        refuse_too_far(int(extras.max(initial=0)))  # the statuses rise with their severity
+        refuse_too_far(highest)
+        if highest != EXTRAS:  # the per-frame case: no cycles or overshoots (two numpy calls saved)
+            return
         for c in np.flatnonzero(extras == EXTRAS):
             block, column = self.blocks[c], int(self.columns[c])
             local: LocalTime = block.locate(t[:, None], None)[0]
