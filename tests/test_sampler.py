@@ -166,6 +166,24 @@ def test_bad_sampler_input_raises(kwargs: dict, times: list | None) -> None:
         sampler.sample(times)
 
 
+def test_times_in_plain_float64_arrays_are_checked_as_any_others() -> None:
+    """Such times (the per-frame case) skip ``per_instance``'s steps: a NaN or inf among them is
+    still refused by name, and other arrays of the same times (big-endian, strided, float32)
+    give the same pose."""
+    clip = _shared_key_clip(np.random.default_rng(42))
+    sampler = Sampler(clip, 3)
+    for bad in (np.array([0.0, np.nan, 1.0]), np.array([np.inf, 0.0, 1.0]), np.array([0.0, 1.0, -np.inf])):
+        with pytest.raises(InvalidArgumentError, match="times must be finite") as caught:
+            sampler.sample(bad)
+        assert caught.value.field == "times"
+    with pytest.raises(InvalidArgumentError, match=r"shape \(3,\)"):
+        sampler.sample(np.zeros(4))
+    times = np.array([0.25, 0.5, 1.75])
+    expected = Sampler(clip, 3).sample(times, "random")
+    for same in (times.astype(">f8"), np.repeat(times, 2)[::2], times.astype(np.float32).astype(np.float64)):
+        _assert_same_pose(Sampler(clip, 3).sample(same, "random"), expected)
+
+
 def test_unknown_mode_raises() -> None:
     clip = Clip("c", [Track("n", "x", Channel([0.0, 1.0], [0.0, 1.0]))])
     with pytest.raises(InvalidArgumentError, match="sampling mode"):
@@ -451,6 +469,32 @@ def test_read_only_cursors_and_outputs_are_refused_before_the_compiled_loops() -
     assert caught.value.field == "out"
     with pytest.raises(InvalidArgumentError, match="writable"):
         block.arcs.slerp(located[1][:, 0], located[2], out=np.frombuffer(bytes(256)).reshape(4, 8))
+
+
+def test_cursors_changed_after_sampling_are_checked_and_used_again() -> None:
+    """The sampler keeps each track's cursor view from frame to frame: it serves only while the
+    state holds the same writable int64 array, and a replacement is the one then updated."""
+    from player.animation.block_kernels import NO_SPAN
+
+    clip = _shared_key_clip(np.random.default_rng(41))
+    sampler, reference = Sampler(clip, 4), Sampler(clip, 4)
+    track = next(name for name in sampler.state.cursors if name.startswith("track"))
+    times = np.linspace(0.0, 1.9, 4)
+    sampler.sample(times)  # the view of this track's cursors is kept
+    replaced = np.full((4, 1), NO_SPAN, dtype=np.int64)
+    sampler.state.cursors[track] = replaced
+    _assert_same_pose(sampler.sample(times + 0.01), reference.sample(times + 0.01, "random"))
+    assert (replaced >= 0).all()  # the new array holds the spans now
+    for wrong in (replaced.astype(np.int32), replaced.view(np.float64), replaced.reshape(1, 4)):
+        sampler.state.cursors[track] = wrong
+        with pytest.raises(InvalidArgumentError, match=r"state\.cursors") as caught:
+            sampler.sample(times)
+        assert caught.value.field == "cursors"
+    sampler.state.cursors[track] = replaced
+    sampler.sample(times)
+    replaced.flags.writeable = False  # the very array the kept view was made of
+    with pytest.raises(InvalidArgumentError, match="writable"):
+        sampler.sample(times)
 
 
 def test_cursors_of_channels_keyed_alone_are_checked_too() -> None:

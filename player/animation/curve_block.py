@@ -52,5 +52,5 @@ class CurveBlock(KeyBlock):
         if self.key_values is not None:
             on_key = u == 0.0
             out[on_key] = self.key_values[spans[on_key]]
-        # As (N, 1, W): one block row per instance, like a packed group's (N, C, D).
-        add_vector_extrapolation(out[:, None], local, self.cycle_delta, self.slope_pre, self.slope_post)
+        if local.extras:  # as (N, 1, W): one block row per instance, like a packed group's (N, C, D)
+            add_vector_extrapolation(out[:, None], local, self.cycle_delta, self.slope_pre, self.slope_post)

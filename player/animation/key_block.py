@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from player.animation.block_kernels import NO_SPAN, SLERP_CHUNK, flat, refuse_too_far
+from player.animation.block_kernels import EXTRAS, NO_SPAN, SLERP_CHUNK, flat, refuse_too_far
 from player.animation.block_kernels import locate as kernel_locate
 from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
@@ -152,7 +152,8 @@ class KeyBlock:
         status = kernel_locate(
             t, *self._track, cursors if sequential else _NO_CURSORS, sequential, *scratch.kernel_arrays
         )
-        refuse_too_far(status)
+        if status > EXTRAS:
+            refuse_too_far(status)
         return status
 
     def evaluate_at(

@@ -108,25 +108,28 @@ class RotationBlock(KeyBlock):
     def evaluate_rows(self, local: LocalTime, spans: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
         """Unit quaternions of every member at located times into rows ``out`` (N, 4m); exact on keys."""
         kind = self._kind
+        if kind == SLERP:  # the per-frame case: no quaternion views unless extras need them
+            arc_slerp(spans, u, self.arcs.frames, self.arcs.half_angle, out)
+            if local.extras:
+                q = as_quaternions(out)
+                add_rotation_extrapolation(q, local, self.cycle_delta, self.velocity_pre, self.velocity_post)
+            return
         q = as_quaternions(out)
-        if kind == SLERP:
-            self.arcs.rows(spans, u, out)
+        w = u[:, None]
+        if kind == STEP:
+            q[...] = self.keys[spans]
+        elif kind == SQUAD:
+            outer = self.arcs.rows(spans, u)
+            inner = self.inner_arcs.rows(spans, u)
+            blend = np.broadcast_to(2.0 * w * (1.0 - w), outer.shape[:-1])
+            turned = quat.slerp(outer, inner, blend, shortest=False)
+            q[...] = np.where((w == 0.0)[..., None], self.keys[spans], turned)
         else:
-            w = u[:, None]
-            if kind == STEP:
-                q[...] = self.keys[spans]
-            elif kind == SQUAD:
-                outer = self.arcs.rows(spans, u)
-                inner = self.inner_arcs.rows(spans, u)
-                blend = np.broadcast_to(2.0 * w * (1.0 - w), outer.shape[:-1])
-                turned = quat.slerp(outer, inner, blend, shortest=False)
-                q[...] = np.where((w == 0.0)[..., None], self.keys[spans], turned)
-            else:
-                c = self.cubic[spans]  # (N, 4, m, 4)
-                w = w[..., None]
-                cubic = c[:, 3] + w * (c[:, 2] + w * (c[:, 1] + w * c[:, 0]))
-                lengths = np.linalg.norm(cubic, axis=-1, keepdims=True)
-                held = lengths == 0.0  # a cubic passing through zero has no rotation: hold the key
-                cubic = np.where(held, self.keys[spans], cubic) / np.where(held, 1.0, lengths)
-                q[...] = np.where((w == 0.0), self.keys[spans], cubic)
+            c = self.cubic[spans]  # (N, 4, m, 4)
+            w = w[..., None]
+            cubic = c[:, 3] + w * (c[:, 2] + w * (c[:, 1] + w * c[:, 0]))
+            lengths = np.linalg.norm(cubic, axis=-1, keepdims=True)
+            held = lengths == 0.0  # a cubic passing through zero has no rotation: hold the key
+            cubic = np.where(held, self.keys[spans], cubic) / np.where(held, 1.0, lengths)
+            q[...] = np.where((w == 0.0), self.keys[spans], cubic)
         add_rotation_extrapolation(q, local, self.cycle_delta, self.velocity_pre, self.velocity_post)

@@ -16,10 +16,12 @@ from player.animation.clip import Clip
 from player.animation.compiled_clip import CompiledClip, Run
 from player.animation.key_block import KeyBlock
 from player.animation.pose import Pose
-from player.animation.validation import all_finite, checked_cursors, one_time, per_instance
+from player.animation.validation import all_finite, checked_cursors, finite_rows, one_time, per_instance
 from player.errors import InvalidArgumentError, TimeRangeError
 
 MODES = ("sequential", "random")
+#: The dtypes of the per-frame arrays: a plain array's ``dtype`` is this very object.
+_FLOAT64, _INT64 = np.dtype(np.float64), np.dtype(np.int64)
 #: Most instances one sampler plays (its state and working arrays take ~75 bytes each).
 MAX_INSTANCES = 100_000_000
 
@@ -99,6 +101,9 @@ class Sampler:
         cursors.update({name: group.new_cursors(self.count) for name, group, _ in self.compiled.solo_groups})
         #: Each cursor array's shape, checked before the compiled loops (which do not check bounds).
         self._cursor_shapes = {name: array.shape for name, array in cursors.items()}
+        #: Per key track, the cursor array last sampled with and its (N,) view (``_cursor_rows``).
+        self._cursor_views: dict[str, tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = {}
+        self._shape = (self.count,)
         self.state = PlaybackState(
             np.zeros(self.count),
             self._per_instance(speeds, "speeds").copy(),
@@ -118,8 +123,17 @@ class Sampler:
         return self._scratch.nbytes + self._values.nbytes
 
     def _per_instance(self, values: object, field: str) -> np.ndarray:
-        """A scalar or an (N,) array of finite numbers as an (N,) float64 array."""
+        """A scalar or an (N,) array of finite numbers as a new (N,) float64 array."""
         return per_instance(values, self.count, field)
+
+    def _times(self, times: object) -> np.ndarray:
+        """``_per_instance`` of the times to sample: a plain float64 (N,) array (the per-frame
+        case) is copied and checked for finiteness only, without ``per_instance``'s steps."""
+        if type(times) is np.ndarray and times.dtype is _FLOAT64 and times.shape == self._shape:
+            copied = times.copy()
+            if finite_rows(copied):
+                return copied
+        return per_instance(times, self.count, "times")  # also words the error
 
     def sample(self, times: object, mode: str = "sequential", out: Pose | None = None) -> Pose:
         """Pose of every instance at its clip time (``times``: a number or an (N,) array).
@@ -130,16 +144,15 @@ class Sampler:
         sampling raises, ``out`` holds no valid pose.
         """
         self._check_mode(mode)
-        t = self._per_instance(times, "times")  # a new array: it never aliases ``out``
+        t = self._times(times)  # a new array: it never aliases ``out``
         return self._sampled(t, mode, self._new_fields() if out is None else self._fields_of(out), out)
 
     def _sampled(self, times: np.ndarray, mode: str, fields: dict[str, np.ndarray], out: Pose | None) -> Pose:
         """``sample`` of checked times (N,) and mode into checked pose arrays ``fields``."""
-        t = times[:, None]
         try:
-            self._sample(t, mode == "sequential", fields)
+            self._sample(times, mode == "sequential", fields)
         except TimeRangeError as failure:  # name the time
-            raise failure.at(t) from None
+            raise failure.at(times[:, None]) from None
         if out is not None:
             return out
         count = self.count
@@ -171,8 +184,17 @@ class Sampler:
         """
         kept = self._kept
         if kept is not None and kept[0] is pose:
-            arrays = (pose.translation, pose.rotation, pose.scale, pose.scalars)
-            if all(a is b and a.flags.writeable for a, b in zip(arrays, kept[2], strict=True)):
+            translation, rotation, scale, scalars = kept[2]
+            if (
+                pose.translation is translation
+                and pose.rotation is rotation
+                and pose.scale is scale
+                and pose.scalars is scalars
+                and translation.flags.writeable
+                and rotation.flags.writeable
+                and scale.flags.writeable
+                and scalars.flags.writeable
+            ):
                 return kept[1]
         if not isinstance(pose, Pose) or pose.layout is not self.compiled.layout:
             raise InvalidArgumentError("out must be a Pose of this sampler's clip", field="out")
@@ -200,16 +222,15 @@ class Sampler:
         self._kept = (pose, fields, tuple(arrays.values()))
         return fields
 
-    def _sample(self, t: np.ndarray, sequential: bool, fields: dict[str, np.ndarray]) -> None:
-        """``sample`` of checked times (N, 1) into the flattened pose arrays ``fields``."""
+    def _sample(self, times: np.ndarray, sequential: bool, fields: dict[str, np.ndarray]) -> None:
+        """``sample`` of checked times (N,) into the flattened pose arrays ``fields``."""
         compiled, scratch = self.compiled, self._scratch
-        times = t[:, 0]
         track, local = None, None
         for name, block, runs, in_place in self._blocks:
             if name != track:  # blocks on one key track locate the instances once
                 track = name
-                status = block.locate_rows(times, self._cursor_rows(name, sequential), scratch)
-                local = scratch.local_times[status]
+                rows = self._cursor_rows(name) if sequential else None
+                local = scratch.local_times[block.locate_rows(times, rows, scratch)]
             if in_place is not None:
                 array, columns = in_place
                 target = fields[array] if columns is None else fields[array][:, columns]
@@ -222,15 +243,38 @@ class Sampler:
         for name, group, target in compiled.solo_groups:  # every channel keyed alone, per array
             group.sample(times, self._cursors(name), sequential, scratch, fields[target])
 
-    def _cursor_rows(self, track: str, sequential: bool) -> np.ndarray | None:
-        """One key track's cursors as the (N,) view the compiled loop updates; ``None`` for
-        random access."""
-        return self._cursors(track).reshape(-1) if sequential else None
+    def _cursor_rows(self, track: str) -> np.ndarray:
+        """One key track's cursors (``_cursors``) as the (N,) view the compiled loop updates.
+
+        The view is kept with the array it was made of and reused while ``state.cursors``
+        holds that array (a reshape per key track was a tenth of a frame at 1 instance).
+        """
+        cursors = self.state.cursors.get(track)
+        kept = self._cursor_views.get(track)
+        if (  # the per-frame case: ``_cursors``' checks of the array the view was made of
+            kept is not None
+            and kept[0] is cursors
+            and cursors.dtype is _INT64
+            and cursors.shape == kept[2]
+            and cursors.flags.writeable
+        ):
+            return kept[1]
+        cursors = self._cursors(track)
+        rows = cursors.reshape(-1)
+        self._cursor_views[track] = (cursors, rows, cursors.shape)
+        return rows
 
     def _cursors(self, name: str) -> np.ndarray:
         """``state.cursors[name]``, refused unless it is still a writable int64 array of the
         shape the sampler made (the compiled loops do not check bounds)."""
         cursors = self.state.cursors.get(name)
+        if (  # the per-frame case, checked without building ``checked_cursors``' error arguments
+            type(cursors) is np.ndarray
+            and cursors.dtype is _INT64
+            and cursors.shape == self._cursor_shapes[name]
+            and cursors.flags.writeable
+        ):
+            return cursors
         return checked_cursors(cursors, self._cursor_shapes[name], f"state.cursors[{name!r}]")
 
     def advance(self, dt: float) -> None:
@@ -275,4 +319,4 @@ class Sampler:
         self._check_mode(mode)
         fields = self._new_fields() if out is None else self._fields_of(out)
         self.advance(dt)
-        return self._sampled(self._per_instance(self.state.playhead, "times"), mode, fields, out)
+        return self._sampled(self._times(self.state.playhead), mode, fields, out)

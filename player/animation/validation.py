@@ -45,6 +45,11 @@ def checked_cursors(cursors: object, shape: tuple[int, ...], what: str) -> np.nd
     return cursors
 
 
+def finite_rows(values: np.ndarray) -> bool:
+    """``all_finite`` of a 1-D float64 array, without its ravel: the sampler's per-frame times."""
+    return _all_finite(values)
+
+
 def all_finite(values: np.ndarray) -> bool:
     """True when every value of a float64 array is finite (one compiled pass, no temporary):
     the checks on per-frame paths."""
