@@ -540,3 +540,68 @@ def test_the_compiled_clip_of_a_sampler_cannot_be_swapped() -> None:
     sampler = Sampler(random_clip(np.random.default_rng(42)), 4)
     with pytest.raises(AttributeError):
         sampler.compiled = random_clip(np.random.default_rng(43), tracks=12).compile()  # type: ignore[misc]
+
+
+def _misaligned_copy(array: np.ndarray) -> np.ndarray:
+    """A writable copy of a float64 array at an address no multiple of 8 (numba: unaligned)."""
+    buffer = bytearray(array.nbytes + 1)
+    copy = np.frombuffer(buffer, dtype=np.float64, count=array.size, offset=1).reshape(array.shape)
+    copy[...] = array
+    assert not copy.flags.aligned and copy.flags.writeable
+    return copy
+
+
+def test_the_compiled_entry_points_get_arguments_of_the_types_they_were_compiled_for(monkeypatch) -> None:
+    """``direct_calls`` checks nothing per call: every call the sampler makes through an entry
+    point must hand it arguments of the very numba types the dispatcher would have picked, in
+    every layout, mode and crowd size, into new poses and kept ones, after a seek too."""
+    from player.animation.direct_calls import Direct
+
+    calls: list[str] = []
+    call = Direct.__call__
+
+    def checked(self: Direct, *args: object) -> object:
+        if self.signature is not None:
+            assert self.types_of(args) == self.signature, self.dispatcher.__name__
+        calls.append(self.dispatcher.__name__)
+        return call(self, *args)
+
+    monkeypatch.setattr(Direct, "__call__", checked)
+    rng = np.random.default_rng(43)
+    for clip in (random_clip(rng, tracks=8), _shared_key_clip(rng), random_clip(rng, tracks=3)):
+        for count in (1, 2, 129):
+            sampler = Sampler(clip, count, offsets=rng.uniform(-1.0, 3.0, count))
+            pose = sampler.update(0.1)
+            for mode in ("sequential", "random", "sequential"):
+                sampler.update(1 / 60, mode, out=pose)
+                sampler.sample(rng.uniform(-1.0, 3.0, count), mode)
+            sampler.seek(0.5)
+            sampler.update(1 / 60, out=pose)
+    assert {"locate", "solo_curves", "solo_rotations", "_all_finite"} <= set(calls)
+
+
+def test_arrays_the_entry_points_cannot_take_go_through_numbas_dispatch_with_the_same_bits() -> None:
+    """Misaligned pose arrays and cursors that are not C-ordered are accepted, as before, and
+    sampled through the dispatcher (which compiles for them): the same bits as plain arrays."""
+    from player.animation.block_kernels import NO_SPAN
+
+    rng = np.random.default_rng(44)
+    clip = random_clip(rng, tracks=8)
+    times = [rng.uniform(-1.0, 3.0, 5) for _ in range(4)]
+    plain, odd = Sampler(clip, 5), Sampler(clip, 5)
+    kept = plain.sample(times[0] - 0.01)
+    first = odd.sample(times[0] - 0.01)
+    misaligned = player.Pose(
+        *(_misaligned_copy(getattr(first, name)) for name in ("translation", "rotation", "scale", "scalars")),
+        first.layout,
+    )
+    for name, cursors in odd.state.cursors.items():  # every other column of a wider array
+        wide = np.full((cursors.shape[0], 2 * cursors.shape[1]), NO_SPAN, dtype=np.int64)
+        wide[:, ::2] = cursors
+        odd.state.cursors[name] = wide[:, ::2]
+        assert not odd.state.cursors[name].flags.c_contiguous
+    for t in times:
+        for mode in ("sequential", "random"):
+            _assert_same_pose(odd.sample(t, mode, out=misaligned), plain.sample(t, mode, out=kept))
+    for name, cursors in odd.state.cursors.items():
+        np.testing.assert_array_equal(cursors, plain.state.cursors[name])

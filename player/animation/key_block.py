@@ -15,6 +15,7 @@ import numpy as np
 
 from player.animation.block_kernels import EXTRAS, NO_SPAN, SLERP_CHUNK, flat, refuse_too_far
 from player.animation.block_kernels import locate as kernel_locate
+from player.animation.direct_calls import Direct
 from player.animation.extrapolation import LocalTime
 from player.animation.packed_curves import frozen
 from player.animation.validation import checked_cursors
@@ -22,6 +23,7 @@ from player.errors import InvalidArgumentError
 from player.maths.numbers import real_array
 
 _NO_CURSORS = np.zeros(1, dtype=np.int64)
+_DIRECT_LOCATE = Direct(kernel_locate)
 
 
 class LocateScratch:
@@ -141,15 +143,19 @@ class KeyBlock:
         status = self.locate_rows(flat(t), cursors.reshape(-1) if sequential else None, scratch)
         return scratch.local_times[status], scratch.spans, scratch.u
 
-    def locate_rows(self, t: np.ndarray, cursors: np.ndarray | None, scratch: LocateScratch) -> int:
+    def locate_rows(
+        self, t: np.ndarray, cursors: np.ndarray | None, scratch: LocateScratch, direct: bool = False
+    ) -> int:
         """``locate`` of clip times (N,) into ``scratch``, with cursors (N,) or none, unchecked.
 
         The sampler's per-frame path, whose arrays are made for its instance count (the
-        compiled loop does not check bounds). Returns the index of the located times in
-        ``scratch.local_times``: 1 when some instance has cycles or an overshoot to add.
+        compiled loop does not check bounds); with ``direct``, all of them plain C-ordered,
+        aligned arrays (``direct_calls``), it skips numba's dispatch. Returns the index of the
+        located times in ``scratch.local_times``: 1 when some instance has cycles or an
+        overshoot to add.
         """
         sequential = cursors is not None
-        status = kernel_locate(
+        status = (_DIRECT_LOCATE if direct else kernel_locate)(
             t, *self._track, cursors if sequential else _NO_CURSORS, sequential, *scratch.kernel_arrays
         )
         if status > EXTRAS:

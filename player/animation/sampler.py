@@ -96,13 +96,17 @@ class Sampler:
         spread = [block.width for _, block, _, in_place in self._blocks if in_place is None]
         self._values = np.empty((self.count, max(spread, default=0)))
         #: The pose last sampled into (``sample(out=)``), its flattened views and its arrays.
-        self._kept: tuple[Pose, dict[str, np.ndarray], tuple[np.ndarray, ...]] | None = None
+        self._kept: tuple[Pose, dict[str, np.ndarray], tuple[np.ndarray, ...], bool] | None = None
         cursors = {name: block.new_cursors(self.count) for name, block, _, _ in self._blocks}
         cursors.update({name: group.new_cursors(self.count) for name, group, _ in self.compiled.solo_groups})
         #: Each cursor array's shape, checked before the compiled loops (which do not check bounds).
         self._cursor_shapes = {name: array.shape for name, array in cursors.items()}
-        #: Per key track, the cursor array last sampled with and its (N,) view (``_cursor_rows``).
-        self._cursor_views: dict[str, tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = {}
+        #: Per cursor name, the array last sampled with and its view (``_cursor_view``).
+        self._cursor_views: dict[str, tuple[np.ndarray, np.ndarray, tuple[int, ...], bool]] = {}
+        solo = {name for name, _, _ in self.compiled.solo_groups}
+        self._view_shapes = {
+            name: shape if name in solo else (self.count,) for name, shape in self._cursor_shapes.items()
+        }
         self._shape = (self.count,)
         self.state = PlaybackState(
             np.zeros(self.count),
@@ -149,8 +153,9 @@ class Sampler:
 
     def _sampled(self, times: np.ndarray, mode: str, fields: dict[str, np.ndarray], out: Pose | None) -> Pose:
         """``sample`` of checked times (N,) and mode into checked pose arrays ``fields``."""
+        plain = out is None or self._kept[3]  # ``fields`` are new arrays, or ``out``'s checked
         try:
-            self._sample(times, mode == "sequential", fields)
+            self._sample(times, mode == "sequential", fields, plain)
         except TimeRangeError as failure:  # name the time
             raise failure.at(times[:, None]) from None
         if out is not None:
@@ -219,18 +224,32 @@ class Sampler:
                     field="out",
                 )
             fields[name] = array.reshape(self.count, width)
-        self._kept = (pose, fields, tuple(arrays.values()))
+        # Misaligned arrays (a buffer's at an odd offset) take numba's dispatch (``direct_calls``).
+        plain = all(array.flags.aligned for array in arrays.values())
+        self._kept = (pose, fields, tuple(arrays.values()), plain)
         return fields
 
-    def _sample(self, times: np.ndarray, sequential: bool, fields: dict[str, np.ndarray]) -> None:
-        """``sample`` of checked times (N,) into the flattened pose arrays ``fields``."""
+    def _sample(
+        self, times: np.ndarray, sequential: bool, fields: dict[str, np.ndarray], plain: bool
+    ) -> None:
+        """``sample`` of checked times (N,) into the flattened pose arrays ``fields``.
+
+        The compiled loops are called through their entry points (``direct_calls``) with the
+        times (new), the scratch and the clip's arrays (the sampler's and the clip's own), the
+        cursors' kept views where they are C-ordered and aligned, and ``fields`` where they are
+        ``plain`` (new, or C-ordered and aligned); through numba's dispatch otherwise.
+        """
         compiled, scratch = self.compiled, self._scratch
         track, local = None, None
         for name, block, runs, in_place in self._blocks:
             if name != track:  # blocks on one key track locate the instances once
                 track = name
-                rows = self._cursor_rows(name) if sequential else None
-                local = scratch.local_times[block.locate_rows(times, rows, scratch)]
+                if sequential:
+                    kept = self._cursor_view(name)
+                    status = block.locate_rows(times, kept[1], scratch, kept[3])
+                else:
+                    status = block.locate_rows(times, None, scratch, True)
+                local = scratch.local_times[status]
             if in_place is not None:
                 array, columns = in_place
                 target = fields[array] if columns is None else fields[array][:, columns]
@@ -241,16 +260,20 @@ class Sampler:
             for run in runs:
                 fields[run.field][:, run.destination] = values[:, run.source]
         for name, group, target in compiled.solo_groups:  # every channel keyed alone, per array
-            group.sample(times, self._cursors(name), sequential, scratch, fields[target])
+            kept = self._cursor_view(name)
+            group.sample(times, kept[1], sequential, scratch, fields[target], plain and kept[3])
 
-    def _cursor_rows(self, track: str) -> np.ndarray:
-        """One key track's cursors (``_cursors``) as the (N,) view the compiled loop updates.
+    def _cursor_view(self, name: str) -> tuple[np.ndarray, np.ndarray, tuple[int, ...], bool]:
+        """``state.cursors[name]`` (``_cursors``), its view as the compiled loop updates it ((N,)
+        for a key track of blocks, the array's shape for channels keyed alone), its shape, and
+        whether that view is C-ordered and aligned (``direct_calls``).
 
-        The view is kept with the array it was made of and reused while ``state.cursors``
-        holds that array (a reshape per key track was a tenth of a frame at 1 instance).
+        The view is the sampler's own, kept with the array it was made of and reused while
+        ``state.cursors`` holds that array (a reshape and ``checked_cursors`` per key track
+        were sequential access's whole extra cost at 1 instance).
         """
-        cursors = self.state.cursors.get(track)
-        kept = self._cursor_views.get(track)
+        cursors = self.state.cursors.get(name)
+        kept = self._cursor_views.get(name)
         if (  # the per-frame case: ``_cursors``' checks of the array the view was made of
             kept is not None
             and kept[0] is cursors
@@ -258,11 +281,12 @@ class Sampler:
             and cursors.shape == kept[2]
             and cursors.flags.writeable
         ):
-            return kept[1]
-        cursors = self._cursors(track)
-        rows = cursors.reshape(-1)
-        self._cursor_views[track] = (cursors, rows, cursors.shape)
-        return rows
+            return kept
+        cursors = self._cursors(name)
+        view = cursors.reshape(self._view_shapes[name])
+        flags = view.flags
+        kept = self._cursor_views[name] = (cursors, view, cursors.shape, flags.c_contiguous and flags.aligned)
+        return kept
 
     def _cursors(self, name: str) -> np.ndarray:
         """``state.cursors[name]``, refused unless it is still a writable int64 array of the

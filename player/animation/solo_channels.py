@@ -17,11 +17,21 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from player.animation.block_kernels import EXTRAS, NO_SPAN, refuse_too_far, solo_curves, solo_rotations
+from player.animation.block_kernels import (
+    EXTRAS,
+    NO_EXTRAS,
+    NO_SPAN,
+    refuse_too_far,
+    solo_curves,
+    solo_rotations,
+)
 from player.animation.curve_block import CurveBlock
+from player.animation.direct_calls import Direct
 from player.animation.extrapolation import LocalTime, add_rotation_extrapolation
 from player.animation.key_block import LocateScratch
 from player.animation.rotation_block import STEP, RotationBlock
+
+_DIRECT_CURVES, _DIRECT_ROTATIONS = Direct(solo_curves), Direct(solo_rotations)
 
 
 def _starts(sizes: Sequence[int]) -> np.ndarray:
@@ -122,12 +132,21 @@ class SoloCurves(SoloTracks):
         )
 
     def sample(
-        self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
+        self,
+        t: np.ndarray,
+        cursors: np.ndarray,
+        sequential: bool,
+        scratch: LocateScratch,
+        out: np.ndarray,
+        direct: bool = False,
     ) -> None:
-        """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·)."""
-        refuse_too_far(
-            solo_curves(t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out)
+        """Every channel at clip times ``t`` (N,), into its columns of ``out`` (N, ·); with
+        ``direct`` (every array plain: ``direct_calls``) without numba's dispatch."""
+        status = (_DIRECT_CURVES if direct else solo_curves)(
+            t, self.tracks, cursors, sequential, scratch.kernel_arrays, self._curves, out
         )
+        if status != NO_EXTRAS:
+            refuse_too_far(status)
 
 
 class SoloRotations(SoloTracks):
@@ -143,15 +162,22 @@ class SoloRotations(SoloTracks):
         self._extras = np.zeros(self.channel_count, dtype=np.int64)  # each channel's locate status
 
     def sample(
-        self, t: np.ndarray, cursors: np.ndarray, sequential: bool, scratch: LocateScratch, out: np.ndarray
+        self,
+        t: np.ndarray,
+        cursors: np.ndarray,
+        sequential: bool,
+        scratch: LocateScratch,
+        out: np.ndarray,
+        direct: bool = False,
     ) -> None:
-        """Every channel at clip times ``t`` (N,), into its 4 columns of ``out`` (N, ·).
+        """Every channel at clip times ``t`` (N,), into its 4 columns of ``out`` (N, ·); with
+        ``direct`` (every array plain: ``direct_calls``) without numba's dispatch.
 
         The few channels whose instances need cycles or an overshoot applied get it afterwards,
         as their block would (located again, with no cursors: the same spans).
         """
         extras = self._extras
-        highest = solo_rotations(
+        highest = (_DIRECT_ROTATIONS if direct else solo_rotations)(
             t,
             self.tracks,
             cursors,
@@ -162,7 +188,8 @@ class SoloRotations(SoloTracks):
             scratch.slerp_work,
             out,
         )
-        refuse_too_far(highest)
+        if highest != NO_EXTRAS:
+            refuse_too_far(highest)
         if highest != EXTRAS:  # the per-frame case: no cycles or overshoots (two numpy calls saved)
             return
         for c in np.flatnonzero(extras == EXTRAS):

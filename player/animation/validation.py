@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 import numba
 import numpy as np
 
+from player.animation.direct_calls import Direct
 from player.errors import InvalidArgumentError
 from player.maths.numbers import one_number, real_array
 
@@ -28,6 +29,9 @@ def _all_finite(values):  # pragma: no cover - compiled by numba
     return finite
 
 
+_DIRECT_ALL_FINITE = Direct(_all_finite)
+
+
 def checked_cursors(cursors: object, shape: tuple[int, ...], what: str) -> np.ndarray:
     """``cursors``, refused unless a writable int64 ndarray of ``shape``: the compiled loops
     update them in place and do not check bounds (another dtype would also compile them anew)."""
@@ -46,8 +50,9 @@ def checked_cursors(cursors: object, shape: tuple[int, ...], what: str) -> np.nd
 
 
 def finite_rows(values: np.ndarray) -> bool:
-    """``all_finite`` of a 1-D float64 array, without its ravel: the sampler's per-frame times."""
-    return _all_finite(values)
+    """``all_finite`` of a new C-ordered (N,) float64 array (the sampler's per-frame times),
+    without its ravel or numba's dispatch (``direct_calls``)."""
+    return _DIRECT_ALL_FINITE(values)
 
 
 def all_finite(values: np.ndarray) -> bool:
