@@ -449,6 +449,53 @@ def test_joint_names_may_hold_spaces_and_colons(tmp_path: Path) -> None:
     assert names[1] == "mixamo:Spine 1" and names[-1] == "prop two"
 
 
+def test_offset_and_channels_come_in_either_order_and_channels_may_be_missing(tmp_path: Path) -> None:
+    """CHANNELS before OFFSET, and a joint with no CHANNELS line (zero channels: static at its
+    OFFSET), read as the usual layout; both had been refused."""
+    reference = load_bvh(write(tmp_path, SMALL))
+    lines = SMALL.split("\n")
+    for first in (3, 7, 11):  # the OFFSET / CHANNELS pairs of hips, spine and arm
+        assert lines[first].lstrip().startswith("OFFSET") and lines[first + 1].lstrip().startswith("CHANNELS")
+        lines[first], lines[first + 1] = lines[first + 1], lines[first]
+    text = "\n".join(lines).replace("    CHANNELS 0\n", "")
+    assert text.count("CHANNELS") == SMALL.count("CHANNELS") - 1
+    model = load_bvh(write(tmp_path, text, "reordered.bvh"))
+    assert model.skeleton.names == reference.skeleton.names
+    np.testing.assert_array_equal(model.skeleton.translation, reference.skeleton.translation)
+    tracks, expected = model.clip().tracks, reference.clip().tracks
+    assert [t.label for t in tracks] == [t.label for t in expected]
+    for ours, theirs in zip(tracks, expected, strict=True):
+        assert ours.channel == theirs.channel
+    np.testing.assert_array_equal(parse_bvh(text).motion, parse_bvh(SMALL).motion)
+
+
+def test_a_joint_without_channels_between_animated_ones_takes_no_columns(tmp_path: Path) -> None:
+    """A ROOT and a middle JOINT without CHANNELS: the columns go to the joints that have them."""
+    text = (
+        "HIERARCHY\nROOT base\n{\n OFFSET 1 2 3\n JOINT hips\n {\n"
+        "  CHANNELS 3 Xposition Yposition Zposition\n  OFFSET 0 1 0\n"
+        "  JOINT mid\n  {\n   OFFSET 0 2 0\n   JOINT knee\n   {\n"
+        "    OFFSET 0 3 0\n    CHANNELS 1 Zrotation\n    End Site\n    {\n     OFFSET 0 4 0\n    }\n"
+        "   }\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.5\n7 8 9 90\n4 5 6 -90\n"
+    )
+    bvh = parse_bvh(text)
+    assert [(j.name, j.channels, j.first_column) for j in bvh.joints] == [
+        ("base", (), 0),
+        ("hips", ("Xposition", "Yposition", "Zposition"), 0),
+        ("mid", (), 3),
+        ("knee", ("Zrotation",), 3),
+    ]
+    model = load_bvh(write(tmp_path, text, "static.bvh"))
+    clip = model.clip()
+    assert [t.label for t in clip.tracks] == ["hips.translation", "knee.rotation"]
+    np.testing.assert_array_equal(
+        model.skeleton.translation, [[1, 2, 3], [0, 1, 0], [0, 2, 0], [0, 3, 0], [0, 4, 0]]
+    )
+    pose = player.Sampler(clip, 2).sample([0.0, 0.5], mode="random")
+    np.testing.assert_array_equal(pose.get("hips", "translation"), [[7, 8, 9], [4, 5, 6]])
+    assert_same_rotations(pose.get("knee", "rotation"), turn("z", [90, -90]).as_quat())
+
+
 def test_single_frame_clip_is_constant(tmp_path: Path) -> None:
     text = SMALL.replace("Frames: 3", "Frames: 1").rsplit("\n", 3)[0] + "\n"
     clip = load_bvh(write(tmp_path, text)).clip()
@@ -619,10 +666,24 @@ BAD_FILES = [
     ("unknown_keyword", edit(8, "\t\tOFFSETS 0 -4 0"), 8, "unknown keyword 'OFFSETS'"),
     ("unknown_top_level", edit(2, "BONE hips"), 2, "unknown keyword 'BONE'"),
     ("end_without_site", edit(10, "\t\tEnd Point"), 10, "expected 'End Site'"),
-    ("missing_offset", edit(8), 8, "CHANNELS before its OFFSET"),
+    ("missing_offset", edit(8), 9, "JOINT 'knee' (line 6) has no OFFSET"),
+    ("root_missing_offset", edit(4), 5, "ROOT 'hips' (line 2) has no OFFSET"),
+    (
+        "empty_joint_block",
+        "\n".join(BASE_LINES[:7] + BASE_LINES[13:]),
+        8,
+        "JOINT 'knee' (line 6) has no OFFSET",
+    ),
     ("end_site_missing_offset", edit(12), 12, "End Site of JOINT 'knee' (line 10) has no OFFSET"),
-    ("missing_channels", edit(9), 9, "JOINT 'knee' (line 6) has no CHANNELS line"),
     ("second_offset", edit(9, insert="\t\tOFFSET 1 1 1"), 9, "second OFFSET"),
+    ("second_offset_after_channels", edit(10, insert="\t\tOFFSET 1 1 1"), 10, "second OFFSET"),
+    ("second_channels", edit(9, insert="\t\tCHANNELS 1 Xrotation"), 10, "second CHANNELS line"),
+    (  # without CHANNELS the joint has none once its first child starts: a later line is refused
+        "channels_after_child",
+        edit(9).replace("\t\t}\n\t}", "\t\t}\n\t\tCHANNELS 3 Xrotation Yrotation Zrotation\n\t}"),
+        13,
+        "the CHANNELS of JOINT 'knee' come after its first child (line 9)",
+    ),
     ("offset_short", edit(8, "\t\tOFFSET 0 -4"), 8, "expected a number, got 'CHANNELS'"),
     ("offset_long", edit(8, "\t\tOFFSET 0 -4 0 1"), 8, "more than 3 numbers"),
     ("offset_nan", edit(8, "\t\tOFFSET 0 nan 0"), 8, "not a finite number"),

@@ -4,7 +4,9 @@ Conventions: each joint's rest translation is its OFFSET and its rest rotation t
 Euler angles (degrees) are composed in the joint's own channel order, intrinsic (channels
 ``Zrotation Xrotation Yrotation`` give q = qZ · qX · qY). Position channels, on the root or on
 any other joint, REPLACE the OFFSET as the node's translation (a component without a channel
-keeps the OFFSET's value). ``End Site`` blocks become leaf nodes called ``<parent>_end``
+keeps the OFFSET's value). A block's OFFSET and a joint's CHANNELS come before its first
+child, in either order; a joint without a CHANNELS line has no channels (it stays at its
+OFFSET). ``End Site`` blocks become leaf nodes called ``<parent>_end``
 (``<parent>_end2``, ``_end3`` ... if that name is taken). Key i sits at ``i * Frame Time``;
 translations are piecewise linear, rotations slerped. Keywords and channel names are matched
 case-insensitively; a joint name is the rest of its line (up to a brace), so it may hold spaces.
@@ -58,7 +60,8 @@ class BvhJoint:
     """A ROOT or JOINT: name, parent node index (-1 for roots), OFFSET and channels in file order.
 
     ``first_column`` is the index of its first channel's value in a motion row; ``line`` is
-    where the joint is declared.
+    where the joint is declared. ``channels`` is ``()`` for a joint without a CHANNELS line
+    (None only while the parser has not reached the end of the joint's header).
     """
 
     name: str
@@ -202,6 +205,8 @@ class _HierarchyParser:
         self.stack: list[tuple[int, int]] = []  # open blocks, innermost last: (node index, '{' line)
         self.columns = 0
         self.names: dict[str, int] = {}  # joint name -> line where it is declared
+        # joints given no CHANNELS by the time their header ended -> the line where it ended
+        self.no_channels: dict[int, int] = {}
 
     def error(self, line: int, reason: str) -> BvhFormatError:
         """A format error at ``line``."""
@@ -237,7 +242,7 @@ class _HierarchyParser:
             if token == "}":
                 if top is None:
                     raise self.error(line, "unbalanced braces: '}' without a matching '{'")
-                self.check_complete(top, line)
+                self.check_complete(self.stack[-1][0], line)
                 self.stack.pop()
             elif token == "{":
                 where = "outside any joint" if top is None else f"in {self.describe(top)}"
@@ -249,7 +254,7 @@ class _HierarchyParser:
             elif keyword == "OFFSET":
                 self.offset(line, top)
             elif keyword == "CHANNELS" and isinstance(top, BvhJoint):
-                self.channels(line, top)
+                self.channels(line, top, self.stack[-1][0])
             elif keyword == "CHANNELS":
                 raise self.error(line, f"{self.describe(top)} cannot have CHANNELS")
             else:
@@ -285,7 +290,7 @@ class _HierarchyParser:
                 )
             self.names[node.name] = line
         if top is not None:
-            self.check_complete(top, line)
+            self.check_complete(self.stack[-1][0], line)
         if len(self.stack) >= MAX_DEPTH:
             raise self.error(
                 line,
@@ -315,24 +320,29 @@ class _HierarchyParser:
         return " ".join(parts)
 
     def offset(self, line: int, node: BvhJoint | BvhEndSite) -> None:
-        """``OFFSET x y z``, once per block and before CHANNELS."""
+        """``OFFSET x y z``, once per block (before or after the joint's CHANNELS)."""
         if node.offset is not None:
             raise self.error(line, f"{self.describe(node)} has a second OFFSET")
-        if isinstance(node, BvhJoint) and node.channels is not None:
-            raise self.error(line, f"the OFFSET of {self.describe(node)} must come before its CHANNELS")
         what = f"OFFSET of {self.describe(node)}"
         node.offset = np.array([self.tokens.number(f"{what}, {axis}", line) for axis in "xyz"])
         after = self.tokens.peek()
         if after is not None and after[0] == line and _NUMBER.fullmatch(after[1]):
             raise self.error(line, f"{what} has more than 3 numbers")
 
-    def channels(self, line: int, joint: BvhJoint) -> None:
-        """``CHANNELS n name...``: a count 0..6, then that many distinct valid channel names."""
+    def channels(self, line: int, joint: BvhJoint, index: int) -> None:
+        """``CHANNELS n name...``: a count 0..6, then that many distinct valid channel names.
+
+        Once per joint, before its first child (``index`` is the joint's node index).
+        """
         tokens = self.tokens
+        if index in self.no_channels:
+            raise self.error(
+                line,
+                f"the CHANNELS of {self.describe(joint)} come after its first child (line "
+                f"{self.no_channels[index]}): they belong before it, with the OFFSET",
+            )
         if joint.channels is not None:
             raise self.error(line, f"{self.describe(joint)} has a second CHANNELS line")
-        if joint.offset is None:
-            raise self.error(line, f"{self.describe(joint)} has CHANNELS before its OFFSET")
         count_line, count_text = tokens.next("the CHANNELS count")
         count = _whole_number(count_text)
         if count is None or not 0 <= count <= 6:
@@ -363,12 +373,16 @@ class _HierarchyParser:
         joint.first_column = self.columns
         self.columns += count
 
-    def check_complete(self, node: BvhJoint | BvhEndSite, line: int) -> None:
-        """A block gives its OFFSET (and a joint its CHANNELS) before it closes or has children."""
+    def check_complete(self, index: int, line: int) -> None:
+        """Node ``index``'s header ends at ``line`` (its first child or its '}'): it must have
+        given its OFFSET; a joint without CHANNELS by then has none (zero motion columns)."""
+        node = self.nodes[index]
         if node.offset is None:
             raise self.error(line, f"{self.describe(node)} (line {node.line}) has no OFFSET")
         if isinstance(node, BvhJoint) and node.channels is None:
-            raise self.error(line, f"{self.describe(node)} (line {node.line}) has no CHANNELS line")
+            node.channels = ()
+            node.first_column = self.columns
+            self.no_channels[index] = line
 
 
 def _header_value(

@@ -684,7 +684,7 @@ def bvh_cases() -> list[Case]:
             "expected a number",
         ),
         ("bvh_offset_long.bvh", swap("OFFSET 0 1 0", "OFFSET 0 1 0 5"), "more than 3"),
-        ("bvh_no_offset.bvh", swap("OFFSET 0 1 0\n    CHANNELS", "CHANNELS"), "before its OFFSET"),
+        ("bvh_no_offset.bvh", swap("OFFSET 0 1 0\n    CHANNELS", "CHANNELS"), "has no OFFSET"),
         ("bvh_unbalanced_open.bvh", swap("    }\n  }\n}", "    }\n  }"), "unbalanced braces"),
         ("bvh_unbalanced_close.bvh", swap("}\nMOTION", "}\n}\nMOTION"), "unbalanced braces"),
         ("bvh_duplicate_joint.bvh", swap("JOINT Spine", "JOINT Hips"), "used twice"),
