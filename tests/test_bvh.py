@@ -789,6 +789,14 @@ def test_a_bad_number_in_a_long_row_of_integers_is_refused_at_once() -> None:
         parse_bvh(text)
 
 
+def test_a_bad_value_after_many_spaces_is_refused_at_once() -> None:
+    """A row of 200 000 spaces before a bad value took two minutes to refuse: the row pattern's
+    leading spaces backtracked quadratically once the rest of the line failed to match."""
+    text = _chain_bvh(1, ["0 0 0 0 0 0", " " * 200_000 + "0 0 0 0 0 x"])
+    with pytest.raises(BvhFormatError, match=r"line 15: motion row 2: expected a number, got 'x'"):
+        parse_bvh(text)
+
+
 def test_a_motion_line_with_more_on_it_is_refused_without_tokenizing_the_motion() -> None:
     """``MOTION 1`` (no line MOTION alone) made the hierarchy reader split the whole file into
     (line, token) pairs before it refused the line: 880 MB held for a 41 MB capture."""

@@ -49,8 +49,10 @@ _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 _FRAMES = re.compile(r"frames\s*:\s*(\S*)", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"frame\s+time\s*:\s*(\S*)", re.IGNORECASE)
-#: A whole motion row of such numbers (checked per line; a failing line is then read token by token).
-_ROW = re.compile(rf"\s*(?:{_NUMBER.pattern}(?:\s+{_NUMBER.pattern})*)?\s*")
+#: A whole motion row of such numbers, matched on the stripped line (a failing line is then read
+#: token by token). Leading spaces in the pattern made a failing line backtrack quadratically:
+#: 200 000 spaces before a bad value took two minutes to refuse.
+_ROW = re.compile(rf"{_NUMBER.pattern}(?:\s+{_NUMBER.pattern})*")
 #: A character no plain ASCII number or space has: without one, float() is the whole check.
 _NOT_PLAIN_NUMBERS = re.compile(r"[^0-9eE+\-.\s]")
 
@@ -452,7 +454,7 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
                 f"line {index + 1}",
                 f"motion row {len(row_lines)} has {len(row)} values, but the CHANNELS add up to {columns}",
             )
-        if plain or _ROW.fullmatch(lines[index]) is not None:
+        if plain or _ROW.fullmatch(lines[index].strip()) is not None:
             try:
                 values.extend(map(float, row))
                 continue
