@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+import re
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,8 +20,9 @@ import player.loaders.mesh
 import player.loaders.scene_file
 from player.animation.binding import PoseBinding
 from player.errors import BvhFormatError, FileReadError
-from player.loaders.bvh import bone_segments, load_bvh, parse_bvh
+from player.loaders.bvh import _motion_rows, _plain_values, _read_bvh_text, bone_segments, load_bvh, parse_bvh
 from player.loaders.model import Model
+from player.loaders.motion_numbers import CONVERTED, NEEDS_EXACT, NOT_NUMBERS, scan_numbers
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
 BVH = SAMPLES / "bvh"
@@ -885,3 +888,152 @@ def test_joints_at_offset_zero_moved_by_position_channels_get_bones(tmp_path: Pa
     names = [tuple(model.skeleton.names[i] for i in pair) for pair in character.bone_pairs]
     assert names == [("Hips", "Chest"), ("Chest", "Head")]  # not the End Site: nothing moves it
     assert character.bone_width == pytest.approx(30 * 0.035)  # from the first pose's 30 units
+
+
+# --------------------------------------------------------------------------- the motion reader
+
+
+def bits(values: np.ndarray) -> np.ndarray:
+    """The float64 values as integers: equal arrays have equal bits (-0.0 is not 0.0)."""
+    return np.ascontiguousarray(values, dtype=np.float64).view(np.int64)
+
+
+@pytest.mark.parametrize("stem", SAMPLE_IDS)
+def test_sample_motion_is_bit_for_bit_what_float_reads(stem: str) -> None:
+    path = BVH / f"{stem}.bvh"
+    motion = parse_bvh(_read_bvh_text(path), str(path)).motion
+    np.testing.assert_array_equal(bits(motion), bits(reference_read(path).motion))
+
+
+def scan(token_text: str) -> tuple[int, int, np.ndarray]:
+    """``scan_numbers`` on one line of ASCII text: (tokens, status, values)."""
+    data = np.frombuffer(token_text.encode("ascii"), dtype=np.uint8)
+    counts = np.zeros(token_text.count("\n") + 1, dtype=np.int64)
+    room = np.empty(data.size // 2 + 1)
+    tokens, status = scan_numbers(data, counts, room)
+    assert counts.sum() == tokens == len(token_text.split())
+    return tokens, status, room[:tokens]
+
+
+def test_the_compiled_scan_takes_exactly_the_numbers_float_takes() -> None:
+    """Every token of up to 5 characters of digits, signs, points and exponents: a number
+    exactly when the plain decimal grammar says so, and then float()'s value to the bit."""
+    number = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+    seen = {CONVERTED: 0, NEEDS_EXACT: 0, NOT_NUMBERS: 0}
+    for size in range(1, 6):
+        for token in map("".join, itertools.product("05+-.eE", repeat=size)):
+            _, status, values = scan(token)
+            seen[status] += 1
+            assert (status != NOT_NUMBERS) == bool(number.fullmatch(token)), token
+            if status == CONVERTED:
+                assert bits(values)[0] == bits(np.array([float(token)]))[0], token
+            elif status == NEEDS_EXACT:  # 5e555 and the like: numpy's exact parser
+                exact = _plain_values(np.frombuffer(token.encode(), dtype=np.uint8), 1)
+                assert exact is not None and bits(exact)[0] == bits(np.array([float(token)]))[0], token
+    assert all(seen.values()), seen  # each way is taken
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.one_of(
+            st.floats(allow_nan=False, allow_infinity=False).map(repr),
+            st.floats(-1e4, 1e4).map(lambda v: f"{v:.4f}"),
+            st.floats(-1e6, 1e6).map(lambda v: f"{v:.6e}"),
+            st.integers(-(10**20), 10**20).map(str),
+            st.from_regex(
+                r"[+-]?([0-9]{1,22}\.?[0-9]{0,22}|\.[0-9]{1,22})([eE][+-]?[0-9]{1,3})?", fullmatch=True
+            ),
+        ),
+        min_size=1,
+        max_size=40,
+    )
+)
+def test_the_compiled_scan_reads_numbers_as_float_does(tokens: list[str]) -> None:
+    text = " ".join(tokens)
+    count, status, values = scan(text)
+    assert status in (CONVERTED, NEEDS_EXACT)
+    if status == NEEDS_EXACT:
+        values = _plain_values(np.frombuffer(text.encode(), dtype=np.uint8), count)
+    np.testing.assert_array_equal(bits(values), bits(np.array([float(t) for t in tokens])))
+
+
+def read_motion(lines: list[str], frames: int, columns: int, **options: object) -> object:
+    """``_motion_rows`` of ``lines``: (values bits, row lines), or the message it raised."""
+    try:
+        values, rows = _motion_rows("m.bvh", lines, 0, frames, columns, **options)
+    except BvhFormatError as error:
+        return str(error)
+    return bits(values).tolist(), rows.tolist()
+
+
+_TOKENS = st.one_of(
+    st.floats(-1e5, 1e5).map(lambda v: f"{v:.4f}"),
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.sampled_from(["0", "-0", "+.5", "5.", "1e999", "-1e-999", "nan", "inf", "1e", "1.2.3", "--1", "."]),
+    st.sampled_from(["x", "1_0", "\u0661\u0662", "\u0665.\u0660", "1,5", "\x00", "+-"]),
+    st.text(alphabet="0123456789+-.eE", min_size=1, max_size=5),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
+def test_bulk_and_row_by_row_motion_readers_agree(data: st.DataObject) -> None:
+    """The compiled reader gives the row reader's values to the bit and its errors word for
+    word, whatever the chunk size: ASCII and not, wrong sizes, too few or many rows, bad values."""
+    columns = data.draw(st.integers(1, 4))
+    spaces = st.sampled_from([" ", "  ", "\t", " \t ", "\x0b", "\x0c", "\x1c", "\x1f", "\xa0", "\u3000"])
+    lines = []
+    for _ in range(data.draw(st.integers(0, 8))):
+        kind = data.draw(st.sampled_from(["row"] * 6 + ["blank", "short", "long"]))
+        if kind == "blank":
+            lines.append(data.draw(st.sampled_from(["", " ", "\t\t"])))
+            continue
+        size = columns + {"row": 0, "short": -1, "long": 1}[kind]
+        tokens = [
+            data.draw(_TOKENS if data.draw(st.integers(0, 9)) == 0 else _TOKENS.branches[0])
+            for _ in range(size)
+        ]
+        line = data.draw(st.sampled_from(["", " ", "\t"]))  # before the values
+        for index, token in enumerate(tokens):
+            line += (data.draw(spaces) if index else "") + token
+        lines.append(line + data.draw(st.sampled_from(["", " ", "\x0c"])))
+    rows = sum(1 for line in lines if line.split())
+    frames = max(1, rows + data.draw(st.sampled_from([0, 0, 0, -1, 1])))
+    expected = read_motion(lines, frames, columns, bulk=False)
+    for chunk in (1, data.draw(st.integers(2, 60)), 1 << 20):
+        assert read_motion(lines, frames, columns, chunk=chunk) == expected, chunk
+
+
+def test_non_ascii_numbers_and_spaces_read_as_float_reads_them() -> None:
+    """Arabic-Indic digits and a no-break space, which float() and str.split() take: such rows
+    are read row by row (the compiled reader takes ASCII only), with the values as before."""
+    text = _chain_bvh(1, ["1 2 3 4 5 6", "\u0661\u0662.\u0665 0\xa00 0 0 0", "7 8 9 10 11 12"])
+    np.testing.assert_array_equal(
+        parse_bvh(text).motion, [[1, 2, 3, 4, 5, 6], [12.5, 0, 0, 0, 0, 0], [7, 8, 9, 10, 11, 12]]
+    )
+
+
+def test_a_long_capture_reads_as_float_reads_it_across_chunks() -> None:
+    """Rows in many number styles over several chunks: the first thousand rows take the fast
+    path, the others (with 17-digit values) the exact parser, one non-ASCII row the row reader."""
+    rng = np.random.default_rng(5)
+    values = rng.normal(0.0, 200.0, (3000, 12))
+    styles = [
+        lambda v: f"{v:.4f}",
+        lambda v: repr(float(v)),  # 17 significant digits: the exact parser
+        lambda v: f"{v:.3e}",
+        lambda v: str(int(v)),
+        lambda v: f"{v:+.8f}".rstrip("0"),
+    ]
+    rows = [
+        " ".join(styles[(r + c) % len(styles) if r >= 1000 else 0](v) for c, v in enumerate(row))
+        for r, row in enumerate(values)
+    ]
+    rows[1700] = rows[1700].replace("0", "\u0660", 1)  # one non-ASCII row: its chunk goes row by row
+    lines = [line for row in rows for line in (row, "")]  # blank lines between the rows
+    expected = np.array([[float(token) for token in row.split()] for row in rows])
+    for chunk in (4096, 1 << 20):
+        motion, row_lines = _motion_rows("long.bvh", lines, 0, len(rows), 12, chunk=chunk)
+        np.testing.assert_array_equal(bits(motion), bits(expected).reshape(-1))
+        assert row_lines.tolist() == list(range(1, 2 * len(rows), 2))

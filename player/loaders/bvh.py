@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from array import array
 from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +31,7 @@ from player.animation.skeleton import Skeleton
 from player.errors import BvhFormatError, InvalidArgumentError
 from player.loaders.hierarchy import MAX_DEPTH
 from player.loaders.model import Model
+from player.loaders.motion_numbers import CONVERTED, NEEDS_EXACT, scan_numbers
 from player.loaders.text_file import MAX_TEXT_BYTES, as_path, decode_text, read_regular_file
 from player.maths import quaternion as quat
 
@@ -53,8 +56,8 @@ _FRAME_TIME = re.compile(r"frame\s+time\s*:\s*(\S*)", re.IGNORECASE)
 #: token by token). Leading spaces in the pattern made a failing line backtrack quadratically:
 #: 200 000 spaces before a bad value took two minutes to refuse.
 _ROW = re.compile(rf"{_NUMBER.pattern}(?:\s+{_NUMBER.pattern})*")
-#: A character no plain ASCII number or space has: without one, float() is the whole check.
-_NOT_PLAIN_NUMBERS = re.compile(r"[^0-9eE+\-.\s]")
+#: Characters of motion text numpy reads at once (a longer line is read whole).
+_CHUNK_CHARS = 1 << 20
 
 
 @dataclass
@@ -183,7 +186,9 @@ def _whole_number(text: str) -> int | None:
 
 def _split_lines(text: str) -> list[str]:
     """Lines as an editor numbers them (LF, CRLF or CR endings)."""
-    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if "\r" in text:  # two copies of the text only for files that need them
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text.split("\n")
 
 
 def _last_line(lines: list[str]) -> int:
@@ -429,65 +434,164 @@ def _parse_motion(path: str, lines: list[str], motion_line: int, columns: int) -
         raise BvhFormatError(
             path, f"line {time_line}", f"Frame Time {time_text[:40]} times {frames} frames overflows"
         )
-    # Numbers go straight into a float64 array (8 bytes each), never a list of strings; the
-    # announced frame count allocates nothing (rows are counted as they come).
-    values = array("d")
-    row_lines: list[int] = []
-    # Rows of ASCII digits, signs, points, exponents and spaces alone are numbers exactly where
-    # float() takes them: one scan of the block then serves every row (checking each row by
-    # ``_ROW`` took 1.1 s of a 10-minute capture's 72 000 rows).
-    plain = _NOT_PLAIN_NUMBERS.search("\n".join(lines[time_line:])) is None
-    for index in range(time_line, len(lines)):
-        row = lines[index].split()
-        if not row:
-            continue
-        if len(row_lines) == frames:
-            raise BvhFormatError(
-                path,
-                f"line {index + 1}",
-                f"unexpected text after the last of the {frames} motion rows (Frames: {frames})",
-            )
-        row_lines.append(index + 1)
-        if len(row) != columns:
-            raise BvhFormatError(
-                path,
-                f"line {index + 1}",
-                f"motion row {len(row_lines)} has {len(row)} values, but the CHANNELS add up to {columns}",
-            )
-        if plain or _ROW.fullmatch(lines[index].strip()) is not None:
-            try:
-                values.extend(map(float, row))
-                continue
-            except ValueError:  # a malformed plain number such as "1e" or "1.2.3": say which
-                pass
-        for token in row:
-            _parse_number(path, index + 1, token, f"motion row {len(row_lines)}")
-        values.extend(map(float, row))
-    if len(row_lines) < frames:
-        raise BvhFormatError(
-            path,
-            f"line {_last_line(lines)}",
-            f"Frames: {frames} announces {frames} motion rows, but the file has {len(row_lines)}",
-        )
-    motion = np.frombuffer(values, dtype=np.float64).reshape(frames, columns).copy()
-    del values
+    values, row_lines = _motion_rows(path, lines, time_line, frames, columns)
+    motion = values.reshape(frames, columns)
     bad = ~np.isfinite(motion)
-    if bad.any():
+    if bad.any():  # a number too large for float64 (1e999) reads as inf
         row_index, column = (int(i) for i in np.argwhere(bad)[0])
-        token = lines[row_lines[row_index] - 1].split()[column]
+        line = int(row_lines[row_index])
+        token = lines[line - 1].split()[column]
         raise BvhFormatError(
             path,
-            f"line {row_lines[row_index]}",
+            f"line {line}",
             f"motion row {row_index + 1}: {token[:40]!r} overflows (not a finite number)",
         )
     return frame_time, motion
+
+
+def _motion_rows(
+    path: str,
+    lines: list[str],
+    first: int,
+    frames: int,
+    columns: int,
+    bulk: bool = True,
+    chunk: int = _CHUNK_CHARS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The motion rows in ``lines[first:]``: all their values (flat, row after row) and each
+    row's line number. There must be ``frames`` rows of ``columns`` values; blank lines are skipped.
+
+    The lines go to ``scan_numbers`` (compiled) about ``chunk`` characters at a time, so no
+    Python code runs per row and the text is never split into a list of strings; numbers it
+    leaves to an exact parser (more than 15 or 16 significant digits) go to numpy's. A chunk
+    it cannot vouch for (text that is not ASCII, a token that is not a plain decimal number)
+    is read row by row (``_rows_one_by_one``, the reference both paths match bit for bit),
+    which says what is wrong and where, or reads what Python's ``float()`` takes beyond ASCII
+    (other Unicode digits and spaces). Rows are counted as they come, so the announced frame
+    count allocates nothing. ``bulk=False`` reads every chunk row by row (the benchmark's
+    baseline and the tests' reference).
+    """
+    count = len(lines) - first
+    lengths = np.fromiter(map(len, islice(lines, first, None)), dtype=np.int64, count=count)
+    ends = np.cumsum(lengths + 1)  # characters up to the end of each line, its newline included
+    del lengths
+    chunks: list[np.ndarray] = []
+    chunk_lines: list[np.ndarray] = []
+    room = np.empty(0)  # where scan_numbers writes a chunk's numbers, reused
+    rows = 0
+    start = 0
+    while start < count:
+        base = int(ends[start - 1]) if start else 0
+        stop = max(start + 1, int(np.searchsorted(ends, base + chunk, side="right")))
+        lo, hi = first + start, first + stop
+        text = "\n".join(lines[lo:hi])
+        values = None
+        if bulk and text.isascii():
+            data = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+            del text
+            counts = np.zeros(hi - lo, dtype=np.int64)
+            if room.size <= data.size // 2:
+                room = np.empty(data.size // 2 + 1)  # a number and a space at least per number
+            tokens, status = scan_numbers(data, counts, room)
+            numbers = lo + 1 + np.flatnonzero(counts)  # the line number of each row
+            sizes = counts[counts > 0]
+            wrong = np.flatnonzero(sizes != columns)
+            bad = min(int(wrong[0]) if len(wrong) else len(sizes), frames - rows)
+            if bad < len(sizes):  # a row of the wrong size, or one too many
+                line = int(numbers[bad])
+                _rows_one_by_one(path, lines, lo, line - 1, rows, frames, columns)  # the rows before
+                if rows + bad == frames:
+                    raise _too_many_rows(path, line, frames)
+                raise _wrong_size(path, line, rows + bad + 1, int(sizes[bad]), columns)
+            if status == CONVERTED:
+                values = room[:tokens].copy()
+            elif status == NEEDS_EXACT:  # long or far-scaled numbers: numpy's exact parser
+                values = _plain_values(data, tokens)
+            del data
+        if values is None:
+            values, numbers = _rows_one_by_one(path, lines, lo, hi, rows, frames, columns)
+        chunks.append(values)
+        chunk_lines.append(numbers)
+        rows += len(numbers)
+        start = stop
+    if rows < frames:
+        raise BvhFormatError(
+            path,
+            f"line {_last_line(lines)}",
+            f"Frames: {frames} announces {frames} motion rows, but the file has {rows}",
+        )
+    return np.concatenate(chunks), np.concatenate(chunk_lines)
+
+
+def _plain_values(data: np.ndarray, expected: int) -> np.ndarray | None:
+    """The ``expected`` numbers of ``data``, ASCII text that ``scan_numbers`` found to be plain
+    decimal numbers and whitespace alone (so every byte up to 32 is a space), by numpy's text
+    parser, which rounds as ``float()`` does; None if it does not read them all."""
+    if expected == 0:
+        return np.empty(0)
+    space = data <= 32
+    # Exactly one ',' between tokens: the parser must then end each number at a ',', so
+    # "1e", "1.2.3" or "1-2" cannot pass as a shorter number (or two) as they might with
+    # spaces, which it treats as optional.
+    follows_token = space.copy()
+    follows_token[0] = False
+    follows_token[1:] &= ~space[:-1]
+    compact = np.where(follows_token, np.uint8(44), data)[~space | follows_token]
+    if compact[-1] == 44:
+        compact = compact[:-1]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # numpy < 2.3 only warns when the text stops matching
+            values = np.fromstring(compact.tobytes(), dtype=np.float64, sep=",")
+    except (ValueError, DeprecationWarning):
+        return None
+    return values if values.size == expected else None
+
+
+def _rows_one_by_one(
+    path: str, lines: list[str], start: int, stop: int, rows: int, frames: int, columns: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The values and row line numbers of ``lines[start:stop]``, read a row at a time by
+    ``float()``, after ``rows`` rows: the reference the bulk reader matches, and the one that
+    says which line and value are wrong."""
+    values = array("d")
+    numbers: list[int] = []
+    for index in range(start, stop):
+        row = lines[index].split()
+        if not row:
+            continue
+        row_number = rows + len(numbers) + 1
+        if row_number > frames:
+            raise _too_many_rows(path, index + 1, frames)
+        numbers.append(index + 1)
+        if len(row) != columns:
+            raise _wrong_size(path, index + 1, row_number, len(row), columns)
+        if _ROW.fullmatch(lines[index].strip()) is None:
+            for token in row:
+                _parse_number(path, index + 1, token, f"motion row {row_number}")
+        values.extend(map(float, row))
+    return np.frombuffer(values, dtype=np.float64), np.array(numbers, dtype=np.int64)
+
+
+def _too_many_rows(path: str, line: int, frames: int) -> BvhFormatError:
+    """The error for a row past the announced frame count."""
+    return BvhFormatError(
+        path, f"line {line}", f"unexpected text after the last of the {frames} motion rows (Frames: {frames})"
+    )
+
+
+def _wrong_size(path: str, line: int, row: int, size: int, columns: int) -> BvhFormatError:
+    """The error for a motion row of ``size`` values where the CHANNELS add up to ``columns``."""
+    return BvhFormatError(
+        path, f"line {line}", f"motion row {row} has {size} values, but the CHANNELS add up to {columns}"
+    )
 
 
 def parse_bvh(text: str, path: str = "<string>") -> BvhFile:
     """Parse BVH text; every malformation raises ``BvhFormatError`` naming ``path`` and the line."""
     if not isinstance(text, str):
         raise InvalidArgumentError(f"BVH text must be a str, got {type(text).__name__}", field="text")
-    if not text.strip():
+    if not text or text.isspace():  # (strip() would copy the whole text)
         raise BvhFormatError(path, "line 1", "the file is empty (expected HIERARCHY)")
     lines = _split_lines(text)
     nodes, motion_line = _HierarchyParser(_Tokens(path, lines)).parse()
