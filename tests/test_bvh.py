@@ -446,6 +446,17 @@ Frame Time: 0.1
     assert skeleton.parents.tolist() == [-1, 0, 0, 0]
 
 
+def test_a_name_after_end_site_is_ignored(tmp_path: Path) -> None:
+    """``End Site LeftToe``, as some writers put it (Blender ignores the name): it was refused
+    ("expected '{' to open the End Site ..., got 'LeftToe'")."""
+    text = SMALL.replace("      End Site\n", "      End Site arm tip\n")
+    text = text.replace("    End Site\n    {", "    End Site x {")  # the brace on the same line
+    assert text.count("End Site arm tip") == 1 and text.count("End Site x {") == 1
+    model, reference = load_bvh(write(tmp_path, text, "named.bvh")), load_bvh(write(tmp_path, SMALL))
+    assert model.skeleton.names == reference.skeleton.names
+    np.testing.assert_array_equal(model.skeleton.translation, reference.skeleton.translation)
+
+
 def test_joint_names_may_hold_spaces_and_colons(tmp_path: Path) -> None:
     text = SMALL.replace("JOINT spine", "JOINT mixamo:Spine 1").replace("ROOT prop", "ROOT prop two")
     names = load_bvh(write(tmp_path, text)).skeleton.names
@@ -669,6 +680,12 @@ BAD_FILES = [
     ("unknown_keyword", edit(8, "\t\tOFFSETS 0 -4 0"), 8, "unknown keyword 'OFFSETS'"),
     ("unknown_top_level", edit(2, "BONE hips"), 2, "unknown keyword 'BONE'"),
     ("end_without_site", edit(10, "\t\tEnd Point"), 10, "expected 'End Site'"),
+    (
+        "end_site_without_brace",
+        edit(11, "\t\t\tOFFSET 0 -4 0").replace("End Site", "End Site tip"),
+        11,
+        "expected '{'",
+    ),
     ("missing_offset", edit(8), 9, "JOINT 'knee' (line 6) has no OFFSET"),
     ("root_missing_offset", edit(4), 5, "ROOT 'hips' (line 2) has no OFFSET"),
     (

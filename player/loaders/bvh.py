@@ -6,7 +6,8 @@ Euler angles (degrees) are composed in the joint's own channel order, intrinsic 
 any other joint, REPLACE the OFFSET as the node's translation (a component without a channel
 keeps the OFFSET's value). A block's OFFSET and a joint's CHANNELS come before its first
 child, in either order; a joint without a CHANNELS line has no channels (it stays at its
-OFFSET). ``End Site`` blocks become leaf nodes called ``<parent>_end``
+OFFSET). ``End Site`` blocks (a name after ``End Site`` on its line is ignored, as Blender
+does) become leaf nodes called ``<parent>_end``
 (``<parent>_end2``, ``_end3`` ... if that name is taken). Key i sits at ``i * Frame Time``;
 translations are piecewise linear, rotations slerped. Keywords and channel names are matched
 case-insensitively; a joint name is the rest of its line (up to a brace), so it may hold spaces.
@@ -288,6 +289,12 @@ class _HierarchyParser:
             site_line, site = self.tokens.next("'Site' after 'End'")
             if site.upper() != "SITE":
                 raise self.error(site_line, f"unknown keyword 'End {site}' (expected 'End Site')")
+            # Some writers name the End Site ("End Site LeftToe"); as Blender does, the name is
+            # ignored (the node is called after its joint).
+            while (
+                (after := self.tokens.peek()) is not None and after[0] == site_line and after[1] not in "{}"
+            ):
+                self.tokens.next("'{'")
             node: BvhJoint | BvhEndSite = BvhEndSite(parent, line)
         else:
             node = BvhJoint(self.joint_name(token, line), parent, line)
