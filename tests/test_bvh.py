@@ -720,7 +720,14 @@ BAD_FILES = [
     ("joint_in_end_site", edit(12, insert="\t\t\tJOINT toe"), 12, "JOINT inside the End Site"),
     ("nested_root", edit(6, "\tROOT knee"), 6, "ROOT inside ROOT 'hips'"),
     ("joint_at_top_level", edit(2, "JOINT hips"), 2, "JOINT outside any ROOT"),
-    ("joint_without_name", edit(6, "\tJOINT"), 7, "JOINT without a joint name"),
+    ("joint_without_name", edit(6, "\tJOINT"), 6, "JOINT without a joint name"),
+    ("joint_name_on_the_next_line", edit(6, "\tJOINT\n\tknee"), 6, "JOINT without a joint name"),
+    (
+        "root_without_name_above_offset",  # had been named 'OFFSET 0 0 0', then wanted '{' at line 4
+        BASE.replace("ROOT hips\n{\n", "ROOT\n"),
+        2,
+        "ROOT without a joint name",
+    ),
     ("joint_without_brace", edit(7, "\tOFFSET 0 0 0"), 7, "expected '{' to open JOINT 'knee'"),
     ("no_hierarchy_keyword", edit(1, "HIERARCH"), 1, "starts with HIERARCHY"),
     ("no_root", "HIERARCHY\nMOTION\nFrames: 1\nFrame Time: 1\n1\n", 2, "no ROOT joint"),

@@ -318,19 +318,17 @@ class _HierarchyParser:
         self.stack.append((len(self.nodes) - 1, brace_line))
 
     def joint_name(self, keyword: str, line: int) -> str:
-        """The name after ROOT/JOINT: its first token and the rest of that line up to a brace."""
+        """The name after ROOT/JOINT: the rest of the keyword's line up to a brace.
+
+        A name on a line of its own is refused: the next line's tokens had been taken for it,
+        so ``JOINT`` above ``OFFSET 0 1 0`` made a joint called 'OFFSET 0 1 0'.
+        """
         tokens = self.tokens
-        item = tokens.peek()
-        if item is None or item[1] in "{}":
-            raise self.error(item[0] if item else line, f"{keyword} without a joint name")
-        name_line, first = tokens.next("a joint name")
-        parts = [first]
-        while (
-            (following := tokens.peek()) is not None
-            and following[0] == name_line
-            and following[1] not in "{}"
-        ):
+        parts = []
+        while (following := tokens.peek()) is not None and following[0] == line and following[1] not in "{}":
             parts.append(tokens.next("a joint name")[1])
+        if not parts:
+            raise self.error(line, f"{keyword} without a joint name (it goes on the {keyword} line)")
         return " ".join(parts)
 
     def offset(self, line: int, node: BvhJoint | BvhEndSite) -> None:
