@@ -57,7 +57,7 @@ _FRAME_TIME = re.compile(r"frame\s+time\s*:\s*(\S*)", re.IGNORECASE)
 #: token by token). Leading spaces in the pattern made a failing line backtrack quadratically:
 #: 200 000 spaces before a bad value took two minutes to refuse.
 _ROW = re.compile(rf"{_NUMBER.pattern}(?:\s+{_NUMBER.pattern})*")
-#: Characters of motion text numpy reads at once (a longer line is read whole).
+#: Characters of motion text scanned at once (a longer line is scanned whole).
 _CHUNK_CHARS = 1 << 20
 
 
