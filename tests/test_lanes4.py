@@ -195,3 +195,22 @@ def test_the_compiled_span_search_has_no_branch_on_its_key_compares() -> None:
     instructions = [line.split()[0] for line in assembly.splitlines() if line.startswith("\t")]
     assert not [name for name in instructions if name.lstrip("v") in ("ucomisd", "comisd")]
     assert [name for name in instructions if name.lstrip("v").startswith("cmp") and name.endswith("sd")]
+
+
+def test_the_sampling_loops_compile_without_reference_counts_where_numba_can(monkeypatch) -> None:
+    """``_nrt=False`` is internal to numba: this numba has it and the loops use it; a numba
+    without it gets no such option (the loops compile counting, slower) rather than a KeyError
+    ("Unrecognized options") on their first call."""
+    import numba.core.cpu
+
+    from player.animation import block_kernels
+
+    assert block_kernels.refcount_free_options() == {"_nrt": False}
+    assert block_kernels.solo_curves.targetoptions["_nrt"] is False
+
+    class WithoutNrt:
+        pass
+
+    monkeypatch.setattr(numba.core.cpu, "CPUTargetOptions", WithoutNrt)
+    assert block_kernels.refcount_free_options() == {}
+    assert numba.njit(cache=False, **block_kernels.refcount_free_options())(lambda x: x + 1)(1) == 2

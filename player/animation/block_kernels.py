@@ -17,12 +17,24 @@ import numpy as np
 from player.animation.extrapolation import BOUNCE, CONSTANT, CYCLE_OFFSET, LINEAR, MAX_CYCLES, too_far_outside
 from player.animation.lanes4 import blend4, horner4, inner_c_order, step_if_at_or_before
 
+
+def refcount_free_options() -> dict[str, bool]:
+    """``{"_nrt": False}`` where this numba has that option, else ``{}``: it is internal to
+    numba, and a release without it should compile these loops counting (slower), not fail."""
+    try:
+        from numba.core.cpu import CPUTargetOptions
+    except ImportError:
+        return {}
+    return {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
+
+
 #: Compiled without numba's reference counting (``_nrt=False``): none of these loops allocates.
 #: With it, every array taken from Python got a meminfo made and freed per call, and every view
 #: made inside the loops an atomic increment and decrement (a quarter of a frame at 1 instance
 #: of 20 channels keyed alone: the 12 translations' ``solo_curves`` took 7.0 µs a call instead
 #: of 2.0). A loop that allocates cannot compile in this mode (``arc_slerp`` keeps it).
-_jit = numba.njit(cache=True, nogil=True, boundscheck=False, _nrt=False)
+NO_REFCOUNTS = refcount_free_options()
+_jit = numba.njit(cache=True, nogil=True, boundscheck=False, **NO_REFCOUNTS)
 
 #: A cursor that holds no span yet: the next sequential locate searches instead of seeking.
 NO_SPAN = -1
@@ -240,7 +252,7 @@ def arc_slerp(spans, u, frames, half_angle, out):  # pragma: no cover - compiled
     arc_slerp_into(spans, u, frames, half_angle, out, work)
 
 
-@numba.njit(cache=True, nogil=True, boundscheck=False, fastmath={"contract"}, _nrt=False)
+@numba.njit(cache=True, nogil=True, boundscheck=False, fastmath={"contract"}, **NO_REFCOUNTS)
 def arc_slerp_into(spans, u, frames, half_angle, out, work):  # pragma: no cover - compiled by numba
     """Slerp ``q0·cos(uθ) + q⊥·sin(uθ)`` of every instance's m arcs into ``out`` (N, 4m).
 
