@@ -1,9 +1,16 @@
 #version 330
-// Mesh surface: base colour x vertex colour x tint (x base-colour texture), lit, written as sRGB.
+// Mesh surface: base colour x vertex colour x tint (x base-colour texture), lit, plus the
+// material's emitted light (x emissive texture), which no light changes; written as sRGB.
 in vec3 v_world;
 in vec3 v_normal;
 in vec4 v_color;
 in vec2 v_uv;
+#ifdef EMISSIVE_UV                // its own UVs (a program variant: Renderer.program_for)
+in vec2 v_emissive_uv;
+#define EMISSIVE_UVS v_emissive_uv
+#else                            // the base colour texture's: no varying of its own to interpolate
+#define EMISSIVE_UVS v_uv
+#endif
 flat in float v_facing;          // -1 where the instance's model matrix mirrors
 
 uniform vec4 u_base_color;       // linear RGBA
@@ -15,6 +22,10 @@ uniform float u_alpha_cutoff;
 uniform int u_cull;              // 0 none, 1 back faces, 2 front faces: where instances differ
                                  // in winding (mirrored or not), culled here, not in GL
 uniform bool u_flat_shading;     // flat normals on a mesh that deforms: each pixel's own face normal
+uniform vec3 u_emissive;         // linear RGB emitted (glTF emissiveFactor x emissiveStrength)
+uniform bool u_has_emissive_texture;
+uniform sampler2D u_emissive_texture;  // sRGB-encoded RGBA8
+uniform ivec2 u_emissive_wrap;   // as u_wrap, for the emissive texture
 
 out vec4 f_color;
 
@@ -31,21 +42,26 @@ float wrap(float coordinate, int mode) {
     return coordinate;
 }
 
-vec2 wrap_uv(vec2 uv) {
-    return vec2(wrap(uv.x, u_wrap.x), wrap(uv.y, u_wrap.y));
+vec2 wrap_uv(vec2 uv, ivec2 modes) {
+    return vec2(wrap(uv.x, modes.x), wrap(uv.y, modes.y));
 }
 
 void main() {
     vec2 uv_dx = dFdx(v_uv);  // before any discard: derivatives need the whole pixel quad
     vec2 uv_dy = dFdy(v_uv);
     vec3 face = cross(dFdx(v_world), dFdy(v_world));  // (GLSL leaves them undefined after one)
+    vec3 emission = u_emissive;  // glTF: emissive texture x factor, added after lighting
+    if (u_has_emissive_texture) {  // a uniform branch, before any discard: derivatives hold
+        vec2 uv = EMISSIVE_UVS;
+        emission *= textureGrad(u_emissive_texture, wrap_uv(uv, u_emissive_wrap), dFdx(uv), dFdy(uv)).rgb;
+    }
     bool front = gl_FrontFacing == (v_facing > 0.0);  // the geometric front, mirrored or not
     if ((u_cull == 1 && !front) || (u_cull == 2 && front)) {
         discard;
     }
     vec4 albedo = u_base_color * v_color;
     if (u_has_texture) {
-        albedo *= textureGrad(u_texture, wrap_uv(v_uv), uv_dx, uv_dy);  // sRGB: GL decodes to linear
+        albedo *= textureGrad(u_texture, wrap_uv(v_uv, u_wrap), uv_dx, uv_dy);  // sRGB: GL decodes to linear
     }
     if (u_alpha_mode == 1 && albedo.a < u_alpha_cutoff) {
         discard;
@@ -59,5 +75,6 @@ void main() {
             normal = face;
         }
     }
-    f_color = vec4(linear_to_srgb(shade(albedo.rgb, normal, v_world, 48.0, 0.25)), alpha);
+    // Without emission u_emissive is 0 and the sum is the lit colour exactly.
+    f_color = vec4(linear_to_srgb(shade(albedo.rgb, normal, v_world, 48.0, 0.25) + emission), alpha);
 }

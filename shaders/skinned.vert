@@ -24,6 +24,10 @@ out vec3 v_world;
 out vec3 v_normal;
 out vec4 v_color;
 out vec2 v_uv;
+#ifdef EMISSIVE_UV  // the emissive texture's own UVs (MeshData.emissive_uvs; else it reads in_uv)
+in vec2 in_emissive_uv;
+out vec2 v_emissive_uv;
+#endif
 flat out float v_facing;  // 1, or -1 where the model matrix mirrors (its front faces turn clockwise)
 
 #include "morph.glsl"
@@ -61,6 +65,9 @@ void main() {
     v_normal = world_normal(mat3(model), normal);
     v_color = in_color * in_tint;
     v_uv = in_uv;
+#ifdef EMISSIVE_UV
+    v_emissive_uv = in_emissive_uv;
+#endif
     v_facing = determinant(mat3(model)) < 0.0 ? -1.0 : 1.0;
     gl_Position = u_view_projection * world;
 }

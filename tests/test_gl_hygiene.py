@@ -98,6 +98,25 @@ def morph_stage() -> Stage:
     return stage
 
 
+def emissive_stage() -> Stage:
+    """Two quads with emissive textures: one reading the base colour UVs, one UVs of its own
+    (its emissive UV buffer and the EMISSIVE_UV program variant)."""
+    texture = np.full((2, 2, 4), 200, dtype=np.uint8)
+    shared = MeshData(
+        "glow", morph_quad().positions, morph_quad().normals, morph_quad().indices,
+        uvs=np.zeros((4, 2), dtype=np.float32), texture=texture, emissive=(1.0, 0.5, 0.0),
+        emissive_texture=texture,
+    )  # fmt: skip
+    own = MeshData(
+        "own", shared.positions, shared.normals, shared.indices, uvs=shared.uvs, texture=texture,
+        emissive=(0.0, 0.5, 1.0), emissive_texture=texture, emissive_uvs=np.ones((4, 2), dtype=np.float32),
+    )  # fmt: skip
+    model = Model("glow.glb", Skeleton(("a", "b"), [-1, -1]), {}, [shared, own], {0: [0], 1: [1]})
+    stage = Stage()
+    stage.add_character(model, [], positions=np.eye(3)[:2])
+    return stage
+
+
 def robot_stage(count: int = 3) -> Stage:
     return crowd_stage(None, [str(asset_path("clips/robot_walk.clip.json"))], count, seed=1)
 
@@ -111,10 +130,12 @@ def draw(renderer: Renderer, stage: Stage, t: float = 0.3) -> None:
 # The renderer and its meshes -------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("stage_of", [robot_stage, lambda: crowd_stage(CESIUM, [], 2), morph_stage])
+@pytest.mark.parametrize(
+    "stage_of", [robot_stage, lambda: crowd_stage(CESIUM, [], 2), morph_stage, emissive_stage]
+)
 def test_renderer_release_frees_every_object_it_made(ctx, made: Made, stage_of) -> None:
     before = gl_object_counts(ctx)
-    stage = stage_of()  # plain meshes with a ground; skinned and textured; morph targets
+    stage = stage_of()  # plain meshes with a ground; skinned and textured; morph targets; emissive
     renderer = Renderer(ctx, SIZE, 4)
     for t in (0.0, 0.4):
         draw(renderer, stage, t)

@@ -1,4 +1,4 @@
-"""glTF material fields (alpha, sidedness, sampler) and morph targets, on synthetic files and samples."""
+"""glTF material fields (alpha, sidedness, sampler, emission) and morph targets: synthetic files, samples."""
 
 from __future__ import annotations
 
@@ -533,3 +533,359 @@ def test_khr_texture_transform_is_drawn(tmp_path: Path) -> None:
     assert min(red, green, blue) > 300, counts  # untransformed: the three texels
     red, green, blue = counts[False]
     assert green == 0 and red < 0.02 * blue and blue > 2000, counts  # a few red pixels on the edge
+
+
+# -- emission: emissiveFactor, emissiveTexture, KHR_materials_emissive_strength ------------------
+QUAD = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float32)
+QUAD_UVS = [[0, 1], [1, 1], [1, 0], [0, 0]]  # glTF's UV origin is the top left
+#: Four texels (NEAREST): top left, top right, bottom left, bottom right of the picture.
+TEXELS = [(255, 0, 0, 255), (0, 255, 0, 255), (0, 0, 255, 255), (200, 100, 50, 255)]
+
+
+def png_image(doc: Doc, picture: Image.Image) -> int:
+    """``picture`` as a PNG image of ``doc`` (in its buffer); its index."""
+    png = io.BytesIO()
+    picture.save(png, "PNG")
+    images = doc.json.setdefault("images", [])
+    images.append({"bufferView": doc.view(png.getvalue()), "mimeType": "image/png"})
+    return len(images) - 1
+
+
+def checker(texels: list[tuple[int, int, int, int]] = TEXELS) -> Image.Image:
+    """A 2 × 2 RGBA picture of ``texels`` (rows top first)."""
+    picture = Image.new("RGBA", (2, 2))
+    picture.putdata(texels)
+    return picture
+
+
+def emissive_quad(
+    material: dict[str, Any],
+    emissive_picture: Image.Image | None = None,
+    uvs: dict[str, Any] | None = None,
+    base_picture: Image.Image | None = None,
+) -> Doc:
+    """A double-sided quad facing +z over [-1, 1]² (its TEXCOORD_0 the picture's corners, plus
+    any ``uvs`` sets given: name → (4, 2) values) with ``material``; ``emissive_picture`` (NEAREST)
+    becomes texture 0, which the material's ``emissiveTexture`` may name, ``base_picture`` the
+    base colour texture (texture 1)."""
+    doc = Doc()
+    doc.json["samplers"] = [{"magFilter": NEAREST, "minFilter": NEAREST}]
+    doc.json["textures"] = []
+    for picture in (emissive_picture, base_picture):
+        if picture is not None:
+            doc.json["textures"].append({"source": png_image(doc, picture), "sampler": 0})
+    attributes = {"POSITION": doc.accessor(QUAD), "TEXCOORD_0": doc.accessor(QUAD_UVS, kind="VEC2")}
+    for name, values in (uvs or {}).items():
+        attributes[name] = doc.accessor(values, kind="VEC2")
+    indices = doc.accessor(np.array([0, 1, 2, 0, 2, 3]), component=UINT, kind="SCALAR")
+    doc.json["materials"] = [{"doubleSided": True, **material}]
+    doc.mesh({"attributes": attributes, "indices": indices, "material": 0})
+    doc.json["nodes"] = [{"mesh": 0}]
+    return doc
+
+
+def drawn(model: Any, lights: tuple = (), gpu_animation: bool = False, time: float = 0.0) -> np.ndarray:
+    """``model`` rendered for real (EGL, no MSAA) on black without a ground, under ``lights``
+    (none: only emitted light shows), seen from +z: (120, 120, 3) uint8 sRGB."""
+    from player.apps.render import render_images
+    from player.rendering.stage import Environment, Stage
+
+    stage = Stage(environment=Environment(background=(0, 0, 0), lights=lights, ground_pattern=None))
+    stage.add_character(model, list(model.clips.values())[:1], positions=np.zeros((1, 3)))
+    return next(render_images(stage, np.array([time]), (120, 120), 0, gpu_animation=gpu_animation))
+
+
+def quad_pixels(image: np.ndarray) -> dict[str, np.ndarray]:
+    """The quad's four quarters at their centres (the camera frames it about the middle)."""
+    size = image.shape[0]
+    near, far = size * 3 // 8, size * 5 // 8
+    return {
+        "top left": image[near, near],
+        "top right": image[near, far],
+        "bottom left": image[far, near],
+        "bottom right": image[far, far],
+    }
+
+
+def encoded(light: tuple[float, float, float]) -> np.ndarray:
+    """Linear RGB as the renderer writes it: sRGB-encoded bytes."""
+    from player.maths.colour import linear_to_srgb
+
+    return np.round(linear_to_srgb(np.clip(np.array(light), 0.0, 1.0)) * 255.0)
+
+
+BLACK = {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}}
+
+
+def test_emission_defaults_to_none(tmp_path: Path) -> None:
+    """No material, and a material without emissive fields, emit nothing (glTF's default
+    emissiveFactor is black)."""
+    doc = emissive_quad({})
+    bare = Doc()
+    bare.mesh(bare.primitive())
+    for mesh in (load(tmp_path, doc).meshes[0], load(tmp_path, bare).meshes[0]):
+        assert mesh.emissive == (0.0, 0.0, 0.0)
+        assert mesh.emissive_texture is None and mesh.emissive_uvs is None
+
+
+def test_emissive_factor_and_strength_are_read_and_the_extension_may_be_required(tmp_path: Path) -> None:
+    """``emissiveStrength`` multiplies ``emissiveFactor`` (they had been ignored); a file that lists
+    KHR_materials_emissive_strength in extensionsRequired loads (it had been refused)."""
+    doc = emissive_quad(
+        {
+            "emissiveFactor": [0.5, 0.25, 1],
+            "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4}},
+        }
+    )
+    doc.json["extensionsUsed"] = doc.json["extensionsRequired"] = ["KHR_materials_emissive_strength"]
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.emissive == (2.0, 1.0, 4.0)
+    assert mesh.emissive_texture is None
+    doc.json["materials"][0]["extensions"]["KHR_materials_emissive_strength"] = {}  # strength 1
+    assert load(tmp_path, doc).meshes[0].emissive == (0.5, 0.25, 1.0)
+
+
+def test_emissive_texture_reads_its_own_set_transform_and_sampler(tmp_path: Path) -> None:
+    """The emissive texture is decoded like the base colour one, with its texture's sampler; it
+    reads the ``uvs`` where it has the base colour texture's set and transform, else its own
+    ``emissive_uvs`` (its ``texCoord``, KHR_texture_transform's set and map)."""
+    second = [[0.5, 0.5], [0.75, 0.5], [0.75, 0.75], [0.5, 0.75]]
+    material = {"emissiveFactor": [1, 1, 1], "emissiveTexture": {"index": 0}}
+    doc = emissive_quad(material, checker(), {"TEXCOORD_1": second}, base_picture=checker())
+    doc.json["samplers"].append({"wrapS": CLAMP, "wrapT": MIRROR, "magFilter": LINEAR})
+    doc.json["textures"][0]["sampler"] = 1
+    doc.json["materials"][0]["pbrMetallicRoughness"] = {"baseColorTexture": {"index": 1}}
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.emissive_texture.shape == (2, 2, 4) and mesh.emissive_uvs is None  # shares the uvs
+    assert mesh.emissive_texture[0, 1].tolist() == [0, 255, 0, 255]
+    assert mesh.emissive_wrap == (CLAMP, MIRROR) and mesh.emissive_filter == (LINEAR, None)
+    assert mesh.texture_wrap == (REPEAT, REPEAT) and mesh.texture_filter == (NEAREST, NEAREST)
+    info = doc.json["materials"][0]["emissiveTexture"]
+    info["texCoord"] = 1
+    corners = [0, 1, 2, 0, 2, 3]  # without normals every triangle has its own corners: so do they
+    mesh = load(tmp_path, doc).meshes[0]
+    np.testing.assert_array_equal(mesh.emissive_uvs, np.array(second)[corners])
+    np.testing.assert_array_equal(mesh.uvs, np.array(QUAD_UVS)[corners])
+    info["extensions"] = {"KHR_texture_transform": {"texCoord": 0, "offset": [0.5, 0], "scale": [2, 2]}}
+    mesh = load(tmp_path, doc).meshes[0]  # the extension's set replaces texCoord
+    np.testing.assert_allclose(mesh.emissive_uvs, np.array(QUAD_UVS)[corners] * 2 + [0.5, 0])
+    np.testing.assert_array_equal(mesh.uvs, np.array(QUAD_UVS)[corners])
+
+
+@pytest.mark.parametrize(
+    ("material", "where", "says"),
+    [
+        ({"emissiveFactor": [1.5, 0, 0]}, "materials[0].emissiveFactor[0]", "between 0 and 1, got 1.5"),
+        ({"emissiveFactor": [0, -0.25, 0]}, "materials[0].emissiveFactor[1]", "between 0 and 1"),
+        ({"emissiveFactor": [1, 1]}, "materials[0].emissiveFactor", "expected 3 numbers, got 2"),
+        ({"emissiveFactor": [0, "1", 0]}, "materials[0].emissiveFactor[1]", "expected a finite number"),
+        ({"emissiveFactor": [0, 0, 1e400]}, "materials[0].emissiveFactor[2]", "expected a finite number"),
+        ({"emissiveFactor": 1}, "materials[0].emissiveFactor", "expected a list"),
+        (
+            {"extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": -1}}},
+            "materials[0].extensions.KHR_materials_emissive_strength.emissiveStrength",
+            "must be a number >= 0",
+        ),
+        (
+            {"extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 1e39}}},
+            "KHR_materials_emissive_strength.emissiveStrength",
+            "float32 holds",
+        ),
+        (
+            {"extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 1e400}}},
+            "KHR_materials_emissive_strength.emissiveStrength",
+            "expected a finite number",
+        ),
+        (
+            {"extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": "2"}}},
+            "KHR_materials_emissive_strength.emissiveStrength",
+            "expected a finite number",
+        ),
+        (
+            {"extensions": {"KHR_materials_emissive_strength": 2}},
+            "materials[0].extensions.KHR_materials_emissive_strength",
+            "expected an object",
+        ),
+        ({"emissiveTexture": {"index": 7}}, "materials[0].emissiveTexture.index", "out of range"),
+        ({"emissiveTexture": {}}, "materials[0].emissiveTexture.index", "missing required field"),
+        (
+            {"emissiveTexture": {"index": 0, "texCoord": -1}},
+            "materials[0].emissiveTexture.texCoord",
+            "at least 0",
+        ),
+        (
+            {"emissiveTexture": {"index": 0, "texCoord": 0.5}},
+            "emissiveTexture.texCoord",
+            "expected an integer",
+        ),
+        (
+            {"emissiveTexture": {"index": 0, "texCoord": 2}},
+            "meshes[0].primitives[0].attributes",
+            "has no TEXCOORD_2, which its material's emissiveTexture reads (texCoord 2)",
+        ),
+        (
+            {"emissiveTexture": {"index": 0, "extensions": {"KHR_texture_transform": {"scale": [1]}}}},
+            "materials[0].emissiveTexture.extensions.KHR_texture_transform.scale",
+            "expected 2 numbers",
+        ),
+        (
+            {
+                "emissiveTexture": {
+                    "index": 0,
+                    "extensions": {"KHR_texture_transform": {"scale": [1e300, 1e300], "offset": [1e300, 0]}},
+                }
+            },
+            "materials[0].emissiveTexture.extensions.KHR_texture_transform",
+            "beyond float32",
+        ),
+        ({"emissiveTexture": "0"}, "materials[0].emissiveTexture", "expected an object"),
+    ],
+    ids=lambda value: value if isinstance(value, str) and value.startswith(("materials", "meshes")) else None,
+)
+def test_bad_emission_is_refused_naming_the_file_and_field(
+    tmp_path: Path, material: dict[str, Any], where: str, says: str
+) -> None:
+    """Each bad emissive value raises GltfFormatError naming the file, the JSON field and why,
+    as the base colour fields do."""
+    doc = emissive_quad(material, checker())
+    path = doc.write(tmp_path / "m.gltf")
+    path.write_text(path.read_text().replace("Infinity", "1e400"))  # json.dumps wrote 1e400 so
+    with pytest.raises(GltfFormatError) as caught:
+        load_gltf(path)
+    message = str(caught.value)
+    assert message.startswith(f"{path}: ") and where in message and says in message, message
+
+
+def test_a_nan_emissive_strength_is_refused(tmp_path: Path) -> None:
+    """JSON has no NaN: the literal (which Python's json would take) is refused by the strict
+    JSON reader, naming the file, before any field is read (so not the field)."""
+    doc = emissive_quad({"extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 7}}})
+    path = doc.write(tmp_path / "m.gltf")
+    path.write_text(path.read_text().replace('"emissiveStrength": 7', '"emissiveStrength": NaN'))
+    with pytest.raises(GltfFormatError, match=r"m\.gltf: invalid JSON: NaN is not a valid JSON number"):
+        load_gltf(path)
+
+
+def test_emission_is_drawn_unlit_in_srgb(tmp_path: Path) -> None:
+    """Rendered for real: a black quad with no light at all shows its emissive factor × strength,
+    sRGB-encoded as the pipeline writes (it had drawn black: the fields were ignored)."""
+    factor = (1.0, 0.5, 0.25)
+    image = drawn(load(tmp_path, emissive_quad({**BLACK, "emissiveFactor": list(factor)})))
+    for name, pixel in quad_pixels(image).items():
+        assert np.abs(pixel - encoded(factor)).max() <= 1, (name, pixel, encoded(factor))
+    assert image[0, 0].tolist() == [0, 0, 0]  # the background stays black
+    strength = {"extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 0.5}}}
+    image = drawn(load(tmp_path, emissive_quad({**BLACK, "emissiveFactor": list(factor), **strength})))
+    half = tuple(0.5 * c for c in factor)
+    assert np.abs(quad_pixels(image)["top left"] - encoded(half)).max() <= 1
+    strength["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"] = 0
+    image = drawn(load(tmp_path, emissive_quad({**BLACK, "emissiveFactor": list(factor), **strength})))
+    assert not image.any()  # strength 0: nothing emitted, nothing lit
+
+
+def test_emission_is_added_after_lighting(tmp_path: Path) -> None:
+    """Under a light the emitted light adds to the lit colour in linear light; the light does not
+    change it (lit (grey) + emitted (red), then sRGB-encoded; the light alone gives the grey)."""
+    from player.maths.colour import srgb_to_linear
+    from player.rendering.stage import Light
+
+    lights = (
+        Light("directional", np.array([0.5, 0.5, 0.5]), np.array([0.0, 0.0, -1.0])),
+        Light("ambient", np.full(3, 0.1)),
+    )
+    grey = {"pbrMetallicRoughness": {"baseColorFactor": [0.3, 0.3, 0.3, 1]}}
+    lit = quad_pixels(drawn(load(tmp_path, emissive_quad(grey)), lights))["top left"]
+    glowing = quad_pixels(
+        drawn(load(tmp_path, emissive_quad({**grey, "emissiveFactor": [0.4, 0, 0]})), lights)
+    )
+    expected = encoded(tuple(srgb_to_linear(lit / 255.0) + np.array([0.4, 0.0, 0.0])))
+    assert lit[0] == lit[1] == lit[2] and 40 < lit[0] < 200, lit
+    assert np.abs(glowing["top left"] - expected).max() <= 1, (glowing["top left"], expected)
+
+
+def test_emissive_texture_is_drawn_with_its_uvs_and_transform(tmp_path: Path) -> None:
+    """Rendered for real: a black quad's emissive texture shows its texels (sRGB-decoded, times
+    the factor, encoded again: the same bytes); with KHR_texture_transform (the spec's example:
+    the lower left texel, turned) it is blue all over; read through a set of its own beside a
+    base colour texture on TEXCOORD_0 (the EMISSIVE_UV program), the texel that set names."""
+    material = {**BLACK, "emissiveFactor": [1, 1, 1], "emissiveTexture": {"index": 0}}
+    pixels = quad_pixels(drawn(load(tmp_path, emissive_quad(material, checker()))))
+    for (name, pixel), texel in zip(pixels.items(), TEXELS, strict=True):
+        assert np.abs(pixel - texel[:3]).max() <= 1, (name, pixel, texel)
+    material["emissiveFactor"] = [1, 0.5, 1]  # the factor multiplies the texel (in linear light)
+    pixel = quad_pixels(drawn(load(tmp_path, emissive_quad(material, checker()))))["bottom right"]
+    from player.maths.colour import srgb_to_linear
+
+    expected = encoded(tuple(srgb_to_linear(np.array(TEXELS[3][:3]) / 255.0) * [1, 0.5, 1]))
+    assert np.abs(pixel - expected).max() <= 1, (pixel, expected)
+    material["emissiveFactor"] = [1, 1, 1]
+    spec_example = {"offset": [0, 1], "rotation": 1.57079632679, "scale": [0.5, 0.5]}
+    material["emissiveTexture"] = {"index": 0, "extensions": {"KHR_texture_transform": spec_example}}
+    image = drawn(load(tmp_path, emissive_quad(material, checker())))
+    for name, pixel in quad_pixels(image).items():
+        assert pixel.tolist() == [0, 0, 255], (name, pixel)
+    material["emissiveTexture"] = {"index": 0, "texCoord": 1}
+    base = {"baseColorTexture": {"index": 1}, "baseColorFactor": [0, 0, 0, 1]}
+    second = [[0.75, 0.25]] * 4  # the top right texel everywhere
+    doc = emissive_quad(
+        {**material, "pbrMetallicRoughness": base}, checker(), {"TEXCOORD_1": second}, checker()
+    )
+    mesh = load(tmp_path, doc).meshes[0]
+    assert mesh.texture is not None and mesh.emissive_uvs is not None
+    for name, pixel in quad_pixels(drawn(load(tmp_path, doc))).items():
+        assert pixel.tolist() == [0, 255, 0], (name, pixel)
+
+
+def cesium_man(tmp_path: Path, material: dict[str, Any] | None) -> Any:
+    """The CesiumMan sample (skinned, its texture in a data URI) with ``material``'s fields set
+    on its one material (a copy of its JSON in ``tmp_path``; None: the file as it is)."""
+    source = SAMPLES / "gltf" / "CesiumMan" / "glTF-Embedded" / "CesiumMan.gltf"
+    if material is None:
+        return load_gltf(source)
+    document = json.loads(source.read_text())
+    document["materials"][0].update(material)
+    path = tmp_path / "CesiumMan.gltf"
+    path.write_text(json.dumps(document))
+    return load_gltf(path)
+
+
+@pytest.mark.parametrize("gpu_animation", [False, True], ids=["cpu-animation", "gpu-animation"])
+def test_a_skinned_sample_glows_on_both_animation_paths(tmp_path: Path, gpu_animation: bool) -> None:
+    """CesiumMan's material lists an emissiveFactor of black, drawn as the file without it; made
+    green (skinned.vert, mesh.frag), it shows green where the man stands with no light; with its
+    own texture as the emissive one through a transform that reads one texel (the skinned
+    EMISSIVE_UV program), that texel's colour: on the CPU and on the GPU-animated path alike."""
+    stock = cesium_man(tmp_path, None)
+    assert stock.meshes[0].emissive == (0.0, 0.0, 0.0)
+    lights = drawn(cesium_man(tmp_path, None), stock_lights(), gpu_animation, 0.5)
+    document = json.loads((SAMPLES / "gltf" / "CesiumMan" / "glTF-Embedded" / "CesiumMan.gltf").read_text())
+    del document["materials"][0]["emissiveFactor"]
+    (tmp_path / "plain.gltf").write_text(json.dumps(document))
+    plain = drawn(load_gltf(tmp_path / "plain.gltf"), stock_lights(), gpu_animation, 0.5)
+    np.testing.assert_array_equal(lights, plain)
+    assert lights.any()
+    green = drawn(cesium_man(tmp_path, {"emissiveFactor": [0, 1, 0]}), (), gpu_animation, 0.5)
+    drawn_pixels = green.any(axis=2)
+    assert drawn_pixels.sum() > 300, drawn_pixels.sum()
+    assert (green[drawn_pixels][:, [0, 2]] == 0).all() and green[..., 1].max() == 255
+    texel = stock.meshes[0].texture[100, 50, :3].astype(float)
+    height, width = stock.meshes[0].texture.shape[:2]
+    one_texel = {"scale": [0, 0], "offset": [(50 + 0.5) / width, (100 + 0.5) / height]}
+    glowing = cesium_man(
+        tmp_path,
+        {
+            "emissiveFactor": [1, 1, 1],
+            "emissiveTexture": {"index": 0, "extensions": {"KHR_texture_transform": one_texel}},
+        },
+    )
+    assert glowing.meshes[0].emissive_uvs is not None
+    image = drawn(glowing, (), gpu_animation, 0.5)
+    inside = image[image.any(axis=2)]
+    assert len(inside) > 300 and np.abs(inside - texel).max(axis=1).mean() <= 1.5, (texel, inside[:5])
+
+
+def stock_lights() -> tuple:
+    """The default environment's lights."""
+    from player.rendering.stage import Environment
+
+    return Environment().lights

@@ -244,7 +244,7 @@ def test_single_sided_materials_cull_back_faces(ctx) -> None:
     assert centre(True)[0] > 100  # double-sided: the inner side of the far wall shows
 
 
-CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT, LINEAR = 33071, 33648, 10497, 9729
+CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT, NEAREST, LINEAR = 33071, 33648, 10497, 9728, 9729
 
 
 def striped_quad(wrap_s: int, filter_min: int = LINEAR) -> MeshData:
@@ -319,6 +319,82 @@ def test_textures_over_the_gl_size_limit_are_scaled_down(ctx, monkeypatch: pytes
     with pytest.warns(PlayerWarning, match="is 10x3, .* drawn scaled to 5x2"):
         scaled = gpu_mesh.fit_texture(np.zeros((3, 10, 4), dtype=np.uint8), 5, "m")
     assert scaled.shape == (2, 5, 4) and scaled.dtype == np.uint8  # aspect kept, within the limit
+
+
+def glowing_quad(wrap_s: int, uvs: bool = False) -> MeshData:
+    """``striped_quad``'s texture as the emissive texture (NEAREST) of a black quad (wrap ``wrap_s``), read
+    at its UVs, or with ``uvs`` at emissive UVs of its own (the same values: the base colour
+    texture then reads u = 0.5 alone)."""
+    quad = striped_quad(wrap_s)
+    return replace(
+        quad,
+        texture=None,
+        base_color=(0.0, 0.0, 0.0, 1.0),
+        uvs=np.full_like(quad.uvs, 0.5) if uvs else quad.uvs,
+        emissive=(1.0, 1.0, 1.0),
+        emissive_texture=quad.texture,
+        emissive_uvs=quad.uvs if uvs else None,
+        emissive_wrap=(wrap_s, REPEAT),
+        emissive_filter=(NEAREST, NEAREST),
+    )
+
+
+@pytest.mark.parametrize("own_uvs", [False, True], ids=["shared-uvs", "own-uvs"])
+def test_the_emissive_texture_takes_its_own_wrap_modes_unlit(ctx, own_uvs: bool) -> None:
+    """An emissive texture alone on a black quad, with no light at all, shows its texels as the
+    base colour one does under light: clamped, mirrored and repeated each as glTF says (its own
+    sampler, ``emissive_wrap``), read at the shared ``uvs`` or at ``emissive_uvs``."""
+    dark = Environment(background=(0.0, 0.0, 0.0), lights=(), ground_pattern=None)
+
+    def colours(wrap_s: int) -> list[list[int]]:
+        stage = Stage(environment=dark)
+        model = Model("q.glb", Skeleton(("quad",), [-1]), {}, [glowing_quad(wrap_s, own_uvs)], {0: [0]})
+        stage.add_character(model, [], positions=np.zeros((1, 3)))
+        image = draw(ctx, stage, 0.0, samples=0)
+        return {
+            u: image[project(np.array([2.0 * u - 2.0, 0.0, 0.0]))[::-1]].astype(int) for u in (0.5, 1.1, 1.5)
+        }
+
+    red, green = [255, 0, 0], [0, 255, 0]
+    clamped, mirrored, repeated = (colours(mode) for mode in (CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT))
+    assert [clamped[u].tolist() for u in (0.5, 1.1, 1.5)] == [red, green, green], clamped
+    assert [mirrored[u].tolist() for u in (0.5, 1.1, 1.5)] == [red, green, red], mirrored
+    assert [repeated[u].tolist() for u in (0.5, 1.1, 1.5)] == [red, red, red], repeated
+
+
+def test_a_mesh_with_emissive_uvs_needs_the_program_that_reads_them(ctx) -> None:
+    """Emissive UVs of their own feed a varying only the EMISSIVE_UV program variant has (others
+    pay nothing for it): the renderer picks it, and a GpuMesh given another program refuses
+    the mesh, naming the field, instead of drawing the emissive texture at the wrong UVs."""
+    renderer = Renderer(ctx, SIZE, 0)
+    try:
+        with pytest.raises(InvalidArgumentError, match="emissive UVs of its own") as raised:
+            gpu_mesh.GpuMesh(ctx, renderer.mesh_program, glowing_quad(REPEAT, uvs=True))
+        assert raised.value.field == "emissive_uvs"
+        variant = renderer.program_for(False, True)
+        assert variant is renderer.program_for(False, True) and variant is not renderer.mesh_program
+        assert "in_emissive_uv" in variant and "in_emissive_uv" not in renderer.mesh_program
+        gpu_mesh.GpuMesh(ctx, variant, glowing_quad(REPEAT, uvs=True)).release()
+    finally:
+        renderer.release()
+
+
+def test_emissive_textures_over_the_gl_size_limit_are_scaled_down(
+    ctx, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The emissive texture is made as the base colour one is: past the GL's size limit it is
+    scaled down with a warning naming it, not left for GL to refuse."""
+    stage = Stage(environment=Environment(background=(0.0, 0.0, 0.0), lights=(), ground_pattern=None))
+    stage.add_character(
+        Model("q.glb", Skeleton(("quad",), [-1]), {}, [glowing_quad(REPEAT)], {0: [0]}),
+        [],
+        positions=np.zeros((1, 3)),
+    )
+    monkeypatch.setattr(gpu_mesh, "texture_size_limit", lambda _ctx: 2)
+    with pytest.warns(PlayerWarning, match=r"the emissive texture of mesh 'quad' is 4x4, .* scaled to 2x2"):
+        image = draw(ctx, stage, 0.0, samples=0)
+    column, row = project(np.array([-1.5, 0.0, 0.0]))  # u = 0.25: the first texel (two red columns)
+    assert image[row, column].tolist() == [255, 0, 0], image[row, column]
 
 
 def test_a_gl_error_fails_the_frame_instead_of_passing_it_off(ctx) -> None:
@@ -503,6 +579,16 @@ def test_a_flat_mesh_flattened_along_its_normal_stays_lit(ctx, skinned: bool, de
         ("indices", np.array([[0, 1, 2], [0, 2, 4]], dtype=np.uint32), r"indices must be .* 0\.\.3"),
         ("texture", np.full((2, 2, 3), 255, dtype=np.uint8), r"texture must be \(H, W, 4\) uint8"),
         ("texture", np.ones((2, 2, 4), dtype=np.float32), r"texture .* uint8 RGBA, got float32"),
+        (
+            "emissive_texture",
+            np.full((2, 2, 3), 255, dtype=np.uint8),
+            r"emissive_texture must be \(H, W, 4\)",
+        ),
+        ("emissive_uvs", np.zeros((3, 2), dtype=np.float32), r"emissive_uvs must be \(V, 2\) for its 4"),
+        ("emissive", (-0.5, 0.0, 0.0), r"emissive must be 3 numbers >= 0 .* got \(-0\.5, 0\.0, 0\.0\)"),
+        ("emissive", (float("nan"), 0.0, 0.0), r"emissive must be 3 numbers >= 0"),
+        ("emissive", (1.0, 1.0), r"emissive must be 3 numbers"),
+        ("emissive", (1e39, 0.0, 0.0), r"emissive .* that float32 holds"),
     ],
 )
 def test_mesh_data_the_buffers_cannot_take_is_refused(ctx, field: str, value: np.ndarray, says: str) -> None:

@@ -27,12 +27,17 @@ class MeshData:
     ``BLEND``; ``double_sided`` disables back-face culling. ``texture_wrap`` is (wrapS, wrapT) and
     ``texture_filter`` (magFilter, minFilter) as GL enums (33071 CLAMP_TO_EDGE, 33648 MIRRORED_REPEAT,
     10497 REPEAT; 9728 NEAREST, 9729 LINEAR, 9984-9987 mipmap modes), a filter None when the file
-    leaves it to the renderer. Morph targets: ``morph_positions`` and ``morph_normals`` (T, V, 3)
-    float32 displacements added as ``sum_t weight_t * target_t`` (normals None when no target has
-    them; zeros for a target without), ``morph_weights`` (T,) float64 default weights; all None
-    without targets. ``flat_normals``: the loader made ``normals`` flat, one per triangle (the
-    file had none); where such a mesh deforms (morph targets, a skin) the renderer shades each
-    pixel with its triangle's normal as deformed, which stored normals cannot follow.
+    leaves it to the renderer. Emission (glTF ``emissiveFactor`` × ``emissiveStrength``):
+    ``emissive`` is linear RGB (each >= 0) added after lighting, which neither lights, vertex
+    colours nor tints change; ``emissive_texture`` (H, W, 4) uint8, sRGB-encoded RGB, multiplies
+    it, read at ``emissive_uvs`` (V, 2) where those differ from ``uvs`` (None: at ``uvs``), with
+    its own ``emissive_wrap`` and ``emissive_filter``. Morph targets: ``morph_positions`` and
+    ``morph_normals`` (T, V, 3) float32 displacements added as ``sum_t weight_t * target_t``
+    (normals None when no target has them; zeros for a target without), ``morph_weights`` (T,)
+    float64 default weights; all None without targets. ``flat_normals``: the loader made
+    ``normals`` flat, one per triangle (the file had none); where such a mesh deforms (morph
+    targets, a skin) the renderer shades each pixel with its triangle's normal as deformed, which
+    stored normals cannot follow.
     """
 
     name: str
@@ -55,6 +60,11 @@ class MeshData:
     morph_normals: np.ndarray | None = None
     morph_weights: np.ndarray | None = None
     flat_normals: bool = False
+    emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    emissive_texture: np.ndarray | None = None
+    emissive_uvs: np.ndarray | None = None
+    emissive_wrap: tuple[int, int] = (10497, 10497)
+    emissive_filter: tuple[int | None, int | None] = (None, None)
 
     def morph_reach(self, weights: np.ndarray) -> float:
         """The largest coordinate the vertices can reach under morph weights (T,) of up to these

@@ -82,10 +82,15 @@ def built(make: Callable[..., T], *args: object, **kwargs: object) -> T:
         return make(*args, **kwargs)
 
 
-def shader(name: str) -> str:
-    """A shader file's source with ``#include "file"`` lines replaced by that file (one level)."""
+def shader(name: str, defines: tuple[str, ...] = ()) -> str:
+    """A shader file's source with ``#include "file"`` lines replaced by that file (one level)
+    and a ``#define`` of each of ``defines`` after its ``#version`` line (variants of one file)."""
 
     def include(match: re.Match[str]) -> str:
         return shader_source(match.group(1))
 
-    return re.sub(r'^#include "([^"]+)"\s*$', include, shader_source(name), flags=re.MULTILINE)
+    source = re.sub(r'^#include "([^"]+)"\s*$', include, shader_source(name), flags=re.MULTILINE)
+    if not defines:
+        return source
+    version, _, body = source.partition("\n")
+    return version + "\n" + "".join(f"#define {define}\n" for define in defines) + body

@@ -1,6 +1,7 @@
-"""One mesh on the GPU: vertex and index buffers, a texture, and per-instance buffers.
+"""One mesh on the GPU: vertex and index buffers, its textures, and per-instance buffers.
 
-The buffers and the vertex array are created once; each frame only the instance buffers are
+The buffers, the vertex array and the textures (base colour, emissive) are created once, and
+the material's uniform values worked out once; each frame only the instance buffers are
 written (their storage grows, keeping the same buffer objects, when a crowd gets bigger). An
 instance is the top three rows of its affine model matrix (48 bytes; the last row is always
 0, 0, 0, 1) and, in a buffer of its own, its tint: a compute pass writing the rows stores three
@@ -15,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from player.animation.validation import FLOAT32_MAX
 from player.errors import InvalidArgumentError, PlayerWarning
 from player.loaders.model import MeshData
 from player.maths.colour import linear_to_srgb, srgb_to_linear
@@ -35,6 +37,8 @@ INSTANCE_FORMAT = "4f 4f 4f/i"
 INSTANCE_ATTRIBUTES = ("in_row0", "in_row1", "in_row2")
 #: Texels per row of a joint palette texture (a multiple of 4: one matrix never wraps a row).
 PALETTE_WIDTH = 1024
+#: Texture units: base colour, joint palettes, morph targets, morph weights, emissive.
+BASE_COLOR_UNIT, PALETTE_UNIT, MORPH_TARGETS_UNIT, MORPH_WEIGHTS_UNIT, EMISSIVE_UNIT = range(5)
 
 
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
@@ -117,9 +121,10 @@ def _data_texture(ctx: moderngl.Context, texels: np.ndarray, what: str) -> moder
     return texture
 
 
-def fit_texture(image: np.ndarray, limit: int, name: str) -> np.ndarray:
+def fit_texture(image: np.ndarray, limit: int, name: str, what: str = "texture") -> np.ndarray:
     """``image`` (H, W, 4), scaled down (box filter, aspect kept) when a side is over ``limit``:
-    GL refuses larger textures, and the mesh would draw black. Says so with a ``PlayerWarning``."""
+    GL refuses larger textures, and the mesh would draw black. Says so with a ``PlayerWarning``
+    naming the mesh and ``what`` (``texture``, ``emissive texture``)."""
     height, width = image.shape[:2]
     if max(height, width) <= limit:
         return image
@@ -128,7 +133,7 @@ def fit_texture(image: np.ndarray, limit: int, name: str) -> np.ndarray:
     scale = limit / max(height, width)
     size = (max(1, min(limit, round(width * scale))), max(1, min(limit, round(height * scale))))
     warnings.warn(
-        f"the texture of mesh {name!r} is {width}x{height}, more than this GL's {limit}-texel "
+        f"the {what} of mesh {name!r} is {width}x{height}, more than this GL's {limit}-texel "
         f"limit: drawn scaled to {size[0]}x{size[1]}",
         PlayerWarning,
         stacklevel=2,
@@ -144,6 +149,46 @@ def fit_texture(image: np.ndarray, limit: int, name: str) -> np.ndarray:
         del plane
     scaled[..., :3] = linear_to_srgb(scaled[..., :3])
     return np.round(np.clip(scaled, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def image_texture(
+    ctx: moderngl.Context,
+    image: np.ndarray,
+    wrap: tuple[int, int],
+    modes: tuple[int | None, int | None],
+    name: str,
+    what: str,
+) -> moderngl.Texture:
+    """An sRGB RGBA8 texture of ``image`` (H, W, 4) uint8, mipmapped, with glTF's ``wrap``
+    (wrapS, wrapT) and filter ``modes`` (magFilter, minFilter); scaled down first past the GL's
+    size limit (``fit_texture``, its warning naming mesh ``name`` and ``what``)."""
+    image = fit_texture(np.ascontiguousarray(image, dtype=np.uint8), texture_size_limit(ctx), name, what)
+    # sRGB storage: GL decodes each texel to linear before filtering and mipmapping, as glTF
+    # asks (decoded after filtering, a black/white checker seen from afar was 128 instead of
+    # 188, the average of the light).
+    texture = ctx.texture(
+        (image.shape[1], image.shape[0]), 4, image.tobytes(), internal_format=GL_SRGB8_ALPHA8
+    )
+    try:
+        texture.build_mipmaps()
+        # GL repeats or clamps to the edge; mirrored repeat folds the coordinates into [0, 1]
+        # in the shader and clamps here, so no filter reaches across the opposite edge.
+        wrap_s, wrap_t = (int(mode) for mode in wrap)
+        texture.repeat_x, texture.repeat_y = wrap_s == REPEAT, wrap_t == REPEAT
+        texture.filter = texture_filter(ctx, modes)
+    except BaseException:
+        texture.release()
+        raise
+    return texture
+
+
+def own_emissive_uvs(mesh: MeshData) -> bool:
+    """True for meshes whose emissive texture reads UVs of its own (``MeshData.emissive_uvs``),
+    drawn by a program variant with them; other emissive textures read the ``uvs``."""
+    return (
+        getattr(mesh, "emissive_texture", None) is not None
+        and getattr(mesh, "emissive_uvs", None) is not None
+    )
 
 
 def skinned(mesh: MeshData) -> bool:
@@ -173,6 +218,7 @@ def check_mesh(mesh: MeshData) -> None:
     _shaped(mesh, "normals", f"(V, 3) for its {count} vertices", count, (3,))
     _shaped(mesh, "colors", f"(V, 4) RGBA for its {count} vertices", count, (4,))
     _shaped(mesh, "uvs", f"(V, 2) for its {count} vertices", count, (2,))
+    _shaped(mesh, "emissive_uvs", f"(V, 2) for its {count} vertices", count, (2,))
     _shaped(mesh, "indices", "(F, 3) triangles", None, (3,))
     indices = np.asarray(mesh.indices)
     if indices.size and (indices.dtype.kind not in "iu" or indices.min() < 0 or indices.max() >= count):
@@ -181,14 +227,28 @@ def check_mesh(mesh: MeshData) -> None:
             f"got {indices.dtype} from {indices.min()} to {indices.max()}",
             field="indices",
         )
-    texture = mesh.texture
-    if texture is not None and (
-        np.asarray(texture).dtype != np.uint8 or np.ndim(texture) != 3 or np.shape(texture)[2] != 4
+    for name in ("texture", "emissive_texture"):
+        texture = getattr(mesh, name, None)
+        if texture is not None and (
+            np.asarray(texture).dtype != np.uint8 or np.ndim(texture) != 3 or np.shape(texture)[2] != 4
+        ):
+            raise InvalidArgumentError(
+                f"mesh {mesh.name!r}: {name} must be (H, W, 4) uint8 RGBA, got "
+                f"{np.asarray(texture).dtype} of shape {np.shape(texture)}",
+                field=name,
+            )
+    emissive = getattr(mesh, "emissive", (0.0, 0.0, 0.0))
+    try:
+        light = np.asarray(emissive, dtype=np.float64)
+    except (TypeError, ValueError):
+        light = np.full(1, np.nan)
+    if light.shape != (3,) or not (
+        np.isfinite(light).all() and (light >= 0).all() and light.max() <= FLOAT32_MAX
     ):
         raise InvalidArgumentError(
-            f"mesh {mesh.name!r}: texture must be (H, W, 4) uint8 RGBA, got "
-            f"{np.asarray(texture).dtype} of shape {np.shape(texture)}",
-            field="texture",
+            f"mesh {mesh.name!r}: emissive must be 3 numbers >= 0 (linear RGB) that float32 holds, "
+            f"got {emissive!r}",
+            field="emissive",
         )
 
 
@@ -237,8 +297,11 @@ class GpuMesh:
         self.mesh = mesh
         self.program = program
         self.vertices = self.indices = self.instances = self.tints = self.vao = None
-        self.influences = self.palette = self.texture = None
+        self.influences = self.palette = self.texture = self.emissive_texture = None
+        self.emissive_uvs = None
         self.morph_targets = self.morph_weights = None
+        #: The material's (uniform, value) pairs, worked out on the first draw (``bind_material``).
+        self.material: list[tuple[moderngl.Uniform, object]] | None = None
         self.morph_count = 0
         self.skinned = skinned(mesh)
         self.capacity = max(int(capacity), 1)
@@ -268,6 +331,16 @@ class GpuMesh:
             influences["joints"], influences["weights"] = mesh.joints, mesh.weights
             self.influences = ctx.buffer(influences.tobytes())
             content.append((self.influences, "4u4 4f", "in_joints", "in_weights"))
+        if own_emissive_uvs(mesh):  # else the emissive texture reads in_uv
+            if "in_emissive_uv" not in program:
+                raise InvalidArgumentError(
+                    f"mesh {mesh.name!r} has emissive UVs of its own: it needs the EMISSIVE_UV "
+                    "program (Renderer.program_for)",
+                    field="emissive_uvs",
+                )
+            own = np.ascontiguousarray(mesh.emissive_uvs, dtype=np.float32)
+            self.emissive_uvs = ctx.buffer(own.tobytes())
+            content.append((self.emissive_uvs, "2f", "in_emissive_uv"))
         self.vao = ctx.vertex_array(program, content, index_buffer=self.indices, index_element_size=4)
         targets = getattr(mesh, "morph_positions", None)
         if targets is not None and len(targets):
@@ -281,43 +354,60 @@ class GpuMesh:
                 ctx, texels.reshape(-1, 4), f"the morph targets of mesh {mesh.name!r}"
             )
         if mesh.texture is not None:
-            image = fit_texture(
-                np.ascontiguousarray(mesh.texture, dtype=np.uint8), texture_size_limit(ctx), mesh.name
+            self.texture = image_texture(
+                ctx,
+                mesh.texture,
+                getattr(mesh, "texture_wrap", (REPEAT, REPEAT)),
+                getattr(mesh, "texture_filter", (None, None)),
+                mesh.name,
+                "texture",
             )
-            # sRGB storage: GL decodes each texel to linear before filtering and mipmapping, as
-            # glTF asks (decoded after filtering, a black/white checker seen from afar was 128
-            # instead of 188, the average of the light).
-            self.texture = ctx.texture(
-                (image.shape[1], image.shape[0]), 4, image.tobytes(), internal_format=GL_SRGB8_ALPHA8
+        if getattr(mesh, "emissive_texture", None) is not None:
+            self.emissive_texture = image_texture(
+                ctx,
+                mesh.emissive_texture,
+                getattr(mesh, "emissive_wrap", (REPEAT, REPEAT)),
+                getattr(mesh, "emissive_filter", (None, None)),
+                mesh.name,
+                "emissive texture",
             )
-            self.texture.build_mipmaps()
-            # GL repeats or clamps to the edge; mirrored repeat folds the coordinates into
-            # [0, 1] in the shader and clamps here, so no filter reaches across the opposite edge.
-            wrap_s, wrap_t = (int(mode) for mode in getattr(mesh, "texture_wrap", (REPEAT, REPEAT)))
-            self.texture.repeat_x, self.texture.repeat_y = wrap_s == REPEAT, wrap_t == REPEAT
-            self.texture.filter = texture_filter(ctx, getattr(mesh, "texture_filter", (None, None)))
 
-    def _material_uniforms(self) -> None:
-        """Base colour, alpha mode and texture wrap of this mesh's material."""
+    def _material_uniforms(self) -> list[tuple[moderngl.Uniform, object]]:
+        """This mesh's material as (uniform, value) pairs: base colour, alpha mode, texture wrap,
+        emission, shading and morph count, and the texture units it samples."""
         mesh, program = self.mesh, self.program
-        program["u_base_color"].value = tuple(float(c) for c in mesh.base_color)  # linear (glTF)
-        program["u_alpha_mode"].value = ALPHA_MODES.index(getattr(mesh, "alpha_mode", "OPAQUE"))
-        program["u_alpha_cutoff"].value = float(getattr(mesh, "alpha_cutoff", 0.5))
         wrap = getattr(mesh, "texture_wrap", (REPEAT, REPEAT))
-        program["u_wrap"].value = tuple(WRAP_MODES.get(int(mode), 0) for mode in wrap)
         # Flat normals made at rest cannot follow a deforming mesh: the shader takes each
         # pixel's face normal instead (``MeshData.flat_normals``).
         deforms = self.morph_count > 0 or self.skinned
-        program["u_flat_shading"].value = bool(getattr(mesh, "flat_normals", False) and deforms)
-        self._morph_uniforms()
+        values: dict[str, object] = {
+            "u_base_color": tuple(float(c) for c in mesh.base_color),  # linear (glTF)
+            "u_alpha_mode": ALPHA_MODES.index(getattr(mesh, "alpha_mode", "OPAQUE")),
+            "u_alpha_cutoff": float(getattr(mesh, "alpha_cutoff", 0.5)),
+            "u_wrap": tuple(WRAP_MODES.get(int(mode), 0) for mode in wrap),
+            "u_flat_shading": bool(getattr(mesh, "flat_normals", False) and deforms),
+            "u_morph_count": self.morph_count,
+            "u_has_texture": self.texture is not None,
+            "u_emissive": tuple(float(c) for c in getattr(mesh, "emissive", (0.0, 0.0, 0.0))),  # linear
+            "u_has_emissive_texture": self.emissive_texture is not None,
+        }
+        if self.texture is not None:
+            values["u_texture"] = BASE_COLOR_UNIT
+        if self.emissive_texture is not None:
+            values["u_emissive_texture"] = EMISSIVE_UNIT
+            emissive_wrap = getattr(mesh, "emissive_wrap", (REPEAT, REPEAT))
+            values["u_emissive_wrap"] = tuple(WRAP_MODES.get(int(mode), 0) for mode in emissive_wrap)
+        if self.morph_count:
+            values["u_morph_targets"] = MORPH_TARGETS_UNIT
+        return [(program[name], value) for name, value in values.items()]
 
     def _morph_uniforms(self) -> None:
         """How many morph targets this mesh has, and its target texture."""
         program = self.program
         program["u_morph_count"].value = self.morph_count
         if self.morph_count:
-            self.morph_targets.use(2)
-            program["u_morph_targets"].value = 2
+            self.morph_targets.use(MORPH_TARGETS_UNIT)
+            program["u_morph_targets"].value = MORPH_TARGETS_UNIT
 
     def _write_texels(self, name: str, texels: np.ndarray, unit: int) -> None:
         """Write ``texels`` (K, 4) into the data texture attribute ``name`` and bind it to ``unit``.
@@ -352,18 +442,18 @@ class GpuMesh:
             weights = np.broadcast_to(default, (count, self.morph_count))
         texels = np.zeros((count * self.morph_count, 4), dtype=np.float32)
         texels[:, 0] = np.asarray(weights, dtype=np.float32).reshape(-1)
-        self._write_texels("morph_weights", texels, 3)
-        self.program["u_morph_weights"].value = 3
+        self._write_texels("morph_weights", texels, MORPH_WEIGHTS_UNIT)
+        self.program["u_morph_weights"].value = MORPH_WEIGHTS_UNIT
 
     def _upload_palette(self, palette: np.ndarray) -> None:
         """Write every instance's joint matrices (M, J, 4, 4): each is 4 texels (its columns)."""
-        self._write_texels("palette", to_gl(palette).reshape(-1, 4), 1)
+        self._write_texels("palette", to_gl(palette).reshape(-1, 4), PALETTE_UNIT)
         self._palette_uniforms(palette.shape[1])
 
     def _palette_uniforms(self, joint_count: int) -> None:
         """Point the skinned shader at the palette texture (unit 1) of ``joint_count`` joints."""
-        self.palette.use(1)
-        self.program["u_palette"].value = 1
+        self.palette.use(PALETTE_UNIT)
+        self.program["u_palette"].value = PALETTE_UNIT
         self.program["u_joint_count"].value = joint_count
 
     def reserve(self, count: int) -> None:
@@ -422,13 +512,19 @@ class GpuMesh:
         self._render(count, morph_weights)
 
     def bind_material(self) -> None:
-        """Set this mesh's material uniforms and bind its texture: what every draw of it needs
-        first (a renderer drawing it once per instance sets them once, as ``render_bench`` does)."""
-        self._material_uniforms()
-        self.program["u_has_texture"].value = self.texture is not None
+        """Set this mesh's material uniforms and bind its textures: what every draw of it needs
+        first (a renderer drawing it once per instance sets them once, as ``render_bench`` does).
+        The values are worked out on the first call and only written after that."""
+        if self.material is None:
+            self.material = self._material_uniforms()
+        for uniform, value in self.material:
+            uniform.value = value
         if self.texture is not None:
-            self.texture.use(0)
-            self.program["u_texture"].value = 0
+            self.texture.use(BASE_COLOR_UNIT)
+        if self.emissive_texture is not None:
+            self.emissive_texture.use(EMISSIVE_UNIT)
+        if self.morph_count:
+            self.morph_targets.use(MORPH_TARGETS_UNIT)
 
     def _render(self, count: int, morph_weights: np.ndarray | None) -> None:
         """Set the material and morph uniforms and draw ``count`` instances from the buffers."""
@@ -446,6 +542,8 @@ class GpuMesh:
             self.instances,
             self.tints,
             self.texture,
+            self.emissive_texture,
+            self.emissive_uvs,
             self.influences,
             self.palette,
             self.morph_targets,

@@ -19,7 +19,7 @@ from player.maths.transforms import to_gl, unit_vector
 from player.rendering.blending import back_to_front
 from player.rendering.camera import Camera
 from player.rendering.context import built, check_gl, shader
-from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, skinned
+from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, own_emissive_uvs, skinned
 from player.rendering.stage import Environment, MeshBatch, Stage
 from player.rendering.winding import FRONT, VARIES
 
@@ -155,14 +155,13 @@ class Renderer:
         self.framebuffers: list = []
         self.size = (0, 0)
         self.mesh_program = self.skinned_program = self.ground_program = None
+        #: The mesh programs made so far, by (skinned, emissive UVs of their own): the two
+        #: without such UVs at once, the others when a mesh first needs them (``mesh_program``).
+        self.programs: dict[tuple[bool, bool], moderngl.Program] = {}
         self.ground_vertices = self.ground_vao = None
         try:  # a failure part way (a bad size, a shader the driver refuses) frees what was made
-            self.mesh_program = built(
-                ctx.program, vertex_shader=shader("mesh.vert"), fragment_shader=shader("mesh.frag")
-            )
-            self.skinned_program = built(
-                ctx.program, vertex_shader=shader("skinned.vert"), fragment_shader=shader("mesh.frag")
-            )
+            self.mesh_program = self.program_for(False, False)
+            self.skinned_program = self.program_for(True, False)
             self.ground_program = built(
                 ctx.program, vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
             )
@@ -211,6 +210,20 @@ class Renderer:
         return self.size[0] / self.size[1]
 
     # -- meshes ---------------------------------------------------------------------------
+    def program_for(self, skinned: bool, emissive_uvs: bool) -> moderngl.Program:
+        """The mesh program for skinned (``skinned.vert``) or rigid (``mesh.vert``) meshes, with
+        ``emissive_uvs`` a variant (``EMISSIVE_UV``) whose emissive texture reads UVs of its
+        own; made once, on first use. Only meshes that need it pay for the extra varying."""
+        key = (bool(skinned), bool(emissive_uvs))
+        if key not in self.programs:
+            defines = ("EMISSIVE_UV",) if emissive_uvs else ()
+            self.programs[key] = built(
+                self.ctx.program,
+                vertex_shader=shader("skinned.vert" if skinned else "mesh.vert", defines),
+                fragment_shader=shader("mesh.frag", defines),
+            )
+        return self.programs[key]
+
     def gpu_mesh(self, stage: Stage, index: int) -> GpuMesh:
         """The GPU copy of ``stage.meshes[index]``, uploaded on first use (GPU animation writes it)."""
         return self._gpu_mesh(stage, index)
@@ -222,7 +235,7 @@ class Renderer:
             self._stage_meshes = stage.meshes
         if index not in self.meshes:
             mesh = stage.meshes[index]
-            program = self.skinned_program if skinned(mesh) else self.mesh_program
+            program = self.program_for(skinned(mesh), own_emissive_uvs(mesh))
             self.meshes[index] = GpuMesh(self.ctx, program, mesh)
         return self.meshes[index]
 
@@ -290,10 +303,10 @@ class Renderer:
             program["u_color_a"].value, program["u_color_b"].value = a, b
             program["u_background"].value = tuple(srgb_to_linear(environment.background))
             self.ground_vao.render()
-        for program in (self.mesh_program, self.skinned_program):
+        meshes = [(self._gpu_mesh(stage, batch.mesh), batch) for batch in batches]  # (programs first)
+        for program in self.programs.values():
             self._lighting(program, environment, camera)
             program["u_view_projection"].value = view_projection
-        meshes = [(self._gpu_mesh(stage, batch.mesh), batch) for batch in batches]
         blended = [pair for pair in meshes if getattr(pair[0].mesh, "alpha_mode", "OPAQUE") == "BLEND"]
         opaque = [pair for pair in meshes if pair not in blended]
         for mesh, batch in opaque:  # opaque and masked first, then blended ones over them
@@ -346,7 +359,7 @@ class Renderer:
         if shown is None:
             shown = "both" if getattr(mesh.mesh, "double_sided", True) else "front"
         culled = {"both": 0, "front": 1, "back": 2}[shown]  # the shader's: none, back, front faces
-        for program in (self.mesh_program, self.skinned_program):  # the programs meshes draw with
+        for program in self.programs.values():  # the programs meshes draw with
             if "u_cull" in program:
                 program["u_cull"].value = culled if winding == VARIES else 0
         if shown != "both" and winding != VARIES:
@@ -380,7 +393,7 @@ class Renderer:
         """Free every GL object this renderer made (calling it again does nothing)."""
         self.release_meshes()
         self._release_framebuffers()
-        programs = (self.mesh_program, self.skinned_program, self.ground_program)
-        for obj in (self.ground_vao, self.ground_vertices, *programs):
+        for obj in (self.ground_vao, self.ground_vertices, *self.programs.values(), self.ground_program):
             if obj is not None:
                 obj.release()
+        self.programs = {}

@@ -40,7 +40,9 @@ BUFFER_MEDIA_TYPES = ("application/octet-stream", "application/gltf-buffer")
 #: Extra decoded bytes a buffer's data URI may carry past ``byteLength`` (padding), no more.
 DATA_URI_SLACK = 64
 #: ``extensionsRequired`` entries the reader honours; any other required extension is refused.
-SUPPORTED_REQUIRED_EXTENSIONS = frozenset({"KHR_mesh_quantization", "KHR_texture_transform"})
+SUPPORTED_REQUIRED_EXTENSIONS = frozenset(
+    {"KHR_materials_emissive_strength", "KHR_mesh_quantization", "KHR_texture_transform"}
+)
 _SCHEME = re.compile(r"^([A-Za-z][A-Za-z0-9+.\-]*):")
 _VERSION = re.compile(r"^2\.[0-9]+$")
 _MISSING: Any = object()

@@ -1,12 +1,14 @@
-"""glTF materials as the renderer needs them: base colour, texture, alpha, sidedness, sampler.
+"""glTF materials as the renderer needs them: base colour, emission, textures, alpha, sidedness.
 
 Absent fields take the glTF 2.0 defaults (§5.19): alphaMode ``OPAQUE``, alphaCutoff 0.5,
-doubleSided false, base colour factor (1, 1, 1, 1). The sampler is the one of the
-``baseColorTexture``'s texture: wrapS/wrapT default to REPEAT (10497), an undefined
+doubleSided false, base colour factor (1, 1, 1, 1), emissive factor (0, 0, 0). Each texture's
+sampler is its texture's: wrapS/wrapT default to REPEAT (10497), an undefined
 magFilter/minFilter stays None (the renderer picks). Unknown enum values raise, naming the field
 (``samplers[0].wrapS``). Images are decoded once each with Pillow to RGBA uint8, rows top first;
-``Textures(document, decode=False)`` reads only their headers (for summaries). The base colour
-texture's ``KHR_texture_transform`` becomes an affine map of its UVs (``texture_transform``).
+``Textures(document, decode=False)`` reads only their headers (for summaries). A texture's
+``KHR_texture_transform`` becomes an affine map of its UVs (``texture_transform``), for the base
+colour and the emissive texture alike; ``KHR_materials_emissive_strength`` scales the emissive
+factor (``Material.emissive`` is their product, linear RGB).
 """
 
 from __future__ import annotations
@@ -47,7 +49,32 @@ MIN_FILTERS = {
     LINEAR_MIPMAP_LINEAR: "LINEAR_MIPMAP_LINEAR",
 }
 WRAP_MODES = {CLAMP_TO_EDGE: "CLAMP_TO_EDGE", MIRRORED_REPEAT: "MIRRORED_REPEAT", REPEAT: "REPEAT"}
+#: The extension whose ``emissiveStrength`` multiplies ``emissiveFactor``.
+EMISSIVE_STRENGTH = "KHR_materials_emissive_strength"
 T = TypeVar("T")
+
+
+@dataclass(frozen=True, eq=False)
+class TextureInfo:
+    """One textureInfo of a material (its image, UV set, sampler and KHR_texture_transform)."""
+
+    #: The decoded (H, W, 4) uint8 RGBA image; None when the texture names no ``source``.
+    image: np.ndarray | None
+    uv_set: int = 0
+    wrap: tuple[int, int] = (REPEAT, REPEAT)
+    filter: tuple[int | None, int | None] = (None, None)
+    #: Its KHR_texture_transform as a 2 × 3 affine map of the UVs (rows: u', v'), and where it
+    #: was given; None without one (or for the identity).
+    uv_transform: np.ndarray | None = None
+    uv_transform_at: str = ""
+    #: Where the textureInfo is (``materials[0].emissiveTexture``), for errors that name it.
+    location: str = ""
+
+    def reads_like(self, other: TextureInfo | Material) -> bool:
+        """True when this texture reads the same UVs as ``other`` (same set, same transform)."""
+        mine, theirs = self.uv_transform, other.uv_transform
+        same = mine is theirs or (mine is not None and theirs is not None and np.array_equal(mine, theirs))
+        return self.uv_set == other.uv_set and same
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +93,11 @@ class Material:
     #: u', v'), and where it was given; None without one (or for the identity).
     uv_transform: np.ndarray | None = None
     uv_transform_at: str = ""
+    #: Emitted light, linear RGB: ``emissiveFactor`` × ``emissiveStrength`` (each channel >= 0,
+    #: above 1 only through the strength); added after lighting, which does not reach it.
+    emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: The ``emissiveTexture`` (sRGB-encoded RGB, multiplying ``emissive``); None without one.
+    emissive_texture: TextureInfo | None = None
 
 
 class Textures:
@@ -109,25 +141,71 @@ def material(document: GltfDocument, primitive: JsonObject, textures: Textures) 
     pbr = item.object("pbrMetallicRoughness", None)
     factor = (1.0, 1.0, 1.0, 1.0) if pbr is None else pbr.numbers("baseColorFactor", 4, (1.0, 1.0, 1.0, 1.0))
     reference = None if pbr is None else pbr.object("baseColorTexture", None)
+    emissive_reference = item.object("emissiveTexture", None)
     common = dict(
-        base_color=factor, alpha_mode=alpha_mode, alpha_cutoff=alpha_cutoff, double_sided=double_sided
+        base_color=factor,
+        alpha_mode=alpha_mode,
+        alpha_cutoff=alpha_cutoff,
+        double_sided=double_sided,
+        emissive=emission(item),
+        emissive_texture=None if emissive_reference is None else texture_info(emissive_reference, textures),
     )
     if reference is None:
         return Material(**common)
+    base = texture_info(reference, textures)
+    return Material(
+        **common,
+        texture=base.image,
+        uv_set=base.uv_set,
+        texture_wrap=base.wrap,
+        texture_filter=base.filter,
+        uv_transform=base.uv_transform,
+        uv_transform_at=base.uv_transform_at,
+    )
+
+
+def texture_info(reference: JsonObject, textures: Textures) -> TextureInfo:
+    """A material's textureInfo (``baseColorTexture``, ``emissiveTexture``): its texture's image
+    and sampler, the ``texCoord`` set it reads (KHR_texture_transform's when that names one) and
+    the transform; a bad index, set or sampler raises, naming the field."""
+    document = reference.document
     uv_set = reference.integer("texCoord", 0)
     texture = document.item("textures", reference.reference("index", "textures"))
     source = texture.reference("source", "images", None)
     wrap, filters = sampler(document, texture.reference("sampler", "samplers", None))
     transform, transform_set, where = texture_transform(reference)
-    return Material(
-        **common,
-        texture=None if source is None else textures.image(source),
+    return TextureInfo(
+        image=None if source is None else textures.image(source),
         uv_set=uv_set if transform_set is None else transform_set,
-        texture_wrap=wrap,
-        texture_filter=filters,
+        wrap=wrap,
+        filter=filters,
         uv_transform=transform,
         uv_transform_at=where,
+        location=reference.location,
     )
+
+
+def emission(item: JsonObject) -> tuple[float, float, float]:
+    """A material's emitted light, linear RGB: ``emissiveFactor`` (3 numbers in [0, 1], black
+    when absent) times KHR_materials_emissive_strength's ``emissiveStrength`` (a finite number
+    >= 0 that float32 holds, 1 when absent)."""
+    factor = item.numbers("emissiveFactor", 3, (0.0, 0.0, 0.0))
+    for channel, value in enumerate(factor):
+        if not 0.0 <= value <= 1.0:
+            raise item.document.error(
+                f"{item.at('emissiveFactor')}[{channel}]", f"must be between 0 and 1, got {value!r}"
+            )
+    extensions = item.object("extensions", None)
+    strength = 1.0
+    if extensions is not None and extensions.has(EMISSIVE_STRENGTH):
+        extension = extensions.object(EMISSIVE_STRENGTH)
+        strength = finite_number(extension, "emissiveStrength", 1.0)
+        if not 0.0 <= strength <= FLOAT32_MAX:
+            raise item.document.error(
+                extension.at("emissiveStrength"),
+                f"must be a number >= 0 that float32 holds (up to 3.4e38), got {strength!r}",
+            )
+    return (factor[0] * strength, factor[1] * strength, factor[2] * strength)
 
 
 def texture_transform(reference: JsonObject) -> tuple[np.ndarray | None, int | None, str]:
@@ -150,9 +228,10 @@ def texture_transform(reference: JsonObject) -> tuple[np.ndarray | None, int | N
     return (None if np.array_equal(matrix, identity) else matrix), uv_set, item.location
 
 
-def transformed_uvs(document: GltfDocument, look: Material, uvs: np.ndarray) -> np.ndarray:
-    """``uvs`` (V, 2) as ``look``'s texture reads them: through its ``uv_transform`` when it has
-    one; UVs the transform takes beyond float32 raise, naming the extension."""
+def transformed_uvs(document: GltfDocument, look: Material | TextureInfo, uvs: np.ndarray) -> np.ndarray:
+    """``uvs`` (V, 2) as ``look``'s texture (a material's base colour one, or a ``TextureInfo``)
+    reads them: through its ``uv_transform`` when it has one; UVs the transform takes beyond
+    float32 raise, naming the extension."""
     if look.uv_transform is None:
         return uvs
     with np.errstate(over="ignore", invalid="ignore"):

@@ -8,7 +8,9 @@ not an error, since the renderer draws triangles only. Without ``indices`` the v
 taken in order. Missing normals are computed (area-weighted face normals summed per vertex).
 ``COLOR_0`` becomes RGBA in [0, 1] (VEC3 gets alpha 1; float colours are clamped). The
 texture is the material's ``baseColorTexture`` decoded with Pillow to RGBA uint8 (rows top
-first, as glTF's UV origin is the top left); the UVs are the ``TEXCOORD_n`` set it names.
+first, as glTF's UV origin is the top left); the UVs are the ``TEXCOORD_n`` set it names. The
+``emissiveTexture`` is decoded alike; it reads ``emissive_uvs``, its own set and transform,
+only where those differ from the base colour texture's (else the ``uvs``).
 ``JOINTS_0``/``WEIGHTS_0`` are decoded by ``skins.vertex_influences`` (see its rules).
 Material fields (alpha, sidedness, sampler) come from ``materials.material``. Morph ``targets``
 (POSITION, NORMAL; TANGENT ignored) become (T, V, 3) displacement arrays; every primitive of a
@@ -35,7 +37,7 @@ from player.loaders.gltf.accessors import (
     read_accessor,
 )
 from player.loaders.gltf.container import GltfDocument, JsonObject
-from player.loaders.gltf.materials import Textures, material, transformed_uvs
+from player.loaders.gltf.materials import Material, Textures, material, transformed_uvs
 from player.loaders.gltf.skins import vertex_influences
 from player.loaders.model import MeshData
 
@@ -173,15 +175,15 @@ def load_primitive(
         document, attributes, "COLOR_0", ("VEC3", "VEC4"), FLOAT_ONLY + NORMALIZED_UNSIGNED, count
     )
     look = material(document, primitive, textures)
-    uvs = attribute(document, attributes, f"TEXCOORD_{look.uv_set}", ("VEC2",), QUANTIZED, count)
-    if look.texture is not None and uvs is None:  # the glTF validator's MESH_PRIMITIVE_TOO_FEW_TEXCOORDS
+    read = attribute(document, attributes, f"TEXCOORD_{look.uv_set}", ("VEC2",), QUANTIZED, count)
+    if look.texture is not None and read is None:  # the glTF validator's MESH_PRIMITIVE_TOO_FEW_TEXCOORDS
         raise document.error(
             attributes.location,
             f"has no TEXCOORD_{look.uv_set}, which its material's baseColorTexture reads "
             f"(texCoord {look.uv_set})",
         )
-    if uvs is not None:
-        uvs = transformed_uvs(document, look, uvs)
+    uvs = None if read is None else transformed_uvs(document, look, read)
+    emissive_uvs = emissive_coordinates(document, attributes, look, read, count)
     joints, influence = vertex_influences(document, attributes, count)
     morph_positions, morph_normals = morph_targets(document, primitive, count)
     corners = None
@@ -189,11 +191,14 @@ def load_primitive(
         corners = indices.reshape(-1).astype(np.int64)
         normals = np.repeat(face_normals(positions, indices), 3, axis=0)
         positions, colors, uvs = positions[corners], _take(colors, corners), _take(uvs, corners)
+        emissive_uvs = _take(emissive_uvs, corners)
         joints, influence = _take(joints, corners), _take(influence, corners)
         if morph_positions is not None:
             morph_positions = morph_positions[:, corners]
             morph_normals = None if morph_normals is None else morph_normals[:, corners]
         indices = np.arange(len(corners), dtype=np.uint32).reshape(-1, 3)
+    emissive = look.emissive_texture
+    emissive = None if emissive is None or emissive.image is None else emissive
     mesh = MeshData(
         name=name,
         positions=positions.astype(np.float32),
@@ -210,12 +215,38 @@ def load_primitive(
         double_sided=look.double_sided,
         texture_wrap=look.texture_wrap,
         texture_filter=look.texture_filter,
+        emissive=look.emissive,
+        emissive_texture=None if emissive is None else emissive.image,
+        emissive_uvs=None if emissive_uvs is None else emissive_uvs.astype(np.float32),
+        emissive_wrap=(10497, 10497) if emissive is None else emissive.wrap,
+        emissive_filter=(None, None) if emissive is None else emissive.filter,
         morph_positions=morph_positions,
         morph_normals=morph_normals,
         morph_weights=None if morph_positions is None else weights,
         flat_normals=corners is not None,
     )
     return mesh, corners
+
+
+def emissive_coordinates(
+    document: GltfDocument, attributes: JsonObject, look: Material, read: np.ndarray | None, count: int
+) -> np.ndarray | None:
+    """The UVs (V, 2) ``look``'s emissive texture reads, transformed by its KHR_texture_transform;
+    None without one, or where it reads the base colour texture's UVs as they are (the same
+    set and transform: ``uvs`` serves both). ``read`` is the base colour set as the file has it.
+    A set the primitive lacks raises, as for the base colour texture."""
+    info = look.emissive_texture
+    if info is None or info.image is None:
+        return None
+    if info.uv_set != look.uv_set:
+        read = attribute(document, attributes, f"TEXCOORD_{info.uv_set}", ("VEC2",), QUANTIZED, count)
+    if read is None:
+        raise document.error(
+            attributes.location,
+            f"has no TEXCOORD_{info.uv_set}, which its material's emissiveTexture reads "
+            f"(texCoord {info.uv_set})",
+        )
+    return None if info.reads_like(look) else transformed_uvs(document, info, read)
 
 
 def attribute(
