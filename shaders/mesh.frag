@@ -5,7 +5,7 @@ in vec3 v_world;
 in vec3 v_normal;
 in vec4 v_color;
 in vec2 v_uv;
-#ifdef EMISSIVE_UV                // its own UVs (a program variant: Renderer.program_for)
+#ifdef EMISSIVE_UV                // the emissive texture's own UVs (EMISSIVE_TEXTURE's variant)
 in vec2 v_emissive_uv;
 #define EMISSIVE_UVS v_emissive_uv
 #else                            // the base colour texture's: no varying of its own to interpolate
@@ -23,9 +23,12 @@ uniform int u_cull;              // 0 none, 1 back faces, 2 front faces: where i
                                  // in winding (mirrored or not), culled here, not in GL
 uniform bool u_flat_shading;     // flat normals on a mesh that deforms: each pixel's own face normal
 uniform vec3 u_emissive;         // linear RGB emitted (glTF emissiveFactor x emissiveStrength)
-uniform bool u_has_emissive_texture;
+// Program variants (Renderer.program_for), not a uniform: llvmpipe runs both sides of a branch
+// under masks, so every mesh would have paid for sampling a texture that only some have.
+#ifdef EMISSIVE_TEXTURE
 uniform sampler2D u_emissive_texture;  // sRGB-encoded RGBA8
 uniform ivec2 u_emissive_wrap;   // as u_wrap, for the emissive texture
+#endif
 
 out vec4 f_color;
 
@@ -51,10 +54,12 @@ void main() {
     vec2 uv_dy = dFdy(v_uv);
     vec3 face = cross(dFdx(v_world), dFdy(v_world));  // (GLSL leaves them undefined after one)
     vec3 emission = u_emissive;  // glTF: emissive texture x factor, added after lighting
-    if (u_has_emissive_texture) {  // a uniform branch, before any discard: derivatives hold
-        vec2 uv = EMISSIVE_UVS;
-        emission *= textureGrad(u_emissive_texture, wrap_uv(uv, u_emissive_wrap), dFdx(uv), dFdy(uv)).rgb;
-    }
+#ifdef EMISSIVE_TEXTURE  // before any discard, as the derivatives need
+    vec2 emissive_uv = EMISSIVE_UVS;
+    emission *= textureGrad(
+        u_emissive_texture, wrap_uv(emissive_uv, u_emissive_wrap), dFdx(emissive_uv), dFdy(emissive_uv)
+    ).rgb;  // sRGB: GL decodes to linear
+#endif
     bool front = gl_FrontFacing == (v_facing > 0.0);  // the geometric front, mirrored or not
     if ((u_cull == 1 && !front) || (u_cull == 2 && front)) {
         discard;

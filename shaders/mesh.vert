@@ -16,7 +16,7 @@ out vec3 v_world;
 out vec3 v_normal;
 out vec4 v_color;
 out vec2 v_uv;
-#ifdef EMISSIVE_UV  // the emissive texture's own UVs (MeshData.emissive_uvs; else it reads in_uv)
+#ifdef EMISSIVE_UV  // the emissive texture's own UVs (MeshData.emissive_uvs; else it reads v_uv)
 in vec2 in_emissive_uv;
 out vec2 v_emissive_uv;
 #endif

@@ -889,3 +889,27 @@ def stock_lights() -> tuple:
     from player.rendering.stage import Environment
 
     return Environment().lights
+
+
+@pytest.mark.parametrize("gpu_animation", [False, True], ids=["cpu-animation", "gpu-animation"])
+def test_a_skinned_emissive_texture_glows_as_white_ambient_light_shows_it(
+    tmp_path: Path, gpu_animation: bool
+) -> None:
+    """CesiumMan with its own texture as the emissive one (the base colour UVs: the skinned
+    EMISSIVE_TEXTURE program) and a black base colour, with no light, draws as the stock file
+    does in white ambient light alone: texel × 1 either way, in linear light."""
+    from player.rendering.stage import Light
+
+    ambient = drawn(cesium_man(tmp_path, None), (Light("ambient", np.ones(3)),), gpu_animation, 0.5)
+    glowing = cesium_man(
+        tmp_path,
+        {
+            "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "baseColorFactor": [0, 0, 0, 1]},
+            "emissiveFactor": [1, 1, 1],
+            "emissiveTexture": {"index": 0},
+        },
+    )
+    assert glowing.meshes[0].emissive_texture is not None and glowing.meshes[0].emissive_uvs is None
+    image = drawn(glowing, (), gpu_animation, 0.5)
+    assert ambient.any(axis=2).sum() > 300
+    assert np.abs(image.astype(int) - ambient).max() <= 1

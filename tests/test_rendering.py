@@ -362,19 +362,36 @@ def test_the_emissive_texture_takes_its_own_wrap_modes_unlit(ctx, own_uvs: bool)
     assert [repeated[u].tolist() for u in (0.5, 1.1, 1.5)] == [red, red, red], repeated
 
 
-def test_a_mesh_with_emissive_uvs_needs_the_program_that_reads_them(ctx) -> None:
-    """Emissive UVs of their own feed a varying only the EMISSIVE_UV program variant has (others
-    pay nothing for it): the renderer picks it, and a GpuMesh given another program refuses
-    the mesh, naming the field, instead of drawing the emissive texture at the wrong UVs."""
+def test_each_kind_of_emission_has_a_program_of_its_own(ctx) -> None:
+    """An emissive texture is sampled, and UVs of its own interpolated, only by the program
+    variants made for them (llvmpipe would run a texture fetch behind a false uniform branch for
+    every mesh): the renderer picks each mesh's, and a GpuMesh given another refuses the mesh,
+    naming the field, instead of drawing its emission wrong or not at all."""
     renderer = Renderer(ctx, SIZE, 0)
+    meshes = {
+        gpu_mesh.EMISSION_FACTOR: replace(striped_quad(REPEAT), emissive=(1.0, 0.0, 0.0)),
+        gpu_mesh.EMISSION_TEXTURE: glowing_quad(REPEAT),
+        gpu_mesh.EMISSION_OWN_UVS: glowing_quad(REPEAT, uvs=True),
+    }
     try:
-        with pytest.raises(InvalidArgumentError, match="emissive UVs of its own") as raised:
-            gpu_mesh.GpuMesh(ctx, renderer.mesh_program, glowing_quad(REPEAT, uvs=True))
-        assert raised.value.field == "emissive_uvs"
-        variant = renderer.program_for(False, True)
-        assert variant is renderer.program_for(False, True) and variant is not renderer.mesh_program
-        assert "in_emissive_uv" in variant and "in_emissive_uv" not in renderer.mesh_program
-        gpu_mesh.GpuMesh(ctx, variant, glowing_quad(REPEAT, uvs=True)).release()
+        programs = {variant: renderer.program_for(False, variant) for variant in meshes}
+        assert programs[gpu_mesh.EMISSION_FACTOR] is renderer.mesh_program
+        assert len({id(program) for program in programs.values()}) == 3
+        assert (
+            "u_emissive_texture" not in renderer.mesh_program
+            and "in_emissive_uv" not in renderer.mesh_program
+        )
+        assert "in_emissive_uv" not in programs[gpu_mesh.EMISSION_TEXTURE]
+        assert "in_emissive_uv" in programs[gpu_mesh.EMISSION_OWN_UVS]
+        for variant, mesh in meshes.items():
+            assert gpu_mesh.emission(mesh) == variant
+            gpu_mesh.GpuMesh(ctx, programs[variant], mesh).release()
+            for other, program in programs.items():
+                if other != variant:
+                    with pytest.raises(InvalidArgumentError, match="needs the mesh program with") as raised:
+                        gpu_mesh.GpuMesh(ctx, program, mesh)
+                    expected = "emissive_uvs" if variant == gpu_mesh.EMISSION_OWN_UVS else "emissive_texture"
+                    assert raised.value.field == expected
     finally:
         renderer.release()
 

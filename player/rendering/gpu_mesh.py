@@ -182,13 +182,23 @@ def image_texture(
     return texture
 
 
-def own_emissive_uvs(mesh: MeshData) -> bool:
-    """True for meshes whose emissive texture reads UVs of its own (``MeshData.emissive_uvs``),
-    drawn by a program variant with them; other emissive textures read the ``uvs``."""
-    return (
-        getattr(mesh, "emissive_texture", None) is not None
-        and getattr(mesh, "emissive_uvs", None) is not None
-    )
+#: Program variants by how a mesh emits light (``emission``): a factor alone, an emissive
+#: texture at the base colour UVs, one at UVs of its own; the shaders' defines for each.
+EMISSION_FACTOR, EMISSION_TEXTURE, EMISSION_OWN_UVS = range(3)
+EMISSION_DEFINES = {
+    EMISSION_FACTOR: (),
+    EMISSION_TEXTURE: ("EMISSIVE_TEXTURE",),
+    EMISSION_OWN_UVS: ("EMISSIVE_TEXTURE", "EMISSIVE_UV"),
+}
+
+
+def emission(mesh: MeshData) -> int:
+    """Which program variant draws ``mesh``'s emitted light (``EMISSION_*``): only meshes with an
+    emissive texture sample one, and only those whose texture reads UVs of its own
+    (``MeshData.emissive_uvs``) interpolate a second set."""
+    if getattr(mesh, "emissive_texture", None) is None:
+        return EMISSION_FACTOR
+    return EMISSION_TEXTURE if getattr(mesh, "emissive_uvs", None) is None else EMISSION_OWN_UVS
 
 
 def skinned(mesh: MeshData) -> bool:
@@ -331,13 +341,18 @@ class GpuMesh:
             influences["joints"], influences["weights"] = mesh.joints, mesh.weights
             self.influences = ctx.buffer(influences.tobytes())
             content.append((self.influences, "4u4 4f", "in_joints", "in_weights"))
-        if own_emissive_uvs(mesh):  # else the emissive texture reads in_uv
-            if "in_emissive_uv" not in program:
-                raise InvalidArgumentError(
-                    f"mesh {mesh.name!r} has emissive UVs of its own: it needs the EMISSIVE_UV "
-                    "program (Renderer.program_for)",
-                    field="emissive_uvs",
-                )
+        variant = emission(mesh)
+        if "u_emissive" in program and (
+            ("u_emissive_texture" in program) != (variant != EMISSION_FACTOR)
+            or ("in_emissive_uv" in program) != (variant == EMISSION_OWN_UVS)
+        ):  # (a program without u_emissive, e.g. a vertex shader alone, draws no emission)
+            defines = " and ".join(EMISSION_DEFINES[variant]) or "neither EMISSIVE_TEXTURE nor EMISSIVE_UV"
+            raise InvalidArgumentError(
+                f"mesh {mesh.name!r} needs the mesh program with {defines} for its emission "
+                "(Renderer.program_for)",
+                field="emissive_texture" if variant != EMISSION_OWN_UVS else "emissive_uvs",
+            )
+        if variant == EMISSION_OWN_UVS:  # else an emissive texture reads in_uv
             own = np.ascontiguousarray(mesh.emissive_uvs, dtype=np.float32)
             self.emissive_uvs = ctx.buffer(own.tobytes())
             content.append((self.emissive_uvs, "2f", "in_emissive_uv"))
@@ -389,7 +404,6 @@ class GpuMesh:
             "u_morph_count": self.morph_count,
             "u_has_texture": self.texture is not None,
             "u_emissive": tuple(float(c) for c in getattr(mesh, "emissive", (0.0, 0.0, 0.0))),  # linear
-            "u_has_emissive_texture": self.emissive_texture is not None,
         }
         if self.texture is not None:
             values["u_texture"] = BASE_COLOR_UNIT

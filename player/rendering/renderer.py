@@ -1,8 +1,9 @@
 """The one renderer, for windows and headless frames: instanced meshes, a ground, MSAA, sRGB.
 
 It draws a ``Stage``'s batches into its own multisampled framebuffer, resolves it, and either
-reads the pixels back (headless) or copies them to a window. GL objects are created once;
-each frame writes only the instance buffers and a few uniforms.
+reads the pixels back (headless) or copies them to a window. GL objects are created once (a
+mesh program variant for emissive textures when a mesh first needs it: ``program_for``); each
+frame writes only the instance buffers and a few uniforms.
 """
 
 from __future__ import annotations
@@ -19,7 +20,14 @@ from player.maths.transforms import to_gl, unit_vector
 from player.rendering.blending import back_to_front
 from player.rendering.camera import Camera
 from player.rendering.context import built, check_gl, shader
-from player.rendering.gpu_mesh import GpuMesh, PreparedBatch, own_emissive_uvs, skinned
+from player.rendering.gpu_mesh import (
+    EMISSION_DEFINES,
+    EMISSION_FACTOR,
+    GpuMesh,
+    PreparedBatch,
+    emission,
+    skinned,
+)
 from player.rendering.stage import Environment, MeshBatch, Stage
 from player.rendering.winding import FRONT, VARIES
 
@@ -155,13 +163,13 @@ class Renderer:
         self.framebuffers: list = []
         self.size = (0, 0)
         self.mesh_program = self.skinned_program = self.ground_program = None
-        #: The mesh programs made so far, by (skinned, emissive UVs of their own): the two
-        #: without such UVs at once, the others when a mesh first needs them (``mesh_program``).
+        #: The mesh programs made so far, by (skinned, ``gpu_mesh.EMISSION_*``): the two without
+        #: an emissive texture at once, the others when a mesh first needs them (``program_for``).
         self.programs: dict[tuple[bool, bool], moderngl.Program] = {}
         self.ground_vertices = self.ground_vao = None
         try:  # a failure part way (a bad size, a shader the driver refuses) frees what was made
-            self.mesh_program = self.program_for(False, False)
-            self.skinned_program = self.program_for(True, False)
+            self.mesh_program = self.program_for(False)
+            self.skinned_program = self.program_for(True)
             self.ground_program = built(
                 ctx.program, vertex_shader=shader("ground.vert"), fragment_shader=shader("ground.frag")
             )
@@ -210,13 +218,14 @@ class Renderer:
         return self.size[0] / self.size[1]
 
     # -- meshes ---------------------------------------------------------------------------
-    def program_for(self, skinned: bool, emissive_uvs: bool) -> moderngl.Program:
-        """The mesh program for skinned (``skinned.vert``) or rigid (``mesh.vert``) meshes, with
-        ``emissive_uvs`` a variant (``EMISSIVE_UV``) whose emissive texture reads UVs of its
-        own; made once, on first use. Only meshes that need it pay for the extra varying."""
-        key = (bool(skinned), bool(emissive_uvs))
+    def program_for(self, skinned: bool, emission: int = EMISSION_FACTOR) -> moderngl.Program:
+        """The mesh program for skinned (``skinned.vert``) or rigid (``mesh.vert``) meshes whose
+        light ``emission`` is drawn as ``gpu_mesh.EMISSION_*`` says (a factor alone, or an
+        emissive texture at the base colour UVs or at its own: ``EMISSION_DEFINES``); made
+        once, on first use, so meshes without an emissive texture pay nothing for one."""
+        key = (bool(skinned), int(emission))
         if key not in self.programs:
-            defines = ("EMISSIVE_UV",) if emissive_uvs else ()
+            defines = EMISSION_DEFINES[key[1]]
             self.programs[key] = built(
                 self.ctx.program,
                 vertex_shader=shader("skinned.vert" if skinned else "mesh.vert", defines),
@@ -235,7 +244,7 @@ class Renderer:
             self._stage_meshes = stage.meshes
         if index not in self.meshes:
             mesh = stage.meshes[index]
-            program = self.program_for(skinned(mesh), own_emissive_uvs(mesh))
+            program = self.program_for(skinned(mesh), emission(mesh))
             self.meshes[index] = GpuMesh(self.ctx, program, mesh)
         return self.meshes[index]
 
