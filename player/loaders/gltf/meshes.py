@@ -5,7 +5,8 @@ Rules: each primitive is one ``MeshData`` named after its mesh (``mesh{m}`` when
 are used as they are, ``TRIANGLE_STRIP`` and ``TRIANGLE_FAN`` are converted to triangles with
 the spec's winding; ``POINTS`` and ``LINE*`` primitives are skipped (listed in ``skipped``),
 not an error, since the renderer draws triangles only. Without ``indices`` the vertices are
-taken in order. Missing normals are computed (area-weighted face normals summed per vertex).
+taken in order. Missing normals are flat, as the spec requires (each triangle gets its own
+corners and its face normal).
 ``COLOR_0`` becomes RGBA in [0, 1] (VEC3 gets alpha 1; float colours are clamped). The
 texture is the material's ``baseColorTexture`` decoded with Pillow to RGBA uint8 (rows top
 first, as glTF's UV origin is the top left); the UVs are the ``TEXCOORD_n`` set it names. The
