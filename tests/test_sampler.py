@@ -605,3 +605,54 @@ def test_arrays_the_entry_points_cannot_take_go_through_numbas_dispatch_with_the
             _assert_same_pose(odd.sample(t, mode, out=misaligned), plain.sample(t, mode, out=kept))
     for name, cursors in odd.state.cursors.items():
         np.testing.assert_array_equal(cursors, plain.state.cursors[name])
+
+
+@pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
+def test_cursors_of_ndarray_subclasses_reach_the_entry_points_as_plain_arrays(monkeypatch) -> None:
+    """An ``np.matrix`` of cursors passes the cursor checks (an int64 ndarray of the shape), but
+    its reshape to the (N,) a key track's loop takes stays 2-D: through the entry point of a
+    1-D signature numba would fill a 1-D array's struct from a 2-D array. The sampler views
+    such cursors as plain arrays of the same memory."""
+    from player.animation.direct_calls import Direct
+
+    mismatches: list[str] = []
+    call = Direct.__call__
+
+    def checked(self: Direct, *args: object) -> object:
+        if self.signature is not None and self.types_of(args) != self.signature:
+            mismatches.append(self.dispatcher.__name__)
+        return call(self, *args)
+
+    monkeypatch.setattr(Direct, "__call__", checked)
+    rng = np.random.default_rng(45)
+    for clip in (random_clip(rng, tracks=8), _shared_key_clip(rng)):
+        sampler, reference = Sampler(clip, 3), Sampler(clip, 3)
+        sampler.sample(np.zeros(3))
+        reference.sample(np.zeros(3))
+        matrices = {name: np.matrix(cursors) for name, cursors in sampler.state.cursors.items()}
+        sampler.state.cursors.update(matrices)
+        for t in (0.3, 0.7, 1.6):
+            _assert_same_pose(sampler.sample(np.full(3, t)), reference.sample(np.full(3, t)))
+        for name, cursors in matrices.items():
+            np.testing.assert_array_equal(np.asarray(cursors), reference.state.cursors[name])
+    assert mismatches == []
+
+
+@pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
+def test_poses_of_ndarray_subclasses_are_sampled_into_as_plain_arrays() -> None:
+    """``out``'s arrays need only the size, dtype and C order: an ``np.matrix`` (whose reshape
+    stays a matrix, indexed as one) is sampled into through a plain view, as a plain pose is."""
+    rng = np.random.default_rng(46)
+    for clip in (random_clip(rng, tracks=8), _shared_key_clip(rng)):
+        sampler, reference = Sampler(clip, 3), Sampler(clip, 3)
+        first = sampler.sample(np.zeros(3))
+        reference.sample(np.zeros(3))
+        names = ("translation", "rotation", "scale", "scalars")
+        out = player.Pose(*(np.matrix(getattr(first, name).reshape(1, -1)) for name in names), first.layout)
+        for t in (0.3, 0.7, 1.6):
+            expected = reference.sample(np.full(3, t))
+            sampled = sampler.sample(np.full(3, t), out=out)
+            for name in names:
+                np.testing.assert_array_equal(
+                    np.asarray(getattr(sampled, name)).ravel(), getattr(expected, name).ravel()
+                )

@@ -223,7 +223,7 @@ class Sampler:
                     f"{array.dtype} {array.shape}",
                     field="out",
                 )
-            fields[name] = array.reshape(self.count, width)
+            fields[name] = np.asarray(array).reshape(self.count, width)  # plain, as the loops take it
         # Misaligned arrays (a buffer's at an odd offset) take numba's dispatch (``direct_calls``).
         plain = all(array.flags.aligned for array in arrays.values())
         self._kept = (pose, fields, tuple(arrays.values()), plain)
@@ -283,9 +283,13 @@ class Sampler:
         ):
             return kept
         cursors = self._cursors(name)
-        view = cursors.reshape(self._view_shapes[name])
+        # A plain ndarray view of the same memory: a subclass's reshape may keep another shape
+        # (``np.matrix`` stays 2-D), which the entry points would read as their own (N,) type.
+        shape = self._view_shapes[name]
+        view = np.asarray(cursors).reshape(shape)
         flags = view.flags
-        kept = self._cursor_views[name] = (cursors, view, cursors.shape, flags.c_contiguous and flags.aligned)
+        direct = type(view) is np.ndarray and view.shape == shape and flags.c_contiguous and flags.aligned
+        kept = self._cursor_views[name] = (cursors, view, cursors.shape, direct)
         return kept
 
     def _cursors(self, name: str) -> np.ndarray:
