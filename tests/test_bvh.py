@@ -991,6 +991,19 @@ def read_motion(lines: list[str], frames: int, columns: int, **options: object) 
     return bits(values).tolist(), rows.tolist()
 
 
+def test_an_exponent_too_long_to_read_whole_is_not_brought_back_by_leading_zeros() -> None:
+    """The scan stops adding exponent digits past 100 000; 100 001 fraction digits (zeros, then
+    a 1) must not then bring '0.00…01e1000000' back into the fast path as 0.1: float() reads it
+    as inf (which ``parse_bvh`` refuses as an overflow), and nearby exponents as float() does."""
+    zeros = "0" * 100_000
+    overflow = f"0.{zeros}1e1000000"
+    assert read_motion([f"1 {overflow} 2"], 1, 3) == read_motion([f"1 {overflow} 2"], 1, 3, bulk=False)
+    assert read_motion([f"1 {overflow} 2"], 1, 3)[0][1] == bits(np.array([np.inf]))[0]  # parse_bvh refuses it
+    for token in (f"0.{zeros}1e100003", f"0.{zeros}1e099999", f"{zeros}0.{zeros}1e100001"):
+        assert read_motion([f"{token} 1"], 1, 2) == read_motion([f"{token} 1"], 1, 2, bulk=False), token[-12:]
+        assert read_motion([f"{token} 1"], 1, 2)[0][0] == bits(np.array([float(token)]))[0], token[-12:]
+
+
 _TOKENS = st.one_of(
     st.floats(-1e5, 1e5).map(lambda v: f"{v:.4f}"),
     st.floats(allow_nan=False, allow_infinity=False).map(repr),

@@ -22,7 +22,7 @@ CONVERTED, NEEDS_EXACT, NOT_NUMBERS = 0, 1, 2
 _POWERS = np.array([10.0**k for k in range(23)])
 _EXACT_INTEGER = 2**53  # the largest of a run of float64 integers without gaps
 _MAX_DIGITS = 19  # significant digits that fit a uint64 without overflow
-_MAX_EXPONENT = 100_000  # exponent digits read beyond this change nothing
+_MAX_EXPONENT = 100_000  # an exponent read beyond this goes to the exact parser
 #: The ASCII bytes ``str.split`` separates on, but the newline: tab, VT, FF, CR, 0x1c-0x1f, space.
 _SPACE = np.array([byte != 10 and chr(byte).isspace() for byte in range(256)])
 
@@ -93,6 +93,8 @@ def scan_numbers(data, counts, values):  # pragma: no cover - compiled by numba
                 i += 1
                 if exponent < _MAX_EXPONENT:
                     exponent = exponent * 10 + d
+                else:  # cut short: its fraction digits could bring it back into the fast range
+                    lost = True
             good = i > start
             if exponent_negative:
                 exponent = -exponent
