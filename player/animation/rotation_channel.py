@@ -236,8 +236,8 @@ class RotationChannel(KeyedChannel):
     @property
     def end_velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """The angular velocities (3,) that ``linear`` extrapolation turns at before the first
-        and after the last key (given or from the end spans), radians per second in the end
-        keys' frames."""
+        and after the last key (given, or from the end spans; for ``cubic`` from the first key's
+        in tangent and the last key's out tangent), radians per second in the end keys' frames."""
         data = self.data
         return 2.0 * data.velocity_pre[:3], 2.0 * data.velocity_post[:3]
 
