@@ -165,7 +165,7 @@ class Renderer:
         self.mesh_program = self.skinned_program = self.ground_program = None
         #: The mesh programs made so far, by (skinned, ``gpu_mesh.EMISSION_*``): the two without
         #: an emissive texture at once, the others when a mesh first needs them (``program_for``).
-        self.programs: dict[tuple[bool, bool], moderngl.Program] = {}
+        self.programs: dict[tuple[bool, int], moderngl.Program] = {}
         self.ground_vertices = self.ground_vao = None
         try:  # a failure part way (a bad size, a shader the driver refuses) frees what was made
             self.mesh_program = self.program_for(False)
