@@ -137,10 +137,13 @@ def test_renderer_release_frees_every_object_it_made(ctx, made: Made, stage_of) 
     before = gl_object_counts(ctx)
     stage = stage_of()  # plain meshes with a ground; skinned and textured; morph targets; emissive
     renderer = Renderer(ctx, SIZE, 4)
-    for t in (0.0, 0.4):
+    steady = []
+    for t in (0.0, 0.4, 0.8):
         draw(renderer, stage, t)
         assert ctx.error == "GL_NO_ERROR"
-    drawn = gl_object_counts(ctx)
+        steady.append(gl_object_counts(ctx))
+    assert steady[1] == steady[0] and steady[2] == steady[0]  # made on the first frame, not per frame
+    drawn = steady[-1]
     assert sum(drawn.values()) > sum(before.values()) + len(stage.meshes)
     renderer.release()
     assert gl_object_counts(ctx) == before
