@@ -293,6 +293,28 @@ def test_per_key_rule_lists_mix_rules():
     assert channel.rule_out == ("linear", "clamped", "smooth", "constant")
 
 
+@pytest.mark.parametrize("rule", ["linear", "smooth", "clamped", "constant", "step"])
+def test_one_rule_for_every_key_is_that_rule_listed_per_key(rule):
+    """A single rule name (filled without a loop per key) gives the codes and curve of the same
+    name listed once per key (parsed key by key)."""
+    times, values = np.arange(6.0), np.array([0.0, 2.0, 1.0, 1.0, -3.0, 0.5])
+    in_rule = "linear" if rule.startswith("step") else rule
+    one = Channel(times, values, rule_in=in_rule, rule_out=rule)
+    listed = Channel(times, values, rule_in=[in_rule] * 6, rule_out=[rule] * 6)
+    assert one == listed
+    assert one._rule_out.dtype == listed._rule_out.dtype == np.int8
+    assert np.array_equal(one._rule_in, listed._rule_in) and np.array_equal(one._rule_out, listed._rule_out)
+    assert one.tangent_out.tobytes() == listed.tangent_out.tobytes()
+    assert one.coefficients.tobytes() == listed.coefficients.tobytes()
+
+
+@pytest.mark.parametrize("rules", ["bogus", ["bogus"] * 3])
+def test_an_unknown_rule_for_every_key_is_refused_at_key_0(rules):
+    with pytest.raises(InvalidArgumentError) as caught:
+        Channel([0.0, 1.0, 2.0], [0.0, 1.0, 0.0], rule_out=rules)
+    assert caught.value.field == "out" and caught.value.key == 0
+
+
 def test_two_key_channel_endpoint_substitution():
     for rule in ("linear", "smooth", "clamped"):
         channel = Channel([1.0, 3.0], [1.0, 5.0], rule_in=rule, rule_out=rule)
