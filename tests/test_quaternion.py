@@ -199,6 +199,40 @@ def test_from_euler_intrinsic_is_product_in_order() -> None:
     assert quat.from_euler(np.zeros((2, 5, 3))).shape == (2, 5, 4)
 
 
+def _elementary_product(angles: np.ndarray, order: str) -> np.ndarray:
+    """``from_euler`` as numpy wrote it before its compiled product: three zero-filled
+    elementary quaternions multiplied with ``quat.multiply`` (the reference for its bits)."""
+    half = 0.5 * angles
+    sin_h, cos_h = np.sin(half), np.cos(half)
+    elementary = []
+    for k, letter in enumerate(order.lower()):
+        q = np.zeros((*angles.shape[:-1], 4))
+        q[..., "xyz".index(letter)] = sin_h[..., k]
+        q[..., 3] = cos_h[..., k]
+        elementary.append(q)
+    first, middle, last = elementary if order.isupper() else elementary[::-1]
+    return quat.multiply(quat.multiply(first, middle), last)
+
+
+@pytest.mark.parametrize("order", TAIT_BRYAN + PROPER_EULER + [o.lower() for o in TAIT_BRYAN + PROPER_EULER])
+def test_from_euler_is_the_elementary_product_bit_for_bit(order: str) -> None:
+    """The compiled product gives ``multiply``'s bits, signed zeros included: angles of 0, -0,
+    ±π, ±2π (cosines of -1, sines of -0) and tiny ones, in any leading shape."""
+    rng = np.random.default_rng(23)
+    special = np.array([0.0, -0.0, np.pi, -np.pi, 2 * np.pi, -2 * np.pi, np.pi / 2, 1e-300, -1e-300, 40.0])
+    angles = rng.uniform(-7.0, 7.0, size=(4, 300, 3))
+    picked = rng.random(angles.shape) < 0.4
+    angles[picked] = rng.choice(special, int(picked.sum()))
+    got = quat.from_euler(angles, order)
+    assert got.shape == (4, 300, 4)
+    assert got.tobytes() == _elementary_product(angles, order).tobytes()
+    fortran = np.asfortranarray(angles[0])
+    assert quat.from_euler(fortran, order).tobytes() == _elementary_product(fortran, order).tobytes()
+    one = angles[1, 7]
+    assert quat.from_euler(one, order).tobytes() == _elementary_product(one, order).tobytes()
+    assert quat.from_euler(np.zeros((0, 3)), order).shape == (0, 4)
+
+
 @pytest.mark.parametrize("order", ["XYx", "XXY", "XYY", "XY", "XYZW", "abc", "", 123])
 def test_from_euler_rejects_invalid_order(order: object) -> None:
     with pytest.raises(InvalidArgumentError):

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from player.errors import InvalidArgumentError
+from player.maths.euler_product import euler_product
 from player.maths.numbers import flag, real_array
 from player.maths.polynomial import _not_broadcasting
 
@@ -287,15 +288,13 @@ def from_euler(angles: ArrayLike, order: str = "XYZ", degrees: bool = False) -> 
         angles = np.deg2rad(angles)
     half = 0.5 * angles
     sin_h, cos_h = np.sin(half), np.cos(half)
-    elementary = []
-    for k, letter in enumerate(order.lower()):
-        q = np.zeros((*angles.shape[:-1], 4))
-        q[..., _AXIS_INDEX[letter]] = sin_h[..., k]
-        q[..., 3] = cos_h[..., k]
-        elementary.append(q)
-    if order.isupper():
-        return multiply(multiply(elementary[0], elementary[1]), elementary[2])
-    return multiply(multiply(elementary[2], elementary[1]), elementary[0])
+    # The elementary quaternions' product, compiled: the same bits as multiplying them with
+    # ``multiply`` (tests/test_quaternion.py pins it), without three zero-filled arrays and
+    # strided column arithmetic (10 ms of a BVH joint's 13 ms over 70 000 frames).
+    axes = np.array([_AXIS_INDEX[letter] for letter in order.lower()], dtype=np.int64)
+    rows = [np.ascontiguousarray(part.reshape(-1, 3)) for part in (sin_h, cos_h)]
+    flat = euler_product(*rows, axes, order.isupper())
+    return flat.reshape(*angles.shape[:-1], 4)
 
 
 def to_matrix3(q: ArrayLike) -> FloatArray:
