@@ -577,6 +577,57 @@ def test_align_hemisphere() -> None:
         quat.align_hemisphere(q[0])
 
 
+def _hostile_terms(shape: tuple[int, ...], seed: int) -> np.ndarray:
+    """Terms to add up whose sums cancel, round, over- and underflow: magnitudes from 1e-300 to
+    1e300, each term's sign at random, with exact zeros of either sign among them."""
+    rng = np.random.default_rng(seed)
+    terms = rng.standard_normal(shape) * 10.0 ** rng.choice([-300, -160, -8, 0, 0, 0, 8, 160, 300], shape)
+    terms[rng.random(shape) < 0.1] = 0.0
+    terms[rng.random(shape) < 0.1] = -0.0
+    terms[: max(1, shape[0] // 8)] = -0.0  # rows of -0.0 alone: numpy's sum is +0.0
+    return terms
+
+
+@pytest.mark.parametrize("size", [1, 2, 3, 4, 7, 8, 9])
+def test_sum_over_a_short_last_axis_is_np_sum_bit_for_bit(size: int) -> None:
+    """``_sum_last`` (the norm's and the hemisphere alignment's sums, column by column) gives
+    numpy's bits, signed zeros included, in any layout; 8 and more components go to np.sum."""
+    terms = _hostile_terms((600, size), 71 + size)
+    layouts = [terms, np.asfortranarray(terms), terms[::3], terms.reshape(6, 100, size).transpose(1, 0, 2)]
+    with np.errstate(over="ignore"):
+        for values in [*layouts, terms[0]]:
+            expected = np.sum(values, axis=-1)
+            got = quat._sum_last(values)
+            assert np.shape(got) == np.shape(expected)
+            assert np.asarray(got).tobytes() == np.asarray(expected).tobytes()
+
+
+def _align_by_cumprod(qs: np.ndarray, axis: int = 0) -> np.ndarray:
+    """``align_hemisphere`` as it was, every key times its sign (the reference for its bits)."""
+    seq = np.moveaxis(qs, axis, 0)
+    dots = np.sum(seq[1:] * seq[:-1], axis=-1)
+    steps = np.where(dots < 0.0, -1.0, 1.0)
+    signs = np.concatenate([np.ones((1, *seq.shape[1:-1])), np.cumprod(steps, axis=0)], axis=0)
+    return np.moveaxis(seq * signs[..., None], 0, axis)
+
+
+def test_align_hemisphere_with_and_without_flips_is_the_signed_product_bit_for_bit() -> None:
+    """Keys that need no flip come back as a copy (the shortcut), others each times its sign,
+    bit for bit as before; dots of ±0 and of hostile sizes flip exactly where numpy's sum did."""
+    smooth = quat.from_euler(np.cumsum(np.full((300, 3), 0.01), axis=0), "ZXY")
+    hostile = _hostile_terms((300, 4), 5)
+    hostile[hostile == 0.0] = 1e-300  # no zero-length keys
+    for keys in (smooth, random_quats(300, 12), hostile, smooth[::-1].copy(), np.asfortranarray(smooth)):
+        with np.errstate(over="ignore", under="ignore"):
+            expected = _align_by_cumprod(keys)
+            got = quat.align_hemisphere(keys)
+        assert got is not keys and not np.shares_memory(got, keys)
+        assert got.tobytes() == expected.tobytes()
+    assert not (np.sum(smooth[1:] * smooth[:-1], axis=-1) < 0.0).any()  # the shortcut was taken
+    batch = random_quats(5 * 30, 46).reshape(5, 30, 4)
+    assert quat.align_hemisphere(batch, axis=1).tobytes() == _align_by_cumprod(batch, 1).tobytes()
+
+
 @pytest.mark.parametrize("length", [1e-200, 1e-160, 1e160, 1e200, 1e300])
 def test_inverse_of_a_tiny_or_huge_quaternion(length: float) -> None:
     """conj(q) / |q|^2: the square under- or overflowed (1e-200 gave [-inf, nan, nan, nan],

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
 from player import Clip, Sampler, Track
-from player.animation.rotation_channel import UNIT_LENGTH_TOLERANCE, RotationChannel
+from player.animation.rotation_channel import UNIT_EPSILON, UNIT_LENGTH_TOLERANCE, RotationChannel, unit_keys
 from player.errors import InvalidArgumentError
 from player.maths import quaternion as quat
 
@@ -910,3 +910,21 @@ def test_a_one_key_rotation_channel_holds_its_key_in_every_mode(mode: str) -> No
     np.testing.assert_array_equal(channel.evaluate(times), np.broadcast_to(key, (5, 4)))
     pose = Sampler(Clip("one", [Track("a", "rotation", channel)]), 5).sample(times)
     assert np.degrees(quat.angle_between(pose.rotation[:, 0], key)).max() < 1e-6
+
+
+@pytest.mark.parametrize("off", [False, True])
+def test_unit_keys_scale_only_keys_off_unit_length_bit_for_bit(off: bool) -> None:
+    """Keys within ``UNIT_EPSILON`` of unit length come back as they are (all of them: a copy),
+    others divided by their length, bit for bit as each key times its scale did."""
+    keys = quat.normalize(np.random.default_rng(8).standard_normal((400, 4)))
+    if off:
+        keys[::7] *= 1.0 + 64 * UNIT_EPSILON
+        keys[3] *= 1e200
+    lengths = quat.norm(keys)
+    scale = np.where(np.abs(lengths - 1.0) > UNIT_EPSILON, 1.0 / lengths, 1.0)
+    expected = keys * scale[:, None]
+    expected[3] = quat.normalize(keys[3]) if off else expected[3]
+    got = unit_keys(keys)
+    assert got is not keys and not np.shares_memory(got, keys)
+    assert got.tobytes() == expected.tobytes()
+    assert (got.tobytes() == keys.tobytes()) is (not off)

@@ -44,8 +44,9 @@ def unit_keys(values: np.ndarray, field: str = "value") -> np.ndarray:
     if np.any(lengths == 0.0):
         key = int(np.argmax(lengths == 0.0))
         raise InvalidArgumentError(f"key {key} has a zero-length quaternion", field=field, key=key)
-    scale = np.where(np.abs(lengths - 1.0) > UNIT_EPSILON, 1.0 / lengths, 1.0)
-    unit = values * scale[:, None]
+    off = np.abs(lengths - 1.0) > UNIT_EPSILON
+    # Times 1.0 (every key unit already, as from_euler's nearly always are) is a copy, bit for bit.
+    unit = values * np.where(off, 1.0 / lengths, 1.0)[:, None] if off.any() else values.copy()
     extreme = (lengths > 1e150) | (lengths < 1e-150)  # 1 / length or the product would not hold
     if np.any(extreme):
         unit[extreme] = quat.normalize(values[extreme])

@@ -103,11 +103,25 @@ def _unscaled(n: FloatArray) -> FloatArray:
     return ~np.isfinite(n) | (n < _SCALED_NORM_BELOW)
 
 
+def _sum_last(values: FloatArray) -> FloatArray:
+    """``np.sum(values, axis=-1)`` bit for bit over a last axis of fewer than 8 components, added
+    column by column: numpy adds so few terms in turn onto its identity 0.0, so this does the same
+    additions (0.0 first, which makes an all -0.0 row +0.0 as numpy does), without the reduction's
+    loop per row (1.2 ms of a norm's 1.9 over 70 000 quaternions; the columns take 0.35)."""
+    size = values.shape[-1]
+    if not 1 <= size < 8:
+        return np.sum(values, axis=-1)
+    total = values[..., 0] + 0.0
+    for column in range(1, size):
+        total = total + values[..., column]
+    return total
+
+
 def _norm(q: FloatArray) -> FloatArray:
     """|q| over the last axis, without overflow or underflow for quaternions of any finite size
     (0 for zero)."""
     with np.errstate(over="ignore", under="ignore"):
-        n = np.sqrt(np.sum(q * q, axis=-1))
+        n = np.sqrt(_sum_last(q * q))
         odd = _unscaled(n)
         if np.any(odd):  # the same bits as ever for ordinary quaternions; these are rare
             scale = np.max(np.abs(q), axis=-1)
@@ -560,7 +574,9 @@ def align_hemisphere(qs: ArrayLike, axis: int = 0) -> FloatArray:
             field="axis",
         )
     seq = np.moveaxis(qs, ax, 0)
-    dots = np.sum(seq[1:] * seq[:-1], axis=-1)
-    steps = np.where(dots < 0.0, -1.0, 1.0)
+    flips = _sum_last(seq[1:] * seq[:-1]) < 0.0
+    if not flips.any():  # nothing to flip: times 1.0 everywhere is a copy, bit for bit
+        return qs.copy(order="K")
+    steps = np.where(flips, -1.0, 1.0)
     signs = np.concatenate([np.ones((1, *seq.shape[1:-1])), np.cumprod(steps, axis=0)], axis=0)
     return np.moveaxis(seq * signs[..., None], 0, ax)
