@@ -19,10 +19,12 @@ import player.loaders.gltf
 import player.loaders.mesh
 import player.loaders.scene_file
 from player.animation.binding import PoseBinding
+from player.animation.rotation_channel import RotationChannel
 from player.errors import BvhFormatError, FileReadError
 from player.loaders.bvh import _motion_rows, _plain_values, _read_bvh_text, bone_segments, load_bvh, parse_bvh
 from player.loaders.model import Model
 from player.loaders.motion_numbers import CONVERTED, NEEDS_EXACT, NOT_NUMBERS, scan_numbers
+from player.maths import quaternion as quat
 
 SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
 BVH = SAMPLES / "bvh"
@@ -380,6 +382,29 @@ def test_small_file_values_use_each_joints_own_order(tmp_path: Path) -> None:
     np.testing.assert_array_equal(pose.get("hips", "translation"), [[0.5, 1, -2], [1, 2, 3], [0, 0, 0]])
     np.testing.assert_array_equal(pose.get("arm", "translation"), [[8, 7, 9], [-8, -7, -9], [0, 0, 0]])
     np.testing.assert_array_equal(pose.get("prop", "translation"), [[5, 1.5, 0], [5, 2.5, 0], [5, 0, 0]])
+
+
+@pytest.mark.parametrize("name", ["small", "walk"])
+def test_rotation_keys_are_from_euler_of_angles_copied_column_by_column(tmp_path: Path, name: str) -> None:
+    """Adjacent rotation columns are handed to ``from_euler`` as a view of the motion, others
+    (interleaved with positions, fewer than three) copied into zero-filled angles: both give the
+    channel that angles copied column by column give, bit for bit."""
+    path = write(tmp_path, SMALL) if name == "small" else BVH / "AV_8Walk_Meredith_HVHA_Rep1.bvh"
+    bvh, clip = parse_bvh(_read_bvh_text(path), str(path)), load_bvh(path).clip()
+    times = np.arange(bvh.frame_count) * bvh.frame_time
+    for joint in bvh.joints:
+        order = joint.rotation_order
+        if not order:
+            continue
+        angles = np.zeros((bvh.frame_count, 3))
+        for axis, letter in enumerate(order):
+            angles[:, axis] = bvh.motion[:, joint.column(f"{letter}rotation")]
+        full = order + "".join(letter for letter in "XYZ" if letter not in order)
+        expected = RotationChannel(times, quat.from_euler(angles, full, degrees=True))
+        channel = clip.track(joint.name, "rotation").channel
+        assert channel == expected
+        assert channel.values.tobytes() == expected.values.tobytes()
+        assert channel.aligned_values.tobytes() == expected.aligned_values.tobytes()
 
 
 def test_small_file_world_matrices_equal_forward_kinematics(tmp_path: Path) -> None:

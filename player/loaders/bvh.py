@@ -664,9 +664,16 @@ def _joint_tracks(bvh: BvhFile, joint: BvhJoint, times: np.ndarray) -> list[Trac
         tracks.append(Track(joint.name, TRANSLATION, channel))
     order = joint.rotation_order
     if order:
-        angles = np.zeros((bvh.frame_count, 3))
-        for axis, letter in enumerate(order):
-            angles[:, axis] = bvh.motion[:, joint.column(f"{letter}rotation")]
+        rotations = [joint.column(f"{letter}rotation") for letter in order]  # increasing
+        if len(rotations) == 3 and rotations[2] - rotations[0] == 2:
+            # Three adjacent columns (as writers put them): a view, which from_euler's deg2rad
+            # reads once into a new array; copying each column out of the 72-wide rows took
+            # 1.6 ms of a joint's time over 70 000 frames.
+            angles = bvh.motion[:, rotations[0] : rotations[0] + 3]
+        else:
+            angles = np.zeros((bvh.frame_count, 3))
+            for axis, column in enumerate(rotations):
+                angles[:, axis] = bvh.motion[:, column]
         # Axes without a channel turn by 0, so any completion of the order is the same rotation.
         full = order + "".join(letter for letter in "XYZ" if letter not in order)
         keys = quat.from_euler(angles, full, degrees=True)
