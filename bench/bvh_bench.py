@@ -5,9 +5,11 @@ the walk in ``../shared/samples/bvh``, then times, best of several runs: the mot
 by the loader's bulk reader (``_motion_rows``) and by a loop of ``str.split`` and ``float()``
 per row into an ``array('d')``, what the loader did for every row before (without its checks,
 so a floor under its time); the whole ``parse_bvh``; and ``load_bvh`` (parse plus the skeleton
-and the clip's tracks). It checks that the bulk reader, the loop and the loader's row-by-row
-fallback (``bulk=False``) give the same values bit for bit (exit status 1 if not) and reports
-the peak memory ``parse_bvh`` allocates per byte of text. Timings are never asserted.
+and the clip's tracks) of the capture, what it spends after ``parse_bvh``, and of the walk itself
+(1 064 frames, where the calls per joint weigh more than the numbers). It checks that the
+bulk reader, the loop and the loader's row-by-row fallback (``bulk=False``) give the same values
+bit for bit (exit status 1 if not) and reports the peak memory ``parse_bvh`` allocates per byte
+of text. Timings are never asserted.
 
     python bench/bvh_bench.py [--rows 70000] [--json out.json] [--quick]
 """
@@ -31,6 +33,7 @@ from player.loaders.bvh import _motion_rows, _split_lines, load_bvh, parse_bvh
 WALK = REPO.parent / "shared" / "samples" / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh"
 ROWS, QUICK_ROWS = 70_000, 2_000
 REPEATS, QUICK_REPEATS = 5, 2
+WALK_REPEATS = 10  # load_bvh of the walk itself takes about 10 ms
 
 
 def capture(rows: int) -> str:
@@ -84,6 +87,7 @@ def run(quick: bool, args: argparse.Namespace) -> dict:
         path = Path(folder) / "capture.bvh"
         path.write_text(text, encoding="utf-8")
         load_s = best(lambda: load_bvh(path), max(1, repeats // 2))
+    walk_s = best(lambda: load_bvh(WALK), WALK_REPEATS)
     tracemalloc.start()
     try:
         parse_bvh(text, "capture.bvh")
@@ -101,13 +105,16 @@ def run(quick: bool, args: argparse.Namespace) -> dict:
         "ratio": rows_s / bulk_s,
         "parse_bvh_s": parse_s,
         "load_bvh_s": load_s,
+        "after_parse_s": load_s - parse_s,  # reading the file, the skeleton and the clip
+        "walk_load_bvh_s": walk_s,
         "peak_bytes_per_byte": peak / len(text),
     }
 
 
 def table(result: dict) -> str:
     """The plain-text report."""
-    header = ["rows", "MB", "bulk s", "per row s", "ratio", "parse_bvh s", "load_bvh s", "peak B/B"]
+    header = ["rows", "MB", "bulk s", "per row s", "ratio", "parse_bvh s", "load_bvh s", "after parse s"]
+    header += ["walk load_bvh ms", "peak B/B"]
     row = [
         f"{result['rows']}",
         f"{result['megabytes']:.1f}",
@@ -116,6 +123,8 @@ def table(result: dict) -> str:
         f"{result['ratio']:.1f}x",
         f"{result['parse_bvh_s']:.3f}",
         f"{result['load_bvh_s']:.3f}",
+        f"{result['after_parse_s']:.3f}",
+        f"{1e3 * result['walk_load_bvh_s']:.2f}",
         f"{result['peak_bytes_per_byte']:.2f}",
     ]
     lines = text_table(header, [row])

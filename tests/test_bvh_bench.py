@@ -25,7 +25,9 @@ def test_quick_run_writes_json_and_the_readers_agree(bvh_bench, tmp_path, capsys
     result = json.loads(out.read_text(encoding="utf-8"))
     assert result["quick"] is True and result["identical"] is True
     assert result["rows"] == bvh_bench.QUICK_ROWS and result["columns"] == 72
-    assert all(result[key] > 0 for key in ("bulk_s", "per_row_s", "parse_bvh_s", "load_bvh_s"))
+    timed = ("bulk_s", "per_row_s", "parse_bvh_s", "load_bvh_s", "walk_load_bvh_s")
+    assert all(result[key] > 0 for key in timed)
+    assert result["after_parse_s"] == result["load_bvh_s"] - result["parse_bvh_s"]
 
 
 def test_the_capture_repeats_the_walk_to_the_rows_asked_for(bvh_bench):
