@@ -1262,3 +1262,22 @@ def test_masked_entries_inside_lists_and_per_frame_arrays_are_refused() -> None:
     translation = np.ma.masked_array([[5.0, 0.0, 0.0]], mask=[[True, False, False]])
     with pytest.raises(InvalidArgumentError, match="translation has masked entries"):
         Skeleton(["a"], [-1]).local_matrices(translation, np.array([[0.0, 0.0, 0.0, 1.0]]), np.ones((1, 3)))
+
+
+def test_each_key_gets_the_tangent_its_rule_gives_a_channel_of_that_rule_alone():
+    """Tangents are worked out only for the rules some key has (on either side); each key's
+    are still bit for bit those of the channel whose keys all have its rule."""
+    rng = np.random.default_rng(31)
+    times, values = np.cumsum(rng.uniform(0.1, 1.0, 40)), rng.standard_normal((40, 2))
+    tangents = {"tangent_in": rng.standard_normal((40, 2)), "tangent_out": rng.standard_normal((40, 2))}
+    names = ["linear", "smooth", "clamped", "fixed", "constant"]
+    for chosen in (["linear", "fixed"], ["smooth"], ["clamped", "constant"], names):
+        rule_in = list(rng.choice(chosen, 40))
+        rule_out = list(rng.choice(names, 40))  # the other side may use rules this one does not
+        mixed = Channel(times, values, rule_in=rule_in, rule_out=rule_out, **tangents)
+        for name in set(rule_in) | set(rule_out):
+            alone = Channel(times, values, rule_in=name, rule_out=name, **tangents)
+            for side, rules in (("in", rule_in), ("out", rule_out)):
+                keys = [key for key, rule in enumerate(rules) if rule == name]
+                got, expected = (getattr(channel, f"tangent_{side}")[keys] for channel in (mixed, alone))
+                assert got.tobytes() == expected.tobytes()

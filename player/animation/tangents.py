@@ -71,8 +71,15 @@ def resolve_tangents(
         zero = np.zeros_like(values)
         return zero, zero.copy()
     s_left, s_right = key_slopes(times, values)
-    smooth = smooth_tangents(times, values)
-    clamped = clamped_tangents(times, values)
+
+    def used(rule: TangentRule) -> bool:
+        """Whether any key has ``rule`` on either side (the others' tangents are not computed)."""
+        return bool(np.any(rule_in == rule) or np.any(rule_out == rule))
+
+    # Smooth and clamped tangents only where some key uses them: a long all-linear channel (a
+    # BVH capture's translations, 70 000 keys) spent 15 of its 44 ms on the two.
+    smooth = smooth_tangents(times, values) if used(TangentRule.SMOOTH) else None
+    clamped = clamped_tangents(times, values) if used(TangentRule.CLAMPED) else None
     by_rule_in = {
         TangentRule.LINEAR: s_left,
         TangentRule.SMOOTH: smooth,
@@ -88,10 +95,15 @@ def resolve_tangents(
     return _select(rule_in, by_rule_in, values), _select(rule_out, by_rule_out, values)
 
 
-def _select(rules: np.ndarray, candidates: dict[TangentRule, np.ndarray], values: np.ndarray) -> np.ndarray:
-    """Per key, the candidate tangent of that key's rule (zero for constant and step rules)."""
+def _select(
+    rules: np.ndarray, candidates: dict[TangentRule, np.ndarray | None], values: np.ndarray
+) -> np.ndarray:
+    """Per key, the candidate tangent of that key's rule (zero for constant and step rules);
+    a candidate left None is a rule no key has."""
     tangents = np.zeros_like(values)
     for rule, tangent in candidates.items():
+        if tangent is None:
+            continue
         chosen = rules == rule
         tangents[chosen] = tangent[chosen]
     return tangents
