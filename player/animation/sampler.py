@@ -102,7 +102,7 @@ class Sampler:
         #: Each cursor array's shape, checked before the compiled loops (which do not check bounds).
         self._cursor_shapes = {name: array.shape for name, array in cursors.items()}
         #: Per cursor name, the array last sampled with and its view (``_cursor_view``).
-        self._cursor_views: dict[str, tuple[np.ndarray, np.ndarray, tuple[int, ...], bool]] = {}
+        self._cursor_views: dict[str, tuple[np.ndarray, np.ndarray, bool]] = {}
         solo = {name for name, _, _ in self.compiled.solo_groups}
         self._view_shapes = {
             name: shape if name in solo else (self.count,) for name, shape in self._cursor_shapes.items()
@@ -245,8 +245,8 @@ class Sampler:
             if name != track:  # blocks on one key track locate the instances once
                 track = name
                 if sequential:
-                    kept = self._cursor_view(name)
-                    status = block.locate_rows(times, kept[1], scratch, kept[3])
+                    view, direct = self._cursor_view(name)
+                    status = block.locate_rows(times, view, scratch, direct)
                 else:
                     status = block.locate_rows(times, None, scratch, True)
                 local = scratch.local_times[status]
@@ -260,37 +260,30 @@ class Sampler:
             for run in runs:
                 fields[run.field][:, run.destination] = values[:, run.source]
         for name, group, target in compiled.solo_groups:  # every channel keyed alone, per array
-            kept = self._cursor_view(name)
-            group.sample(times, kept[1], sequential, scratch, fields[target], plain and kept[3])
+            view, direct = self._cursor_view(name)
+            group.sample(times, view, sequential, scratch, fields[target], plain and direct)
 
-    def _cursor_view(self, name: str) -> tuple[np.ndarray, np.ndarray, tuple[int, ...], bool]:
-        """``state.cursors[name]`` (``_cursors``), its view as the compiled loop updates it ((N,)
-        for a key track of blocks, the array's shape for channels keyed alone), its shape, and
-        whether that view is C-ordered and aligned (``direct_calls``).
+    def _cursor_view(self, name: str) -> tuple[np.ndarray, bool]:
+        """``state.cursors[name]`` (checked by ``_cursors``) as the view the compiled loop updates
+        ((N,) for a key track of blocks, the array's shape for channels keyed alone), and whether
+        that view is a plain C-ordered, aligned ndarray (``direct_calls``).
 
-        The view is the sampler's own, kept with the array it was made of and reused while
-        ``state.cursors`` holds that array (a reshape and ``checked_cursors`` per key track
-        were sequential access's whole extra cost at 1 instance).
+        The view is kept with the array it was made of and reused while ``state.cursors`` holds
+        that array (a reshape per key track was much of sequential access's extra cost at 1
+        instance).
         """
-        cursors = self.state.cursors.get(name)
-        kept = self._cursor_views.get(name)
-        if (  # the per-frame case: ``_cursors``' checks of the array the view was made of
-            kept is not None
-            and kept[0] is cursors
-            and cursors.dtype is _INT64
-            and cursors.shape == kept[2]
-            and cursors.flags.writeable
-        ):
-            return kept
         cursors = self._cursors(name)
+        kept = self._cursor_views.get(name)
+        if kept is not None and kept[0] is cursors:
+            return kept[1], kept[2]
         # A plain ndarray view of the same memory: a subclass's reshape may keep another shape
         # (``np.matrix`` stays 2-D), which the entry points would read as their own (N,) type.
         shape = self._view_shapes[name]
         view = np.asarray(cursors).reshape(shape)
         flags = view.flags
         direct = type(view) is np.ndarray and view.shape == shape and flags.c_contiguous and flags.aligned
-        kept = self._cursor_views[name] = (cursors, view, cursors.shape, direct)
-        return kept
+        self._cursor_views[name] = (cursors, view, direct)
+        return view, direct
 
     def _cursors(self, name: str) -> np.ndarray:
         """``state.cursors[name]``, refused unless it is still a writable int64 array of the
