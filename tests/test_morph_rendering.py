@@ -66,7 +66,9 @@ def test_morphed_positions_equal_the_weighted_sum(ctx) -> None:
         rows, tints = gpu_mesh.instance_data(np.eye(4)[None], np.ones((1, 4)))
         gpu.instances.write(rows.tobytes())
         gpu.tints.write(tints.tobytes())
-        gpu._morph_uniforms()
+        program["u_morph_count"].value = gpu.morph_count  # what bind_material sets for the vertex stage
+        gpu.morph_targets.use(gpu_mesh.MORPH_TARGETS_UNIT)
+        program["u_morph_targets"].value = gpu_mesh.MORPH_TARGETS_UNIT
         gpu._upload_morph_weights(1, w[None])
         captured = ctx.buffer(reserve=4 * 12 * 4)
         unindexed.transform(captured, mode=ctx.POINTS, vertices=4)

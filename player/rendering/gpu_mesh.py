@@ -415,14 +415,6 @@ class GpuMesh:
             values["u_morph_targets"] = MORPH_TARGETS_UNIT
         return [(program[name], value) for name, value in values.items()]
 
-    def _morph_uniforms(self) -> None:
-        """How many morph targets this mesh has, and its target texture."""
-        program = self.program
-        program["u_morph_count"].value = self.morph_count
-        if self.morph_count:
-            self.morph_targets.use(MORPH_TARGETS_UNIT)
-            program["u_morph_targets"].value = MORPH_TARGETS_UNIT
-
     def _write_texels(self, name: str, texels: np.ndarray, unit: int) -> None:
         """Write ``texels`` (K, 4) into the data texture attribute ``name`` and bind it to ``unit``.
 
